@@ -1,0 +1,32 @@
+"""assistive_arm_gym: the paper's assistive arm as a multi-objective Gymnasium environment."""
+
+from gymnasium.envs.registration import register, registry
+
+from .arm import ArmSpec, DHJoint, IKResult, forward_kinematics, inverse_kinematics, joint_frames
+from .core import OBJECTIVE_NAMES, ObjectiveConfig
+from .tasks import Task, Workspace, paper_task, sample_tasks
+
+__all__ = [
+    "ArmSpec",
+    "DHJoint",
+    "IKResult",
+    "forward_kinematics",
+    "inverse_kinematics",
+    "joint_frames",
+    "ObjectiveConfig",
+    "OBJECTIVE_NAMES",
+    "Task",
+    "Workspace",
+    "paper_task",
+    "sample_tasks",
+]
+
+__version__ = "0.1.0"
+
+if "AssistiveArmReach-v0" not in registry:
+    register(
+        id="AssistiveArmReach-v0",
+        entry_point="assistive_arm_gym.envs.reach_env:AssistiveArmReachEnv",
+        vector_entry_point="assistive_arm_gym.envs.reach_env:AssistiveArmReachVectorEnv",
+        max_episode_steps=200,
+    )

@@ -1,0 +1,274 @@
+"""The paper's 3-DOF arm: a frozen D-H spec and pure, batched kinematics.
+
+All functions take joint angles ``q[..., 3]`` (rad) or hand positions ``hand[..., 3]`` (m)
+and broadcast over the leading axes. Nothing here holds state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Literal
+
+import numpy as np
+
+__all__ = [
+    "DHJoint",
+    "ArmSpec",
+    "IKResult",
+    "forward_kinematics",
+    "joint_frames",
+    "inverse_kinematics",
+]
+
+
+@dataclass(frozen=True)
+class DHJoint:
+    """One standard Denavit-Hartenberg row, ``A = Rz(theta + offset) Tz(d) Tx(a) Rx(alpha)``.
+
+    Lengths in metres, angles in radians; ``qlim`` are the joint limits of ``theta``.
+    """
+
+    a: float
+    d: float
+    alpha: float
+    offset: float = 0.0
+    qlim: tuple[float, float] = (-np.pi, np.pi)
+    name: str = ""
+
+
+def _paper_joints() -> tuple[DHJoint, DHJoint, DHJoint]:
+    return (
+        DHJoint(a=0.0, d=-0.06, alpha=np.pi / 2, qlim=(np.deg2rad(-100.0), np.deg2rad(100.0)), name="shoulder"),
+        DHJoint(a=0.28, d=0.0, alpha=0.0, qlim=(np.deg2rad(-135.0), np.deg2rad(100.0)), name="upper_arm"),
+        DHJoint(a=0.26, d=0.0, alpha=0.0, qlim=(np.deg2rad(-150.0), np.deg2rad(150.0)), name="lower_arm"),
+    )
+
+
+@dataclass(frozen=True)
+class ArmSpec:
+    """The arm of the paper (Table 1), in SI units.
+
+    Structure (Table 1): joint 1 (shoulder, θ1) turns about the vertical axis z0 with
+    α1 = 90°; joints 2 and 3 (upper arm θ2, lower arm θ3) pitch in one plane with links
+    ``a2`` and ``a3``. The hand position is (eq. 1)::
+
+        x = cos θ1 (a2 cos θ2 + a3 cos(θ2+θ3))
+        y = sin θ1 (a2 cos θ2 + a3 cos(θ2+θ3))
+        z = d1 + a2 sin θ2 + a3 sin(θ2+θ3)
+
+    The frame is the paper's shoulder frame, z up; the arm hangs at z < 0.
+
+    How the numbers were chosen. The paper gives only the 54 cm arm length, so
+    ``a2 + a3 = 0.54`` m, split 0.28 m (upper arm) / 0.26 m (forearm) as in a human arm.
+    Table 3's start (22, 2, -50) cm lies 54.7 cm from the frame origin, i.e. beyond a 54 cm
+    arm pivoting there, so the pitch axis must sit below the origin of the paper's frame:
+    ``d1 = -0.06`` m puts the start 49.2 cm, goal P1 (15, 38, -36) cm 50.7 cm and goal P2
+    (5, 38, -36) cm 48.4 cm from the pitch axis, each at least 3.3 cm inside full extension
+    (the task asks for ≥ 2 cm). Joint limits keep the hand in front of and around the body
+    and allow both elbow branches (θ3 of either sign).
+
+    ``max_joint_speed`` (rad/s) bounds every joint's speed; ``dt`` (s) is the control
+    period, so one step moves a joint at most ``max_joint_speed * dt``.
+    """
+
+    joints: tuple[DHJoint, DHJoint, DHJoint] = field(default_factory=_paper_joints)
+    max_joint_speed: float = np.pi / 2
+    dt: float = 0.05
+
+    def __post_init__(self) -> None:
+        if len(self.joints) != 3:
+            raise ValueError(f"ArmSpec needs exactly 3 D-H joints, got {len(self.joints)}")
+        for j in self.joints:
+            lo, hi = j.qlim
+            if not lo < hi:
+                raise ValueError(f"joint {j.name!r}: qlim {j.qlim} must satisfy lower < upper")
+        if self.max_joint_speed <= 0 or self.dt <= 0:
+            raise ValueError("max_joint_speed and dt must be positive")
+
+    # Derived values are properties so they can never drift from the rows.
+    @property
+    def qlim(self) -> np.ndarray:
+        """Joint limits as an array of shape (3, 2), rad."""
+        return np.array([j.qlim for j in self.joints], dtype=np.float64)
+
+    @property
+    def max_step(self) -> float:
+        """Largest joint-angle change in one control period, rad."""
+        return self.max_joint_speed * self.dt
+
+    @property
+    def reach(self) -> float:
+        """Full extension: distance from the pitch axis to the hand with the elbow straight, m."""
+        return float(sum(abs(j.a) for j in self.joints[1:]))
+
+    @property
+    def min_reach(self) -> float:
+        """Closest the hand can come to the pitch axis within the elbow's limits, m."""
+        a2, a3 = abs(self.joints[1].a), abs(self.joints[2].a)
+        lo, hi = self.joints[2].qlim
+        # |hand - shoulder|^2 = a2^2 + a3^2 + 2 a2 a3 cos(theta3): smallest at the smallest cosine.
+        folds_fully = any(lo <= k * np.pi <= hi for k in (-1, 1))
+        cmin = -1.0 if folds_fully else min(np.cos(lo), np.cos(hi))
+        return float(np.sqrt(max(a2 * a2 + a3 * a3 + 2 * a2 * a3 * cmin, 0.0)))
+
+    @property
+    def shoulder(self) -> np.ndarray:
+        """Position of the pitch axis (centre of the reachable sphere), m."""
+        return np.array([0.0, 0.0, self.joints[0].d])
+
+    @property
+    def home(self) -> np.ndarray:
+        """Named pose: the arm hanging straight down, rad."""
+        return np.array([0.0, -np.pi / 2, 0.0])
+
+    @property
+    def zero(self) -> np.ndarray:
+        """Named pose: all joint angles zero (arm straight out along x), rad."""
+        return np.zeros(3)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["joints"] = [dict(j, qlim=list(j["qlim"])) for j in d["joints"]]
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ArmSpec":
+        joints = tuple(DHJoint(**dict(j, qlim=tuple(j["qlim"]))) for j in d["joints"])
+        return cls(joints=joints, max_joint_speed=float(d["max_joint_speed"]), dt=float(d["dt"]))
+
+
+def _as_q(q: np.ndarray) -> np.ndarray:
+    q = np.asarray(q, dtype=np.float64)
+    if q.shape[-1:] != (3,):
+        raise ValueError(f"joint angles must have shape (..., 3), got {q.shape}")
+    return q
+
+
+def forward_kinematics(q: np.ndarray, spec: ArmSpec | None = None) -> np.ndarray:
+    """Hand position ``[..., 3]`` (m) for joint angles ``q[..., 3]`` (rad).
+
+    Applies the spec's D-H rows from the hand back to the base to the origin of the last
+    frame, which is the product ``A1 A2 A3 (0, 0, 0, 1)`` without forming matrices.
+    """
+    spec = spec or ArmSpec()
+    q = _as_q(q)
+    x, y, z = hand_components(q[..., 0], q[..., 1], q[..., 2], spec)
+    return np.stack(np.broadcast_arrays(x, y, z), axis=-1)
+
+
+def hand_components(q1, q2, q3, spec: ArmSpec):
+    """:func:`forward_kinematics` on separate joint-angle arrays; returns ``(x, y, z)``.
+
+    The simulation core keeps its lanes component-major and calls this directly.
+    """
+    x = y = z = None  # the point, expressed in the frame of the joint being applied
+    for j, qi in zip(spec.joints[::-1], (q3, q2, q1)):
+        th = qi + j.offset if j.offset else qi
+        c, s = np.cos(th), np.sin(th)
+        if x is None:  # the hand frame's origin: Rx(alpha) leaves it in place
+            nx, ny = c * j.a, s * j.a
+            nz = np.full_like(c, j.d)
+        else:
+            px = x + j.a if j.a else x
+            if j.alpha:
+                ca, sa = np.cos(j.alpha), np.sin(j.alpha)
+                py, pz = ca * y - sa * z, sa * y + ca * z
+            else:
+                py, pz = y, z
+            nx = c * px - s * py
+            ny = s * px + c * py
+            nz = pz + j.d if j.d else pz
+        x, y, z = nx, ny, nz
+    return x, y, z
+
+
+def joint_frames(q: np.ndarray, spec: ArmSpec | None = None) -> np.ndarray:
+    """The chain of homogeneous transforms ``T_0^i`` for i = 1..3, shape ``[..., 3, 4, 4]``.
+
+    ``T[..., i, :3, 3]`` is the origin of frame i+1 in the base frame; the last is the hand.
+    Used for drawing the arm; :func:`forward_kinematics` is the fast path for the hand alone.
+    """
+    spec = spec or ArmSpec()
+    q = _as_q(q)
+    out = np.empty(q.shape[:-1] + (3, 4, 4))
+    T = np.broadcast_to(np.eye(4), q.shape[:-1] + (4, 4))
+    for i, j in enumerate(spec.joints):
+        th = q[..., i] + j.offset
+        c, s = np.cos(th), np.sin(th)
+        ca, sa = np.cos(j.alpha), np.sin(j.alpha)
+        A = np.zeros(q.shape[:-1] + (4, 4))
+        A[..., 0, 0], A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = c, -s * ca, s * sa, j.a * c
+        A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = s, c * ca, -c * sa, j.a * s
+        A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, j.d
+        A[..., 3, 3] = 1.0
+        T = T @ A
+        out[..., i, :, :] = T
+    return out
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Result of :func:`inverse_kinematics`, batched like its input.
+
+    ``q[..., 3]`` joint angles (NaN where ``success`` is False), ``success[...]`` bool and
+    ``reason[...]`` a string per point: ``"ok"``, ``"out of reach"``, ``"too close"`` or
+    ``"joint limits"``.
+    """
+
+    q: np.ndarray
+    success: np.ndarray
+    reason: np.ndarray
+
+
+def inverse_kinematics(
+    hand: np.ndarray, spec: ArmSpec | None = None, elbow: Literal["up", "down"] = "down"
+) -> IKResult:
+    """Joint angles that put the hand at ``hand[..., 3]`` (m), geometric solution.
+
+    The paper's section 2.2 approach, written for the forward model above:
+    ``θ1 = atan2(y, x)``; with ``r = ±sqrt(x² + y²)`` and ``s = z - d1`` the planar
+    two-link problem gives ``cos θ3 = (r² + s² - a2² - a3²) / (2 a2 a3)`` and
+    ``θ2 = atan2(s, r) - atan2(a3 sin θ3, a2 + a3 cos θ3)``.
+
+    ``elbow="down"`` takes θ3 ≥ 0 (the forearm folds up, elbow below the shoulder-hand line,
+    as a human arm reaching forward); ``"up"`` takes θ3 ≤ 0. Of the two shoulder solutions
+    (θ1 and θ1 ± π with the arm reaching back over) the first within the joint limits is
+    returned. Only the paper's structure (a1 = 0, α1 = ±90°, α2 = α3 = 0, d2 = d3 = 0) is
+    solved; other specs raise ``ValueError``.
+    """
+    spec = spec or ArmSpec()
+    if elbow not in ("up", "down"):
+        raise ValueError(f"elbow must be 'up' or 'down', got {elbow!r}")
+    j1, j2, j3 = spec.joints
+    if not (j1.a == 0 and np.isclose(abs(j1.alpha), np.pi / 2) and j2.alpha == 0 and j3.alpha == 0 and j2.d == 0 and j3.d == 0):
+        raise ValueError("inverse_kinematics solves only the paper's D-H structure (Table 1)")
+    hand = np.asarray(hand, dtype=np.float64)
+    if hand.shape[-1:] != (3,):
+        raise ValueError(f"hand positions must have shape (..., 3), got {hand.shape}")
+    a2, a3 = j2.a, j3.a
+    x, y = hand[..., 0], hand[..., 1]
+    sign_alpha = np.sign(j1.alpha)
+    # With alpha1 = +90 deg the plane's "up" is +z; with -90 deg it is -z.
+    s = sign_alpha * (hand[..., 2] - j1.d)
+    rho = np.hypot(x, y)
+    D = (rho**2 + s**2 - a2 * a2 - a3 * a3) / (2 * a2 * a3)
+    reachable = np.abs(D) <= 1.0 + 1e-12
+    D = np.clip(D, -1.0, 1.0)
+    th3 = np.arccos(D) * (1.0 if elbow == "down" else -1.0)
+    base = np.where(rho > 1e-12, np.arctan2(y, x), 0.0)
+    lo, hi = spec.qlim[:, 0], spec.qlim[:, 1]
+    best_q = np.full(hand.shape, np.nan)
+    ok = np.zeros(hand.shape[:-1], dtype=bool)
+    for th1, r in ((base, rho), (base + np.pi, -rho), (base - np.pi, -rho)):
+        th1 = th1 - j1.offset
+        th2 = np.arctan2(s, r) - np.arctan2(a3 * np.sin(th3), a2 + a3 * np.cos(th3)) - j2.offset
+        th3_ = th3 - j3.offset
+        th2 = (th2 + np.pi) % (2 * np.pi) - np.pi
+        cand = np.stack([th1, th2, th3_], axis=-1)
+        within = np.all((cand >= lo - 1e-12) & (cand <= hi + 1e-12), axis=-1) & reachable
+        take = within & ~ok
+        best_q[take] = cand[take]
+        ok |= within
+    dist = np.sqrt(rho**2 + s**2)
+    reason = np.where(ok, "ok", np.where(~reachable, np.where(dist > spec.reach, "out of reach", "too close"), "joint limits"))
+    return IKResult(q=best_q, success=ok, reason=np.asarray(reason, dtype=object))

@@ -1,0 +1,81 @@
+"""Drawing the arm in 3-D with matplotlib (headless with Agg, or a window for ``"human"``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .arm import ArmSpec, joint_frames
+
+__all__ = ["ArmRenderer", "arm_points", "draw_arm"]
+
+
+def arm_points(q: np.ndarray, spec: ArmSpec) -> np.ndarray:
+    """Base, shoulder pitch axis, elbow and hand positions (4, 3), m, for drawing."""
+    frames = joint_frames(np.asarray(q, dtype=np.float64), spec)
+    return np.vstack([np.zeros(3), frames[:, :3, 3]])
+
+
+def draw_arm(ax, q, spec: ArmSpec, color="tab:blue", alpha=1.0, label=None) -> None:
+    pts = arm_points(q, spec)
+    ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], "-o", color=color, alpha=alpha, lw=3, ms=4, label=label)
+
+
+def setup_axes(ax, spec: ArmSpec) -> None:
+    r = spec.reach + 0.05
+    z0 = spec.shoulder[2]
+    ax.set_xlim(-0.15, r)
+    ax.set_ylim(-r / 2, r)
+    ax.set_zlim(z0 - r, 0.15)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+
+
+class ArmRenderer:
+    """Keeps one figure and redraws the arm, its hand path and the goal on each call."""
+
+    def __init__(self, spec: ArmSpec, human: bool = False, size_px: int = 480):
+        import matplotlib
+
+        if not human:
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from matplotlib.figure import Figure
+
+            self.fig = Figure(figsize=(size_px / 100, size_px / 100), dpi=100)
+            FigureCanvasAgg(self.fig)
+        else:
+            import matplotlib.pyplot as plt
+
+            if matplotlib.get_backend().lower() == "agg":
+                raise RuntimeError("render_mode='human' needs a display; use render_mode='rgb_array' on a headless machine")
+            plt.ion()
+            self.fig = plt.figure(figsize=(size_px / 100, size_px / 100), dpi=100)
+        self.human = human
+        self.spec = spec
+        self.ax = self.fig.add_subplot(projection="3d")
+
+    def draw(self, q, goal, path):
+        ax = self.ax
+        ax.cla()
+        setup_axes(ax, self.spec)
+        draw_arm(ax, q, self.spec)
+        path = np.asarray(path).reshape(-1, 3)
+        ax.plot(path[:, 0], path[:, 1], path[:, 2], color="tab:orange", lw=1.5, label="hand path")
+        ax.scatter(*path[0], color="tab:green", s=30, label="start")
+        ax.scatter(*np.asarray(goal), color="tab:red", marker="*", s=80, label="goal")
+        ax.legend(loc="upper left", fontsize=7)
+        self.fig.canvas.draw()
+        if self.human:
+            import matplotlib.pyplot as plt
+
+            plt.pause(0.001)
+            return None
+        buf = np.asarray(self.fig.canvas.buffer_rgba())
+        return buf[..., :3].copy()
+
+    def close(self):
+        if self.human:
+            import matplotlib.pyplot as plt
+
+            plt.close(self.fig)
+        self.fig = None

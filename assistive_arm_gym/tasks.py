@@ -1,0 +1,133 @@
+"""Reaching tasks: the paper's named ones (Table 3) and a documented workspace to sample from."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .arm import ArmSpec, forward_kinematics, inverse_kinematics
+
+__all__ = ["Task", "Workspace", "PAPER_TASKS", "paper_task", "sample_tasks", "check_reachable", "tasks_to_json", "tasks_from_json"]
+
+# Table 3, in the paper's centimetres: start (22, 2, -50); P2 moves the goal 10 cm in x.
+PAPER_TASKS_CM = {
+    "P1": ((22.0, 2.0, -50.0), (15.0, 38.0, -36.0)),
+    "P2": ((22.0, 2.0, -50.0), (5.0, 38.0, -36.0)),
+}
+
+
+@dataclass(frozen=True)
+class Task:
+    """Start joint angles (rad) and goal hand position (m)."""
+
+    start_q: tuple[float, float, float]
+    goal: tuple[float, float, float]
+    name: str = ""
+
+    def to_json(self) -> dict:
+        d = {"start_q": [float(v) for v in self.start_q], "goal": [float(v) for v in self.goal]}
+        if self.name:
+            d["name"] = self.name
+        return d
+
+
+def tasks_to_json(tasks: list[Task]) -> list[dict]:
+    return [t.to_json() for t in tasks]
+
+
+def tasks_from_json(items: list[dict]) -> list[Task]:
+    return [Task(tuple(map(float, d["start_q"])), tuple(map(float, d["goal"])), d.get("name", "")) for d in items]
+
+
+def paper_task(name: str, spec: ArmSpec | None = None) -> Task:
+    """Table 3's task ``"P1"`` or ``"P2"``; the start hand position is solved by IK (elbow down)."""
+    spec = spec or ArmSpec()
+    if name not in PAPER_TASKS_CM:
+        raise ValueError(f"unknown paper task {name!r}; known: {sorted(PAPER_TASKS_CM)}")
+    start_cm, goal_cm = PAPER_TASKS_CM[name]
+    start = np.array(start_cm) / 100.0
+    ik = inverse_kinematics(start, spec)
+    if not ik.success:
+        raise ValueError(f"paper task {name}: start {start} m is not reachable with this arm ({ik.reason})")
+    return Task(tuple(ik.q.tolist()), tuple((np.array(goal_cm) / 100.0).tolist()), name)
+
+
+PAPER_TASKS = ("P1", "P2")
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """Where sampled tasks live: in front of the body (x > 0), below the shoulder.
+
+    A hand position is in the workspace when it lies in the box below and is reachable
+    with the elbow-down solution at least ``margin`` inside full extension and ``margin``
+    outside the most folded elbow. Start-goal distances are drawn uniformly in
+    ``distance_range`` (m). Table 3's positions lie inside (a test checks).
+    """
+
+    x_range: tuple[float, float] = (0.02, 0.50)
+    y_range: tuple[float, float] = (-0.20, 0.45)
+    z_range: tuple[float, float] = (-0.58, -0.06)
+    margin: float = 0.02
+    distance_range: tuple[float, float] = (0.10, 0.50)
+
+    def contains(self, hand: np.ndarray, spec: ArmSpec) -> np.ndarray:
+        hand = np.asarray(hand, dtype=np.float64)
+        box = np.ones(hand.shape[:-1], dtype=bool)
+        for i, (lo, hi) in enumerate((self.x_range, self.y_range, self.z_range)):
+            box &= (hand[..., i] >= lo) & (hand[..., i] <= hi)
+        r = np.linalg.norm(hand - spec.shoulder, axis=-1)
+        box &= (r <= spec.reach - self.margin) & (r >= spec.min_reach + self.margin)
+        return box & inverse_kinematics(hand, spec).success
+
+
+def _box_points(rng: np.random.Generator, ws: Workspace, n: int) -> np.ndarray:
+    lo = np.array([ws.x_range[0], ws.y_range[0], ws.z_range[0]])
+    hi = np.array([ws.x_range[1], ws.y_range[1], ws.z_range[1]])
+    return rng.uniform(lo, hi, size=(n, 3))
+
+
+def sample_tasks(rng: np.random.Generator, n: int, spec: ArmSpec | None = None, workspace: Workspace | None = None) -> list[Task]:
+    """``n`` tasks drawn with ``rng``: a start and a goal in the workspace, distance in range."""
+    spec = spec or ArmSpec()
+    ws = workspace or Workspace()
+    tasks: list[Task] = []
+    for _ in range(1000):
+        if len(tasks) >= n:
+            break
+        m = max(64, 4 * (n - len(tasks)))
+        start = _box_points(rng, ws, m)
+        start = start[ws.contains(start, spec)]
+        dist = rng.uniform(*ws.distance_range, size=len(start))
+        direction = rng.normal(size=(len(start), 3))
+        direction /= np.linalg.norm(direction, axis=-1, keepdims=True)
+        goal = start + dist[:, None] * direction
+        ok = ws.contains(goal, spec)
+        start, goal = start[ok], goal[ok]
+        q = inverse_kinematics(start, spec).q
+        tasks.extend(Task(tuple(qi.tolist()), tuple(g.tolist())) for qi, g in zip(q, goal))
+    if len(tasks) < n:
+        raise RuntimeError("workspace too small to sample tasks from; check Workspace ranges against the arm")
+    return tasks[:n]
+
+
+def check_reachable(hand: np.ndarray, spec: ArmSpec, what: str) -> np.ndarray:
+    """Validate one hand position; returns it as float64 (3,) or raises ``ValueError``."""
+    hand = np.asarray(hand, dtype=np.float64)
+    if hand.shape != (3,):
+        raise ValueError(f"{what} must be a hand position of shape (3,) in metres, got shape {hand.shape}")
+    if not np.all(np.isfinite(hand)):
+        raise ValueError(f"{what} must be finite, got {hand}")
+    ik = inverse_kinematics(hand, spec)
+    if not ik.success:
+        r = float(np.linalg.norm(hand - spec.shoulder))
+        raise ValueError(
+            f"{what} {hand.tolist()} m is not reachable ({ik.reason}): it is {r:.3f} m from the shoulder "
+            f"pitch axis at {spec.shoulder.tolist()}, the reach is {spec.min_reach:.3f}..{spec.reach:.3f} m within the joint limits"
+        )
+    return hand
+
+
+def task_start_hand(task: Task, spec: ArmSpec) -> np.ndarray:
+    return forward_kinematics(np.array(task.start_q), spec)
