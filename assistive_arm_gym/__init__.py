@@ -4,6 +4,8 @@ from gymnasium.envs.registration import register, registry
 
 from .arm import ArmSpec, DHJoint, IKResult, forward_kinematics, inverse_kinematics, joint_frames
 from .core import OBJECTIVE_NAMES, ObjectiveConfig
+from .controller import FFNN, FFNNArch, load_controller, save_controller
+from .evaluator import MAX_EPISODE_STEPS, Evaluation, evaluate_population, rollout
 from .tasks import Task, Workspace, paper_task, sample_tasks
 
 __all__ = [
@@ -19,6 +21,14 @@ __all__ = [
     "Workspace",
     "paper_task",
     "sample_tasks",
+    "FFNN",
+    "FFNNArch",
+    "load_controller",
+    "save_controller",
+    "evaluate_population",
+    "rollout",
+    "Evaluation",
+    "MAX_EPISODE_STEPS",
 ]
 
 __version__ = "0.1.0"
@@ -28,5 +38,5 @@ if "AssistiveArmReach-v0" not in registry:
         id="AssistiveArmReach-v0",
         entry_point="assistive_arm_gym.envs.reach_env:AssistiveArmReachEnv",
         vector_entry_point="assistive_arm_gym.envs.reach_env:AssistiveArmReachVectorEnv",
-        max_episode_steps=200,
+        max_episode_steps=MAX_EPISODE_STEPS,
     )

@@ -152,34 +152,56 @@ def forward_kinematics(q: np.ndarray, spec: ArmSpec | None = None) -> np.ndarray
     """
     spec = spec or ArmSpec()
     q = _as_q(q)
-    x, y, z = hand_components(q[..., 0], q[..., 1], q[..., 2], spec)
-    return np.stack(np.broadcast_arrays(x, y, z), axis=-1)
+    return np.moveaxis(hand_components(np.moveaxis(q, -1, 0), spec), 0, -1)
 
 
-def hand_components(q1, q2, q3, spec: ArmSpec):
-    """:func:`forward_kinematics` on separate joint-angle arrays; returns ``(x, y, z)``.
+def _clean(v: float) -> float:
+    # cos(pi/2) is 6e-17, not 0: snap so that structural zeros cost no arithmetic.
+    return 0.0 if abs(v) < 1e-12 else (1.0 if abs(v - 1) < 1e-12 else (-1.0 if abs(v + 1) < 1e-12 else v))
 
-    The simulation core keeps its lanes component-major and calls this directly.
+
+def _mul(k, v):
+    if isinstance(k, float) and k == 0.0 or isinstance(v, float) and v == 0.0:
+        return 0.0
+    if isinstance(k, float) and k == 1.0:
+        return v
+    if isinstance(k, float) and k == -1.0:
+        return -v
+    return k * v
+
+
+def _add(u, v):
+    if isinstance(u, float) and u == 0.0:
+        return v
+    if isinstance(v, float) and v == 0.0:
+        return u
+    return u + v
+
+
+def hand_components(q: np.ndarray, spec: ArmSpec) -> np.ndarray:
+    """:func:`forward_kinematics` on component-major joint angles ``q[3, ...]``; returns ``hand[3, ...]``.
+
+    The simulation core keeps its lanes component-major and calls this directly. Terms that
+    the spec makes structurally zero (a = 0, d = 0, alpha = 0 or ±90°) are skipped.
     """
-    x = y = z = None  # the point, expressed in the frame of the joint being applied
-    for j, qi in zip(spec.joints[::-1], (q3, q2, q1)):
-        th = qi + j.offset if j.offset else qi
-        c, s = np.cos(th), np.sin(th)
-        if x is None:  # the hand frame's origin: Rx(alpha) leaves it in place
-            nx, ny = c * j.a, s * j.a
-            nz = np.full_like(c, j.d)
-        else:
-            px = x + j.a if j.a else x
-            if j.alpha:
-                ca, sa = np.cos(j.alpha), np.sin(j.alpha)
-                py, pz = ca * y - sa * z, sa * y + ca * z
-            else:
-                py, pz = y, z
-            nx = c * px - s * py
-            ny = s * px + c * py
-            nz = pz + j.d if j.d else pz
-        x, y, z = nx, ny, nz
-    return x, y, z
+    offsets = np.array([j.offset for j in spec.joints], dtype=q.dtype).reshape((3,) + (1,) * (q.ndim - 1))
+    th = q + offsets if np.any(offsets) else q
+    cos, sin = np.cos(th), np.sin(th)
+    x = y = z = 0.0  # the point, expressed in the frame of the joint being applied
+    for i in (2, 1, 0):
+        j = spec.joints[i]
+        c, s = cos[i], sin[i]
+        ca, sa = _clean(float(np.cos(j.alpha))), _clean(float(np.sin(j.alpha)))
+        # A = Rz(theta) Tz(d) Tx(a) Rx(alpha) applied to (x, y, z).
+        px = _add(x, float(j.a))
+        py = _add(_mul(ca, y), _mul(-sa, z))
+        pz = _add(_mul(sa, y), _mul(ca, z))
+        x = _add(_mul(c, px), _mul(-1.0, _mul(s, py)))
+        y = _add(_mul(s, px), _mul(c, py))
+        z = _add(pz, float(j.d))
+    out = np.empty(q.shape, dtype=q.dtype)
+    out[0], out[1], out[2] = x, y, z
+    return out
 
 
 def joint_frames(q: np.ndarray, spec: ArmSpec | None = None) -> np.ndarray:

@@ -52,8 +52,9 @@ class ObjectiveConfig:
     """Weight of the arrival speed in f_stability (dimensionless; per-step terms stay ≥ 0 for w_end ≤ 1)."""
     w_vc: float = 0.02
     """Cost of one velocity change in f_stability, m/s."""
-    speed_eps: float = 1e-6
-    """Speed changes below this (m/s) count as no change when counting velocity changes."""
+    speed_eps: float = 1e-3
+    """Speed changes below this (m/s per step) count as no change when counting velocity changes;
+    1 mm/s is far below anything a person would feel and far above rounding noise."""
     obs_scale: float = 0.1
     """Observations divide positions by this, m (so 10 cm reads as 1.0)."""
 
@@ -95,19 +96,23 @@ class Lanes:
             setattr(self, k, v)
 
     @classmethod
-    def start(cls, spec: ArmSpec, start_q: np.ndarray, goal: np.ndarray) -> "Lanes":
-        """Lanes at rest at joint angles ``start_q`` (N, 3) with targets ``goal`` (N, 3)."""
-        q = np.ascontiguousarray(np.asarray(start_q, dtype=np.float64).reshape(-1, 3).T)
-        goal = np.ascontiguousarray(np.asarray(goal, dtype=np.float64).reshape(-1, 3).T)
+    def start(cls, spec: ArmSpec, start_q: np.ndarray, goal: np.ndarray, dtype=np.float64) -> "Lanes":
+        """Lanes at rest at joint angles ``start_q`` (N, 3) with targets ``goal`` (N, 3).
+
+        ``dtype`` is the precision of the kinematics (float64 for the envs; the evaluator
+        may take float32 for speed). Objectives always accumulate in float64.
+        """
+        q = np.ascontiguousarray(np.asarray(start_q, dtype=np.float64).reshape(-1, 3).T, dtype=dtype)
+        goal = np.ascontiguousarray(np.asarray(goal, dtype=np.float64).reshape(-1, 3).T, dtype=dtype)
         if q.shape != goal.shape:
             raise ValueError(f"start_q and goal must hold the same number of lanes, got {q.shape[1]} and {goal.shape[1]}")
-        hand = np.array(hand_components(q[0], q[1], q[2], spec))
+        hand = hand_components(q, spec)
         n = q.shape[1]
         dist = np.sqrt(((goal - hand) ** 2).sum(axis=0))
         return cls(
-            q=q, goal=goal, hand=hand, delta=np.zeros((3, n)), speed=np.zeros(n), trend=np.zeros(n),
-            dist=dist, start_dist=dist.copy(), steps=np.zeros(n, dtype=np.int64), done=np.zeros(n, dtype=bool),
-            objectives=np.zeros((3, n)),
+            q=q, goal=goal, hand=hand, delta=np.zeros((3, n), dtype), speed=np.zeros(n, dtype),
+            trend=np.zeros(n, np.int8), dist=dist, start_dist=dist.copy(), steps=np.zeros(n, dtype=np.int64),
+            done=np.zeros(n, dtype=bool), objectives=np.zeros((3, n)),
         )
 
     def __len__(self) -> int:
@@ -137,52 +142,65 @@ def observe(lanes: Lanes, mode: str = "paper", cfg: ObjectiveConfig | None = Non
 def step(lanes: Lanes, action: np.ndarray, spec: ArmSpec, cfg: ObjectiveConfig | None = None) -> np.ndarray:
     """Advance every lane one control period, in place; returns the reward (3, N), float64.
 
-    ``action`` has shape (N, 3) or (3, N) ... given as (N, 3), values clipped to [-1, 1] and
-    scaled to joint increments of at most ``spec.max_step``; joint limits are enforced by
-    clipping the angles. ``lanes.done`` is updated (terminated lanes); done lanes do not move.
+    ``action`` (N, 3) is clipped to [-1, 1] and scaled to joint increments of at most
+    ``spec.max_step``; the joint limits are enforced by clipping the angles.
+    ``lanes.done`` marks terminated lanes; done lanes do not move and earn zero.
     """
     cfg = cfg or ObjectiveConfig()
     act = np.asarray(action, dtype=np.float64)
     if act.ndim != 2 or act.shape[1] != 3 or act.shape[0] != len(lanes):
         raise ValueError(f"action must have shape ({len(lanes)}, 3), got {act.shape}")
-    return step_components(lanes, act.T, spec, cfg)
+    return -step_components(lanes, act.T.astype(lanes.q.dtype), spec, cfg)
 
 
 def step_components(lanes: Lanes, act: np.ndarray, spec: ArmSpec, cfg: ObjectiveConfig) -> np.ndarray:
-    """:func:`step` with the action already component-major (3, N); no checks (the evaluator's path)."""
-    frozen = lanes.done.any()
-    active = ~lanes.done
-    lim = spec.qlim
-    dq = np.clip(act, -1.0, 1.0) * spec.max_step
-    if frozen:
-        dq = dq * active
-    q = lanes.q + dq
-    np.clip(q, lim[:, :1], lim[:, 1:], out=q)
-    hand = np.array(hand_components(q[0], q[1], q[2], spec))
-    delta = hand - lanes.hand
-    step_len = np.sqrt((delta * delta).sum(axis=0))
-    jerk = delta - lanes.delta
-    accel = np.sqrt((jerk * jerk).sum(axis=0)) * (1.0 / spec.dt)
-    speed = step_len * (1.0 / spec.dt)
-    dspeed = speed - lanes.speed
-    trend = np.where(dspeed > cfg.speed_eps, 1.0, np.where(dspeed < -cfg.speed_eps, -1.0, 0.0))
-    flips = (trend * lanes.trend) < 0
-    err = lanes.goal - hand
-    dist = np.sqrt((err * err).sum(axis=0))
+    """:func:`step` with a component-major action (3, N), unchecked; returns the costs (3, N).
 
-    cost = np.empty((3, len(lanes)))
+    Costs are the per-step objective terms (the reward negated), in the lanes' dtype.
+    """
+    frozen = lanes.done.any()
+    dtype = lanes.q.dtype
+    lim = spec.qlim.astype(dtype)
+    dq = np.clip(act, -1.0, 1.0)
+    dq *= spec.max_step
+    if frozen:
+        active = ~lanes.done
+        dq *= active
+    q = np.add(lanes.q, dq, out=dq)
+    np.clip(q, lim[:, :1], lim[:, 1:], out=q)
+    hand = hand_components(q, spec)
+    # Three vectors at once: the step, its change (acceleration x dt^2) and the goal error.
+    vec = np.empty((3,) + hand.shape, dtype=dtype)
+    np.subtract(hand, lanes.hand, out=vec[0])
+    np.subtract(vec[0], lanes.delta, out=vec[1])
+    np.subtract(lanes.goal, hand, out=vec[2])
+    norms = np.sqrt(np.square(vec).sum(axis=1))
+    step_len, jerk, dist = norms[0], norms[1], norms[2]
+    delta = vec[0]
+    inv_dt = 1.0 / spec.dt
+    speed = step_len * inv_dt
+    dspeed = speed - lanes.speed
+    trend = (dspeed > cfg.speed_eps).view(np.int8) - (dspeed < -cfg.speed_eps).view(np.int8)
+    flips = (trend * lanes.trend) < 0
+
+    cost = np.empty((3, len(lanes)), dtype=dtype)
     cost[0] = 1.0
-    cost[1] = step_len - (lanes.dist - dist)
-    cost[2] = accel + cfg.w_end * dspeed + cfg.w_vc * flips
+    np.subtract(step_len, lanes.dist, out=cost[1])
+    cost[1] += dist
+    np.multiply(jerk, inv_dt, out=cost[2])
+    cost[2] += cfg.w_end * dspeed
+    if cfg.w_vc:
+        cost[2] += np.multiply(flips, cfg.w_vc, dtype=dtype)
+    trend = np.where(trend != 0, trend, lanes.trend)
     if frozen:
         cost *= active
         delta = np.where(active, delta, lanes.delta)
         speed = np.where(active, speed, lanes.speed)
-    trend = np.where(trend != 0.0, trend, lanes.trend)
-    if frozen:
         trend = np.where(active, trend, lanes.trend)
+        lanes.steps += active
+    else:
+        lanes.steps += 1
     lanes.q, lanes.hand, lanes.delta, lanes.speed, lanes.trend, lanes.dist = q, hand, delta, speed, trend, dist
     lanes.objectives += cost
-    lanes.steps += active
     lanes.done |= dist <= cfg.goal_tolerance
-    return -cost
+    return cost

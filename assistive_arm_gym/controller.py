@@ -1,0 +1,159 @@
+"""The paper's feed-forward neural controller (one hidden layer, tanh) as a torch module."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from . import core
+from .arm import ArmSpec
+
+__all__ = ["FFNNArch", "FFNN", "save_controller", "load_controller", "ControllerFileError"]
+
+_META_KEY = "assistive_arm_gym"
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class FFNNArch:
+    """Architecture: observation mode (its size is the input) and hidden width; 3 outputs."""
+
+    obs_mode: str = "paper"
+    hidden: int = 8
+
+    def __post_init__(self) -> None:
+        core.obs_dim(self.obs_mode)
+        if not isinstance(self.hidden, int) or self.hidden < 1:
+            raise ValueError(f"hidden width must be a positive int, got {self.hidden!r}")
+
+    @property
+    def n_inputs(self) -> int:
+        return core.obs_dim(self.obs_mode)
+
+    @property
+    def n_params(self) -> int:
+        """Length of the flat weight vector: W1 (H, in), b1 (H), W2 (3, H), b2 (3)."""
+        return self.hidden * self.n_inputs + self.hidden + 3 * self.hidden + 3
+
+    def unflatten(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Split weights ``flat[..., n_params]`` into ``W1[..., H, in], b1[..., H], W2[..., 3, H], b2[..., 3]``.
+
+        Same order as ``torch.nn.utils.parameters_to_vector(FFNN(...).parameters())``.
+        """
+        flat = np.asarray(flat)
+        if flat.shape[-1] != self.n_params:
+            raise ValueError(f"{self} needs {self.n_params} weights, got {flat.shape[-1]}")
+        H, n = self.hidden, self.n_inputs
+        lead = flat.shape[:-1]
+        cuts = np.cumsum([H * n, H, 3 * H])
+        w1, b1, w2, b2 = np.split(flat, cuts, axis=-1)
+        return w1.reshape(lead + (H, n)), b1, w2.reshape(lead + (3, H)), b2
+
+
+class FFNN(nn.Module):
+    """``action = tanh(W2 tanh(W1 obs + b1) + b2)``: obs to joint increments in [-1, 1].
+
+    float64 by default so it acts exactly as the population evaluator computes.
+    """
+
+    def __init__(self, arch: FFNNArch | None = None, dtype: torch.dtype = torch.float64, meta: dict | None = None):
+        super().__init__()
+        self.arch = arch or FFNNArch()
+        self.hidden = nn.Linear(self.arch.n_inputs, self.arch.hidden, dtype=dtype)
+        self.out = nn.Linear(self.arch.hidden, 3, dtype=dtype)
+        self.meta: dict = dict(meta or {})
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.out(torch.tanh(self.hidden(obs))))
+
+    @property
+    def obs_mode(self) -> str:
+        return self.arch.obs_mode
+
+    def get_flat(self) -> np.ndarray:
+        return nn.utils.parameters_to_vector(self.parameters()).detach().cpu().numpy().astype(np.float64)
+
+    def set_flat(self, flat: np.ndarray) -> "FFNN":
+        flat = np.asarray(flat, dtype=np.float64)
+        if flat.shape != (self.arch.n_params,):
+            raise ValueError(f"expected {self.arch.n_params} weights, got shape {flat.shape}")
+        p = next(self.parameters())
+        nn.utils.vector_to_parameters(torch.as_tensor(flat, dtype=p.dtype, device=p.device), self.parameters())
+        return self
+
+    @classmethod
+    def from_flat(cls, flat: np.ndarray, arch: FFNNArch | None = None, meta: dict | None = None) -> "FFNN":
+        return cls(arch, meta=meta).set_flat(flat)
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Action(s) for numpy observation(s) ``(obs_dim,)`` or ``(N, obs_dim)``; a policy for the env."""
+        p = next(self.parameters())
+        x = torch.as_tensor(np.asarray(obs), dtype=p.dtype, device=p.device)
+        return self(x).cpu().numpy()
+
+
+class ControllerFileError(ValueError):
+    """The file is not a readable assistive_arm_gym controller."""
+
+
+def save_controller(path: str | Path, net: FFNN, spec: ArmSpec | None = None, **meta) -> Path:
+    """Write ``net`` as safetensors with JSON metadata (architecture, arm spec, ``meta``)."""
+    from safetensors.torch import save_file
+
+    path = Path(path)
+    if path.suffix != ".safetensors":
+        path = path.with_suffix(path.suffix + ".safetensors") if path.suffix else path.with_suffix(".safetensors")
+    info = dict(net.meta)
+    info.update(meta)
+    header = {
+        "format_version": FORMAT_VERSION,
+        "arch": asdict(net.arch),
+        "spec": (spec or ArmSpec()).to_dict(),
+        "meta": info,
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tensors = {k: v.detach().contiguous().cpu() for k, v in net.state_dict().items()}
+    save_file(tensors, str(path), metadata={_META_KEY: json.dumps(header, default=float)})
+    return path
+
+
+def load_controller(path: str | Path) -> FFNN:
+    """Load a controller file written by :func:`save_controller`.
+
+    Safetensors holds plain tensors and a JSON header, so loading never runs code from the
+    file. Anything else, or a damaged file, raises :class:`ControllerFileError`.
+    """
+    from safetensors import SafetensorError, safe_open
+    from safetensors.torch import load_file
+
+    path = Path(path)
+    if not path.is_file():
+        raise ControllerFileError(f"{path}: no such controller file")
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            raw = (f.metadata() or {}).get(_META_KEY)
+        tensors = load_file(str(path))
+    except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
+        raise ControllerFileError(f"{path}: not a safetensors controller file ({exc})") from None
+    if raw is None:
+        raise ControllerFileError(f"{path}: safetensors file without assistive_arm_gym metadata; not a controller")
+    try:
+        header = json.loads(raw)
+        arch = FFNNArch(**header["arch"])
+        spec = ArmSpec.from_dict(header["spec"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ControllerFileError(f"{path}: controller metadata is damaged ({exc})") from None
+    net = FFNN(arch, meta=dict(header.get("meta", {})))
+    try:
+        net.load_state_dict({k: v.to(torch.float64) for k, v in tensors.items()}, strict=True)
+    except RuntimeError as exc:
+        raise ControllerFileError(f"{path}: weights do not match the architecture {arch} ({exc})") from None
+    net.spec = spec  # the arm it was trained on
+    net.eval()
+    return net
