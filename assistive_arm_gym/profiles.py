@@ -1,0 +1,86 @@
+"""Task profiles: which controller of a Pareto front suits which task.
+
+A profile is plain data, so users add their own (``load_profiles`` reads a JSON file of the
+same shape). ``method`` is one of pymoo's decision-making tools, applied to the front's
+objectives normalised to [0, 1] between its ideal and nadir points:
+
+* ``"pseudo_weights"``: pymoo ``PseudoWeights(weights)``; a larger weight means that
+  objective matters more (the pick is good in it);
+* ``"asf"``: pymoo's ``ASF`` achievement scalarisation with ``weights``; equal weights give
+  the compromise point, the knee of the front.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["PROFILES", "load_profiles", "select_index"]
+
+PROFILES: dict[str, dict] = {
+    "glass_of_water": {
+        "method": "pseudo_weights",
+        "weights": [0.05, 0.15, 0.80],
+        "description": "stability first: a full glass must not spill",
+    },
+    "empty_bottle": {
+        "method": "pseudo_weights",
+        "weights": [0.80, 0.15, 0.05],
+        "description": "time first: an empty bottle can be moved briskly",
+    },
+    "shortest_path": {
+        "method": "pseudo_weights",
+        "weights": [0.10, 0.80, 0.10],
+        "description": "distance first: stay close to the straight line (cluttered table)",
+    },
+    "balanced": {
+        "method": "asf",
+        "weights": [1 / 3, 1 / 3, 1 / 3],
+        "description": "the knee of the front: the compromise of all three",
+    },
+}
+
+
+def load_profiles(path: str | Path | None = None) -> dict[str, dict]:
+    """The built-in profiles, updated with those in the JSON file ``path`` (if given)."""
+    profiles = {k: dict(v) for k, v in PROFILES.items()}
+    if path is not None:
+        extra = json.loads(Path(path).read_text())
+        if not isinstance(extra, dict):
+            raise ValueError(f"{path}: expected a JSON object of profiles")
+        for name, prof in extra.items():
+            _check(name, prof)
+            profiles[name] = prof
+    return profiles
+
+
+def _check(name: str, prof: dict) -> None:
+    if not isinstance(prof, dict) or prof.get("method") not in ("pseudo_weights", "asf"):
+        raise ValueError(f"profile {name!r}: 'method' must be 'pseudo_weights' or 'asf'")
+    w = np.asarray(prof.get("weights", []), dtype=float)
+    if w.shape != (3,) or np.any(w < 0) or w.sum() <= 0:
+        raise ValueError(f"profile {name!r}: 'weights' must be 3 non-negative numbers (time, distance, stability)")
+
+
+def select_index(F: np.ndarray, profile: dict) -> int:
+    """Index of the row of ``F`` (n, 3), a non-dominated set, that ``profile`` picks."""
+    from pymoo.decomposition.asf import ASF
+    from pymoo.mcdm.pseudo_weights import PseudoWeights
+
+    _check("?", profile)
+    F = np.asarray(F, dtype=float)
+    if F.ndim != 2 or F.shape[1] != 3 or len(F) == 0:
+        raise ValueError(f"need a non-empty (n, 3) front, got shape {F.shape}")
+    if len(F) == 1:
+        return 0
+    ideal, nadir = F.min(axis=0), F.max(axis=0)
+    span = np.where(nadir - ideal > 1e-12, nadir - ideal, 1.0)
+    Fn = (F - ideal) / span
+    w = np.asarray(profile["weights"], dtype=float)
+    w = w / w.sum()
+    if profile["method"] == "pseudo_weights":
+        return int(PseudoWeights(w).do(Fn))
+    # ASF: a small weight lets an objective grow least; invert so larger = more important.
+    return int(np.argmin(ASF().do(Fn, 1.0 / np.maximum(w, 1e-6))))
