@@ -50,7 +50,7 @@ STRATEGIES = {
 
 # Hypervolume normalisation, fixed before any run so that runs compare: objectives are
 # divided by these scales and measured against the reference point (all in units of the scale).
-HV_SCALE = np.array([float(MAX_EPISODE_STEPS), 0.5, 5.0])
+HV_SCALE = np.array([float(MAX_EPISODE_STEPS), 1.0, 20.0])
 HV_REF = np.array([1.0, 1.0, 1.0])
 
 
@@ -79,11 +79,17 @@ class ControllerProblem(Problem):
         out["G"] = ev.constraint[:, None]
 
 
-def make_island(strategy: str, pop_size: int, seed: int, problem: Problem) -> NSGA2:
+def make_island(strategy: str, pop_size: int, seed: int, problem: Problem, init_scale: float = 1.0) -> NSGA2:
+    """One NSGA-II island; its first population is uniform in [-init_scale, init_scale]."""
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown island strategy {strategy!r}; known: {sorted(STRATEGIES)}")
     ops = STRATEGIES[strategy]
-    alg = NSGA2(pop_size=pop_size, crossover=ops["crossover"](), mutation=ops["mutation"](), eliminate_duplicates=True)
+    # Small initial weights give gentle, unsaturated controllers to start from; the search
+    # may still use the whole box. The island's own generator draws them.
+    X0 = np.random.default_rng(seed).uniform(-init_scale, init_scale, size=(pop_size, problem.n_var))
+    X0 = np.clip(X0, problem.xl, problem.xu)
+    alg = NSGA2(pop_size=pop_size, sampling=X0, crossover=ops["crossover"](), mutation=ops["mutation"](),
+                eliminate_duplicates=True)
     alg.setup(problem, seed=seed, verbose=False)
     return alg
 
@@ -139,6 +145,7 @@ class SearchSettings:
     topology: str = "ring"
     checkpoint_interval: int = 5
     seed: int = 0
+    init_scale: float = 1.0
 
 
 @dataclass
@@ -166,7 +173,7 @@ class IslandSearch:
             raise ValueError("every island needs at least 4 individuals")
         if not self.islands:
             seeds = np.random.SeedSequence(s.seed).generate_state(len(s.islands))
-            self.islands = [make_island(st, n, int(sd), self.problem) for st, n, sd in zip(s.strategies, s.islands, seeds)]
+            self.islands = [make_island(st, n, int(sd), self.problem, s.init_scale) for st, n, sd in zip(s.strategies, s.islands, seeds)]
         if self.archive is None:
             self.archive = Archive.empty(self.problem.n_var)
 

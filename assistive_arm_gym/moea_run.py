@@ -39,7 +39,7 @@ class TrainConfig:
     """Each island's operators: sbx_pm (conservative), explore (high mutation), gauss (uniform crossover + Gaussian mutation)."""
     generations: int = 80
     """Generations (paper: 80)."""
-    train_tasks: int = 8
+    train_tasks: int = 16
     """K training tasks: the paper's P1 plus K-1 sampled from the workspace."""
     heldout_tasks: int = 200
     """Held-out tasks every front member is tested on (sampled with heldout_seed)."""
@@ -51,6 +51,8 @@ class TrainConfig:
     """Controller input: 'paper' (goal - hand, 3 values) or 'joints' (adds joint angles and hand)."""
     weight_bound: float = 4.0
     """Each weight is searched in [-bound, bound]."""
+    init_scale: float = 1.0
+    """First populations are drawn uniformly in [-init_scale, init_scale]."""
     migration_interval: int = 10
     """Generations between migrations (0: never)."""
     migration_count: int = 10
@@ -62,7 +64,7 @@ class TrainConfig:
     max_steps: int = MAX_EPISODE_STEPS
     """Steps per episode before truncation."""
     quick: bool = False
-    """Tiny run for tests and smoke checks (islands 24/24/16, 6 generations, 3 tasks)."""
+    """Tiny run for tests and smoke checks (islands 60/60/40, 16 generations, 2 tasks, 20 held-out)."""
     progress: bool = True
     """Show a progress bar."""
     overwrite: bool = False
@@ -75,7 +77,7 @@ class TrainConfig:
         if not self.quick:
             return self
         d = asdict(self)
-        d.update(islands=(24, 24, 16), generations=6, train_tasks=3, heldout_tasks=20, migration_interval=2,
+        d.update(islands=(60, 60, 40), generations=16, train_tasks=2, heldout_tasks=20, migration_interval=2,
                  migration_count=3, checkpoint_interval=2)
         return TrainConfig(**d)
 
@@ -110,7 +112,7 @@ def train(cfg: TrainConfig, resume: str | None = None) -> Path:
         if not (out / "checkpoint.pkl").is_file():
             raise FileNotFoundError(f"{out}: no checkpoint.pkl to resume from")
         saved = json.loads((out / "config.json").read_text())
-        cfg = _config_from_json(saved["config"])
+        cfg = _config_from_json(dict(saved["config"], stop_after=0, progress=cfg.progress))
         search = IslandSearch.load(out / "checkpoint.pkl")
         spec = search.problem.spec
         tasks = json.loads((out / "tasks.json").read_text())
@@ -131,7 +133,8 @@ def train(cfg: TrainConfig, resume: str | None = None) -> Path:
         problem = ControllerProblem(train_tasks, arch, spec, objective, cfg.weight_bound, cfg.max_steps)
         settings = SearchSettings(islands=tuple(cfg.islands), strategies=tuple(cfg.strategies), generations=cfg.generations,
                                   migration_interval=cfg.migration_interval, migration_count=cfg.migration_count,
-                                  topology=cfg.topology, checkpoint_interval=cfg.checkpoint_interval, seed=cfg.seed)
+                                  topology=cfg.topology, checkpoint_interval=cfg.checkpoint_interval, seed=cfg.seed,
+                                  init_scale=cfg.init_scale)
         search = IslandSearch(problem, settings)
         wall_before = 0.0
         dump_json(out / "tasks.json", {"train": tasks_to_json(train_tasks), "heldout": tasks_to_json(heldout)})

@@ -1,0 +1,138 @@
+"""The main job, `training/moea_ffnn.py`, run as a user runs it (subprocess, --quick)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import assistive_arm_gym as aag
+from assistive_arm_gym.moea_run import FRONT_COLUMNS
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "training" / "moea_ffnn.py"
+
+
+def run(*args, check=True):
+    proc = subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}")
+    return proc
+
+
+def read_csv(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "quick"
+    run("--quick", "--out", out, "--seed", "3", "--no-progress")
+    return out
+
+
+def test_outputs_exist_and_parse(quick_run):
+    out = quick_run
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["status"] == "finished"
+    assert cfg["config"]["seed"] == 3 and cfg["spec"]["dt"] == aag.ArmSpec().dt
+    assert aag.ArmSpec.from_dict(cfg["spec"]) == aag.ArmSpec()
+    tasks = json.loads((out / "tasks.json").read_text())
+    assert len(tasks["train"]) == cfg["config"]["train_tasks"] and len(tasks["heldout"]) == cfg["config"]["heldout_tasks"]
+    for t in tasks["train"] + tasks["heldout"]:
+        assert len(t["start_q"]) == 3 and len(t["goal"]) == 3
+    rows = read_csv(out / "front.csv")
+    assert list(rows[0].keys())[: len(FRONT_COLUMNS)] == FRONT_COLUMNS
+    assert len(rows) >= 3, "the quick run should find a front of a few controllers"
+    ids = {r["id"] for r in rows}
+    assert ids == {p.stem for p in (out / "controllers").glob("*.safetensors")}
+    selected = json.loads((out / "selected.json").read_text())
+    assert set(selected) == {"glass_of_water", "empty_bottle", "shortest_path", "balanced"}
+    assert all(sel["id"] in ids for sel in selected.values())
+    summary = (out / "summary.md").read_text()
+    assert "P1" in summary and "P2" in summary and "held-out" in summary.lower()
+    assert (out / "checkpoint.pkl").is_file()
+
+
+def test_front_objectives_are_what_the_env_measures(quick_run):
+    """A front member replayed through gymnasium.make gives the objectives front.csv reports."""
+    import gymnasium as gym
+
+    rows = read_csv(quick_run / "front.csv")
+    tasks = aag.tasks.tasks_from_json(json.loads((quick_run / "tasks.json").read_text())["train"])
+    row = rows[0]
+    net = aag.load_controller(quick_run / "controllers" / f"{row['id']}.safetensors")
+    env = gym.make("AssistiveArmReach-v0", obs_mode=net.obs_mode)
+    per_task = []
+    for task in tasks:
+        obs, info = env.reset(options={"task": task})
+        done = False
+        while not done:
+            obs, _, term, trunc, info = env.step(net.act(obs))
+            done = term or trunc
+        assert info["is_success"]
+        per_task.append(info["objectives"])
+    np.testing.assert_allclose(np.mean(per_task, axis=0), [float(row[k]) for k in aag.OBJECTIVE_NAMES], rtol=1e-9)
+    assert float(row["train_success"]) == 1.0
+
+
+def test_history_hypervolume_monotone_and_migration(quick_run):
+    hist = read_csv(quick_run / "history.csv")
+    cfg = json.loads((quick_run / "config.json").read_text())["config"]
+    assert [int(r["generation"]) for r in hist] == list(range(1, len(hist) + 1))
+    assert len(hist) == cfg["generations"]
+    hv = np.array([float(r["hypervolume"]) for r in hist])
+    assert np.all(np.diff(hv) >= -1e-12), hv
+    assert hv[-1] > 0
+    assert sum(int(r["migrated"]) for r in hist) == len(hist) // cfg["migration_interval"] > 0
+    for col in ("evaluations", "front_size", "hv_island0", "hv_island1", "hv_island2"):
+        assert col in hist[0]
+    assert int(hist[-1]["evaluations"]) == len(hist) * sum(cfg["islands"])
+
+
+def test_profiles_order_their_picks(quick_run):
+    sel = json.loads((quick_run / "selected.json").read_text())
+    g, b, e = sel["glass_of_water"], sel["balanced"], sel["empty_bottle"]
+    assert g["f_stability"] <= b["f_stability"] <= e["f_stability"]
+    assert e["f_time"] <= b["f_time"] <= g["f_time"]
+
+
+def test_same_seed_same_front_and_resume_equals_uninterrupted(quick_run, tmp_path):
+    again = tmp_path / "again"
+    run("--quick", "--out", again, "--seed", "3", "--no-progress")
+    assert (again / "front.csv").read_bytes() == (quick_run / "front.csv").read_bytes()
+
+    resumed = tmp_path / "resumed"
+    first = run("--quick", "--out", resumed, "--seed", "3", "--no-progress", "--stop-after", "5", check=False)
+    assert first.returncode == 130, first.stderr
+    assert "--resume" in first.stderr and not (resumed / "front.csv").exists()
+    assert len(read_csv(resumed / "history.csv")) == 5
+    run("--resume", resumed)
+    assert (resumed / "front.csv").read_bytes() == (quick_run / "front.csv").read_bytes()
+    for name in ("c0000", "c0001"):
+        a = aag.load_controller(resumed / "controllers" / f"{name}.safetensors").get_flat()
+        b = aag.load_controller(quick_run / "controllers" / f"{name}.safetensors").get_flat()
+        assert np.array_equal(a, b)
+
+
+def test_select_command(quick_run, tmp_path):
+    dst = tmp_path / "glass.safetensors"
+    proc = run("select", quick_run, "--profile", "glass_of_water", "--out", dst)
+    result = json.loads(proc.stdout)
+    sel = json.loads((quick_run / "selected.json").read_text())["glass_of_water"]
+    assert result["id"] == sel["id"]
+    net = aag.load_controller(dst)
+    assert net.meta["id"] == sel["id"]
+    bad = run("select", quick_run, "--profile", "no_such_profile", check=False)
+    assert bad.returncode == 2 and "unknown profile" in bad.stderr
+
+
+def test_refuses_to_overwrite_a_finished_run(quick_run):
+    proc = run("--quick", "--out", quick_run, "--no-progress", check=False)
+    assert proc.returncode == 2 and "--overwrite" in proc.stderr
