@@ -54,22 +54,60 @@ HV_SCALE = np.array([float(MAX_EPISODE_STEPS), 1.0, 20.0])
 HV_REF = np.array([1.0, 1.0, 1.0])
 
 
+def merge_evaluations(parts: list[Evaluation]) -> Evaluation:
+    """Concatenate evaluations of consecutive controller shards."""
+    cat = lambda name: np.concatenate([getattr(e, name) for e in parts])  # noqa: E731
+    return Evaluation(objectives=cat("objectives"), per_task=cat("per_task"), success=cat("success"),
+                      final_distance=cat("final_distance"), constraint=cat("constraint"),
+                      steps=int(sum(e.steps for e in parts)))
+
+
 class ControllerProblem(Problem):
     """FFNN weights -> (f_time, f_distance, f_stability) averaged over tasks, one reach constraint.
 
     Vectorised: ``_evaluate`` receives the whole population matrix and runs it through the
-    batched evaluator at once.
+    batched evaluator at once. With ``workers > 1`` the controllers are split into that many
+    consecutive shards evaluated in forked worker processes (numpy's many short calls do not
+    scale over threads); the shard split is fixed, so results stay bit-for-bit reproducible.
     """
 
     def __init__(self, tasks: list[Task], arch: FFNNArch, spec: ArmSpec, cfg: core.ObjectiveConfig,
-                 bound: float, max_steps: int = MAX_EPISODE_STEPS, dtype=np.float32):
+                 bound: float, max_steps: int = MAX_EPISODE_STEPS, dtype=np.float32, workers: int = 1):
         super().__init__(n_var=arch.n_params, n_obj=3, n_ieq_constr=1, xl=-bound, xu=bound)
         self.tasks, self.arch, self.spec, self.cfg = tasks, arch, spec, cfg
         self.max_steps, self.dtype = max_steps, dtype
+        self.workers = max(1, int(workers))
         self.steps = 0  # arm-steps simulated so far
+        self._pool = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_pool"] = None  # processes are not part of a checkpoint
+        return state
+
+    def start_workers(self) -> None:
+        """Fork the worker processes now (before any threads exist, e.g. a progress bar's)."""
+        if self.workers > 1 and self._pool is None:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("fork"))
+            list(self._pool.map(int, range(self.workers)))  # start them all
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
 
     def evaluation(self, X: np.ndarray) -> Evaluation:
-        ev = evaluate_population(X, self.tasks, self.arch, self.spec, self.cfg, self.max_steps, dtype=self.dtype)
+        args = (self.tasks, self.arch, self.spec, self.cfg, self.max_steps)
+        if self.workers > 1 and len(X) >= 2 * self.workers:
+            self.start_workers()
+            shards = np.array_split(np.asarray(X), self.workers)
+            futures = [self._pool.submit(evaluate_population, x, *args, dtype=self.dtype) for x in shards]
+            ev = merge_evaluations([f.result() for f in futures])
+        else:
+            ev = evaluate_population(X, *args, dtype=self.dtype)
         self.steps += ev.steps
         return ev
 

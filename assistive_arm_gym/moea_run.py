@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import platform
 import sys
 import time
@@ -59,8 +60,10 @@ class TrainConfig:
     """Individuals each island sends per migration."""
     topology: str = "ring"
     """Migration topology: 'ring' (island i -> i+1) or 'none'."""
-    checkpoint_interval: int = 5
-    """Generations between checkpoints."""
+    checkpoint_interval: int = 10
+    """Generations between checkpoints (a checkpoint of a paper-scale run takes ~0.3 s)."""
+    workers: int = 0
+    """Processes evaluating controller shards; 0: one per CPU core."""
     max_steps: int = MAX_EPISODE_STEPS
     """Steps per episode before truncation."""
     quick: bool = False
@@ -130,7 +133,8 @@ def train(cfg: TrainConfig, resume: str | None = None) -> Path:
         arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden)
         objective = core.ObjectiveConfig()
         train_tasks, heldout = _make_tasks(cfg, spec)
-        problem = ControllerProblem(train_tasks, arch, spec, objective, cfg.weight_bound, cfg.max_steps)
+        problem = ControllerProblem(train_tasks, arch, spec, objective, cfg.weight_bound, cfg.max_steps,
+                                    workers=cfg.workers or (os.cpu_count() or 1))
         settings = SearchSettings(islands=tuple(cfg.islands), strategies=tuple(cfg.strategies), generations=cfg.generations,
                                   migration_interval=cfg.migration_interval, migration_count=cfg.migration_count,
                                   topology=cfg.topology, checkpoint_interval=cfg.checkpoint_interval, seed=cfg.seed,
@@ -140,6 +144,15 @@ def train(cfg: TrainConfig, resume: str | None = None) -> Path:
         dump_json(out / "tasks.json", {"train": tasks_to_json(train_tasks), "heldout": tasks_to_json(heldout)})
         _write_config(out, cfg, search, status="running")
 
+    total = search.settings.generations
+    search.problem.start_workers()
+    try:
+        return _loop(out, cfg, search, train_tasks, heldout, wall_before, started)
+    finally:
+        search.problem.close()
+
+
+def _loop(out, cfg, search, train_tasks, heldout, wall_before, started) -> Path:
     total = search.settings.generations
     bar = _bar(total, search.generation, cfg.progress)
     t_run = time.perf_counter()
