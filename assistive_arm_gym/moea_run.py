@@ -75,8 +75,26 @@ class TrainConfig:
     stop_after: int = 0
     """Stop (as on Ctrl-C, with a checkpoint) after this many generations; 0: run to the end. For testing resume."""
 
+    def validate(self) -> None:
+        from .moea import STRATEGIES
+
+        if len(self.islands) != len(self.strategies):
+            raise ValueError(f"--islands has {len(self.islands)} sizes but --strategies names {len(self.strategies)}")
+        if any(n < 4 for n in self.islands):
+            raise ValueError(f"every island needs at least 4 individuals, got {list(self.islands)}")
+        unknown = set(self.strategies) - set(STRATEGIES)
+        if unknown:
+            raise ValueError(f"unknown strategies {sorted(unknown)}; known: {sorted(STRATEGIES)}")
+        for name in ("generations", "train_tasks", "heldout_tasks", "hidden", "max_steps", "checkpoint_interval"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.weight_bound <= 0 or self.init_scale <= 0:
+            raise ValueError("--weight-bound and --init-scale must be positive")
+        core.obs_dim(self.obs_mode)
+
     def effective(self) -> "TrainConfig":
-        """The config with --quick applied."""
+        """The config with --quick applied, validated."""
+        self.validate()
         if not self.quick:
             return self
         d = asdict(self)

@@ -136,3 +136,15 @@ def test_select_command(quick_run, tmp_path):
 def test_refuses_to_overwrite_a_finished_run(quick_run):
     proc = run("--quick", "--out", quick_run, "--no-progress", check=False)
     assert proc.returncode == 2 and "--overwrite" in proc.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--islands", "5", "5"], "--strategies names 3"),
+    (["--strategies", "sbx_pm", "nope", "gauss"], "unknown strategies"),
+    (["--obs-mode", "pixels"], "observation mode"),
+    (["--generations", "0"], "--generations must be >= 1"),
+])
+def test_bad_settings_exit_2_with_a_reason(tmp_path, args, message):
+    proc = run("--out", tmp_path / "bad", "--no-progress", *args, check=False)
+    assert proc.returncode == 2 and message in proc.stderr
+    assert not (tmp_path / "bad").exists()
