@@ -54,6 +54,11 @@ HV_SCALE = np.array([float(MAX_EPISODE_STEPS), 1.0, 20.0])
 HV_REF = np.array([1.0, 1.0, 1.0])
 
 
+def _worker_init() -> None:
+    # Ctrl-C reaches the whole process group; only the main process decides what to do.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def merge_evaluations(parts: list[Evaluation]) -> Evaluation:
     """Concatenate evaluations of consecutive controller shards."""
     cat = lambda name: np.concatenate([getattr(e, name) for e in parts])  # noqa: E731
@@ -91,7 +96,7 @@ class ControllerProblem(Problem):
             import multiprocessing as mp
             from concurrent.futures import ProcessPoolExecutor
 
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("fork"))
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("fork"), initializer=_worker_init)
             list(self._pool.map(int, range(self.workers)))  # start them all
 
     def close(self) -> None:

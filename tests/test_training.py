@@ -148,3 +148,25 @@ def test_bad_settings_exit_2_with_a_reason(tmp_path, args, message):
     proc = run("--out", tmp_path / "bad", "--no-progress", *args, check=False)
     assert proc.returncode == 2 and message in proc.stderr
     assert not (tmp_path / "bad").exists()
+
+
+def test_ctrl_c_stops_cleanly_with_a_checkpoint(tmp_path):
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "interrupted"
+    args = [sys.executable, str(SCRIPT), "--out", str(out), "--islands", "60", "60", "40", "--generations", "400",
+            "--train-tasks", "2", "--heldout-tasks", "5", "--checkpoint-interval", "1000", "--no-progress"]
+    proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.time() + 120
+    while not (out / "tasks.json").exists() and time.time() < deadline:
+        time.sleep(0.1)
+    time.sleep(2.0)  # some generations in
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "--resume" in err
+    assert (out / "checkpoint.pkl").is_file()
+    done = len(read_csv(out / "history.csv"))
+    assert 0 < done < 400
