@@ -1,0 +1,403 @@
+"""Board emulators on a real pseudo-terminal: they answer the same bytes as the boards.
+
+An emulator opens a pty pair (``os.openpty``), puts the slave side in raw mode and answers
+on the master side from a background thread. Its :attr:`~BoardEmulator.port` is the slave's
+device path (``/dev/pts/N``): open it with pyserial exactly as you would ``/dev/ttyUSB0``.
+
+Besides answering, an emulator keeps everything it received (:attr:`~BoardEmulator.raw`) and
+what it understood (:attr:`~BoardEmulator.events`), and can misbehave on purpose:
+``drop_replies_after=n`` answers the first ``n`` queries and then goes silent,
+``garbage_after=n`` answers the first ``n`` and then replies garbage.
+
+Modelled behaviour:
+
+* **SSC-32**: ``#<ch>P<µs>[S<µs/s>]...[T<ms>]\\r`` group moves (servos interpolate from where
+  they are and arrive together; a servo's first move is immediate, the board does not know
+  where it is), ``Q`` (``+`` while the group move lasts, else ``.``), ``QP<ch>`` (µs / 10 as one
+  byte, 0 if never commanded), ``VER``, ``STOP<ch>`` (freeze where it is; ``Q`` still reports the
+  original move's time, as the SSC-32U manual says), ESC (discard the partial line). Spaces
+  are optional; malformed lines are ignored, as the board does.
+* **Maestro** (compact protocol): Set Target / Speed / Acceleration, Get Position, Get Moving
+  State, Get Errors (clears them), Go Home. Outputs ramp at the speed limit (acceleration is
+  recorded, not modelled). A data byte without a command, an unknown command byte, a
+  command cut short by the next one, or a channel out of range sets the serial protocol
+  error bit (0x0010), as on the board.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import select
+import threading
+import time
+import tty
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+__all__ = ["Event", "BoardEmulator", "SSC32Emulator", "MaestroEmulator", "EMULATORS", "make_emulator", "GARBAGE"]
+
+GARBAGE = b"\xa5\x5a\xff\x00\x13"
+"""What a garbage-answering emulator sends instead of a reply (cut or padded to reply length + 1)."""
+
+
+@dataclass
+class Event:
+    """One command the emulator understood (or not): ``kind`` and its ``detail``, at monotonic ``t``."""
+
+    t: float
+    kind: str
+    detail: dict = field(default_factory=dict)
+
+
+class BoardEmulator:
+    """Base class: the pty, the reader thread, the record and the misbehaviour options."""
+
+    board: ClassVar[str]
+
+    def __init__(self, drop_replies_after: int | None = None, garbage_after: int | None = None,
+                 on_event: Callable[[Event], None] | None = None):
+        self.drop_replies_after = drop_replies_after
+        self.garbage_after = garbage_after
+        self.on_event = on_event
+        self._master, self._slave = os.openpty()
+        # Raw mode before anyone opens the slave: with echo on, our replies would come back to
+        # us as if the client had sent them.
+        tty.setraw(self._slave)
+        self.port: str = os.ttyname(self._slave)
+        self.raw = bytearray()
+        self.events: list[Event] = []
+        self.queries = 0
+        """Replies asked for so far (answered, dropped or garbled)."""
+        self._lock = threading.RLock()
+        self._running = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    # --- life cycle ----------------------------------------------------------------------------
+    def start(self) -> "BoardEmulator":
+        self._running.set()
+        self._thread = threading.Thread(target=self._serve, name=f"{self.board}-emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        self._running.clear()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        for fd in (self._master, self._slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+        self._master = self._slave = -1
+
+    def __enter__(self) -> "BoardEmulator":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _serve(self) -> None:
+        while self._running.is_set():
+            try:
+                ready, _, _ = select.select([self._master], [], [], 0.02)
+            except (OSError, ValueError):
+                return
+            if not ready:
+                continue
+            try:
+                data = os.read(self._master, 4096)
+            except OSError:
+                # Nobody holds the slave open (cannot happen while we hold it ourselves).
+                time.sleep(0.01)
+                continue
+            if data:
+                self.feed(data)
+
+    # --- recording and replying ---------------------------------------------------------------------
+    def feed(self, data: bytes) -> None:
+        """Handle bytes as if they came over the wire (the thread calls this)."""
+        with self._lock:
+            self.raw += data
+            for b in data:
+                self._byte(b)
+
+    def _byte(self, b: int) -> None:
+        raise NotImplementedError
+
+    def _event(self, kind: str, **detail) -> None:
+        ev = Event(time.monotonic(), kind, detail)
+        with self._lock:
+            self.events.append(ev)
+        if self.on_event is not None:
+            self.on_event(ev)
+
+    def _reply(self, data: bytes) -> None:
+        self.queries += 1
+        n = self.queries
+        if self.drop_replies_after is not None and n > self.drop_replies_after:
+            self._event("reply_dropped", reply=data)
+            return
+        if self.garbage_after is not None and n > self.garbage_after:
+            self._event("reply_garbled", reply=data)
+            data = (GARBAGE * (len(data) // len(GARBAGE) + 1))[: len(data) + 1]
+        if self._master >= 0:
+            os.write(self._master, data)
+
+    def snapshot(self, settle: bool = True) -> tuple[bytes, list[Event]]:
+        """A consistent copy of what was received and understood so far; ``settle`` waits for
+        :meth:`wait_idle` first, so that bytes still on their way through the pty are included."""
+        if settle:
+            self.wait_idle()
+        with self._lock:
+            return bytes(self.raw), list(self.events)
+
+    def wait_idle(self, quiet_s: float = 0.05, timeout: float = 2.0) -> bool:
+        """Wait until nothing new arrived for ``quiet_s`` (bytes still in the pty are read first)."""
+        deadline = time.monotonic() + timeout
+        n, since = len(self.raw), time.monotonic()
+        while time.monotonic() < deadline:
+            time.sleep(0.005)
+            if len(self.raw) != n:
+                n, since = len(self.raw), time.monotonic()
+            elif time.monotonic() - since >= quiet_s:
+                return True
+        return False
+
+    def wait_for(self, predicate: Callable[[list[Event]], bool], timeout: float) -> bool:
+        """Poll until ``predicate(events)`` holds or ``timeout`` s pass; returns whether it held."""
+        deadline = time.monotonic() + timeout
+        while True:
+            if predicate(self.snapshot(settle=False)[1]):
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.005)
+
+
+class SSC32Emulator(BoardEmulator):
+    """Lynxmotion SSC-32 / SSC-32U: see the module docstring."""
+
+    board = "ssc32"
+    N_CHANNELS = 32
+    PULSE_RANGE = (500, 2500)
+    _TOKEN = re.compile(r"#(\d+)|P(\d+)|S(\d+)|T(\d+)|QP(\d+)|STOP(\d+)|(VER)|(Q)")
+
+    def __init__(self, *args, version: str = "SSC32-V2.50USB", **kwargs):
+        super().__init__(*args, **kwargs)
+        self.version = version
+        self._line = bytearray()
+        # channel -> (start_us, target_us, t_start, t_end)
+        self._servo: dict[int, tuple[float, float, float, float]] = {}
+        self._group_end = 0.0
+
+    def position(self, ch: int, now: float | None = None) -> float:
+        """Pulse width the channel outputs now, µs (0 if never commanded)."""
+        if ch not in self._servo:
+            return 0.0
+        start, target, t0, t1 = self._servo[ch]
+        now = time.monotonic() if now is None else now
+        if now >= t1 or t1 <= t0:
+            return target
+        return start + (target - start) * (now - t0) / (t1 - t0)
+
+    def _byte(self, b: int) -> None:
+        if b == 0x1B:  # ESC cancels the line being received
+            if self._line:
+                self._event("cancelled", line=bytes(self._line))
+            self._line.clear()
+        elif b == 0x0D:
+            line, self._line = bytes(self._line), bytearray()
+            self._execute(line)
+        elif b != 0x0A:
+            self._line.append(b)
+
+    def _execute(self, line: bytes) -> None:
+        try:
+            text = line.decode("ascii").upper()
+        except UnicodeDecodeError:
+            self._event("invalid", line=line)
+            return
+        compact = re.sub(r"\s+", "", text)
+        tokens, pos = [], 0
+        while pos < len(compact):
+            m = self._TOKEN.match(compact, pos)
+            if m is None:
+                self._event("invalid", line=line)
+                return
+            tokens.append(m)
+            pos = m.end()
+        now = time.monotonic()
+        moves: list[list] = []  # [ch, us, speed]
+        t_ms = None
+        replies = bytearray()
+        for m in tokens:
+            ch, pw, spd, tm, qp, stop, ver, q = m.groups()
+            if ch is not None:
+                moves.append([int(ch), None, None])
+            elif pw is not None or spd is not None:
+                if not moves or (pw is not None and moves[-1][1] is not None) or (spd is not None and moves[-1][1] is None):
+                    self._event("invalid", line=line)
+                    return
+                if pw is not None:
+                    moves[-1][1] = int(pw)
+                else:
+                    moves[-1][2] = int(spd)
+            elif tm is not None:
+                t_ms = int(tm)
+            elif qp is not None:
+                us = self.position(int(qp), now)
+                replies.append(min(255, int(round(us / 10.0))))
+                self._event("query_position", channel=int(qp))
+            elif stop is not None:
+                c = int(stop)
+                cur = self.position(c, now)
+                if c in self._servo:
+                    self._servo[c] = (cur, cur, now, now)
+                self._event("stop", channel=c, us=cur)
+            elif ver is not None:
+                replies += self.version.encode("ascii") + b"\r"
+                self._event("version")
+            elif q is not None:
+                replies += b"+" if now < self._group_end else b"."
+                self._event("query_moving")
+        if moves:
+            if any(m[1] is None or not 0 <= m[0] < self.N_CHANNELS for m in moves):
+                self._event("invalid", line=line)
+                return
+            duration = (t_ms or 0) / 1000.0
+            for c, us, spd in moves:
+                if us and spd and c in self._servo:
+                    duration = max(duration, abs(us - self.position(c, now)) / spd)
+            for c, us, _ in moves:
+                if us == 0:
+                    self._servo.pop(c, None)  # P0: pulses off
+                    continue
+                us = min(max(us, self.PULSE_RANGE[0]), self.PULSE_RANGE[1])
+                if c in self._servo:
+                    self._servo[c] = (self.position(c, now), float(us), now, now + duration)
+                else:
+                    self._servo[c] = (float(us), float(us), now, now)  # first move: straight there
+            self._group_end = max(self._group_end, now + duration) if duration else self._group_end
+            self._event("move", pulses={c: us for c, us, _ in moves}, time_ms=t_ms)
+        if replies:
+            self._reply(bytes(replies))
+
+
+class MaestroEmulator(BoardEmulator):
+    """Pololu Maestro, compact protocol: see the module docstring."""
+
+    board = "maestro"
+    N_CHANNELS = 24
+    PROTOCOL_ERROR = 1 << 4
+    # command byte -> number of data bytes
+    _LENGTHS = {0x84: 3, 0x87: 3, 0x89: 3, 0x90: 1, 0x93: 0, 0xA1: 0, 0xA2: 0}
+
+    def __init__(self, *args, home_us: float = 0.0, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.home_quarter = int(round(home_us * 4))
+        self.errors = 0
+        self._cmd: int | None = None
+        self._data = bytearray()
+        n = self.N_CHANNELS
+        self._target = [0] * n      # quarter-µs, 0: no pulses
+        self._position = [0.0] * n  # quarter-µs
+        self._speed = [0] * n       # 0.25 µs / 10 ms, 0: unlimited
+        self._accel = [0] * n
+        self._updated = time.monotonic()
+
+    def _advance(self, now: float) -> None:
+        dt = now - self._updated
+        self._updated = now
+        for ch in range(self.N_CHANNELS):
+            tgt, pos, spd = self._target[ch], self._position[ch], self._speed[ch]
+            if pos == tgt:
+                continue
+            if spd == 0 or pos == 0 or tgt == 0:
+                self._position[ch] = float(tgt)
+                continue
+            step = spd * dt / 0.01
+            self._position[ch] = float(tgt) if abs(tgt - pos) <= step else pos + step * (1 if tgt > pos else -1)
+
+    def position(self, ch: int) -> float:
+        """Pulse width the channel outputs now, µs (0: no pulses)."""
+        with self._lock:
+            self._advance(time.monotonic())
+            return self._position[ch] / 4.0
+
+    def _byte(self, b: int) -> None:
+        if b & 0x80:
+            if self._cmd is not None:  # the previous command never got its data
+                self._protocol_error("incomplete command", command=self._cmd, data=bytes(self._data))
+            if b not in self._LENGTHS:
+                self._cmd = None
+                self._protocol_error("unknown command", command=b)
+                return
+            self._cmd, self._data = b, bytearray()
+        else:
+            if self._cmd is None:
+                self._protocol_error("data byte without a command", byte=b)
+                return
+            self._data.append(b)
+        if self._cmd is not None and len(self._data) == self._LENGTHS[self._cmd]:
+            cmd, data = self._cmd, bytes(self._data)
+            self._cmd, self._data = None, bytearray()
+            self._execute(cmd, data)
+
+    def _protocol_error(self, why: str, **detail) -> None:
+        self.errors |= self.PROTOCOL_ERROR
+        self._event("invalid", why=why, **detail)
+
+    def _execute(self, cmd: int, data: bytes) -> None:
+        now = time.monotonic()
+        self._advance(now)
+        if cmd in (0x84, 0x87, 0x89, 0x90) and data[0] >= self.N_CHANNELS:
+            self._protocol_error("channel out of range", command=cmd, channel=data[0])
+            return
+        if cmd in (0x84, 0x87, 0x89):
+            ch, value = data[0], data[1] | data[2] << 7
+            if cmd == 0x84:
+                self._target[ch] = value
+                if self._position[ch] == 0:
+                    self._position[ch] = float(value)  # an output that was off starts at its target
+                self._event("target", channel=ch, us=value / 4.0)
+            elif cmd == 0x87:
+                self._speed[ch] = value
+                self._event("speed", channel=ch, value=value)
+            else:
+                self._accel[ch] = value
+                self._event("acceleration", channel=ch, value=value)
+        elif cmd == 0x90:
+            pos = int(round(self._position[data[0]]))
+            self._event("query_position", channel=data[0])
+            self._reply(bytes((pos & 0xFF, pos >> 8 & 0xFF)))
+        elif cmd == 0x93:
+            moving = any(p != t for p, t in zip(self._position, self._target))
+            self._event("query_moving")
+            self._reply(b"\x01" if moving else b"\x00")
+        elif cmd == 0xA1:
+            errors, self.errors = self.errors, 0
+            self._event("query_errors", errors=errors)
+            self._reply(bytes((errors & 0xFF, errors >> 8 & 0xFF)))
+        elif cmd == 0xA2:
+            for ch in range(self.N_CHANNELS):
+                self._target[ch] = self.home_quarter
+            self._event("home")
+
+
+EMULATORS: dict[str, type[BoardEmulator]] = {cls.board: cls for cls in (SSC32Emulator, MaestroEmulator)}
+
+
+def make_emulator(board: str, **kwargs) -> BoardEmulator:
+    try:
+        cls = EMULATORS[board]
+    except KeyError:
+        raise ValueError(f"no emulator for board {board!r}; known: {', '.join(EMULATORS)}") from None
+    return cls(**kwargs)
+
+
+def format_event(ev: Event) -> str:
+    detail = " ".join(f"{k}={v}" for k, v in ev.detail.items())
+    return f"{ev.t:.6f} {ev.kind} {detail}".rstrip()

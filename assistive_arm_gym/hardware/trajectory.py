@@ -1,0 +1,347 @@
+"""Joint trajectories for the real arm: CSV files, resampling, the motion plan and its validation.
+
+A trajectory CSV has the header ``t,q1,q2,q3`` (seconds, radians) and one row per sample,
+``t`` strictly increasing. The plan is what the player sends, one pose per command period::
+
+    settle      hold ``home`` (the first command: hobby boards jump there, they do not know
+                where the servo is)
+    approach    home -> first pose, minimum-jerk, at a fraction of the joint speed limit
+    trajectory  the input resampled to the calibration's rate_hz (slowed by speed_scale)
+    return      last pose -> home, like the approach (only with home_after)
+
+:func:`validate_plan` checks every pose before the first byte is sent.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..arm import ArmSpec
+from .calibration import JOINT_NAMES, Calibration
+
+__all__ = [
+    "TRAJECTORY_HEADER",
+    "Trajectory",
+    "TrajectoryError",
+    "read_trajectory_csv",
+    "write_trajectory_csv",
+    "minimum_jerk",
+    "MotionPlan",
+    "plan_motion",
+    "validate_plan",
+    "wire_time_problems",
+]
+
+TRAJECTORY_HEADER = ("t", "q1", "q2", "q3")
+MIN_JERK_PEAK = 1.875
+"""Peak speed of a minimum-jerk move relative to its average speed (d/dτ of 10τ³−15τ⁴+6τ⁵ at τ = ½)."""
+_TOL = 1e-9
+
+
+class TrajectoryError(ValueError):
+    """A trajectory file or array that cannot be played (format, values, order)."""
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Joint angles ``q`` (N, 3), rad, at times ``t`` (N,), s, strictly increasing."""
+
+    t: np.ndarray
+    q: np.ndarray
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.t, dtype=np.float64)
+        q = np.asarray(self.q, dtype=np.float64)
+        if t.ndim != 1 or len(t) == 0:
+            raise TrajectoryError(f"t must be a non-empty 1-d array, got shape {t.shape}")
+        if q.shape != (len(t), 3):
+            raise TrajectoryError(f"q must have shape ({len(t)}, 3) to match t, got {q.shape}")
+        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(q))):
+            raise TrajectoryError("t and q must be finite")
+        if np.any(np.diff(t) <= 0):
+            i = int(np.argmax(np.diff(t) <= 0))
+            raise TrajectoryError(f"t must be strictly increasing: sample {i + 1} (t = {t[i + 1]:g} s) follows t = {t[i]:g} s")
+        object.__setattr__(self, "t", t)
+        object.__setattr__(self, "q", q)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+    def resample(self, rate_hz: float, speed_scale: float = 1.0) -> "Trajectory":
+        """Linear interpolation at ``rate_hz``, played ``speed_scale`` times as fast (< 1 slows down).
+
+        The result starts at t = 0 and always ends on the last input pose.
+        """
+        if not rate_hz > 0:
+            raise ValueError(f"rate_hz must be positive, got {rate_hz}")
+        if not (speed_scale > 0 and math.isfinite(speed_scale)):
+            raise ValueError(f"speed_scale must be positive, got {speed_scale}")
+        play = self.duration / speed_scale
+        n = int(math.floor(play * rate_hz + _TOL))
+        tau = np.arange(n + 1) / rate_hz
+        if play - tau[-1] > _TOL:
+            tau = np.append(tau, play)
+        src = self.t[0] + np.minimum(tau * speed_scale, self.duration)
+        q = np.stack([np.interp(src, self.t, self.q[:, i]) for i in range(3)], axis=-1)
+        return Trajectory(tau, q)
+
+
+def read_trajectory_csv(path: str | Path) -> Trajectory:
+    """Read a ``t,q1,q2,q3`` CSV; raises :class:`TrajectoryError` naming the line that is wrong."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise TrajectoryError(f"{path}: cannot read the trajectory file ({exc.strerror or exc})") from None
+    rows = list(csv.reader(text.splitlines()))
+    if not rows:
+        raise TrajectoryError(f"{path}: empty file; expected the header {','.join(TRAJECTORY_HEADER)}")
+    header = tuple(c.strip() for c in rows[0])
+    if header != TRAJECTORY_HEADER:
+        raise TrajectoryError(f"{path}: line 1: expected the header {','.join(TRAJECTORY_HEADER)}, got {','.join(rows[0])}")
+    values = []
+    for lineno, row in enumerate(rows[1:], start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) != 4:
+            raise TrajectoryError(f"{path}: line {lineno}: expected 4 values (t,q1,q2,q3), got {len(row)}")
+        try:
+            vals = [float(c) for c in row]
+        except ValueError:
+            bad = next(c for c in row if not _is_float(c))
+            raise TrajectoryError(f"{path}: line {lineno}: {bad.strip()!r} is not a number") from None
+        if not all(math.isfinite(v) for v in vals):
+            raise TrajectoryError(f"{path}: line {lineno}: values must be finite, got {','.join(row)}")
+        values.append(vals)
+    if not values:
+        raise TrajectoryError(f"{path}: no samples after the header")
+    arr = np.array(values)
+    try:
+        return Trajectory(arr[:, 0], arr[:, 1:])
+    except TrajectoryError as exc:
+        raise TrajectoryError(f"{path}: {exc}") from None
+
+
+def _is_float(s: str) -> bool:
+    try:
+        float(s)
+    except ValueError:
+        return False
+    return True
+
+
+def write_trajectory_csv(path: str | Path, trajectory: Trajectory) -> Path:
+    """Write ``t,q1,q2,q3`` with full float precision (``repr``), so reading it back is exact."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(TRAJECTORY_HEADER)
+        for t, q in zip(trajectory.t, trajectory.q):
+            w.writerow([repr(float(t)), *(repr(float(v)) for v in q)])
+    return path
+
+
+def minimum_jerk(q_from: np.ndarray, q_to: np.ndarray, speed: float, rate_hz: float) -> np.ndarray:
+    """Poses (K, 3) after ``q_from`` up to and including ``q_to``, one per period, peak joint speed ≤ ``speed``.
+
+    Minimum-jerk profile ``s(τ) = 10τ³ − 15τ⁴ + 6τ⁵``: starts and ends at rest, peak speed
+    1.875 × the average. Empty when the poses are equal.
+    """
+    q_from, q_to = np.asarray(q_from, dtype=np.float64), np.asarray(q_to, dtype=np.float64)
+    span = float(np.max(np.abs(q_to - q_from)))
+    if span == 0.0:
+        return np.empty((0, 3))
+    duration = MIN_JERK_PEAK * span / speed
+    n = max(1, int(math.ceil(duration * rate_hz - _TOL)))
+    tau = np.arange(1, n + 1) / n
+    s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+    return q_from + s[:, None] * (q_to - q_from)
+
+
+@dataclass(frozen=True)
+class MotionPlan:
+    """Every pose the player sends, one per period ``1 / rate_hz``, with its segment name.
+
+    ``source_t`` is the time in the input trajectory for ``"trajectory"`` rows (NaN otherwise),
+    so that errors point at the input, not at the resampled copy.
+    """
+
+    q: np.ndarray
+    segment: tuple[str, ...]
+    source_t: np.ndarray
+    rate_hz: float
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @property
+    def t(self) -> np.ndarray:
+        """Send time of each pose from the first command, s."""
+        return np.arange(len(self.q)) * self.period
+
+    @property
+    def duration(self) -> float:
+        return float((len(self.q) - 1) * self.period)
+
+    def count(self, segment: str) -> int:
+        return sum(1 for s in self.segment if s == segment)
+
+
+def plan_motion(
+    trajectory: Trajectory,
+    spec: ArmSpec,
+    rate_hz: float,
+    *,
+    speed_scale: float = 1.0,
+    approach_speed: float = 0.25,
+    settle_s: float = 1.0,
+    home_after: bool = False,
+) -> MotionPlan:
+    """Settle at ``spec.home``, approach the first pose, play the resampled trajectory, maybe return home.
+
+    ``approach_speed`` is the peak joint speed of the approach and the return as a fraction of
+    ``spec.max_joint_speed``; ``settle_s`` how long home is held before the approach.
+
+    The resampled trajectory is sent at the calibration's rate even where the last step is
+    shorter than a period (it is then slower, never faster).
+    """
+    if not 0 < approach_speed <= 1:
+        raise ValueError(f"approach_speed is a fraction of the joint speed limit, in (0, 1]; got {approach_speed}")
+    if not settle_s >= 0:
+        raise ValueError(f"settle_s must be ≥ 0, got {settle_s}")
+    played = trajectory.resample(rate_hz, speed_scale)
+    home = np.asarray(spec.home, dtype=np.float64)
+    speed = approach_speed * spec.max_joint_speed
+    n_settle = 1 + int(math.ceil(settle_s * rate_hz - _TOL))
+    parts = [(np.repeat(home[None], n_settle, axis=0), "settle", np.full(n_settle, np.nan))]
+    approach = minimum_jerk(home, played.q[0], speed, rate_hz)
+    parts.append((approach, "approach", np.full(len(approach), np.nan)))
+    # The approach ends on the first pose; do not send it twice.
+    skip = 1 if len(approach) else 0
+    src_t = trajectory.t[0] + played.t * speed_scale
+    parts.append((played.q[skip:], "trajectory", src_t[skip:]))
+    if home_after:
+        back = minimum_jerk(played.q[-1], home, speed, rate_hz)
+        parts.append((back, "return", np.full(len(back), np.nan)))
+    q = np.concatenate([p[0] for p in parts])
+    segment = tuple(name for p in parts for name in [p[1]] * len(p[0]))
+    source_t = np.concatenate([p[2] for p in parts])
+    return MotionPlan(q, segment, source_t, float(rate_hz))
+
+
+def _runs(bad: np.ndarray, badness: np.ndarray):
+    """(first, last, worst) index of each run of consecutive True in ``bad``: one message per run."""
+    idx = np.flatnonzero(bad)
+    if len(idx) == 0:
+        return
+    cuts = np.flatnonzero(np.diff(idx) > 1) + 1
+    for run in np.split(idx, cuts):
+        yield int(run[0]), int(run[-1]), int(run[np.argmax(badness[run])])
+
+
+def _span(plan: MotionPlan, a: int, b: int) -> str:
+    if a == b:
+        return _where(plan, a)
+    segments = list(dict.fromkeys(plan.segment[a : b + 1]))
+    s = f"commands {a}..{b} (t = {a * plan.period:.3f}..{b * plan.period:.3f} s, {'+'.join(segments)}"
+    src = plan.source_t[a : b + 1]
+    if np.any(np.isfinite(src)):
+        s += f", input t = {np.nanmin(src):.3f}..{np.nanmax(src):.3f} s"
+    return s + ")"
+
+
+def _where(plan: MotionPlan, k: int) -> str:
+    s = f"command {k} (t = {k * plan.period:.3f} s, {plan.segment[k]}"
+    if plan.segment[k] == "trajectory":
+        s += f", input t = {plan.source_t[k]:.3f} s"
+    return s + ")"
+
+
+def validate_plan(
+    plan: MotionPlan,
+    spec: ArmSpec,
+    calibration: Calibration,
+    quantize=lambda p: p,
+    trajectory: Trajectory | None = None,
+) -> list[str]:
+    """Everything that would make the plan unsafe or unplayable, as messages (empty: OK to play).
+
+    Checks every pose against the joint limits of ``spec`` and (after ``quantize``, the
+    board's rounding) the calibration's pulse range; every step between consecutive poses
+    against ``spec.max_joint_speed`` (the first command is exempt: nothing is known about where
+    the arm was); and the raw input samples of ``trajectory`` against the joint limits.
+    """
+    problems: list[str] = []
+    qlim = spec.qlim
+    names = [j.name or JOINT_NAMES[i] for i, j in enumerate(spec.joints)]
+
+    if trajectory is not None:
+        for i in range(3):
+            lo, hi = qlim[i]
+            v = trajectory.q[:, i]
+            excess = np.maximum(lo - v, v - hi)
+            for a, b, n in _runs(excess > _TOL, excess):
+                where = f"input sample {a}" if a == b else f"input samples {a}..{b}"
+                t = f"{trajectory.t[a]:.3f} s" if a == b else f"{trajectory.t[a]:.3f}..{trajectory.t[b]:.3f} s"
+                problems.append(
+                    f"{where} (t = {t}): q{i + 1} ({names[i]}) {'=' if a == b else 'reaches'} {v[n]:.4f} rad, "
+                    f"outside the joint limits [{lo:.4f}, {hi:.4f}] rad"
+                )
+
+    q = plan.q
+    for i in range(3):
+        lo, hi = qlim[i]
+        excess = np.maximum(lo - q[:, i], q[:, i] - hi)
+        for a, b, k in _runs(excess > _TOL, excess):
+            problems.append(
+                f"{_span(plan, a, b)}: q{i + 1} ({names[i]}) {'=' if a == b else 'reaches'} {q[k, i]:.4f} rad, "
+                f"outside the joint limits [{lo:.4f}, {hi:.4f}] rad"
+            )
+
+    pulses = quantize(calibration.pulses(q))
+    for i, j in enumerate(calibration.joints):
+        excess = np.maximum(j.min_us - pulses[:, i], pulses[:, i] - j.max_us)
+        for a, b, k in _runs(excess > 0, excess):
+            problems.append(
+                f"{_span(plan, a, b)}: q{i + 1} ({names[i]}) {'=' if a == b else 'reaches'} {q[k, i]:.4f} rad and "
+                f"needs {pulses[k, i]:g} µs on channel {j.channel}, outside the calibration's {j.min_us:g}..{j.max_us:g} µs"
+            )
+
+    limit = spec.max_joint_speed * plan.period
+    if len(q) > 1:
+        step = np.concatenate([np.zeros((1, 3)), np.abs(np.diff(q, axis=0))])  # step[k]: from pose k-1 to k
+        for i in range(3):
+            for a, b, k in _runs(step[:, i] > limit * (1 + 1e-9) + 1e-12, step[:, i]):
+                speed = step[k, i] / plan.period
+                problems.append(
+                    f"{_span(plan, a, b)}: q{i + 1} ({names[i]}) moves {'' if a == b else 'up to '}{step[k, i]:.4f} rad "
+                    f"in {plan.period:.3f} s = {speed:.3f} rad/s, above the joint speed limit {spec.max_joint_speed:.3f} rad/s"
+                )
+
+    return problems
+
+
+def wire_time_problems(plan: MotionPlan, command_bytes: list[bytes], query_bytes: int, baud: int) -> list[str]:
+    """Each period's bytes (the move plus ``query_bytes`` for the status round trip) must fit
+    into one period at ``baud`` (8N1: 10 bits a byte), or commands queue up and a stop waits
+    behind them. The first command is exempt: it happens once (and on the Maestro also sets
+    each channel's acceleration), and the settle period follows it."""
+    if len(command_bytes) < 2:
+        return []
+    longest = max(range(1, len(command_bytes)), key=lambda k: len(command_bytes[k]))
+    n_bytes = len(command_bytes[longest]) + query_bytes
+    wire_s = n_bytes * 10 / baud
+    if wire_s <= plan.period:
+        return []
+    return [
+        f"{_where(plan, longest)}: {n_bytes} bytes per period take {wire_s * 1000:.1f} ms at {baud} baud, "
+        f"longer than the period {plan.period * 1000:.1f} ms; lower rate_hz or raise baud"
+    ]
