@@ -70,6 +70,8 @@ class TrainConfig:
     """Tiny run for tests and smoke checks (islands 60/60/40, 16 generations, 2 tasks, 20 held-out)."""
     progress: bool = True
     """Show a progress bar."""
+    figures: bool = True
+    """Write the paper's figures into figures/ at the end (about 5-10 s)."""
     overwrite: bool = False
     """Allow writing into a run directory that already holds a finished run."""
     stop_after: int = 0
@@ -133,7 +135,7 @@ def train(cfg: TrainConfig, resume: str | None = None) -> Path:
         if not (out / "checkpoint.pkl").is_file():
             raise FileNotFoundError(f"{out}: no checkpoint.pkl to resume from")
         saved = json.loads((out / "config.json").read_text())
-        cfg = _config_from_json(dict(saved["config"], stop_after=0, progress=cfg.progress))
+        cfg = _config_from_json(dict(saved["config"], stop_after=0, progress=cfg.progress, figures=cfg.figures))
         search = IslandSearch.load(out / "checkpoint.pkl")
         spec = search.problem.spec
         tasks = json.loads((out / "tasks.json").read_text())
@@ -281,6 +283,15 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, train_tasks, held
              "report_seconds": round(report_s, 3), "migrations": search.migrations}
     _write_config(out, cfg, search, status="finished", extra=extra)
     _write_history(out, search.history)
+    from .report import write_figures
+
+    t1 = time.perf_counter()
+    try:
+        if cfg.figures:
+            write_figures(out, update_summary=False)  # figures/ first: the summary embeds them
+    except Exception as exc:  # noqa: BLE001 - a figure must never cost a finished run
+        print(f"warning: figures not written: {exc}", file=sys.stderr)
+    extra["figure_seconds"] = round(time.perf_counter() - t1, 3)
     _write_summary(out, cfg, search, F, ids, success, heldout_rate, selected, extra, heldout)
 
 
@@ -312,7 +323,8 @@ def _write_summary(out, cfg, search, F, ids, success, heldout_rate, selected, ex
          "## Time", "",
          f"- search wall clock: {extra['wall_clock_s']:.1f} s "
          f"(evaluation {extra['eval_seconds']:.1f} s, algorithm {extra['algo_seconds']:.1f} s); "
-         f"report (float64 re-evaluation, held-out tests, files): {extra['report_seconds']:.1f} s",
+         f"report (float64 re-evaluation, held-out tests, files): {extra['report_seconds']:.1f} s, "
+         f"figures: {extra.get('figure_seconds', 0):.1f} s",
          f"- {extra['evaluations']} controller evaluations, {extra['env_steps']:,} arm-steps simulated "
          f"({extra['env_steps'] / max(extra['eval_seconds'], 1e-9) / 1e6:.1f} M arm-steps/s in evaluation)",
          f"- final hypervolume {search.history[-1]['hypervolume']:.4f} (scale {HV_SCALE.tolist()}, ref {HV_REF.tolist()}), "
@@ -330,7 +342,8 @@ def _write_summary(out, cfg, search, F, ids, success, heldout_rate, selected, ex
     order = np.argsort(F[:, 0]) if len(F) else []
     for i in order:
         L.append(f"| {ids[i]} | {F[i, 0]:.1f} | {F[i, 1]:.4f} | {F[i, 2]:.3f} | {success[i].mean():.0%} | {heldout_rate[i]:.1%} |")
-    figs = sorted((out / "figures").glob("*.png")) if (out / "figures").is_dir() else []
+    fig_dir = out / "figures"
+    figs = sorted(fig_dir.glob("*.png")) + sorted(fig_dir.glob("*.gif")) if fig_dir.is_dir() else []
     if figs:
         L += ["", "## Figures", ""] + [f"![{f.stem}](figures/{f.name})" for f in figs]
     (out / "summary.md").write_text("\n".join(L) + "\n")

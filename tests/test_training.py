@@ -19,6 +19,8 @@ SCRIPT = ROOT / "training" / "moea_ffnn.py"
 
 
 def run(*args, check=True):
+    if args and args[0] != "select":
+        args = (*args, "--no-figures")  # figures are tested in test_report.py
     proc = subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], capture_output=True, text=True, cwd=ROOT, timeout=300)
     if check and proc.returncode != 0:
         raise AssertionError(f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}")
