@@ -147,9 +147,12 @@ def load_controller(path: str | Path) -> FFNN:
         header = json.loads(raw)
         arch = FFNNArch(**header["arch"])
         spec = ArmSpec.from_dict(header["spec"])
-    except (ValueError, KeyError, TypeError) as exc:
+        meta = header.get("meta", {})
+        if not isinstance(meta, dict):
+            raise TypeError(f"'meta' must be a JSON object, got {type(meta).__name__}")
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise ControllerFileError(f"{path}: controller metadata is damaged ({exc})") from None
-    net = FFNN(arch, meta=dict(header.get("meta", {})))
+    net = FFNN(arch, meta=dict(meta))
     try:
         net.load_state_dict({k: v.to(torch.float64) for k, v in tensors.items()}, strict=True)
     except RuntimeError as exc:

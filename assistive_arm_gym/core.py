@@ -187,6 +187,8 @@ def step_components(lanes: Lanes, act: np.ndarray, spec: ArmSpec, cfg: Objective
     cost[0] = 1.0
     np.subtract(step_len, lanes.dist, out=cost[1])
     cost[1] += dist
+    # >= 0 by the triangle inequality; rounding gives -1e-17 when the hand lands on the goal.
+    np.maximum(cost[1], 0.0, out=cost[1])
     np.multiply(jerk, inv_dt, out=cost[2])
     cost[2] += cfg.w_end * dspeed
     if cfg.w_vc:

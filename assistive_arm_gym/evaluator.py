@@ -118,11 +118,13 @@ def evaluate_population(
 
     Lanes are laid out task-major (lane = k * P + p), one numpy op per stage over all lanes;
     lanes that reached their goal are compacted away. ``dtype=np.float32`` is the fast path
-    the search uses (agrees with the environment to ~1e-4 relative: float32 rounding);
-    ``np.float64`` reproduces ``gymnasium.make`` rollouts to ~1e-12 and is what run
-    directories report. ``record=True`` also returns every step's joint angles and hand.
-    (Threads over lane shards were measured slower here: numpy's many short calls contend
-    for the GIL.)
+    the search uses: it agrees with float64 to ~1e-5 relative for smooth controllers, but
+    closed-loop control amplifies its rounding, and a near bang-bang controller chattering
+    on a task it misses can end on a visibly different path (tests/test_core.py measures
+    this). ``np.float64`` reproduces ``gymnasium.make`` rollouts to ~1e-13 (1e-7 for such
+    controllers) and is what run directories report. ``record=True`` also returns every
+    step's joint angles and hand. (Threads over lane shards were measured slower here:
+    numpy's many short calls contend for the GIL.)
     """
     arch = arch or FFNNArch()
     spec = spec or ArmSpec()

@@ -35,6 +35,18 @@ def _spaces(spec: ArmSpec, cfg: core.ObjectiveConfig, obs_mode: str):
     return obs, act, rew
 
 
+def _check_start_q(start_q, spec: ArmSpec, what: str) -> np.ndarray:
+    q = np.asarray(start_q, dtype=np.float64)
+    if q.shape != (3,):
+        raise ValueError(f"{what} must be 3 joint angles in radians, got shape {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError(f"{what} must be finite, got {q}")
+    lim = spec.qlim
+    if np.any(q < lim[:, 0]) or np.any(q > lim[:, 1]):
+        raise ValueError(f"{what} {q.tolist()} rad is outside the joint limits {lim.tolist()} rad")
+    return q
+
+
 def resolve_reset(
     rng: np.random.Generator, options: dict | None, spec: ArmSpec, workspace: Workspace, tolerance: float
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -57,20 +69,20 @@ def resolve_reset(
         sampled = sample_tasks(rng, 1, spec, workspace)[0]
     base = task or sampled
     if "start_q" in options:
-        q = np.asarray(options["start_q"], dtype=np.float64)
-        if q.shape != (3,):
-            raise ValueError(f"start_q must be 3 joint angles in radians, got shape {q.shape}")
-        if not np.all(np.isfinite(q)):
-            raise ValueError(f"start_q must be finite, got {q}")
-        lim = spec.qlim
-        if np.any(q < lim[:, 0]) or np.any(q > lim[:, 1]):
-            raise ValueError(f"start_q {q.tolist()} rad is outside the joint limits {lim.tolist()} rad")
+        q = _check_start_q(options["start_q"], spec, "start_q")
     elif "start" in options:
         hand = check_reachable(options["start"], spec, "start")
         q = inverse_kinematics(hand, spec).q
+    elif task is not None:  # a user's Task is checked like explicit options
+        q = _check_start_q(base.start_q, spec, "task start_q")
     else:
         q = np.asarray(base.start_q, dtype=np.float64)
-    goal = check_reachable(options["goal"], spec, "goal") if "goal" in options else np.asarray(base.goal, dtype=np.float64)
+    if "goal" in options:
+        goal = check_reachable(options["goal"], spec, "goal")
+    elif task is not None:
+        goal = check_reachable(base.goal, spec, "task goal")
+    else:
+        goal = np.asarray(base.goal, dtype=np.float64)
     lanes = core.Lanes.start(spec, q[None], goal[None])
     if lanes.dist[0] <= tolerance:
         raise ValueError(f"the start is already within the goal tolerance ({tolerance} m) of the goal {goal.tolist()}")

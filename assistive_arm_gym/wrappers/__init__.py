@@ -28,6 +28,8 @@ def scalar_weights(weights, scales=OBJECTIVE_SCALES) -> np.ndarray:
 def scalarize(env: gym.Env, weights=(1.0, 1.0, 1.0), scales=OBJECTIVE_SCALES) -> gym.Env:
     """Scalar reward ``Σ_i w_i r_i / scale_i`` via MO-Gymnasium's ``LinearReward``.
 
-    The vector reward stays available as ``info["vector_reward"]``.
+    The vector reward stays available as ``info["vector_reward"]``. The reward is a Python
+    ``float`` (``LinearReward`` alone returns ``np.float32``, which SB3's checker rejects).
     """
-    return LinearReward(env, weight=scalar_weights(weights, scales).astype(np.float32))
+    linear = LinearReward(env, weight=scalar_weights(weights, scales).astype(np.float32))
+    return gym.wrappers.TransformReward(linear, float)
