@@ -4,7 +4,7 @@ from gymnasium.envs.registration import register, registry
 
 from .arm import ArmSpec, DHJoint, IKResult, forward_kinematics, inverse_kinematics, joint_frames
 from .core import OBJECTIVE_NAMES, ObjectiveConfig
-from .controller import FFNN, FFNNArch, load_controller, save_controller
+from .network import FFNNArch
 from .evaluator import MAX_EPISODE_STEPS, Evaluation, evaluate_population, rollout
 from .tasks import Task, Workspace, paper_task, sample_tasks
 
@@ -32,6 +32,18 @@ __all__ = [
 ]
 
 __version__ = "0.1.0"
+
+_TORCH_PARTS = {"FFNN", "load_controller", "save_controller", "ControllerFileError"}
+
+
+def __getattr__(name):
+    # The torch controller loads on first use, so the env, the evaluator and the deploy
+    # tools start without importing torch (about 1.5 s).
+    if name in _TORCH_PARTS:
+        from . import controller
+
+        return getattr(controller, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 if "AssistiveArmReach-v0" not in registry:
     register(

@@ -3,56 +3,20 @@
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
-from . import core
 from .arm import ArmSpec
+from .network import FFNNArch
 
 __all__ = ["FFNNArch", "FFNN", "save_controller", "load_controller", "ControllerFileError"]
 
 _META_KEY = "assistive_arm_gym"
 FORMAT_VERSION = 1
-
-
-@dataclass(frozen=True)
-class FFNNArch:
-    """Architecture: observation mode (its size is the input) and hidden width; 3 outputs."""
-
-    obs_mode: str = "paper"
-    hidden: int = 8
-
-    def __post_init__(self) -> None:
-        core.obs_dim(self.obs_mode)
-        if not isinstance(self.hidden, int) or self.hidden < 1:
-            raise ValueError(f"hidden width must be a positive int, got {self.hidden!r}")
-
-    @property
-    def n_inputs(self) -> int:
-        return core.obs_dim(self.obs_mode)
-
-    @property
-    def n_params(self) -> int:
-        """Length of the flat weight vector: W1 (H, in), b1 (H), W2 (3, H), b2 (3)."""
-        return self.hidden * self.n_inputs + self.hidden + 3 * self.hidden + 3
-
-    def unflatten(self, flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Split weights ``flat[..., n_params]`` into ``W1[..., H, in], b1[..., H], W2[..., 3, H], b2[..., 3]``.
-
-        Same order as ``torch.nn.utils.parameters_to_vector(FFNN(...).parameters())``.
-        """
-        flat = np.asarray(flat)
-        if flat.shape[-1] != self.n_params:
-            raise ValueError(f"{self} needs {self.n_params} weights, got {flat.shape[-1]}")
-        H, n = self.hidden, self.n_inputs
-        lead = flat.shape[:-1]
-        cuts = np.cumsum([H * n, H, 3 * H])
-        w1, b1, w2, b2 = np.split(flat, cuts, axis=-1)
-        return w1.reshape(lead + (H, n)), b1, w2.reshape(lead + (3, H)), b2
 
 
 class FFNN(nn.Module):

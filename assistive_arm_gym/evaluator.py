@@ -8,7 +8,7 @@ import numpy as np
 
 from . import core
 from .arm import ArmSpec
-from .controller import FFNNArch
+from .network import FFNNArch
 from .tasks import Task
 
 __all__ = ["Evaluation", "Trajectories", "evaluate_population", "rollout", "MAX_EPISODE_STEPS"]

@@ -32,7 +32,7 @@ from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 from . import core
 from .arm import ArmSpec
-from .controller import FFNNArch
+from .network import FFNNArch
 from .evaluator import MAX_EPISODE_STEPS, Evaluation, evaluate_population
 from .tasks import Task
 

@@ -164,7 +164,6 @@ def train(cfg: TrainConfig, resume: str | None = None) -> Path:
         dump_json(out / "tasks.json", {"train": tasks_to_json(train_tasks), "heldout": tasks_to_json(heldout)})
         _write_config(out, cfg, search, status="running")
 
-    total = search.settings.generations
     search.problem.start_workers()
     try:
         return _loop(out, cfg, search, train_tasks, heldout, wall_before, started)

@@ -17,7 +17,7 @@ from hypothesis.extra.numpy import arrays
 from mo_gymnasium.wrappers.vector import MOSyncVectorEnv
 
 import assistive_arm_gym
-from assistive_arm_gym import ArmSpec, Workspace, forward_kinematics, paper_task
+from assistive_arm_gym import Workspace, forward_kinematics, paper_task
 from assistive_arm_gym.envs.reach_env import AssistiveArmReachEnv, AssistiveArmReachVectorEnv
 from assistive_arm_gym.wrappers import LinearReward, MORecordEpisodeStatistics, scalarize
 
