@@ -22,7 +22,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 
 from . import core
 from .arm import ArmSpec
-from .envs.reach_env import _spaces, resolve_reset
+from .envs.reach_env import configure, resolve_reset
 from .evaluator import MAX_EPISODE_STEPS
 from .tasks import Workspace
 from .wrappers import OBJECTIVE_SCALES, scalar_weights
@@ -66,15 +66,11 @@ class ReachVecEnv(VecEnv):
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
         if not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be a positive int, got {max_episode_steps!r}")
-        self.spec_arm = spec or ArmSpec()
-        self.cfg = core.ObjectiveConfig(goal_tolerance=goal_tolerance, w_end=w_end, w_vc=w_vc, obs_scale=obs_scale)
-        self.workspace = workspace or Workspace()
-        self.obs_mode = obs_mode
         self.max_episode_steps = int(max_episode_steps)
         self.weights = np.asarray(weights, dtype=np.float64)
         # float32 like MO-Gymnasium's LinearReward, so rewards equal DummyVecEnv's bit for bit.
         self.reward_weights = scalar_weights(self.weights, scales).astype(np.float32)
-        obs_space, act_space, _ = _spaces(self.spec_arm, self.cfg, obs_mode)
+        obs_space, act_space, _ = configure(self, obs_mode, goal_tolerance, w_end, w_vc, obs_scale, spec, workspace)
         self.render_mode = None  # read by VecEnv.__init__ through get_attr
         super().__init__(int(num_envs), obs_space, act_space)
         self._rngs = [seeding.np_random(None)[0] for _ in range(self.num_envs)]

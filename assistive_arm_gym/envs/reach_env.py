@@ -14,7 +14,7 @@ from .. import core
 from ..arm import ArmSpec, inverse_kinematics
 from ..tasks import Task, Workspace, check_reachable, paper_task, sample_tasks
 
-__all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "resolve_reset"]
+__all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "configure", "resolve_reset"]
 
 
 def _spaces(spec: ArmSpec, cfg: core.ObjectiveConfig, obs_mode: str):
@@ -45,6 +45,17 @@ def _check_start_q(start_q, spec: ArmSpec, what: str) -> np.ndarray:
     if np.any(q < lim[:, 0]) or np.any(q > lim[:, 1]):
         raise ValueError(f"{what} {q.tolist()} rad is outside the joint limits {lim.tolist()} rad")
     return q
+
+
+def configure(target, obs_mode: str, goal_tolerance: float, w_end: float, w_vc: float, obs_scale: float,
+              spec: ArmSpec | None, workspace: Workspace | None):
+    """Set ``spec_arm``, ``cfg``, ``workspace``, ``obs_mode`` on an env-like ``target``; return its
+    single-lane (observation, action, reward) spaces. Shared by every env over the core."""
+    target.spec_arm = spec or ArmSpec()
+    target.cfg = core.ObjectiveConfig(goal_tolerance=goal_tolerance, w_end=w_end, w_vc=w_vc, obs_scale=obs_scale)
+    target.workspace = workspace or Workspace()
+    target.obs_mode = obs_mode
+    return _spaces(target.spec_arm, target.cfg, obs_mode)
 
 
 def resolve_reset(
@@ -178,11 +189,8 @@ class AssistiveArmReachEnv(gym.Env):
         workspace: Workspace | None = None,
         render_mode: str | None = None,
     ):
-        self.spec_arm = spec or ArmSpec()
-        self.cfg = core.ObjectiveConfig(goal_tolerance=goal_tolerance, w_end=w_end, w_vc=w_vc, obs_scale=obs_scale)
-        self.workspace = workspace or Workspace()
-        self.obs_mode = obs_mode
-        self.observation_space, self.action_space, self.reward_space = _spaces(self.spec_arm, self.cfg, obs_mode)
+        self.observation_space, self.action_space, self.reward_space = configure(
+            self, obs_mode, goal_tolerance, w_end, w_vc, obs_scale, spec, workspace)
         self.reward_dim = 3
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
@@ -283,11 +291,7 @@ class AssistiveArmReachVectorEnv(VectorEnv):
             raise ValueError("the batched vector env does not render; use gymnasium.make for pictures")
         self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
-        self.spec_arm = spec or ArmSpec()
-        self.cfg = core.ObjectiveConfig(goal_tolerance=goal_tolerance, w_end=w_end, w_vc=w_vc, obs_scale=obs_scale)
-        self.workspace = workspace or Workspace()
-        self.obs_mode = obs_mode
-        obs, act, rew = _spaces(self.spec_arm, self.cfg, obs_mode)
+        obs, act, rew = configure(self, obs_mode, goal_tolerance, w_end, w_vc, obs_scale, spec, workspace)
         self.single_observation_space, self.single_action_space = obs, act
         self.observation_space = gym.vector.utils.batch_space(obs, num_envs)
         self.action_space = gym.vector.utils.batch_space(act, num_envs)
