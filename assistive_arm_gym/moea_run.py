@@ -74,6 +74,9 @@ class TrainConfig:
     """Write the paper's figures into figures/ at the end (about 5-10 s)."""
     overwrite: bool = False
     """Allow writing into a run directory that already holds a finished run."""
+    budget_minutes: float = 0.0
+    """Wall-clock budget of the search; it then finishes as if --generations were reached. 0: none.
+    For equal-budget comparisons (training/compare.py); a budget makes the generation count machine-dependent."""
     stop_after: int = 0
     """Stop (as on Ctrl-C, with a checkpoint) after this many generations; 0: run to the end. For testing resume."""
 
@@ -90,6 +93,8 @@ class TrainConfig:
         for name in ("generations", "train_tasks", "heldout_tasks", "hidden", "max_steps", "checkpoint_interval"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.budget_minutes < 0:
+            raise ValueError("--budget-minutes must be >= 0")
         if self.weight_bound <= 0 or self.init_scale <= 0:
             raise ValueError("--weight-bound and --init-scale must be positive")
         core.obs_dim(self.obs_mode)
@@ -192,6 +197,10 @@ def _loop(out, cfg, search, train_tasks, heldout, wall_before, started) -> Path:
                 search.save(out / "checkpoint.pkl")
                 _write_history(out, search.history)
                 interrupted = True
+                break
+            if cfg.budget_minutes and row["wall_s"] >= 60.0 * cfg.budget_minutes:
+                search.save(out / "checkpoint.pkl")
+                _write_history(out, search.history)
                 break
     bar.close()
     if interrupted:
@@ -315,7 +324,8 @@ def _write_summary(out, cfg, search, F, ids, success, heldout_rate, selected, ex
     s = search.settings
     L = [f"# Run `{out.name}`", "",
          f"Multi-population NSGA-II (pymoo), islands {list(s.islands)} with strategies {list(s.strategies)}, "
-         f"{s.generations} generations, ring migration every {s.migration_interval} generations ({s.migration_count} individuals), "
+         f"{search.generation} generations" + (f" (wall-clock budget {cfg.budget_minutes} min)" if cfg.budget_minutes else "")
+         + f", ring migration every {s.migration_interval} generations ({s.migration_count} individuals), "
          f"seed {cfg.seed}. Controller: FFNN {p.arch.n_inputs}-{p.arch.hidden}-3 tanh, obs mode `{p.arch.obs_mode}`, "
          f"{p.arch.n_params} weights in [-{cfg.weight_bound}, {cfg.weight_bound}]. "
          f"{len(p.tasks)} training tasks (P1 + sampled), {len(heldout)} held-out tasks.", "",

@@ -172,3 +172,14 @@ def test_ctrl_c_stops_cleanly_with_a_checkpoint(tmp_path):
     assert (out / "checkpoint.pkl").is_file()
     done = len(read_csv(out / "history.csv"))
     assert 0 < done < 400
+
+
+def test_wall_clock_budget_finishes_the_run_early(tmp_path):
+    out = tmp_path / "budget"
+    run("--out", out, "--islands", "20", "20", "12", "--generations", "100000", "--budget-minutes", "0.05",
+        "--train-tasks", "1", "--heldout-tasks", "5", "--no-progress")
+    cfg = json.loads((out / "config.json").read_text())
+    hist = read_csv(out / "history.csv")
+    assert cfg["status"] == "finished" and 0 < len(hist) < 100000
+    assert float(hist[-1]["wall_s"]) >= 3.0  # 0.05 min
+    assert (out / "front.csv").is_file()
