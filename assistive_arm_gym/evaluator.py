@@ -50,6 +50,23 @@ class Evaluation:
     def success_rate(self) -> np.ndarray:
         return self.success.mean(axis=1)
 
+    @classmethod
+    def from_lanes(cls, lanes: core.Lanes, P: int, K: int, cfg: core.ObjectiveConfig, steps: int,
+                   task_major: bool = True, trajectories: Trajectories | None = None) -> "Evaluation":
+        """Summarise finished lanes of P policies x K tasks.
+
+        ``task_major``: lane ``k * P + p`` (the population evaluator's layout); otherwise
+        lane ``p * K + k``.
+        """
+        shape, order = ((K, P), (1, 0)) if task_major else ((P, K), (0, 1))
+        grid = lambda a: np.asarray(a).reshape(shape).transpose(order).copy()  # noqa: E731
+        per_task = np.stack([grid(lanes.objectives[i]) for i in range(3)], axis=-1)
+        success = grid(lanes.done)
+        final = grid(lanes.dist.astype(np.float64))
+        violation = np.where(success, 0.0, np.maximum(final - cfg.goal_tolerance, 0.0))
+        return cls(objectives=per_task.mean(axis=1), per_task=per_task, success=success, final_distance=final,
+                   constraint=violation.mean(axis=1), steps=int(steps), trajectories=trajectories)
+
 
 def _lane_forward(w: tuple, obs: np.ndarray) -> np.ndarray:
     """Batched FFNN for per-lane weights; ``obs`` (in, N) -> action (3, N)."""
@@ -147,24 +164,11 @@ def evaluate_population(
 
     simulated, qs, hands = _run_shard(lanes, per_lane, arch, spec, cfg, max_steps, record)
 
-    per_task = lanes.objectives.reshape(3, K, P).transpose(2, 1, 0).copy()
-    success = lanes.done.reshape(K, P).T.copy()
-    final = lanes.dist.astype(np.float64).reshape(K, P).T.copy()
-    violation = np.maximum(final - cfg.goal_tolerance, 0.0)
-    violation[success] = 0.0
     traj = None
     if record:
         reshape = lambda x: x.reshape(max_steps + 1, 3, K, P).transpose(3, 2, 0, 1).copy()  # noqa: E731
         traj = Trajectories(q=reshape(qs), hand=reshape(hands), steps=lanes.steps.reshape(K, P).T.copy(), dt=spec.dt)
-    return Evaluation(
-        objectives=per_task.mean(axis=1),
-        per_task=per_task,
-        success=success,
-        final_distance=final,
-        constraint=violation.mean(axis=1),
-        steps=int(simulated),
-        trajectories=traj,
-    )
+    return Evaluation.from_lanes(lanes, P, K, cfg, simulated, task_major=True, trajectories=traj)
 
 
 def rollout(controller, task: Task, spec: ArmSpec | None = None, cfg: core.ObjectiveConfig | None = None,

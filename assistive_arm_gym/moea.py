@@ -36,7 +36,7 @@ from .network import FFNNArch
 from .evaluator import MAX_EPISODE_STEPS, Evaluation, evaluate_population
 from .tasks import Task
 
-__all__ = ["STRATEGIES", "ControllerProblem", "make_island", "Archive", "IslandSearch", "HV_SCALE", "HV_REF"]
+__all__ = ["STRATEGIES", "ControllerProblem", "make_island", "Archive", "IslandSearch", "HV_SCALE", "HV_REF", "hypervolume"]
 
 # Each island's evolutionary strategy (the paper's subpopulations apply different ones):
 STRATEGIES = {
@@ -137,10 +137,20 @@ def make_island(strategy: str, pop_size: int, seed: int, problem: Problem, init_
     return alg
 
 
-def hypervolume(F: np.ndarray) -> float:
-    if len(F) == 0:
-        return 0.0
-    return float(HV(ref_point=HV_REF)(np.asarray(F) / HV_SCALE))
+def hypervolume(F: np.ndarray, scale=HV_SCALE, ref_point=HV_REF) -> float:
+    """pymoo ``HV`` of the points ``F / scale`` against ``ref_point`` (in units of ``scale``).
+
+    Points that do not dominate the reference point add nothing; an empty set has HV 0.
+    """
+    F = np.asarray(F, dtype=np.float64).reshape(-1, 3)
+    scale, ref = np.asarray(scale, dtype=np.float64), np.asarray(ref_point, dtype=np.float64)
+    if scale.shape != (3,) or ref.shape != (3,) or np.any(scale <= 0):
+        raise ValueError(f"scale must be 3 positive numbers and ref_point 3 numbers, got {scale} and {ref}")
+    if not np.all(np.isfinite(F)):
+        raise ValueError("objective values must be finite")
+    Fn = F / scale
+    Fn = Fn[np.all(Fn < ref, axis=1)]
+    return float(HV(ref_point=ref)(Fn)) if len(Fn) else 0.0
 
 
 def non_dominated(F: np.ndarray) -> np.ndarray:

@@ -19,7 +19,7 @@ from .controller import FFNN, FFNNArch, save_controller
 from .evaluator import MAX_EPISODE_STEPS, evaluate_population, rollout
 from .moea import HV_REF, HV_SCALE, ControllerProblem, GracefulInterrupt, IslandSearch, SearchSettings, dump_json, non_dominated
 from .profiles import load_profiles, select_index
-from .tasks import paper_task, sample_tasks, tasks_from_json, tasks_to_json
+from .tasks import make_run_tasks, paper_task, tasks_from_json, tasks_to_json
 
 __all__ = ["TrainConfig", "train", "select", "FRONT_COLUMNS"]
 
@@ -116,13 +116,6 @@ def _config_from_json(d: dict) -> TrainConfig:
     return TrainConfig(**d)
 
 
-def _make_tasks(cfg: TrainConfig, spec: ArmSpec):
-    rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 1]))
-    train = [paper_task("P1", spec)] + sample_tasks(rng, cfg.train_tasks - 1, spec)
-    heldout = sample_tasks(np.random.default_rng(cfg.heldout_seed), cfg.heldout_tasks, spec)
-    return train, heldout
-
-
 def _bar(total: int, initial: int, enabled: bool):
     from tqdm.auto import tqdm
 
@@ -157,7 +150,7 @@ def train(cfg: TrainConfig, resume: str | None = None) -> Path:
         spec = ArmSpec()
         arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden)
         objective = core.ObjectiveConfig()
-        train_tasks, heldout = _make_tasks(cfg, spec)
+        train_tasks, heldout = make_run_tasks(cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec)
         problem = ControllerProblem(train_tasks, arch, spec, objective, cfg.weight_bound, cfg.max_steps,
                                     workers=cfg.workers or (os.cpu_count() or 1))
         settings = SearchSettings(islands=tuple(cfg.islands), strategies=tuple(cfg.strategies), generations=cfg.generations,

@@ -228,7 +228,7 @@ def load_ppo_policy(path: str | Path, obs_mode: str, spec: ArmSpec | None = None
     from stable_baselines3.common.policies import ActorCriticPolicy
     from stable_baselines3.common.save_util import load_from_zip_file
 
-    from .envs.reach_env import _spaces
+    from .envs.reach_env import make_spaces
 
     path = Path(path)
     if not path.is_file():
@@ -239,7 +239,7 @@ def load_ppo_policy(path: str | Path, obs_mode: str, spec: ArmSpec | None = None
         raise ValueError(f"{path}: not a readable SB3 model zip ({exc})") from None
     if not params or "policy" not in params:
         raise ValueError(f"{path}: SB3 zip without policy weights")
-    obs_space, act_space, _ = _spaces(spec or ArmSpec(), cfg or core.ObjectiveConfig(), obs_mode)
+    obs_space, act_space, _ = make_spaces(spec or ArmSpec(), cfg or core.ObjectiveConfig(), obs_mode)
     policy = ActorCriticPolicy(obs_space, act_space, lambda _: 0.0)
     try:
         policy.load_state_dict(params["policy"], strict=True)

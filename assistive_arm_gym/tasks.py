@@ -8,7 +8,7 @@ import numpy as np
 
 from .arm import ArmSpec, forward_kinematics, inverse_kinematics
 
-__all__ = ["Task", "Workspace", "PAPER_TASKS", "paper_task", "sample_tasks", "check_reachable", "tasks_to_json", "tasks_from_json"]
+__all__ = ["Task", "Workspace", "PAPER_TASKS", "paper_task", "sample_tasks", "make_run_tasks", "check_reachable", "tasks_to_json", "tasks_from_json"]
 
 # Table 3, in the paper's centimetres: start (22, 2, -50); P2 moves the goal 10 cm in x.
 PAPER_TASKS_CM = {
@@ -131,3 +131,18 @@ def check_reachable(hand: np.ndarray, spec: ArmSpec, what: str) -> np.ndarray:
 
 def task_start_hand(task: Task, spec: ArmSpec) -> np.ndarray:
     return forward_kinematics(np.array(task.start_q), spec)
+
+
+def make_run_tasks(seed: int, n_train: int, n_heldout: int, heldout_seed: int = 1_000_003,
+                   spec: ArmSpec | None = None) -> tuple[list[Task], list[Task]]:
+    """The training and held-out tasks of a run with ``seed`` (MOEA and PPO runs alike).
+
+    Training: the paper's P1 plus ``n_train - 1`` tasks sampled with ``SeedSequence([seed, 1])``;
+    held-out: ``n_heldout`` tasks sampled with ``heldout_seed``, apart from training.
+    """
+    spec = spec or ArmSpec()
+    if n_train < 1 or n_heldout < 1:
+        raise ValueError(f"need at least one training and one held-out task, got {n_train} and {n_heldout}")
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
+    train = [paper_task("P1", spec)] + sample_tasks(rng, n_train - 1, spec)
+    return train, sample_tasks(np.random.default_rng(heldout_seed), n_heldout, spec)

@@ -14,10 +14,11 @@ from .. import core
 from ..arm import ArmSpec, inverse_kinematics
 from ..tasks import Task, Workspace, check_reachable, paper_task, sample_tasks
 
-__all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "configure", "resolve_reset"]
+__all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "configure", "make_spaces", "resolve_reset"]
 
 
-def _spaces(spec: ArmSpec, cfg: core.ObjectiveConfig, obs_mode: str):
+def make_spaces(spec: ArmSpec, cfg: core.ObjectiveConfig, obs_mode: str):
+    """Single-lane observation, action and reward spaces for ``obs_mode``."""
     err = 2.0 * spec.reach / cfg.obs_scale
     hand = (np.linalg.norm(spec.shoulder) + spec.reach) / cfg.obs_scale
     if obs_mode == "paper":
@@ -55,7 +56,7 @@ def configure(target, obs_mode: str, goal_tolerance: float, w_end: float, w_vc: 
     target.cfg = core.ObjectiveConfig(goal_tolerance=goal_tolerance, w_end=w_end, w_vc=w_vc, obs_scale=obs_scale)
     target.workspace = workspace or Workspace()
     target.obs_mode = obs_mode
-    return _spaces(target.spec_arm, target.cfg, obs_mode)
+    return make_spaces(target.spec_arm, target.cfg, obs_mode)
 
 
 def resolve_reset(
