@@ -5,8 +5,8 @@
 * :func:`evaluate_policies`: any policies (PPO networks, FFNN controllers) on tasks, all
   policies x tasks as lanes of one batched rollout of the simulation core, float64 -- the
   same numbers ``gymnasium.make("AssistiveArmReach-v0")`` gives.
-* :func:`hypervolume`, :func:`asf_pick`, :func:`expected_utility`: indicators to compare
-  sets of policies of different sizes fairly.
+* :func:`asf_pick`, :func:`expected_utility` (and :func:`assistive_arm_gym.moea.hypervolume`):
+  indicators to compare sets of policies of different sizes fairly.
 
 Weights are preferences over the objectives divided by
 :data:`assistive_arm_gym.wrappers.OBJECTIVE_SCALES`; the linear utility
@@ -42,9 +42,8 @@ except ImportError:  # profiles.py is written alongside; the same data until it 
 __all__ = [
     "PROFILES", "VEC_KINDS", "profile_weights", "make_vec_env", "TrainResult", "train_ppo",
     "Policy", "sb3_policy", "ffnn_policy", "load_ppo_policy", "evaluate_policies",
-    "hypervolume", "asf_pick", "weight_spread", "linear_utility", "expected_utility", "training_tasks",
+    "asf_pick", "weight_spread", "linear_utility", "expected_utility",
     "RunSet", "load_moea_run", "load_ppo_run", "Comparison", "compare_runs", "budget_verdict", "write_comparison",
-    "parse_config",
 ]
 
 VEC_KINDS = ("batched", "dummy")
@@ -295,12 +294,7 @@ def evaluate_policies(
             actions[lo:hi] = a
         simulated += int(active.sum())
         core.step(lanes, actions, spec, cfg)
-    per_task = lanes.objectives.T.reshape(P, K, 3).copy()
-    success = lanes.done.reshape(P, K).copy()
-    final = lanes.dist.reshape(P, K).copy()
-    violation = np.where(success, 0.0, np.maximum(final - cfg.goal_tolerance, 0.0))
-    return Evaluation(objectives=per_task.mean(axis=1), per_task=per_task, success=success, final_distance=final,
-                      constraint=violation.mean(axis=1), steps=simulated)
+    return Evaluation.from_lanes(lanes, P, K, cfg, simulated, task_major=False)
 
 
 # ---- set indicators ------------------------------------------------------------------------
@@ -311,24 +305,6 @@ def _as_points(F) -> np.ndarray:
     if not np.all(np.isfinite(F)):
         raise ValueError("objective values must be finite")
     return F
-
-
-def hypervolume(F, scale, ref_point) -> float:
-    """pymoo ``HV`` of the points ``F / scale`` against ``ref_point`` (in units of ``scale``).
-
-    Points that do not dominate the reference point add nothing; an empty set has HV 0.
-    """
-    from pymoo.indicators.hv import HV
-
-    F = _as_points(F) if len(F) else np.zeros((0, 3))
-    scale, ref = np.asarray(scale, dtype=np.float64), np.asarray(ref_point, dtype=np.float64)
-    if scale.shape != (3,) or ref.shape != (3,) or np.any(scale <= 0):
-        raise ValueError(f"scale must be 3 positive numbers and ref_point 3 numbers, got {scale} and {ref}")
-    Fn = F / scale
-    Fn = Fn[np.all(Fn < ref, axis=1)]
-    if len(Fn) == 0:
-        return 0.0
-    return float(HV(ref_point=ref)(Fn))
 
 
 def asf_pick(F, weights, scales=OBJECTIVE_SCALES) -> int:
@@ -383,24 +359,6 @@ def expected_utility(F_select, F_score, W, scales=OBJECTIVE_SCALES) -> float:
     pick = np.argmax(linear_utility(F_select, W, scales), axis=1)
     score = linear_utility(F_score, W, scales)
     return float(score[np.arange(len(pick)), pick].mean())
-
-
-def training_tasks(seed: int, n_train: int, n_heldout: int, heldout_seed: int = 1_000_003,
-                   spec: ArmSpec | None = None) -> tuple[list[Task], list[Task]]:
-    """Training and held-out tasks drawn as ``training/moea_ffnn.py`` draws them for ``seed``.
-
-    Training: the paper's P1 plus ``n_train - 1`` tasks sampled with ``SeedSequence([seed, 1])``;
-    held-out: ``n_heldout`` sampled with ``heldout_seed``. Same seed, same tasks as the MOEA
-    run (a test compares with a real run's tasks.json).
-    """
-    from .tasks import paper_task, sample_tasks
-
-    spec = spec or ArmSpec()
-    if n_train < 1 or n_heldout < 1:
-        raise ValueError(f"need at least one training and one held-out task, got {n_train} and {n_heldout}")
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
-    train = [paper_task("P1", spec)] + sample_tasks(rng, n_train - 1, spec)
-    return train, sample_tasks(np.random.default_rng(heldout_seed), n_heldout, spec)
 
 
 # ---- run directories ----------------------------------------------------------------------
@@ -534,12 +492,12 @@ def compare_runs(moea_dir, ppo_dir, budget_minutes: float = 10.0, budget_toleran
         err = float(np.max(np.abs(reported - ev_train.objectives[:n_moea]) / np.maximum(np.abs(reported), 1e-9)))
         notes.append(f"Re-evaluating the MOEA front on its training tasks reproduces its front.csv to a relative {err:.1e}.")
 
+    from .moea import HV_REF, HV_SCALE, hypervolume
+
     hvn = moea.config.get("hv_normalisation")
     if hvn:
         hv_scale, hv_ref = np.asarray(hvn["scale"], float), np.asarray(hvn["ref_point"], float)
     else:
-        from .moea import HV_REF, HV_SCALE
-
         hv_scale, hv_ref = HV_SCALE.astype(float), HV_REF.astype(float)
         notes.append("The MOEA config.json has no hv_normalisation; the package's HV_SCALE and HV_REF are used.")
 
@@ -770,58 +728,3 @@ def _plot_success(cmp: Comparison, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-# ---- command lines from config dataclasses ------------------------------------------------
-def _field_docs(cls) -> dict[str, str]:
-    """The docstring under each field of dataclass ``cls`` (as tyro reads them)."""
-    import ast
-    import inspect
-    import textwrap
-
-    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
-    body = tree.body[0].body
-    docs = {}
-    for node, nxt in zip(body, body[1:]):
-        if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(nxt, ast.Expr) \
-                and isinstance(getattr(nxt, "value", None), ast.Constant) and isinstance(nxt.value.value, str):
-            docs[node.target.id] = " ".join(nxt.value.value.split())
-    return docs
-
-
-def parse_config(cls, argv: Sequence[str] | None = None, prog: str | None = None, description: str | None = None):
-    """An instance of config dataclass ``cls`` from the command line (argparse).
-
-    Fields without a default are positional; ``--flag-name`` for the others, with the
-    field's docstring as help; bools get ``--x/--no-x``; tuples take several values.
-    """
-    import argparse
-    import dataclasses
-    import typing
-
-    hints = typing.get_type_hints(cls)
-    docs = _field_docs(cls)
-    parser = argparse.ArgumentParser(prog=prog, description=description,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    for f in dataclasses.fields(cls):
-        hint = hints[f.name]
-        help_ = docs.get(f.name, "")
-        if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-            parser.add_argument(f.name, help=help_)
-            continue
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        flag = "--" + f.name.replace("_", "-")
-        args = typing.get_args(hint)
-        if hint is bool:
-            parser.add_argument(flag, action=argparse.BooleanOptionalAction, default=default, help=help_)
-        elif typing.get_origin(hint) is tuple:
-            parser.add_argument(flag, nargs="+", type=args[0], default=default, help=f"{help_} (default: {' '.join(map(str, default))})")
-        else:
-            base = next((a for a in args if a is not type(None)), hint) if args else hint
-            parser.add_argument(flag, type=base, default=default, help=f"{help_} (default: {default})")
-    ns = parser.parse_args(argv)
-    values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in vars(ns).items()}
-    try:
-        return cls(**values)
-    except ValueError as exc:
-        parser.error(str(exc))

@@ -16,12 +16,12 @@ answered garbage or reported an error (servos stopped); 130 interrupted (servos 
 
 from __future__ import annotations
 
-import argparse
-import ast
-import inspect
 import sys
-from dataclasses import MISSING, asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Literal
+
+import tyro
 
 from assistive_arm_gym.hardware import EXIT_INTERRUPTED, run_real_arm
 
@@ -50,7 +50,7 @@ class RealArmConfig:
     """Seconds to hold home after the first command, before the approach."""
     home_after: bool = False
     """Go back home slowly at the end instead of holding the last pose."""
-    gripper: str | None = None
+    gripper: Literal["open", "closed"] | None = None
     """Set the gripper to 'open' or 'closed' with the first command (needs [gripper] in the calibration)."""
     dry_run: bool = False
     """Print the exact bytes of every move and send nothing (the port is not opened)."""
@@ -60,53 +60,8 @@ class RealArmConfig:
     """Command log file (default: <input stem>.real_arm-<time>.log beside the trajectory or controller file)."""
 
 
-def _field_docs(cls) -> dict[str, str]:
-    """The docstring under each dataclass field, as argparse help (one source for both)."""
-    tree = ast.parse(inspect.getsource(cls))
-    body = tree.body[0].body
-    docs = {}
-    for node, nxt in zip(body, body[1:]):
-        if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant):
-            docs[node.target.id] = " ".join(str(nxt.value.value).split())
-    return docs
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="real_arm.py", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter,
-                                epilog=__doc__.split("\n\n", 1)[1])
-    docs = _field_docs(RealArmConfig)
-    for f in fields(RealArmConfig):
-        flag = "--" + f.name.replace("_", "-")
-        help_ = docs.get(f.name, "")
-        if f.default is False:
-            p.add_argument(flag, action="store_true", help=help_)
-        elif f.name in ("goal", "start_q"):
-            p.add_argument(flag, nargs=3, type=float, metavar=("X", "Y", "Z") if f.name == "goal" else ("Q1", "Q2", "Q3"), help=help_)
-        elif f.name == "gripper":
-            p.add_argument(flag, choices=("open", "closed"), help=help_)
-        else:
-            kind = {"speed_scale": float, "approach_speed": float, "settle": float, "timeout": float}.get(f.name, str)
-            p.add_argument(flag, type=kind, required=f.default is MISSING,
-                           default=None if f.default is MISSING else f.default,
-                           help=help_ + ("" if f.default in (MISSING, None) else f" (default: {f.default})"))
-    return p
-
-
-def parse_args(argv: list[str] | None = None) -> RealArmConfig:
-    ns = build_parser().parse_args(argv)
-    kw = vars(ns)
-    for name in ("calibration", "trajectory", "controller", "log"):
-        if kw[name] is not None:
-            kw[name] = Path(kw[name])
-    for name in ("goal", "start_q"):
-        if kw[name] is not None:
-            kw[name] = tuple(kw[name])
-    return RealArmConfig(**kw)
-
-
 def main(argv: list[str] | None = None) -> int:
-    cfg = parse_args(argv)
+    cfg = tyro.cli(RealArmConfig, args=argv, prog="real_arm.py", description=__doc__)
     try:
         return run_real_arm(**asdict(cfg))
     except KeyboardInterrupt:  # before playback started: nothing was sent

@@ -7,6 +7,7 @@ import csv
 import json
 import re
 import shutil
+import os
 import subprocess
 import sys
 import zipfile
@@ -22,7 +23,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecCheckNan, VecEnv
 
 import assistive_arm_gym as aag
 from assistive_arm_gym import rl
+from assistive_arm_gym.moea import hypervolume
 from assistive_arm_gym.sb3_vec import ReachVecEnv
+from assistive_arm_gym.tasks import make_run_tasks
 from assistive_arm_gym.wrappers import scalarize
 
 from conftest import ik_policy_for
@@ -34,8 +37,10 @@ torch.set_num_threads(1)
 
 
 def run_script(name: str, *args, check: bool = True) -> subprocess.CompletedProcess:
+    # A wide terminal, so tyro does not wrap the error messages the tests look for.
+    env = dict(os.environ, COLUMNS="200")
     proc = subprocess.run([sys.executable, str(ROOT / name), *map(str, args)], capture_output=True, text=True,
-                          cwd=ROOT, timeout=300)
+                          cwd=ROOT, timeout=300, env=env)
     if check and proc.returncode != 0:
         raise AssertionError(f"{name} exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}")
     return proc
@@ -257,10 +262,10 @@ def test_train_ppo_stops_on_steps_or_budget():
 # ---- indicators -----------------------------------------------------------------------------
 def test_hypervolume_asf_and_expected_utility():
     scale, ref = np.ones(3), np.ones(3)
-    assert rl.hypervolume([[0.5, 0.5, 0.5]], scale, ref) == pytest.approx(0.125)
-    assert rl.hypervolume([[0.5, 0.5, 0.5], [1.5, 0.0, 0.0]], scale, ref) == pytest.approx(0.125)
-    assert rl.hypervolume(np.zeros((0, 3)), scale, ref) == 0.0
-    assert rl.hypervolume([[100.0, 0.5, 1.0]], [200.0, 1.0, 2.0], ref) == pytest.approx(0.125)
+    assert hypervolume([[0.5, 0.5, 0.5]], scale, ref) == pytest.approx(0.125)
+    assert hypervolume([[0.5, 0.5, 0.5], [1.5, 0.0, 0.0]], scale, ref) == pytest.approx(0.125)
+    assert hypervolume(np.zeros((0, 3)), scale, ref) == 0.0
+    assert hypervolume([[100.0, 0.5, 1.0]], [200.0, 1.0, 2.0], ref) == pytest.approx(0.125)
     F = np.array([[10.0, 0.10, 1.0], [100.0, 0.01, 1.0], [100.0, 0.10, 0.1]])  # fast / straight / smooth
     scales = rl.OBJECTIVE_SCALES
     assert [rl.asf_pick(F, w, scales) for w in ([1, 0, 0], [0, 1, 0], [0, 0, 1])] == [0, 1, 2]
@@ -275,7 +280,7 @@ def test_hypervolume_asf_and_expected_utility():
     assert rl.expected_utility(F, scored, W, scales) == pytest.approx((-0.5 + -0.1) / 2)
     assert len(rl.weight_spread(12)) == 91 and np.allclose(rl.weight_spread(4).sum(axis=1), 1)
     with pytest.raises(ValueError, match="shape"):
-        rl.hypervolume([[1.0, 2.0]], scale, ref)
+        hypervolume([[1.0, 2.0]], scale, ref)
     with pytest.raises(ValueError, match="weights"):
         rl.asf_pick(F, [-1, 1, 1])
 
@@ -328,9 +333,9 @@ def test_rl_baseline_quick_run_directory(ppo_run, moea_run):
     # Tasks are drawn as the MOEA draws them: same seed and counts, same tasks.
     tasks = json.loads((ppo_run / "tasks.json").read_text())
     assert (len(tasks["train"]), len(tasks["heldout"])) == (3, 20)
-    assert tasks == {k: aag.tasks.tasks_to_json(v) for k, v in zip(("train", "heldout"), rl.training_tasks(0, 3, 20))}
+    assert tasks == {k: aag.tasks.tasks_to_json(v) for k, v in zip(("train", "heldout"), make_run_tasks(0, 3, 20))}
     moea_tasks = json.loads((moea_run / "tasks.json").read_text())
-    train, heldout = rl.training_tasks(0, len(moea_tasks["train"]), len(moea_tasks["heldout"]))
+    train, heldout = make_run_tasks(0, len(moea_tasks["train"]), len(moea_tasks["heldout"]))
     assert moea_tasks == {"train": aag.tasks.tasks_to_json(train), "heldout": aag.tasks.tasks_to_json(heldout)}
 
 
@@ -368,7 +373,8 @@ def test_rl_baseline_dummy_vec_and_match(ppo_matched, moea_run):
     (["--vec", "subproc"], "--vec must be one of"),
     (["--budget-minutes", "-1"], "--budget-minutes"),
 ])
-def test_rl_baseline_rejects_bad_input(tmp_path, capsys, argv, message):
+def test_rl_baseline_rejects_bad_input(tmp_path, capsys, monkeypatch, argv, message):
+    monkeypatch.setenv("COLUMNS", "200")  # tyro wraps its error box to the terminal width
     try:
         code = script_module("rl_baseline").main(["--quick", "--out", str(tmp_path / "x"), *argv])
     except SystemExit as exc:  # argparse's own errors

@@ -13,6 +13,8 @@ import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import tyro
+
 from assistive_arm_gym import rl
 
 
@@ -20,9 +22,9 @@ from assistive_arm_gym import rl
 class CompareConfig:
     """MOEA run vs PPO run on the MOEA run's held-out tasks."""
 
-    moea_run: str
+    moea_run: tyro.conf.Positional[str]
     """MOEA run directory (training/moea_ffnn.py)."""
-    ppo_run: str
+    ppo_run: tyro.conf.Positional[str]
     """PPO run directory (training/rl_baseline.py)."""
     out: str | None = None
     """Where to write comparison.md and figures/ (default: <ppo_run>/comparison)."""
@@ -50,7 +52,7 @@ class CompareConfig:
 
 
 def main(argv: list[str] | None = None) -> int:
-    cfg = rl.parse_config(CompareConfig, argv, prog="compare.py", description=__doc__).effective()
+    cfg = tyro.cli(CompareConfig, args=argv, prog="compare.py", description=__doc__).effective()
     try:
         cmp = rl.compare_runs(cfg.moea_run, cfg.ppo_run, cfg.budget_minutes, cfg.budget_tolerance,
                               cfg.n_partitions, cfg.max_heldout)

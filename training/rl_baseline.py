@@ -24,8 +24,10 @@ import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
+import tyro
+
 from assistive_arm_gym import ArmSpec, core, rl
-from assistive_arm_gym.tasks import tasks_from_json, tasks_to_json
+from assistive_arm_gym.tasks import make_run_tasks, tasks_from_json, tasks_to_json
 
 
 FRONT_COLUMNS = ["id", "f_time", "f_distance", "f_stability", "train_success", "heldout_success",
@@ -109,7 +111,7 @@ def _tasks(cfg: BaselineConfig, spec: ArmSpec):
     if cfg.match:
         d = json.loads((Path(cfg.match) / "tasks.json").read_text())
         return tasks_from_json(d["train"]), tasks_from_json(d["heldout"])
-    return rl.training_tasks(cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec)
+    return make_run_tasks(cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec)
 
 
 def _budget_s(cfg: BaselineConfig) -> float | None:
@@ -133,7 +135,7 @@ def _write_csv(path: Path, columns: list[str], rows: list[dict]) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     try:
-        cfg = rl.parse_config(BaselineConfig, argv, prog="rl_baseline.py", description=__doc__).effective()
+        cfg = tyro.cli(BaselineConfig, args=argv, prog="rl_baseline.py", description=__doc__).effective()
         profiles = rl.PROFILES
         if cfg.profiles_file:
             from assistive_arm_gym.profiles import load_profiles
