@@ -51,4 +51,7 @@ if "AssistiveArmReach-v0" not in registry:
         entry_point="assistive_arm_gym.envs.reach_env:AssistiveArmReachEnv",
         vector_entry_point="assistive_arm_gym.envs.reach_env:AssistiveArmReachVectorEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
+        # Gymnasium's passive checker warns on every vector reward (as for MO-Gymnasium's
+        # envs); the full check_env runs in the tests instead.
+        disable_env_checker=True,
     )
