@@ -201,8 +201,15 @@ class Board(abc.ABC):
         """Handshake with the board; return its identification. Raises :class:`BoardError`."""
 
     @abc.abstractmethod
+    def _encode_move(self, pulses: dict[int, float], duration_s: float) -> bytes:
+        """The bytes of one move of pulses already through :meth:`_checked` (may update the
+        board's own caches of what it was told)."""
+
     def move(self, pulses: Mapping[int, float], duration_s: float) -> None:
         """Send ``{channel: µs}``; the servos arrive together after ``duration_s``."""
+        pulses = self._checked(pulses)
+        self._write(self._encode_move(pulses, duration_s))
+        self.targets.update(pulses)
 
     @abc.abstractmethod
     def check(self) -> None:
@@ -248,6 +255,8 @@ class SSC32(Board):
             body += f"T{min(ms, 65535)}"
         return (body + "\r").encode("ascii")
 
+    _encode_move = encode_move
+
     def open(self) -> str:
         self._flush_stale()
         self._write(b"VER\r")
@@ -263,11 +272,6 @@ class SSC32(Board):
             if rest != b"\n":
                 raise BoardGarbage(f"{self.name}: unexpected bytes after the VER answer: {_hex(rest)}")
         return text.decode("ascii")
-
-    def move(self, pulses: Mapping[int, float], duration_s: float) -> None:
-        pulses = self._checked(pulses)
-        self._write(self.encode_move(pulses, duration_s))
-        self.targets.update(pulses)
 
     def _query_state(self) -> bytes:
         self._expect_silence("the last command")
@@ -380,11 +384,6 @@ class Maestro(Board):
         self._flush_stale()
         errors = self.get_errors()  # also clears errors left from before we connected
         return f"Pololu Maestro (errors cleared at start: {describe_maestro_errors(errors)})"
-
-    def move(self, pulses: Mapping[int, float], duration_s: float) -> None:
-        pulses = self._checked(pulses)
-        self._write(self._encode_move(pulses, duration_s))
-        self.targets.update(pulses)
 
     def get_errors(self) -> int:
         self._expect_silence("the last command")

@@ -13,7 +13,7 @@ import serial
 from ..arm import ArmSpec
 from .boards import board_class
 from .calibration import CalibrationError, load_calibration
-from .player import EXIT_BOARD, EXIT_INTERRUPTED, EXIT_OK, EXIT_REJECTED, CommandLog, RecordingPort, encode_commands, play, plan_commands
+from .player import EXIT_BOARD, EXIT_OK, EXIT_REJECTED, CommandLog, RecordingPort, encode_commands, play, plan_commands
 from .trajectory import Trajectory, TrajectoryError, plan_motion, read_trajectory_csv, validate_plan, wire_time_problems, write_trajectory_csv
 
 __all__ = ["trajectory_from_controller", "run_real_arm", "default_log_path"]
@@ -37,7 +37,7 @@ def trajectory_from_controller(path: str | Path, goal, start_q=None) -> tuple[Tr
     from ..tasks import Task, check_reachable
 
     net = load_controller(path)
-    spec = getattr(net, "spec", None) or ArmSpec()
+    spec = net.spec  # the arm it was trained on (load_controller always sets it)
     goal = check_reachable(np.asarray(goal, dtype=np.float64), spec, "--goal")
     if start_q is None:
         start = np.asarray(spec.home, dtype=np.float64)
@@ -150,8 +150,8 @@ def run_real_arm(
         def show(k: int, t: float, data: bytes) -> None:
             say(f"{t:8.3f} s {plan.segment[k]:<10} {data.hex(' ')}  {data!r}")
 
-        play(board, commands, plan.period, dry_run=True, on_command=show)
-        return EXIT_OK
+        # Ctrl-C during a long dry run exits 130 like a real one, not 0 with half the output.
+        return play(board, commands, plan.period, dry_run=True, on_command=show).exit_code
 
     log_path = Path(log) if log is not None else default_log_path(source)
     cmd_log = CommandLog(log_path)
@@ -180,4 +180,4 @@ def run_real_arm(
         return EXIT_OK
     what = "interrupted" if result.status == "interrupted" else "board failure"
     print(f"real_arm: {what}: {result.message}; servos stopped, port closed", file=err, flush=True)
-    return EXIT_INTERRUPTED if result.status == "interrupted" else EXIT_BOARD
+    return result.exit_code
