@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -34,3 +38,19 @@ def spec() -> ArmSpec:
 @pytest.fixture
 def ik_policy(spec):
     return ik_policy_for(spec)
+
+
+QUICK_SEED = 3
+
+
+@pytest.fixture(scope="session")
+def quick_moea_run(tmp_path_factory) -> Path:
+    """One ``--quick`` training run (figures included) shared by the training, report and RL tests."""
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path_factory.mktemp("runs") / "quick"
+    cmd = [sys.executable, str(root / "training" / "moea_ffnn.py"), "--quick", "--out", str(out),
+           "--seed", str(QUICK_SEED), "--no-progress"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=root, timeout=300)
+    if proc.returncode != 0:
+        raise AssertionError(f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}")
+    return out

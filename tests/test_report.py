@@ -20,8 +20,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
-def _run(*args, module: str | None = None, script: Path | None = None):
-    cmd = [sys.executable, *(["-m", module] if module else [str(script)]), *map(str, args)]
+def _run(*args, module: str):
+    cmd = [sys.executable, "-m", module, *map(str, args)]
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=300)
     if proc.returncode != 0:
         raise AssertionError(f"{cmd} exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}")
@@ -29,10 +29,9 @@ def _run(*args, module: str | None = None, script: Path | None = None):
 
 
 @pytest.fixture(scope="module")
-def quick_run(tmp_path_factory):
-    """A --quick training run, then its figures regenerated through the command line."""
-    out = tmp_path_factory.mktemp("runs") / "quick"
-    _run("--quick", "--out", out, "--seed", "3", "--no-progress", script=ROOT / "training" / "moea_ffnn.py")
+def quick_run(quick_moea_run):
+    """The shared --quick training run (conftest.py), then its figures regenerated through the command line."""
+    out = quick_moea_run
     proc = _run(out, module="assistive_arm_gym.report")
     return out, proc
 

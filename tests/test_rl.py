@@ -297,12 +297,8 @@ def test_budget_verdict():
 
 # ---- the scripts ----------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def moea_run(tmp_path_factory):
-    if not (ROOT / "training" / "moea_ffnn.py").is_file():
-        pytest.fail("training/moea_ffnn.py is missing: the comparison needs a real MOEA run")
-    out = tmp_path_factory.mktemp("runs") / "moea"
-    run_script("training/moea_ffnn.py", "--quick", "--out", out, "--seed", 0, "--no-progress")
-    return out
+def moea_run(quick_moea_run):
+    return quick_moea_run  # a real --quick MOEA run, shared (conftest.py)
 
 
 @pytest.fixture(scope="module")
@@ -335,7 +331,8 @@ def test_rl_baseline_quick_run_directory(ppo_run, moea_run):
     assert (len(tasks["train"]), len(tasks["heldout"])) == (3, 20)
     assert tasks == {k: aag.tasks.tasks_to_json(v) for k, v in zip(("train", "heldout"), make_run_tasks(0, 3, 20))}
     moea_tasks = json.loads((moea_run / "tasks.json").read_text())
-    train, heldout = make_run_tasks(0, len(moea_tasks["train"]), len(moea_tasks["heldout"]))
+    moea_seed = json.loads((moea_run / "config.json").read_text())["config"]["seed"]
+    train, heldout = make_run_tasks(moea_seed, len(moea_tasks["train"]), len(moea_tasks["heldout"]))
     assert moea_tasks == {"train": aag.tasks.tasks_to_json(train), "heldout": aag.tasks.tasks_to_json(heldout)}
 
 

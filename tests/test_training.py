@@ -33,10 +33,8 @@ def read_csv(path):
 
 
 @pytest.fixture(scope="module")
-def quick_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("runs") / "quick"
-    run("--quick", "--out", out, "--seed", "3", "--no-progress")
-    return out
+def quick_run(quick_moea_run):
+    return quick_moea_run  # seed 3, see conftest.py
 
 
 def test_outputs_exist_and_parse(quick_run):
