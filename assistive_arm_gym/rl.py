@@ -26,18 +26,9 @@ import numpy as np
 from . import core
 from .arm import ArmSpec
 from .evaluator import MAX_EPISODE_STEPS, Evaluation
+from .profiles import PROFILES
 from .tasks import Task
 from .wrappers import OBJECTIVE_SCALES, scalar_weights
-
-try:
-    from .profiles import PROFILES
-except ImportError:  # profiles.py is written alongside; the same data until it lands
-    PROFILES: dict[str, dict] = {
-        "glass_of_water": {"weights": [0.1, 0.2, 0.7], "description": "stability first"},
-        "empty_bottle": {"weights": [0.7, 0.2, 0.1], "description": "time first"},
-        "shortest_path": {"weights": [0.1, 0.7, 0.2], "description": "distance first"},
-        "balanced": {"weights": [1 / 3, 1 / 3, 1 / 3], "description": "all three alike"},
-    }
 
 __all__ = [
     "PROFILES", "VEC_KINDS", "profile_weights", "make_vec_env", "TrainResult", "train_ppo",
@@ -480,7 +471,8 @@ def compare_runs(moea_dir, ppo_dir, budget_minutes: float = 10.0, budget_toleran
     if not heldout_tasks or not train_tasks:
         raise ValueError(f"{moea.path}/tasks.json: needs training and held-out tasks")
     notes = []
-    if tasks_from_json(ppo.tasks["train"]) != train_tasks:
+    same_train = tasks_from_json(ppo.tasks["train"]) == train_tasks
+    if not same_train:
         notes.append("The PPO run's front.csv was measured on other training tasks than the MOEA's; "
                      "here both are re-evaluated on the MOEA run's tasks.")
     policies = moea.policies + ppo.policies
@@ -488,8 +480,7 @@ def compare_runs(moea_dir, ppo_dir, budget_minutes: float = 10.0, budget_toleran
     ev_held = evaluate_policies(policies, heldout_tasks, moea.spec, moea.objective)
     n_moea = len(moea.policies)
     if n_moea:
-        reported = np.array([[float(r[k]) for k in core.OBJECTIVE_NAMES] for r in moea.rows])
-        err = float(np.max(np.abs(reported - ev_train.objectives[:n_moea]) / np.maximum(np.abs(reported), 1e-9)))
+        err = _reproduction_error(moea.rows, ev_train.objectives[:n_moea])
         notes.append(f"Re-evaluating the MOEA front on its training tasks reproduces its front.csv to a relative {err:.1e}.")
 
     from .moea import HV_REF, HV_SCALE, hypervolume
@@ -509,9 +500,8 @@ def compare_runs(moea_dir, ppo_dir, budget_minutes: float = 10.0, budget_toleran
     for w in asf_weights:
         names = dict.fromkeys(r.get("profile", "") for r, pw in zip(ppo.rows, ppo.weights) if np.array_equal(pw, w))
         asf_profiles.append("/".join(n for n in names if n) or "/".join(f"{v:.3g}" for v in w))
-    if tasks_from_json(ppo.tasks["train"]) == train_tasks:
-        reported = np.array([[float(r[k]) for k in core.OBJECTIVE_NAMES] for r in ppo.rows])
-        err = float(np.max(np.abs(reported - ev_train.objectives[n_moea:]) / np.maximum(np.abs(reported), 1e-9)))
+    if same_train:
+        err = _reproduction_error(ppo.rows, ev_train.objectives[n_moea:])
         notes.append(f"Re-evaluating the PPO models from their zips on the same training tasks reproduces the PPO "
                      f"front.csv to a relative {err:.1e}.")
     W = weight_spread(n_partitions)
@@ -560,6 +550,12 @@ def compare_runs(moea_dir, ppo_dir, budget_minutes: float = 10.0, budget_toleran
     p_plat = (ppo.config.get("machine") or {}).get("platform")
     budgets["same_machine"] = m_plat is not None and m_plat == p_plat
     return Comparison(moea, ppo, ev_held, ev_train, asf_ids, asf_weights, asf_profiles, ind, budgets, notes, hv_scale, hv_ref, W)
+
+
+def _reproduction_error(rows: list[dict], F: np.ndarray) -> float:
+    """Largest relative difference between the objectives a front.csv reports and ``F``."""
+    reported = np.array([[float(r[k]) for k in core.OBJECTIVE_NAMES] for r in rows])
+    return float(np.max(np.abs(reported - F) / np.maximum(np.abs(reported), 1e-9)))
 
 
 def budget_verdict(moea_s: float | None, ppo_s: float | None, nominal_s: float, tolerance: float = 0.1) -> tuple[bool, str]:
@@ -680,7 +676,7 @@ def _plot_pareto(cmp: Comparison, path: Path) -> None:
     n_m = len(cmp.moea.policies)
     F = cmp.heldout.objectives
     Fm, Fp = F[:n_m], F[n_m:]
-    picks = np.unique(cmp.asf_ids).astype(int) if cmp.asf_ids else np.zeros(0, int)
+    picks = np.unique(cmp.asf_ids).astype(int)
     names = ("f_time (steps)", "f_distance (m)", "f_stability (m/s)")
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
     profiles = [r.get("profile", "") for r in cmp.ppo.rows]

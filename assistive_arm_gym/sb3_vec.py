@@ -86,7 +86,7 @@ class ReachVecEnv(VecEnv):
         if self._lanes is None:
             zeros = np.zeros((self.num_envs, 3))
             self._lanes = core.Lanes.start(self.spec_arm, zeros, zeros)
-        self._reset_lanes(np.arange(self.num_envs), [o or None for o in self._options])
+        self._reset_lanes(np.arange(self.num_envs), self._options)
         self._reset_seeds()
         self._reset_options()
         self._actions = None
@@ -117,10 +117,10 @@ class ReachVecEnv(VecEnv):
         dones = terminated | truncated
         obs = self._observe()
         infos = self._infos(np.arange(self.num_envs))
+        for info, vr, tr in zip(infos, vector_reward, truncated.tolist()):
+            info["vector_reward"] = vr
+            info["TimeLimit.truncated"] = tr
         ended = np.flatnonzero(dones)
-        for i in range(self.num_envs):
-            infos[i]["vector_reward"] = vector_reward[i]
-            infos[i]["TimeLimit.truncated"] = bool(truncated[i])
         if len(ended):
             for i in ended:
                 infos[i]["terminal_observation"] = obs[i].copy()
@@ -129,7 +129,7 @@ class ReachVecEnv(VecEnv):
             fresh = self._infos(ended)
             for j, i in enumerate(ended):
                 self.reset_infos[i] = fresh[j]
-        return obs, rewards.astype(np.float32), dones, infos
+        return obs, rewards, dones, infos
 
     def close(self) -> None:
         self._lanes = None
@@ -168,8 +168,9 @@ class ReachVecEnv(VecEnv):
 
     def _infos(self, idx: np.ndarray) -> list[dict]:
         lanes = self._lanes
-        done, dist, objectives = lanes.done[idx], lanes.dist[idx], lanes.objectives[:, idx].T
+        # tolist() converts to Python bools and floats in one call per field (the hot path).
         return [
-            {"is_success": bool(done[j]), "distance": float(dist[j]), "objectives": tuple(map(float, objectives[j]))}
-            for j in range(len(idx))
+            {"is_success": done, "distance": dist, "objectives": tuple(objectives)}
+            for done, dist, objectives in zip(lanes.done[idx].tolist(), lanes.dist[idx].tolist(),
+                                              lanes.objectives[:, idx].T.tolist())
         ]

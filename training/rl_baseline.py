@@ -27,6 +27,7 @@ from pathlib import Path
 import tyro
 
 from assistive_arm_gym import ArmSpec, core, rl
+from assistive_arm_gym.profiles import load_profiles
 from assistive_arm_gym.tasks import make_run_tasks, tasks_from_json, tasks_to_json
 
 
@@ -49,7 +50,7 @@ class BaselineConfig:
     profiles: tuple[str, ...] = ("glass_of_water", "empty_bottle", "shortest_path", "balanced")
     """Task profiles to train one PPO policy each for (their weights come from assistive_arm_gym.profiles)."""
     profiles_file: str | None = None
-    """JSON file with extra profiles: {"name": {"weights": [w_time, w_distance, w_stability], ...}}."""
+    """JSON file with extra profiles, as assistive_arm_gym.profiles.load_profiles reads it: {"name": {"method": "asf", "weights": [w_time, w_distance, w_stability]}}; PPO uses only the weights."""
     obs_mode: str = "paper"
     """Policy input: 'paper' (goal - hand, the paper's 3 inputs) or 'joints' (12 values, the richer option)."""
     budget_minutes: float = 10.0
@@ -136,11 +137,7 @@ def _write_csv(path: Path, columns: list[str], rows: list[dict]) -> None:
 def main(argv: list[str] | None = None) -> int:
     try:
         cfg = tyro.cli(BaselineConfig, args=argv, prog="rl_baseline.py", description=__doc__).effective()
-        profiles = rl.PROFILES
-        if cfg.profiles_file:
-            from assistive_arm_gym.profiles import load_profiles
-
-            profiles = load_profiles(cfg.profiles_file)
+        profiles = load_profiles(cfg.profiles_file or None)  # the built-in ones without a file
         weights = {p: rl.profile_weights(p, profiles) for p in cfg.profiles}
         budget_s = _budget_s(cfg)
         out = Path(cfg.out)
