@@ -387,7 +387,13 @@ def test_compare_quick(moea_run, ppo_run, tmp_path):
     md = (out / "comparison.md").read_text()
     for section in ("## Budgets", "## Indicators (held-out tasks)", "## Policies (held-out tasks)", "pareto.png"):
         assert section in md
-    assert "NOT an equal-budget comparison" in md  # a 1-second MOEA vs a few seconds of PPO, said plainly
+    # The verdict on the budgets is said plainly. Which one depends on the two quick runs' wall
+    # clocks (both a few seconds, so either may come out): the report must state exactly the
+    # verdict for the times the runs recorded.
+    walls = [json.loads((r / "config.json").read_text())["wall_clock_s"] for r in (moea_run, ppo_run)]
+    equal, verdict = rl.budget_verdict(*walls, 10 * 60.0)
+    assert verdict in md
+    assert equal == (abs(walls[0] - walls[1]) <= 0.1 * max(walls))
     assert "MOEA, ASF picks at the PPO weights" in md and "HV" in md and "EU" in md
     for png in ("pareto.png", "success.png"):
         assert (out / "figures" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
