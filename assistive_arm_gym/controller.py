@@ -72,7 +72,7 @@ def save_controller(path: str | Path, net: FFNN, spec: ArmSpec | None = None, **
 
     path = Path(path)
     if path.suffix != ".safetensors":
-        path = path.with_suffix(path.suffix + ".safetensors") if path.suffix else path.with_suffix(".safetensors")
+        path = path.with_suffix(path.suffix + ".safetensors")
     info = dict(net.meta)
     info.update(meta)
     header = {
@@ -116,7 +116,7 @@ def load_controller(path: str | Path) -> FFNN:
             raise TypeError(f"'meta' must be a JSON object, got {type(meta).__name__}")
     except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise ControllerFileError(f"{path}: controller metadata is damaged ({exc})") from None
-    net = FFNN(arch, meta=dict(meta))
+    net = FFNN(arch, meta=meta)
     try:
         net.load_state_dict({k: v.to(torch.float64) for k, v in tensors.items()}, strict=True)
     except RuntimeError as exc:

@@ -81,10 +81,6 @@ def _lane_forward(w: tuple, obs: np.ndarray) -> np.ndarray:
     return np.tanh(out, out=out)
 
 
-def _observe_components(lanes: core.Lanes, mode: str, cfg: core.ObjectiveConfig) -> np.ndarray:
-    return core.observe(lanes, mode, cfg).T
-
-
 def _run_shard(lanes: core.Lanes, weights: tuple, arch: FFNNArch, spec: ArmSpec, cfg: core.ObjectiveConfig,
                max_steps: int, record: bool):
     """Roll out one shard of lanes in place; compacts finished lanes away unless recording."""
@@ -99,10 +95,8 @@ def _run_shard(lanes: core.Lanes, weights: tuple, arch: FFNNArch, spec: ArmSpec,
     simulated = 0
     for t in range(max_steps):
         if len(work) == 0:
-            if record:
-                qs[t + 1:], hands[t + 1:] = qs[t], hands[t]
             break
-        action = _lane_forward(w, _observe_components(work, arch.obs_mode, cfg))
+        action = _lane_forward(w, core.observe(work, arch.obs_mode, cfg).T)
         core.step_components(work, action, spec, cfg)
         simulated += len(work)
         if record:

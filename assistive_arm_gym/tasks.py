@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .arm import ArmSpec, forward_kinematics, inverse_kinematics
+from .arm import ArmSpec, inverse_kinematics
 
 __all__ = ["Task", "Workspace", "PAPER_TASKS", "paper_task", "sample_tasks", "make_run_tasks", "check_reachable", "tasks_to_json", "tasks_from_json"]
 
@@ -53,7 +53,7 @@ def paper_task(name: str, spec: ArmSpec | None = None) -> Task:
     return Task(tuple(ik.q.tolist()), tuple((np.array(goal_cm) / 100.0).tolist()), name)
 
 
-PAPER_TASKS = ("P1", "P2")
+PAPER_TASKS = tuple(PAPER_TASKS_CM)
 
 
 @dataclass(frozen=True)
@@ -127,10 +127,6 @@ def check_reachable(hand: np.ndarray, spec: ArmSpec, what: str) -> np.ndarray:
             f"pitch axis at {spec.shoulder.tolist()}, the reach is {spec.min_reach:.3f}..{spec.reach:.3f} m within the joint limits"
         )
     return hand
-
-
-def task_start_hand(task: Task, spec: ArmSpec) -> np.ndarray:
-    return forward_kinematics(np.array(task.start_q), spec)
 
 
 def make_run_tasks(seed: int, n_train: int, n_heldout: int, heldout_seed: int = 1_000_003,

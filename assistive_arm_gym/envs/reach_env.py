@@ -12,6 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from .. import core
 from ..arm import ArmSpec, inverse_kinematics
+from ..evaluator import MAX_EPISODE_STEPS
 from ..tasks import Task, Workspace, check_reachable, paper_task, sample_tasks
 
 __all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "configure", "make_spaces", "resolve_reset"]
@@ -19,13 +20,13 @@ __all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "configure", "m
 
 def make_spaces(spec: ArmSpec, cfg: core.ObjectiveConfig, obs_mode: str):
     """Single-lane observation, action and reward spaces for ``obs_mode``."""
+    core.obs_dim(obs_mode)  # raises on an unknown mode
     err = 2.0 * spec.reach / cfg.obs_scale
     hand = (np.linalg.norm(spec.shoulder) + spec.reach) / cfg.obs_scale
     if obs_mode == "paper":
         high = np.full(3, err)
     else:
         high = np.concatenate([np.full(3, err), np.ones(6), np.full(3, hand)])
-    core.obs_dim(obs_mode)  # raises on an unknown mode
     obs = spaces.Box(-high, high, dtype=np.float64)
     act = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
     # Per-step costs: time 1; distance <= 2 |step|; stability <= 2 |step| / dt * (2 + w_end) + w_vc.
@@ -79,22 +80,21 @@ def resolve_reset(
     sampled = None
     if task is None and ("goal" not in options or ("start_q" not in options and "start" not in options)):
         sampled = sample_tasks(rng, 1, spec, workspace)[0]
-    base = task or sampled
     if "start_q" in options:
         q = _check_start_q(options["start_q"], spec, "start_q")
     elif "start" in options:
         hand = check_reachable(options["start"], spec, "start")
         q = inverse_kinematics(hand, spec).q
     elif task is not None:  # a user's Task is checked like explicit options
-        q = _check_start_q(base.start_q, spec, "task start_q")
+        q = _check_start_q(task.start_q, spec, "task start_q")
     else:
-        q = np.asarray(base.start_q, dtype=np.float64)
+        q = np.asarray(sampled.start_q, dtype=np.float64)
     if "goal" in options:
         goal = check_reachable(options["goal"], spec, "goal")
     elif task is not None:
-        goal = check_reachable(base.goal, spec, "task goal")
+        goal = check_reachable(task.goal, spec, "task goal")
     else:
-        goal = np.asarray(base.goal, dtype=np.float64)
+        goal = np.asarray(sampled.goal, dtype=np.float64)
     lanes = core.Lanes.start(spec, q[None], goal[None])
     if lanes.dist[0] <= tolerance:
         raise ValueError(f"the start is already within the goal tolerance ({tolerance} m) of the goal {goal.tolist()}")
@@ -276,7 +276,7 @@ class AssistiveArmReachVectorEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        max_episode_steps: int = 200,
+        max_episode_steps: int = MAX_EPISODE_STEPS,
         obs_mode: str = "paper",
         goal_tolerance: float = 0.01,
         w_end: float = 1.0,
