@@ -16,7 +16,7 @@ import os
 import pickle
 import signal
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -247,14 +247,15 @@ class IslandSearch:
             pop.apply(lambda ind: ind.evaluated.update(["F", "G"]))
             alg.tell(infills=pop)
         island_of = np.repeat(np.arange(len(sizes)), sizes)
-        self.archive.update(X, F, ev.constraint <= 0, island_of, self.generation)
+        feasible = ev.constraint <= 0
+        self.archive.update(X, F, feasible, island_of, self.generation)
         self.generation += 1
         self.evaluations += len(X)
         s = self.settings
-        migrated = False
-        if s.topology == "ring" and len(self.islands) > 1 and s.migration_interval > 0 and self.generation % s.migration_interval == 0:
+        migrated = (s.topology == "ring" and len(self.islands) > 1 and s.migration_interval > 0
+                    and self.generation % s.migration_interval == 0)
+        if migrated:
             self._migrate()
-            migrated = True
         t3 = time.perf_counter()
         self.eval_seconds += t2 - t1
         self.algo_seconds += (t1 - t0) + (t3 - t2)
@@ -263,15 +264,14 @@ class IslandSearch:
             "evaluations": self.evaluations,
             "hypervolume": hypervolume(self.archive.F),
             "front_size": len(self.archive.F),
-            "feasible": int((ev.constraint <= 0).sum()),
+            "feasible": int(feasible.sum()),
             "migrated": int(migrated),
             "eval_seconds": round(self.eval_seconds, 4),
             "algo_seconds": round(self.algo_seconds, 4),
         }
         for i, alg in enumerate(self.islands):
-            Fi, feas = alg.pop.get("F"), alg.pop.get("feas")
-            Fi = Fi[feas]
-            nd = Fi[non_dominated(Fi)] if len(Fi) else Fi
+            Fi = alg.pop.get("F")[alg.pop.get("feas")]
+            nd = Fi[non_dominated(Fi)]
             row[f"hv_island{i}"] = hypervolume(nd)
             row[f"front_island{i}"] = len(nd)
             row[f"size_island{i}"] = len(alg.pop)
@@ -325,10 +325,6 @@ class GracefulInterrupt:
         for sig, old in self._old.items():
             signal.signal(sig, old)
         return False
-
-
-def settings_dict(s: SearchSettings) -> dict:
-    return asdict(s)
 
 
 def dump_json(path: Path, obj) -> None:

@@ -15,10 +15,12 @@ import numpy as np
 
 from . import core
 from .arm import ArmSpec
-from .controller import FFNN, FFNNArch, save_controller
+from .controller import FFNN, FFNNArch, load_controller, save_controller
 from .evaluator import MAX_EPISODE_STEPS, evaluate_population, rollout
-from .moea import HV_REF, HV_SCALE, ControllerProblem, GracefulInterrupt, IslandSearch, SearchSettings, dump_json, non_dominated
+from .moea import (HV_REF, HV_SCALE, STRATEGIES, ControllerProblem, GracefulInterrupt, IslandSearch, SearchSettings, dump_json,
+                   non_dominated)
 from .profiles import load_profiles, select_index
+from .report import figures_section, write_figures
 from .tasks import make_run_tasks, paper_task, tasks_from_json, tasks_to_json
 
 __all__ = ["TrainConfig", "train", "select", "FRONT_COLUMNS"]
@@ -81,8 +83,6 @@ class TrainConfig:
     """Stop (as on Ctrl-C, with a checkpoint) after this many generations; 0: run to the end. For testing resume."""
 
     def validate(self) -> None:
-        from .moea import STRATEGIES
-
         if len(self.islands) != len(self.strategies):
             raise ValueError(f"--islands has {len(self.islands)} sizes but --strategies names {len(self.strategies)}")
         if any(n < 4 for n in self.islands):
@@ -153,11 +153,8 @@ def train(cfg: TrainConfig, resume: str | None = None) -> Path:
         train_tasks, heldout = make_run_tasks(cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec)
         problem = ControllerProblem(train_tasks, arch, spec, objective, cfg.weight_bound, cfg.max_steps,
                                     workers=cfg.workers or (os.cpu_count() or 1))
-        settings = SearchSettings(islands=tuple(cfg.islands), strategies=tuple(cfg.strategies), generations=cfg.generations,
-                                  migration_interval=cfg.migration_interval, migration_count=cfg.migration_count,
-                                  topology=cfg.topology, checkpoint_interval=cfg.checkpoint_interval, seed=cfg.seed,
-                                  init_scale=cfg.init_scale)
-        search = IslandSearch(problem, settings)
+        # SearchSettings' fields are TrainConfig fields of the same name.
+        search = IslandSearch(problem, SearchSettings(**{f.name: getattr(cfg, f.name) for f in fields(SearchSettings)}))
         wall_before = 0.0
         dump_json(out / "tasks.json", {"train": tasks_to_json(train_tasks), "heldout": tasks_to_json(heldout)})
         _write_config(out, cfg, search, status="running")
@@ -183,17 +180,13 @@ def _loop(out, cfg, search, train_tasks, heldout, wall_before, started) -> Path:
             bar.set_postfix(hv=f"{row['hypervolume']:.4f}", front=row["front_size"],
                             evals_per_s=f"{(search.evaluations - evals_start) / dt:.0f}")
             bar.update(1)
-            if search.generation % search.settings.checkpoint_interval == 0 or search.generation == total:
+            interrupted = bool(stop.requested or (cfg.stop_after and cfg.stop_after <= search.generation < total))
+            over_budget = bool(cfg.budget_minutes and row["wall_s"] >= 60.0 * cfg.budget_minutes)
+            if (interrupted or over_budget or search.generation % search.settings.checkpoint_interval == 0
+                    or search.generation == total):
                 search.save(out / "checkpoint.pkl")
                 _write_history(out, search.history)
-            if stop.requested or (cfg.stop_after and search.generation >= cfg.stop_after and search.generation < total):
-                search.save(out / "checkpoint.pkl")
-                _write_history(out, search.history)
-                interrupted = True
-                break
-            if cfg.budget_minutes and row["wall_s"] >= 60.0 * cfg.budget_minutes:
-                search.save(out / "checkpoint.pkl")
-                _write_history(out, search.history)
+            if interrupted or over_budget:
                 break
     bar.close()
     if interrupted:
@@ -222,15 +215,18 @@ def _write_config(out: Path, cfg: TrainConfig, search: IslandSearch, status: str
 
 
 def _write_history(out: Path, history: list[dict]) -> None:
-    if not history:
-        return
-    cols = list(history[0].keys())
-    tmp = out / "history.csv.tmp"
+    if history:
+        _write_csv(out / "history.csv", list(history[0]), history)
+
+
+def _write_csv(path: Path, columns: list[str], rows: list[dict]) -> None:
+    """Atomically write ``rows`` (keys beyond ``columns`` are dropped)."""
+    tmp = Path(str(path) + ".tmp")
     with open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
+        w = csv.DictWriter(f, fieldnames=columns, extrasaction="ignore")
         w.writeheader()
-        w.writerows(history)
-    tmp.replace(out / "history.csv")
+        w.writerows(rows)
+    tmp.replace(path)
 
 
 def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, train_tasks, heldout, search_wall: float, total_wall: float) -> None:
@@ -240,20 +236,19 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, train_tasks, held
     # Report exact (float64) objectives: the search ranked on the float32 fast path.
     if len(arc.X):
         ev = evaluate_population(arc.X, train_tasks, p.arch, p.spec, p.cfg, p.max_steps, dtype=np.float64)
-        ok = ev.constraint <= 0
-        idx = np.flatnonzero(ok)
-        idx = idx[non_dominated(ev.objectives[idx])] if len(idx) else idx
-        idx = np.sort(idx)
+        idx = np.flatnonzero(ev.constraint <= 0)
+        idx = np.sort(idx[non_dominated(ev.objectives[idx])])
         X, F, success = arc.X[idx], ev.objectives[idx], ev.success[idx]
         island, generation = arc.island[idx], arc.generation[idx]
-        hev = evaluate_population(X, heldout, p.arch, p.spec, p.cfg, p.max_steps, dtype=np.float64) if len(X) else None
     else:
         X = np.zeros((0, p.n_var))
         F = np.zeros((0, 3))
         success = np.zeros((0, len(train_tasks)), bool)
         island = generation = np.zeros(0, int)
-        hev = None
-    heldout_rate = hev.success_rate if hev is not None else np.zeros(0)
+    if len(X):
+        heldout_rate = evaluate_population(X, heldout, p.arch, p.spec, p.cfg, p.max_steps, dtype=np.float64).success_rate
+    else:
+        heldout_rate = np.zeros(0)
     ids = [f"c{i:04d}" for i in range(len(X))]
     ctrl_dir = out / "controllers"
     ctrl_dir.mkdir(exist_ok=True)
@@ -267,10 +262,7 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, train_tasks, held
         save_controller(ctrl_dir / f"{cid}.safetensors", FFNN.from_flat(X[i], p.arch), p.spec, **meta)
         rows.append({"id": cid, **{k: repr(v) for k, v in obj.items()}, "train_success": f"{success[i].mean():.6g}",
                      "heldout_success": f"{heldout_rate[i]:.6g}", "island": int(island[i]), "generation": int(generation[i])})
-    with open(out / "front.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=FRONT_COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
+    _write_csv(out / "front.csv", FRONT_COLUMNS, rows)
     selected = {}
     if len(F):
         for name, prof in load_profiles().items():
@@ -284,8 +276,6 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, train_tasks, held
              "report_seconds": round(report_s, 3), "migrations": search.migrations}
     _write_config(out, cfg, search, status="finished", extra=extra)
     _write_history(out, search.history)
-    from .report import write_figures
-
     t1 = time.perf_counter()
     try:
         if cfg.figures:
@@ -296,15 +286,13 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, train_tasks, held
     _write_summary(out, cfg, search, F, ids, success, heldout_rate, selected, extra, heldout)
 
 
-def _paper_claims(out: Path, controller_path: Path, spec: ArmSpec, ocfg: core.ObjectiveConfig) -> list[str]:
-    from .controller import load_controller
-
+def _paper_claims(controller_path: Path, spec: ArmSpec, ocfg: core.ObjectiveConfig, max_steps: int) -> list[str]:
     net = load_controller(controller_path)
     lines = ["| task | reached | steps | path length (m) | straight line (m) | f_distance (m) | f_stability (m/s) |",
              "|---|---|---|---|---|---|---|"]
     for name in ("P1", "P2"):
         task = paper_task(name, spec)
-        ev, q, hand = rollout(net, task, spec, ocfg)
+        ev, q, hand = rollout(net, task, spec, ocfg, max_steps)
         path = float(np.linalg.norm(np.diff(hand, axis=0), axis=1).sum())
         straight = float(np.linalg.norm(np.asarray(task.goal) - hand[0]))
         lines.append(f"| {name} | {'yes' if ev.success[0, 0] else 'no'} | {int(ev.per_task[0, 0, 0])} | {path:.3f} | "
@@ -338,16 +326,14 @@ def _write_summary(out, cfg, search, F, ids, success, heldout_rate, selected, ex
     if "balanced" in selected:
         L += ["", "## The paper's claim: one controller for P1 and P2", "",
               f"Balanced controller `{selected['balanced']['id']}` (P2 moves P1's goal 10 cm in x; P2 is not a training task):", ""]
-        L += _paper_claims(out, out / "controllers" / f"{selected['balanced']['id']}.safetensors", p.spec, p.cfg)
+        L += _paper_claims(out / "controllers" / f"{selected['balanced']['id']}.safetensors", p.spec, p.cfg,
+                           p.max_steps)
     L += ["", f"## Front ({len(F)} controllers)", "",
           "| id | f_time | f_distance | f_stability | train success | held-out success |", "|---|---|---|---|---|---|"]
     order = np.argsort(F[:, 0]) if len(F) else []
     for i in order:
         L.append(f"| {ids[i]} | {F[i, 0]:.1f} | {F[i, 1]:.4f} | {F[i, 2]:.3f} | {success[i].mean():.0%} | {heldout_rate[i]:.1%} |")
-    fig_dir = out / "figures"
-    figs = sorted(fig_dir.glob("*.png")) + sorted(fig_dir.glob("*.gif")) if fig_dir.is_dir() else []
-    if figs:
-        L += ["", "## Figures", ""] + [f"![{f.stem}](figures/{f.name})" for f in figs]
+    L += figures_section(out)
     (out / "summary.md").write_text("\n".join(L) + "\n")
 
 

@@ -45,7 +45,7 @@ from . import core
 from .arm import ArmSpec
 from .controller import FFNN, FFNNArch, ControllerFileError, load_controller
 from .evaluator import MAX_EPISODE_STEPS, rollout
-from .render import arm_points, setup_axes
+from .render import draw_arm, setup_axes
 from .tasks import PAPER_TASKS, Task, check_reachable, paper_task
 
 if TYPE_CHECKING:
@@ -413,10 +413,8 @@ def motion_figure(d: dict, spec: ArmSpec, title: str = "", n_poses: int = 6) -> 
     idx = np.unique(np.linspace(0, len(q) - 1, min(n_poses, len(q))).round().astype(int))
     cmap = colormaps["viridis"]
     for j, k in enumerate(idx):
-        pts = arm_points(q[k], spec)
         frac = j / max(len(idx) - 1, 1)
-        ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], "-o", color=cmap(0.85 * (1 - frac)), alpha=0.35 + 0.65 * frac, lw=3, ms=4,
-                label=f"arm at t = {d['t'][k]:.2f} s")
+        draw_arm(ax, q[k], spec, color=cmap(0.85 * (1 - frac)), alpha=0.35 + 0.65 * frac, label=f"arm at t = {d['t'][k]:.2f} s")
     ax.plot(hand[:, 0], hand[:, 1], hand[:, 2], color="tab:orange", lw=2, label="hand path")
     seg = np.vstack([d["start"], d["goal"]])
     ax.plot(seg[:, 0], seg[:, 1], seg[:, 2], color="gray", lw=1, ls=":", label="straight line")
@@ -638,12 +636,15 @@ def embed_in_summary(run_dir: str | Path) -> Path | None:
         lines = lines[:start] + lines[end:]
         while lines and not lines[-1].strip():
             lines.pop()
-    fig_dir = run / "figures"
-    figs = (sorted(fig_dir.glob("*.png")) + sorted(fig_dir.glob("*.gif"))) if fig_dir.is_dir() else []
-    if figs:
-        lines += ["", "## Figures", ""] + [f"![{f.stem}](figures/{f.name})" for f in figs]
-    summary.write_text("\n".join(lines) + "\n")
+    summary.write_text("\n".join(lines + figures_section(run)) + "\n")
     return summary
+
+
+def figures_section(run_dir: str | Path) -> list[str]:
+    """The summary's "## Figures" lines embedding ``figures/``'s PNGs, then GIFs; none without figures."""
+    fig_dir = Path(run_dir) / "figures"
+    figs = (sorted(fig_dir.glob("*.png")) + sorted(fig_dir.glob("*.gif"))) if fig_dir.is_dir() else []
+    return (["", "## Figures", ""] + [f"![{f.stem}](figures/{f.name})" for f in figs]) if figs else []
 
 
 def write_controller_figures(controller_path: str | Path, tasks: dict, out_dir: str | Path, animation: bool = True,
