@@ -1,11 +1,18 @@
-"""assistive_arm_gym: the paper's assistive arm as a multi-objective Gymnasium environment."""
+"""assistive_arm_gym: the paper's assistive arm as a multi-objective Gymnasium environment.
+
+Importing the package registers ``AssistiveArmReach-v0``. The torch controller
+(:class:`FFNN`, :func:`load_controller`, :func:`save_controller`) loads on first use, so the
+env, the evaluator and the deploy tools start without importing torch.
+"""
+
+from typing import Any
 
 from gymnasium.envs.registration import register, registry
 
 from .arm import ArmSpec, DHJoint, IKResult, forward_kinematics, inverse_kinematics, joint_frames
-from .core import OBJECTIVE_NAMES, ObjectiveConfig
+from .core import MAX_EPISODE_STEPS, OBJECTIVE_NAMES, ObjectiveConfig, ReachConfig
+from .evaluator import Evaluation, Policy, evaluate_policies, evaluate_population, rollout
 from .network import FFNNArch
-from .evaluator import MAX_EPISODE_STEPS, Evaluation, evaluate_population, rollout
 from .tasks import Task, Workspace, paper_task, sample_tasks
 
 __all__ = [
@@ -15,35 +22,39 @@ __all__ = [
     "forward_kinematics",
     "inverse_kinematics",
     "joint_frames",
-    "ObjectiveConfig",
+    "MAX_EPISODE_STEPS",
     "OBJECTIVE_NAMES",
+    "ObjectiveConfig",
+    "ReachConfig",
     "Task",
     "Workspace",
     "paper_task",
     "sample_tasks",
     "FFNN",
     "FFNNArch",
+    "ControllerFileError",
     "load_controller",
     "save_controller",
-    "evaluate_population",
-    "rollout",
     "Evaluation",
-    "MAX_EPISODE_STEPS",
+    "Policy",
+    "evaluate_population",
+    "evaluate_policies",
+    "rollout",
 ]
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 _TORCH_PARTS = {"FFNN", "load_controller", "save_controller", "ControllerFileError"}
 
 
-def __getattr__(name):
-    # The torch controller loads on first use, so the env, the evaluator and the deploy
-    # tools start without importing torch (about 1.5 s).
+def __getattr__(name: str) -> Any:
+    # The torch controller loads on first use (importing torch takes about 1.5 s).
     if name in _TORCH_PARTS:
         from . import controller
 
         return getattr(controller, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 if "AssistiveArmReach-v0" not in registry:
     register(

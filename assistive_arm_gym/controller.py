@@ -13,7 +13,7 @@ from torch import nn
 from .arm import ArmSpec
 from .network import FFNNArch
 
-__all__ = ["FFNNArch", "FFNN", "save_controller", "load_controller", "ControllerFileError"]
+__all__ = ["FFNN", "save_controller", "load_controller", "ControllerFileError", "FORMAT_VERSION"]
 
 _META_KEY = "assistive_arm_gym"
 FORMAT_VERSION = 1
@@ -22,12 +22,15 @@ FORMAT_VERSION = 1
 class FFNN(nn.Module):
     """``action = tanh(W2 tanh(W1 obs + b1) + b2)``: obs to joint increments in [-1, 1].
 
-    float64 by default so it acts exactly as the population evaluator computes.
+    float64 by default so it acts exactly as the population evaluator computes. ``spec`` is
+    the arm the controller was made for (saved with it); ``meta`` free JSON-able metadata.
     """
 
-    def __init__(self, arch: FFNNArch | None = None, dtype: torch.dtype = torch.float64, meta: dict | None = None):
+    def __init__(self, arch: FFNNArch | None = None, dtype: torch.dtype = torch.float64, meta: dict | None = None,
+                 spec: ArmSpec | None = None):
         super().__init__()
         self.arch = arch or FFNNArch()
+        self.spec: ArmSpec = spec or ArmSpec()
         self.hidden = nn.Linear(self.arch.n_inputs, self.arch.hidden, dtype=dtype)
         self.out = nn.Linear(self.arch.hidden, 3, dtype=dtype)
         self.meta: dict = dict(meta or {})
@@ -51,8 +54,9 @@ class FFNN(nn.Module):
         return self
 
     @classmethod
-    def from_flat(cls, flat: np.ndarray, arch: FFNNArch | None = None, meta: dict | None = None) -> "FFNN":
-        return cls(arch, meta=meta).set_flat(flat)
+    def from_flat(cls, flat: np.ndarray, arch: FFNNArch | None = None, meta: dict | None = None,
+                  spec: ArmSpec | None = None) -> "FFNN":
+        return cls(arch, meta=meta, spec=spec).set_flat(flat)
 
     @torch.no_grad()
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -66,8 +70,8 @@ class ControllerFileError(ValueError):
     """The file is not a readable assistive_arm_gym controller."""
 
 
-def save_controller(path: str | Path, net: FFNN, spec: ArmSpec | None = None, **meta) -> Path:
-    """Write ``net`` as safetensors with JSON metadata (architecture, arm spec, ``meta``)."""
+def save_controller(path: str | Path, net: FFNN, **meta) -> Path:
+    """Write ``net`` as safetensors with JSON metadata (architecture, its arm spec, ``meta``)."""
     from safetensors.torch import save_file
 
     path = Path(path)
@@ -78,7 +82,7 @@ def save_controller(path: str | Path, net: FFNN, spec: ArmSpec | None = None, **
     header = {
         "format_version": FORMAT_VERSION,
         "arch": asdict(net.arch),
-        "spec": (spec or ArmSpec()).to_dict(),
+        "spec": net.spec.to_dict(),
         "meta": info,
     }
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -116,11 +120,10 @@ def load_controller(path: str | Path) -> FFNN:
             raise TypeError(f"'meta' must be a JSON object, got {type(meta).__name__}")
     except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise ControllerFileError(f"{path}: controller metadata is damaged ({exc})") from None
-    net = FFNN(arch, meta=meta)
+    net = FFNN(arch, meta=meta, spec=spec)
     try:
         net.load_state_dict({k: v.to(torch.float64) for k, v in tensors.items()}, strict=True)
     except RuntimeError as exc:
         raise ControllerFileError(f"{path}: weights do not match the architecture {arch} ({exc})") from None
-    net.spec = spec  # the arm it was trained on
     net.eval()
     return net

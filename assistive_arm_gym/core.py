@@ -30,16 +30,37 @@ and contribute zero from then on, so their objectives stay frozen.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, fields
+import difflib
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any
 
 import numpy as np
 
 from .arm import ArmSpec, hand_components
+from .tasks import Workspace
 
-__all__ = ["ObjectiveConfig", "Lanes", "OBS_MODES", "obs_dim", "observe", "step", "OBJECTIVE_NAMES"]
+__all__ = [
+    "MAX_EPISODE_STEPS",
+    "OBJECTIVE_NAMES",
+    "OBS_MODES",
+    "OBS_SCALE",
+    "ObjectiveConfig",
+    "ReachConfig",
+    "Lanes",
+    "obs_dim",
+    "observe",
+    "step",
+    "step_components",
+]
 
+MAX_EPISODE_STEPS = 200
+"""Steps before truncation (10 s at 50 ms): the env's ``register(max_episode_steps=...)``, the
+vector envs and the evaluators all use this value."""
 OBJECTIVE_NAMES = ("f_time", "f_distance", "f_stability")
 OBS_MODES = ("paper", "joints")
+OBS_SCALE = 0.1
+"""Observations divide positions by this, m (so 10 cm reads as 1.0). A constant of the
+observation modes, not a setting: a controller trained on one scale only works on it."""
 
 
 @dataclass(frozen=True)
@@ -55,14 +76,13 @@ class ObjectiveConfig:
     speed_eps: float = 1e-3
     """Speed changes below this (m/s per step) count as no change when counting velocity changes;
     1 mm/s is far below anything a person would feel and far above rounding noise."""
-    obs_scale: float = 0.1
-    """Observations divide positions by this, m (so 10 cm reads as 1.0)."""
 
     def __post_init__(self) -> None:
-        if self.goal_tolerance <= 0 or self.obs_scale <= 0:
-            raise ValueError("goal_tolerance and obs_scale must be positive")
-        if self.w_end < 0 or self.w_vc < 0 or self.speed_eps < 0:
-            raise ValueError("w_end, w_vc and speed_eps must be non-negative")
+        if not self.goal_tolerance > 0:
+            raise ValueError(f"goal_tolerance must be positive, got {self.goal_tolerance}")
+        for name in ("w_end", "w_vc", "speed_eps"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be non-negative, got {getattr(self, name)}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -71,6 +91,52 @@ class ObjectiveConfig:
     def from_dict(cls, d: dict) -> "ObjectiveConfig":
         names = {f.name for f in fields(cls)}
         return cls(**{k: v for k, v in d.items() if k in names})
+
+
+@dataclass(frozen=True)
+class ReachConfig:
+    """One reaching problem as an environment sees it: the arm, the objectives, the observation
+    mode and where resets draw tasks. Every env over the core is built from one of these."""
+
+    obs_mode: str = "paper"
+    """``"paper"`` (goal - hand, 3 values) or ``"joints"`` (12 values)."""
+    spec: ArmSpec = field(default_factory=ArmSpec)
+    """The arm."""
+    objective: ObjectiveConfig = field(default_factory=ObjectiveConfig)
+    """Goal tolerance and the weights of eq. 7."""
+    workspace: Workspace = field(default_factory=Workspace)
+    """Where resets without options sample start and goal."""
+
+    def __post_init__(self) -> None:
+        obs_dim(self.obs_mode)
+        for name, kind in (("spec", ArmSpec), ("objective", ObjectiveConfig), ("workspace", Workspace)):
+            if not isinstance(getattr(self, name), kind):
+                raise ValueError(f"{name} must be a {kind.__name__}, got {type(getattr(self, name)).__name__}")
+
+    @classmethod
+    def build(cls, config: "ReachConfig | None" = None, **overrides: Any) -> "ReachConfig":
+        """``config`` (default: the paper's problem) with fields replaced by keyword.
+
+        Keywords are this class's fields or :class:`ObjectiveConfig`'s (``goal_tolerance``,
+        ``w_end``, ...); ``None`` for ``spec``, ``objective`` or ``workspace`` keeps the default.
+        This is what the env constructors (and so ``gymnasium.make`` keywords) accept.
+        """
+        base = config if config is not None else cls()
+        if not isinstance(base, ReachConfig):
+            raise ValueError(f"config must be a ReachConfig, got {type(base).__name__}")
+        own = {f.name for f in fields(cls)}
+        objective_keys = {f.name for f in fields(ObjectiveConfig)}
+        unknown = sorted(set(overrides) - own - objective_keys)
+        if unknown:
+            known = sorted(own | objective_keys)
+            hints = [f"{k!r} (did you mean {m[0]!r}?)" if (m := difflib.get_close_matches(k, known, 1)) else repr(k)
+                     for k in unknown]
+            raise TypeError(f"unknown argument(s) {', '.join(hints)}; known: {', '.join(known)}")
+        mine = {k: v for k, v in overrides.items() if k in own and not (v is None and k != "obs_mode")}
+        objective = {k: v for k, v in overrides.items() if k in objective_keys}
+        if objective:
+            mine["objective"] = replace(mine.get("objective", base.objective), **objective)
+        return replace(base, **mine) if mine else base
 
 
 def obs_dim(mode: str) -> int:
@@ -128,14 +194,13 @@ class Lanes:
             getattr(self, k)[..., idx] = getattr(other, k)
 
 
-def observe(lanes: Lanes, mode: str = "paper", cfg: ObjectiveConfig | None = None) -> np.ndarray:
-    """Observations (N, obs_dim) in float64: ``(goal - hand) / obs_scale`` first."""
-    cfg = cfg or ObjectiveConfig()
-    err = (lanes.goal - lanes.hand) * (1.0 / cfg.obs_scale)
+def observe(lanes: Lanes, mode: str = "paper") -> np.ndarray:
+    """Observations (N, obs_dim) in the lanes' dtype: ``(goal - hand) / OBS_SCALE`` first."""
+    err = (lanes.goal - lanes.hand) * (1.0 / OBS_SCALE)
     if mode == "paper":
         return err.T
     if mode == "joints":
-        return np.concatenate([err, np.sin(lanes.q), np.cos(lanes.q), lanes.hand * (1.0 / cfg.obs_scale)]).T
+        return np.concatenate([err, np.sin(lanes.q), np.cos(lanes.q), lanes.hand * (1.0 / OBS_SCALE)]).T
     raise ValueError(f"observation mode must be one of {OBS_MODES}, got {mode!r}")
 
 

@@ -1,20 +1,36 @@
-"""Population evaluator: P controllers x K tasks in one batched rollout of the simulation core."""
+"""Every rollout: P weight vectors or P policies x K tasks, as lanes of one batched core.
+
+Lanes are laid out task-major, lane ``k * P + p`` is policy (or weight vector) p on task k,
+one numpy operation per stage over all of them. Lanes that reached their goal are compacted
+away as the rollout runs. The population evaluator (:func:`evaluate_population`, flat FFNN
+weights, what the search calls) and the policy evaluator (:func:`evaluate_policies`, any
+:class:`Policy`: FFNN controllers, SB3 networks) share that loop and differ only in how the
+actions of the working lanes are computed.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import numpy as np
 
 from . import core
 from .arm import ArmSpec
+from .core import MAX_EPISODE_STEPS
 from .network import FFNNArch
 from .tasks import Task
 
-__all__ = ["Evaluation", "Trajectories", "evaluate_population", "rollout", "MAX_EPISODE_STEPS"]
-
-MAX_EPISODE_STEPS = 200
-"""Steps before truncation; the env's ``register(max_episode_steps=...)`` uses the same value."""
+__all__ = [
+    "Evaluation",
+    "Trajectories",
+    "Policy",
+    "as_policy",
+    "evaluate_population",
+    "evaluate_policies",
+    "rollout",
+]
 
 
 @dataclass
@@ -29,13 +45,14 @@ class Trajectories:
 
 @dataclass
 class Evaluation:
-    """What :func:`evaluate_population` measured.
+    """What an evaluator measured.
 
     ``objectives`` (P, 3) are (f_time, f_distance, f_stability) averaged over the K tasks,
     ``per_task`` (P, K, 3) the same per task, ``success`` (P, K) whether the hand reached the
     goal, ``final_distance`` (P, K) in metres, and ``constraint`` (P,) the graded reach
     violation for the optimiser: mean over tasks of ``max(0, final_distance - tolerance)``,
-    in metres (≤ 0 means every task reached). ``steps`` counts arm-steps actually simulated.
+    in metres (≤ 0 means every task reached). ``steps`` counts the arm-steps simulated
+    (= Σ f_time over all lanes).
     """
 
     objectives: np.ndarray
@@ -51,24 +68,65 @@ class Evaluation:
         return self.success.mean(axis=1)
 
     @classmethod
-    def from_lanes(cls, lanes: core.Lanes, P: int, K: int, cfg: core.ObjectiveConfig, steps: int,
-                   task_major: bool = True, trajectories: Trajectories | None = None) -> "Evaluation":
-        """Summarise finished lanes of P policies x K tasks.
+    def from_lanes(cls, lanes: core.Lanes, P: int, K: int, cfg: core.ObjectiveConfig,
+                   trajectories: Trajectories | None = None) -> Evaluation:
+        """Summarise finished lanes of P policies x K tasks, laid out task-major."""
 
-        ``task_major``: lane ``k * P + p`` (the population evaluator's layout); otherwise
-        lane ``p * K + k``.
-        """
-        shape, order = ((K, P), (1, 0)) if task_major else ((P, K), (0, 1))
-        grid = lambda a: np.asarray(a).reshape(shape).transpose(order).copy()  # noqa: E731
+        def grid(a: np.ndarray) -> np.ndarray:
+            return np.asarray(a).reshape(K, P).T.copy()
+
         per_task = np.stack([grid(lanes.objectives[i]) for i in range(3)], axis=-1)
         success = grid(lanes.done)
         final = grid(lanes.dist.astype(np.float64))
         violation = np.where(success, 0.0, np.maximum(final - cfg.goal_tolerance, 0.0))
         return cls(objectives=per_task.mean(axis=1), per_task=per_task, success=success, final_distance=final,
-                   constraint=violation.mean(axis=1), steps=int(steps), trajectories=trajectories)
+                   constraint=violation.mean(axis=1), steps=int(lanes.steps.sum()), trajectories=trajectories)
+
+    @classmethod
+    def concat(cls, parts: Sequence[Evaluation]) -> Evaluation:
+        """One evaluation of consecutive policy shards (without trajectories)."""
+
+        def cat(name: str) -> np.ndarray:
+            return np.concatenate([getattr(e, name) for e in parts])
+
+        return cls(objectives=cat("objectives"), per_task=cat("per_task"), success=cat("success"),
+                   final_distance=cat("final_distance"), constraint=cat("constraint"),
+                   steps=int(sum(e.steps for e in parts)))
 
 
-def _lane_forward(w: tuple, obs: np.ndarray) -> np.ndarray:
+@dataclass(frozen=True)
+class Policy:
+    """A named deterministic policy: ``act(obs (n, obs_dim)) -> action (n, 3)`` for ``obs_mode``."""
+
+    name: str
+    obs_mode: str
+    act: Callable[[np.ndarray], np.ndarray]
+
+
+def as_policy(obj: Any, name: str | None = None) -> Policy:
+    """``obj`` as a :class:`Policy`: a Policy itself, or anything with ``act`` and ``obs_mode``
+    (an :class:`~assistive_arm_gym.controller.FFNN`, a loaded PPO policy)."""
+    if isinstance(obj, Policy):
+        return obj
+    if callable(getattr(obj, "act", None)) and isinstance(getattr(obj, "obs_mode", None), str):
+        core.obs_dim(obj.obs_mode)
+        return Policy(name or str(getattr(obj, "name", type(obj).__name__)), obj.obs_mode, obj.act)
+    raise ValueError(f"{type(obj).__name__} is not a policy: it needs act(obs) and an obs_mode")
+
+
+class _Actor(Protocol):
+    """Computes the actions of the working lanes and follows their compaction."""
+
+    def act(self, lanes: core.Lanes) -> np.ndarray:
+        """Actions (3, N), component-major, for the N lanes."""
+        ...
+
+    def keep(self, mask: np.ndarray) -> None:
+        """Only the lanes ``mask`` remain."""
+        ...
+
+
+def _lane_forward(w: tuple[np.ndarray, ...], obs: np.ndarray) -> np.ndarray:
     """Batched FFNN for per-lane weights; ``obs`` (in, N) -> action (3, N)."""
     w1, b1, w2, b2 = w  # (H, in, N), (H, N), (3, H, N), (3, N)
     h = b1.copy()
@@ -81,24 +139,59 @@ def _lane_forward(w: tuple, obs: np.ndarray) -> np.ndarray:
     return np.tanh(out, out=out)
 
 
-def _run_shard(lanes: core.Lanes, weights: tuple, arch: FFNNArch, spec: ArmSpec, cfg: core.ObjectiveConfig,
-               max_steps: int, record: bool):
-    """Roll out one shard of lanes in place; compacts finished lanes away unless recording."""
+class _WeightActor:
+    """A batched FFNN with its own weights per lane (lane-last, so every op runs over lanes)."""
+
+    def __init__(self, weights: tuple[np.ndarray, ...], obs_mode: str):
+        self.w, self.obs_mode = weights, obs_mode
+
+    def act(self, lanes: core.Lanes) -> np.ndarray:
+        return _lane_forward(self.w, core.observe(lanes, self.obs_mode).T)
+
+    def keep(self, mask: np.ndarray) -> None:
+        self.w = tuple(a[..., mask] for a in self.w)
+
+
+class _PolicyActor:
+    """Routes each lane's observation to its policy (lane i belongs to policy ``i % P``)."""
+
+    def __init__(self, policies: Sequence[Policy], n_lanes: int):
+        self.policies = list(policies)
+        self.owner = np.arange(n_lanes) % len(self.policies)
+
+    def act(self, lanes: core.Lanes) -> np.ndarray:
+        out = np.zeros((3, len(lanes)))
+        obs = {m: core.observe(lanes, m) for m in {p.obs_mode for p in self.policies}}
+        for p, pol in enumerate(self.policies):
+            sel = np.flatnonzero(self.owner == p)
+            if not len(sel):
+                continue
+            a = np.asarray(pol.act(obs[pol.obs_mode][sel]), dtype=np.float64)
+            if a.shape != (len(sel), 3) or not np.all(np.isfinite(a)):
+                raise ValueError(f"policy {pol.name!r} returned actions of shape {a.shape} "
+                                 f"(want ({len(sel)}, 3)) or non-finite values")
+            out[:, sel] = a.T
+        return out
+
+    def keep(self, mask: np.ndarray) -> None:
+        self.owner = self.owner[mask]
+
+
+def _run(lanes: core.Lanes, actor: _Actor, spec: ArmSpec, cfg: core.ObjectiveConfig, max_steps: int,
+         record: bool) -> tuple[np.ndarray, np.ndarray] | None:
+    """Roll all lanes out in place; compacts finished lanes away unless recording, in which
+    case it returns every step's ``q`` and ``hand``, shape (max_steps + 1, 3, N)."""
     n = len(lanes)
     ids = np.arange(n)
-    work, w = lanes, weights
-    qs = hands = None
+    work = lanes
     if record:
         qs = np.empty((max_steps + 1, 3, n))
         hands = np.empty((max_steps + 1, 3, n))
         qs[0], hands[0] = lanes.q, lanes.hand
-    simulated = 0
     for t in range(max_steps):
         if len(work) == 0:
             break
-        action = _lane_forward(w, core.observe(work, arch.obs_mode, cfg).T)
-        core.step_components(work, action, spec, cfg)
-        simulated += len(work)
+        core.step_components(work, actor.act(work), spec, cfg)
         if record:
             qs[t + 1], hands[t + 1] = work.q, work.hand
             continue
@@ -109,15 +202,38 @@ def _run_shard(lanes: core.Lanes, weights: tuple, arch: FFNNArch, spec: ArmSpec,
             lanes.put(ids[~keep], work.take(~keep))
             ids = ids[keep]
             work = work.take(keep)
-            w = tuple(a[..., keep] for a in w)
-    if not record and len(work):
+            actor.keep(keep)
+    if record:
+        return qs, hands
+    if len(work):
         lanes.put(ids, work)
-    return simulated, qs, hands
+    return None
+
+
+def _start(tasks: Sequence[Task], P: int, spec: ArmSpec, dtype) -> core.Lanes:
+    if not tasks:
+        raise ValueError("need at least one task")
+    start_q = np.repeat(np.array([t.start_q for t in tasks], dtype=np.float64), P, axis=0)
+    goal = np.repeat(np.array([t.goal for t in tasks], dtype=np.float64), P, axis=0)
+    return core.Lanes.start(spec, start_q, goal, dtype=dtype)
+
+
+def _finish(lanes: core.Lanes, recorded, P: int, K: int, spec: ArmSpec, cfg: core.ObjectiveConfig,
+            max_steps: int) -> Evaluation:
+    traj = None
+    if recorded is not None:
+        qs, hands = recorded
+
+        def grid(x: np.ndarray) -> np.ndarray:
+            return x.reshape(max_steps + 1, 3, K, P).transpose(3, 2, 0, 1).copy()
+
+        traj = Trajectories(q=grid(qs), hand=grid(hands), steps=lanes.steps.reshape(K, P).T.copy(), dt=spec.dt)
+    return Evaluation.from_lanes(lanes, P, K, cfg, trajectories=traj)
 
 
 def evaluate_population(
     weights: np.ndarray,
-    tasks: list[Task],
+    tasks: Sequence[Task],
     arch: FFNNArch | None = None,
     spec: ArmSpec | None = None,
     cfg: core.ObjectiveConfig | None = None,
@@ -127,15 +243,14 @@ def evaluate_population(
 ) -> Evaluation:
     """Evaluate flat weight vectors ``weights`` (P, n_params) on every task, all at once.
 
-    Lanes are laid out task-major (lane = k * P + p), one numpy op per stage over all lanes;
-    lanes that reached their goal are compacted away. ``dtype=np.float32`` is the fast path
-    the search uses: it agrees with float64 to ~1e-5 relative for smooth controllers, but
-    closed-loop control amplifies its rounding, and a near bang-bang controller chattering
-    on a task it misses can end on a visibly different path (tests/test_core.py measures
-    this). ``np.float64`` reproduces ``gymnasium.make`` rollouts to ~1e-13 (1e-7 for such
-    controllers) and is what run directories report. ``record=True`` also returns every
-    step's joint angles and hand. (Threads over lane shards were measured slower here:
-    numpy's many short calls contend for the GIL.)
+    ``dtype=np.float32`` is the fast path the search uses: it agrees with float64 to ~1e-5
+    relative for smooth controllers, but closed-loop control amplifies its rounding, and a
+    near bang-bang controller chattering on a task it misses can end on a visibly different
+    path (tests/test_evaluator.py measures this). ``np.float64`` reproduces
+    ``gymnasium.make`` rollouts to ~1e-13 (1e-7 for such controllers) and is what run
+    directories report. ``record=True`` also returns every step's joint angles and hand.
+    (Threads over lane shards were measured slower here: numpy's many short calls contend
+    for the GIL.)
     """
     arch = arch or FFNNArch()
     spec = spec or ArmSpec()
@@ -145,34 +260,52 @@ def evaluate_population(
         raise ValueError(f"weights must have shape (P, {arch.n_params}) for {arch}, got {weights.shape}")
     if not np.all(np.isfinite(weights)):
         raise ValueError("weights must be finite")
-    if not tasks:
-        raise ValueError("need at least one task")
     P, K = weights.shape[0], len(tasks)
-    start_q = np.repeat(np.array([t.start_q for t in tasks], dtype=np.float64), P, axis=0)
-    goal = np.repeat(np.array([t.goal for t in tasks], dtype=np.float64), P, axis=0)
-    lanes = core.Lanes.start(spec, start_q, goal, dtype=dtype)
-
-    w1, b1, w2, b2 = arch.unflatten(weights.astype(dtype))
+    lanes = _start(tasks, P, spec, dtype)
     # Per-lane weights, lane-last so every numpy op runs over a long contiguous axis.
-    per_lane = tuple(np.ascontiguousarray(np.tile(np.moveaxis(a, 0, -1), K)) for a in (w1, b1, w2, b2))
-
-    simulated, qs, hands = _run_shard(lanes, per_lane, arch, spec, cfg, max_steps, record)
-
-    traj = None
-    if record:
-        reshape = lambda x: x.reshape(max_steps + 1, 3, K, P).transpose(3, 2, 0, 1).copy()  # noqa: E731
-        traj = Trajectories(q=reshape(qs), hand=reshape(hands), steps=lanes.steps.reshape(K, P).T.copy(), dt=spec.dt)
-    return Evaluation.from_lanes(lanes, P, K, cfg, simulated, task_major=True, trajectories=traj)
+    per_lane = tuple(np.ascontiguousarray(np.tile(np.moveaxis(a, 0, -1), K)) for a in arch.unflatten(weights.astype(dtype)))
+    recorded = _run(lanes, _WeightActor(per_lane, arch.obs_mode), spec, cfg, max_steps, record)
+    return _finish(lanes, recorded, P, K, spec, cfg, max_steps)
 
 
-def rollout(controller, task: Task, spec: ArmSpec | None = None, cfg: core.ObjectiveConfig | None = None,
+def evaluate_policies(
+    policies: Sequence[Any],
+    tasks: Sequence[Task],
+    spec: ArmSpec | None = None,
+    cfg: core.ObjectiveConfig | None = None,
+    max_steps: int = MAX_EPISODE_STEPS,
+    record: bool = False,
+) -> Evaluation:
+    """Every policy on every task, float64: the same numbers ``gymnasium.make`` gives.
+
+    ``policies`` are :class:`Policy` objects or anything :func:`as_policy` takes. Each step
+    every policy acts on its working lanes' observations, then one core step advances all
+    lanes. Returns the same :class:`Evaluation` as :func:`evaluate_population`.
+    """
+    spec = spec or ArmSpec()
+    cfg = cfg or core.ObjectiveConfig()
+    pols = [as_policy(p) for p in policies]
+    if not pols:
+        raise ValueError("need at least one policy")
+    P, K = len(pols), len(tasks)
+    lanes = _start(tasks, P, spec, np.float64)
+    recorded = _run(lanes, _PolicyActor(pols, P * K), spec, cfg, max_steps, record)
+    return _finish(lanes, recorded, P, K, spec, cfg, max_steps)
+
+
+def rollout(controller: Any, task: Task, spec: ArmSpec | None = None, cfg: core.ObjectiveConfig | None = None,
             max_steps: int = MAX_EPISODE_STEPS) -> tuple[Evaluation, np.ndarray, np.ndarray]:
-    """One controller (an :class:`~assistive_arm_gym.controller.FFNN`) on one task, float64.
+    """One controller or policy on one task, float64, recorded.
 
     Returns the evaluation and the trajectory ``q`` and ``hand`` of shape (steps + 1, 3),
-    cut at the step where the episode ended.
+    cut at the step where the episode ended. An FFNN runs through the population evaluator
+    (its weights), anything else through :func:`evaluate_policies`.
     """
-    ev = evaluate_population(controller.get_flat()[None], [task], controller.arch, spec, cfg, max_steps,
-                             dtype=np.float64, record=True)
+    if hasattr(controller, "get_flat") and hasattr(controller, "arch"):
+        ev = evaluate_population(controller.get_flat()[None], [task], controller.arch, spec, cfg, max_steps,
+                                 dtype=np.float64, record=True)
+    else:
+        ev = evaluate_policies([controller], [task], spec, cfg, max_steps, record=True)
+    assert ev.trajectories is not None
     n = int(ev.trajectories.steps[0, 0])
     return ev, ev.trajectories.q[0, 0, : n + 1], ev.trajectories.hand[0, 0, : n + 1]

@@ -8,7 +8,7 @@ import numpy as np
 
 from .arm import ArmSpec, inverse_kinematics
 
-__all__ = ["Task", "Workspace", "PAPER_TASKS", "paper_task", "sample_tasks", "make_run_tasks", "check_reachable", "tasks_to_json", "tasks_from_json"]
+__all__ = ["Task", "Workspace", "PAPER_TASKS", "paper_task", "sample_tasks", "make_run_tasks", "check_reachable", "check_start_q", "tasks_to_json", "tasks_from_json"]
 
 # Table 3, in the paper's centimetres: start (22, 2, -50); P2 moves the goal 10 cm in x.
 PAPER_TASKS_CM = {
@@ -127,6 +127,19 @@ def check_reachable(hand: np.ndarray, spec: ArmSpec, what: str) -> np.ndarray:
             f"pitch axis at {spec.shoulder.tolist()}, the reach is {spec.min_reach:.3f}..{spec.reach:.3f} m within the joint limits"
         )
     return hand
+
+
+def check_start_q(start_q, spec: ArmSpec, what: str) -> np.ndarray:
+    """Validate joint angles to start from; returns them as float64 (3,) or raises ``ValueError``."""
+    q = np.asarray(start_q, dtype=np.float64)
+    if q.shape != (3,):
+        raise ValueError(f"{what} must be 3 joint angles in radians, got shape {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError(f"{what} must be finite, got {q}")
+    lim = spec.qlim
+    if np.any(q < lim[:, 0]) or np.any(q > lim[:, 1]):
+        raise ValueError(f"{what} {q.tolist()} rad is outside the joint limits {lim.tolist()} rad")
+    return q
 
 
 def make_run_tasks(seed: int, n_train: int, n_heldout: int, heldout_seed: int = 1_000_003,

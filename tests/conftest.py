@@ -2,32 +2,13 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from assistive_arm_gym import ArmSpec, inverse_kinematics
-
-
-def ik_policy_for(spec: ArmSpec, obs_scale: float = 0.1):
-    """A policy for ``obs_mode="joints"`` that drives the joints straight at the goal's IK solution.
-
-    It reaches any reachable goal in a few dozen steps and lands exactly on it, which is the
-    case that exercises termination, autoreset and rounding at the goal.
-    """
-
-    def policy(obs: np.ndarray) -> np.ndarray:
-        obs = np.asarray(obs, dtype=np.float64)
-        q = np.arctan2(obs[..., 3:6], obs[..., 6:9])
-        hand = obs[..., 9:12] * obs_scale
-        goal = hand + obs[..., 0:3] * obs_scale
-        target = inverse_kinematics(goal, spec).q
-        return np.clip((target - q) / spec.max_step, -1.0, 1.0)
-
-    return policy
+from assistive_arm_gym import ArmSpec
+from tests.helpers import ik_policy_for, run_script
 
 
 @pytest.fixture
@@ -46,11 +27,28 @@ QUICK_SEED = 3
 @pytest.fixture(scope="session")
 def quick_moea_run(tmp_path_factory) -> Path:
     """One ``--quick`` training run (figures included) shared by the training, report and RL tests."""
-    root = Path(__file__).resolve().parents[1]
     out = tmp_path_factory.mktemp("runs") / "quick"
-    cmd = [sys.executable, str(root / "training" / "moea_ffnn.py"), "--quick", "--out", str(out),
-           "--seed", str(QUICK_SEED), "--no-progress"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=root, timeout=300)
-    if proc.returncode != 0:
-        raise AssertionError(f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}")
+    run_script("training/moea_ffnn.py", "--quick", "--out", out, "--seed", QUICK_SEED, "--no-progress")
+    return out
+
+
+@pytest.fixture(scope="session")
+def moea_run(quick_moea_run):
+    return quick_moea_run
+
+
+@pytest.fixture(scope="session")
+def ppo_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "ppo"
+    proc = run_script("training/rl_baseline.py", "--quick", "--out", out, "--seed", 0, "--no-progress")
+    assert "run written" in proc.stdout
+    return out
+
+
+@pytest.fixture(scope="session")
+def ppo_matched(tmp_path_factory, quick_moea_run):
+    """A PPO run on DummyVecEnv with the MOEA run's tasks and wall clock (--match)."""
+    out = tmp_path_factory.mktemp("runs") / "ppo_dummy"
+    run_script("training/rl_baseline.py", "--quick", "--out", out, "--vec", "dummy", "--profiles", "balanced", "empty_bottle",
+               "--obs-mode", "joints", "--match", quick_moea_run, "--no-progress", "--no-tensorboard")
     return out

@@ -110,11 +110,11 @@ def test_act_is_a_policy_for_the_env(arch):
 
 def test_save_load_round_trip(tmp_path):
     arch = FFNNArch("joints", 5)
-    net, flat = _net(arch, seed=6)
-    net.meta["label"] = "glass of water"
     spec = ArmSpec(joints=(DHJoint(0.0, -0.05, np.pi / 2), DHJoint(0.3, 0.0, 0.0), DHJoint(0.25, 0.0, 0.0)), dt=0.04)
-    path = save_controller(tmp_path / "sub" / "ctrl", net, spec=spec,
-                           objectives=[np.float64(41.0), 0.48, 5.65], profile="stability")
+    flat = np.random.default_rng(6).normal(size=arch.n_params)
+    net = FFNN.from_flat(flat, arch, spec=spec)
+    net.meta["label"] = "glass of water"
+    path = save_controller(tmp_path / "sub" / "ctrl", net, objectives=[np.float64(41.0), 0.48, 5.65], profile="stability")
     assert path == tmp_path / "sub" / "ctrl.safetensors" and path.is_file()
     loaded = load_controller(path)
     np.testing.assert_array_equal(loaded.get_flat(), flat)
@@ -125,7 +125,7 @@ def test_save_load_round_trip(tmp_path):
     obs = np.random.default_rng(7).normal(size=(4, 12))
     np.testing.assert_array_equal(loaded.act(obs), net.act(obs))
     # default spec; other suffixes get .safetensors appended
-    assert save_controller(tmp_path / "b.pt", net) == tmp_path / "b.pt.safetensors"
+    assert save_controller(tmp_path / "b.pt", _net(arch, seed=6)[0]) == tmp_path / "b.pt.safetensors"
     assert load_controller(tmp_path / "b.pt.safetensors").spec == ArmSpec()
 
 

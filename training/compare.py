@@ -3,66 +3,12 @@
     python training/compare.py runs/paper runs/ppo                 # writes runs/ppo/comparison/
     python training/compare.py runs/paper runs/ppo --out report/   # elsewhere
 
-Writes comparison.md (budgets, HV, ASF-matched HV, expected utility, per-policy table),
-comparison.csv (every policy) and figures/pareto.png, figures/success.png.
+The same as ``assistive-arm compare``; the code is in ``assistive_arm_gym.compare``.
 """
 
-from __future__ import annotations
-
 import sys
-from dataclasses import dataclass, replace
-from pathlib import Path
 
-import tyro
-
-from assistive_arm_gym import rl
-
-
-@dataclass
-class CompareConfig:
-    """MOEA run vs PPO run on the MOEA run's held-out tasks."""
-
-    moea_run: tyro.conf.Positional[str]
-    """MOEA run directory (training/moea_ffnn.py)."""
-    ppo_run: tyro.conf.Positional[str]
-    """PPO run directory (training/rl_baseline.py)."""
-    out: str | None = None
-    """Where to write comparison.md and figures/ (default: <ppo_run>/comparison)."""
-    budget_minutes: float = 10.0
-    """The wall-clock budget per side the comparison is meant to be at; comparison.md says whether both runs kept it."""
-    budget_tolerance: float = 0.1
-    """Budgets within this fraction of each other (and of --budget-minutes) count as equal."""
-    n_partitions: int = 12
-    """Das-Dennis partitions of the preference simplex for the expected utility (12: 91 preferences)."""
-    max_heldout: int = 0
-    """Use only the first N held-out tasks (0: all)."""
-    quick: bool = False
-    """For tests: at most 20 held-out tasks and 4 partitions."""
-
-    def __post_init__(self) -> None:
-        if self.budget_minutes <= 0 or not 0 <= self.budget_tolerance < 1:
-            raise ValueError("--budget-minutes must be > 0 and --budget-tolerance in [0, 1)")
-        if self.n_partitions < 1 or self.max_heldout < 0:
-            raise ValueError("--n-partitions must be >= 1 and --max-heldout >= 0")
-
-    def effective(self) -> "CompareConfig":
-        if not self.quick:
-            return self
-        return replace(self, max_heldout=min(self.max_heldout or 20, 20), n_partitions=min(self.n_partitions, 4))
-
-
-def main(argv: list[str] | None = None) -> int:
-    cfg = tyro.cli(CompareConfig, args=argv, prog="compare.py", description=__doc__).effective()
-    try:
-        cmp = rl.compare_runs(cfg.moea_run, cfg.ppo_run, cfg.budget_minutes, cfg.budget_tolerance,
-                              cfg.n_partitions, cfg.max_heldout)
-    except (ValueError, OSError, KeyError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    md = rl.write_comparison(cmp, cfg.out or Path(cfg.ppo_run) / "comparison")
-    print(f"{md} written ({cmp.budgets['verdict']})")
-    return 0
-
+from assistive_arm_gym.cli import main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(["compare", *sys.argv[1:]]))

@@ -12,18 +12,18 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from .. import core
 from ..arm import ArmSpec, inverse_kinematics
-from ..evaluator import MAX_EPISODE_STEPS
-from ..tasks import Task, Workspace, check_reachable, paper_task, sample_tasks
+from ..core import MAX_EPISODE_STEPS, OBS_SCALE, ReachConfig
+from ..tasks import Task, Workspace, check_reachable, check_start_q, paper_task, sample_tasks
 
-__all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "configure", "make_spaces", "resolve_reset"]
+__all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "ReachLanes", "make_spaces", "resolve_reset"]
 
 
-def make_spaces(spec: ArmSpec, cfg: core.ObjectiveConfig, obs_mode: str):
-    """Single-lane observation, action and reward spaces for ``obs_mode``."""
-    core.obs_dim(obs_mode)  # raises on an unknown mode
-    err = 2.0 * spec.reach / cfg.obs_scale
-    hand = (np.linalg.norm(spec.shoulder) + spec.reach) / cfg.obs_scale
-    if obs_mode == "paper":
+def make_spaces(config: ReachConfig) -> tuple[spaces.Box, spaces.Box, spaces.Box]:
+    """Single-lane observation, action and reward spaces of ``config``."""
+    spec, cfg = config.spec, config.objective
+    err = 2.0 * spec.reach / OBS_SCALE
+    hand = (np.linalg.norm(spec.shoulder) + spec.reach) / OBS_SCALE
+    if config.obs_mode == "paper":
         high = np.full(3, err)
     else:
         high = np.concatenate([np.full(3, err), np.ones(6), np.full(3, hand)])
@@ -37,33 +37,9 @@ def make_spaces(spec: ArmSpec, cfg: core.ObjectiveConfig, obs_mode: str):
     return obs, act, rew
 
 
-def _check_start_q(start_q, spec: ArmSpec, what: str) -> np.ndarray:
-    q = np.asarray(start_q, dtype=np.float64)
-    if q.shape != (3,):
-        raise ValueError(f"{what} must be 3 joint angles in radians, got shape {q.shape}")
-    if not np.all(np.isfinite(q)):
-        raise ValueError(f"{what} must be finite, got {q}")
-    lim = spec.qlim
-    if np.any(q < lim[:, 0]) or np.any(q > lim[:, 1]):
-        raise ValueError(f"{what} {q.tolist()} rad is outside the joint limits {lim.tolist()} rad")
-    return q
-
-
-def configure(target, obs_mode: str, goal_tolerance: float, w_end: float, w_vc: float, obs_scale: float,
-              spec: ArmSpec | None, workspace: Workspace | None):
-    """Set ``spec_arm``, ``cfg``, ``workspace``, ``obs_mode`` on an env-like ``target``; return its
-    single-lane (observation, action, reward) spaces. Shared by every env over the core."""
-    target.spec_arm = spec or ArmSpec()
-    target.cfg = core.ObjectiveConfig(goal_tolerance=goal_tolerance, w_end=w_end, w_vc=w_vc, obs_scale=obs_scale)
-    target.workspace = workspace or Workspace()
-    target.obs_mode = obs_mode
-    return make_spaces(target.spec_arm, target.cfg, obs_mode)
-
-
-def resolve_reset(
-    rng: np.random.Generator, options: dict | None, spec: ArmSpec, workspace: Workspace, tolerance: float
-) -> tuple[np.ndarray, np.ndarray]:
+def resolve_reset(rng: np.random.Generator, options: dict | None, config: ReachConfig) -> tuple[np.ndarray, np.ndarray]:
     """Start joint angles and goal for one reset, from ``options`` or sampled with ``rng``."""
+    spec, workspace, tolerance = config.spec, config.workspace, config.objective.goal_tolerance
     options = dict(options or {})
     known = {"start_q", "start", "goal", "task"}
     unknown = set(options) - known
@@ -81,24 +57,78 @@ def resolve_reset(
     if task is None and ("goal" not in options or ("start_q" not in options and "start" not in options)):
         sampled = sample_tasks(rng, 1, spec, workspace)[0]
     if "start_q" in options:
-        q = _check_start_q(options["start_q"], spec, "start_q")
+        q = check_start_q(options["start_q"], spec, "start_q")
     elif "start" in options:
         hand = check_reachable(options["start"], spec, "start")
         q = inverse_kinematics(hand, spec).q
     elif task is not None:  # a user's Task is checked like explicit options
-        q = _check_start_q(task.start_q, spec, "task start_q")
+        q = check_start_q(task.start_q, spec, "task start_q")
     else:
+        assert sampled is not None
         q = np.asarray(sampled.start_q, dtype=np.float64)
     if "goal" in options:
         goal = check_reachable(options["goal"], spec, "goal")
     elif task is not None:
         goal = check_reachable(task.goal, spec, "task goal")
     else:
+        assert sampled is not None
         goal = np.asarray(sampled.goal, dtype=np.float64)
     lanes = core.Lanes.start(spec, q[None], goal[None])
     if lanes.dist[0] <= tolerance:
         raise ValueError(f"the start is already within the goal tolerance ({tolerance} m) of the goal {goal.tolist()}")
     return q, goal
+
+
+class ReachLanes:
+    """The lane state shared by the batched envs (Gymnasium's vector env and SB3's ``ReachVecEnv``):
+    ``num_envs`` lanes of the core, one random generator per lane (lane i seeded with seed + i),
+    per-lane elapsed steps, resets from options or the workspace."""
+
+    def __init__(self, config: ReachConfig, num_envs: int, max_episode_steps: int):
+        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
+        if not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1:
+            raise ValueError(f"max_episode_steps must be a positive int, got {max_episode_steps!r}")
+        self.config = config
+        self.n = int(num_envs)
+        self.max_episode_steps = int(max_episode_steps)
+        self.rngs = [seeding.np_random(None)[0] for _ in range(self.n)]
+        zeros = np.zeros((self.n, 3))
+        self.lanes = core.Lanes.start(config.spec, zeros, zeros)
+        self.started = False
+        self.elapsed = np.zeros(self.n, dtype=np.int64)
+
+    def seed(self, seeds: list[int | None]) -> None:
+        for i, s in enumerate(seeds):
+            if s is not None:
+                self.rngs[i] = seeding.np_random(s)[0]
+
+    def reset(self, idx: np.ndarray, options: list[dict | None]) -> None:
+        """Reset the lanes ``idx``, each from its options (or sampled from its generator)."""
+        qs, goals = zip(*(resolve_reset(self.rngs[i], opt, self.config) for i, opt in zip(idx, options)))
+        self.lanes.put(idx, core.Lanes.start(self.config.spec, np.array(qs), np.array(goals)))
+        self.elapsed[idx] = 0
+        self.started = True
+
+    def check(self, actions: np.ndarray) -> np.ndarray:
+        """``actions`` as a float64 (num_envs, 3) array, or ``ValueError``; ``RuntimeError`` before a reset."""
+        if not self.started:
+            raise RuntimeError("call reset() before step()")
+        act = np.asarray(actions, dtype=np.float64)
+        if act.shape != (self.n, 3):
+            raise ValueError(f"actions must have shape ({self.n}, 3), got {act.shape}")
+        if not np.all(np.isfinite(act)):
+            raise ValueError("actions must be finite")
+        return act
+
+    def step(self, act: np.ndarray) -> np.ndarray:
+        """Apply checked actions (:meth:`check`); returns the float32 vector rewards (num_envs, 3)."""
+        reward = core.step(self.lanes, act, self.config.spec, self.config.objective)
+        self.elapsed += 1
+        return np.ascontiguousarray(reward.T, dtype=np.float32)
+
+    def observe(self) -> np.ndarray:
+        return np.ascontiguousarray(core.observe(self.lanes, self.config.obs_mode))
 
 
 class AssistiveArmReachEnv(gym.Env):
@@ -124,15 +154,15 @@ class AssistiveArmReachEnv(gym.Env):
 
     ## Observation Space
     ``obs_mode="paper"`` (default): the paper's controller input, goal minus hand, divided
-    by ``obs_scale`` (0.1 m, so 1.0 reads as 10 cm); ``Box`` of float64, shape (3,).
+    by ``OBS_SCALE`` (0.1 m, so 1.0 reads as 10 cm); ``Box`` of float64, shape (3,).
     ``obs_mode="joints"``: 12 values for RL.
 
     | Num | Observation                      | Mode          | Unit            |
     |-----|----------------------------------|---------------|-----------------|
-    | 0-2 | (goal - hand) x, y, z            | paper, joints | m / obs_scale   |
+    | 0-2 | (goal - hand) x, y, z            | paper, joints | m / OBS_SCALE   |
     | 3-5 | sin θ1, sin θ2, sin θ3           | joints        | -               |
     | 6-8 | cos θ1, cos θ2, cos θ3           | joints        | -               |
-    | 9-11| hand x, y, z                     | joints        | m / obs_scale   |
+    | 9-11| hand x, y, z                     | joints        | m / OBS_SCALE   |
 
     ## Rewards
     A float32 vector ``r_t = -(time_t, distance_t, stability_t)`` (``reward_space``,
@@ -161,17 +191,22 @@ class AssistiveArmReachEnv(gym.Env):
     Truncation: ``max_episode_steps`` = 200 steps (10 s) from ``register``.
 
     ## Arguments
+    ``gymnasium.make("AssistiveArmReach-v0", **kwargs)`` passes its keywords on. The problem is
+    one :class:`~assistive_arm_gym.core.ReachConfig` (``config``); any of its fields, or of its
+    :class:`~assistive_arm_gym.core.ObjectiveConfig`, can be given by name instead.
 
     | Parameter        | Type            | Default   | Description                                        |
     |------------------|-----------------|-----------|----------------------------------------------------|
+    | `config`         | ReachConfig/None| `None`    | the whole problem; `None` is `ReachConfig()`       |
+    | `render_mode`    | str or None     | `None`    | `"rgb_array"` or `"human"`                         |
     | `obs_mode`       | str             | `"paper"` | `"paper"` (goal - hand) or `"joints"` (12 values)  |
+    | `spec`           | ArmSpec         | `ArmSpec()` | the arm                                          |
+    | `objective`      | ObjectiveConfig | `ObjectiveConfig()` | goal tolerance and eq. 7's weights     |
+    | `workspace`      | Workspace       | `Workspace()` | where resets sample                            |
     | `goal_tolerance` | float           | `0.01`    | reach radius around the goal, m                    |
     | `w_end`          | float           | `1.0`     | weight of the arrival speed in f_stability         |
     | `w_vc`           | float           | `0.02`    | cost of one velocity change in f_stability, m/s    |
-    | `obs_scale`      | float           | `0.1`     | positions in the observation are divided by it, m  |
-    | `spec`           | ArmSpec or None | `None`    | the arm; `None` is the paper's `ArmSpec()`         |
-    | `workspace`      | Workspace/None  | `None`    | where resets sample; `None` is `Workspace()`       |
-    | `render_mode`    | str or None     | `None`    | `"rgb_array"` or `"human"`                         |
+    | `speed_eps`      | float           | `0.001`   | speed changes below this do not count as one, m/s  |
 
     ## Version History
     * v0: initial version.
@@ -179,57 +214,55 @@ class AssistiveArmReachEnv(gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
 
-    def __init__(
-        self,
-        obs_mode: str = "paper",
-        goal_tolerance: float = 0.01,
-        w_end: float = 1.0,
-        w_vc: float = 0.02,
-        obs_scale: float = 0.1,
-        spec: ArmSpec | None = None,
-        workspace: Workspace | None = None,
-        render_mode: str | None = None,
-    ):
-        self.observation_space, self.action_space, self.reward_space = configure(
-            self, obs_mode, goal_tolerance, w_end, w_vc, obs_scale, spec, workspace)
+    def __init__(self, config: ReachConfig | None = None, render_mode: str | None = None, **overrides: Any):
+        self.config = ReachConfig.build(config, **overrides)
+        self.observation_space, self.action_space, self.reward_space = make_spaces(self.config)
         self.reward_dim = 3
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
-        self.metadata = dict(self.metadata, render_fps=round(1.0 / self.spec_arm.dt))
+        self.metadata = dict(self.metadata, render_fps=round(1.0 / self.config.spec.dt))
         self._lanes: core.Lanes | None = None
         self._path: list[np.ndarray] = []
-        self._renderer = None
+        self._renderer: Any = None
+
+    @property
+    def obs_mode(self) -> str:
+        return self.config.obs_mode
 
     def step(self, action):
-        if self._lanes is None:
-            raise RuntimeError("call reset() before step()")
+        lanes = self._started()
         act = np.asarray(action, dtype=np.float64)
         if act.shape != (3,):
             raise ValueError(f"action must have shape (3,), got {act.shape}")
         if not np.all(np.isfinite(act)):
             raise ValueError(f"action must be finite, got {act}")
-        reward = core.step(self._lanes, act[None], self.spec_arm, self.cfg)[:, 0].astype(np.float32)
-        terminated = bool(self._lanes.done[0])
-        self._path.append(self._lanes.hand[:, 0].copy())
+        reward = core.step(lanes, act[None], self.config.spec, self.config.objective)[:, 0].astype(np.float32)
+        terminated = bool(lanes.done[0])
+        self._path.append(lanes.hand[:, 0].copy())
         if self.render_mode == "human":
             self.render()
         return self._get_obs(), reward, terminated, False, self._get_info()
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        q, goal = resolve_reset(self.np_random, options, self.spec_arm, self.workspace, self.cfg.goal_tolerance)
-        self._lanes = core.Lanes.start(self.spec_arm, q[None], goal[None])
+        q, goal = resolve_reset(self.np_random, options, self.config)
+        self._lanes = core.Lanes.start(self.config.spec, q[None], goal[None])
         self._path = [self._lanes.hand[:, 0].copy()]
         if self.render_mode == "human":
             self.render()
         return self._get_obs(), self._get_info()
 
+    def _started(self) -> core.Lanes:
+        if self._lanes is None:
+            raise RuntimeError("call reset() before step()")
+        return self._lanes
+
     def _get_obs(self) -> np.ndarray:
-        return core.observe(self._lanes, self.obs_mode, self.cfg)[0].copy()
+        return core.observe(self._started(), self.config.obs_mode)[0].copy()
 
     def _get_info(self) -> dict:
-        lanes = self._lanes
+        lanes = self._started()
         return {
             "is_success": bool(lanes.done[0]),
             "distance": float(lanes.dist[0]),
@@ -241,21 +274,21 @@ class AssistiveArmReachEnv(gym.Env):
     @property
     def q(self) -> np.ndarray:
         """Current joint angles (rad)."""
-        return self._lanes.q[:, 0].copy()
+        return self._started().q[:, 0].copy()
 
     @property
     def goal(self) -> np.ndarray:
         """Current goal (m)."""
-        return self._lanes.goal[:, 0].copy()
+        return self._started().goal[:, 0].copy()
 
     def render(self):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human' to gymnasium.make")
             return None
-        from ..render import ArmRenderer  # lazy: matplotlib only when drawing
+        from .render import ArmRenderer  # lazy: matplotlib only when drawing
 
         if self._renderer is None:
-            self._renderer = ArmRenderer(self.spec_arm, human=self.render_mode == "human")
+            self._renderer = ArmRenderer(self.config.spec, human=self.render_mode == "human")
         return self._renderer.draw(self.q, self.goal, np.array(self._path))
 
     def close(self):
@@ -269,91 +302,66 @@ class AssistiveArmReachVectorEnv(VectorEnv):
 
     Behaves as ``SyncVectorEnv`` of N single envs with next-step autoreset: lane i is seeded
     with ``seed + i``, rewards have shape (N, 3), ``max_episode_steps`` truncates per lane.
+    Takes the single env's arguments (``config`` and overrides) after ``num_envs`` and
+    ``max_episode_steps``.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(
-        self,
-        num_envs: int = 1,
-        max_episode_steps: int = MAX_EPISODE_STEPS,
-        obs_mode: str = "paper",
-        goal_tolerance: float = 0.01,
-        w_end: float = 1.0,
-        w_vc: float = 0.02,
-        obs_scale: float = 0.1,
-        spec: ArmSpec | None = None,
-        workspace: Workspace | None = None,
-        render_mode: str | None = None,
-    ):
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+    def __init__(self, num_envs: int = 1, max_episode_steps: int = MAX_EPISODE_STEPS, config: ReachConfig | None = None,
+                 render_mode: str | None = None, **overrides: Any):
         if render_mode is not None:
             raise ValueError("the batched vector env does not render; use gymnasium.make for pictures")
-        self.num_envs = num_envs
-        self.max_episode_steps = max_episode_steps
-        obs, act, rew = configure(self, obs_mode, goal_tolerance, w_end, w_vc, obs_scale, spec, workspace)
+        self.config = ReachConfig.build(config, **overrides)
+        self._batch = ReachLanes(self.config, num_envs, max_episode_steps)
+        self.num_envs = self._batch.n
+        self.max_episode_steps = self._batch.max_episode_steps
+        obs, act, rew = make_spaces(self.config)
         self.single_observation_space, self.single_action_space = obs, act
-        self.observation_space = gym.vector.utils.batch_space(obs, num_envs)
-        self.action_space = gym.vector.utils.batch_space(act, num_envs)
-        self.reward_space = spaces.Box(np.tile(rew.low, (num_envs, 1)), np.tile(rew.high, (num_envs, 1)), dtype=np.float32)
+        self.observation_space = gym.vector.utils.batch_space(obs, self.num_envs)
+        self.action_space = gym.vector.utils.batch_space(act, self.num_envs)
+        self.reward_space = spaces.Box(np.tile(rew.low, (self.num_envs, 1)), np.tile(rew.high, (self.num_envs, 1)),
+                                       dtype=np.float32)
         self.single_reward_space = rew
         self.reward_dim = 3
-        self._rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
-        self._lanes: core.Lanes | None = None
-        self._elapsed = np.zeros(num_envs, dtype=np.int64)
-        self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
 
-    def _reset_lanes(self, idx: np.ndarray, options: dict | None) -> None:
-        qs, goals = zip(*(resolve_reset(self._rngs[i], options, self.spec_arm, self.workspace, self.cfg.goal_tolerance) for i in idx))
-        fresh = core.Lanes.start(self.spec_arm, np.array(qs), np.array(goals))
-        self._lanes.put(idx, fresh)
-        self._elapsed[idx] = 0
+    @property
+    def obs_mode(self) -> str:
+        return self.config.obs_mode
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if seed is not None:
             seeds = list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
             if len(seeds) != self.num_envs:
                 raise ValueError(f"expected {self.num_envs} seeds, got {len(seeds)}")
-            self._rngs = [seeding.np_random(s)[0] for s in seeds]
-        if self._lanes is None:
-            self._lanes = core.Lanes.start(self.spec_arm, np.zeros((self.num_envs, 3)), np.zeros((self.num_envs, 3)))
-        self._reset_lanes(np.arange(self.num_envs), options)
+            self._batch.seed(seeds)
+        self._batch.reset(np.arange(self.num_envs), [options] * self.num_envs)
         self._autoreset[:] = False
-        return self._get_obs(), self._get_info()
+        return self._batch.observe(), self._get_info()
 
     def step(self, actions):
-        if self._lanes is None:
-            raise RuntimeError("call reset() before step()")
-        act = np.asarray(actions, dtype=np.float64)
-        if act.shape != (self.num_envs, 3):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 3), got {act.shape}")
-        if not np.all(np.isfinite(act)):
-            raise ValueError("actions must be finite")
+        batch = self._batch
+        act = batch.check(actions)
         restart = np.flatnonzero(self._autoreset)
         if len(restart):
             act = act.copy()
             act[restart] = 0.0
-            self._lanes.done[restart] = True  # freeze them for this step, then reset below
-        reward = core.step(self._lanes, act, self.spec_arm, self.cfg).T.astype(np.float32)
-        terminated = self._lanes.done.copy()
-        self._elapsed += 1
-        truncated = self._elapsed >= self.max_episode_steps
+            batch.lanes.done[restart] = True  # freeze them for this step, then reset below
+        reward = batch.step(act)
+        terminated = batch.lanes.done.copy()
+        truncated = batch.elapsed >= self.max_episode_steps
         if len(restart):
-            self._reset_lanes(restart, None)
+            batch.reset(restart, [None] * len(restart))
             reward[restart] = 0.0
             terminated[restart] = False
             truncated[restart] = False
         self._autoreset = terminated | truncated
-        return self._get_obs(), reward, terminated, truncated, self._get_info()
-
-    def _get_obs(self) -> np.ndarray:
-        return np.ascontiguousarray(core.observe(self._lanes, self.obs_mode, self.cfg))
+        return batch.observe(), reward, terminated, truncated, self._get_info()
 
     def _get_info(self) -> dict:
-        n = self.num_envs
-        ones = np.ones(n, dtype=bool)
-        lanes = self._lanes
+        ones = np.ones(self.num_envs, dtype=bool)
+        lanes = self._batch.lanes
         return {
             "is_success": lanes.done.copy(), "_is_success": ones,
             "distance": lanes.dist.copy(), "_distance": ones,

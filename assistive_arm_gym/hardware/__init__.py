@@ -23,9 +23,9 @@ from .boards import (
     board_class,
 )
 from .calibration import JOINT_NAMES, Calibration, CalibrationError, GripperCalibration, JointCalibration, load_calibration, parse_calibration
-from .emulator import EMULATORS, BoardEmulator, MaestroEmulator, SSC32Emulator, make_emulator
+from .emulator import EMULATORS, BoardEmulator, EmulatorConfig, MaestroEmulator, SSC32Emulator, make_emulator
 from .player import EXIT_BOARD, EXIT_INTERRUPTED, EXIT_OK, EXIT_REJECTED, CommandLog, PlayResult, RecordingPort, encode_commands, play, plan_commands
-from .session import default_log_path, run_real_arm, trajectory_from_controller
+from .session import RealArmConfig, default_log_path, run_real_arm, trajectory_from_controller
 from .trajectory import (
     TRAJECTORY_HEADER,
     MotionPlan,
@@ -62,6 +62,7 @@ __all__ = [
     "MaestroEmulator",
     "EMULATORS",
     "make_emulator",
+    "EmulatorConfig",
     "CommandLog",
     "PlayResult",
     "RecordingPort",
@@ -72,6 +73,7 @@ __all__ = [
     "EXIT_REJECTED",
     "EXIT_BOARD",
     "EXIT_INTERRUPTED",
+    "RealArmConfig",
     "run_real_arm",
     "trajectory_from_controller",
     "default_log_path",

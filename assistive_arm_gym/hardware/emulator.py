@@ -29,12 +29,16 @@ from __future__ import annotations
 import os
 import re
 import select
+import signal
+import sys
 import threading
 import time
 import tty
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import ClassVar, Literal
+
+import tyro
 
 __all__ = ["Event", "BoardEmulator", "SSC32Emulator", "MaestroEmulator", "EMULATORS", "make_emulator", "GARBAGE"]
 
@@ -401,3 +405,42 @@ def make_emulator(board: str, **kwargs) -> BoardEmulator:
 def format_event(ev: Event) -> str:
     detail = " ".join(f"{k}={v}" for k, v in ev.detail.items())
     return f"{ev.t:.6f} {ev.kind} {detail}".rstrip()
+
+
+@dataclass(frozen=True)
+class EmulatorConfig:
+    """Emulate a servo board on a pseudo-terminal, for trying deploy/real_arm.py without the arm.
+    It prints the device path (e.g. /dev/pts/7), then every command it receives; Ctrl-C ends it."""
+
+    board: Literal["ssc32", "maestro"] = "ssc32"
+    """Board to emulate."""
+    drop_replies: int | None = None
+    """Answer this many queries, then none (0: silent from the start)."""
+    garbage: int | None = None
+    """Answer this many queries, then reply garbage (0: garbage from the start)."""
+    quiet: bool = False
+    """Print only the device path, not every command received."""
+
+    def __post_init__(self) -> None:
+        for name in ("drop_replies", "garbage"):
+            value = getattr(self, name)
+            if value is not None and value < 0:
+                raise ValueError(f"--{name.replace('_', '-')} N must be >= 0, got {value}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``deploy/emulator.py`` / ``assistive-arm emulator``: runs until Ctrl-C or SIGTERM."""
+    try:
+        cfg = tyro.cli(EmulatorConfig, args=argv, prog="emulator.py")
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    on_event = None if cfg.quiet else (lambda ev: print(format_event(ev), flush=True))
+    done = threading.Event()
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: done.set())
+    with make_emulator(cfg.board, drop_replies_after=cfg.drop_replies, garbage_after=cfg.garbage, on_event=on_event) as emu:
+        print(emu.port, flush=True)
+        while not done.wait(0.1):
+            pass
+    return 0

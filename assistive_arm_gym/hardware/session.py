@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TextIO
+from typing import Literal, TextIO
 
 import numpy as np
 import serial
+import tyro
 
 from ..arm import ArmSpec
 from .boards import board_class
@@ -16,9 +18,51 @@ from .calibration import CalibrationError, load_calibration
 from .player import EXIT_BOARD, EXIT_OK, EXIT_REJECTED, CommandLog, RecordingPort, encode_commands, play, plan_commands
 from .trajectory import Trajectory, TrajectoryError, plan_motion, read_trajectory_csv, validate_plan, wire_time_problems, write_trajectory_csv
 
-__all__ = ["trajectory_from_controller", "run_real_arm", "default_log_path"]
+__all__ = ["RealArmConfig", "trajectory_from_controller", "run_real_arm", "default_log_path", "main"]
 
 MAX_PROBLEMS_SHOWN = 20
+
+
+@dataclass(frozen=True)
+class RealArmConfig:
+    """Play a joint trajectory or a controller on the real arm over a USB serial servo board.
+
+    Everything is validated before the first byte is sent (joint limits, the calibration's pulse
+    range, the joint speed limit); the arm starts at home, approaches the first pose slowly,
+    plays, and holds the last pose (or goes home with --home-after). Ctrl-C / SIGTERM stops the
+    servos where they are. Exit codes: 0 played (or dry run); 2 rejected, nothing sent; 3 the
+    board did not answer, answered garbage or reported an error (servos stopped); 130
+    interrupted (servos stopped).
+    """
+
+    calibration: Path
+    """Calibration TOML: board, baud, rate_hz and per joint channel, zero_us, us_per_rad, invert, min_us, max_us."""
+    port: str = "/dev/ttyUSB0"
+    """Serial port or any pyserial URL (/dev/ttyUSB0, COM3, /dev/pts/N of the emulator, socket://host:port, loop://)."""
+    trajectory: Path | None = None
+    """Joint trajectory CSV with header t,q1,q2,q3 (s, rad) to play."""
+    controller: Path | None = None
+    """Controller file to roll out in the simulator from --start-q to --goal; the result is played."""
+    goal: tuple[float, float, float] | None = None
+    """Goal hand position X Y Z in metres (with --controller)."""
+    start_q: tuple[float, float, float] | None = None
+    """Start joint angles Q1 Q2 Q3 in rad for the rollout (with --controller; default: home)."""
+    speed_scale: float = 1.0
+    """Playback speed factor: 0.5 plays at half speed; every step is still checked against the joint speed limit."""
+    approach_speed: float = 0.25
+    """Peak joint speed going from home to the first pose (and back with --home-after), as a fraction of the arm's limit."""
+    settle: float = 1.0
+    """Seconds to hold home after the first command, before the approach."""
+    home_after: bool = False
+    """Go back home slowly at the end instead of holding the last pose."""
+    gripper: Literal["open", "closed"] | None = None
+    """Set the gripper to 'open' or 'closed' with the first command (needs [gripper] in the calibration)."""
+    dry_run: bool = False
+    """Print the exact bytes of every move and send nothing (the port is not opened)."""
+    timeout: float = 0.5
+    """Seconds to wait for a board reply before stopping and exiting with code 3."""
+    log: Path | None = None
+    """Command log file (default: <input stem>.real_arm-<time>.log beside the trajectory or controller file)."""
 
 
 class _Rejected(Exception):
@@ -68,24 +112,7 @@ def default_log_path(source: Path, stamp: str | None = None) -> Path:
     return path
 
 
-def run_real_arm(
-    calibration: str | Path,
-    port: str = "/dev/ttyUSB0",
-    trajectory: str | Path | None = None,
-    controller: str | Path | None = None,
-    goal=None,
-    start_q=None,
-    speed_scale: float = 1.0,
-    approach_speed: float = 0.25,
-    settle: float = 1.0,
-    home_after: bool = False,
-    gripper: str | None = None,
-    dry_run: bool = False,
-    timeout: float = 0.5,
-    log: str | Path | None = None,
-    out: TextIO | None = None,
-    err: TextIO | None = None,
-) -> int:
+def run_real_arm(cfg: RealArmConfig, out: TextIO | None = None, err: TextIO | None = None) -> int:
     """Everything ``deploy/real_arm.py`` does; returns its exit code (0, 2, 3 or 130).
 
     Nothing is sent unless the calibration, the input and every planned pose pass validation.
@@ -97,32 +124,32 @@ def run_real_arm(
         print(*a, file=out, flush=True)
 
     try:
-        cal = load_calibration(calibration)
+        cal = load_calibration(cfg.calibration)
         board_cls = board_class(cal.board)
-        if (trajectory is None) == (controller is None):
+        if (cfg.trajectory is None) == (cfg.controller is None):
             raise _Rejected("give exactly one of --trajectory FILE.csv or --controller FILE")
-        if controller is not None:
-            if goal is None:
+        if cfg.controller is not None:
+            if cfg.goal is None:
                 raise _Rejected("--controller needs --goal X Y Z (metres)")
-            traj, spec, info = trajectory_from_controller(controller, goal, start_q)
+            traj, spec, info = trajectory_from_controller(cfg.controller, cfg.goal, cfg.start_q)
             say(info)
-            source = Path(controller)
+            source = Path(cfg.controller)
         else:
-            if goal is not None or start_q is not None:
+            if cfg.goal is not None or cfg.start_q is not None:
                 raise _Rejected("--goal and --start-q go with --controller, not --trajectory")
-            traj, spec = read_trajectory_csv(trajectory), ArmSpec()
-            source = Path(trajectory)
-        if not timeout > 0:
-            raise _Rejected(f"--timeout must be positive, got {timeout}")
+            traj, spec = read_trajectory_csv(cfg.trajectory), ArmSpec()
+            source = Path(cfg.trajectory)
+        if not cfg.timeout > 0:
+            raise _Rejected(f"--timeout must be positive, got {cfg.timeout}")
         gripper_us = None
-        if gripper is not None:
+        if cfg.gripper is not None:
             if cal.gripper is None:
-                raise _Rejected(f"--gripper {gripper}: the calibration {cal.source} has no [gripper] table")
-            if gripper not in ("open", "closed"):
-                raise _Rejected(f"--gripper must be 'open' or 'closed', got {gripper!r}")
-            gripper_us = cal.gripper.open_us if gripper == "open" else cal.gripper.closed_us
-        plan = plan_motion(traj, spec, cal.rate_hz, speed_scale=speed_scale, approach_speed=approach_speed,
-                           settle_s=settle, home_after=home_after)
+                raise _Rejected(f"--gripper {cfg.gripper}: the calibration {cal.source} has no [gripper] table")
+            if cfg.gripper not in ("open", "closed"):
+                raise _Rejected(f"--gripper must be 'open' or 'closed', got {cfg.gripper!r}")
+            gripper_us = cal.gripper.open_us if cfg.gripper == "open" else cal.gripper.closed_us
+        plan = plan_motion(traj, spec, cal.rate_hz, speed_scale=cfg.speed_scale, approach_speed=cfg.approach_speed,
+                           settle_s=cfg.settle, home_after=cfg.home_after)
         problems = validate_plan(plan, spec, cal, board_cls.quantize, traj)
         commands = plan_commands(plan, cal, gripper_us)
         if not problems:
@@ -141,7 +168,7 @@ def run_real_arm(
     counts = ", ".join(f"{plan.count(name)} {name}" for name in ("settle", "approach", "trajectory", "return") if plan.count(name))
     say(f"{cal.board} via {cal.source}: {len(commands)} commands at {cal.rate_hz:g} Hz over {plan.duration:.2f} s ({counts})")
 
-    if dry_run:
+    if cfg.dry_run:
         query = "51 0d (Q)" if cal.board == "ssc32" else "a1 (Get Errors)"
         say(f"dry run: the exact bytes of every move; nothing is sent. Not shown: the handshake, the status query "
             f"after each move ({query}) and the stop on Ctrl-C or board failure.")
@@ -153,21 +180,21 @@ def run_real_arm(
         # Ctrl-C during a long dry run exits 130 like a real one, not 0 with half the output.
         return play(board, commands, plan.period, dry_run=True, on_command=show).exit_code
 
-    log_path = Path(log) if log is not None else default_log_path(source)
+    log_path = Path(cfg.log) if cfg.log is not None else default_log_path(source)
     cmd_log = CommandLog(log_path)
-    cmd_log.note(f"real_arm: board={cal.board} port={port} baud={cal.baud} rate_hz={cal.rate_hz:g} source={source}")
-    if controller is not None:
+    cmd_log.note(f"real_arm: board={cal.board} port={cfg.port} baud={cal.baud} rate_hz={cal.rate_hz:g} source={source}")
+    if cfg.controller is not None:
         csv_path = write_trajectory_csv(log_path.with_suffix(".trajectory.csv"), traj)
         cmd_log.note(f"rolled-out trajectory: {csv_path}")
         say(f"rolled-out trajectory written to {csv_path}")
     say(f"logging every command to {log_path}")
     say("the arm should rest at home before start: the first command sends it there, then it approaches slowly")
     try:
-        ser = serial.serial_for_url(port, baudrate=cal.baud, timeout=timeout, write_timeout=timeout)
+        ser = serial.serial_for_url(cfg.port, baudrate=cal.baud, timeout=cfg.timeout, write_timeout=cfg.timeout)
     except (serial.SerialException, ValueError, OSError) as exc:
-        cmd_log.note(f"cannot open {port}: {exc}")
+        cmd_log.note(f"cannot open {cfg.port}: {exc}")
         cmd_log.close()
-        print(f"real_arm: cannot open {port}: {exc}", file=err, flush=True)
+        print(f"real_arm: cannot open {cfg.port}: {exc}", file=err, flush=True)
         return EXIT_BOARD
     board = board_cls(ser, log=cmd_log, limits=cal.limits)
     try:
@@ -181,3 +208,15 @@ def run_real_arm(
     what = "interrupted" if result.status == "interrupted" else "board failure"
     print(f"real_arm: {what}: {result.message}; servos stopped, port closed", file=err, flush=True)
     return result.exit_code
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``deploy/real_arm.py`` / ``assistive-arm deploy``: its exit code (0, 2, 3 or 130)."""
+    from .player import EXIT_INTERRUPTED
+
+    cfg = tyro.cli(RealArmConfig, args=argv, prog="real_arm.py")
+    try:
+        return run_real_arm(cfg)
+    except KeyboardInterrupt:  # before playback started: nothing was sent
+        print("real_arm: interrupted before anything was sent", file=sys.stderr)
+        return EXIT_INTERRUPTED

@@ -15,8 +15,9 @@ from PIL import Image
 
 from assistive_arm_gym import core, evaluate_population, load_controller, paper_task
 from assistive_arm_gym import report
+from assistive_arm_gym.report.cli import main as report_main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
@@ -193,12 +194,12 @@ def test_controller_mode(quick_run, run_data, tmp_path):
     out, _ = quick_run
     ctrl = out / "controllers" / f"{run_data.front['ids'][run_data.front['picks']['glass_of_water']]}.safetensors"
     figs = tmp_path / "both"
-    assert report.main(["--controller", str(ctrl), "--out", str(figs), "--no-animation"]) == 0
+    assert report_main(["--controller", str(ctrl), "--out", str(figs), "--no-animation"]) == 0
     for name in ("fig09_motion_P1.png", "fig10_motion_P2.png", "fig11_joint_angles.png", "fig12_hand_xyz.png",
                  "fig13_speed_accel.png"):
         assert (figs / name).read_bytes()[:8] == PNG_MAGIC
     custom = tmp_path / "custom"
-    assert report.main(["--controller", str(ctrl), "--task", "P2", "--goal", "0.10", "0.38", "-0.36",
+    assert report_main(["--controller", str(ctrl), "--task", "P2", "--goal", "0.10", "0.38", "-0.36",
                         "--out", str(custom), "--no-animation"]) == 0
     assert (custom / "fig09_motion_custom.png").is_file() and (custom / "fig13_speed_accel.png").is_file()
     net = load_controller(ctrl)
@@ -225,14 +226,14 @@ def test_cli_bad_input_exits_2(quick_run, run_data, tmp_path, argv, capsys):
     out, _ = quick_run
     ctrl = out / "controllers" / f"{run_data.front['ids'][0]}.safetensors"
     argv = [a.format(run=out, ctrl=ctrl, config=out / "config.json") for a in argv] + ["--out", str(tmp_path / "x")]
-    assert report.main(argv) == 2
+    assert report_main(argv) == 2
     assert "error:" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
 
 
 def test_cli_bad_task_exits_2(quick_run, capsys):
     with pytest.raises(SystemExit) as exc:
-        report.main(["--controller", "x.safetensors", "--task", "P3"])
+        report_main(["--controller", "x.safetensors", "--task", "P3"])
     assert exc.value.code == 2
     assert "invalid choice" in capsys.readouterr().err
 
@@ -254,5 +255,5 @@ def test_empty_front_writes_history_only(quick_run, tmp_path, caplog):
     assert "front is empty" in caplog.text
     assert sorted(p.name for p in (run / "figures").iterdir()) == ["history_hypervolume.png"]
     assert "(figures/history_hypervolume.png)" in (run / "summary.md").read_text()
-    assert report.main([str(run), "--no-animation"]) == 2  # a clear error, after writing what it could
+    assert report_main([str(run), "--no-animation"]) == 2  # a clear error, after writing what it could
     assert (run / "figures" / "history_hypervolume.png").is_file()

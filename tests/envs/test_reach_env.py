@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import ast
 import contextlib
+import dataclasses
 import inspect
 import re
 import warnings
@@ -17,7 +17,7 @@ from hypothesis.extra.numpy import arrays
 from mo_gymnasium.wrappers.vector import MOSyncVectorEnv
 
 import assistive_arm_gym
-from assistive_arm_gym import Workspace, forward_kinematics, paper_task
+from assistive_arm_gym import ArmSpec, ObjectiveConfig, ReachConfig, Workspace, forward_kinematics, paper_task
 from assistive_arm_gym.envs.reach_env import AssistiveArmReachEnv, AssistiveArmReachVectorEnv
 from assistive_arm_gym.wrappers import LinearReward, MORecordEpisodeStatistics, scalarize
 
@@ -146,7 +146,7 @@ def test_rewards_sum_to_objectives_and_stay_in_reward_space(ik_policy):
         assert objectives[0] == len(rewards)  # f_time counts steps
         assert np.all(objectives >= 0)
         assert info["is_success"] == terminated
-        assert (info["distance"] <= env.unwrapped.cfg.goal_tolerance) == terminated
+        assert (info["distance"] <= env.unwrapped.config.objective.goal_tolerance) == terminated
     assert endings["terminated"] >= 4 and endings["truncated"] >= 1, endings
 
 
@@ -157,7 +157,7 @@ def test_truncation_at_200_steps():
     assert info["objectives"][0] == 200.0
     # standing still: f_distance = path 0 - straight line + distance left = 0; no acceleration
     assert info["objectives"][1] == pytest.approx(0.0, abs=1e-12)
-    assert info["distance"] > env.unwrapped.cfg.goal_tolerance
+    assert info["distance"] > env.unwrapped.config.objective.goal_tolerance
     assert info["objectives"][2] == 0.0
 
 
@@ -298,7 +298,8 @@ def test_bad_obs_mode(obs_mode):
     "kwargs, match",
     [
         (dict(goal_tolerance=0.0), "goal_tolerance"),
-        (dict(obs_scale=-1.0), "obs_scale"),
+        (dict(speed_eps=-1.0), "speed_eps"),
+        (dict(w_vc=float("nan")), "w_vc"),
         (dict(w_end=-0.5), "w_end"),
         (dict(render_mode="ascii"), "render_mode"),
     ],
@@ -333,7 +334,7 @@ _ENV_FOR_HYPOTHESIS = gym.make(ENV_ID, obs_mode="joints")
                    elements=st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)),
 )
 def test_random_actions_respect_joint_limits(seed, actions):
-    env, spec = _ENV_FOR_HYPOTHESIS, _ENV_FOR_HYPOTHESIS.unwrapped.spec_arm
+    env, spec = _ENV_FOR_HYPOTHESIS, _ENV_FOR_HYPOTHESIS.unwrapped.config.spec
     lo, hi = spec.qlim[:, 0], spec.qlim[:, 1]
     obs, info = env.reset(seed=seed)
     q = info["q"]
@@ -430,24 +431,31 @@ def test_render_without_mode_warns_and_returns_none():
 
 def _arguments_table(doc: str) -> dict:
     section = doc.split("## Arguments", 1)[1].split("##", 1)[0]
+    names = {"ArmSpec": ArmSpec, "ObjectiveConfig": ObjectiveConfig, "Workspace": Workspace, "None": None}
     rows = {}
     for line in section.splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if len(cells) < 4 or not cells[0].startswith("`"):
             continue
-        rows[cells[0].strip("`")] = ast.literal_eval(cells[2].strip("`"))
+        rows[cells[0].strip("`")] = eval(cells[2].strip("`"), {"__builtins__": {}}, names)  # noqa: S307 - our own docstring
     return rows
 
 
 def test_docstring_arguments_match_signature():
     table = _arguments_table(AssistiveArmReachEnv.__doc__)
-    params = {k: p.default for k, p in inspect.signature(AssistiveArmReachEnv.__init__).parameters.items() if k != "self"}
-    assert list(table) == list(params)
-    assert table == params
+    params = {k: p.default for k, p in inspect.signature(AssistiveArmReachEnv.__init__).parameters.items()
+              if k != "self" and p.kind is not p.VAR_KEYWORD}
+    # the explicit parameters first, then every field the keyword overrides may name, with its default
+    fields = {f.name: getattr(ReachConfig(), f.name) for f in dataclasses.fields(ReachConfig)}
+    fields |= {f.name: getattr(ObjectiveConfig(), f.name) for f in dataclasses.fields(ObjectiveConfig)}
+    assert list(table) == list(params) + list(fields)
+    assert table == params | fields
     # the vector env takes the same arguments with the same defaults
     vec = inspect.signature(AssistiveArmReachVectorEnv.__init__).parameters
     for name, default in params.items():
         assert vec[name].default == default, name
+    with pytest.raises(TypeError, match="did you mean 'goal_tolerance'"):
+        gym.make(ENV_ID, goal_tolerence=0.02)
 
 
 def test_docstring_numbers_match_the_spec(spec):

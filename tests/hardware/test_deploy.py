@@ -35,17 +35,13 @@ from assistive_arm_gym.hardware import (
     load_calibration,
     read_trajectory_csv,
 )
+from assistive_arm_gym.hardware.session import main as real_arm_main
 from assistive_arm_gym.hardware.trajectory import Trajectory, write_trajectory_csv
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 REAL_ARM = ROOT / "deploy" / "real_arm.py"
 EMULATOR_CLI = ROOT / "deploy" / "emulator.py"
 EXAMPLE_CAL = ROOT / "deploy" / "calibration.example.toml"
-
-_spec = importlib.util.spec_from_file_location("real_arm_cli", REAL_ARM)
-real_arm = importlib.util.module_from_spec(_spec)
-sys.modules[_spec.name] = real_arm  # dataclasses look their module up there
-_spec.loader.exec_module(real_arm)
 
 SPEC = ArmSpec()
 CHANNELS = (4, 1, 7)  # deliberately not 0, 1, 2
@@ -167,7 +163,7 @@ def make_emulator(board: str, **kw):
 
 
 def run_cli(args) -> int:
-    return real_arm.main([str(a) for a in args])
+    return real_arm_main([str(a) for a in args])
 
 
 # --- calibration ----------------------------------------------------------------------------------

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .arm import ArmSpec, joint_frames
+from ..arm import ArmSpec, joint_frames
 
 __all__ = ["ArmRenderer", "arm_points", "draw_arm"]
 

@@ -2,34 +2,25 @@
 
 from __future__ import annotations
 
-import csv
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import assistive_arm_gym as aag
-from assistive_arm_gym.moea_run import FRONT_COLUMNS
+from assistive_arm_gym.runs import MOEA_FRONT_COLUMNS as FRONT_COLUMNS
+from assistive_arm_gym.runs import read_tasks
+from tests.helpers import ROOT, read_csv, run_script
 
-ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "training" / "moea_ffnn.py"
 
 
 def run(*args, check=True):
     if args and args[0] != "select":
-        args = (*args, "--no-figures")  # figures are tested in test_report.py
-    proc = subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], capture_output=True, text=True, cwd=ROOT, timeout=300)
-    if check and proc.returncode != 0:
-        raise AssertionError(f"exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}")
-    return proc
-
-
-def read_csv(path):
-    with open(path) as f:
-        return list(csv.DictReader(f))
+        args = (*args, "--no-figures")  # figures are tested in tests/report
+    return run_script("training/moea_ffnn.py", *args, check=check)
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +56,7 @@ def test_front_objectives_are_what_the_env_measures(quick_run):
     import gymnasium as gym
 
     rows = read_csv(quick_run / "front.csv")
-    tasks = aag.tasks.tasks_from_json(json.loads((quick_run / "tasks.json").read_text())["train"])
+    tasks = read_tasks(quick_run)[0]
     row = rows[0]
     net = aag.load_controller(quick_run / "controllers" / f"{row['id']}.safetensors")
     env = gym.make("AssistiveArmReach-v0", obs_mode=net.obs_mode)
@@ -84,7 +75,7 @@ def test_front_objectives_are_what_the_env_measures(quick_run):
 
 def test_history_hypervolume_monotone_and_migration(quick_run):
     hist = read_csv(quick_run / "history.csv")
-    cfg = json.loads((quick_run / "config.json").read_text())["config"]
+    cfg = json.loads((quick_run / "config.json").read_text())["config"]["search"]
     assert [int(r["generation"]) for r in hist] == list(range(1, len(hist) + 1))
     assert len(hist) == cfg["generations"]
     hv = np.array([float(r["hypervolume"]) for r in hist])

@@ -14,18 +14,15 @@ says whether it ended on the time limit only.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
-from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from . import core
-from .arm import ArmSpec
-from .envs.reach_env import configure, resolve_reset
-from .evaluator import MAX_EPISODE_STEPS
-from .tasks import Workspace
-from .wrappers import OBJECTIVE_SCALES, scalar_weights
+from ..core import MAX_EPISODE_STEPS, ReachConfig
+from ..envs.reach_env import ReachLanes, make_spaces
+from ..profiles import OBJECTIVE_SCALES, scalar_weights
 
 __all__ = ["ReachVecEnv"]
 
@@ -34,9 +31,9 @@ class ReachVecEnv(VecEnv):
     """``num_envs`` lanes of ``AssistiveArmReach-v0`` with a scalarised reward, for SB3.
 
     ``reward = Σ_i (weights_i / scales_i) · r_i`` with ``r`` the env's float32 vector reward
-    (the weights of :func:`assistive_arm_gym.wrappers.scalar_weights`), so a profile's
+    (the weights of :func:`assistive_arm_gym.profiles.scalar_weights`), so a profile's
     weights mean the same here as in :func:`~assistive_arm_gym.wrappers.scalarize`.
-    The keyword arguments after ``max_episode_steps`` are those of ``AssistiveArmReachEnv``.
+    ``config`` and the keyword overrides are those of ``AssistiveArmReachEnv``.
 
     Per-lane infos: ``is_success``, ``distance`` (m), ``objectives`` (running sums of
     f_time, f_distance, f_stability, so at an episode's end that episode's objectives),
@@ -53,69 +50,50 @@ class ReachVecEnv(VecEnv):
         num_envs: int = 16,
         weights: Sequence[float] = (1 / 3, 1 / 3, 1 / 3),
         max_episode_steps: int = MAX_EPISODE_STEPS,
-        obs_mode: str = "paper",
-        goal_tolerance: float = 0.01,
-        w_end: float = 1.0,
-        w_vc: float = 0.02,
-        obs_scale: float = 0.1,
-        spec: ArmSpec | None = None,
-        workspace: Workspace | None = None,
+        config: ReachConfig | None = None,
         scales: Sequence[float] = tuple(OBJECTIVE_SCALES),
+        **overrides: Any,
     ):
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
-        if not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be a positive int, got {max_episode_steps!r}")
-        self.max_episode_steps = int(max_episode_steps)
+        self.config = ReachConfig.build(config, **overrides)
+        self._batch = ReachLanes(self.config, num_envs, max_episode_steps)
+        self.max_episode_steps = self._batch.max_episode_steps
         self.weights = np.asarray(weights, dtype=np.float64)
         # float32 like MO-Gymnasium's LinearReward, so rewards equal DummyVecEnv's bit for bit.
         self.reward_weights = scalar_weights(self.weights, scales).astype(np.float32)
-        obs_space, act_space, _ = configure(self, obs_mode, goal_tolerance, w_end, w_vc, obs_scale, spec, workspace)
+        obs_space, act_space, _ = make_spaces(self.config)
         self.render_mode = None  # read by VecEnv.__init__ through get_attr
-        super().__init__(int(num_envs), obs_space, act_space)
-        self._rngs = [seeding.np_random(None)[0] for _ in range(self.num_envs)]
-        self._lanes: core.Lanes | None = None
-        self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
+        super().__init__(self._batch.n, obs_space, act_space)
         self._actions: np.ndarray | None = None
+
+    @property
+    def obs_mode(self) -> str:
+        return self.config.obs_mode
 
     # ---- VecEnv API ------------------------------------------------------------------------
     def reset(self) -> np.ndarray:
-        for i, seed in enumerate(self._seeds):
-            if seed is not None:
-                self._rngs[i] = seeding.np_random(seed)[0]
-        if self._lanes is None:
-            zeros = np.zeros((self.num_envs, 3))
-            self._lanes = core.Lanes.start(self.spec_arm, zeros, zeros)
-        self._reset_lanes(np.arange(self.num_envs), self._options)
+        self._batch.seed(list(self._seeds))
+        self._batch.reset(np.arange(self.num_envs), list(self._options))
         self._reset_seeds()
         self._reset_options()
         self._actions = None
         self.reset_infos = self._infos(np.arange(self.num_envs))
-        return self._observe()
+        return self._batch.observe()
 
     def step_async(self, actions: np.ndarray) -> None:
-        if self._lanes is None:
-            raise RuntimeError("call reset() before step()")
-        act = np.asarray(actions, dtype=np.float64)
-        if act.shape != (self.num_envs, 3):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 3), got {act.shape}")
-        if not np.all(np.isfinite(act)):
-            raise ValueError("actions must be finite")
-        self._actions = act
+        self._actions = self._batch.check(actions)
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError("step_wait() without a pending step_async()")
-        lanes, act = self._lanes, self._actions
+        batch, act = self._batch, self._actions
         self._actions = None
-        vector_reward = np.ascontiguousarray(core.step(lanes, act, self.spec_arm, self.cfg).T, dtype=np.float32)
+        vector_reward = batch.step(act)
         # vecdot runs np.dot's kernel per row: the same float32 sum as LinearReward's np.dot.
         rewards = np.vecdot(vector_reward, self.reward_weights)
-        terminated = lanes.done.copy()
-        self._elapsed += 1
-        truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
+        terminated = batch.lanes.done.copy()
+        truncated = (batch.elapsed >= self.max_episode_steps) & ~terminated
         dones = terminated | truncated
-        obs = self._observe()
+        obs = batch.observe()
         infos = self._infos(np.arange(self.num_envs))
         for info, vr, tr in zip(infos, vector_reward, truncated.tolist()):
             info["vector_reward"] = vr
@@ -124,15 +102,15 @@ class ReachVecEnv(VecEnv):
         if len(ended):
             for i in ended:
                 infos[i]["terminal_observation"] = obs[i].copy()
-            self._reset_lanes(ended, [None] * len(ended))
-            obs[ended] = self._observe()[ended]
+            batch.reset(ended, [None] * len(ended))
+            obs[ended] = batch.observe()[ended]
             fresh = self._infos(ended)
             for j, i in enumerate(ended):
                 self.reset_infos[i] = fresh[j]
         return obs, rewards, dones, infos
 
     def close(self) -> None:
-        self._lanes = None
+        pass
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         value = getattr(self, attr_name)
@@ -156,18 +134,8 @@ class ReachVecEnv(VecEnv):
         return [None for _ in range(self.num_envs)]
 
     # ---- helpers ---------------------------------------------------------------------------
-    def _reset_lanes(self, idx: np.ndarray, options: list[dict | None]) -> None:
-        starts = [resolve_reset(self._rngs[i], opt, self.spec_arm, self.workspace, self.cfg.goal_tolerance)
-                  for i, opt in zip(idx, options)]
-        qs, goals = zip(*starts)
-        self._lanes.put(idx, core.Lanes.start(self.spec_arm, np.array(qs), np.array(goals)))
-        self._elapsed[idx] = 0
-
-    def _observe(self) -> np.ndarray:
-        return np.ascontiguousarray(core.observe(self._lanes, self.obs_mode, self.cfg))
-
     def _infos(self, idx: np.ndarray) -> list[dict]:
-        lanes = self._lanes
+        lanes = self._batch.lanes
         # tolist() converts to Python bools and floats in one call per field (the hot path).
         return [
             {"is_success": done, "distance": dist, "objectives": tuple(objectives)}

@@ -1,0 +1,57 @@
+"""``assistive-arm``: one command for the project's jobs, each a subcommand with its own options.
+
+    assistive-arm train [--preset paper] [--quick] [--out runs/paper]   # the main job
+    assistive-arm select RUN_DIR --profile glass_of_water --out glass.safetensors
+    assistive-arm report RUN_DIR
+    assistive-arm ppo --out runs/ppo
+    assistive-arm compare MOEA_RUN PPO_RUN
+    assistive-arm deploy --calibration arm.toml --trajectory motion.csv --dry-run
+    assistive-arm emulator --board ssc32
+
+``assistive-arm COMMAND --help`` lists a command's options. Each command is parsed by tyro
+from its config dataclass; its module is imported only when it runs (deploy and the
+emulator start without torch).
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+__all__ = ["COMMANDS", "main"]
+
+COMMANDS: dict[str, tuple[str, str]] = {
+    "train": ("assistive_arm_gym.moea.run", "evolve controllers with multi-population NSGA-II (the main job)"),
+    "select": ("assistive_arm_gym.profiles", "pick a run's controller for a task profile"),
+    "report": ("assistive_arm_gym.report.cli", "draw the paper's figures for a run or a controller"),
+    "ppo": ("assistive_arm_gym.rl.baseline", "train the PPO baseline"),
+    "compare": ("assistive_arm_gym.compare", "compare a MOEA run with a PPO run on held-out tasks"),
+    "deploy": ("assistive_arm_gym.hardware.session", "play a trajectory or a controller on the real arm"),
+    "emulator": ("assistive_arm_gym.hardware.emulator", "emulate a servo board on a pseudo-terminal"),
+}
+"""Subcommand -> (module whose ``main(argv) -> int`` runs it, one line of help)."""
+
+
+def _usage() -> str:
+    width = max(map(len, COMMANDS))
+    lines = ["usage: assistive-arm COMMAND [OPTIONS]", "", "commands:"]
+    lines += [f"  {name:<{width}}  {text}" for name, (_, text) in COMMANDS.items()]
+    lines += ["", "assistive-arm COMMAND --help shows a command's options."]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(_usage())
+        return 0 if argv else 2
+    name, rest = argv[0], argv[1:]
+    if name not in COMMANDS:
+        print(f"error: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
+        return 2
+    module = importlib.import_module(COMMANDS[name][0])
+    return int(module.main(rest))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,349 @@
+"""Compare a MOEA run with a PPO run: same evaluator, same held-out tasks, same indicators.
+
+    python training/compare.py runs/paper runs/ppo                 # writes runs/ppo/comparison/
+    python training/compare.py runs/paper runs/ppo --out report/   # elsewhere
+
+Writes comparison.md (budgets, HV, ASF-matched HV, expected utility, per-policy table),
+comparison.csv (every policy) and figures/pareto.png, figures/success.png.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import tyro
+
+from . import core
+from .evaluator import Evaluation, evaluate_policies
+from .indicators import HV_REF, HV_SCALE, asf_pick, expected_utility, hypervolume, weight_spread
+from .report.figures import new_figure, save_figure
+from .runs import RunError, RunSet, load_run, write_csv, write_text
+
+__all__ = ["CompareConfig", "Comparison", "compare_runs", "budget_verdict", "write_comparison", "main"]
+
+
+@dataclass(frozen=True)
+class CompareConfig:
+    """MOEA run vs PPO run on the MOEA run's held-out tasks."""
+
+    moea_run: tyro.conf.Positional[str]
+    """MOEA run directory (training/moea_ffnn.py)."""
+    ppo_run: tyro.conf.Positional[str]
+    """PPO run directory (training/rl_baseline.py)."""
+    out: str | None = None
+    """Where to write comparison.md and figures/ (default: <ppo_run>/comparison)."""
+    budget_minutes: float = 10.0
+    """The wall-clock budget per side the comparison is meant to be at; comparison.md says whether both runs kept it."""
+    budget_tolerance: float = 0.1
+    """Budgets within this fraction of each other (and of --budget-minutes) count as equal."""
+    n_partitions: int = 12
+    """Das-Dennis partitions of the preference simplex for the expected utility (12: 91 preferences)."""
+    max_heldout: int = 0
+    """Use only the first N held-out tasks (0: all)."""
+    quick: bool = False
+    """For tests: at most 20 held-out tasks and 4 partitions."""
+
+    def __post_init__(self) -> None:
+        if self.budget_minutes <= 0 or not 0 <= self.budget_tolerance < 1:
+            raise ValueError("--budget-minutes must be > 0 and --budget-tolerance in [0, 1)")
+        if self.n_partitions < 1 or self.max_heldout < 0:
+            raise ValueError("--n-partitions must be >= 1 and --max-heldout >= 0")
+
+    def effective(self) -> "CompareConfig":
+        if not self.quick:
+            return self
+        return replace(self, max_heldout=min(self.max_heldout or 20, 20), n_partitions=min(self.n_partitions, 4))
+
+
+@dataclass
+class Comparison:
+    """Both sets evaluated by :func:`evaluate_policies` on the same tasks, and the indicators."""
+
+    moea: RunSet
+    ppo: RunSet
+    heldout: Evaluation
+    train: Evaluation
+    asf_ids: list[int]
+    asf_weights: np.ndarray
+    asf_profiles: list[str]
+    indicators: dict
+    budgets: dict
+    notes: list[str]
+    hv_scale: np.ndarray
+    hv_ref: np.ndarray
+    utility_weights: np.ndarray
+
+
+def compare_runs(moea_dir, ppo_dir, budget_minutes: float = 10.0, budget_tolerance: float = 0.1,
+                 n_partitions: int = 12, max_heldout: int = 0) -> Comparison:
+    """Evaluate a MOEA run and a PPO run on the MOEA run's tasks and compute the indicators.
+
+    * Tasks: the MOEA run's ``tasks.json``; ``train`` is used only to choose (ASF picks and
+      the choice inside the expected utility), ``heldout`` to score.
+    * HV: pymoo ``HV`` on held-out mean objectives under the MOEA run's
+      ``hv_normalisation`` (one scale and reference point for both sets); also for the
+      ASF picks (as many MOEA controllers as there are PPO profiles) and PPO per seed.
+    * Expected utility: over ``weight_spread(n_partitions)``, linear utility (the PPO return).
+    """
+    moea, ppo = load_run(moea_dir, "moea"), load_run(ppo_dir, "ppo")
+    if moea.spec != ppo.spec:
+        raise ValueError(f"the runs simulate different arms ({moea.path} vs {ppo.path}: 'spec' in config.json differs)")
+    if moea.objective != ppo.objective:
+        raise ValueError(f"the runs measure different objectives ({moea.path} vs {ppo.path}: 'objective' in config.json differs)")
+    if not ppo.policies:
+        raise ValueError(f"{ppo.path}: front.csv holds no PPO policy")
+    train_tasks, heldout_tasks = moea.train_tasks, moea.heldout_tasks
+    if max_heldout:
+        heldout_tasks = heldout_tasks[:max_heldout]
+    if not heldout_tasks or not train_tasks:
+        raise ValueError(f"{moea.path}/tasks.json: needs training and held-out tasks")
+    notes = []
+    same_train = ppo.train_tasks == train_tasks
+    if not same_train:
+        notes.append("The PPO run's front.csv was measured on other training tasks than the MOEA's; "
+                     "here both are re-evaluated on the MOEA run's tasks.")
+    policies = moea.policies + ppo.policies
+    ev_train = evaluate_policies(policies, train_tasks, moea.spec, moea.objective)
+    ev_held = evaluate_policies(policies, heldout_tasks, moea.spec, moea.objective)
+    n_moea = len(moea.policies)
+    if n_moea:
+        err = _reproduction_error(moea.front.F, ev_train.objectives[:n_moea])
+        notes.append(f"Re-evaluating the MOEA front on its training tasks reproduces its front.csv to a relative {err:.1e}.")
+
+    hvn = moea.config.get("hv_normalisation")
+    if hvn:
+        hv_scale, hv_ref = np.asarray(hvn["scale"], float), np.asarray(hvn["ref_point"], float)
+    else:
+        hv_scale, hv_ref = HV_SCALE.astype(float), HV_REF.astype(float)
+        notes.append("The MOEA config.json has no hv_normalisation; the package's HV_SCALE and HV_REF are used.")
+
+    asf_weights = np.unique(ppo.weights, axis=0)
+    if not np.all(np.isfinite(asf_weights)):
+        raise ValueError(f"{ppo.path}/front.csv: every PPO row needs its profile weights w_time, w_distance, w_stability")
+    asf_ids = [asf_pick(ev_train.objectives[:n_moea], w) for w in asf_weights] if n_moea else []
+    asf_profiles = []
+    for w in asf_weights:
+        names = dict.fromkeys(r.get("profile", "") for r, pw in zip(ppo.rows, ppo.weights) if np.array_equal(pw, w))
+        asf_profiles.append("/".join(n for n in names if n) or "/".join(f"{v:.3g}" for v in w))
+    if same_train:
+        err = _reproduction_error(ppo.front.F, ev_train.objectives[n_moea:])
+        notes.append(f"Re-evaluating the PPO models from their zips on the same training tasks reproduces the PPO "
+                     f"front.csv to a relative {err:.1e}.")
+    W = weight_spread(n_partitions)
+    seeds = [r["seed"] for r in ppo.rows]
+
+    feasible = ev_train.success.all(axis=1)  # the MOEA's own rule for a valid controller
+
+    def indicators(idx: np.ndarray) -> tuple[float, float]:
+        if not len(idx):
+            return 0.0, float("nan")
+        return (hypervolume(ev_held.objectives[idx], hv_scale, hv_ref),
+                expected_utility(ev_train.objectives[idx], ev_held.objectives[idx], W))
+
+    def block(idx: np.ndarray, label: str) -> dict:
+        """Indicators of the policies ``idx`` (indices into the joint evaluation), all and feasible only."""
+        hv, eu = indicators(idx)
+        ok = idx[feasible[idx]]
+        hv_ok, eu_ok = indicators(ok)
+        return {"set": label, "size": len(idx), "hv": hv, "eu": eu, "feasible": len(ok), "hv_feasible": hv_ok,
+                "eu_feasible": eu_ok, "success": float(ev_held.success_rate[idx].mean()) if len(idx) else float("nan")}
+
+    moea_idx, ppo_idx = np.arange(n_moea), np.arange(n_moea, len(policies))
+    picks = np.unique(asf_ids).astype(int)
+    ind = {"moea_front": block(moea_idx, "MOEA front (all)"),
+           "moea_asf": block(picks, "MOEA, ASF picks at the PPO weights"),
+           "ppo": block(ppo_idx, "PPO (all policies)")}
+    by_seed = [ppo_idx[[i for i, x in enumerate(seeds) if x == s]] for s in dict.fromkeys(seeds)]
+    if len(by_seed) > 1:
+        blocks = [block(idx, "") for idx in by_seed]
+        row = {"set": f"PPO, one seed's policies (mean ± sd over {len(by_seed)} seeds)", "size": len(by_seed[0]),
+               "feasible": float(np.mean([b["feasible"] for b in blocks])), "success": ind["ppo"]["success"]}
+        for key in ("hv", "eu", "hv_feasible", "eu_feasible"):
+            vals = np.array([b[key] for b in blocks])
+            row[key] = float(np.mean(vals))  # nan if any seed has no feasible policy: shown as "–"
+            row[key + "_sd"] = float(np.std(vals, ddof=1))
+        ind["ppo_per_seed"] = row
+
+    b_m = {"wall_clock_s": moea.config.get("wall_clock_s"), "env_steps": moea.config.get("env_steps")}
+    b_p = {"wall_clock_s": ppo.config.get("wall_clock_s"), "env_steps": ppo.config.get("env_steps")}
+    equal, verdict = budget_verdict(b_m["wall_clock_s"], b_p["wall_clock_s"], budget_minutes * 60.0, budget_tolerance)
+    if not equal:
+        verdict += f"; to give PPO the MOEA's wall clock, rerun it with `--match {moea.path}`"
+    budgets = {"nominal_s": budget_minutes * 60.0, "tolerance": budget_tolerance, "moea": b_m, "ppo": b_p,
+               "equal": equal, "verdict": verdict}
+    m_plat = (moea.config.get("machine") or {}).get("platform")
+    p_plat = (ppo.config.get("machine") or {}).get("platform")
+    budgets["same_machine"] = m_plat is not None and m_plat == p_plat
+    return Comparison(moea, ppo, ev_held, ev_train, asf_ids, asf_weights, asf_profiles, ind, budgets, notes, hv_scale, hv_ref, W)
+
+
+def _reproduction_error(reported: np.ndarray, F: np.ndarray) -> float:
+    """Largest relative difference between the objectives a front.csv reports and ``F``."""
+    return float(np.max(np.abs(reported - F) / np.maximum(np.abs(reported), 1e-9)))
+
+
+def budget_verdict(moea_s: float | None, ppo_s: float | None, nominal_s: float, tolerance: float = 0.1) -> tuple[bool, str]:
+    """Whether two wall-clock spends count as one budget, and a sentence saying so.
+
+    Equal: within ``tolerance`` (a fraction) of each other; "as intended" when both are
+    also within ``tolerance`` of ``nominal_s``.
+    """
+    if moea_s is None or ppo_s is None:
+        return False, "a run does not record its wall clock (wall_clock_s), so the budgets cannot be compared"
+    moea_s, ppo_s = float(moea_s), float(ppo_s)
+    if abs(moea_s - ppo_s) > tolerance * max(moea_s, ppo_s):
+        return False, (f"NOT an equal-budget comparison: the MOEA spent {moea_s:.1f} s, PPO {ppo_s:.1f} s "
+                       f"(more than {tolerance:.0%} apart)")
+    if all(abs(w - nominal_s) <= tolerance * nominal_s for w in (moea_s, ppo_s)):
+        return True, f"Equal wall-clock budgets of about {nominal_s / 60:g} min each, as intended ({moea_s:.0f} s vs {ppo_s:.0f} s)"
+    return True, (f"Equal wall-clock budgets ({moea_s:.1f} s vs {ppo_s:.1f} s), but not the intended "
+                  f"{nominal_s / 60:g} min each")
+
+
+def _fmt(x, spec=".4f") -> str:
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return "–"
+    return format(x, spec)
+
+
+def write_comparison(cmp: Comparison, out: str | Path) -> Path:
+    """Write ``comparison.md``, ``comparison.csv`` and ``figures/`` into ``out``; returns the .md path."""
+    out = Path(out)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    moea, ppo, held, train = cmp.moea, cmp.ppo, cmp.heldout, cmp.train
+    n_m = len(moea.policies)
+    picked: dict[int, list[str]] = {}
+    for i, name in zip(cmp.asf_ids, cmp.asf_profiles):
+        picked.setdefault(int(i), []).append(name)
+    rows = []
+    for i, pol in enumerate(moea.policies + ppo.policies):
+        is_ppo = i >= n_m
+        r = ppo.rows[i - n_m] if is_ppo else moea.rows[i]
+        rows.append({
+            "side": "ppo" if is_ppo else "moea", "id": pol.name,
+            "profile": r.get("profile", ""), "seed": r.get("seed", ""),
+            "asf_pick_for": "" if is_ppo else " and ".join(picked.get(i, [])),
+            "heldout_success": held.success_rate[i],
+            **{f"heldout_{k}": held.objectives[i, c] for c, k in enumerate(core.OBJECTIVE_NAMES)},
+            "train_success": train.success_rate[i],
+            **{f"train_{k}": train.objectives[i, c] for c, k in enumerate(core.OBJECTIVE_NAMES)},
+        })
+    write_csv(out / "comparison.csv", list(rows[0]),
+              [{k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()} for r in rows])
+    _plot_pareto(cmp, out / "figures" / "pareto.png")
+    _plot_success(cmp, out / "figures" / "success.png")
+
+    b = cmp.budgets
+    K_h, K_t = held.success.shape[1], train.success.shape[1]
+    L = [f"# MOEA vs PPO: `{moea.path.name}` vs `{ppo.path.name}`", "",
+         f"Both sets evaluated by the same evaluator (`assistive_arm_gym.evaluator.evaluate_policies`: every policy x task "
+         f"as lanes of the simulation core, float64, deterministic policies) on the MOEA run's {K_h} held-out tasks; "
+         f"its {K_t} training tasks serve only to choose (ASF picks, the choice inside the expected utility). "
+         "Objectives are means over tasks; a task not reached counts with f_time = the 200-step limit and "
+         "f_distance including the distance left.", "",
+         "## Budgets", "",
+         f"**{b['verdict']}.** Nominal budget: {b['nominal_s'] / 60:g} min per side on this machine"
+         f"{'' if b['same_machine'] else ' (the two runs do not record the same machine)'}.", "",
+         "| side | wall clock (s) | env steps |", "|---|---|---|",
+         f"| MOEA | {_fmt(b['moea']['wall_clock_s'], '.1f')} | {_fmt(b['moea']['env_steps'], ',')} |",
+         f"| PPO | {_fmt(b['ppo']['wall_clock_s'], '.1f')} | {_fmt(b['ppo']['env_steps'], ',')} |", "",
+         "Wall clock is the search/training time each run recorded (MOEA: the search loop; PPO: all PPO runs "
+         "including their env and model set-up), not the final evaluations. Env steps are arm-steps simulated.", "",
+         "## Indicators (held-out tasks)", "",
+         f"HV: pymoo `HV`, objectives divided by {cmp.hv_scale.tolist()} with reference point {cmp.hv_ref.tolist()} "
+         "(the MOEA run's `hv_normalisation`), the same for every set. HV grows with set size, so the MOEA front is "
+         "also cut to the controllers pymoo's `ASF` picks at the PPO profile weights (objectives / "
+         "`OBJECTIVE_SCALES`, utopian point 0, chosen on training tasks). Expected utility (EU): mean over "
+         f"{len(cmp.utility_weights)} Das-Dennis preferences w of -Σ w_i f_i / scale_i (the return PPO maximises), "
+         "for the policy each w would choose on the training tasks; higher is better. An arm that never moves "
+         "scores f_distance = f_stability = 0 at f_time = 200, which distance- and stability-heavy preferences "
+         "like, so the table also gives HV and EU over the *feasible* policies only: those that reached every "
+         "training task (the MOEA's own rule for a valid controller).", "",
+         "| set | size | HV | EU | feasible | HV (feasible) | EU (feasible) | mean held-out success |",
+         "|---|---|---|---|---|---|---|---|"]
+
+    def cell(v: dict, key: str) -> str:
+        return _fmt(v[key]) + (f" ± {_fmt(v[key + '_sd'])}" if key + "_sd" in v else "")
+
+    for v in cmp.indicators.values():
+        L.append(f"| {v['set']} | {v['size']} | {cell(v, 'hv')} | {cell(v, 'eu')} | {_fmt(v['feasible'], 'g')} | "
+                 f"{cell(v, 'hv_feasible')} | {cell(v, 'eu_feasible')} | {_fmt(v['success'], '.1%')} |")
+    L += ["", "## Policies (held-out tasks)", "",
+          "| side | id | profile / ASF pick for | success | f_time | f_distance | f_stability |", "|---|---|---|---|---|---|---|"]
+    shown = [r for r in rows if r["side"] == "ppo" or r["asf_pick_for"] or n_m <= 30]
+    for r in shown:
+        label = r["profile"] if r["side"] == "ppo" else (f"ASF pick for {r['asf_pick_for']}" if r["asf_pick_for"] else "")
+        L.append(f"| {r['side'].upper()} | {r['id']} | {label} | {r['heldout_success']:.1%} | {r['heldout_f_time']:.1f} | "
+                 f"{r['heldout_f_distance']:.4f} | {r['heldout_f_stability']:.3f} |")
+    if len(shown) < len(rows):
+        L.append(f"\n({len(rows) - len(shown)} more MOEA controllers in `comparison.csv`.)")
+    if not n_m:
+        L.append("\nThe MOEA front is empty (no controller reached every training goal): its HV is 0.")
+    L += ["", "## Figures", "", "![Pareto plot](figures/pareto.png)", "", "![Held-out success](figures/success.png)"]
+    if cmp.notes:
+        L += ["", "## Notes", ""] + [f"- {n}" for n in cmp.notes]
+    return write_text(out / "comparison.md", "\n".join(L) + "\n")
+
+
+def _plot_pareto(cmp: Comparison, path: Path) -> None:
+    n_m = len(cmp.moea.policies)
+    F = cmp.heldout.objectives
+    Fm, Fp = F[:n_m], F[n_m:]
+    picks = np.unique(cmp.asf_ids).astype(int)
+    names = ("f_time (steps)", "f_distance (m)", "f_stability (m/s)")
+    fig = new_figure(15, 4.6)
+    axes = fig.subplots(1, 3)
+    profiles = [r.get("profile", "") for r in cmp.ppo.rows]
+    colours = {p: f"C{i + 1}" for i, p in enumerate(dict.fromkeys(profiles))}
+    for ax, (a, b) in zip(axes, ((0, 1), (0, 2), (1, 2))):
+        if n_m:
+            ax.scatter(Fm[:, a], Fm[:, b], s=14, c="0.6", label="MOEA front")
+        if len(picks):
+            ax.scatter(Fm[picks, a], Fm[picks, b], s=70, facecolors="none", edgecolors="C0", linewidths=1.8,
+                       label="MOEA, ASF picks")
+        for p in colours:
+            idx = [i for i, x in enumerate(profiles) if x == p]
+            ax.scatter(Fp[idx, a], Fp[idx, b], s=60, marker="^", c=colours[p], label=f"PPO {p}")
+        ax.set_xlabel(names[a])
+        ax.set_ylabel(names[b])
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Held-out mean objectives (lower is better in each)")
+    save_figure(fig, path)
+
+
+def _plot_success(cmp: Comparison, path: Path) -> None:
+    n_m = len(cmp.moea.policies)
+    rate = cmp.heldout.success_rate
+    labels = [f"PPO {r.get('profile', '')} s{r.get('seed', '')}" for r in cmp.ppo.rows]
+    values = list(rate[n_m:])
+    colours = ["C1"] * len(values)
+    for i, name in zip(cmp.asf_ids, cmp.asf_profiles):
+        labels.append(f"MOEA {cmp.moea.policies[i].name} (ASF at {name})")
+        values.append(rate[i])
+        colours.append("C0")
+    fig = new_figure(8, 0.4 * len(values) + 1.2)
+    ax = fig.subplots()
+    ax.barh(range(len(values)), values, color=colours)
+    ax.set_yticks(range(len(values)), labels, fontsize=8)
+    ax.set_xlim(0, 1)
+    ax.set_xlabel("held-out success rate")
+    ax.invert_yaxis()
+    save_figure(fig, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``compare.py`` / ``assistive-arm compare``: exit 0 written, 2 bad input."""
+    try:
+        cfg = tyro.cli(CompareConfig, args=argv, prog="compare.py", description=__doc__).effective()
+        cmp = compare_runs(cfg.moea_run, cfg.ppo_run, cfg.budget_minutes, cfg.budget_tolerance,
+                           cfg.n_partitions, cfg.max_heldout)
+        md = write_comparison(cmp, cfg.out or Path(cfg.ppo_run) / "comparison")
+    except (RunError, ValueError, OSError, KeyError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{md} written ({cmp.budgets['verdict']})")
+    return 0

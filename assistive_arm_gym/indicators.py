@@ -1,0 +1,122 @@
+"""Indicators for sets of controllers: hypervolume, non-dominated filtering, ASF picks, utilities.
+
+All objectives are minimised, rows of ``F`` (n, 3) are (f_time, f_distance, f_stability).
+The hypervolume normalisation (:data:`HV_SCALE`, :data:`HV_REF`) is fixed before any run so
+that runs, presets and methods compare; the linear utility is the episode return PPO
+maximises under a preference, objectives divided by
+:data:`~assistive_arm_gym.profiles.OBJECTIVE_SCALES`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .core import MAX_EPISODE_STEPS
+from .profiles import OBJECTIVE_SCALES, scalar_weights
+
+__all__ = [
+    "HV_SCALE",
+    "HV_REF",
+    "hypervolume",
+    "non_dominated",
+    "asf_pick",
+    "weight_spread",
+    "linear_utility",
+    "expected_utility",
+]
+
+HV_SCALE = np.array([float(MAX_EPISODE_STEPS), 1.0, 20.0])
+"""Objectives are divided by these (200 steps, 1 m, 20 m/s) before the hypervolume is taken."""
+HV_REF = np.array([1.0, 1.0, 1.0])
+"""Reference point of the hypervolume, in units of :data:`HV_SCALE`."""
+
+
+def _as_points(F) -> np.ndarray:
+    F = np.asarray(F, dtype=np.float64)
+    if F.ndim != 2 or F.shape[1] != 3:
+        raise ValueError(f"objective values must have shape (n, 3), got {F.shape}")
+    if not np.all(np.isfinite(F)):
+        raise ValueError("objective values must be finite")
+    return F
+
+
+def hypervolume(F, scale=HV_SCALE, ref_point=HV_REF) -> float:
+    """pymoo ``HV`` of the points ``F / scale`` against ``ref_point`` (in units of ``scale``).
+
+    Points that do not dominate the reference point add nothing; an empty set has HV 0.
+    """
+    from pymoo.indicators.hv import HV
+
+    F = np.asarray(F, dtype=np.float64).reshape(-1, 3)
+    scale, ref = np.asarray(scale, dtype=np.float64), np.asarray(ref_point, dtype=np.float64)
+    if scale.shape != (3,) or ref.shape != (3,) or np.any(scale <= 0):
+        raise ValueError(f"scale must be 3 positive numbers and ref_point 3 numbers, got {scale} and {ref}")
+    if not np.all(np.isfinite(F)):
+        raise ValueError("objective values must be finite")
+    Fn = F / scale
+    Fn = Fn[np.all(Fn < ref, axis=1)]
+    return float(HV(ref_point=ref)(Fn)) if len(Fn) else 0.0
+
+
+def non_dominated(F) -> np.ndarray:
+    """Indices of the non-dominated rows of ``F`` (pymoo's non-dominated sorting, first front)."""
+    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+
+    F = np.asarray(F, dtype=np.float64)
+    if len(F) == 0:
+        return np.zeros(0, dtype=int)
+    return NonDominatedSorting().do(F, only_non_dominated_front=True)
+
+
+def asf_pick(F, weights, scales=OBJECTIVE_SCALES) -> int:
+    """Index of the row of ``F`` that pymoo's ``ASF`` picks for preference ``weights``.
+
+    Objectives are divided by ``scales`` (the same normalisation as the PPO reward, so the
+    pick answers the question PPO was trained on) and measured from the utopian point 0
+    (every objective is ≥ 0). pymoo's ASF divides by its weights, so a preference ``w`` is
+    passed as ``1 / w``: the larger ``w_i``, the less objective i may grow.
+    """
+    from pymoo.decomposition.asf import ASF
+
+    F = _as_points(F)
+    if len(F) == 0:
+        raise ValueError("cannot pick from an empty set")
+    scalar_weights(weights, scales)  # raises on bad weights or scales
+    w = np.asarray(weights, dtype=np.float64)
+    w = w / w.sum()
+    Fn = F / np.asarray(scales, dtype=np.float64)
+    return int(np.argmin(ASF().do(Fn, 1.0 / np.maximum(w, 1e-6), utopian_point=np.zeros(3))))
+
+
+def weight_spread(n_partitions: int = 12) -> np.ndarray:
+    """Evenly spread preferences on the simplex (pymoo's Das-Dennis), shape (n, 3)."""
+    from pymoo.util.ref_dirs import get_reference_directions
+
+    if not isinstance(n_partitions, (int, np.integer)) or n_partitions < 1:
+        raise ValueError(f"n_partitions must be a positive int, got {n_partitions!r}")
+    return get_reference_directions("das-dennis", 3, n_partitions=int(n_partitions))
+
+
+def linear_utility(F, W, scales=OBJECTIVE_SCALES) -> np.ndarray:
+    """``u[j, i] = -Σ_c W[j, c] F[i, c] / scales[c]``: policy i's utility under preference j."""
+    F = _as_points(F)
+    W = np.atleast_2d(np.asarray(W, dtype=np.float64))
+    if W.shape[1] != 3 or np.any(W < 0):
+        raise ValueError(f"preferences must be non-negative, shape (n, 3), got {W.shape}")
+    return -(W / np.asarray(scales, dtype=np.float64)) @ F.T
+
+
+def expected_utility(F_select, F_score, W, scales=OBJECTIVE_SCALES) -> float:
+    """Mean over preferences ``W`` of the utility of the policy a user would pick.
+
+    For each preference the user picks the best policy by ``F_select`` (e.g. objectives on
+    the training tasks) and gets its utility on ``F_score`` (e.g. held-out tasks), so the
+    choice never peeks at the tasks it is scored on. Pass the same array twice for the
+    plain expected utility ``mean_w max_i u(F_i, w)``.
+    """
+    F_select, F_score = _as_points(F_select), _as_points(F_score)
+    if F_select.shape != F_score.shape or len(F_select) == 0:
+        raise ValueError(f"F_select and F_score must be the same non-empty (n, 3), got {F_select.shape} and {F_score.shape}")
+    pick = np.argmax(linear_utility(F_select, W, scales), axis=1)
+    score = linear_utility(F_score, W, scales)
+    return float(score[np.arange(len(pick)), pick].mean())

@@ -1,0 +1,349 @@
+"""A training run of the multi-population NSGA-II: config and presets, run directory, progress,
+checkpoints, the final float64 report.
+
+    python training/moea_ffnn.py                        # the paper preset (Table 2)
+    python training/moea_ffnn.py --quick --out runs/q   # tiny, for a smoke test
+    python training/moea_ffnn.py --resume runs/paper    # continue a stopped run
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import tyro
+
+from .. import core
+from ..arm import ArmSpec
+from ..core import MAX_EPISODE_STEPS
+from ..evaluator import evaluate_population
+from ..indicators import HV_REF, HV_SCALE, non_dominated
+from ..network import FFNNArch
+from ..profiles import load_profiles, select_index
+from ..runs import MOEA_FRONT_COLUMNS, RunError, read_config, read_tasks, write_csv, write_json, write_tasks
+from ..tasks import make_run_tasks
+from .islands import IslandSearch, SearchSettings
+from .problem import ControllerProblem
+
+__all__ = ["TrainConfig", "PRESETS", "QUICK", "preset_config", "parse_train_config", "train", "main"]
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Multi-population NSGA-II over FFNN controller weights (defaults: the paper's Table 2)."""
+
+    out: str = "runs/paper"
+    """Run directory to write (created; an existing finished run is refused unless --overwrite)."""
+    preset: str = "paper"
+    """Named settings to start from: 'paper' (Table 2). Explicit flags override a preset's values."""
+    resume: str | None = None
+    """Continue the stopped run in this directory (its config.json and checkpoint.pkl) instead of starting one."""
+    seed: int = 0
+    """Seed of everything: islands' generators, training-task sampling."""
+    search: Annotated[SearchSettings, tyro.conf.OmitArgPrefixes] = field(default_factory=SearchSettings)
+    """How the islands search."""
+    train_tasks: int = 16
+    """K training tasks: the paper's P1 plus K-1 sampled from the workspace."""
+    heldout_tasks: int = 200
+    """Held-out tasks every front member is tested on (sampled with heldout_seed)."""
+    heldout_seed: int = 1_000_003
+    """Seed of the held-out tasks, apart from the training seed."""
+    hidden: int = 8
+    """Hidden units of the FFNN."""
+    obs_mode: str = "paper"
+    """Controller input: 'paper' (goal - hand, 3 values) or 'joints' (adds joint angles and hand)."""
+    weight_bound: float = 4.0
+    """Each weight is searched in [-bound, bound]."""
+    checkpoint_interval: int = 10
+    """Generations between checkpoints (a checkpoint of a paper-scale run takes ~0.3 s)."""
+    workers: int = 0
+    """Processes evaluating controller shards; 0: one per CPU core."""
+    max_steps: int = MAX_EPISODE_STEPS
+    """Steps per episode before truncation."""
+    quick: bool = False
+    """Tiny run for tests and smoke checks (islands 60/60/40, 16 generations, 2 tasks, 20 held-out); explicit flags still win."""
+    progress: bool = True
+    """Show a progress bar."""
+    figures: bool = True
+    """Write the paper's figures into figures/ at the end (about 5-10 s)."""
+    overwrite: bool = False
+    """Allow writing into a run directory that already holds a finished run."""
+    budget_minutes: float = 0.0
+    """Wall-clock budget of the search; it then finishes as if --generations were reached. 0: none.
+    For equal-budget comparisons (training/compare.py); a budget makes the generation count machine-dependent."""
+    stop_after: int = 0
+    """Stop (as on Ctrl-C, with a checkpoint) after this many generations; 0: run to the end. For testing resume."""
+
+    def __post_init__(self) -> None:
+        if self.preset not in PRESETS:
+            raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
+        for name in ("train_tasks", "heldout_tasks", "hidden", "max_steps", "checkpoint_interval"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.workers < 0 or self.stop_after < 0:
+            raise ValueError(f"--workers and --stop-after must be >= 0, got {self.workers} and {self.stop_after}")
+        if not (self.budget_minutes >= 0 and np.isfinite(self.budget_minutes)):
+            raise ValueError(f"--budget-minutes must be a finite number >= 0, got {self.budget_minutes}")
+        if not (self.weight_bound > 0 and np.isfinite(self.weight_bound)):
+            raise ValueError(f"--weight-bound must be a positive finite number, got {self.weight_bound}")
+        core.obs_dim(self.obs_mode)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TrainConfig:
+        """The config a run recorded in ``config.json`` (lists back to tuples)."""
+        names = {f.name for f in fields(cls)}
+        d = {k: v for k, v in d.items() if k in names}
+        search = {k: tuple(v) if isinstance(v, list) else v for k, v in dict(d.get("search", {})).items()}
+        return cls(**dict(d, search=SearchSettings(**search)))
+
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+}
+"""Named starting points for a run: overrides of :class:`TrainConfig`'s defaults (``search``
+holds overrides of :class:`SearchSettings`). ``paper`` is the paper's Table 2."""
+
+QUICK: dict[str, Any] = {
+    "search": {"islands": (60, 60, 40), "generations": 16, "migration_interval": 2, "migration_count": 3},
+    "train_tasks": 2,
+    "heldout_tasks": 20,
+    "checkpoint_interval": 2,
+}
+"""What ``--quick`` changes on top of the preset (for tests and smoke checks)."""
+
+
+def _apply(cfg: TrainConfig, overrides: dict[str, Any]) -> TrainConfig:
+    search = replace(cfg.search, **overrides.get("search", {}))
+    return replace(cfg, **{k: v for k, v in overrides.items() if k != "search"}, search=search)
+
+
+def preset_config(preset: str = "paper", quick: bool = False) -> TrainConfig:
+    """The config of ``preset`` (with ``--quick`` applied on top) before any explicit flag."""
+    if preset not in PRESETS:
+        raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {preset!r}")
+    cfg = _apply(TrainConfig(preset=preset), PRESETS[preset])
+    return _apply(replace(cfg, quick=True), QUICK) if quick else cfg
+
+
+def parse_train_config(argv: list[str]) -> TrainConfig:
+    """Parse the command line: ``--preset`` and ``--quick`` choose the defaults, other flags override them."""
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--preset", default="paper")
+    pre.add_argument("--quick", action="store_true")
+    pre.add_argument("--no-quick", dest="quick", action="store_false")
+    known, _ = pre.parse_known_args(argv)
+    default = preset_config(known.preset, known.quick)
+    return tyro.cli(TrainConfig, default=default, args=argv, prog="moea_ffnn.py",
+                    description="Evolve a Pareto set of FFNN arm controllers with multi-population NSGA-II.")
+
+
+def _bar(total: int, initial: int, enabled: bool):
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, initial=initial, unit="gen", disable=not enabled, dynamic_ncols=True, file=sys.stderr)
+
+
+def train(cfg: TrainConfig) -> Path:
+    """Run (or, with ``cfg.resume``, resume) a search and write the run directory; returns its path.
+
+    Exits with a checkpoint on Ctrl-C/SIGTERM (raises ``KeyboardInterrupt`` afterwards).
+    """
+    started = time.perf_counter()
+    if cfg.resume:
+        out = Path(cfg.resume)
+        if not (out / "checkpoint.pkl").is_file():
+            raise FileNotFoundError(f"{out}: no checkpoint.pkl to resume from")
+        saved = read_config(out)
+        cfg = replace(TrainConfig.from_dict(saved["config"]), stop_after=0, progress=cfg.progress, figures=cfg.figures,
+                      resume=cfg.resume)
+        search = IslandSearch.load(out / "checkpoint.pkl")
+        train_tasks, heldout = read_tasks(out)
+        wall_before = float(search.history[-1].get("wall_s", 0.0)) if search.history else 0.0
+    else:
+        out = Path(cfg.out)
+        if (out / "front.csv").exists() and not cfg.overwrite:
+            raise FileExistsError(f"{out} already holds a finished run; pass --overwrite or choose another --out")
+        out.mkdir(parents=True, exist_ok=True)
+        for p in (out / "front.csv", out / "selected.json", out / "summary.md"):
+            p.unlink(missing_ok=True)
+        spec = ArmSpec()
+        arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden)
+        train_tasks, heldout = make_run_tasks(cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec)
+        problem = ControllerProblem(train_tasks, arch, spec, core.ObjectiveConfig(), cfg.weight_bound, cfg.max_steps,
+                                    workers=cfg.workers or (os.cpu_count() or 1))
+        search = IslandSearch(problem, cfg.search, seed=cfg.seed)
+        wall_before = 0.0
+        write_tasks(out, train_tasks, heldout)
+        _write_config(out, cfg, search, status="running")
+
+    search.problem.start_workers()
+    try:
+        return _loop(out, cfg, search, heldout, wall_before, started)
+    finally:
+        search.problem.close()
+
+
+def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_before: float, started: float) -> Path:
+    total = search.settings.generations
+    bar = _bar(total, search.generation, cfg.progress)
+    t_run = time.perf_counter()
+    evals_start = search.evaluations
+    interrupted = False
+    with GracefulInterrupt() as stop:
+        while search.generation < total:
+            row = search.step()
+            row["wall_s"] = round(wall_before + time.perf_counter() - t_run, 4)
+            dt = max(time.perf_counter() - t_run, 1e-9)
+            bar.set_postfix(hv=f"{row['hypervolume']:.4f}", front=row["front_size"],
+                            evals_per_s=f"{(search.evaluations - evals_start) / dt:.0f}")
+            bar.update(1)
+            interrupted = bool(stop.requested or (cfg.stop_after and cfg.stop_after <= search.generation < total))
+            over_budget = bool(cfg.budget_minutes and row["wall_s"] >= 60.0 * cfg.budget_minutes)
+            if (interrupted or over_budget or search.generation % cfg.checkpoint_interval == 0
+                    or search.generation == total):
+                search.save(out / "checkpoint.pkl")
+                _write_history(out, search.history)
+            if interrupted or over_budget:
+                break
+    bar.close()
+    if interrupted:
+        print(f"stopped after generation {search.generation}; checkpoint written. Resume with:\n"
+              f"  python training/moea_ffnn.py --resume {out}", file=sys.stderr)
+        raise KeyboardInterrupt
+    search_wall = wall_before + time.perf_counter() - t_run
+    _finish(out, cfg, search, heldout, search_wall)
+    return out
+
+
+class GracefulInterrupt:
+    """Turns SIGINT/SIGTERM into a flag checked between generations, so a checkpoint is written."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._old: dict = {}
+
+    def __enter__(self) -> GracefulInterrupt:
+        import signal
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        if self.requested:  # second Ctrl-C: stop now
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __exit__(self, *exc) -> bool:
+        import signal
+
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        return False
+
+
+def _write_config(out: Path, cfg: TrainConfig, search: IslandSearch, status: str, extra: dict | None = None) -> None:
+    p = search.problem
+    d = {
+        "kind": "moea",
+        "config": cfg.to_dict(),
+        "arch": asdict(p.arch),
+        "spec": p.spec.to_dict(),
+        "objective": p.cfg.to_dict(),
+        "hv_normalisation": {"scale": HV_SCALE.tolist(), "ref_point": HV_REF.tolist()},
+        "n_params": p.arch.n_params,
+        "status": status,
+        "machine": {"python": platform.python_version(), "platform": platform.platform()},
+    }
+    d.update(extra or {})
+    write_json(out / "config.json", d)
+
+
+def _write_history(out: Path, history: list[dict]) -> None:
+    if history:
+        write_csv(out / "history.csv", list(history[0]), history)
+
+
+def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_wall: float) -> None:
+    from ..controller import FFNN, save_controller
+    from ..report.summary import write_summary
+
+    p = search.problem
+    arc = search.archive
+    assert arc is not None
+    t0 = time.perf_counter()
+    # Report exact (float64) objectives: the search ranked on the float32 fast path.
+    if len(arc.X):
+        ev = evaluate_population(arc.X, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, dtype=np.float64)
+        idx = np.flatnonzero(ev.constraint <= 0)
+        idx = np.sort(idx[non_dominated(ev.objectives[idx])])
+        X, F, success = arc.X[idx], ev.objectives[idx], ev.success[idx]
+        island, generation = arc.island[idx], arc.generation[idx]
+        heldout_rate = evaluate_population(X, heldout, p.arch, p.spec, p.cfg, p.max_steps, dtype=np.float64).success_rate
+    else:
+        X, F = np.zeros((0, p.n_var)), np.zeros((0, 3))
+        success = np.zeros((0, len(p.tasks)), bool)
+        island = generation = np.zeros(0, int)
+        heldout_rate = np.zeros(0)
+    ids = [f"c{i:04d}" for i in range(len(X))]
+    ctrl_dir = out / "controllers"
+    ctrl_dir.mkdir(exist_ok=True)
+    for old in ctrl_dir.glob("*.safetensors"):
+        old.unlink()
+    rows = []
+    for i, cid in enumerate(ids):
+        obj = dict(zip(core.OBJECTIVE_NAMES, map(float, F[i])))
+        meta = dict(obj, id=cid, run=str(out), island=int(island[i]), generation=int(generation[i]),
+                    train_success=float(success[i].mean()), heldout_success=float(heldout_rate[i]), seed=cfg.seed)
+        save_controller(ctrl_dir / f"{cid}.safetensors", FFNN.from_flat(X[i], p.arch, spec=p.spec), **meta)
+        rows.append({"id": cid, **{k: repr(v) for k, v in obj.items()}, "train_success": f"{success[i].mean():.6g}",
+                     "heldout_success": f"{heldout_rate[i]:.6g}", "island": int(island[i]), "generation": int(generation[i])})
+    write_csv(out / "front.csv", MOEA_FRONT_COLUMNS, rows)
+    selected = {}
+    if len(F):
+        for name, prof in load_profiles().items():
+            j = select_index(F, prof)
+            selected[name] = {"id": ids[j], **dict(zip(core.OBJECTIVE_NAMES, map(float, F[j]))),
+                              "heldout_success": float(heldout_rate[j]), "method": prof["method"], "weights": prof["weights"]}
+    write_json(out / "selected.json", selected)
+    report_s = time.perf_counter() - t0
+    extra = {"wall_clock_s": round(search_wall, 3), "env_steps": int(p.steps), "evaluations": search.evaluations,
+             "eval_seconds": round(search.eval_seconds, 3), "algo_seconds": round(search.algo_seconds, 3),
+             "report_seconds": round(report_s, 3), "migrations": search.migrations}
+    _write_config(out, cfg, search, status="finished", extra=extra)
+    _write_history(out, search.history)
+    t1 = time.perf_counter()
+    if cfg.figures:
+        from ..report.files import write_figures
+
+        try:
+            write_figures(out, update_summary=False)  # figures/ first: the summary embeds them
+        except Exception as exc:  # noqa: BLE001 - a figure must never cost a finished run
+            print(f"warning: figures not written: {exc}", file=sys.stderr)
+    extra["figure_seconds"] = round(time.perf_counter() - t1, 3)
+    write_summary(out, cfg, search, F, ids, success, heldout_rate, selected, extra, heldout)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``moea_ffnn.py`` / ``assistive-arm train``: exit 0 done, 2 bad input, 130 interrupted."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        cfg = parse_train_config(argv)
+        out = train(cfg)
+    except KeyboardInterrupt:
+        return 130
+    except (FileExistsError, FileNotFoundError, RunError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"run written to {out}/ (summary: {out}/summary.md)")
+    return 0

@@ -1,0 +1,88 @@
+"""``python -m assistive_arm_gym.report`` / ``assistive-arm report``: the figures of a run or a controller.
+
+    python -m assistive_arm_gym.report runs/paper                       # a run: writes runs/paper/figures/
+    python -m assistive_arm_gym.report --controller glass.safetensors --task P1 P2 --out figs/
+    python -m assistive_arm_gym.report --controller glass.safetensors --task P1 --goal 0.10 0.38 -0.36 --out figs/
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import tyro
+
+from ..controller import ControllerFileError, load_controller
+from ..tasks import PAPER_TASKS, Task, check_reachable, paper_task
+from .data import ReportError, front_data
+from .files import write_controller_figures, write_figures
+
+__all__ = ["ReportConfig", "main"]
+
+
+@dataclass(frozen=True)
+class ReportConfig:
+    """Write the paper's figures (Figs. 7-13, hypervolume history, an animation) as PNG/GIF,
+    for a training run (into RUN_DIR/figures/) or for one controller file."""
+
+    run_dir: tyro.conf.Positional[str | None] = None
+    """A finished run directory (runs/<name>)."""
+    controller: str | None = None
+    """A controller .safetensors file instead of a run."""
+    task: tuple[Literal["P1", "P2"], ...] = ()
+    """With --controller: paper task(s) of Table 3 to roll out (default: P1 P2)."""
+    goal: tuple[float, float, float] | None = None
+    """With --controller: replace the task's goal by this hand position X Y Z, m (one --task only)."""
+    out: str | None = None
+    """Where to write (default: RUN_DIR/figures, or FILE's name + _figures)."""
+    animation: bool = True
+    """Write the GIF (the slowest figure)."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Exit 0 written, 2 bad input or an empty front."""
+    args = tyro.cli(ReportConfig, args=argv, prog="python -m assistive_arm_gym.report")
+    logging.basicConfig(level=logging.INFO, format="report: %(message)s", stream=sys.stderr)  # no-op if configured
+    try:
+        if (args.run_dir is None) == (args.controller is None):
+            raise ReportError("give either a RUN_DIR or --controller FILE")
+        if args.run_dir is not None:
+            if args.task or args.goal:
+                raise ReportError("--task and --goal go with --controller; a run is reported on P1 and P2")
+            if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
+                raise ReportError(f"--out {args.out} is a file; give a directory")
+            paths = write_figures(args.run_dir, args.out, animation=args.animation)
+            front_file = Path(args.run_dir) / "front.csv"
+            empty = not front_file.is_file() or not front_data(args.run_dir)["ids"]
+        else:
+            names = list(args.task) or list(PAPER_TASKS)
+            if args.goal is not None and len(names) != 1:
+                raise ReportError("--goal replaces one task's goal: give exactly one --task with it")
+            net_spec = load_controller(args.controller).spec
+            tasks = {}
+            for name in names:
+                task = paper_task(name, net_spec)
+                if args.goal is not None:
+                    goal = check_reachable(np.array(args.goal), net_spec, "--goal")
+                    task = Task(task.start_q, tuple(goal.tolist()), f"{name} start, custom goal")
+                    name = "custom"
+                tasks[name] = task
+            out = args.out or str(Path(args.controller).with_suffix("")) + "_figures"
+            if Path(out).exists() and not Path(out).is_dir():
+                raise ReportError(f"--out {out} is a file; give a directory")
+            paths = write_controller_figures(args.controller, tasks, out, animation=args.animation)
+            empty = False
+    except (ReportError, ControllerFileError, ValueError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    for p in paths:
+        print(p)
+    if empty:
+        print(f"error: {args.run_dir}: no controller on the front (empty or missing front.csv), nothing to plot "
+              "but the search history", file=sys.stderr)
+        return 2
+    return 0

@@ -1,0 +1,212 @@
+"""The data behind the report: rollouts, the run's front and history, animation frames.
+
+Plain numpy arrays taken from the evaluator's recorded float64 rollout or from the run
+directory's files (read through :mod:`assistive_arm_gym.runs`); drawing is in
+:mod:`.figures`.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import core
+from ..arm import ArmSpec
+from ..core import MAX_EPISODE_STEPS
+from ..evaluator import rollout
+from ..network import FFNNArch
+from ..runs import RunError, read_config, read_csv, read_front, read_json
+from ..tasks import PAPER_TASKS, Task, paper_task
+
+__all__ = ["ReportError", "RunData", "trajectory_data", "front_data", "history_data", "animation_frames", "collect_run_data"]
+
+log = logging.getLogger("assistive_arm_gym.report")
+
+
+class ReportError(RunError):
+    """The input cannot be reported on (missing run directory or file, bad task)."""
+
+
+def trajectory_data(controller: Any, task: Task, spec: ArmSpec | None = None, cfg: core.ObjectiveConfig | None = None,
+                    max_steps: int = MAX_EPISODE_STEPS) -> dict:
+    """The plotted quantities of one rollout, from the evaluator's recorded float64 trajectory.
+
+    Arrays have one row per instant ``t_k = k dt``, k = 0..n (n = steps taken):
+    ``t`` (s), ``q`` (rad, θ1..θ3), ``hand`` (m), ``velocity`` (m/s, ``(hand_k - hand_{k-1}) / dt``,
+    0 at the start: the arm starts at rest), ``speed = |velocity|`` (m/s) and
+    ``accel = |velocity_k - velocity_{k-1}| / dt`` (m/s²), the same quantities the simulation
+    core accumulates into f_distance and f_stability. Also ``goal``, ``start`` (m), ``steps``,
+    ``reached``, ``final_distance`` (m) and ``objectives`` (f_time, f_distance, f_stability) of
+    this task alone.
+    """
+    spec = spec or getattr(controller, "spec", None) or ArmSpec()
+    cfg = cfg or core.ObjectiveConfig()
+    ev, q, hand = rollout(controller, task, spec, cfg, max_steps)
+    dt = spec.dt
+    velocity = np.zeros_like(hand)
+    velocity[1:] = np.diff(hand, axis=0) / dt
+    accel = np.zeros(len(hand))
+    accel[1:] = np.linalg.norm(np.diff(velocity, axis=0), axis=1) / dt
+    return {
+        "t": np.arange(len(hand)) * dt,
+        "q": q,
+        "hand": hand,
+        "velocity": velocity,
+        "speed": np.linalg.norm(velocity, axis=1),
+        "accel": accel,
+        "goal": np.asarray(task.goal, dtype=np.float64),
+        "start": hand[0].copy(),
+        "dt": dt,
+        "steps": int(ev.trajectories.steps[0, 0]),
+        "reached": bool(ev.success[0, 0]),
+        "final_distance": float(ev.final_distance[0, 0]),
+        "objectives": ev.per_task[0, 0].copy(),
+    }
+
+
+def front_data(run_dir: str | Path) -> dict:
+    """The run's final front: ``ids``, ``F`` (n, 3) objectives, ``island``, ``generation``,
+    ``picks`` {profile: row index into F} from ``selected.json``."""
+    run = Path(run_dir)
+    try:
+        front = read_front(run)
+    except RunError as exc:
+        raise ReportError(str(exc)) from None
+    selected = read_json(run / "selected.json") if (run / "selected.json").is_file() else {}
+    picks = {name: front.ids.index(sel["id"]) for name, sel in selected.items() if sel.get("id") in front.ids}
+    return {
+        "ids": front.ids,
+        "F": front.F,
+        "island": np.array([int(r.get("island", 0) or 0) for r in front.rows], dtype=int),
+        "generation": np.array([int(r.get("generation", 0) or 0) for r in front.rows], dtype=int),
+        "picks": picks,
+    }
+
+
+def history_data(run_dir: str | Path) -> dict | None:
+    """``history.csv`` as float arrays by column name, plus ``n_islands``; ``None`` without history."""
+    path = Path(run_dir) / "history.csv"
+    if not path.is_file():
+        return None
+    rows = read_csv(path)
+    if not rows:
+        return None
+    cols = {}
+    for k in rows[0]:
+        try:
+            cols[k] = np.array([float(r[k]) if r[k] not in ("", None) else np.nan for r in rows])
+        except ValueError:  # a non-numeric column is not plotted
+            continue
+    n = 0
+    while f"hv_island{n}" in cols:
+        n += 1
+    cols["n_islands"] = n
+    return cols
+
+
+def animation_frames(controller: Any, task: Task, spec: ArmSpec | None = None, cfg: core.ObjectiveConfig | None = None,
+                     max_steps: int = MAX_EPISODE_STEPS, stride: int = 2, max_frames: int = 60) -> dict:
+    """Roll the controller out in ``gymnasium.make("AssistiveArmReach-v0", render_mode="rgb_array")``
+    and keep every ``stride``-th frame (a larger stride when needed to stay within
+    ``max_frames``; the first and last instants are always kept).
+
+    Returns ``frames`` (list of (H, W, 3) uint8), ``steps`` (the step index of each frame),
+    ``hand`` (m, the env's hand position at each kept frame) and ``dt``.
+    """
+    import gymnasium as gym
+
+    spec = spec or getattr(controller, "spec", None) or ArmSpec()
+    cfg = cfg or core.ObjectiveConfig()
+    # The evaluator tells how long the episode is, so the stride can be fixed before rendering.
+    n = trajectory_data(controller, task, spec, cfg, max_steps)["steps"]
+    stride = max(int(stride), math.ceil((n + 1) / max(max_frames - 1, 1)), 1)
+    keep = set(range(0, n + 1, stride)) | {n}
+    env = gym.make("AssistiveArmReach-v0", render_mode="rgb_array", obs_mode=controller.obs_mode, spec=spec,
+                   objective=cfg, max_episode_steps=max_steps, disable_env_checker=True)
+    frames, steps, hands = [], [], []
+    try:
+        obs, info = env.reset(options={"task": task})
+        k, ended = 0, False
+        while True:
+            if k in keep or ended:
+                frames.append(env.render())
+                steps.append(k)
+                hands.append(info["hand"])
+            if k >= n or ended:
+                break
+            obs, _, terminated, truncated, info = env.step(controller.act(obs))
+            k += 1
+            ended = terminated or truncated
+    finally:
+        env.close()
+    return {"frames": frames, "steps": np.array(steps), "hand": np.array(hands).reshape(-1, 3), "dt": spec.dt}
+
+
+@dataclass
+class RunData:
+    """Everything the run figures plot, read from a run directory (see :func:`collect_run_data`)."""
+
+    run_dir: Path
+    spec: ArmSpec
+    objective: core.ObjectiveConfig
+    arch: FFNNArch
+    max_steps: int
+    front: dict
+    history: dict | None
+    strategies: list
+    island_sizes: list
+    hv_normalisation: dict
+    tasks: dict = field(default_factory=dict)
+    """{"P1": Task, "P2": Task} built with the run's arm."""
+    trajectories: dict = field(default_factory=dict)
+    """{profile: {task name: trajectory_data(...)}} for every profile pick."""
+    controllers: dict = field(default_factory=dict)
+    """{profile: FFNN} loaded from ``controllers/<id>.safetensors``."""
+
+    @property
+    def empty(self) -> bool:
+        return len(self.front["ids"]) == 0
+
+
+def collect_run_data(run_dir: str | Path) -> RunData:
+    """Read a finished run and roll out each profile pick on P1 and P2 (float64, recorded)."""
+    run = Path(run_dir)
+    if not run.is_dir():
+        raise ReportError(f"{run}: no such run directory")
+    if not (run / "config.json").is_file():
+        raise ReportError(f"{run}: no config.json (is this a run directory written by training/moea_ffnn.py?)")
+    config = read_config(run)
+    if config.get("kind", "moea") != "moea":
+        raise ReportError(f"{run}: this is a {str(config.get('kind')).upper()} run; the report draws MOEA runs "
+                          "(compare a PPO run with training/compare.py)")
+    spec = ArmSpec.from_dict(config["spec"]) if "spec" in config else ArmSpec()
+    objective = core.ObjectiveConfig.from_dict(config.get("objective", {}))
+    arch = FFNNArch(**config["arch"]) if "arch" in config else FFNNArch()
+    train_cfg = config.get("config", {})
+    search_cfg = train_cfg.get("search", train_cfg)
+    max_steps = int(train_cfg.get("max_steps", MAX_EPISODE_STEPS))
+    if (run / "front.csv").is_file():
+        front = front_data(run)
+    else:
+        log.warning("%s: no front.csv yet (is the run still going?)", run)
+        front = {"ids": [], "F": np.zeros((0, 3)), "island": np.zeros(0, int), "generation": np.zeros(0, int), "picks": {}}
+    data = RunData(run_dir=run, spec=spec, objective=objective, arch=arch, max_steps=max_steps, front=front,
+                   history=history_data(run), strategies=list(search_cfg.get("strategies", [])),
+                   island_sizes=list(search_cfg.get("islands", [])), hv_normalisation=config.get("hv_normalisation", {}))
+    data.tasks = {name: paper_task(name, spec) for name in PAPER_TASKS}
+    for profile, row in front["picks"].items():
+        path = run / "controllers" / f"{front['ids'][row]}.safetensors"
+        if not path.is_file():
+            log.warning("%s: controller file %s of profile %s is missing; skipped", run, path.name, profile)
+            continue
+        from ..controller import load_controller
+
+        net = load_controller(path)
+        data.controllers[profile] = net
+        data.trajectories[profile] = {name: trajectory_data(net, task, spec, objective, max_steps) for name, task in data.tasks.items()}
+    return data

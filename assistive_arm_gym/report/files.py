@@ -1,0 +1,170 @@
+"""Report files: every figure of a run (or of one controller) into ``figures/``, and the
+summary's Figures section.
+
+=============================  ==========================================================
+``fig07_pareto_front.png``     front in 3-D (f_time, f_distance, f_stability), profile picks labelled
+``fig07_pareto_projections``   the three 2-D projections of the same
+``fig09_motion_P1.png``        arm at several instants, hand path, start and goal (Figs. 8-10)
+``fig10_motion_P2.png``        the same on P2
+``fig11_joint_angles.png``     θ1, θ2, θ3 against time, P1 and P2 overlaid
+``fig12_hand_xyz.png``         hand x, y, z against time, P1 and P2 overlaid
+``fig13_speed_accel.png``      hand speed and acceleration, one column per profile pick
+``history_hypervolume.png``    hypervolume and front size per generation, per island and archive
+``animation_P1.gif``           the balanced controller on P1, from the env's ``rgb_array`` frames
+=============================  ==========================================================
+
+The prefix is the paper's figure number, so a sorted listing reads in the paper's order.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from .. import core
+from ..arm import ArmSpec
+from ..controller import load_controller
+from ..core import MAX_EPISODE_STEPS
+from ..runs import write_text
+from .data import animation_frames, collect_run_data, log, trajectory_data
+from .figures import (
+    hand_xyz_figure,
+    history_figure,
+    joint_angles_figure,
+    motion_figure,
+    pareto_front_figure,
+    pareto_projections_figure,
+    save_figure,
+    speed_accel_figure,
+    write_animation,
+)
+
+__all__ = ["FIGURE_NAMES", "MOTION_FILE", "write_figures", "write_controller_figures", "embed_in_summary", "figures_section"]
+
+MOTION_FILE = {"P1": "fig09_motion_P1.png", "P2": "fig10_motion_P2.png"}
+FIGURE_NAMES = (
+    "fig07_pareto_front.png",
+    "fig07_pareto_projections.png",
+    "fig09_motion_P1.png",
+    "fig10_motion_P2.png",
+    "fig11_joint_angles.png",
+    "fig12_hand_xyz.png",
+    "fig13_speed_accel.png",
+    "history_hypervolume.png",
+    "animation_P1.gif",
+)
+
+def _pick_title(profile: str, cid: str, d: dict) -> str:
+    return f"{profile} ({cid})\non P1: {d['steps']} steps, f_stability {d['objectives'][2]:.2f} m/s"
+
+
+def _trajectory_figures(trajs: dict, spec: ArmSpec, who: str, out: Path) -> list[Path]:
+    """Motion (one per task), joint angles, hand xyz for one controller's trajectories."""
+    paths = []
+    for name, d in trajs.items():
+        fig = motion_figure(d, spec, f"{who} on {name}")
+        paths.append(save_figure(fig, out / MOTION_FILE.get(name, f"fig09_motion_{name}.png")))
+    paths.append(save_figure(joint_angles_figure(trajs, f"Joint angles, {who}: " + " and ".join(trajs)), out / "fig11_joint_angles.png"))
+    paths.append(save_figure(hand_xyz_figure(trajs, f"Hand position, {who}: " + " and ".join(trajs)), out / "fig12_hand_xyz.png"))
+    return paths
+
+
+def _gif(controller, task, spec, cfg, max_steps, path: Path) -> Path:
+    a = animation_frames(controller, task, spec, cfg, max_steps)
+    frame_ms = 1000 * a["dt"] * (a["steps"][1] - a["steps"][0]) if len(a["steps"]) > 1 else 100
+    return write_animation(a["frames"], path, frame_ms)
+
+
+def write_figures(run_dir: str | Path, out_dir: str | Path | None = None, animation: bool = True,
+                  update_summary: bool = True) -> list[Path]:
+    """Write every figure of a finished run into ``out_dir`` (default ``run_dir/figures``).
+
+    Needs ``config.json``; with an empty front (no controller reached every training goal)
+    only the history figure is written and the rest is skipped with a logged warning.
+    Figures from an earlier report that cannot be drawn now are removed. If ``summary.md``
+    exists and the figures go to ``run_dir/figures``, its "Figures" section is rewritten to
+    embed them. Returns the written paths.
+    """
+    data = collect_run_data(run_dir)
+    run = data.run_dir
+    out = Path(out_dir) if out_dir is not None else run / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    paths: list[Path] = []
+    if data.history is not None:
+        fig = history_figure(data.history, data.strategies, data.island_sizes, data.hv_normalisation,
+                             f"Search progress, run {run.name}")
+        paths.append(save_figure(fig, out / "history_hypervolume.png"))
+    else:
+        log.warning("%s: no history.csv; hypervolume figure skipped", run)
+    if data.empty:
+        log.warning("%s: the front is empty (no controller reached every training goal); only the history figure is "
+                    "written, the front, motion, joint, hand, speed and animation figures are skipped", run)
+    else:
+        front = data.front
+        paths.append(save_figure(pareto_front_figure(front, data.strategies, f"Pareto front of run {run.name}: "
+                                                     f"{len(front['ids'])} controllers"), out / "fig07_pareto_front.png"))
+        paths.append(save_figure(pareto_projections_figure(front, data.strategies), out / "fig07_pareto_projections.png"))
+        ids = front["ids"]
+        picks = {p: ids[r] for p, r in front["picks"].items() if p in data.trajectories}
+        if "balanced" in data.trajectories:
+            paths += _trajectory_figures(data.trajectories["balanced"], data.spec, f"balanced controller {picks['balanced']}", out)
+        else:
+            log.warning("%s: no balanced pick in selected.json; motion, joint and hand figures skipped", run)
+        if data.trajectories:
+            columns = {_pick_title(p, picks[p], data.trajectories[p]["P1"]): data.trajectories[p] for p in data.trajectories}
+            paths.append(save_figure(speed_accel_figure(columns, "Hand speed (top) and acceleration (bottom) of each "
+                                                        "profile pick, P1 and P2"), out / "fig13_speed_accel.png"))
+            if animation and "balanced" in data.controllers:
+                paths.append(_gif(data.controllers["balanced"], data.tasks["P1"], data.spec, data.objective, data.max_steps,
+                                  out / "animation_P1.gif"))
+    written = {p.name for p in paths}
+    for name in FIGURE_NAMES:  # stale figures of an earlier report of this directory
+        if name not in written and (out / name).exists() and not (name.endswith(".gif") and not animation):
+            (out / name).unlink()
+    if update_summary and out_dir is None:
+        embed_in_summary(run)
+    return paths
+
+
+def embed_in_summary(run_dir: str | Path) -> Path | None:
+    """Rewrite the "## Figures" section of ``summary.md`` to embed the PNGs and GIFs in ``figures/``."""
+    run = Path(run_dir)
+    summary = run / "summary.md"
+    if not summary.is_file():
+        return None
+    text = summary.read_text()
+    lines = text.splitlines()
+    if "## Figures" in lines:
+        start = lines.index("## Figures")
+        end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
+        lines = lines[:start] + lines[end:]
+        while lines and not lines[-1].strip():
+            lines.pop()
+    write_text(summary, "\n".join(lines + figures_section(run)) + "\n")
+    return summary
+
+
+def figures_section(run_dir: str | Path) -> list[str]:
+    """The summary's "## Figures" lines embedding ``figures/``'s PNGs, then GIFs; none without figures."""
+    fig_dir = Path(run_dir) / "figures"
+    figs = (sorted(fig_dir.glob("*.png")) + sorted(fig_dir.glob("*.gif"))) if fig_dir.is_dir() else []
+    return (["", "## Figures", ""] + [f"![{f.stem}](figures/{f.name})" for f in figs]) if figs else []
+
+
+def write_controller_figures(controller_path: str | Path, tasks: dict, out_dir: str | Path, animation: bool = True,
+                             cfg: core.ObjectiveConfig | None = None, max_steps: int = MAX_EPISODE_STEPS) -> list[Path]:
+    """Motion, joint angles, hand xyz and speed/acceleration of one controller file on ``tasks``
+    ({name: Task}); with ``animation`` a GIF on the first task. Returns the written paths."""
+    net = load_controller(controller_path)
+    spec = getattr(net, "spec", None) or ArmSpec()
+    cfg = cfg or core.ObjectiveConfig()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    trajs = {name: trajectory_data(net, task, spec, cfg, max_steps) for name, task in tasks.items()}
+    who = f"controller {Path(controller_path).stem}"
+    paths = _trajectory_figures(trajs, spec, who, out)
+    paths.append(save_figure(speed_accel_figure({who: trajs}, f"Hand speed (top) and acceleration (bottom), {who}"),
+                             out / "fig13_speed_accel.png"))
+    if animation:
+        name, task = next(iter(tasks.items()))
+        paths.append(_gif(net, task, spec, cfg, max_steps, out / f"animation_{name}.gif"))
+    return paths

@@ -1,0 +1,250 @@
+"""The run directory, in one place: atomic writers, column lists, readers and run loaders.
+
+A run directory (``runs/<name>/``) holds ``config.json``, ``tasks.json``, ``front.csv``,
+``history.csv``, ``summary.md`` and, for a MOEA run, ``controllers/<id>.safetensors``,
+``selected.json`` and ``checkpoint.pkl``; for a PPO run, ``models/<id>.zip``.
+``config.json`` says which kind of run it is (``"kind": "moea"`` or ``"ppo"``).
+
+Every file is written atomically (a temporary file beside it, then ``os.replace``), so a
+crash leaves either the old or the new file, never half of one.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from . import core
+from .arm import ArmSpec
+from .tasks import Task, tasks_from_json, tasks_to_json
+
+__all__ = [
+    "MOEA_FRONT_COLUMNS",
+    "PPO_FRONT_COLUMNS",
+    "PPO_HISTORY_COLUMNS",
+    "RunError",
+    "write_atomic",
+    "write_json",
+    "write_csv",
+    "write_text",
+    "write_tasks",
+    "read_json",
+    "read_csv",
+    "read_config",
+    "read_tasks",
+    "Front",
+    "read_front",
+    "run_kind",
+    "RunSet",
+    "load_run",
+]
+
+MOEA_FRONT_COLUMNS = ["id", "f_time", "f_distance", "f_stability", "train_success", "heldout_success", "island", "generation"]
+"""``front.csv`` of a MOEA run: one row per controller on the final front."""
+PPO_FRONT_COLUMNS = ["id", "f_time", "f_distance", "f_stability", "train_success", "heldout_success", "profile", "seed",
+                     "w_time", "w_distance", "w_stability", "obs_mode", "env_steps", "wall_clock_s", "stopped_by"]
+"""``front.csv`` of a PPO run: one row per trained policy (not necessarily non-dominated)."""
+PPO_HISTORY_COLUMNS = ["id", "profile", "seed", "iteration", "env_steps", "wall_clock_s", "episodes", "ep_rew_mean",
+                       "ep_len_mean", "success_rate"]
+"""``history.csv`` of a PPO run: one row per PPO rollout."""
+
+
+class RunError(ValueError):
+    """A run directory or one of its files is missing, unreadable or of the wrong kind."""
+
+
+# ---- writing ----------------------------------------------------------------------------------
+def write_atomic(path: str | Path, write: Callable[[IO[Any]], None], binary: bool = False) -> Path:
+    """Call ``write(f)`` on a temporary file beside ``path``, then move it into place."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    try:
+        with open(tmp, "wb" if binary else "w", **({} if binary else {"newline": "", "encoding": "utf-8"})) as f:
+            write(f)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def _jsonable(o: Any) -> Any:
+    return o.tolist() if hasattr(o, "tolist") else str(o)
+
+
+def write_json(path: str | Path, obj: Any) -> Path:
+    """``obj`` as indented JSON (numpy arrays and scalars as lists and numbers)."""
+    return write_atomic(path, lambda f: f.write(json.dumps(obj, indent=2, default=_jsonable)))
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    return write_atomic(path, lambda f: f.write(text))
+
+
+def write_csv(path: str | Path, columns: Sequence[str], rows: Sequence[dict]) -> Path:
+    """``rows`` under the header ``columns`` (keys beyond ``columns`` are dropped)."""
+
+    def write(f: IO[Any]) -> None:
+        w = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+
+    return write_atomic(path, write)
+
+
+def write_tasks(run_dir: str | Path, train: Sequence[Task], heldout: Sequence[Task]) -> Path:
+    """``tasks.json``: ``{"train": [...], "heldout": [...]}``."""
+    return write_json(Path(run_dir) / "tasks.json", {"train": tasks_to_json(list(train)), "heldout": tasks_to_json(list(heldout))})
+
+
+# ---- reading ----------------------------------------------------------------------------------
+def read_json(path: str | Path) -> Any:
+    path = Path(path)
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise RunError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise RunError(f"{path}: not readable JSON ({exc})") from None
+
+
+def read_csv(path: str | Path) -> list[dict]:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise RunError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RunError(f"{path}: not readable ({exc})") from None
+    return list(csv.DictReader(io.StringIO(text, newline="")))
+
+
+def read_config(run_dir: str | Path) -> dict:
+    config = read_json(Path(run_dir) / "config.json")
+    if not isinstance(config, dict):
+        raise RunError(f"{run_dir}/config.json: expected a JSON object")
+    return config
+
+
+def read_tasks(run_dir: str | Path) -> tuple[list[Task], list[Task]]:
+    """``tasks.json`` as (training tasks, held-out tasks)."""
+    path = Path(run_dir) / "tasks.json"
+    d = read_json(path)
+    if not isinstance(d, dict) or not {"train", "heldout"} <= set(d):
+        raise RunError(f"{path}: expected an object with 'train' and 'heldout' task lists")
+    try:
+        return tasks_from_json(d["train"]), tasks_from_json(d["heldout"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise RunError(f"{path}: a task is not {{'start_q': [3], 'goal': [3]}} ({exc})") from None
+
+
+@dataclass(frozen=True)
+class Front:
+    """``front.csv``: its rows (dicts of strings), their ``ids`` and objectives ``F`` (n, 3)."""
+
+    rows: list[dict]
+    ids: list[str]
+    F: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+
+def read_front(run_dir: str | Path) -> Front:
+    path = Path(run_dir) / "front.csv"
+    if not path.is_file():
+        raise RunError(f"{run_dir}: no front.csv (is this a finished run directory?)")
+    rows = read_csv(path)
+    try:
+        F = np.array([[float(r[k]) for k in core.OBJECTIVE_NAMES] for r in rows], dtype=np.float64).reshape(-1, 3)
+        ids = [str(r["id"]) for r in rows]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise RunError(f"{path}: needs the columns id, {', '.join(core.OBJECTIVE_NAMES)} with numbers ({exc})") from None
+    return Front(rows, ids, F)
+
+
+def run_kind(run_dir: str | Path) -> str:
+    """``"moea"`` or ``"ppo"``, from ``config.json`` (or, for older runs, the files present)."""
+    run = Path(run_dir)
+    if not run.is_dir():
+        raise RunError(f"{run}: no such run directory")
+    config = read_config(run)
+    kind = config.get("kind")
+    if kind is None:
+        kind = "ppo" if (run / "models").is_dir() else "moea"
+    if kind not in ("moea", "ppo"):
+        raise RunError(f"{run}/config.json: unknown run kind {kind!r}")
+    return str(kind)
+
+
+# ---- loading runs as policies --------------------------------------------------------------
+@dataclass
+class RunSet:
+    """The policies of one finished run directory, ready to evaluate.
+
+    ``rows`` are the run's ``front.csv`` rows in the order of ``policies``; ``weights``
+    (n, 3) is each PPO policy's profile preference (NaN for MOEA controllers).
+    """
+
+    kind: str
+    path: Path
+    config: dict
+    train_tasks: list[Task]
+    heldout_tasks: list[Task]
+    front: Front
+    policies: list
+    spec: ArmSpec
+    objective: core.ObjectiveConfig
+
+    @property
+    def rows(self) -> list[dict]:
+        return self.front.rows
+
+    @property
+    def weights(self) -> np.ndarray:
+        keys = ("w_time", "w_distance", "w_stability")
+        return np.array([[float(r.get(k, "nan")) for k in keys] for r in self.rows]).reshape(-1, 3)
+
+
+def load_run(run_dir: str | Path, kind: str | None = None) -> RunSet:
+    """A finished MOEA or PPO run as policies: ``controllers/<id>.safetensors`` or ``models/<id>.zip``.
+
+    ``kind`` ("moea" or "ppo") is what the caller expects; another kind raises :class:`RunError`
+    saying what the directory holds.
+    """
+    path = Path(run_dir)
+    found = run_kind(path)
+    if kind is not None and found != kind:
+        names = {"moea": "MOEA", "ppo": "PPO"}
+        raise RunError(f"{path}: this is a {names[found]} run, expected a {names[kind]} run")
+    missing = [n for n in ("config.json", "tasks.json", "front.csv") if not (path / n).is_file()]
+    if missing:
+        raise RunError(f"{path}: not a finished run directory (missing {', '.join(missing)})")
+    config = read_config(path)
+    try:
+        spec = ArmSpec.from_dict(config["spec"])
+        objective = core.ObjectiveConfig.from_dict(config["objective"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise RunError(f"{path}/config.json: no usable 'spec' and 'objective' ({exc})") from None
+    train, heldout = read_tasks(path)
+    front = read_front(path)
+    policies: list = []
+    if found == "moea":
+        from .controller import load_controller
+        from .evaluator import as_policy
+
+        for cid in front.ids:
+            policies.append(as_policy(load_controller(path / "controllers" / f"{cid}.safetensors"), cid))
+    else:
+        from .rl.ppo import load_ppo_policy
+
+        for r in front.rows:
+            policies.append(load_ppo_policy(path / "models" / f"{r['id']}.zip", r["obs_mode"], spec, name=str(r["id"])))
+    return RunSet(found, path, config, train, heldout, front, policies, spec, objective)

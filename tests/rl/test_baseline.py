@@ -1,0 +1,76 @@
+"""The PPO baseline run (training/rl_baseline.py) as a user runs it: subprocess, --quick."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import assistive_arm_gym as aag
+from assistive_arm_gym.profiles import profile_weights
+from assistive_arm_gym.rl.baseline import main as baseline_main
+from assistive_arm_gym.tasks import make_run_tasks, tasks_to_json
+from tests.helpers import read_csv
+
+
+def test_rl_baseline_quick_run_directory(ppo_run, moea_run):
+    cfg = json.loads((ppo_run / "config.json").read_text())
+    assert cfg["status"] == "finished" and cfg["config"]["quick"] and cfg["arch"]["obs_mode"] == "paper"
+    assert aag.ArmSpec.from_dict(cfg["spec"]) == aag.ArmSpec()
+    rows = read_csv(ppo_run / "front.csv")
+    assert list(rows[0])[:6] == ["id", "f_time", "f_distance", "f_stability", "train_success", "heldout_success"]
+    assert [r["profile"] for r in rows] == ["glass_of_water", "empty_bottle", "shortest_path", "balanced"]
+    for r in rows:
+        assert (ppo_run / "models" / f"{r['id']}.zip").is_file()
+        np.testing.assert_allclose([float(r[k]) for k in ("w_time", "w_distance", "w_stability")], profile_weights(r["profile"]))
+        assert int(r["env_steps"]) == 512 and r["stopped_by"] == "timesteps"
+    assert cfg["env_steps"] == sum(int(r["env_steps"]) for r in rows) == 4 * 512
+    assert cfg["wall_clock_s"] > 0
+    history = read_csv(ppo_run / "history.csv")
+    assert {h["id"] for h in history} == {r["id"] for r in rows}
+    assert all(int(h["env_steps"]) % 256 == 0 for h in history)
+    assert any((ppo_run / "tensorboard").rglob("events.out.tfevents.*"))
+    # Tasks are drawn as the MOEA draws them: same seed and counts, same tasks.
+    tasks = json.loads((ppo_run / "tasks.json").read_text())
+    assert (len(tasks["train"]), len(tasks["heldout"])) == (3, 20)
+    assert tasks == {k: tasks_to_json(v) for k, v in zip(("train", "heldout"), make_run_tasks(0, 3, 20))}
+    moea_tasks = json.loads((moea_run / "tasks.json").read_text())
+    moea_seed = json.loads((moea_run / "config.json").read_text())["config"]["seed"]
+    train, heldout = make_run_tasks(moea_seed, len(moea_tasks["train"]), len(moea_tasks["heldout"]))
+    assert moea_tasks == {"train": tasks_to_json(train), "heldout": tasks_to_json(heldout)}
+
+
+
+def test_rl_baseline_refuses_to_overwrite(ppo_run, capsys):
+    before = (ppo_run / "front.csv").read_text()
+    assert baseline_main(["--quick", "--out", str(ppo_run)]) == 2
+    assert "already holds a finished run" in capsys.readouterr().err
+    assert (ppo_run / "front.csv").read_text() == before
+
+
+def test_rl_baseline_dummy_vec_and_match(ppo_matched, moea_run):
+    out = ppo_matched
+    cfg = json.loads((out / "config.json").read_text())
+    moea_cfg = json.loads((moea_run / "config.json").read_text())
+    assert cfg["config"]["vec"] == "dummy" and cfg["budget_s"] == pytest.approx(moea_cfg["wall_clock_s"])
+    rows = read_csv(out / "front.csv")
+    assert [r["profile"] for r in rows] == ["balanced", "empty_bottle"] and {r["obs_mode"] for r in rows} == {"joints"}
+    assert json.loads((out / "tasks.json").read_text()) == json.loads((moea_run / "tasks.json").read_text())
+    assert not (out / "tensorboard").exists() and cfg["tensorboard"] is None
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--profiles", "full_bucket"], "unknown task profile"),
+    (["--obs-mode", "pixels"], "observation mode"),
+    (["--vec", "subproc"], "--vec must be one of"),
+    (["--budget-minutes", "-1"], "--budget-minutes"),
+])
+def test_rl_baseline_rejects_bad_input(tmp_path, capsys, monkeypatch, argv, message):
+    monkeypatch.setenv("COLUMNS", "200")  # tyro wraps its error box to the terminal width
+    try:
+        code = baseline_main(["--quick", "--out", str(tmp_path / "x"), *argv])
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
+    assert code == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
