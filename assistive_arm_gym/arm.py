@@ -36,7 +36,7 @@ class DHJoint:
     name: str = ""
 
 
-def _paper_joints() -> tuple[DHJoint, DHJoint, DHJoint]:
+def _paper_joints() -> tuple[DHJoint, ...]:
     return (
         DHJoint(a=0.0, d=-0.06, alpha=np.pi / 2, qlim=(np.deg2rad(-100.0), np.deg2rad(100.0)), name="shoulder"),
         DHJoint(a=0.28, d=0.0, alpha=0.0, qlim=(np.deg2rad(-135.0), np.deg2rad(100.0)), name="upper_arm"),
@@ -71,7 +71,7 @@ class ArmSpec:
     period, so one step moves a joint at most ``max_joint_speed * dt``.
     """
 
-    joints: tuple[DHJoint, DHJoint, DHJoint] = field(default_factory=_paper_joints)
+    joints: tuple[DHJoint, ...] = field(default_factory=_paper_joints)
     max_joint_speed: float = np.pi / 2
     dt: float = 0.05
 
@@ -132,7 +132,7 @@ class ArmSpec:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "ArmSpec":
+    def from_dict(cls, d: dict) -> ArmSpec:
         joints = tuple(DHJoint(**dict(j, qlim=tuple(j["qlim"]))) for j in d["joints"])
         return cls(joints=joints, max_joint_speed=float(d["max_joint_speed"]), dt=float(d["dt"]))
 
@@ -161,7 +161,7 @@ def _clean(v: float) -> float:
 
 
 def _mul(k, v):
-    if isinstance(k, float) and k == 0.0 or isinstance(v, float) and v == 0.0:
+    if (isinstance(k, float) and k == 0.0) or (isinstance(v, float) and v == 0.0):
         return 0.0
     if isinstance(k, float) and k == 1.0:
         return v
@@ -242,9 +242,7 @@ class IKResult:
     reason: np.ndarray
 
 
-def inverse_kinematics(
-    hand: np.ndarray, spec: ArmSpec | None = None, elbow: Literal["up", "down"] = "down"
-) -> IKResult:
+def inverse_kinematics(hand: np.ndarray, spec: ArmSpec | None = None, elbow: Literal["up", "down"] = "down") -> IKResult:
     """Joint angles that put the hand at ``hand[..., 3]`` (m), geometric solution.
 
     The paper's section 2.2 approach, written for the forward model above:

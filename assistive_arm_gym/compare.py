@@ -52,7 +52,7 @@ class CompareConfig:
         if self.n_partitions < 1 or self.max_heldout < 0:
             raise ValueError("--n-partitions must be >= 1 and --max-heldout >= 0")
 
-    def effective(self) -> "CompareConfig":
+    def effective(self) -> CompareConfig:
         if not self.quick:
             return self
         return replace(self, max_heldout=min(self.max_heldout or 20, 20), n_partitions=min(self.n_partitions, 4))
@@ -77,8 +77,9 @@ class Comparison:
     utility_weights: np.ndarray
 
 
-def compare_runs(moea_dir, ppo_dir, budget_minutes: float = 10.0, budget_tolerance: float = 0.1,
-                 n_partitions: int = 12, max_heldout: int = 0) -> Comparison:
+def compare_runs(
+    moea_dir, ppo_dir, budget_minutes: float = 10.0, budget_tolerance: float = 0.1, n_partitions: int = 12, max_heldout: int = 0
+) -> Comparison:
     """Evaluate a MOEA run and a PPO run on the MOEA run's tasks and compute the indicators.
 
     * Tasks: the MOEA run's ``tasks.json``; ``train`` is used only to choose (ASF picks and
@@ -103,8 +104,10 @@ def compare_runs(moea_dir, ppo_dir, budget_minutes: float = 10.0, budget_toleran
     notes = []
     same_train = ppo.train_tasks == train_tasks
     if not same_train:
-        notes.append("The PPO run's front.csv was measured on other training tasks than the MOEA's; "
-                     "here both are re-evaluated on the MOEA run's tasks.")
+        notes.append(
+            "The PPO run's front.csv was measured on other training tasks than the MOEA's; "
+            "here both are re-evaluated on the MOEA run's tasks."
+        )
     policies = moea.policies + ppo.policies
     ev_train = evaluate_policies(policies, train_tasks, moea.spec, moea.objective)
     ev_held = evaluate_policies(policies, heldout_tasks, moea.spec, moea.objective)
@@ -130,37 +133,55 @@ def compare_runs(moea_dir, ppo_dir, budget_minutes: float = 10.0, budget_toleran
         asf_profiles.append("/".join(n for n in names if n) or "/".join(f"{v:.3g}" for v in w))
     if same_train:
         err = _reproduction_error(ppo.front.F, ev_train.objectives[n_moea:])
-        notes.append(f"Re-evaluating the PPO models from their zips on the same training tasks reproduces the PPO "
-                     f"front.csv to a relative {err:.1e}.")
+        notes.append(
+            f"Re-evaluating the PPO models from their zips on the same training tasks reproduces the PPO "
+            f"front.csv to a relative {err:.1e}."
+        )
     W = weight_spread(n_partitions)
     seeds = [r["seed"] for r in ppo.rows]
 
-    feasible = ev_train.success.all(axis=1)  # the MOEA's own rule for a valid controller
+    feasible = np.asarray(ev_train.success.all(axis=1), dtype=bool)  # the MOEA's own rule for a valid controller
 
     def indicators(idx: np.ndarray) -> tuple[float, float]:
         if not len(idx):
             return 0.0, float("nan")
-        return (hypervolume(ev_held.objectives[idx], hv_scale, hv_ref),
-                expected_utility(ev_train.objectives[idx], ev_held.objectives[idx], W))
+        return (
+            hypervolume(ev_held.objectives[idx], hv_scale, hv_ref),
+            expected_utility(ev_train.objectives[idx], ev_held.objectives[idx], W),
+        )
 
     def block(idx: np.ndarray, label: str) -> dict:
         """Indicators of the policies ``idx`` (indices into the joint evaluation), all and feasible only."""
         hv, eu = indicators(idx)
         ok = idx[feasible[idx]]
         hv_ok, eu_ok = indicators(ok)
-        return {"set": label, "size": len(idx), "hv": hv, "eu": eu, "feasible": len(ok), "hv_feasible": hv_ok,
-                "eu_feasible": eu_ok, "success": float(ev_held.success_rate[idx].mean()) if len(idx) else float("nan")}
+        return {
+            "set": label,
+            "size": len(idx),
+            "hv": hv,
+            "eu": eu,
+            "feasible": len(ok),
+            "hv_feasible": hv_ok,
+            "eu_feasible": eu_ok,
+            "success": float(ev_held.success_rate[idx].mean()) if len(idx) else float("nan"),
+        }
 
     moea_idx, ppo_idx = np.arange(n_moea), np.arange(n_moea, len(policies))
     picks = np.unique(asf_ids).astype(int)
-    ind = {"moea_front": block(moea_idx, "MOEA front (all)"),
-           "moea_asf": block(picks, "MOEA, ASF picks at the PPO weights"),
-           "ppo": block(ppo_idx, "PPO (all policies)")}
+    ind = {
+        "moea_front": block(moea_idx, "MOEA front (all)"),
+        "moea_asf": block(picks, "MOEA, ASF picks at the PPO weights"),
+        "ppo": block(ppo_idx, "PPO (all policies)"),
+    }
     by_seed = [ppo_idx[[i for i, x in enumerate(seeds) if x == s]] for s in dict.fromkeys(seeds)]
     if len(by_seed) > 1:
         blocks = [block(idx, "") for idx in by_seed]
-        row = {"set": f"PPO, one seed's policies (mean ± sd over {len(by_seed)} seeds)", "size": len(by_seed[0]),
-               "feasible": float(np.mean([b["feasible"] for b in blocks])), "success": ind["ppo"]["success"]}
+        row = {
+            "set": f"PPO, one seed's policies (mean ± sd over {len(by_seed)} seeds)",
+            "size": len(by_seed[0]),
+            "feasible": float(np.mean([b["feasible"] for b in blocks])),
+            "success": ind["ppo"]["success"],
+        }
         for key in ("hv", "eu", "hv_feasible", "eu_feasible"):
             vals = np.array([b[key] for b in blocks])
             row[key] = float(np.mean(vals))  # nan if any seed has no feasible policy: shown as "–"
@@ -172,8 +193,14 @@ def compare_runs(moea_dir, ppo_dir, budget_minutes: float = 10.0, budget_toleran
     equal, verdict = budget_verdict(b_m["wall_clock_s"], b_p["wall_clock_s"], budget_minutes * 60.0, budget_tolerance)
     if not equal:
         verdict += f"; to give PPO the MOEA's wall clock, rerun it with `--match {moea.path}`"
-    budgets = {"nominal_s": budget_minutes * 60.0, "tolerance": budget_tolerance, "moea": b_m, "ppo": b_p,
-               "equal": equal, "verdict": verdict}
+    budgets = {
+        "nominal_s": budget_minutes * 60.0,
+        "tolerance": budget_tolerance,
+        "moea": b_m,
+        "ppo": b_p,
+        "equal": equal,
+        "verdict": verdict,
+    }
     m_plat = (moea.config.get("machine") or {}).get("platform")
     p_plat = (ppo.config.get("machine") or {}).get("platform")
     budgets["same_machine"] = m_plat is not None and m_plat == p_plat
@@ -195,12 +222,15 @@ def budget_verdict(moea_s: float | None, ppo_s: float | None, nominal_s: float, 
         return False, "a run does not record its wall clock (wall_clock_s), so the budgets cannot be compared"
     moea_s, ppo_s = float(moea_s), float(ppo_s)
     if abs(moea_s - ppo_s) > tolerance * max(moea_s, ppo_s):
-        return False, (f"NOT an equal-budget comparison: the MOEA spent {moea_s:.1f} s, PPO {ppo_s:.1f} s "
-                       f"(more than {tolerance:.0%} apart)")
+        return False, (
+            f"NOT an equal-budget comparison: the MOEA spent {moea_s:.1f} s, PPO {ppo_s:.1f} s (more than {tolerance:.0%} apart)"
+        )
     if all(abs(w - nominal_s) <= tolerance * nominal_s for w in (moea_s, ppo_s)):
-        return True, f"Equal wall-clock budgets of about {nominal_s / 60:g} min each, as intended ({moea_s:.0f} s vs {ppo_s:.0f} s)"
-    return True, (f"Equal wall-clock budgets ({moea_s:.1f} s vs {ppo_s:.1f} s), but not the intended "
-                  f"{nominal_s / 60:g} min each")
+        return (
+            True,
+            f"Equal wall-clock budgets of about {nominal_s / 60:g} min each, as intended ({moea_s:.0f} s vs {ppo_s:.0f} s)",
+        )
+    return True, (f"Equal wall-clock budgets ({moea_s:.1f} s vs {ppo_s:.1f} s), but not the intended {nominal_s / 60:g} min each")
 
 
 def _fmt(x, spec=".4f") -> str:
@@ -222,62 +252,89 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
     for i, pol in enumerate(moea.policies + ppo.policies):
         is_ppo = i >= n_m
         r = ppo.rows[i - n_m] if is_ppo else moea.rows[i]
-        rows.append({
-            "side": "ppo" if is_ppo else "moea", "id": pol.name,
-            "profile": r.get("profile", ""), "seed": r.get("seed", ""),
-            "asf_pick_for": "" if is_ppo else " and ".join(picked.get(i, [])),
-            "heldout_success": held.success_rate[i],
-            **{f"heldout_{k}": held.objectives[i, c] for c, k in enumerate(core.OBJECTIVE_NAMES)},
-            "train_success": train.success_rate[i],
-            **{f"train_{k}": train.objectives[i, c] for c, k in enumerate(core.OBJECTIVE_NAMES)},
-        })
-    write_csv(out / "comparison.csv", list(rows[0]),
-              [{k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()} for r in rows])
+        rows.append(
+            {
+                "side": "ppo" if is_ppo else "moea",
+                "id": pol.name,
+                "profile": r.get("profile", ""),
+                "seed": r.get("seed", ""),
+                "asf_pick_for": "" if is_ppo else " and ".join(picked.get(i, [])),
+                "heldout_success": held.success_rate[i],
+                **{f"heldout_{k}": held.objectives[i, c] for c, k in enumerate(core.OBJECTIVE_NAMES)},
+                "train_success": train.success_rate[i],
+                **{f"train_{k}": train.objectives[i, c] for c, k in enumerate(core.OBJECTIVE_NAMES)},
+            }
+        )
+    write_csv(
+        out / "comparison.csv",
+        list(rows[0]),
+        [{k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()} for r in rows],
+    )
     _plot_pareto(cmp, out / "figures" / "pareto.png")
     _plot_success(cmp, out / "figures" / "success.png")
 
     b = cmp.budgets
     K_h, K_t = held.success.shape[1], train.success.shape[1]
-    L = [f"# MOEA vs PPO: `{moea.path.name}` vs `{ppo.path.name}`", "",
-         f"Both sets evaluated by the same evaluator (`assistive_arm_gym.evaluator.evaluate_policies`: every policy x task "
-         f"as lanes of the simulation core, float64, deterministic policies) on the MOEA run's {K_h} held-out tasks; "
-         f"its {K_t} training tasks serve only to choose (ASF picks, the choice inside the expected utility). "
-         "Objectives are means over tasks; a task not reached counts with f_time = the 200-step limit and "
-         "f_distance including the distance left.", "",
-         "## Budgets", "",
-         f"**{b['verdict']}.** Nominal budget: {b['nominal_s'] / 60:g} min per side on this machine"
-         f"{'' if b['same_machine'] else ' (the two runs do not record the same machine)'}.", "",
-         "| side | wall clock (s) | env steps |", "|---|---|---|",
-         f"| MOEA | {_fmt(b['moea']['wall_clock_s'], '.1f')} | {_fmt(b['moea']['env_steps'], ',')} |",
-         f"| PPO | {_fmt(b['ppo']['wall_clock_s'], '.1f')} | {_fmt(b['ppo']['env_steps'], ',')} |", "",
-         "Wall clock is the search/training time each run recorded (MOEA: the search loop; PPO: all PPO runs "
-         "including their env and model set-up), not the final evaluations. Env steps are arm-steps simulated.", "",
-         "## Indicators (held-out tasks)", "",
-         f"HV: pymoo `HV`, objectives divided by {cmp.hv_scale.tolist()} with reference point {cmp.hv_ref.tolist()} "
-         "(the MOEA run's `hv_normalisation`), the same for every set. HV grows with set size, so the MOEA front is "
-         "also cut to the controllers pymoo's `ASF` picks at the PPO profile weights (objectives / "
-         "`OBJECTIVE_SCALES`, utopian point 0, chosen on training tasks). Expected utility (EU): mean over "
-         f"{len(cmp.utility_weights)} Das-Dennis preferences w of -Σ w_i f_i / scale_i (the return PPO maximises), "
-         "for the policy each w would choose on the training tasks; higher is better. An arm that never moves "
-         "scores f_distance = f_stability = 0 at f_time = 200, which distance- and stability-heavy preferences "
-         "like, so the table also gives HV and EU over the *feasible* policies only: those that reached every "
-         "training task (the MOEA's own rule for a valid controller).", "",
-         "| set | size | HV | EU | feasible | HV (feasible) | EU (feasible) | mean held-out success |",
-         "|---|---|---|---|---|---|---|---|"]
+    L = [
+        f"# MOEA vs PPO: `{moea.path.name}` vs `{ppo.path.name}`",
+        "",
+        f"Both sets evaluated by the same evaluator (`assistive_arm_gym.evaluator.evaluate_policies`: every policy x task "
+        f"as lanes of the simulation core, float64, deterministic policies) on the MOEA run's {K_h} held-out tasks; "
+        f"its {K_t} training tasks serve only to choose (ASF picks, the choice inside the expected utility). "
+        "Objectives are means over tasks; a task not reached counts with f_time = the 200-step limit and "
+        "f_distance including the distance left.",
+        "",
+        "## Budgets",
+        "",
+        f"**{b['verdict']}.** Nominal budget: {b['nominal_s'] / 60:g} min per side on this machine"
+        f"{'' if b['same_machine'] else ' (the two runs do not record the same machine)'}.",
+        "",
+        "| side | wall clock (s) | env steps |",
+        "|---|---|---|",
+        f"| MOEA | {_fmt(b['moea']['wall_clock_s'], '.1f')} | {_fmt(b['moea']['env_steps'], ',')} |",
+        f"| PPO | {_fmt(b['ppo']['wall_clock_s'], '.1f')} | {_fmt(b['ppo']['env_steps'], ',')} |",
+        "",
+        "Wall clock is the search/training time each run recorded (MOEA: the search loop; PPO: all PPO runs "
+        "including their env and model set-up), not the final evaluations. Env steps are arm-steps simulated.",
+        "",
+        "## Indicators (held-out tasks)",
+        "",
+        f"HV: pymoo `HV`, objectives divided by {cmp.hv_scale.tolist()} with reference point {cmp.hv_ref.tolist()} "
+        "(the MOEA run's `hv_normalisation`), the same for every set. HV grows with set size, so the MOEA front is "
+        "also cut to the controllers pymoo's `ASF` picks at the PPO profile weights (objectives / "
+        "`OBJECTIVE_SCALES`, utopian point 0, chosen on training tasks). Expected utility (EU): mean over "
+        f"{len(cmp.utility_weights)} Das-Dennis preferences w of -Σ w_i f_i / scale_i (the return PPO maximises), "
+        "for the policy each w would choose on the training tasks; higher is better. An arm that never moves "
+        "scores f_distance = f_stability = 0 at f_time = 200, which distance- and stability-heavy preferences "
+        "like, so the table also gives HV and EU over the *feasible* policies only: those that reached every "
+        "training task (the MOEA's own rule for a valid controller).",
+        "",
+        "| set | size | HV | EU | feasible | HV (feasible) | EU (feasible) | mean held-out success |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
 
     def cell(v: dict, key: str) -> str:
         return _fmt(v[key]) + (f" ± {_fmt(v[key + '_sd'])}" if key + "_sd" in v else "")
 
     for v in cmp.indicators.values():
-        L.append(f"| {v['set']} | {v['size']} | {cell(v, 'hv')} | {cell(v, 'eu')} | {_fmt(v['feasible'], 'g')} | "
-                 f"{cell(v, 'hv_feasible')} | {cell(v, 'eu_feasible')} | {_fmt(v['success'], '.1%')} |")
-    L += ["", "## Policies (held-out tasks)", "",
-          "| side | id | profile / ASF pick for | success | f_time | f_distance | f_stability |", "|---|---|---|---|---|---|---|"]
+        L.append(
+            f"| {v['set']} | {v['size']} | {cell(v, 'hv')} | {cell(v, 'eu')} | {_fmt(v['feasible'], 'g')} | "
+            f"{cell(v, 'hv_feasible')} | {cell(v, 'eu_feasible')} | {_fmt(v['success'], '.1%')} |"
+        )
+    L += [
+        "",
+        "## Policies (held-out tasks)",
+        "",
+        "| side | id | profile / ASF pick for | success | f_time | f_distance | f_stability |",
+        "|---|---|---|---|---|---|---|",
+    ]
     shown = [r for r in rows if r["side"] == "ppo" or r["asf_pick_for"] or n_m <= 30]
     for r in shown:
         label = r["profile"] if r["side"] == "ppo" else (f"ASF pick for {r['asf_pick_for']}" if r["asf_pick_for"] else "")
-        L.append(f"| {r['side'].upper()} | {r['id']} | {label} | {r['heldout_success']:.1%} | {r['heldout_f_time']:.1f} | "
-                 f"{r['heldout_f_distance']:.4f} | {r['heldout_f_stability']:.3f} |")
+        L.append(
+            f"| {r['side'].upper()} | {r['id']} | {label} | {r['heldout_success']:.1%} | {r['heldout_f_time']:.1f} | "
+            f"{r['heldout_f_distance']:.4f} | {r['heldout_f_stability']:.3f} |"
+        )
     if len(shown) < len(rows):
         L.append(f"\n({len(rows) - len(shown)} more MOEA controllers in `comparison.csv`.)")
     if not n_m:
@@ -302,8 +359,9 @@ def _plot_pareto(cmp: Comparison, path: Path) -> None:
         if n_m:
             ax.scatter(Fm[:, a], Fm[:, b], s=14, c="0.6", label="MOEA front")
         if len(picks):
-            ax.scatter(Fm[picks, a], Fm[picks, b], s=70, facecolors="none", edgecolors="C0", linewidths=1.8,
-                       label="MOEA, ASF picks")
+            ax.scatter(
+                Fm[picks, a], Fm[picks, b], s=70, facecolors="none", edgecolors="C0", linewidths=1.8, label="MOEA, ASF picks"
+            )
         for p in colours:
             idx = [i for i, x in enumerate(profiles) if x == p]
             ax.scatter(Fp[idx, a], Fp[idx, b], s=60, marker="^", c=colours[p], label=f"PPO {p}")
@@ -339,8 +397,7 @@ def main(argv: list[str] | None = None) -> int:
     """``compare.py`` / ``assistive-arm compare``: exit 0 written, 2 bad input."""
     try:
         cfg = tyro.cli(CompareConfig, args=argv, prog="compare.py", description=__doc__).effective()
-        cmp = compare_runs(cfg.moea_run, cfg.ppo_run, cfg.budget_minutes, cfg.budget_tolerance,
-                           cfg.n_partitions, cfg.max_heldout)
+        cmp = compare_runs(cfg.moea_run, cfg.ppo_run, cfg.budget_minutes, cfg.budget_tolerance, cfg.n_partitions, cfg.max_heldout)
         md = write_comparison(cmp, cfg.out or Path(cfg.ppo_run) / "comparison")
     except (RunError, ValueError, OSError, KeyError) as exc:
         print(f"error: {exc}", file=sys.stderr)

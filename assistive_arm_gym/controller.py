@@ -26,8 +26,13 @@ class FFNN(nn.Module):
     the arm the controller was made for (saved with it); ``meta`` free JSON-able metadata.
     """
 
-    def __init__(self, arch: FFNNArch | None = None, dtype: torch.dtype = torch.float64, meta: dict | None = None,
-                 spec: ArmSpec | None = None):
+    def __init__(
+        self,
+        arch: FFNNArch | None = None,
+        dtype: torch.dtype = torch.float64,
+        meta: dict | None = None,
+        spec: ArmSpec | None = None,
+    ):
         super().__init__()
         self.arch = arch or FFNNArch()
         self.spec: ArmSpec = spec or ArmSpec()
@@ -45,7 +50,7 @@ class FFNN(nn.Module):
     def get_flat(self) -> np.ndarray:
         return nn.utils.parameters_to_vector(self.parameters()).detach().cpu().numpy().astype(np.float64)
 
-    def set_flat(self, flat: np.ndarray) -> "FFNN":
+    def set_flat(self, flat: np.ndarray) -> FFNN:
         flat = np.asarray(flat, dtype=np.float64)
         if flat.shape != (self.arch.n_params,):
             raise ValueError(f"expected {self.arch.n_params} weights, got shape {flat.shape}")
@@ -54,8 +59,9 @@ class FFNN(nn.Module):
         return self
 
     @classmethod
-    def from_flat(cls, flat: np.ndarray, arch: FFNNArch | None = None, meta: dict | None = None,
-                  spec: ArmSpec | None = None) -> "FFNN":
+    def from_flat(
+        cls, flat: np.ndarray, arch: FFNNArch | None = None, meta: dict | None = None, spec: ArmSpec | None = None
+    ) -> FFNN:
         return cls(arch, meta=meta, spec=spec).set_flat(flat)
 
     @torch.no_grad()

@@ -88,7 +88,7 @@ class ObjectiveConfig:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "ObjectiveConfig":
+    def from_dict(cls, d: dict) -> ObjectiveConfig:
         names = {f.name for f in fields(cls)}
         return cls(**{k: v for k, v in d.items() if k in names})
 
@@ -114,7 +114,7 @@ class ReachConfig:
                 raise ValueError(f"{name} must be a {kind.__name__}, got {type(getattr(self, name)).__name__}")
 
     @classmethod
-    def build(cls, config: "ReachConfig | None" = None, **overrides: Any) -> "ReachConfig":
+    def build(cls, config: ReachConfig | None = None, **overrides: Any) -> ReachConfig:
         """``config`` (default: the paper's problem) with fields replaced by keyword.
 
         Keywords are this class's fields or :class:`ObjectiveConfig`'s (``goal_tolerance``,
@@ -129,8 +129,9 @@ class ReachConfig:
         unknown = sorted(set(overrides) - own - objective_keys)
         if unknown:
             known = sorted(own | objective_keys)
-            hints = [f"{k!r} (did you mean {m[0]!r}?)" if (m := difflib.get_close_matches(k, known, 1)) else repr(k)
-                     for k in unknown]
+            hints = [
+                f"{k!r} (did you mean {m[0]!r}?)" if (m := difflib.get_close_matches(k, known, 1)) else repr(k) for k in unknown
+            ]
             raise TypeError(f"unknown argument(s) {', '.join(hints)}; known: {', '.join(known)}")
         mine = {k: v for k, v in overrides.items() if k in own and not (v is None and k != "obs_mode")}
         objective = {k: v for k, v in overrides.items() if k in objective_keys}
@@ -156,13 +157,24 @@ class Lanes:
     """
 
     __slots__ = ("q", "goal", "hand", "delta", "speed", "trend", "dist", "start_dist", "steps", "done", "objectives")
+    q: np.ndarray
+    goal: np.ndarray
+    hand: np.ndarray
+    delta: np.ndarray
+    speed: np.ndarray
+    trend: np.ndarray
+    dist: np.ndarray
+    start_dist: np.ndarray
+    steps: np.ndarray
+    done: np.ndarray
+    objectives: np.ndarray
 
     def __init__(self, **arrays: np.ndarray) -> None:
         for k, v in arrays.items():
             setattr(self, k, v)
 
     @classmethod
-    def start(cls, spec: ArmSpec, start_q: np.ndarray, goal: np.ndarray, dtype=np.float64) -> "Lanes":
+    def start(cls, spec: ArmSpec, start_q: np.ndarray, goal: np.ndarray, dtype=np.float64) -> Lanes:
         """Lanes at rest at joint angles ``start_q`` (N, 3) with targets ``goal`` (N, 3).
 
         ``dtype`` is the precision of the kinematics (float64 for the envs; the evaluator
@@ -176,19 +188,27 @@ class Lanes:
         n = q.shape[1]
         dist = np.sqrt(((goal - hand) ** 2).sum(axis=0))
         return cls(
-            q=q, goal=goal, hand=hand, delta=np.zeros((3, n), dtype), speed=np.zeros(n, dtype),
-            trend=np.zeros(n, np.int8), dist=dist, start_dist=dist.copy(), steps=np.zeros(n, dtype=np.int64),
-            done=np.zeros(n, dtype=bool), objectives=np.zeros((3, n)),
+            q=q,
+            goal=goal,
+            hand=hand,
+            delta=np.zeros((3, n), dtype),
+            speed=np.zeros(n, dtype),
+            trend=np.zeros(n, np.int8),
+            dist=dist,
+            start_dist=dist.copy(),
+            steps=np.zeros(n, dtype=np.int64),
+            done=np.zeros(n, dtype=bool),
+            objectives=np.zeros((3, n)),
         )
 
     def __len__(self) -> int:
         return self.q.shape[1]
 
-    def take(self, idx: np.ndarray) -> "Lanes":
+    def take(self, idx: np.ndarray) -> Lanes:
         """A new :class:`Lanes` holding copies of the lanes ``idx``."""
         return Lanes(**{k: getattr(self, k)[..., idx] for k in self.__slots__})
 
-    def put(self, idx: np.ndarray, other: "Lanes") -> None:
+    def put(self, idx: np.ndarray, other: Lanes) -> None:
         """Write the lanes of ``other`` back into positions ``idx``."""
         for k in self.__slots__:
             getattr(self, k)[..., idx] = getattr(other, k)

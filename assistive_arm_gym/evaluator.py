@@ -68,8 +68,9 @@ class Evaluation:
         return self.success.mean(axis=1)
 
     @classmethod
-    def from_lanes(cls, lanes: core.Lanes, P: int, K: int, cfg: core.ObjectiveConfig,
-                   trajectories: Trajectories | None = None) -> Evaluation:
+    def from_lanes(
+        cls, lanes: core.Lanes, P: int, K: int, cfg: core.ObjectiveConfig, trajectories: Trajectories | None = None
+    ) -> Evaluation:
         """Summarise finished lanes of P policies x K tasks, laid out task-major."""
 
         def grid(a: np.ndarray) -> np.ndarray:
@@ -79,8 +80,15 @@ class Evaluation:
         success = grid(lanes.done)
         final = grid(lanes.dist.astype(np.float64))
         violation = np.where(success, 0.0, np.maximum(final - cfg.goal_tolerance, 0.0))
-        return cls(objectives=per_task.mean(axis=1), per_task=per_task, success=success, final_distance=final,
-                   constraint=violation.mean(axis=1), steps=int(lanes.steps.sum()), trajectories=trajectories)
+        return cls(
+            objectives=per_task.mean(axis=1),
+            per_task=per_task,
+            success=success,
+            final_distance=final,
+            constraint=violation.mean(axis=1),
+            steps=int(lanes.steps.sum()),
+            trajectories=trajectories,
+        )
 
     @classmethod
     def concat(cls, parts: Sequence[Evaluation]) -> Evaluation:
@@ -89,9 +97,14 @@ class Evaluation:
         def cat(name: str) -> np.ndarray:
             return np.concatenate([getattr(e, name) for e in parts])
 
-        return cls(objectives=cat("objectives"), per_task=cat("per_task"), success=cat("success"),
-                   final_distance=cat("final_distance"), constraint=cat("constraint"),
-                   steps=int(sum(e.steps for e in parts)))
+        return cls(
+            objectives=cat("objectives"),
+            per_task=cat("per_task"),
+            success=cat("success"),
+            final_distance=cat("final_distance"),
+            constraint=cat("constraint"),
+            steps=int(sum(e.steps for e in parts)),
+        )
 
 
 @dataclass(frozen=True)
@@ -168,8 +181,9 @@ class _PolicyActor:
                 continue
             a = np.asarray(pol.act(obs[pol.obs_mode][sel]), dtype=np.float64)
             if a.shape != (len(sel), 3) or not np.all(np.isfinite(a)):
-                raise ValueError(f"policy {pol.name!r} returned actions of shape {a.shape} "
-                                 f"(want ({len(sel)}, 3)) or non-finite values")
+                raise ValueError(
+                    f"policy {pol.name!r} returned actions of shape {a.shape} (want ({len(sel)}, 3)) or non-finite values"
+                )
             out[:, sel] = a.T
         return out
 
@@ -177,8 +191,9 @@ class _PolicyActor:
         self.owner = self.owner[mask]
 
 
-def _run(lanes: core.Lanes, actor: _Actor, spec: ArmSpec, cfg: core.ObjectiveConfig, max_steps: int,
-         record: bool) -> tuple[np.ndarray, np.ndarray] | None:
+def _run(
+    lanes: core.Lanes, actor: _Actor, spec: ArmSpec, cfg: core.ObjectiveConfig, max_steps: int, record: bool
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Roll all lanes out in place; compacts finished lanes away unless recording, in which
     case it returns every step's ``q`` and ``hand``, shape (max_steps + 1, 3, N)."""
     n = len(lanes)
@@ -218,8 +233,7 @@ def _start(tasks: Sequence[Task], P: int, spec: ArmSpec, dtype) -> core.Lanes:
     return core.Lanes.start(spec, start_q, goal, dtype=dtype)
 
 
-def _finish(lanes: core.Lanes, recorded, P: int, K: int, spec: ArmSpec, cfg: core.ObjectiveConfig,
-            max_steps: int) -> Evaluation:
+def _finish(lanes: core.Lanes, recorded, P: int, K: int, spec: ArmSpec, cfg: core.ObjectiveConfig, max_steps: int) -> Evaluation:
     traj = None
     if recorded is not None:
         qs, hands = recorded
@@ -293,8 +307,13 @@ def evaluate_policies(
     return _finish(lanes, recorded, P, K, spec, cfg, max_steps)
 
 
-def rollout(controller: Any, task: Task, spec: ArmSpec | None = None, cfg: core.ObjectiveConfig | None = None,
-            max_steps: int = MAX_EPISODE_STEPS) -> tuple[Evaluation, np.ndarray, np.ndarray]:
+def rollout(
+    controller: Any,
+    task: Task,
+    spec: ArmSpec | None = None,
+    cfg: core.ObjectiveConfig | None = None,
+    max_steps: int = MAX_EPISODE_STEPS,
+) -> tuple[Evaluation, np.ndarray, np.ndarray]:
     """One controller or policy on one task, float64, recorded.
 
     Returns the evaluation and the trajectory ``q`` and ``hand`` of shape (steps + 1, 3),
@@ -302,8 +321,9 @@ def rollout(controller: Any, task: Task, spec: ArmSpec | None = None, cfg: core.
     (its weights), anything else through :func:`evaluate_policies`.
     """
     if hasattr(controller, "get_flat") and hasattr(controller, "arch"):
-        ev = evaluate_population(controller.get_flat()[None], [task], controller.arch, spec, cfg, max_steps,
-                                 dtype=np.float64, record=True)
+        ev = evaluate_population(
+            controller.get_flat()[None], [task], controller.arch, spec, cfg, max_steps, dtype=np.float64, record=True
+        )
     else:
         ev = evaluate_policies([controller], [task], spec, cfg, max_steps, record=True)
     assert ev.trajectories is not None

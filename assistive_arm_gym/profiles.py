@@ -144,8 +144,9 @@ class SelectConfig:
     """JSON file with extra profiles: {"name": {"method": "pseudo_weights"|"asf", "weights": [t, d, s]}}."""
 
 
-def select_controller(run_dir: str | Path, profile: str, out: str | Path | None = None,
-                      profiles_file: str | Path | None = None) -> dict:
+def select_controller(
+    run_dir: str | Path, profile: str, out: str | Path | None = None, profiles_file: str | Path | None = None
+) -> dict:
     """The ``front.csv`` row that ``profile`` picks from a finished run, with its file's ``path``;
     with ``out`` the controller file is copied there (``written``)."""
     from .runs import read_front

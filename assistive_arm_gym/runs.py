@@ -49,11 +49,36 @@ __all__ = [
 
 MOEA_FRONT_COLUMNS = ["id", "f_time", "f_distance", "f_stability", "train_success", "heldout_success", "island", "generation"]
 """``front.csv`` of a MOEA run: one row per controller on the final front."""
-PPO_FRONT_COLUMNS = ["id", "f_time", "f_distance", "f_stability", "train_success", "heldout_success", "profile", "seed",
-                     "w_time", "w_distance", "w_stability", "obs_mode", "env_steps", "wall_clock_s", "stopped_by"]
+PPO_FRONT_COLUMNS = [
+    "id",
+    "f_time",
+    "f_distance",
+    "f_stability",
+    "train_success",
+    "heldout_success",
+    "profile",
+    "seed",
+    "w_time",
+    "w_distance",
+    "w_stability",
+    "obs_mode",
+    "env_steps",
+    "wall_clock_s",
+    "stopped_by",
+]
 """``front.csv`` of a PPO run: one row per trained policy (not necessarily non-dominated)."""
-PPO_HISTORY_COLUMNS = ["id", "profile", "seed", "iteration", "env_steps", "wall_clock_s", "episodes", "ep_rew_mean",
-                       "ep_len_mean", "success_rate"]
+PPO_HISTORY_COLUMNS = [
+    "id",
+    "profile",
+    "seed",
+    "iteration",
+    "env_steps",
+    "wall_clock_s",
+    "episodes",
+    "ep_rew_mean",
+    "ep_len_mean",
+    "success_rate",
+]
 """``history.csv`` of a PPO run: one row per PPO rollout."""
 
 
@@ -62,12 +87,13 @@ class RunError(ValueError):
 
 
 # ---- writing ----------------------------------------------------------------------------------
-def write_atomic(path: str | Path, write: Callable[[IO[Any]], None], binary: bool = False) -> Path:
+def write_atomic(path: str | Path, write: Callable[[IO[Any]], object], binary: bool = False) -> Path:
     """Call ``write(f)`` on a temporary file beside ``path``, then move it into place."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     try:
-        with open(tmp, "wb" if binary else "w", **({} if binary else {"newline": "", "encoding": "utf-8"})) as f:
+        f: IO[Any]
+        with open(tmp, "wb") if binary else open(tmp, "w", newline="", encoding="utf-8") as f:
             write(f)
         os.replace(tmp, path)
     finally:
@@ -101,7 +127,9 @@ def write_csv(path: str | Path, columns: Sequence[str], rows: Sequence[dict]) ->
 
 def write_tasks(run_dir: str | Path, train: Sequence[Task], heldout: Sequence[Task]) -> Path:
     """``tasks.json``: ``{"train": [...], "heldout": [...]}``."""
-    return write_json(Path(run_dir) / "tasks.json", {"train": tasks_to_json(list(train)), "heldout": tasks_to_json(list(heldout))})
+    return write_json(
+        Path(run_dir) / "tasks.json", {"train": tasks_to_json(list(train)), "heldout": tasks_to_json(list(heldout))}
+    )
 
 
 # ---- reading ----------------------------------------------------------------------------------

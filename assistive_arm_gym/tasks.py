@@ -5,10 +5,22 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .arm import ArmSpec, inverse_kinematics
 
-__all__ = ["Task", "Workspace", "PAPER_TASKS", "paper_task", "sample_tasks", "make_run_tasks", "check_reachable", "check_start_q", "tasks_to_json", "tasks_from_json"]
+__all__ = [
+    "Task",
+    "Workspace",
+    "PAPER_TASKS",
+    "paper_task",
+    "sample_tasks",
+    "make_run_tasks",
+    "check_reachable",
+    "check_start_q",
+    "tasks_to_json",
+    "tasks_from_json",
+]
 
 # Table 3, in the paper's centimetres: start (22, 2, -50); P2 moves the goal 10 cm in x.
 PAPER_TASKS_CM = {
@@ -21,12 +33,12 @@ PAPER_TASKS_CM = {
 class Task:
     """Start joint angles (rad) and goal hand position (m)."""
 
-    start_q: tuple[float, float, float]
-    goal: tuple[float, float, float]
+    start_q: tuple[float, ...]
+    goal: tuple[float, ...]
     name: str = ""
 
     def to_json(self) -> dict:
-        d = {"start_q": [float(v) for v in self.start_q], "goal": [float(v) for v in self.goal]}
+        d: dict = {"start_q": [float(v) for v in self.start_q], "goal": [float(v) for v in self.goal]}
         if self.name:
             d["name"] = self.name
         return d
@@ -36,8 +48,23 @@ def tasks_to_json(tasks: list[Task]) -> list[dict]:
     return [t.to_json() for t in tasks]
 
 
+def _vec3(value, what: str) -> tuple[float, ...]:
+    v = tuple(float(x) for x in value)
+    if len(v) != 3 or not all(np.isfinite(v)):
+        raise ValueError(f"{what} must be 3 finite numbers, got {list(value)!r}")
+    return v
+
+
 def tasks_from_json(items: list[dict]) -> list[Task]:
-    return [Task(tuple(map(float, d["start_q"])), tuple(map(float, d["goal"])), d.get("name", "")) for d in items]
+    """Tasks from their JSON form; ``ValueError`` if one is not ``{"start_q": [3], "goal": [3]}``."""
+    if not isinstance(items, list):
+        raise ValueError(f"expected a list of tasks, got {type(items).__name__}")
+    tasks = []
+    for i, d in enumerate(items):
+        if not isinstance(d, dict) or "start_q" not in d or "goal" not in d:
+            raise ValueError(f"task {i} must be an object with 'start_q' and 'goal'")
+        tasks.append(Task(_vec3(d["start_q"], f"task {i} start_q"), _vec3(d["goal"], f"task {i} goal"), str(d.get("name", ""))))
+    return tasks
 
 
 def paper_task(name: str, spec: ArmSpec | None = None) -> Task:
@@ -112,7 +139,7 @@ def sample_tasks(rng: np.random.Generator, n: int, spec: ArmSpec | None = None, 
     return tasks[:n]
 
 
-def check_reachable(hand: np.ndarray, spec: ArmSpec, what: str) -> np.ndarray:
+def check_reachable(hand: ArrayLike, spec: ArmSpec, what: str) -> np.ndarray:
     """Validate one hand position; returns it as float64 (3,) or raises ``ValueError``."""
     hand = np.asarray(hand, dtype=np.float64)
     if hand.shape != (3,):
@@ -124,7 +151,8 @@ def check_reachable(hand: np.ndarray, spec: ArmSpec, what: str) -> np.ndarray:
         r = float(np.linalg.norm(hand - spec.shoulder))
         raise ValueError(
             f"{what} {hand.tolist()} m is not reachable ({ik.reason}): it is {r:.3f} m from the shoulder "
-            f"pitch axis at {spec.shoulder.tolist()}, the reach is {spec.min_reach:.3f}..{spec.reach:.3f} m within the joint limits"
+            f"pitch axis at {spec.shoulder.tolist()}, the reach is {spec.min_reach:.3f}..{spec.reach:.3f} m "
+            "within the joint limits"
         )
     return hand
 
@@ -142,8 +170,9 @@ def check_start_q(start_q, spec: ArmSpec, what: str) -> np.ndarray:
     return q
 
 
-def make_run_tasks(seed: int, n_train: int, n_heldout: int, heldout_seed: int = 1_000_003,
-                   spec: ArmSpec | None = None) -> tuple[list[Task], list[Task]]:
+def make_run_tasks(
+    seed: int, n_train: int, n_heldout: int, heldout_seed: int = 1_000_003, spec: ArmSpec | None = None
+) -> tuple[list[Task], list[Task]]:
     """The training and held-out tasks of a run with ``seed`` (MOEA and PPO runs alike).
 
     Training: the paper's P1 plus ``n_train - 1`` tasks sampled with ``SeedSequence([seed, 1])``;

@@ -80,17 +80,23 @@ def main(argv: list[str] | None = None) -> None:
     torch.set_num_threads(args.torch_threads)
     n_steps = args.n_steps or max(2048 // args.n_envs, 8)
     weights = rl.profile_weights(args.profile)
-    print(f"{args.n_envs} lanes, rollouts of {args.n_envs} x {n_steps}, {args.timesteps} PPO steps per way, "
-          f"torch threads {args.torch_threads}")
+    print(
+        f"{args.n_envs} lanes, rollouts of {args.n_envs} x {n_steps}, {args.timesteps} PPO steps per way, "
+        f"torch threads {args.torch_threads}"
+    )
     rates = {}
     for kind in ("batched", "dummy"):
         raw = env_only(kind, args.n_envs, max(2000 // args.n_envs, 50), weights)
         sampling, end_to_end = ppo_rates(kind, args.n_envs, n_steps, args.timesteps, weights)
         rates[kind] = sampling
-        print(f"{kind:8s} env only {raw:10.0f} steps/s | PPO sampling {sampling:8.0f} samples/s | "
-              f"PPO end to end {end_to_end:7.0f} samples/s")
-    print(f"batched_samples_per_s={rates['batched']:.1f} dummy_samples_per_s={rates['dummy']:.1f} "
-          f"ratio={rates['batched'] / rates['dummy']:.2f}")
+        print(
+            f"{kind:8s} env only {raw:10.0f} steps/s | PPO sampling {sampling:8.0f} samples/s | "
+            f"PPO end to end {end_to_end:7.0f} samples/s"
+        )
+    print(
+        f"batched_samples_per_s={rates['batched']:.1f} dummy_samples_per_s={rates['dummy']:.1f} "
+        f"ratio={rates['batched'] / rates['dummy']:.2f}"
+    )
 
 
 if __name__ == "__main__":

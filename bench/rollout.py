@@ -67,7 +67,7 @@ def timed_naive(weights, tasks, arch, steps, seconds):
         net, task = nets[episode % len(nets)], tasks[episode % len(tasks)]
         obs, _ = env.reset(options={"task": task})
         while True:
-            obs, reward, terminated, truncated, info = env.step(net.act(obs))
+            obs, _reward, terminated, truncated, _info = env.step(net.act(obs))
             n_steps += 1
             if terminated or truncated:
                 break
@@ -90,8 +90,10 @@ def main(argv=None) -> None:
 
     rate32, ev32 = timed_batched(weights, tasks, arch, args.steps, np.float32, args.repeats)
     episode_steps = int(ev32.per_task[..., 0].sum())
-    print(f"batched float32: {rate32:.4g} arm-steps/s  ({ev32.steps} simulated, {episode_steps} in episodes, "
-          f"success rate {ev32.success.mean():.4f}, best of {args.repeats})")
+    print(
+        f"batched float32: {rate32:.4g} arm-steps/s  ({ev32.steps} simulated, {episode_steps} in episodes, "
+        f"success rate {ev32.success.mean():.4f}, best of {args.repeats})"
+    )
     rate64, ev64 = timed_batched(weights, tasks, arch, args.steps, np.float64, args.repeats)
     print(f"batched float64: {rate64:.4g} arm-steps/s  ({ev64.steps} simulated)")
 
@@ -105,8 +107,10 @@ def main(argv=None) -> None:
     print(f"naive gymnasium.make + FFNN.act: {naive:.4g} steps/s  ({n_naive} steps, {episodes} episodes)")
 
     maxrss_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
-    print(f"peak memory: maxrss {maxrss_mib:.0f} MiB (whole process, torch included); "
-          f"evaluate_population float32 peak allocation {peak / 2**20:.1f} MiB (tracemalloc)")
+    print(
+        f"peak memory: maxrss {maxrss_mib:.0f} MiB (whole process, torch included); "
+        f"evaluate_population float32 peak allocation {peak / 2**20:.1f} MiB (tracemalloc)"
+    )
     print(f"batched_steps_per_s={rate32:.6g} naive_steps_per_s={naive:.6g} ratio={rate32 / naive:.6g}")
 
 

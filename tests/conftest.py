@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from assistive_arm_gym import ArmSpec
@@ -49,6 +48,21 @@ def ppo_run(tmp_path_factory):
 def ppo_matched(tmp_path_factory, quick_moea_run):
     """A PPO run on DummyVecEnv with the MOEA run's tasks and wall clock (--match)."""
     out = tmp_path_factory.mktemp("runs") / "ppo_dummy"
-    run_script("training/rl_baseline.py", "--quick", "--out", out, "--vec", "dummy", "--profiles", "balanced", "empty_bottle",
-               "--obs-mode", "joints", "--match", quick_moea_run, "--no-progress", "--no-tensorboard")
+    run_script(
+        "training/rl_baseline.py",
+        "--quick",
+        "--out",
+        out,
+        "--vec",
+        "dummy",
+        "--profiles",
+        "balanced",
+        "empty_bottle",
+        "--obs-mode",
+        "joints",
+        "--match",
+        quick_moea_run,
+        "--no-progress",
+        "--no-tensorboard",
+    )
     return out

@@ -38,8 +38,9 @@ def run_script(name: str, *args, check: bool = True, timeout: float = 300) -> su
     """Run a repository script (``training/moea_ffnn.py``, ...) as a user does, in a subprocess."""
     # A wide terminal, so tyro does not wrap the error messages the tests look for.
     env = dict(os.environ, COLUMNS="200")
-    proc = subprocess.run([sys.executable, str(ROOT / name), *map(str, args)], capture_output=True, text=True,
-                          cwd=ROOT, timeout=timeout, env=env)
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / name), *map(str, args)], capture_output=True, text=True, cwd=ROOT, timeout=timeout, env=env
+    )
     if check and proc.returncode != 0:
         raise AssertionError(f"{name} exit {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}")
     return proc

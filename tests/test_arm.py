@@ -58,26 +58,32 @@ GENERAL_SPEC = ArmSpec(
 # --- literal matrices, worked out by hand from Table 1 (a2 = 0.28, a3 = 0.26, d1 = -0.06) ---
 
 # q = 0: A1 = Tz(-0.06) Rx(90°), A2 = Tx(0.28), A3 = Tx(0.26); the arm points along x.
-T_ZERO = np.array([
-    [1.0, 0.0, 0.0, 0.54],
-    [0.0, 0.0, -1.0, 0.0],
-    [0.0, 1.0, 0.0, -0.06],
-    [0.0, 0.0, 0.0, 1.0],
-])
+T_ZERO = np.array(
+    [
+        [1.0, 0.0, 0.0, 0.54],
+        [0.0, 0.0, -1.0, 0.0],
+        [0.0, 1.0, 0.0, -0.06],
+        [0.0, 0.0, 0.0, 1.0],
+    ]
+)
 # q = home = (0, -90°, 0): the arm hangs straight down, hand at z = d1 - 0.54 = -0.60.
-T_HOME = np.array([
-    [0.0, 1.0, 0.0, 0.0],
-    [0.0, 0.0, -1.0, 0.0],
-    [-1.0, 0.0, 0.0, -0.60],
-    [0.0, 0.0, 0.0, 1.0],
-])
+T_HOME = np.array(
+    [
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, -1.0, 0.0],
+        [-1.0, 0.0, 0.0, -0.60],
+        [0.0, 0.0, 0.0, 1.0],
+    ]
+)
 # q = (90°, 0, 90°): upper arm along +y, forearm straight up: hand (0, 0.28, -0.06 + 0.26).
-T_SIDE_UP = np.array([
-    [0.0, 0.0, 1.0, 0.0],
-    [0.0, -1.0, 0.0, 0.28],
-    [1.0, 0.0, 0.0, 0.20],
-    [0.0, 0.0, 0.0, 1.0],
-])
+T_SIDE_UP = np.array(
+    [
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, -1.0, 0.0, 0.28],
+        [1.0, 0.0, 0.0, 0.20],
+        [0.0, 0.0, 0.0, 1.0],
+    ]
+)
 
 
 @pytest.mark.parametrize(
@@ -147,11 +153,13 @@ def test_fk_is_batched_over_leading_axes(spec):
     [
         ArmSpec(),
         # offsets on every joint and alpha1 = -90°: the same structure, another parametrisation
-        ArmSpec(joints=(
-            DHJoint(a=0.0, d=-0.06, alpha=-np.pi / 2, offset=0.3, qlim=(-2.0, 2.0)),
-            DHJoint(a=0.28, d=0.0, alpha=0.0, offset=-0.5, qlim=(-3.0, 2.0)),
-            DHJoint(a=0.26, d=0.0, alpha=0.0, offset=0.4, qlim=(-2.5, 2.5)),
-        )),
+        ArmSpec(
+            joints=(
+                DHJoint(a=0.0, d=-0.06, alpha=-np.pi / 2, offset=0.3, qlim=(-2.0, 2.0)),
+                DHJoint(a=0.28, d=0.0, alpha=0.0, offset=-0.5, qlim=(-3.0, 2.0)),
+                DHJoint(a=0.26, d=0.0, alpha=0.0, offset=0.4, qlim=(-2.5, 2.5)),
+            )
+        ),
     ],
     ids=["paper", "offsets"],
 )
@@ -183,12 +191,14 @@ def test_ik_both_branches_differ(spec):
 
 
 def test_ik_reports_why_it_failed(spec):
-    hand = np.array([
-        [0.0, 0.0, -0.7],    # 64 cm from the pitch axis, the arm is 54 cm
-        [0.0, 0.0, -0.07],   # 1 cm from the pitch axis: closer than |a2 - a3| = 2 cm, fully folded
-        [-0.4, 0.0, -0.06],  # within reach, but straight behind: no branch fits the joint limits
-        [0.22, 0.02, -0.5],
-    ])
+    hand = np.array(
+        [
+            [0.0, 0.0, -0.7],  # 64 cm from the pitch axis, the arm is 54 cm
+            [0.0, 0.0, -0.07],  # 1 cm from the pitch axis: closer than |a2 - a3| = 2 cm, fully folded
+            [-0.4, 0.0, -0.06],  # within reach, but straight behind: no branch fits the joint limits
+            [0.22, 0.02, -0.5],
+        ]
+    )
     ik = inverse_kinematics(hand, spec)
     assert ik.reason.tolist() == ["out of reach", "too close", "joint limits", "ok"]
     assert ik.success.tolist() == [False, False, False, True]
@@ -251,8 +261,11 @@ def test_spec_rejects_bad_values(kwargs):
 
 def test_table3_positions_reachable_with_margin(spec):
     margin = 0.02
-    points = {f"{name} {which}": np.array(cm) / 100.0
-              for name, (start, goal) in PAPER_TASKS_CM.items() for which, cm in (("start", start), ("goal", goal))}
+    points = {
+        f"{name} {which}": np.array(cm) / 100.0
+        for name, (start, goal) in PAPER_TASKS_CM.items()
+        for which, cm in (("start", start), ("goal", goal))
+    }
     assert len(points) == 4
     for label, p in points.items():
         r = np.linalg.norm(p - spec.shoulder)

@@ -8,7 +8,8 @@ import shutil
 
 import pytest
 
-from assistive_arm_gym.compare import budget_verdict, compare_runs, main as compare_main, write_comparison
+from assistive_arm_gym.compare import budget_verdict, compare_runs, write_comparison
+from assistive_arm_gym.compare import main as compare_main
 from assistive_arm_gym.runs import RunError
 from tests.helpers import read_csv, run_script
 

@@ -13,7 +13,7 @@ import pytest
 import torch
 from safetensors.torch import save_file
 
-from assistive_arm_gym import ArmSpec, DHJoint, FFNN, FFNNArch, load_controller, save_controller
+from assistive_arm_gym import FFNN, ArmSpec, DHJoint, FFNNArch, load_controller, save_controller
 from assistive_arm_gym.controller import ControllerFileError
 from assistive_arm_gym.evaluator import _lane_forward
 
@@ -94,7 +94,7 @@ def test_act_is_a_policy_for_the_env(arch):
     env = gym.make("AssistiveArmReach-v0", obs_mode=arch.obs_mode)
     net, _ = _net(arch, seed=5)
     obs, _ = env.reset(seed=0)
-    for t in range(300):
+    for t in range(300):  # noqa: B007 - t is the episode length after the loop
         action = net.act(obs)
         assert action.shape == (3,) and np.all(np.abs(action) <= 1.0)
         assert env.action_space.contains(action.astype(np.float32))
@@ -137,11 +137,11 @@ def _rewrite_metadata(path: Path, out: Path, edit) -> Path:
     """Rewrite our JSON header inside a valid safetensors file (format: u64 length, JSON, data)."""
     data = path.read_bytes()
     n = int.from_bytes(data[:8], "little")
-    header = json.loads(data[8:8 + n])
+    header = json.loads(data[8 : 8 + n])
     ours = json.loads(header["__metadata__"]["assistive_arm_gym"])
     header["__metadata__"]["assistive_arm_gym"] = json.dumps(edit(ours))
     blob = json.dumps(header).encode()
-    out.write_bytes(len(blob).to_bytes(8, "little") + blob + data[8 + n:])
+    out.write_bytes(len(blob).to_bytes(8, "little") + blob + data[8 + n :])
     return out
 
 
@@ -171,16 +171,31 @@ BAD_FILES = {
     "truncated": (lambda d: _write(d, "t.safetensors", _valid_file(d).read_bytes()[:300]), "not a safetensors controller file"),
     "two_bytes": (lambda d: _write(d, "t.safetensors", b"\x01\x02"), "not a safetensors controller file"),
     "empty": (lambda d: _write(d, "t.safetensors", b""), "not a safetensors controller file"),
-    "random_bytes": (lambda d: _write(d, "t.safetensors", np.random.default_rng(0).bytes(4096)), "not a safetensors controller file"),
+    "random_bytes": (
+        lambda d: _write(d, "t.safetensors", np.random.default_rng(0).bytes(4096)),
+        "not a safetensors controller file",
+    ),
     "foreign_safetensors": (_foreign_safetensors, "without assistive_arm_gym metadata"),
-    "wrong_arch": (lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors",
-                                               lambda m: dict(m, arch={"obs_mode": "paper", "hidden": 9})), "weights do not match"),
-    "bad_obs_mode": (lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors",
-                                                 lambda m: dict(m, arch={"obs_mode": "pixels", "hidden": 8})), "metadata is damaged"),
-    "no_spec": (lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors",
-                                            lambda m: {k: v for k, v in m.items() if k != "spec"}), "metadata is damaged"),
-    "meta_not_object": (lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors", lambda m: dict(m, meta=[1, 2])),
-                        "metadata is damaged"),
+    "wrong_arch": (
+        lambda d: _rewrite_metadata(
+            _valid_file(d), d / "t.safetensors", lambda m: dict(m, arch={"obs_mode": "paper", "hidden": 9})
+        ),
+        "weights do not match",
+    ),
+    "bad_obs_mode": (
+        lambda d: _rewrite_metadata(
+            _valid_file(d), d / "t.safetensors", lambda m: dict(m, arch={"obs_mode": "pixels", "hidden": 8})
+        ),
+        "metadata is damaged",
+    ),
+    "no_spec": (
+        lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors", lambda m: {k: v for k, v in m.items() if k != "spec"}),
+        "metadata is damaged",
+    ),
+    "meta_not_object": (
+        lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors", lambda m: dict(m, meta=[1, 2])),
+        "metadata is damaged",
+    ),
     "header_not_object": (lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors", lambda m: [m]), "metadata is damaged"),
     "missing": (lambda d: d / "missing.safetensors", "no such controller file"),
     "directory": (lambda d: d, "no such controller file"),

@@ -2,22 +2,16 @@
 
 from __future__ import annotations
 
-import gymnasium as gym
 import numpy as np
 import pytest
 
 from assistive_arm_gym import (
-    FFNN,
-    FFNNArch,
     ObjectiveConfig,
-    evaluate_population,
+    core,
     forward_kinematics,
     inverse_kinematics,
-    paper_task,
-    rollout,
     sample_tasks,
 )
-from assistive_arm_gym import core
 from assistive_arm_gym.envs.reach_env import AssistiveArmReachEnv
 
 ENV_ID = "AssistiveArmReach-v0"
@@ -49,11 +43,11 @@ def _mixed_actions(spec, goal, n_steps, seed):
 def reference_objectives(hands, goal, n, cfg, dt):
     """eq. 5-7 from a hand path ``hands[0..n]`` alone, written independently of core.step."""
     p = hands[: n + 1]
-    delta = np.diff(p, axis=0)                       # δ_1..δ_n
+    delta = np.diff(p, axis=0)  # δ_1..δ_n
     step_len = np.linalg.norm(delta, axis=1)
     f_time = n
     f_distance = step_len.sum() - np.linalg.norm(goal - p[0]) + np.linalg.norm(goal - p[n])
-    prev = np.vstack([np.zeros(3), delta[:-1]])      # δ_0 = 0: starts at rest
+    prev = np.vstack([np.zeros(3), delta[:-1]])  # δ_0 = 0: starts at rest
     accel = np.linalg.norm(delta - prev, axis=1) / dt * dt  # |a_t| dt, a_t = (δ_t - δ_{t-1}) / dt²
     speed = np.concatenate([[0.0], step_len / dt])
     dv = np.diff(speed)
@@ -64,8 +58,9 @@ def reference_objectives(hands, goal, n, cfg, dt):
     return np.array([f_time, f_distance, f_stability]), n_vc
 
 
-@pytest.mark.parametrize("cfg", [ObjectiveConfig(), ObjectiveConfig(w_end=0.5, w_vc=0.1, speed_eps=0.01)],
-                         ids=["default", "other_weights"])
+@pytest.mark.parametrize(
+    "cfg", [ObjectiveConfig(), ObjectiveConfig(w_end=0.5, w_vc=0.1, speed_eps=0.01)], ids=["default", "other_weights"]
+)
 def test_objectives_are_eq5_to_eq7(spec, cfg):
     lanes, goal = _lanes(spec, 40, seed=1)
     action = _mixed_actions(spec, goal, 200, seed=1)

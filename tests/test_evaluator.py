@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 from stable_baselines3 import PPO
 
+import assistive_arm_gym as aag
 from assistive_arm_gym import (
     FFNN,
     FFNNArch,
-    ObjectiveConfig,
+    core,
     evaluate_population,
     forward_kinematics,
     inverse_kinematics,
@@ -18,9 +19,6 @@ from assistive_arm_gym import (
     rollout,
     sample_tasks,
 )
-import assistive_arm_gym as aag
-from assistive_arm_gym import core
-from assistive_arm_gym.envs.reach_env import AssistiveArmReachEnv
 from assistive_arm_gym.evaluator import Policy, as_policy, evaluate_policies
 from assistive_arm_gym.rl import sb3_policy
 from assistive_arm_gym.rl.sb3_vec import ReachVecEnv
@@ -57,11 +55,11 @@ def _mixed_actions(spec, goal, n_steps, seed):
 def reference_objectives(hands, goal, n, cfg, dt):
     """eq. 5-7 from a hand path ``hands[0..n]`` alone, written independently of core.step."""
     p = hands[: n + 1]
-    delta = np.diff(p, axis=0)                       # δ_1..δ_n
+    delta = np.diff(p, axis=0)  # δ_1..δ_n
     step_len = np.linalg.norm(delta, axis=1)
     f_time = n
     f_distance = step_len.sum() - np.linalg.norm(goal - p[0]) + np.linalg.norm(goal - p[n])
-    prev = np.vstack([np.zeros(3), delta[:-1]])      # δ_0 = 0: starts at rest
+    prev = np.vstack([np.zeros(3), delta[:-1]])  # δ_0 = 0: starts at rest
     accel = np.linalg.norm(delta - prev, axis=1) / dt * dt  # |a_t| dt, a_t = (δ_t - δ_{t-1}) / dt²
     speed = np.concatenate([[0.0], step_len / dt])
     dv = np.diff(speed)
@@ -126,7 +124,7 @@ def test_evaluation_fields(spec):
     assert fast.steps == ev.steps == ev.trajectories.steps.sum()
     # lanes are independent: one controller alone gets what it got in the population
     for p in (0, P - 1):
-        alone = evaluate_population(weights[p:p + 1], tasks, arch, dtype=np.float64)
+        alone = evaluate_population(weights[p : p + 1], tasks, arch, dtype=np.float64)
         np.testing.assert_allclose(alone.per_task[0], ev.per_task[p], rtol=1e-12, atol=1e-14)
 
 

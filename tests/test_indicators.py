@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from assistive_arm_gym.indicators import asf_pick, expected_utility, hypervolume, linear_utility, non_dominated, weight_spread
+from assistive_arm_gym.indicators import asf_pick, expected_utility, hypervolume, linear_utility, weight_spread
 from assistive_arm_gym.profiles import OBJECTIVE_SCALES
 
 

@@ -11,9 +11,9 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from .. import core
-from ..arm import ArmSpec, inverse_kinematics
+from ..arm import inverse_kinematics
 from ..core import MAX_EPISODE_STEPS, OBS_SCALE, ReachConfig
-from ..tasks import Task, Workspace, check_reachable, check_start_q, paper_task, sample_tasks
+from ..tasks import Task, check_reachable, check_start_q, paper_task, sample_tasks
 
 __all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "ReachLanes", "make_spaces", "resolve_reset"]
 
@@ -308,8 +308,14 @@ class AssistiveArmReachVectorEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
 
-    def __init__(self, num_envs: int = 1, max_episode_steps: int = MAX_EPISODE_STEPS, config: ReachConfig | None = None,
-                 render_mode: str | None = None, **overrides: Any):
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int = MAX_EPISODE_STEPS,
+        config: ReachConfig | None = None,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ):
         if render_mode is not None:
             raise ValueError("the batched vector env does not render; use gymnasium.make for pictures")
         self.config = ReachConfig.build(config, **overrides)
@@ -320,8 +326,9 @@ class AssistiveArmReachVectorEnv(VectorEnv):
         self.single_observation_space, self.single_action_space = obs, act
         self.observation_space = gym.vector.utils.batch_space(obs, self.num_envs)
         self.action_space = gym.vector.utils.batch_space(act, self.num_envs)
-        self.reward_space = spaces.Box(np.tile(rew.low, (self.num_envs, 1)), np.tile(rew.high, (self.num_envs, 1)),
-                                       dtype=np.float32)
+        self.reward_space = spaces.Box(
+            np.tile(rew.low, (self.num_envs, 1)), np.tile(rew.high, (self.num_envs, 1)), dtype=np.float32
+        )
         self.single_reward_space = rew
         self.reward_dim = 3
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
@@ -332,7 +339,7 @@ class AssistiveArmReachVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         if seed is not None:
-            seeds = list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
+            seeds: list[int | None] = list(seed) if isinstance(seed, (list, tuple)) else [seed + i for i in range(self.num_envs)]
             if len(seeds) != self.num_envs:
                 raise ValueError(f"expected {self.num_envs} seeds, got {len(seeds)}")
             self._batch.seed(seeds)
@@ -363,7 +370,10 @@ class AssistiveArmReachVectorEnv(VectorEnv):
         ones = np.ones(self.num_envs, dtype=bool)
         lanes = self._batch.lanes
         return {
-            "is_success": lanes.done.copy(), "_is_success": ones,
-            "distance": lanes.dist.copy(), "_distance": ones,
-            "objectives": lanes.objectives.T.copy(), "_objectives": ones,
+            "is_success": lanes.done.copy(),
+            "_is_success": ones,
+            "distance": lanes.dist.copy(),
+            "_distance": ones,
+            "objectives": lanes.objectives.T.copy(),
+            "_objectives": ones,
         }

@@ -70,7 +70,7 @@ class ArmRenderer:
 
             plt.pause(0.001)
             return None
-        buf = np.asarray(self.fig.canvas.buffer_rgba())
+        buf = np.asarray(self.fig.canvas.buffer_rgba())  # type: ignore[attr-defined]  # an Agg canvas
         return buf[..., :3].copy()
 
     def close(self):
@@ -78,4 +78,3 @@ class ArmRenderer:
             import matplotlib.pyplot as plt
 
             plt.close(self.fig)
-        self.fig = None

@@ -22,9 +22,28 @@ from .boards import (
     UnsafeCommand,
     board_class,
 )
-from .calibration import JOINT_NAMES, Calibration, CalibrationError, GripperCalibration, JointCalibration, load_calibration, parse_calibration
+from .calibration import (
+    JOINT_NAMES,
+    Calibration,
+    CalibrationError,
+    GripperCalibration,
+    JointCalibration,
+    load_calibration,
+    parse_calibration,
+)
 from .emulator import EMULATORS, BoardEmulator, EmulatorConfig, MaestroEmulator, SSC32Emulator, make_emulator
-from .player import EXIT_BOARD, EXIT_INTERRUPTED, EXIT_OK, EXIT_REJECTED, CommandLog, PlayResult, RecordingPort, encode_commands, play, plan_commands
+from .player import (
+    EXIT_BOARD,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_REJECTED,
+    CommandLog,
+    PlayResult,
+    RecordingPort,
+    encode_commands,
+    plan_commands,
+    play,
+)
 from .session import RealArmConfig, default_log_path, run_real_arm, trajectory_from_controller
 from .trajectory import (
     TRAJECTORY_HEADER,

@@ -126,7 +126,8 @@ class Board(abc.ABC):
             lo, hi = self.limits.get(ch, (lo_b, hi_b))
             if not (math.isfinite(p) and max(lo, lo_b) <= p <= min(hi, hi_b)):
                 raise UnsafeCommand(
-                    f"{self.name}: {p:g} µs on channel {ch} is outside the allowed {max(lo, lo_b):g}..{min(hi, hi_b):g} µs; nothing sent"
+                    f"{self.name}: {p:g} µs on channel {ch} is outside the allowed "
+                    f"{max(lo, lo_b):g}..{min(hi, hi_b):g} µs; nothing sent"
                 )
             out[ch] = p
         return out
@@ -369,11 +370,13 @@ class Maestro(Board):
                 self._accel_set.add(ch)
             prev = self.targets.get(ch)
             if prev is None or duration_s <= 0:
-                speed = 0  # the first target of a channel goes straight there, as on the SSC-32
+                speed: int | None = 0  # the first target of a channel goes straight there, as on the SSC-32
             else:
                 delta_quarter = abs(round(p * 4) - round(prev * 4))
                 # Speed unit: 0.25 µs per 10 ms; round up so the servo arrives within duration_s.
-                speed = min(self.MAX_14BIT, max(1, math.ceil(delta_quarter / (duration_s * 100.0) - 1e-9))) if delta_quarter else None
+                speed = (
+                    min(self.MAX_14BIT, max(1, math.ceil(delta_quarter / (duration_s * 100.0) - 1e-9))) if delta_quarter else None
+                )
             if speed is not None and self._speed.get(ch) != speed:
                 out += bytes((self.SET_SPEED, ch, *self._seven_bit_pair(speed)))
                 self._speed[ch] = speed

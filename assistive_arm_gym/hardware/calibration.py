@@ -25,15 +25,11 @@ from __future__ import annotations
 
 import difflib
 import math
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-try:
-    import tomllib
-except ModuleNotFoundError:  # Python 3.10: the same parser, as a package
-    import tomli as tomllib
 
 from .boards import BOARDS, SSC32, Maestro
 
@@ -100,7 +96,7 @@ class Calibration:
     board: str
     baud: int
     rate_hz: float
-    joints: tuple[JointCalibration, JointCalibration, JointCalibration]
+    joints: tuple[JointCalibration, ...]
     gripper: GripperCalibration | None = None
     source: str = "<calibration>"
 
@@ -110,7 +106,7 @@ class Calibration:
         return 1.0 / self.rate_hz
 
     @property
-    def channels(self) -> tuple[int, int, int]:
+    def channels(self) -> tuple[int, ...]:
         return tuple(j.channel for j in self.joints)
 
     @property
@@ -161,7 +157,9 @@ def _check_keys(table: dict, where: str, allowed: tuple[str, ...], required: tup
             raise _unknown(where, key, allowed)
     missing = [k for k in required if k not in table]
     if missing:
-        raise CalibrationError(f"{where}: missing key{'s' if len(missing) > 1 else ''} {', '.join(missing)} (required: {', '.join(required)})")
+        raise CalibrationError(
+            f"{where}: missing key{'s' if len(missing) > 1 else ''} {', '.join(missing)} (required: {', '.join(required)})"
+        )
 
 
 def _number(table: dict, key: str, where: str) -> float:
@@ -203,7 +201,9 @@ def parse_calibration(data: dict, source: str = "<calibration>") -> Calibration:
     if cls is SSC32 and baud not in SSC32.bauds:
         raise CalibrationError(f"{source}: baud = {baud} is not an SSC-32 rate; allowed: {', '.join(map(str, SSC32.bauds))}")
     if cls is Maestro and not Maestro.baud_range[0] <= baud <= Maestro.baud_range[1]:
-        raise CalibrationError(f"{source}: baud = {baud} is outside the Maestro's {Maestro.baud_range[0]}..{Maestro.baud_range[1]}")
+        raise CalibrationError(
+            f"{source}: baud = {baud} is outside the Maestro's {Maestro.baud_range[0]}..{Maestro.baud_range[1]}"
+        )
 
     rate = _number(data, "rate_hz", source) if "rate_hz" in data else DEFAULT_RATE_HZ
     if not RATE_RANGE_HZ[0] <= rate <= RATE_RANGE_HZ[1]:
@@ -219,7 +219,9 @@ def parse_calibration(data: dict, source: str = "<calibration>") -> Calibration:
             raise CalibrationError(f"{source}: unknown joint [joints.{name}]{hint}; allowed joints: {', '.join(JOINT_NAMES)}")
     missing = [n for n in JOINT_NAMES if n not in joints_table]
     if missing:
-        raise CalibrationError(f"{source}: missing joint table{'s' if len(missing) > 1 else ''} {', '.join(f'[joints.{n}]' for n in missing)}")
+        raise CalibrationError(
+            f"{source}: missing joint table{'s' if len(missing) > 1 else ''} {', '.join(f'[joints.{n}]' for n in missing)}"
+        )
 
     joints = []
     for name in JOINT_NAMES:
@@ -238,7 +240,9 @@ def parse_calibration(data: dict, source: str = "<calibration>") -> Calibration:
             raise CalibrationError(f"{where}: zero_us = {zero_us:g} must lie within min_us..max_us = {min_us:g}..{max_us:g}")
         us_per_rad = _number(t, "us_per_rad", where)
         if us_per_rad <= 0:
-            raise CalibrationError(f"{where}: us_per_rad must be positive (use invert = true to reverse the direction), got {us_per_rad:g}")
+            raise CalibrationError(
+                f"{where}: us_per_rad must be positive (use invert = true to reverse the direction), got {us_per_rad:g}"
+            )
         invert = t.get("invert", False)
         if not isinstance(invert, bool):
             raise CalibrationError(f"{where}: invert must be true or false, got {invert!r}")

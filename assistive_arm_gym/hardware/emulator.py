@@ -60,8 +60,12 @@ class BoardEmulator:
 
     board: ClassVar[str]
 
-    def __init__(self, drop_replies_after: int | None = None, garbage_after: int | None = None,
-                 on_event: Callable[[Event], None] | None = None):
+    def __init__(
+        self,
+        drop_replies_after: int | None = None,
+        garbage_after: int | None = None,
+        on_event: Callable[[Event], None] | None = None,
+    ):
         self.drop_replies_after = drop_replies_after
         self.garbage_after = garbage_after
         self.on_event = on_event
@@ -79,7 +83,7 @@ class BoardEmulator:
         self._thread: threading.Thread | None = None
 
     # --- life cycle ----------------------------------------------------------------------------
-    def start(self) -> "BoardEmulator":
+    def start(self) -> BoardEmulator:
         self._running.set()
         self._thread = threading.Thread(target=self._serve, name=f"{self.board}-emulator", daemon=True)
         self._thread.start()
@@ -97,7 +101,7 @@ class BoardEmulator:
                 pass
         self._master = self._slave = -1
 
-    def __enter__(self) -> "BoardEmulator":
+    def __enter__(self) -> BoardEmulator:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -306,9 +310,9 @@ class MaestroEmulator(BoardEmulator):
         self._cmd: int | None = None
         self._data = bytearray()
         n = self.N_CHANNELS
-        self._target = [0] * n      # quarter-µs, 0: no pulses
+        self._target = [0] * n  # quarter-µs, 0: no pulses
         self._position = [0.0] * n  # quarter-µs
-        self._speed = [0] * n       # 0.25 µs / 10 ms, 0: unlimited
+        self._speed = [0] * n  # 0.25 µs / 10 ms, 0: unlimited
         self._accel = [0] * n
         self._updated = time.monotonic()
 

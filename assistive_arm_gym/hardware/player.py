@@ -5,9 +5,9 @@ from __future__ import annotations
 import signal
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Literal
 
@@ -60,7 +60,7 @@ class CommandLog:
     def _line(self, direction: str, text: str) -> None:
         if self._f.closed:
             return
-        now = datetime.now(timezone.utc).isoformat(timespec="microseconds")
+        now = datetime.now(UTC).isoformat(timespec="microseconds")
         self._f.write(f"{now} {time.monotonic() - self._t0:+.6f} {direction} {text}\n")
         self._f.flush()
 
@@ -116,8 +116,12 @@ def plan_commands(plan: MotionPlan, calibration: Calibration, gripper_us: float 
     return cmds
 
 
-def encode_commands(board_cls: type[Board], commands: list[Mapping[int, float]], period: float,
-                    limits: Mapping[int, tuple[float, float]] | None = None) -> list[bytes]:
+def encode_commands(
+    board_cls: type[Board],
+    commands: Sequence[Mapping[int, float]],
+    period: float,
+    limits: Mapping[int, tuple[float, float]] | None = None,
+) -> list[bytes]:
     """The exact bytes each command puts on the wire, in order (boards with state, like the
     Maestro's speed cache, depend on what came before)."""
     port = RecordingPort()
@@ -153,7 +157,7 @@ class _Signals:
         self.received: int | None = None
         self._old: dict[int, object] = {}
 
-    def __enter__(self) -> "_Signals":
+    def __enter__(self) -> _Signals:
         if threading.current_thread() is threading.main_thread():
             for s in (signal.SIGINT, signal.SIGTERM):
                 self._old[s] = signal.signal(s, self._handle)
@@ -164,12 +168,12 @@ class _Signals:
 
     def __exit__(self, *exc) -> None:
         for s, h in self._old.items():
-            signal.signal(s, h)
+            signal.signal(s, h)  # type: ignore[arg-type]  # what signal.signal returned before
 
 
 def play(
     board: Board,
-    commands: list[Mapping[int, float]],
+    commands: Sequence[Mapping[int, float]],
     period: float,
     *,
     dry_run: bool = False,
@@ -188,7 +192,8 @@ def play(
     should sit on a :class:`RecordingPort`); ``on_command(k, t, bytes)`` sees each one.
     """
     sent = late = 0
-    status, message, ident = "done", "", ""
+    status: Literal["done", "interrupted", "board_error"] = "done"
+    message, ident = "", ""
     writes = getattr(board.port, "writes", None)
     with _Signals() as sig:
         try:

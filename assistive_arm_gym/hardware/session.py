@@ -15,8 +15,16 @@ import tyro
 from ..arm import ArmSpec
 from .boards import board_class
 from .calibration import CalibrationError, load_calibration
-from .player import EXIT_BOARD, EXIT_OK, EXIT_REJECTED, CommandLog, RecordingPort, encode_commands, play, plan_commands
-from .trajectory import Trajectory, TrajectoryError, plan_motion, read_trajectory_csv, validate_plan, wire_time_problems, write_trajectory_csv
+from .player import EXIT_BOARD, EXIT_OK, EXIT_REJECTED, CommandLog, RecordingPort, encode_commands, plan_commands, play
+from .trajectory import (
+    Trajectory,
+    TrajectoryError,
+    plan_motion,
+    read_trajectory_csv,
+    validate_plan,
+    wire_time_problems,
+    write_trajectory_csv,
+)
 
 __all__ = ["RealArmConfig", "trajectory_from_controller", "run_real_arm", "default_log_path", "main"]
 
@@ -95,9 +103,11 @@ def trajectory_from_controller(path: str | Path, goal, start_q=None) -> tuple[Tr
     ev, q, _hand = rollout(net, Task(tuple(start.tolist()), tuple(goal.tolist())), spec)
     t = np.arange(len(q)) * spec.dt
     reached = bool(ev.success[0, 0])
-    info = (f"controller {Path(path).name}: {len(q) - 1} simulated steps of {spec.dt:g} s; "
-            f"{'reached the goal' if reached else 'did NOT reach the goal'} "
-            f"(final distance {float(ev.final_distance[0, 0]):.3f} m)")
+    info = (
+        f"controller {Path(path).name}: {len(q) - 1} simulated steps of {spec.dt:g} s; "
+        f"{'reached the goal' if reached else 'did NOT reach the goal'} "
+        f"(final distance {float(ev.final_distance[0, 0]):.3f} m)"
+    )
     return Trajectory(t, q), spec, info
 
 
@@ -137,6 +147,7 @@ def run_real_arm(cfg: RealArmConfig, out: TextIO | None = None, err: TextIO | No
         else:
             if cfg.goal is not None or cfg.start_q is not None:
                 raise _Rejected("--goal and --start-q go with --controller, not --trajectory")
+            assert cfg.trajectory is not None
             traj, spec = read_trajectory_csv(cfg.trajectory), ArmSpec()
             source = Path(cfg.trajectory)
         if not cfg.timeout > 0:
@@ -148,8 +159,15 @@ def run_real_arm(cfg: RealArmConfig, out: TextIO | None = None, err: TextIO | No
             if cfg.gripper not in ("open", "closed"):
                 raise _Rejected(f"--gripper must be 'open' or 'closed', got {cfg.gripper!r}")
             gripper_us = cal.gripper.open_us if cfg.gripper == "open" else cal.gripper.closed_us
-        plan = plan_motion(traj, spec, cal.rate_hz, speed_scale=cfg.speed_scale, approach_speed=cfg.approach_speed,
-                           settle_s=cfg.settle, home_after=cfg.home_after)
+        plan = plan_motion(
+            traj,
+            spec,
+            cal.rate_hz,
+            speed_scale=cfg.speed_scale,
+            approach_speed=cfg.approach_speed,
+            settle_s=cfg.settle,
+            home_after=cfg.home_after,
+        )
         problems = validate_plan(plan, spec, cal, board_cls.quantize, traj)
         commands = plan_commands(plan, cal, gripper_us)
         if not problems:
@@ -165,13 +183,17 @@ def run_real_arm(cfg: RealArmConfig, out: TextIO | None = None, err: TextIO | No
         print(f"real_arm: {exc}", file=err, flush=True)
         return EXIT_REJECTED
 
-    counts = ", ".join(f"{plan.count(name)} {name}" for name in ("settle", "approach", "trajectory", "return") if plan.count(name))
+    counts = ", ".join(
+        f"{plan.count(name)} {name}" for name in ("settle", "approach", "trajectory", "return") if plan.count(name)
+    )
     say(f"{cal.board} via {cal.source}: {len(commands)} commands at {cal.rate_hz:g} Hz over {plan.duration:.2f} s ({counts})")
 
     if cfg.dry_run:
         query = "51 0d (Q)" if cal.board == "ssc32" else "a1 (Get Errors)"
-        say(f"dry run: the exact bytes of every move; nothing is sent. Not shown: the handshake, the status query "
-            f"after each move ({query}) and the stop on Ctrl-C or board failure.")
+        say(
+            f"dry run: the exact bytes of every move; nothing is sent. Not shown: the handshake, the status query "
+            f"after each move ({query}) and the stop on Ctrl-C or board failure."
+        )
         board = board_cls(RecordingPort(), limits=cal.limits)
 
         def show(k: int, t: float, data: bytes) -> None:
@@ -202,8 +224,10 @@ def run_real_arm(cfg: RealArmConfig, out: TextIO | None = None, err: TextIO | No
     finally:
         cmd_log.close()
     if result.status == "done":
-        say(f"done: {result.commands_sent} commands sent to {result.identification}; holding the last pose"
-            + (f" ({result.late_commands} commands were late by more than a period)" if result.late_commands else ""))
+        say(
+            f"done: {result.commands_sent} commands sent to {result.identification}; holding the last pose"
+            + (f" ({result.late_commands} commands were late by more than a period)" if result.late_commands else "")
+        )
         return EXIT_OK
     what = "interrupted" if result.status == "interrupted" else "board failure"
     print(f"real_arm: {what}: {result.message}; servos stopped, port closed", file=err, flush=True)

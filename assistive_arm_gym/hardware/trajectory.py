@@ -73,7 +73,7 @@ class Trajectory:
     def duration(self) -> float:
         return float(self.t[-1] - self.t[0])
 
-    def resample(self, rate_hz: float, speed_scale: float = 1.0) -> "Trajectory":
+    def resample(self, rate_hz: float, speed_scale: float = 1.0) -> Trajectory:
         """Linear interpolation at ``rate_hz``, played ``speed_scale`` times as fast (< 1 slows down).
 
         The result starts at t = 0 and always ends on the last input pose.

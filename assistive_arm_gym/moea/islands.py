@@ -50,8 +50,9 @@ def make_island(strategy: str, pop_size: int, seed: int, problem: ControllerProb
     # may still use the whole box. The island's own generator draws them.
     X0 = np.random.default_rng(seed).uniform(-init_scale, init_scale, size=(pop_size, problem.n_var))
     X0 = np.clip(X0, problem.xl, problem.xu)
-    alg = NSGA2(pop_size=pop_size, sampling=X0, crossover=ops["crossover"](), mutation=ops["mutation"](),
-                eliminate_duplicates=True)
+    alg = NSGA2(
+        pop_size=pop_size, sampling=X0, crossover=ops["crossover"](), mutation=ops["mutation"](), eliminate_duplicates=True
+    )
     alg.setup(problem, seed=seed, verbose=False)
     return alg
 
@@ -119,8 +120,10 @@ class SearchSettings:
         if self.generations < 1:
             raise ValueError(f"--generations must be >= 1, got {self.generations}")
         if self.migration_interval < 0 or self.migration_count < 0:
-            raise ValueError(f"--migration-interval and --migration-count must be >= 0, got "
-                             f"{self.migration_interval} and {self.migration_count}")
+            raise ValueError(
+                f"--migration-interval and --migration-count must be >= 0, got "
+                f"{self.migration_interval} and {self.migration_count}"
+            )
         if not (self.init_scale > 0 and np.isfinite(self.init_scale)):
             raise ValueError(f"--init-scale must be a positive finite number, got {self.init_scale}")
 
@@ -150,8 +153,9 @@ class IslandSearch:
         s = self.settings
         if not self.islands:
             seeds = np.random.SeedSequence(self.seed).generate_state(len(s.islands))
-            self.islands = [make_island(st, n, int(sd), self.problem, s.init_scale)
-                            for st, n, sd in zip(s.strategies, s.islands, seeds)]
+            self.islands = [
+                make_island(st, n, int(sd), self.problem, s.init_scale) for st, n, sd in zip(s.strategies, s.islands, seeds)
+            ]
         if self.archive is None:
             self.archive = Archive.empty(self.problem.n_var)
 
@@ -178,8 +182,12 @@ class IslandSearch:
         self.generation += 1
         self.evaluations += len(X)
         s = self.settings
-        migrated = (s.topology == "ring" and len(self.islands) > 1 and s.migration_interval > 0
-                    and self.generation % s.migration_interval == 0)
+        migrated = (
+            s.topology == "ring"
+            and len(self.islands) > 1
+            and s.migration_interval > 0
+            and self.generation % s.migration_interval == 0
+        )
         if migrated:
             self._migrate()
         t3 = time.perf_counter()

@@ -35,11 +35,19 @@ class ControllerProblem(Problem):
     The reach constraint is ``G = mean_k max(0, final_distance_k - tolerance)`` (metres).
     """
 
-    def __init__(self, tasks: Sequence[Task], arch: FFNNArch, spec: ArmSpec, cfg: core.ObjectiveConfig,
-                 bound: float, max_steps: int = MAX_EPISODE_STEPS, dtype=np.float32, workers: int = 1):
+    def __init__(
+        self,
+        tasks: Sequence[Task],
+        arch: FFNNArch,
+        spec: ArmSpec,
+        cfg: core.ObjectiveConfig,
+        bound: float,
+        max_steps: int = MAX_EPISODE_STEPS,
+        dtype=np.float32,
+        workers: int = 1,
+    ):
         # The worker pool is not part of a checkpoint (pymoo's own serialisation hook).
-        super().__init__(n_var=arch.n_params, n_obj=3, n_ieq_constr=1, xl=-bound, xu=bound,
-                         exclude_from_serialization=["_pool"])
+        super().__init__(n_var=arch.n_params, n_obj=3, n_ieq_constr=1, xl=-bound, xu=bound, exclude_from_serialization=["_pool"])
         self.tasks, self.arch, self.spec, self.cfg = list(tasks), arch, spec, cfg
         self.max_steps, self.dtype = max_steps, dtype
         self.workers = max(1, int(workers))

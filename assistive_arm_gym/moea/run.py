@@ -102,9 +102,9 @@ class TrainConfig:
     def from_dict(cls, d: dict) -> TrainConfig:
         """The config a run recorded in ``config.json`` (lists back to tuples)."""
         names = {f.name for f in fields(cls)}
-        d = {k: v for k, v in d.items() if k in names}
-        search = {k: tuple(v) if isinstance(v, list) else v for k, v in dict(d.get("search", {})).items()}
-        return cls(**dict(d, search=SearchSettings(**search)))
+        own: dict[str, Any] = {k: v for k, v in d.items() if k in names}
+        search: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in dict(own.get("search", {})).items()}
+        return cls(**dict(own, search=SearchSettings(**search)))
 
 
 PRESETS: dict[str, dict[str, Any]] = {
@@ -143,8 +143,13 @@ def parse_train_config(argv: list[str]) -> TrainConfig:
     pre.add_argument("--no-quick", dest="quick", action="store_false")
     known, _ = pre.parse_known_args(argv)
     default = preset_config(known.preset, known.quick)
-    return tyro.cli(TrainConfig, default=default, args=argv, prog="moea_ffnn.py",
-                    description="Evolve a Pareto set of FFNN arm controllers with multi-population NSGA-II.")
+    return tyro.cli(
+        TrainConfig,
+        default=default,
+        args=argv,
+        prog="moea_ffnn.py",
+        description="Evolve a Pareto set of FFNN arm controllers with multi-population NSGA-II.",
+    )
 
 
 def _bar(total: int, initial: int, enabled: bool):
@@ -164,8 +169,9 @@ def train(cfg: TrainConfig) -> Path:
         if not (out / "checkpoint.pkl").is_file():
             raise FileNotFoundError(f"{out}: no checkpoint.pkl to resume from")
         saved = read_config(out)
-        cfg = replace(TrainConfig.from_dict(saved["config"]), stop_after=0, progress=cfg.progress, figures=cfg.figures,
-                      resume=cfg.resume)
+        cfg = replace(
+            TrainConfig.from_dict(saved["config"]), stop_after=0, progress=cfg.progress, figures=cfg.figures, resume=cfg.resume
+        )
         search = IslandSearch.load(out / "checkpoint.pkl")
         train_tasks, heldout = read_tasks(out)
         wall_before = float(search.history[-1].get("wall_s", 0.0)) if search.history else 0.0
@@ -179,8 +185,15 @@ def train(cfg: TrainConfig) -> Path:
         spec = ArmSpec()
         arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden)
         train_tasks, heldout = make_run_tasks(cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec)
-        problem = ControllerProblem(train_tasks, arch, spec, core.ObjectiveConfig(), cfg.weight_bound, cfg.max_steps,
-                                    workers=cfg.workers or (os.cpu_count() or 1))
+        problem = ControllerProblem(
+            train_tasks,
+            arch,
+            spec,
+            core.ObjectiveConfig(),
+            cfg.weight_bound,
+            cfg.max_steps,
+            workers=cfg.workers or (os.cpu_count() or 1),
+        )
         search = IslandSearch(problem, cfg.search, seed=cfg.seed)
         wall_before = 0.0
         write_tasks(out, train_tasks, heldout)
@@ -204,21 +217,26 @@ def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_befor
             row = search.step()
             row["wall_s"] = round(wall_before + time.perf_counter() - t_run, 4)
             dt = max(time.perf_counter() - t_run, 1e-9)
-            bar.set_postfix(hv=f"{row['hypervolume']:.4f}", front=row["front_size"],
-                            evals_per_s=f"{(search.evaluations - evals_start) / dt:.0f}")
+            bar.set_postfix(
+                hv=f"{row['hypervolume']:.4f}",
+                front=row["front_size"],
+                evals_per_s=f"{(search.evaluations - evals_start) / dt:.0f}",
+            )
             bar.update(1)
             interrupted = bool(stop.requested or (cfg.stop_after and cfg.stop_after <= search.generation < total))
             over_budget = bool(cfg.budget_minutes and row["wall_s"] >= 60.0 * cfg.budget_minutes)
-            if (interrupted or over_budget or search.generation % cfg.checkpoint_interval == 0
-                    or search.generation == total):
+            if interrupted or over_budget or search.generation % cfg.checkpoint_interval == 0 or search.generation == total:
                 search.save(out / "checkpoint.pkl")
                 _write_history(out, search.history)
             if interrupted or over_budget:
                 break
     bar.close()
     if interrupted:
-        print(f"stopped after generation {search.generation}; checkpoint written. Resume with:\n"
-              f"  python training/moea_ffnn.py --resume {out}", file=sys.stderr)
+        print(
+            f"stopped after generation {search.generation}; checkpoint written. Resume with:\n"
+            f"  python training/moea_ffnn.py --resume {out}",
+            file=sys.stderr,
+        )
         raise KeyboardInterrupt
     search_wall = wall_before + time.perf_counter() - t_run
     _finish(out, cfg, search, heldout, search_wall)
@@ -244,12 +262,11 @@ class GracefulInterrupt:
             raise KeyboardInterrupt
         self.requested = True
 
-    def __exit__(self, *exc) -> bool:
+    def __exit__(self, *exc) -> None:
         import signal
 
         for sig, old in self._old.items():
             signal.signal(sig, old)
-        return False
 
 
 def _write_config(out: Path, cfg: TrainConfig, search: IslandSearch, status: str, extra: dict | None = None) -> None:
@@ -303,23 +320,50 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
     rows = []
     for i, cid in enumerate(ids):
         obj = dict(zip(core.OBJECTIVE_NAMES, map(float, F[i])))
-        meta = dict(obj, id=cid, run=str(out), island=int(island[i]), generation=int(generation[i]),
-                    train_success=float(success[i].mean()), heldout_success=float(heldout_rate[i]), seed=cfg.seed)
+        meta = dict(
+            obj,
+            id=cid,
+            run=str(out),
+            island=int(island[i]),
+            generation=int(generation[i]),
+            train_success=float(success[i].mean()),
+            heldout_success=float(heldout_rate[i]),
+            seed=cfg.seed,
+        )
         save_controller(ctrl_dir / f"{cid}.safetensors", FFNN.from_flat(X[i], p.arch, spec=p.spec), **meta)
-        rows.append({"id": cid, **{k: repr(v) for k, v in obj.items()}, "train_success": f"{success[i].mean():.6g}",
-                     "heldout_success": f"{heldout_rate[i]:.6g}", "island": int(island[i]), "generation": int(generation[i])})
+        rows.append(
+            {
+                "id": cid,
+                **{k: repr(v) for k, v in obj.items()},
+                "train_success": f"{success[i].mean():.6g}",
+                "heldout_success": f"{heldout_rate[i]:.6g}",
+                "island": int(island[i]),
+                "generation": int(generation[i]),
+            }
+        )
     write_csv(out / "front.csv", MOEA_FRONT_COLUMNS, rows)
     selected = {}
     if len(F):
         for name, prof in load_profiles().items():
             j = select_index(F, prof)
-            selected[name] = {"id": ids[j], **dict(zip(core.OBJECTIVE_NAMES, map(float, F[j]))),
-                              "heldout_success": float(heldout_rate[j]), "method": prof["method"], "weights": prof["weights"]}
+            selected[name] = {
+                "id": ids[j],
+                **dict(zip(core.OBJECTIVE_NAMES, map(float, F[j]))),
+                "heldout_success": float(heldout_rate[j]),
+                "method": prof["method"],
+                "weights": prof["weights"],
+            }
     write_json(out / "selected.json", selected)
     report_s = time.perf_counter() - t0
-    extra = {"wall_clock_s": round(search_wall, 3), "env_steps": int(p.steps), "evaluations": search.evaluations,
-             "eval_seconds": round(search.eval_seconds, 3), "algo_seconds": round(search.algo_seconds, 3),
-             "report_seconds": round(report_s, 3), "migrations": search.migrations}
+    extra = {
+        "wall_clock_s": round(search_wall, 3),
+        "env_steps": int(p.steps),
+        "evaluations": search.evaluations,
+        "eval_seconds": round(search.eval_seconds, 3),
+        "algo_seconds": round(search.algo_seconds, 3),
+        "report_seconds": round(report_s, 3),
+        "migrations": search.migrations,
+    }
     _write_config(out, cfg, search, status="finished", extra=extra)
     _write_history(out, search.history)
     t1 = time.perf_counter()
@@ -328,7 +372,7 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
 
         try:
             write_figures(out, update_summary=False)  # figures/ first: the summary embeds them
-        except Exception as exc:  # noqa: BLE001 - a figure must never cost a finished run
+        except Exception as exc:
             print(f"warning: figures not written: {exc}", file=sys.stderr)
     extra["figure_seconds"] = round(time.perf_counter() - t1, 3)
     write_summary(out, cfg, search, F, ids, success, heldout_rate, selected, extra, heldout)

@@ -1,8 +1,8 @@
 """``python -m assistive_arm_gym.report`` / ``assistive-arm report``: the figures of a run or a controller.
 
-    python -m assistive_arm_gym.report runs/paper                       # a run: writes runs/paper/figures/
-    python -m assistive_arm_gym.report --controller glass.safetensors --task P1 P2 --out figs/
-    python -m assistive_arm_gym.report --controller glass.safetensors --task P1 --goal 0.10 0.38 -0.36 --out figs/
+python -m assistive_arm_gym.report runs/paper                       # a run: writes runs/paper/figures/
+python -m assistive_arm_gym.report --controller glass.safetensors --task P1 P2 --out figs/
+python -m assistive_arm_gym.report --controller glass.safetensors --task P1 --goal 0.10 0.38 -0.36 --out figs/
 """
 
 from __future__ import annotations
@@ -59,22 +59,23 @@ def main(argv: list[str] | None = None) -> int:
             front_file = Path(args.run_dir) / "front.csv"
             empty = not front_file.is_file() or not front_data(args.run_dir)["ids"]
         else:
-            names = list(args.task) or list(PAPER_TASKS)
+            controller = Path(str(args.controller))
+            names: list[str] = list(args.task) or list(PAPER_TASKS)
             if args.goal is not None and len(names) != 1:
                 raise ReportError("--goal replaces one task's goal: give exactly one --task with it")
-            net_spec = load_controller(args.controller).spec
+            net_spec = load_controller(controller).spec
             tasks = {}
             for name in names:
                 task = paper_task(name, net_spec)
-                if args.goal is not None:
+                if args.goal is None:
+                    tasks[name] = task
+                else:
                     goal = check_reachable(np.array(args.goal), net_spec, "--goal")
-                    task = Task(task.start_q, tuple(goal.tolist()), f"{name} start, custom goal")
-                    name = "custom"
-                tasks[name] = task
-            out = args.out or str(Path(args.controller).with_suffix("")) + "_figures"
+                    tasks["custom"] = Task(task.start_q, tuple(goal.tolist()), f"{name} start, custom goal")
+            out = args.out or str(controller.with_suffix("")) + "_figures"
             if Path(out).exists() and not Path(out).is_dir():
                 raise ReportError(f"--out {out} is a file; give a directory")
-            paths = write_controller_figures(args.controller, tasks, out, animation=args.animation)
+            paths = write_controller_figures(controller, tasks, out, animation=args.animation)
             empty = False
     except (ReportError, ControllerFileError, ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -82,7 +83,10 @@ def main(argv: list[str] | None = None) -> int:
     for p in paths:
         print(p)
     if empty:
-        print(f"error: {args.run_dir}: no controller on the front (empty or missing front.csv), nothing to plot "
-              "but the search history", file=sys.stderr)
+        print(
+            f"error: {args.run_dir}: no controller on the front (empty or missing front.csv), nothing to plot "
+            "but the search history",
+            file=sys.stderr,
+        )
         return 2
     return 0

@@ -32,8 +32,13 @@ class ReportError(RunError):
     """The input cannot be reported on (missing run directory or file, bad task)."""
 
 
-def trajectory_data(controller: Any, task: Task, spec: ArmSpec | None = None, cfg: core.ObjectiveConfig | None = None,
-                    max_steps: int = MAX_EPISODE_STEPS) -> dict:
+def trajectory_data(
+    controller: Any,
+    task: Task,
+    spec: ArmSpec | None = None,
+    cfg: core.ObjectiveConfig | None = None,
+    max_steps: int = MAX_EPISODE_STEPS,
+) -> dict:
     """The plotted quantities of one rollout, from the evaluator's recorded float64 trajectory.
 
     Arrays have one row per instant ``t_k = k dt``, k = 0..n (n = steps taken):
@@ -47,6 +52,7 @@ def trajectory_data(controller: Any, task: Task, spec: ArmSpec | None = None, cf
     spec = spec or getattr(controller, "spec", None) or ArmSpec()
     cfg = cfg or core.ObjectiveConfig()
     ev, q, hand = rollout(controller, task, spec, cfg, max_steps)
+    steps = len(hand) - 1
     dt = spec.dt
     velocity = np.zeros_like(hand)
     velocity[1:] = np.diff(hand, axis=0) / dt
@@ -62,7 +68,7 @@ def trajectory_data(controller: Any, task: Task, spec: ArmSpec | None = None, cf
         "goal": np.asarray(task.goal, dtype=np.float64),
         "start": hand[0].copy(),
         "dt": dt,
-        "steps": int(ev.trajectories.steps[0, 0]),
+        "steps": steps,
         "reached": bool(ev.success[0, 0]),
         "final_distance": float(ev.final_distance[0, 0]),
         "objectives": ev.per_task[0, 0].copy(),
@@ -105,12 +111,18 @@ def history_data(run_dir: str | Path) -> dict | None:
     n = 0
     while f"hv_island{n}" in cols:
         n += 1
-    cols["n_islands"] = n
-    return cols
+    return {**cols, "n_islands": n}
 
 
-def animation_frames(controller: Any, task: Task, spec: ArmSpec | None = None, cfg: core.ObjectiveConfig | None = None,
-                     max_steps: int = MAX_EPISODE_STEPS, stride: int = 2, max_frames: int = 60) -> dict:
+def animation_frames(
+    controller: Any,
+    task: Task,
+    spec: ArmSpec | None = None,
+    cfg: core.ObjectiveConfig | None = None,
+    max_steps: int = MAX_EPISODE_STEPS,
+    stride: int = 2,
+    max_frames: int = 60,
+) -> dict:
     """Roll the controller out in ``gymnasium.make("AssistiveArmReach-v0", render_mode="rgb_array")``
     and keep every ``stride``-th frame (a larger stride when needed to stay within
     ``max_frames``; the first and last instants are always kept).
@@ -126,8 +138,15 @@ def animation_frames(controller: Any, task: Task, spec: ArmSpec | None = None, c
     n = trajectory_data(controller, task, spec, cfg, max_steps)["steps"]
     stride = max(int(stride), math.ceil((n + 1) / max(max_frames - 1, 1)), 1)
     keep = set(range(0, n + 1, stride)) | {n}
-    env = gym.make("AssistiveArmReach-v0", render_mode="rgb_array", obs_mode=controller.obs_mode, spec=spec,
-                   objective=cfg, max_episode_steps=max_steps, disable_env_checker=True)
+    env = gym.make(
+        "AssistiveArmReach-v0",
+        render_mode="rgb_array",
+        obs_mode=controller.obs_mode,
+        spec=spec,
+        objective=cfg,
+        max_episode_steps=max_steps,
+        disable_env_checker=True,
+    )
     frames, steps, hands = [], [], []
     try:
         obs, info = env.reset(options={"task": task})
@@ -182,8 +201,10 @@ def collect_run_data(run_dir: str | Path) -> RunData:
         raise ReportError(f"{run}: no config.json (is this a run directory written by training/moea_ffnn.py?)")
     config = read_config(run)
     if config.get("kind", "moea") != "moea":
-        raise ReportError(f"{run}: this is a {str(config.get('kind')).upper()} run; the report draws MOEA runs "
-                          "(compare a PPO run with training/compare.py)")
+        raise ReportError(
+            f"{run}: this is a {str(config.get('kind')).upper()} run; the report draws MOEA runs "
+            "(compare a PPO run with training/compare.py)"
+        )
     spec = ArmSpec.from_dict(config["spec"]) if "spec" in config else ArmSpec()
     objective = core.ObjectiveConfig.from_dict(config.get("objective", {}))
     arch = FFNNArch(**config["arch"]) if "arch" in config else FFNNArch()
@@ -195,9 +216,18 @@ def collect_run_data(run_dir: str | Path) -> RunData:
     else:
         log.warning("%s: no front.csv yet (is the run still going?)", run)
         front = {"ids": [], "F": np.zeros((0, 3)), "island": np.zeros(0, int), "generation": np.zeros(0, int), "picks": {}}
-    data = RunData(run_dir=run, spec=spec, objective=objective, arch=arch, max_steps=max_steps, front=front,
-                   history=history_data(run), strategies=list(search_cfg.get("strategies", [])),
-                   island_sizes=list(search_cfg.get("islands", [])), hv_normalisation=config.get("hv_normalisation", {}))
+    data = RunData(
+        run_dir=run,
+        spec=spec,
+        objective=objective,
+        arch=arch,
+        max_steps=max_steps,
+        front=front,
+        history=history_data(run),
+        strategies=list(search_cfg.get("strategies", [])),
+        island_sizes=list(search_cfg.get("islands", [])),
+        hv_normalisation=config.get("hv_normalisation", {}),
+    )
     data.tasks = {name: paper_task(name, spec) for name in PAPER_TASKS}
     for profile, row in front["picks"].items():
         path = run / "controllers" / f"{front['ids'][row]}.safetensors"
@@ -208,5 +238,7 @@ def collect_run_data(run_dir: str | Path) -> RunData:
 
         net = load_controller(path)
         data.controllers[profile] = net
-        data.trajectories[profile] = {name: trajectory_data(net, task, spec, objective, max_steps) for name, task in data.tasks.items()}
+        data.trajectories[profile] = {
+            name: trajectory_data(net, task, spec, objective, max_steps) for name, task in data.tasks.items()
+        }
     return data

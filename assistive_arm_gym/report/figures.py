@@ -7,7 +7,7 @@ touches ``pyplot``, so it runs headless and from several threads at once.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -66,7 +66,7 @@ def save_figure(fig, path: str | Path) -> Path:
     return path
 
 
-def _task_style(i: int, name: str) -> tuple[str, str]:
+def _task_style(i: int, name: str) -> tuple[str, Any]:
     return TASK_STYLE.get(name, (_EXTRA_COLOURS[i % len(_EXTRA_COLOURS)], (0, (1, 1)) if i % 2 else "-"))
 
 
@@ -82,16 +82,31 @@ def _scatter_front(ax, F: np.ndarray, island: np.ndarray, dims: tuple[int, ...],
     for i in np.unique(island):
         sel = island == i
         name = f"island {i}" + (f" ({strategies[i]})" if i < len(strategies) else "")
-        ax.scatter(*(F[sel, d] for d in dims), s=22, alpha=0.8, color=ISLAND_COLOURS[i % len(ISLAND_COLOURS)],
-                   label=f"front, found on {name}", **extra)
+        ax.scatter(
+            *(F[sel, d] for d in dims),
+            s=22,
+            alpha=0.8,
+            color=ISLAND_COLOURS[i % len(ISLAND_COLOURS)],
+            label=f"front, found on {name}",
+            **extra,
+        )
 
 
 def _scatter_picks(ax, F: np.ndarray, picks: dict, ids: list, dims: tuple[int, ...], text: bool) -> None:
     for profile, row in picks.items():
         marker, colour = PROFILE_STYLE.get(profile, _FALLBACK_STYLE)
         extra = {"depthshade": False} if len(dims) == 3 else {}
-        ax.scatter(*(F[row, d] for d in dims), s=130, marker=marker, color=colour, edgecolor="white", linewidth=0.8,
-                   zorder=5, label=f"{profile}: {ids[row]}", **extra)
+        ax.scatter(
+            *(F[row, d] for d in dims),
+            s=130,
+            marker=marker,
+            color=colour,
+            edgecolor="white",
+            linewidth=0.8,
+            zorder=5,
+            label=f"{profile}: {ids[row]}",
+            **extra,
+        )
     if text:
         for row, names in _pick_labels(picks).items():
             ax.text(*(F[row, d] for d in dims), "  " + ", ".join(names), fontsize=7, zorder=6)
@@ -198,14 +213,20 @@ def _time_series(trajs: dict, key: str, labels: tuple[str, str, str], goal: bool
 
 def joint_angles_figure(trajs: dict, title: str = "") -> Figure:
     """Fig. 11: θ1 (shoulder), θ2 (upper arm), θ3 (lower arm) against time, one line per task."""
-    return _time_series(trajs, "q", ("shoulder θ1 (rad)", "upper arm θ2 (rad)", "lower arm θ3 (rad)"), False,
-                        title or "Joint angles, " + " and ".join(trajs))
+    return _time_series(
+        trajs,
+        "q",
+        ("shoulder θ1 (rad)", "upper arm θ2 (rad)", "lower arm θ3 (rad)"),
+        False,
+        title or "Joint angles, " + " and ".join(trajs),
+    )
 
 
 def hand_xyz_figure(trajs: dict, title: str = "") -> Figure:
     """Fig. 12: hand x, y, z against time, one line per task, goals dotted."""
-    return _time_series(trajs, "hand", ("hand x (m)", "hand y (m)", "hand z (m)"), True,
-                        title or "Hand position, " + " and ".join(trajs))
+    return _time_series(
+        trajs, "hand", ("hand x (m)", "hand y (m)", "hand z (m)"), True, title or "Hand position, " + " and ".join(trajs)
+    )
 
 
 def speed_accel_figure(columns: dict, title: str = "") -> Figure:
@@ -222,12 +243,19 @@ def speed_accel_figure(columns: dict, title: str = "") -> Figure:
         ax_v, ax_a = axes[0, c], axes[1, c]
         for i, (name, d) in enumerate(trajs.items()):
             colour, ls = _task_style(i, name)
-            ax_v.plot(d["t"], d["speed"], color=colour, ls=ls, lw=1.8,
-                      label=f"{name}: arrival {d['speed'][-1]:.2f} m/s" if d["reached"] else f"{name} (not reached)")
+            ax_v.plot(
+                d["t"],
+                d["speed"],
+                color=colour,
+                ls=ls,
+                lw=1.8,
+                label=f"{name}: arrival {d['speed'][-1]:.2f} m/s" if d["reached"] else f"{name} (not reached)",
+            )
             if d["reached"]:
                 ax_v.plot(d["t"][-1], d["speed"][-1], "o", color=colour, ms=6)
-            ax_a.plot(d["t"], d["accel"], color=colour, ls=ls, lw=1.5,
-                      label=f"{name}: Σ|a|·dt = {d['accel'].sum() * d['dt']:.2f} m/s")
+            ax_a.plot(
+                d["t"], d["accel"], color=colour, ls=ls, lw=1.5, label=f"{name}: Σ|a|·dt = {d['accel'].sum() * d['dt']:.2f} m/s"
+            )
         ax_v.set_title(col_title, fontsize=9)
         ax_a.set_xlabel("time (s)")
         for ax in (ax_v, ax_a):
@@ -239,8 +267,9 @@ def speed_accel_figure(columns: dict, title: str = "") -> Figure:
     return fig
 
 
-def history_figure(history: dict, strategies=(), island_sizes=(), hv_normalisation: dict | None = None,
-                   title: str = "") -> Figure:
+def history_figure(
+    history: dict, strategies=(), island_sizes=(), hv_normalisation: dict | None = None, title: str = ""
+) -> Figure:
     """Hypervolume and front size per generation: one line per island, the archive in black;
     grey verticals mark migrations."""
     fig = new_figure(12.0, 4.2)
@@ -248,8 +277,14 @@ def history_figure(history: dict, strategies=(), island_sizes=(), hv_normalisati
     g = history["generation"]
     for i in range(history["n_islands"]):
         name = f"island {i}"
-        extra = [s for s in ((strategies[i] if i < len(strategies) else ""),
-                             (f"{island_sizes[i]} individuals" if i < len(island_sizes) else "")) if s]
+        extra = [
+            s
+            for s in (
+                (strategies[i] if i < len(strategies) else ""),
+                (f"{island_sizes[i]} individuals" if i < len(island_sizes) else ""),
+            )
+            if s
+        ]
         label = name + (f" ({', '.join(extra)})" if extra else "")
         colour = ISLAND_COLOURS[i % len(ISLAND_COLOURS)]
         ax_hv.plot(g, history[f"hv_island{i}"], color=colour, lw=1.5, label=label)

@@ -53,6 +53,7 @@ FIGURE_NAMES = (
     "animation_P1.gif",
 )
 
+
 def _pick_title(profile: str, cid: str, d: dict) -> str:
     return f"{profile} ({cid})\non P1: {d['steps']} steps, f_stability {d['objectives'][2]:.2f} m/s"
 
@@ -63,7 +64,9 @@ def _trajectory_figures(trajs: dict, spec: ArmSpec, who: str, out: Path) -> list
     for name, d in trajs.items():
         fig = motion_figure(d, spec, f"{who} on {name}")
         paths.append(save_figure(fig, out / MOTION_FILE.get(name, f"fig09_motion_{name}.png")))
-    paths.append(save_figure(joint_angles_figure(trajs, f"Joint angles, {who}: " + " and ".join(trajs)), out / "fig11_joint_angles.png"))
+    paths.append(
+        save_figure(joint_angles_figure(trajs, f"Joint angles, {who}: " + " and ".join(trajs)), out / "fig11_joint_angles.png")
+    )
     paths.append(save_figure(hand_xyz_figure(trajs, f"Hand position, {who}: " + " and ".join(trajs)), out / "fig12_hand_xyz.png"))
     return paths
 
@@ -74,8 +77,9 @@ def _gif(controller, task, spec, cfg, max_steps, path: Path) -> Path:
     return write_animation(a["frames"], path, frame_ms)
 
 
-def write_figures(run_dir: str | Path, out_dir: str | Path | None = None, animation: bool = True,
-                  update_summary: bool = True) -> list[Path]:
+def write_figures(
+    run_dir: str | Path, out_dir: str | Path | None = None, animation: bool = True, update_summary: bool = True
+) -> list[Path]:
     """Write every figure of a finished run into ``out_dir`` (default ``run_dir/figures``).
 
     Needs ``config.json``; with an empty front (no controller reached every training goal)
@@ -90,32 +94,54 @@ def write_figures(run_dir: str | Path, out_dir: str | Path | None = None, animat
     out.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []
     if data.history is not None:
-        fig = history_figure(data.history, data.strategies, data.island_sizes, data.hv_normalisation,
-                             f"Search progress, run {run.name}")
+        fig = history_figure(
+            data.history, data.strategies, data.island_sizes, data.hv_normalisation, f"Search progress, run {run.name}"
+        )
         paths.append(save_figure(fig, out / "history_hypervolume.png"))
     else:
         log.warning("%s: no history.csv; hypervolume figure skipped", run)
     if data.empty:
-        log.warning("%s: the front is empty (no controller reached every training goal); only the history figure is "
-                    "written, the front, motion, joint, hand, speed and animation figures are skipped", run)
+        log.warning(
+            "%s: the front is empty (no controller reached every training goal); only the history figure is "
+            "written, the front, motion, joint, hand, speed and animation figures are skipped",
+            run,
+        )
     else:
         front = data.front
-        paths.append(save_figure(pareto_front_figure(front, data.strategies, f"Pareto front of run {run.name}: "
-                                                     f"{len(front['ids'])} controllers"), out / "fig07_pareto_front.png"))
+        paths.append(
+            save_figure(
+                pareto_front_figure(front, data.strategies, f"Pareto front of run {run.name}: {len(front['ids'])} controllers"),
+                out / "fig07_pareto_front.png",
+            )
+        )
         paths.append(save_figure(pareto_projections_figure(front, data.strategies), out / "fig07_pareto_projections.png"))
         ids = front["ids"]
         picks = {p: ids[r] for p, r in front["picks"].items() if p in data.trajectories}
         if "balanced" in data.trajectories:
-            paths += _trajectory_figures(data.trajectories["balanced"], data.spec, f"balanced controller {picks['balanced']}", out)
+            paths += _trajectory_figures(
+                data.trajectories["balanced"], data.spec, f"balanced controller {picks['balanced']}", out
+            )
         else:
             log.warning("%s: no balanced pick in selected.json; motion, joint and hand figures skipped", run)
         if data.trajectories:
             columns = {_pick_title(p, picks[p], data.trajectories[p]["P1"]): data.trajectories[p] for p in data.trajectories}
-            paths.append(save_figure(speed_accel_figure(columns, "Hand speed (top) and acceleration (bottom) of each "
-                                                        "profile pick, P1 and P2"), out / "fig13_speed_accel.png"))
+            paths.append(
+                save_figure(
+                    speed_accel_figure(columns, "Hand speed (top) and acceleration (bottom) of each profile pick, P1 and P2"),
+                    out / "fig13_speed_accel.png",
+                )
+            )
             if animation and "balanced" in data.controllers:
-                paths.append(_gif(data.controllers["balanced"], data.tasks["P1"], data.spec, data.objective, data.max_steps,
-                                  out / "animation_P1.gif"))
+                paths.append(
+                    _gif(
+                        data.controllers["balanced"],
+                        data.tasks["P1"],
+                        data.spec,
+                        data.objective,
+                        data.max_steps,
+                        out / "animation_P1.gif",
+                    )
+                )
     written = {p.name for p in paths}
     for name in FIGURE_NAMES:  # stale figures of an earlier report of this directory
         if name not in written and (out / name).exists() and not (name.endswith(".gif") and not animation):
@@ -150,8 +176,14 @@ def figures_section(run_dir: str | Path) -> list[str]:
     return (["", "## Figures", ""] + [f"![{f.stem}](figures/{f.name})" for f in figs]) if figs else []
 
 
-def write_controller_figures(controller_path: str | Path, tasks: dict, out_dir: str | Path, animation: bool = True,
-                             cfg: core.ObjectiveConfig | None = None, max_steps: int = MAX_EPISODE_STEPS) -> list[Path]:
+def write_controller_figures(
+    controller_path: str | Path,
+    tasks: dict,
+    out_dir: str | Path,
+    animation: bool = True,
+    cfg: core.ObjectiveConfig | None = None,
+    max_steps: int = MAX_EPISODE_STEPS,
+) -> list[Path]:
     """Motion, joint angles, hand xyz and speed/acceleration of one controller file on ``tasks``
     ({name: Task}); with ``animation`` a GIF on the first task. Returns the written paths."""
     net = load_controller(controller_path)
@@ -162,8 +194,11 @@ def write_controller_figures(controller_path: str | Path, tasks: dict, out_dir: 
     trajs = {name: trajectory_data(net, task, spec, cfg, max_steps) for name, task in tasks.items()}
     who = f"controller {Path(controller_path).stem}"
     paths = _trajectory_figures(trajs, spec, who, out)
-    paths.append(save_figure(speed_accel_figure({who: trajs}, f"Hand speed (top) and acceleration (bottom), {who}"),
-                             out / "fig13_speed_accel.png"))
+    paths.append(
+        save_figure(
+            speed_accel_figure({who: trajs}, f"Hand speed (top) and acceleration (bottom), {who}"), out / "fig13_speed_accel.png"
+        )
+    )
     if animation:
         name, task = next(iter(tasks.items()))
         paths.append(_gif(net, task, spec, cfg, max_steps, out / f"animation_{name}.gif"))

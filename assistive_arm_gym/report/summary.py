@@ -22,52 +22,89 @@ __all__ = ["paper_claims", "write_summary"]
 def paper_claims(controller_path: Path, spec: ArmSpec, ocfg: core.ObjectiveConfig, max_steps: int) -> list[str]:
     """The table of the paper's claim: one controller on P1 and P2."""
     net = load_controller(controller_path)
-    lines = ["| task | reached | steps | path length (m) | straight line (m) | f_distance (m) | f_stability (m/s) |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        "| task | reached | steps | path length (m) | straight line (m) | f_distance (m) | f_stability (m/s) |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for name in ("P1", "P2"):
         task = paper_task(name, spec)
-        ev, q, hand = rollout(net, task, spec, ocfg, max_steps)
+        ev, _q, hand = rollout(net, task, spec, ocfg, max_steps)
         path = float(np.linalg.norm(np.diff(hand, axis=0), axis=1).sum())
         straight = float(np.linalg.norm(np.asarray(task.goal) - hand[0]))
-        lines.append(f"| {name} | {'yes' if ev.success[0, 0] else 'no'} | {int(ev.per_task[0, 0, 0])} | {path:.3f} | "
-                     f"{straight:.3f} | {ev.per_task[0, 0, 1]:.4f} | {ev.per_task[0, 0, 2]:.3f} |")
+        lines.append(
+            f"| {name} | {'yes' if ev.success[0, 0] else 'no'} | {int(ev.per_task[0, 0, 0])} | {path:.3f} | "
+            f"{straight:.3f} | {ev.per_task[0, 0, 1]:.4f} | {ev.per_task[0, 0, 2]:.3f} |"
+        )
     return lines
 
 
-def write_summary(out: Path, cfg: Any, search: Any, F: np.ndarray, ids: list[str], success: np.ndarray,
-                  heldout_rate: np.ndarray, selected: dict, extra: dict, heldout: list) -> Path:
+def write_summary(
+    out: Path,
+    cfg: Any,
+    search: Any,
+    F: np.ndarray,
+    ids: list[str],
+    success: np.ndarray,
+    heldout_rate: np.ndarray,
+    selected: dict,
+    extra: dict,
+    heldout: list,
+) -> Path:
     """``summary.md`` of a finished MOEA run (what ran, time, picks, the paper's P1/P2 check, front, figures)."""
     p = search.problem
     s = search.settings
-    L = [f"# Run `{out.name}`", "",
-         f"Multi-population NSGA-II (pymoo), islands {list(s.islands)} with strategies {list(s.strategies)}, "
-         f"{search.generation} generations" + (f" (wall-clock budget {cfg.budget_minutes} min)" if cfg.budget_minutes else "")
-         + f", ring migration every {s.migration_interval} generations ({s.migration_count} individuals), "
-         f"seed {cfg.seed}. Controller: FFNN {p.arch.n_inputs}-{p.arch.hidden}-3 tanh, obs mode `{p.arch.obs_mode}`, "
-         f"{p.arch.n_params} weights in [-{cfg.weight_bound}, {cfg.weight_bound}]. "
-         f"{len(p.tasks)} training tasks (P1 + sampled), {len(heldout)} held-out tasks.", "",
-         "## Time", "",
-         f"- search wall clock: {extra['wall_clock_s']:.1f} s "
-         f"(evaluation {extra['eval_seconds']:.1f} s, algorithm {extra['algo_seconds']:.1f} s); "
-         f"report (float64 re-evaluation, held-out tests, files): {extra['report_seconds']:.1f} s, "
-         f"figures: {extra.get('figure_seconds', 0):.1f} s",
-         f"- {extra['evaluations']} controller evaluations, {extra['env_steps']:,} arm-steps simulated "
-         f"({extra['env_steps'] / max(extra['eval_seconds'], 1e-9) / 1e6:.1f} M arm-steps/s in evaluation)",
-         f"- final hypervolume {search.history[-1]['hypervolume']:.4f} (scale {HV_SCALE.tolist()}, ref {HV_REF.tolist()}), "
-         f"{search.migrations} migrations", "",
-         "## Selected controllers", "",
-         "| profile | id | f_time | f_distance | f_stability | held-out success |", "|---|---|---|---|---|---|"]
+    L = [
+        f"# Run `{out.name}`",
+        "",
+        f"Multi-population NSGA-II (pymoo), islands {list(s.islands)} with strategies {list(s.strategies)}, "
+        f"{search.generation} generations"
+        + (f" (wall-clock budget {cfg.budget_minutes} min)" if cfg.budget_minutes else "")
+        + f", ring migration every {s.migration_interval} generations ({s.migration_count} individuals), "
+        f"seed {cfg.seed}. Controller: FFNN {p.arch.n_inputs}-{p.arch.hidden}-3 tanh, obs mode `{p.arch.obs_mode}`, "
+        f"{p.arch.n_params} weights in [-{cfg.weight_bound}, {cfg.weight_bound}]. "
+        f"{len(p.tasks)} training tasks (P1 + sampled), {len(heldout)} held-out tasks.",
+        "",
+        "## Time",
+        "",
+        f"- search wall clock: {extra['wall_clock_s']:.1f} s "
+        f"(evaluation {extra['eval_seconds']:.1f} s, algorithm {extra['algo_seconds']:.1f} s); "
+        f"report (float64 re-evaluation, held-out tests, files): {extra['report_seconds']:.1f} s, "
+        f"figures: {extra.get('figure_seconds', 0):.1f} s",
+        f"- {extra['evaluations']} controller evaluations, {extra['env_steps']:,} arm-steps simulated "
+        f"({extra['env_steps'] / max(extra['eval_seconds'], 1e-9) / 1e6:.1f} M arm-steps/s in evaluation)",
+        f"- final hypervolume {search.history[-1]['hypervolume']:.4f} (scale {HV_SCALE.tolist()}, ref {HV_REF.tolist()}), "
+        f"{search.migrations} migrations",
+        "",
+        "## Selected controllers",
+        "",
+        "| profile | id | f_time | f_distance | f_stability | held-out success |",
+        "|---|---|---|---|---|---|",
+    ]
     for name, sel in selected.items():
-        L.append(f"| {name} | {sel['id']} | {sel['f_time']:.1f} | {sel['f_distance']:.4f} | {sel['f_stability']:.3f} | {sel['heldout_success']:.1%} |")
+        L.append(
+            f"| {name} | {sel['id']} | {sel['f_time']:.1f} | {sel['f_distance']:.4f} | {sel['f_stability']:.3f} | "
+            f"{sel['heldout_success']:.1%} |"
+        )
     if "balanced" in selected:
-        L += ["", "## The paper's claim: one controller for P1 and P2", "",
-              f"Balanced controller `{selected['balanced']['id']}` (P2 moves P1's goal 10 cm in x; P2 is not a training task):", ""]
-        L += paper_claims(out / "controllers" / f"{selected['balanced']['id']}.safetensors", p.spec, p.cfg,
-                           p.max_steps)
-    L += ["", f"## Front ({len(F)} controllers)", "",
-          "| id | f_time | f_distance | f_stability | train success | held-out success |", "|---|---|---|---|---|---|"]
-    order = np.argsort(F[:, 0]) if len(F) else []
+        L += [
+            "",
+            "## The paper's claim: one controller for P1 and P2",
+            "",
+            f"Balanced controller `{selected['balanced']['id']}` (P2 moves P1's goal 10 cm in x; P2 is not a training task):",
+            "",
+        ]
+        L += paper_claims(out / "controllers" / f"{selected['balanced']['id']}.safetensors", p.spec, p.cfg, p.max_steps)
+    L += [
+        "",
+        f"## Front ({len(F)} controllers)",
+        "",
+        "| id | f_time | f_distance | f_stability | train success | held-out success |",
+        "|---|---|---|---|---|---|",
+    ]
+    order = np.argsort(F[:, 0], kind="stable")
     for i in order:
-        L.append(f"| {ids[i]} | {F[i, 0]:.1f} | {F[i, 1]:.4f} | {F[i, 2]:.3f} | {success[i].mean():.0%} | {heldout_rate[i]:.1%} |")
+        L.append(
+            f"| {ids[i]} | {F[i, 0]:.1f} | {F[i, 1]:.4f} | {F[i, 2]:.3f} | {success[i].mean():.0%} | {heldout_rate[i]:.1%} |"
+        )
     L += figures_section(out)
     return write_text(out / "summary.md", "\n".join(L) + "\n")

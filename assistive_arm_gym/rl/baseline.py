@@ -21,6 +21,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import tyro
 
@@ -48,11 +49,13 @@ class BaselineConfig:
     profiles: tuple[str, ...] = ("glass_of_water", "empty_bottle", "shortest_path", "balanced")
     """Task profiles to train one PPO policy each for (their weights come from assistive_arm_gym.profiles)."""
     profiles_file: str | None = None
-    """JSON file with extra profiles, as assistive_arm_gym.profiles.load_profiles reads it: {"name": {"method": "asf", "weights": [w_time, w_distance, w_stability]}}; PPO uses only the weights."""
+    """JSON file with extra profiles, as assistive_arm_gym.profiles.load_profiles reads it:
+    {"name": {"method": "asf", "weights": [w_time, w_distance, w_stability]}}; PPO uses only the weights."""
     obs_mode: str = "paper"
     """Policy input: 'paper' (goal - hand, the paper's 3 inputs) or 'joints' (12 values, the richer option)."""
     budget_minutes: float = 10.0
-    """Wall clock for the whole PPO side (all profiles x seeds together, split evenly per run), so it compares with one MOEA run; 0: no limit."""
+    """Wall clock for the whole PPO side (all profiles x seeds together, split evenly per run), so it compares
+    with one MOEA run; 0: no limit."""
     timesteps: int = 5_000_000
     """Most env steps per run (a run stops at this or at its share of the budget, whichever comes first)."""
     match: str | None = None
@@ -92,18 +95,36 @@ class BaselineConfig:
             raise ValueError(f"--vec must be one of {VEC_KINDS}, got {self.vec!r}")
         if self.budget_minutes < 0:
             raise ValueError(f"--budget-minutes must be >= 0, got {self.budget_minutes}")
-        for name in ("n_seeds", "timesteps", "n_envs", "n_steps", "batch_size", "n_epochs", "train_tasks", "heldout_tasks", "torch_threads"):
+        for name in (
+            "n_seeds",
+            "timesteps",
+            "n_envs",
+            "n_steps",
+            "batch_size",
+            "n_epochs",
+            "train_tasks",
+            "heldout_tasks",
+            "torch_threads",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
         if not self.profiles:
             raise ValueError("--profiles needs at least one profile")
 
-    def effective(self) -> "BaselineConfig":
+    def effective(self) -> BaselineConfig:
         """The config with --quick applied."""
         if not self.quick:
             return self
-        return replace(self, timesteps=512, n_envs=8, n_steps=32, n_epochs=2, train_tasks=3, heldout_tasks=20,
-                       budget_minutes=min(self.budget_minutes, 2.0) or 2.0)
+        return replace(
+            self,
+            timesteps=512,
+            n_envs=8,
+            n_steps=32,
+            n_epochs=2,
+            train_tasks=3,
+            heldout_tasks=20,
+            budget_minutes=min(self.budget_minutes, 2.0) or 2.0,
+        )
 
 
 def _tasks(cfg: BaselineConfig, spec: ArmSpec) -> tuple[list[Task], list[Task]]:
@@ -154,15 +175,33 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     per_run_s = budget_s / len(runs) if budget_s else None
     env_kwargs = {"obs_mode": cfg.obs_mode}  # the env's objective defaults are ObjectiveConfig()'s
     ppo_kwargs = {"batch_size": cfg.batch_size, "n_epochs": cfg.n_epochs, "learning_rate": cfg.learning_rate}
-    bar = tqdm(total=len(runs) * cfg.timesteps, unit="step", unit_scale=True, disable=not cfg.progress,
-               dynamic_ncols=True, file=sys.stderr)
+    bar = tqdm(
+        total=len(runs) * cfg.timesteps,
+        unit="step",
+        unit_scale=True,
+        disable=not cfg.progress,
+        dynamic_ncols=True,
+        file=sys.stderr,
+    )
     results, history = [], []
     started = time.perf_counter()
     for profile, seed in runs:
         rid = f"{profile}_s{seed}"
         bar.set_postfix(run=rid)
-        res = train_ppo(weights[profile], cfg.timesteps, per_run_s, cfg.n_envs, cfg.n_steps, cfg.vec, seed,
-                        ppo_kwargs, env_kwargs, tb_dir, rid, progress=bar.update)
+        res = train_ppo(
+            weights[profile],
+            cfg.timesteps,
+            per_run_s,
+            cfg.n_envs,
+            cfg.n_steps,
+            cfg.vec,
+            seed,
+            ppo_kwargs,
+            env_kwargs,
+            tb_dir,
+            rid,
+            progress=bar.update,
+        )
         bar.total -= cfg.timesteps - res.env_steps  # a run cut by the budget leaves steps undone
         bar.refresh()
         res.model.save(out / "models" / f"{rid}.zip")
@@ -177,14 +216,26 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     rows = []
     for i, (rid, profile, seed, res) in enumerate(results):
         w = weights[profile]
-        rows.append({"id": rid, **{k: repr(float(v)) for k, v in zip(core.OBJECTIVE_NAMES, ev_train.objectives[i])},
-                     "train_success": f"{ev_train.success_rate[i]:.6g}", "heldout_success": f"{ev_held.success_rate[i]:.6g}",
-                     "profile": profile, "seed": seed, "w_time": repr(float(w[0])), "w_distance": repr(float(w[1])),
-                     "w_stability": repr(float(w[2])), "obs_mode": cfg.obs_mode, "env_steps": res.env_steps,
-                     "wall_clock_s": f"{res.wall_clock_s:.3f}", "stopped_by": res.stopped_by})
+        rows.append(
+            {
+                "id": rid,
+                **{k: repr(float(v)) for k, v in zip(core.OBJECTIVE_NAMES, ev_train.objectives[i])},
+                "train_success": f"{ev_train.success_rate[i]:.6g}",
+                "heldout_success": f"{ev_held.success_rate[i]:.6g}",
+                "profile": profile,
+                "seed": seed,
+                "w_time": repr(float(w[0])),
+                "w_distance": repr(float(w[1])),
+                "w_stability": repr(float(w[2])),
+                "obs_mode": cfg.obs_mode,
+                "env_steps": res.env_steps,
+                "wall_clock_s": f"{res.wall_clock_s:.3f}",
+                "stopped_by": res.stopped_by,
+            }
+        )
     write_csv(out / "history.csv", PPO_HISTORY_COLUMNS, history)
     env_steps = sum(r.env_steps for *_, r in results)
-    config = {
+    config: dict[str, Any] = {
         "kind": "ppo",
         "config": asdict(cfg),
         "arch": {"obs_mode": cfg.obs_mode, "policy": "MlpPolicy", "net_arch": "SB3 default (pi=[64, 64], vf=[64, 64], tanh)"},
@@ -194,8 +245,10 @@ def run_baseline(cfg: BaselineConfig) -> Path:
         "budget_s": budget_s,
         "wall_clock_s": round(sum(r.wall_clock_s for *_, r in results), 3),
         "env_steps": int(env_steps),
-        "runs": [{"id": rid, "env_steps": r.env_steps, "wall_clock_s": round(r.wall_clock_s, 3), "stopped_by": r.stopped_by}
-                 for rid, _, _, r in results],
+        "runs": [
+            {"id": rid, "env_steps": r.env_steps, "wall_clock_s": round(r.wall_clock_s, 3), "stopped_by": r.stopped_by}
+            for rid, _, _, r in results
+        ],
         "tensorboard": str(tb_dir) if tb_dir else None,
         "status": "finished",
         "versions": {"stable_baselines3": sb3_version, "torch": torch.__version__},
@@ -203,18 +256,25 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     }
     write_json(out / "config.json", config)
     write_csv(out / "front.csv", PPO_FRONT_COLUMNS, rows)
-    lines = [f"# PPO baseline `{out.name}`", "",
-             f"SB3 {sb3_version} `PPO(\"MlpPolicy\", env)`, obs mode `{cfg.obs_mode}`, {cfg.n_envs} lanes ({cfg.vec}), "
-             f"{len(runs)} runs in {wall:.1f} s ({config['env_steps']:,} env steps, "
-             f"{config['env_steps'] / max(wall, 1e-9):.0f} steps/s including training)"
-             + (f"; budget {budget_s:.0f} s in all." if budget_s else "."), "",
-             f"Evaluated deterministically on {len(train_tasks)} training and {len(heldout_tasks)} held-out tasks:", "",
-             "| id | f_time | f_distance | f_stability | train success | held-out success | env steps | stopped by |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"# PPO baseline `{out.name}`",
+        "",
+        f'SB3 {sb3_version} `PPO("MlpPolicy", env)`, obs mode `{cfg.obs_mode}`, {cfg.n_envs} lanes ({cfg.vec}), '
+        f"{len(runs)} runs in {wall:.1f} s ({config['env_steps']:,} env steps, "
+        f"{config['env_steps'] / max(wall, 1e-9):.0f} steps/s including training)"
+        + (f"; budget {budget_s:.0f} s in all." if budget_s else "."),
+        "",
+        f"Evaluated deterministically on {len(train_tasks)} training and {len(heldout_tasks)} held-out tasks:",
+        "",
+        "| id | f_time | f_distance | f_stability | train success | held-out success | env steps | stopped by |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for i, r in enumerate(rows):
         o = ev_train.objectives[i]
-        lines.append(f"| {r['id']} | {o[0]:.1f} | {o[1]:.4f} | {o[2]:.3f} | {ev_train.success_rate[i]:.0%} | "
-                     f"{ev_held.success_rate[i]:.1%} | {r['env_steps']:,} | {r['stopped_by']} |")
+        lines.append(
+            f"| {r['id']} | {o[0]:.1f} | {o[1]:.4f} | {o[2]:.3f} | {ev_train.success_rate[i]:.0%} | "
+            f"{ev_held.success_rate[i]:.1%} | {r['env_steps']:,} | {r['stopped_by']} |"
+        )
     write_text(out / "summary.md", "\n".join(lines) + "\n")
     print(f"run written to {out}/ ({len(runs)} PPO policies, {config['env_steps']:,} env steps, {wall:.1f} s)")
     return out

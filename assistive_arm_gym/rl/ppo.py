@@ -23,18 +23,19 @@ VEC_KINDS = ("batched", "dummy")
 
 
 # ---- environments -------------------------------------------------------------------------
-def make_vec_env(kind: str, n_envs: int, weights: Sequence[float], seed: int | None = None, **env_kwargs):
+def make_vec_env(kind: str, n_envs: int, weights: Sequence[float] | np.ndarray, seed: int | None = None, **env_kwargs):
     """An SB3 VecEnv of ``n_envs`` scalarised reach envs, under SB3's ``VecMonitor``.
 
     ``env_kwargs`` are ``AssistiveArmReachEnv``'s (``obs_mode``, ``goal_tolerance``, ...).
     Both kinds give the same observations, rewards and dones for the same seed.
     """
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
 
     if kind not in VEC_KINDS:
         raise ValueError(f"vec env kind must be one of {VEC_KINDS}, got {kind!r}")
     if not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
         raise ValueError(f"n_envs must be a positive int, got {n_envs!r}")
+    venv: VecEnv
     if kind == "batched":
         from .sb3_vec import ReachVecEnv
 
@@ -59,7 +60,7 @@ def make_vec_env(kind: str, n_envs: int, weights: Sequence[float], seed: int | N
 class TrainResult:
     """One PPO run: the model, what it cost, why it stopped and one history row per rollout."""
 
-    model: object
+    model: Any
     env_steps: int
     wall_clock_s: float
     stopped_by: str
@@ -91,15 +92,18 @@ def _budget_callback(budget_s: float | None, progress: Callable[[int], None] | N
         def _on_rollout_end(self) -> None:
             m = self.model
             eps = list(m.ep_info_buffer or [])
-            history.append({
-                "iteration": len(history) + 1,
-                "env_steps": m.num_timesteps,
-                "wall_clock_s": round(time.perf_counter() - t0, 3),
-                "episodes": len(eps),
-                "ep_rew_mean": float(np.mean([e["r"] for e in eps])) if eps else float("nan"),
-                "ep_len_mean": float(np.mean([e["l"] for e in eps])) if eps else float("nan"),
-                "success_rate": float(np.mean(m.ep_success_buffer)) if len(m.ep_success_buffer) else float("nan"),
-            })
+            successes = list(m.ep_success_buffer or [])
+            history.append(
+                {
+                    "iteration": len(history) + 1,
+                    "env_steps": m.num_timesteps,
+                    "wall_clock_s": round(time.perf_counter() - t0, 3),
+                    "episodes": len(eps),
+                    "ep_rew_mean": float(np.mean([e["r"] for e in eps])) if eps else float("nan"),
+                    "ep_len_mean": float(np.mean([e["l"] for e in eps])) if eps else float("nan"),
+                    "success_rate": float(np.mean(successes)) if successes else float("nan"),
+                }
+            )
             self._report()
 
         def _on_training_end(self) -> None:
@@ -109,7 +113,7 @@ def _budget_callback(budget_s: float | None, progress: Callable[[int], None] | N
 
 
 def train_ppo(
-    weights: Sequence[float],
+    weights: Sequence[float] | np.ndarray,
     total_timesteps: int,
     budget_s: float | None = None,
     n_envs: int = 16,
@@ -143,14 +147,23 @@ def train_ppo(
             raise ValueError(f"ppo_kwargs may not set {reserved!r}; it has its own argument")
     t0 = time.perf_counter()
     env = make_vec_env(vec, n_envs, weights, seed, **(env_kwargs or {}))
-    model = PPO("MlpPolicy", env, n_steps=n_steps, seed=seed, tensorboard_log=None if tensorboard_log is None else str(tensorboard_log),
-                device="cpu", verbose=0, **kwargs)
+    model = PPO(
+        "MlpPolicy",
+        env,
+        n_steps=n_steps,
+        seed=seed,
+        tensorboard_log=None if tensorboard_log is None else str(tensorboard_log),
+        device="cpu",
+        verbose=0,
+        **kwargs,
+    )
     history: list[dict] = []
     callback = _budget_callback(budget_s, progress, history, t0)
     model.learn(total_timesteps=int(total_timesteps), callback=callback, tb_log_name=tb_log_name)
     env.close()
-    return TrainResult(model, int(model.num_timesteps), time.perf_counter() - t0,
-                       "budget" if callback.out_of_time else "timesteps", history)
+    return TrainResult(
+        model, int(model.num_timesteps), time.perf_counter() - t0, "budget" if callback.out_of_time else "timesteps", history
+    )
 
 
 # ---- policies and their evaluation ---------------------------------------------------------
@@ -163,8 +176,9 @@ def sb3_policy(policy, name: str, obs_mode: str) -> Policy:
     return Policy(name, obs_mode, lambda obs: policy.predict(obs, deterministic=True)[0])
 
 
-def load_ppo_policy(path: str | Path, obs_mode: str | None = None, spec: ArmSpec | None = None,
-                    name: str | None = None) -> Policy:
+def load_ppo_policy(
+    path: str | Path, obs_mode: str | None = None, spec: ArmSpec | None = None, name: str | None = None
+) -> Policy:
     """The deterministic ``MlpPolicy`` of an SB3 PPO zip as a :class:`Policy`, without unpickling.
 
     ``PPO.load`` would cloudpickle-load the zip's ``data``; this reads only the weights
@@ -185,10 +199,11 @@ def load_ppo_policy(path: str | Path, obs_mode: str | None = None, spec: ArmSpec
         _, params, _ = load_from_zip_file(path, load_data=False, device="cpu")
     except Exception as exc:  # zipfile, torch and SB3 each raise their own
         raise ValueError(f"{path}: not a readable SB3 model zip ({exc})") from None
-    if not params or "policy" not in params:
+    state = (params or {}).get("policy")
+    if not isinstance(state, dict):
         raise ValueError(f"{path}: SB3 zip without policy weights")
     if obs_mode is None:
-        first = params["policy"].get("mlp_extractor.policy_net.0.weight")
+        first = state.get("mlp_extractor.policy_net.0.weight")
         sizes = {core.obs_dim(m): m for m in core.OBS_MODES}
         if first is None or first.shape[1] not in sizes:
             raise ValueError(f"{path}: cannot tell the observation mode from the weights; pass obs_mode")
@@ -196,7 +211,7 @@ def load_ppo_policy(path: str | Path, obs_mode: str | None = None, spec: ArmSpec
     obs_space, act_space, _ = make_spaces(ReachConfig(obs_mode=obs_mode, spec=spec or ArmSpec()))
     policy = ActorCriticPolicy(obs_space, act_space, lambda _: 0.0)
     try:
-        policy.load_state_dict(params["policy"], strict=True)
+        policy.load_state_dict(state, strict=True)
     except RuntimeError as exc:
         raise ValueError(f"{path}: weights do not fit SB3's default MlpPolicy for obs_mode {obs_mode!r} ({exc})") from None
     policy.set_training_mode(False)

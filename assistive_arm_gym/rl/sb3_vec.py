@@ -48,7 +48,7 @@ class ReachVecEnv(VecEnv):
     def __init__(
         self,
         num_envs: int = 16,
-        weights: Sequence[float] = (1 / 3, 1 / 3, 1 / 3),
+        weights: Sequence[float] | np.ndarray = (1 / 3, 1 / 3, 1 / 3),
         max_episode_steps: int = MAX_EPISODE_STEPS,
         config: ReachConfig | None = None,
         scales: Sequence[float] = tuple(OBJECTIVE_SCALES),
@@ -139,6 +139,7 @@ class ReachVecEnv(VecEnv):
         # tolist() converts to Python bools and floats in one call per field (the hot path).
         return [
             {"is_success": done, "distance": dist, "objectives": tuple(objectives)}
-            for done, dist, objectives in zip(lanes.done[idx].tolist(), lanes.dist[idx].tolist(),
-                                              lanes.objectives[:, idx].T.tolist())
+            for done, dist, objectives in zip(
+                lanes.done[idx].tolist(), lanes.dist[idx].tolist(), lanes.objectives[:, idx].T.tolist()
+            )
         ]

@@ -168,7 +168,7 @@ def test_same_seed_same_episode():
         env.action_space.seed(seed)
         out = [obs]
         for _ in range(60):
-            obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+            obs, reward, _terminated, _truncated, info = env.step(env.action_space.sample())
             out += [obs, reward, np.array(info["objectives"])]
         return out
 
@@ -233,7 +233,7 @@ def test_vector_env_equals_single_envs(obs_mode, ik_policy):
 
 def test_vector_env_reset_options_and_seeds():
     env = gym.make_vec(ENV_ID, num_envs=3)
-    obs, info = env.reset(seed=[5, 6, 7], options={"task": "P1"})
+    obs, _info = env.reset(seed=[5, 6, 7], options={"task": "P1"})
     assert obs.shape == (3, 3)
     np.testing.assert_allclose(obs, np.tile(obs[0], (3, 1)))
     single = gym.make(ENV_ID)
@@ -313,7 +313,12 @@ def test_bad_constructor_arguments(kwargs, match):
 
 @pytest.mark.parametrize(
     "action, match",
-    [(np.zeros(2), "shape"), (np.zeros((1, 3)), "shape"), (np.array([np.nan, 0, 0]), "finite"), (np.array([0, np.inf, 0]), "finite")],
+    [
+        (np.zeros(2), "shape"),
+        (np.zeros((1, 3)), "shape"),
+        (np.array([np.nan, 0, 0]), "finite"),
+        (np.array([0, np.inf, 0]), "finite"),
+    ],
 )
 def test_bad_actions(action, match):
     env = gym.make(ENV_ID).unwrapped
@@ -330,8 +335,11 @@ _ENV_FOR_HYPOTHESIS = gym.make(ENV_ID, obs_mode="joints")
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     seed=st.integers(0, 2**31 - 1),
-    actions=arrays(np.float64, st.tuples(st.integers(1, 120), st.just(3)),
-                   elements=st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False)),
+    actions=arrays(
+        np.float64,
+        st.tuples(st.integers(1, 120), st.just(3)),
+        elements=st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False),
+    ),
 )
 def test_random_actions_respect_joint_limits(seed, actions):
     env, spec = _ENV_FOR_HYPOTHESIS, _ENV_FOR_HYPOTHESIS.unwrapped.config.spec
@@ -399,8 +407,8 @@ def test_sampled_tasks_lie_in_the_workspace(spec):
     starts, goals = np.array(starts), np.array(goals)
     for points in (starts, goals):
         assert ws.contains(points, spec).all()
-        assert np.all(points[:, 0] > 0)                   # in front of the body
-        assert np.all(points[:, 2] <= spec.shoulder[2])    # below the shoulder
+        assert np.all(points[:, 0] > 0)  # in front of the body
+        assert np.all(points[:, 2] <= spec.shoulder[2])  # below the shoulder
         r = np.linalg.norm(points - spec.shoulder, axis=1)
         assert np.all(r <= spec.reach - 0.02)
     distance = np.linalg.norm(goals - starts, axis=1)
@@ -437,14 +445,17 @@ def _arguments_table(doc: str) -> dict:
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if len(cells) < 4 or not cells[0].startswith("`"):
             continue
-        rows[cells[0].strip("`")] = eval(cells[2].strip("`"), {"__builtins__": {}}, names)  # noqa: S307 - our own docstring
+        rows[cells[0].strip("`")] = eval(cells[2].strip("`"), {"__builtins__": {}}, names)
     return rows
 
 
 def test_docstring_arguments_match_signature():
     table = _arguments_table(AssistiveArmReachEnv.__doc__)
-    params = {k: p.default for k, p in inspect.signature(AssistiveArmReachEnv.__init__).parameters.items()
-              if k != "self" and p.kind is not p.VAR_KEYWORD}
+    params = {
+        k: p.default
+        for k, p in inspect.signature(AssistiveArmReachEnv.__init__).parameters.items()
+        if k != "self" and p.kind is not p.VAR_KEYWORD
+    }
     # the explicit parameters first, then every field the keyword overrides may name, with its default
     fields = {f.name: getattr(ReachConfig(), f.name) for f in dataclasses.fields(ReachConfig)}
     fields |= {f.name: getattr(ObjectiveConfig(), f.name) for f in dataclasses.fields(ObjectiveConfig)}

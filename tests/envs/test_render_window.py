@@ -39,8 +39,11 @@ def display():
     if xvfb is None:
         pytest.skip("Xvfb is not installed (.ci/run installs it: apt-get install xvfb)")
     number = 50 + os.getpid() % 200
-    proc = subprocess.Popen([xvfb, f":{number}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [xvfb, f":{number}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     sock = Path(f"/tmp/.X11-unix/X{number}")
     deadline = time.time() + 20
     while not sock.exists() and time.time() < deadline and proc.poll() is None:
@@ -67,8 +70,8 @@ def test_human_render_shows_the_arm_in_a_window(display):
 def test_human_render_without_a_display_says_what_to_do():
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
     env["MPLBACKEND"] = "Agg"
-    code = ("import gymnasium as gym, assistive_arm_gym\n"
-            "e = gym.make('AssistiveArmReach-v0', render_mode='human')\n"
-            "e.reset(seed=0)\n")
+    code = (
+        "import gymnasium as gym, assistive_arm_gym\ne = gym.make('AssistiveArmReach-v0', render_mode='human')\ne.reset(seed=0)\n"
+    )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, env=env, timeout=120)
     assert proc.returncode != 0 and "needs a display" in proc.stderr and "rgb_array" in proc.stderr

@@ -8,7 +8,6 @@ the package's own code.
 from __future__ import annotations
 
 import ast
-import importlib.util
 import os
 import re
 import signal
@@ -52,8 +51,10 @@ SUBPROCESS_TIMEOUT = 60
 
 # --- helpers: files ------------------------------------------------------------------------------
 def joint_table(name, channel, zero_us, us_per_rad, invert, min_us=600, max_us=2400):
-    return (f"[joints.{name}]\nchannel = {channel}\nzero_us = {zero_us}\nus_per_rad = {us_per_rad}\n"
-            f"invert = {'true' if invert else 'false'}\nmin_us = {min_us}\nmax_us = {max_us}\n")
+    return (
+        f"[joints.{name}]\nchannel = {channel}\nzero_us = {zero_us}\nus_per_rad = {us_per_rad}\n"
+        f"invert = {'true' if invert else 'false'}\nmin_us = {min_us}\nmax_us = {max_us}\n"
+    )
 
 
 # (zero_us, us_per_rad, invert) per joint: home (0, -90°, 0) and the test motions fit in 600..2400 µs.
@@ -125,7 +126,7 @@ def decode_maestro(raw: bytes):
         assert cmd in _MAESTRO_LEN, f"unknown Maestro command byte 0x{cmd:02x} at {i}"
         n = _MAESTRO_LEN[cmd]
         data = raw[i + 1 : i + 1 + n]
-        assert len(data) == n and all(b < 0x80 for b in data), f"malformed command at {i}: {raw[i:i + 1 + n].hex()}"
+        assert len(data) == n and all(b < 0x80 for b in data), f"malformed command at {i}: {raw[i : i + 1 + n].hex()}"
         out.append((cmd, bytes(data)))
         i += 1 + n
     return out
@@ -178,7 +179,10 @@ def test_example_calibration_is_valid_and_home_fits():
 @pytest.mark.parametrize(
     "edit, expected",
     [
-        (lambda s: s.replace("\nzero_us = 1500", "\nzero_usec = 1500", 1), ["zero_usec", "did you mean 'zero_us'", "allowed keys: channel, zero_us"]),
+        (
+            lambda s: s.replace("\nzero_us = 1500", "\nzero_usec = 1500", 1),
+            ["zero_usec", "did you mean 'zero_us'", "allowed keys: channel, zero_us"],
+        ),
         (lambda s: s.replace('\nboard = "ssc32"', '\nboard = "ssc-32"'), ["ssc-32", "'ssc32', 'maestro'"]),
         (lambda s: s.replace("\nbaud = 115200", "\nbaud = 57600"), ["57600", "9600, 38400, 115200"]),
         (lambda s: s.replace("[joints.lower_arm]", "[joints.lowerarm]"), ["lowerarm", "did you mean 'lower_arm'"]),
@@ -189,7 +193,18 @@ def test_example_calibration_is_valid_and_home_fits():
         (lambda s: s + "\nspeed = 3\n", ["[gripper]: unknown key 'speed'"]),
         (lambda s: s.replace("\nrate_hz = 50", "\nrate_hz = 50 50"), ["not valid TOML"]),
     ],
-    ids=["key-typo", "board", "baud", "joint-typo", "invert-type", "channel-twice", "min-range", "negative-scale", "gripper-key", "toml"],
+    ids=[
+        "key-typo",
+        "board",
+        "baud",
+        "joint-typo",
+        "invert-type",
+        "channel-twice",
+        "min-range",
+        "negative-scale",
+        "gripper-key",
+        "toml",
+    ],
 )
 def test_calibration_errors_name_the_key_and_allowed_values(tmp_path, edit, expected):
     path = tmp_path / "cal.toml"
@@ -250,7 +265,7 @@ def test_bytes_sent_decode_back_to_the_planned_angles(tmp_path, board):
     csv = write_csv(tmp_path / "motion.csv", t, q)
     with make_emulator(board) as emu:
         rc = run_cli(["--calibration", cal, "--trajectory", csv, "--port", emu.port, *FAST])
-        raw, events = emu.snapshot()
+        raw, _events = emu.snapshot()
         final = [emu.position(ch) for ch in CHANNELS]
     assert rc == 0
     poses = decoded_poses(board, raw)
@@ -262,7 +277,7 @@ def test_bytes_sent_decode_back_to_the_planned_angles(tmp_path, board):
     # The trajectory is the tail of what was sent, resampled at rate_hz; the approach ends on its first pose.
     want = expected_played(t, q)
     assert len(poses) > len(want)
-    np.testing.assert_allclose(poses[-len(want):], want, atol=tol)
+    np.testing.assert_allclose(poses[-len(want) :], want, atol=tol)
     # Nothing in between moves faster than the joint speed limit, or leaves the pulse range.
     steps = np.abs(np.diff(poses[1:], axis=0))
     assert steps.max() <= SPEC.max_joint_speed / 50.0 + 2 * tol
@@ -303,7 +318,7 @@ def test_dry_run_prints_the_bytes_and_sends_nothing(tmp_path, capsys):
     printed = re.findall(r"  (b'#.*')$", out, flags=re.M)
     assert printed, out
     poses = decoded_poses("ssc32", b"".join(ast.literal_eval(p) for p in printed))
-    np.testing.assert_allclose(poses[-len(expected_played(t, q)):], expected_played(t, q), atol=0.5 / 600 + 1e-9)
+    np.testing.assert_allclose(poses[-len(expected_played(t, q)) :], expected_played(t, q), atol=0.5 / 600 + 1e-9)
     assert not list(tmp_path.glob("*.log"))
 
 
@@ -339,8 +354,12 @@ def test_trajectory_outside_the_joint_limits_sends_nothing_and_exits_2(tmp_path)
     q[3, 1] = SPEC.qlim[1, 0] - 0.05  # q2 below its lower limit
     csv = write_csv(tmp_path / "bad.csv", t, q)
     with make_emulator("ssc32") as emu:
-        proc = subprocess.run([sys.executable, REAL_ARM, "--calibration", cal, "--trajectory", csv, "--port", emu.port, *FAST],
-                              capture_output=True, text=True, timeout=SUBPROCESS_TIMEOUT)
+        proc = subprocess.run(
+            [sys.executable, REAL_ARM, "--calibration", cal, "--trajectory", csv, "--port", emu.port, *FAST],
+            capture_output=True,
+            text=True,
+            timeout=SUBPROCESS_TIMEOUT,
+        )
         raw, _ = emu.snapshot()
     assert proc.returncode == 2, proc.stderr
     assert raw == b""
@@ -388,11 +407,14 @@ def _assert_maestro_held_last_targets(raw: bytes):
     assert moves[-1] == moves[-2]
 
 
-@pytest.mark.parametrize("board, mode, message", [
-    ("ssc32", "garbage", "ssc32: answer to Q must be '.' or '+', got a5"),
-    ("maestro", "silent", "maestro: no answer to Get Errors (0xA1) within 0.1 s"),
-    ("maestro", "garbage", "maestro: answer to Get Errors has undefined bits set: a5 5a"),
-])
+@pytest.mark.parametrize(
+    "board, mode, message",
+    [
+        ("ssc32", "garbage", "ssc32: answer to Q must be '.' or '+', got a5"),
+        ("maestro", "silent", "maestro: no answer to Get Errors (0xA1) within 0.1 s"),
+        ("maestro", "garbage", "maestro: answer to Get Errors has undefined bits set: a5 5a"),
+    ],
+)
 def test_board_failure_mid_move_stops_and_exits_3(tmp_path, capsys, board, mode, message):
     cal = write_calibration(tmp_path / "cal.toml", board)
     t, q = known_motion()
@@ -420,8 +442,9 @@ def silent_emulator_cli(request):
     wanted = any(item.name == "test_silent_board_via_emulator_cli_stops_and_exits_3" for item in request.session.items)
     proc = None
     if wanted:
-        proc = subprocess.Popen([sys.executable, EMULATOR_CLI, "--board", "ssc32", "--drop-replies", "4"],
-                                stdout=subprocess.PIPE, text=True)
+        proc = subprocess.Popen(
+            [sys.executable, EMULATOR_CLI, "--board", "ssc32", "--drop-replies", "4"], stdout=subprocess.PIPE, text=True
+        )
     yield proc
     if proc is not None and proc.poll() is None:
         proc.kill()
@@ -437,8 +460,12 @@ def test_silent_board_via_emulator_cli_stops_and_exits_3(tmp_path, silent_emulat
     try:
         port = emu.stdout.readline().strip()
         assert port.startswith("/dev/"), port
-        proc = subprocess.run([sys.executable, REAL_ARM, "--calibration", cal, "--trajectory", csv, "--port", port, *FAST],
-                              capture_output=True, text=True, timeout=SUBPROCESS_TIMEOUT)
+        proc = subprocess.run(
+            [sys.executable, REAL_ARM, "--calibration", cal, "--trajectory", csv, "--port", port, *FAST],
+            capture_output=True,
+            text=True,
+            timeout=SUBPROCESS_TIMEOUT,
+        )
         assert proc.returncode == 3, proc.stderr
         assert "no answer to Q within 0.1 s" in proc.stderr
         time.sleep(0.1)  # let the emulator print the stop it received
@@ -448,8 +475,9 @@ def test_silent_board_via_emulator_cli_stops_and_exits_3(tmp_path, silent_emulat
     assert emu.returncode == 0
     lines = out.splitlines()
     assert sum(" reply_dropped" in ln for ln in lines) == 1
-    assert [ln.split(" ", 1)[1] for ln in lines[-3:]] == [f"stop channel={ch} us={us}" for ch, us in
-                                                         zip(sorted(CHANNELS), _last_pulses(lines))]
+    assert [ln.split(" ", 1)[1] for ln in lines[-3:]] == [
+        f"stop channel={ch} us={us}" for ch, us in zip(sorted(CHANNELS), _last_pulses(lines))
+    ]
     log = next(tmp_path.glob("m.real_arm-*.log")).read_text()
     assert "STOP1" in log and "stopping: ssc32: no answer to Q" in log
 
@@ -466,8 +494,12 @@ def test_ctrl_c_mid_move_sends_the_stop_and_exits_130(tmp_path):
     q = np.stack([0.1 + 0.2 * t, np.full_like(t, -1.45), np.full_like(t, 0.15)], axis=-1)
     csv = write_csv(tmp_path / "long.csv", t, q)
     with make_emulator("ssc32") as emu:
-        proc = subprocess.Popen([sys.executable, REAL_ARM, "--calibration", cal, "--trajectory", csv, "--port", emu.port, *FAST],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        proc = subprocess.Popen(
+            [sys.executable, REAL_ARM, "--calibration", cal, "--trajectory", csv, "--port", emu.port, *FAST],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         try:
             assert emu.wait_for(lambda evs: sum(e.kind == "move" for e in evs) >= 30, timeout=SUBPROCESS_TIMEOUT)
             proc.send_signal(signal.SIGINT)
@@ -480,7 +512,7 @@ def test_ctrl_c_mid_move_sends_the_stop_and_exits_130(tmp_path):
     assert "SIGINT" in err and "servos stopped" in err
     _assert_ssc32_stopped_last(raw)
     kinds = [e.kind for e in events]
-    assert "move" not in kinds[kinds.index("stop"):], "no move after the stop"
+    assert "move" not in kinds[kinds.index("stop") :], "no move after the stop"
     assert kinds.count("move") < 150, "it stopped well before the end of the trajectory"
 
 

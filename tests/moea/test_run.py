@@ -129,12 +129,15 @@ def test_refuses_to_overwrite_a_finished_run(quick_run):
     assert proc.returncode == 2 and "--overwrite" in proc.stderr
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--islands", "5", "5"], "--strategies names 3"),
-    (["--strategies", "sbx_pm", "nope", "gauss"], "unknown strategies"),
-    (["--obs-mode", "pixels"], "observation mode"),
-    (["--generations", "0"], "--generations must be >= 1"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--islands", "5", "5"], "--strategies names 3"),
+        (["--strategies", "sbx_pm", "nope", "gauss"], "unknown strategies"),
+        (["--obs-mode", "pixels"], "observation mode"),
+        (["--generations", "0"], "--generations must be >= 1"),
+    ],
+)
 def test_bad_settings_exit_2_with_a_reason(tmp_path, args, message):
     proc = run("--out", tmp_path / "bad", "--no-progress", *args, check=False)
     assert proc.returncode == 2 and message in proc.stderr
@@ -147,8 +150,25 @@ def test_ctrl_c_stops_cleanly_with_a_checkpoint(tmp_path):
     import time
 
     out = tmp_path / "interrupted"
-    args = [sys.executable, str(SCRIPT), "--out", str(out), "--islands", "60", "60", "40", "--generations", "400",
-            "--train-tasks", "2", "--heldout-tasks", "5", "--checkpoint-interval", "1000", "--no-progress"]
+    args = [
+        sys.executable,
+        str(SCRIPT),
+        "--out",
+        str(out),
+        "--islands",
+        "60",
+        "60",
+        "40",
+        "--generations",
+        "400",
+        "--train-tasks",
+        "2",
+        "--heldout-tasks",
+        "5",
+        "--checkpoint-interval",
+        "1000",
+        "--no-progress",
+    ]
     proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.time() + 120
     while not (out / "tasks.json").exists() and time.time() < deadline:
@@ -165,8 +185,23 @@ def test_ctrl_c_stops_cleanly_with_a_checkpoint(tmp_path):
 
 def test_wall_clock_budget_finishes_the_run_early(tmp_path):
     out = tmp_path / "budget"
-    run("--out", out, "--islands", "20", "20", "12", "--generations", "100000", "--budget-minutes", "0.05",
-        "--train-tasks", "1", "--heldout-tasks", "5", "--no-progress")
+    run(
+        "--out",
+        out,
+        "--islands",
+        "20",
+        "20",
+        "12",
+        "--generations",
+        "100000",
+        "--budget-minutes",
+        "0.05",
+        "--train-tasks",
+        "1",
+        "--heldout-tasks",
+        "5",
+        "--no-progress",
+    )
     cfg = json.loads((out / "config.json").read_text())
     hist = read_csv(out / "history.csv")
     assert cfg["status"] == "finished" and 0 < len(hist) < 100000

@@ -13,8 +13,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from assistive_arm_gym import core, evaluate_population, load_controller, paper_task
-from assistive_arm_gym import report
+from assistive_arm_gym import core, evaluate_population, load_controller, paper_task, report
 from assistive_arm_gym.report.cli import main as report_main
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -163,7 +162,7 @@ def test_figures_plot_the_data(run_data):
         order = np.argsort(front_pts[:, 0] * 1e6 + front_pts[:, 1])
         ref = F[:, [a, b]]
         np.testing.assert_array_equal(front_pts[order], ref[np.argsort(ref[:, 0] * 1e6 + ref[:, 1])])
-        for c, (profile, row) in zip(ax.collections[n_islands:], d.front["picks"].items()):
+        for c, (_profile, row) in zip(ax.collections[n_islands:], d.front["picks"].items()):
             np.testing.assert_array_equal(np.asarray(c.get_offsets())[0], F[row, [a, b]])
 
 
@@ -195,18 +194,34 @@ def test_controller_mode(quick_run, run_data, tmp_path):
     ctrl = out / "controllers" / f"{run_data.front['ids'][run_data.front['picks']['glass_of_water']]}.safetensors"
     figs = tmp_path / "both"
     assert report_main(["--controller", str(ctrl), "--out", str(figs), "--no-animation"]) == 0
-    for name in ("fig09_motion_P1.png", "fig10_motion_P2.png", "fig11_joint_angles.png", "fig12_hand_xyz.png",
-                 "fig13_speed_accel.png"):
+    for name in (
+        "fig09_motion_P1.png",
+        "fig10_motion_P2.png",
+        "fig11_joint_angles.png",
+        "fig12_hand_xyz.png",
+        "fig13_speed_accel.png",
+    ):
         assert (figs / name).read_bytes()[:8] == PNG_MAGIC
     custom = tmp_path / "custom"
-    assert report_main(["--controller", str(ctrl), "--task", "P2", "--goal", "0.10", "0.38", "-0.36",
-                        "--out", str(custom), "--no-animation"]) == 0
+    assert (
+        report_main(
+            ["--controller", str(ctrl), "--task", "P2", "--goal", "0.10", "0.38", "-0.36", "--out", str(custom), "--no-animation"]
+        )
+        == 0
+    )
     assert (custom / "fig09_motion_custom.png").is_file() and (custom / "fig13_speed_accel.png").is_file()
     net = load_controller(ctrl)
     task = paper_task("P2", net.spec)
     d = report.trajectory_data(net, task.__class__(task.start_q, (0.10, 0.38, -0.36)))
-    ev = evaluate_population(net.get_flat()[None], [task.__class__(task.start_q, (0.10, 0.38, -0.36))], net.arch,
-                             net.spec, core.ObjectiveConfig(), dtype=np.float64, record=True)
+    ev = evaluate_population(
+        net.get_flat()[None],
+        [task.__class__(task.start_q, (0.10, 0.38, -0.36))],
+        net.arch,
+        net.spec,
+        core.ObjectiveConfig(),
+        dtype=np.float64,
+        record=True,
+    )
     np.testing.assert_allclose(d["hand"], ev.trajectories.hand[0, 0, : d["steps"] + 1], rtol=0, atol=1e-12)
 
 

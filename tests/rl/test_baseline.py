@@ -41,7 +41,6 @@ def test_rl_baseline_quick_run_directory(ppo_run, moea_run):
     assert moea_tasks == {"train": tasks_to_json(train), "heldout": tasks_to_json(heldout)}
 
 
-
 def test_rl_baseline_refuses_to_overwrite(ppo_run, capsys):
     before = (ppo_run / "front.csv").read_text()
     assert baseline_main(["--quick", "--out", str(ppo_run)]) == 2
@@ -60,12 +59,15 @@ def test_rl_baseline_dummy_vec_and_match(ppo_matched, moea_run):
     assert not (out / "tensorboard").exists() and cfg["tensorboard"] is None
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--profiles", "full_bucket"], "unknown task profile"),
-    (["--obs-mode", "pixels"], "observation mode"),
-    (["--vec", "subproc"], "--vec must be one of"),
-    (["--budget-minutes", "-1"], "--budget-minutes"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--profiles", "full_bucket"], "unknown task profile"),
+        (["--obs-mode", "pixels"], "observation mode"),
+        (["--vec", "subproc"], "--vec must be one of"),
+        (["--budget-minutes", "-1"], "--budget-minutes"),
+    ],
+)
 def test_rl_baseline_rejects_bad_input(tmp_path, capsys, monkeypatch, argv, message):
     monkeypatch.setenv("COLUMNS", "200")  # tyro wraps its error box to the terminal width
     try:

@@ -61,8 +61,12 @@ def test_batched_vecenv_equals_dummy_vecenv(obs_mode):
     n = 6
     batched = ReachVecEnv(n, WEIGHTS, obs_mode=obs_mode)
     # (the passive checker only warns that the unwrapped env's reward is a vector, as it is by design)
-    dummy = DummyVecEnv([lambda: scalarize(gym.make("AssistiveArmReach-v0", obs_mode=obs_mode, disable_env_checker=True), WEIGHTS)
-                         for _ in range(n)])
+    dummy = DummyVecEnv(
+        [
+            lambda: scalarize(gym.make("AssistiveArmReach-v0", obs_mode=obs_mode, disable_env_checker=True), WEIGHTS)
+            for _ in range(n)
+        ]
+    )
     batched.seed(11)
     dummy.seed(11)
     ob, od = batched.reset(), dummy.reset()
