@@ -17,6 +17,7 @@ __all__ = [
     "IKResult",
     "forward_kinematics",
     "joint_frames",
+    "hand_components",
     "inverse_kinematics",
 ]
 

@@ -6,7 +6,7 @@ import numpy as np
 
 from ..arm import ArmSpec, joint_frames
 
-__all__ = ["ArmRenderer", "arm_points", "draw_arm"]
+__all__ = ["ArmRenderer", "arm_points", "draw_arm", "setup_axes"]
 
 
 def arm_points(q: np.ndarray, spec: ArmSpec) -> np.ndarray:

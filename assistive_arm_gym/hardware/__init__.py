@@ -58,6 +58,8 @@ from .trajectory import (
     write_trajectory_csv,
 )
 
+# The package's public names: the submodules' own __all__ lists, repeated here on purpose so that
+# `from assistive_arm_gym.<package> import X` works and every re-export is explicit (not a star import).
 __all__ = [
     "Board",
     "SSC32",

@@ -40,7 +40,18 @@ from typing import ClassVar, Literal
 
 import tyro
 
-__all__ = ["Event", "BoardEmulator", "SSC32Emulator", "MaestroEmulator", "EMULATORS", "make_emulator", "GARBAGE"]
+__all__ = [
+    "Event",
+    "BoardEmulator",
+    "SSC32Emulator",
+    "MaestroEmulator",
+    "EMULATORS",
+    "make_emulator",
+    "format_event",
+    "GARBAGE",
+    "EmulatorConfig",
+    "main",
+]
 
 GARBAGE = b"\xa5\x5a\xff\x00\x13"
 """What a garbage-answering emulator sends instead of a reply (cut or padded to reply length + 1)."""

@@ -23,6 +23,8 @@ from .figures import (
 )
 from .files import FIGURE_NAMES, embed_in_summary, figures_section, write_controller_figures, write_figures
 
+# The package's public names: the submodules' own __all__ lists, repeated here on purpose so that
+# `from assistive_arm_gym.<package> import X` works and every re-export is explicit (not a star import).
 __all__ = [
     "ReportError",
     "RunData",

@@ -18,6 +18,7 @@ The prefix is the paper's figure number, so a sorted listing reads in the paper'
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 from .. import core
@@ -25,7 +26,7 @@ from ..arm import ArmSpec
 from ..controller import load_controller
 from ..core import MAX_EPISODE_STEPS
 from ..runs import write_text
-from .data import animation_frames, collect_run_data, log, trajectory_data
+from .data import animation_frames, collect_run_data, trajectory_data
 from .figures import (
     hand_xyz_figure,
     history_figure,
@@ -37,6 +38,8 @@ from .figures import (
     speed_accel_figure,
     write_animation,
 )
+
+log = logging.getLogger("assistive_arm_gym.report")
 
 __all__ = ["FIGURE_NAMES", "MOTION_FILE", "write_figures", "write_controller_figures", "embed_in_summary", "figures_section"]
 

@@ -87,13 +87,6 @@ def test_history_hypervolume_monotone_and_migration(quick_run):
     assert int(hist[-1]["evaluations"]) == len(hist) * sum(cfg["islands"])
 
 
-def test_profiles_order_their_picks(quick_run):
-    sel = json.loads((quick_run / "selected.json").read_text())
-    g, b, e = sel["glass_of_water"], sel["balanced"], sel["empty_bottle"]
-    assert g["f_stability"] <= b["f_stability"] <= e["f_stability"]
-    assert e["f_time"] <= b["f_time"] <= g["f_time"]
-
-
 def test_same_seed_same_front_and_resume_equals_uninterrupted(quick_run, tmp_path):
     again = tmp_path / "again"
     run("--quick", "--out", again, "--seed", "3", "--no-progress")
@@ -110,18 +103,6 @@ def test_same_seed_same_front_and_resume_equals_uninterrupted(quick_run, tmp_pat
         a = aag.load_controller(resumed / "controllers" / f"{name}.safetensors").get_flat()
         b = aag.load_controller(quick_run / "controllers" / f"{name}.safetensors").get_flat()
         assert np.array_equal(a, b)
-
-
-def test_select_command(quick_run, tmp_path):
-    dst = tmp_path / "glass.safetensors"
-    proc = run("select", quick_run, "--profile", "glass_of_water", "--out", dst)
-    result = json.loads(proc.stdout)
-    sel = json.loads((quick_run / "selected.json").read_text())["glass_of_water"]
-    assert result["id"] == sel["id"]
-    net = aag.load_controller(dst)
-    assert net.meta["id"] == sel["id"]
-    bad = run("select", quick_run, "--profile", "no_such_profile", check=False)
-    assert bad.returncode == 2 and "unknown profile" in bad.stderr
 
 
 def test_refuses_to_overwrite_a_finished_run(quick_run):

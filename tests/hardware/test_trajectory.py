@@ -1,0 +1,39 @@
+"""Trajectory CSV files: round trip and errors that name the line."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from assistive_arm_gym.hardware import (
+    TrajectoryError,
+    read_trajectory_csv,
+)
+from assistive_arm_gym.hardware.trajectory import Trajectory, write_trajectory_csv
+from tests.hardware.helpers import (
+    expected_played,
+    known_motion,
+)
+
+
+def test_trajectory_csv_round_trip_and_errors(tmp_path):
+    t, q = known_motion()
+    path = write_trajectory_csv(tmp_path / "a.csv", Trajectory(t, q))
+    back = read_trajectory_csv(path)
+    np.testing.assert_array_equal(back.t, t)
+    np.testing.assert_array_equal(back.q, q)
+    np.testing.assert_allclose(back.resample(50.0).q, expected_played(t, q), atol=1e-12)
+    slow = back.resample(50.0, speed_scale=0.5)
+    assert slow.t[-1] == pytest.approx(2 * t[-1])
+    np.testing.assert_allclose(slow.q, expected_played(t, q, speed_scale=0.5), atol=1e-12)
+
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,q1,q2,q3\n0,0,0,0\n")
+    with pytest.raises(TrajectoryError, match="line 1: expected the header t,q1,q2,q3"):
+        read_trajectory_csv(bad)
+    bad.write_text("t,q1,q2,q3\n0,0,0,0\n0.1,0,zero,0\n")
+    with pytest.raises(TrajectoryError, match="line 3: 'zero' is not a number"):
+        read_trajectory_csv(bad)
+    bad.write_text("t,q1,q2,q3\n0,0,0,0\n0,0,0,0\n")
+    with pytest.raises(TrajectoryError, match="strictly increasing"):
+        read_trajectory_csv(bad)

@@ -1,0 +1,92 @@
+"""Islands, migration and the archive on a tiny problem, in process."""
+
+from __future__ import annotations
+
+import pickle
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
+from assistive_arm_gym.moea import Archive, ControllerProblem, IslandSearch, SearchSettings
+from assistive_arm_gym.tasks import make_run_tasks
+
+TINY = SearchSettings(islands=(12, 12, 8), generations=6, migration_interval=2, migration_count=3)
+
+
+def tiny_problem(workers: int = 1) -> ControllerProblem:
+    train, _ = make_run_tasks(0, 2, 1)
+    return ControllerProblem(train, FFNNArch(), ArmSpec(), ObjectiveConfig(), 4.0, max_steps=60, workers=workers)
+
+
+def run(settings: SearchSettings, seed: int = 0, generations: int | None = None) -> IslandSearch:
+    search = IslandSearch(tiny_problem(), settings, seed=seed)
+    for _ in range(generations or settings.generations):
+        search.step()
+    return search
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(islands=(10, 10)), "--strategies names 3"),
+        (dict(islands=(2, 10, 10)), "at least 4 individuals"),
+        (dict(strategies=("sbx_pm", "nope", "gauss")), "unknown strategies"),
+        (dict(topology="star"), "--topology"),
+        (dict(generations=0), "--generations must be >= 1"),
+        (dict(migration_count=-3), "--migration-count must be >= 0"),
+        (dict(init_scale=float("inf")), "--init-scale must be a positive finite number"),
+    ],
+)
+def test_settings_are_validated_once_with_a_reason(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        replace(SearchSettings(), **kwargs)
+
+
+def test_same_seed_same_search_and_migration_at_its_interval():
+    a, b, c = run(TINY), run(TINY), run(TINY, seed=1)
+    assert [r["hypervolume"] for r in a.history] == [r["hypervolume"] for r in b.history]
+    assert np.array_equal(a.archive.X, b.archive.X)
+    assert not np.array_equal(a.islands[0].pop.get("X"), c.islands[0].pop.get("X"))
+    assert [r["migrated"] for r in a.history] == [0, 1, 0, 1, 0, 1] and a.migrations == 3
+    assert a.evaluations == 6 * TINY.population == a.history[-1]["evaluations"]
+    hv = [r["hypervolume"] for r in a.history]
+    assert hv == sorted(hv)  # the archive never loses ground
+    none = run(replace(TINY, topology="none"))
+    assert none.migrations == 0
+
+
+def test_a_pickled_search_continues_identically():
+    first = run(TINY, generations=3)
+    resumed = pickle.loads(pickle.dumps(first))
+    for _ in range(3):
+        first.step()
+        resumed.step()
+    assert np.array_equal(first.archive.X, resumed.archive.X)
+    assert [r["hypervolume"] for r in first.history] == [r["hypervolume"] for r in resumed.history]
+
+
+def test_archive_keeps_feasible_non_dominated_and_the_oldest_duplicate():
+    arc = Archive.empty(2)
+    X = np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0]])
+    F = np.array([[1.0, 1.0, 1.0], [2.0, 2.0, 2.0], [0.5, 3.0, 1.0], [0.1, 0.1, 0.1]])
+    arc.update(X, F, np.array([True, True, True, False]), np.zeros(4, int), generation=0)
+    assert arc.F.tolist() == [[1.0, 1.0, 1.0], [0.5, 3.0, 1.0]]  # dominated and infeasible ones dropped
+    arc.update(np.array([[9.0, 9.0]]), np.array([[1.0, 1.0, 1.0]]), np.array([True]), np.array([2]), generation=5)
+    assert arc.X[:, 0].tolist() == [0.0, 2.0] and arc.generation.tolist() == [0, 0]  # the first of equal F stays
+
+
+def test_problem_shards_over_workers_bit_for_bit_and_pickles_without_its_pool():
+    X = np.random.default_rng(0).uniform(-1, 1, size=(20, FFNNArch().n_params))
+    one = tiny_problem(workers=1).evaluation(X)
+    problem = tiny_problem(workers=2)
+    two = problem.evaluation(X)
+    try:
+        assert np.array_equal(one.per_task, two.per_task) and np.array_equal(one.constraint, two.constraint)
+        assert one.steps == two.steps == problem.steps
+        clone = pickle.loads(pickle.dumps(problem))  # pymoo's exclude_from_serialization drops the pool
+        assert clone._pool is None and problem._pool is not None
+        assert np.array_equal(clone.evaluation(X).per_task, one.per_task)
+    finally:
+        problem.close()

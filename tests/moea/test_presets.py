@@ -1,0 +1,53 @@
+"""Presets and the training command line: a preset sets defaults, explicit flags override it."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import pytest
+
+from assistive_arm_gym.moea import PRESETS, QUICK, TrainConfig, parse_train_config, preset_config
+from assistive_arm_gym.moea.run import main
+
+
+def test_paper_preset_is_table_2():
+    cfg = parse_train_config([])
+    assert cfg == TrainConfig() == preset_config("paper")
+    assert cfg.search.islands == (500, 500, 400) and cfg.search.generations == 80
+    assert set(PRESETS) >= {"paper"}
+
+
+def test_explicit_flags_override_quick_and_the_preset():
+    quick = parse_train_config(["--quick"])
+    assert quick.quick and quick.search.islands == QUICK["search"]["islands"] and quick.train_tasks == QUICK["train_tasks"]
+    mixed = parse_train_config(["--quick", "--generations", "3", "--train-tasks", "5"])
+    assert mixed.search.generations == 3 and mixed.train_tasks == 5 and mixed.search.islands == quick.search.islands
+    assert parse_train_config(["--generations", "3", "--quick"]).search.generations == 3  # order does not matter
+
+
+def test_config_round_trips_through_json():
+    cfg = replace(preset_config("paper", quick=True), seed=7, out="runs/x")
+    assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--preset", "fastest"], "--preset must be one of"),
+        (["--budget-minutes", "nan"], "--budget-minutes must be a finite number >= 0"),
+        (["--stop-after", "-1"], "--stop-after must be >= 0"),
+        (["--migration-count", "-3"], "--migration-count must be >= 0"),
+        (["--weight-bound", "inf"], "--weight-bound must be a positive finite number"),
+        (["--islands", "5", "5"], "--strategies names 3"),
+    ],
+)
+def test_bad_settings_exit_2_in_process(tmp_path, capsys, monkeypatch, argv, message):
+    monkeypatch.setenv("COLUMNS", "200")  # tyro wraps its error box to the terminal width
+    try:
+        code = main(["--out", str(tmp_path / "bad"), "--no-progress", *argv])
+    except SystemExit as exc:  # tyro reports a config's ValueError itself, with exit code 2
+        code = exc.code
+    assert code == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()

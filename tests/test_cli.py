@@ -1,0 +1,87 @@
+"""``assistive-arm``: the dispatcher, every command's help, and the entry point from a wheel."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+import pytest
+
+from assistive_arm_gym.cli import COMMANDS, main
+from tests.helpers import ROOT
+
+
+def test_usage_and_unknown_commands(capsys):
+    assert main([]) == 2 and "commands:" in capsys.readouterr().out
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    for name in COMMANDS:
+        assert f"  {name}" in out
+    assert main(["trian"]) == 2 and "unknown command 'trian'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", sorted(COMMANDS))
+def test_every_command_has_help(name, capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "200")
+    with pytest.raises(SystemExit) as exc:
+        main([name, "--help"])
+    assert exc.value.code == 0
+    assert "--" in capsys.readouterr().out  # tyro printed the options
+
+
+def test_deploy_and_emulator_start_without_torch():
+    code = (
+        "import sys; from assistive_arm_gym import cli; import importlib;"
+        "[importlib.import_module(cli.COMMANDS[c][0]) for c in ('deploy', 'emulator')];"
+        "print('torch' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert out.stdout.strip() == "False"
+
+
+def test_entry_point_from_a_wheel(tmp_path):
+    """Build the wheel, install it (no editable link to this checkout) and run the main job's
+    entry point from a directory that is not the repository."""
+    wheels = tmp_path / "wheels"
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels), str(ROOT)],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
+    (wheel,) = wheels.glob("assistive_arm_gym-*.whl")
+    env_dir = tmp_path / "venv"
+    venv.EnvBuilder(system_site_packages=True, with_pip=False).create(env_dir)
+    python = env_dir / "bin" / "python"
+    # this interpreter's pip installs into the venv (pip >= 22.3), which has no pip of its own
+    subprocess.run(
+        [sys.executable, "-m", "pip", "--python", str(python), "install", "--no-deps", "-q", str(wheel)],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    where = subprocess.run(
+        [str(python), "-c", "import assistive_arm_gym; print(assistive_arm_gym.__file__)"],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=work,
+        env=env,
+    )
+    assert Path(where.stdout.strip()).is_relative_to(env_dir), where.stdout  # the wheel, not this checkout
+    proc = subprocess.run(
+        [str(env_dir / "bin" / "assistive-arm"), "train", "--quick", "--no-figures", "--no-progress", "--out", "run"],
+        capture_output=True,
+        text=True,
+        cwd=work,
+        env=env,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert (work / "run" / "front.csv").is_file() and (work / "run" / "summary.md").is_file()

@@ -1,0 +1,76 @@
+"""Task profiles: the built-in ones, user files, picking from a front, and the select command."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from assistive_arm_gym.profiles import (
+    OBJECTIVE_SCALES,
+    PROFILES,
+    load_profiles,
+    main,
+    profile_weights,
+    scalar_weights,
+    select_controller,
+    select_index,
+)
+
+# fast / straight / smooth, and a compromise
+FRONT = np.array([[10.0, 0.30, 3.0], [60.0, 0.01, 2.0], [80.0, 0.20, 0.5], [30.0, 0.08, 1.2]])
+
+
+def test_each_profile_picks_what_it_says():
+    picks = {name: select_index(FRONT, prof) for name, prof in PROFILES.items()}
+    assert picks == {"empty_bottle": 0, "shortest_path": 1, "glass_of_water": 2, "balanced": 3}
+    assert select_index(FRONT[:1], PROFILES["balanced"]) == 0
+    with pytest.raises(ValueError, match="non-empty"):
+        select_index(np.zeros((0, 3)), PROFILES["balanced"])
+
+
+def test_user_profiles_are_checked(tmp_path):
+    path = tmp_path / "mine.json"
+    path.write_text(json.dumps({"spill_nothing": {"method": "asf", "weights": [0, 0, 1]}}))
+    assert load_profiles(path)["spill_nothing"]["weights"] == [0, 0, 1] and "balanced" in load_profiles(path)
+    for bad, message in [
+        ({"x": {"method": "knn", "weights": [1, 1, 1]}}, "'method'"),
+        ({"x": {"method": "asf", "weights": [1, -1, 1]}}, "'weights'"),
+        ([1, 2], "JSON object"),
+    ]:
+        path.write_text(json.dumps(bad))
+        with pytest.raises(ValueError, match=message):
+            load_profiles(path)
+    path.write_text("{not json")
+    with pytest.raises(ValueError, match="not a readable JSON profiles file"):
+        load_profiles(path)
+
+
+def test_weights():
+    np.testing.assert_allclose(scalar_weights([1, 1, 1]), 1 / OBJECTIVE_SCALES)
+    np.testing.assert_allclose(profile_weights("glass_of_water"), PROFILES["glass_of_water"]["weights"])
+    for bad in ([0, 0, 0], [1, np.nan, 1], [1, 1]):
+        with pytest.raises(ValueError, match="weights"):
+            scalar_weights(bad)
+    with pytest.raises(ValueError, match="unknown task profile 'full_bucket'"):
+        profile_weights("full_bucket")
+
+
+def test_profiles_order_their_picks(quick_moea_run):
+    sel = json.loads((quick_moea_run / "selected.json").read_text())
+    g, b, e = sel["glass_of_water"], sel["balanced"], sel["empty_bottle"]
+    assert g["f_stability"] <= b["f_stability"] <= e["f_stability"]
+    assert e["f_time"] <= b["f_time"] <= g["f_time"]
+
+
+def test_select_controller_and_its_command(quick_moea_run, tmp_path, capsys):
+    sel = json.loads((quick_moea_run / "selected.json").read_text())
+    for name in PROFILES:
+        assert select_controller(quick_moea_run, name)["id"] == sel[name]["id"]
+    assert main([str(quick_moea_run), "--profile", "glass_of_water", "--out", str(tmp_path / "glass")]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["written"] == str(tmp_path / "glass.safetensors") and (tmp_path / "glass.safetensors").is_file()
+    assert main([str(quick_moea_run), "--profile", "nope"]) == 2
+    assert "unknown profile 'nope'" in capsys.readouterr().err
+    assert main([str(tmp_path)]) == 2 and "no front.csv" in capsys.readouterr().err

@@ -1,0 +1,94 @@
+"""The run directory: atomic writers, readers with clear errors, run kinds and loaders."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from assistive_arm_gym.runs import (
+    MOEA_FRONT_COLUMNS,
+    RunError,
+    load_run,
+    read_csv,
+    read_front,
+    read_json,
+    read_tasks,
+    run_kind,
+    write_atomic,
+    write_csv,
+    write_json,
+    write_tasks,
+    write_text,
+)
+from assistive_arm_gym.tasks import make_run_tasks
+
+
+def test_writers_write_whole_files_and_leave_no_temporary(tmp_path):
+    write_json(tmp_path / "a.json", {"x": np.arange(3), "y": np.float64(0.5)})
+    assert read_json(tmp_path / "a.json") == {"x": [0, 1, 2], "y": 0.5}
+    write_csv(tmp_path / "f.csv", ["id", "v"], [{"id": "c0", "v": 1, "extra": "dropped"}])
+    assert (tmp_path / "f.csv").read_bytes() == b"id,v\r\nc0,1\r\n"  # csv's own line ends, as before
+    assert read_csv(tmp_path / "f.csv") == [{"id": "c0", "v": "1"}]
+    write_text(tmp_path / "s.md", "# hi\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "f.csv", "s.md"]
+
+
+def test_a_failed_write_keeps_the_old_file(tmp_path):
+    path = write_text(tmp_path / "s.md", "old\n")
+
+    def crash(f):
+        f.write("half of the new")
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(OSError, match="No space"):
+        write_atomic(path, crash)
+    assert path.read_text() == "old\n"
+    assert [p.name for p in tmp_path.iterdir()] == ["s.md"]  # the temporary file is gone too
+
+
+def test_readers_say_what_is_wrong(tmp_path):
+    with pytest.raises(RunError, match=r"no front\.csv"):
+        read_front(tmp_path)
+    (tmp_path / "front.csv").write_text("id,f_time\nc0,3\n")
+    with pytest.raises(RunError, match="needs the columns id, f_time, f_distance, f_stability"):
+        read_front(tmp_path)
+    (tmp_path / "front.csv").write_text(",".join(MOEA_FRONT_COLUMNS) + "\nc0,3,0.1,1.5,1,0.9,0,4\n")
+    front = read_front(tmp_path)
+    assert front.ids == ["c0"] and front.F.tolist() == [[3.0, 0.1, 1.5]] and len(front) == 1
+    (tmp_path / "tasks.json").write_text("[1, 2]")
+    with pytest.raises(RunError, match="'train' and 'heldout'"):
+        read_tasks(tmp_path)
+    (tmp_path / "tasks.json").write_text(json.dumps({"train": [{"start_q": [0, 1], "goal": [0, 0, 0]}], "heldout": []}))
+    with pytest.raises(RunError, match="start_q must be 3 finite numbers"):
+        read_tasks(tmp_path)
+    (tmp_path / "config.json").write_bytes(b"\xff\xfe{")
+    with pytest.raises(RunError, match=r"config\.json: not readable JSON"):
+        run_kind(tmp_path)
+    with pytest.raises(RunError, match="no such file"):
+        read_json(tmp_path / "missing.json")
+
+
+def test_tasks_round_trip(tmp_path):
+    train, heldout = make_run_tasks(0, 3, 4)
+    write_tasks(tmp_path, train, heldout)
+    assert read_tasks(tmp_path) == (train, heldout)
+
+
+def test_run_kinds(tmp_path, quick_moea_run):
+    assert run_kind(quick_moea_run) == "moea"
+    with pytest.raises(RunError, match="this is a MOEA run, expected a PPO run"):
+        load_run(quick_moea_run, "ppo")
+    run = load_run(quick_moea_run, "moea")
+    assert len(run.policies) == len(run.front) > 0 and run.train_tasks and run.heldout_tasks
+    assert np.isnan(run.weights).all()
+    legacy = tmp_path / "old_ppo"
+    (legacy / "models").mkdir(parents=True)
+    (legacy / "config.json").write_text("{}")
+    assert run_kind(legacy) == "ppo"  # runs written before config.json named their kind
+    (legacy / "config.json").write_text('{"kind": "dqn"}')
+    with pytest.raises(RunError, match="unknown run kind 'dqn'"):
+        run_kind(legacy)
+    with pytest.raises(RunError, match="no such run directory"):
+        run_kind(tmp_path / "nowhere")
