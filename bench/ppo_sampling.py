@@ -15,15 +15,17 @@ Figures are printed, never asserted; the machine is shared, so repeat before tru
 
 from __future__ import annotations
 
-import argparse
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import torch
+import tyro
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 
-from assistive_arm_gym import rl
+from assistive_arm_gym.profiles import profile_weights
+from assistive_arm_gym.rl import make_vec_env
 
 
 class RolloutTimer(BaseCallback):
@@ -45,7 +47,7 @@ class RolloutTimer(BaseCallback):
 
 
 def env_only(kind: str, n_envs: int, steps: int, weights) -> float:
-    env = rl.make_vec_env(kind, n_envs, weights, seed=0)
+    env = make_vec_env(kind, n_envs, weights, seed=0)
     env.reset()
     actions = np.full((n_envs, 3), 0.3, dtype=np.float32)
     t = time.perf_counter()
@@ -57,7 +59,7 @@ def env_only(kind: str, n_envs: int, steps: int, weights) -> float:
 
 
 def ppo_rates(kind: str, n_envs: int, n_steps: int, timesteps: int, weights) -> tuple[float, float]:
-    env = rl.make_vec_env(kind, n_envs, weights, seed=0)
+    env = make_vec_env(kind, n_envs, weights, seed=0)
     model = PPO("MlpPolicy", env, n_steps=n_steps, seed=0, device="cpu", verbose=0)
     timer = RolloutTimer()
     t = time.perf_counter()
@@ -67,19 +69,31 @@ def ppo_rates(kind: str, n_envs: int, n_steps: int, timesteps: int, weights) -> 
     return model.num_timesteps / timer.seconds, model.num_timesteps / total
 
 
+@dataclass(frozen=True)
+class SamplingBench:
+    """PPO samples/s: the batched SB3 VecEnv over the core vs SB3's DummyVecEnv of gymnasium.make envs."""
+
+    n_envs: int = 16
+    """Lanes."""
+    n_steps: int = 0
+    """PPO steps per lane per rollout (0: 2048 / n_envs)."""
+    timesteps: int = 16384
+    """PPO steps per way."""
+    profile: str = "balanced"
+    """Task profile of the reward."""
+    torch_threads: int = 1
+    """Torch CPU threads."""
+
+    def __post_init__(self) -> None:
+        if self.n_envs < 1 or self.timesteps < 1 or self.n_steps < 0:
+            raise ValueError("--n-envs and --timesteps must be >= 1, --n-steps >= 0")
+
+
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--n-envs", type=int, default=16, help="lanes (default 16)")
-    p.add_argument("--n-steps", type=int, default=0, help="PPO steps per lane per rollout (default: 2048 / n_envs)")
-    p.add_argument("--timesteps", type=int, default=16384, help="PPO steps per way (default 16384)")
-    p.add_argument("--profile", default="balanced", help="task profile of the reward (default balanced)")
-    p.add_argument("--torch-threads", type=int, default=1, help="torch CPU threads (default 1)")
-    args = p.parse_args(argv)
-    if args.n_envs < 1 or args.timesteps < 1 or args.n_steps < 0:
-        p.error("--n-envs and --timesteps must be >= 1, --n-steps >= 0")
+    args = tyro.cli(SamplingBench, args=argv, description=__doc__)
     torch.set_num_threads(args.torch_threads)
     n_steps = args.n_steps or max(2048 // args.n_envs, 8)
-    weights = rl.profile_weights(args.profile)
+    weights = profile_weights(args.profile)
     print(
         f"{args.n_envs} lanes, rollouts of {args.n_envs} x {n_steps}, {args.timesteps} PPO steps per way, "
         f"torch threads {args.torch_threads}"

@@ -18,32 +18,42 @@ the batched figure is the best of ``--repeats`` runs.
 
 from __future__ import annotations
 
-import argparse
 import resource
 import time
 import tracemalloc
 import warnings
+from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
+import tyro
 
 import assistive_arm_gym  # noqa: F401  (registers the env id)
 from assistive_arm_gym import FFNN, FFNNArch, evaluate_population, paper_task, sample_tasks
 
 
-def parse_args(argv=None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--P", type=int, default=1400, help="controllers (population size)")
-    p.add_argument("--K", type=int, default=8, help="tasks: paper P1 plus K-1 sampled")
-    p.add_argument("--steps", type=int, default=200, help="steps per episode (truncation)")
-    p.add_argument("--hidden", type=int, default=8, help="hidden units of the FFNN")
-    p.add_argument("--repeats", type=int, default=3, help="timed batched runs; the best is reported")
-    p.add_argument("--naive-seconds", type=float, default=3.0, help="how long to run the naive loop, s")
-    p.add_argument("--seed", type=int, default=0, help="seed of the random weights and sampled tasks")
-    args = p.parse_args(argv)
-    if min(args.P, args.K, args.steps, args.repeats, args.hidden) < 1 or args.naive_seconds <= 0:
-        p.error("P, K, steps, hidden and repeats must be >= 1 and naive-seconds > 0")
-    return args
+@dataclass(frozen=True)
+class RolloutBench:
+    """Throughput of the population evaluator against the loop a user would write."""
+
+    P: int = 1400
+    """Controllers (population size)."""
+    K: int = 8
+    """Tasks: paper P1 plus K-1 sampled."""
+    steps: int = 200
+    """Steps per episode (truncation)."""
+    hidden: int = 8
+    """Hidden units of the FFNN."""
+    repeats: int = 3
+    """Timed batched runs; the best is reported."""
+    naive_seconds: float = 3.0
+    """How long to run the naive loop, s."""
+    seed: int = 0
+    """Seed of the random weights and sampled tasks."""
+
+    def __post_init__(self) -> None:
+        if min(self.P, self.K, self.steps, self.repeats, self.hidden) < 1 or not self.naive_seconds > 0:
+            raise ValueError("P, K, steps, hidden and repeats must be >= 1 and naive-seconds > 0")
 
 
 def timed_batched(weights, tasks, arch, steps, dtype, repeats):
@@ -78,8 +88,8 @@ def timed_naive(weights, tasks, arch, steps, seconds):
             return n_steps / elapsed, n_steps, episode
 
 
-def main(argv=None) -> None:
-    args = parse_args(argv)
+def main(argv: list[str] | None = None) -> None:
+    args = tyro.cli(RolloutBench, args=argv, description=__doc__)
     warnings.filterwarnings("ignore", message=r".*reward returned by .step\(\). must be a float")
     arch = FFNNArch("paper", args.hidden)
     rng = np.random.default_rng(args.seed)

@@ -41,3 +41,13 @@ def test_emulators_answer_like_the_boards():
         port.write(bytes((0xA1,)))
         assert port.read(2) == b"\x00\x00", "reading the errors clears them"
         assert Maestro.quantize(1500.1) == 1500.0 and Maestro.quantize(1500.13) == 1500.25
+
+
+def test_emulator_command_rejects_bad_counts(capsys, monkeypatch):
+    from assistive_arm_gym.hardware.emulator import main
+
+    monkeypatch.setenv("COLUMNS", "200")
+    with pytest.raises(SystemExit) as exc:  # tyro reports the config's ValueError, exit 2
+        main(["--drop-replies", "-1"])
+    assert exc.value.code == 2
+    assert "--drop-replies N must be >= 0" in capsys.readouterr().err
