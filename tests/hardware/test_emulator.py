@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 
+import pytest
 import serial
 
 from assistive_arm_gym.hardware import (
