@@ -41,11 +41,12 @@ def _as_points(F) -> np.ndarray:
 
 
 def hypervolume(F, scale=HV_SCALE, ref_point=HV_REF) -> float:
-    """pymoo ``HV`` of the points ``F / scale`` against ``ref_point`` (in units of ``scale``).
+    """Exact hypervolume (moocore, the library pymoo's ``HV`` calls) of the points ``F / scale``
+    against ``ref_point`` (in units of ``scale``).
 
     Points that do not dominate the reference point add nothing; an empty set has HV 0.
     """
-    from pymoo.indicators.hv import HV
+    import moocore
 
     F = np.asarray(F, dtype=np.float64).reshape(-1, 3)
     scale, ref = np.asarray(scale, dtype=np.float64), np.asarray(ref_point, dtype=np.float64)
@@ -55,17 +56,21 @@ def hypervolume(F, scale=HV_SCALE, ref_point=HV_REF) -> float:
         raise ValueError("objective values must be finite")
     Fn = F / scale
     Fn = Fn[np.all(Fn < ref, axis=1)]
-    return float(HV(ref_point=ref)(Fn)) if len(Fn) else 0.0
+    return float(moocore.hypervolume(Fn, ref=ref)) if len(Fn) else 0.0
 
 
-def non_dominated(F) -> np.ndarray:
-    """Indices of the non-dominated rows of ``F`` (pymoo's non-dominated sorting, first front)."""
-    from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
+def non_dominated(F, keep_duplicates: bool = True) -> np.ndarray:
+    """Sorted indices of the non-dominated rows of ``F`` (moocore's O(n log n) sweep in 3-D).
+
+    Identical non-dominated rows are all kept (as pymoo's first front does), or, with
+    ``keep_duplicates=False``, only the first of them.
+    """
+    import moocore
 
     F = np.asarray(F, dtype=np.float64)
     if len(F) == 0:
         return np.zeros(0, dtype=int)
-    return NonDominatedSorting().do(F, only_non_dominated_front=True)
+    return np.flatnonzero(moocore.is_nondominated(F, keep_weakly=keep_duplicates))
 
 
 def asf_pick(F, weights, scales=OBJECTIVE_SCALES) -> int:

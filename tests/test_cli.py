@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import venv
@@ -45,9 +46,14 @@ def test_deploy_and_emulator_start_without_torch():
 def test_entry_point_from_a_wheel(tmp_path):
     """Build the wheel, install it (no editable link to this checkout) and run the main job's
     entry point from a directory that is not the repository."""
+    # setuptools builds in the source tree (build/, *.egg-info), so build from a copy of what the wheel needs
+    src = tmp_path / "src"
+    shutil.copytree(ROOT / "assistive_arm_gym", src / "assistive_arm_gym", ignore=shutil.ignore_patterns("__pycache__"))
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy(ROOT / name, src / name)
     wheels = tmp_path / "wheels"
     subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels), str(ROOT)],
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels), str(src)],
         check=True,
         capture_output=True,
         timeout=300,

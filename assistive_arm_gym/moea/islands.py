@@ -27,7 +27,7 @@ from ..indicators import hypervolume, non_dominated
 from ..runs import write_atomic
 from .problem import ControllerProblem
 
-__all__ = ["STRATEGIES", "TOPOLOGIES", "make_island", "Archive", "SearchSettings", "IslandSearch"]
+__all__ = ["STRATEGIES", "TOPOLOGIES", "TIMING_KEYS", "make_island", "Archive", "SearchSettings", "IslandSearch"]
 
 # Each island's evolutionary strategy (the paper's subpopulations apply different ones):
 STRATEGIES = {
@@ -39,6 +39,11 @@ STRATEGIES = {
     "gauss": dict(crossover=lambda: UniformCrossover(prob=0.9), mutation=lambda: GaussianMutation(sigma=0.05, prob=0.2)),
 }
 TOPOLOGIES = ("ring", "none")
+TIMING_KEYS = ("mating", "evaluation_wait", "evaluation_work", "survival", "archive", "migration", "hypervolume", "checkpoint")
+"""Where a generation's time goes: pymoo's mating (ask) and survival (tell), the main process
+waiting for the workers' evaluation and the evaluation's compute time (summed over shards;
+with workers it overlaps the rest), the archive update, migration, the hypervolumes of the
+history row, and writing the checkpoint."""
 
 
 def make_island(strategy: str, pop_size: int, seed: int, problem: ControllerProblem, init_scale: float = 1.0) -> NSGA2:
@@ -78,11 +83,9 @@ class Archive:
         F = np.vstack([self.F, F])
         isl = np.concatenate([self.island, np.asarray(island)[feasible]])
         gen = np.concatenate([self.generation, np.full(int(feasible.sum()), generation)])
-        keep = non_dominated(F)
-        # Keep the oldest of identical objective vectors, so the archive is stable.
-        keep = np.sort(keep)
-        _, first = np.unique(F[keep], axis=0, return_index=True)
-        keep = keep[np.sort(first)]
+        # Rows are oldest first, so keeping the first of identical objective vectors keeps the
+        # oldest: the archive is stable.
+        keep = non_dominated(F, keep_duplicates=False)
         self.X, self.F, self.island, self.generation = X[keep], F[keep], isl[keep], gen[keep]
 
 
@@ -145,9 +148,9 @@ class IslandSearch:
     history: list = field(default_factory=list)
     generation: int = 0  # generations completed
     evaluations: int = 0
-    eval_seconds: float = 0.0
-    algo_seconds: float = 0.0
     migrations: int = 0
+    timings: dict = field(default_factory=lambda: dict.fromkeys(TIMING_KEYS, 0.0))
+    """Seconds spent so far, by part (see :data:`TIMING_KEYS`)."""
 
     def __post_init__(self) -> None:
         s = self.settings
@@ -161,26 +164,47 @@ class IslandSearch:
 
     # ---- one generation ------------------------------------------------------------------
     def step(self) -> dict:
+        """One generation of every island; returns its ``history.csv`` row.
+
+        Each island's offspring go to the workers as soon as it has asked for them, so pymoo's
+        mating of the next island and the survival of the previous one run while the workers
+        evaluate (each island has its own generator and results do not depend on the order
+        in which shards finish, so this is the same search as evaluating all at once).
+        """
         assert self.archive is not None
-        t0 = time.perf_counter()
-        offspring = [alg.ask() for alg in self.islands]
-        sizes = [len(p) for p in offspring]
-        X = np.vstack([p.get("X") for p in offspring])
-        t1 = time.perf_counter()
-        ev = self.problem.evaluation(X)
-        t2 = time.perf_counter()
-        F, G = ev.objectives, ev.constraint[:, None]
-        bounds = np.cumsum([0] + sizes)
-        for i, (alg, pop) in enumerate(zip(self.islands, offspring)):
-            a, b = bounds[i], bounds[i + 1]
-            pop.set("F", F[a:b], "G", G[a:b])
+        spent = dict.fromkeys(TIMING_KEYS, 0.0)
+        clock = time.perf_counter
+        offspring, pending = [], []
+        for alg in self.islands:
+            t = clock()
+            pop = alg.ask()
+            spent["mating"] += clock() - t
+            offspring.append(pop)
+            t = clock()
+            pending.append(self.problem.submit(pop.get("X")))
+            spent["evaluation_wait"] += clock() - t
+        Xs, Fs, feas = [], [], []
+        for alg, pop, job in zip(self.islands, offspring, pending):
+            t = clock()
+            ev = job.result()
+            spent["evaluation_wait"] += clock() - t
+            spent["evaluation_work"] += job.work_s
+            t = clock()
+            pop.set("F", ev.objectives, "G", ev.constraint[:, None])
             pop.apply(lambda ind: ind.evaluated.update(["F", "G"]))
             alg.tell(infills=pop)
+            spent["survival"] += clock() - t
+            Xs.append(pop.get("X"))
+            Fs.append(ev.objectives)
+            feas.append(ev.constraint <= 0)
+        sizes = [len(x) for x in Xs]
+        feasible = np.concatenate(feas)
+        t = clock()
         island_of = np.repeat(np.arange(len(sizes)), sizes)
-        feasible = ev.constraint <= 0
-        self.archive.update(X, F, feasible, island_of, self.generation)
+        self.archive.update(np.vstack(Xs), np.vstack(Fs), feasible, island_of, self.generation)
+        spent["archive"] += clock() - t
         self.generation += 1
-        self.evaluations += len(X)
+        self.evaluations += int(sum(sizes))
         s = self.settings
         migrated = (
             s.topology == "ring"
@@ -189,19 +213,17 @@ class IslandSearch:
             and self.generation % s.migration_interval == 0
         )
         if migrated:
+            t = clock()
             self._migrate()
-        t3 = time.perf_counter()
-        self.eval_seconds += t2 - t1
-        self.algo_seconds += (t1 - t0) + (t3 - t2)
-        row = {
+            spent["migration"] += clock() - t
+        t = clock()
+        row: dict = {
             "generation": self.generation,
             "evaluations": self.evaluations,
             "hypervolume": hypervolume(self.archive.F),
             "front_size": len(self.archive.F),
             "feasible": int(feasible.sum()),
             "migrated": int(migrated),
-            "eval_seconds": round(self.eval_seconds, 4),
-            "algo_seconds": round(self.algo_seconds, 4),
         }
         for i, alg in enumerate(self.islands):
             Fi = alg.pop.get("F")[alg.pop.get("feas")]
@@ -209,8 +231,17 @@ class IslandSearch:
             row[f"hv_island{i}"] = hypervolume(nd)
             row[f"front_island{i}"] = len(nd)
             row[f"size_island{i}"] = len(alg.pop)
+        spent["hypervolume"] += clock() - t
         self.history.append(row)
+        self.add_time(spent)
         return row
+
+    def add_time(self, spent: dict[str, float]) -> None:
+        """Add ``spent`` (seconds by part) to the totals and, as ``<part>_s`` columns, to the last history row."""
+        row = self.history[-1]
+        for key, seconds in spent.items():
+            self.timings[key] = self.timings.get(key, 0.0) + seconds
+            row[f"{key}_s"] = round(row.get(f"{key}_s", 0.0) + seconds, 5)
 
     def _migrate(self) -> None:
         """Ring migration: island i's best ``migration_count`` replace island i+1's worst."""

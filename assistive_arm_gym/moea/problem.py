@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import signal
+import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 
 import numpy as np
 from pymoo.core.problem import Problem
@@ -17,12 +18,44 @@ from ..evaluator import Evaluation, evaluate_population
 from ..network import FFNNArch
 from ..tasks import Task
 
-__all__ = ["ControllerProblem"]
+__all__ = ["ControllerProblem", "PendingEvaluation"]
 
 
 def _worker_init() -> None:
     # Ctrl-C reaches the whole process group; only the main process decides what to do.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _timed_evaluation(
+    X: np.ndarray, tasks: list[Task], arch: FFNNArch, spec: ArmSpec, cfg: core.ObjectiveConfig, max_steps: int, dtype
+) -> tuple[Evaluation, float]:
+    t0 = time.perf_counter()
+    ev = evaluate_population(X, tasks, arch, spec, cfg, max_steps, dtype=dtype)
+    return ev, time.perf_counter() - t0
+
+
+class PendingEvaluation:
+    """An evaluation under way in the worker processes (or already done in this one).
+
+    :meth:`result` waits for it; ``work_s`` is then the compute time it took, summed over
+    the shards (the wall clock the main process spent waiting is the caller's to measure).
+    """
+
+    def __init__(
+        self, problem: ControllerProblem, futures: list[Future] | None = None, done: tuple[Evaluation, float] | None = None
+    ):
+        self._problem, self._futures, self._done = problem, futures, done
+        self.work_s = 0.0
+
+    def result(self) -> Evaluation:
+        if self._done is None:
+            assert self._futures is not None
+            parts = [f.result() for f in self._futures]
+            ev = parts[0][0] if len(parts) == 1 else Evaluation.concat([p[0] for p in parts])
+            self._done = (ev, sum(p[1] for p in parts))
+            self._problem.steps += ev.steps
+        ev, self.work_s = self._done
+        return ev
 
 
 class ControllerProblem(Problem):
@@ -65,19 +98,23 @@ class ControllerProblem(Problem):
             self._pool.shutdown()
             self._pool = None
 
-    def evaluation(self, X: np.ndarray, tasks: Sequence[Task] | None = None) -> Evaluation:
-        """The evaluator's full result for the controllers ``X`` on ``tasks`` (default: the problem's)."""
+    def submit(self, X: np.ndarray, tasks: Sequence[Task] | None = None) -> PendingEvaluation:
+        """Start evaluating the controllers ``X`` on ``tasks`` (default: the problem's) and return
+        at once when there are workers, so that the caller can work while they evaluate."""
         args = (list(tasks) if tasks is not None else self.tasks, self.arch, self.spec, self.cfg, self.max_steps)
         if self.workers > 1 and len(X) >= 2 * self.workers:
             self.start_workers()
             assert self._pool is not None
             shards = np.array_split(np.asarray(X), self.workers)
-            futures = [self._pool.submit(evaluate_population, x, *args, dtype=self.dtype) for x in shards]
-            ev = Evaluation.concat([f.result() for f in futures])
-        else:
-            ev = evaluate_population(X, *args, dtype=self.dtype)
+            futures = [self._pool.submit(_timed_evaluation, x, *args, self.dtype) for x in shards]
+            return PendingEvaluation(self, futures=futures)
+        ev, seconds = _timed_evaluation(np.asarray(X), *args, self.dtype)
         self.steps += ev.steps
-        return ev
+        return PendingEvaluation(self, done=(ev, seconds))
+
+    def evaluation(self, X: np.ndarray, tasks: Sequence[Task] | None = None) -> Evaluation:
+        """The evaluator's full result for the controllers ``X`` on ``tasks`` (default: the problem's)."""
+        return self.submit(X, tasks).result()
 
     def _evaluate(self, X, out, *args, **kwargs):
         ev = self.evaluation(X)

@@ -226,7 +226,9 @@ def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_befor
             interrupted = bool(stop.requested or (cfg.stop_after and cfg.stop_after <= search.generation < total))
             over_budget = bool(cfg.budget_minutes and row["wall_s"] >= 60.0 * cfg.budget_minutes)
             if interrupted or over_budget or search.generation % cfg.checkpoint_interval == 0 or search.generation == total:
+                t = time.perf_counter()
                 search.save(out / "checkpoint.pkl")
+                search.add_time({"checkpoint": time.perf_counter() - t})
                 _write_history(out, search.history)
             if interrupted or over_budget:
                 break
@@ -359,8 +361,7 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
         "wall_clock_s": round(search_wall, 3),
         "env_steps": int(p.steps),
         "evaluations": search.evaluations,
-        "eval_seconds": round(search.eval_seconds, 3),
-        "algo_seconds": round(search.algo_seconds, 3),
+        "timings_s": {k: round(v, 3) for k, v in search.timings.items()},
         "report_seconds": round(report_s, 3),
         "migrations": search.migrations,
     }

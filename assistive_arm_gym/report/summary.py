@@ -16,7 +16,7 @@ from ..runs import write_text
 from ..tasks import paper_task
 from .files import figures_section
 
-__all__ = ["paper_claims", "write_summary"]
+__all__ = ["paper_claims", "time_lines", "write_summary"]
 
 
 def paper_claims(controller_path: Path, spec: ArmSpec, ocfg: core.ObjectiveConfig, max_steps: int) -> list[str]:
@@ -35,6 +35,41 @@ def paper_claims(controller_path: Path, spec: ArmSpec, ocfg: core.ObjectiveConfi
             f"| {name} | {'yes' if ev.success[0, 0] else 'no'} | {int(ev.per_task[0, 0, 0])} | {path:.3f} | "
             f"{straight:.3f} | {ev.per_task[0, 0, 1]:.4f} | {ev.per_task[0, 0, 2]:.3f} |"
         )
+    return lines
+
+
+TIME_LABELS = {
+    "mating": "pymoo mating (ask)",
+    "evaluation_wait": "waiting for the evaluation",
+    "survival": "pymoo survival (tell)",
+    "archive": "archive update",
+    "migration": "migration",
+    "hypervolume": "hypervolumes for history.csv",
+    "checkpoint": "checkpoints",
+}
+
+
+def time_lines(extra: dict) -> list[str]:
+    """Where the run's wall clock went, as summary lines (the search loop's parts, then the report)."""
+    t = extra["timings_s"]
+    wall = max(extra["wall_clock_s"], 1e-9)
+    inside = sum(t[k] for k in TIME_LABELS)
+    lines = [
+        f"- search wall clock {wall:.1f} s; the main process spent it on:",
+        "",
+        "  | part | s | share |",
+        "  |---|---|---|",
+    ]
+    for key, label in TIME_LABELS.items():
+        lines.append(f"  | {label} | {t[key]:.2f} | {t[key] / wall:.1%} |")
+    lines += [
+        f"  | other (progress, history.csv) | {max(wall - inside, 0.0):.2f} | {max(wall - inside, 0.0) / wall:.1%} |",
+        "",
+        f"- evaluation compute {t['evaluation_work']:.1f} s summed over the worker processes (it overlaps the "
+        f"main process's work); outside waiting for it, the search spent {1 - t['evaluation_wait'] / wall:.1%} of its wall clock",
+        f"- report (float64 re-evaluation, held-out tests, files): {extra['report_seconds']:.1f} s, "
+        f"figures: {extra.get('figure_seconds', 0):.1f} s",
+    ]
     return lines
 
 
@@ -66,12 +101,10 @@ def write_summary(
         "",
         "## Time",
         "",
-        f"- search wall clock: {extra['wall_clock_s']:.1f} s "
-        f"(evaluation {extra['eval_seconds']:.1f} s, algorithm {extra['algo_seconds']:.1f} s); "
-        f"report (float64 re-evaluation, held-out tests, files): {extra['report_seconds']:.1f} s, "
-        f"figures: {extra.get('figure_seconds', 0):.1f} s",
+        *time_lines(extra),
         f"- {extra['evaluations']} controller evaluations, {extra['env_steps']:,} arm-steps simulated "
-        f"({extra['env_steps'] / max(extra['eval_seconds'], 1e-9) / 1e6:.1f} M arm-steps/s in evaluation)",
+        f"({extra['env_steps'] / max(extra['timings_s']['evaluation_work'], 1e-9) / 1e6:.1f} M arm-steps/s per worker "
+        "in evaluation)",
         f"- final hypervolume {search.history[-1]['hypervolume']:.4f} (scale {HV_SCALE.tolist()}, ref {HV_REF.tolist()}), "
         f"{search.migrations} migrations",
         "",
