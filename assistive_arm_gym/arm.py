@@ -18,6 +18,8 @@ __all__ = [
     "forward_kinematics",
     "joint_frames",
     "hand_components",
+    "jacobian",
+    "jacobian_components",
     "inverse_kinematics",
 ]
 
@@ -203,6 +205,55 @@ def hand_components(q: np.ndarray, spec: ArmSpec) -> np.ndarray:
     out = np.empty(q.shape, dtype=q.dtype)
     out[0], out[1], out[2] = x, y, z
     return out
+
+
+def jacobian_components(q: np.ndarray, spec: ArmSpec, hand: np.ndarray | None = None) -> np.ndarray:
+    """The hand's position Jacobian ``J[r, c, ...] = d hand_r / d q_c`` for component-major ``q[3, ...]``.
+
+    Every joint is revolute about the z axis of the frame before it (standard D-H), so column
+    i is ``z_{i-1} x (hand - o_{i-1})`` with the frames' origins ``o`` and axes ``z`` built up
+    the chain; structurally zero terms are skipped as in :func:`hand_components`. ``hand``
+    (3, ...) may be passed if already known.
+    """
+    offsets = np.array([j.offset for j in spec.joints], dtype=q.dtype).reshape((3,) + (1,) * (q.ndim - 1))
+    th = q + offsets if np.any(offsets) else q
+    cos, sin = np.cos(th), np.sin(th)
+    if hand is None:
+        hand = hand_components(q, spec)
+    # Rotation R (rows of columns) and origin o of frame i in the base frame, starting at the base.
+    R: list[list] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    o: list = [0.0, 0.0, 0.0]
+    jac = np.empty((3, 3) + q.shape[1:], dtype=q.dtype)
+    for i, j in enumerate(spec.joints):
+        z = [R[0][2], R[1][2], R[2][2]]
+        r = [_add(hand[k], _mul(-1.0, o[k])) for k in range(3)]
+        col = (
+            _add(_mul(z[1], r[2]), _mul(-1.0, _mul(z[2], r[1]))),
+            _add(_mul(z[2], r[0]), _mul(-1.0, _mul(z[0], r[2]))),
+            _add(_mul(z[0], r[1]), _mul(-1.0, _mul(z[1], r[0]))),
+        )
+        for k in range(3):
+            jac[k, i] = col[k]
+        c, s = cos[i], sin[i]
+        ca, sa = _clean(float(np.cos(j.alpha))), _clean(float(np.sin(j.alpha)))
+        # A = Rz(theta) Tz(d) Tx(a) Rx(alpha): rotation rows and translation (a c, a s, d).
+        rot = [[c, _mul(-1.0, _mul(ca, s)), _mul(sa, s)], [s, _mul(ca, c), _mul(-1.0, _mul(sa, c))], [0.0, sa, ca]]
+        t = [_mul(float(j.a), c), _mul(float(j.a), s), float(j.d)]
+        o = [_add(o[k], _add(_add(_mul(R[k][0], t[0]), _mul(R[k][1], t[1])), _mul(R[k][2], t[2]))) for k in range(3)]
+        R = [
+            [_add(_add(_mul(R[k][0], rot[0][m]), _mul(R[k][1], rot[1][m])), _mul(R[k][2], rot[2][m])) for m in range(3)]
+            for k in range(3)
+        ]
+    return jac
+
+
+def jacobian(q: np.ndarray, spec: ArmSpec | None = None) -> np.ndarray:
+    """The hand's position Jacobian ``[..., 3, 3]`` (m/rad) for joint angles ``q[..., 3]``:
+    ``J[..., r, c] = d hand_r / d q_c``."""
+    spec = spec or ArmSpec()
+    q = _as_q(q)
+    jac = jacobian_components(np.moveaxis(q, -1, 0), spec)
+    return np.moveaxis(np.moveaxis(jac, 0, -1), 0, -1)
 
 
 def joint_frames(q: np.ndarray, spec: ArmSpec | None = None) -> np.ndarray:

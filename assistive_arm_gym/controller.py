@@ -47,6 +47,10 @@ class FFNN(nn.Module):
     def obs_mode(self) -> str:
         return self.arch.obs_mode
 
+    @property
+    def action_mode(self) -> str:
+        return self.arch.action_mode
+
     def get_flat(self) -> np.ndarray:
         return nn.utils.parameters_to_vector(self.parameters()).detach().cpu().numpy().astype(np.float64)
 

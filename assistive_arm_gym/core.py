@@ -23,9 +23,31 @@ Summed over an episode of n steps they give the paper's objectives:
   and the number of velocity changes ``n_vc``, counted as flips between speeding up and
   slowing down (changes smaller than ``speed_eps`` are ignored). With ``w_end ≤ 1`` each term is ≥ 0.
 
+``stability="smooth"`` replaces eq. 7 by a measure a full glass would agree with (the start
+from rest counted: ``v_0 = a_0 = 0``; ``a_t = (v_t - v_{t-1}) / dt`` the hand's acceleration
+vector, ``j_t = (a_t - a_{t-1}) / dt`` its jerk)::
+
+    f_stability = w_jerk sqrt(Σ_t |j_t|² dt)  +  w_peak max_t |a_t|  +  w_end v_n
+
+the root of the integrated squared jerk (minimum-jerk motion minimises it for a given
+distance and duration), the peak acceleration (what spills) and the arrival speed, each in
+m/s with the weights' units. Per step it is decomposed by telescoping the running root and
+the running maximum, so the episode sum is still exactly the objective.
+
 The environment's reward is the negated vector ``-(time_t, distance_t, stability_t)``.
 Lanes whose hand came within ``goal_tolerance`` of the goal are done: they stop changing
 and contribute zero from then on, so their objectives stay frozen.
+
+Actions (``action_mode``), clipped to [-1, 1]:
+
+* ``"joint"`` (the paper's): joint increments ``u · max_step``;
+* ``"hand_velocity"``: the hand's Cartesian velocity ``u · HAND_SPEED_MAX``, mapped to joint
+  increments through the arm's Jacobian with damped least squares (resolved-rate control);
+* ``"hand_acceleration"``: the change of the hand's velocity, ``v = v_{t-1} + u ·
+  HAND_ACCEL_MAX · dt`` (at most ``HAND_SPEED_MAX``), then as ``"hand_velocity"``.
+
+Every mode then respects the joint speed (the increment is scaled down as a whole, so the
+direction stays) and the joint limits (angles are clipped).
 """
 
 from __future__ import annotations
@@ -36,7 +58,7 @@ from typing import Any
 
 import numpy as np
 
-from .arm import ArmSpec, hand_components
+from .arm import ArmSpec, hand_components, jacobian_components
 from .tasks import Workspace
 
 __all__ = [
@@ -44,10 +66,18 @@ __all__ = [
     "OBJECTIVE_NAMES",
     "OBS_MODES",
     "OBS_SCALE",
+    "VEL_SCALE",
+    "ACTION_MODES",
+    "STABILITY_MODES",
+    "HAND_SPEED_MAX",
+    "HAND_ACCEL_MAX",
+    "DLS_DAMPING",
     "ObjectiveConfig",
     "ReachConfig",
     "Lanes",
     "obs_dim",
+    "check_action_mode",
+    "joint_increments",
     "observe",
     "step",
     "step_components",
@@ -57,10 +87,27 @@ MAX_EPISODE_STEPS = 200
 """Steps before truncation (10 s at 50 ms): the env's ``register(max_episode_steps=...)``, the
 vector envs and the evaluators all use this value."""
 OBJECTIVE_NAMES = ("f_time", "f_distance", "f_stability")
-OBS_MODES = ("paper", "joints")
+OBS_MODES = ("paper", "joints", "motion", "motion_joints")
+"""``"paper"``: (goal - hand) / OBS_SCALE (3 values, the paper's controller input);
+``"joints"``: that, sin q, cos q, hand / OBS_SCALE (12); ``"motion"``: (goal - hand) /
+OBS_SCALE, the hand's velocity / VEL_SCALE and the previous action (9: what a controller
+needs to start and stop gently, and what makes the reward Markov); ``"motion_joints"``:
+``"motion"`` plus sin q, cos q (15)."""
 OBS_SCALE = 0.1
 """Observations divide positions by this, m (so 10 cm reads as 1.0). A constant of the
 observation modes, not a setting: a controller trained on one scale only works on it."""
+VEL_SCALE = 0.5
+"""Observations divide the hand's velocity by this, m/s."""
+ACTION_MODES = ("joint", "hand_velocity", "hand_acceleration")
+STABILITY_MODES = ("paper", "smooth")
+HAND_SPEED_MAX = 0.5
+"""Hand speed an action of 1 commands in ``"hand_velocity"`` mode (and the cap of
+``"hand_acceleration"``), m/s."""
+HAND_ACCEL_MAX = 4.0
+"""Hand acceleration an action of 1 commands in ``"hand_acceleration"`` mode, m/s²."""
+DLS_DAMPING = 0.02
+"""λ of the damped least squares ``dq = Jᵀ (J Jᵀ + λ² I)⁻¹ dx``, m: near a singularity the arm
+moves less rather than fast."""
 
 
 @dataclass(frozen=True)
@@ -76,13 +123,22 @@ class ObjectiveConfig:
     speed_eps: float = 1e-3
     """Speed changes below this (m/s per step) count as no change when counting velocity changes;
     1 mm/s is far below anything a person would feel and far above rounding noise."""
+    stability: str = "paper"
+    """``"paper"``: eq. 7 as read here; ``"smooth"``: root integrated squared jerk, peak acceleration, arrival speed."""
+    w_jerk: float = 0.05
+    """``"smooth"``: weight of sqrt(Σ|jerk|² dt), s^1.5 (so the term is in m/s)."""
+    w_peak: float = 0.25
+    """``"smooth"``: weight of the peak hand acceleration, s (so the term is in m/s)."""
 
     def __post_init__(self) -> None:
-        if not self.goal_tolerance > 0:
-            raise ValueError(f"goal_tolerance must be positive, got {self.goal_tolerance}")
-        for name in ("w_end", "w_vc", "speed_eps"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be non-negative, got {getattr(self, name)}")
+        if not (self.goal_tolerance > 0 and np.isfinite(self.goal_tolerance)):
+            raise ValueError(f"goal_tolerance must be a positive finite number, got {self.goal_tolerance}")
+        for name in ("w_end", "w_vc", "speed_eps", "w_jerk", "w_peak"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and value >= 0 and np.isfinite(value)):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if self.stability not in STABILITY_MODES:
+            raise ValueError(f"stability must be one of {STABILITY_MODES}, got {self.stability!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -99,7 +155,11 @@ class ReachConfig:
     mode and where resets draw tasks. Every env over the core is built from one of these."""
 
     obs_mode: str = "paper"
-    """``"paper"`` (goal - hand, 3 values) or ``"joints"`` (12 values)."""
+    """One of :data:`OBS_MODES`: ``"paper"`` (goal - hand, 3 values), ``"joints"`` (12), ``"motion"`` (9),
+    ``"motion_joints"`` (15)."""
+    action_mode: str = "joint"
+    """One of :data:`ACTION_MODES`: ``"joint"`` (increments, the paper's), ``"hand_velocity"``,
+    ``"hand_acceleration"``."""
     spec: ArmSpec = field(default_factory=ArmSpec)
     """The arm."""
     objective: ObjectiveConfig = field(default_factory=ObjectiveConfig)
@@ -109,6 +169,7 @@ class ReachConfig:
 
     def __post_init__(self) -> None:
         obs_dim(self.obs_mode)
+        check_action_mode(self.action_mode)
         for name, kind in (("spec", ArmSpec), ("objective", ObjectiveConfig), ("workspace", Workspace)):
             if not isinstance(getattr(self, name), kind):
                 raise ValueError(f"{name} must be a {kind.__name__}, got {type(getattr(self, name)).__name__}")
@@ -133,30 +194,55 @@ class ReachConfig:
                 f"{k!r} (did you mean {m[0]!r}?)" if (m := difflib.get_close_matches(k, known, 1)) else repr(k) for k in unknown
             ]
             raise TypeError(f"unknown argument(s) {', '.join(hints)}; known: {', '.join(known)}")
-        mine = {k: v for k, v in overrides.items() if k in own and not (v is None and k != "obs_mode")}
+        mine = {k: v for k, v in overrides.items() if k in own and not (v is None and k in ("spec", "objective", "workspace"))}
         objective = {k: v for k, v in overrides.items() if k in objective_keys}
         if objective:
             mine["objective"] = replace(mine.get("objective", base.objective), **objective)
         return replace(base, **mine) if mine else base
 
 
+_OBS_DIMS = {"paper": 3, "joints": 12, "motion": 9, "motion_joints": 15}
+
+
 def obs_dim(mode: str) -> int:
-    """Observation size: ``"paper"`` is goal - hand (3); ``"joints"`` adds sin q, cos q and hand (12)."""
-    if mode == "paper":
-        return 3
-    if mode == "joints":
-        return 12
-    raise ValueError(f"observation mode must be one of {OBS_MODES}, got {mode!r}")
+    """Observation size of ``mode`` (see :data:`OBS_MODES`)."""
+    if not isinstance(mode, str) or mode not in _OBS_DIMS:
+        raise ValueError(f"observation mode must be one of {OBS_MODES}, got {mode!r}")
+    return _OBS_DIMS[mode]
+
+
+def check_action_mode(mode: str) -> str:
+    if not isinstance(mode, str) or mode not in ACTION_MODES:
+        raise ValueError(f"action mode must be one of {ACTION_MODES}, got {mode!r}")
+    return mode
 
 
 class Lanes:
     """State of N arms, component-major: vectors have shape (3, N), scalars (N,).
 
     Build with :meth:`start`; advance with :func:`step`. ``objectives`` (3, N) accumulates
-    (f_time, f_distance, f_stability) in float64.
+    (f_time, f_distance, f_stability) in float64. ``action`` is the last action applied
+    (clipped), ``accel`` the hand's last acceleration, ``jerk_sq`` and ``peak`` the running
+    Σ|jerk|² dt and max |a| of the smooth stability measure.
     """
 
-    __slots__ = ("q", "goal", "hand", "delta", "speed", "trend", "dist", "start_dist", "steps", "done", "objectives")
+    __slots__ = (
+        "q",
+        "goal",
+        "hand",
+        "delta",
+        "speed",
+        "trend",
+        "dist",
+        "start_dist",
+        "steps",
+        "done",
+        "objectives",
+        "action",
+        "accel",
+        "jerk_sq",
+        "peak",
+    )
     q: np.ndarray
     goal: np.ndarray
     hand: np.ndarray
@@ -168,6 +254,10 @@ class Lanes:
     steps: np.ndarray
     done: np.ndarray
     objectives: np.ndarray
+    action: np.ndarray
+    accel: np.ndarray
+    jerk_sq: np.ndarray
+    peak: np.ndarray
 
     def __init__(self, **arrays: np.ndarray) -> None:
         for k, v in arrays.items():
@@ -199,6 +289,10 @@ class Lanes:
             steps=np.zeros(n, dtype=np.int64),
             done=np.zeros(n, dtype=bool),
             objectives=np.zeros((3, n)),
+            action=np.zeros((3, n), dtype),
+            accel=np.zeros((3, n), dtype),
+            jerk_sq=np.zeros(n, dtype),
+            peak=np.zeros(n, dtype),
         )
 
     def __len__(self) -> int:
@@ -214,31 +308,93 @@ class Lanes:
             getattr(self, k)[..., idx] = getattr(other, k)
 
 
-def observe(lanes: Lanes, mode: str = "paper") -> np.ndarray:
-    """Observations (N, obs_dim) in the lanes' dtype: ``(goal - hand) / OBS_SCALE`` first."""
+def observe(lanes: Lanes, mode: str = "paper", spec: ArmSpec | None = None) -> np.ndarray:
+    """Observations (N, obs_dim) in the lanes' dtype: ``(goal - hand) / OBS_SCALE`` first
+    (``spec`` gives the control period the ``"motion"`` modes turn steps into velocities with)."""
     err = (lanes.goal - lanes.hand) * (1.0 / OBS_SCALE)
     if mode == "paper":
         return err.T
     if mode == "joints":
         return np.concatenate([err, np.sin(lanes.q), np.cos(lanes.q), lanes.hand * (1.0 / OBS_SCALE)]).T
+    if mode in ("motion", "motion_joints"):
+        vel = lanes.delta * (1.0 / (VEL_SCALE * (spec or ArmSpec()).dt))
+        parts = [err, vel, lanes.action] + ([np.sin(lanes.q), np.cos(lanes.q)] if mode == "motion_joints" else [])
+        return np.concatenate(parts).T
     raise ValueError(f"observation mode must be one of {OBS_MODES}, got {mode!r}")
 
 
-def step(lanes: Lanes, action: np.ndarray, spec: ArmSpec, cfg: ObjectiveConfig | None = None) -> np.ndarray:
+def _dls_increments(q: np.ndarray, hand: np.ndarray, dx: np.ndarray, spec: ArmSpec) -> np.ndarray:
+    """Joint increments (3, N) that move the hand by ``dx`` (3, N): ``Jᵀ (J Jᵀ + λ² I)⁻¹ dx``."""
+    J = jacobian_components(q, spec, hand)  # (3, 3, N)
+    # M = J Jᵀ + λ² I is symmetric: its six entries, then the solve by the adjugate.
+    m00, m01, m02 = (J[0] * J[0]).sum(0), (J[0] * J[1]).sum(0), (J[0] * J[2]).sum(0)
+    m11, m12, m22 = (J[1] * J[1]).sum(0), (J[1] * J[2]).sum(0), (J[2] * J[2]).sum(0)
+    lam2 = DLS_DAMPING * DLS_DAMPING
+    m00, m11, m22 = m00 + lam2, m11 + lam2, m22 + lam2
+    c00, c01, c02 = m11 * m22 - m12 * m12, m02 * m12 - m01 * m22, m01 * m12 - m02 * m11
+    c11, c12, c22 = m00 * m22 - m02 * m02, m01 * m02 - m00 * m12, m00 * m11 - m01 * m01
+    inv_det = 1.0 / (m00 * c00 + m01 * c01 + m02 * c02)
+    y0 = (c00 * dx[0] + c01 * dx[1] + c02 * dx[2]) * inv_det
+    y1 = (c01 * dx[0] + c11 * dx[1] + c12 * dx[2]) * inv_det
+    y2 = (c02 * dx[0] + c12 * dx[1] + c22 * dx[2]) * inv_det
+    return J[0] * y0 + J[1] * y1 + J[2] * y2  # Jᵀ y: row r of J times y_r
+
+
+def _increments(q: np.ndarray, hand: np.ndarray, delta: np.ndarray, u: np.ndarray, spec: ArmSpec, mode: str) -> np.ndarray:
+    if mode == "joint":
+        return u * spec.max_step
+    if mode == "hand_velocity":
+        v = u * HAND_SPEED_MAX
+    elif mode == "hand_acceleration":
+        v = delta * (1.0 / spec.dt) + u * (HAND_ACCEL_MAX * spec.dt)
+        speed = np.sqrt(np.square(v).sum(axis=0))
+        v = v * np.minimum(1.0, HAND_SPEED_MAX / np.maximum(speed, 1e-12))
+    else:
+        raise ValueError(f"action mode must be one of {ACTION_MODES}, got {mode!r}")
+    dq = _dls_increments(q, hand, v * spec.dt, spec)
+    largest = np.abs(dq).max(axis=0)
+    return (dq * np.minimum(1.0, spec.max_step / np.maximum(largest, 1e-12))).astype(q.dtype, copy=False)
+
+
+def joint_increments(lanes: Lanes, u: np.ndarray, spec: ArmSpec, action_mode: str | np.ndarray = "joint") -> np.ndarray:
+    """Joint increments (3, N) for clipped actions ``u`` (3, N), within the joint speed limit
+    (a larger increment is scaled down as a whole, keeping its direction).
+
+    ``action_mode`` is one of :data:`ACTION_MODES` for every lane, or an array (N,) of indices
+    into it, one per lane (policies of several action modes evaluated together).
+    """
+    if isinstance(action_mode, str):
+        return _increments(lanes.q, lanes.hand, lanes.delta, u, spec, action_mode)
+    codes = np.asarray(action_mode)
+    dq = np.empty_like(u)
+    for code in np.unique(codes):
+        sel = codes == code
+        dq[:, sel] = _increments(
+            lanes.q[:, sel], lanes.hand[:, sel], lanes.delta[:, sel], u[:, sel], spec, ACTION_MODES[int(code)]
+        )
+    return dq
+
+
+def step(
+    lanes: Lanes, action: np.ndarray, spec: ArmSpec, cfg: ObjectiveConfig | None = None, action_mode: str | np.ndarray = "joint"
+) -> np.ndarray:
     """Advance every lane one control period, in place; returns the reward (3, N), float64.
 
-    ``action`` (N, 3) is clipped to [-1, 1] and scaled to joint increments of at most
-    ``spec.max_step``; the joint limits are enforced by clipping the angles.
-    ``lanes.done`` marks terminated lanes; done lanes do not move and earn zero.
+    ``action`` (N, 3) is clipped to [-1, 1] and turned into joint increments by
+    ``action_mode`` (see the module docstring), at most ``spec.max_step`` per joint; the joint
+    limits are enforced by clipping the angles. ``lanes.done`` marks terminated lanes; done
+    lanes do not move and earn zero.
     """
     cfg = cfg or ObjectiveConfig()
     act = np.asarray(action, dtype=np.float64)
     if act.ndim != 2 or act.shape[1] != 3 or act.shape[0] != len(lanes):
         raise ValueError(f"action must have shape ({len(lanes)}, 3), got {act.shape}")
-    return -step_components(lanes, act.T.astype(lanes.q.dtype), spec, cfg)
+    return -step_components(lanes, act.T.astype(lanes.q.dtype), spec, cfg, action_mode)
 
 
-def step_components(lanes: Lanes, act: np.ndarray, spec: ArmSpec, cfg: ObjectiveConfig) -> np.ndarray:
+def step_components(
+    lanes: Lanes, act: np.ndarray, spec: ArmSpec, cfg: ObjectiveConfig, action_mode: str | np.ndarray = "joint"
+) -> np.ndarray:
     """:func:`step` with a component-major action (3, N), unchecked; returns the costs (3, N).
 
     Costs are the per-step objective terms (the reward negated), in the lanes' dtype.
@@ -246,8 +402,8 @@ def step_components(lanes: Lanes, act: np.ndarray, spec: ArmSpec, cfg: Objective
     frozen = lanes.done.any()
     dtype = lanes.q.dtype
     lim = spec.qlim.astype(dtype)
-    dq = np.clip(act, -1.0, 1.0)
-    dq *= spec.max_step
+    u = np.clip(act, -1.0, 1.0)
+    dq = joint_increments(lanes, u, spec, action_mode)
     if frozen:
         active = ~lanes.done
         dq *= active
@@ -265,8 +421,6 @@ def step_components(lanes: Lanes, act: np.ndarray, spec: ArmSpec, cfg: Objective
     inv_dt = 1.0 / spec.dt
     speed = step_len * inv_dt
     dspeed = speed - lanes.speed
-    trend = (dspeed > cfg.speed_eps).view(np.int8) - (dspeed < -cfg.speed_eps).view(np.int8)
-    flips = (trend * lanes.trend) < 0
 
     cost = np.empty((3, len(lanes)), dtype=dtype)
     cost[0] = 1.0
@@ -274,20 +428,43 @@ def step_components(lanes: Lanes, act: np.ndarray, spec: ArmSpec, cfg: Objective
     cost[1] += dist
     # >= 0 by the triangle inequality; rounding gives -1e-17 when the hand lands on the goal.
     np.maximum(cost[1], 0.0, out=cost[1])
-    np.multiply(jerk, inv_dt, out=cost[2])
-    cost[2] += cfg.w_end * dspeed
-    if cfg.w_vc:
-        cost[2] += np.multiply(flips, cfg.w_vc, dtype=dtype)
-    trend = np.where(trend != 0, trend, lanes.trend)
+    smooth = cfg.stability == "smooth"
+    if smooth:
+        # a_t = (δ_t - δ_{t-1}) / dt², |j_t|² dt = |a_t - a_{t-1}|² / dt; running root and maximum telescoped.
+        accel = vec[1] * (inv_dt * inv_dt)
+        jerk_sq = lanes.jerk_sq + np.square(accel - lanes.accel).sum(axis=0) * inv_dt
+        peak = np.maximum(lanes.peak, jerk * (inv_dt * inv_dt))
+        np.subtract(np.sqrt(jerk_sq), np.sqrt(lanes.jerk_sq), out=cost[2])
+        cost[2] *= cfg.w_jerk
+        cost[2] += cfg.w_peak * (peak - lanes.peak)
+        cost[2] += cfg.w_end * dspeed
+    else:
+        trend = (dspeed > cfg.speed_eps).view(np.int8) - (dspeed < -cfg.speed_eps).view(np.int8)
+        flips = (trend * lanes.trend) < 0
+        np.multiply(jerk, inv_dt, out=cost[2])
+        cost[2] += cfg.w_end * dspeed
+        if cfg.w_vc:
+            cost[2] += np.multiply(flips, cfg.w_vc, dtype=dtype)
+        trend = np.where(trend != 0, trend, lanes.trend)
     if frozen:
         cost *= active
         delta = np.where(active, delta, lanes.delta)
         speed = np.where(active, speed, lanes.speed)
-        trend = np.where(active, trend, lanes.trend)
+        u = np.where(active, u, lanes.action)
+        if smooth:
+            accel = np.where(active, accel, lanes.accel)
+            jerk_sq = np.where(active, jerk_sq, lanes.jerk_sq)
+            peak = np.where(active, peak, lanes.peak)
+        else:
+            trend = np.where(active, trend, lanes.trend)
         lanes.steps += active
     else:
         lanes.steps += 1
-    lanes.q, lanes.hand, lanes.delta, lanes.speed, lanes.trend, lanes.dist = q, hand, delta, speed, trend, dist
+    lanes.q, lanes.hand, lanes.delta, lanes.speed, lanes.dist, lanes.action = q, hand, delta, speed, dist, u
+    if smooth:
+        lanes.accel, lanes.jerk_sq, lanes.peak = accel, jerk_sq, peak
+    else:
+        lanes.trend = trend
     lanes.objectives += cost
     lanes.done |= dist <= cfg.goal_tolerance
     return cost

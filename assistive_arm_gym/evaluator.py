@@ -109,26 +109,35 @@ class Evaluation:
 
 @dataclass(frozen=True)
 class Policy:
-    """A named deterministic policy: ``act(obs (n, obs_dim)) -> action (n, 3)`` for ``obs_mode``."""
+    """A named deterministic policy: ``act(obs (n, obs_dim)) -> action (n, 3)`` for ``obs_mode``,
+    its actions meant for ``action_mode``."""
 
     name: str
     obs_mode: str
     act: Callable[[np.ndarray], np.ndarray]
+    action_mode: str = "joint"
+
+    def __post_init__(self) -> None:
+        core.obs_dim(self.obs_mode)
+        core.check_action_mode(self.action_mode)
 
 
 def as_policy(obj: Any, name: str | None = None) -> Policy:
     """``obj`` as a :class:`Policy`: a Policy itself, or anything with ``act`` and ``obs_mode``
-    (an :class:`~assistive_arm_gym.controller.FFNN`, a loaded PPO policy)."""
+    (and, if not ``"joint"``, ``action_mode``): an :class:`~assistive_arm_gym.controller.FFNN`,
+    a loaded PPO policy."""
     if isinstance(obj, Policy):
-        return obj
+        return obj if name is None else Policy(name, obj.obs_mode, obj.act, obj.action_mode)
     if callable(getattr(obj, "act", None)) and isinstance(getattr(obj, "obs_mode", None), str):
-        core.obs_dim(obj.obs_mode)
-        return Policy(name or str(getattr(obj, "name", type(obj).__name__)), obj.obs_mode, obj.act)
+        label = name or str(getattr(obj, "name", type(obj).__name__))
+        return Policy(label, obj.obs_mode, obj.act, getattr(obj, "action_mode", "joint"))
     raise ValueError(f"{type(obj).__name__} is not a policy: it needs act(obs) and an obs_mode")
 
 
 class _Actor(Protocol):
     """Computes the actions of the working lanes and follows their compaction."""
+
+    action_mode: str | np.ndarray
 
     def act(self, lanes: core.Lanes) -> np.ndarray:
         """Actions (3, N), component-major, for the N lanes."""
@@ -155,11 +164,12 @@ def _lane_forward(w: tuple[np.ndarray, ...], obs: np.ndarray) -> np.ndarray:
 class _WeightActor:
     """A batched FFNN with its own weights per lane (lane-last, so every op runs over lanes)."""
 
-    def __init__(self, weights: tuple[np.ndarray, ...], obs_mode: str):
-        self.w, self.obs_mode = weights, obs_mode
+    def __init__(self, weights: tuple[np.ndarray, ...], arch: FFNNArch, spec: ArmSpec):
+        self.w, self.obs_mode, self.spec = weights, arch.obs_mode, spec
+        self.action_mode: str | np.ndarray = arch.action_mode
 
     def act(self, lanes: core.Lanes) -> np.ndarray:
-        return _lane_forward(self.w, core.observe(lanes, self.obs_mode).T)
+        return _lane_forward(self.w, core.observe(lanes, self.obs_mode, self.spec).T)
 
     def keep(self, mask: np.ndarray) -> None:
         self.w = tuple(a[..., mask] for a in self.w)
@@ -168,13 +178,17 @@ class _WeightActor:
 class _PolicyActor:
     """Routes each lane's observation to its policy (lane i belongs to policy ``i % P``)."""
 
-    def __init__(self, policies: Sequence[Policy], n_lanes: int):
-        self.policies = list(policies)
+    def __init__(self, policies: Sequence[Policy], n_lanes: int, spec: ArmSpec):
+        self.policies, self.spec = list(policies), spec
         self.owner = np.arange(n_lanes) % len(self.policies)
+        modes = {p.action_mode for p in self.policies}
+        codes = np.array([core.ACTION_MODES.index(p.action_mode) for p in self.policies], dtype=np.int8)
+        # one mode for all lanes (the fast path), or each lane's own
+        self.action_mode: str | np.ndarray = modes.pop() if len(modes) == 1 else codes[self.owner]
 
     def act(self, lanes: core.Lanes) -> np.ndarray:
         out = np.zeros((3, len(lanes)))
-        obs = {m: core.observe(lanes, m) for m in {p.obs_mode for p in self.policies}}
+        obs = {m: core.observe(lanes, m, self.spec) for m in {p.obs_mode for p in self.policies}}
         for p, pol in enumerate(self.policies):
             sel = np.flatnonzero(self.owner == p)
             if not len(sel):
@@ -189,6 +203,8 @@ class _PolicyActor:
 
     def keep(self, mask: np.ndarray) -> None:
         self.owner = self.owner[mask]
+        if not isinstance(self.action_mode, str):
+            self.action_mode = self.action_mode[mask]
 
 
 def _run(
@@ -206,7 +222,7 @@ def _run(
     for t in range(max_steps):
         if len(work) == 0:
             break
-        core.step_components(work, actor.act(work), spec, cfg)
+        core.step_components(work, actor.act(work), spec, cfg, actor.action_mode)
         if record:
             qs[t + 1], hands[t + 1] = work.q, work.hand
             continue
@@ -278,7 +294,7 @@ def evaluate_population(
     lanes = _start(tasks, P, spec, dtype)
     # Per-lane weights, lane-last so every numpy op runs over a long contiguous axis.
     per_lane = tuple(np.ascontiguousarray(np.tile(np.moveaxis(a, 0, -1), K)) for a in arch.unflatten(weights.astype(dtype)))
-    recorded = _run(lanes, _WeightActor(per_lane, arch.obs_mode), spec, cfg, max_steps, record)
+    recorded = _run(lanes, _WeightActor(per_lane, arch, spec), spec, cfg, max_steps, record)
     return _finish(lanes, recorded, P, K, spec, cfg, max_steps)
 
 
@@ -303,7 +319,7 @@ def evaluate_policies(
         raise ValueError("need at least one policy")
     P, K = len(pols), len(tasks)
     lanes = _start(tasks, P, spec, np.float64)
-    recorded = _run(lanes, _PolicyActor(pols, P * K), spec, cfg, max_steps, record)
+    recorded = _run(lanes, _PolicyActor(pols, P * K, spec), spec, cfg, max_steps, record)
     return _finish(lanes, recorded, P, K, spec, cfg, max_steps)
 
 

@@ -13,13 +13,17 @@ __all__ = ["FFNNArch"]
 
 @dataclass(frozen=True)
 class FFNNArch:
-    """Architecture: observation mode (its size is the input) and hidden width; 3 outputs."""
+    """Architecture: observation mode (its size is the input), hidden width, and the action mode
+    its 3 outputs in [-1, 1] command (joint increments, the paper's; or the hand's velocity or
+    acceleration, see :mod:`assistive_arm_gym.core`)."""
 
     obs_mode: str = "paper"
     hidden: int = 8
+    action_mode: str = "joint"
 
     def __post_init__(self) -> None:
         core.obs_dim(self.obs_mode)
+        core.check_action_mode(self.action_mode)
         if not isinstance(self.hidden, int) or self.hidden < 1:
             raise ValueError(f"hidden width must be a positive int, got {self.hidden!r}")
 

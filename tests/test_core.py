@@ -160,3 +160,85 @@ def test_take_and_put_round_trip(spec):
 
 
 # --- the evaluator ------------------------------------------------------------------------------------
+
+
+def smooth_reference(hands, n, cfg, dt):
+    """The smooth stability measure from a hand path alone: sqrt(Σ|j|² dt), max|a|, arrival speed."""
+    p = hands[: n + 1]
+    vel = np.vstack([np.zeros(3), np.diff(p, axis=0) / dt])  # v_0 = 0
+    acc = np.vstack([np.zeros(3), np.diff(vel, axis=0) / dt])  # a_0 = 0: starts at rest
+    jerk = np.diff(acc, axis=0) / dt
+    return (
+        cfg.w_jerk * np.sqrt((np.square(jerk).sum(axis=1) * dt).sum())
+        + cfg.w_peak * np.linalg.norm(acc, axis=1).max()
+        + cfg.w_end * np.linalg.norm(vel[n])
+    )
+
+
+@pytest.mark.parametrize("action_mode", ["joint", "hand_velocity", "hand_acceleration"])
+def test_smooth_stability_is_jerk_peak_and_arrival(spec, action_mode):
+    cfg = ObjectiveConfig(stability="smooth")
+    lanes, goal = _lanes(spec, 30, seed=4)
+    rng = np.random.default_rng(4)
+    qs, rewards = [lanes.q.T.copy()], []
+    for _ in range(120):
+        toward = np.clip((goal - lanes.hand.T) * 8.0, -1, 1)  # a proportional reach in Cartesian terms
+        a = toward if action_mode != "joint" else np.clip((inverse_kinematics(goal, spec).q - lanes.q.T) * 4, -1, 1)
+        a[1::3] = rng.uniform(-1, 1, size=a[1::3].shape)  # some lanes jolt about
+        rewards.append(core.step(lanes, a, spec, cfg, action_mode))
+        qs.append(lanes.q.T.copy())
+    hands = forward_kinematics(np.array(qs), spec)
+    rewards = np.array(rewards)
+    assert lanes.done.any()
+    for i in range(len(lanes)):
+        n = int(lanes.steps[i])
+        np.testing.assert_allclose(lanes.objectives[2, i], smooth_reference(hands[:, i], n, cfg, spec.dt), rtol=1e-9)
+        np.testing.assert_allclose(-rewards[:, :, i].sum(axis=0), lanes.objectives[:, i], rtol=1e-12, atol=1e-12)
+    # a smooth reach scores far better than jolting about
+    assert np.median(lanes.objectives[2, 0::3]) < np.median(lanes.objectives[2, 1::3])
+
+
+def test_hand_velocity_mode_moves_the_hand_as_commanded(spec):
+    lanes, _ = _lanes(spec, 200, seed=5)
+    command = np.random.default_rng(5).uniform(-0.3, 0.3, size=(200, 3))  # 0.15 m/s per axis at most
+    before = lanes.hand.copy()
+    core.step(lanes, command, spec, action_mode="hand_velocity")
+    moved = (lanes.hand - before).T
+    expected = command * core.HAND_SPEED_MAX * spec.dt
+    within = np.all(np.abs(lanes.q.T - spec.qlim[:, 0]) > 1e-6, axis=1) & np.all(
+        np.abs(lanes.q.T - spec.qlim[:, 1]) > 1e-6, axis=1
+    )
+    err = np.linalg.norm(moved - expected, axis=1)[within]
+    # damped least squares and the arc of a rotation: a few per cent of a 7.5 mm step, away from singularities
+    assert np.median(err) < 2e-4 and np.quantile(err, 0.9) < 1e-3
+
+
+@pytest.mark.parametrize("action_mode", core.ACTION_MODES)
+def test_every_action_mode_respects_joint_speed_and_limits(spec, action_mode):
+    lanes, _ = _lanes(spec, 300, seed=6)
+    rng = np.random.default_rng(6)
+    for _ in range(60):
+        q0 = lanes.q.copy()
+        core.step(lanes, rng.uniform(-3, 3, size=(300, 3)), spec, action_mode=action_mode)
+        assert np.all(np.abs(lanes.q - q0) <= spec.max_step * (1 + 1e-9))
+        assert np.all(lanes.q >= spec.qlim[:, :1] - 1e-12) and np.all(lanes.q <= spec.qlim[:, 1:] + 1e-12)
+        if action_mode == "hand_acceleration":
+            # the cap is on the command; the arc of the real motion adds a little
+            assert np.all(lanes.speed <= core.HAND_SPEED_MAX * 1.03)
+
+
+def test_motion_observation_holds_velocity_and_previous_action(spec):
+    lanes, goal = _lanes(spec, 4, seed=7)
+    a = np.array([[0.5, -0.2, 0.1]] * 4)
+    core.step(lanes, a, spec)
+    obs = core.observe(lanes, "motion_joints", spec)
+    assert obs.shape == (4, 15)
+    np.testing.assert_allclose(obs[:, :3], (goal - lanes.hand.T) / core.OBS_SCALE)
+    np.testing.assert_allclose(obs[:, 3:6], lanes.delta.T / spec.dt / core.VEL_SCALE)
+    np.testing.assert_allclose(obs[:, 6:9], a)
+    np.testing.assert_allclose(obs[:, 9:12], np.sin(lanes.q.T))
+    np.testing.assert_array_equal(core.observe(lanes, "motion", spec), obs[:, :9])
+    with pytest.raises(ValueError, match="action mode"):
+        core.step(lanes, a, spec, action_mode="torque")
+    with pytest.raises(ValueError, match="stability"):
+        ObjectiveConfig(stability="wobbly")

@@ -12,7 +12,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from .. import core
 from ..arm import inverse_kinematics
-from ..core import MAX_EPISODE_STEPS, OBS_SCALE, ReachConfig
+from ..core import MAX_EPISODE_STEPS, OBS_SCALE, VEL_SCALE, ReachConfig
 from ..tasks import Task, check_reachable, check_start_q, paper_task, sample_tasks
 
 __all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "ReachLanes", "make_spaces", "resolve_reset"]
@@ -20,19 +20,34 @@ __all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "ReachLanes", "
 
 def make_spaces(config: ReachConfig) -> tuple[spaces.Box, spaces.Box, spaces.Box]:
     """Single-lane observation, action and reward spaces of ``config``."""
-    spec, cfg = config.spec, config.objective
-    err = 2.0 * spec.reach / OBS_SCALE
-    hand = (np.linalg.norm(spec.shoulder) + spec.reach) / OBS_SCALE
-    if config.obs_mode == "paper":
-        high = np.full(3, err)
-    else:
-        high = np.concatenate([np.full(3, err), np.ones(6), np.full(3, hand)])
+    spec, cfg, dt = config.spec, config.objective, config.spec.dt
+    # Largest hand step in one period: joint 1 moves the hand across the arm's plane, joints 2
+    # and 3 within it, each at most max_step radians on a lever of at most the reach.
+    step_max = 2.0 * spec.max_step * spec.reach
+    err = np.full(3, 2.0 * spec.reach / OBS_SCALE)
+    hand = np.full(3, (np.linalg.norm(spec.shoulder) + spec.reach) / OBS_SCALE)
+    vel = np.full(3, step_max / dt / VEL_SCALE)
+    parts = {
+        "paper": [err],
+        "joints": [err, np.ones(6), hand],
+        "motion": [err, vel, np.ones(3)],
+        "motion_joints": [err, vel, np.ones(3), np.ones(6)],
+    }[config.obs_mode]
+    high = np.concatenate(parts)
     obs = spaces.Box(-high, high, dtype=np.float64)
     act = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
-    # Per-step costs: time 1; distance <= 2 |step|; stability <= 2 |step| / dt * (2 + w_end) + w_vc.
-    step_max = 2.0 * spec.max_step * spec.reach
-    rew_low = -np.array([1.0, 2 * step_max, 2 * step_max / spec.dt * (2 + cfg.w_end) + cfg.w_vc], dtype=np.float32) * 1.01
-    rew_high = np.array([0.0, 0.0, cfg.w_end * 2 * step_max / spec.dt], dtype=np.float32) * 1.01
+    # Per-step costs: time 1; distance <= 2 |step|; paper stability <= 2 |step| / dt * (2 + w_end) + w_vc;
+    # smooth stability <= w_jerk 2 A / sqrt(dt) + w_peak A + w_end |step| / dt with A = 2 |step| / dt² the
+    # largest acceleration; both may be negative by w_end times a drop in speed.
+    if cfg.stability == "paper":
+        worst = 2 * step_max / dt * (2 + cfg.w_end) + cfg.w_vc
+        best = cfg.w_end * 2 * step_max / dt
+    else:
+        a_max = 2 * step_max / dt**2
+        worst = cfg.w_jerk * 2 * a_max / np.sqrt(dt) + cfg.w_peak * a_max + cfg.w_end * step_max / dt
+        best = cfg.w_end * step_max / dt
+    rew_low = -np.array([1.0, 2 * step_max, worst], dtype=np.float32) * 1.01
+    rew_high = np.array([0.0, 0.0, best], dtype=np.float32) * 1.01
     rew = spaces.Box(rew_low, rew_high, dtype=np.float32)
     return obs, act, rew
 
@@ -123,12 +138,12 @@ class ReachLanes:
 
     def step(self, act: np.ndarray) -> np.ndarray:
         """Apply checked actions (:meth:`check`); returns the float32 vector rewards (num_envs, 3)."""
-        reward = core.step(self.lanes, act, self.config.spec, self.config.objective)
+        reward = core.step(self.lanes, act, self.config.spec, self.config.objective, self.config.action_mode)
         self.elapsed += 1
         return np.ascontiguousarray(reward.T, dtype=np.float32)
 
     def observe(self) -> np.ndarray:
-        return np.ascontiguousarray(core.observe(self.lanes, self.config.obs_mode))
+        return np.ascontiguousarray(core.observe(self.lanes, self.config.obs_mode, self.config.spec))
 
 
 class AssistiveArmReachEnv(gym.Env):
@@ -139,30 +154,43 @@ class AssistiveArmReachEnv(gym.Env):
     vector reward, so a multi-objective learner sees time, distance and stability apart;
     single-objective learners use :func:`assistive_arm_gym.wrappers.scalarize`.
 
-    The arm is kinematic: an action is a joint-angle increment, applied within the joint
-    limits; the simulation core (:mod:`assistive_arm_gym.core`) holds the step, the
-    objectives and the termination, shared with the vector env and the population evaluator.
+    The arm is kinematic: an action becomes a joint-angle increment, applied within the
+    joint speed and the joint limits; the simulation core (:mod:`assistive_arm_gym.core`)
+    holds the step, the objectives and the termination, shared with the vector env and the
+    population evaluator.
 
     ## Action Space
-    ``Box(-1, 1, (3,), float32)``; joint increment ``Δq_i = clip(a_i, -1, 1) · max_joint_speed · dt``.
+    ``Box(-1, 1, (3,), float32)``, clipped. ``action_mode="joint"`` (default, the paper's):
+    joint increment ``Δq_i = a_i · max_joint_speed · dt``.
 
-    | Num | Action                        | Min | Max | Unit after scaling |
+    | Num | Action (`"joint"`)            | Min | Max | Unit after scaling |
     |-----|-------------------------------|-----|-----|--------------------|
     | 0   | shoulder θ1 increment         | -1  | 1   | rad (±0.0785)      |
     | 1   | upper arm θ2 increment        | -1  | 1   | rad (±0.0785)      |
     | 2   | lower arm θ3 increment        | -1  | 1   | rad (±0.0785)      |
 
-    ## Observation Space
-    ``obs_mode="paper"`` (default): the paper's controller input, goal minus hand, divided
-    by ``OBS_SCALE`` (0.1 m, so 1.0 reads as 10 cm); ``Box`` of float64, shape (3,).
-    ``obs_mode="joints"``: 12 values for RL.
+    ``action_mode="hand_velocity"``: the hand's velocity ``a · HAND_SPEED_MAX`` (0.5 m/s per
+    axis) in the shoulder frame, turned into joint increments through the Jacobian by damped
+    least squares; ``"hand_acceleration"``: the change of the hand's velocity, ``a ·
+    HAND_ACCEL_MAX`` (4 m/s²), the speed capped at HAND_SPEED_MAX. Both are then scaled down
+    as a whole to the joint speed limit.
 
-    | Num | Observation                      | Mode          | Unit            |
-    |-----|----------------------------------|---------------|-----------------|
-    | 0-2 | (goal - hand) x, y, z            | paper, joints | m / OBS_SCALE   |
-    | 3-5 | sin θ1, sin θ2, sin θ3           | joints        | -               |
-    | 6-8 | cos θ1, cos θ2, cos θ3           | joints        | -               |
-    | 9-11| hand x, y, z                     | joints        | m / OBS_SCALE   |
+    ## Observation Space
+    ``Box`` of float64. ``obs_mode="paper"`` (default): the paper's controller input, goal
+    minus hand, divided by ``OBS_SCALE`` (0.1 m, so 1.0 reads as 10 cm), shape (3,).
+
+    | Num  | Observation                      | Mode                          | Unit            |
+    |------|----------------------------------|-------------------------------|-----------------|
+    | 0-2  | (goal - hand) x, y, z            | all                           | m / OBS_SCALE   |
+    | 3-5  | sin θ1, sin θ2, sin θ3           | joints                        | -               |
+    | 6-8  | cos θ1, cos θ2, cos θ3           | joints                        | -               |
+    | 9-11 | hand x, y, z                     | joints                        | m / OBS_SCALE   |
+    | 3-5  | hand velocity x, y, z            | motion, motion_joints         | m/s / VEL_SCALE |
+    | 6-8  | previous action                  | motion, motion_joints         | -               |
+    | 9-14 | sin θ1..θ3, cos θ1..θ3           | motion_joints                 | -               |
+
+    (VEL_SCALE = 0.5 m/s.) The ``"motion"`` modes make the reward Markov: it depends on the
+    previous velocity, which they contain.
 
     ## Rewards
     A float32 vector ``r_t = -(time_t, distance_t, stability_t)`` (``reward_space``,
@@ -176,8 +204,11 @@ class AssistiveArmReachEnv(gym.Env):
     Summed over an episode: ``-Σ r_t = (f_time, f_distance, f_stability)`` with
     ``f_time = n_steps`` (eq. 5), ``f_distance = path length - straight line + final
     distance`` (eq. 6) and ``f_stability = Σ|a| dt + w_end · arrival speed + w_vc · n_vc``
-    (eq. 7). ``info["objectives"]`` holds the running sums as floats, so on the last step of
-    an episode it holds that episode's objectives.
+    (eq. 7). With ``stability="smooth"``, ``f_stability = w_jerk · sqrt(Σ|jerk|² dt) +
+    w_peak · max|a| + w_end · arrival speed`` (the start from rest counted), decomposed per
+    step by telescoping (see :mod:`assistive_arm_gym.core`). ``info["objectives"]`` holds the
+    running sums as floats, so on the last step of an episode it holds that episode's
+    objectives.
 
     ## Starting State
     At rest. Without options, the start and goal are drawn with ``self.np_random`` from
@@ -199,7 +230,8 @@ class AssistiveArmReachEnv(gym.Env):
     |------------------|-----------------|-----------|----------------------------------------------------|
     | `config`         | ReachConfig/None| `None`    | the whole problem; `None` is `ReachConfig()`       |
     | `render_mode`    | str or None     | `None`    | `"rgb_array"` or `"human"`                         |
-    | `obs_mode`       | str             | `"paper"` | `"paper"` (goal - hand) or `"joints"` (12 values)  |
+    | `obs_mode`       | str             | `"paper"` | `"paper"`, `"joints"`, `"motion"`, `"motion_joints"` |
+    | `action_mode`    | str             | `"joint"` | `"joint"`, `"hand_velocity"`, `"hand_acceleration"` |
     | `spec`           | ArmSpec         | `ArmSpec()` | the arm                                          |
     | `objective`      | ObjectiveConfig | `ObjectiveConfig()` | goal tolerance and eq. 7's weights     |
     | `workspace`      | Workspace       | `Workspace()` | where resets sample                            |
@@ -207,9 +239,13 @@ class AssistiveArmReachEnv(gym.Env):
     | `w_end`          | float           | `1.0`     | weight of the arrival speed in f_stability         |
     | `w_vc`           | float           | `0.02`    | cost of one velocity change in f_stability, m/s    |
     | `speed_eps`      | float           | `0.001`   | speed changes below this do not count as one, m/s  |
+    | `stability`      | str             | `"paper"` | `"paper"` (eq. 7) or `"smooth"` (jerk, peak, arrival) |
+    | `w_jerk`         | float           | `0.05`    | smooth: weight of sqrt(Σ|jerk|² dt), s^1.5         |
+    | `w_peak`         | float           | `0.25`    | smooth: weight of the peak acceleration, s         |
 
     ## Version History
-    * v0: initial version.
+    * v0: initial version; the observation and action modes and ``stability="smooth"`` are
+      options whose defaults are the original env.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
@@ -237,7 +273,8 @@ class AssistiveArmReachEnv(gym.Env):
             raise ValueError(f"action must have shape (3,), got {act.shape}")
         if not np.all(np.isfinite(act)):
             raise ValueError(f"action must be finite, got {act}")
-        reward = core.step(lanes, act[None], self.config.spec, self.config.objective)[:, 0].astype(np.float32)
+        cfg = self.config
+        reward = core.step(lanes, act[None], cfg.spec, cfg.objective, cfg.action_mode)[:, 0].astype(np.float32)
         terminated = bool(lanes.done[0])
         self._path.append(lanes.hand[:, 0].copy())
         if self.render_mode == "human":
@@ -259,7 +296,7 @@ class AssistiveArmReachEnv(gym.Env):
         return self._lanes
 
     def _get_obs(self) -> np.ndarray:
-        return core.observe(self._started(), self.config.obs_mode)[0].copy()
+        return core.observe(self._started(), self.config.obs_mode, self.config.spec)[0].copy()
 
     def _get_info(self) -> dict:
         lanes = self._started()

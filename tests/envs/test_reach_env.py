@@ -64,11 +64,20 @@ def test_registered_both_ways():
         env.close()
 
 
-@pytest.mark.parametrize("obs_mode", ["paper", "joints"])
-def test_gymnasium_check_env(obs_mode):
+@pytest.mark.parametrize(
+    "obs_mode, action_mode, stability",
+    [
+        ("paper", "joint", "paper"),
+        ("joints", "joint", "paper"),
+        ("motion", "hand_velocity", "smooth"),
+        ("motion_joints", "hand_acceleration", "smooth"),
+        ("motion", "joint", "smooth"),
+    ],
+)
+def test_gymnasium_check_env(obs_mode, action_mode, stability):
     from gymnasium.utils.env_checker import check_env
 
-    env = gym.make(ENV_ID, obs_mode=obs_mode)
+    env = gym.make(ENV_ID, obs_mode=obs_mode, action_mode=action_mode, stability=stability)
     with warnings_as_errors():
         check_env(env.unwrapped, skip_render_check=True)
 
@@ -82,7 +91,7 @@ def test_sb3_check_env_on_scalarised_env():
     env.reset(seed=0)
     _, reward, _, _, info = env.step(env.action_space.sample())
     assert type(reward) is float
-    w = np.array([1.0, 0.5, 2.0]) / assistive_arm_gym.wrappers.OBJECTIVE_SCALES
+    w = np.array([1.0, 0.5, 2.0]) / assistive_arm_gym.profiles.OBJECTIVE_SCALES
     assert reward == pytest.approx(float(np.dot(info["vector_reward"], w)), rel=1e-6)
 
 
