@@ -18,10 +18,12 @@ from pathlib import Path
 import numpy as np
 from pymoo.algorithms.moo.nsga2 import NSGA2, RankAndCrowding
 from pymoo.core.population import Population
+from pymoo.core.variable import get
 from pymoo.operators.crossover.sbx import SBX
 from pymoo.operators.crossover.ux import UniformCrossover
-from pymoo.operators.mutation.gauss import GaussianMutation
+from pymoo.operators.mutation.gauss import GaussianMutation as _PymooGaussianMutation
 from pymoo.operators.mutation.pm import PM
+from pymoo.operators.repair.bounds_repair import repair_random_init
 
 from ..indicators import hypervolume, non_dominated
 from ..runs import write_atomic
@@ -29,15 +31,47 @@ from .problem import ControllerProblem
 
 __all__ = ["STRATEGIES", "TOPOLOGIES", "TIMING_KEYS", "make_island", "Archive", "SearchSettings", "IslandSearch"]
 
+
+class GaussianMutation(_PymooGaussianMutation):
+    """pymoo's Gaussian mutation, with a seeded bounds repair.
+
+    pymoo 0.6.2's ``mut_gauss`` calls ``repair_random_init`` without a random state, so a
+    weight mutated out of bounds was re-drawn from an unseeded generator and a run in which
+    such a weight survived could not be reproduced. Here the repair draws from a generator
+    of its own, seeded with ``repair_seed``: the island's main stream stays exactly pymoo's
+    (so runs whose repaired weights never mattered, such as the paper preset's, keep their
+    front), and every run is reproducible (the generator is part of the checkpoint).
+    """
+
+    def __init__(self, sigma: float = 0.1, repair_seed: int = 0, **kwargs):
+        super().__init__(sigma=sigma, **kwargs)
+        self.repair_rng = np.random.default_rng(np.random.SeedSequence([repair_seed, 7]))
+
+    def _do(self, problem, X, random_state=None, **kwargs):
+        X = X.astype(float)
+        sigma = get(self.sigma, size=len(X))
+        prob = self.get_prob_var(problem, size=len(X))
+        xl, xu = problem.xl, problem.xu
+        mut = random_state.random(X.shape) < prob[:, None]
+        Xp = X.copy()
+        scale = sigma[:, None].repeat(X.shape[1], axis=1)[mut] * np.repeat((xu - xl)[None, :], len(X), axis=0)[mut]
+        Xp[mut] = random_state.normal(X[mut], scale)
+        return repair_random_init(Xp, X, xl, xu, random_state=self.repair_rng)
+
+
 # Each island's evolutionary strategy (the paper's subpopulations apply different ones):
 STRATEGIES = {
     # conservative: pymoo's NSGA-II defaults, small steps around good parents
-    "sbx_pm": dict(crossover=lambda: SBX(prob=0.9, eta=15), mutation=lambda: PM(eta=20)),
+    "sbx_pm": dict(crossover=lambda seed: SBX(prob=0.9, eta=15), mutation=lambda seed: PM(eta=20)),
     # explorative: wide SBX children and strong, frequent polynomial mutation
-    "explore": dict(crossover=lambda: SBX(prob=0.9, eta=3), mutation=lambda: PM(prob=0.3, eta=5)),
+    "explore": dict(crossover=lambda seed: SBX(prob=0.9, eta=3), mutation=lambda seed: PM(prob=0.3, eta=5)),
     # a different operator family: uniform crossover with Gaussian mutation
-    "gauss": dict(crossover=lambda: UniformCrossover(prob=0.9), mutation=lambda: GaussianMutation(sigma=0.05, prob=0.2)),
+    "gauss": dict(
+        crossover=lambda seed: UniformCrossover(prob=0.9),
+        mutation=lambda seed: GaussianMutation(sigma=0.05, prob=0.2, repair_seed=seed),
+    ),
 }
+"""Strategy name -> factories of its operators, each given the island's seed."""
 TOPOLOGIES = ("ring", "none")
 TIMING_KEYS = ("mating", "evaluation_wait", "evaluation_work", "survival", "archive", "migration", "hypervolume", "checkpoint")
 """Where a generation's time goes: pymoo's mating (ask) and survival (tell), the main process
@@ -56,7 +90,11 @@ def make_island(strategy: str, pop_size: int, seed: int, problem: ControllerProb
     X0 = np.random.default_rng(seed).uniform(-init_scale, init_scale, size=(pop_size, problem.n_var))
     X0 = np.clip(X0, problem.xl, problem.xu)
     alg = NSGA2(
-        pop_size=pop_size, sampling=X0, crossover=ops["crossover"](), mutation=ops["mutation"](), eliminate_duplicates=True
+        pop_size=pop_size,
+        sampling=X0,
+        crossover=ops["crossover"](seed),
+        mutation=ops["mutation"](seed),
+        eliminate_duplicates=True,
     )
     alg.setup(problem, seed=seed, verbose=False)
     return alg

@@ -90,3 +90,21 @@ def test_problem_shards_over_workers_bit_for_bit_and_pickles_without_its_pool():
         assert np.array_equal(clone.evaluation(X).per_task, one.per_task)
     finally:
         problem.close()
+
+
+def test_gaussian_mutation_repairs_with_the_islands_generator():
+    """pymoo 0.6.2 re-draws a weight mutated out of bounds from an unseeded generator (runs that
+    ever do so cannot be reproduced); ours draws from the island's generator."""
+    from pymoo.core.population import Population
+
+    from assistive_arm_gym.moea.islands import GaussianMutation
+
+    problem = tiny_problem()
+    X = np.full((20, problem.n_var), 3.999)  # at the upper bound: about half of the mutations leave the box
+    runs = [
+        GaussianMutation(sigma=0.05, prob=1.0).do(problem, Population.new(X=X), random_state=np.random.default_rng(0))
+        for _ in range(2)
+    ]
+    a, b = (r.get("X") for r in runs)
+    assert np.array_equal(a, b) and np.all((a >= -4.0) & (a <= 4.0))
+    assert not np.all(a == X)
