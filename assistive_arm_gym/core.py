@@ -44,7 +44,18 @@ Actions (``action_mode``), clipped to [-1, 1]:
 * ``"hand_velocity"``: the hand's Cartesian velocity ``u · HAND_SPEED_MAX``, mapped to joint
   increments through the arm's Jacobian with damped least squares (resolved-rate control);
 * ``"hand_acceleration"``: the change of the hand's velocity, ``v = v_{t-1} + u ·
-  HAND_ACCEL_MAX · dt`` (at most ``HAND_SPEED_MAX``), then as ``"hand_velocity"``.
+  HAND_ACCEL_MAX · dt`` (at most ``HAND_SPEED_MAX``), then as ``"hand_velocity"``;
+* ``"minimum_jerk"``: a minimum-jerk feedback generator moves the hand and the network times
+  it. ``u_0`` sets the motion's duration ``T = MJ_DURATION[0] + (u_0 + 1)/2 · (MJ_DURATION[1] -
+  MJ_DURATION[0])``; each step the quintic from the hand's position and the generator's
+  velocity and acceleration to the goal (arriving at speed ``(u_1 + 1)/2 · HAND_SPEED_MAX``
+  along the approach, zero acceleration) over the time left, ``max(T - t, dt)``, gives the
+  next hand position, reached through the Jacobian as above (``u_2`` is not used). Where the
+  joints cannot follow, the generator's clock ``t`` runs slower by as much as the step had to
+  be scaled down, so the motion stretches instead of lagging (time scaling). A network that
+  holds ``u_0`` and ``u_1`` constant plays a minimum-jerk reach; one that changes them
+  retimes the motion on the way. The generator restarts from wherever the hand is, so it
+  follows a moved goal or a perturbed arm.
 
 Every mode then respects the joint speed (the increment is scaled down as a whole, so the
 direction stays) and the joint limits (angles are clipped).
@@ -72,6 +83,7 @@ __all__ = [
     "HAND_SPEED_MAX",
     "HAND_ACCEL_MAX",
     "DLS_DAMPING",
+    "MJ_DURATION",
     "ObjectiveConfig",
     "ReachConfig",
     "Lanes",
@@ -98,13 +110,15 @@ OBS_SCALE = 0.1
 observation modes, not a setting: a controller trained on one scale only works on it."""
 VEL_SCALE = 0.5
 """Observations divide the hand's velocity by this, m/s."""
-ACTION_MODES = ("joint", "hand_velocity", "hand_acceleration")
+ACTION_MODES = ("joint", "hand_velocity", "hand_acceleration", "minimum_jerk")
 STABILITY_MODES = ("paper", "smooth")
 HAND_SPEED_MAX = 0.5
 """Hand speed an action of 1 commands in ``"hand_velocity"`` mode (and the cap of
 ``"hand_acceleration"``), m/s."""
 HAND_ACCEL_MAX = 4.0
 """Hand acceleration an action of 1 commands in ``"hand_acceleration"`` mode, m/s²."""
+MJ_DURATION = (0.2, 4.0)
+"""Shortest and longest motion a ``"minimum_jerk"`` action can ask for, s."""
 DLS_DAMPING = 0.02
 """λ of the damped least squares ``dq = Jᵀ (J Jᵀ + λ² I)⁻¹ dx``, m: near a singularity the arm
 moves less rather than fast."""
@@ -223,7 +237,8 @@ class Lanes:
     Build with :meth:`start`; advance with :func:`step`. ``objectives`` (3, N) accumulates
     (f_time, f_distance, f_stability) in float64. ``action`` is the last action applied
     (clipped), ``accel`` the hand's last acceleration, ``jerk_sq`` and ``peak`` the running
-    Σ|jerk|² dt and max |a| of the smooth stability measure.
+    Σ|jerk|² dt and max |a| of the smooth stability measure, ``ref_vel``, ``ref_acc`` and
+    ``clock`` the minimum-jerk generator's velocity, acceleration and time (s).
     """
 
     __slots__ = (
@@ -242,6 +257,9 @@ class Lanes:
         "accel",
         "jerk_sq",
         "peak",
+        "ref_vel",
+        "ref_acc",
+        "clock",
     )
     q: np.ndarray
     goal: np.ndarray
@@ -258,6 +276,9 @@ class Lanes:
     accel: np.ndarray
     jerk_sq: np.ndarray
     peak: np.ndarray
+    ref_vel: np.ndarray
+    ref_acc: np.ndarray
+    clock: np.ndarray
 
     def __init__(self, **arrays: np.ndarray) -> None:
         for k, v in arrays.items():
@@ -293,6 +314,9 @@ class Lanes:
             accel=np.zeros((3, n), dtype),
             jerk_sq=np.zeros(n, dtype),
             peak=np.zeros(n, dtype),
+            ref_vel=np.zeros((3, n), dtype),
+            ref_acc=np.zeros((3, n), dtype),
+            clock=np.zeros(n, dtype),
         )
 
     def __len__(self) -> int:
@@ -340,39 +364,90 @@ def _dls_increments(q: np.ndarray, hand: np.ndarray, dx: np.ndarray, spec: ArmSp
     return J[0] * y0 + J[1] * y1 + J[2] * y2  # Jᵀ y: row r of J times y_r
 
 
-def _increments(q: np.ndarray, hand: np.ndarray, delta: np.ndarray, u: np.ndarray, spec: ArmSpec, mode: str) -> np.ndarray:
+def _minimum_jerk_coefficients(
+    hand: np.ndarray, goal: np.ndarray, vel: np.ndarray, acc: np.ndarray, u: np.ndarray, clock: np.ndarray, dt: float
+) -> tuple[np.ndarray, ...]:
+    """The ``"minimum_jerk"`` generator's quintic from now: ``c3, c4, c5`` (3, N) and the time left ``T`` (N,)."""
+    lo, hi = MJ_DURATION
+    total = lo + (u[0] + 1.0) * (0.5 * (hi - lo))
+    T = np.maximum(total - clock, dt)
+    e = goal - hand
+    dist = np.sqrt(np.square(e).sum(axis=0))
+    v_end = e * (((u[1] + 1.0) * (0.5 * HAND_SPEED_MAX)) / np.maximum(dist, 1e-9))
+    # p(t) = hand + vel t + acc t²/2 + c3 t³ + c4 t⁴ + c5 t⁵ with p(T) = goal, p'(T) = v_end, p''(T) = 0
+    T2 = T * T
+    c3 = (20 * e - (8 * v_end + 12 * vel) * T - 3 * acc * T2) / (2 * T2 * T)
+    c4 = (-30 * e + (14 * v_end + 16 * vel) * T + 3 * acc * T2) / (2 * T2 * T2)
+    c5 = (12 * e - 6 * (v_end + vel) * T - acc * T2) / (2 * T2 * T2 * T)
+    return c3, c4, c5, T
+
+
+def _quintic(vel: np.ndarray, acc: np.ndarray, c: tuple[np.ndarray, ...], h: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Displacement, velocity and acceleration of the quintic ``c`` at time ``h`` (N,)."""
+    c3, c4, c5 = c
+    dx = h * (vel + h * (acc / 2 + h * (c3 + h * (c4 + h * c5))))
+    v = vel + h * (acc + h * (3 * c3 + h * (4 * c4 + h * 5 * c5)))
+    a = acc + h * (6 * c3 + h * (12 * c4 + h * 20 * c5))
+    return dx, v, a
+
+
+def _increments(
+    lanes: Lanes, sel: slice | np.ndarray, u: np.ndarray, spec: ArmSpec, mode: str
+) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+    """Joint increments of the lanes ``sel`` in ``mode``, and the generator's new state (minimum_jerk)."""
+    q, hand, delta = lanes.q[:, sel], lanes.hand[:, sel], lanes.delta[:, sel]
     if mode == "joint":
-        return u * spec.max_step
+        return u * spec.max_step, None
     if mode == "hand_velocity":
-        v = u * HAND_SPEED_MAX
+        dx = u * (HAND_SPEED_MAX * spec.dt)
     elif mode == "hand_acceleration":
         v = delta * (1.0 / spec.dt) + u * (HAND_ACCEL_MAX * spec.dt)
         speed = np.sqrt(np.square(v).sum(axis=0))
-        v = v * np.minimum(1.0, HAND_SPEED_MAX / np.maximum(speed, 1e-12))
+        dx = v * (np.minimum(1.0, HAND_SPEED_MAX / np.maximum(speed, 1e-12)) * spec.dt)
+    elif mode == "minimum_jerk":
+        vel, acc, clock = lanes.ref_vel[:, sel], lanes.ref_acc[:, sel], lanes.clock[sel]
+        *c, T = _minimum_jerk_coefficients(hand, lanes.goal[:, sel], vel, acc, u, clock, spec.dt)
+        h = np.minimum(spec.dt, T)
+        dx = _quintic(vel, acc, tuple(c), h)[0]
     else:
         raise ValueError(f"action mode must be one of {ACTION_MODES}, got {mode!r}")
-    dq = _dls_increments(q, hand, v * spec.dt, spec)
-    largest = np.abs(dq).max(axis=0)
-    return (dq * np.minimum(1.0, spec.max_step / np.maximum(largest, 1e-12))).astype(q.dtype, copy=False)
+    dq = _dls_increments(q, hand, dx, spec)
+    scale = np.minimum(1.0, spec.max_step / np.maximum(np.abs(dq).max(axis=0), 1e-12))
+    state = None
+    if mode == "minimum_jerk":
+        # the joints follow only a fraction of the step: the generator's clock advances by as much
+        h = h * scale
+        _, vel, acc = _quintic(vel, acc, tuple(c), h)
+        state = (vel, acc, clock + h)
+    return (dq * scale).astype(q.dtype, copy=False), state
 
 
-def joint_increments(lanes: Lanes, u: np.ndarray, spec: ArmSpec, action_mode: str | np.ndarray = "joint") -> np.ndarray:
+def joint_increments(
+    lanes: Lanes,
+    u: np.ndarray,
+    spec: ArmSpec,
+    action_mode: str | np.ndarray = "joint",
+) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
     """Joint increments (3, N) for clipped actions ``u`` (3, N), within the joint speed limit
-    (a larger increment is scaled down as a whole, keeping its direction).
+    (a larger increment is scaled down as a whole, keeping its direction), and the
+    minimum-jerk generator's next velocity, acceleration and clock (None if no lane uses it).
 
     ``action_mode`` is one of :data:`ACTION_MODES` for every lane, or an array (N,) of indices
     into it, one per lane (policies of several action modes evaluated together).
     """
     if isinstance(action_mode, str):
-        return _increments(lanes.q, lanes.hand, lanes.delta, u, spec, action_mode)
+        return _increments(lanes, slice(None), u, spec, action_mode)
     codes = np.asarray(action_mode)
     dq = np.empty_like(u)
+    state = None
     for code in np.unique(codes):
         sel = codes == code
-        dq[:, sel] = _increments(
-            lanes.q[:, sel], lanes.hand[:, sel], lanes.delta[:, sel], u[:, sel], spec, ACTION_MODES[int(code)]
-        )
-    return dq
+        dq[:, sel], part = _increments(lanes, sel, u[:, sel], spec, ACTION_MODES[int(code)])
+        if part is not None:
+            if state is None:
+                state = (lanes.ref_vel.copy(), lanes.ref_acc.copy(), lanes.clock.copy())
+            state[0][:, sel], state[1][:, sel], state[2][sel] = part
+    return dq, state
 
 
 def step(
@@ -403,7 +478,7 @@ def step_components(
     dtype = lanes.q.dtype
     lim = spec.qlim.astype(dtype)
     u = np.clip(act, -1.0, 1.0)
-    dq = joint_increments(lanes, u, spec, action_mode)
+    dq, generator = joint_increments(lanes, u, spec, action_mode)
     if frozen:
         active = ~lanes.done
         dq *= active
@@ -451,6 +526,10 @@ def step_components(
         delta = np.where(active, delta, lanes.delta)
         speed = np.where(active, speed, lanes.speed)
         u = np.where(active, u, lanes.action)
+        if generator is not None:
+            generator = tuple(
+                np.where(active, new, old) for new, old in zip(generator, (lanes.ref_vel, lanes.ref_acc, lanes.clock))
+            )
         if smooth:
             accel = np.where(active, accel, lanes.accel)
             jerk_sq = np.where(active, jerk_sq, lanes.jerk_sq)
@@ -461,6 +540,8 @@ def step_components(
     else:
         lanes.steps += 1
     lanes.q, lanes.hand, lanes.delta, lanes.speed, lanes.dist, lanes.action = q, hand, delta, speed, dist, u
+    if generator is not None:
+        lanes.ref_vel, lanes.ref_acc, lanes.clock = generator
     if smooth:
         lanes.accel, lanes.jerk_sq, lanes.peak = accel, jerk_sq, peak
     else:
