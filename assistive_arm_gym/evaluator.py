@@ -11,7 +11,7 @@ actions of the working lanes are computed.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -27,6 +27,7 @@ __all__ = [
     "Trajectories",
     "Policy",
     "as_policy",
+    "track_plan",
     "evaluate_population",
     "evaluate_policies",
     "rollout",
@@ -116,6 +117,12 @@ class Policy:
     obs_mode: str
     act: Callable[[np.ndarray], np.ndarray]
     action_mode: str = "joint"
+    plan: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+    """For planners: joint waypoints (N, T + 1, 3) from start angles (N, 3) to goals (N, 3); the
+    evaluators then track them (:func:`track_plan`) instead of calling ``act``."""
+    ffnn: tuple[FFNNArch, np.ndarray] | None = None
+    """For FFNN controllers: the architecture and flat weights, so that the evaluators run all of
+    them as one batched network instead of calling ``act`` per policy."""
 
     def __post_init__(self) -> None:
         core.obs_dim(self.obs_mode)
@@ -125,12 +132,15 @@ class Policy:
 def as_policy(obj: Any, name: str | None = None) -> Policy:
     """``obj`` as a :class:`Policy`: a Policy itself, or anything with ``act`` and ``obs_mode``
     (and, if not ``"joint"``, ``action_mode``): an :class:`~assistive_arm_gym.controller.FFNN`,
-    a loaded PPO policy."""
+    a planner of :mod:`assistive_arm_gym.reference`, a loaded PPO policy."""
     if isinstance(obj, Policy):
-        return obj if name is None else Policy(name, obj.obs_mode, obj.act, obj.action_mode)
+        return obj if name is None else replace(obj, name=name)
     if callable(getattr(obj, "act", None)) and isinstance(getattr(obj, "obs_mode", None), str):
         label = name or str(getattr(obj, "name", type(obj).__name__))
-        return Policy(label, obj.obs_mode, obj.act, getattr(obj, "action_mode", "joint"))
+        plan = getattr(obj, "plan", None)
+        arch = getattr(obj, "arch", None)
+        ffnn = (arch, np.asarray(obj.get_flat(), dtype=np.float64)) if isinstance(arch, FFNNArch) else None
+        return Policy(label, obj.obs_mode, obj.act, getattr(obj, "action_mode", "joint"), plan if callable(plan) else None, ffnn)
     raise ValueError(f"{type(obj).__name__} is not a policy: it needs act(obs) and an obs_mode")
 
 
@@ -175,36 +185,101 @@ class _WeightActor:
         self.w = tuple(a[..., mask] for a in self.w)
 
 
-class _PolicyActor:
-    """Routes each lane's observation to its policy (lane i belongs to policy ``i % P``)."""
+def _per_lane_weights(arch: FFNNArch, weights: np.ndarray, K: int, dtype) -> tuple[np.ndarray, ...]:
+    """Weights (P, n_params) as per-lane arrays for the task-major layout (lane k * P + p), lane axis last."""
+    return tuple(np.ascontiguousarray(np.tile(np.moveaxis(a, 0, -1), K)) for a in arch.unflatten(weights.astype(dtype)))
 
-    def __init__(self, policies: Sequence[Policy], n_lanes: int, spec: ArmSpec):
+
+class _PolicyActor:
+    """The actions of P policies' lanes (lane i belongs to policy ``i % P``).
+
+    Policies come in three kinds, each batched over all its lanes: FFNN controllers of one
+    architecture run as one network with per-lane weights; planners are planned from their
+    lanes' start and track their waypoints; any other policy is called on its lanes'
+    observations.
+    """
+
+    def __init__(self, policies: Sequence[Policy], lanes: core.Lanes, spec: ArmSpec):
         self.policies, self.spec = list(policies), spec
-        self.owner = np.arange(n_lanes) % len(self.policies)
+        P, n = len(self.policies), len(lanes)
+        self.owner = np.arange(n) % P
         modes = {p.action_mode for p in self.policies}
         codes = np.array([core.ACTION_MODES.index(p.action_mode) for p in self.policies], dtype=np.int8)
         # one mode for all lanes (the fast path), or each lane's own
         self.action_mode: str | np.ndarray = modes.pop() if len(modes) == 1 else codes[self.owner]
+        self.t = 0
+        kind = np.zeros(P, dtype=np.int8)  # 0 called, 1 planned, 2 batched network (group by arch)
+        # planners: every planned lane's waypoints in one array, padded with the last waypoint
+        planned = [p for p, pol in enumerate(self.policies) if pol.plan is not None]
+        self.planned = np.isin(self.owner, planned)
+        self.plan = np.zeros((0, 1, 3))
+        if planned:
+            rows = []
+            for p in planned:
+                sel = np.flatnonzero(self.owner == p)
+                start_q, goal = lanes.q[:, sel].T.astype(np.float64), lanes.goal[:, sel].T.astype(np.float64)
+                rows.append((sel, np.asarray(self.policies[p].plan(start_q, goal), dtype=np.float64)))  # type: ignore[misc]
+                kind[p] = 1
+            length = max(r[1].shape[1] for r in rows)
+            self.plan = np.empty((n, length, 3))
+            for sel, w in rows:
+                self.plan[sel] = np.concatenate([w, np.repeat(w[:, -1:], length - w.shape[1], axis=1)], axis=1)
+        # FFNN controllers: one per-lane network per architecture
+        self.nets: list[tuple[np.ndarray, tuple[np.ndarray, ...], str]] = []
+        by_arch: dict[FFNNArch, list[int]] = {}
+        for p, pol in enumerate(self.policies):
+            if kind[p] == 0 and pol.ffnn is not None:
+                by_arch.setdefault(pol.ffnn[0], []).append(p)
+        for arch, members in by_arch.items():
+            mask = np.isin(self.owner, members)
+            flat = np.stack([self.policies[p].ffnn[1] for p in members])  # type: ignore[index]
+            # lane i of the group is policy members[j] with j its index among members
+            index = {p: j for j, p in enumerate(members)}
+            lane_policy = np.array([index[o] for o in self.owner[mask]])
+            per = tuple(a[..., lane_policy] for a in (np.moveaxis(x, 0, -1) for x in arch.unflatten(flat.astype(lanes.q.dtype))))
+            self.nets.append((mask, tuple(np.ascontiguousarray(a) for a in per), arch.obs_mode))
+            kind[members] = 2
+        self.called = [p for p in range(P) if kind[p] == 0]
 
     def act(self, lanes: core.Lanes) -> np.ndarray:
-        out = np.zeros((3, len(lanes)))
-        obs = {m: core.observe(lanes, m, self.spec) for m in {p.obs_mode for p in self.policies}}
-        for p, pol in enumerate(self.policies):
-            sel = np.flatnonzero(self.owner == p)
-            if not len(sel):
+        out = np.zeros((3, len(lanes)), dtype=lanes.q.dtype)
+        if self.planned.any():
+            sel = self.planned
+            out[:, sel] = track_plan(self.plan[sel], self.t, lanes.q[:, sel].T, self.spec).T
+        modes = {self.policies[p].obs_mode for p in self.called} | {m for _, _, m in self.nets}
+        obs = {m: core.observe(lanes, m, self.spec) for m in modes}
+        for mask, weights, mode in self.nets:
+            if mask.any():
+                out[:, mask] = _lane_forward(weights, obs[mode][mask].T)
+        for p in self.called:
+            pol = self.policies[p]
+            rows = np.flatnonzero(self.owner == p)
+            if not len(rows):
                 continue
-            a = np.asarray(pol.act(obs[pol.obs_mode][sel]), dtype=np.float64)
-            if a.shape != (len(sel), 3) or not np.all(np.isfinite(a)):
+            a = np.asarray(pol.act(obs[pol.obs_mode][rows]), dtype=np.float64)
+            if a.shape != (len(rows), 3) or not np.all(np.isfinite(a)):
                 raise ValueError(
-                    f"policy {pol.name!r} returned actions of shape {a.shape} (want ({len(sel)}, 3)) or non-finite values"
+                    f"policy {pol.name!r} returned actions of shape {a.shape} (want ({len(rows)}, 3)) or non-finite values"
                 )
-            out[:, sel] = a.T
+            out[:, rows] = a.T
+        self.t += 1
         return out
 
     def keep(self, mask: np.ndarray) -> None:
         self.owner = self.owner[mask]
+        self.planned = self.planned[mask]
+        if len(self.plan):
+            self.plan = self.plan[mask]
+        self.nets = [(m[mask], tuple(a[..., mask[m]] for a in w), mode) for m, w, mode in self.nets]
         if not isinstance(self.action_mode, str):
             self.action_mode = self.action_mode[mask]
+
+
+def track_plan(plan: np.ndarray, t: int, q: np.ndarray, spec: ArmSpec) -> np.ndarray:
+    """Actions (N, 3) moving joint angles ``q`` (N, 3) to waypoint ``t + 1`` of ``plan`` (N, T + 1, 3)
+    (the last waypoint once the plan is over): what a planner commands at step ``t``."""
+    target = plan[:, min(t + 1, plan.shape[1] - 1)]
+    return np.clip((target - q) / spec.max_step, -1.0, 1.0)
 
 
 def _run(
@@ -293,7 +368,7 @@ def evaluate_population(
     P, K = weights.shape[0], len(tasks)
     lanes = _start(tasks, P, spec, dtype)
     # Per-lane weights, lane-last so every numpy op runs over a long contiguous axis.
-    per_lane = tuple(np.ascontiguousarray(np.tile(np.moveaxis(a, 0, -1), K)) for a in arch.unflatten(weights.astype(dtype)))
+    per_lane = _per_lane_weights(arch, weights, K, dtype)
     recorded = _run(lanes, _WeightActor(per_lane, arch, spec), spec, cfg, max_steps, record)
     return _finish(lanes, recorded, P, K, spec, cfg, max_steps)
 
@@ -319,7 +394,7 @@ def evaluate_policies(
         raise ValueError("need at least one policy")
     P, K = len(pols), len(tasks)
     lanes = _start(tasks, P, spec, np.float64)
-    recorded = _run(lanes, _PolicyActor(pols, P * K, spec), spec, cfg, max_steps, record)
+    recorded = _run(lanes, _PolicyActor(pols, lanes, spec), spec, cfg, max_steps, record)
     return _finish(lanes, recorded, P, K, spec, cfg, max_steps)
 
 
