@@ -58,7 +58,14 @@ class TrainConfig:
     hidden: int = 8
     """Hidden units of the FFNN."""
     obs_mode: str = "paper"
-    """Controller input: 'paper' (goal - hand, 3 values) or 'joints' (adds joint angles and hand)."""
+    """Controller input: 'paper' (goal - hand, 3 values), 'joints' (adds joint angles and hand), 'motion' (goal - hand,
+    hand velocity, previous action) or 'motion_joints' (motion plus joint angles)."""
+    action_mode: str = "joint"
+    """What the outputs command: 'joint' (increments, the paper's), 'hand_velocity' or 'hand_acceleration' (Cartesian,
+    through the Jacobian)."""
+    stability: str = "paper"
+    """The stability objective: 'paper' (eq. 7 as read here) or 'smooth' (root integrated squared jerk, peak acceleration,
+    arrival speed)."""
     weight_bound: float = 4.0
     """Each weight is searched in [-bound, bound]."""
     checkpoint_interval: int = 10
@@ -94,6 +101,9 @@ class TrainConfig:
         if not (self.weight_bound > 0 and np.isfinite(self.weight_bound)):
             raise ValueError(f"--weight-bound must be a positive finite number, got {self.weight_bound}")
         core.obs_dim(self.obs_mode)
+        core.check_action_mode(self.action_mode)
+        if self.stability not in core.STABILITY_MODES:
+            raise ValueError(f"--stability must be one of {core.STABILITY_MODES}, got {self.stability!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -183,13 +193,13 @@ def train(cfg: TrainConfig) -> Path:
         for p in (out / "front.csv", out / "selected.json", out / "summary.md"):
             p.unlink(missing_ok=True)
         spec = ArmSpec()
-        arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden)
+        arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden, action_mode=cfg.action_mode)
         train_tasks, heldout = make_run_tasks(cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec)
         problem = ControllerProblem(
             train_tasks,
             arch,
             spec,
-            core.ObjectiveConfig(),
+            core.ObjectiveConfig(stability=cfg.stability),
             cfg.weight_bound,
             cfg.max_steps,
             workers=cfg.workers or (os.cpu_count() or 1),

@@ -95,7 +95,8 @@ def write_summary(
         f"{search.generation} generations"
         + (f" (wall-clock budget {cfg.budget_minutes} min)" if cfg.budget_minutes else "")
         + f", ring migration every {s.migration_interval} generations ({s.migration_count} individuals), "
-        f"seed {cfg.seed}. Controller: FFNN {p.arch.n_inputs}-{p.arch.hidden}-3 tanh, obs mode `{p.arch.obs_mode}`, "
+        f"seed {cfg.seed}. Controller: FFNN {p.arch.n_inputs}-{p.arch.hidden}-3 tanh, obs mode `{p.arch.obs_mode}`, action mode "
+        f"`{p.arch.action_mode}`, stability `{p.cfg.stability}`, "
         f"{p.arch.n_params} weights in [-{cfg.weight_bound}, {cfg.weight_bound}]. "
         f"{len(p.tasks)} training tasks (P1 + sampled), {len(heldout)} held-out tasks.",
         "",
