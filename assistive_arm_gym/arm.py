@@ -19,6 +19,7 @@ __all__ = [
     "joint_frames",
     "hand_components",
     "jacobian",
+    "tracking_ik",
     "jacobian_components",
     "inverse_kinematics",
 ]
@@ -245,6 +246,29 @@ def jacobian_components(q: np.ndarray, spec: ArmSpec, hand: np.ndarray | None = 
             for k in range(3)
         ]
     return jac
+
+
+def tracking_ik(hand: np.ndarray, q: np.ndarray, spec: ArmSpec, max_change: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """Joint angles (3, N) putting the hand at component-major ``hand`` (3, N), on the elbow branch
+    and shoulder solution of the current angles ``q`` (3, N), and where that worked (N,): reachable,
+    within the joint limits and no joint more than ``max_change`` rad away (for following a path
+    step by step; :func:`inverse_kinematics` is the general solver). Paper structure only."""
+    j1, j2, j3 = spec.joints
+    a2, a3 = j2.a, j3.a
+    x, y = hand[0], hand[1]
+    s = np.sign(j1.alpha) * (hand[2] - j1.d)
+    rho = np.hypot(x, y)
+    D = (rho * rho + s * s - (a2 * a2 + a3 * a3)) * (1.0 / (2 * a2 * a3))
+    reachable = np.abs(D) <= 1.0
+    th3 = np.arccos(np.clip(D, -1.0, 1.0))
+    th3 = np.where(q[2] + j3.offset >= 0, th3, -th3)
+    th1 = np.arctan2(y, x)
+    th2 = np.arctan2(s, rho) - np.arctan2(a3 * np.sin(th3), a2 + a3 * np.cos(th3))
+    out = np.empty_like(q)
+    out[0], out[1], out[2] = th1 - j1.offset, th2 - j2.offset, th3 - j3.offset
+    lim = spec.qlim.astype(q.dtype)
+    ok = reachable & np.all((out >= lim[:, :1]) & (out <= lim[:, 1:]), axis=0) & (np.abs(out - q).max(axis=0) < max_change)
+    return out, ok
 
 
 def jacobian(q: np.ndarray, spec: ArmSpec | None = None) -> np.ndarray:

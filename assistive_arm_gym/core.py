@@ -45,17 +45,17 @@ Actions (``action_mode``), clipped to [-1, 1]:
   increments through the arm's Jacobian with damped least squares (resolved-rate control);
 * ``"hand_acceleration"``: the change of the hand's velocity, ``v = v_{t-1} + u ·
   HAND_ACCEL_MAX · dt`` (at most ``HAND_SPEED_MAX``), then as ``"hand_velocity"``;
-* ``"minimum_jerk"``: a minimum-jerk feedback generator moves the hand and the network times
-  it. ``u_0`` sets the motion's duration ``T = MJ_DURATION[0] + (u_0 + 1)/2 · (MJ_DURATION[1] -
-  MJ_DURATION[0])``; each step the quintic from the hand's position and the generator's
-  velocity and acceleration to the goal (arriving at speed ``(u_1 + 1)/2 · HAND_SPEED_MAX``
-  along the approach, zero acceleration) over the time left, ``max(T - t, dt)``, gives the
-  next hand position, reached through the Jacobian as above (``u_2`` is not used). Where the
-  joints cannot follow, the generator's clock ``t`` runs slower by as much as the step had to
-  be scaled down, so the motion stretches instead of lagging (time scaling). A network that
-  holds ``u_0`` and ``u_1`` constant plays a minimum-jerk reach; one that changes them
-  retimes the motion on the way. The generator restarts from wherever the hand is, so it
-  follows a moved goal or a perturbed arm.
+* ``"minimum_jerk"``: a minimum-jerk feedback generator moves the hand and the network chooses
+  its parameters when the motion starts (a parametrised motion primitive): ``u_0`` sets the
+  duration ``T = MJ_DURATION[0] + (u_0 + 1)/2 · (MJ_DURATION[1] - MJ_DURATION[0])``, stretched to
+  at least the share ``(u_2 + 1)/2`` of the shortest duration its straight line allows at the
+  joints' speed limits, and ``u_1`` the arrival speed ``(u_1 + 1)/2 · HAND_SPEED_MAX`` along the
+  approach; later actions are ignored. Each step the quintic from the hand's position and the generator's
+  velocity and acceleration to the goal (at that speed, zero acceleration) over the time left,
+  ``max(T - t, dt)``, gives the next hand position, reached through the Jacobian as above.
+  Where the joints cannot follow, the generator's clock ``t`` runs slower by as much as the
+  step had to be scaled down, so the motion stretches instead of lagging (time scaling). The
+  generator restarts from wherever the hand is, so it follows a moved goal or a perturbed arm.
 
 Every mode then respects the joint speed (the increment is scaled down as a whole, so the
 direction stays) and the joint limits (angles are clipped).
@@ -69,7 +69,7 @@ from typing import Any
 
 import numpy as np
 
-from .arm import ArmSpec, hand_components, jacobian_components
+from .arm import ArmSpec, hand_components, jacobian_components, tracking_ik
 from .tasks import Workspace
 
 __all__ = [
@@ -238,7 +238,8 @@ class Lanes:
     (f_time, f_distance, f_stability) in float64. ``action`` is the last action applied
     (clipped), ``accel`` the hand's last acceleration, ``jerk_sq`` and ``peak`` the running
     Σ|jerk|² dt and max |a| of the smooth stability measure, ``ref_vel``, ``ref_acc`` and
-    ``clock`` the minimum-jerk generator's velocity, acceleration and time (s).
+    ``clock`` the minimum-jerk generator's velocity, acceleration and time (s), ``timing`` the
+    duration (s) and arrival speed (m/s) its first action chose.
     """
 
     __slots__ = (
@@ -260,6 +261,7 @@ class Lanes:
         "ref_vel",
         "ref_acc",
         "clock",
+        "timing",
     )
     q: np.ndarray
     goal: np.ndarray
@@ -279,6 +281,7 @@ class Lanes:
     ref_vel: np.ndarray
     ref_acc: np.ndarray
     clock: np.ndarray
+    timing: np.ndarray
 
     def __init__(self, **arrays: np.ndarray) -> None:
         for k, v in arrays.items():
@@ -317,6 +320,7 @@ class Lanes:
             ref_vel=np.zeros((3, n), dtype),
             ref_acc=np.zeros((3, n), dtype),
             clock=np.zeros(n, dtype),
+            timing=np.zeros((2, n), dtype),
         )
 
     def __len__(self) -> int:
@@ -364,16 +368,45 @@ def _dls_increments(q: np.ndarray, hand: np.ndarray, dx: np.ndarray, spec: ArmSp
     return J[0] * y0 + J[1] * y1 + J[2] * y2  # Jᵀ y: row r of J times y_r
 
 
-def _minimum_jerk_coefficients(
-    hand: np.ndarray, goal: np.ndarray, vel: np.ndarray, acc: np.ndarray, u: np.ndarray, clock: np.ndarray, dt: float
-) -> tuple[np.ndarray, ...]:
-    """The ``"minimum_jerk"`` generator's quintic from now: ``c3, c4, c5`` (3, N) and the time left ``T`` (N,)."""
+def _needed_duration(q: np.ndarray, goal: np.ndarray, spec: ArmSpec, samples: int = 16) -> np.ndarray:
+    """The shortest duration (s) of a straight-line minimum-jerk reach from joint angles ``q``
+    (3, N) to ``goal`` (3, N), float64, that keeps every joint within its speed limit: the joint
+    angles of ``samples + 1`` points of the path (IK on the start's branch), their largest
+    change between neighbours at the limit. Where a point has no such solution, the joint-space
+    estimate of the goal's solution (a minimum-jerk move peaks at 1.875 x its average speed)
+    stands in, or nothing where that has none either."""
+    n = q.shape[1]
+    tau = np.linspace(0.0, 1.0, samples + 1)
+    s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+    hand = hand_components(q, spec)
+    points = (hand[:, None, :] + s[None, :, None] * (goal - hand)[:, None, :]).reshape(3, -1)  # (3, (samples+1) N)
+    start = np.repeat(q[:, None, :], samples + 1, axis=1).reshape(3, -1)
+    path, ok = tracking_ik(points, start, spec, max_change=np.inf)
+    path, ok = path.reshape(3, samples + 1, n), ok.reshape(samples + 1, n)
+    step = np.abs(np.diff(path, axis=1)).max(axis=(0, 1))  # rad per 1/samples of the duration
+    joint_space = np.where(ok[-1], 1.875 * np.abs(path[:, -1] - q).max(axis=0) / spec.max_joint_speed, 0.0)
+    return np.where(ok.all(axis=0), step * samples / spec.max_joint_speed, joint_space)
+
+
+def _minimum_jerk_timing(q: np.ndarray, goal: np.ndarray, u: np.ndarray, spec: ArmSpec) -> np.ndarray:
+    """Duration (s) and arrival speed (m/s) of a ``"minimum_jerk"`` motion from its first action
+    ``u``: the duration asked for by ``u_0``, at least the share ``(u_2 + 1)/2`` of what the joints
+    need (:func:`_needed_duration`), and the arrival speed asked for by ``u_1``."""
     lo, hi = MJ_DURATION
-    total = lo + (u[0] + 1.0) * (0.5 * (hi - lo))
-    T = np.maximum(total - clock, dt)
+    duration = lo + (u[0] + 1.0) * (0.5 * (hi - lo))
+    needed = _needed_duration(q.astype(np.float64), goal.astype(np.float64), spec).astype(q.dtype)
+    return np.stack([np.maximum(duration, needed * ((u[2] + 1.0) * 0.5)), (u[1] + 1.0) * (0.5 * HAND_SPEED_MAX)])
+
+
+def _minimum_jerk_coefficients(
+    hand: np.ndarray, goal: np.ndarray, vel: np.ndarray, acc: np.ndarray, timing: np.ndarray, clock: np.ndarray, dt: float
+) -> tuple[np.ndarray, ...]:
+    """The ``"minimum_jerk"`` generator's quintic from now: ``c3, c4, c5`` (3, N) and the time left ``T`` (N,),
+    for ``timing`` = (duration s, arrival speed m/s)."""
+    T = np.maximum(timing[0] - clock, dt)
     e = goal - hand
     dist = np.sqrt(np.square(e).sum(axis=0))
-    v_end = e * (((u[1] + 1.0) * (0.5 * HAND_SPEED_MAX)) / np.maximum(dist, 1e-9))
+    v_end = e * (timing[1] / np.maximum(dist, 1e-9))
     # p(t) = hand + vel t + acc t²/2 + c3 t³ + c4 t⁴ + c5 t⁵ with p(T) = goal, p'(T) = v_end, p''(T) = 0
     T2 = T * T
     c3 = (20 * e - (8 * v_end + 12 * vel) * T - 3 * acc * T2) / (2 * T2 * T)
@@ -405,20 +438,34 @@ def _increments(
         speed = np.sqrt(np.square(v).sum(axis=0))
         dx = v * (np.minimum(1.0, HAND_SPEED_MAX / np.maximum(speed, 1e-12)) * spec.dt)
     elif mode == "minimum_jerk":
-        vel, acc, clock = lanes.ref_vel[:, sel], lanes.ref_acc[:, sel], lanes.clock[sel]
-        *c, T = _minimum_jerk_coefficients(hand, lanes.goal[:, sel], vel, acc, u, clock, spec.dt)
+        vel, acc, clock, goal = lanes.ref_vel[:, sel], lanes.ref_acc[:, sel], lanes.clock[sel], lanes.goal[:, sel]
+        timing = lanes.timing[:, sel]
+        starting = lanes.steps[sel] == 0
+        if starting.any():  # chosen at the start, then kept
+            timing = timing.copy()
+            timing[:, starting] = _minimum_jerk_timing(q[:, starting], goal[:, starting], u[:, starting], spec)
+        *c, T = _minimum_jerk_coefficients(hand, goal, vel, acc, timing, clock, spec.dt)
         h = np.minimum(spec.dt, T)
         dx = _quintic(vel, acc, tuple(c), h)[0]
     else:
         raise ValueError(f"action mode must be one of {ACTION_MODES}, got {mode!r}")
-    dq = _dls_increments(q, hand, dx, spec)
+    if mode == "minimum_jerk":
+        # the generator knows the next position exactly: reach it by IK on the arm's branch where that works
+        # (in float64: arccos near full extension amplifies float32 rounding into jitter)
+        q64 = q.astype(np.float64)
+        q_next, ok = tracking_ik((hand + dx).astype(np.float64), q64, spec)
+        dq = (q_next - q64).astype(q.dtype)
+        if not ok.all():
+            dq[:, ~ok] = _dls_increments(q[:, ~ok], hand[:, ~ok], dx[:, ~ok], spec)
+    else:
+        dq = _dls_increments(q, hand, dx, spec)
     scale = np.minimum(1.0, spec.max_step / np.maximum(np.abs(dq).max(axis=0), 1e-12))
     state = None
     if mode == "minimum_jerk":
         # the joints follow only a fraction of the step: the generator's clock advances by as much
         h = h * scale
         _, vel, acc = _quintic(vel, acc, tuple(c), h)
-        state = (vel, acc, clock + h)
+        state = (vel, acc, clock + h, timing)
     return (dq * scale).astype(q.dtype, copy=False), state
 
 
@@ -430,7 +477,7 @@ def joint_increments(
 ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
     """Joint increments (3, N) for clipped actions ``u`` (3, N), within the joint speed limit
     (a larger increment is scaled down as a whole, keeping its direction), and the
-    minimum-jerk generator's next velocity, acceleration and clock (None if no lane uses it).
+    minimum-jerk generator's next velocity, acceleration, clock and timing (None if no lane uses it).
 
     ``action_mode`` is one of :data:`ACTION_MODES` for every lane, or an array (N,) of indices
     into it, one per lane (policies of several action modes evaluated together).
@@ -445,9 +492,18 @@ def joint_increments(
         dq[:, sel], part = _increments(lanes, sel, u[:, sel], spec, ACTION_MODES[int(code)])
         if part is not None:
             if state is None:
-                state = (lanes.ref_vel.copy(), lanes.ref_acc.copy(), lanes.clock.copy())
-            state[0][:, sel], state[1][:, sel], state[2][sel] = part
+                state = (lanes.ref_vel.copy(), lanes.ref_acc.copy(), lanes.clock.copy(), lanes.timing.copy())
+            state[0][:, sel], state[1][:, sel], state[2][sel], state[3][:, sel] = part
     return dq, state
+
+
+def _latched(lanes: Lanes, action_mode: str | np.ndarray) -> np.ndarray | None:
+    """Lanes whose action is fixed by their first one (``"minimum_jerk"`` after its first step)."""
+    code = ACTION_MODES.index("minimum_jerk")
+    if isinstance(action_mode, str):
+        return lanes.steps > 0 if action_mode == "minimum_jerk" else None
+    mj = np.asarray(action_mode) == code
+    return (lanes.steps > 0) & mj if mj.any() else None
 
 
 def step(
@@ -479,6 +535,9 @@ def step_components(
     lim = spec.qlim.astype(dtype)
     u = np.clip(act, -1.0, 1.0)
     dq, generator = joint_increments(lanes, u, spec, action_mode)
+    latched = _latched(lanes, action_mode)
+    if latched is not None:  # a minimum_jerk lane's action is its first one
+        u = np.where(latched, lanes.action, u)
     if frozen:
         active = ~lanes.done
         dq *= active
@@ -527,9 +586,8 @@ def step_components(
         speed = np.where(active, speed, lanes.speed)
         u = np.where(active, u, lanes.action)
         if generator is not None:
-            generator = tuple(
-                np.where(active, new, old) for new, old in zip(generator, (lanes.ref_vel, lanes.ref_acc, lanes.clock))
-            )
+            previous = (lanes.ref_vel, lanes.ref_acc, lanes.clock, lanes.timing)
+            generator = tuple(np.where(active, new, old) for new, old in zip(generator, previous))
         if smooth:
             accel = np.where(active, accel, lanes.accel)
             jerk_sq = np.where(active, jerk_sq, lanes.jerk_sq)
@@ -541,7 +599,7 @@ def step_components(
         lanes.steps += 1
     lanes.q, lanes.hand, lanes.delta, lanes.speed, lanes.dist, lanes.action = q, hand, delta, speed, dist, u
     if generator is not None:
-        lanes.ref_vel, lanes.ref_acc, lanes.clock = generator
+        lanes.ref_vel, lanes.ref_acc, lanes.clock, lanes.timing = generator
     if smooth:
         lanes.accel, lanes.jerk_sq, lanes.peak = accel, jerk_sq, peak
     else:

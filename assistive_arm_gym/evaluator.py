@@ -179,6 +179,8 @@ class _WeightActor:
         self.action_mode: str | np.ndarray = arch.action_mode
 
     def act(self, lanes: core.Lanes) -> np.ndarray:
+        if self.action_mode == "minimum_jerk" and not np.any(lanes.steps == 0):
+            return lanes.action  # the primitive runs on its first action; the network need not be asked again
         return _lane_forward(self.w, core.observe(lanes, self.obs_mode, self.spec).T)
 
     def keep(self, mask: np.ndarray) -> None:

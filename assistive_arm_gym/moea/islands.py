@@ -65,6 +65,9 @@ STRATEGIES = {
     "sbx_pm": dict(crossover=lambda seed: SBX(prob=0.9, eta=15), mutation=lambda seed: PM(eta=20)),
     # explorative: wide SBX children and strong, frequent polynomial mutation
     "explore": dict(crossover=lambda seed: SBX(prob=0.9, eta=3), mutation=lambda seed: PM(prob=0.3, eta=5)),
+    # sbx_pm with polynomial mutation on every child (pymoo's per-weight rate 1/n_var): the best
+    # single strategy measured for the small islands of the best preset
+    "sbx_pm1": dict(crossover=lambda seed: SBX(prob=0.9, eta=15), mutation=lambda seed: PM(prob=1.0, eta=20)),
     # a different operator family: uniform crossover with Gaussian mutation
     "gauss": dict(
         crossover=lambda seed: UniformCrossover(prob=0.9),

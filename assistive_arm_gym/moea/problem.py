@@ -42,9 +42,13 @@ class PendingEvaluation:
     """
 
     def __init__(
-        self, problem: ControllerProblem, futures: list[Future] | None = None, done: tuple[Evaluation, float] | None = None
+        self,
+        problem: ControllerProblem,
+        futures: list[Future] | None = None,
+        done: tuple[Evaluation, float] | None = None,
+        count: bool = True,
     ):
-        self._problem, self._futures, self._done = problem, futures, done
+        self._problem, self._futures, self._done, self._count = problem, futures, done, count
         self.work_s = 0.0
 
     def result(self) -> Evaluation:
@@ -53,7 +57,8 @@ class PendingEvaluation:
             parts = [f.result() for f in self._futures]
             ev = parts[0][0] if len(parts) == 1 else Evaluation.concat([p[0] for p in parts])
             self._done = (ev, sum(p[1] for p in parts))
-            self._problem.steps += ev.steps
+            if self._count:
+                self._problem.steps += ev.steps
         ev, self.work_s = self._done
         return ev
 
@@ -98,23 +103,29 @@ class ControllerProblem(Problem):
             self._pool.shutdown()
             self._pool = None
 
-    def submit(self, X: np.ndarray, tasks: Sequence[Task] | None = None) -> PendingEvaluation:
+    def submit(self, X: np.ndarray, tasks: Sequence[Task] | None = None, dtype=None) -> PendingEvaluation:
         """Start evaluating the controllers ``X`` on ``tasks`` (default: the problem's) and return
-        at once when there are workers, so that the caller can work while they evaluate."""
+        at once when there are workers, so that the caller can work while they evaluate.
+
+        ``dtype`` (default: the search's) may ask for float64, as the run's report does; only the
+        search's own evaluations (default tasks and dtype) count into :attr:`steps`."""
+        search = tasks is None and dtype is None
+        dtype = self.dtype if dtype is None else dtype
         args = (list(tasks) if tasks is not None else self.tasks, self.arch, self.spec, self.cfg, self.max_steps)
         if self.workers > 1 and len(X) >= 2 * self.workers:
             self.start_workers()
             assert self._pool is not None
             shards = np.array_split(np.asarray(X), self.workers)
-            futures = [self._pool.submit(_timed_evaluation, x, *args, self.dtype) for x in shards]
-            return PendingEvaluation(self, futures=futures)
-        ev, seconds = _timed_evaluation(np.asarray(X), *args, self.dtype)
-        self.steps += ev.steps
+            futures = [self._pool.submit(_timed_evaluation, x, *args, dtype) for x in shards]
+            return PendingEvaluation(self, futures=futures, count=search)
+        ev, seconds = _timed_evaluation(np.asarray(X), *args, dtype)
+        if search:
+            self.steps += ev.steps
         return PendingEvaluation(self, done=(ev, seconds))
 
-    def evaluation(self, X: np.ndarray, tasks: Sequence[Task] | None = None) -> Evaluation:
+    def evaluation(self, X: np.ndarray, tasks: Sequence[Task] | None = None, dtype=None) -> Evaluation:
         """The evaluator's full result for the controllers ``X`` on ``tasks`` (default: the problem's)."""
-        return self.submit(X, tasks).result()
+        return self.submit(X, tasks, dtype).result()
 
     def _evaluate(self, X, out, *args, **kwargs):
         ev = self.evaluation(X)

@@ -23,7 +23,6 @@ import tyro
 from .. import core
 from ..arm import ArmSpec
 from ..core import MAX_EPISODE_STEPS
-from ..evaluator import evaluate_population
 from ..indicators import HV_REF, HV_SCALE, non_dominated
 from ..network import FFNNArch
 from ..profiles import load_profiles, select_index
@@ -313,12 +312,12 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
     t0 = time.perf_counter()
     # Report exact (float64) objectives: the search ranked on the float32 fast path.
     if len(arc.X):
-        ev = evaluate_population(arc.X, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, dtype=np.float64)
+        ev = p.evaluation(arc.X, p.tasks, dtype=np.float64)
         idx = np.flatnonzero(ev.constraint <= 0)
         idx = np.sort(idx[non_dominated(ev.objectives[idx])])
         X, F, success = arc.X[idx], ev.objectives[idx], ev.success[idx]
         island, generation = arc.island[idx], arc.generation[idx]
-        heldout_rate = evaluate_population(X, heldout, p.arch, p.spec, p.cfg, p.max_steps, dtype=np.float64).success_rate
+        heldout_rate = p.evaluation(X, heldout, dtype=np.float64).success_rate
     else:
         X, F = np.zeros((0, p.n_var)), np.zeros((0, 3))
         success = np.zeros((0, len(p.tasks)), bool)
