@@ -248,7 +248,7 @@ def jacobian_components(q: np.ndarray, spec: ArmSpec, hand: np.ndarray | None = 
     return jac
 
 
-def tracking_ik(hand: np.ndarray, q: np.ndarray, spec: ArmSpec, max_change: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+def tracking_ik(hand: np.ndarray, q: np.ndarray, spec: ArmSpec, max_change: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Joint angles (3, N) putting the hand at component-major ``hand`` (3, N), on the elbow branch
     and shoulder solution of the current angles ``q`` (3, N), and where that worked (N,): reachable,
     within the joint limits and no joint more than ``max_change`` rad away (for following a path

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -11,12 +10,9 @@ import torch
 from torch import nn
 
 from .arm import ArmSpec
-from .network import FFNNArch
+from .network import META_KEY, FFNNArch, write_controller
 
-__all__ = ["FFNN", "save_controller", "load_controller", "ControllerFileError", "FORMAT_VERSION"]
-
-_META_KEY = "assistive_arm_gym"
-FORMAT_VERSION = 1
+__all__ = ["FFNN", "save_controller", "load_controller", "ControllerFileError"]
 
 
 class FFNN(nn.Module):
@@ -81,24 +77,8 @@ class ControllerFileError(ValueError):
 
 
 def save_controller(path: str | Path, net: FFNN, **meta) -> Path:
-    """Write ``net`` as safetensors with JSON metadata (architecture, its arm spec, ``meta``)."""
-    from safetensors.torch import save_file
-
-    path = Path(path)
-    if path.suffix != ".safetensors":
-        path = path.with_suffix(path.suffix + ".safetensors")
-    info = dict(net.meta)
-    info.update(meta)
-    header = {
-        "format_version": FORMAT_VERSION,
-        "arch": asdict(net.arch),
-        "spec": net.spec.to_dict(),
-        "meta": info,
-    }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tensors = {k: v.detach().contiguous().cpu() for k, v in net.state_dict().items()}
-    save_file(tensors, str(path), metadata={_META_KEY: json.dumps(header, default=float)})
-    return path
+    """Write ``net`` as safetensors with JSON metadata (architecture, its arm spec, ``net.meta`` and ``meta``)."""
+    return write_controller(path, net.get_flat(), net.arch, net.spec, **{**net.meta, **meta})
 
 
 def load_controller(path: str | Path) -> FFNN:
@@ -115,7 +95,7 @@ def load_controller(path: str | Path) -> FFNN:
         raise ControllerFileError(f"{path}: no such controller file")
     try:
         with safe_open(str(path), framework="pt") as f:
-            raw = (f.metadata() or {}).get(_META_KEY)
+            raw = (f.metadata() or {}).get(META_KEY)
         tensors = load_file(str(path))
     except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
         raise ControllerFileError(f"{path}: not a safetensors controller file ({exc})") from None

@@ -117,7 +117,7 @@ HAND_SPEED_MAX = 0.5
 ``"hand_acceleration"``), m/s."""
 HAND_ACCEL_MAX = 4.0
 """Hand acceleration an action of 1 commands in ``"hand_acceleration"`` mode, m/s²."""
-MJ_DURATION = (0.2, 4.0)
+MJ_DURATION = (0.2, 3.0)
 """Shortest and longest motion a ``"minimum_jerk"`` action can ask for, s."""
 DLS_DAMPING = 0.02
 """λ of the damped least squares ``dq = Jᵀ (J Jᵀ + λ² I)⁻¹ dx``, m: near a singularity the arm
@@ -398,30 +398,44 @@ def _minimum_jerk_timing(q: np.ndarray, goal: np.ndarray, u: np.ndarray, spec: A
     return np.stack([np.maximum(duration, needed * ((u[2] + 1.0) * 0.5)), (u[1] + 1.0) * (0.5 * HAND_SPEED_MAX)])
 
 
-def _minimum_jerk_coefficients(
-    hand: np.ndarray, goal: np.ndarray, vel: np.ndarray, acc: np.ndarray, timing: np.ndarray, clock: np.ndarray, dt: float
-) -> tuple[np.ndarray, ...]:
-    """The ``"minimum_jerk"`` generator's quintic from now: ``c3, c4, c5`` (3, N) and the time left ``T`` (N,),
-    for ``timing`` = (duration s, arrival speed m/s)."""
+def _minimum_jerk_weights(e: np.ndarray, timing: np.ndarray, clock: np.ndarray, dt: float) -> tuple[np.ndarray, ...]:
+    """What the ``"minimum_jerk"`` generator needs this step: the time left ``T`` (N,) and ``kappa``
+    (N,), the arrival velocity per metre of the goal error ``e`` (3, N) (it points along ``e``)."""
     T = np.maximum(timing[0] - clock, dt)
-    e = goal - hand
     dist = np.sqrt(np.square(e).sum(axis=0))
-    v_end = e * (timing[1] / np.maximum(dist, 1e-9))
-    # p(t) = hand + vel t + acc t²/2 + c3 t³ + c4 t⁴ + c5 t⁵ with p(T) = goal, p'(T) = v_end, p''(T) = 0
-    T2 = T * T
-    c3 = (20 * e - (8 * v_end + 12 * vel) * T - 3 * acc * T2) / (2 * T2 * T)
-    c4 = (-30 * e + (14 * v_end + 16 * vel) * T + 3 * acc * T2) / (2 * T2 * T2)
-    c5 = (12 * e - 6 * (v_end + vel) * T - acc * T2) / (2 * T2 * T2 * T)
-    return c3, c4, c5, T
+    return T, timing[1] / np.maximum(dist, 1e-9)
 
 
-def _quintic(vel: np.ndarray, acc: np.ndarray, c: tuple[np.ndarray, ...], h: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Displacement, velocity and acceleration of the quintic ``c`` at time ``h`` (N,)."""
-    c3, c4, c5 = c
-    dx = h * (vel + h * (acc / 2 + h * (c3 + h * (c4 + h * c5))))
-    v = vel + h * (acc + h * (3 * c3 + h * (4 * c4 + h * 5 * c5)))
-    a = acc + h * (6 * c3 + h * (12 * c4 + h * 20 * c5))
-    return dx, v, a
+def _quintic_step(e: np.ndarray, vel: np.ndarray, acc: np.ndarray, T: np.ndarray, kappa: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Displacement after ``h`` (N,) of the quintic from the hand (velocity ``vel``, acceleration
+    ``acc``) to the goal ``e`` away, arriving at velocity ``kappa e`` with zero acceleration at ``T``.
+
+    The quintic's coefficients are linear in ``e``, ``vel`` and ``acc``, so its value is
+    ``A e + B vel + C acc`` with per-lane weights in ``s = h / T`` (three vector operations
+    instead of a polynomial per component)."""
+    s = h / T
+    s3 = s * s * s
+    s4, s5 = s3 * s, s3 * s * s
+    A = 10 * s3 - 15 * s4 + 6 * s5 + kappa * T * (-4 * s3 + 7 * s4 - 3 * s5)
+    B = h - T * (6 * s3 - 8 * s4 + 3 * s5)
+    C = 0.5 * h * h - T * T * (1.5 * s3 - 1.5 * s4 + 0.5 * s5)
+    return e * A + vel * B + acc * C
+
+
+def _quintic_rates(
+    e: np.ndarray, vel: np.ndarray, acc: np.ndarray, T: np.ndarray, kappa: np.ndarray, h: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Velocity and acceleration of the same quintic after ``h`` (N,)."""
+    s = h / T
+    s2 = s * s
+    s3, s4 = s2 * s, s2 * s2
+    Av = (30 * s2 - 60 * s3 + 30 * s4) / T + kappa * (-12 * s2 + 28 * s3 - 15 * s4)
+    Bv = 1 - 18 * s2 + 32 * s3 - 15 * s4
+    Cv = h - T * (4.5 * s2 - 6 * s3 + 2.5 * s4)
+    Aa = (60 * s - 180 * s2 + 120 * s3) / (T * T) + kappa * (-24 * s + 84 * s2 - 60 * s3) / T
+    Ba = (-36 * s + 96 * s2 - 60 * s3) / T
+    Ca = 1 - 9 * s + 18 * s2 - 10 * s3
+    return e * Av + vel * Bv + acc * Cv, e * Aa + vel * Ba + acc * Ca
 
 
 def _increments(
@@ -444,9 +458,10 @@ def _increments(
         if starting.any():  # chosen at the start, then kept
             timing = timing.copy()
             timing[:, starting] = _minimum_jerk_timing(q[:, starting], goal[:, starting], u[:, starting], spec)
-        *c, T = _minimum_jerk_coefficients(hand, goal, vel, acc, timing, clock, spec.dt)
+        e = goal - hand
+        T, kappa = _minimum_jerk_weights(e, timing, clock, spec.dt)
         h = np.minimum(spec.dt, T)
-        dx = _quintic(vel, acc, tuple(c), h)[0]
+        dx = _quintic_step(e, vel, acc, T, kappa, h)
     else:
         raise ValueError(f"action mode must be one of {ACTION_MODES}, got {mode!r}")
     if mode == "minimum_jerk":
@@ -464,7 +479,7 @@ def _increments(
     if mode == "minimum_jerk":
         # the joints follow only a fraction of the step: the generator's clock advances by as much
         h = h * scale
-        _, vel, acc = _quintic(vel, acc, tuple(c), h)
+        vel, acc = _quintic_rates(e, vel, acc, T, kappa, h)
         state = (vel, acc, clock + h, timing)
     return (dq * scale).astype(q.dtype, copy=False), state
 

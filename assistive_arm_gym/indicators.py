@@ -23,6 +23,8 @@ __all__ = [
     "weight_spread",
     "linear_utility",
     "expected_utility",
+    "wilson_interval",
+    "dominated_by",
 ]
 
 HV_SCALE = np.array([float(MAX_EPISODE_STEPS), 1.0, 20.0])
@@ -125,3 +127,25 @@ def expected_utility(F_select, F_score, W, scales=OBJECTIVE_SCALES) -> float:
     pick = np.argmax(linear_utility(F_select, W, scales), axis=1)
     score = linear_utility(F_score, W, scales)
     return float(score[np.arange(len(pick)), pick].mean())
+
+
+def wilson_interval(successes, n, z: float = 1.959963984540054) -> tuple[np.ndarray, np.ndarray]:
+    """The Wilson score interval (95 % by default) of success rates ``successes / n``: (low, high).
+
+    Unlike the normal approximation it stays inside [0, 1] and is honest at 0 % and 100 %
+    (500 of 500 gives 99.2-100 %)."""
+    k = np.asarray(successes, dtype=np.float64)
+    n = np.asarray(n, dtype=np.float64)
+    if np.any(n <= 0) or np.any((k < 0) | (k > n)):
+        raise ValueError("need 0 <= successes <= n and n > 0")
+    p = k / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return np.clip(centre - half, 0.0, 1.0), np.clip(centre + half, 0.0, 1.0)
+
+
+def dominated_by(f, G) -> np.ndarray:
+    """Indices of the rows of ``G`` (m, 3) that dominate the point ``f`` (3,) (no worse anywhere, better somewhere)."""
+    f, G = np.asarray(f, dtype=np.float64), _as_points(np.asarray(G, dtype=np.float64).reshape(-1, 3))
+    return np.flatnonzero(np.all(f >= G, axis=1) & np.any(f > G, axis=1))

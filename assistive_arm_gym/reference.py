@@ -171,7 +171,7 @@ class ReferenceFamily:
 
 def reference_family(
     tasks: Sequence[Task],
-    steps: Sequence[int] = tuple(range(6, 61, 2)),
+    steps: Sequence[int] = tuple(range(4, 81, 2)),
     spaces: Sequence[str] = SPACES,
     spec: ArmSpec | None = None,
     cfg: core.ObjectiveConfig | None = None,

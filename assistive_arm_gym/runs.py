@@ -36,6 +36,12 @@ __all__ = [
     "write_csv",
     "write_text",
     "write_tasks",
+    "HELDOUT_COLUMNS",
+    "REFERENCE_COLUMNS",
+    "write_heldout",
+    "write_reference",
+    "read_heldout",
+    "read_reference",
     "read_json",
     "read_csv",
     "read_config",
@@ -67,6 +73,12 @@ PPO_FRONT_COLUMNS = [
     "stopped_by",
 ]
 """``front.csv`` of a PPO run: one row per trained policy (not necessarily non-dominated)."""
+HELDOUT_COLUMNS = ["id", "f_time", "f_distance", "f_stability", "success", "success_low", "success_high", "tasks"]
+"""``heldout.csv`` of a MOEA run: each front member on the held-out tasks (mean objectives, float64), its
+success rate and the rate's 95 % Wilson interval."""
+REFERENCE_COLUMNS = ["name", "space", "steps", "f_time", "f_distance", "f_stability", "success", "non_dominated"]
+"""``reference.csv``: the classical planners (IK + minimum jerk, :mod:`assistive_arm_gym.reference`) on the
+same held-out tasks, and whether each is on the reference family's own front."""
 PPO_HISTORY_COLUMNS = [
     "id",
     "profile",
@@ -130,6 +142,45 @@ def write_tasks(run_dir: str | Path, train: Sequence[Task], heldout: Sequence[Ta
     return write_json(
         Path(run_dir) / "tasks.json", {"train": tasks_to_json(list(train)), "heldout": tasks_to_json(list(heldout))}
     )
+
+
+def write_heldout(run_dir: str | Path, ids: Sequence[str], evaluation: Any) -> Path:
+    """``heldout.csv`` from the front's :class:`~assistive_arm_gym.evaluator.Evaluation` on the held-out tasks."""
+    from .indicators import wilson_interval
+
+    rows = []
+    if evaluation is not None and len(ids):
+        K = evaluation.success.shape[1]
+        low, high = wilson_interval(evaluation.success.sum(axis=1), K)
+        for i, cid in enumerate(ids):
+            rows.append(
+                {
+                    "id": cid,
+                    **{k: repr(float(v)) for k, v in zip(core.OBJECTIVE_NAMES, evaluation.objectives[i])},
+                    "success": f"{evaluation.success_rate[i]:.6g}",
+                    "success_low": f"{low[i]:.6g}",
+                    "success_high": f"{high[i]:.6g}",
+                    "tasks": K,
+                }
+            )
+    return write_csv(Path(run_dir) / "heldout.csv", HELDOUT_COLUMNS, rows)
+
+
+def write_reference(run_dir: str | Path, family: Any) -> Path:
+    """``reference.csv`` from a :class:`~assistive_arm_gym.reference.ReferenceFamily`."""
+    front = set(np.asarray(family.front).tolist())
+    rows = [
+        {
+            "name": pl.name,
+            "space": pl.space,
+            "steps": pl.steps,
+            **{k: repr(float(v)) for k, v in zip(core.OBJECTIVE_NAMES, family.F[i])},
+            "success": f"{family.evaluation.success_rate[i]:.6g}",
+            "non_dominated": int(i in front),
+        }
+        for i, pl in enumerate(family.planners)
+    ]
+    return write_csv(Path(run_dir) / "reference.csv", REFERENCE_COLUMNS, rows)
 
 
 # ---- reading ----------------------------------------------------------------------------------
@@ -196,6 +247,27 @@ def read_front(run_dir: str | Path) -> Front:
     except (KeyError, TypeError, ValueError) as exc:
         raise RunError(f"{path}: needs the columns id, {', '.join(core.OBJECTIVE_NAMES)} with numbers ({exc})") from None
     return Front(rows, ids, F)
+
+
+def _objective_rows(path: Path) -> tuple[list[dict], np.ndarray]:
+    rows = read_csv(path)
+    try:
+        F = np.array([[float(r[k]) for k in core.OBJECTIVE_NAMES] for r in rows], dtype=np.float64).reshape(-1, 3)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise RunError(f"{path}: needs the columns {', '.join(core.OBJECTIVE_NAMES)} with numbers ({exc})") from None
+    return rows, F
+
+
+def read_heldout(run_dir: str | Path) -> tuple[list[dict], np.ndarray] | None:
+    """``heldout.csv`` as (rows, held-out objectives (n, 3)); ``None`` for runs without one."""
+    path = Path(run_dir) / "heldout.csv"
+    return _objective_rows(path) if path.is_file() else None
+
+
+def read_reference(run_dir: str | Path) -> tuple[list[dict], np.ndarray] | None:
+    """``reference.csv`` as (rows, objectives (n, 3)); ``None`` for runs without one."""
+    path = Path(run_dir) / "reference.csv"
+    return _objective_rows(path) if path.is_file() else None
 
 
 def run_kind(run_dir: str | Path) -> str:

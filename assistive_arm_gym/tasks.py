@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .arm import ArmSpec, inverse_kinematics
+from .arm import ArmSpec, forward_kinematics, inverse_kinematics
 
 __all__ = [
     "Task",
@@ -16,6 +17,7 @@ __all__ = [
     "paper_task",
     "sample_tasks",
     "make_run_tasks",
+    "covering_tasks",
     "check_reachable",
     "check_start_q",
     "tasks_to_json",
@@ -170,17 +172,62 @@ def check_start_q(start_q, spec: ArmSpec, what: str) -> np.ndarray:
     return q
 
 
+def covering_tasks(
+    rng: np.random.Generator,
+    n: int,
+    spec: ArmSpec | None = None,
+    workspace: Workspace | None = None,
+    first: Sequence[Task] = (),
+    pool: int = 40,
+) -> list[Task]:
+    """``n`` tasks that cover the workspace: from ``pool * n`` sampled candidates, greedily the one
+    farthest (in start and goal hand position, 6-D) from those already chosen, after ``first``.
+
+    The same number of training tasks then spans the start positions, goal positions and
+    distances instead of clustering where random draws happen to fall.
+    """
+    spec = spec or ArmSpec()
+    if n <= 0:
+        return []
+    candidates = sample_tasks(rng, pool * n, spec, workspace)
+
+    def features(tasks: Sequence[Task]) -> np.ndarray:
+        start = forward_kinematics(np.array([t.start_q for t in tasks]), spec)
+        return np.hstack([start, np.array([t.goal for t in tasks])])
+
+    X = features(candidates)
+    chosen: list[int] = []
+    nearest = np.full(len(candidates), np.inf)
+    for f in features(first) if len(first) else []:
+        nearest = np.minimum(nearest, np.linalg.norm(X - f, axis=1))
+    if not np.isfinite(nearest).any():
+        chosen.append(0)
+        nearest = np.linalg.norm(X - X[0], axis=1)
+    while len(chosen) < n:
+        i = int(np.argmax(nearest))
+        chosen.append(i)
+        nearest = np.minimum(nearest, np.linalg.norm(X - X[i], axis=1))
+    return [candidates[i] for i in chosen]
+
+
 def make_run_tasks(
-    seed: int, n_train: int, n_heldout: int, heldout_seed: int = 1_000_003, spec: ArmSpec | None = None
+    seed: int,
+    n_train: int,
+    n_heldout: int,
+    heldout_seed: int = 1_000_003,
+    spec: ArmSpec | None = None,
+    cover: bool = False,
 ) -> tuple[list[Task], list[Task]]:
     """The training and held-out tasks of a run with ``seed`` (MOEA and PPO runs alike).
 
-    Training: the paper's P1 plus ``n_train - 1`` tasks sampled with ``SeedSequence([seed, 1])``;
+    Training: the paper's P1 plus ``n_train - 1`` tasks drawn with ``SeedSequence([seed, 1])``,
+    sampled from the workspace, or with ``cover`` chosen to cover it (:func:`covering_tasks`);
     held-out: ``n_heldout`` tasks sampled with ``heldout_seed``, apart from training.
     """
     spec = spec or ArmSpec()
     if n_train < 1 or n_heldout < 1:
         raise ValueError(f"need at least one training and one held-out task, got {n_train} and {n_heldout}")
     rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
-    train = [paper_task("P1", spec)] + sample_tasks(rng, n_train - 1, spec)
-    return train, sample_tasks(np.random.default_rng(heldout_seed), n_heldout, spec)
+    p1 = paper_task("P1", spec)
+    rest = covering_tasks(rng, n_train - 1, spec, first=[p1]) if cover else sample_tasks(rng, n_train - 1, spec)
+    return [p1, *rest], sample_tasks(np.random.default_rng(heldout_seed), n_heldout, spec)

@@ -18,7 +18,10 @@ from ..evaluator import Evaluation, evaluate_population
 from ..network import FFNNArch
 from ..tasks import Task
 
-__all__ = ["ControllerProblem", "PendingEvaluation"]
+__all__ = ["ControllerProblem", "PendingEvaluation", "MIN_SHARD_LANES"]
+
+MIN_SHARD_LANES = 2048
+"""Fewest lanes (controllers x tasks) worth sending to a worker as a shard of their own."""
 
 
 def _worker_init() -> None:
@@ -98,6 +101,11 @@ class ControllerProblem(Problem):
             self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("fork"), initializer=_worker_init)
             list(self._pool.map(int, range(self.workers)))  # start them all
 
+    @property
+    def pool(self) -> ProcessPoolExecutor | None:
+        """The worker processes, if there are any (for other work at the end of a run, such as figures)."""
+        return self._pool
+
     def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown()
@@ -112,11 +120,14 @@ class ControllerProblem(Problem):
         search = tasks is None and dtype is None
         dtype = self.dtype if dtype is None else dtype
         args = (list(tasks) if tasks is not None else self.tasks, self.arch, self.spec, self.cfg, self.max_steps)
-        if self.workers > 1 and len(X) >= 2 * self.workers:
+        # Shards of at least MIN_SHARD_LANES lanes: numpy's per-call overhead makes smaller ones slow,
+        # so a small island goes to one worker whole (the next island to the next worker).
+        shards = min(self.workers, len(X) * len(args[0]) // MIN_SHARD_LANES)
+        if self.workers > 1:
             self.start_workers()
             assert self._pool is not None
-            shards = np.array_split(np.asarray(X), self.workers)
-            futures = [self._pool.submit(_timed_evaluation, x, *args, dtype) for x in shards]
+            parts = np.array_split(np.asarray(X), max(shards, 1))
+            futures = [self._pool.submit(_timed_evaluation, x, *args, dtype) for x in parts]
             return PendingEvaluation(self, futures=futures, count=search)
         ev, seconds = _timed_evaluation(np.asarray(X), *args, dtype)
         if search:

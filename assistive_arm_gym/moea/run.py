@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import shutil
 import sys
 import time
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -24,9 +25,20 @@ from .. import core
 from ..arm import ArmSpec
 from ..core import MAX_EPISODE_STEPS
 from ..indicators import HV_REF, HV_SCALE, non_dominated
-from ..network import FFNNArch
+from ..network import FFNNArch, write_controller
 from ..profiles import load_profiles, select_index
-from ..runs import MOEA_FRONT_COLUMNS, RunError, read_config, read_tasks, write_csv, write_json, write_tasks
+from ..reference import reference_family
+from ..runs import (
+    MOEA_FRONT_COLUMNS,
+    RunError,
+    read_config,
+    read_tasks,
+    write_csv,
+    write_heldout,
+    write_json,
+    write_reference,
+    write_tasks,
+)
 from ..tasks import make_run_tasks
 from .islands import IslandSearch, SearchSettings
 from .problem import ControllerProblem
@@ -41,7 +53,8 @@ class TrainConfig:
     out: str = "runs/paper"
     """Run directory to write (created; an existing finished run is refused unless --overwrite)."""
     preset: str = "paper"
-    """Named settings to start from: 'paper' (Table 2). Explicit flags override a preset's values."""
+    """Named settings to start from: 'paper' (Table 2), 'best' (the same budget split as measured best) or 'gentle'
+    (a minimum-jerk primitive for a full glass). Explicit flags override a preset's values."""
     resume: str | None = None
     """Continue the stopped run in this directory (its config.json and checkpoint.pkl) instead of starting one."""
     seed: int = 0
@@ -50,6 +63,8 @@ class TrainConfig:
     """How the islands search."""
     train_tasks: int = 16
     """K training tasks: the paper's P1 plus K-1 sampled from the workspace."""
+    cover_tasks: bool = False
+    """Choose the K-1 training tasks to cover the workspace (farthest-point among many samples) instead of at random."""
     heldout_tasks: int = 200
     """Held-out tasks every front member is tested on (sampled with heldout_seed)."""
     heldout_seed: int = 1_000_003
@@ -118,9 +133,29 @@ class TrainConfig:
 
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
+    "best": {"search": {"islands": (70, 70, 70), "strategies": ("sbx_pm1",) * 3, "generations": 533}},
+    "gentle": {
+        "search": {"islands": (105, 105), "strategies": ("sbx_pm1",) * 2, "generations": 533},
+        "action_mode": "minimum_jerk",
+        "stability": "smooth",
+        "cover_tasks": True,
+        "train_tasks": 12,
+        "heldout_tasks": 500,
+    },
 }
 """Named starting points for a run: overrides of :class:`TrainConfig`'s defaults (``search``
-holds overrides of :class:`SearchSettings`). ``paper`` is the paper's Table 2."""
+holds overrides of :class:`SearchSettings`).
+
+* ``paper``: the paper's Table 2 (3 islands of 500, 500, 400 for 80 generations) and controller.
+* ``best``: the same 112,000 evaluations and the same 59-weight controller, split as measured
+  best (``bench/search.py``): 3 islands of 70 for 533 generations, polynomial mutation on every
+  child.
+* ``gentle``: the controller for a full glass. The network chooses the duration, arrival speed
+  and time scaling of a minimum-jerk primitive (``action_mode="minimum_jerk"``), judged by the
+  smooth stability measure, on 12 training tasks that cover the workspace, tested on 500
+  held-out tasks; the same 210 x 533 evaluations as ``best``, as 2 islands of 105 (one per
+  core).
+"""
 
 QUICK: dict[str, Any] = {
     "search": {"islands": (60, 60, 40), "generations": 16, "migration_interval": 2, "migration_count": 3},
@@ -193,7 +228,9 @@ def train(cfg: TrainConfig) -> Path:
             p.unlink(missing_ok=True)
         spec = ArmSpec()
         arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden, action_mode=cfg.action_mode)
-        train_tasks, heldout = make_run_tasks(cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec)
+        train_tasks, heldout = make_run_tasks(
+            cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec, cover=cfg.cover_tasks
+        )
         problem = ControllerProblem(
             train_tasks,
             arch,
@@ -303,7 +340,7 @@ def _write_history(out: Path, history: list[dict]) -> None:
 
 
 def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_wall: float) -> None:
-    from ..controller import FFNN, save_controller
+    """The float64 report: front, controller files, profile picks, held-out and reference files, figures, summary."""
     from ..report.summary import write_summary
 
     p = search.problem
@@ -311,60 +348,46 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
     assert arc is not None
     t0 = time.perf_counter()
     # Report exact (float64) objectives: the search ranked on the float32 fast path.
+    X, F = np.zeros((0, p.n_var)), np.zeros((0, 3))
+    success = np.zeros((0, len(p.tasks)), bool)
+    island = generation = np.zeros(0, int)
+    held = None
     if len(arc.X):
         ev = p.evaluation(arc.X, p.tasks, dtype=np.float64)
         idx = np.flatnonzero(ev.constraint <= 0)
         idx = np.sort(idx[non_dominated(ev.objectives[idx])])
         X, F, success = arc.X[idx], ev.objectives[idx], ev.success[idx]
         island, generation = arc.island[idx], arc.generation[idx]
-        heldout_rate = p.evaluation(X, heldout, dtype=np.float64).success_rate
-    else:
-        X, F = np.zeros((0, p.n_var)), np.zeros((0, 3))
-        success = np.zeros((0, len(p.tasks)), bool)
-        island = generation = np.zeros(0, int)
-        heldout_rate = np.zeros(0)
+    if len(X):
+        held = p.evaluation(X, heldout, dtype=np.float64)
+    heldout_rate = held.success_rate if held is not None else np.zeros(0)
     ids = [f"c{i:04d}" for i in range(len(X))]
-    ctrl_dir = out / "controllers"
-    ctrl_dir.mkdir(exist_ok=True)
-    for old in ctrl_dir.glob("*.safetensors"):
-        old.unlink()
-    rows = []
-    for i, cid in enumerate(ids):
-        obj = dict(zip(core.OBJECTIVE_NAMES, map(float, F[i])))
-        meta = dict(
-            obj,
-            id=cid,
-            run=str(out),
-            island=int(island[i]),
-            generation=int(generation[i]),
-            train_success=float(success[i].mean()),
-            heldout_success=float(heldout_rate[i]),
-            seed=cfg.seed,
-        )
-        save_controller(ctrl_dir / f"{cid}.safetensors", FFNN.from_flat(X[i], p.arch, spec=p.spec), **meta)
-        rows.append(
-            {
-                "id": cid,
-                **{k: repr(v) for k, v in obj.items()},
-                "train_success": f"{success[i].mean():.6g}",
-                "heldout_success": f"{heldout_rate[i]:.6g}",
-                "island": int(island[i]),
-                "generation": int(generation[i]),
-            }
-        )
+    _write_controllers(out, cfg, p, X, ids, F, success, heldout_rate, island, generation)
+    rows = [
+        {
+            "id": cid,
+            **{k: repr(float(v)) for k, v in zip(core.OBJECTIVE_NAMES, F[i])},
+            "train_success": f"{success[i].mean():.6g}",
+            "heldout_success": f"{heldout_rate[i]:.6g}",
+            "island": int(island[i]),
+            "generation": int(generation[i]),
+        }
+        for i, cid in enumerate(ids)
+    ]
     write_csv(out / "front.csv", MOEA_FRONT_COLUMNS, rows)
     selected = {}
-    if len(F):
-        for name, prof in load_profiles().items():
-            j = select_index(F, prof)
-            selected[name] = {
-                "id": ids[j],
-                **dict(zip(core.OBJECTIVE_NAMES, map(float, F[j]))),
-                "heldout_success": float(heldout_rate[j]),
-                "method": prof["method"],
-                "weights": prof["weights"],
-            }
+    for name, prof in load_profiles().items() if len(F) else ():
+        j = select_index(F, prof)
+        selected[name] = {
+            "id": ids[j],
+            **dict(zip(core.OBJECTIVE_NAMES, map(float, F[j]))),
+            "heldout_success": float(heldout_rate[j]),
+            "method": prof["method"],
+            "weights": prof["weights"],
+        }
     write_json(out / "selected.json", selected)
+    write_heldout(out, ids, held)
+    write_reference(out, reference_family(heldout, spec=p.spec, cfg=p.cfg, max_steps=p.max_steps))
     report_s = time.perf_counter() - t0
     extra = {
         "wall_clock_s": round(search_wall, 3),
@@ -381,11 +404,52 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
         from ..report.files import write_figures
 
         try:
-            write_figures(out, update_summary=False)  # figures/ first: the summary embeds them
+            write_figures(out, update_summary=False, pool=p.pool)  # figures/ first: the summary embeds them
         except Exception as exc:
             print(f"warning: figures not written: {exc}", file=sys.stderr)
     extra["figure_seconds"] = round(time.perf_counter() - t1, 3)
     write_summary(out, cfg, search, F, ids, success, heldout_rate, selected, extra, heldout)
+
+
+def _write_controllers(
+    out: Path,
+    cfg: TrainConfig,
+    p: ControllerProblem,
+    X: np.ndarray,
+    ids: list[str],
+    F: np.ndarray,
+    success: np.ndarray,
+    heldout_rate: np.ndarray,
+    island: np.ndarray,
+    generation: np.ndarray,
+) -> None:
+    """Every front member's controller file, written into a fresh folder that then replaces
+    ``controllers/`` whole (before front.csv names them), so no crash leaves a front pointing at
+    files that are gone."""
+    fresh = out / "controllers.new"
+    shutil.rmtree(fresh, ignore_errors=True)
+    fresh.mkdir()
+    for i, cid in enumerate(ids):
+        meta = dict(
+            zip(core.OBJECTIVE_NAMES, map(float, F[i])),
+            id=cid,
+            run=str(out),
+            island=int(island[i]),
+            generation=int(generation[i]),
+            train_success=float(success[i].mean()),
+            heldout_success=float(heldout_rate[i]),
+            seed=cfg.seed,
+        )
+        write_controller(fresh / f"{cid}.safetensors", X[i], p.arch, p.spec, **meta)
+    old = out / "controllers"
+    if old.exists():
+        stale = out / "controllers.old"
+        shutil.rmtree(stale, ignore_errors=True)
+        os.replace(old, stale)
+        os.replace(fresh, old)
+        shutil.rmtree(stale, ignore_errors=True)
+    else:
+        os.replace(fresh, old)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -20,10 +20,19 @@ from ..arm import ArmSpec
 from ..core import MAX_EPISODE_STEPS
 from ..evaluator import rollout
 from ..network import FFNNArch
-from ..runs import RunError, read_config, read_csv, read_front, read_json
+from ..runs import RunError, read_config, read_csv, read_front, read_heldout, read_json, read_reference
 from ..tasks import PAPER_TASKS, Task, paper_task
 
-__all__ = ["ReportError", "RunData", "trajectory_data", "front_data", "history_data", "animation_frames", "collect_run_data"]
+__all__ = [
+    "ReportError",
+    "RunData",
+    "trajectory_data",
+    "front_data",
+    "history_data",
+    "animation_frames",
+    "collect_run_data",
+    "check_run",
+]
 
 log = logging.getLogger("assistive_arm_gym.report")
 
@@ -186,15 +195,18 @@ class RunData:
     """{profile: {task name: trajectory_data(...)}} for every profile pick."""
     controllers: dict = field(default_factory=dict)
     """{profile: FFNN} loaded from ``controllers/<id>.safetensors``."""
+    heldout: np.ndarray | None = None
+    """The front's mean objectives on the held-out tasks (n, 3), rows as in ``front``, from ``heldout.csv``."""
+    reference: tuple[list[dict], np.ndarray] | None = None
+    """``reference.csv``: the classical planners' rows and held-out objectives."""
 
     @property
     def empty(self) -> bool:
         return len(self.front["ids"]) == 0
 
 
-def collect_run_data(run_dir: str | Path) -> RunData:
-    """Read a finished run and roll out each profile pick on P1 and P2 (float64, recorded)."""
-    run = Path(run_dir)
+def check_run(run: Path) -> dict:
+    """``config.json`` of the MOEA run directory ``run``, or :class:`ReportError` saying what it is not."""
     if not run.is_dir():
         raise ReportError(f"{run}: no such run directory")
     if not (run / "config.json").is_file():
@@ -205,6 +217,13 @@ def collect_run_data(run_dir: str | Path) -> RunData:
             f"{run}: this is a {str(config.get('kind')).upper()} run; the report draws MOEA runs "
             "(compare a PPO run with training/compare.py)"
         )
+    return config
+
+
+def collect_run_data(run_dir: str | Path) -> RunData:
+    """Read a finished run and roll out each profile pick on P1 and P2 (float64, recorded)."""
+    run = Path(run_dir)
+    config = check_run(run)
     spec = ArmSpec.from_dict(config["spec"]) if "spec" in config else ArmSpec()
     objective = core.ObjectiveConfig.from_dict(config.get("objective", {}))
     arch = FFNNArch(**config["arch"]) if "arch" in config else FFNNArch()
@@ -228,6 +247,10 @@ def collect_run_data(run_dir: str | Path) -> RunData:
         island_sizes=list(search_cfg.get("islands", [])),
         hv_normalisation=config.get("hv_normalisation", {}),
     )
+    held = read_heldout(run)
+    if held is not None and [r["id"] for r in held[0]] == front["ids"]:
+        data.heldout = held[1]
+    data.reference = read_reference(run)
     data.tasks = {name: paper_task(name, spec) for name in PAPER_TASKS}
     for profile, row in front["picks"].items():
         path = run / "controllers" / f"{front['ids'][row]}.safetensors"

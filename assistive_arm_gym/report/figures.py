@@ -31,6 +31,7 @@ __all__ = [
     "hand_xyz_figure",
     "speed_accel_figure",
     "history_figure",
+    "reference_figure",
     "write_animation",
 ]
 
@@ -124,8 +125,10 @@ def pareto_front_figure(front: dict, strategies=(), title: str = "") -> Figure:
     if len(F):  # stems down to the floor make depth readable
         span = np.ptp(F[:, 2]) or 1.0
         floor = F[:, 2].min() - 0.05 * span
-        for x, y, z in F:
-            ax.plot([x, x], [y, y], [floor, z], color="gray", lw=0.6, alpha=0.5, zorder=1)
+        from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+        stems = np.stack([np.column_stack([F[:, 0], F[:, 1], np.full(len(F), floor)]), F], axis=1)
+        ax.add_collection3d(Line3DCollection(stems, colors="gray", linewidths=0.6, alpha=0.5, zorder=1))
         ax.set_zlim(floor, F[:, 2].max() + 0.05 * span)
     ax.set_xlabel(OBJECTIVE_LABELS["f_time"])
     ax.set_ylabel(OBJECTIVE_LABELS["f_distance"])
@@ -308,6 +311,45 @@ def history_figure(
         ax.grid(alpha=0.3)
     ax_hv.legend(fontsize=7, loc="lower right")
     fig.suptitle(title or "Search progress per generation", fontsize=11)
+    return fig
+
+
+def reference_figure(
+    heldout: np.ndarray, picks: dict, ids: list, reference: tuple[list[dict], np.ndarray], title: str = ""
+) -> Figure:
+    """The front's held-out objectives beside the classical reference planners' (three projections):
+    every front member, the profile picks, and each planner family's duration sweep as a line."""
+    fig = new_figure(13.0, 4.4)
+    axes = fig.subplots(1, 3)
+    rows, R = reference
+    names = core.OBJECTIVE_NAMES
+    spaces = list(dict.fromkeys(r["space"] for r in rows))
+    for ax, (a, b) in zip(axes, ((0, 2), (0, 1), (1, 2))):
+        ax.scatter(heldout[:, a], heldout[:, b], s=10, color="0.6", alpha=0.7, label="evolved front (held-out)")
+        for k, space in enumerate(spaces):
+            sel = np.array([r["space"] == space for r in rows])
+            order = np.argsort(R[sel, 0])
+            ax.plot(R[sel][order, a], R[sel][order, b], "-o", ms=2.5, lw=1.2, color=f"C{k}", label=f"reference: {space} min-jerk")
+        for profile, row in picks.items():
+            marker, colour = PROFILE_STYLE.get(profile, _FALLBACK_STYLE)
+            ax.scatter(
+                heldout[row, a],
+                heldout[row, b],
+                s=120,
+                marker=marker,
+                color=colour,
+                edgecolor="white",
+                zorder=5,
+                label=f"{profile}: {ids[row]}",
+            )
+        ax.set_xlabel(OBJECTIVE_LABELS[names[a]])
+        ax.set_ylabel(OBJECTIVE_LABELS[names[b]])
+        ax.set_title(f"{names[b]} against {names[a]}", fontsize=10)
+        ax.grid(alpha=0.3)
+        if b == 2:
+            ax.set_yscale("log")
+    axes[0].legend(fontsize=7, loc="best")
+    fig.suptitle(title or "Held-out objectives: the evolved front beside the classical reference (lower is better)", fontsize=11)
     return fig
 
 

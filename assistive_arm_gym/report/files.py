@@ -20,13 +20,14 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
+from typing import Any
 
 from .. import core
 from ..arm import ArmSpec
 from ..controller import load_controller
 from ..core import MAX_EPISODE_STEPS
 from ..runs import write_text
-from .data import animation_frames, collect_run_data, trajectory_data
+from .data import animation_frames, check_run, collect_run_data, trajectory_data
 from .figures import (
     hand_xyz_figure,
     history_figure,
@@ -34,6 +35,7 @@ from .figures import (
     motion_figure,
     pareto_front_figure,
     pareto_projections_figure,
+    reference_figure,
     save_figure,
     speed_accel_figure,
     write_animation,
@@ -47,6 +49,7 @@ MOTION_FILE = {"P1": "fig09_motion_P1.png", "P2": "fig10_motion_P2.png"}
 FIGURE_NAMES = (
     "fig07_pareto_front.png",
     "fig07_pareto_projections.png",
+    "fig07_heldout_vs_reference.png",
     "fig09_motion_P1.png",
     "fig10_motion_P2.png",
     "fig11_joint_angles.png",
@@ -81,7 +84,7 @@ def _gif(controller, task, spec, cfg, max_steps, path: Path) -> Path:
 
 
 def write_figures(
-    run_dir: str | Path, out_dir: str | Path | None = None, animation: bool = True, update_summary: bool = True
+    run_dir: str | Path, out_dir: str | Path | None = None, animation: bool = True, update_summary: bool = True, pool: Any = None
 ) -> list[Path]:
     """Write every figure of a finished run into ``out_dir`` (default ``run_dir/figures``).
 
@@ -89,68 +92,78 @@ def write_figures(
     only the history figure is written and the rest is skipped with a logged warning.
     Figures from an earlier report that cannot be drawn now are removed. If ``summary.md``
     exists and the figures go to ``run_dir/figures``, its "Figures" section is rewritten to
-    embed them. Returns the written paths.
+    embed them. With a process ``pool`` (a ``concurrent.futures`` executor) the motion figures
+    and the animation are drawn in a worker while this process draws the rest. Returns the
+    written paths.
     """
-    data = collect_run_data(run_dir)
-    run = data.run_dir
+    run = Path(run_dir)
+    check_run(run)  # before anything is written
     out = Path(out_dir) if out_dir is not None else run / "figures"
     out.mkdir(parents=True, exist_ok=True)
-    paths: list[Path] = []
-    if data.history is not None:
-        fig = history_figure(
-            data.history, data.strategies, data.island_sizes, data.hv_normalisation, f"Search progress, run {run.name}"
-        )
-        paths.append(save_figure(fig, out / "history_hypervolume.png"))
-    else:
-        log.warning("%s: no history.csv; hypervolume figure skipped", run)
-    if data.empty:
-        log.warning(
-            "%s: the front is empty (no controller reached every training goal); only the history figure is "
-            "written, the front, motion, joint, hand, speed and animation figures are skipped",
-            run,
-        )
-    else:
-        front = data.front
-        paths.append(
-            save_figure(
-                pareto_front_figure(front, data.strategies, f"Pareto front of run {run.name}: {len(front['ids'])} controllers"),
-                out / "fig07_pareto_front.png",
-            )
-        )
-        paths.append(save_figure(pareto_projections_figure(front, data.strategies), out / "fig07_pareto_projections.png"))
-        ids = front["ids"]
-        picks = {p: ids[r] for p, r in front["picks"].items() if p in data.trajectories}
-        if "balanced" in data.trajectories:
-            paths += _trajectory_figures(
-                data.trajectories["balanced"], data.spec, f"balanced controller {picks['balanced']}", out
-            )
-        else:
-            log.warning("%s: no balanced pick in selected.json; motion, joint and hand figures skipped", run)
-        if data.trajectories:
-            columns = {_pick_title(p, picks[p], data.trajectories[p]["P1"]): data.trajectories[p] for p in data.trajectories}
-            paths.append(
-                save_figure(
-                    speed_accel_figure(columns, "Hand speed (top) and acceleration (bottom) of each profile pick, P1 and P2"),
-                    out / "fig13_speed_accel.png",
-                )
-            )
-            if animation and "balanced" in data.controllers:
-                paths.append(
-                    _gif(
-                        data.controllers["balanced"],
-                        data.tasks["P1"],
-                        data.spec,
-                        data.objective,
-                        data.max_steps,
-                        out / "animation_P1.gif",
-                    )
-                )
+    motion = pool.submit(_write_group, run, out, animation, "motion") if pool is not None else None
+    paths = _write_group(run, out, animation, "front")
+    paths += motion.result() if motion is not None else _write_group(run, out, animation, "motion")
     written = {p.name for p in paths}
     for name in FIGURE_NAMES:  # stale figures of an earlier report of this directory
         if name not in written and (out / name).exists() and not (name.endswith(".gif") and not animation):
             (out / name).unlink()
     if update_summary and out_dir is None:
         embed_in_summary(run)
+    return paths
+
+
+def _write_group(run_dir: Path, out: Path, animation: bool, group: str) -> list[Path]:
+    """One half of :func:`write_figures`: ``"front"`` (history, Pareto front, held-out vs reference,
+    speed and acceleration) or ``"motion"`` (the balanced pick's motion, joints, hand, animation)."""
+    data = collect_run_data(run_dir)
+    run = data.run_dir
+    paths: list[Path] = []
+    if group == "front":
+        if data.history is not None:
+            fig = history_figure(
+                data.history, data.strategies, data.island_sizes, data.hv_normalisation, f"Search progress, run {run.name}"
+            )
+            paths.append(save_figure(fig, out / "history_hypervolume.png"))
+        else:
+            log.warning("%s: no history.csv; hypervolume figure skipped", run)
+    if data.empty:
+        if group == "front":
+            log.warning(
+                "%s: the front is empty (no controller reached every training goal); only the history figure is "
+                "written, the front, motion, joint, hand, speed and animation figures are skipped",
+                run,
+            )
+        return paths
+    front = data.front
+    ids = front["ids"]
+    picks = {p: ids[r] for p, r in front["picks"].items() if p in data.trajectories}
+    if group == "front":
+        title = f"Pareto front of run {run.name}: {len(ids)} controllers (training tasks)"
+        paths.append(save_figure(pareto_front_figure(front, data.strategies, title), out / "fig07_pareto_front.png"))
+        paths.append(save_figure(pareto_projections_figure(front, data.strategies), out / "fig07_pareto_projections.png"))
+        if data.heldout is not None and data.reference is not None:
+            fig = reference_figure(data.heldout, front["picks"], ids, data.reference)
+            paths.append(save_figure(fig, out / "fig07_heldout_vs_reference.png"))
+        if data.trajectories:
+            columns = {_pick_title(p, picks[p], data.trajectories[p]["P1"]): data.trajectories[p] for p in data.trajectories}
+            fig = speed_accel_figure(columns, "Hand speed (top) and acceleration (bottom) of each profile pick, P1 and P2")
+            paths.append(save_figure(fig, out / "fig13_speed_accel.png"))
+        return paths
+    if "balanced" not in data.trajectories:
+        log.warning("%s: no balanced pick in selected.json; motion, joint and hand figures skipped", run)
+        return paths
+    paths += _trajectory_figures(data.trajectories["balanced"], data.spec, f"balanced controller {picks['balanced']}", out)
+    if animation:
+        paths.append(
+            _gif(
+                data.controllers["balanced"],
+                data.tasks["P1"],
+                data.spec,
+                data.objective,
+                data.max_steps,
+                out / "animation_P1.gif",
+            )
+        )
     return paths
 
 

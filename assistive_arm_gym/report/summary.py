@@ -11,12 +11,12 @@ from .. import core
 from ..arm import ArmSpec
 from ..controller import load_controller
 from ..evaluator import rollout
-from ..indicators import HV_REF, HV_SCALE
-from ..runs import write_text
+from ..indicators import HV_REF, HV_SCALE, dominated_by, hypervolume
+from ..runs import read_heldout, read_reference, write_text
 from ..tasks import paper_task
 from .files import figures_section
 
-__all__ = ["paper_claims", "time_lines", "write_summary"]
+__all__ = ["paper_claims", "time_lines", "reference_lines", "write_summary"]
 
 
 def paper_claims(controller_path: Path, spec: ArmSpec, ocfg: core.ObjectiveConfig, max_steps: int) -> list[str]:
@@ -71,6 +71,41 @@ def time_lines(extra: dict) -> list[str]:
         f"figures: {extra.get('figure_seconds', 0):.1f} s",
     ]
     return lines
+
+
+def reference_lines(out: Path, ids: list[str], selected: dict) -> list[str]:
+    """The summary's section on the held-out tasks: the front beside the classical reference planners."""
+    held, ref = read_heldout(out), read_reference(out)
+    if held is None or ref is None or not len(held[1]):
+        return []
+    (rows, H), (ref_rows, R) = held, ref
+    K = int(rows[0]["tasks"])
+    beaten = [len(dominated_by(h, R)) == 0 for h in H]
+    L = [
+        "",
+        f"## Beside the classical reference ({K} held-out tasks)",
+        "",
+        f"The classical reference is inverse kinematics plus a minimum-jerk profile, in joint space and along the "
+        f"straight line, each time-scaled to the joint speed limit and swept over {len(ref_rows) // 2} durations "
+        "(`reference.csv`, `assistive_arm_gym.reference`). All numbers here are on the held-out tasks (`heldout.csv`).",
+        "",
+        f"- hypervolume of the front {hypervolume(H):.4f}, of the reference family {hypervolume(R):.4f} "
+        f"(the same normalisation as the search: scale {HV_SCALE.tolist()}, ref {HV_REF.tolist()})",
+        f"- {sum(beaten)} of {len(H)} front members are dominated by no reference planner",
+        "",
+        "| profile | id | f_time | f_distance | f_stability | held-out success (95 % interval) | dominated by |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, sel in selected.items():
+        i = ids.index(sel["id"])
+        by = dominated_by(H[i], R)
+        who = ", ".join(ref_rows[j]["name"] for j in by[:3]) + (f" and {len(by) - 3} more" if len(by) > 3 else "") or "none"
+        r = rows[i]
+        L.append(
+            f"| {name} | {sel['id']} | {H[i, 0]:.1f} | {H[i, 1]:.4f} | {H[i, 2]:.3f} | {float(r['success']):.1%} "
+            f"({float(r['success_low']):.1%}-{float(r['success_high']):.1%}) | {who} |"
+        )
+    return L
 
 
 def write_summary(
@@ -128,6 +163,7 @@ def write_summary(
             "",
         ]
         L += paper_claims(out / "controllers" / f"{selected['balanced']['id']}.safetensors", p.spec, p.cfg, p.max_steps)
+    L += reference_lines(out, ids, selected)
     L += [
         "",
         f"## Front ({len(F)} controllers)",
