@@ -14,6 +14,7 @@ import pickle
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from pymoo.algorithms.moo.nsga2 import NSGA2, RankAndCrowding
@@ -60,7 +61,7 @@ class GaussianMutation(_PymooGaussianMutation):
 
 
 # Each island's evolutionary strategy (the paper's subpopulations apply different ones):
-STRATEGIES = {
+STRATEGIES: dict[str, dict[str, Any]] = {
     # conservative: pymoo's NSGA-II defaults, small steps around good parents
     "sbx_pm": dict(crossover=lambda seed: SBX(prob=0.9, eta=15), mutation=lambda seed: PM(eta=20)),
     # explorative: wide SBX children and strong, frequent polynomial mutation
@@ -73,6 +74,9 @@ STRATEGIES = {
         crossover=lambda seed: UniformCrossover(prob=0.9),
         mutation=lambda seed: GaussianMutation(sigma=0.05, prob=0.2, repair_seed=seed),
     ),
+    # other pymoo algorithms with the conservative operators, for single-population baselines
+    "nsga3": dict(algorithm="nsga3", crossover=lambda seed: SBX(prob=0.9, eta=15), mutation=lambda seed: PM(eta=20)),
+    "smsemoa": dict(algorithm="smsemoa", crossover=lambda seed: SBX(prob=0.9, eta=15), mutation=lambda seed: PM(eta=20)),
 }
 """Strategy name -> factories of its operators, each given the island's seed."""
 TOPOLOGIES = ("ring", "none")
@@ -83,8 +87,9 @@ with workers it overlaps the rest), the archive update, migration, the hypervolu
 history row, and writing the checkpoint."""
 
 
-def make_island(strategy: str, pop_size: int, seed: int, problem: ControllerProblem, init_scale: float = 1.0) -> NSGA2:
-    """One NSGA-II island; its first population is uniform in [-init_scale, init_scale]."""
+def make_island(strategy: str, pop_size: int, seed: int, problem: ControllerProblem, init_scale: float = 1.0) -> Any:
+    """One island: pymoo NSGA-II (or the strategy's ``algorithm``, NSGA-III or SMS-EMOA, for the
+    single-population baselines); its first population is uniform in [-init_scale, init_scale]."""
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown island strategy {strategy!r}; known: {sorted(STRATEGIES)}")
     ops = STRATEGIES[strategy]
@@ -92,13 +97,23 @@ def make_island(strategy: str, pop_size: int, seed: int, problem: ControllerProb
     # may still use the whole box. The island's own generator draws them.
     X0 = np.random.default_rng(seed).uniform(-init_scale, init_scale, size=(pop_size, problem.n_var))
     X0 = np.clip(X0, problem.xl, problem.xu)
-    alg = NSGA2(
-        pop_size=pop_size,
-        sampling=X0,
-        crossover=ops["crossover"](seed),
-        mutation=ops["mutation"](seed),
-        eliminate_duplicates=True,
-    )
+    kw = dict(sampling=X0, crossover=ops["crossover"](seed), mutation=ops["mutation"](seed), eliminate_duplicates=True)
+    algorithm = ops.get("algorithm", "nsga2")
+    alg: Any
+    if algorithm == "nsga3":
+        from pymoo.algorithms.moo.nsga3 import NSGA3
+        from pymoo.util.ref_dirs import get_reference_directions
+
+        ref_dirs = get_reference_directions("das-dennis", 3, n_partitions=12)
+        if pop_size < len(ref_dirs):
+            raise ValueError(f"an NSGA-III island needs at least {len(ref_dirs)} individuals (its reference directions)")
+        alg = NSGA3(ref_dirs=ref_dirs, pop_size=pop_size, **kw)
+    elif algorithm == "smsemoa":
+        from pymoo.algorithms.moo.sms import SMSEMOA
+
+        alg = SMSEMOA(pop_size=pop_size, **kw)
+    else:
+        alg = NSGA2(pop_size=pop_size, **kw)
     alg.setup(problem, seed=seed, verbose=False)
     return alg
 
@@ -148,6 +163,14 @@ class SearchSettings:
     """Migration topology: 'ring' (island i -> i+1) or 'none'."""
     init_scale: float = 1.0
     """First populations are drawn uniformly in [-init_scale, init_scale]."""
+    competition_interval: int = 0
+    """Generations between competitions of the islands (0: none): the island whose population hypervolume gained
+    most since the last one takes population share from the others (the multi-population model of the paper's
+    refs [24]-[26]); evaluations per generation stay the same."""
+    competition_loss: float = 0.1
+    """Share of its individuals each losing island gives up per competition."""
+    competition_floor: float = 0.2
+    """No island shrinks below this share of its initial size."""
 
     def __post_init__(self) -> None:
         if not self.islands:
@@ -168,6 +191,8 @@ class SearchSettings:
                 f"--migration-interval and --migration-count must be >= 0, got "
                 f"{self.migration_interval} and {self.migration_count}"
             )
+        if self.competition_interval < 0 or not (0 <= self.competition_loss < 1 and 0 < self.competition_floor <= 1):
+            raise ValueError("--competition-interval must be >= 0, --competition-loss in [0, 1), --competition-floor in (0, 1]")
         if not (self.init_scale > 0 and np.isfinite(self.init_scale)):
             raise ValueError(f"--init-scale must be a positive finite number, got {self.init_scale}")
 
@@ -190,6 +215,8 @@ class IslandSearch:
     generation: int = 0  # generations completed
     evaluations: int = 0
     migrations: int = 0
+    competitions: int = 0
+    hv_at_competition: list = field(default_factory=list)
     timings: dict = field(default_factory=lambda: dict.fromkeys(TIMING_KEYS, 0.0))
     """Seconds spent so far, by part (see :data:`TIMING_KEYS`)."""
 
@@ -257,6 +284,11 @@ class IslandSearch:
             t = clock()
             self._migrate()
             spent["migration"] += clock() - t
+        competed = s.competition_interval > 0 and len(self.islands) > 1 and self.generation % s.competition_interval == 0
+        if competed:
+            t = clock()
+            competed = self._compete()
+            spent["migration"] += clock() - t
         t = clock()
         row: dict = {
             "generation": self.generation,
@@ -265,6 +297,7 @@ class IslandSearch:
             "front_size": len(self.archive.F),
             "feasible": int(feasible.sum()),
             "migrated": int(migrated),
+            "competed": int(competed),
         }
         for i, alg in enumerate(self.islands):
             Fi = alg.pop.get("F")[alg.pop.get("feas")]
@@ -283,6 +316,42 @@ class IslandSearch:
         for key, seconds in spent.items():
             self.timings[key] = self.timings.get(key, 0.0) + seconds
             row[f"{key}_s"] = round(row.get(f"{key}_s", 0.0) + seconds, 5)
+
+    def _population_hv(self, alg) -> float:
+        F = alg.pop.get("F")[alg.pop.get("feas")]
+        return hypervolume(F[non_dominated(F)])
+
+    def _compete(self) -> bool:
+        """Move population share towards the island whose population hypervolume gained most since
+        the last competition: every other island gives up ``competition_loss`` of its individuals
+        (its worst by NSGA-II survival, never below ``competition_floor`` of its initial size), the
+        winner receives copies of their best and breeds as many more offspring per generation.
+        Returns whether anything moved (nothing does when no island gained)."""
+        s = self.settings
+        now = [self._population_hv(alg) for alg in self.islands]
+        before = self.hv_at_competition or [0.0] * len(now)
+        self.hv_at_competition = now
+        gain = np.asarray(now) - np.asarray(before)
+        winner = int(np.argmax(gain))
+        if gain[winner] <= 0:
+            return False
+        incoming = []
+        for i, alg in enumerate(self.islands):
+            n = len(alg.pop)
+            give = min(int(round(s.competition_loss * n)), n - max(4, int(np.ceil(s.competition_floor * s.islands[i]))))
+            if i == winner or give <= 0:
+                continue
+            incoming.append(copy.deepcopy(alg.pop[:give]))  # NSGA-II survival leaves the best first
+            alg.pop = RankAndCrowding().do(self.problem, alg.pop, n_survive=n - give, random_state=alg.random_state)
+            alg.pop_size = alg.n_offsprings = n - give
+        if not incoming:
+            return False
+        win = self.islands[winner]
+        merged = Population.merge(win.pop, *incoming)
+        win.pop = RankAndCrowding().do(self.problem, merged, n_survive=len(merged), random_state=win.random_state)
+        win.pop_size = win.n_offsprings = len(merged)
+        self.competitions += 1
+        return True
 
     def _migrate(self) -> None:
         """Ring migration: island i's best ``migration_count`` replace island i+1's worst."""

@@ -129,7 +129,13 @@ def write_summary(
         f"Multi-population NSGA-II (pymoo), islands {list(s.islands)} with strategies {list(s.strategies)}, "
         f"{search.generation} generations"
         + (f" (wall-clock budget {cfg.budget_minutes} min)" if cfg.budget_minutes else "")
-        + f", ring migration every {s.migration_interval} generations ({s.migration_count} individuals), "
+        + f", ring migration every {s.migration_interval} generations ({s.migration_count} individuals)"
+        + (
+            f", competition every {s.competition_interval} generations ({search.competitions} moved share)"
+            if s.competition_interval
+            else ""
+        )
+        + ", "
         f"seed {cfg.seed}. Controller: FFNN {p.arch.n_inputs}-{p.arch.hidden}-3 tanh, obs mode `{p.arch.obs_mode}`, action mode "
         f"`{p.arch.action_mode}`, stability `{p.cfg.stability}`, "
         f"{p.arch.n_params} weights in [-{cfg.weight_bound}, {cfg.weight_bound}]. "

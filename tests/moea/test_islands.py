@@ -108,3 +108,24 @@ def test_gaussian_mutation_repairs_with_the_islands_generator():
     a, b = (r.get("X") for r in runs)
     assert np.array_equal(a, b) and np.all((a >= -4.0) & (a <= 4.0))
     assert not np.all(a == X)
+
+
+def test_competition_moves_share_to_the_gaining_island_and_keeps_the_budget():
+    s = replace(TINY, islands=(20, 20, 20), generations=8, competition_interval=2, competition_loss=0.25, competition_floor=0.5)
+    search = run(s)
+    sizes = [len(alg.pop) for alg in search.islands]
+    assert search.competitions >= 1 and sum(r["competed"] for r in search.history) == search.competitions
+    assert sum(sizes) == 60 and max(sizes) > 20 and min(sizes) >= 10  # the floor holds
+    assert search.evaluations == 8 * 60  # evaluations per generation stay the same
+    again = pickle.loads(pickle.dumps(search))
+    search.step(), again.step()
+    assert np.array_equal(search.archive.F, again.archive.F)
+    with pytest.raises(ValueError, match="--competition-interval"):
+        replace(s, competition_floor=0.0)
+
+
+@pytest.mark.parametrize("strategy, size", [("nsga3", 91), ("smsemoa", 12)])
+def test_single_population_baselines_run_through_the_same_islands(strategy, size):
+    search = run(SearchSettings(islands=(size,), strategies=(strategy,), generations=2, topology="none"))
+    assert search.evaluations == 2 * size == search.history[-1]["evaluations"]
+    assert len(search.islands[0].pop) == size and np.isfinite(search.islands[0].pop.get("F")).all()

@@ -1,0 +1,233 @@
+"""How well the search spends its evaluations: presets against single-population MOEAs.
+
+    python bench/search.py                   # 112,000 evaluations each, seeds 0 1 2 (about 15 minutes)
+    python bench/search.py --quick           # a tiny budget, for the tests
+    python bench/search.py --overhead        # where the time goes: a paper-preset run and a 10-minute run
+
+Every method searches the same problem (the run's training tasks of that seed, the paper's
+59-weight controller, float32) under the same fixed hypervolume normalisation, through the
+project's own island code (a single population is one island):
+
+    paper        3 islands 500/500/400 x 80 generations, the paper's operators (Table 2)
+    best         the best preset: 3 islands of 70 x 533 generations, sbx_pm1
+    nsga2_1400   pymoo NSGA-II, one population of 1400 x 80 generations
+    nsga2_100    pymoo NSGA-II, one population of 100 x 1120 generations (the best single size measured)
+    nsga3_92     pymoo NSGA-III (91 Das-Dennis directions), 92 x 1217 generations
+    smsemoa_100  pymoo SMS-EMOA, 100 x 1120 generations
+
+For each: hypervolume at 25 / 50 / 100 % of the budget (mean ± sd over seeds), evaluations
+until the first feasible controller, held-out success of the balanced pick (float64, the
+run's 200 held-out tasks), wall clock. Writes ``search.md`` and ``search.png`` (hypervolume
+against evaluations, a band over seeds) into ``--out`` and prints last
+``best_hv=<mean> paper_hv=<mean> strongest_single_hv=<mean> best_minus_single=<float>``.
+Figures are measured, never asserted.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import tyro
+
+from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
+from assistive_arm_gym.moea import ControllerProblem, IslandSearch, SearchSettings, preset_config
+from assistive_arm_gym.profiles import PROFILES, select_index
+from assistive_arm_gym.report.figures import new_figure, save_figure
+from assistive_arm_gym.tasks import make_run_tasks
+
+BUDGET = 112_000
+
+
+def methods(budget: int) -> dict[str, SearchSettings]:
+    """The compared searches, each given ``budget`` evaluations (generations rounded to fit)."""
+
+    def single(size: int, strategy: str) -> SearchSettings:
+        return SearchSettings(islands=(size,), strategies=(strategy,), generations=max(1, budget // size), topology="none")
+
+    def preset(name: str) -> SearchSettings:
+        s = preset_config(name).search
+        return replace(s, generations=max(1, budget // s.population))
+
+    return {
+        "paper": preset("paper"),
+        "best": preset("best"),
+        "nsga2_1400": single(1400, "sbx_pm"),
+        "nsga2_100": single(100, "sbx_pm"),
+        "nsga3_92": single(92, "nsga3"),
+        "smsemoa_100": single(100, "smsemoa"),
+    }
+
+
+@dataclass(frozen=True)
+class SearchBench:
+    """Presets against single-population MOEAs on the same budget."""
+
+    seeds: tuple[int, ...] = (0, 1, 2)
+    """Seeds (each also draws its own training tasks, as a run does)."""
+    budget: int = BUDGET
+    """Evaluations per search."""
+    only: tuple[str, ...] = ()
+    """Run only these methods (default: all)."""
+    out: str = "bench/results"
+    """Where search.md and search.png go."""
+    workers: int = 0
+    """Worker processes per search (0: one per core)."""
+    quick: bool = False
+    """A tiny budget (4,000 evaluations, seed 0, 2 training tasks), for the tests."""
+    overhead: bool = False
+    """Instead: the time split of a paper-preset run and of a --overhead-minutes run of the best preset."""
+    overhead_minutes: float = 10.0
+    """Length of the long run of --overhead."""
+
+
+def run_search(
+    settings: SearchSettings, seed: int, workers: int, train_tasks: int = 16, heldout_tasks: int = 200, budget_s: float = 0.0
+) -> dict:
+    """One search to its generations (or ``budget_s`` of wall clock): its history and measures."""
+    spec, arch, cfg = ArmSpec(), FFNNArch(), ObjectiveConfig()
+    train, heldout = make_run_tasks(seed, train_tasks, heldout_tasks, spec=spec)
+    problem = ControllerProblem(train, arch, spec, cfg, 4.0, workers=workers or (os.cpu_count() or 1))
+    t0 = time.perf_counter()
+    search = IslandSearch(problem, settings, seed=seed)
+    try:
+        problem.start_workers()
+        while search.generation < settings.generations and not (budget_s and time.perf_counter() - t0 >= budget_s):
+            search.step()
+        wall = time.perf_counter() - t0
+        F = search.archive.F if search.archive is not None else np.zeros((0, 3))
+        success = float("nan")
+        if len(F):
+            pick = select_index(F, PROFILES["balanced"])
+            success = float(problem.evaluation(search.archive.X[pick : pick + 1], heldout, dtype=np.float64).success_rate[0])
+    finally:
+        problem.close()
+    evals = np.array([r["evaluations"] for r in search.history])
+    hv = np.array([r["hypervolume"] for r in search.history])
+    feasible = [r["evaluations"] for r in search.history if r["front_size"] > 0]
+    return {
+        "evals": evals,
+        "hv": hv,
+        "first_feasible": feasible[0] if feasible else None,
+        "heldout_success": success,
+        "wall_s": wall,
+        "timings": dict(search.timings),
+        "generations": search.generation,
+    }
+
+
+def hv_at(result: dict, evaluations: float) -> float:
+    """The archive's hypervolume once ``evaluations`` were spent (0 before the first generation)."""
+    i = np.searchsorted(result["evals"], evaluations, side="right") - 1
+    return float(result["hv"][i]) if i >= 0 else 0.0
+
+
+def _ms(values) -> str:
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    if not len(v):
+        return "–"
+    return f"{v.mean():.4f} ± {v.std(ddof=1):.4f}" if len(v) > 1 else f"{v[0]:.4f}"
+
+
+def compare(cfg: SearchBench) -> None:
+    budget = 4_000 if cfg.quick else cfg.budget
+    seeds = (0,) if cfg.quick else cfg.seeds
+    tasks = 2 if cfg.quick else 16
+    chosen = {k: v for k, v in methods(budget).items() if not cfg.only or k in cfg.only}
+    if cfg.quick:  # small islands, so that a tiny budget still runs generations
+        chosen = {
+            k: replace(
+                v, islands=tuple(min(n, 40) for n in v.islands), generations=max(2, budget // sum(min(n, 40) for n in v.islands))
+            )
+            for k, v in chosen.items()
+            if not k.startswith("nsga3")
+        }
+    results: dict[str, list[dict]] = {}
+    for name, settings in chosen.items():
+        for seed in seeds:
+            r = run_search(settings, seed, cfg.workers, train_tasks=tasks, heldout_tasks=20 if cfg.quick else 200)
+            results.setdefault(name, []).append(r)
+            print(
+                f"{name:12s} seed {seed}: HV {r['hv'][-1]:.4f} after {r['evals'][-1]:,} evaluations, {r['wall_s']:.1f} s",
+                flush=True,
+            )
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    lines = [
+        f"# Search benchmark: {budget:,} evaluations, seeds {list(seeds)}",
+        "",
+        "Hypervolume of the archive (objectives / (200 steps, 1 m, 20 m/s), reference (1, 1, 1)), mean ± sd over seeds.",
+        "",
+        "| method | settings | HV @25 % | HV @50 % | HV @100 % | evals to 1st feasible | balanced pick held-out "
+        "success | wall clock s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, rs in results.items():
+        s = chosen[name]
+        desc = f"{'/'.join(map(str, s.islands))} x {s.generations} gen; {'+'.join(dict.fromkeys(s.strategies))}"
+        ff = [r["first_feasible"] for r in rs]
+        lines.append(
+            f"| {name} | {desc} | {_ms(hv_at(r, budget / 4) for r in rs)} | {_ms(hv_at(r, budget / 2) for r in rs)} | "
+            f"{_ms(r['hv'][-1] for r in rs)} | {_ms(ff) if None not in ff else 'not on every seed'} | "
+            f"{_ms(r['heldout_success'] for r in rs)} | {_ms(r['wall_s'] for r in rs)} |"
+        )
+    (out / "search.md").write_text("\n".join(lines) + "\n")
+    fig = new_figure(8.0, 5.0)
+    ax = fig.subplots()
+    grid = np.linspace(0, budget, 200)
+    for k, (name, rs) in enumerate(results.items()):
+        curves = np.array([[hv_at(r, e) for e in grid] for r in rs])
+        ax.plot(grid, curves.mean(axis=0), color=f"C{k}", label=name)
+        ax.fill_between(grid, curves.min(axis=0), curves.max(axis=0), color=f"C{k}", alpha=0.2)
+    ax.set_xlabel("evaluations")
+    ax.set_ylabel("archive hypervolume")
+    ax.set_ylim(bottom=max(0.0, min(float(np.min([r["hv"][-1] for rs in results.values() for r in rs])) - 0.1, 0.7)))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"Hypervolume against evaluations (line: mean, band: min-max over {len(seeds)} seeds)", fontsize=10)
+    save_figure(fig, out / "search.png")
+    print(f"{out / 'search.md'} and {out / 'search.png'} written")
+    final = {name: float(np.mean([r["hv"][-1] for r in rs])) for name, rs in results.items()}
+    singles = {k: v for k, v in final.items() if k not in ("paper", "best")}
+    strongest = max(singles.values()) if singles else float("nan")
+    best, paper = final.get("best", float("nan")), final.get("paper", float("nan"))
+    print(f"best_hv={best:.4f} paper_hv={paper:.4f} strongest_single_hv={strongest:.4f} best_minus_single={best - strongest:.4f}")
+
+
+def overhead(cfg: SearchBench) -> None:
+    """Where the wall clock goes, outside the evaluation and in it."""
+    runs = {
+        "paper preset": (preset_config("paper").search, 0.0),
+        f"best preset, {cfg.overhead_minutes:g} min": (
+            replace(preset_config("best").search, generations=10**9),
+            cfg.overhead_minutes * 60,
+        ),
+    }
+    for name, (settings, budget_s) in runs.items():
+        r = run_search(settings, 0, cfg.workers, budget_s=budget_s)
+        t, wall = r["timings"], r["wall_s"]
+        outside = wall - t["evaluation_wait"]
+        parts = ", ".join(f"{k} {v:.1f} s" for k, v in t.items() if k not in ("evaluation_wait", "evaluation_work"))
+        print(
+            f"{name}: {r['generations']} generations, {wall:.1f} s wall; waiting for evaluations {t['evaluation_wait']:.1f} s, "
+            f"outside it {outside:.1f} s ({outside / wall:.1%}): {parts}; evaluation compute {t['evaluation_work']:.1f} s "
+            "over the workers"
+        )
+
+
+def main(argv: list[str] | None = None) -> None:
+    cfg = tyro.cli(SearchBench, args=argv, description=__doc__)
+    unknown = set(cfg.only) - set(methods(cfg.budget))
+    if unknown:
+        raise SystemExit(f"unknown method(s) {sorted(unknown)}; known: {sorted(methods(cfg.budget))}")
+    if cfg.overhead:
+        overhead(cfg)
+    else:
+        compare(cfg)
+
+
+if __name__ == "__main__":
+    main()
