@@ -80,15 +80,24 @@ class MinimumJerkPlanner:
         goal = np.asarray(goal, dtype=np.float64).reshape(-1, 3)
         q_goal = self._goal_q(start_q, goal)
         plans = self._waypoints(start_q, goal, q_goal, self.steps)
-        need = np.abs(np.diff(plans, axis=1)).max(axis=(1, 2)) / self.spec.max_step  # > 1: too fast
-        if np.all(need <= 1 + 1e-9):
-            return plans
-        lengths = np.where(need > 1 + 1e-9, np.ceil(self.steps * need * (1 + 1e-6)), self.steps).astype(int)
+        lengths = np.full(len(start_q), self.steps)
+        rows = [plans[i] for i in range(len(start_q))]
+        # The sampled profile's largest step shrinks a little slower than 1/T (and an IK path is not
+        # a straight line in joint space), so stretch until every step is within the joint speed.
+        while True:
+            need = np.array([np.abs(np.diff(r, axis=0)).max() for r in rows]) / self.spec.max_step  # > 1: too fast
+            slow = need > 1 + 1e-9
+            if not slow.any():
+                break
+            lengths = np.where(slow, np.maximum(lengths + 1, np.ceil(lengths * need)), lengths).astype(int)
+            for n in np.unique(lengths[slow]):
+                sel = np.flatnonzero(slow & (lengths == n))
+                for k, r in zip(sel, self._waypoints(start_q[sel], goal[sel], q_goal[sel], int(n))):
+                    rows[k] = r
         out = np.empty((len(start_q), lengths.max() + 1, 3))
-        for n in np.unique(lengths):
-            sel = lengths == n
-            plan = self._waypoints(start_q[sel], goal[sel], q_goal[sel], int(n))
-            out[sel] = np.concatenate([plan, np.repeat(plan[:, -1:], out.shape[1] - plan.shape[1], axis=1)], axis=1)
+        for j, r in enumerate(rows):
+            out[j, : len(r)] = r
+            out[j, len(r) :] = r[-1]
         return out
 
     def _waypoints(self, start_q: np.ndarray, goal: np.ndarray, q_goal: np.ndarray, steps: int) -> np.ndarray:

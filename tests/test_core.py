@@ -242,3 +242,29 @@ def test_motion_observation_holds_velocity_and_previous_action(spec):
         core.step(lanes, a, spec, action_mode="torque")
     with pytest.raises(ValueError, match="stability"):
         ObjectiveConfig(stability="wobbly")
+
+
+def test_minimum_jerk_latches_its_first_action_and_follows_a_moved_goal(spec):
+    cfg = ObjectiveConfig()
+    a, _ = _lanes(spec, 50, seed=8)
+    b, _ = _lanes(spec, 50, seed=8)
+    first = np.random.default_rng(8).uniform(-1, 1, size=(50, 3))
+    core.step(a, first, spec, cfg, action_mode="minimum_jerk")
+    core.step(b, first, spec, cfg, action_mode="minimum_jerk")
+    rng = np.random.default_rng(9)
+    for _ in range(core.MAX_EPISODE_STEPS):  # later actions are ignored: the first one chose the motion
+        core.step(a, rng.uniform(-1, 1, size=(50, 3)), spec, cfg, action_mode="minimum_jerk")
+        core.step(b, np.zeros((50, 3)), spec, cfg, action_mode="minimum_jerk")
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.objectives, b.objectives)
+    assert a.done.mean() > 0.9  # any first action reaches nearly every goal
+    # A feedback generator: a goal moved after the start is still reached.
+    c, _ = _lanes(spec, 50, seed=8)
+    moved = np.array([t.goal for t in sample_tasks(np.random.default_rng(10), 50, spec)])
+    core.step(c, np.zeros((50, 3)), spec, cfg, action_mode="minimum_jerk")
+    c.goal[:] = moved.T
+    c.dist[:] = np.linalg.norm(c.goal - c.hand, axis=0)
+    for _ in range(core.MAX_EPISODE_STEPS):
+        core.step(c, np.zeros((50, 3)), spec, cfg, action_mode="minimum_jerk")
+    reached = np.linalg.norm(c.hand - moved.T, axis=0) <= cfg.goal_tolerance
+    assert reached.mean() > 0.9

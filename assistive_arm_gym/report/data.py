@@ -151,6 +151,7 @@ def animation_frames(
         "AssistiveArmReach-v0",
         render_mode="rgb_array",
         obs_mode=controller.obs_mode,
+        action_mode=getattr(controller, "action_mode", "joint"),
         spec=spec,
         objective=cfg,
         max_episode_steps=max_steps,
