@@ -163,7 +163,8 @@ QUICK: dict[str, Any] = {
     "heldout_tasks": 20,
     "checkpoint_interval": 2,
 }
-"""What ``--quick`` changes on top of the preset (for tests and smoke checks)."""
+"""What ``--quick`` changes on top of the preset (for tests and smoke checks); a preset with
+another number of islands keeps it, with the same 160 individuals split evenly."""
 
 
 def _apply(cfg: TrainConfig, overrides: dict[str, Any]) -> TrainConfig:
@@ -176,7 +177,14 @@ def preset_config(preset: str = "paper", quick: bool = False) -> TrainConfig:
     if preset not in PRESETS:
         raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {preset!r}")
     cfg = _apply(TrainConfig(preset=preset), PRESETS[preset])
-    return _apply(replace(cfg, quick=True), QUICK) if quick else cfg
+    if not quick:
+        return cfg
+    quick_cfg = {**QUICK, "search": dict(QUICK["search"])}
+    n = len(cfg.search.islands)
+    if n != len(QUICK["search"]["islands"]):
+        total = sum(QUICK["search"]["islands"])
+        quick_cfg["search"]["islands"] = tuple(total // n + (i < total % n) for i in range(n))
+    return _apply(replace(cfg, quick=True), quick_cfg)
 
 
 def parse_train_config(argv: list[str]) -> TrainConfig:

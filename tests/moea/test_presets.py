@@ -51,3 +51,19 @@ def test_bad_settings_exit_2_in_process(tmp_path, capsys, monkeypatch, argv, mes
     assert code == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "bad").exists()
+
+
+def test_best_and_gentle_presets_keep_the_paper_budget():
+    paper, best, gentle = (preset_config(n) for n in ("paper", "best", "gentle"))
+    for cfg in (best, gentle):  # the same evaluations as the paper: 1400 x 80
+        assert abs(cfg.search.population * cfg.search.generations - 112_000) <= 0.01 * 112_000
+    assert best.search.islands == (70, 70, 70) and best.action_mode == paper.action_mode == "joint"
+    assert (gentle.action_mode, gentle.stability, gentle.cover_tasks, gentle.heldout_tasks) == (
+        "minimum_jerk",
+        "smooth",
+        True,
+        500,
+    )
+    flags = parse_train_config(["--preset", "gentle", "--stability", "paper", "--quick"])
+    assert flags.stability == "paper" and flags.action_mode == "minimum_jerk" and flags.quick
+    assert flags.search.islands == (80, 80) and flags.search.strategies == ("sbx_pm1",) * 2

@@ -188,3 +188,29 @@ def test_wall_clock_budget_finishes_the_run_early(tmp_path):
     assert cfg["status"] == "finished" and 0 < len(hist) < 100000
     assert float(hist[-1]["wall_s"]) >= 3.0  # 0.05 min
     assert (out / "front.csv").is_file()
+
+
+def test_heldout_and_reference_files_are_what_the_evaluators_give(quick_run):
+    from assistive_arm_gym.evaluator import evaluate_policies
+    from assistive_arm_gym.indicators import wilson_interval
+    from assistive_arm_gym.reference import MinimumJerkPlanner
+    from assistive_arm_gym.runs import read_heldout, read_reference, read_tasks
+
+    out = quick_run
+    _, heldout = read_tasks(out)
+    rows, F = read_heldout(out)
+    front = {r["id"]: r for r in read_csv(out / "front.csv")}
+    assert {r["id"] for r in rows} == set(front) and F.shape == (len(rows), 3)
+    row = rows[0]
+    net = aag.load_controller(out / "controllers" / f"{row['id']}.safetensors")
+    ev = evaluate_policies([net], heldout)
+    np.testing.assert_allclose(F[0], ev.objectives[0], rtol=1e-5)
+    k, n = round(float(row["success"]) * len(heldout)), len(heldout)
+    assert int(row["tasks"]) == n and float(row["success"]) == pytest.approx(ev.success_rate[0], abs=1e-6)
+    lo, hi = wilson_interval(k, n)
+    assert float(row["success_low"]) == pytest.approx(lo, abs=1e-4) and float(row["success_high"]) == pytest.approx(hi, abs=1e-4)
+    ref_rows, R = read_reference(out)
+    r = ref_rows[len(ref_rows) // 2]
+    planner = MinimumJerkPlanner(r["space"], int(r["steps"]))
+    np.testing.assert_allclose(R[len(ref_rows) // 2], evaluate_policies([planner], heldout).objectives[0], rtol=1e-5)
+    assert any(x["non_dominated"] in ("1", "True", "true") for x in ref_rows)
