@@ -13,9 +13,11 @@ import numpy as np
 from .. import core
 from ..arm import ArmSpec
 from ..core import MAX_EPISODE_STEPS, ReachConfig
-from ..evaluator import Policy
+from ..evaluator import Policy, evaluate_policies
+from ..tasks import Task
+from ..wrappers import ReachCost
 
-__all__ = ["VEC_KINDS", "make_vec_env", "TrainResult", "train_ppo", "sb3_policy", "load_ppo_policy"]
+__all__ = ["VEC_KINDS", "make_vec_env", "ObsNorm", "TrainResult", "train_ppo", "sb3_policy", "load_ppo_policy", "write_model"]
 
 VEC_KINDS = ("batched", "dummy")
 """``"batched"``: :class:`~assistive_arm_gym.sb3_vec.ReachVecEnv` over the core;
@@ -23,10 +25,18 @@ VEC_KINDS = ("batched", "dummy")
 
 
 # ---- environments -------------------------------------------------------------------------
-def make_vec_env(kind: str, n_envs: int, weights: Sequence[float] | np.ndarray, seed: int | None = None, **env_kwargs):
+def make_vec_env(
+    kind: str,
+    n_envs: int,
+    weights: Sequence[float] | np.ndarray,
+    seed: int | None = None,
+    reach: ReachCost | None = None,
+    **env_kwargs,
+):
     """An SB3 VecEnv of ``n_envs`` scalarised reach envs, under SB3's ``VecMonitor``.
 
-    ``env_kwargs`` are ``AssistiveArmReachEnv``'s (``obs_mode``, ``goal_tolerance``, ...).
+    ``env_kwargs`` are ``AssistiveArmReachEnv``'s (``obs_mode``, ``goal_tolerance``, ...);
+    ``reach`` adds the reach constraint's reward terms (:class:`~assistive_arm_gym.wrappers.ReachCost`).
     Both kinds give the same observations, rewards and dones for the same seed.
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
@@ -39,15 +49,16 @@ def make_vec_env(kind: str, n_envs: int, weights: Sequence[float] | np.ndarray, 
     if kind == "batched":
         from .sb3_vec import ReachVecEnv
 
-        venv = ReachVecEnv(int(n_envs), weights, MAX_EPISODE_STEPS, **env_kwargs)
+        venv = ReachVecEnv(int(n_envs), weights, MAX_EPISODE_STEPS, reach=reach, **env_kwargs)
     else:
         import gymnasium as gym
 
-        from ..wrappers import scalarize
+        from ..wrappers import ReachShaping, scalarize
 
         def make():
             # The passive checker only repeats check_env's warnings, once per lane.
-            return scalarize(gym.make("AssistiveArmReach-v0", disable_env_checker=True, **env_kwargs), weights)
+            env = scalarize(gym.make("AssistiveArmReach-v0", disable_env_checker=True, **env_kwargs), weights)
+            return env if reach is None else ReachShaping(env, reach)
 
         venv = DummyVecEnv([make for _ in range(int(n_envs))])
     if seed is not None:
@@ -55,30 +66,88 @@ def make_vec_env(kind: str, n_envs: int, weights: Sequence[float] | np.ndarray, 
     return VecMonitor(venv)
 
 
+@dataclass(frozen=True)
+class ObsNorm:
+    """VecNormalize's observation statistics, kept as plain numbers (JSON) beside the model."""
+
+    mean: tuple[float, ...]
+    var: tuple[float, ...]
+    clip: float = 10.0
+    epsilon: float = 1e-8
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float64)
+        out = (obs - np.asarray(self.mean)) / np.sqrt(np.asarray(self.var) + self.epsilon)
+        return np.clip(out, -self.clip, self.clip).astype(np.float32)
+
+    @classmethod
+    def of(cls, venv) -> ObsNorm | None:
+        """The statistics of a ``VecNormalize`` (``None`` for any other VecEnv)."""
+        rms = getattr(venv, "obs_rms", None)
+        if rms is None or not getattr(venv, "norm_obs", False):
+            return None
+        return cls(tuple(map(float, rms.mean)), tuple(map(float, rms.var)), float(venv.clip_obs), float(venv.epsilon))
+
+    def to_dict(self) -> dict:
+        return {"mean": list(self.mean), "var": list(self.var), "clip": self.clip, "epsilon": self.epsilon}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> ObsNorm:
+        mean, var = tuple(float(x) for x in d["mean"]), tuple(float(x) for x in d["var"])
+        if len(mean) != len(var) or not all(np.isfinite(mean + var)) or min(var) < 0:
+            raise ValueError("observation statistics must be finite, of one length, with var >= 0")
+        return cls(mean, var, float(d.get("clip", 10.0)), float(d.get("epsilon", 1e-8)))
+
+
 # ---- training -----------------------------------------------------------------------------
 @dataclass
 class TrainResult:
-    """One PPO run: the model, what it cost, why it stopped and one history row per rollout."""
+    """One PPO run: the model, what it cost, why it stopped, one history row per rollout and the
+    observation statistics the policy needs (``None`` without VecNormalize)."""
 
     model: Any
     env_steps: int
     wall_clock_s: float
     stopped_by: str
     history: list[dict] = field(default_factory=list)
+    obs_norm: ObsNorm | None = None
+    obs_mode: str = "paper"
 
 
-def _budget_callback(budget_s: float | None, progress: Callable[[int], None] | None, history: list, t0: float):
+@dataclass
+class _Curve:
+    """What the training callback evaluates every ``every`` rollouts: the deterministic policy on ``tasks``."""
+
+    tasks: Sequence[Task]
+    weights: np.ndarray
+    every: int = 10
+    spec: ArmSpec | None = None
+    cfg: core.ObjectiveConfig | None = None
+
+
+def _callback(budget_s, progress, history: list, t0: float, reach: ReachCost | None, curve: _Curve | None, obs_mode: str):
     from stable_baselines3.common.callbacks import BaseCallback
 
+    from ..profiles import OBJECTIVE_SCALES
+
     class Budget(BaseCallback):
-        """Stops learning when the wall-clock budget is spent; logs a history row per rollout."""
+        """Stops learning when the wall-clock budget is spent; per rollout: a history row, the
+        Lagrangian multiplier's update and, every ``curve.every`` rollouts, a held-out evaluation."""
 
         def __init__(self):
             super().__init__()
             self.out_of_time = False
             self._reported = 0
+            self._ended = 0
+            self._failed = 0
+            self.eval_s = 0.0
 
         def _on_step(self) -> bool:
+            dones = self.locals["dones"]
+            if dones.any():
+                for i in np.flatnonzero(dones):
+                    self._ended += 1
+                    self._failed += not self.locals["infos"][i].get("is_success", False)
             if budget_s is not None and time.perf_counter() - t0 >= budget_s:
                 self.out_of_time = True
                 return False
@@ -89,21 +158,40 @@ def _budget_callback(budget_s: float | None, progress: Callable[[int], None] | N
                 progress(self.model.num_timesteps - self._reported)
             self._reported = self.model.num_timesteps
 
+        def evaluate(self) -> dict:
+            if curve is None:
+                return {}
+            t = time.perf_counter()
+            policy = sb3_policy(self.model.policy, "current", obs_mode, ObsNorm.of(self.model.get_env()))
+            ev = evaluate_policies([policy], curve.tasks, curve.spec, curve.cfg)
+            ret = -float(np.dot(curve.weights / np.asarray(OBJECTIVE_SCALES), ev.objectives[0]))
+            self.eval_s += time.perf_counter() - t
+            return {"heldout_success": float(ev.success_rate[0]), "heldout_return": ret}
+
         def _on_rollout_end(self) -> None:
             m = self.model
             eps = list(m.ep_info_buffer or [])
-            successes = list(m.ep_success_buffer or [])
-            history.append(
-                {
-                    "iteration": len(history) + 1,
-                    "env_steps": m.num_timesteps,
-                    "wall_clock_s": round(time.perf_counter() - t0, 3),
-                    "episodes": len(eps),
-                    "ep_rew_mean": float(np.mean([e["r"] for e in eps])) if eps else float("nan"),
-                    "ep_len_mean": float(np.mean([e["l"] for e in eps])) if eps else float("nan"),
-                    "success_rate": float(np.mean(successes)) if successes else float("nan"),
-                }
-            )
+            failure = self._failed / self._ended if self._ended else float("nan")
+            self._ended = self._failed = 0
+            env = m.get_env()
+            assert env is not None
+            multiplier = float(env.get_attr("reach_multiplier")[0]) if reach is not None else float("nan")
+            if reach is not None and reach.lagrangian:
+                multiplier = reach.update(multiplier, failure)
+                env.set_attr("reach_multiplier", multiplier)
+            row = {
+                "iteration": len(history) + 1,
+                "env_steps": m.num_timesteps,
+                "wall_clock_s": round(time.perf_counter() - t0, 3),
+                "episodes": len(eps),
+                "ep_rew_mean": float(np.mean([e["r"] for e in eps])) if eps else float("nan"),
+                "ep_len_mean": float(np.mean([e["l"] for e in eps])) if eps else float("nan"),
+                "success_rate": 1 - failure,
+                "multiplier": multiplier,
+            }
+            if curve is not None and (len(history) + 1) % curve.every == 0:
+                row.update(self.evaluate())
+            history.append(row)
             self._report()
 
         def _on_training_end(self) -> None:
@@ -125,17 +213,28 @@ def train_ppo(
     tensorboard_log: str | Path | None = None,
     tb_log_name: str = "PPO",
     progress: Callable[[int], None] | None = None,
+    reach: ReachCost | None = None,
+    normalize: bool = False,
+    curve_tasks: Sequence[Task] = (),
+    curve_every: int = 10,
 ) -> TrainResult:
     """Train ``PPO("MlpPolicy", env)`` on the env scalarised with ``weights``.
 
     Stops after ``total_timesteps`` env steps or ``budget_s`` seconds of wall clock,
     whichever comes first (a rollout cut short by the budget is dropped, as SB3 does, but
     its steps are counted: they were spent). ``ppo_kwargs`` go to ``PPO`` unchanged
-    (SB3's defaults otherwise); ``n_steps`` is per lane, so a rollout holds
-    ``n_envs * n_steps`` samples (16 x 128 = SB3's default 2048). ``progress(n)`` is called
-    with the number of new env steps after every rollout.
+    (SB3's defaults otherwise, ``policy_kwargs`` included); ``n_steps`` is per lane, so a
+    rollout holds ``n_envs * n_steps`` samples (16 x 128 = SB3's default 2048). ``reach`` adds
+    the reach constraint (:class:`~assistive_arm_gym.wrappers.ReachCost`; with ``lagrangian``
+    its multiplier is updated after every rollout), ``normalize`` wraps the env in SB3's
+    ``VecNormalize`` (observations and rewards; γ from ``ppo_kwargs``). With ``curve_tasks``
+    the deterministic policy is evaluated on them every ``curve_every`` rollouts and at the
+    end (history columns ``heldout_success``, ``heldout_return``: the profile's unshaped
+    scalarised return). ``progress(n)`` is called with the number of new env steps after
+    every rollout.
     """
     from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
 
     if not isinstance(total_timesteps, (int, np.integer)) or total_timesteps < 1:
         raise ValueError(f"total_timesteps must be a positive int, got {total_timesteps!r}")
@@ -146,7 +245,11 @@ def train_ppo(
         if reserved in kwargs:
             raise ValueError(f"ppo_kwargs may not set {reserved!r}; it has its own argument")
     t0 = time.perf_counter()
-    env = make_vec_env(vec, n_envs, weights, seed, **(env_kwargs or {}))
+    env_kwargs = dict(env_kwargs or {})
+    obs_mode = env_kwargs.get("obs_mode", "paper")
+    env = make_vec_env(vec, n_envs, weights, seed, reach, **env_kwargs)
+    if normalize:
+        env = VecNormalize(env, gamma=kwargs.get("gamma", 0.99))
     model = PPO(
         "MlpPolicy",
         env,
@@ -158,22 +261,68 @@ def train_ppo(
         **kwargs,
     )
     history: list[dict] = []
-    callback = _budget_callback(budget_s, progress, history, t0)
+    curve = _Curve(list(curve_tasks), np.asarray(weights, dtype=np.float64), curve_every) if len(curve_tasks) else None
+    callback = _callback(budget_s, progress, history, t0, reach, curve, obs_mode)
     model.learn(total_timesteps=int(total_timesteps), callback=callback, tb_log_name=tb_log_name)
+    if curve is not None and (not history or "heldout_success" not in history[-1]):
+        final = {
+            "iteration": len(history) + 1,
+            "env_steps": model.num_timesteps,
+            "wall_clock_s": round(time.perf_counter() - t0, 3),
+            **callback.evaluate(),
+        }
+        history.append(final)
+    norm = ObsNorm.of(env)
     env.close()
     return TrainResult(
-        model, int(model.num_timesteps), time.perf_counter() - t0, "budget" if callback.out_of_time else "timesteps", history
+        model,
+        int(model.num_timesteps),
+        time.perf_counter() - t0,
+        "budget" if callback.out_of_time else "timesteps",
+        history,
+        norm,
+        obs_mode,
     )
 
 
+def write_model(result: TrainResult, path: str | Path, extra: dict | None = None) -> Path:
+    """Save the SB3 zip at ``path`` and, beside it, ``<stem>.json``: what :func:`load_ppo_policy`
+    needs to rebuild the policy without unpickling (obs mode, net_arch, observation statistics)."""
+    from ..runs import write_json
+
+    path = Path(path)
+    result.model.save(path)
+    pk = dict(result.model.policy_kwargs or {})
+    meta = {
+        "obs_mode": result.obs_mode,
+        "net_arch": pk.get("net_arch"),
+        "activation_fn": getattr(pk.get("activation_fn"), "__name__", None),
+        "log_std_init": pk.get("log_std_init"),
+        "obs_norm": result.obs_norm.to_dict() if result.obs_norm else None,
+        **(extra or {}),
+    }
+    write_json(path.with_suffix(".json"), meta)
+    return path
+
+
 # ---- policies and their evaluation ---------------------------------------------------------
-def sb3_policy(policy, name: str, obs_mode: str) -> Policy:
-    """Wrap an SB3 model or policy: its deterministic action (the Gaussian's mean, clipped)."""
+def sb3_policy(policy, name: str, obs_mode: str, obs_norm: ObsNorm | None = None) -> Policy:
+    """Wrap an SB3 model or policy: its deterministic action (the Gaussian's mean, clipped),
+    on observations normalised by ``obs_norm`` (a VecNormalize's statistics) when given."""
     expected = core.obs_dim(obs_mode)
     shape = policy.observation_space.shape
     if shape != (expected,):
         raise ValueError(f"policy {name!r} takes observations of shape {shape}, obs_mode {obs_mode!r} gives ({expected},)")
-    return Policy(name, obs_mode, lambda obs: policy.predict(obs, deterministic=True)[0])
+    if obs_norm is not None and len(obs_norm.mean) != expected:
+        raise ValueError(
+            f"policy {name!r}: observation statistics of size {len(obs_norm.mean)}, obs_mode {obs_mode!r} gives {expected}"
+        )
+    if obs_norm is None:
+        return Policy(name, obs_mode, lambda obs: policy.predict(obs, deterministic=True)[0])
+    return Policy(name, obs_mode, lambda obs: policy.predict(obs_norm(obs), deterministic=True)[0])
+
+
+_ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU", "SiLU", "GELU")
 
 
 def load_ppo_policy(
@@ -182,15 +331,20 @@ def load_ppo_policy(
     """The deterministic ``MlpPolicy`` of an SB3 PPO zip as a :class:`Policy`, without unpickling.
 
     ``PPO.load`` would cloudpickle-load the zip's ``data``; this reads only the weights
-    (torch ``weights_only=True``) into SB3's default ``ActorCriticPolicy`` built for this
-    env's spaces, so a zip from elsewhere cannot run code. ``obs_mode`` defaults to the one
-    the network's input size says. Raises ``ValueError`` if the weights do not fit (another
-    observation mode, a custom net_arch).
+    (torch ``weights_only=True``) into SB3's ``ActorCriticPolicy`` built for this env's spaces,
+    so a zip from elsewhere cannot run code. The ``<stem>.json`` that :func:`write_model`
+    writes beside the zip gives the network's shape and the VecNormalize observation
+    statistics (applied by the policy, so ``act(obs)`` takes the env's raw observations);
+    without it SB3's default network and no normalisation are assumed. ``obs_mode`` defaults
+    to the JSON's, else the one the network's input size says. Raises ``ValueError`` if the
+    weights do not fit.
     """
+    import torch
     from stable_baselines3.common.policies import ActorCriticPolicy
     from stable_baselines3.common.save_util import load_from_zip_file
 
     from ..envs.reach_env import make_spaces
+    from ..runs import read_json
 
     path = Path(path)
     if not path.is_file():
@@ -202,17 +356,33 @@ def load_ppo_policy(
     state = (params or {}).get("policy")
     if not isinstance(state, dict):
         raise ValueError(f"{path}: SB3 zip without policy weights")
+    meta_path = path.with_suffix(".json")
+    meta = read_json(meta_path) if meta_path.is_file() else {}
+    obs_mode = obs_mode or meta.get("obs_mode")
     if obs_mode is None:
         first = state.get("mlp_extractor.policy_net.0.weight")
         sizes = {core.obs_dim(m): m for m in core.OBS_MODES}
         if first is None or first.shape[1] not in sizes:
             raise ValueError(f"{path}: cannot tell the observation mode from the weights; pass obs_mode")
         obs_mode = sizes[first.shape[1]]
+    policy_kwargs: dict[str, Any] = {}
+    if meta.get("net_arch") is not None:
+        policy_kwargs["net_arch"] = meta["net_arch"]
+    if meta.get("activation_fn") is not None:
+        if meta["activation_fn"] not in _ACTIVATIONS:
+            raise ValueError(f"{meta_path}: activation_fn must be one of {_ACTIVATIONS}, got {meta['activation_fn']!r}")
+        policy_kwargs["activation_fn"] = getattr(torch.nn, meta["activation_fn"])
+    if meta.get("log_std_init") is not None:
+        policy_kwargs["log_std_init"] = float(meta["log_std_init"])
+    try:
+        obs_norm = ObsNorm.from_dict(meta["obs_norm"]) if meta.get("obs_norm") else None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{meta_path}: unreadable observation statistics ({exc})") from None
     obs_space, act_space, _ = make_spaces(ReachConfig(obs_mode=obs_mode, spec=spec or ArmSpec()))
-    policy = ActorCriticPolicy(obs_space, act_space, lambda _: 0.0)
+    policy = ActorCriticPolicy(obs_space, act_space, lambda _: 0.0, **policy_kwargs)
     try:
         policy.load_state_dict(state, strict=True)
     except RuntimeError as exc:
-        raise ValueError(f"{path}: weights do not fit SB3's default MlpPolicy for obs_mode {obs_mode!r} ({exc})") from None
+        raise ValueError(f"{path}: weights do not fit the MlpPolicy for obs_mode {obs_mode!r} ({exc})") from None
     policy.set_training_mode(False)
-    return sb3_policy(policy, name or path.stem, obs_mode)
+    return sb3_policy(policy, name or path.stem, obs_mode, obs_norm)

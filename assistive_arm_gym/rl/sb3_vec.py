@@ -23,6 +23,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 from ..core import MAX_EPISODE_STEPS, ReachConfig
 from ..envs.reach_env import ReachLanes, make_spaces
 from ..profiles import OBJECTIVE_SCALES, scalar_weights
+from ..wrappers import ReachCost, reach_reward
 
 __all__ = ["ReachVecEnv"]
 
@@ -32,7 +33,9 @@ class ReachVecEnv(VecEnv):
 
     ``reward = Σ_i (weights_i / scales_i) · r_i`` with ``r`` the env's float32 vector reward
     (the weights of :func:`assistive_arm_gym.profiles.scalar_weights`), so a profile's
-    weights mean the same here as in :func:`~assistive_arm_gym.wrappers.scalarize`.
+    weights mean the same here as in :func:`~assistive_arm_gym.wrappers.scalarize`; with
+    ``reach`` the reach constraint's terms are added (:func:`~assistive_arm_gym.wrappers.reach_reward`,
+    the same as :class:`~assistive_arm_gym.wrappers.ReachShaping` adds; λ is ``reach_multiplier``).
     ``config`` and the keyword overrides are those of ``AssistiveArmReachEnv``.
 
     Per-lane infos: ``is_success``, ``distance`` (m), ``objectives`` (running sums of
@@ -52,6 +55,7 @@ class ReachVecEnv(VecEnv):
         max_episode_steps: int = MAX_EPISODE_STEPS,
         config: ReachConfig | None = None,
         scales: Sequence[float] = tuple(OBJECTIVE_SCALES),
+        reach: ReachCost | None = None,
         **overrides: Any,
     ):
         self.config = ReachConfig.build(config, **overrides)
@@ -64,6 +68,8 @@ class ReachVecEnv(VecEnv):
         self.render_mode = None  # read by VecEnv.__init__ through get_attr
         super().__init__(self._batch.n, obs_space, act_space)
         self._actions: np.ndarray | None = None
+        self.reach = reach
+        self.reach_multiplier = reach.lagrange_init if reach is not None and reach.lagrangian else 1.0
 
     @property
     def obs_mode(self) -> str:
@@ -87,11 +93,15 @@ class ReachVecEnv(VecEnv):
             raise RuntimeError("step_wait() without a pending step_async()")
         batch, act = self._batch, self._actions
         self._actions = None
+        before = batch.lanes.dist.copy() if self.reach is not None else None
         vector_reward = batch.step(act)
         # vecdot runs np.dot's kernel per row: the same float32 sum as LinearReward's np.dot.
         rewards = np.vecdot(vector_reward, self.reward_weights)
         terminated = batch.lanes.done.copy()
         truncated = (batch.elapsed >= self.max_episode_steps) & ~terminated
+        if self.reach is not None:
+            extra = reach_reward(self.reach, before, batch.lanes.dist, terminated, truncated, self.reach_multiplier)
+            rewards = (rewards + extra).astype(np.float32)
         dones = terminated | truncated
         obs = batch.observe()
         infos = self._infos(np.arange(self.num_envs))

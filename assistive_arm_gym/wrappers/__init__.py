@@ -1,6 +1,18 @@
-"""Scalarisation for single-objective learners (SB3), on top of MO-Gymnasium's wrappers."""
+"""Wrappers for single-objective learners (SB3): scalarisation on top of MO-Gymnasium's
+wrappers, and the reach constraint posed as reward (:class:`ReachCost`).
+
+The MOEA gets "reach the goal" as a constraint (pymoo's constraint domination). A scalarised
+reward alone does not say it: an arm that never moves scores better on the balanced return
+than a controller that reaches. :class:`ReachCost` adds what a constrained RL formulation adds,
+and :func:`reach_reward` computes it for any number of lanes at once, so the SB3 VecEnv over
+the core (:class:`~assistive_arm_gym.rl.ReachVecEnv`) and the Gymnasium wrapper
+(:class:`ReachShaping`) add the same numbers. Evaluation never sees it: every evaluator reports
+the unshaped objectives.
+"""
 
 from __future__ import annotations
+
+from dataclasses import asdict, dataclass
 
 import gymnasium as gym
 import numpy as np
@@ -8,7 +20,7 @@ from mo_gymnasium.wrappers import LinearReward, MORecordEpisodeStatistics
 
 from ..profiles import OBJECTIVE_SCALES, scalar_weights
 
-__all__ = ["scalarize", "LinearReward", "MORecordEpisodeStatistics"]
+__all__ = ["scalarize", "LinearReward", "MORecordEpisodeStatistics", "ReachCost", "reach_reward", "ReachShaping"]
 
 
 def scalarize(env: gym.Env, weights=(1.0, 1.0, 1.0), scales=OBJECTIVE_SCALES) -> gym.Env:
@@ -19,3 +31,99 @@ def scalarize(env: gym.Env, weights=(1.0, 1.0, 1.0), scales=OBJECTIVE_SCALES) ->
     """
     linear = LinearReward(env, weight=scalar_weights(weights, scales).astype(np.float32))
     return gym.wrappers.TransformReward(linear, float)
+
+
+@dataclass(frozen=True)
+class ReachCost:
+    """The reach constraint as reward terms, added to the scalarised objectives each step:
+
+    ``- λ · (distance · d_t + terminal · d_T · [truncated])  +  success_bonus · [reached]
+    + progress · (γ · Φ(s_{t+1}) − Φ(s_t))``,   ``Φ = −d``  (0 once reached),
+
+    with ``d_t`` the hand-goal distance after the step (m). ``distance`` is a per-step cost on
+    the distance left (the fixed reach cost that makes standing still expensive), ``terminal``
+    a cost on what is left when time runs out, ``progress`` potential-based shaping (Ng et al.
+    1999: it does not change the optimal policy, it only speeds learning). ``λ`` is 1, or with
+    ``lagrangian`` a multiplier learnt from rollouts (PPO-Lagrangian, as in Safety Gym):
+    after each rollout ``λ ← clip(λ + lagrange_lr · (failure rate − target_failure), 0, lagrange_max)``,
+    so the reach cost weighs only as much as it takes to fail at most ``target_failure`` of
+    the episodes.
+    """
+
+    distance: float = 1.0
+    """Cost per step per metre of distance left."""
+    success_bonus: float = 1.0
+    """Reward on the step the hand reaches the goal."""
+    terminal: float = 0.0
+    """Cost per metre of distance left when the episode is truncated."""
+    progress: float = 0.0
+    """Weight of the potential-based progress term (Φ = −distance)."""
+    gamma: float = 0.98
+    """The γ of the progress term (the learner's discount, so the shaping keeps its optimal policy)."""
+    lagrangian: bool = False
+    """Learn λ from rollouts instead of keeping it at 1."""
+    target_failure: float = 0.01
+    """The failure rate the Lagrangian multiplier aims for."""
+    lagrange_lr: float = 1.0
+    """Step size of the multiplier's dual ascent (per unit failure rate, per rollout)."""
+    lagrange_init: float = 1.0
+    """The multiplier's starting value."""
+    lagrange_max: float = 20.0
+    """The multiplier's upper bound."""
+
+    def __post_init__(self) -> None:
+        for name, value in asdict(self).items():
+            if isinstance(value, float) and not (np.isfinite(value) and value >= 0):
+                raise ValueError(f"ReachCost.{name} must be a finite number >= 0, got {value}")
+        if not self.gamma <= 1 or not self.target_failure < 1:
+            raise ValueError("ReachCost.gamma must be <= 1 and target_failure < 1")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    def update(self, multiplier: float, failure_rate: float) -> float:
+        """The multiplier after a rollout whose finished episodes failed at ``failure_rate``."""
+        if not self.lagrangian or not np.isfinite(failure_rate):
+            return multiplier
+        return float(np.clip(multiplier + self.lagrange_lr * (failure_rate - self.target_failure), 0.0, self.lagrange_max))
+
+
+def reach_reward(cost: ReachCost, dist_before, dist_after, reached, truncated, multiplier: float = 1.0) -> np.ndarray:
+    """The :class:`ReachCost` terms of one step for N lanes (arrays (N,)), float64 (N,)."""
+    before = np.asarray(dist_before, dtype=np.float64)
+    after = np.asarray(dist_after, dtype=np.float64)
+    reached = np.asarray(reached, dtype=bool)
+    truncated = np.asarray(truncated, dtype=bool)
+    r = -multiplier * (cost.distance * after + cost.terminal * after * truncated)
+    r += cost.success_bonus * reached
+    if cost.progress:
+        r += cost.progress * (cost.gamma * np.where(reached, 0.0, -after) + before)
+    return r
+
+
+class ReachShaping(gym.Wrapper):
+    """Adds :func:`reach_reward` to a scalarised ``AssistiveArmReach-v0`` (``scalarize(env, w)``).
+
+    ``info["reach_reward"]`` holds the added term. ``reach_multiplier`` is λ (set it from outside for
+    the Lagrangian formulation).
+    """
+
+    def __init__(self, env: gym.Env, cost: ReachCost | None = None):
+        super().__init__(env)
+        self.cost = cost or ReachCost()
+        self.reach_multiplier = self.cost.lagrange_init if self.cost.lagrangian else 1.0
+        self._dist = 0.0
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._dist = float(info["distance"])
+        return obs, info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        extra = float(
+            reach_reward(self.cost, self._dist, info["distance"], terminated, truncated and not terminated, self.reach_multiplier)
+        )
+        self._dist = float(info["distance"])
+        info["reach_reward"] = extra
+        return obs, float(reward) + extra, terminated, truncated, info

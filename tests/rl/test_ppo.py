@@ -55,3 +55,54 @@ def test_train_ppo_stops_on_steps_or_budget():
         train_ppo(w, 10, budget_s=0)
     with pytest.raises(ValueError, match="unknown task profile"):
         profile_weights("full_bucket")
+
+
+def test_normalised_constrained_run_saves_what_load_ppo_policy_needs(tmp_path):
+    import json
+
+    from assistive_arm_gym.rl.ppo import write_model
+    from assistive_arm_gym.tasks import make_run_tasks
+    from assistive_arm_gym.wrappers import ReachCost
+
+    _, heldout = make_run_tasks(0, 1, 6)
+    res = train_ppo(
+        profile_weights("balanced"), 256, n_envs=4, n_steps=16, seed=0,
+        ppo_kwargs={"batch_size": 32, "n_epochs": 1, "gamma": 0.98, "policy_kwargs": {"log_std_init": -1.0, "net_arch": [32]}},
+        env_kwargs={"obs_mode": "motion"}, reach=ReachCost(lagrangian=True), normalize=True, curve_tasks=heldout, curve_every=2,
+    )  # fmt: skip
+    assert res.obs_norm is not None and len(res.obs_norm.mean) == 9 and res.obs_mode == "motion"
+    curve = [h for h in res.history if "heldout_success" in h]
+    assert [h["env_steps"] for h in curve] == [128, 256] and all(0 <= h["heldout_success"] <= 1 for h in curve)
+    assert all(np.isfinite(h["multiplier"]) for h in res.history[:4])
+    path = write_model(res, tmp_path / "m.zip", {"profile": "balanced"})
+    meta = json.loads((tmp_path / "m.json").read_text())
+    assert meta["obs_mode"] == "motion" and meta["log_std_init"] == -1.0 and meta["profile"] == "balanced"
+    policy = load_ppo_policy(path)
+    assert policy.obs_mode == "motion"
+    obs = np.random.default_rng(0).normal(size=(20, 9)).astype(np.float32)
+    normed = np.clip((obs - np.array(res.obs_norm.mean)) / np.sqrt(np.array(res.obs_norm.var) + 1e-8), -10, 10)
+    np.testing.assert_allclose(policy.act(obs), res.model.predict(normed.astype(np.float32), deterministic=True)[0], atol=1e-6)
+    meta["obs_norm"]["var"] = [-1.0] * 9
+    (tmp_path / "m.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="observation statistics"):
+        load_ppo_policy(path)
+
+
+def test_hyperparams_file_in_rl_zoo_format(tmp_path):
+    from assistive_arm_gym.rl.baseline import parse_baseline_config
+    from assistive_arm_gym.rl.hyperparams import load_hyperparams, parse_kwargs
+
+    hp = load_hyperparams()
+    assert hp["policy"] == "MlpPolicy" and hp["normalize"] is True and hp["policy_kwargs"]["log_std_init"] == -1.0
+    cfg = parse_baseline_config(["--out", str(tmp_path)])
+    assert (cfg.n_envs, cfg.batch_size, cfg.gamma, cfg.obs_mode, cfg.normalize) == (32, 1024, 0.98, "joints", True)
+    assert parse_baseline_config(["--gamma", "0.95"]).gamma == 0.95  # flags win over the file
+    assert parse_kwargs("dict(activation_fn=nn.ReLU, net_arch=[8, 8])") == {"activation_fn": "ReLU", "net_arch": [8, 8]}
+    with pytest.raises(ValueError, match="only literals"):
+        parse_kwargs("dict(x=__import__('os').system('true'))")
+    bad = tmp_path / "bad.yml"
+    bad.write_text("AssistiveArmReach-v0:\n  n_envs: 4\n  frame_stack: 4\n")
+    with pytest.raises(ValueError, match="unknown keys"):
+        load_hyperparams(bad)
+    with pytest.raises(ValueError, match="no 'Pendulum-v1' section"):
+        load_hyperparams(bad, key="Pendulum-v1")

@@ -129,3 +129,58 @@ def test_vecenv_seeds_options_and_bad_input():
         a.env_method("render")
     with pytest.raises(ValueError, match="vec env kind"):
         make_vec_env("subproc", 2, WEIGHTS)
+
+
+@pytest.mark.parametrize("reach", [aag.wrappers.ReachCost(), aag.wrappers.ReachCost(terminal=2.0, progress=0.5, gamma=0.9)])
+def test_reach_cost_is_the_same_batched_and_as_a_gymnasium_wrapper(reach):
+    from assistive_arm_gym.wrappers import ReachShaping
+
+    n = 4
+    batched = ReachVecEnv(n, WEIGHTS, obs_mode="joints", reach=reach)
+    plain = ReachVecEnv(n, WEIGHTS, obs_mode="joints")
+    dummy = DummyVecEnv(
+        [
+            lambda: ReachShaping(
+                scalarize(gym.make("AssistiveArmReach-v0", obs_mode="joints", disable_env_checker=True), WEIGHTS), reach
+            )
+            for _ in range(n)
+        ]
+    )
+    for env in (batched, plain, dummy):
+        env.seed(3)
+    ob, _, od = batched.reset(), plain.reset(), dummy.reset()
+    policy, rng = ik_policy_for(aag.ArmSpec()), np.random.default_rng(2)
+    dist = np.array([i["distance"] for i in batched.reset_infos])
+    reached = truncated = 0
+    for _ in range(420):
+        act = mixed_actions(ob, rng, policy)
+        ob, rb, db, ib = batched.step(act)
+        _, rp, _, _ = plain.step(act)
+        od, rd, _, _ = dummy.step(act)
+        np.testing.assert_array_equal(ob, od)
+        np.testing.assert_allclose(rb, rd, rtol=1e-6, atol=1e-6)
+        after = np.array([i["distance"] for i in ib])
+        won = np.array([i["is_success"] for i in ib])
+        tr = np.array([i["TimeLimit.truncated"] for i in ib])
+        expected = -(reach.distance * after + reach.terminal * after * tr) + reach.success_bonus * won
+        expected += reach.progress * (reach.gamma * np.where(won, 0.0, -after) + dist)
+        np.testing.assert_allclose(rb - rp, expected, rtol=1e-5, atol=1e-5)  # float32 rewards
+        reached += won.sum()
+        truncated += tr.sum()
+        # after a reset the next step's "before" is the new episode's start distance
+        dist = np.where(db, [batched.reset_infos[i]["distance"] for i in range(n)], after)
+    assert reached > 0 and truncated > 0
+
+
+def test_reach_cost_lagrangian_update_and_validation():
+    from assistive_arm_gym.wrappers import ReachCost
+
+    cost = ReachCost(lagrangian=True, target_failure=0.05, lagrange_lr=2.0, lagrange_max=3.0)
+    assert cost.update(1.0, 0.55) == pytest.approx(2.0)  # fails too often: the reach cost weighs more
+    assert cost.update(1.0, 0.0) == pytest.approx(0.9) and cost.update(0.05, 0.0) == 0.0  # never below 0
+    assert cost.update(2.9, 1.0) == 3.0 and cost.update(1.0, float("nan")) == 1.0
+    assert ReachCost().update(1.0, 0.9) == 1.0  # fixed: λ stays 1
+    with pytest.raises(ValueError, match="distance must be a finite number >= 0"):
+        ReachCost(distance=-1.0)
+    with pytest.raises(ValueError, match="gamma"):
+        ReachCost(gamma=1.5)
