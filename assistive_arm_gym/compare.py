@@ -17,10 +17,16 @@ import numpy as np
 import tyro
 
 from . import core
-from .evaluator import Evaluation, evaluate_policies
-from .indicators import HV_REF, HV_SCALE, asf_pick, expected_utility, hypervolume, weight_spread
+from .evaluator import Evaluation, Policy, evaluate_policies
+from .indicators import HV_REF, HV_SCALE, asf_pick, expected_utility, hypervolume, non_dominated, weight_spread, wilson_interval
+from .reference import SPACES, MinimumJerkPlanner
 from .report.figures import new_figure, save_figure
 from .runs import RunError, RunSet, load_run, write_csv, write_text
+
+REFERENCE_STEPS = tuple(range(4, 81, 2))
+"""Durations (control periods) of the classical reference's sweep, as every MOEA run's reference.csv."""
+NEVER_MOVES = Policy("never_moves", "paper", lambda obs: np.zeros((len(obs), 3)))
+"""The arm that stands still: the trivial optimum of an unconstrained scalarised reward."""
 
 __all__ = ["CompareConfig", "Comparison", "compare_runs", "budget_verdict", "write_comparison", "main"]
 
@@ -75,6 +81,9 @@ class Comparison:
     hv_scale: np.ndarray
     hv_ref: np.ndarray
     utility_weights: np.ndarray
+    reference_names: list[str]
+    reference_idx: np.ndarray
+    """Indices (into the joint evaluation) of the classical reference's front, then "never moves" is the last."""
 
 
 def compare_runs(
@@ -108,10 +117,15 @@ def compare_runs(
             "The PPO run's front.csv was measured on other training tasks than the MOEA's; "
             "here both are re-evaluated on the MOEA run's tasks."
         )
-    policies = moea.policies + ppo.policies
+    planners = [MinimumJerkPlanner(space, n, moea.spec) for space in SPACES for n in REFERENCE_STEPS]  # type: ignore[arg-type]
+    policies = moea.policies + ppo.policies + planners + [NEVER_MOVES]
     ev_train = evaluate_policies(policies, train_tasks, moea.spec, moea.objective)
     ev_held = evaluate_policies(policies, heldout_tasks, moea.spec, moea.objective)
-    n_moea = len(moea.policies)
+    n_moea, n_ppo = len(moea.policies), len(ppo.policies)
+    ref_idx = n_moea + n_ppo + np.arange(len(planners))
+    # the reference family's own front, chosen on the training tasks like the ASF picks
+    ref_front = ref_idx[non_dominated(ev_train.objectives[ref_idx])]
+    still_idx = np.array([len(policies) - 1])
     if n_moea:
         err = _reproduction_error(moea.front.F, ev_train.objectives[:n_moea])
         notes.append(f"Re-evaluating the MOEA front on its training tasks reproduces its front.csv to a relative {err:.1e}.")
@@ -132,7 +146,7 @@ def compare_runs(
         names = dict.fromkeys(r.get("profile", "") for r, pw in zip(ppo.rows, ppo.weights) if np.array_equal(pw, w))
         asf_profiles.append("/".join(n for n in names if n) or "/".join(f"{v:.3g}" for v in w))
     if same_train:
-        err = _reproduction_error(ppo.front.F, ev_train.objectives[n_moea:])
+        err = _reproduction_error(ppo.front.F, ev_train.objectives[n_moea : n_moea + n_ppo])
         notes.append(
             f"Re-evaluating the PPO models from their zips on the same training tasks reproduces the PPO "
             f"front.csv to a relative {err:.1e}."
@@ -166,12 +180,14 @@ def compare_runs(
             "success": float(ev_held.success_rate[idx].mean()) if len(idx) else float("nan"),
         }
 
-    moea_idx, ppo_idx = np.arange(n_moea), np.arange(n_moea, len(policies))
+    moea_idx, ppo_idx = np.arange(n_moea), np.arange(n_moea, n_moea + n_ppo)
     picks = np.unique(asf_ids).astype(int)
     ind = {
         "moea_front": block(moea_idx, "MOEA front (all)"),
         "moea_asf": block(picks, "MOEA, ASF picks at the PPO weights"),
         "ppo": block(ppo_idx, "PPO (all policies)"),
+        "reference": block(ref_front, "Classical reference (IK + minimum jerk, its front)"),
+        "never_moves": block(still_idx, "Never moves"),
     }
     by_seed = [ppo_idx[[i for i, x in enumerate(seeds) if x == s]] for s in dict.fromkeys(seeds)]
     if len(by_seed) > 1:
@@ -204,7 +220,23 @@ def compare_runs(
     m_plat = (moea.config.get("machine") or {}).get("platform")
     p_plat = (ppo.config.get("machine") or {}).get("platform")
     budgets["same_machine"] = m_plat is not None and m_plat == p_plat
-    return Comparison(moea, ppo, ev_held, ev_train, asf_ids, asf_weights, asf_profiles, ind, budgets, notes, hv_scale, hv_ref, W)
+    return Comparison(
+        moea,
+        ppo,
+        ev_held,
+        ev_train,
+        asf_ids,
+        asf_weights,
+        asf_profiles,
+        ind,
+        budgets,
+        notes,
+        hv_scale,
+        hv_ref,
+        W,
+        [policies[i].name for i in ref_front],
+        ref_front,
+    )
 
 
 def _reproduction_error(reported: np.ndarray, F: np.ndarray) -> float:
@@ -249,17 +281,25 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
     for i, name in zip(cmp.asf_ids, cmp.asf_profiles):
         picked.setdefault(int(i), []).append(name)
     rows = []
-    for i, pol in enumerate(moea.policies + ppo.policies):
-        is_ppo = i >= n_m
-        r = ppo.rows[i - n_m] if is_ppo else moea.rows[i]
+    K_h = held.success.shape[1]
+    lo, hi = wilson_interval(held.success.sum(axis=1), K_h)
+    n_p = len(ppo.policies)
+    named = [(i, p.name) for i, p in enumerate(moea.policies + ppo.policies)]
+    named += [(int(i), cmp.reference_names[k]) for k, i in enumerate(cmp.reference_idx)]
+    named.append((len(held.success_rate) - 1, NEVER_MOVES.name))
+    for i, name in named:
+        side = "moea" if i < n_m else "ppo" if i < n_m + n_p else "baseline"
+        r = moea.rows[i] if side == "moea" else ppo.rows[i - n_m] if side == "ppo" else {}
         rows.append(
             {
-                "side": "ppo" if is_ppo else "moea",
-                "id": pol.name,
-                "profile": r.get("profile", ""),
+                "side": side,
+                "id": name,
+                "profile": r.get("profile", "") if side != "baseline" else ("reference" if i != named[-1][0] else "never moves"),
                 "seed": r.get("seed", ""),
-                "asf_pick_for": "" if is_ppo else " and ".join(picked.get(i, [])),
+                "asf_pick_for": " and ".join(picked.get(i, [])) if side == "moea" else "",
                 "heldout_success": held.success_rate[i],
+                "heldout_success_low": float(lo[i]),
+                "heldout_success_high": float(hi[i]),
                 **{f"heldout_{k}": held.objectives[i, c] for c, k in enumerate(core.OBJECTIVE_NAMES)},
                 "train_success": train.success_rate[i],
                 **{f"train_{k}": train.objectives[i, c] for c, k in enumerate(core.OBJECTIVE_NAMES)},
@@ -274,7 +314,7 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
     _plot_success(cmp, out / "figures" / "success.png")
 
     b = cmp.budgets
-    K_h, K_t = held.success.shape[1], train.success.shape[1]
+    K_t = train.success.shape[1]
     L = [
         f"# MOEA vs PPO: `{moea.path.name}` vs `{ppo.path.name}`",
         "",
@@ -325,14 +365,17 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
         "",
         "## Policies (held-out tasks)",
         "",
-        "| side | id | profile / ASF pick for | success | f_time | f_distance | f_stability |",
+        "Success with its 95 % Wilson interval over the held-out tasks.",
+        "",
+        "| side | id | profile / ASF pick for | success (95 % CI) | f_time | f_distance | f_stability |",
         "|---|---|---|---|---|---|---|",
     ]
-    shown = [r for r in rows if r["side"] == "ppo" or r["asf_pick_for"] or n_m <= 30]
+    shown = [r for r in rows if r["side"] != "moea" or r["asf_pick_for"] or n_m <= 30]
     for r in shown:
-        label = r["profile"] if r["side"] == "ppo" else (f"ASF pick for {r['asf_pick_for']}" if r["asf_pick_for"] else "")
+        label = r["profile"] if r["side"] != "moea" else (f"ASF pick for {r['asf_pick_for']}" if r["asf_pick_for"] else "")
         L.append(
-            f"| {r['side'].upper()} | {r['id']} | {label} | {r['heldout_success']:.1%} | {r['heldout_f_time']:.1f} | "
+            f"| {r['side'].upper()} | {r['id']} | {label} | {r['heldout_success']:.1%} "
+            f"({r['heldout_success_low']:.1%}–{r['heldout_success_high']:.1%}) | {r['heldout_f_time']:.1f} | "
             f"{r['heldout_f_distance']:.4f} | {r['heldout_f_stability']:.3f} |"
         )
     if len(shown) < len(rows):
@@ -348,7 +391,8 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
 def _plot_pareto(cmp: Comparison, path: Path) -> None:
     n_m = len(cmp.moea.policies)
     F = cmp.heldout.objectives
-    Fm, Fp = F[:n_m], F[n_m:]
+    Fm, Fp = F[:n_m], F[n_m : n_m + len(cmp.ppo.policies)]
+    Fr, Fs = F[cmp.reference_idx], F[-1]
     picks = np.unique(cmp.asf_ids).astype(int)
     names = ("f_time (steps)", "f_distance (m)", "f_stability (m/s)")
     fig = new_figure(15, 4.6)
@@ -365,6 +409,8 @@ def _plot_pareto(cmp: Comparison, path: Path) -> None:
         for p in colours:
             idx = [i for i, x in enumerate(profiles) if x == p]
             ax.scatter(Fp[idx, a], Fp[idx, b], s=60, marker="^", c=colours[p], label=f"PPO {p}")
+        ax.scatter(Fr[:, a], Fr[:, b], s=30, marker="s", facecolors="none", edgecolors="k", label="classical reference")
+        ax.scatter([Fs[a]], [Fs[b]], s=80, marker="x", c="r", label="never moves")
         ax.set_xlabel(names[a])
         ax.set_ylabel(names[b])
         ax.grid(alpha=0.3)
@@ -377,7 +423,7 @@ def _plot_success(cmp: Comparison, path: Path) -> None:
     n_m = len(cmp.moea.policies)
     rate = cmp.heldout.success_rate
     labels = [f"PPO {r.get('profile', '')} s{r.get('seed', '')}" for r in cmp.ppo.rows]
-    values = list(rate[n_m:])
+    values = list(rate[n_m : n_m + len(cmp.ppo.policies)])
     colours = ["C1"] * len(values)
     for i, name in zip(cmp.asf_ids, cmp.asf_profiles):
         labels.append(f"MOEA {cmp.moea.policies[i].name} (ASF at {name})")

@@ -71,8 +71,14 @@ PPO_FRONT_COLUMNS = [
     "env_steps",
     "wall_clock_s",
     "stopped_by",
+    "heldout_f_time",
+    "heldout_f_distance",
+    "heldout_f_stability",
+    "heldout_success_low",
+    "heldout_success_high",
 ]
-"""``front.csv`` of a PPO run: one row per trained policy (not necessarily non-dominated)."""
+"""``front.csv`` of a PPO run: one row per trained policy (not necessarily non-dominated); objectives on the
+training tasks, then on the held-out tasks, with the held-out success rate's 95 % Wilson interval."""
 HELDOUT_COLUMNS = ["id", "f_time", "f_distance", "f_stability", "success", "success_low", "success_high", "tasks"]
 """``heldout.csv`` of a MOEA run: each front member on the held-out tasks (mean objectives, float64), its
 success rate and the rate's 95 % Wilson interval."""
@@ -90,8 +96,12 @@ PPO_HISTORY_COLUMNS = [
     "ep_rew_mean",
     "ep_len_mean",
     "success_rate",
+    "multiplier",
+    "heldout_success",
+    "heldout_return",
 ]
-"""``history.csv`` of a PPO run: one row per PPO rollout."""
+"""``history.csv`` of a PPO run: one row per PPO rollout (``success_rate`` of the episodes that ended in it,
+``multiplier`` the reach cost's λ, ``heldout_*`` the learning curve's points: every ``curve_every`` rollouts)."""
 
 
 class RunError(ValueError):

@@ -8,7 +8,7 @@ import shutil
 
 import pytest
 
-from assistive_arm_gym.compare import budget_verdict, compare_runs, write_comparison
+from assistive_arm_gym.compare import REFERENCE_STEPS, budget_verdict, compare_runs, write_comparison
 from assistive_arm_gym.compare import main as compare_main
 from assistive_arm_gym.runs import RunError
 from tests.helpers import read_csv, run_script
@@ -43,7 +43,16 @@ def test_compare_quick(moea_run, ppo_run, tmp_path):
         assert (out / "figures" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rows = read_csv(out / "comparison.csv")
     n_moea, n_ppo = len(read_csv(moea_run / "front.csv")), len(read_csv(ppo_run / "front.csv"))
-    assert len(rows) == n_moea + n_ppo and sum(r["side"] == "ppo" for r in rows) == n_ppo
+    sides = [r["side"] for r in rows]
+    assert sides.count("moea") == n_moea and sides.count("ppo") == n_ppo
+    # The baselines beside them: the classical reference's front and the arm that never moves.
+    baseline = [r for r in rows if r["side"] == "baseline"]
+    assert baseline[-1]["id"] == "never_moves" and float(baseline[-1]["heldout_success"]) == 0.0
+    assert len(baseline) >= 2 and all("minjerk_" in r["id"] for r in baseline[:-1])
+    assert max(float(r["heldout_success"]) for r in baseline[:-1]) == 1.0  # the planner reaches every task
+    for r in rows:
+        assert float(r["heldout_success_low"]) <= float(r["heldout_success"]) <= float(r["heldout_success_high"])
+    assert "Classical reference" in md and "Never moves" in md
     assert sum(bool(r["asf_pick_for"]) for r in rows) >= 1
     # The same evaluator reproduces the MOEA's own numbers; the PPO run drew other training tasks and says so.
     errors = [float(x) for x in re.findall(r"reproduces .*? to a relative (\d\.\de[+-]\d+)", md)]
@@ -55,8 +64,9 @@ def test_compare_matched_runs_reproduce_both_fronts(moea_run, ppo_matched, tmp_p
     cmp = compare_runs(moea_run, ppo_matched, max_heldout=5, n_partitions=3)
     errors = [float(x) for x in re.findall(r"reproduces .*? to a relative (\d\.\de[+-]\d+)", " ".join(cmp.notes))]
     assert len(errors) == 2 and max(errors) < 1e-9, cmp.notes
-    assert cmp.heldout.success.shape == (len(cmp.moea.policies) + 2, 5)
-    assert set(cmp.indicators) == {"moea_front", "moea_asf", "ppo"}
+    n_baseline = 2 * len(REFERENCE_STEPS) + 1  # both planners' duration sweeps, then "never moves"
+    assert cmp.heldout.success.shape == (len(cmp.moea.policies) + 2 + n_baseline, 5)
+    assert set(cmp.indicators) == {"moea_front", "moea_asf", "ppo", "reference", "never_moves"}
     assert cmp.indicators["moea_asf"]["size"] <= 2 and cmp.indicators["moea_front"]["feasible"] == len(cmp.moea.policies)
     md = write_comparison(cmp, tmp_path / "c")
     assert "PPO (all policies) | 2 |" in md.read_text()

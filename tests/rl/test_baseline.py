@@ -16,7 +16,7 @@ from tests.helpers import read_csv
 
 def test_rl_baseline_quick_run_directory(ppo_run, moea_run):
     cfg = json.loads((ppo_run / "config.json").read_text())
-    assert cfg["status"] == "finished" and cfg["config"]["quick"] and cfg["arch"]["obs_mode"] == "paper"
+    assert cfg["status"] == "finished" and cfg["config"]["quick"] and cfg["arch"]["obs_mode"] == "joints"
     assert aag.ArmSpec.from_dict(cfg["spec"]) == aag.ArmSpec()
     rows = read_csv(ppo_run / "front.csv")
     assert list(rows[0])[:6] == ["id", "f_time", "f_distance", "f_stability", "train_success", "heldout_success"]
@@ -30,6 +30,15 @@ def test_rl_baseline_quick_run_directory(ppo_run, moea_run):
     history = read_csv(ppo_run / "history.csv")
     assert {h["id"] for h in history} == {r["id"] for r in rows}
     assert all(int(h["env_steps"]) % 256 == 0 for h in history)
+    # Every second rollout (--quick's curve_every) the policy is evaluated on held-out tasks.
+    curve = [h for h in history if h["heldout_success"] != ""]
+    assert curve and all(int(h["iteration"]) % 2 == 0 and 0 <= float(h["heldout_success"]) <= 1 for h in curve)
+    assert (ppo_run / "figures" / "learning_curves.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for r in rows:  # Wilson interval around the held-out success rate
+        assert float(r["heldout_success_low"]) <= float(r["heldout_success"]) <= float(r["heldout_success_high"])
+        sidecar = json.loads((ppo_run / "models" / f"{r['id']}.json").read_text())
+        assert sidecar["obs_mode"] == "joints" and sidecar["obs_norm"] is not None
+    assert cfg["reach"] == {**cfg["reach"], "distance": 1.0, "success_bonus": 1.0, "lagrangian": False}
     assert any((ppo_run / "tensorboard").rglob("events.out.tfevents.*"))
     # Tasks are drawn as the MOEA draws them: same seed and counts, same tasks.
     tasks = json.loads((ppo_run / "tasks.json").read_text())
