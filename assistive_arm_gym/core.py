@@ -49,8 +49,10 @@ Actions (``action_mode``), clipped to [-1, 1]:
   its parameters when the motion starts (a parametrised motion primitive): ``u_0`` sets the
   duration ``T = MJ_DURATION[0] + (u_0 + 1)/2 · (MJ_DURATION[1] - MJ_DURATION[0])``, stretched to
   at least the share ``(u_2 + 1)/2`` of the shortest duration its straight line allows at the
-  joints' speed limits, and ``u_1`` the arrival speed ``(u_1 + 1)/2 · HAND_SPEED_MAX`` along the
-  approach; later actions are ignored. Each step the quintic from the hand's position and the generator's
+  joints' speed limits, and ``u_1`` how it ends: ``u_1 ≥ 0`` arrives at the goal at the speed
+  ``u_1 · HAND_SPEED_MAX`` along the approach, ``u_1 < 0`` comes to rest ``-u_1 · MJ_STOP_SHORT``
+  (at most 9 mm) before the goal on the line to it, inside the default tolerance: the gentlest
+  arrival; later actions are ignored. Each step the quintic from the hand's position and the generator's
   velocity and acceleration to the goal (at that speed, zero acceleration) over the time left,
   ``max(T - t, dt)``, gives the next hand position, reached through the Jacobian as above.
   Where the joints cannot follow, the generator's clock ``t`` runs slower by as much as the
@@ -84,6 +86,7 @@ __all__ = [
     "HAND_ACCEL_MAX",
     "DLS_DAMPING",
     "MJ_DURATION",
+    "MJ_STOP_SHORT",
     "ObjectiveConfig",
     "ReachConfig",
     "Lanes",
@@ -119,6 +122,11 @@ HAND_ACCEL_MAX = 4.0
 """Hand acceleration an action of 1 commands in ``"hand_acceleration"`` mode, m/s²."""
 MJ_DURATION = (0.2, 3.0)
 """Shortest and longest motion a ``"minimum_jerk"`` action can ask for, s."""
+MJ_STOP_SHORT = 0.009
+"""Farthest before the goal a ``"minimum_jerk"`` action can ask to come to rest, m: inside the
+default 1 cm goal tolerance, so that no ending a network chooses misses the goal (measured: with
+2 cm, networks that stop just inside on the training tasks stopped outside on 4-11 % of held-out
+tasks)."""
 DLS_DAMPING = 0.02
 """λ of the damped least squares ``dq = Jᵀ (J Jᵀ + λ² I)⁻¹ dx``, m: near a singularity the arm
 moves less rather than fast."""
@@ -239,7 +247,7 @@ class Lanes:
     (clipped), ``accel`` the hand's last acceleration, ``jerk_sq`` and ``peak`` the running
     Σ|jerk|² dt and max |a| of the smooth stability measure, ``ref_vel``, ``ref_acc`` and
     ``clock`` the minimum-jerk generator's velocity, acceleration and time (s), ``timing`` the
-    duration (s) and arrival speed (m/s) its first action chose.
+    duration (s), arrival speed (m/s) and stop-short distance (m) its first action chose.
     """
 
     __slots__ = (
@@ -320,7 +328,7 @@ class Lanes:
             ref_vel=np.zeros((3, n), dtype),
             ref_acc=np.zeros((3, n), dtype),
             clock=np.zeros(n, dtype),
-            timing=np.zeros((2, n), dtype),
+            timing=np.zeros((3, n), dtype),
         )
 
     def __len__(self) -> int:
@@ -389,13 +397,19 @@ def _needed_duration(q: np.ndarray, goal: np.ndarray, spec: ArmSpec, samples: in
 
 
 def _minimum_jerk_timing(q: np.ndarray, goal: np.ndarray, u: np.ndarray, spec: ArmSpec) -> np.ndarray:
-    """Duration (s) and arrival speed (m/s) of a ``"minimum_jerk"`` motion from its first action
-    ``u``: the duration asked for by ``u_0``, at least the share ``(u_2 + 1)/2`` of what the joints
-    need (:func:`_needed_duration`), and the arrival speed asked for by ``u_1``."""
+    """Duration (s), arrival speed (m/s) and stop-short distance (m) of a ``"minimum_jerk"`` motion
+    from its first action ``u``: the duration asked for by ``u_0``, at least the share
+    ``(u_2 + 1)/2`` of what the joints need (:func:`_needed_duration`); ``u_1`` the ending."""
     lo, hi = MJ_DURATION
     duration = lo + (u[0] + 1.0) * (0.5 * (hi - lo))
     needed = _needed_duration(q.astype(np.float64), goal.astype(np.float64), spec).astype(q.dtype)
-    return np.stack([np.maximum(duration, needed * ((u[2] + 1.0) * 0.5)), (u[1] + 1.0) * (0.5 * HAND_SPEED_MAX)])
+    return np.stack(
+        [
+            np.maximum(duration, needed * ((u[2] + 1.0) * 0.5)),
+            np.maximum(u[1], 0) * HAND_SPEED_MAX,
+            np.maximum(-u[1], 0) * MJ_STOP_SHORT,
+        ]
+    )
 
 
 def _minimum_jerk_weights(e: np.ndarray, timing: np.ndarray, clock: np.ndarray, dt: float) -> tuple[np.ndarray, ...]:
@@ -459,6 +473,9 @@ def _increments(
             timing = timing.copy()
             timing[:, starting] = _minimum_jerk_timing(q[:, starting], goal[:, starting], u[:, starting], spec)
         e = goal - hand
+        if np.any(timing[2] > 0):  # aim at the point where the motion is to come to rest
+            dist = np.sqrt(np.square(e).sum(axis=0))
+            e = e * np.maximum(0.0, 1.0 - timing[2] / np.maximum(dist, 1e-12))
         T, kappa = _minimum_jerk_weights(e, timing, clock, spec.dt)
         h = np.minimum(spec.dt, T)
         dx = _quintic_step(e, vel, acc, T, kappa, h)

@@ -249,6 +249,7 @@ def test_minimum_jerk_latches_its_first_action_and_follows_a_moved_goal(spec):
     a, _ = _lanes(spec, 50, seed=8)
     b, _ = _lanes(spec, 50, seed=8)
     first = np.random.default_rng(8).uniform(-1, 1, size=(50, 3))
+    first[:, 1] = np.abs(first[:, 1])  # arrive at the goal (u_1 < 0 would stop short of it)
     core.step(a, first, spec, cfg, action_mode="minimum_jerk")
     core.step(b, first, spec, cfg, action_mode="minimum_jerk")
     rng = np.random.default_rng(9)
@@ -268,3 +269,29 @@ def test_minimum_jerk_latches_its_first_action_and_follows_a_moved_goal(spec):
         core.step(c, np.zeros((50, 3)), spec, cfg, action_mode="minimum_jerk")
     reached = np.linalg.norm(c.hand - moved.T, axis=0) <= cfg.goal_tolerance
     assert reached.mean() > 0.9
+
+
+@pytest.mark.parametrize("u1, tolerance, reaches", [(-1.0, 0.01, True), (-1.0, 0.005, False)])
+def test_minimum_jerk_can_come_to_rest_short_of_the_goal(spec, u1, tolerance, reaches):
+    """u_1 < 0 ends at rest -u_1 * MJ_STOP_SHORT before the goal: inside the tolerance a gentle arrival."""
+    cfg = ObjectiveConfig(stability="smooth", goal_tolerance=tolerance)
+    lanes, goal = _lanes(spec, 40, seed=11)
+    start = lanes.hand.copy()
+    first = np.tile([1.0, u1, 1.0], (40, 1))
+    speed = np.zeros(40)
+    for _ in range(core.MAX_EPISODE_STEPS):
+        moving = ~lanes.done
+        before = lanes.hand.copy()
+        core.step(lanes, first, spec, cfg, action_mode="minimum_jerk")
+        speed[moving] = np.linalg.norm(lanes.hand - before, axis=0)[moving] / spec.dt
+    left = np.linalg.norm(goal.T - lanes.hand, axis=0)
+    short = -u1 * core.MJ_STOP_SHORT
+    if reaches:
+        assert lanes.done.all() and np.all(speed < 0.02), speed.max()  # arrived, slower than 2 cm/s
+    else:
+        assert not lanes.done.any()
+        np.testing.assert_allclose(left, short, atol=5e-4)  # at rest on the line, 9 mm before the goal
+        assert np.all(speed < 1e-3)
+        # on the straight line from the start
+        along = (goal.T - start) / np.linalg.norm(goal.T - start, axis=0)
+        np.testing.assert_allclose((goal.T - lanes.hand) / left, along, atol=0.05)

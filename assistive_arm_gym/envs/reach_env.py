@@ -173,7 +173,9 @@ class AssistiveArmReachEnv(gym.Env):
     axis) in the shoulder frame, turned into joint increments through the Jacobian by damped
     least squares; ``"hand_acceleration"``: the change of the hand's velocity, ``a ·
     HAND_ACCEL_MAX`` (4 m/s²), the speed capped at HAND_SPEED_MAX. Both are then scaled down
-    as a whole to the joint speed limit.
+    as a whole to the joint speed limit. ``"minimum_jerk"``: the first action of an episode
+    chooses a minimum-jerk motion (duration, ending, how close to the joint speed limit; see
+    :mod:`assistive_arm_gym.core`), later actions are ignored.
 
     ## Observation Space
     ``Box`` of float64. ``obs_mode="paper"`` (default): the paper's controller input, goal

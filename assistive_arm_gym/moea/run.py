@@ -76,7 +76,7 @@ class TrainConfig:
     hand velocity, previous action) or 'motion_joints' (motion plus joint angles)."""
     action_mode: str = "joint"
     """What the outputs command: 'joint' (increments, the paper's), 'hand_velocity' or 'hand_acceleration' (Cartesian,
-    through the Jacobian)."""
+    through the Jacobian), or 'minimum_jerk' (the first output chooses a minimum-jerk motion's duration and ending)."""
     stability: str = "paper"
     """The stability objective: 'paper' (eq. 7 as read here) or 'smooth' (root integrated squared jerk, peak acceleration,
     arrival speed)."""
