@@ -125,11 +125,11 @@ def hv_at(result: dict, evaluations: float) -> float:
     return float(result["hv"][i]) if i >= 0 else 0.0
 
 
-def _ms(values) -> str:
+def _ms(values, fmt: str = ".4f") -> str:
     v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
     if not len(v):
         return "–"
-    return f"{v.mean():.4f} ± {v.std(ddof=1):.4f}" if len(v) > 1 else f"{v[0]:.4f}"
+    return f"{v.mean():{fmt}} ± {v.std(ddof=1):{fmt}}" if len(v) > 1 else f"{v[0]:{fmt}}"
 
 
 def compare(cfg: SearchBench) -> None:
@@ -171,8 +171,8 @@ def compare(cfg: SearchBench) -> None:
         ff = [r["first_feasible"] for r in rs]
         lines.append(
             f"| {name} | {desc} | {_ms(hv_at(r, budget / 4) for r in rs)} | {_ms(hv_at(r, budget / 2) for r in rs)} | "
-            f"{_ms(r['hv'][-1] for r in rs)} | {_ms(ff) if None not in ff else 'not on every seed'} | "
-            f"{_ms(r['heldout_success'] for r in rs)} | {_ms(r['wall_s'] for r in rs)} |"
+            f"{_ms(r['hv'][-1] for r in rs)} | {_ms(ff, ',.0f') if None not in ff else 'not on every seed'} | "
+            f"{_ms((100 * r['heldout_success'] for r in rs), '.1f')} % | {_ms((r['wall_s'] for r in rs), '.1f')} |"
         )
     (out / "search.md").write_text("\n".join(lines) + "\n")
     fig = new_figure(8.0, 5.0)

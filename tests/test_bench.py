@@ -33,3 +33,21 @@ from tests.helpers import run_script
 def test_bench_smoke(script, args, last, tmp_path):
     out = run_script(script, *(a.format(tmp=tmp_path) for a in args)).stdout.strip().splitlines()
     assert re.fullmatch(last, out[-1]), out[-1]
+
+
+def test_quality_bench_judges_a_gentle_run_beside_the_paper_preset(moea_run, ppo_run, tmp_path):
+    gentle = tmp_path / "gentle"
+    run_script("training/moea_ffnn.py", "--preset", "gentle", "--quick", "--out", gentle, "--no-progress", "--no-figures")
+    out = tmp_path / "q"
+    args = ("bench/quality.py", gentle, "--paper", moea_run, "--ppo", ppo_run, "--heldout", 30, "--out", out)
+    lines = run_script(*args).stdout.strip().splitlines()
+    m = re.fullmatch(
+        r"min_pick_success=(\S+) front_hv=(\S+) reference_hv=(\S+) glass_peak_accel_ratio=(\S+) glass_arrival_speed=(\S+)",
+        lines[-1],
+    )
+    assert m, lines[-1]
+    success, front_hv, ref_hv, ratio, arrival = map(float, m.groups())
+    assert 0 <= success <= 1 and 0 <= front_hv <= 1 and 0 < ref_hv <= 1 and ratio > 0 and arrival >= 0
+    md = (out / "quality.md").read_text()
+    assert md.count("| reference: ") == 2 and "(gentle)" in md  # the gentle run, the paper run, each one's reference
+    assert (out / "quality.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
