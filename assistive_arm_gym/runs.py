@@ -11,11 +11,12 @@ crash leaves either the old or the new file, never half of one.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -27,6 +28,7 @@ from .arm import ArmSpec
 from .tasks import Task, tasks_from_json, tasks_to_json
 
 __all__ = [
+    "lock_run_dir",
     "MOEA_FRONT_COLUMNS",
     "PPO_FRONT_COLUMNS",
     "PPO_HISTORY_COLUMNS",
@@ -109,6 +111,34 @@ class RunError(ValueError):
 
 
 # ---- writing ----------------------------------------------------------------------------------
+@contextlib.contextmanager
+def lock_run_dir(run_dir: str | Path) -> Iterator[Path]:
+    """Hold an exclusive lock on the run directory ``run_dir`` (created) for the ``with`` block.
+
+    ``fcntl.flock`` on ``run_dir/.lock``, which holds the owner's pid; the lock goes with the
+    process (also on ``kill -9``). A second holder raises :class:`RunError` at once, naming the pid.
+    """
+    run = Path(run_dir)
+    run.mkdir(parents=True, exist_ok=True)
+    path = run / ".lock"
+    with open(path, "a+") as f:
+        try:
+            import fcntl
+
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except ImportError:  # not POSIX: no lock
+            pass
+        except OSError:
+            f.seek(0)
+            owner = f.read().strip() or "unknown"
+            raise RunError(f"{run} is in use by another run (pid {owner}); wait for it or choose another --out") from None
+        f.seek(0)
+        f.truncate()
+        f.write(f"{os.getpid()}\n")
+        f.flush()
+        yield run
+
+
 def write_atomic(path: str | Path, write: Callable[[IO[Any]], object], binary: bool = False) -> Path:
     """Call ``write(f)`` on a temporary file beside ``path``, then move it into place."""
     path = Path(path)

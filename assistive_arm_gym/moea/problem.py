@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import signal
+import sys
 import time
 from collections.abc import Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -24,9 +26,22 @@ MIN_SHARD_LANES = 2048
 """Fewest lanes (controllers x tasks) worth sending to a worker as a shard of their own."""
 
 
-def _worker_init() -> None:
+def _worker_init(parent: int) -> None:
     # Ctrl-C reaches the whole process group; only the main process decides what to do.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent)
+
+
+def die_with_parent(parent: int) -> None:
+    """Make this (forked) process get SIGTERM when its parent ``parent`` dies, even by ``kill -9``
+    (Linux ``PR_SET_PDEATHSIG``); exit now if it is already gone."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    if os.getppid() != parent:  # the parent died before the call above took effect
+        os._exit(1)
 
 
 def _timed_evaluation(
@@ -98,7 +113,9 @@ class ControllerProblem(Problem):
     def start_workers(self) -> None:
         """Fork the worker processes now (before any threads exist, e.g. a progress bar's)."""
         if self.workers > 1 and self._pool is None:
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("fork"), initializer=_worker_init)
+            self._pool = ProcessPoolExecutor(
+                self.workers, mp_context=mp.get_context("fork"), initializer=_worker_init, initargs=(os.getpid(),)
+            )
             list(self._pool.map(int, range(self.workers)))  # start them all
 
     @property

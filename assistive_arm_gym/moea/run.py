@@ -31,6 +31,7 @@ from ..reference import reference_family
 from ..runs import (
     MOEA_FRONT_COLUMNS,
     RunError,
+    lock_run_dir,
     read_config,
     read_tasks,
     write_csv,
@@ -215,6 +216,11 @@ def train(cfg: TrainConfig) -> Path:
 
     Exits with a checkpoint on Ctrl-C/SIGTERM (raises ``KeyboardInterrupt`` afterwards).
     """
+    with lock_run_dir(cfg.resume or cfg.out):
+        return _train(cfg)
+
+
+def _train(cfg: TrainConfig) -> Path:
     started = time.perf_counter()
     if cfg.resume:
         out = Path(cfg.resume)
@@ -231,8 +237,13 @@ def train(cfg: TrainConfig) -> Path:
         out = Path(cfg.out)
         if (out / "front.csv").exists() and not cfg.overwrite:
             raise FileExistsError(f"{out} already holds a finished run; pass --overwrite or choose another --out")
+        if (out / "checkpoint.pkl").exists() and not cfg.overwrite:
+            raise FileExistsError(
+                f"{out} holds an interrupted run (checkpoint.pkl); continue it with --resume {out}, "
+                "or pass --overwrite to start afresh"
+            )
         out.mkdir(parents=True, exist_ok=True)
-        for p in (out / "front.csv", out / "selected.json", out / "summary.md"):
+        for p in (out / "front.csv", out / "selected.json", out / "summary.md", out / "checkpoint.pkl"):
             p.unlink(missing_ok=True)
         spec = ArmSpec()
         arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden, action_mode=cfg.action_mode)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -97,6 +98,11 @@ def test_same_seed_same_front_and_resume_equals_uninterrupted(quick_run, tmp_pat
     assert first.returncode == 130, first.stderr
     assert "--resume" in first.stderr and not (resumed / "front.csv").exists()
     assert len(read_csv(resumed / "history.csv")) == 5
+    # A fresh run into the interrupted run's directory would replace its checkpoint: refused.
+    checkpoint = (resumed / "checkpoint.pkl").read_bytes()
+    fresh = run("--quick", "--out", resumed, "--seed", "4", "--no-progress", check=False)
+    assert fresh.returncode == 2 and "interrupted run" in fresh.stderr and f"--resume {resumed}" in fresh.stderr
+    assert (resumed / "checkpoint.pkl").read_bytes() == checkpoint
     run("--resume", resumed)
     assert (resumed / "front.csv").read_bytes() == (quick_run / "front.csv").read_bytes()
     for name in ("c0000", "c0001"):
@@ -214,3 +220,65 @@ def test_heldout_and_reference_files_are_what_the_evaluators_give(quick_run):
     planner = MinimumJerkPlanner(r["space"], int(r["steps"]))
     np.testing.assert_allclose(R[len(ref_rows) // 2], evaluate_policies([planner], heldout).objectives[0], rtol=1e-5)
     assert any(x["non_dominated"] in ("1", "True", "true") for x in ref_rows)
+
+
+def test_a_second_run_on_the_same_directory_fails_at_once_naming_the_holder(tmp_path):
+    import os
+
+    from assistive_arm_gym.runs import lock_run_dir
+
+    busy = tmp_path / "busy"
+    with lock_run_dir(busy):
+        proc = run("--quick", "--out", busy, "--no-progress", check=False)
+        assert proc.returncode == 2 and f"in use by another run (pid {os.getpid()})" in proc.stderr
+        assert not (busy / "config.json").exists()
+    run("--quick", "--out", busy, "--no-progress", "--generations", "2")  # the lock went with its holder
+    assert (busy / "front.csv").is_file()
+
+
+def test_workers_die_with_a_killed_parent(tmp_path):
+    """Forked evaluation workers exit when the training process is killed with SIGKILL."""
+    import os
+    import signal
+    import time
+
+    out = tmp_path / "killed"
+    args = [
+        sys.executable,
+        str(SCRIPT),
+        "--quick",
+        "--out",
+        str(out),
+        "--generations",
+        "100000",
+        "--workers",
+        "2",
+        "--no-progress",
+    ]
+    proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def children() -> list[int]:
+        try:
+            text = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text()
+        except OSError:
+            return []
+        return [int(c) for c in text.split()]
+
+    def alive(pid: int) -> bool:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            return False
+        return state not in ("Z", "X")  # a zombie waiting for its reaper is gone
+
+    deadline = time.time() + 60
+    while len(children()) < 2 and time.time() < deadline:
+        time.sleep(0.05)
+    workers = children()
+    assert len(workers) >= 2, "the workers never started"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=10)
+    deadline = time.time() + 10
+    while any(alive(w) for w in workers) and time.time() < deadline:
+        time.sleep(0.05)
+    assert not any(alive(w) for w in workers), [w for w in workers if alive(w)]
