@@ -83,11 +83,16 @@ class ArmSpec:
         if len(self.joints) != 3:
             raise ValueError(f"ArmSpec needs exactly 3 D-H joints, got {len(self.joints)}")
         for j in self.joints:
+            values = (j.a, j.d, j.alpha, j.offset, *j.qlim)
+            if not all(isinstance(v, (int, float, np.floating)) and np.isfinite(v) for v in values):
+                raise ValueError(f"joint {j.name!r}: every D-H value and limit must be a finite number, got {values}")
             lo, hi = j.qlim
             if not lo < hi:
                 raise ValueError(f"joint {j.name!r}: qlim {j.qlim} must satisfy lower < upper")
-        if self.max_joint_speed <= 0 or self.dt <= 0:
-            raise ValueError("max_joint_speed and dt must be positive")
+        for name in ("max_joint_speed", "dt"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float, np.floating)) and v > 0 and np.isfinite(v)):
+                raise ValueError(f"ArmSpec.{name} must be a positive finite number, got {v!r}")
 
     # Derived values are properties so they can never drift from the rows.
     @property

@@ -54,7 +54,8 @@ class RealArmConfig:
     goal: tuple[float, float, float] | None = None
     """Goal hand position X Y Z in metres (with --controller)."""
     start_q: tuple[float, float, float] | None = None
-    """Start joint angles Q1 Q2 Q3 in rad for the rollout (with --controller; default: home)."""
+    """Start joint angles Q1 Q2 Q3 in rad for the rollout (with --controller; default: Table 3's start pose, where
+    training tasks start; the arm moves there slowly from home first)."""
     speed_scale: float = 1.0
     """Playback speed factor: 0.5 plays at half speed; every step is still checked against the joint speed limit."""
     approach_speed: float = 0.25
@@ -78,21 +79,33 @@ class _Rejected(Exception):
 
 
 def trajectory_from_controller(path: str | Path, goal, start_q=None) -> tuple[Trajectory, ArmSpec, str]:
-    """Roll the controller out in the simulator from ``start_q`` (default: ``home``) to ``goal``.
+    """Roll the controller out in the simulator from ``start_q`` to ``goal``.
 
     Hobby boards report only what they were told, not where the servo is, so the controller
     cannot be run in closed loop on the arm: its simulated joint trajectory is played instead.
-    Returns the trajectory (one sample per ``spec.dt``), the controller's arm spec and a summary.
+    Every check is made against the arm's own :class:`ArmSpec` — never the limits a controller
+    file claims — so a controller trained for another arm is refused, and so is a rollout that
+    does not reach its goal. ``start_q`` defaults to Table 3's start pose (where training tasks
+    start; the player moves there slowly from ``home`` first), not ``home`` itself, which hangs
+    fully extended, outside every training task's start region.
+    Returns the trajectory (one sample per ``spec.dt``), the arm spec and a summary.
     """
     from ..controller import load_controller
     from ..evaluator import rollout
-    from ..tasks import Task, check_reachable
+    from ..tasks import Task, check_reachable, paper_task
 
     net = load_controller(path)
-    spec = net.spec  # the arm it was trained on (load_controller always sets it)
+    spec = ArmSpec()
+    if net.spec != spec:
+        theirs, ours = net.spec.to_dict(), spec.to_dict()
+        differ = sorted(k for k in ours if theirs.get(k) != ours[k])
+        raise ValueError(
+            f"controller {Path(path).name} was trained for another arm (its spec differs in {', '.join(differ)}); "
+            "deploy checks every motion against this arm's ArmSpec(), so it refuses the controller"
+        )
     goal = check_reachable(np.asarray(goal, dtype=np.float64), spec, "--goal")
     if start_q is None:
-        start = np.asarray(spec.home, dtype=np.float64)
+        start = np.asarray(paper_task("P1", spec).start_q, dtype=np.float64)
     else:
         start = np.asarray(start_q, dtype=np.float64)
         if start.shape != (3,) or not np.all(np.isfinite(start)):
@@ -100,13 +113,17 @@ def trajectory_from_controller(path: str | Path, goal, start_q=None) -> tuple[Tr
         lo, hi = spec.qlim[:, 0], spec.qlim[:, 1]
         if np.any(start < lo) or np.any(start > hi):
             raise ValueError(f"--start-q {start.tolist()} rad is outside the joint limits {spec.qlim.tolist()} rad")
-    ev, q, _hand = rollout(net, Task(tuple(start.tolist()), tuple(goal.tolist())), spec)
+    ev, q, hand = rollout(net, Task(tuple(start.tolist()), tuple(goal.tolist())), spec)
+    if not bool(ev.success[0, 0]):
+        raise ValueError(
+            f"controller {Path(path).name} does not reach the goal from --start-q {np.round(start, 3).tolist()} rad in the "
+            f"simulator: after {len(q) - 1} steps the hand is at {np.round(hand[-1], 3).tolist()} m, "
+            f"{float(ev.final_distance[0, 0]):.3f} m from it; nothing is sent"
+        )
     t = np.arange(len(q)) * spec.dt
-    reached = bool(ev.success[0, 0])
     info = (
-        f"controller {Path(path).name}: {len(q) - 1} simulated steps of {spec.dt:g} s; "
-        f"{'reached the goal' if reached else 'did NOT reach the goal'} "
-        f"(final distance {float(ev.final_distance[0, 0]):.3f} m)"
+        f"controller {Path(path).name}: {len(q) - 1} simulated steps of {spec.dt:g} s from {np.round(start, 3).tolist()} rad; "
+        f"reached the goal (final distance {float(ev.final_distance[0, 0]):.3f} m)"
     )
     return Trajectory(t, q), spec, info
 

@@ -107,20 +107,22 @@ def test_dry_run_prints_the_bytes_and_sends_nothing(tmp_path, capsys):
     assert not list(tmp_path.glob("*.log"))
 
 
-def test_controller_is_rolled_out_then_played(tmp_path, capsys):
+def test_controller_is_rolled_out_then_played(tmp_path, capsys, moea_run):
     from assistive_arm_gym.evaluator import rollout
-    from assistive_arm_gym.tasks import Task
+    from assistive_arm_gym.tasks import Task, paper_task
 
-    torch = pytest.importorskip("torch")
-    torch.manual_seed(3)
-    path = assistive_arm_gym.save_controller(tmp_path / "c.safetensors", assistive_arm_gym.FFNN())
+    pytest.importorskip("torch")
+    path = moea_run / "controllers" / "c0000.safetensors"  # a front member: it reaches P1, a training task
     wide = {"shoulder": (1500, 300.0, False), "upper_arm": (1500, 300.0, True), "lower_arm": (1500, 300.0, False)}
     cal = write_calibration(tmp_path / "cal.toml", "maestro", joints=wide, min_max=(500, 2500))
-    goal = (0.15, 0.38, -0.36)
+    goal = paper_task("P1", SPEC).goal
     rc = run_cli(["--calibration", cal, "--controller", path, "--goal", *goal, "--dry-run", *FAST])
     out = capsys.readouterr().out
     assert rc == 0, out
-    _, q, _ = rollout(assistive_arm_gym.load_controller(path), Task(tuple(SPEC.home), goal), SPEC)
+    assert "reached the goal" in out
+    # the default start is Table 3's start pose (the player approaches it slowly from home)
+    ev, q, _ = rollout(assistive_arm_gym.load_controller(path), Task(paper_task("P1", SPEC).start_q, goal), SPEC)
+    assert ev.success[0, 0]
     data = b"".join(bytes.fromhex(h) for h in re.findall(r"^ +[\d.]+ s \w+ +([0-9a-f ]+?)  b'", out, flags=re.M))
     commands = decode_maestro(data)
     last = maestro_moves(commands)[-1]
@@ -129,6 +131,35 @@ def test_controller_is_rolled_out_then_played(tmp_path, capsys):
 
     assert run_cli(["--calibration", cal, "--controller", path, "--goal", 2.0, 0, 0, "--dry-run"]) == 2
     assert "not reachable" in capsys.readouterr().err
+
+
+def test_controller_that_misses_its_goal_or_claims_another_arm_is_refused(tmp_path, capsys):
+    torch = pytest.importorskip("torch")
+    from assistive_arm_gym.arm import ArmSpec
+
+    cal = write_calibration(tmp_path / "cal.toml", "ssc32")
+    goal = (0.15, 0.38, -0.36)
+    torch.manual_seed(3)
+    lost = assistive_arm_gym.save_controller(tmp_path / "lost.safetensors", assistive_arm_gym.FFNN())  # random weights
+    with make_emulator("ssc32") as emu:
+        rc = run_cli(["--calibration", cal, "--controller", lost, "--goal", *goal, "--port", emu.port, *FAST])
+        raw, _ = emu.snapshot()
+    err = capsys.readouterr().err
+    assert rc == 2 and "does not reach the goal" in err and "nothing is sent" in err and raw == b""
+    # A file claiming a 100 rad/s arm would pass its own checks: deploy uses this arm's ArmSpec and refuses it.
+    fast = assistive_arm_gym.FFNN(spec=ArmSpec(max_joint_speed=100.0))
+    claimed = assistive_arm_gym.save_controller(tmp_path / "fast.safetensors", fast)
+    assert run_cli(["--calibration", cal, "--controller", claimed, "--goal", *goal, "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert "trained for another arm" in err and "max_joint_speed" in err
+
+
+@pytest.mark.parametrize("field, value", [("dt", float("nan")), ("max_joint_speed", float("inf")), ("dt", -0.05)])
+def test_arm_spec_rejects_non_finite_or_non_positive_values(field, value):
+    from assistive_arm_gym.arm import ArmSpec
+
+    with pytest.raises(ValueError, match=f"ArmSpec.{field} must be a positive finite number"):
+        ArmSpec(**{field: value})
 
 
 # --- refusing: nothing is sent, exit 2 ----------------------------------------------------------------------
