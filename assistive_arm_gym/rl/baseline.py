@@ -69,8 +69,8 @@ class BaselineConfig:
     obs_mode: str = "paper"
     """Policy input: 'paper' (3), 'joints' (12), 'motion' (9: with hand velocity and previous action) or 'motion_joints' (15)."""
     budget_minutes: float = 10.0
-    """Wall clock for the whole PPO side (all profiles x seeds together; each run gets its share, over --jobs
-    processes), so it compares with one MOEA run; 0: no limit."""
+    """Wall clock for the whole PPO side (all profiles x seeds together, in rounds of --jobs processes; each round gets
+    an equal share), so it compares with one MOEA run; 0: no limit. Evaluation at the end comes on top."""
     timesteps: int = 5_000_000
     """Most env steps per run (a run stops at this or at its share of the budget, whichever comes first)."""
     match: str | None = None
@@ -383,7 +383,9 @@ def run_baseline(cfg: BaselineConfig) -> Path:
 
     runs = [(p, cfg.seed + i) for p in weights for i in range(cfg.n_seeds)]
     n_procs = min(cfg.jobs or os.cpu_count() or 1, len(runs))
-    per_run_s = budget_s * n_procs / len(runs) if budget_s else None
+    # The runs go in rounds of n_procs at once; each round gets an equal share of the wall clock,
+    # so the whole side fits the budget (3 runs on 2 processes: 2 rounds of budget / 2).
+    per_run_s = budget_s / math.ceil(len(runs) / n_procs) if budget_s else None
     curve = tuple(heldout_tasks[: cfg.curve_tasks])
     jobs = [
         _Job(
