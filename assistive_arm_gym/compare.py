@@ -21,7 +21,7 @@ from .evaluator import Evaluation, Policy, evaluate_policies
 from .indicators import HV_REF, HV_SCALE, asf_pick, expected_utility, hypervolume, non_dominated, weight_spread, wilson_interval
 from .reference import SPACES, MinimumJerkPlanner
 from .report.figures import new_figure, save_figure
-from .runs import RunError, RunSet, load_run, write_csv, write_text
+from .runs import RunError, RunSet, load_run, read_json, write_csv, write_text
 
 REFERENCE_STEPS = tuple(range(4, 81, 2))
 """Durations (control periods) of the classical reference's sweep, as every MOEA run's reference.csv."""
@@ -182,8 +182,16 @@ def compare_runs(
 
     moea_idx, ppo_idx = np.arange(n_moea), np.arange(n_moea, n_moea + n_ppo)
     picks = np.unique(asf_ids).astype(int)
+    selected = moea.path / "selected.json"
+    ids = moea.front.ids
+    profile_picks = (
+        np.unique([ids.index(s["id"]) for s in read_json(selected).values() if s.get("id") in ids]).astype(int)
+        if selected.is_file()
+        else np.zeros(0, int)
+    )
     ind = {
         "moea_front": block(moea_idx, "MOEA front (all)"),
+        "moea_picks": block(profile_picks, "MOEA, its profile picks (selected.json)"),
         "moea_asf": block(picks, "MOEA, ASF picks at the PPO weights"),
         "ppo": block(ppo_idx, "PPO (all policies)"),
         "reference": block(ref_front, "Classical reference (IK + minimum jerk, its front)"),

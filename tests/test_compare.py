@@ -66,7 +66,8 @@ def test_compare_matched_runs_reproduce_both_fronts(moea_run, ppo_matched, tmp_p
     assert len(errors) == 2 and max(errors) < 1e-9, cmp.notes
     n_baseline = 2 * len(REFERENCE_STEPS) + 1  # both planners' duration sweeps, then "never moves"
     assert cmp.heldout.success.shape == (len(cmp.moea.policies) + 2 + n_baseline, 5)
-    assert set(cmp.indicators) == {"moea_front", "moea_asf", "ppo", "reference", "never_moves"}
+    assert set(cmp.indicators) == {"moea_front", "moea_picks", "moea_asf", "ppo", "reference", "never_moves"}
+    assert 1 <= cmp.indicators["moea_picks"]["size"] <= 4  # the profile picks of selected.json
     assert cmp.indicators["moea_asf"]["size"] <= 2 and cmp.indicators["moea_front"]["feasible"] == len(cmp.moea.policies)
     md = write_comparison(cmp, tmp_path / "c")
     assert "PPO (all policies) | 2 |" in md.read_text()

@@ -82,6 +82,15 @@ def test_normalised_constrained_run_saves_what_load_ppo_policy_needs(tmp_path):
     obs = np.random.default_rng(0).normal(size=(20, 9)).astype(np.float32)
     normed = np.clip((obs - np.array(res.obs_norm.mean)) / np.sqrt(np.array(res.obs_norm.var) + 1e-8), -10, 10)
     np.testing.assert_allclose(policy.act(obs), res.model.predict(normed.astype(np.float32), deterministic=True)[0], atol=1e-6)
+    # ... and in gymnasium.make's env with the model's obs_mode, one raw observation at a time
+    import gymnasium as gym
+
+    env = gym.make("AssistiveArmReach-v0", obs_mode=policy.obs_mode)
+    o, _ = env.reset(seed=0)
+    a = policy.act(o)
+    assert np.shape(a) == (3,) and env.action_space.contains(np.asarray(a, dtype=np.float32))
+    np.testing.assert_allclose(a, policy.act(o[None])[0])
+    env.step(a)
     meta["obs_norm"]["var"] = [-1.0] * 9
     (tmp_path / "m.json").write_text(json.dumps(meta))
     with pytest.raises(ValueError, match="observation statistics"):
