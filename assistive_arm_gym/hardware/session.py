@@ -51,8 +51,13 @@ class RealArmConfig:
     """Joint trajectory CSV with header t,q1,q2,q3 (s, rad) to play."""
     controller: Path | None = None
     """Controller file to roll out in the simulator from --start-q to --goal; the result is played."""
+    reference: Literal["joint", "cartesian"] | None = None
+    """Play the classical reference instead of a controller: IK + a minimum-jerk profile in joint space or along the
+    straight line (assistive_arm_gym.reference), from --start-q to --goal over --reference-steps control periods."""
+    reference_steps: int = 40
+    """Duration of the --reference motion in control periods (stretched where the joints would be too fast)."""
     goal: tuple[float, float, float] | None = None
-    """Goal hand position X Y Z in metres (with --controller)."""
+    """Goal hand position X Y Z in metres (with --controller or --reference)."""
     start_q: tuple[float, float, float] | None = None
     """Start joint angles Q1 Q2 Q3 in rad for the rollout (with --controller; default: Table 3's start pose, where
     training tasks start; the arm moves there slowly from home first)."""
@@ -91,8 +96,6 @@ def trajectory_from_controller(path: str | Path, goal, start_q=None) -> tuple[Tr
     Returns the trajectory (one sample per ``spec.dt``), the arm spec and a summary.
     """
     from ..controller import load_controller
-    from ..evaluator import rollout
-    from ..tasks import Task, check_reachable, paper_task
 
     net = load_controller(path)
     spec = ArmSpec()
@@ -103,6 +106,17 @@ def trajectory_from_controller(path: str | Path, goal, start_q=None) -> tuple[Tr
             f"controller {Path(path).name} was trained for another arm (its spec differs in {', '.join(differ)}); "
             "deploy checks every motion against this arm's ArmSpec(), so it refuses the controller"
         )
+    return trajectory_from_policy(net, f"controller {Path(path).name}", goal, start_q)
+
+
+def trajectory_from_policy(policy, label: str, goal, start_q=None) -> tuple[Trajectory, ArmSpec, str]:
+    """Roll ``policy`` (a controller, a reference planner: anything the evaluator takes) out on this
+    arm's ``ArmSpec()`` from ``start_q`` (default: Table 3's start pose) to ``goal``; refuse it if it
+    does not arrive. Returns the trajectory, the arm spec and a summary."""
+    from ..evaluator import rollout
+    from ..tasks import Task, check_reachable, paper_task
+
+    spec = ArmSpec()
     goal = check_reachable(np.asarray(goal, dtype=np.float64), spec, "--goal")
     if start_q is None:
         start = np.asarray(paper_task("P1", spec).start_q, dtype=np.float64)
@@ -113,16 +127,16 @@ def trajectory_from_controller(path: str | Path, goal, start_q=None) -> tuple[Tr
         lo, hi = spec.qlim[:, 0], spec.qlim[:, 1]
         if np.any(start < lo) or np.any(start > hi):
             raise ValueError(f"--start-q {start.tolist()} rad is outside the joint limits {spec.qlim.tolist()} rad")
-    ev, q, hand = rollout(net, Task(tuple(start.tolist()), tuple(goal.tolist())), spec)
+    ev, q, hand = rollout(policy, Task(tuple(start.tolist()), tuple(goal.tolist())), spec)
     if not bool(ev.success[0, 0]):
         raise ValueError(
-            f"controller {Path(path).name} does not reach the goal from --start-q {np.round(start, 3).tolist()} rad in the "
+            f"{label} does not reach the goal from --start-q {np.round(start, 3).tolist()} rad in the "
             f"simulator: after {len(q) - 1} steps the hand is at {np.round(hand[-1], 3).tolist()} m, "
             f"{float(ev.final_distance[0, 0]):.3f} m from it; nothing is sent"
         )
     t = np.arange(len(q)) * spec.dt
     info = (
-        f"controller {Path(path).name}: {len(q) - 1} simulated steps of {spec.dt:g} s from {np.round(start, 3).tolist()} rad; "
+        f"{label}: {len(q) - 1} simulated steps of {spec.dt:g} s from {np.round(start, 3).tolist()} rad; "
         f"reached the goal (final distance {float(ev.final_distance[0, 0]):.3f} m)"
     )
     return Trajectory(t, q), spec, info
@@ -153,17 +167,27 @@ def run_real_arm(cfg: RealArmConfig, out: TextIO | None = None, err: TextIO | No
     try:
         cal = load_calibration(cfg.calibration)
         board_cls = board_class(cal.board)
-        if (cfg.trajectory is None) == (cfg.controller is None):
-            raise _Rejected("give exactly one of --trajectory FILE.csv or --controller FILE")
-        if cfg.controller is not None:
+        if sum(x is not None for x in (cfg.trajectory, cfg.controller, cfg.reference)) != 1:
+            raise _Rejected("give exactly one of --trajectory FILE.csv, --controller FILE or --reference joint|cartesian")
+        if cfg.controller is not None or cfg.reference is not None:
             if cfg.goal is None:
-                raise _Rejected("--controller needs --goal X Y Z (metres)")
-            traj, spec, info = trajectory_from_controller(cfg.controller, cfg.goal, cfg.start_q)
+                raise _Rejected(f"--{'controller' if cfg.controller is not None else 'reference'} needs --goal X Y Z (metres)")
+            if cfg.controller is not None:
+                traj, spec, info = trajectory_from_controller(cfg.controller, cfg.goal, cfg.start_q)
+                source = Path(cfg.controller)
+            else:
+                from ..reference import MinimumJerkPlanner
+
+                if cfg.reference_steps < 1:
+                    raise _Rejected(f"--reference-steps must be >= 1, got {cfg.reference_steps}")
+                assert cfg.reference is not None
+                planner = MinimumJerkPlanner(cfg.reference, cfg.reference_steps, ArmSpec())
+                traj, spec, info = trajectory_from_policy(planner, f"reference {planner.name}", cfg.goal, cfg.start_q)
+                source = Path.cwd() / f"{planner.name}.trajectory"
             say(info)
-            source = Path(cfg.controller)
         else:
             if cfg.goal is not None or cfg.start_q is not None:
-                raise _Rejected("--goal and --start-q go with --controller, not --trajectory")
+                raise _Rejected("--goal and --start-q go with --controller or --reference, not --trajectory")
             assert cfg.trajectory is not None
             traj, spec = read_trajectory_csv(cfg.trajectory), ArmSpec()
             source = Path(cfg.trajectory)

@@ -353,3 +353,25 @@ def test_sigterm_on_maestro_holds_where_the_output_is(tmp_path, capsys):
     assert sorted(e.detail["channel"] for e in held) == sorted(CHANNELS)
     assert all(after[e.detail["channel"]] == e.detail["us"] for e in held)
     assert sum(e.kind == "target" for e in events) < 3 * 150, "it stopped well before the end"
+
+
+@pytest.mark.parametrize("space", ["joint", "cartesian"])
+def test_the_classical_reference_is_played_like_a_controller(tmp_path, space):
+    """--reference plans IK + minimum jerk from the start pose to the goal and plays it through the board."""
+    from assistive_arm_gym.evaluator import rollout
+    from assistive_arm_gym.reference import MinimumJerkPlanner
+    from assistive_arm_gym.tasks import Task, paper_task
+
+    cal = write_calibration(tmp_path / "cal.toml", "ssc32")
+    p1 = paper_task("P1", SPEC)
+    log = tmp_path / "ref.log"
+    with make_emulator("ssc32") as emu:
+        rc = run_cli(["--calibration", cal, "--reference", space, "--goal", *p1.goal, "--port", emu.port, "--log", log, *FAST])
+        raw, _ = emu.snapshot()
+    assert rc == 0 and raw
+    ev, q, _ = rollout(MinimumJerkPlanner(space, 40, SPEC), Task(p1.start_q, p1.goal), SPEC)
+    assert ev.success[0, 0]
+    played = decoded_poses("ssc32", raw)
+    # the last pose sent is the plan's last pose (within the board's 1 us quantisation)
+    np.testing.assert_allclose(played[-1], expected_played(np.arange(len(q)) * SPEC.dt, q)[-1], atol=0.5 / 600 + 1e-9)
+    assert run_cli(["--calibration", cal, "--reference", space, "--reference-steps", 0, "--goal", *p1.goal, "--dry-run"]) == 2
