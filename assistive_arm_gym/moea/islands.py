@@ -219,6 +219,8 @@ class IslandSearch:
     hv_at_competition: list = field(default_factory=list)
     timings: dict = field(default_factory=lambda: dict.fromkeys(TIMING_KEYS, 0.0))
     """Seconds spent so far, by part (see :data:`TIMING_KEYS`)."""
+    fingerprint: str | None = None
+    """The run's settings and tasks this search belongs to (``moea.run.run_fingerprint``), checked on resume."""
 
     def __post_init__(self) -> None:
         s = self.settings

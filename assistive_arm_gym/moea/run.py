@@ -9,6 +9,7 @@ checkpoints, the final float64 report.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import shutil
@@ -188,6 +189,22 @@ def preset_config(preset: str = "paper", quick: bool = False) -> TrainConfig:
     return _apply(replace(cfg, quick=True), quick_cfg)
 
 
+_RESUME_FLAGS = ("--resume", "--progress", "--no-progress", "--figures", "--no-figures")
+"""What may go with --resume: everything else is the recorded run's."""
+_VOLATILE = ("out", "resume", "progress", "figures", "overwrite", "stop_after", "workers")
+"""TrainConfig fields that do not change what a run computes (left out of its fingerprint)."""
+
+
+def run_fingerprint(config: dict, tasks: dict) -> str:
+    """SHA-256 of a run's settings (``config.json``'s ``config`` without :data:`_VOLATILE`) and its
+    tasks (``tasks.json``): stored in every checkpoint, checked on ``--resume``."""
+    import hashlib
+
+    settings = {k: v for k, v in config.items() if k not in _VOLATILE}
+    text = json.dumps({"config": settings, "tasks": tasks}, sort_keys=True, default=list)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
 def parse_train_config(argv: list[str]) -> TrainConfig:
     """Parse the command line: ``--preset`` and ``--quick`` choose the defaults, other flags override them."""
     pre = argparse.ArgumentParser(add_help=False)
@@ -195,6 +212,13 @@ def parse_train_config(argv: list[str]) -> TrainConfig:
     pre.add_argument("--quick", action="store_true")
     pre.add_argument("--no-quick", dest="quick", action="store_false")
     known, _ = pre.parse_known_args(argv)
+    if any(a == "--resume" or a.startswith("--resume=") for a in argv):
+        ignored = [a for a in argv if a.startswith("--") and a.split("=")[0] not in _RESUME_FLAGS]
+        if ignored:
+            raise ValueError(
+                f"--resume continues a run with the settings it recorded; {', '.join(ignored)} would not be applied "
+                "(start a new run with them instead)"
+            )
     default = preset_config(known.preset, known.quick)
     return tyro.cli(
         TrainConfig,
@@ -230,8 +254,23 @@ def _train(cfg: TrainConfig) -> Path:
         cfg = replace(
             TrainConfig.from_dict(saved["config"]), stop_after=0, progress=cfg.progress, figures=cfg.figures, resume=cfg.resume
         )
-        search = IslandSearch.load(out / "checkpoint.pkl")
+        try:
+            search = IslandSearch.load(out / "checkpoint.pkl")
+        except Exception as exc:  # a truncated or foreign pickle raises anything
+            raise RunError(
+                f"{out}/checkpoint.pkl cannot be read ({type(exc).__name__}: {str(exc)[:200]}); it is cut short or not "
+                "a checkpoint of this project; start a new run with --overwrite"
+            ) from None
+        if not isinstance(search, IslandSearch):
+            raise RunError(f"{out}/checkpoint.pkl holds a {type(search).__name__}, not a search checkpoint")
         train_tasks, heldout = read_tasks(out)
+        expected = getattr(search, "fingerprint", None)
+        found = run_fingerprint(saved["config"], json.loads((out / "tasks.json").read_text()))
+        if expected is not None and expected != found:
+            raise RunError(
+                f"{out}: checkpoint.pkl was not written by the run whose config.json and tasks.json are here "
+                "(their settings or tasks differ); nothing was resumed"
+            )
         wall_before = float(search.history[-1].get("wall_s", 0.0)) if search.history else 0.0
     else:
         out = Path(cfg.out)
@@ -263,6 +302,7 @@ def _train(cfg: TrainConfig) -> Path:
         wall_before = 0.0
         write_tasks(out, train_tasks, heldout)
         _write_config(out, cfg, search, status="running")
+        search.fingerprint = run_fingerprint(read_config(out)["config"], json.loads((out / "tasks.json").read_text()))
 
     search.problem.start_workers()
     try:

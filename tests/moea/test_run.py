@@ -282,3 +282,32 @@ def test_workers_die_with_a_killed_parent(tmp_path):
     while any(alive(w) for w in workers) and time.time() < deadline:
         time.sleep(0.05)
     assert not any(alive(w) for w in workers), [w for w in workers if alive(w)]
+
+
+def test_resume_refuses_what_it_cannot_trust(tmp_path):
+    """A cut-short or foreign checkpoint, another run's tasks, or flags that --resume would ignore: exit 2, nothing run."""
+    import shutil
+
+    stopped = tmp_path / "stopped"
+    first = run("--quick", "--out", stopped, "--seed", "5", "--no-progress", "--stop-after", "2", check=False)
+    assert first.returncode == 130, first.stderr
+    proc = run("--resume", stopped, "--generations", "5", check=False)
+    assert proc.returncode == 2 and "--generations would not be applied" in proc.stderr
+
+    other = tmp_path / "other"
+    run("--quick", "--out", other, "--seed", "6", "--no-progress", "--stop-after", "2", check=False)
+    mixed = tmp_path / "mixed"
+    shutil.copytree(stopped, mixed)
+    shutil.copy(other / "tasks.json", mixed / "tasks.json")  # another seed's tasks beside this checkpoint
+    proc = run("--resume", mixed, check=False)
+    assert proc.returncode == 2 and "not written by the run" in proc.stderr and not (mixed / "front.csv").exists()
+
+    cut = tmp_path / "cut"
+    shutil.copytree(stopped, cut)
+    data = (cut / "checkpoint.pkl").read_bytes()
+    (cut / "checkpoint.pkl").write_bytes(data[: len(data) // 2])
+    proc = run("--resume", cut, check=False)
+    assert proc.returncode == 2 and "checkpoint.pkl cannot be read" in proc.stderr and "Traceback" not in proc.stderr
+
+    run("--resume", stopped)  # the untouched one still resumes
+    assert (stopped / "front.csv").is_file()
