@@ -66,6 +66,8 @@ class BaselineConfig:
     axis (the simple MORL set; 3 gives 10 vectors), named w<t>_<d>_<s>."""
     hyperparams: str | None = None
     """rl-zoo3-format YAML with an 'AssistiveArmReach-v0' section (default: the package's rl/hyperparams/ppo.yml)."""
+    stability: str = "paper"
+    """The stability objective PPO is rewarded and judged by: 'paper' or 'smooth' (as training/moea_ffnn.py --stability)."""
     obs_mode: str = "paper"
     """Policy input: 'paper' (3), 'joints' (12), 'motion' (9: with hand velocity and previous action) or 'motion_joints' (15)."""
     budget_minutes: float = 10.0
@@ -130,6 +132,8 @@ class BaselineConfig:
 
     def __post_init__(self) -> None:
         core.obs_dim(self.obs_mode)
+        if self.stability not in core.STABILITY_MODES:
+            raise ValueError(f"--stability must be one of {core.STABILITY_MODES}, got {self.stability!r}")
         if self.vec not in VEC_KINDS:
             raise ValueError(f"--vec must be one of {VEC_KINDS}, got {self.vec!r}")
         if not (self.budget_minutes >= 0 and math.isfinite(self.budget_minutes)):
@@ -300,7 +304,7 @@ def _train_job(job: _Job, queue=None) -> dict:
         cfg.vec,
         job.seed,
         ppo_kwargs,
-        {"obs_mode": cfg.obs_mode},
+        {"obs_mode": cfg.obs_mode, "stability": cfg.stability},
         job.tb_dir,
         job.rid,
         progress=None if queue is None else queue.put,
@@ -363,7 +367,7 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     out = Path(cfg.out)
     if (out / "front.csv").exists() and not cfg.overwrite:
         raise ValueError(f"{out} already holds a finished run; pass --overwrite or choose another --out")
-    spec, objective = ArmSpec(), core.ObjectiveConfig()
+    spec, objective = ArmSpec(), core.ObjectiveConfig(stability=cfg.stability)
     train_tasks, heldout_tasks = _tasks(cfg, spec)
 
     import torch
@@ -491,7 +495,8 @@ def _summary(out, cfg, config, rows, ev_train, ev_held, n_train, n_held, figure)
         f"# PPO baseline `{out.name}`",
         "",
         f'SB3 {config["versions"]["stable_baselines3"]} `PPO("MlpPolicy")` {list(cfg.net_arch)} tanh, obs mode '
-        f"`{cfg.obs_mode}`, {cfg.n_envs} lanes ({cfg.vec}), VecNormalize {'on' if cfg.normalize else 'off'}, "
+        f"`{cfg.obs_mode}`, stability `{cfg.stability}`, {cfg.n_envs} lanes ({cfg.vec}), "
+        f"VecNormalize {'on' if cfg.normalize else 'off'}, "
         f"γ {cfg.gamma}, log-std₀ {cfg.log_std_init}; {len(rows)} runs on {config['jobs']} process(es) in "
         f"{config['wall_clock_s']:.1f} s ({config['env_steps']:,} env steps)"
         + (f"; budget {config['budget_s']:.0f} s in all." if config["budget_s"] else "."),

@@ -261,7 +261,10 @@ def train_ppo(
         **kwargs,
     )
     history: list[dict] = []
-    curve = _Curve(list(curve_tasks), np.asarray(weights, dtype=np.float64), curve_every) if len(curve_tasks) else None
+    objective = core.ReachConfig.build(**{k: v for k, v in env_kwargs.items() if k != "obs_mode"}).objective
+    curve = (
+        _Curve(list(curve_tasks), np.asarray(weights, dtype=np.float64), curve_every, cfg=objective) if len(curve_tasks) else None
+    )
     callback = _callback(budget_s, progress, history, t0, reach, curve, obs_mode)
     model.learn(total_timesteps=int(total_timesteps), callback=callback, tb_log_name=tb_log_name)
     if curve is not None and (not history or "heldout_success" not in history[-1]):

@@ -74,6 +74,7 @@ def test_rl_baseline_dummy_vec_and_match(ppo_matched, moea_run):
         (["--profiles", "full_bucket"], "unknown task profile"),
         (["--obs-mode", "pixels"], "observation mode"),
         (["--vec", "subproc"], "--vec must be one of"),
+        (["--stability", "wobbly"], "--stability must be one of"),
         (["--budget-minutes", "-1"], "--budget-minutes"),
     ],
 )
