@@ -4,7 +4,7 @@
     python training/compare.py runs/paper runs/ppo --out report/   # elsewhere
 
 Writes comparison.md (budgets, HV, ASF-matched HV, expected utility, per-policy table),
-comparison.csv (every policy) and figures/pareto.png, figures/success.png.
+comparison.csv (every policy) and figures/pareto.png, figures/success.png, figures/learning_curves.png.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from .evaluator import Evaluation, Policy, evaluate_policies
 from .indicators import HV_REF, HV_SCALE, asf_pick, expected_utility, hypervolume, non_dominated, weight_spread, wilson_interval
 from .reference import SPACES, MinimumJerkPlanner
 from .report.figures import new_figure, save_figure
-from .runs import RunError, RunSet, load_run, read_json, write_csv, write_text
+from .runs import RunError, RunSet, load_run, read_csv, read_json, write_csv, write_text
 
 REFERENCE_STEPS = tuple(range(4, 81, 2))
 """Durations (control periods) of the classical reference's sweep, as every MOEA run's reference.csv."""
@@ -320,6 +320,7 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
     )
     _plot_pareto(cmp, out / "figures" / "pareto.png")
     _plot_success(cmp, out / "figures" / "success.png")
+    _plot_curves(cmp, out / "figures" / "learning_curves.png")
 
     b = cmp.budgets
     K_t = train.success.shape[1]
@@ -391,6 +392,7 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
     if not n_m:
         L.append("\nThe MOEA front is empty (no controller reached every training goal): its HV is 0.")
     L += ["", "## Figures", "", "![Pareto plot](figures/pareto.png)", "", "![Held-out success](figures/success.png)"]
+    L += ["", "![Learning curves of both sides against wall clock](figures/learning_curves.png)"]
     if cmp.notes:
         L += ["", "## Notes", ""] + [f"- {n}" for n in cmp.notes]
     return write_text(out / "comparison.md", "\n".join(L) + "\n")
@@ -458,3 +460,33 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     print(f"{md} written ({cmp.budgets['verdict']})")
     return 0
+
+
+def _plot_curves(cmp: Comparison, path: Path) -> None:
+    """Both sides against wall clock: the MOEA archive's hypervolume per generation (history.csv) and
+    each PPO policy's held-out success during training (its history.csv's learning-curve points)."""
+    fig = new_figure(12, 4.2)
+    left, right = fig.subplots(1, 2, sharex=False)
+    hist = cmp.moea.path / "history.csv"
+    if hist.is_file():
+        rows = read_csv(hist)
+        left.plot([float(r["wall_s"]) for r in rows], [float(r["hypervolume"]) for r in rows], "C0-")
+    left.set_xlabel("wall clock (s)")
+    left.set_ylabel("archive hypervolume (training tasks)")
+    left.set_title(f"MOEA {cmp.moea.path.name}", fontsize=10)
+    hist = cmp.ppo.path / "history.csv"
+    if hist.is_file():
+        rows = [r for r in read_csv(hist) if r.get("heldout_success", "") != ""]
+        for k, pid in enumerate(dict.fromkeys(r["id"] for r in rows)):
+            mine = [r for r in rows if r["id"] == pid]
+            right.plot(
+                [float(r["wall_clock_s"]) for r in mine], [float(r["heldout_success"]) for r in mine], f"C{k % 10}-", label=pid
+            )
+        if rows:
+            right.legend(fontsize=7, ncol=2)
+    right.set_xlabel("wall clock of the run (s)")
+    right.set_ylabel("held-out success (learning-curve tasks)")
+    right.set_title(f"PPO {cmp.ppo.path.name}", fontsize=10)
+    for ax in (left, right):
+        ax.grid(alpha=0.3)
+    save_figure(fig, path)

@@ -39,7 +39,7 @@ def test_compare_quick(moea_run, ppo_run, tmp_path):
     assert verdict in md
     assert equal == (abs(walls[0] - walls[1]) <= 0.1 * max(walls))
     assert "MOEA, ASF picks at the PPO weights" in md and "HV" in md and "EU" in md
-    for png in ("pareto.png", "success.png"):
+    for png in ("pareto.png", "success.png", "learning_curves.png"):
         assert (out / "figures" / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rows = read_csv(out / "comparison.csv")
     n_moea, n_ppo = len(read_csv(moea_run / "front.csv")), len(read_csv(ppo_run / "front.csv"))
