@@ -209,7 +209,7 @@ def run_real_arm(cfg: RealArmConfig, out: TextIO | None = None, err: TextIO | No
             settle_s=cfg.settle,
             home_after=cfg.home_after,
         )
-        problems = validate_plan(plan, spec, cal, board_cls.quantize, traj)
+        problems = validate_plan(plan, spec, cal, board_cls.quantize, traj, cfg.speed_scale)
         commands = plan_commands(plan, cal, gripper_us)
         if not problems:
             encoded = encode_commands(board_cls, commands, plan.period, cal.limits)

@@ -271,13 +271,17 @@ def validate_plan(
     calibration: Calibration,
     quantize=lambda p: p,
     trajectory: Trajectory | None = None,
+    speed_scale: float = 1.0,
 ) -> list[str]:
     """Everything that would make the plan unsafe or unplayable, as messages (empty: OK to play).
 
     Checks every pose against the joint limits of ``spec`` and (after ``quantize``, the
     board's rounding) the calibration's pulse range; every step between consecutive poses
     against ``spec.max_joint_speed`` (the first command is exempt: nothing is known about where
-    the arm was); and the raw input samples of ``trajectory`` against the joint limits.
+    the arm was); and the raw input samples of ``trajectory``: against the joint limits, their
+    speed when played at ``speed_scale`` against the joint speed limit, and that the commands
+    pass every one of them within ``max_joint_speed * period / 2`` (what linear resampling of an
+    input within the speed limit can differ by), so that no excursion between two commands is cut off.
     """
     problems: list[str] = []
     qlim = spec.qlim
@@ -295,6 +299,33 @@ def validate_plan(
                     f"{where} (t = {t}): q{i + 1} ({names[i]}) {'=' if a == b else 'reaches'} {v[n]:.4f} rad, "
                     f"outside the joint limits [{lo:.4f}, {hi:.4f}] rad"
                 )
+
+        if len(trajectory.t) > 1:
+            # the input's own speed when played at speed_scale (the commands alone can hide it)
+            dt = np.diff(trajectory.t) / speed_scale
+            rate = np.abs(np.diff(trajectory.q, axis=0)) / dt[:, None]
+            for i in range(3):
+                over = np.concatenate([[False], rate[:, i] > spec.max_joint_speed * (1 + 1e-9)])
+                for a, b, n in _runs(over, np.concatenate([[0.0], rate[:, i]])):
+                    problems.append(
+                        f"input samples {a - 1}..{b} (t = {trajectory.t[a - 1]:.3f}..{trajectory.t[b]:.3f} s): q{i + 1} "
+                        f"({names[i]}) needs up to {rate[n - 1, i]:.3f} rad/s at --speed-scale {speed_scale:g}, above the "
+                        f"joint speed limit {spec.max_joint_speed:.3f} rad/s"
+                    )
+            # every input sample is passed by the commands (linear between them)
+            tol = spec.max_joint_speed * plan.period / 2 * (1 + 1e-6) + 1e-9
+            k = [j for j, seg in enumerate(plan.segment) if seg == "trajectory"]
+            if k:
+                idx = ([k[0] - 1] if k[0] > 0 else []) + k
+                src = np.where(np.isfinite(plan.source_t[idx]), plan.source_t[idx], trajectory.t[0])
+                for i in range(3):
+                    miss = np.abs(np.interp(trajectory.t, src, plan.q[idx, i]) - trajectory.q[:, i])
+                    for a, b, n in _runs(miss > tol, miss):
+                        problems.append(
+                            f"input samples {a}..{b} (t = {trajectory.t[a]:.3f}..{trajectory.t[b]:.3f} s): resampled to "
+                            f"{plan.rate_hz:g} Hz at --speed-scale {speed_scale:g}, the commands pass q{i + 1} ({names[i]}) "
+                            f"up to {miss[n]:.3f} rad away from the input (the motion between commands would be skipped)"
+                        )
 
     q = plan.q
     for i in range(3):

@@ -375,3 +375,38 @@ def test_the_classical_reference_is_played_like_a_controller(tmp_path, space):
     # the last pose sent is the plan's last pose (within the board's 1 us quantisation)
     np.testing.assert_allclose(played[-1], expected_played(np.arange(len(q)) * SPEC.dt, q)[-1], atol=0.5 / 600 + 1e-9)
     assert run_cli(["--calibration", cal, "--reference", space, "--reference-steps", 0, "--goal", *p1.goal, "--dry-run"]) == 2
+
+
+def test_a_fast_playback_that_would_skip_an_excursion_sends_nothing(tmp_path):
+    """--speed-scale 100: the resampled commands alone would look harmless (two poses), but the input
+    samples in between hold a 0.4 rad excursion: refused, exit 2, not a byte sent."""
+    t = np.linspace(0.0, 4.0, 81)  # 20 Hz input, 4 s
+    home = np.array(SPEC.home)
+    q = np.tile(home, (len(t), 1))
+    bump = (t > 0.5) & (t < 1.5)  # between the commands at input t = 0 and 2 s that --speed-scale 100 gives
+    q[bump, 0] += 0.4 * np.sin(np.pi * (t[bump] - 0.5))  # q1 out 0.4 rad and back, at most 1.26 rad/s
+    cal = write_calibration(tmp_path / "cal.toml", "ssc32")
+    csv = write_csv(tmp_path / "bump.csv", t, q)
+    assert run_cli(["--calibration", cal, "--trajectory", csv, "--dry-run", *FAST]) == 0  # fine at its own speed
+    with make_emulator("ssc32") as emu:
+        proc = subprocess.run(
+            [
+                sys.executable,
+                REAL_ARM,
+                "--calibration",
+                cal,
+                "--trajectory",
+                csv,
+                "--port",
+                emu.port,
+                "--speed-scale",
+                "100",
+                *FAST,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=SUBPROCESS_TIMEOUT,
+        )
+        raw, _ = emu.snapshot()
+    assert proc.returncode == 2 and raw == b"", proc.stderr
+    assert "at --speed-scale 100" in proc.stderr and "would be skipped" in proc.stderr and "input samples" in proc.stderr
