@@ -244,9 +244,13 @@ def run_real_arm(cfg: RealArmConfig, out: TextIO | None = None, err: TextIO | No
         return play(board, commands, plan.period, dry_run=True, on_command=show).exit_code
 
     log_path = Path(cfg.log) if cfg.log is not None else default_log_path(source)
-    cmd_log = CommandLog(log_path)
+    try:
+        cmd_log = CommandLog(log_path)
+    except OSError as exc:  # nothing has been sent yet: a play without its log is refused
+        print(f"real_arm: refusing to play: cannot write the command log {log_path} ({exc.strerror}); nothing was sent", file=err)
+        return EXIT_REJECTED
     cmd_log.note(f"real_arm: board={cal.board} port={cfg.port} baud={cal.baud} rate_hz={cal.rate_hz:g} source={source}")
-    if cfg.controller is not None:
+    if cfg.controller is not None or cfg.reference is not None:
         csv_path = write_trajectory_csv(log_path.with_suffix(".trajectory.csv"), traj)
         cmd_log.note(f"rolled-out trajectory: {csv_path}")
         say(f"rolled-out trajectory written to {csv_path}")

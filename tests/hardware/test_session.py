@@ -410,3 +410,19 @@ def test_a_fast_playback_that_would_skip_an_excursion_sends_nothing(tmp_path):
         raw, _ = emu.snapshot()
     assert proc.returncode == 2 and raw == b"", proc.stderr
     assert "at --speed-scale 100" in proc.stderr and "would be skipped" in proc.stderr and "input samples" in proc.stderr
+
+
+def test_a_command_log_that_cannot_be_written_refuses_the_play(tmp_path):
+    t, q = known_motion()
+    cal = write_calibration(tmp_path / "cal.toml", "ssc32")
+    csv = write_csv(tmp_path / "m.csv", t, q)
+    (tmp_path / "a_file").write_text("")
+    with make_emulator("ssc32") as emu:
+        proc = subprocess.run(
+            [sys.executable, REAL_ARM, "--calibration", cal, "--trajectory", csv, "--port", emu.port, "--log",
+             tmp_path / "a_file" / "x.log", *FAST],
+            capture_output=True, text=True, timeout=SUBPROCESS_TIMEOUT,
+        )  # fmt: skip
+        raw, _ = emu.snapshot()
+    assert proc.returncode == 2 and raw == b"" and "cannot write the command log" in proc.stderr
+    assert "Traceback" not in proc.stderr
