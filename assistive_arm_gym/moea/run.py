@@ -522,5 +522,12 @@ def main(argv: list[str] | None = None) -> int:
     except (FileExistsError, FileNotFoundError, RunError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a full disk, a read-only directory: every file is written atomically, none is half-written
+        print(
+            f"error: cannot write {exc.filename or 'the run directory'}: {exc.strerror or exc}; the files written before "
+            "(the last checkpoint included) are intact",
+            file=sys.stderr,
+        )
+        return 2
     print(f"run written to {out}/ (summary: {out}/summary.md)")
     return 0

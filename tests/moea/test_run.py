@@ -311,3 +311,35 @@ def test_resume_refuses_what_it_cannot_trust(tmp_path):
 
     run("--resume", stopped)  # the untouched one still resumes
     assert (stopped / "front.csv").is_file()
+
+
+def test_a_full_disk_keeps_the_last_checkpoint_and_exits_2(tmp_path, monkeypatch, capsys):
+    """The second checkpoint write fails with ENOSPC half-way: exit 2 with a message, the first
+    checkpoint intact and loadable, no temporary file left."""
+    import errno
+
+    from assistive_arm_gym.moea.islands import IslandSearch
+    from assistive_arm_gym.moea.run import main
+    from assistive_arm_gym.runs import write_atomic
+
+    saves = []
+    real_save = IslandSearch.save
+
+    def save(self, path):
+        saves.append(path)
+        if len(saves) == 1:
+            return real_save(self, path)
+
+        def half(f):
+            f.write(b"partial")
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+        write_atomic(path, half, binary=True)
+
+    monkeypatch.setattr(IslandSearch, "save", save)
+    out = tmp_path / "full"
+    rc = main(["--quick", "--out", str(out), "--no-progress", "--no-figures", "--workers", "1"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "No space left on device" in err and "intact" in err
+    assert len(saves) == 2 and IslandSearch.load(out / "checkpoint.pkl").generation == 2
+    assert not list(out.glob("*.tmp"))
