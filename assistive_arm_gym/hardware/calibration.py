@@ -137,12 +137,18 @@ def load_calibration(path: str | Path) -> Calibration:
     except OSError as exc:
         raise CalibrationError(f"{path}: cannot read the calibration file ({exc.strerror or exc})") from None
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        data = tomllib.loads(raw.decode("utf-8-sig"))  # a leading byte-order mark is not TOML, but harmless
     except UnicodeDecodeError as exc:
-        raise CalibrationError(f"{path}: not UTF-8 text ({exc})") from None
+        raise CalibrationError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
     except tomllib.TOMLDecodeError as exc:
         raise CalibrationError(f"{path}: not valid TOML: {exc}") from None
     return parse_calibration(data, source=str(path))
+
+
+def _show(v: object, limit: int = 40) -> str:
+    """``repr(v)`` cut to ``limit`` characters, so that a 300-digit number does not fill the terminal."""
+    text = repr(v)
+    return text if len(text) <= limit else f"{text[: limit - 12]}… ({len(text)} characters)"
 
 
 def _unknown(where: str, key: str, allowed: tuple[str, ...]) -> CalibrationError:
@@ -165,14 +171,14 @@ def _check_keys(table: dict, where: str, allowed: tuple[str, ...], required: tup
 def _number(table: dict, key: str, where: str) -> float:
     v = table[key]
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise CalibrationError(f"{where}: {key} must be a finite number, got {v!r}")
+        raise CalibrationError(f"{where}: {key} must be a finite number, got {_show(v)}")
     return float(v)
 
 
 def _channel(table: dict, where: str, n_channels: int, board: str) -> int:
     v = table["channel"]
     if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < n_channels:
-        raise CalibrationError(f"{where}: channel must be an integer 0..{n_channels - 1} on a {board} board, got {v!r}")
+        raise CalibrationError(f"{where}: channel must be an integer 0..{n_channels - 1} on a {board} board, got {_show(v)}")
     return v
 
 
@@ -197,7 +203,7 @@ def parse_calibration(data: dict, source: str = "<calibration>") -> Calibration:
 
     baud = data.get("baud", DEFAULT_BAUD)
     if isinstance(baud, bool) or not isinstance(baud, int):
-        raise CalibrationError(f"{source}: baud must be an integer, got {baud!r}")
+        raise CalibrationError(f"{source}: baud must be an integer, got {_show(baud)}")
     if cls is SSC32 and baud not in SSC32.bauds:
         raise CalibrationError(f"{source}: baud = {baud} is not an SSC-32 rate; allowed: {', '.join(map(str, SSC32.bauds))}")
     if cls is Maestro and not Maestro.baud_range[0] <= baud <= Maestro.baud_range[1]:
@@ -228,7 +234,7 @@ def parse_calibration(data: dict, source: str = "<calibration>") -> Calibration:
         t = joints_table[name]
         where = f"{source}: [joints.{name}]"
         if not isinstance(t, dict):
-            raise CalibrationError(f"{where} must be a table, got {t!r}")
+            raise CalibrationError(f"{where} must be a table, got {_show(t)}")
         _check_keys(t, where, _JOINT_KEYS, ("channel", "zero_us", "us_per_rad", "min_us", "max_us"))
         channel = _channel(t, where, cls.n_channels, board)
         min_us = _pulse(t, "min_us", where, cls.pulse_range_us, board)
@@ -245,7 +251,7 @@ def parse_calibration(data: dict, source: str = "<calibration>") -> Calibration:
             )
         invert = t.get("invert", False)
         if not isinstance(invert, bool):
-            raise CalibrationError(f"{where}: invert must be true or false, got {invert!r}")
+            raise CalibrationError(f"{where}: invert must be true or false, got {_show(invert)}")
         joints.append(JointCalibration(channel, zero_us, us_per_rad, min_us, max_us, invert))
 
     gripper = None

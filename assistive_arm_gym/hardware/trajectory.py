@@ -96,9 +96,11 @@ def read_trajectory_csv(path: str | Path) -> Trajectory:
     """Read a ``t,q1,q2,q3`` CSV; raises :class:`TrajectoryError` naming the line that is wrong."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_bytes().decode("utf-8-sig")  # a leading byte-order mark is not part of the header
     except OSError as exc:
         raise TrajectoryError(f"{path}: cannot read the trajectory file ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise TrajectoryError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
     rows = list(csv.reader(text.splitlines()))
     if not rows:
         raise TrajectoryError(f"{path}: empty file; expected the header {','.join(TRAJECTORY_HEADER)}")
@@ -115,7 +117,9 @@ def read_trajectory_csv(path: str | Path) -> Trajectory:
             vals = [float(c) for c in row]
         except ValueError:
             bad = next(c for c in row if not _is_float(c))
-            raise TrajectoryError(f"{path}: line {lineno}: {bad.strip()!r} is not a number") from None
+            cell = bad.strip()
+            shown = repr(cell) if len(cell) <= 30 else f"{cell[:20]!r}… ({len(cell)} characters)"
+            raise TrajectoryError(f"{path}: line {lineno}: {shown} is not a number") from None
         if not all(math.isfinite(v) for v in vals):
             raise TrajectoryError(f"{path}: line {lineno}: values must be finite, got {','.join(row)}")
         values.append(vals)

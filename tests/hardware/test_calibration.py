@@ -80,3 +80,17 @@ def test_mapping_is_exact_and_inversion_mirrors_around_zero(q, zero, upr):
     assert np.isclose(plain.pulse(q) + mirrored.pulse(q), 2 * zero)
     assert np.isclose(plain.angle(plain.pulse(q)), q, atol=1e-9)
     assert np.isclose(mirrored.angle(mirrored.pulse(q)), q, atol=1e-9)
+
+
+def test_calibration_messages_stay_short_and_a_byte_order_mark_is_harmless(tmp_path):
+    from assistive_arm_gym.hardware.calibration import CalibrationError, load_calibration
+    from tests.helpers import ROOT
+
+    example = (ROOT / "deploy" / "calibration.example.toml").read_text()
+    path = tmp_path / "c.toml"
+    path.write_bytes(("\ufeff" + example).encode())
+    assert load_calibration(path).board == "ssc32"
+    path.write_text(example.replace("channel = 0", "channel = " + "9" * 300))
+    with pytest.raises(CalibrationError, match=r"got 9+… \(300 characters\)") as info:
+        load_calibration(path)
+    assert len(str(info.value)) < 200

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -37,3 +39,24 @@ def test_trajectory_csv_round_trip_and_errors(tmp_path):
     bad.write_text("t,q1,q2,q3\n0,0,0,0\n0,0,0,0\n")
     with pytest.raises(TrajectoryError, match="strictly increasing"):
         read_trajectory_csv(bad)
+
+
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        (b"t,q1,q2,q3\n0,0,0,\xff\n", "not UTF-8 text (byte 17"),
+        (b"t,q1,q2,q3\n0,0,0,abc" + b"x" * 300 + b"\n", "(303 characters) is not a number"),
+    ],
+)
+def test_unreadable_csv_says_so_briefly(tmp_path, data, message):
+    path = tmp_path / "m.csv"
+    path.write_bytes(data)
+    with pytest.raises(TrajectoryError, match=re.escape(message)) as info:
+        read_trajectory_csv(path)
+    assert len(str(info.value)) < 200
+
+
+def test_a_byte_order_mark_before_the_header_is_harmless(tmp_path):
+    path = tmp_path / "m.csv"
+    path.write_bytes("\ufefft,q1,q2,q3\n0,0,-1.45,0.15\n1,0,-1.45,0.15\n".encode())
+    assert len(read_trajectory_csv(path).t) == 2
