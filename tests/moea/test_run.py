@@ -123,6 +123,10 @@ def test_refuses_to_overwrite_a_finished_run(quick_run):
         (["--strategies", "sbx_pm", "nope", "gauss"], "unknown strategies"),
         (["--obs-mode", "pixels"], "observation mode"),
         (["--generations", "0"], "--generations must be >= 1"),
+        (["--budget-minutes", "nan"], "--budget-minutes must be a finite number"),
+        (["--migration-count", "-3"], "--migration-count must be >= 0"),
+        (["--stop-after", "-1"], "--stop-after must be >= 0"),
+        (["--init-scale", "inf"], "--init-scale must be a positive finite number"),
     ],
 )
 def test_bad_settings_exit_2_with_a_reason(tmp_path, args, message):
@@ -343,3 +347,38 @@ def test_a_full_disk_keeps_the_last_checkpoint_and_exits_2(tmp_path, monkeypatch
     assert rc == 2 and "No space left on device" in err and "intact" in err
     assert len(saves) == 2 and IslandSearch.load(out / "checkpoint.pkl").generation == 2
     assert not list(out.glob("*.tmp"))
+
+
+def test_a_crash_while_finishing_never_leaves_a_front_naming_missing_files(tmp_path, monkeypatch):
+    """front.csv is written after the controllers folder is in place: a crash in between leaves no
+    front.csv (the run is not finished), never one that names files that are gone."""
+    from assistive_arm_gym.moea import run as run_module
+
+    out = tmp_path / "crash"
+    assert run_module.main(["--quick", "--out", str(out), "--no-progress", "--no-figures", "--workers", "1"]) == 0
+    real = run_module.write_csv
+
+    def crash(path, *args, **kwargs):
+        if Path(path).name == "front.csv":
+            raise KeyboardInterrupt  # as a kill at that instant: nothing after it runs
+        return real(path, *args, **kwargs)
+
+    monkeypatch.setattr(run_module, "write_csv", crash)
+    with pytest.raises(KeyboardInterrupt):
+        run_module.train(
+            run_module.parse_train_config(
+                ["--quick", "--out", str(out), "--seed", "9", "--overwrite", "--no-progress", "--no-figures", "--workers", "1"]
+            )
+        )
+    front = out / "front.csv"
+    if front.exists():
+        ids = [r["id"] for r in read_csv(front)]
+        assert all((out / "controllers" / f"{i}.safetensors").is_file() for i in ids)
+    assert not (out / "controllers.new").exists()
+    assert json.loads((out / "config.json").read_text())["status"] != "finished"
+
+
+def test_quick_keeps_an_explicit_generation_count():
+    from assistive_arm_gym.moea.run import parse_train_config
+
+    assert parse_train_config(["--quick", "--generations", "3"]).search.generations == 3

@@ -246,6 +246,15 @@ def test_cli_bad_input_exits_2(quick_run, run_data, tmp_path, argv, capsys):
     assert not (tmp_path / "x").exists()
 
 
+def test_cli_refuses_a_ppo_run_and_a_file_as_out(quick_run, ppo_run, tmp_path, capsys):
+    out, _ = quick_run
+    assert report_main([str(ppo_run), "--out", str(tmp_path / "y")]) == 2
+    assert "this is a PPO run" in capsys.readouterr().err
+    (tmp_path / "a_file").write_text("")
+    assert report_main([str(out), "--out", str(tmp_path / "a_file")]) == 2
+    assert "is a file; give a directory" in capsys.readouterr().err
+
+
 def test_cli_bad_task_exits_2(quick_run, capsys):
     with pytest.raises(SystemExit) as exc:
         report_main(["--controller", "x.safetensors", "--task", "P3"])
