@@ -382,3 +382,31 @@ def test_quick_keeps_an_explicit_generation_count():
     from assistive_arm_gym.moea.run import parse_train_config
 
     assert parse_train_config(["--quick", "--generations", "3"]).search.generations == 3
+
+
+@pytest.mark.parametrize("delay", [1.5, 3.0, 4.5, 6.0])
+def test_kill_9_at_any_moment_leaves_a_consistent_run_directory(tmp_path, quick_run, delay):
+    """A real SIGKILL while a run overwrites a finished one: whatever is left, a front.csv never names a
+    controller file that is missing, and a run said to be finished has its front."""
+    import os
+    import shutil
+    import signal
+    import time
+
+    out = tmp_path / "killed"
+    shutil.copytree(quick_run, out)
+    args = [sys.executable, str(SCRIPT), "--quick", "--out", str(out), "--seed", "11", "--overwrite", "--no-progress",
+            "--heldout-tasks", "100"]  # fmt: skip
+    proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(delay)
+    if proc.poll() is None:
+        os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=60)
+    front = out / "front.csv"
+    if front.exists():
+        ids = [r["id"] for r in read_csv(front)]
+        missing = [i for i in ids if not (out / "controllers" / f"{i}.safetensors").is_file()]
+        assert not missing, missing
+    status = json.loads((out / "config.json").read_text())["status"]
+    assert status != "finished" or front.exists()
+    assert not list(out.glob("*.tmp"))
