@@ -185,6 +185,8 @@ QUICK: dict[str, Any] = dict(
     jobs=1,
 )
 """What --quick sets (for tests); flags given explicitly still win."""
+# The ppo.yml keys that are BaselineConfig fields of the same name (a subset of the keys the
+# hyperparams reader knows, which also has rl-zoo3's policy, n_timesteps, vf_coef, ...).
 _FROM_YAML = {
     "n_envs",
     "n_steps",
