@@ -87,6 +87,8 @@ __all__ = [
     "DLS_DAMPING",
     "MJ_DURATION",
     "MJ_STOP_SHORT",
+    "MIN_JERK_PEAK",
+    "minimum_jerk_s",
     "ObjectiveConfig",
     "ReachConfig",
     "Lanes",
@@ -120,6 +122,8 @@ HAND_SPEED_MAX = 0.5
 ``"hand_acceleration"``), m/s."""
 HAND_ACCEL_MAX = 4.0
 """Hand acceleration an action of 1 commands in ``"hand_acceleration"`` mode, m/s²."""
+MIN_JERK_PEAK = 1.875
+"""Peak speed of a minimum-jerk move relative to its average speed (d/dτ of 10τ³−15τ⁴+6τ⁵ at τ = ½)."""
 MJ_DURATION = (0.2, 3.0)
 """Shortest and longest motion a ``"minimum_jerk"`` action can ask for, s."""
 MJ_STOP_SHORT = 0.009
@@ -376,23 +380,29 @@ def _dls_increments(q: np.ndarray, hand: np.ndarray, dx: np.ndarray, spec: ArmSp
     return J[0] * y0 + J[1] * y1 + J[2] * y2  # Jᵀ y: row r of J times y_r
 
 
+def minimum_jerk_s(tau: np.ndarray) -> np.ndarray:
+    """The minimum-jerk profile ``s(τ) = 10τ³ − 15τ⁴ + 6τ⁵``: 0 to 1 over τ in [0, 1], starting and
+    ending at rest (the planners of :mod:`assistive_arm_gym.reference`, deploy's approach, and the
+    joint-speed estimate of the ``"minimum_jerk"`` action mode all use this one)."""
+    return tau**3 * (10 - 15 * tau + 6 * tau**2)
+
+
 def _needed_duration(q: np.ndarray, goal: np.ndarray, spec: ArmSpec, samples: int = 16) -> np.ndarray:
     """The shortest duration (s) of a straight-line minimum-jerk reach from joint angles ``q``
     (3, N) to ``goal`` (3, N), float64, that keeps every joint within its speed limit: the joint
     angles of ``samples + 1`` points of the path (IK on the start's branch), their largest
     change between neighbours at the limit. Where a point has no such solution, the joint-space
-    estimate of the goal's solution (a minimum-jerk move peaks at 1.875 x its average speed)
+    estimate of the goal's solution (a minimum-jerk move peaks at MIN_JERK_PEAK x its average speed)
     stands in, or nothing where that has none either."""
     n = q.shape[1]
-    tau = np.linspace(0.0, 1.0, samples + 1)
-    s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+    s = minimum_jerk_s(np.linspace(0.0, 1.0, samples + 1))
     hand = hand_components(q, spec)
     points = (hand[:, None, :] + s[None, :, None] * (goal - hand)[:, None, :]).reshape(3, -1)  # (3, (samples+1) N)
     start = np.repeat(q[:, None, :], samples + 1, axis=1).reshape(3, -1)
     path, ok = tracking_ik(points, start, spec, max_change=np.inf)
     path, ok = path.reshape(3, samples + 1, n), ok.reshape(samples + 1, n)
     step = np.abs(np.diff(path, axis=1)).max(axis=(0, 1))  # rad per 1/samples of the duration
-    joint_space = np.where(ok[-1], 1.875 * np.abs(path[:, -1] - q).max(axis=0) / spec.max_joint_speed, 0.0)
+    joint_space = np.where(ok[-1], MIN_JERK_PEAK * np.abs(path[:, -1] - q).max(axis=0) / spec.max_joint_speed, 0.0)
     return np.where(ok.all(axis=0), step * samples / spec.max_joint_speed, joint_space)
 
 

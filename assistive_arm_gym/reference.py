@@ -31,7 +31,7 @@ from typing import Literal
 import numpy as np
 
 from . import core
-from .arm import ArmSpec, inverse_kinematics
+from .arm import ArmSpec, forward_kinematics, inverse_kinematics
 from .evaluator import Evaluation, evaluate_policies, track_plan
 from .indicators import non_dominated
 from .tasks import Task
@@ -42,9 +42,9 @@ SPACES = ("joint", "cartesian")
 
 
 def minimum_jerk_profile(steps: int) -> np.ndarray:
-    """``s(k / steps)`` for k = 0..steps: 0 to 1, starting and ending at rest (zero speed and acceleration)."""
-    tau = np.arange(steps + 1) / steps
-    return tau**3 * (10 - 15 * tau + 6 * tau**2)
+    """``s(k / steps)`` for k = 0..steps (:func:`~assistive_arm_gym.core.minimum_jerk_s`): 0 to 1,
+    starting and ending at rest (zero speed and acceleration)."""
+    return core.minimum_jerk_s(np.arange(steps + 1) / steps)
 
 
 @dataclass
@@ -105,7 +105,7 @@ class MinimumJerkPlanner:
         joint = start_q[:, None] + s * (q_goal - start_q)[:, None]
         if self.space == "joint":
             return joint
-        hand0 = self._hand(start_q)
+        hand0 = forward_kinematics(start_q, self.spec)
         points = hand0[:, None] + s * (goal - hand0)[:, None]  # (N, T+1, 3) along the straight line
         elbow_down = start_q[:, 2] >= 0
         out = joint.copy()
@@ -120,11 +120,6 @@ class MinimumJerkPlanner:
             rows = np.flatnonzero(sel)[ok]
             out[rows] = q[ok]
         return out
-
-    def _hand(self, q: np.ndarray) -> np.ndarray:
-        from .arm import forward_kinematics
-
-        return forward_kinematics(q, self.spec)
 
     def _goal_q(self, start_q: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """IK of each goal on the start's elbow branch (the other branch where that has none)."""

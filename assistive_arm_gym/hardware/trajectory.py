@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..arm import ArmSpec
+from ..core import MIN_JERK_PEAK, minimum_jerk_s
 from .calibration import JOINT_NAMES, Calibration
 
 __all__ = [
@@ -38,8 +39,6 @@ __all__ = [
 ]
 
 TRAJECTORY_HEADER = ("t", "q1", "q2", "q3")
-MIN_JERK_PEAK = 1.875
-"""Peak speed of a minimum-jerk move relative to its average speed (d/dτ of 10τ³−15τ⁴+6τ⁵ at τ = ½)."""
 _TOL = 1e-9
 
 
@@ -164,8 +163,7 @@ def minimum_jerk(q_from: np.ndarray, q_to: np.ndarray, speed: float, rate_hz: fl
         return np.empty((0, 3))
     duration = MIN_JERK_PEAK * span / speed
     n = max(1, int(math.ceil(duration * rate_hz - _TOL)))
-    tau = np.arange(1, n + 1) / n
-    s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+    s = minimum_jerk_s(np.arange(1, n + 1) / n)
     return q_from + s[:, None] * (q_to - q_from)
 
 
