@@ -423,7 +423,7 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     policies = [load_ppo_policy(job.model_path, spec=spec, name=job.rid) for job in jobs]
     ev_train = evaluate_policies(policies, train_tasks, spec, objective)
     ev_held = evaluate_policies(policies, heldout_tasks, spec, objective)
-    lo, hi = wilson_interval(np.round(ev_held.success_rate * len(heldout_tasks)), len(heldout_tasks))
+    lo, hi = wilson_interval(ev_held.success.sum(axis=1), len(heldout_tasks))
     rows, history = [], []
     for i, (job, r) in enumerate(zip(jobs, trained)):
         w = job.weights

@@ -14,6 +14,7 @@ from .. import core
 from ..arm import ArmSpec
 from ..core import MAX_EPISODE_STEPS, ReachConfig
 from ..evaluator import Policy, evaluate_policies
+from ..indicators import linear_utility
 from ..tasks import Task
 from ..wrappers import ReachCost
 
@@ -128,8 +129,6 @@ class _Curve:
 def _callback(budget_s, progress, history: list, t0: float, reach: ReachCost | None, curve: _Curve | None, obs_mode: str):
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from ..profiles import OBJECTIVE_SCALES
-
     class Budget(BaseCallback):
         """Stops learning when the wall-clock budget is spent; per rollout: a history row, the
         Lagrangian multiplier's update and, every ``curve.every`` rollouts, a held-out evaluation."""
@@ -164,7 +163,7 @@ def _callback(budget_s, progress, history: list, t0: float, reach: ReachCost | N
             t = time.perf_counter()
             policy = sb3_policy(self.model.policy, "current", obs_mode, ObsNorm.of(self.model.get_env()))
             ev = evaluate_policies([policy], curve.tasks, curve.spec, curve.cfg)
-            ret = -float(np.dot(curve.weights / np.asarray(OBJECTIVE_SCALES), ev.objectives[0]))
+            ret = float(linear_utility(ev.objectives, curve.weights)[0, 0])  # the unshaped scalarised return
             self.eval_s += time.perf_counter() - t
             return {"heldout_success": float(ev.success_rate[0]), "heldout_return": ret}
 

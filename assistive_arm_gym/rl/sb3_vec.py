@@ -69,7 +69,7 @@ class ReachVecEnv(VecEnv):
         super().__init__(self._batch.n, obs_space, act_space)
         self._actions: np.ndarray | None = None
         self.reach = reach
-        self.reach_multiplier = reach.lagrange_init if reach is not None and reach.lagrangian else 1.0
+        self.reach_multiplier = reach.initial_multiplier if reach is not None else 1.0
 
     @property
     def obs_mode(self) -> str:

@@ -81,6 +81,11 @@ class ReachCost:
     def to_dict(self) -> dict:
         return asdict(self)
 
+    @property
+    def initial_multiplier(self) -> float:
+        """λ before the first rollout: ``lagrange_init`` with ``lagrangian``, else the fixed 1."""
+        return self.lagrange_init if self.lagrangian else 1.0
+
     def update(self, multiplier: float, failure_rate: float) -> float:
         """The multiplier after a rollout whose finished episodes failed at ``failure_rate``."""
         if not self.lagrangian or not np.isfinite(failure_rate):
@@ -111,7 +116,7 @@ class ReachShaping(gym.Wrapper):
     def __init__(self, env: gym.Env, cost: ReachCost | None = None):
         super().__init__(env)
         self.cost = cost or ReachCost()
-        self.reach_multiplier = self.cost.lagrange_init if self.cost.lagrangian else 1.0
+        self.reach_multiplier = self.cost.initial_multiplier
         self._dist = 0.0
 
     def reset(self, **kwargs):
