@@ -205,6 +205,11 @@ def run_fingerprint(config: dict, tasks: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def _dir_fingerprint(out: Path, config: dict) -> str:
+    """:func:`run_fingerprint` of ``config`` and the run directory's ``tasks.json`` as written."""
+    return run_fingerprint(config, json.loads((out / "tasks.json").read_text()))
+
+
 def parse_train_config(argv: list[str]) -> TrainConfig:
     """Parse the command line: ``--preset`` and ``--quick`` choose the defaults, other flags override them."""
     pre = argparse.ArgumentParser(add_help=False)
@@ -265,7 +270,7 @@ def _train(cfg: TrainConfig) -> Path:
             raise RunError(f"{out}/checkpoint.pkl holds a {type(search).__name__}, not a search checkpoint")
         train_tasks, heldout = read_tasks(out)
         expected = getattr(search, "fingerprint", None)
-        found = run_fingerprint(saved["config"], json.loads((out / "tasks.json").read_text()))
+        found = _dir_fingerprint(out, saved["config"])
         if expected is not None and expected != found:
             raise RunError(
                 f"{out}: checkpoint.pkl was not written by the run whose config.json and tasks.json are here "
@@ -302,7 +307,7 @@ def _train(cfg: TrainConfig) -> Path:
         wall_before = 0.0
         write_tasks(out, train_tasks, heldout)
         _write_config(out, cfg, search, status="running")
-        search.fingerprint = run_fingerprint(read_config(out)["config"], json.loads((out / "tasks.json").read_text()))
+        search.fingerprint = _dir_fingerprint(out, read_config(out)["config"])
 
     search.problem.start_workers()
     try:
