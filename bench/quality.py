@@ -38,6 +38,7 @@ from assistive_arm_gym.evaluator import Evaluation, evaluate_policies
 from assistive_arm_gym.indicators import dominated_by, hypervolume, wilson_interval
 from assistive_arm_gym.profiles import PROFILES, select_index
 from assistive_arm_gym.reference import minimum_jerk_profile, reference_family
+from assistive_arm_gym.report.data import hand_motion, trajectory_data
 from assistive_arm_gym.report.figures import new_figure, save_figure
 from assistive_arm_gym.runs import RunError, RunSet, load_run, read_json, write_text
 from assistive_arm_gym.tasks import Task, paper_task, sample_tasks
@@ -70,22 +71,25 @@ class Motion:
     reached: np.ndarray
 
 
+def minimum_jerk_line(hand: np.ndarray) -> np.ndarray:
+    """Hand positions (n + 1, 3) of a minimum-jerk motion of the same distance and duration as ``hand``
+    (n + 1, 3): along a line, one per control period."""
+    n = len(hand) - 1
+    dist = np.linalg.norm(hand[-1] - hand[0])
+    return np.outer(minimum_jerk_profile(n) * dist, [1.0, 0.0, 0.0])
+
+
 def motion(ev: Evaluation, tasks: list[Task], dt: float) -> Motion:
     """The glass quantities of every recorded rollout of one policy (row 0 of ``ev``)."""
     tr = ev.trajectories
     assert tr is not None
     ratio, arrival = np.full(len(tasks), np.nan), np.full(len(tasks), np.nan)
     for k in range(len(tasks)):
-        n = int(tr.steps[0, k])
-        hand = tr.hand[0, k, : n + 1]
-        v = np.vstack([np.zeros(3), np.diff(hand, axis=0) / dt])  # starts at rest
-        peak = np.linalg.norm(np.diff(v, axis=0), axis=1).max() / dt
-        dist = np.linalg.norm(hand[-1] - hand[0])
-        s = minimum_jerk_profile(n) * dist
-        vs = np.concatenate([[0.0], np.diff(s) / dt])
-        mj_peak = np.abs(np.diff(vs)).max() / dt
-        ratio[k] = peak / mj_peak if mj_peak > 0 else np.inf
-        arrival[k] = np.linalg.norm(v[-1])
+        hand = tr.hand[0, k, : int(tr.steps[0, k]) + 1]
+        _, speed, accel = hand_motion(hand, dt)  # the start from rest included
+        mj_peak = hand_motion(minimum_jerk_line(hand), dt)[2].max()
+        ratio[k] = accel.max() / mj_peak if mj_peak > 0 else np.inf
+        arrival[k] = speed[-1]
     return Motion(ratio, arrival, ev.success[0].astype(bool))
 
 
@@ -150,28 +154,20 @@ def _glass_cells(g: dict[str, Motion]) -> tuple[list[float], list[float]]:
 
 def _plot(rows: list[dict], path: Path) -> None:
     """Hand speed and acceleration of each run's glass pick on P1 and P2, beside minimum jerk."""
-    from assistive_arm_gym.evaluator import rollout
-
     fig = new_figure(12, 6.5)
     axes = fig.subplots(2, 2, sharex="col")
     for c, task_name in enumerate(("P1", "P2")):
         for n, row in enumerate(rows):
             rs = row["run"]
             i = rs.front.ids.index(row["picks"][GLASS]["id"])
-            _, _, hand = rollout(rs.policies[i], paper_task(task_name, rs.spec), rs.spec, rs.objective)
-            dt = rs.spec.dt
-            v = np.vstack([np.zeros(3), np.diff(hand, axis=0) / dt])
-            a = np.concatenate([[0.0], np.linalg.norm(np.diff(v, axis=0), axis=1) / dt])
-            t = np.arange(len(hand)) * dt
+            d = trajectory_data(rs.policies[i], paper_task(task_name, rs.spec), rs.spec, rs.objective)
             label = f"{rs.config['config'].get('preset', rs.path.name)} glass pick"
-            axes[0, c].plot(t, np.linalg.norm(v, axis=1), f"C{n}-", label=label)
-            axes[1, c].plot(t, a, f"C{n}-", label=label)
+            axes[0, c].plot(d["t"], d["speed"], f"C{n}-", label=label)
+            axes[1, c].plot(d["t"], d["accel"], f"C{n}-", label=label)
             # the minimum-jerk motion of the same distance and duration
-            steps = len(hand) - 1
-            s = minimum_jerk_profile(steps) * np.linalg.norm(hand[-1] - hand[0])
-            vs = np.concatenate([[0.0], np.diff(s) / dt])
-            axes[0, c].plot(t, np.abs(vs), f"C{n}:", label=f"minimum jerk, {steps} steps")
-            axes[1, c].plot(t, np.concatenate([[0.0], np.abs(np.diff(vs)) / dt]), f"C{n}:")
+            _, mj_speed, mj_accel = hand_motion(minimum_jerk_line(d["hand"]), d["dt"])
+            axes[0, c].plot(d["t"], mj_speed, f"C{n}:", label=f"minimum jerk, {d['steps']} steps")
+            axes[1, c].plot(d["t"], mj_accel, f"C{n}:")
         axes[0, c].set_title(task_name)
         axes[1, c].set_xlabel("t (s)")
     axes[0, 0].set_ylabel("hand speed (m/s)")

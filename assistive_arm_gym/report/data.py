@@ -27,6 +27,7 @@ __all__ = [
     "ReportError",
     "RunData",
     "trajectory_data",
+    "hand_motion",
     "front_data",
     "history_data",
     "animation_frames",
@@ -39,6 +40,17 @@ log = logging.getLogger("assistive_arm_gym.report")
 
 class ReportError(RunError):
     """The input cannot be reported on (missing run directory or file, bad task)."""
+
+
+def hand_motion(hand: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``velocity`` (m/s, ``(hand_k - hand_{k-1}) / dt``, 0 at the start: the arm starts at rest),
+    ``speed = |velocity|`` and ``accel = |velocity_k - velocity_{k-1}| / dt`` (m/s², 0 at the
+    start) of hand positions (n + 1, 3), one per control period."""
+    velocity = np.zeros_like(hand)
+    velocity[1:] = np.diff(hand, axis=0) / dt
+    accel = np.zeros(len(hand))
+    accel[1:] = np.linalg.norm(np.diff(velocity, axis=0), axis=1) / dt
+    return velocity, np.linalg.norm(velocity, axis=1), accel
 
 
 def trajectory_data(
@@ -63,16 +75,13 @@ def trajectory_data(
     ev, q, hand = rollout(controller, task, spec, cfg, max_steps)
     steps = len(hand) - 1
     dt = spec.dt
-    velocity = np.zeros_like(hand)
-    velocity[1:] = np.diff(hand, axis=0) / dt
-    accel = np.zeros(len(hand))
-    accel[1:] = np.linalg.norm(np.diff(velocity, axis=0), axis=1) / dt
+    velocity, speed, accel = hand_motion(hand, dt)
     return {
         "t": np.arange(len(hand)) * dt,
         "q": q,
         "hand": hand,
         "velocity": velocity,
-        "speed": np.linalg.norm(velocity, axis=1),
+        "speed": speed,
         "accel": accel,
         "goal": np.asarray(task.goal, dtype=np.float64),
         "start": hand[0].copy(),
