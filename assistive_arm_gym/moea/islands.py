@@ -118,6 +118,127 @@ def make_island(strategy: str, pop_size: int, seed: int, problem: ControllerProb
     return alg
 
 
+# ---- one island's operations (the local search and the Ray actors both call these) ---------
+def tell(alg, pop, objectives: np.ndarray, constraint: np.ndarray) -> None:
+    """Hand an island its evaluated offspring (pymoo's survival)."""
+    pop.set("F", objectives, "G", constraint[:, None])
+    pop.apply(lambda ind: ind.evaluated.update(["F", "G"]))
+    alg.tell(infills=pop)
+
+
+def population_hv(alg) -> float:
+    """Hypervolume of the island's feasible non-dominated individuals."""
+    F = alg.pop.get("F")[alg.pop.get("feas")]
+    return hypervolume(F[non_dominated(F)])
+
+
+def island_stats(alg) -> tuple[float, int, int]:
+    """(hypervolume, front size, population size) of an island, for its ``history.csv`` columns."""
+    F = alg.pop.get("F")[alg.pop.get("feas")]
+    nd = F[non_dominated(F)]
+    return hypervolume(nd), len(nd), len(alg.pop)
+
+
+def emigrants(alg, m: int):
+    """Copies of the island's best ``m`` (at most half of it): NSGA-II survival leaves pop sorted best first."""
+    return copy.deepcopy(alg.pop[: min(m, len(alg.pop) // 2)])
+
+
+def immigrate(alg, problem, incoming) -> None:
+    """``incoming`` replace the island's worst."""
+    keep = alg.pop[: len(alg.pop) - len(incoming)]
+    merged = Population.merge(keep, incoming)
+    alg.pop = RankAndCrowding().do(problem, merged, n_survive=len(merged), random_state=alg.random_state)
+
+
+def give_up(alg, problem, give: int):
+    """The island loses its worst ``give`` individuals (by NSGA-II survival) and returns copies of
+    its best ``give`` for the winner of a competition; it breeds as many fewer offspring."""
+    n = len(alg.pop)
+    best = copy.deepcopy(alg.pop[:give])
+    alg.pop = RankAndCrowding().do(problem, alg.pop, n_survive=n - give, random_state=alg.random_state)
+    alg.pop_size = alg.n_offsprings = n - give
+    return best
+
+
+def absorb(alg, problem, incoming: list) -> None:
+    """The winner of a competition takes ``incoming`` in and breeds as many more offspring."""
+    merged = Population.merge(alg.pop, *incoming)
+    alg.pop = RankAndCrowding().do(problem, merged, n_survive=len(merged), random_state=alg.random_state)
+    alg.pop_size = alg.n_offsprings = len(merged)
+
+
+class LocalIslands:
+    """The islands as pymoo algorithms in this process, their offspring evaluated by the problem's
+    worker processes. The Ray backend (:mod:`.ray_backend`) offers the same methods with each island
+    in an actor; :class:`IslandSearch` drives either the same way, so both make the same search."""
+
+    def __init__(self, search: IslandSearch):
+        self.search = search
+
+    @property
+    def algs(self) -> list:
+        return self.search.islands
+
+    def generation(self, spent: dict[str, float]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """One generation of every island: ``(X, F, constraint)`` of each island's offspring.
+
+        Each island's offspring go to the workers as soon as it has asked for them, so pymoo's
+        mating of the next island and the survival of the previous one run while the workers
+        evaluate (each island has its own generator and results do not depend on the order in
+        which shards finish, so this is the same search as evaluating all at once).
+        """
+        clock = time.perf_counter
+        problem = self.search.problem
+        offspring, pending = [], []
+        for alg in self.algs:
+            t = clock()
+            pop = alg.ask()
+            spent["mating"] += clock() - t
+            offspring.append(pop)
+            t = clock()
+            pending.append(problem.submit(pop.get("X")))
+            spent["evaluation_wait"] += clock() - t
+        out = []
+        for alg, pop, job in zip(self.algs, offspring, pending):
+            t = clock()
+            ev = job.result()
+            spent["evaluation_wait"] += clock() - t
+            spent["evaluation_work"] += job.work_s
+            t = clock()
+            tell(alg, pop, ev.objectives, ev.constraint)
+            spent["survival"] += clock() - t
+            out.append((pop.get("X"), ev.objectives, ev.constraint))
+        return out
+
+    def stats(self) -> list[tuple[float, int, int]]:
+        return [island_stats(alg) for alg in self.algs]
+
+    def population_hv(self) -> list[float]:
+        return [population_hv(alg) for alg in self.algs]
+
+    def sizes(self) -> list[int]:
+        return [len(alg.pop) for alg in self.algs]
+
+    def migrate(self, m: int) -> None:
+        """Ring migration: island i's best ``m`` replace island i+1's worst."""
+        out = [emigrants(alg, m) for alg in self.algs]
+        for i, alg in enumerate(self.algs):
+            immigrate(alg, self.search.problem, out[(i - 1) % len(self.algs)])
+
+    def give_up(self, i: int, give: int):
+        return give_up(self.algs[i], self.search.problem, give)
+
+    def absorb(self, i: int, incoming: list) -> None:
+        absorb(self.algs[i], self.search.problem, incoming)
+
+    def sync(self) -> None:
+        """Bring ``search.islands`` up to date (nothing to do here: they are the islands)."""
+
+    def close(self) -> None:
+        pass
+
+
 @dataclass
 class Archive:
     """Feasible non-dominated controllers found by any island (duplicates in F dropped)."""
@@ -233,40 +354,32 @@ class IslandSearch:
             self.archive = Archive.empty(self.problem.n_var)
 
     # ---- one generation ------------------------------------------------------------------
-    def step(self) -> dict:
-        """One generation of every island; returns its ``history.csv`` row.
+    @property
+    def backend(self):
+        """Where the islands live: :class:`LocalIslands` unless :meth:`use_backend` set another (Ray's)."""
+        if getattr(self, "_backend", None) is None:
+            self._backend = LocalIslands(self)
+        return self._backend
 
-        Each island's offspring go to the workers as soon as it has asked for them, so pymoo's
-        mating of the next island and the survival of the previous one run while the workers
-        evaluate (each island has its own generator and results do not depend on the order
-        in which shards finish, so this is the same search as evaluating all at once).
-        """
+    def use_backend(self, backend) -> None:
+        self._backend = backend
+
+    def __getstate__(self) -> dict:
+        # A checkpoint holds the islands themselves, never a backend's handles (Ray actors).
+        self.backend.sync()
+        return {k: v for k, v in self.__dict__.items() if k != "_backend"}
+
+    # ---- one generation ------------------------------------------------------------------
+    def step(self) -> dict:
+        """One generation of every island (:meth:`LocalIslands.generation` or the Ray actors');
+        returns its ``history.csv`` row."""
         assert self.archive is not None
         spent = dict.fromkeys(TIMING_KEYS, 0.0)
         clock = time.perf_counter
-        offspring, pending = [], []
-        for alg in self.islands:
-            t = clock()
-            pop = alg.ask()
-            spent["mating"] += clock() - t
-            offspring.append(pop)
-            t = clock()
-            pending.append(self.problem.submit(pop.get("X")))
-            spent["evaluation_wait"] += clock() - t
-        Xs, Fs, feas = [], [], []
-        for alg, pop, job in zip(self.islands, offspring, pending):
-            t = clock()
-            ev = job.result()
-            spent["evaluation_wait"] += clock() - t
-            spent["evaluation_work"] += job.work_s
-            t = clock()
-            pop.set("F", ev.objectives, "G", ev.constraint[:, None])
-            pop.apply(lambda ind: ind.evaluated.update(["F", "G"]))
-            alg.tell(infills=pop)
-            spent["survival"] += clock() - t
-            Xs.append(pop.get("X"))
-            Fs.append(ev.objectives)
-            feas.append(ev.constraint <= 0)
+        results = self.backend.generation(spent)
+        Xs = [r[0] for r in results]
+        Fs = [r[1] for r in results]
+        feas = [r[2] <= 0 for r in results]
         sizes = [len(x) for x in Xs]
         feasible = np.concatenate(feas)
         t = clock()
@@ -276,17 +389,15 @@ class IslandSearch:
         self.generation += 1
         self.evaluations += int(sum(sizes))
         s = self.settings
+        n_islands = len(s.islands)
         migrated = (
-            s.topology == "ring"
-            and len(self.islands) > 1
-            and s.migration_interval > 0
-            and self.generation % s.migration_interval == 0
+            s.topology == "ring" and n_islands > 1 and s.migration_interval > 0 and self.generation % s.migration_interval == 0
         )
         if migrated:
             t = clock()
             self._migrate()
             spent["migration"] += clock() - t
-        competed = s.competition_interval > 0 and len(self.islands) > 1 and self.generation % s.competition_interval == 0
+        competed = s.competition_interval > 0 and n_islands > 1 and self.generation % s.competition_interval == 0
         if competed:
             t = clock()
             competed = self._compete()
@@ -301,12 +412,10 @@ class IslandSearch:
             "migrated": int(migrated),
             "competed": int(competed),
         }
-        for i, alg in enumerate(self.islands):
-            Fi = alg.pop.get("F")[alg.pop.get("feas")]
-            nd = Fi[non_dominated(Fi)]
-            row[f"hv_island{i}"] = hypervolume(nd)
-            row[f"front_island{i}"] = len(nd)
-            row[f"size_island{i}"] = len(alg.pop)
+        for i, (hv, front, size) in enumerate(self.backend.stats()):
+            row[f"hv_island{i}"] = hv
+            row[f"front_island{i}"] = front
+            row[f"size_island{i}"] = size
         spent["hypervolume"] += clock() - t
         self.history.append(row)
         self.add_time(spent)
@@ -319,10 +428,6 @@ class IslandSearch:
             self.timings[key] = self.timings.get(key, 0.0) + seconds
             row[f"{key}_s"] = round(row.get(f"{key}_s", 0.0) + seconds, 5)
 
-    def _population_hv(self, alg) -> float:
-        F = alg.pop.get("F")[alg.pop.get("feas")]
-        return hypervolume(F[non_dominated(F)])
-
     def _compete(self) -> bool:
         """Move population share towards the island whose population hypervolume gained most since
         the last competition: every other island gives up ``competition_loss`` of its individuals
@@ -330,7 +435,7 @@ class IslandSearch:
         winner receives copies of their best and breeds as many more offspring per generation.
         Returns whether anything moved (nothing does when no island gained)."""
         s = self.settings
-        now = [self._population_hv(alg) for alg in self.islands]
+        now = self.backend.population_hv()
         before = self.hv_at_competition or [0.0] * len(now)
         self.hv_at_competition = now
         gain = np.asarray(now) - np.asarray(before)
@@ -338,33 +443,19 @@ class IslandSearch:
         if gain[winner] <= 0:
             return False
         incoming = []
-        for i, alg in enumerate(self.islands):
-            n = len(alg.pop)
+        for i, n in enumerate(self.backend.sizes()):
             give = min(int(round(s.competition_loss * n)), n - max(4, int(np.ceil(s.competition_floor * s.islands[i]))))
-            if i == winner or give <= 0:
-                continue
-            incoming.append(copy.deepcopy(alg.pop[:give]))  # NSGA-II survival leaves the best first
-            alg.pop = RankAndCrowding().do(self.problem, alg.pop, n_survive=n - give, random_state=alg.random_state)
-            alg.pop_size = alg.n_offsprings = n - give
+            if i != winner and give > 0:
+                incoming.append(self.backend.give_up(i, give))
         if not incoming:
             return False
-        win = self.islands[winner]
-        merged = Population.merge(win.pop, *incoming)
-        win.pop = RankAndCrowding().do(self.problem, merged, n_survive=len(merged), random_state=win.random_state)
-        win.pop_size = win.n_offsprings = len(merged)
+        self.backend.absorb(winner, incoming)
         self.competitions += 1
         return True
 
     def _migrate(self) -> None:
         """Ring migration: island i's best ``migration_count`` replace island i+1's worst."""
-        m = self.settings.migration_count
-        # NSGA-II survival leaves pop sorted best first (rank, then crowding).
-        emigrants = [copy.deepcopy(alg.pop[: min(m, len(alg.pop) // 2)]) for alg in self.islands]
-        for i, alg in enumerate(self.islands):
-            incoming = emigrants[(i - 1) % len(self.islands)]
-            keep = alg.pop[: len(alg.pop) - len(incoming)]
-            merged = Population.merge(keep, incoming)
-            alg.pop = RankAndCrowding().do(self.problem, merged, n_survive=len(merged), random_state=alg.random_state)
+        self.backend.migrate(self.settings.migration_count)
         self.migrations += 1
 
     # ---- checkpoints ---------------------------------------------------------------------
