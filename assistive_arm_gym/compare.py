@@ -1,4 +1,4 @@
-"""Compare a MOEA run with a PPO run: same evaluator, same held-out tasks, same indicators.
+"""Compare a MOEA run with an RL run (PPO or CAPQL): same evaluator, same held-out tasks, same indicators.
 
     python training/compare.py runs/paper runs/ppo                 # writes runs/ppo/comparison/
     python training/compare.py runs/paper runs/ppo --out report/   # elsewhere
@@ -38,7 +38,7 @@ class CompareConfig:
     moea_run: tyro.conf.Positional[str]
     """MOEA run directory (training/moea_ffnn.py)."""
     ppo_run: tyro.conf.Positional[str]
-    """PPO run directory (training/rl_baseline.py)."""
+    """RL run directory (training/rl_baseline.py: PPO, or CAPQL with --algo capql)."""
     out: str | None = None
     """Where to write comparison.md and figures/ (default: <ppo_run>/comparison)."""
     budget_minutes: float = 10.0
@@ -85,6 +85,11 @@ class Comparison:
     reference_idx: np.ndarray
     """Indices (into the joint evaluation) of the classical reference's front, then "never moves" is the last."""
 
+    @property
+    def rl(self) -> str:
+        """The RL side's algorithm as tables name it ("PPO" or "CAPQL")."""
+        return str(self.ppo.config.get("algo_name", "PPO"))
+
 
 def compare_runs(
     moea_dir, ppo_dir, budget_minutes: float = 10.0, budget_tolerance: float = 0.1, n_partitions: int = 12, max_heldout: int = 0
@@ -103,8 +108,9 @@ def compare_runs(
         raise ValueError(f"the runs simulate different arms ({moea.path} vs {ppo.path}: 'spec' in config.json differs)")
     if moea.objective != ppo.objective:
         raise ValueError(f"the runs measure different objectives ({moea.path} vs {ppo.path}: 'objective' in config.json differs)")
+    rl = str(ppo.config.get("algo_name", "PPO"))
     if not ppo.policies:
-        raise ValueError(f"{ppo.path}: front.csv holds no PPO policy")
+        raise ValueError(f"{ppo.path}: front.csv holds no {rl} policy")
     train_tasks, heldout_tasks = moea.train_tasks, moea.heldout_tasks
     if max_heldout:
         heldout_tasks = heldout_tasks[:max_heldout]
@@ -114,7 +120,7 @@ def compare_runs(
     same_train = ppo.train_tasks == train_tasks
     if not same_train:
         notes.append(
-            "The PPO run's front.csv was measured on other training tasks than the MOEA's; "
+            f"The {rl} run's front.csv was measured on other training tasks than the MOEA's; "
             "here both are re-evaluated on the MOEA run's tasks."
         )
     planners = [MinimumJerkPlanner(space, n, moea.spec) for space in SPACES for n in REFERENCE_STEPS]  # type: ignore[arg-type]
@@ -139,7 +145,7 @@ def compare_runs(
 
     asf_weights = np.unique(ppo.weights, axis=0)
     if not np.all(np.isfinite(asf_weights)):
-        raise ValueError(f"{ppo.path}/front.csv: every PPO row needs its profile weights w_time, w_distance, w_stability")
+        raise ValueError(f"{ppo.path}/front.csv: every {rl} row needs its profile weights w_time, w_distance, w_stability")
     asf_ids = [asf_pick(ev_train.objectives[:n_moea], w) for w in asf_weights] if n_moea else []
     asf_profiles = []
     for w in asf_weights:
@@ -148,7 +154,7 @@ def compare_runs(
     if same_train:
         err = _reproduction_error(ppo.front.F, ev_train.objectives[n_moea : n_moea + n_ppo])
         notes.append(
-            f"Re-evaluating the PPO models from their zips on the same training tasks reproduces the PPO "
+            f"Re-evaluating the {rl} models from their files on the same training tasks reproduces the {rl} "
             f"front.csv to a relative {err:.1e}."
         )
     W = weight_spread(n_partitions)
@@ -192,8 +198,8 @@ def compare_runs(
     ind = {
         "moea_front": block(moea_idx, "MOEA front (all)"),
         "moea_picks": block(profile_picks, "MOEA, its profile picks (selected.json)"),
-        "moea_asf": block(picks, "MOEA, ASF picks at the PPO weights"),
-        "ppo": block(ppo_idx, "PPO (all policies)"),
+        "moea_asf": block(picks, f"MOEA, ASF picks at the {rl} weights"),
+        "ppo": block(ppo_idx, f"{rl} (all policies)"),
         "reference": block(ref_front, "Classical reference (IK + minimum jerk, its front)"),
         "never_moves": block(still_idx, "Never moves"),
     }
@@ -201,7 +207,7 @@ def compare_runs(
     if len(by_seed) > 1:
         blocks = [block(idx, "") for idx in by_seed]
         row = {
-            "set": f"PPO, one seed's policies (mean ± sd over {len(by_seed)} seeds)",
+            "set": f"{rl}, one seed's policies (mean ± sd over {len(by_seed)} seeds)",
             "size": len(by_seed[0]),
             "feasible": float(np.mean([b["feasible"] for b in blocks])),
             "success": ind["ppo"]["success"],
@@ -214,9 +220,9 @@ def compare_runs(
 
     b_m = {"wall_clock_s": moea.config.get("wall_clock_s"), "env_steps": moea.config.get("env_steps")}
     b_p = {"wall_clock_s": ppo.config.get("wall_clock_s"), "env_steps": ppo.config.get("env_steps")}
-    equal, verdict = budget_verdict(b_m["wall_clock_s"], b_p["wall_clock_s"], budget_minutes * 60.0, budget_tolerance)
+    equal, verdict = budget_verdict(b_m["wall_clock_s"], b_p["wall_clock_s"], budget_minutes * 60.0, budget_tolerance, rl)
     if not equal:
-        verdict += f"; to give PPO the MOEA's wall clock, rerun it with `--match {moea.path}`"
+        verdict += f"; to give {rl} the MOEA's wall clock, rerun it with `--match {moea.path}`"
     budgets = {
         "nominal_s": budget_minutes * 60.0,
         "tolerance": budget_tolerance,
@@ -252,7 +258,9 @@ def _reproduction_error(reported: np.ndarray, F: np.ndarray) -> float:
     return float(np.max(np.abs(reported - F) / np.maximum(np.abs(reported), 1e-9)))
 
 
-def budget_verdict(moea_s: float | None, ppo_s: float | None, nominal_s: float, tolerance: float = 0.1) -> tuple[bool, str]:
+def budget_verdict(
+    moea_s: float | None, ppo_s: float | None, nominal_s: float, tolerance: float = 0.1, rl: str = "PPO"
+) -> tuple[bool, str]:
     """Whether two wall-clock spends count as one budget, and a sentence saying so.
 
     Equal: within ``tolerance`` (a fraction) of each other; "as intended" when both are
@@ -263,7 +271,7 @@ def budget_verdict(moea_s: float | None, ppo_s: float | None, nominal_s: float, 
     moea_s, ppo_s = float(moea_s), float(ppo_s)
     if abs(moea_s - ppo_s) > tolerance * max(moea_s, ppo_s):
         return False, (
-            f"NOT an equal-budget comparison: the MOEA spent {moea_s:.1f} s, PPO {ppo_s:.1f} s (more than {tolerance:.0%} apart)"
+            f"NOT an equal-budget comparison: the MOEA spent {moea_s:.1f} s, {rl} {ppo_s:.1f} s (more than {tolerance:.0%} apart)"
         )
     if all(abs(w - nominal_s) <= tolerance * nominal_s for w in (moea_s, ppo_s)):
         return (
@@ -283,7 +291,7 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
     """Write ``comparison.md``, ``comparison.csv`` and ``figures/`` into ``out``; returns the .md path."""
     out = Path(out)
     (out / "figures").mkdir(parents=True, exist_ok=True)
-    moea, ppo, held, train = cmp.moea, cmp.ppo, cmp.heldout, cmp.train
+    moea, ppo, held, train, rl = cmp.moea, cmp.ppo, cmp.heldout, cmp.train, cmp.rl
     n_m = len(moea.policies)
     picked: dict[int, list[str]] = {}
     for i, name in zip(cmp.asf_ids, cmp.asf_profiles):
@@ -325,7 +333,7 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
     b = cmp.budgets
     K_t = train.success.shape[1]
     L = [
-        f"# MOEA vs PPO: `{moea.path.name}` vs `{ppo.path.name}`",
+        f"# MOEA vs {rl}: `{moea.path.name}` vs `{ppo.path.name}`",
         "",
         f"Both sets evaluated by the same evaluator (`assistive_arm_gym.evaluator.evaluate_policies`: every policy x task "
         f"as lanes of the simulation core, float64, deterministic policies) on the MOEA run's {K_h} held-out tasks; "
@@ -341,18 +349,18 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
         "| side | wall clock (s) | env steps |",
         "|---|---|---|",
         f"| MOEA | {_fmt(b['moea']['wall_clock_s'], '.1f')} | {_fmt(b['moea']['env_steps'], ',')} |",
-        f"| PPO | {_fmt(b['ppo']['wall_clock_s'], '.1f')} | {_fmt(b['ppo']['env_steps'], ',')} |",
+        f"| {rl} | {_fmt(b['ppo']['wall_clock_s'], '.1f')} | {_fmt(b['ppo']['env_steps'], ',')} |",
         "",
-        "Wall clock is the search/training time each run recorded (MOEA: the search loop; PPO: all PPO runs "
+        f"Wall clock is the search/training time each run recorded (MOEA: the search loop; {rl}: all {rl} runs "
         "including their env and model set-up), not the final evaluations. Env steps are arm-steps simulated.",
         "",
         "## Indicators (held-out tasks)",
         "",
         f"HV: pymoo `HV`, objectives divided by {cmp.hv_scale.tolist()} with reference point {cmp.hv_ref.tolist()} "
         "(the MOEA run's `hv_normalisation`), the same for every set. HV grows with set size, so the MOEA front is "
-        "also cut to the controllers pymoo's `ASF` picks at the PPO profile weights (objectives / "
+        f"also cut to the controllers pymoo's `ASF` picks at the {rl} profile weights (objectives / "
         "`OBJECTIVE_SCALES`, utopian point 0, chosen on training tasks). Expected utility (EU): mean over "
-        f"{len(cmp.utility_weights)} Das-Dennis preferences w of -Σ w_i f_i / scale_i (the return PPO maximises), "
+        f"{len(cmp.utility_weights)} Das-Dennis preferences w of -Σ w_i f_i / scale_i (the return the RL side maximises), "
         "for the policy each w would choose on the training tasks; higher is better. An arm that never moves "
         "scores f_distance = f_stability = 0 at f_time = 200, which distance- and stability-heavy preferences "
         "like, so the table also gives HV and EU over the *feasible* policies only: those that reached every "
@@ -418,7 +426,7 @@ def _plot_pareto(cmp: Comparison, path: Path) -> None:
             )
         for p in colours:
             idx = [i for i, x in enumerate(profiles) if x == p]
-            ax.scatter(Fp[idx, a], Fp[idx, b], s=60, marker="^", c=colours[p], label=f"PPO {p}")
+            ax.scatter(Fp[idx, a], Fp[idx, b], s=60, marker="^", c=colours[p], label=f"{cmp.rl} {p}")
         ax.scatter(Fr[:, a], Fr[:, b], s=30, marker="s", facecolors="none", edgecolors="k", label="classical reference")
         ax.scatter([Fs[a]], [Fs[b]], s=80, marker="x", c="r", label="never moves")
         ax.set_xlabel(names[a])
@@ -432,7 +440,7 @@ def _plot_pareto(cmp: Comparison, path: Path) -> None:
 def _plot_success(cmp: Comparison, path: Path) -> None:
     n_m = len(cmp.moea.policies)
     rate = cmp.heldout.success_rate
-    labels = [f"PPO {r.get('profile', '')} s{r.get('seed', '')}" for r in cmp.ppo.rows]
+    labels = [f"{cmp.rl} {r.get('profile', '')} s{r.get('seed', '')}" for r in cmp.ppo.rows]
     values = list(rate[n_m : n_m + len(cmp.ppo.policies)])
     colours = ["C1"] * len(values)
     for i, name in zip(cmp.asf_ids, cmp.asf_profiles):
@@ -486,7 +494,7 @@ def _plot_curves(cmp: Comparison, path: Path) -> None:
             right.legend(fontsize=7, ncol=2)
     right.set_xlabel("wall clock of the run (s)")
     right.set_ylabel("held-out success (learning-curve tasks)")
-    right.set_title(f"PPO {cmp.ppo.path.name}", fontsize=10)
+    right.set_title(f"{cmp.rl} {cmp.ppo.path.name}", fontsize=10)
     for ax in (left, right):
         ax.grid(alpha=0.3)
     save_figure(fig, path)

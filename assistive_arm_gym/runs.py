@@ -383,8 +383,11 @@ def load_run(run_dir: str | Path, kind: str | None = None) -> RunSet:
         for cid in front.ids:
             policies.append(as_policy(load_controller(path / "controllers" / f"{cid}.safetensors"), cid))
     else:
-        from .rl.ppo import load_ppo_policy
+        from .rl.ppo import load_rl_policy
 
         for r in front.rows:
-            policies.append(load_ppo_policy(path / "models" / f"{r['id']}.zip", r["obs_mode"], spec, name=str(r["id"])))
+            model = path / "models" / f"{r['id']}.zip"
+            if not model.is_file() and model.with_suffix(".safetensors").is_file():
+                model = model.with_suffix(".safetensors")  # a CAPQL run
+            policies.append(load_rl_policy(model, r["obs_mode"], spec, name=str(r["id"])))
     return RunSet(found, path, config, train, heldout, front, policies, spec, objective)

@@ -2,11 +2,12 @@
 PPO run directory.
 
 ``sb3_vec`` is the SB3 ``VecEnv`` over the core, ``ppo`` the training and safe loading of
-policies, ``baseline`` a whole PPO run (one policy per profile and seed).
+policies, ``capql`` morl-baselines' CAPQL (the multi-objective RL peer, ``[morl]`` extra), ``baseline`` a
+whole RL run (one policy per profile and seed).
 """
 
 from .baseline import BaselineConfig, run_baseline
-from .ppo import VEC_KINDS, TrainResult, load_ppo_policy, make_vec_env, sb3_policy, train_ppo
+from .ppo import VEC_KINDS, TrainResult, load_ppo_policy, load_rl_policy, make_vec_env, sb3_policy, train_ppo
 from .sb3_vec import ReachVecEnv
 
 __all__ = [
@@ -15,6 +16,7 @@ __all__ = [
     "VEC_KINDS",
     "TrainResult",
     "load_ppo_policy",
+    "load_rl_policy",
     "make_vec_env",
     "sb3_policy",
     "train_ppo",

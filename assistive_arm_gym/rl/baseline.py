@@ -1,8 +1,10 @@
-"""The PPO baseline as a run: one SB3 PPO per task profile and seed, evaluated like the MOEA's front.
+"""The RL baseline as a run: one SB3 PPO per task profile and seed (or one morl-baselines CAPQL
+per seed, read out at every profile's weights), evaluated like the MOEA's front.
 
-    python training/rl_baseline.py                            # 4 profiles x 1 seed, 10 min in all
+    python training/rl_baseline.py                            # 4 profiles x 3 seeds, 10 min in all
     python training/rl_baseline.py --match runs/paper         # the MOEA run's tasks and wall clock
     python training/rl_baseline.py --quick --out runs/ppo_q   # a few thousand steps, for tests
+    python training/rl_baseline.py --algo capql --out runs/capql   # the MORL peer ([morl] extra)
 
 Each run trains on the env scalarised with its profile's weights (tasks drawn from the
 workspace at every reset), on the batched core (``--vec batched``) or on SB3's
@@ -10,7 +12,7 @@ workspace at every reset), on the batched core (``--vec batched``) or on SB3's
 evaluated deterministically on the training and held-out tasks.
 
 Run directory: config.json, tasks.json, front.csv (one row per PPO policy), history.csv
-(one row per PPO rollout), models/<id>.zip (SB3), tensorboard/, summary.md.
+(one row per PPO rollout), models/<id>.zip (SB3) or models/<id>.safetensors (CAPQL), tensorboard/, summary.md.
 """
 
 from __future__ import annotations
@@ -37,21 +39,25 @@ from ..profiles import load_profiles, profile_weights
 from ..runs import PPO_FRONT_COLUMNS, PPO_HISTORY_COLUMNS, read_config, read_tasks, write_csv, write_json, write_tasks, write_text
 from ..tasks import Task, make_run_tasks
 from ..wrappers import ReachCost
-from .hyperparams import load_hyperparams
-from .ppo import VEC_KINDS, load_ppo_policy, train_ppo, write_model
+from .capql import CapqlSettings
+from .hyperparams import default_file, load_hyperparams
+from .ppo import VEC_KINDS, load_rl_policy, train_ppo, write_model
 
 __all__ = ["BaselineConfig", "parse_baseline_config", "run_baseline", "main"]
 
 
 @dataclass(frozen=True)
 class BaselineConfig:
-    """PPO on the scalarised reach env with the reach constraint, per task profile and seed.
+    """PPO on the scalarised reach env with the reach constraint, per task profile and seed (or CAPQL per seed).
 
-    The PPO hyper-parameters' defaults come from the rl-zoo3-format YAML (``--hyperparams``,
-    default ``assistive_arm_gym/rl/hyperparams/ppo.yml``); flags given on the command line win."""
+    The hyper-parameters' defaults come from the rl-zoo3-format YAML (``--hyperparams``, default
+    ``assistive_arm_gym/rl/hyperparams/<algo>.yml``); flags given on the command line win."""
 
     out: str = "runs/ppo"
     """Run directory to write (an existing finished run is refused unless --overwrite)."""
+    algo: str = "ppo"
+    """'ppo' (SB3 PPO, one policy per profile and seed) or 'capql' (morl-baselines' CAPQL: one preference-conditioned
+    policy per seed on the vector reward, read out at every profile's weights; needs pip install -e '.[morl]')."""
     seed: int = 0
     """First seed; the runs of a profile use seed, seed+1, ... It also draws the tasks, as the MOEA's seed does."""
     n_seeds: int = 3
@@ -65,7 +71,7 @@ class BaselineConfig:
     """Also train one PPO per weight vector of an even spread over the simplex with this many divisions per
     axis (the simple MORL set; 3 gives 10 vectors), named w<t>_<d>_<s>."""
     hyperparams: str | None = None
-    """rl-zoo3-format YAML with an 'AssistiveArmReach-v0' section (default: the package's rl/hyperparams/ppo.yml)."""
+    """rl-zoo3-format YAML with an 'AssistiveArmReach-v0' section (default: the package's rl/hyperparams/<algo>.yml)."""
     stability: str = "paper"
     """The stability objective PPO is rewarded and judged by: 'paper' or 'smooth' (as training/moea_ffnn.py --stability)."""
     obs_mode: str = "paper"
@@ -109,6 +115,8 @@ class BaselineConfig:
     """Pose the reach constraint (see --reach.*); --no-constrained is the bare scalarised reward, which rewards standing still."""
     reach: ReachCost = field(default_factory=ReachCost)
     """The reach constraint as reward terms (assistive_arm_gym.wrappers.ReachCost); its gamma is set to --gamma."""
+    capql: CapqlSettings = field(default_factory=CapqlSettings)
+    """CAPQL's own hyper-parameters (with --algo capql; it shares --learning-rate, --gamma, --batch-size, --net-arch)."""
     train_tasks: int = 16
     """Training tasks the policies are evaluated on: P1 plus sampled ones, drawn as the MOEA draws them (ignored with --match)."""
     heldout_tasks: int = 200
@@ -131,6 +139,8 @@ class BaselineConfig:
     """Allow writing into a directory that already holds a finished run."""
 
     def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"--algo must be one of {sorted(ALGOS)}, got {self.algo!r}")
         core.obs_dim(self.obs_mode)
         if self.stability not in core.STABILITY_MODES:
             raise ValueError(f"--stability must be one of {core.STABILITY_MODES}, got {self.stability!r}")
@@ -171,6 +181,9 @@ class BaselineConfig:
         return replace(self.reach, gamma=self.gamma) if self.constrained else None
 
 
+ALGOS = {"ppo": "PPO", "capql": "CAPQL"}
+"""--algo values and their names in tables."""
+
 QUICK: dict[str, Any] = dict(
     n_seeds=1,
     timesteps=512,
@@ -185,8 +198,10 @@ QUICK: dict[str, Any] = dict(
     jobs=1,
 )
 """What --quick sets (for tests); flags given explicitly still win."""
-# The ppo.yml keys that are BaselineConfig fields of the same name (a subset of the keys the
-# hyperparams reader knows, which also has rl-zoo3's policy, n_timesteps, vf_coef, ...).
+QUICK_CAPQL: dict[str, Any] = dict(learning_starts=128, chunk=256, buffer_size=10_000)
+"""CAPQL's settings under --quick (a few updates within its 512 steps)."""
+# The ppo.yml / capql.yml keys that are BaselineConfig (or CapqlSettings) fields of the same name (a
+# subset of the keys the hyperparams reader knows, which also has rl-zoo3's policy, n_timesteps, vf_coef, ...).
 _FROM_YAML = {
     "n_envs",
     "n_steps",
@@ -199,12 +214,16 @@ _FROM_YAML = {
     "clip_range",
     "normalize",
 }
+_CAPQL_FROM_YAML = {"buffer_size", "learning_starts", "tau", "alpha", "gradient_updates"}
 
 
-def _yaml_defaults(path: str | None) -> dict[str, Any]:
+def _yaml_defaults(path: str | None, algo: str = "ppo", quick: bool = False) -> dict[str, Any]:
     """BaselineConfig fields from an rl-zoo3-format hyper-parameter file."""
-    hp = load_hyperparams(path)
+    hp = load_hyperparams(path or default_file(algo))
     out: dict[str, Any] = {k: hp[k] for k in _FROM_YAML if k in hp}
+    capql = {k: hp[k] for k in _CAPQL_FROM_YAML if k in hp}
+    if capql or algo == "capql":
+        out["capql"] = CapqlSettings(**{**capql, **(QUICK_CAPQL if quick else {})})
     if "n_timesteps" in hp:
         out["timesteps"] = int(float(hp["n_timesteps"]))
     pk = dict(hp.get("policy_kwargs") or {})
@@ -232,8 +251,15 @@ def parse_baseline_config(argv: list[str] | None) -> BaselineConfig:
     pre = argparse.ArgumentParser(add_help=False)
     pre.add_argument("--hyperparams", default=None)
     pre.add_argument("--quick", action="store_true")
+    pre.add_argument("--algo", default="ppo")
     known, _ = pre.parse_known_args(argv)
-    defaults: dict[str, Any] = {**_yaml_defaults(known.hyperparams), "hyperparams": known.hyperparams}
+    if known.algo not in ALGOS:
+        raise ValueError(f"--algo must be one of {sorted(ALGOS)}, got {known.algo!r}")
+    defaults: dict[str, Any] = {
+        **_yaml_defaults(known.hyperparams, known.algo, known.quick),
+        "hyperparams": known.hyperparams,
+        "algo": known.algo,
+    }
     if known.quick:
         defaults.update(QUICK, quick=True)
     return tyro.cli(BaselineConfig, default=BaselineConfig(**defaults), args=argv, prog="rl_baseline.py", description=__doc__)
@@ -279,14 +305,18 @@ class _Job:
     model_path: str
     tb_dir: str | None
     curve_tasks: tuple[Task, ...]
+    readout: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    """CAPQL: the preferences (name, weights) to write a policy for, each at ``<model_path>/../<name>_s<seed>``."""
 
 
 def _train_job(job: _Job, queue=None) -> dict:
-    """Train one run and write its model (zip + JSON); returns its summary and history."""
+    """Train one run and write its model(s); returns its summary and history."""
     import torch
 
     cfg = job.cfg
     torch.set_num_threads(cfg.torch_threads)
+    if cfg.algo == "capql":
+        return _train_capql_job(job, queue)
     ppo_kwargs = {
         "batch_size": cfg.batch_size,
         "n_epochs": cfg.n_epochs,
@@ -316,6 +346,33 @@ def _train_job(job: _Job, queue=None) -> dict:
         curve_every=cfg.curve_every,
     )
     write_model(res, job.model_path, {"profile": job.profile, "seed": job.seed, "weights": list(job.weights)})
+    return {"env_steps": res.env_steps, "wall_clock_s": res.wall_clock_s, "stopped_by": res.stopped_by, "history": res.history}
+
+
+def _train_capql_job(job: _Job, queue=None) -> dict:
+    from .capql import train_capql, write_capql_model
+
+    cfg = job.cfg
+    res = train_capql(
+        job.seed,
+        cfg.timesteps,
+        job.budget_s,
+        cfg.obs_mode,
+        cfg.stability,
+        cfg.reach_cost,
+        cfg.capql,
+        cfg.learning_rate,
+        cfg.gamma,
+        cfg.batch_size,
+        cfg.net_arch,
+        curve_tasks=job.curve_tasks,
+        curve_weights=job.weights,
+        curve_every=cfg.curve_every,
+        progress=None if queue is None else queue.put,
+    )
+    models = Path(job.model_path).parent
+    for name, w in job.readout:
+        write_capql_model(res, models / f"{name}_s{job.seed}.safetensors", w, {"profile": name, "seed": job.seed})
     return {"env_steps": res.env_steps, "wall_clock_s": res.wall_clock_s, "stopped_by": res.stopped_by, "history": res.history}
 
 
@@ -387,26 +444,35 @@ def run_baseline(cfg: BaselineConfig) -> Path:
             tb_dir = out / "tensorboard"
     write_tasks(out, train_tasks, heldout_tasks)
 
-    runs = [(p, cfg.seed + i) for p in weights for i in range(cfg.n_seeds)]
+    seeds = [cfg.seed + i for i in range(cfg.n_seeds)]
+    runs = [(p, seed) for p in weights for seed in seeds] if cfg.algo == "ppo" else [("capql", seed) for seed in seeds]
     n_procs = min(cfg.jobs or os.cpu_count() or 1, len(runs))
     # The runs go in rounds of n_procs at once; each round gets an equal share of the wall clock,
     # so the whole side fits the budget (3 runs on 2 processes: 2 rounds of budget / 2).
     per_run_s = budget_s / math.ceil(len(runs) / n_procs) if budget_s else None
     curve = tuple(heldout_tasks[: cfg.curve_tasks])
-    jobs = [
-        _Job(
-            f"{p}_s{seed}",
-            p,
-            seed,
-            tuple(map(float, weights[p])),
-            cfg,
-            per_run_s,
-            str(out / "models" / f"{p}_s{seed}.zip"),
-            None if tb_dir is None else str(tb_dir),
-            curve,
-        )
-        for p, seed in runs
-    ]
+    w_of = {p: tuple(map(float, w)) for p, w in weights.items()}
+    models = out / "models"
+    tb = None if tb_dir is None else str(tb_dir)
+    if cfg.algo == "ppo":
+        jobs = [
+            _Job(f"{p}_s{seed}", p, seed, w_of[p], cfg, per_run_s, str(models / f"{p}_s{seed}.zip"), tb, curve)
+            for p, seed in runs
+        ]
+        # (id, profile, seed, weights, the job that trained it, its model file)
+        members = [(j.rid, j.profile, j.seed, j.weights, i, Path(j.model_path)) for i, j in enumerate(jobs)]
+    else:
+        # one CAPQL per seed; its learning curve is read out at the balanced preference (or the first one asked for)
+        on = "balanced" if "balanced" in w_of else next(iter(w_of))
+        jobs = [
+            _Job(f"capql_s{s}", on, s, w_of[on], cfg, per_run_s, str(models / f"capql_s{s}"), None, curve, tuple(w_of.items()))
+            for s in seeds
+        ]
+        members = [
+            (f"{p}_s{j.seed}", p, j.seed, w_of[p], i, models / f"{p}_s{j.seed}.safetensors")
+            for i, j in enumerate(jobs)
+            for p in w_of
+        ]
     bar = tqdm(
         total=len(runs) * cfg.timesteps,
         unit="step",
@@ -420,22 +486,22 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     bar.close()
     wall = time.perf_counter() - started
 
-    policies = [load_ppo_policy(job.model_path, spec=spec, name=job.rid) for job in jobs]
+    policies = [load_rl_policy(path, spec=spec, name=rid) for rid, *_, path in members]
     ev_train = evaluate_policies(policies, train_tasks, spec, objective)
     ev_held = evaluate_policies(policies, heldout_tasks, spec, objective)
     lo, hi = wilson_interval(ev_held.success.sum(axis=1), len(heldout_tasks))
-    rows, history = [], []
-    for i, (job, r) in enumerate(zip(jobs, trained)):
-        w = job.weights
-        history += [{"id": job.rid, "profile": job.profile, "seed": job.seed, **row} for row in r["history"]]
+    history = [{"id": j.rid, "profile": j.profile, "seed": j.seed, **row} for j, r in zip(jobs, trained) for row in r["history"]]
+    rows = []
+    for i, (rid, profile, seed, w, k, _) in enumerate(members):
+        r = trained[k]
         rows.append(
             {
-                "id": job.rid,
+                "id": rid,
                 **{k: repr(float(v)) for k, v in zip(core.OBJECTIVE_NAMES, ev_train.objectives[i])},
                 "train_success": f"{ev_train.success_rate[i]:.6g}",
                 "heldout_success": f"{ev_held.success_rate[i]:.6g}",
-                "profile": job.profile,
-                "seed": job.seed,
+                "profile": profile,
+                "seed": seed,
                 "w_time": repr(float(w[0])),
                 "w_distance": repr(float(w[1])),
                 "w_stability": repr(float(w[2])),
@@ -452,8 +518,12 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     env_steps = sum(r["env_steps"] for r in trained)
     config: dict[str, Any] = {
         "kind": "ppo",
+        "algo": cfg.algo,
+        "algo_name": ALGOS[cfg.algo],
         "config": asdict(cfg),
-        "arch": {"obs_mode": cfg.obs_mode, "policy": "MlpPolicy", "net_arch": list(cfg.net_arch), "activation": "tanh"},
+        "arch": {"obs_mode": cfg.obs_mode, "policy": "MlpPolicy", "net_arch": list(cfg.net_arch), "activation": "tanh"}
+        if cfg.algo == "ppo"
+        else {"obs_mode": cfg.obs_mode, "policy": "CAPQL Policy(obs, w)", "net_arch": list(cfg.net_arch), "activation": "relu"},
         "reach": cfg.reach_cost.to_dict() if cfg.reach_cost else None,
         "spec": spec.to_dict(),
         "objective": objective.to_dict(),
@@ -469,21 +539,29 @@ def run_baseline(cfg: BaselineConfig) -> Path:
         ],
         "tensorboard": str(tb_dir) if tb_dir else None,
         "status": "finished",
-        "versions": {"stable_baselines3": sb3_version, "torch": torch.__version__},
+        "versions": {"stable_baselines3": sb3_version, "torch": torch.__version__, **_morl_version(cfg)},
         "machine": {"python": platform.python_version(), "platform": platform.platform(), "cpus": os.cpu_count()},
     }
     write_json(out / "config.json", config)
     write_csv(out / "front.csv", PPO_FRONT_COLUMNS, rows)
     figure = None
     try:
-        figure = write_learning_curves(out, history)
+        figure = write_learning_curves(out, history, ALGOS[cfg.algo])
     except Exception as exc:  # a figure must not cost the run
         print(f"warning: learning curves not drawn ({exc})", file=sys.stderr)
     write_text(
         out / "summary.md", _summary(out, cfg, config, rows, ev_train, ev_held, len(train_tasks), len(heldout_tasks), figure)
     )
-    print(f"run written to {out}/ ({len(runs)} PPO policies, {config['env_steps']:,} env steps, {wall:.1f} s)")
+    print(f"run written to {out}/ ({len(rows)} {ALGOS[cfg.algo]} policies, {config['env_steps']:,} env steps, {wall:.1f} s)")
     return out
+
+
+def _morl_version(cfg: BaselineConfig) -> dict:
+    if cfg.algo != "capql":
+        return {}
+    from importlib.metadata import version
+
+    return {"morl_baselines": version("morl-baselines")}
 
 
 def _ms(values) -> str:
@@ -493,14 +571,25 @@ def _ms(values) -> str:
 
 def _summary(out, cfg, config, rows, ev_train, ev_held, n_train, n_held, figure) -> str:
     reach = config["reach"]
+    if cfg.algo == "ppo":
+        learner = (
+            f'SB3 {config["versions"]["stable_baselines3"]} `PPO("MlpPolicy")` {list(cfg.net_arch)} tanh, obs mode '
+            f"`{cfg.obs_mode}`, stability `{cfg.stability}`, {cfg.n_envs} lanes ({cfg.vec}), "
+            f"VecNormalize {'on' if cfg.normalize else 'off'}, γ {cfg.gamma}, log-std₀ {cfg.log_std_init}; "
+            f"{len(rows)} runs"
+        )
+    else:
+        c = cfg.capql
+        learner = (
+            f"morl-baselines {config['versions']['morl_baselines']} CAPQL (SAC conditioned on the preference) "
+            f"{list(cfg.net_arch)}, obs mode `{cfg.obs_mode}`, stability `{cfg.stability}`, γ {cfg.gamma}, α {c.alpha}, "
+            f"batch {cfg.batch_size}, {c.learning_starts} random steps first; {len(config['runs'])} runs (one per seed), "
+            f"read out at {len(rows) // max(len(config['runs']), 1)} preferences,"
+        )
     lines = [
-        f"# PPO baseline `{out.name}`",
+        f"# {ALGOS[cfg.algo]} baseline `{out.name}`",
         "",
-        f'SB3 {config["versions"]["stable_baselines3"]} `PPO("MlpPolicy")` {list(cfg.net_arch)} tanh, obs mode '
-        f"`{cfg.obs_mode}`, stability `{cfg.stability}`, {cfg.n_envs} lanes ({cfg.vec}), "
-        f"VecNormalize {'on' if cfg.normalize else 'off'}, "
-        f"γ {cfg.gamma}, log-std₀ {cfg.log_std_init}; {len(rows)} runs on {config['jobs']} process(es) in "
-        f"{config['wall_clock_s']:.1f} s ({config['env_steps']:,} env steps)"
+        f"{learner} on {config['jobs']} process(es) in {config['wall_clock_s']:.1f} s ({config['env_steps']:,} env steps)"
         + (f"; budget {config['budget_s']:.0f} s in all." if config["budget_s"] else "."),
         "",
         "Reach constraint: "
@@ -546,7 +635,7 @@ def _summary(out, cfg, config, rows, ev_train, ev_held, n_train, n_held, figure)
     return "\n".join(lines) + "\n"
 
 
-def write_learning_curves(out: Path, history: list[dict]) -> Path | None:
+def write_learning_curves(out: Path, history: list[dict], algo: str = "PPO") -> Path | None:
     """``figures/learning_curves.png``: held-out success and unshaped return against env steps and
     wall clock, one line per run, a colour per profile."""
     from ..report.figures import new_figure, save_figure
@@ -581,7 +670,7 @@ def write_learning_curves(out: Path, history: list[dict]) -> Path | None:
     axes[0, 0].legend(uniq.values(), uniq.keys(), fontsize=8)
     for ax in axes.flat:
         ax.grid(alpha=0.3)
-    fig.suptitle("PPO learning curves (deterministic policy on held-out tasks; one line per seed)", fontsize=10)
+    fig.suptitle(f"{algo} learning curves (deterministic policy on held-out tasks; one line per seed)", fontsize=10)
     path = out / "figures" / "learning_curves.png"
     path.parent.mkdir(exist_ok=True)
     save_figure(fig, path)

@@ -307,6 +307,16 @@ def write_model(result: TrainResult, path: str | Path, extra: dict | None = None
     return path
 
 
+def load_rl_policy(path: str | Path, obs_mode: str | None = None, spec: ArmSpec | None = None, name: str | None = None) -> Policy:
+    """A stored RL policy of either kind: an SB3 PPO zip (:func:`load_ppo_policy`) or a CAPQL
+    ``.safetensors`` (:func:`~assistive_arm_gym.rl.capql.load_capql_policy`, obs mode from its metadata)."""
+    if Path(path).suffix == ".safetensors":
+        from .capql import load_capql_policy
+
+        return load_capql_policy(path, spec, name)
+    return load_ppo_policy(path, obs_mode, spec, name)
+
+
 # ---- policies and their evaluation ---------------------------------------------------------
 def sb3_policy(policy, name: str, obs_mode: str, obs_norm: ObsNorm | None = None) -> Policy:
     """Wrap an SB3 model or policy: its deterministic action (the Gaussian's mean, clipped),

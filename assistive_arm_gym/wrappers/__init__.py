@@ -107,16 +107,20 @@ def reach_reward(cost: ReachCost, dist_before, dist_after, reached, truncated, m
 
 
 class ReachShaping(gym.Wrapper):
-    """Adds :func:`reach_reward` to a scalarised ``AssistiveArmReach-v0`` (``scalarize(env, w)``).
+    """Adds :func:`reach_reward` to a scalarised ``AssistiveArmReach-v0`` (``scalarize(env, w)``), or
+    to every component of a vector reward (for multi-objective learners that scalarise with weights
+    summing to 1, ``Σ w_i (r_i + c) = Σ w_i r_i + c``: the same reach cost under every preference).
 
     ``info["reach_reward"]`` holds the added term. ``reach_multiplier`` is λ (set it from outside for
-    the Lagrangian formulation).
+    the Lagrangian formulation); ``episodes`` and ``failures`` count the episodes that ended and those
+    that did not reach, for its update.
     """
 
     def __init__(self, env: gym.Env, cost: ReachCost | None = None):
         super().__init__(env)
         self.cost = cost or ReachCost()
         self.reach_multiplier = self.cost.initial_multiplier
+        self.episodes = self.failures = 0
         self._dist = 0.0
 
     def reset(self, **kwargs):
@@ -131,4 +135,9 @@ class ReachShaping(gym.Wrapper):
         )
         self._dist = float(info["distance"])
         info["reach_reward"] = extra
+        if terminated or truncated:
+            self.episodes += 1
+            self.failures += not terminated
+        if isinstance(reward, np.ndarray) and reward.ndim:
+            return obs, (reward.astype(np.float64) + extra).astype(np.float32), terminated, truncated, info
         return obs, float(reward) + extra, terminated, truncated, info

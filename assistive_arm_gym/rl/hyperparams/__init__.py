@@ -1,4 +1,4 @@
-"""PPO hyper-parameters in rl-zoo3's YAML format, read safely (no ``eval``)."""
+"""Hyper-parameters in rl-zoo3's YAML format (``ppo.yml``, ``capql.yml``), read safely (no ``eval``)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import ast
 from pathlib import Path
 from typing import Any
 
-__all__ = ["DEFAULT_FILE", "ENV_KEY", "load_hyperparams", "parse_kwargs"]
+__all__ = ["DEFAULT_FILE", "ENV_KEY", "default_file", "load_hyperparams", "parse_kwargs"]
 
 DEFAULT_FILE = Path(__file__).with_name("ppo.yml")
 ENV_KEY = "AssistiveArmReach-v0"
@@ -29,7 +29,18 @@ _KNOWN = {
     "normalize",
     "policy_kwargs",
     "env_kwargs",
+    # CAPQL's (capql.yml)
+    "buffer_size",
+    "learning_starts",
+    "tau",
+    "alpha",
+    "gradient_updates",
 }
+
+
+def default_file(algo: str = "ppo") -> Path:
+    """The package's hyper-parameter file of ``algo`` ("ppo" or "capql")."""
+    return Path(__file__).with_name(f"{algo}.yml")
 
 
 def _literal(node: ast.AST, where: str) -> Any:
