@@ -3,6 +3,7 @@
     assistive-arm train [--preset paper] [--quick] [--out runs/paper]   # the main job
     assistive-arm select RUN_DIR --profile glass_of_water --out glass.safetensors
     assistive-arm report RUN_DIR
+    assistive-arm sweep --seeds 0 1 2 3 --preset best [--backend ray]
     assistive-arm ppo --out runs/ppo
     assistive-arm compare MOEA_RUN PPO_RUN
     assistive-arm deploy --calibration arm.toml --trajectory motion.csv --dry-run
@@ -24,8 +25,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("assistive_arm_gym.moea.run", "evolve controllers with multi-population NSGA-II (the main job)"),
     "select": ("assistive_arm_gym.profiles", "pick a run's controller for a task profile"),
     "report": ("assistive_arm_gym.report.cli", "draw the paper's figures for a run or a controller"),
-    "ppo": ("assistive_arm_gym.rl.baseline", "train the PPO baseline"),
-    "compare": ("assistive_arm_gym.compare", "compare a MOEA run with a PPO run on held-out tasks"),
+    "sweep": ("assistive_arm_gym.moea.sweep", "one training run per seed, summarised over the seeds"),
+    "ppo": ("assistive_arm_gym.rl.baseline", "train the RL baseline (PPO, or the CAPQL peer with --algo capql)"),
+    "compare": ("assistive_arm_gym.compare", "compare a MOEA run with an RL run on held-out tasks"),
     "deploy": ("assistive_arm_gym.hardware.session", "play a trajectory or a controller on the real arm"),
     "emulator": ("assistive_arm_gym.hardware.emulator", "emulate a servo board on a pseudo-terminal"),
 }

@@ -3,6 +3,7 @@ printed, never asserted)."""
 
 from __future__ import annotations
 
+import importlib.util
 import re
 
 import pytest
@@ -27,6 +28,12 @@ from tests.helpers import run_script
             "bench/search.py",
             ["--quick", "--only", "paper", "best", "nsga2_100", "--out", "{tmp}"],
             r"best_hv=0\.\d+ paper_hv=0\.\d+ strongest_single_hv=0\.\d+ best_minus_single=-?0\.\d+",
+        ),
+        pytest.param(
+            "bench/ray_scaling.py",
+            ["--quick"],
+            r"local_island_gens_per_s=\S+ ray1_island_gens_per_s=\S+ ray2_island_gens_per_s=\S+ ray_migration_ms=\S+",
+            marks=pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="the [distributed] extra is not installed"),
         ),
     ],
 )

@@ -30,7 +30,23 @@ from ..indicators import hypervolume, non_dominated
 from ..runs import write_atomic
 from .problem import ControllerProblem
 
-__all__ = ["STRATEGIES", "TOPOLOGIES", "TIMING_KEYS", "make_island", "Archive", "SearchSettings", "IslandSearch"]
+__all__ = [
+    "STRATEGIES",
+    "TOPOLOGIES",
+    "TIMING_KEYS",
+    "make_island",
+    "tell",
+    "population_hv",
+    "island_stats",
+    "emigrants",
+    "immigrate",
+    "give_up",
+    "absorb",
+    "LocalIslands",
+    "Archive",
+    "SearchSettings",
+    "IslandSearch",
+]
 
 
 class GaussianMutation(_PymooGaussianMutation):

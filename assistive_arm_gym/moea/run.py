@@ -4,11 +4,13 @@ checkpoints, the final float64 report.
     python training/moea_ffnn.py                        # the paper preset (Table 2)
     python training/moea_ffnn.py --quick --out runs/q   # tiny, for a smoke test
     python training/moea_ffnn.py --resume runs/paper    # continue a stopped run
+    python training/moea_ffnn.py --backend ray          # each island a Ray actor ([distributed] extra)
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
@@ -45,7 +47,10 @@ from ..tasks import make_run_tasks
 from .islands import IslandSearch, SearchSettings
 from .problem import ControllerProblem
 
-__all__ = ["TrainConfig", "PRESETS", "QUICK", "preset_config", "parse_train_config", "train", "main"]
+__all__ = ["TrainConfig", "BACKENDS", "PRESETS", "QUICK", "preset_config", "parse_train_config", "train", "main"]
+
+
+BACKENDS = ("local", "ray")
 
 
 @dataclass(frozen=True)
@@ -87,7 +92,13 @@ class TrainConfig:
     checkpoint_interval: int = 10
     """Generations between checkpoints (a checkpoint of a paper-scale run takes ~0.3 s)."""
     workers: int = 0
-    """Processes evaluating controller shards; 0: one per CPU core."""
+    """Processes evaluating controller shards; 0: one per CPU core. With --backend ray and no --ray-address: the CPUs
+    of the local Ray runtime."""
+    backend: str = "local"
+    """Where the islands run: 'local' (this process, offspring evaluated by --workers processes) or 'ray' (each island
+    a Ray actor evaluating its own offspring; needs pip install -e '.[distributed]'). Same seed, same front on both."""
+    ray_address: str | None = None
+    """With --backend ray: a running Ray cluster to join ('auto', or HEAD:6379); default: start a local Ray runtime."""
     max_steps: int = MAX_EPISODE_STEPS
     """Steps per episode before truncation."""
     quick: bool = False
@@ -110,6 +121,10 @@ class TrainConfig:
         for name in ("train_tasks", "heldout_tasks", "hidden", "max_steps", "checkpoint_interval"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.backend not in BACKENDS:
+            raise ValueError(f"--backend must be one of {BACKENDS}, got {self.backend!r}")
+        if self.ray_address and self.backend != "ray":
+            raise ValueError("--ray-address needs --backend ray")
         if self.workers < 0 or self.stop_after < 0:
             raise ValueError(f"--workers and --stop-after must be >= 0, got {self.workers} and {self.stop_after}")
         if not (self.budget_minutes >= 0 and np.isfinite(self.budget_minutes)):
@@ -189,9 +204,18 @@ def preset_config(preset: str = "paper", quick: bool = False) -> TrainConfig:
     return _apply(replace(cfg, quick=True), quick_cfg)
 
 
-_RESUME_FLAGS = ("--resume", "--progress", "--no-progress", "--figures", "--no-figures")
+_RESUME_FLAGS = (
+    "--resume",
+    "--progress",
+    "--no-progress",
+    "--figures",
+    "--no-figures",
+    "--backend",
+    "--ray-address",
+    "--workers",
+)
 """What may go with --resume: everything else is the recorded run's."""
-_VOLATILE = ("out", "resume", "progress", "figures", "overwrite", "stop_after", "workers")
+_VOLATILE = ("out", "resume", "progress", "figures", "overwrite", "stop_after", "workers", "backend", "ray_address")
 """TrainConfig fields that do not change what a run computes (left out of its fingerprint)."""
 
 
@@ -251,13 +275,24 @@ def train(cfg: TrainConfig) -> Path:
 
 def _train(cfg: TrainConfig) -> Path:
     started = time.perf_counter()
+    if cfg.backend == "ray":
+        from .ray_backend import require_ray
+
+        require_ray()  # before anything is written
     if cfg.resume:
         out = Path(cfg.resume)
         if not (out / "checkpoint.pkl").is_file():
             raise FileNotFoundError(f"{out}: no checkpoint.pkl to resume from")
         saved = read_config(out)
         cfg = replace(
-            TrainConfig.from_dict(saved["config"]), stop_after=0, progress=cfg.progress, figures=cfg.figures, resume=cfg.resume
+            TrainConfig.from_dict(saved["config"]),
+            stop_after=0,
+            progress=cfg.progress,
+            figures=cfg.figures,
+            resume=cfg.resume,
+            backend=cfg.backend,
+            ray_address=cfg.ray_address,
+            workers=cfg.workers,
         )
         try:
             search = IslandSearch.load(out / "checkpoint.pkl")
@@ -309,11 +344,35 @@ def _train(cfg: TrainConfig) -> Path:
         _write_config(out, cfg, search, status="running")
         search.fingerprint = _dir_fingerprint(out, read_config(out)["config"])
 
-    search.problem.start_workers()
+    if cfg.resume:
+        search.problem.workers = cfg.workers or (os.cpu_count() or 1)
+    search.problem.start_workers()  # fork before Ray (or anything else) starts threads
     try:
+        if cfg.backend == "ray":
+            _start_ray_backend(out, cfg, search)
         return _loop(out, cfg, search, heldout, wall_before, started)
     finally:
+        search.backend.close()
         search.problem.close()
+
+
+def _start_ray_backend(out: Path, cfg: TrainConfig, search: IslandSearch) -> None:
+    """One Ray actor per island; ``ray_actors.json`` says where they run (address, process ids)."""
+    from .ray_backend import RayIslands, start_ray
+
+    if not (out / "checkpoint.pkl").exists():  # a lost actor must leave something to resume from
+        search.save(out / "checkpoint.pkl")
+    ray = start_ray(cfg.ray_address, None if cfg.ray_address else (cfg.workers or None))
+    backend = RayIslands(search)
+    search.use_backend(backend)
+    write_json(
+        out / "ray_actors.json",
+        {
+            "address": ray.get_runtime_context().gcs_address,
+            "cluster_cpus": ray.cluster_resources().get("CPU"),
+            "pids": backend.pids,
+        },
+    )
 
 
 def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_before: float, started: float) -> Path:
@@ -322,7 +381,8 @@ def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_befor
     t_run = time.perf_counter()
     evals_start = search.evaluations
     interrupted = False
-    with GracefulInterrupt() as stop:
+    checkpointed = search.generation if (out / "checkpoint.pkl").exists() else None
+    with GracefulInterrupt() as stop, _lost_islands(out, search, lambda: checkpointed):
         while search.generation < total:
             row = search.step()
             row["wall_s"] = round(wall_before + time.perf_counter() - t_run, 4)
@@ -340,6 +400,7 @@ def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_befor
                 search.save(out / "checkpoint.pkl")
                 search.add_time({"checkpoint": time.perf_counter() - t})
                 _write_history(out, search.history)
+                checkpointed = search.generation
             if interrupted or over_budget:
                 break
     bar.close()
@@ -353,6 +414,25 @@ def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_befor
     search_wall = wall_before + time.perf_counter() - t_run
     _finish(out, cfg, search, heldout, search_wall)
     return out
+
+
+@contextlib.contextmanager
+def _lost_islands(out: Path, search: IslandSearch, checkpointed):
+    """Turn a lost Ray actor into an :class:`IslandLost` that says what is left to resume from."""
+    try:
+        yield
+    except Exception as exc:
+        from .ray_backend import IslandLost
+
+        if not isinstance(exc, IslandLost):
+            raise
+        gen = checkpointed()
+        left = (
+            f"the last checkpoint (generation {gen}) is intact: continue with python training/moea_ffnn.py --resume {out}"
+            if gen is not None
+            else "no checkpoint was written; start the run again"
+        )
+        raise IslandLost(f"{exc} during generation {search.generation + 1}; {left}") from None
 
 
 class GracefulInterrupt:
@@ -517,13 +597,18 @@ def _write_controllers(
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``moea_ffnn.py`` / ``assistive-arm train``: exit 0 done, 2 bad input, 130 interrupted."""
+    """``moea_ffnn.py`` / ``assistive-arm train``: exit 0 done, 2 bad input, 3 a Ray island lost, 130 interrupted."""
+    from .ray_backend import IslandLost
+
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         cfg = parse_train_config(argv)
         out = train(cfg)
     except KeyboardInterrupt:
         return 130
+    except IslandLost as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
     except (FileExistsError, FileNotFoundError, RunError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

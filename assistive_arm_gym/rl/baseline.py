@@ -39,7 +39,7 @@ from ..profiles import load_profiles, profile_weights
 from ..runs import PPO_FRONT_COLUMNS, PPO_HISTORY_COLUMNS, read_config, read_tasks, write_csv, write_json, write_tasks, write_text
 from ..tasks import Task, make_run_tasks
 from ..wrappers import ReachCost
-from .capql import CapqlSettings
+from .capql import CapqlSettings, require_morl
 from .hyperparams import default_file, load_hyperparams
 from .ppo import VEC_KINDS, load_rl_policy, train_ppo, write_model
 
@@ -419,6 +419,8 @@ class _BarQueue:
 
 def run_baseline(cfg: BaselineConfig) -> Path:
     """Train PPO policies (per profile and seed, and the weight set), evaluate them and write the run directory."""
+    if cfg.algo == "capql":
+        require_morl()  # before anything is written
     profiles = load_profiles(cfg.profiles_file or None)  # the built-in ones without a file
     weights = {p: profile_weights(p, profiles) for p in cfg.profiles}
     weights.update(weight_set(cfg.weight_set) if cfg.weight_set else {})

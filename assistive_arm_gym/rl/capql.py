@@ -34,7 +34,15 @@ from ..profiles import OBJECTIVE_SCALES
 from ..tasks import Task
 from ..wrappers import ReachCost, ReachShaping
 
-__all__ = ["CapqlSettings", "CapqlResult", "require_morl", "make_capql_env", "train_capql", "load_capql_policy"]
+__all__ = [
+    "CapqlSettings",
+    "CapqlResult",
+    "require_morl",
+    "make_capql_env",
+    "train_capql",
+    "write_capql_model",
+    "load_capql_policy",
+]
 
 
 @dataclass(frozen=True)
@@ -223,7 +231,8 @@ def load_capql_policy(path: str | Path, spec: ArmSpec | None = None, name: str |
     from safetensors import safe_open
     from safetensors.torch import load_file
 
-    from ..envs.reach_env import ReachConfig, make_spaces
+    from ..core import ReachConfig
+    from ..envs.reach_env import make_spaces
 
     path = Path(path)
     if not path.is_file():

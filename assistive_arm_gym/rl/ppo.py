@@ -18,7 +18,17 @@ from ..indicators import linear_utility
 from ..tasks import Task
 from ..wrappers import ReachCost
 
-__all__ = ["VEC_KINDS", "make_vec_env", "ObsNorm", "TrainResult", "train_ppo", "sb3_policy", "load_ppo_policy", "write_model"]
+__all__ = [
+    "VEC_KINDS",
+    "make_vec_env",
+    "ObsNorm",
+    "TrainResult",
+    "train_ppo",
+    "sb3_policy",
+    "load_ppo_policy",
+    "load_rl_policy",
+    "write_model",
+]
 
 VEC_KINDS = ("batched", "dummy")
 """``"batched"``: :class:`~assistive_arm_gym.sb3_vec.ReachVecEnv` over the core;

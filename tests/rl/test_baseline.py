@@ -86,3 +86,13 @@ def test_rl_baseline_rejects_bad_input(tmp_path, capsys, monkeypatch, argv, mess
         code = exc.code
     assert code == 2 and message in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_capql_without_the_morl_extra_says_how_to_install(tmp_path, capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "morl_baselines", None)  # as if the [morl] extra were not installed
+    out = tmp_path / "capql"
+    assert baseline_main(["--algo", "capql", "--quick", "--out", str(out), "--no-progress"]) == 2
+    assert "pip install -e '.[morl]'" in capsys.readouterr().err
+    assert not out.exists()

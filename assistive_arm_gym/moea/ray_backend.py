@@ -1,0 +1,173 @@
+"""The islands on Ray: each island is an actor holding its pymoo algorithm (population, generator,
+operators) and evaluating its own offspring; migration and competition go through the driver at
+the same synchronous points as :class:`~.islands.LocalIslands`, with the same island operations,
+so a Ray run and a local run of one config make the same search (the same ``front.csv``).
+
+Needs the ``[distributed]`` extra (``pip install -e '.[distributed]'``). Without an address a
+local Ray runtime starts with the machine's cores; ``address="auto"`` joins a running cluster
+(``ray start --head`` on one machine, ``ray start --address=HEAD:6379`` on the others).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from typing import Any
+
+import numpy as np
+
+from . import islands as isl
+
+__all__ = ["IslandLost", "require_ray", "start_ray", "RayIslands"]
+
+
+class IslandLost(RuntimeError):
+    """An island's actor (or its worker process or node) died: the run cannot go on as the same search."""
+
+
+def require_ray():
+    """The ``ray`` module, or ``ValueError`` with the install command."""
+    try:
+        import ray
+    except ImportError:
+        raise ValueError("--backend ray needs Ray: pip install -e '.[distributed]'") from None
+    return ray
+
+
+def start_ray(address: str | None = None, num_cpus: int | None = None):
+    """Connect to (``address``) or start a Ray runtime, quietly: no dashboard, warnings only."""
+    ray = require_ray()
+    if ray.is_initialized():
+        return ray
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    os.environ.setdefault("RAY_DEDUP_LOGS", "1")
+    kw: dict[str, Any] = dict(logging_level=logging.WARNING, log_to_driver=True, configure_logging=True)
+    if address:
+        ray.init(address=address, **kw)
+    else:
+        ray.init(num_cpus=num_cpus, include_dashboard=False, **kw)
+    return ray
+
+
+class _Island:
+    """One island in an actor: its algorithm and its own copy of the problem (evaluating in-process)."""
+
+    def __init__(self, alg):
+        self.alg = alg
+        self.problem = alg.problem
+        self.problem.workers = 1  # the actor is the unit of parallelism; no fork pool inside it
+
+    def pid(self) -> int:
+        return os.getpid()
+
+    def generation(self) -> tuple:
+        clock = time.perf_counter
+        t = clock()
+        pop = self.alg.ask()
+        mating = clock() - t
+        t = clock()
+        ev = self.problem.evaluation(pop.get("X"))
+        work = clock() - t
+        t = clock()
+        isl.tell(self.alg, pop, ev.objectives, ev.constraint)
+        survival = clock() - t
+        return (
+            pop.get("X"),
+            ev.objectives,
+            ev.constraint,
+            ev.steps,
+            {"mating": mating, "evaluation_work": work, "survival": survival},
+        )
+
+    def stats(self):
+        return isl.island_stats(self.alg)
+
+    def population_hv(self) -> float:
+        return isl.population_hv(self.alg)
+
+    def size(self) -> int:
+        return len(self.alg.pop)
+
+    def emigrants(self, m: int):
+        return isl.emigrants(self.alg, m)
+
+    def immigrate(self, incoming) -> None:
+        isl.immigrate(self.alg, self.problem, incoming)
+
+    def give_up(self, give: int):
+        return isl.give_up(self.alg, self.problem, give)
+
+    def absorb(self, incoming: list) -> None:
+        isl.absorb(self.alg, self.problem, incoming)
+
+    def state(self):
+        return self.alg
+
+
+class RayIslands:
+    """The backend of :class:`~.islands.IslandSearch` with one Ray actor per island.
+
+    Actors ask for ``min(1, cluster CPUs / islands)`` CPUs each, so more islands than cores still
+    all start (they then share the cores). A dead actor raises :class:`IslandLost` from the next
+    call that needs it (Ray does not restart them: a restarted island would have lost its state).
+    """
+
+    def __init__(self, search: isl.IslandSearch):
+        ray = require_ray()
+        self.ray, self.search = ray, search
+        cpus = float(ray.cluster_resources().get("CPU", 1.0))
+        remote = ray.remote(num_cpus=min(1.0, cpus / len(search.islands)), max_restarts=0)(_Island)
+        self.actors = [remote.remote(alg) for alg in search.islands]
+        self.pids = self._get([a.pid.remote() for a in self.actors])
+
+    def _get(self, refs):
+        try:
+            return self.ray.get(refs)
+        except (self.ray.exceptions.RayActorError, self.ray.exceptions.WorkerCrashedError) as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise IslandLost(f"an island's Ray actor died ({type(exc).__name__}: {first[:200]})") from None
+
+    def generation(self, spent: dict[str, float]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        t = time.perf_counter()
+        results = self._get([a.generation.remote() for a in self.actors])
+        spent["evaluation_wait"] += time.perf_counter() - t
+        out = []
+        for X, F, G, steps, timing in results:
+            self.search.problem.steps += steps
+            for key, seconds in timing.items():
+                spent[key] += seconds
+            out.append((X, F, G))
+        return out
+
+    def stats(self) -> list[tuple[float, int, int]]:
+        return self._get([a.stats.remote() for a in self.actors])
+
+    def population_hv(self) -> list[float]:
+        return self._get([a.population_hv.remote() for a in self.actors])
+
+    def sizes(self) -> list[int]:
+        return self._get([a.size.remote() for a in self.actors])
+
+    def migrate(self, m: int) -> None:
+        out = self._get([a.emigrants.remote(m) for a in self.actors])
+        n = len(self.actors)
+        self._get([a.immigrate.remote(out[(i - 1) % n]) for i, a in enumerate(self.actors)])
+
+    def give_up(self, i: int, give: int):
+        return self._get(self.actors[i].give_up.remote(give))
+
+    def absorb(self, i: int, incoming: list) -> None:
+        self._get(self.actors[i].absorb.remote(incoming))
+
+    def sync(self) -> None:
+        """Copy the actors' islands into ``search.islands`` (before a checkpoint and at the end)."""
+        algs = self._get([a.state.remote() for a in self.actors])
+        for alg in algs:
+            alg.problem = self.search.problem  # one problem object, as in a local run
+        self.search.islands = algs
+
+    def close(self) -> None:
+        for a in self.actors:
+            self.ray.kill(a)
+        self.actors = []

@@ -1,0 +1,72 @@
+"""training/sweep.py on the local backend: one run per seed, sweep.md over seeds, finished runs reused."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from assistive_arm_gym.indicators import hypervolume
+from assistive_arm_gym.moea.sweep import main as sweep_main
+from tests.helpers import read_csv, run_script
+
+
+def test_sweep_writes_one_run_per_seed_and_the_table(tmp_path):
+    out = tmp_path / "sweep"
+    proc = run_script("training/sweep.py", "--seeds", "0", "1", "--quick", "--out", out, "--no-figures")
+    assert "sweep.md written (2 runs" in proc.stdout and "[2/2] seed 1" in proc.stderr
+    rows = json.loads((out / "sweep.json").read_text())["rows"]
+    assert [r["seed"] for r in rows] == [0, 1]
+    for r in rows:  # every figure comes from the seed's own run directory
+        run = out / f"seed{r['seed']}"
+        cfg = json.loads((run / "config.json").read_text())
+        assert cfg["config"]["seed"] == r["seed"] and cfg["config"]["preset"] == "best"
+        front = read_csv(run / "front.csv")
+        F = np.array([[float(x[k]) for k in ("f_time", "f_distance", "f_stability")] for x in front])
+        assert r["front"] == len(front) and np.isclose(r["hv"], hypervolume(F))
+        selected = json.loads((run / "selected.json").read_text())
+        assert r["picks"] == {k: v["heldout_success"] for k, v in selected.items()}
+    md = (out / "sweep.md").read_text()
+    hv = [r["hv"] for r in rows]
+    assert f"| {np.mean(hv):.4g} ± {np.std(hv, ddof=1):.2g} |" in md and "| seed 1 |" in md
+    assert (out / "figures" / "hypervolume.png").read_bytes()[:4] == b"\x89PNG"
+    # run again: the finished runs are reused, not trained again
+    before = {s: (out / f"seed{s}" / "front.csv").stat().st_mtime_ns for s in (0, 1)}
+    assert sweep_main(["--seeds", "0", "1", "--quick", "--out", str(out), "--no-figures", "--no-progress"]) == 0
+    assert before == {s: (out / f"seed{s}" / "front.csv").stat().st_mtime_ns for s in (0, 1)}
+
+
+def test_sweep_resumes_an_interrupted_seed(tmp_path):
+    out = tmp_path / "sweep"
+    args = ("--quick", "--seed", "2", "--preset", "best", "--no-progress")
+    stopped = run_script("training/moea_ffnn.py", *args, "--out", out / "seed2", "--stop-after", "3", check=False)
+    assert stopped.returncode == 130, stopped.stderr
+    assert not (out / "seed2" / "front.csv").exists()
+    proc = run_script("training/sweep.py", "--seeds", "2", "--quick", "--out", out, "--no-figures")
+    assert "seed 2: interrupted" in proc.stderr and (out / "seed2" / "front.csv").is_file()
+    whole = tmp_path / "whole"
+    run_script("training/moea_ffnn.py", *args, "--out", whole, "--no-figures")
+    assert (out / "seed2" / "front.csv").read_bytes() == (whole / "front.csv").read_bytes()
+
+
+def test_sweep_bad_input(tmp_path, capsys):
+    assert sweep_main(["--seeds", "0", "0", "--quick", "--out", str(tmp_path)]) == 2
+    assert "repeats a seed" in capsys.readouterr().err
+    assert sweep_main(["--seeds", "0", "--quick", "--out", str(tmp_path), "--seed", "3"]) == 2
+    assert "--seed is the sweep's to set" in capsys.readouterr().err
+    assert sweep_main(["--seeds", "0", "--out", str(tmp_path), "--ray-address", "auto"]) == 2
+    assert "--ray-address needs --backend ray" in capsys.readouterr().err
+
+
+def test_ray_backend_without_ray_says_how_to_install(tmp_path, capsys, monkeypatch):
+    import sys
+
+    from assistive_arm_gym.moea.run import main as train_main
+
+    monkeypatch.setitem(sys.modules, "ray", None)  # as if the [distributed] extra were not installed
+    out = tmp_path / "r"
+    assert train_main(["--quick", "--out", str(out), "--backend", "ray", "--no-progress"]) == 2
+    assert "pip install -e '.[distributed]'" in capsys.readouterr().err
+    assert not (out / "config.json").exists() and not (out / "checkpoint.pkl").exists()  # nothing written
+    assert sweep_main(["--seeds", "0", "--quick", "--out", str(tmp_path / "s"), "--backend", "ray"]) == 2
+    assert "pip install -e '.[distributed]'" in capsys.readouterr().err
