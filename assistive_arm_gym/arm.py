@@ -145,6 +145,50 @@ class ArmSpec:
         joints = tuple(DHJoint(**dict(j, qlim=tuple(j["qlim"]))) for j in d["joints"])
         return cls(joints=joints, max_joint_speed=float(d["max_joint_speed"]), dt=float(d["dt"]))
 
+    def to_urdf(self, name: str = "assistive_arm", radius: float = 0.02) -> str:
+        """The arm as URDF (the robot format ROS 2 / MoveIt, MuJoCo, PyBullet and viser read).
+
+        Links ``base_link`` -> (revolute ``<joint>``, about z) -> ``<joint>_link`` -> (fixed
+        ``<joint>_dh``: the row's offset, d, a and alpha) -> ``<joint>_frame`` ... -> ``hand``:
+        each D-H row ``Rz(θ + offset) Tz(d) Tx(a) Rx(α)`` as a revolute joint followed by a fixed
+        one, so the URDF's joint values are this package's ``q`` and its ``hand`` frame sits at
+        :func:`forward_kinematics`. Joint limits are ``qlim``, velocity ``max_joint_speed``. Each
+        link is drawn as a cylinder of ``radius`` along its D-H segment.
+        """
+        from xml.sax.saxutils import quoteattr
+
+        def f(*v: float) -> str:
+            return " ".join(f"{float(x):.12g}" for x in v)
+
+        lines = ['<?xml version="1.0"?>', f"<robot name={quoteattr(name)}>", '  <link name="base_link"/>']
+        parent = "base_link"
+        for i, j in enumerate(self.joints):
+            jn = j.name or f"joint{i + 1}"
+            p = np.array([j.a * np.cos(j.offset), j.a * np.sin(j.offset), j.d])
+            length = float(np.linalg.norm(p))
+            visual = ""
+            if length > 1e-9:
+                u = p / length
+                pitch, yaw = float(np.arctan2(np.hypot(u[0], u[1]), u[2])), float(np.arctan2(u[1], u[0]))
+                visual = (
+                    f'<visual><origin xyz="{f(*(p / 2))}" rpy="{f(0, pitch, yaw)}"/>'
+                    f'<geometry><cylinder radius="{radius:g}" length="{length:.12g}"/></geometry></visual>'
+                )
+            child = "hand" if i == len(self.joints) - 1 else f"{jn}_frame"
+            lo, hi = j.qlim
+            lines += [
+                f'  <link name="{jn}_link">{visual}</link>',
+                f'  <joint name="{jn}" type="revolute"><parent link="{parent}"/><child link="{jn}_link"/>'
+                f'<origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>'
+                f'<limit lower="{lo:.12g}" upper="{hi:.12g}" effort="10" velocity="{self.max_joint_speed:.12g}"/></joint>',
+                f'  <link name="{child}"/>',
+                f'  <joint name="{jn}_dh" type="fixed"><parent link="{jn}_link"/><child link="{child}"/>'
+                f'<origin xyz="{f(*p)}" rpy="{f(j.alpha, 0, j.offset)}"/></joint>',
+            ]
+            parent = child
+        lines.append("</robot>")
+        return "\n".join(lines) + "\n"
+
 
 def _as_q(q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=np.float64)

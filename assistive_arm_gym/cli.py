@@ -8,6 +8,8 @@
     assistive-arm compare MOEA_RUN PPO_RUN
     assistive-arm deploy --calibration arm.toml --trajectory motion.csv --dry-run
     assistive-arm emulator --board ssc32
+    assistive-arm urdf --out assistive_arm.urdf
+    assistive-arm gui runs/paper
 
 ``assistive-arm COMMAND --help`` lists a command's options. Each command is parsed by tyro
 from its config dataclass; its module is imported only when it runs (deploy and the
@@ -30,6 +32,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "compare": ("assistive_arm_gym.compare", "compare a MOEA run with an RL run on held-out tasks"),
     "deploy": ("assistive_arm_gym.hardware.session", "play a trajectory or a controller on the real arm"),
     "emulator": ("assistive_arm_gym.hardware.emulator", "emulate a servo board on a pseudo-terminal"),
+    "urdf": ("assistive_arm_gym.urdf", "write the arm as URDF"),
+    "gui": ("assistive_arm_gym.gui", "the simulator GUI in the browser (the [gui] extra)"),
 }
 """Subcommand -> (module whose ``main(argv) -> int`` runs it, one line of help)."""
 

@@ -180,6 +180,7 @@ def play(
     end_wait_s: float = 2.0,
     on_command: Callable[[int, float, bytes], None] | None = None,
     log: CommandLog | None = None,
+    stop: threading.Event | None = None,
 ) -> PlayResult:
     """Send ``commands`` one per ``period``, checking the board after each; stop on any trouble.
 
@@ -190,6 +191,7 @@ def play(
 
     ``dry_run``: no handshake, no queries, no waiting: only the moves are encoded (the board
     should sit on a :class:`RecordingPort`); ``on_command(k, t, bytes)`` sees each one.
+    ``stop`` (set from another thread, e.g. a GUI's Stop button) ends it like a signal.
     """
     sent = late = 0
     status: Literal["done", "interrupted", "board_error"] = "done"
@@ -209,6 +211,8 @@ def play(
                         time.sleep(wait)  # a signal lands here at worst one period before we look
                     elif -wait > period:
                         late += 1
+                if stop is not None and stop.is_set() and sig.received is None:
+                    sig.received = int(signal.SIGINT)
                 if sig.received is not None:
                     break
                 n = len(writes) if writes is not None else 0
@@ -221,6 +225,9 @@ def play(
             if sig.received is None and not dry_run:
                 deadline = time.monotonic() + end_wait_s
                 while board.is_moving() and time.monotonic() < deadline and sig.received is None:
+                    if stop is not None and stop.is_set():
+                        sig.received = int(signal.SIGINT)
+                        break
                     time.sleep(min(period, 0.02))
         except (BoardError, serial.SerialException, OSError) as exc:
             status, message = "board_error", str(exc)

@@ -153,10 +153,11 @@ def default_log_path(source: Path, stamp: str | None = None) -> Path:
     return path
 
 
-def run_real_arm(cfg: RealArmConfig, out: TextIO | None = None, err: TextIO | None = None) -> int:
+def run_real_arm(cfg: RealArmConfig, out: TextIO | None = None, err: TextIO | None = None, stop=None) -> int:
     """Everything ``deploy/real_arm.py`` does; returns its exit code (0, 2, 3 or 130).
 
     Nothing is sent unless the calibration, the input and every planned pose pass validation.
+    ``stop`` (a ``threading.Event``) stops the servos from another thread, as Ctrl-C does.
     """
     out = out or sys.stdout
     err = err or sys.stderr
@@ -265,7 +266,7 @@ def run_real_arm(cfg: RealArmConfig, out: TextIO | None = None, err: TextIO | No
         return EXIT_BOARD
     board = board_cls(ser, log=cmd_log, limits=cal.limits)
     try:
-        result = play(board, commands, plan.period, log=cmd_log)
+        result = play(board, commands, plan.period, log=cmd_log, stop=stop)
     finally:
         cmd_log.close()
     if result.status == "done":

@@ -82,7 +82,7 @@ def run_sweep(
                 print(f"[{i + 1}/{len(cfgs)}] seed {cfg.seed}: {_state(Path(cfg.out))} -> {cfg.out}", file=sys.stderr, flush=True)
             done.append(_one(cfg))
         return done
-    from .ray_backend import require_ray, start_ray
+    from .ray_backend import IslandLost, require_ray, start_ray
 
     require_ray()
     ray = start_ray(ray_address)
@@ -92,10 +92,16 @@ def run_sweep(
     pending = list(refs)
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
+        seed = refs[ready[0]].seed
         try:
             done.append(ray.get(ready[0]))
-        except ray.exceptions.RayError as exc:
-            raise RunError(f"the run of seed {refs[ready[0]].seed} failed on Ray ({type(exc).__name__}: {exc})") from None
+        except ray.exceptions.RayTaskError as exc:  # the run itself raised
+            raise RunError(f"the run of seed {seed} failed: {exc.cause if exc.cause is not None else exc}") from None
+        except ray.exceptions.RayError as exc:  # its worker or node died
+            raise IslandLost(
+                f"the run of seed {seed} was lost on Ray ({type(exc).__name__}); finished runs are kept and interrupted "
+                "ones resume from their checkpoints: run the same command again"
+            ) from None
         if progress:
             print(f"[{len(done)}/{len(cfgs)}] seed {refs[ready[0]].seed} finished", file=sys.stderr, flush=True)
     return sorted(done, key=[c.out for c in cfgs].index)
@@ -177,7 +183,9 @@ def _plot(path: Path, curves, seeds) -> Path:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``sweep.py`` / ``assistive-arm sweep``: exit 0 written, 2 bad input or a failed run."""
+    """``sweep.py`` / ``assistive-arm sweep``: exit 0 written, 2 bad input or a failed run, 3 a run lost on Ray."""
+    from .ray_backend import IslandLost
+
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args, extra = _parser().parse_known_args(argv)
@@ -189,6 +197,9 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         runs = run_sweep(cfgs, args.backend, args.ray_address, args.progress)
         md = summarise_sweep(out, runs)
+    except IslandLost as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
     except (RunError, ValueError, FileExistsError, FileNotFoundError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

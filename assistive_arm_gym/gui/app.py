@@ -1,0 +1,498 @@
+"""The simulator GUI on viser: the arm in 3-D, a run's Pareto front, playback, plots, manual control, the real arm.
+
+Every browser tab shows the same state (viser's GUI and scene are the server's); a closed tab
+leaves the server running. Nothing here simulates or validates on its own: motions come from
+:func:`~assistive_arm_gym.evaluator.rollout`, goals are checked by
+:func:`~assistive_arm_gym.tasks.check_reachable` (the env's own messages), the real arm is driven
+by :func:`~assistive_arm_gym.hardware.session.run_real_arm` (deploy/real_arm.py's code and checks).
+"""
+
+from __future__ import annotations
+
+import io
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import core
+from ..arm import ArmSpec, forward_kinematics, inverse_kinematics, joint_frames
+from ..evaluator import Policy, rollout
+from ..reference import MinimumJerkPlanner
+from ..tasks import Task, check_reachable, check_start_q, paper_task
+
+__all__ = ["GuiState", "ArmGui"]
+
+PROFILE_BUTTONS = ("glass_of_water", "empty_bottle", "shortest_path", "balanced")
+REFERENCES = {"reference: joint space": "joint", "reference: straight line": "cartesian"}
+FRONT_ORIGIN = np.array([0.1, -1.05, -0.95])
+"""Where the front's unit cube (objectives scaled to 0..0.4 m) sits in the scene, beside the arm."""
+GREEN, RED, GREY, BLUE = (40, 160, 70), (220, 40, 40), (150, 150, 150), (40, 90, 200)
+
+
+def fmt_objectives(values) -> str:
+    """How the GUI shows (f_time, f_distance, f_stability): six significant digits each."""
+    return ", ".join(f"{k} = {float(v):.6g}" for k, v in zip(core.OBJECTIVE_NAMES, values))
+
+
+def fmt_vec(v) -> str:
+    return "(" + ", ".join(f"{float(x):.4f}" for x in v) + ")"
+
+
+@dataclass
+class GuiState:
+    """What the GUI shows: the controller, the task, the motion, the frame."""
+
+    label: str = ""
+    policy: Any = None
+    start_q: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    goal: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    q: np.ndarray | None = None
+    hand: np.ndarray | None = None
+    frame: int = 0
+    playing: bool = False
+
+
+class ArmGui:
+    """Builds the GUI on a ``viser.ViserServer`` and keeps it in step with :class:`GuiState`."""
+
+    def __init__(self, server, run_dir: str | None = None, calibration: str | None = None, serial_url: str | None = None):
+        self.server, self.spec = server, ArmSpec()
+        self.state = GuiState()
+        self.lock = threading.RLock()
+        self.run: Any = None
+        self.selected: dict = {}
+        self.stop_event = threading.Event()
+        self.sending: threading.Thread | None = None
+        p1 = paper_task("P1", self.spec)
+        self.state.start_q, self.state.goal = np.asarray(p1.start_q, float), np.asarray(p1.goal, float)
+        self._build_scene()
+        self._build_gui(calibration, serial_url)
+        self.load_run(run_dir)
+        self._player = threading.Thread(target=self._play_loop, daemon=True)
+        self._player.start()
+
+    # ---- scene -------------------------------------------------------------------------
+    def _build_scene(self) -> None:
+        sc, spec = self.server.scene, self.spec
+        sc.set_up_direction("+z")
+        self.server.initial_camera.position = (1.1, -1.5, 0.5)
+        self.server.initial_camera.look_at = (0.15, -0.35, -0.5)
+        sc.add_grid("/ground", width=1.5, height=1.5, position=(0.0, 0.0, -0.9))
+        # the body for scale: a torso beside the shoulder
+        sc.add_box("/body", dimensions=(0.25, 0.35, 0.6), color=(200, 190, 170), position=(-0.2, -0.1, -0.3), opacity=0.5)
+        sc.add_icosphere("/workspace", radius=spec.reach, color=(120, 160, 220), opacity=0.08, position=tuple(spec.shoulder))
+        self.start_marker = sc.add_icosphere("/start", radius=0.02, color=BLUE, position=(0.0, 0.0, 0.0))
+        self.goal_marker = sc.add_icosphere("/goal_marker", radius=0.025, color=GREEN, position=tuple(self.state.goal))
+        self.goal_gizmo = sc.add_transform_controls("/goal", scale=0.25, disable_rotations=True, position=tuple(self.state.goal))
+
+        @self.goal_gizmo.on_update
+        def _(_event) -> None:
+            self.set_goal(np.asarray(self.goal_gizmo.position, float), from_gizmo=True)
+
+    def _draw_arm(self, q: np.ndarray) -> None:
+        frames = joint_frames(q, self.spec)
+        pts = np.vstack([np.zeros(3), self.spec.shoulder, frames[1, :3, 3], frames[2, :3, 3]])
+        segs = np.stack([pts[:-1], pts[1:]], axis=1)
+        self.server.scene.add_line_segments("/arm/links", segs, colors=(60, 60, 60), thickness=0.025)
+        for i, p in enumerate(pts[1:]):
+            self.server.scene.add_icosphere(
+                f"/arm/joint{i}", radius=0.03 if i < 2 else 0.022, color=(240, 160, 40), position=tuple(p)
+            )
+
+    def _draw_path(self) -> None:
+        hand = self.state.hand
+        if hand is None or len(hand) < 2:
+            return
+        segs = np.stack([hand[:-1], hand[1:]], axis=1)
+        self.server.scene.add_line_segments("/path", segs, colors=BLUE, thickness=0.006)
+
+    # ---- GUI panel ---------------------------------------------------------------------
+    def _build_gui(self, calibration: str | None, serial_url: str | None) -> None:
+        g, spec = self.server.gui, self.spec
+        with g.add_folder("Controller"):
+            self.run_text = g.add_text("run directory", initial_value="")
+            self.load_button = g.add_button("Load run")
+            self.status = g.add_markdown("")
+            self.profile_buttons = {name: g.add_button(name) for name in PROFILE_BUTTONS}
+            self.choice = g.add_dropdown("controller", options=tuple(REFERENCES), initial_value=next(iter(REFERENCES)))
+            self.front_objectives = g.add_dropdown("front shows", options=("training tasks", "held-out tasks"))
+            self.selection = g.add_markdown("")
+        with g.add_folder("Task"):
+            self.p1_button, self.p2_button = g.add_button("P1"), g.add_button("P2")
+            self.start_input = g.add_vector3("start hand (m)", initial_value=tuple(np.round(self._start_hand(), 4)), step=0.001)
+            self.goal_input = g.add_vector3("goal (m)", initial_value=tuple(np.round(self.state.goal, 4)), step=0.001)
+            self.task_message = g.add_markdown("")
+        with g.add_folder("Motion"):
+            self.play_button = g.add_button("Play")
+            self.pause_button = g.add_button("Pause")
+            self.step_button = g.add_button("Step")
+            self.time_slider = g.add_slider("frame", min=0, max=1, step=1, initial_value=0)
+            self.motion_text = g.add_markdown("")
+            self.plot = g.add_image(np.full((10, 10, 3), 255, np.uint8), label="joint angles, hand, speed, acceleration")
+        with g.add_folder("Manual"):
+            self.joint_sliders = [
+                g.add_slider(
+                    f"q{i + 1} (rad)", min=float(lo), max=float(hi), step=0.001, initial_value=float(self.state.start_q[i])
+                )
+                for i, (lo, hi) in enumerate(spec.qlim)
+            ]
+            self.manual_text = g.add_markdown("")
+            self.ik_target = g.add_vector3("IK target (m)", initial_value=tuple(np.round(self.state.goal, 4)), step=0.001)
+            self.elbow = g.add_dropdown("elbow", options=("down", "up"), initial_value="down")
+            self.ik_button = g.add_button("Solve IK")
+            self.ik_message = g.add_markdown("")
+        with g.add_folder("Real arm"):
+            self.serial_input = g.add_text("serial URL", initial_value=serial_url or "")
+            self.cal_input = g.add_text("calibration", initial_value=calibration or "")
+            self.connect_button = g.add_button("Connect")
+            self.send_button = g.add_button("Send motion")
+            self.mirror_button = g.add_button("Send manual pose")
+            self.stop_button = g.add_button("STOP", color="red")
+            self.arm_status = g.add_markdown("not connected")
+
+        self.load_button.on_click(lambda _: self.load_run(self.run_text.value))
+        for name, button in self.profile_buttons.items():
+            button.on_click(lambda _, n=name: self.select_profile(n))
+        self.choice.on_update(lambda _: self.select(self.choice.value))
+        self.front_objectives.on_update(lambda _: self._draw_front())
+        self.p1_button.on_click(lambda _: self.set_task(paper_task("P1", self.spec)))
+        self.p2_button.on_click(lambda _: self.set_task(paper_task("P2", self.spec)))
+        self.goal_input.on_update(lambda _: self.set_goal(np.asarray(self.goal_input.value, float)))
+        self.start_input.on_update(lambda _: self.set_start_hand(np.asarray(self.start_input.value, float)))
+        self.play_button.on_click(lambda _: self.play())
+        self.pause_button.on_click(lambda _: setattr(self.state, "playing", False))
+        self.step_button.on_click(lambda _: self.show_frame(min(self.state.frame + 1, int(self.time_slider.max))))
+        self.time_slider.on_update(lambda _: self.show_frame(int(self.time_slider.value), from_slider=True))
+        for s in self.joint_sliders:
+            s.on_update(lambda _: self.manual_pose())
+        self.ik_button.on_click(lambda _: self.solve_ik())
+        self.connect_button.on_click(lambda _: self.connect())
+        self.send_button.on_click(lambda _: self.send(manual=False))
+        self.mirror_button.on_click(lambda _: self.send(manual=True))
+        self.stop_button.on_click(lambda _: self.stop())
+
+    # ---- controllers -------------------------------------------------------------------
+    def load_run(self, run_dir: str | None) -> None:
+        """Load a MOEA run's front (or say why not); the reference planners stay selectable either way."""
+        from ..runs import load_run, read_csv, read_json
+
+        self.run, self.selected, self.heldout = None, {}, None
+        options = list(REFERENCES)
+        if run_dir:
+            self.run_text.value = str(run_dir)
+            try:
+                self.run = load_run(run_dir, "moea")
+                path = Path(run_dir) / "selected.json"
+                self.selected = read_json(path) if path.is_file() else {}
+                held = Path(run_dir) / "heldout.csv"
+                if held.is_file():
+                    rows = {r["id"]: r for r in read_csv(held)}
+                    self.heldout = np.array([[float(rows[c][k]) for k in core.OBJECTIVE_NAMES] for c in self.run.front.ids])
+                options = [*self.run.front.ids, *REFERENCES]
+                self.status.content = f"**{run_dir}**: {len(self.run.front.ids)} controllers on the front"
+            except Exception as exc:  # a missing or foreign directory must not take the server down
+                self.status.content = f"**cannot load {run_dir}**: {exc}"
+        else:
+            self.status.content = "no run loaded: the classical reference planners only"
+        for b in self.profile_buttons.values():
+            b.disabled = self.run is None
+        self.choice.options = tuple(options)
+        self._draw_front()
+        self.select(self.selected.get("balanced", {}).get("id") or options[0])
+
+    def _front_F(self) -> np.ndarray:
+        """The front's objectives as shown: on the training tasks, or on the held-out tasks (heldout.csv)."""
+        assert self.run is not None
+        if self.front_objectives.value == "held-out tasks" and self.heldout is not None:
+            return self.heldout
+        return np.asarray(self.run.front.F, float)
+
+    def _draw_front(self) -> None:
+        sc = self.server.scene
+        sc.remove_by_name("/front")
+        if self.run is None or not len(self.run.front.ids):
+            return
+        F = self._front_F()
+        lo, hi = F.min(axis=0), F.max(axis=0)
+        pos = (F - lo) / np.where(hi > lo, hi - lo, 1.0) * 0.4 + FRONT_ORIGIN
+        which = "held-out" if F is self.heldout else "training"
+        title = f"Pareto front ({which} tasks): time, distance, stability"
+        sc.add_label("/front/title", title, position=tuple(FRONT_ORIGIN + [0, 0, 0.5]))
+        for cid, p in list(zip(self.run.front.ids, pos))[:300]:
+            h = sc.add_icosphere(f"/front/{cid}", radius=0.008, color=GREY, position=tuple(p))
+            h.on_click(lambda _, c=cid: self.select(c))
+
+    def select_profile(self, name: str) -> None:
+        sel = self.selected.get(name)
+        if sel is None:
+            self.selection.content = f"no pick for {name} in this run"
+            return
+        self.select(sel["id"], profile=name)
+
+    def select(self, key: str, profile: str | None = None) -> None:
+        """Choose an evolved controller (its id) or a reference planner, and roll it out."""
+        with self.lock:
+            if key in REFERENCES:
+                policy: Policy | Any = MinimumJerkPlanner(REFERENCES[key], 40, self.spec)  # type: ignore[arg-type]
+                text = f"**{key}** (IK + minimum jerk over 40 control periods)"
+            elif self.run is not None and key in self.run.front.ids:
+                i = self.run.front.ids.index(key)
+                policy = self.run.policies[i]
+                picked = [n for n, s in self.selected.items() if s.get("id") == key]
+                text = (
+                    f"**{key}**"
+                    + (f" (pick for {', '.join(picked)})" if picked else "")
+                    + f": {fmt_objectives(self.run.front.F[i])}"
+                )
+            else:
+                self.selection.content = f"unknown controller {key!r}"
+                return
+            if self.choice.value != key:
+                self.choice.value = key
+            if profile:
+                text = f"profile **{profile}** → " + text
+            self.state.policy, self.state.label = policy, key
+            self.selection.content = text
+            self._recolour_front(key)
+            self.update_motion()
+
+    def _recolour_front(self, key: str) -> None:
+        if self.run is None:
+            return
+        for cid in self.run.front.ids[:300]:
+            if cid == key or cid == getattr(self, "_highlighted", None):
+                self.server.scene.add_icosphere(
+                    f"/front/{cid}",
+                    radius=0.016 if cid == key else 0.008,
+                    color=RED if cid == key else GREY,
+                    position=tuple(self._front_pos(cid)),
+                ).on_click(lambda _, c=cid: self.select(c))
+        self._highlighted = key
+
+    def _front_pos(self, cid: str) -> np.ndarray:
+        F = self._front_F()
+        lo, hi = F.min(axis=0), F.max(axis=0)
+        i = self.run.front.ids.index(cid)
+        return (F[i] - lo) / np.where(hi > lo, hi - lo, 1.0) * 0.4 + FRONT_ORIGIN
+
+    # ---- task and motion ---------------------------------------------------------------
+    def _start_hand(self) -> np.ndarray:
+        return forward_kinematics(self.state.start_q, self.spec)
+
+    def set_task(self, task: Task) -> None:
+        with self.lock:
+            self.state.start_q, self.state.goal = np.asarray(task.start_q, float), np.asarray(task.goal, float)
+            self.start_input.value = tuple(np.round(self._start_hand(), 4))
+            self.goal_input.value = tuple(np.round(self.state.goal, 4))
+            self.goal_gizmo.position = tuple(self.state.goal)
+            self.update_motion()
+
+    def set_goal(self, goal: np.ndarray, from_gizmo: bool = False) -> None:
+        """A new goal: refused with the env's own message (marker red, nothing runs) if unreachable."""
+        with self.lock:
+            try:
+                goal = check_reachable(goal, self.spec, "goal")
+            except ValueError as exc:
+                self.goal_marker.position = tuple(goal)
+                self.goal_marker.color = RED
+                self.task_message.content = f"**refused**: {exc}"
+                return
+            self.goal_marker.color = GREEN
+            self.task_message.content = "goal reachable"
+            if np.allclose(goal, self.state.goal, atol=1e-6):
+                return
+            self.state.goal = goal
+            if not from_gizmo:
+                self.goal_gizmo.position = tuple(goal)
+            elif not np.allclose(np.asarray(self.goal_input.value), np.round(goal, 4)):
+                self.goal_input.value = tuple(np.round(goal, 4))
+            self.update_motion()
+
+    def set_start_hand(self, hand: np.ndarray) -> None:
+        with self.lock:
+            if np.allclose(hand, np.round(self._start_hand(), 4), atol=1e-4):
+                return
+            try:
+                hand = check_reachable(hand, self.spec, "start")
+                q = check_start_q(inverse_kinematics(hand, self.spec).q, self.spec, "start")
+            except ValueError as exc:
+                self.task_message.content = f"**refused**: {exc}"
+                return
+            self.state.start_q = q
+            self.task_message.content = "start reachable"
+            self.update_motion()
+
+    def update_motion(self) -> None:
+        """Roll the chosen controller out on the current task and redraw everything that depends on it."""
+        st = self.state
+        if st.policy is None:
+            return
+        ev, q, hand = rollout(st.policy, Task(tuple(st.start_q), tuple(st.goal)), self.spec)
+        st.q, st.hand, st.playing = q, hand, False
+        reached = bool(ev.success[0, 0])
+        self.motion_text.content = (
+            f"{len(q) - 1} steps ({(len(q) - 1) * self.spec.dt:.2f} s), "
+            + ("reached" if reached else f"**not reached** ({float(ev.final_distance[0, 0]):.3f} m left)")
+            + f"; this task: {fmt_objectives(ev.objectives[0])}"
+        )
+        self.start_marker.position = tuple(hand[0])
+        self.time_slider.max = max(len(q) - 1, 1)
+        self._draw_path()
+        self.plot.image = self._plot_image()
+        self.show_frame(0)
+
+    def show_frame(self, k: int, from_slider: bool = False) -> None:
+        with self.lock:
+            st = self.state
+            if st.q is None:
+                return
+            k = int(np.clip(k, 0, len(st.q) - 1))
+            st.frame = k
+            if not from_slider and int(self.time_slider.value) != k:
+                self.time_slider.value = k
+            self._draw_arm(st.q[k])
+            self.motion_text.content = self.motion_text.content.split("\n\n")[0] + (
+                f"\n\nt = {k * self.spec.dt:.2f} s, hand {fmt_vec(st.hand[k])} m"  # type: ignore[index]
+            )
+
+    def play(self) -> None:
+        if self.state.q is not None and self.state.frame >= len(self.state.q) - 1:
+            self.show_frame(0)
+        self.state.playing = True
+
+    def _play_loop(self) -> None:
+        while True:
+            time.sleep(self.spec.dt)
+            st = self.state
+            if st.playing and st.q is not None:
+                if st.frame >= len(st.q) - 1:
+                    st.playing = False
+                else:
+                    self.show_frame(st.frame + 1)
+
+    def _plot_image(self) -> np.ndarray:
+        from ..report.data import hand_motion
+        from ..report.figures import new_figure
+
+        st = self.state
+        assert st.q is not None and st.hand is not None
+        t = np.arange(len(st.q)) * self.spec.dt
+        _, speed, accel = hand_motion(st.hand, self.spec.dt)
+        fig = new_figure(5.0, 6.0)
+        axes = fig.subplots(4, 1, sharex=True)
+        for i in range(3):
+            axes[0].plot(t, np.rad2deg(st.q[:, i]), label=f"q{i + 1}")
+            axes[1].plot(t, st.hand[:, i], label="xyz"[i])
+        axes[0].set_ylabel("joint (deg)")
+        axes[1].set_ylabel("hand (m)")
+        axes[2].plot(t, speed, "C3")
+        axes[2].set_ylabel("speed (m/s)")
+        axes[3].plot(t, accel, "C4")
+        axes[3].set_ylabel("accel (m/s²)")
+        axes[3].set_xlabel("time (s)")
+        for ax in axes[:2]:
+            ax.legend(fontsize=7, ncol=3)
+        for ax in axes:
+            ax.grid(alpha=0.3)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=80)
+        from PIL import Image
+
+        return np.asarray(Image.open(io.BytesIO(buf.getvalue())).convert("RGB"))
+
+    # ---- manual ------------------------------------------------------------------------
+    def manual_pose(self) -> None:
+        q = np.array([s.value for s in self.joint_sliders], float)
+        hand = forward_kinematics(q, self.spec)
+        self.state.playing = False
+        self._draw_arm(q)
+        self.manual_text.content = f"hand {fmt_vec(hand)} m"
+
+    def solve_ik(self) -> None:
+        target = np.asarray(self.ik_target.value, float)
+        try:
+            target = check_reachable(target, self.spec, "IK target")
+        except ValueError as exc:
+            self.ik_message.content = f"**refused**: {exc}"
+            return
+        ik = inverse_kinematics(target, self.spec, elbow=self.elbow.value)
+        if not bool(ik.success):
+            self.ik_message.content = f"**refused**: no elbow-{self.elbow.value} solution ({ik.reason})"
+            return
+        for s, v in zip(self.joint_sliders, ik.q):
+            s.value = float(v)
+        self.ik_message.content = f"elbow {self.elbow.value}: q = {fmt_vec(ik.q)} rad"
+        self.manual_pose()
+
+    # ---- the real arm ------------------------------------------------------------------
+    def connect(self) -> None:
+        """Open the port with the calibration's board and read its identification (then close it again)."""
+        import serial
+
+        from ..hardware.boards import board_class
+        from ..hardware.calibration import load_calibration
+
+        try:
+            cal = load_calibration(self.cal_input.value)
+            board = board_class(cal.board)(
+                serial.serial_for_url(self.serial_input.value, baudrate=cal.baud, timeout=0.5), limits=cal.limits
+            )
+            ident = board.open()
+            board.close()
+        except Exception as exc:
+            self.arm_status.content = f"**not connected**: {exc}"
+            return
+        self.arm_status.content = f"connected: {cal.board} on {self.serial_input.value}; board says {ident!r}"
+
+    def send(self, manual: bool) -> None:
+        """Play the current motion (or hold the manual pose) on the arm through deploy's run_real_arm."""
+        from ..hardware.session import RealArmConfig, run_real_arm
+        from ..hardware.trajectory import Trajectory, write_trajectory_csv
+
+        if self.sending is not None and self.sending.is_alive():
+            self.arm_status.content = "**busy**: a motion is being sent (STOP first)"
+            return
+        st = self.state
+        if manual:
+            q = np.array([s.value for s in self.joint_sliders], float)
+            traj = Trajectory(np.array([0.0, 1.0]), np.vstack([q, q]))
+        else:
+            if st.q is None:
+                self.arm_status.content = "**nothing to send**: no motion"
+                return
+            traj = Trajectory(np.arange(len(st.q)) * self.spec.dt, st.q)
+        import tempfile
+
+        folder = Path(tempfile.mkdtemp(prefix="aag_gui_"))
+        csv_path = write_trajectory_csv(folder / "motion.csv", traj)
+        cfg = RealArmConfig(calibration=Path(self.cal_input.value), port=self.serial_input.value, trajectory=csv_path, settle=0.2)
+        self.stop_event.clear()
+        out, err = io.StringIO(), io.StringIO()
+        self.arm_status.content = "sending ..."
+
+        def work() -> None:
+            try:
+                code = run_real_arm(cfg, out, err, stop=self.stop_event)
+            except Exception as exc:
+                code, err_text = 2, str(exc)
+            else:
+                err_text = err.getvalue().strip()
+            text = (out.getvalue().strip().splitlines() or [""])[-1]
+            verdict = {0: "done", 2: "refused, nothing sent", 3: "board failure, servos stopped", 130: "stopped"}.get(
+                code, f"exit {code}"
+            )
+            self.arm_status.content = f"**{verdict}** (exit {code}): {err_text or text}"
+
+        self.sending = threading.Thread(target=work, daemon=True)
+        self.sending.start()
+
+    def stop(self) -> None:
+        """Always works: stops a motion being sent between two commands (servos stop where they are)."""
+        self.stop_event.set()
+        self.state.playing = False
+        if self.sending is None or not self.sending.is_alive():
+            self.arm_status.content = "stopped (nothing was being sent)"

@@ -1,0 +1,217 @@
+"""The simulator GUI in a real browser: Debian's chromium driven by Playwright, the server in a
+subprocess over a --quick run, the real-arm panel against a pty emulator ([gui] extra)."""
+
+from __future__ import annotations
+
+import io
+import json
+import shutil
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+pytest.importorskip("viser", reason="the [gui] extra is not installed")
+pytest.importorskip("yourdfpy", reason="the [gui] extra is not installed")
+
+import yourdfpy
+
+from assistive_arm_gym import ArmSpec, forward_kinematics
+from assistive_arm_gym.controller import load_controller
+from assistive_arm_gym.evaluator import rollout
+from assistive_arm_gym.hardware import make_emulator
+from assistive_arm_gym.tasks import paper_task
+from assistive_arm_gym.urdf import main as urdf_main
+from tests.hardware.helpers import CHANNELS, JOINTS, decode_ssc32, pulse_to_angle, write_calibration
+from tests.helpers import ROOT
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def test_urdf_forward_kinematics_equals_the_package(tmp_path):
+    spec = ArmSpec()
+    path = tmp_path / "arm.urdf"
+    assert urdf_main(["--out", str(path)]) == 0
+    robot = yourdfpy.URDF.load(str(path), build_scene_graph=True, load_meshes=False)
+    assert robot.actuated_joint_names == [j.name for j in spec.joints]
+    for j, name in zip(spec.joints, robot.actuated_joint_names):
+        limit = robot.joint_map[name].limit
+        assert (limit.lower, limit.upper) == pytest.approx(j.qlim) and limit.velocity == pytest.approx(spec.max_joint_speed)
+    rng = np.random.default_rng(0)
+    for q in rng.uniform(spec.qlim[:, 0], spec.qlim[:, 1], size=(50, 3)):
+        robot.update_cfg(q)
+        np.testing.assert_allclose(robot.get_transform("hand", "base_link")[:3, 3], forward_kinematics(q, spec), atol=1e-9)
+    # an offset or a d on a pitch joint is carried too (a spec other than the paper's)
+    import dataclasses
+
+    other = dataclasses.replace(
+        spec, joints=(spec.joints[0], dataclasses.replace(spec.joints[1], offset=0.3, d=0.05), spec.joints[2])
+    )
+    robot = yourdfpy.URDF.load(io.StringIO(other.to_urdf()), build_scene_graph=True, load_meshes=False)
+    q = np.array([0.4, -0.7, 0.9])
+    robot.update_cfg(q)
+    np.testing.assert_allclose(robot.get_transform("hand", "base_link")[:3, 3], forward_kinematics(q, other), atol=1e-9)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def gui_server(moea_run, tmp_path):
+    """The GUI over the session's --quick run, with a calibration and an SSC-32 emulator on a pty."""
+    cal = write_calibration(tmp_path / "cal.toml", "ssc32", min_max=(500, 2500))  # room for the quick run's wide swings
+    emu = make_emulator("ssc32").start()
+    port = _free_port()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "assistive_arm_gym.gui", str(moea_run), "--port", str(port)]
+        + ["--calibration", str(cal), "--port-serial", emu.port],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        cwd=ROOT,
+    )
+    try:
+        line = ""
+        deadline = time.time() + 60
+        while "GUI at http://" not in line and time.time() < deadline:
+            line = proc.stdout.readline() if proc.stdout else ""
+            assert proc.poll() is None, line
+        yield f"http://localhost:{port}", emu, proc
+    finally:
+        proc.send_signal(2)  # Ctrl-C stops it cleanly
+        try:
+            out, _ = proc.communicate(timeout=20)
+        finally:
+            proc.kill()
+            emu.close()
+        assert proc.returncode == 0 and "GUI stopped" in out, out
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium)")
+def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    url, emu, _ = gui_server
+    spec = ArmSpec()
+    selected = json.loads((moea_run / "selected.json").read_text())
+    with sync_playwright() as p:
+        browser = p.chromium.launch(
+            executable_path=CHROMIUM, args=["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"]
+        )
+        page = browser.new_page(viewport={"width": 1400, "height": 1000})
+        page.goto(url)
+        page.get_by_role("button", name="glass_of_water").wait_for(timeout=30_000)
+        page.screenshot(path=tmp_path / "loaded.png")
+
+        # a task-profile button selects its pick and shows its objectives as selected.json has them
+        page.get_by_role("button", name="glass_of_water").click()
+        pick = selected["glass_of_water"]
+        shown = f"f_time = {pick['f_time']:.6g}, f_distance = {pick['f_distance']:.6g}, f_stability = {pick['f_stability']:.6g}"
+        page.get_by_text(f"profile glass_of_water → {pick['id']}").wait_for(timeout=10_000)
+        assert shown in page.get_by_text("profile glass_of_water").inner_text()
+
+        # play: the time slider advances (its number box: inputs are start x3, goal x3, frame, q1..q3, IK target x3)
+        boxes = page.locator("input[type=text]")
+        assert boxes.nth(6).input_value() == "0"
+        page.get_by_role("button", name="Play").click()
+        page.wait_for_timeout(1500)
+        assert int(boxes.nth(6).input_value()) > 0
+        assert "t = 0.00 s" not in page.get_by_text("t = ").inner_text()
+        page.get_by_role("button", name="Pause").click()
+
+        # a joint slider (typed into its number box): the shown hand equals forward_kinematics
+        q_boxes = [boxes.nth(i) for i in range(7, 10)]
+        q = [float(b.input_value()) for b in q_boxes]
+        q[0] = 0.5
+        q_boxes[0].fill("0.5")
+        q_boxes[0].press("Enter")
+        want = forward_kinematics(np.array(q), spec)
+        hand = "hand (" + ", ".join(f"{v:.4f}" for v in want) + ") m"
+        page.get_by_text(hand).wait_for(timeout=10_000)
+
+        # an unreachable goal, typed: the env's own message, nothing runs
+        before = page.get_by_text("steps (").inner_text()
+        goal_x = boxes.nth(3)
+        goal_x.fill("0.9")
+        goal_x.press("Enter")
+        page.get_by_text("refused: goal").wait_for(timeout=10_000)
+        assert "is not reachable" in page.get_by_text("refused: goal").inner_text()
+        assert page.get_by_text("steps (").inner_text() == before
+        goal_x.fill("0.15")
+        goal_x.press("Enter")
+        page.get_by_text("goal reachable").wait_for(timeout=10_000)
+
+        # the real arm: connect to the emulator, send the motion, the emulator gets the planned pulses
+        page.get_by_role("button", name="Connect").click()
+        page.get_by_text("connected: ssc32").wait_for(timeout=10_000)
+        page.get_by_role("button", name="glass_of_water").click()
+        page.get_by_role("button", name="Send motion").click()
+        page.get_by_text("done (exit 0)").wait_for(timeout=60_000)
+        page.screenshot(path=tmp_path / "sent.png")
+        page.get_by_role("button", name="STOP").click()
+        page.get_by_text("stopped (nothing was being sent)").wait_for(timeout=10_000)
+        browser.close()
+    # the emulator got the planned motion: the pick's rollout from P1's start to P1's goal, ending at its last pose
+    net = load_controller(moea_run / "controllers" / f"{pick['id']}.safetensors")
+    _, q_sim, _ = rollout(net, paper_task("P1", spec), spec)
+    moves, _, _ = decode_ssc32(bytes(emu.raw))
+    assert len(moves) >= len(q_sim)
+    angles = [float(pulse_to_angle(moves[-1][ch], joint)) for ch, joint in zip(CHANNELS, JOINTS.values())]
+    np.testing.assert_allclose(angles, q_sim[-1], atol=0.003)  # 1 µs of pulse is ~0.0016 rad
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium)")
+def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_path):
+    """Two tabs share one state; a missing run, a broken controller file and a serial port that
+    vanishes mid-motion each show an error and the server stays up; a closed tab leaves it running."""
+    from playwright.sync_api import sync_playwright
+
+    url, emu, proc = gui_server
+    broken = tmp_path / "broken_run"
+    shutil.copytree(moea_run, broken)
+    first = sorted((broken / "controllers").iterdir())[0]
+    first.write_bytes(b"not a controller")
+    with sync_playwright() as p:
+        browser = p.chromium.launch(
+            executable_path=CHROMIUM, args=["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"]
+        )
+        one, two = browser.new_page(), browser.new_page()
+        for page in (one, two):
+            page.goto(url)
+            page.get_by_role("button", name="Load run").wait_for(timeout=30_000)
+        for bad, says in ((tmp_path / "missing", "cannot load"), (broken, "cannot load")):
+            box = one.get_by_role("textbox").first
+            box.fill(str(bad))
+            box.press("Enter")
+            one.get_by_role("button", name="Load run").click()
+            # the other tab sees the same state
+            two.get_by_text(f"{says} {bad}").wait_for(timeout=10_000)
+        # back to the good run; send a motion and pull the serial port away while it plays
+        box = one.get_by_role("textbox").first
+        box.fill(str(moea_run))
+        box.press("Enter")
+        one.get_by_role("button", name="Load run").click()
+        two.get_by_text("controllers on the front").wait_for(timeout=10_000)
+        one.get_by_role("button", name="balanced").click()
+        one.get_by_role("button", name="Send motion").click()
+        two.get_by_text("sending").wait_for(timeout=10_000)
+        time.sleep(1.0)
+        emu.close()  # the board vanishes mid-motion
+        two.get_by_text("board failure").wait_for(timeout=30_000)
+        one.close()  # a closed tab leaves the server running
+        two.get_by_role("button", name="P2").click()
+        goal_x = two.locator("input[type=text]").nth(3)
+        deadline = time.time() + 10
+        while goal_x.input_value() != "0.05" and time.time() < deadline:  # P2's goal x, 5 cm
+            time.sleep(0.1)
+        assert goal_x.input_value() == "0.05"
+        two.get_by_role("button", name="STOP").click()
+        two.get_by_text("stopped (nothing was being sent)").wait_for(timeout=10_000)
+        browser.close()
+    assert proc.poll() is None
