@@ -215,3 +215,35 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
         two.get_by_text("stopped (nothing was being sent)").wait_for(timeout=10_000)
         browser.close()
     assert proc.poll() is None
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium)")
+def test_dragging_the_goal_gizmo_out_of_reach_is_refused(gui_server):
+    """Drag the goal gizmo's x arrow with the mouse (the initial camera puts it at a known pixel in a
+    1200 x 800 page): inside the reach the goal follows; beyond it the env's message, nothing runs."""
+    from playwright.sync_api import sync_playwright
+
+    url, _, _ = gui_server
+    with sync_playwright() as p:
+        browser = p.chromium.launch(
+            executable_path=CHROMIUM, args=["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"]
+        )
+        page = browser.new_page(viewport={"width": 1200, "height": 800})
+        page.goto(url)
+        page.get_by_role("button", name="P1").wait_for(timeout=30_000)
+        page.wait_for_timeout(4000)  # the scene is drawn
+        goal_x = page.locator("input[type=text]").nth(3)
+        assert goal_x.input_value() == "0.15"
+        motion = page.get_by_text("steps (").inner_text()
+        page.mouse.move(752, 306)  # on the gizmo's x arrow, beside the goal marker
+        page.mouse.down()
+        for k in range(1, 21):
+            page.mouse.move(752 + 4 * k, 306 + 2 * k)
+            page.wait_for_timeout(30)
+        page.mouse.up()
+        page.get_by_text("is not reachable").wait_for(timeout=10_000)
+        assert "refused: goal" in page.get_by_text("is not reachable").inner_text()
+        moved = float(goal_x.input_value())
+        assert 0.15 < moved < 0.3  # the goal followed the drag while it was reachable, then stopped
+        assert page.get_by_text("steps (").inner_text() != motion  # re-planned to the last reachable goal
+        browser.close()

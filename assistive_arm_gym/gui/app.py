@@ -28,6 +28,8 @@ __all__ = ["GuiState", "ArmGui"]
 
 PROFILE_BUTTONS = ("glass_of_water", "empty_bottle", "shortest_path", "balanced")
 REFERENCES = {"reference: joint space": "joint", "reference: straight line": "cartesian"}
+MAX_CLICKABLE = 300
+"""Front members drawn as clickable spheres (the rest are points, and every one is in the dropdown)."""
 FRONT_ORIGIN = np.array([0.1, -1.05, -0.95])
 """Where the front's unit cube (objectives scaled to 0..0.4 m) sits in the scene, beside the arm."""
 GREEN, RED, GREY, BLUE = (40, 160, 70), (220, 40, 40), (150, 150, 150), (40, 90, 200)
@@ -87,7 +89,9 @@ class ArmGui:
         sc.add_icosphere("/workspace", radius=spec.reach, color=(120, 160, 220), opacity=0.08, position=tuple(spec.shoulder))
         self.start_marker = sc.add_icosphere("/start", radius=0.02, color=BLUE, position=(0.0, 0.0, 0.0))
         self.goal_marker = sc.add_icosphere("/goal_marker", radius=0.025, color=GREEN, position=tuple(self.state.goal))
-        self.goal_gizmo = sc.add_transform_controls("/goal", scale=0.25, disable_rotations=True, position=tuple(self.state.goal))
+        self.goal_gizmo = sc.add_transform_controls(
+            "/goal", scale=0.25, disable_rotations=True, depth_test=False, position=tuple(self.state.goal)
+        )
 
         @self.goal_gizmo.on_update
         def _(_event) -> None:
@@ -181,6 +185,8 @@ class ArmGui:
         from ..runs import load_run, read_csv, read_json
 
         self.run, self.selected, self.heldout = None, {}, None
+        self.clickable: set[str] = set()
+        self._highlighted: str | None = None
         options = list(REFERENCES)
         if run_dir:
             self.run_text.value = str(run_dir)
@@ -222,9 +228,21 @@ class ArmGui:
         which = "held-out" if F is self.heldout else "training"
         title = f"Pareto front ({which} tasks): time, distance, stability"
         sc.add_label("/front/title", title, position=tuple(FRONT_ORIGIN + [0, 0, 0.5]))
-        for cid, p in list(zip(self.run.front.ids, pos))[:300]:
-            h = sc.add_icosphere(f"/front/{cid}", radius=0.008, color=GREY, position=tuple(p))
-            h.on_click(lambda _, c=cid: self.select(c))
+        # every member as a point; up to MAX_CLICKABLE of them (spread over the front, the profile picks
+        # included) also as a sphere to click; all of them are in the controller dropdown
+        sc.add_point_cloud("/front/all", pos.astype(np.float32), colors=GREY, point_size=0.006)
+        ids = self.run.front.ids
+        keep = set(np.linspace(0, len(ids) - 1, min(len(ids), MAX_CLICKABLE)).round().astype(int).tolist())
+        keep |= {ids.index(s["id"]) for s in self.selected.values() if s.get("id") in ids}
+        self.clickable = {ids[i] for i in keep}
+        for i in sorted(keep):
+            self._front_sphere(ids[i], pos[i], False)
+
+    def _front_sphere(self, cid: str, position, chosen: bool) -> None:
+        h = self.server.scene.add_icosphere(
+            f"/front/{cid}", radius=0.016 if chosen else 0.008, color=RED if chosen else GREY, position=tuple(position)
+        )
+        h.on_click(lambda _, c=cid: self.select(c))
 
     def select_profile(self, name: str) -> None:
         sel = self.selected.get(name)
@@ -263,14 +281,14 @@ class ArmGui:
     def _recolour_front(self, key: str) -> None:
         if self.run is None:
             return
-        for cid in self.run.front.ids[:300]:
-            if cid == key or cid == getattr(self, "_highlighted", None):
-                self.server.scene.add_icosphere(
-                    f"/front/{cid}",
-                    radius=0.016 if cid == key else 0.008,
-                    color=RED if cid == key else GREY,
-                    position=tuple(self._front_pos(cid)),
-                ).on_click(lambda _, c=cid: self.select(c))
+        old = self._highlighted
+        if old is not None and old != key and old in self.run.front.ids:
+            if old in self.clickable:
+                self._front_sphere(old, self._front_pos(old), False)
+            else:
+                self.server.scene.remove_by_name(f"/front/{old}")
+        if key in self.run.front.ids:
+            self._front_sphere(key, self._front_pos(key), True)
         self._highlighted = key
 
     def _front_pos(self, cid: str) -> np.ndarray:
