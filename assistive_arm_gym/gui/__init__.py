@@ -28,7 +28,7 @@ class GuiConfig:
     run_dir: tyro.conf.Positional[str | None] = None
     """A MOEA run directory (training/moea_ffnn.py) whose front to show; without one, the reference planners only."""
     port: int = 8080
-    """Port of the web page (http://localhost:PORT)."""
+    """Port of the web page (http://localhost:PORT); if it is taken, the next free one (the printed URL says)."""
     host: str = "127.0.0.1"
     """Interface to listen on (0.0.0.0 to reach it from other machines)."""
     calibration: str | None = None
@@ -51,7 +51,8 @@ def serve(cfg: GuiConfig):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Exit 0 on Ctrl-C, 2 if the GUI cannot start (viser missing, port taken)."""
+    """Exit 0 on Ctrl-C, 2 if the GUI cannot start (viser missing). A port in use moves to the next free
+    one (viser's choice); the printed URL says which."""
     cfg = tyro.cli(GuiConfig, args=argv, prog="python -m assistive_arm_gym.gui", description=__doc__)
     try:
         server, _ = serve(cfg)
