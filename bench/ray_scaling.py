@@ -4,13 +4,14 @@
     python bench/ray_scaling.py --quick      # tiny, for the tests
 
 Runs the same search (same seed, training tasks and settings, migration every 2 generations)
-three times: the local backend (this process, offspring evaluated by one forked worker per
+four times: the local backend (this process, offspring evaluated by one forked worker per
 core), and the Ray backend on a local Ray runtime with 1 and with 2 CPUs (one actor per
-island, each evaluating its own offspring). Ray's CPU count is a scheduling label, not a limit,
+island, each evaluating its own offspring), and with 2 CPUs and ``--ray-shards 2`` (each
+island's evaluation split into 2 Ray tasks). Ray's CPU count is a scheduling label, not a limit,
 so for "1 CPU" the actors' processes are also pinned to one core (``sched_setaffinity``).
 Prints, per backend, island-generations per second, evaluations per second, the driver's time
 per generation outside the islands' own work, and the time per migration (the emigrants' round
-trip through the driver), then checks the three searches agree (same archive), and ends with
+trip through the driver), then checks the four searches agree (same archive), and ends with
 ``local_island_gens_per_s=<x> ray1_island_gens_per_s=<x> ray2_island_gens_per_s=<x> ray_migration_ms=<x>``.
 Figures are measured, never asserted. Run it alone: the machine has 2 cores.
 """
@@ -87,16 +88,16 @@ def main(cfg: Config) -> None:
         results["local"] = _measure(search, cfg.generations)
     finally:
         search.problem.close()
-    for cpus in (1, 2):
+    for cpus, shards in ((1, 0), (2, 0), (2, 2)):
         start_ray(num_cpus=cpus)
         search = _search(cfg, workers=1)
-        backend = RayIslands(search)
+        backend = RayIslands(search, shards)
         search.use_backend(backend)
         cores = sorted(os.sched_getaffinity(0))[:cpus]
         for pid in backend.pids:
             os.sched_setaffinity(pid, cores)
         try:
-            results[f"ray{cpus}"] = _measure(search, cfg.generations)
+            results[f"ray{cpus}" + (f"_shards{shards}" if shards else "")] = _measure(search, cfg.generations)
         finally:
             search.backend.close()
             ray.shutdown()
@@ -104,10 +105,10 @@ def main(cfg: Config) -> None:
         f"islands {list(cfg.islands)}, {cfg.generations} timed generations, {cfg.train_tasks} training tasks, "
         f"{os.cpu_count()} CPUs here"
     )
-    print(f"{'backend':<10} {'island-gen/s':>13} {'evals/s':>9} {'driver ms/gen':>14} {'ms/migration':>13} {'wall s':>7}")
+    print(f"{'backend':<13} {'island-gen/s':>13} {'evals/s':>9} {'driver ms/gen':>14} {'ms/migration':>13} {'wall s':>7}")
     for name, r in results.items():
         print(
-            f"{name:<10} {r['island_gens_per_s']:>13.2f} {r['evals_per_s']:>9.0f} {r['driver_ms_per_gen']:>14.1f} "
+            f"{name:<13} {r['island_gens_per_s']:>13.2f} {r['evals_per_s']:>9.0f} {r['driver_ms_per_gen']:>14.1f} "
             f"{r['migration_ms']:>13.1f} {r['wall_s']:>7.1f}"
         )
     same = all(np.array_equal(results["local"]["archive"], r["archive"]) for r in results.values())

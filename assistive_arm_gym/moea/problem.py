@@ -20,7 +20,7 @@ from ..evaluator import Evaluation, evaluate_population
 from ..network import FFNNArch
 from ..tasks import Task
 
-__all__ = ["ControllerProblem", "PendingEvaluation", "MIN_SHARD_LANES"]
+__all__ = ["ControllerProblem", "PendingEvaluation", "MIN_SHARD_LANES", "timed_evaluation"]
 
 MIN_SHARD_LANES = 2048
 """Fewest lanes (controllers x tasks) worth sending to a worker as a shard of their own."""
@@ -44,9 +44,10 @@ def die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
-def _timed_evaluation(
+def timed_evaluation(
     X: np.ndarray, tasks: list[Task], arch: FFNNArch, spec: ArmSpec, cfg: core.ObjectiveConfig, max_steps: int, dtype
 ) -> tuple[Evaluation, float]:
+    """The population evaluator on one shard of controllers, and the seconds it took (what a worker runs)."""
     t0 = time.perf_counter()
     ev = evaluate_population(X, tasks, arch, spec, cfg, max_steps, dtype=dtype)
     return ev, time.perf_counter() - t0
@@ -144,9 +145,9 @@ class ControllerProblem(Problem):
             self.start_workers()
             assert self._pool is not None
             parts = np.array_split(np.asarray(X), max(shards, 1))
-            futures = [self._pool.submit(_timed_evaluation, x, *args, dtype) for x in parts]
+            futures = [self._pool.submit(timed_evaluation, x, *args, dtype) for x in parts]
             return PendingEvaluation(self, futures=futures, count=search)
-        ev, seconds = _timed_evaluation(np.asarray(X), *args, dtype)
+        ev, seconds = timed_evaluation(np.asarray(X), *args, dtype)
         if search:
             self.steps += ev.steps
         return PendingEvaluation(self, done=(ev, seconds))

@@ -17,7 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from ..evaluator import Evaluation
 from . import islands as isl
+from .problem import timed_evaluation
 
 __all__ = ["IslandLost", "require_ray", "start_ray", "RayIslands"]
 
@@ -51,12 +53,29 @@ def start_ray(address: str | None = None, num_cpus: int | None = None):
 
 
 class _Island:
-    """One island in an actor: its algorithm and its own copy of the problem (evaluating in-process)."""
+    """One island in an actor: its algorithm and its own copy of the problem. It evaluates its
+    offspring in-process, or with ``shards > 1`` as that many Ray tasks (consecutive controller
+    shards, concatenated in order: the same numbers as one evaluation)."""
 
-    def __init__(self, alg):
+    def __init__(self, alg, shards: int = 0):
         self.alg = alg
         self.problem = alg.problem
         self.problem.workers = 1  # the actor is the unit of parallelism; no fork pool inside it
+        self.shards = shards
+        self._task: Any = None
+
+    def _evaluate(self, X: np.ndarray):
+        p = self.problem
+        if self.shards <= 1:
+            ev, work = timed_evaluation(X, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype)
+            return ev, work
+        import ray
+
+        if self._task is None:
+            self._task = ray.remote(num_cpus=1, max_retries=0)(timed_evaluation)
+        parts = np.array_split(X, min(self.shards, len(X)))
+        done = ray.get([self._task.remote(x, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype) for x in parts])
+        return Evaluation.concat([d[0] for d in done]), float(sum(d[1] for d in done))
 
     def pid(self) -> int:
         return os.getpid()
@@ -66,9 +85,7 @@ class _Island:
         t = clock()
         pop = self.alg.ask()
         mating = clock() - t
-        t = clock()
-        ev = self.problem.evaluation(pop.get("X"))
-        work = clock() - t
+        ev, work = self._evaluate(pop.get("X"))
         t = clock()
         isl.tell(self.alg, pop, ev.objectives, ev.constraint)
         survival = clock() - t
@@ -109,16 +126,20 @@ class RayIslands:
     """The backend of :class:`~.islands.IslandSearch` with one Ray actor per island.
 
     Actors ask for ``min(1, cluster CPUs / islands)`` CPUs each, so more islands than cores still
-    all start (they then share the cores). A dead actor raises :class:`IslandLost` from the next
-    call that needs it (Ray does not restart them: a restarted island would have lost its state).
+    all start (they then share the cores). With ``shards > 1`` each island's evaluation is split
+    into that many Ray tasks of one CPU each, which the cluster places wherever it has CPUs; the
+    actors then ask for none (they only breed and wait), so the tasks always find room. A dead
+    actor or task raises :class:`IslandLost` from the next call that needs it (Ray does not
+    restart them: a restarted island would have lost its state).
     """
 
-    def __init__(self, search: isl.IslandSearch):
+    def __init__(self, search: isl.IslandSearch, shards: int = 0):
         ray = require_ray()
         self.ray, self.search = ray, search
         cpus = float(ray.cluster_resources().get("CPU", 1.0))
-        remote = ray.remote(num_cpus=min(1.0, cpus / len(search.islands)), max_restarts=0)(_Island)
-        self.actors = [remote.remote(alg) for alg in search.islands]
+        need = 0.0 if shards > 1 else min(1.0, cpus / len(search.islands))
+        remote = ray.remote(num_cpus=need, max_restarts=0)(_Island)
+        self.actors = [remote.remote(alg, shards) for alg in search.islands]
         self.pids = self._get([a.pid.remote() for a in self.actors])
 
     def _get(self, refs):

@@ -99,6 +99,9 @@ class TrainConfig:
     a Ray actor evaluating its own offspring; needs pip install -e '.[distributed]'). Same seed, same front on both."""
     ray_address: str | None = None
     """With --backend ray: a running Ray cluster to join ('auto', or HEAD:6379); default: start a local Ray runtime."""
+    ray_shards: int = 0
+    """With --backend ray: split each island's evaluation into this many Ray tasks of one CPU each (for islands larger
+    than a core can evaluate quickly); 0 or 1: each island's actor evaluates its own offspring. Same front either way."""
     max_steps: int = MAX_EPISODE_STEPS
     """Steps per episode before truncation."""
     quick: bool = False
@@ -123,8 +126,10 @@ class TrainConfig:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
         if self.backend not in BACKENDS:
             raise ValueError(f"--backend must be one of {BACKENDS}, got {self.backend!r}")
-        if self.ray_address and self.backend != "ray":
-            raise ValueError("--ray-address needs --backend ray")
+        if (self.ray_address or self.ray_shards) and self.backend != "ray":
+            raise ValueError("--ray-address and --ray-shards need --backend ray")
+        if self.ray_shards < 0:
+            raise ValueError(f"--ray-shards must be >= 0, got {self.ray_shards}")
         if self.workers < 0 or self.stop_after < 0:
             raise ValueError(f"--workers and --stop-after must be >= 0, got {self.workers} and {self.stop_after}")
         if not (self.budget_minutes >= 0 and np.isfinite(self.budget_minutes)):
@@ -212,10 +217,11 @@ _RESUME_FLAGS = (
     "--no-figures",
     "--backend",
     "--ray-address",
+    "--ray-shards",
     "--workers",
 )
 """What may go with --resume: everything else is the recorded run's."""
-_VOLATILE = ("out", "resume", "progress", "figures", "overwrite", "stop_after", "workers", "backend", "ray_address")
+_VOLATILE = ("out", "resume", "progress", "figures", "overwrite", "stop_after", "workers", "backend", "ray_address", "ray_shards")
 """TrainConfig fields that do not change what a run computes (left out of its fingerprint)."""
 
 
@@ -292,6 +298,7 @@ def _train(cfg: TrainConfig) -> Path:
             resume=cfg.resume,
             backend=cfg.backend,
             ray_address=cfg.ray_address,
+            ray_shards=cfg.ray_shards,
             workers=cfg.workers,
         )
         try:
@@ -363,7 +370,7 @@ def _start_ray_backend(out: Path, cfg: TrainConfig, search: IslandSearch) -> Non
     if not (out / "checkpoint.pkl").exists():  # a lost actor must leave something to resume from
         search.save(out / "checkpoint.pkl")
     ray = start_ray(cfg.ray_address, None if cfg.ray_address else (cfg.workers or None))
-    backend = RayIslands(search)
+    backend = RayIslands(search, cfg.ray_shards)
     search.use_backend(backend)
     write_json(
         out / "ray_actors.json",

@@ -38,6 +38,14 @@ def test_ray_backend_makes_the_local_backends_front(local_quick, tmp_path):
     assert "dashboard" not in proc.stderr.lower()  # Ray's own logs stay out of the way
 
 
+def test_ray_shards_split_each_islands_evaluation_into_tasks_same_front(local_quick, tmp_path):
+    out = tmp_path / "shards"
+    run_script("training/moea_ffnn.py", *QUICK, "--out", out, "--backend", "ray", "--ray-shards", "3")
+    assert (out / "front.csv").read_bytes() == (local_quick / "front.csv").read_bytes()
+    bad = run_script("training/moea_ffnn.py", *QUICK, "--out", tmp_path / "bad", "--ray-shards", "2", check=False)
+    assert bad.returncode == 2 and "--ray-shards need --backend ray" in bad.stderr
+
+
 def test_ray_backend_checkpoint_and_resume(local_quick, tmp_path):
     out = tmp_path / "stopped"
     stopped = run_script("training/moea_ffnn.py", *QUICK, "--out", out, "--backend", "ray", "--stop-after", "5", check=False)
