@@ -36,7 +36,6 @@ __all__ = [
     "TIMING_KEYS",
     "make_island",
     "tell",
-    "population_hv",
     "island_stats",
     "emigrants",
     "immigrate",
@@ -142,14 +141,9 @@ def tell(alg, pop, objectives: np.ndarray, constraint: np.ndarray) -> None:
     alg.tell(infills=pop)
 
 
-def population_hv(alg) -> float:
-    """Hypervolume of the island's feasible non-dominated individuals."""
-    F = alg.pop.get("F")[alg.pop.get("feas")]
-    return hypervolume(F[non_dominated(F)])
-
-
 def island_stats(alg) -> tuple[float, int, int]:
-    """(hypervolume, front size, population size) of an island, for its ``history.csv`` columns."""
+    """(hypervolume, front size, population size) of an island: the hypervolume of its feasible
+    non-dominated individuals, their number, and its size (``history.csv``, competitions)."""
     F = alg.pop.get("F")[alg.pop.get("feas")]
     nd = F[non_dominated(F)]
     return hypervolume(nd), len(nd), len(alg.pop)
@@ -230,17 +224,14 @@ class LocalIslands:
     def stats(self) -> list[tuple[float, int, int]]:
         return [island_stats(alg) for alg in self.algs]
 
-    def population_hv(self) -> list[float]:
-        return [population_hv(alg) for alg in self.algs]
+    def emigrants(self, m: int) -> list:
+        """Every island's best ``m`` (copies)."""
+        return [emigrants(alg, m) for alg in self.algs]
 
-    def sizes(self) -> list[int]:
-        return [len(alg.pop) for alg in self.algs]
-
-    def migrate(self, m: int) -> None:
-        """Ring migration: island i's best ``m`` replace island i+1's worst."""
-        out = [emigrants(alg, m) for alg in self.algs]
-        for i, alg in enumerate(self.algs):
-            immigrate(alg, self.search.problem, out[(i - 1) % len(self.algs)])
+    def immigrate(self, incoming: list) -> None:
+        """``incoming[i]`` replace island i's worst."""
+        for alg, pop in zip(self.algs, incoming):
+            immigrate(alg, self.search.problem, pop)
 
     def give_up(self, i: int, give: int):
         return give_up(self.algs[i], self.search.problem, give)
@@ -451,7 +442,8 @@ class IslandSearch:
         winner receives copies of their best and breeds as many more offspring per generation.
         Returns whether anything moved (nothing does when no island gained)."""
         s = self.settings
-        now = self.backend.population_hv()
+        stats = self.backend.stats()
+        now = [hv for hv, _, _ in stats]
         before = self.hv_at_competition or [0.0] * len(now)
         self.hv_at_competition = now
         gain = np.asarray(now) - np.asarray(before)
@@ -459,7 +451,7 @@ class IslandSearch:
         if gain[winner] <= 0:
             return False
         incoming = []
-        for i, n in enumerate(self.backend.sizes()):
+        for i, (_, _, n) in enumerate(stats):
             give = min(int(round(s.competition_loss * n)), n - max(4, int(np.ceil(s.competition_floor * s.islands[i]))))
             if i != winner and give > 0:
                 incoming.append(self.backend.give_up(i, give))
@@ -470,8 +462,10 @@ class IslandSearch:
         return True
 
     def _migrate(self) -> None:
-        """Ring migration: island i's best ``migration_count`` replace island i+1's worst."""
-        self.backend.migrate(self.settings.migration_count)
+        """Ring migration: island i's best ``migration_count`` replace island i+1's worst (emigrants
+        are taken from every island before any receives)."""
+        out = self.backend.emigrants(self.settings.migration_count)
+        self.backend.immigrate([out[(i - 1) % len(out)] for i in range(len(out))])
         self.migrations += 1
 
     # ---- checkpoints ---------------------------------------------------------------------

@@ -67,8 +67,7 @@ class _Island:
     def _evaluate(self, X: np.ndarray):
         p = self.problem
         if self.shards <= 1:
-            ev, work = timed_evaluation(X, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype)
-            return ev, work
+            return timed_evaluation(X, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype)
         import ray
 
         if self._task is None:
@@ -99,12 +98,6 @@ class _Island:
 
     def stats(self):
         return isl.island_stats(self.alg)
-
-    def population_hv(self) -> float:
-        return isl.population_hv(self.alg)
-
-    def size(self) -> int:
-        return len(self.alg.pop)
 
     def emigrants(self, m: int):
         return isl.emigrants(self.alg, m)
@@ -164,16 +157,11 @@ class RayIslands:
     def stats(self) -> list[tuple[float, int, int]]:
         return self._get([a.stats.remote() for a in self.actors])
 
-    def population_hv(self) -> list[float]:
-        return self._get([a.population_hv.remote() for a in self.actors])
+    def emigrants(self, m: int) -> list:
+        return self._get([a.emigrants.remote(m) for a in self.actors])
 
-    def sizes(self) -> list[int]:
-        return self._get([a.size.remote() for a in self.actors])
-
-    def migrate(self, m: int) -> None:
-        out = self._get([a.emigrants.remote(m) for a in self.actors])
-        n = len(self.actors)
-        self._get([a.immigrate.remote(out[(i - 1) % n]) for i, a in enumerate(self.actors)])
+    def immigrate(self, incoming: list) -> None:
+        self._get([a.immigrate.remote(pop) for a, pop in zip(self.actors, incoming)])
 
     def give_up(self, i: int, give: int):
         return self._get(self.actors[i].give_up.remote(give))

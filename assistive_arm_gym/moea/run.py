@@ -343,7 +343,6 @@ def _train(cfg: TrainConfig) -> Path:
             core.ObjectiveConfig(stability=cfg.stability),
             cfg.weight_bound,
             cfg.max_steps,
-            workers=cfg.workers or (os.cpu_count() or 1),
         )
         search = IslandSearch(problem, cfg.search, seed=cfg.seed)
         wall_before = 0.0
@@ -351,8 +350,7 @@ def _train(cfg: TrainConfig) -> Path:
         _write_config(out, cfg, search, status="running")
         search.fingerprint = _dir_fingerprint(out, read_config(out)["config"])
 
-    if cfg.resume:
-        search.problem.workers = cfg.workers or (os.cpu_count() or 1)
+    search.problem.workers = cfg.workers or (os.cpu_count() or 1)  # not part of what a run computes: this session's
     search.problem.start_workers()  # fork before Ray (or anything else) starts threads
     try:
         if cfg.backend == "ray":
