@@ -56,6 +56,13 @@ def test_urdf_forward_kinematics_equals_the_package(tmp_path):
     np.testing.assert_allclose(robot.get_transform("hand", "base_link")[:3, 3], forward_kinematics(q, other), atol=1e-9)
 
 
+def _launch(playwright):
+    """Debian's chromium under Playwright, as root without a GPU."""
+    return playwright.chromium.launch(
+        executable_path=CHROMIUM, args=["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"]
+    )
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -101,9 +108,7 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
     spec = ArmSpec()
     selected = json.loads((moea_run / "selected.json").read_text())
     with sync_playwright() as p:
-        browser = p.chromium.launch(
-            executable_path=CHROMIUM, args=["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"]
-        )
+        browser = _launch(p)
         page = browser.new_page(viewport={"width": 1400, "height": 1000})
         page.goto(url)
         page.get_by_role("button", name="glass_of_water").wait_for(timeout=30_000)
@@ -178,9 +183,7 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
     first = sorted((broken / "controllers").iterdir())[0]
     first.write_bytes(b"not a controller")
     with sync_playwright() as p:
-        browser = p.chromium.launch(
-            executable_path=CHROMIUM, args=["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"]
-        )
+        browser = _launch(p)
         one, two = browser.new_page(), browser.new_page()
         for page in (one, two):
             page.goto(url)
@@ -225,9 +228,7 @@ def test_dragging_the_goal_gizmo_out_of_reach_is_refused(gui_server):
 
     url, _, _ = gui_server
     with sync_playwright() as p:
-        browser = p.chromium.launch(
-            executable_path=CHROMIUM, args=["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"]
-        )
+        browser = _launch(p)
         page = browser.new_page(viewport={"width": 1200, "height": 800})
         page.goto(url)
         page.get_by_role("button", name="P1").wait_for(timeout=30_000)

@@ -56,6 +56,8 @@ class GuiState:
     hand: np.ndarray | None = None
     frame: int = 0
     playing: bool = False
+    summary: str = ""
+    """The motion's steps, whether it arrived, its objectives on this task."""
 
 
 class ArmGui:
@@ -186,6 +188,7 @@ class ArmGui:
 
         self.run, self.selected, self.heldout = None, {}, None
         self.clickable: set[str] = set()
+        self.front_pos: dict[str, np.ndarray] = {}
         self._highlighted: str | None = None
         options = list(REFERENCES)
         if run_dir:
@@ -225,6 +228,7 @@ class ArmGui:
         F = self._front_F()
         lo, hi = F.min(axis=0), F.max(axis=0)
         pos = (F - lo) / np.where(hi > lo, hi - lo, 1.0) * 0.4 + FRONT_ORIGIN
+        self.front_pos = dict(zip(self.run.front.ids, pos))
         which = "held-out" if F is self.heldout else "training"
         title = f"Pareto front ({which} tasks): time, distance, stability"
         sc.add_label("/front/title", title, position=tuple(FRONT_ORIGIN + [0, 0, 0.5]))
@@ -284,18 +288,12 @@ class ArmGui:
         old = self._highlighted
         if old is not None and old != key and old in self.run.front.ids:
             if old in self.clickable:
-                self._front_sphere(old, self._front_pos(old), False)
+                self._front_sphere(old, self.front_pos[old], False)
             else:
                 self.server.scene.remove_by_name(f"/front/{old}")
         if key in self.run.front.ids:
-            self._front_sphere(key, self._front_pos(key), True)
+            self._front_sphere(key, self.front_pos[key], True)
         self._highlighted = key
-
-    def _front_pos(self, cid: str) -> np.ndarray:
-        F = self._front_F()
-        lo, hi = F.min(axis=0), F.max(axis=0)
-        i = self.run.front.ids.index(cid)
-        return (F[i] - lo) / np.where(hi > lo, hi - lo, 1.0) * 0.4 + FRONT_ORIGIN
 
     # ---- task and motion ---------------------------------------------------------------
     def _start_hand(self) -> np.ndarray:
@@ -352,7 +350,7 @@ class ArmGui:
         ev, q, hand = rollout(st.policy, Task(tuple(st.start_q), tuple(st.goal)), self.spec)
         st.q, st.hand, st.playing = q, hand, False
         reached = bool(ev.success[0, 0])
-        self.motion_text.content = (
+        st.summary = (
             f"{len(q) - 1} steps ({(len(q) - 1) * self.spec.dt:.2f} s), "
             + ("reached" if reached else f"**not reached** ({float(ev.final_distance[0, 0]):.3f} m left)")
             + f"; this task: {fmt_objectives(ev.objectives[0])}"
@@ -373,9 +371,7 @@ class ArmGui:
             if not from_slider and int(self.time_slider.value) != k:
                 self.time_slider.value = k
             self._draw_arm(st.q[k])
-            self.motion_text.content = self.motion_text.content.split("\n\n")[0] + (
-                f"\n\nt = {k * self.spec.dt:.2f} s, hand {fmt_vec(st.hand[k])} m"  # type: ignore[index]
-            )
+            self.motion_text.content = f"{st.summary}\n\nt = {k * self.spec.dt:.2f} s, hand {fmt_vec(st.hand[k])} m"  # type: ignore[index]
 
     def play(self) -> None:
         if self.state.q is not None and self.state.frame >= len(self.state.q) - 1:
