@@ -88,7 +88,12 @@ class Comparison:
     @property
     def rl(self) -> str:
         """The RL side's algorithm as tables name it ("PPO" or "CAPQL")."""
-        return str(self.ppo.config.get("algo_name", "PPO"))
+        return _rl_name(self.ppo)
+
+
+def _rl_name(run: RunSet) -> str:
+    """An RL run's algorithm as tables name it: its config.json's ``algo_name`` (runs before CAPQL: "PPO")."""
+    return str(run.config.get("algo_name", "PPO"))
 
 
 def compare_runs(
@@ -108,7 +113,7 @@ def compare_runs(
         raise ValueError(f"the runs simulate different arms ({moea.path} vs {ppo.path}: 'spec' in config.json differs)")
     if moea.objective != ppo.objective:
         raise ValueError(f"the runs measure different objectives ({moea.path} vs {ppo.path}: 'objective' in config.json differs)")
-    rl = str(ppo.config.get("algo_name", "PPO"))
+    rl = _rl_name(ppo)
     if not ppo.policies:
         raise ValueError(f"{ppo.path}: front.csv holds no {rl} policy")
     train_tasks, heldout_tasks = moea.train_tasks, moea.heldout_tasks

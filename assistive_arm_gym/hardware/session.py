@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -153,7 +154,9 @@ def default_log_path(source: Path, stamp: str | None = None) -> Path:
     return path
 
 
-def run_real_arm(cfg: RealArmConfig, out: TextIO | None = None, err: TextIO | None = None, stop=None) -> int:
+def run_real_arm(
+    cfg: RealArmConfig, out: TextIO | None = None, err: TextIO | None = None, stop: threading.Event | None = None
+) -> int:
     """Everything ``deploy/real_arm.py`` does; returns its exit code (0, 2, 3 or 130).
 
     Nothing is sent unless the calibration, the input and every planned pose pass validation.

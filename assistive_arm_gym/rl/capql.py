@@ -203,7 +203,7 @@ def train_capql(
 
 def write_capql_model(result: CapqlResult, path: str | Path, weights: Sequence[float], extra: dict | None = None) -> Path:
     """The policy network and the preference ``weights`` it is read out at, as safetensors with JSON metadata."""
-    from safetensors.torch import save_file
+    from safetensors.torch import save
 
     from ..runs import write_atomic
 
@@ -216,12 +216,8 @@ def write_capql_model(result: CapqlResult, path: str | Path, weights: Sequence[f
         **(extra or {}),
     }
     state = {k: v.detach().cpu().contiguous() for k, v in agent.policy.state_dict().items()}
-    path = Path(path)
-    tmp = path.with_suffix(".tmp")
-    save_file(state, str(tmp), metadata={"meta": json.dumps(meta)})
-    write_atomic(path, lambda f: f.write(tmp.read_bytes()), binary=True)
-    tmp.unlink()
-    return path
+    data = save(state, metadata={"meta": json.dumps(meta)})
+    return write_atomic(Path(path), lambda f: f.write(data), binary=True)
 
 
 def load_capql_policy(path: str | Path, spec: ArmSpec | None = None, name: str | None = None) -> Policy:
