@@ -303,10 +303,11 @@ class _Job:
     cfg: BaselineConfig
     budget_s: float | None
     model_path: str
+    """PPO: the SB3 zip to write (CAPQL writes its read-outs, below)."""
     tb_dir: str | None
     curve_tasks: tuple[Task, ...]
-    readout: tuple[tuple[str, tuple[float, ...]], ...] = ()
-    """CAPQL: the preferences (name, weights) to write a policy for, each at ``<model_path>/../<name>_s<seed>``."""
+    readout: tuple[tuple[str, tuple[float, ...], str], ...] = ()
+    """CAPQL: the preferences to write a policy for: (name, weights, model file)."""
 
 
 def _train_job(job: _Job, queue=None) -> dict:
@@ -370,9 +371,8 @@ def _train_capql_job(job: _Job, queue=None) -> dict:
         curve_every=cfg.curve_every,
         progress=None if queue is None else queue.put,
     )
-    models = Path(job.model_path).parent
-    for name, w in job.readout:
-        write_capql_model(res, models / f"{name}_s{job.seed}.safetensors", w, {"profile": name, "seed": job.seed})
+    for name, w, path in job.readout:
+        write_capql_model(res, path, w, {"profile": name, "seed": job.seed})
     return {"env_steps": res.env_steps, "wall_clock_s": res.wall_clock_s, "stopped_by": res.stopped_by, "history": res.history}
 
 
@@ -466,15 +466,9 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     else:
         # one CAPQL per seed; its learning curve is read out at the balanced preference (or the first one asked for)
         on = "balanced" if "balanced" in w_of else next(iter(w_of))
-        jobs = [
-            _Job(f"capql_s{s}", on, s, w_of[on], cfg, per_run_s, str(models / f"capql_s{s}"), None, curve, tuple(w_of.items()))
-            for s in seeds
-        ]
-        members = [
-            (f"{p}_s{j.seed}", p, j.seed, w_of[p], i, models / f"{p}_s{j.seed}.safetensors")
-            for i, j in enumerate(jobs)
-            for p in w_of
-        ]
+        readout = {s: tuple((p, w, str(models / f"{p}_s{s}.safetensors")) for p, w in w_of.items()) for s in seeds}
+        jobs = [_Job(f"capql_s{s}", on, s, w_of[on], cfg, per_run_s, "", None, curve, readout[s]) for s in seeds]
+        members = [(f"{p}_s{j.seed}", p, j.seed, w, i, Path(path)) for i, j in enumerate(jobs) for p, w, path in j.readout]
     bar = tqdm(
         total=len(runs) * cfg.timesteps,
         unit="step",
