@@ -82,10 +82,9 @@ def run_sweep(
                 print(f"[{i + 1}/{len(cfgs)}] seed {cfg.seed}: {_state(Path(cfg.out))} -> {cfg.out}", file=sys.stderr, flush=True)
             done.append(_one(cfg))
         return done
-    from .ray_backend import IslandLost, require_ray, start_ray
+    from .ray_backend import IslandLost, start_ray
 
-    require_ray()
-    ray = start_ray(ray_address)
+    ray = start_ray(ray_address)  # ValueError with the install command if Ray is missing
     task = ray.remote(num_cpus=1, max_retries=0)(_one)
     refs = {task.remote(replace(cfg, workers=1)): cfg for cfg in cfgs}
     done = []
