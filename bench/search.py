@@ -77,7 +77,7 @@ class SearchBench:
     workers: int = 0
     """Worker processes per search (0: one per core)."""
     quick: bool = False
-    """A tiny budget (4,000 evaluations, seed 0, 2 training tasks), for the tests."""
+    """A tiny budget (4,000 evaluations, seed 0, 2 training tasks; --overhead: 3 paper generations, 3 s), for the tests."""
     overhead: bool = False
     """Instead: the time split of a paper-preset run and of a --overhead-minutes run of the best preset."""
     overhead_minutes: float = 10.0
@@ -91,13 +91,15 @@ def run_search(
     spec, arch, cfg = ArmSpec(), FFNNArch(), ObjectiveConfig()
     train, heldout = make_run_tasks(seed, train_tasks, heldout_tasks, spec=spec)
     problem = ControllerProblem(train, arch, spec, cfg, 4.0, workers=workers or (os.cpu_count() or 1))
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     search = IslandSearch(problem, settings, seed=seed)
     try:
         problem.start_workers()
         while search.generation < settings.generations and not (budget_s and time.perf_counter() - t0 >= budget_s):
+            search.step(ahead=True)
+        if search.in_flight:  # a budgeted run finishes the generation under way
             search.step()
-        wall = time.perf_counter() - t0
+        wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
         F = search.archive.F if search.archive is not None else np.zeros((0, 3))
         success = float("nan")
         if len(F):
@@ -114,6 +116,8 @@ def run_search(
         "first_feasible": feasible[0] if feasible else None,
         "heldout_success": success,
         "wall_s": wall,
+        "main_cpu_s": cpu,
+        "workers": problem.workers,
         "timings": dict(search.timings),
         "generations": search.generation,
     }
@@ -199,22 +203,30 @@ def compare(cfg: SearchBench) -> None:
 
 def overhead(cfg: SearchBench) -> None:
     """Where the wall clock goes, outside the evaluation and in it."""
+    minutes = 0.05 if cfg.quick else cfg.overhead_minutes
     runs = {
-        "paper preset": (preset_config("paper").search, 0.0),
-        f"best preset, {cfg.overhead_minutes:g} min": (
-            replace(preset_config("best").search, generations=10**9),
-            cfg.overhead_minutes * 60,
+        "paper preset": (
+            replace(preset_config("paper").search, generations=3) if cfg.quick else preset_config("paper").search,
+            0.0,
         ),
+        f"best preset, {minutes:g} min": (replace(preset_config("best").search, generations=10**9), minutes * 60),
     }
     for name, (settings, budget_s) in runs.items():
-        r = run_search(settings, 0, cfg.workers, budget_s=budget_s)
-        t, wall = r["timings"], r["wall_s"]
-        outside = wall - t["evaluation_wait"]
+        r = run_search(settings, 0, cfg.workers, train_tasks=2 if cfg.quick else 16, heldout_tasks=20, budget_s=budget_s)
+        t, wall, workers = r["timings"], r["wall_s"], r["workers"]
         parts = ", ".join(f"{k} {v:.1f} s" for k, v in t.items() if k not in ("evaluation_wait", "evaluation_work"))
+        # The workers evaluate while the main process runs pymoo: what is outside evaluation is the
+        # workers' idle time; the main process's own CPU time is what it takes from the machine.
+        idle = 1.0 - t["evaluation_work"] / (workers * wall)
+        cores = os.cpu_count() or 1
         print(
-            f"{name}: {r['generations']} generations, {wall:.1f} s wall; waiting for evaluations {t['evaluation_wait']:.1f} s, "
-            f"outside it {outside:.1f} s ({outside / wall:.1%}): {parts}; evaluation compute {t['evaluation_work']:.1f} s "
-            "over the workers"
+            f"{name}: {r['generations']} generations ({r['generations'] / wall:.2f}/s), {wall:.1f} s wall; "
+            f"the {workers} workers evaluated {t['evaluation_work']:.1f} s, idle {idle:.1%} of their wall clock; "
+            f"the main process waited for them {t['evaluation_wait']:.1f} s and used {r['main_cpu_s']:.1f} s of CPU "
+            f"({r['main_cpu_s'] / (cores * wall):.1%} of {cores} cores): {parts}"
+        )
+        print(
+            f"overhead {name!r}: workers_idle={idle:.4f} main_cpu_share={r['main_cpu_s'] / (cores * wall):.4f} wall_s={wall:.1f}"
         )
 
 

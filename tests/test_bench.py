@@ -29,6 +29,11 @@ from tests.helpers import run_script
             ["--quick", "--only", "paper", "best", "nsga2_100", "--out", "{tmp}"],
             r"best_hv=0\.\d+ paper_hv=0\.\d+ strongest_single_hv=0\.\d+ best_minus_single=-?0\.\d+",
         ),
+        (
+            "bench/search.py",
+            ["--quick", "--overhead"],
+            r"overhead 'best preset, 0\.05 min': workers_idle=-?\d\.\d+ main_cpu_share=\d\.\d+ wall_s=\d+\.\d",
+        ),
         pytest.param(
             "bench/ray_scaling.py",
             ["--quick"],

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from pymoo.algorithms.moo.nsga2 import NSGA2, RankAndCrowding
 from pymoo.core.population import Population
+from pymoo.core.termination import NoTermination
 from pymoo.core.variable import get
 from pymoo.operators.crossover.sbx import SBX
 from pymoo.operators.crossover.ux import UniformCrossover
@@ -129,7 +130,9 @@ def make_island(strategy: str, pop_size: int, seed: int, problem: ControllerProb
         alg = SMSEMOA(pop_size=pop_size, **kw)
     else:
         alg = NSGA2(pop_size=pop_size, **kw)
-    alg.setup(problem, seed=seed, verbose=False)
+    # The search decides when to stop; pymoo's default termination would measure convergence on
+    # every tell (a fifth of an island's pymoo time) for nothing.
+    alg.setup(problem, termination=NoTermination(), seed=seed, verbose=False)
     return alg
 
 
@@ -185,32 +188,44 @@ class LocalIslands:
 
     def __init__(self, search: IslandSearch):
         self.search = search
+        self._ahead: list | None = None  # each island's next offspring and their evaluation, started early
 
     @property
     def algs(self) -> list:
         return self.search.islands
 
-    def generation(self, spent: dict[str, float]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    @property
+    def in_flight(self) -> bool:
+        """Whether the next generation's offspring are already asked for and being evaluated."""
+        return self._ahead is not None
+
+    def _start(self, alg, spent: dict[str, float]) -> tuple:
+        """pymoo's mating for one island, its offspring sent to the workers: ``(offspring, pending evaluation)``."""
+        clock = time.perf_counter
+        t = clock()
+        pop = alg.ask()
+        spent["mating"] += clock() - t
+        t = clock()
+        job = self.search.problem.submit(pop.get("X"))
+        spent["evaluation_wait"] += clock() - t
+        return pop, job
+
+    def generation(self, spent: dict[str, float], ahead: bool = False) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """One generation of every island: ``(X, F, constraint)`` of each island's offspring.
 
         Each island's offspring go to the workers as soon as it has asked for them, so pymoo's
         mating of the next island and the survival of the previous one run while the workers
-        evaluate (each island has its own generator and results do not depend on the order in
-        which shards finish, so this is the same search as evaluating all at once).
+        evaluate. With ``ahead``, each island asks for its next generation's offspring right after
+        its survival, so the workers never wait for the main process between generations (and a
+        third island's evaluation does not leave one of two workers idle). Each island has its own
+        generator and asking does not change its population, so this is the same search in a
+        different order: the same seed gives the same front either way.
         """
         clock = time.perf_counter
-        problem = self.search.problem
-        offspring, pending = [], []
-        for alg in self.algs:
-            t = clock()
-            pop = alg.ask()
-            spent["mating"] += clock() - t
-            offspring.append(pop)
-            t = clock()
-            pending.append(problem.submit(pop.get("X")))
-            spent["evaluation_wait"] += clock() - t
-        out = []
-        for alg, pop, job in zip(self.algs, offspring, pending):
+        started = self._ahead or [self._start(alg, spent) for alg in self.algs]
+        self._ahead = None
+        out, following = [], []
+        for alg, (pop, job) in zip(self.algs, started):
             t = clock()
             ev = job.result()
             spent["evaluation_wait"] += clock() - t
@@ -219,6 +234,9 @@ class LocalIslands:
             tell(alg, pop, ev.objectives, ev.constraint)
             spent["survival"] += clock() - t
             out.append((pop.get("X"), ev.objectives, ev.constraint))
+            if ahead:
+                following.append(self._start(alg, spent))
+        self._ahead = following or None
         return out
 
     def stats(self) -> list[tuple[float, int, int]]:
@@ -226,6 +244,7 @@ class LocalIslands:
 
     def emigrants(self, m: int) -> list:
         """Every island's best ``m`` (copies)."""
+        self._idle()
         return [emigrants(alg, m) for alg in self.algs]
 
     def immigrate(self, incoming: list) -> None:
@@ -234,16 +253,23 @@ class LocalIslands:
             immigrate(alg, self.search.problem, pop)
 
     def give_up(self, i: int, give: int):
+        self._idle()
         return give_up(self.algs[i], self.search.problem, give)
 
     def absorb(self, i: int, incoming: list) -> None:
         absorb(self.algs[i], self.search.problem, incoming)
 
     def sync(self) -> None:
-        """Bring ``search.islands`` up to date (nothing to do here: they are the islands)."""
+        """Bring ``search.islands`` up to date (they are the islands: nothing to fetch, but a
+        generation under way would be lost from a checkpoint)."""
+        self._idle()
+
+    def _idle(self) -> None:
+        if self._ahead is not None:
+            raise RuntimeError("the next generation is already under way: finish it with step() first")
 
     def close(self) -> None:
-        pass
+        self._ahead = None  # a generation under way is dropped (the workers finish it unread)
 
 
 @dataclass
@@ -377,13 +403,35 @@ class IslandSearch:
         return {k: v for k, v in self.__dict__.items() if k != "_backend"}
 
     # ---- one generation ------------------------------------------------------------------
-    def step(self) -> dict:
+    @property
+    def in_flight(self) -> bool:
+        """Whether :meth:`step` with ``ahead`` started the next generation (then step again before saving)."""
+        return bool(getattr(self.backend, "in_flight", False))
+
+    def _migrates(self, generation: int) -> bool:
+        s = self.settings
+        return s.topology == "ring" and len(s.islands) > 1 and s.migration_interval > 0 and generation % s.migration_interval == 0
+
+    def _competes(self, generation: int) -> bool:
+        s = self.settings
+        return s.competition_interval > 0 and len(s.islands) > 1 and generation % s.competition_interval == 0
+
+    def step(self, ahead: bool = False) -> dict:
         """One generation of every island (:meth:`LocalIslands.generation` or the Ray actors');
-        returns its ``history.csv`` row."""
+        returns its ``history.csv`` row.
+
+        ``ahead``: the caller will call ``step`` again before it saves or stops, so the islands may
+        start the next generation's offspring now (the local backend then keeps its workers busy
+        between generations; never before a migration, a competition or the last generation).
+        The same seed gives the same search with or without it.
+        """
         assert self.archive is not None
         spent = dict.fromkeys(TIMING_KEYS, 0.0)
         clock = time.perf_counter
-        results = self.backend.generation(spent)
+        n = self.generation + 1
+        migrated, competed = self._migrates(n), self._competes(n)
+        ahead = ahead and not (migrated or competed) and n < self.settings.generations
+        results = self.backend.generation(spent, ahead=ahead)
         Xs = [r[0] for r in results]
         Fs = [r[1] for r in results]
         feas = [r[2] <= 0 for r in results]
@@ -395,16 +443,10 @@ class IslandSearch:
         spent["archive"] += clock() - t
         self.generation += 1
         self.evaluations += int(sum(sizes))
-        s = self.settings
-        n_islands = len(s.islands)
-        migrated = (
-            s.topology == "ring" and n_islands > 1 and s.migration_interval > 0 and self.generation % s.migration_interval == 0
-        )
         if migrated:
             t = clock()
             self._migrate()
             spent["migration"] += clock() - t
-        competed = s.competition_interval > 0 and n_islands > 1 and self.generation % s.competition_interval == 0
         if competed:
             t = clock()
             competed = self._compete()

@@ -142,7 +142,8 @@ class RayIslands:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise IslandLost(f"an island's Ray actor died ({type(exc).__name__}: {first[:200]})") from None
 
-    def generation(self, spent: dict[str, float]) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    def generation(self, spent: dict[str, float], ahead: bool = False) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """One generation of every actor's island (``ahead`` is not needed: each actor works on its own)."""
         t = time.perf_counter()
         results = self._get([a.generation.remote() for a in self.actors])
         spent["evaluation_wait"] += time.perf_counter() - t

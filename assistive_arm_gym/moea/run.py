@@ -388,8 +388,12 @@ def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_befor
     interrupted = False
     checkpointed = search.generation if (out / "checkpoint.pkl").exists() else None
     with GracefulInterrupt() as stop, _lost_islands(out, search, lambda: checkpointed):
+        stopping = False
         while search.generation < total:
-            row = search.step()
+            n = search.generation + 1
+            # The next generation may start during this one unless this one ends in a checkpoint.
+            saves = n % cfg.checkpoint_interval == 0 or n == total or bool(cfg.stop_after and cfg.stop_after <= n)
+            row = search.step(ahead=not (saves or stopping or stop.requested))
             row["wall_s"] = round(wall_before + time.perf_counter() - t_run, 4)
             dt = max(time.perf_counter() - t_run, 1e-9)
             bar.set_postfix(
@@ -398,15 +402,18 @@ def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_befor
                 evals_per_s=f"{(search.evaluations - evals_start) / dt:.0f}",
             )
             bar.update(1)
-            interrupted = bool(stop.requested or (cfg.stop_after and cfg.stop_after <= search.generation < total))
+            interrupted = interrupted or bool(stop.requested or (cfg.stop_after and cfg.stop_after <= search.generation < total))
             over_budget = bool(cfg.budget_minutes and row["wall_s"] >= 60.0 * cfg.budget_minutes)
-            if interrupted or over_budget or search.generation % cfg.checkpoint_interval == 0 or search.generation == total:
+            stopping = stopping or interrupted or over_budget
+            if stopping and search.in_flight:
+                continue  # the generation already under way is finished (and kept) before stopping
+            if stopping or search.generation % cfg.checkpoint_interval == 0 or search.generation == total:
                 t = time.perf_counter()
                 search.save(out / "checkpoint.pkl")
                 search.add_time({"checkpoint": time.perf_counter() - t})
                 _write_history(out, search.history)
                 checkpointed = search.generation
-            if interrupted or over_budget:
+            if stopping:
                 break
     bar.close()
     if interrupted:

@@ -129,3 +129,30 @@ def test_single_population_baselines_run_through_the_same_islands(strategy, size
     search = run(SearchSettings(islands=(size,), strategies=(strategy,), generations=2, topology="none"))
     assert search.evaluations == 2 * size == search.history[-1]["evaluations"]
     assert len(search.islands[0].pop) == size and np.isfinite(search.islands[0].pop.get("F")).all()
+
+
+def test_starting_the_next_generation_early_is_the_same_search_and_never_crosses_a_checkpoint():
+    """``step(ahead=True)`` asks each island for its next offspring while the workers evaluate;
+    migrations, competitions and the last generation wait for every island, and a search whose
+    next generation is under way refuses to be pickled (a checkpoint would lose that work)."""
+    settings = replace(TINY, competition_interval=3)
+    plain = run(settings)
+    problem = tiny_problem(workers=2)
+    try:
+        early = IslandSearch(problem, settings, seed=0)
+        in_flight = []
+        for _ in range(settings.generations):
+            early.step(ahead=True)
+            in_flight.append(early.in_flight)
+        # generations 2, 4, 6 migrate, 3 and 6 compete, 6 is the last: only 1 and 5 start the next early
+        assert in_flight == [True, False, False, False, True, False]
+        assert np.array_equal(plain.archive.X, early.archive.X) and np.array_equal(plain.archive.F, early.archive.F)
+        assert [r["hypervolume"] for r in plain.history] == [r["hypervolume"] for r in early.history]
+        again = IslandSearch(problem, settings, seed=0)
+        again.step(ahead=True)
+        with pytest.raises(RuntimeError, match="already under way"):
+            pickle.dumps(again)
+        again.step()
+        assert not again.in_flight and pickle.loads(pickle.dumps(again)).generation == 2
+    finally:
+        problem.close()
