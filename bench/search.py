@@ -114,6 +114,7 @@ def run_search(
         "evals": evals,
         "hv": hv,
         "first_feasible": feasible[0] if feasible else None,
+        "front": F,
         "heldout_success": success,
         "wall_s": wall,
         "main_cpu_s": cpu,

@@ -550,6 +550,7 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
         "env_steps": int(p.steps),
         "evaluations": search.evaluations,
         "timings_s": {k: round(v, 3) for k, v in search.timings.items()},
+        "evaluation_workers": p.workers if cfg.backend == "local" else None,
         "report_seconds": round(report_s, 3),
         "migrations": search.migrations,
     }

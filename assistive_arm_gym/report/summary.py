@@ -49,6 +49,12 @@ TIME_LABELS = {
 }
 
 
+def _idle(work: float, workers: int | None, wall: float) -> str:
+    if not workers or workers < 2:
+        return ""
+    return f"; the {workers} workers were idle {max(0.0, 1 - work / (workers * wall)):.1%} of the search's wall clock"
+
+
 def time_lines(extra: dict) -> list[str]:
     """Where the run's wall clock went, as summary lines (the search loop's parts, then the report)."""
     t = extra["timings_s"]
@@ -66,7 +72,7 @@ def time_lines(extra: dict) -> list[str]:
         f"  | other (progress, history.csv) | {max(wall - inside, 0.0):.2f} | {max(wall - inside, 0.0) / wall:.1%} |",
         "",
         f"- evaluation compute {t['evaluation_work']:.1f} s summed over the worker processes (it overlaps the "
-        f"main process's work); outside waiting for it, the search spent {1 - t['evaluation_wait'] / wall:.1%} of its wall clock",
+        "main process's work)" + _idle(t["evaluation_work"], extra.get("evaluation_workers"), wall),
         f"- report (float64 re-evaluation, held-out tests, files): {extra['report_seconds']:.1f} s, "
         f"figures: {extra.get('figure_seconds', 0):.1f} s",
     ]

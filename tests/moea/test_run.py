@@ -49,6 +49,8 @@ def test_outputs_exist_and_parse(quick_run):
     assert all(sel["id"] in ids for sel in selected.values())
     summary = (out / "summary.md").read_text()
     assert "P1" in summary and "P2" in summary and "held-out" in summary.lower()
+    workers = cfg["evaluation_workers"]  # the local backend's worker processes (one per core by default)
+    assert ("workers were idle" in summary) == (workers > 1)
     assert (out / "checkpoint.pkl").is_file()
 
 
