@@ -27,15 +27,13 @@ from pymoo.operators.mutation.gauss import GaussianMutation as _PymooGaussianMut
 from pymoo.operators.mutation.pm import PM
 from pymoo.operators.repair.bounds_repair import repair_random_init
 
-from ..indicators import HV_SCALE, hypervolume, non_dominated
+from ..indicators import hypervolume, non_dominated
 from ..runs import write_atomic
 from .problem import ControllerProblem
 
 __all__ = [
     "STRATEGIES",
     "TOPOLOGIES",
-    "EMPHASES",
-    "ranking_matrix",
     "TIMING_KEYS",
     "make_island",
     "tell",
@@ -98,26 +96,6 @@ STRATEGIES: dict[str, dict[str, Any]] = {
 }
 """Strategy name -> factories of its operators, each given the island's seed."""
 TOPOLOGIES = ("ring", "none")
-EMPHASES = ("none", "time", "distance", "stability")
-"""What an island's survival ranks by: the three objectives ('none'), or with one of them added
-to the others (guided dominance), so that the island's front leans towards that objective's end."""
-
-
-def ranking_matrix(emphasis: str, weight: float) -> np.ndarray | None:
-    """``M`` such that an island ranks by ``F @ M.T``: with emphasis on objective k, each other
-    objective j is ranked as ``f_j / s_j + weight * f_k / s_k`` (``s``: the hypervolume scale),
-    so a step along k outweighs the same relative step along j. ``None`` for 'none'."""
-    if emphasis not in EMPHASES:
-        raise ValueError(f"unknown emphasis {emphasis!r}; known: {EMPHASES}")
-    if emphasis == "none":
-        return None
-    k = EMPHASES.index(emphasis) - 1
-    M = np.eye(3)
-    M[:, k] += weight
-    M[k, k] = 1.0
-    return M / HV_SCALE[None, :]
-
-
 TIMING_KEYS = ("mating", "evaluation_wait", "evaluation_work", "survival", "archive", "migration", "hypervolume", "checkpoint")
 """Where a generation's time goes: pymoo's mating (ask) and survival (tell), the main process
 waiting for the workers' evaluation and the evaluation's compute time (summed over shards;
@@ -125,18 +103,9 @@ with workers it overlaps the rest), the archive update, migration, the hypervolu
 history row, and writing the checkpoint."""
 
 
-def make_island(
-    strategy: str,
-    pop_size: int,
-    seed: int,
-    problem: ControllerProblem,
-    init_scale: float = 1.0,
-    emphasis: str = "none",
-    emphasis_weight: float = 1.0,
-) -> Any:
+def make_island(strategy: str, pop_size: int, seed: int, problem: ControllerProblem, init_scale: float = 1.0) -> Any:
     """One island: pymoo NSGA-II (or the strategy's ``algorithm``, NSGA-III or SMS-EMOA, for the
-    single-population baselines); its first population is uniform in [-init_scale, init_scale];
-    it ranks by :func:`ranking_matrix` (``emphasis``)."""
+    single-population baselines); its first population is uniform in [-init_scale, init_scale]."""
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown island strategy {strategy!r}; known: {sorted(STRATEGIES)}")
     ops = STRATEGIES[strategy]
@@ -164,39 +133,13 @@ def make_island(
     # The search decides when to stop; pymoo's default termination would measure convergence on
     # every tell (a fifth of an island's pymoo time) for nothing.
     alg.setup(problem, termination=NoTermination(), seed=seed, verbose=False)
-    alg.ranking_matrix = ranking_matrix(emphasis, emphasis_weight)
     return alg
-
-
-# An island with a ranking matrix keeps each individual's own objectives as "objectives" and ranks
-# by F = objectives @ M.T; individuals leave an island (migrants, competition) with F = their own
-# objectives and take the receiving island's ranking on arrival.
-def _ranking(alg) -> np.ndarray | None:
-    return getattr(alg, "ranking_matrix", None)
-
-
-def _leave(alg, pop):
-    if _ranking(alg) is not None:
-        pop.set("F", pop.get("objectives"))
-    return pop
-
-
-def _arrive(alg, pop):
-    M = _ranking(alg)
-    if M is not None:
-        F = pop.get("F")
-        pop.set("objectives", F, "F", F @ M.T)
-    return pop
 
 
 # ---- one island's operations (the local search and the Ray actors both call these) ---------
 def tell(alg, pop, objectives: np.ndarray, constraint: np.ndarray) -> None:
     """Hand an island its evaluated offspring (pymoo's survival)."""
-    M = _ranking(alg)
-    if M is None:
-        pop.set("F", objectives, "G", constraint[:, None])
-    else:
-        pop.set("F", objectives @ M.T, "objectives", objectives, "G", constraint[:, None])
+    pop.set("F", objectives, "G", constraint[:, None])
     pop.apply(lambda ind: ind.evaluated.update(["F", "G"]))
     alg.tell(infills=pop)
 
@@ -204,20 +147,20 @@ def tell(alg, pop, objectives: np.ndarray, constraint: np.ndarray) -> None:
 def island_stats(alg) -> tuple[float, int, int]:
     """(hypervolume, front size, population size) of an island: the hypervolume of its feasible
     non-dominated individuals, their number, and its size (``history.csv``, competitions)."""
-    F = alg.pop.get("F" if _ranking(alg) is None else "objectives")[alg.pop.get("feas")]
+    F = alg.pop.get("F")[alg.pop.get("feas")]
     nd = F[non_dominated(F)]
     return hypervolume(nd), len(nd), len(alg.pop)
 
 
 def emigrants(alg, m: int):
     """Copies of the island's best ``m`` (at most half of it): NSGA-II survival leaves pop sorted best first."""
-    return _leave(alg, copy.deepcopy(alg.pop[: min(m, len(alg.pop) // 2)]))
+    return copy.deepcopy(alg.pop[: min(m, len(alg.pop) // 2)])
 
 
 def immigrate(alg, problem, incoming) -> None:
     """``incoming`` replace the island's worst."""
     keep = alg.pop[: len(alg.pop) - len(incoming)]
-    merged = Population.merge(keep, _arrive(alg, incoming))
+    merged = Population.merge(keep, incoming)
     alg.pop = RankAndCrowding().do(problem, merged, n_survive=len(merged), random_state=alg.random_state)
 
 
@@ -225,7 +168,7 @@ def give_up(alg, problem, give: int):
     """The island loses its worst ``give`` individuals (by NSGA-II survival) and returns copies of
     its best ``give`` for the winner of a competition; it breeds as many fewer offspring."""
     n = len(alg.pop)
-    best = _leave(alg, copy.deepcopy(alg.pop[:give]))
+    best = copy.deepcopy(alg.pop[:give])
     alg.pop = RankAndCrowding().do(problem, alg.pop, n_survive=n - give, random_state=alg.random_state)
     alg.pop_size = alg.n_offsprings = n - give
     return best
@@ -233,7 +176,7 @@ def give_up(alg, problem, give: int):
 
 def absorb(alg, problem, incoming: list) -> None:
     """The winner of a competition takes ``incoming`` in and breeds as many more offspring."""
-    merged = Population.merge(alg.pop, *(_arrive(alg, pop) for pop in incoming))
+    merged = Population.merge(alg.pop, *incoming)
     alg.pop = RankAndCrowding().do(problem, merged, n_survive=len(merged), random_state=alg.random_state)
     alg.pop_size = alg.n_offsprings = len(merged)
 
@@ -374,11 +317,6 @@ class SearchSettings:
     """Migration topology: 'ring' (island i -> i+1) or 'none'."""
     init_scale: float = 1.0
     """First populations are drawn uniformly in [-init_scale, init_scale]."""
-    emphasis: tuple[str, ...] = ()
-    """Each island's ranking (:data:`EMPHASES`): 'none' (the three objectives) or an objective added to the
-    others with ``emphasis_weight`` (guided dominance); empty: 'none' on every island."""
-    emphasis_weight: float = 1.0
-    """Weight of the emphasised objective (in hypervolume units) added to each of the others."""
     competition_interval: int = 0
     """Generations between competitions of the islands (0: none): the island whose population hypervolume gained
     most since the last one takes population share from the others (the multi-population model of the paper's
@@ -398,13 +336,6 @@ class SearchSettings:
         unknown = sorted(set(self.strategies) - set(STRATEGIES))
         if unknown:
             raise ValueError(f"unknown strategies {unknown}; known: {sorted(STRATEGIES)}")
-        if self.emphasis and len(self.emphasis) != len(self.islands):
-            raise ValueError(f"--islands has {len(self.islands)} sizes but --emphasis names {len(self.emphasis)}")
-        bad = sorted(set(self.emphasis) - set(EMPHASES))
-        if bad:
-            raise ValueError(f"unknown emphasis {bad}; known: {list(EMPHASES)}")
-        if not (self.emphasis_weight >= 0 and np.isfinite(self.emphasis_weight)):
-            raise ValueError(f"--emphasis-weight must be a finite number >= 0, got {self.emphasis_weight}")
         if self.topology not in TOPOLOGIES:
             raise ValueError(f"--topology must be one of {TOPOLOGIES}, got {self.topology!r}")
         if self.generations < 1:
@@ -449,10 +380,8 @@ class IslandSearch:
         s = self.settings
         if not self.islands:
             seeds = np.random.SeedSequence(self.seed).generate_state(len(s.islands))
-            emphasis = s.emphasis or ("none",) * len(s.islands)
             self.islands = [
-                make_island(st, n, int(sd), self.problem, s.init_scale, e, s.emphasis_weight)
-                for st, n, sd, e in zip(s.strategies, s.islands, seeds, emphasis)
+                make_island(st, n, int(sd), self.problem, s.init_scale) for st, n, sd in zip(s.strategies, s.islands, seeds)
             ]
         if self.archive is None:
             self.archive = Archive.empty(self.problem.n_var)

@@ -9,9 +9,7 @@ import numpy as np
 import pytest
 
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
-from assistive_arm_gym.indicators import hypervolume, non_dominated
 from assistive_arm_gym.moea import Archive, ControllerProblem, IslandSearch, SearchSettings
-from assistive_arm_gym.moea.islands import island_stats, ranking_matrix
 from assistive_arm_gym.tasks import make_run_tasks
 
 TINY = SearchSettings(islands=(12, 12, 8), generations=6, migration_interval=2, migration_count=3)
@@ -39,9 +37,6 @@ def run(settings: SearchSettings, seed: int = 0, generations: int | None = None)
         (dict(generations=0), "--generations must be >= 1"),
         (dict(migration_count=-3), "--migration-count must be >= 0"),
         (dict(init_scale=float("inf")), "--init-scale must be a positive finite number"),
-        (dict(emphasis=("time",)), "--emphasis names 1"),
-        (dict(emphasis=("none", "speed", "time")), "unknown emphasis"),
-        (dict(emphasis_weight=-1.0), "--emphasis-weight"),
     ],
 )
 def test_settings_are_validated_once_with_a_reason(kwargs, message):
@@ -161,24 +156,3 @@ def test_starting_the_next_generation_early_is_the_same_search_and_never_crosses
         assert not again.in_flight and pickle.loads(pickle.dumps(again)).generation == 2
     finally:
         problem.close()
-
-
-def test_an_emphasis_island_ranks_by_guided_dominance_and_its_migrants_carry_their_own_objectives():
-    M = ranking_matrix("time", 2.0)
-    assert np.allclose(np.array([[100.0, 0.5, 10.0]]) @ M.T, [[0.5, 0.5 + 1.0, 0.5 + 1.0]])  # f_j / s_j + 2 f_time / 200
-    assert ranking_matrix("none", 2.0) is None
-    settings = replace(TINY, emphasis=("none", "time", "stability"), emphasis_weight=2.0)
-    search = run(settings)
-    assert search.migrations == 3
-    problem = tiny_problem()
-    for alg, emphasis in zip(search.islands, settings.emphasis):
-        own = alg.pop.get("F" if emphasis == "none" else "objectives")
-        # every individual, immigrants included, holds its own objectives (as evaluated) ...
-        assert np.allclose(own, problem.evaluation(alg.pop.get("X")).objectives)
-        # ... and is ranked by its island's matrix of them
-        if emphasis != "none":
-            assert np.allclose(alg.pop.get("F"), own @ ranking_matrix(emphasis, 2.0).T)
-        feasible = own[alg.pop.get("feas")]
-        assert island_stats(alg)[0] == hypervolume(feasible[non_dominated(feasible)])  # history.csv: own objectives
-    again = run(settings)
-    assert np.array_equal(again.archive.F, search.archive.F)
