@@ -60,7 +60,7 @@ def _measure(search: IslandSearch, generations: int) -> dict:
     m0 = search.migrations
     t0 = time.perf_counter()
     for _ in range(generations):
-        search.step()
+        search.step(ahead=True)  # as the training loop does (the local backend then overlaps generations)
     wall = time.perf_counter() - t0
     spent = {k: search.timings[k] - before[k] for k in search.timings}
     n = len(search.settings.islands)
