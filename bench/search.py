@@ -9,11 +9,14 @@ Every method searches the same problem (the run's training tasks of that seed, t
 project's own island code (a single population is one island):
 
     paper        3 islands 500/500/400 x 80 generations, the paper's operators (Table 2)
-    best         the best preset: 3 islands of 70 x 533 generations, sbx_pm1
+    best         the best preset: 3 islands of 70 x 533 generations, sbx_pm1, first weights in [-0.1, 0.1]
     nsga2_1400   pymoo NSGA-II, one population of 1400 x 80 generations
     nsga2_100    pymoo NSGA-II, one population of 100 x 1120 generations (the best single size measured)
     nsga3_92     pymoo NSGA-III (91 Das-Dennis directions), 92 x 1217 generations
     smsemoa_100  pymoo SMS-EMOA, 100 x 1120 generations
+
+The single populations start from the best preset's initial weights (uniform in [-0.1, 0.1]), so
+that they differ from it only in the islands; the paper preset keeps the paper's start.
 
 For each: hypervolume at 25 / 50 / 100 % of the budget (mean ± sd over seeds), evaluations
 until the first feasible controller, held-out success of the balanced pick (float64, the
@@ -45,8 +48,13 @@ BUDGET = 112_000
 def methods(budget: int) -> dict[str, SearchSettings]:
     """The compared searches, each given ``budget`` evaluations (generations rounded to fit)."""
 
+    init_scale = preset_config("best").search.init_scale  # the same start as the best preset's (a fair baseline)
+
     def single(size: int, strategy: str) -> SearchSettings:
-        return SearchSettings(islands=(size,), strategies=(strategy,), generations=max(1, budget // size), topology="none")
+        generations = max(1, budget // size)
+        return SearchSettings(
+            islands=(size,), strategies=(strategy,), generations=generations, topology="none", init_scale=init_scale
+        )
 
     def preset(name: str) -> SearchSettings:
         s = preset_config(name).search
