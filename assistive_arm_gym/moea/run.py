@@ -392,9 +392,10 @@ def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_befor
         stopping = False
         while search.generation < total:
             n = search.generation + 1
-            # The next generation may start during this one unless this one ends in a checkpoint.
-            saves = n % cfg.checkpoint_interval == 0 or n == total or bool(cfg.stop_after and cfg.stop_after <= n)
-            row = search.step(ahead=not (saves or stopping or stop.requested))
+            checkpoint = n % cfg.checkpoint_interval == 0 or n == total
+            # The next generation may start during this one unless this one ends in a checkpoint or a stop.
+            stop_planned = bool(cfg.stop_after and cfg.stop_after <= n)
+            row = search.step(ahead=not (checkpoint or stop_planned or stopping or stop.requested))
             row["wall_s"] = round(wall_before + time.perf_counter() - t_run, 4)
             dt = max(time.perf_counter() - t_run, 1e-9)
             bar.set_postfix(
@@ -408,7 +409,7 @@ def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_befor
             stopping = stopping or interrupted or over_budget
             if stopping and search.in_flight:
                 continue  # the generation already under way is finished (and kept) before stopping
-            if stopping or search.generation % cfg.checkpoint_interval == 0 or search.generation == total:
+            if stopping or checkpoint:
                 t = time.perf_counter()
                 search.save(out / "checkpoint.pkl")
                 search.add_time({"checkpoint": time.perf_counter() - t})
