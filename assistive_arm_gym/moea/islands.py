@@ -406,7 +406,7 @@ class IslandSearch:
     @property
     def in_flight(self) -> bool:
         """Whether :meth:`step` with ``ahead`` started the next generation (then step again before saving)."""
-        return bool(getattr(self.backend, "in_flight", False))
+        return self.backend.in_flight
 
     def _migrates(self, generation: int) -> bool:
         s = self.settings

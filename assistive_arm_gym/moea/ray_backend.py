@@ -142,6 +142,9 @@ class RayIslands:
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise IslandLost(f"an island's Ray actor died ({type(exc).__name__}: {first[:200]})") from None
 
+    in_flight = False
+    """Actors never start a generation early (each works on its own island already)."""
+
     def generation(self, spent: dict[str, float], ahead: bool = False) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """One generation of every actor's island (``ahead`` is not needed: each actor works on its own)."""
         t = time.perf_counter()
