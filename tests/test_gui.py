@@ -204,9 +204,15 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
         one.get_by_role("button", name="balanced").click()
         one.get_by_role("button", name="Send motion").click()
         two.get_by_text("sending").wait_for(timeout=10_000)
-        time.sleep(1.0)
+        # pull the board away once the motion is playing on it
+        assert emu.wait_for(lambda events: sum(e.kind == "move" for e in events) >= 3, timeout=30)
         emu.close()  # the board vanishes mid-motion
-        two.get_by_text("board failure").wait_for(timeout=30_000)
+        try:
+            two.get_by_text("board failure").wait_for(timeout=30_000)
+        except Exception:  # say what the page shows instead
+            pytest.fail(
+                "no 'board failure' after the board vanished; the page says:\n" + two.locator("body").inner_text()[-3000:]
+            )
         one.close()  # a closed tab leaves the server running
         two.get_by_role("button", name="P2").click()
         goal_x = two.locator("input[type=text]").nth(3)

@@ -491,10 +491,10 @@ class ArmGui:
         def work() -> None:
             try:
                 code = run_real_arm(cfg, out, err, stop=self.stop_event)
-            except Exception as exc:
-                code, err_text = 2, str(exc)
-            else:
-                err_text = err.getvalue().strip()
+            except Exception as exc:  # a bug, not a refusal: never claim that nothing was sent
+                self.arm_status.content = f"**failed** ({type(exc).__name__}: {exc}); check the arm, press STOP"
+                return
+            err_text = err.getvalue().strip()
             text = (out.getvalue().strip().splitlines() or [""])[-1]
             verdict = {0: "done", 2: "refused, nothing sent", 3: "board failure, servos stopped", 130: "stopped"}.get(
                 code, f"exit {code}"

@@ -43,6 +43,17 @@ from typing import ClassVar
 import numpy as np
 import serial
 
+try:
+    import termios
+
+    _TERMIOS_ERRORS: tuple[type[Exception], ...] = (termios.error,)
+except ImportError:  # not POSIX
+    _TERMIOS_ERRORS = ()
+
+#: What a port can raise when the board goes away: pyserial's own errors, the OS's, and on POSIX
+#: ``termios.error`` (not an OSError), which ``flush()`` / ``reset_input_buffer()`` raise on a hung-up tty.
+PORT_ERRORS: tuple[type[Exception], ...] = (serial.SerialException, OSError, *_TERMIOS_ERRORS)
+
 __all__ = [
     "Board",
     "SSC32",
@@ -142,13 +153,13 @@ class Board(abc.ABC):
                 flush()
         except serial.SerialTimeoutException as exc:
             raise BoardTimeout(f"{self.name}: writing {len(data)} bytes timed out ({exc})") from None
-        except (serial.SerialException, OSError) as exc:
+        except PORT_ERRORS as exc:
             raise BoardError(f"{self.name}: port failed while writing ({exc})") from None
 
     def _read(self, n: int, what: str) -> bytes:
         try:
             data = self.port.read(n)
-        except (serial.SerialException, OSError) as exc:
+        except PORT_ERRORS as exc:
             raise BoardError(f"{self.name}: port failed while reading the reply to {what} ({exc})") from None
         if self.log is not None and data:
             self.log.received(data)
@@ -161,7 +172,7 @@ class Board(abc.ABC):
     def _read_line(self, what: str, max_len: int = 64) -> bytes:
         try:
             data = self.port.read_until(b"\r", max_len)
-        except (serial.SerialException, OSError) as exc:
+        except PORT_ERRORS as exc:
             raise BoardError(f"{self.name}: port failed while reading the reply to {what} ({exc})") from None
         if self.log is not None and data:
             self.log.received(data)
@@ -178,7 +189,7 @@ class Board(abc.ABC):
     def _pending(self) -> int:
         try:
             return int(getattr(self.port, "in_waiting", 0) or 0)
-        except (serial.SerialException, OSError) as exc:
+        except PORT_ERRORS as exc:
             raise BoardError(f"{self.name}: port failed ({exc})") from None
 
     def _expect_silence(self, after: str) -> None:
@@ -193,7 +204,7 @@ class Board(abc.ABC):
         if reset is not None:
             try:
                 reset()
-            except (serial.SerialException, OSError) as exc:
+            except PORT_ERRORS as exc:
                 raise BoardError(f"{self.name}: port failed ({exc})") from None
 
     # --- the interface -----------------------------------------------------------------------
@@ -231,7 +242,7 @@ class Board(abc.ABC):
     def close(self) -> None:
         try:
             self.port.close()
-        except (serial.SerialException, OSError):
+        except PORT_ERRORS:
             pass
 
 
@@ -267,9 +278,7 @@ class SSC32(Board):
             raise BoardGarbage(f"{self.name}: answer to VER is not a version string: {_hex(line[:16])}")
         # Some firmware ends the line with CR LF; swallow the LF if it is already there.
         if self._pending():
-            rest = self.port.read(1)
-            if self.log is not None and rest:
-                self.log.received(rest)
+            rest = self._read(1, "VER")
             if rest != b"\n":
                 raise BoardGarbage(f"{self.name}: unexpected bytes after the VER answer: {_hex(rest)}")
         return text.decode("ascii")

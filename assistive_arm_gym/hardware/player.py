@@ -11,11 +11,12 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Literal
 
-import serial
-
-from .boards import Board, BoardError
+from .boards import PORT_ERRORS, Board, BoardError
 from .calibration import Calibration
 from .trajectory import MotionPlan
+
+#: What ends a play as a board failure: the board's answers and the port going away.
+_BOARD_FAILURES: tuple[type[Exception], ...] = (BoardError, *PORT_ERRORS)
 
 __all__ = [
     "CommandLog",
@@ -229,7 +230,7 @@ def play(
                         sig.received = int(signal.SIGINT)
                         break
                     time.sleep(min(period, 0.02))
-        except (BoardError, serial.SerialException, OSError) as exc:
+        except _BOARD_FAILURES as exc:
             status, message = "board_error", str(exc)
         if sig.received is not None and status == "done":
             status = "interrupted"

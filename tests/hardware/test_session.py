@@ -251,6 +251,53 @@ def test_board_failure_mid_move_stops_and_exits_3(tmp_path, capsys, board, mode,
         assert not any(e.kind == "invalid" for e in events)
 
 
+@pytest.mark.parametrize("board", ["ssc32", "maestro"])
+def test_a_board_that_vanishes_raises_board_errors_only(board):
+    """An unplugged board (the pty's other end closed): every call raises BoardError, stop and
+    close never raise. pyserial's flush / reset_input_buffer raise termios.error there, which is
+    not an OSError; it used to escape and the GUI reported "refused, nothing sent"."""
+    import serial
+
+    from assistive_arm_gym.hardware import BoardError, board_class
+
+    emu = make_emulator(board)
+    port = serial.serial_for_url(emu.port, baudrate=115200, timeout=0.1, write_timeout=0.1)
+    b = board_class(board)(port)
+    b.open()
+    b.move({CHANNELS[0]: 1500.0}, 0.02)
+    emu.close()
+    for call in (b.open, b.check, b.is_moving, lambda: b.move({CHANNELS[0]: 1510.0}, 0.02)):
+        with pytest.raises(BoardError):
+            call()
+    b.stop()
+    b.close()
+
+
+@pytest.mark.parametrize("board", ["ssc32", "maestro"])
+def test_a_board_unplugged_mid_motion_stops_and_exits_3(tmp_path, capsys, board):
+    """The emulator goes away after a few moves of a 1.8 s motion: exit 3, a board failure, logged."""
+    cal = write_calibration(tmp_path / "cal.toml", board)
+    t, q = known_motion()
+    csv = write_csv(tmp_path / "m.csv", 6.0 * t, q)  # the same path, six times slower: 1.8 s
+    emu = make_emulator(board)
+
+    def unplug():
+        moved = emu.wait_for(lambda events: sum(e.kind in ("move", "target") for e in events) >= 15, timeout=20)
+        emu.close()
+        assert moved
+
+    thread = threading.Thread(target=unplug)
+    thread.start()
+    try:
+        rc = run_cli(["--calibration", cal, "--trajectory", csv, "--port", emu.port, *FAST])
+    finally:
+        thread.join()
+    err = capsys.readouterr().err
+    assert rc == 3, err
+    assert "real_arm: board failure:" in err and "port failed" in err and "servos stopped" in err
+    assert "stopping: " in next(tmp_path.glob("m.real_arm-*.log")).read_text()
+
+
 @pytest.fixture(scope="module", autouse=True)
 def silent_emulator_cli(request):
     """The emulator CLI as a process, started with the module so that its start-up (importing the
