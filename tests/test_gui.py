@@ -91,7 +91,7 @@ def gui_server(moea_run, tmp_path):
             assert proc.poll() is None, line
         yield f"http://localhost:{port}", emu, proc
     finally:
-        proc.send_signal(2)  # Ctrl-C stops it cleanly
+        proc.send_signal(2)  # Ctrl-C stops it cleanly (a no-op if the test stopped it already)
         try:
             out, _ = proc.communicate(timeout=20)
         finally:
@@ -224,6 +224,29 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
         two.get_by_text("stopped (nothing was being sent)").wait_for(timeout=10_000)
         browser.close()
     assert proc.poll() is None
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium)")
+def test_stopping_the_gui_mid_motion_stops_the_servos_first(gui_server):
+    """SIGTERM while a motion is being sent: the board gets the stop before the server goes, exit 0."""
+    from playwright.sync_api import sync_playwright
+
+    url, emu, proc = gui_server
+    with sync_playwright() as p:
+        browser = _launch(p)
+        page = browser.new_page()
+        page.goto(url)
+        page.get_by_role("button", name="balanced").wait_for(timeout=30_000)
+        page.get_by_role("button", name="balanced").click()
+        page.get_by_role("button", name="Send motion").click()
+        assert emu.wait_for(lambda events: sum(e.kind == "move" for e in events) >= 3, timeout=30)
+        proc.send_signal(15)
+        assert proc.wait(timeout=30) == 0
+        browser.close()
+    _, events = emu.snapshot()
+    kinds = [e.kind for e in events]
+    assert "stop" in kinds, kinds[-10:]
+    assert "move" not in kinds[kinds.index("stop") :], "nothing moves after the stop"
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium)")

@@ -12,8 +12,9 @@ arm through deploy/real_arm.py's own code, with a Stop button.
 
 from __future__ import annotations
 
+import signal
 import sys
-import time
+import threading
 from dataclasses import dataclass
 
 import tyro
@@ -51,22 +52,28 @@ def serve(cfg: GuiConfig):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Exit 0 on Ctrl-C, 2 if the GUI cannot start (viser missing). A port in use moves to the next free
-    one (viser's choice); the printed URL says which."""
+    """Exit 0 on Ctrl-C or SIGTERM, 2 if the GUI cannot start (viser missing). A port in use moves to the
+    next free one (viser's choice); the printed URL says which. A motion being sent to the arm when
+    it stops is stopped first (servos stop where they are), as the STOP button does."""
     cfg = tyro.cli(GuiConfig, args=argv, prog="python -m assistive_arm_gym.gui", description=__doc__)
     try:
-        server, _ = serve(cfg)
+        server, gui = serve(cfg)
     except (ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     host = "localhost" if cfg.host in ("127.0.0.1", "0.0.0.0") else cfg.host
     print(f"assistive_arm_gym GUI at http://{host}:{server.get_port()} (Ctrl-C stops it)", flush=True)
+    # Handlers of our own rather than Python's KeyboardInterrupt: that one is not installed when the
+    # shell started us with SIGINT ignored (a background job of a script), and SIGTERM has none.
+    stopping = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stopping.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        while True:
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        pass
+        while not stopping.wait(0.5):
+            pass
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        gui.shutdown()
         server.stop()
     print("GUI stopped", flush=True)
     return 0

@@ -504,6 +504,14 @@ class ArmGui:
         self.sending = threading.Thread(target=work, daemon=True)
         self.sending.start()
 
+    def shutdown(self, timeout: float = 10.0) -> None:
+        """Before the server goes: stop a motion being sent (as STOP does) and wait for its thread to
+        send the stop and close the port."""
+        self.stop_event.set()
+        self.state.playing = False
+        if self.sending is not None:
+            self.sending.join(timeout)
+
     def stop(self) -> None:
         """Always works: stops a motion being sent between two commands (servos stop where they are)."""
         self.stop_event.set()

@@ -12,6 +12,7 @@ The path from a joint trajectory to bytes on the wire::
 
 from .boards import (
     BOARDS,
+    PORT_ERRORS,
     SSC32,
     Board,
     BoardError,
@@ -61,6 +62,7 @@ from .trajectory import (
 # The package's public names: the submodules' own __all__ lists, repeated here on purpose so that
 # `from assistive_arm_gym.<package> import X` works and every re-export is explicit (not a star import).
 __all__ = [
+    "PORT_ERRORS",
     "Board",
     "SSC32",
     "Maestro",

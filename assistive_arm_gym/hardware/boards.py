@@ -55,6 +55,7 @@ except ImportError:  # not POSIX
 PORT_ERRORS: tuple[type[Exception], ...] = (serial.SerialException, OSError, *_TERMIOS_ERRORS)
 
 __all__ = [
+    "PORT_ERRORS",
     "Board",
     "SSC32",
     "Maestro",
