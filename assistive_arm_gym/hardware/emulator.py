@@ -105,12 +105,26 @@ class BoardEmulator:
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
+        self._drain()
         for fd in (self._master, self._slave):
             try:
                 os.close(fd)
             except OSError:
                 pass
         self._master = self._slave = -1
+
+    def _drain(self) -> None:
+        """Handle the bytes already in the pty when the emulator stops: a board stopped right after
+        the last command (Ctrl-C on deploy/emulator.py) still records and prints all of it."""
+        while self._master >= 0:
+            try:
+                ready, _, _ = select.select([self._master], [], [], 0)
+                data = os.read(self._master, 4096) if ready else b""
+            except (OSError, ValueError):
+                return
+            if not data:
+                return
+            self.feed(data)
 
     def __enter__(self) -> BoardEmulator:
         return self.start()
@@ -210,7 +224,6 @@ class SSC32Emulator(BoardEmulator):
         self._line = bytearray()
         # channel -> (start_us, target_us, t_start, t_end)
         self._servo: dict[int, tuple[float, float, float, float]] = {}
-        self._group_end = 0.0
 
     def position(self, ch: int, now: float | None = None) -> float:
         """Pulse width the channel outputs now, µs (0 if never commanded)."""
@@ -280,7 +293,9 @@ class SSC32Emulator(BoardEmulator):
                 replies += self.version.encode("ascii") + b"\r"
                 self._event("version")
             elif q is not None:
-                replies += b"+" if now < self._group_end else b"."
+                # '+' while any servo is still on its way (one stopped with STOP is not)
+                moving = any(t0 <= now < t1 and start != target for start, target, t0, t1 in self._servo.values())
+                replies += b"+" if moving else b"."
                 self._event("query_moving")
         if moves:
             if any(m[1] is None or not 0 <= m[0] < self.N_CHANNELS for m in moves):
@@ -299,7 +314,6 @@ class SSC32Emulator(BoardEmulator):
                     self._servo[c] = (self.position(c, now), float(us), now, now + duration)
                 else:
                     self._servo[c] = (float(us), float(us), now, now)  # first move: straight there
-            self._group_end = max(self._group_end, now + duration) if duration else self._group_end
             self._event("move", pulses={c: us for c, us, _ in moves}, time_ms=t_ms)
         if replies:
             self._reply(bytes(replies))

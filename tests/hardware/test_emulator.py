@@ -21,16 +21,17 @@ def test_emulators_answer_like_the_boards():
         assert port.read_until(b"\r") == b"SSC32-V2.50USB\r"
         port.write(b"QP 3\r")
         assert port.read(1) == b"\x00"  # never commanded
-        port.write(b"#3P1500\r#3 P2000 T200\r")
+        port.write(b"#3P1500\r#3 P2000 T2000\r")  # 2 s: far longer than the queries below take
         port.write(b"Q\r")
         assert port.read(1) == b"+"
         port.write(b"QP3\r")
         assert 150 <= port.read(1)[0] < 200
+        time.sleep(0.3)  # some way into the move
         port.write(b"#3P17\x1bSTOP 3\r")  # ESC drops the half command
         time.sleep(0.25)
         port.write(b"Q\rQP3\r")
         state, pos = port.read(2)
-        assert state == ord(".") and 150 <= pos < 200, "stopped part way"
+        assert state == ord(".") and 152 <= pos < 199, "stopped part way"
     with MaestroEmulator() as emu, serial.serial_for_url(emu.port, baudrate=115200, timeout=0.5) as port:
         port.write(bytes((0x84, 2, 0x70, 0x2E)))  # 6000 quarter-µs = 1500 µs
         port.write(bytes((0x90, 2)))

@@ -13,7 +13,6 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -330,8 +329,7 @@ def test_silent_board_via_emulator_cli_stops_and_exits_3(tmp_path, silent_emulat
             timeout=SUBPROCESS_TIMEOUT,
         )
         assert proc.returncode == 3, proc.stderr
-        assert "no answer to Q within 0.1 s" in proc.stderr
-        time.sleep(0.1)  # let the emulator print the stop it received
+        assert "no answer to Q within 0.1 s" in proc.stderr  # the emulator handles what is still in the pty when it stops
     finally:
         emu.send_signal(signal.SIGINT)
         out, _ = emu.communicate(timeout=SUBPROCESS_TIMEOUT)
