@@ -24,6 +24,7 @@ __all__ = [
     "linear_utility",
     "expected_utility",
     "wilson_interval",
+    "mean_interval",
     "dominated_by",
 ]
 
@@ -143,6 +144,23 @@ def wilson_interval(successes, n, z: float = 1.959963984540054) -> tuple[np.ndar
     centre = (p + z * z / (2 * n)) / denom
     half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
     return np.clip(centre - half, 0.0, 1.0), np.clip(centre + half, 0.0, 1.0)
+
+
+def mean_interval(values, level: float = 0.95) -> tuple[float, float, float]:
+    """Mean of ``values`` and its Student-t interval at ``level``: (mean, low, high).
+
+    For a handful of seeds (or of paired differences between two methods on the same seeds);
+    the interval is NaN with fewer than two values."""
+    from scipy import stats
+
+    v = np.asarray(values, dtype=np.float64).ravel()
+    if len(v) == 0 or not np.all(np.isfinite(v)) or not 0 < level < 1:
+        raise ValueError(f"need finite values and 0 < level < 1, got {len(v)} values and level {level}")
+    mean = float(v.mean())
+    if len(v) < 2:
+        return mean, float("nan"), float("nan")
+    half = float(stats.t.ppf(0.5 + level / 2, len(v) - 1) * v.std(ddof=1) / np.sqrt(len(v)))
+    return mean, mean - half, mean + half
 
 
 def dominated_by(f, G) -> np.ndarray:

@@ -37,6 +37,7 @@ import numpy as np
 import tyro
 
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
+from assistive_arm_gym.indicators import mean_interval
 from assistive_arm_gym.moea import ControllerProblem, IslandSearch, SearchSettings, preset_config
 from assistive_arm_gym.profiles import PROFILES, select_index
 from assistive_arm_gym.report.figures import new_figure, save_figure
@@ -85,7 +86,8 @@ class SearchBench:
     workers: int = 0
     """Worker processes per search (0: one per core)."""
     quick: bool = False
-    """A tiny budget (4,000 evaluations, seed 0, 2 training tasks; --overhead: 3 paper generations, 3 s), for the tests."""
+    """A tiny budget (4,000 evaluations, seed 0 unless --seeds says, 2 training tasks; --overhead: 3 paper
+    generations, 3 s), for the tests."""
     overhead: bool = False
     """Instead: the time split of a paper-preset run and of a --overhead-minutes run of the best preset."""
     overhead_minutes: float = 10.0
@@ -147,7 +149,7 @@ def _ms(values, fmt: str = ".4f") -> str:
 
 def compare(cfg: SearchBench) -> None:
     budget = 4_000 if cfg.quick else cfg.budget
-    seeds = (0,) if cfg.quick else cfg.seeds
+    seeds = (0,) if cfg.quick and cfg.seeds == SearchBench.seeds else cfg.seeds  # --quick: seed 0 unless told
     tasks = 2 if cfg.quick else 16
     chosen = {k: v for k, v in methods(budget).items() if not cfg.only or k in cfg.only}
     if cfg.quick:  # small islands, so that a tiny budget still runs generations
@@ -187,6 +189,19 @@ def compare(cfg: SearchBench) -> None:
             f"{_ms(r['hv'][-1] for r in rs)} | {_ms(ff, ',.0f') if None not in ff else 'not on every seed'} | "
             f"{_ms((100 * r['heldout_success'] for r in rs), '.1f')} % | {_ms((r['wall_s'] for r in rs), '.1f')} |"
         )
+    if "best" in results and len(seeds) > 1:  # the same seed draws the same training tasks: compare per seed
+        lines += [
+            "",
+            "Paired with `best` on each seed: final HV of `best` minus the method's, mean and 95 % t-interval.",
+            "",
+            "| method | per seed | mean [95 % interval] |",
+            "|---|---|---|",
+        ]
+        for name, rs in results.items():
+            if name != "best":
+                d = [b["hv"][-1] - r["hv"][-1] for b, r in zip(results["best"], rs)]
+                mean, lo, hi = mean_interval(d)
+                lines.append(f"| {name} | {' / '.join(f'{x:+.4f}' for x in d)} | {mean:+.4f} [{lo:+.4f}, {hi:+.4f}] |")
     (out / "search.md").write_text("\n".join(lines) + "\n")
     fig = new_figure(8.0, 5.0)
     ax = fig.subplots()

@@ -8,7 +8,7 @@ import pytest
 
 from assistive_arm_gym import ArmSpec, ObjectiveConfig, sample_tasks
 from assistive_arm_gym.evaluator import evaluate_policies
-from assistive_arm_gym.indicators import wilson_interval
+from assistive_arm_gym.indicators import mean_interval, wilson_interval
 from assistive_arm_gym.reference import MinimumJerkPlanner, minimum_jerk_profile, reference_family
 from assistive_arm_gym.tasks import covering_tasks, make_run_tasks, paper_task
 
@@ -66,6 +66,15 @@ def test_reference_family_front_is_the_non_dominated_sweep():
     assert len(front) >= 2 and np.all(fam.evaluation.success_rate == 1)
     for f in fam.F:  # every sweep member is dominated by, or is, a front member
         assert any(np.all(g <= f) for g in front)
+
+
+def test_mean_interval():
+    mean, lo, hi = mean_interval([1.0, 2.0, 3.0])  # sd 1, t(0.975, 2) = 4.3027
+    assert mean == 2.0 and (lo, hi) == pytest.approx((2 - 4.302653 / 3**0.5, 2 + 4.302653 / 3**0.5), rel=1e-6)
+    assert mean_interval([1.0, 2.0, 3.0], 0.5)[2] < hi  # a lower level, a narrower interval
+    assert np.isnan(mean_interval([0.5])[1])
+    with pytest.raises(ValueError):
+        mean_interval([1.0, float("nan")])
 
 
 def test_wilson_interval():
