@@ -492,7 +492,9 @@ class ArmGui:
             try:
                 code = run_real_arm(cfg, out, err, stop=self.stop_event)
             except Exception as exc:  # a bug, not a refusal: never claim that nothing was sent
-                self.arm_status.content = f"**failed** ({type(exc).__name__}: {exc}); check the arm, press STOP"
+                self.arm_status.content = (
+                    f"**failed** ({type(exc).__name__}: {exc}); the servos may not have been stopped: check the arm"
+                )
                 return
             err_text = err.getvalue().strip()
             text = (out.getvalue().strip().splitlines() or [""])[-1]

@@ -116,7 +116,9 @@ class BoardEmulator:
     def _drain(self) -> None:
         """Handle the bytes already in the pty when the emulator stops: a board stopped right after
         the last command (Ctrl-C on deploy/emulator.py) still records and prints all of it."""
-        while self._master >= 0:
+        for _ in range(256):  # what is there now, not a writer that keeps going
+            if self._master < 0:
+                return
             try:
                 ready, _, _ = select.select([self._master], [], [], 0)
                 data = os.read(self._master, 4096) if ready else b""
