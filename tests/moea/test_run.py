@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import assistive_arm_gym as aag
+from assistive_arm_gym.moea import IslandSearch
 from assistive_arm_gym.runs import MOEA_FRONT_COLUMNS as FRONT_COLUMNS
 from assistive_arm_gym.runs import read_tasks
 from tests.helpers import ROOT, read_csv, run_script
@@ -159,21 +160,22 @@ def test_ctrl_c_stops_cleanly_with_a_checkpoint(tmp_path):
         "--heldout-tasks",
         "5",
         "--checkpoint-interval",
-        "1000",
+        "5",
         "--no-progress",
     ]
     proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    ckpt = out / "checkpoint.pkl"
     deadline = time.time() + 120
-    while not (out / "tasks.json").exists() and time.time() < deadline:
-        time.sleep(0.1)
-    time.sleep(2.0)  # some generations in
+    while not ckpt.exists() and time.time() < deadline:  # some generations in (the first periodic checkpoint)
+        time.sleep(0.05)
+    first = IslandSearch.load(ckpt).generation  # written atomically: never read half-written
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "--resume" in err
-    assert (out / "checkpoint.pkl").is_file()
-    done = len(read_csv(out / "history.csv"))
-    assert 0 < done < 400
+    done = IslandSearch.load(ckpt).generation
+    assert done > first, "Ctrl-C writes a checkpoint of its own, after the generation under way"
+    assert len(read_csv(out / "history.csv")) == done < 400
 
 
 def test_wall_clock_budget_finishes_the_run_early(tmp_path):
