@@ -12,9 +12,8 @@ arm through deploy/real_arm.py's own code, with a Stop button.
 
 from __future__ import annotations
 
-import signal
 import sys
-import threading
+import time
 from dataclasses import dataclass
 
 import tyro
@@ -63,17 +62,14 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     host = "localhost" if cfg.host in ("127.0.0.1", "0.0.0.0") else cfg.host
     print(f"assistive_arm_gym GUI at http://{host}:{server.get_port()} (Ctrl-C stops it)", flush=True)
-    # Handlers of our own rather than Python's KeyboardInterrupt: that one is not installed when the
-    # shell started us with SIGINT ignored (a background job of a script), and SIGTERM has none.
-    stopping = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stopping.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        while not stopping.wait(0.5):
-            pass
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        gui.shutdown()
-        server.stop()
+    from ..hardware.player import StopSignals  # not KeyboardInterrupt: absent when started with SIGINT ignored
+
+    with StopSignals() as sig:
+        try:
+            while sig.received is None:
+                time.sleep(0.5)
+        finally:
+            gui.shutdown()
+            server.stop()
     print("GUI stopped", flush=True)
     return 0

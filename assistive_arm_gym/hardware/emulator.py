@@ -29,7 +29,6 @@ from __future__ import annotations
 import os
 import re
 import select
-import signal
 import sys
 import threading
 import time
@@ -39,6 +38,8 @@ from dataclasses import dataclass, field
 from typing import ClassVar, Literal
 
 import tyro
+
+from .player import StopSignals
 
 __all__ = [
     "Event",
@@ -467,11 +468,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     on_event = None if cfg.quiet else (lambda ev: print(format_event(ev), flush=True))
-    done = threading.Event()
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, lambda *_: done.set())
-    with make_emulator(cfg.board, drop_replies_after=cfg.drop_replies, garbage_after=cfg.garbage, on_event=on_event) as emu:
+    with (
+        StopSignals() as sig,
+        make_emulator(cfg.board, drop_replies_after=cfg.drop_replies, garbage_after=cfg.garbage, on_event=on_event) as emu,
+    ):
         print(emu.port, flush=True)
-        while not done.wait(0.1):
-            pass
+        while sig.received is None:
+            time.sleep(0.1)
     return 0

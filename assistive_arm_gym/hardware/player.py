@@ -19,6 +19,7 @@ from .trajectory import MotionPlan
 _BOARD_FAILURES: tuple[type[Exception], ...] = (BoardError, *PORT_ERRORS)
 
 __all__ = [
+    "StopSignals",
     "CommandLog",
     "RecordingPort",
     "PlayResult",
@@ -150,15 +151,17 @@ class PlayResult:
         return {"done": EXIT_OK, "interrupted": EXIT_INTERRUPTED, "board_error": EXIT_BOARD}[self.status]
 
 
-class _Signals:
-    """SIGINT/SIGTERM set a flag; the loop looks at it between commands (never mid-write, so a
-    command is never cut in half by the stop)."""
+class StopSignals:
+    """SIGINT/SIGTERM set a flag (``received``: the signal's number) while the block runs; the loop
+    looks at it between commands (never mid-write, so a command is never cut in half by the stop).
+    Our own handlers, so it works even when the process started with SIGINT ignored (a background
+    job of a script). Off the main thread it installs nothing."""
 
     def __init__(self) -> None:
         self.received: int | None = None
         self._old: dict[int, object] = {}
 
-    def __enter__(self) -> _Signals:
+    def __enter__(self) -> StopSignals:
         if threading.current_thread() is threading.main_thread():
             for s in (signal.SIGINT, signal.SIGTERM):
                 self._old[s] = signal.signal(s, self._handle)
@@ -198,7 +201,7 @@ def play(
     status: Literal["done", "interrupted", "board_error"] = "done"
     message, ident = "", ""
     writes = getattr(board.port, "writes", None)
-    with _Signals() as sig:
+    with StopSignals() as sig:
         try:
             if not dry_run:
                 ident = board.open()
