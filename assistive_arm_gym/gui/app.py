@@ -509,8 +509,7 @@ class ArmGui:
     def shutdown(self, timeout: float = 10.0) -> None:
         """Before the server goes: stop a motion being sent (as STOP does) and wait for its thread to
         send the stop and close the port."""
-        self.stop_event.set()
-        self.state.playing = False
+        self.stop()
         if self.sending is not None:
             self.sending.join(timeout)
 
