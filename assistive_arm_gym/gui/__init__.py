@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     host = "localhost" if cfg.host in ("127.0.0.1", "0.0.0.0") else cfg.host
     print(f"assistive_arm_gym GUI at http://{host}:{server.get_port()} (Ctrl-C stops it)", flush=True)
-    from ..hardware.player import StopSignals  # not KeyboardInterrupt: absent when started with SIGINT ignored
+    from ..signals import StopSignals  # not KeyboardInterrupt: absent when started with SIGINT ignored
 
     with StopSignals() as sig:
         try:

@@ -39,7 +39,7 @@ from typing import ClassVar, Literal
 
 import tyro
 
-from .player import StopSignals
+from ..signals import StopSignals
 
 __all__ = [
     "Event",

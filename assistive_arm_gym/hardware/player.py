@@ -11,6 +11,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Literal
 
+from ..signals import StopSignals
 from .boards import PORT_ERRORS, Board, BoardError
 from .calibration import Calibration
 from .trajectory import MotionPlan
@@ -19,7 +20,6 @@ from .trajectory import MotionPlan
 _BOARD_FAILURES: tuple[type[Exception], ...] = (BoardError, *PORT_ERRORS)
 
 __all__ = [
-    "StopSignals",
     "CommandLog",
     "RecordingPort",
     "PlayResult",
@@ -149,30 +149,6 @@ class PlayResult:
     @property
     def exit_code(self) -> int:
         return {"done": EXIT_OK, "interrupted": EXIT_INTERRUPTED, "board_error": EXIT_BOARD}[self.status]
-
-
-class StopSignals:
-    """SIGINT/SIGTERM set a flag (``received``: the signal's number) while the block runs; the loop
-    looks at it between commands (never mid-write, so a command is never cut in half by the stop).
-    Our own handlers, so it works even when the process started with SIGINT ignored (a background
-    job of a script). Off the main thread it installs nothing."""
-
-    def __init__(self) -> None:
-        self.received: int | None = None
-        self._old: dict[int, object] = {}
-
-    def __enter__(self) -> StopSignals:
-        if threading.current_thread() is threading.main_thread():
-            for s in (signal.SIGINT, signal.SIGTERM):
-                self._old[s] = signal.signal(s, self._handle)
-        return self
-
-    def _handle(self, signum, frame) -> None:
-        self.received = signum
-
-    def __exit__(self, *exc) -> None:
-        for s, h in self._old.items():
-            signal.signal(s, h)  # type: ignore[arg-type]  # what signal.signal returned before
 
 
 def play(

@@ -43,6 +43,7 @@ from ..runs import (
     write_reference,
     write_tasks,
 )
+from ..signals import StopSignals
 from ..tasks import make_run_tasks
 from .islands import IslandSearch, SearchSettings
 from .problem import ControllerProblem
@@ -388,14 +389,14 @@ def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_befor
     evals_start = search.evaluations
     interrupted = False
     checkpointed = search.generation if (out / "checkpoint.pkl").exists() else None
-    with GracefulInterrupt() as stop, _lost_islands(out, search, lambda: checkpointed):
+    with StopSignals(second_raises=True) as stop, _lost_islands(out, search, lambda: checkpointed):
         stopping = False
         while search.generation < total:
             n = search.generation + 1
             checkpoint = n % cfg.checkpoint_interval == 0 or n == total
             # The next generation may start during this one unless this one ends in a checkpoint or a stop.
             stop_planned = bool(cfg.stop_after and cfg.stop_after <= n)
-            row = search.step(ahead=not (checkpoint or stop_planned or stopping or stop.requested))
+            row = search.step(ahead=not (checkpoint or stop_planned or stopping or stop.received is not None))
             row["wall_s"] = round(wall_before + time.perf_counter() - t_run, 4)
             dt = max(time.perf_counter() - t_run, 1e-9)
             bar.set_postfix(
@@ -404,7 +405,9 @@ def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_befor
                 evals_per_s=f"{(search.evaluations - evals_start) / dt:.0f}",
             )
             bar.update(1)
-            interrupted = interrupted or bool(stop.requested or (cfg.stop_after and cfg.stop_after <= search.generation < total))
+            interrupted = interrupted or bool(
+                stop.received is not None or (cfg.stop_after and cfg.stop_after <= search.generation < total)
+            )
             over_budget = bool(cfg.budget_minutes and row["wall_s"] >= 60.0 * cfg.budget_minutes)
             stopping = stopping or interrupted or over_budget
             if stopping and search.in_flight:
@@ -447,32 +450,6 @@ def _lost_islands(out: Path, search: IslandSearch, checkpointed):
             else "no checkpoint was written; start the run again"
         )
         raise IslandLost(f"{exc} during generation {search.generation + 1}; {left}") from None
-
-
-class GracefulInterrupt:
-    """Turns SIGINT/SIGTERM into a flag checked between generations, so a checkpoint is written."""
-
-    def __init__(self) -> None:
-        self.requested = False
-        self._old: dict = {}
-
-    def __enter__(self) -> GracefulInterrupt:
-        import signal
-
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            self._old[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum, frame) -> None:
-        if self.requested:  # second Ctrl-C: stop now
-            raise KeyboardInterrupt
-        self.requested = True
-
-    def __exit__(self, *exc) -> None:
-        import signal
-
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
 
 
 def _write_config(out: Path, cfg: TrainConfig, search: IslandSearch, status: str, extra: dict | None = None) -> None:
