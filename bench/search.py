@@ -75,8 +75,8 @@ def methods(budget: int) -> dict[str, SearchSettings]:
 class SearchBench:
     """Presets against single-population MOEAs on the same budget."""
 
-    seeds: tuple[int, ...] = (0, 1, 2)
-    """Seeds (each also draws its own training tasks, as a run does)."""
+    seeds: tuple[int, ...] | None = None
+    """Seeds (each also draws its own training tasks, as a run does); default 0 1 2, with --quick 0."""
     budget: int = BUDGET
     """Evaluations per search."""
     only: tuple[str, ...] = ()
@@ -110,7 +110,8 @@ def run_search(
         if search.in_flight:  # a budgeted run finishes the generation under way
             search.step()
         wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
-        F = search.archive.F if search.archive is not None else np.zeros((0, 3))
+        assert search.archive is not None  # IslandSearch makes one
+        F = search.archive.F
         success = float("nan")
         if len(F):
             pick = select_index(F, PROFILES["balanced"])
@@ -149,7 +150,7 @@ def _ms(values, fmt: str = ".4f") -> str:
 
 def compare(cfg: SearchBench) -> None:
     budget = 4_000 if cfg.quick else cfg.budget
-    seeds = (0,) if cfg.quick and cfg.seeds == SearchBench.seeds else cfg.seeds  # --quick: seed 0 unless told
+    seeds = cfg.seeds if cfg.seeds is not None else (0,) if cfg.quick else (0, 1, 2)
     tasks = 2 if cfg.quick else 16
     chosen = {k: v for k, v in methods(budget).items() if not cfg.only or k in cfg.only}
     if cfg.quick:  # small islands, so that a tiny budget still runs generations
