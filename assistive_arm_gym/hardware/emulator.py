@@ -114,17 +114,22 @@ class BoardEmulator:
                 pass
         self._master = self._slave = -1
 
+    def _read(self, timeout: float) -> bytes | None:
+        """What the pty holds, waiting up to ``timeout`` s (``b""``: nothing); None once it is closed.
+        (Reading cannot fail while we hold the slave open ourselves.)"""
+        if self._master < 0:
+            return None
+        try:
+            ready, _, _ = select.select([self._master], [], [], timeout)
+            return os.read(self._master, 4096) if ready else b""
+        except (OSError, ValueError):
+            return None
+
     def _drain(self) -> None:
         """Handle the bytes already in the pty when the emulator stops: a board stopped right after
         the last command (Ctrl-C on deploy/emulator.py) still records and prints all of it."""
         for _ in range(256):  # what is there now, not a writer that keeps going
-            if self._master < 0:
-                return
-            try:
-                ready, _, _ = select.select([self._master], [], [], 0)
-                data = os.read(self._master, 4096) if ready else b""
-            except (OSError, ValueError):
-                return
+            data = self._read(0)
             if not data:
                 return
             self.feed(data)
@@ -137,18 +142,9 @@ class BoardEmulator:
 
     def _serve(self) -> None:
         while self._running.is_set():
-            try:
-                ready, _, _ = select.select([self._master], [], [], 0.02)
-            except (OSError, ValueError):
+            data = self._read(0.02)
+            if data is None:
                 return
-            if not ready:
-                continue
-            try:
-                data = os.read(self._master, 4096)
-            except OSError:
-                # Nobody holds the slave open (cannot happen while we hold it ourselves).
-                time.sleep(0.01)
-                continue
             if data:
                 self.feed(data)
 
