@@ -34,6 +34,7 @@ from .problem import ControllerProblem
 __all__ = [
     "STRATEGIES",
     "TOPOLOGIES",
+    "OBJECTIVE_LETTERS",
     "TIMING_KEYS",
     "make_island",
     "tell",
@@ -96,6 +97,8 @@ STRATEGIES: dict[str, dict[str, Any]] = {
 }
 """Strategy name -> factories of its operators, each given the island's seed."""
 TOPOLOGIES = ("ring", "none")
+OBJECTIVE_LETTERS = "tds"
+"""How ``--ranks-on`` names the objectives: t (f_time), d (f_distance), s (f_stability)."""
 TIMING_KEYS = ("mating", "evaluation_wait", "evaluation_work", "survival", "archive", "migration", "hypervolume", "checkpoint")
 """Where a generation's time goes: pymoo's mating (ask) and survival (tell), the main process
 waiting for the workers' evaluation and the evaluation's compute time (summed over shards;
@@ -103,9 +106,12 @@ with workers it overlaps the rest), the archive update, migration, the hypervolu
 history row, and writing the checkpoint."""
 
 
-def make_island(strategy: str, pop_size: int, seed: int, problem: ControllerProblem, init_scale: float = 1.0) -> Any:
+def make_island(
+    strategy: str, pop_size: int, seed: int, problem: ControllerProblem, init_scale: float = 1.0, ranks_on: str = "tds"
+) -> Any:
     """One island: pymoo NSGA-II (or the strategy's ``algorithm``, NSGA-III or SMS-EMOA, for the
-    single-population baselines); its first population is uniform in [-init_scale, init_scale]."""
+    single-population baselines); its first population is uniform in [-init_scale, init_scale].
+    ``ranks_on``: the objectives its survival sees (letters of :data:`OBJECTIVE_LETTERS`)."""
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown island strategy {strategy!r}; known: {sorted(STRATEGIES)}")
     ops = STRATEGIES[strategy]
@@ -117,6 +123,8 @@ def make_island(strategy: str, pop_size: int, seed: int, problem: ControllerProb
     algorithm = ops.get("algorithm", "nsga2")
     alg: Any
     if algorithm == "nsga3":
+        if len(ranks_on) != 3:
+            raise ValueError("an NSGA-III island ranks on all three objectives (its reference directions are 3-D)")
         from pymoo.algorithms.moo.nsga3 import NSGA3
         from pymoo.util.ref_dirs import get_reference_directions
 
@@ -133,13 +141,19 @@ def make_island(strategy: str, pop_size: int, seed: int, problem: ControllerProb
     # The search decides when to stop; pymoo's default termination would measure convergence on
     # every tell (a fifth of an island's pymoo time) for nothing.
     alg.setup(problem, termination=NoTermination(), seed=seed, verbose=False)
+    alg.ranked_objectives = [OBJECTIVE_LETTERS.index(c) for c in ranks_on]
     return alg
+
+
+def _ranked(alg) -> list[int]:
+    return alg.ranked_objectives
 
 
 # ---- one island's operations (the local search and the Ray actors both call these) ---------
 def tell(alg, pop, objectives: np.ndarray, constraint: np.ndarray) -> None:
-    """Hand an island its evaluated offspring (pymoo's survival)."""
-    pop.set("F", objectives, "G", constraint[:, None])
+    """Hand an island its evaluated offspring (pymoo's survival on the objectives it ranks on;
+    each individual keeps all three as ``"objectives"``, for other islands and the statistics)."""
+    pop.set("F", objectives[:, _ranked(alg)], "G", constraint[:, None], "objectives", objectives)
     pop.apply(lambda ind: ind.evaluated.update(["F", "G"]))
     alg.tell(infills=pop)
 
@@ -147,7 +161,7 @@ def tell(alg, pop, objectives: np.ndarray, constraint: np.ndarray) -> None:
 def island_stats(alg) -> tuple[float, int, int]:
     """(hypervolume, front size, population size) of an island: the hypervolume of its feasible
     non-dominated individuals, their number, and its size (``history.csv``, competitions)."""
-    F = alg.pop.get("F")[alg.pop.get("feas")]
+    F = alg.pop.get("objectives")[alg.pop.get("feas")]
     nd = F[non_dominated(F)]
     return hypervolume(nd), len(nd), len(alg.pop)
 
@@ -157,10 +171,16 @@ def emigrants(alg, m: int):
     return copy.deepcopy(alg.pop[: min(m, len(alg.pop) // 2)])
 
 
+def _arrive(alg, incoming):
+    """Individuals from another island, ranked on this island's objectives."""
+    incoming.set("F", incoming.get("objectives")[:, _ranked(alg)])
+    return incoming
+
+
 def immigrate(alg, problem, incoming) -> None:
     """``incoming`` replace the island's worst."""
     keep = alg.pop[: len(alg.pop) - len(incoming)]
-    merged = Population.merge(keep, incoming)
+    merged = Population.merge(keep, _arrive(alg, incoming))
     alg.pop = RankAndCrowding().do(problem, merged, n_survive=len(merged), random_state=alg.random_state)
 
 
@@ -176,7 +196,7 @@ def give_up(alg, problem, give: int):
 
 def absorb(alg, problem, incoming: list) -> None:
     """The winner of a competition takes ``incoming`` in and breeds as many more offspring."""
-    merged = Population.merge(alg.pop, *incoming)
+    merged = Population.merge(alg.pop, *(_arrive(alg, pop) for pop in incoming))
     alg.pop = RankAndCrowding().do(problem, merged, n_survive=len(merged), random_state=alg.random_state)
     alg.pop_size = alg.n_offsprings = len(merged)
 
@@ -315,6 +335,10 @@ class SearchSettings:
     """Individuals each island sends per migration."""
     topology: str = "ring"
     """Migration topology: 'ring' (island i -> i+1) or 'none'."""
+    ranks_on: tuple[str, ...] = ()
+    """The objectives each island ranks its individuals on, as letters: t (time), d (distance), s (stability), e.g.
+    'td ds ts' (each island one pair; migrants are re-ranked by the island they join); empty: every island all three.
+    The archive always keeps the three-objective front."""
     init_scale: float = 1.0
     """First populations are drawn uniformly in [-init_scale, init_scale]."""
     competition_interval: int = 0
@@ -336,6 +360,14 @@ class SearchSettings:
         unknown = sorted(set(self.strategies) - set(STRATEGIES))
         if unknown:
             raise ValueError(f"unknown strategies {unknown}; known: {sorted(STRATEGIES)}")
+        if self.ranks_on and len(self.ranks_on) != len(self.islands):
+            raise ValueError(f"--islands has {len(self.islands)} sizes but --ranks-on names {len(self.ranks_on)}")
+        for r in self.ranks_on:
+            if not r or set(r) - set(OBJECTIVE_LETTERS) or len(set(r)) != len(r):
+                raise ValueError(
+                    f"--ranks-on: each island needs distinct letters of {OBJECTIVE_LETTERS!r} (t time, d distance, "
+                    f"s stability), got {r!r}"
+                )
         if self.topology not in TOPOLOGIES:
             raise ValueError(f"--topology must be one of {TOPOLOGIES}, got {self.topology!r}")
         if self.generations < 1:
@@ -380,8 +412,10 @@ class IslandSearch:
         s = self.settings
         if not self.islands:
             seeds = np.random.SeedSequence(self.seed).generate_state(len(s.islands))
+            ranks_on = s.ranks_on or (OBJECTIVE_LETTERS,) * len(s.islands)
             self.islands = [
-                make_island(st, n, int(sd), self.problem, s.init_scale) for st, n, sd in zip(s.strategies, s.islands, seeds)
+                make_island(st, n, int(sd), self.problem, s.init_scale, r)
+                for st, n, sd, r in zip(s.strategies, s.islands, seeds, ranks_on)
             ]
         if self.archive is None:
             self.archive = Archive.empty(self.problem.n_var)
@@ -518,4 +552,9 @@ class IslandSearch:
     @staticmethod
     def load(path: Path) -> IslandSearch:
         with open(path, "rb") as f:
-            return pickle.load(f)
+            search = pickle.load(f)
+        for alg in search.islands:  # a checkpoint from before ranks_on: its islands ranked on all three
+            if not hasattr(alg, "ranked_objectives"):
+                alg.ranked_objectives = [0, 1, 2]
+                alg.pop.set("objectives", alg.pop.get("F"))
+        return search

@@ -10,6 +10,7 @@ import pytest
 
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
 from assistive_arm_gym.moea import Archive, ControllerProblem, IslandSearch, SearchSettings
+from assistive_arm_gym.moea.islands import make_island, tell
 from assistive_arm_gym.tasks import make_run_tasks
 
 TINY = SearchSettings(islands=(12, 12, 8), generations=6, migration_interval=2, migration_count=3)
@@ -37,6 +38,10 @@ def run(settings: SearchSettings, seed: int = 0, generations: int | None = None)
         (dict(generations=0), "--generations must be >= 1"),
         (dict(migration_count=-3), "--migration-count must be >= 0"),
         (dict(init_scale=float("inf")), "--init-scale must be a positive finite number"),
+        (dict(ranks_on=("td", "ds")), "--ranks-on names 2"),
+        (dict(ranks_on=("td", "dx", "tds")), "distinct letters"),
+        (dict(ranks_on=("tt", "ds", "tds")), "distinct letters"),
+        (dict(ranks_on=("td", "", "tds")), "distinct letters"),
     ],
 )
 def test_settings_are_validated_once_with_a_reason(kwargs, message):
@@ -156,3 +161,40 @@ def test_starting_the_next_generation_early_is_the_same_search_and_never_crosses
         assert not again.in_flight and pickle.loads(pickle.dumps(again)).generation == 2
     finally:
         problem.close()
+
+
+def test_an_island_ranks_on_its_objectives_and_migrants_are_re_ranked_where_they_arrive():
+    problem = tiny_problem()
+    rng = np.random.default_rng(0)
+    alg = make_island("sbx_pm1", 10, 0, problem, ranks_on="t")
+    seen = []
+    for _ in range(2):  # the first population, then offspring: survival keeps 10 of 20
+        pop = alg.ask()
+        seen.append(rng.uniform(size=(len(pop), 3)))
+        tell(alg, pop, seen[-1], np.zeros(len(pop)))
+    kept, everything = alg.pop.get("objectives"), np.vstack(seen)
+    assert alg.pop.get("F").shape == (10, 1) and kept.shape == (10, 3)
+    assert np.allclose(np.sort(kept[:, 0]), np.sort(everything[:, 0])[:10])  # the ten fastest, whatever else they cost
+    with pytest.raises(ValueError, match="NSGA-III island ranks on all three"):
+        make_island("nsga3", 100, 0, problem, ranks_on="td")
+
+    search = run(replace(TINY, ranks_on=("td", "ds", "tds")))
+    assert [a.pop.get("F").shape[1] for a in search.islands] == [2, 2, 3]
+    for alg in search.islands:  # migrants carry all three objectives and are ranked as the island ranks
+        assert np.array_equal(alg.pop.get("F"), alg.pop.get("objectives")[:, alg.ranked_objectives])
+    assert search.archive.F.shape[1] == 3 and search.migrations == 3
+    everyone = run(replace(TINY, ranks_on=("tds",) * 3))
+    assert np.array_equal(everyone.archive.X, run(TINY).archive.X)  # the default ranks on all three
+
+
+def test_a_checkpoint_from_before_ranks_on_resumes(tmp_path):
+    search = run(TINY, generations=2)
+    for alg in search.islands:  # as pickled by the code before the option
+        del alg.ranked_objectives
+        for ind in alg.pop:
+            del ind.data["objectives"]
+    search.save(tmp_path / "checkpoint.pkl")
+    resumed = IslandSearch.load(tmp_path / "checkpoint.pkl")
+    for _ in range(4):
+        resumed.step()
+    assert np.array_equal(resumed.archive.X, run(TINY).archive.X)
