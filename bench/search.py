@@ -9,7 +9,8 @@ Every method searches the same problem (the run's training tasks of that seed, t
 project's own island code (a single population is one island):
 
     paper        3 islands 500/500/400 x 80 generations, the paper's operators (Table 2)
-    best         the best preset: 3 islands of 70 x 533 generations, sbx_pm1, first weights in [-0.1, 0.1]
+    best         the best preset: 3 islands of 70 x 533 generations, sbx_pm1, first weights in [-0.1, 0.1],
+                 the islands ranking on time-distance, distance-stability, time-stability
     nsga2_1400   pymoo NSGA-II, one population of 1400 x 80 generations
     nsga2_100    pymoo NSGA-II, one population of 100 x 1120 generations (the best single size measured)
     nsga3_92     pymoo NSGA-III (91 Das-Dennis directions), 92 x 1217 generations
@@ -184,6 +185,7 @@ def compare(cfg: SearchBench) -> None:
     for name, rs in results.items():
         s = chosen[name]
         desc = f"{'/'.join(map(str, s.islands))} x {s.generations} gen; {'+'.join(dict.fromkeys(s.strategies))}"
+        desc += f"; ranks on {' '.join(s.ranks_on)}" if s.ranks_on else ""
         ff = [r["first_feasible"] for r in rs]
         lines.append(
             f"| {name} | {desc} | {_ms(hv_at(r, budget / 4) for r in rs)} | {_ms(hv_at(r, budget / 2) for r in rs)} | "

@@ -156,7 +156,15 @@ class TrainConfig:
 
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
-    "best": {"search": {"islands": (70, 70, 70), "strategies": ("sbx_pm1",) * 3, "generations": 533, "init_scale": 0.1}},
+    "best": {
+        "search": {
+            "islands": (70, 70, 70),
+            "strategies": ("sbx_pm1",) * 3,
+            "generations": 533,
+            "init_scale": 0.1,
+            "ranks_on": ("td", "ds", "ts"),
+        }
+    },
     "gentle": {
         "search": {"islands": (105, 105), "strategies": ("sbx_pm1",) * 2, "generations": 533},
         "action_mode": "minimum_jerk",
@@ -173,7 +181,9 @@ holds overrides of :class:`SearchSettings`).
 * ``best``: the same 112,000 evaluations and the same 59-weight controller, split as measured
   best (``bench/search.py``): 3 islands of 70 for 533 generations, polynomial mutation on every
   child, first weights drawn in [-0.1, 0.1] (small weights start gentle; the stability end of the
-  front is where the hypervolume was lost).
+  front is where the hypervolume was lost), each island ranking on one pair of objectives
+  (time-distance, distance-stability, time-stability: each pushes the ends of its pair, which set
+  the hypervolume; the archive joins them into the three-objective front).
 * ``gentle``: the controller for a full glass. The network chooses the duration, arrival speed
   and time scaling of a minimum-jerk primitive (``action_mode="minimum_jerk"``), judged by the
   smooth stability measure, on 12 training tasks that cover the workspace, tested on 500
