@@ -169,11 +169,12 @@ def _plot(path: Path, curves, seeds) -> Path:
     grid = np.linspace(0, min(c[0][-1] for c in curves), 200)
     Y = np.array([np.interp(grid, x, y, left=0.0) for x, y in curves])
     for (x, y), s in zip(curves, seeds):
-        ax.plot(x, y, color="0.6", lw=0.8, alpha=0.7, label=f"seed {s}" if s == seeds[0] else None)
+        ax.plot(x, y, color="0.6", lw=0.8, alpha=0.7, label="each seed" if s == seeds[0] else None)
     ax.plot(grid, Y.mean(axis=0), "C0-", lw=2, label=f"mean over {len(curves)} seeds")
     if len(curves) > 1:
         sd = Y.std(axis=0, ddof=1)
-        ax.fill_between(grid, Y.mean(axis=0) - sd, Y.mean(axis=0) + sd, color="C0", alpha=0.25, label="± 1 sd")
+        lo, hi = np.clip(Y.mean(axis=0) - sd, 0, 1), np.clip(Y.mean(axis=0) + sd, 0, 1)  # a hypervolume lies in [0, 1]
+        ax.fill_between(grid, lo, hi, color="C0", alpha=0.25, label="± 1 sd")
     ax.set_xlabel("evaluations")
     ax.set_ylabel("archive hypervolume (training tasks)")
     ax.grid(alpha=0.3)
