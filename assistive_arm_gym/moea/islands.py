@@ -1,6 +1,7 @@
 """Islands of pymoo NSGA-II (the paper's subpopulations), ring migration and the global archive.
 
-Each island runs NSGA-II (ask/tell) with its own operators and its own seeded generator; all
+Each island runs NSGA-II (ask/tell) with its own operators, its own seeded generator and, if
+asked, only some of the objectives to rank on (every individual keeps all three); all
 islands' offspring are evaluated in one batched call of the problem; every
 ``migration_interval`` generations each island sends copies of its best ``migration_count``
 individuals to the next island of a ring, which replaces its worst. The archive keeps the
@@ -145,15 +146,11 @@ def make_island(
     return alg
 
 
-def _ranked(alg) -> list[int]:
-    return alg.ranked_objectives
-
-
 # ---- one island's operations (the local search and the Ray actors both call these) ---------
 def tell(alg, pop, objectives: np.ndarray, constraint: np.ndarray) -> None:
     """Hand an island its evaluated offspring (pymoo's survival on the objectives it ranks on;
     each individual keeps all three as ``"objectives"``, for other islands and the statistics)."""
-    pop.set("F", objectives[:, _ranked(alg)], "G", constraint[:, None], "objectives", objectives)
+    pop.set("F", objectives[:, alg.ranked_objectives], "G", constraint[:, None], "objectives", objectives)
     pop.apply(lambda ind: ind.evaluated.update(["F", "G"]))
     alg.tell(infills=pop)
 
@@ -173,7 +170,7 @@ def emigrants(alg, m: int):
 
 def _arrive(alg, incoming):
     """Individuals from another island, ranked on this island's objectives."""
-    incoming.set("F", incoming.get("objectives")[:, _ranked(alg)])
+    incoming.set("F", incoming.get("objectives")[:, alg.ranked_objectives])
     return incoming
 
 

@@ -18,7 +18,8 @@ pytest.importorskip("ray", reason="the [distributed] extra is not installed")
 
 from tests.helpers import ROOT, run_script
 
-QUICK = ("--quick", "--no-progress", "--no-figures")
+# Islands ranking on different objectives: migrants are re-ranked inside the actors too.
+QUICK = ("--quick", "--no-progress", "--no-figures", "--ranks-on", "td", "ds", "tds")
 
 
 @pytest.fixture(scope="module")
