@@ -124,8 +124,6 @@ def make_island(
     algorithm = ops.get("algorithm", "nsga2")
     alg: Any
     if algorithm == "nsga3":
-        if len(ranks_on) != 3:
-            raise ValueError("an NSGA-III island ranks on all three objectives (its reference directions are 3-D)")
         from pymoo.algorithms.moo.nsga3 import NSGA3
         from pymoo.util.ref_dirs import get_reference_directions
 
@@ -365,6 +363,10 @@ class SearchSettings:
                     f"--ranks-on: each island needs distinct letters of {OBJECTIVE_LETTERS!r} (t time, d distance, "
                     f"s stability), got {r!r}"
                 )
+        for r, st in zip(self.ranks_on, self.strategies):
+            if len(r) != len(OBJECTIVE_LETTERS) and st in ("nsga3", "smsemoa"):
+                # NSGA-III's reference directions and SMS-EMOA's reference point are 3-D
+                raise ValueError(f"--ranks-on: a {st} island ranks on all three objectives, got {r!r}")
         if self.topology not in TOPOLOGIES:
             raise ValueError(f"--topology must be one of {TOPOLOGIES}, got {self.topology!r}")
         if self.generations < 1:

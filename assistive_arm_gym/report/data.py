@@ -253,7 +253,12 @@ def collect_run_data(run_dir: str | Path) -> RunData:
         max_steps=max_steps,
         front=front,
         history=history_data(run),
-        strategies=list(search_cfg.get("strategies", [])),
+        strategies=[  # each island's label in the figures: its strategy, and what it ranks on if not all three
+            st + (f", ranks on {r}" if r else "")
+            for st, r in zip(
+                search_cfg.get("strategies", []), search_cfg.get("ranks_on") or [""] * len(search_cfg.get("strategies", []))
+            )
+        ],
         island_sizes=list(search_cfg.get("islands", [])),
         hv_normalisation=config.get("hv_normalisation", {}),
     )

@@ -133,7 +133,8 @@ def write_summary(
         f"# Run `{out.name}`",
         "",
         f"Multi-population NSGA-II (pymoo), islands {list(s.islands)} with strategies {list(s.strategies)}, "
-        f"{search.generation} generations"
+        + (f"ranking on {list(s.ranks_on)}, " if s.ranks_on else "")
+        + f"{search.generation} generations"
         + (f" (wall-clock budget {cfg.budget_minutes} min)" if cfg.budget_minutes else "")
         + f", ring migration every {s.migration_interval} generations ({s.migration_count} individuals)"
         + (

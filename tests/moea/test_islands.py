@@ -42,6 +42,8 @@ def run(settings: SearchSettings, seed: int = 0, generations: int | None = None)
         (dict(ranks_on=("td", "dx", "tds")), "distinct letters"),
         (dict(ranks_on=("tt", "ds", "tds")), "distinct letters"),
         (dict(ranks_on=("td", "", "tds")), "distinct letters"),
+        (dict(strategies=("smsemoa", "sbx_pm", "nsga3"), ranks_on=("td", "ds", "tds")), "a smsemoa island ranks on all three"),
+        (dict(strategies=("sbx_pm", "sbx_pm", "nsga3"), ranks_on=("td", "ds", "ts")), "a nsga3 island ranks on all three"),
     ],
 )
 def test_settings_are_validated_once_with_a_reason(kwargs, message):
@@ -175,8 +177,6 @@ def test_an_island_ranks_on_its_objectives_and_migrants_are_re_ranked_where_they
     kept, everything = alg.pop.get("objectives"), np.vstack(seen)
     assert alg.pop.get("F").shape == (10, 1) and kept.shape == (10, 3)
     assert np.allclose(np.sort(kept[:, 0]), np.sort(everything[:, 0])[:10])  # the ten fastest, whatever else they cost
-    with pytest.raises(ValueError, match="NSGA-III island ranks on all three"):
-        make_island("nsga3", 100, 0, problem, ranks_on="td")
 
     search = run(replace(TINY, ranks_on=("td", "ds", "tds")))
     assert [a.pop.get("F").shape[1] for a in search.islands] == [2, 2, 3]

@@ -8,6 +8,7 @@ import numpy as np
 
 from assistive_arm_gym.indicators import hypervolume
 from assistive_arm_gym.moea.sweep import main as sweep_main
+from assistive_arm_gym.report.data import collect_run_data
 from tests.helpers import read_csv, run_script
 
 
@@ -47,6 +48,9 @@ def test_sweep_resumes_an_interrupted_seed(tmp_path):
     whole = tmp_path / "whole"
     run_script("training/moea_ffnn.py", *args, "--out", whole, "--no-figures")
     assert (out / "seed2" / "front.csv").read_bytes() == (whole / "front.csv").read_bytes()
+    # the best preset's islands rank on pairs: the summary and the figures' island labels say so
+    assert "ranking on ['td', 'ds', 'ts']" in (whole / "summary.md").read_text()
+    assert collect_run_data(whole).strategies == ["sbx_pm1, ranks on td", "sbx_pm1, ranks on ds", "sbx_pm1, ranks on ts"]
 
 
 def test_sweep_bad_input(tmp_path, capsys):
