@@ -11,6 +11,7 @@ feasible non-dominated controllers of all islands.
 from __future__ import annotations
 
 import copy
+import math
 import pickle
 import time
 from dataclasses import dataclass, field
@@ -98,6 +99,8 @@ STRATEGIES: dict[str, dict[str, Any]] = {
 }
 """Strategy name -> factories of its operators, each given the island's seed."""
 TOPOLOGIES = ("ring", "none")
+NSGA3_PARTITIONS = 12
+"""Das-Dennis partitions of an NSGA-III island's reference directions: (12 + 2 choose 2) = 91 of them."""
 OBJECTIVE_LETTERS = "tds"
 """How ``--ranks-on`` names the objectives: t (f_time), d (f_distance), s (f_stability)."""
 TIMING_KEYS = ("mating", "evaluation_wait", "evaluation_work", "survival", "archive", "migration", "hypervolume", "checkpoint")
@@ -127,9 +130,7 @@ def make_island(
         from pymoo.algorithms.moo.nsga3 import NSGA3
         from pymoo.util.ref_dirs import get_reference_directions
 
-        ref_dirs = get_reference_directions("das-dennis", 3, n_partitions=12)
-        if pop_size < len(ref_dirs):
-            raise ValueError(f"an NSGA-III island needs at least {len(ref_dirs)} individuals (its reference directions)")
+        ref_dirs = get_reference_directions("das-dennis", 3, n_partitions=NSGA3_PARTITIONS)
         alg = NSGA3(ref_dirs=ref_dirs, pop_size=pop_size, **kw)
     elif algorithm == "smsemoa":
         from pymoo.algorithms.moo.sms import SMSEMOA
@@ -362,6 +363,12 @@ class SearchSettings:
                 raise ValueError(
                     f"--ranks-on: each island needs distinct letters of {OBJECTIVE_LETTERS!r} (t time, d distance, "
                     f"s stability), got {r!r}"
+                )
+        directions = math.comb(NSGA3_PARTITIONS + 2, 2)
+        for n, st in zip(self.islands, self.strategies):
+            if STRATEGIES[st].get("algorithm") == "nsga3" and n < directions:
+                raise ValueError(
+                    f"an NSGA-III island needs at least {directions} individuals (its reference directions), got {n}"
                 )
         for r, st in zip(self.ranks_on, self.strategies):
             if len(r) != len(OBJECTIVE_LETTERS) and st in ("nsga3", "smsemoa"):

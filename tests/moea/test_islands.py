@@ -38,6 +38,7 @@ def run(settings: SearchSettings, seed: int = 0, generations: int | None = None)
         (dict(generations=0), "--generations must be >= 1"),
         (dict(migration_count=-3), "--migration-count must be >= 0"),
         (dict(init_scale=float("inf")), "--init-scale must be a positive finite number"),
+        (dict(islands=(50,), strategies=("nsga3",)), "an NSGA-III island needs at least 91 individuals"),
         (dict(ranks_on=("td", "ds")), "--ranks-on names 2"),
         (dict(ranks_on=("td", "dx", "tds")), "distinct letters"),
         (dict(ranks_on=("tt", "ds", "tds")), "distinct letters"),
