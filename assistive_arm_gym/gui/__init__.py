@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import tyro
 
+from ..signals import StopSignals
+
 __all__ = ["GuiConfig", "serve", "main"]
 
 
@@ -62,9 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     host = "localhost" if cfg.host in ("127.0.0.1", "0.0.0.0") else cfg.host
     print(f"assistive_arm_gym GUI at http://{host}:{server.get_port()} (Ctrl-C stops it)", flush=True)
-    from ..signals import StopSignals  # not KeyboardInterrupt: absent when started with SIGINT ignored
-
-    with StopSignals() as sig:
+    with StopSignals() as sig:  # not KeyboardInterrupt: absent when started with SIGINT ignored
         try:
             while sig.received is None:
                 time.sleep(0.5)

@@ -365,13 +365,13 @@ class SearchSettings:
                     f"s stability), got {r!r}"
                 )
         directions = math.comb(NSGA3_PARTITIONS + 2, 2)
-        for n, st in zip(self.islands, self.strategies):
-            if STRATEGIES[st].get("algorithm") == "nsga3" and n < directions:
+        for n, st, r in zip(self.islands, self.strategies, self.island_ranks):
+            algorithm = STRATEGIES[st].get("algorithm", "nsga2")
+            if algorithm == "nsga3" and n < directions:
                 raise ValueError(
                     f"an NSGA-III island needs at least {directions} individuals (its reference directions), got {n}"
                 )
-        for r, st in zip(self.ranks_on, self.strategies):
-            if len(r) != len(OBJECTIVE_LETTERS) and st in ("nsga3", "smsemoa"):
+            if algorithm != "nsga2" and len(r) != len(OBJECTIVE_LETTERS):
                 # NSGA-III's reference directions and SMS-EMOA's reference point are 3-D
                 raise ValueError(f"--ranks-on: a {st} island ranks on all three objectives, got {r!r}")
         if self.topology not in TOPOLOGIES:
@@ -387,6 +387,11 @@ class SearchSettings:
             raise ValueError("--competition-interval must be >= 0, --competition-loss in [0, 1), --competition-floor in (0, 1]")
         if not (self.init_scale > 0 and np.isfinite(self.init_scale)):
             raise ValueError(f"--init-scale must be a positive finite number, got {self.init_scale}")
+
+    @property
+    def island_ranks(self) -> tuple[str, ...]:
+        """What each island ranks on (``ranks_on``, or all three objectives for every island)."""
+        return self.ranks_on or (OBJECTIVE_LETTERS,) * len(self.islands)
 
     @property
     def population(self) -> int:
@@ -418,10 +423,9 @@ class IslandSearch:
         s = self.settings
         if not self.islands:
             seeds = np.random.SeedSequence(self.seed).generate_state(len(s.islands))
-            ranks_on = s.ranks_on or (OBJECTIVE_LETTERS,) * len(s.islands)
             self.islands = [
                 make_island(st, n, int(sd), self.problem, s.init_scale, r)
-                for st, n, sd, r in zip(s.strategies, s.islands, seeds, ranks_on)
+                for st, n, sd, r in zip(s.strategies, s.islands, seeds, s.island_ranks)
             ]
         if self.archive is None:
             self.archive = Archive.empty(self.problem.n_var)

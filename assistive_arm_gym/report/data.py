@@ -245,6 +245,7 @@ def collect_run_data(run_dir: str | Path) -> RunData:
     else:
         log.warning("%s: no front.csv yet (is the run still going?)", run)
         front = {"ids": [], "F": np.zeros((0, 3)), "island": np.zeros(0, int), "generation": np.zeros(0, int), "picks": {}}
+    ranks_on = search_cfg.get("ranks_on") or []
     data = RunData(
         run_dir=run,
         spec=spec,
@@ -254,10 +255,8 @@ def collect_run_data(run_dir: str | Path) -> RunData:
         front=front,
         history=history_data(run),
         strategies=[  # each island's label in the figures: its strategy, and what it ranks on if not all three
-            st + (f", ranks on {r}" if r else "")
-            for st, r in zip(
-                search_cfg.get("strategies", []), search_cfg.get("ranks_on") or [""] * len(search_cfg.get("strategies", []))
-            )
+            st + (f", ranks on {ranks_on[i]}" if i < len(ranks_on) else "")
+            for i, st in enumerate(search_cfg.get("strategies", []))
         ],
         island_sizes=list(search_cfg.get("islands", [])),
         hv_normalisation=config.get("hv_normalisation", {}),
