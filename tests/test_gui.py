@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 import json
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -91,7 +92,7 @@ def gui_server(moea_run, tmp_path):
             assert proc.poll() is None, line
         yield f"http://localhost:{port}", emu, proc
     finally:
-        proc.send_signal(2)  # Ctrl-C stops it cleanly (a no-op if the test stopped it already)
+        proc.send_signal(signal.SIGINT)  # Ctrl-C stops it cleanly (a no-op if the test stopped it already)
         try:
             out, _ = proc.communicate(timeout=20)
         finally:
@@ -240,7 +241,7 @@ def test_stopping_the_gui_mid_motion_stops_the_servos_first(gui_server):
         page.get_by_role("button", name="balanced").click()
         page.get_by_role("button", name="Send motion").click()
         assert emu.wait_for(lambda events: sum(e.kind == "move" for e in events) >= 3, timeout=30)
-        proc.send_signal(15)
+        proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=30) == 0
         browser.close()
     _, events = emu.snapshot()
