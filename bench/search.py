@@ -59,8 +59,11 @@ def methods(budget: int) -> dict[str, SearchSettings]:
         )
 
     def preset(name: str) -> SearchSettings:
+        # a preset's CMA-ES end push keeps its share of the budget; the islands get the rest
         s = preset_config(name).search
-        return replace(s, generations=max(1, budget // s.population))
+        t, d, st = (int(round(g * budget / BUDGET)) for g in s.push_ends)
+        s = replace(s, push_ends=(t, d, st))
+        return replace(s, generations=max(1, (budget - s.push_popsize * sum(s.push_ends)) // s.population))
 
     return {
         "paper": preset("paper"),
@@ -106,7 +109,7 @@ def run_search(
     search = IslandSearch(problem, settings, seed=seed)
     try:
         problem.start_workers()
-        while search.generation < settings.generations and not (budget_s and time.perf_counter() - t0 >= budget_s):
+        while search.generation < settings.total_generations and not (budget_s and time.perf_counter() - t0 >= budget_s):
             search.step(ahead=True)
         if search.in_flight:  # a budgeted run finishes the generation under way
             search.step()

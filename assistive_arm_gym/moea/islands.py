@@ -5,7 +5,9 @@ asked, only some of the objectives to rank on (every individual keeps all three)
 islands' offspring are evaluated in one batched call of the problem; every
 ``migration_interval`` generations each island sends copies of its best ``migration_count``
 individuals to the next island of a ring, which replaces its worst. The archive keeps the
-feasible non-dominated controllers of all islands.
+feasible non-dominated controllers of all islands. After the islands' generations, CMA-ES (pycma)
+may push each objective's end of that front further (``push_ends``): every feasible controller
+it tries enters the archive.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import cma  # type: ignore[import-untyped]
 import numpy as np
 from pymoo.algorithms.moo.nsga2 import NSGA2, RankAndCrowding
 from pymoo.core.population import Population
@@ -29,7 +32,7 @@ from pymoo.operators.mutation.gauss import GaussianMutation as _PymooGaussianMut
 from pymoo.operators.mutation.pm import PM
 from pymoo.operators.repair.bounds_repair import repair_random_init
 
-from ..indicators import hypervolume, non_dominated
+from ..indicators import HV_SCALE, hypervolume, non_dominated
 from ..runs import write_atomic
 from .problem import ControllerProblem
 
@@ -197,6 +200,17 @@ def absorb(alg, problem, incoming: list) -> None:
     alg.pop_size = alg.n_offsprings = len(merged)
 
 
+class _Normal:
+    """CMA-ES's normal draws from a generator of its own, pickled with it (pycma's default draws
+    from numpy's global state, which a resumed checkpoint would not restore)."""
+
+    def __init__(self, seed: int):
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, *shape: int) -> np.ndarray:
+        return self.rng.standard_normal(shape)
+
+
 class LocalIslands:
     """The islands as pymoo algorithms in this process, their offspring evaluated by the problem's
     worker processes. The Ray backend (:mod:`.ray_backend`) offers the same methods with each island
@@ -345,6 +359,14 @@ class SearchSettings:
     """Share of its individuals each losing island gives up per competition."""
     competition_floor: float = 0.2
     """No island shrinks below this share of its initial size."""
+    push_ends: tuple[int, int, int] = (0, 0, 0)
+    """CMA-ES generations after the islands' generations that push one objective's end of the archive's front
+    each (time, distance, stability; 0: none), started from the archive's best controller on that objective;
+    every feasible controller CMA-ES tries enters the archive, the islands stop."""
+    push_popsize: int = 32
+    """Controllers per CMA-ES generation of ``push_ends``."""
+    push_sigma: float = 0.02
+    """First step size of each ``push_ends`` CMA-ES (in weight units)."""
 
     def __post_init__(self) -> None:
         if not self.islands:
@@ -387,6 +409,13 @@ class SearchSettings:
             raise ValueError("--competition-interval must be >= 0, --competition-loss in [0, 1), --competition-floor in (0, 1]")
         if not (self.init_scale > 0 and np.isfinite(self.init_scale)):
             raise ValueError(f"--init-scale must be a positive finite number, got {self.init_scale}")
+        if len(self.push_ends) != len(OBJECTIVE_LETTERS) or any(int(g) != g or g < 0 for g in self.push_ends):
+            raise ValueError(f"--push-ends needs three generation counts >= 0 (time, distance, stability), got {self.push_ends}")
+        if self.push_popsize < 2 or not (self.push_sigma > 0 and np.isfinite(self.push_sigma)):
+            raise ValueError(
+                f"--push-popsize must be >= 2 and --push-sigma a positive finite number, "
+                f"got {self.push_popsize} and {self.push_sigma}"
+            )
 
     @property
     def island_ranks(self) -> tuple[str, ...]:
@@ -397,6 +426,16 @@ class SearchSettings:
     def population(self) -> int:
         """Individuals per generation over all islands."""
         return int(sum(self.islands))
+
+    @property
+    def total_generations(self) -> int:
+        """The islands' generations and the CMA-ES generations of ``push_ends`` after them."""
+        return self.generations + int(sum(self.push_ends))
+
+    @property
+    def evaluations(self) -> int:
+        """Controllers evaluated by the whole search."""
+        return self.population * self.generations + self.push_popsize * int(sum(self.push_ends))
 
 
 @dataclass
@@ -418,6 +457,8 @@ class IslandSearch:
     """Seconds spent so far, by part (see :data:`TIMING_KEYS`)."""
     fingerprint: str | None = None
     """The run's settings and tasks this search belongs to (``moea.run.run_fingerprint``), checked on resume."""
+    pusher: Any = None
+    """The CMA-ES of ``push_ends`` under way (``cma.CMAEvolutionStrategy``), part of the checkpoint."""
 
     def __post_init__(self) -> None:
         s = self.settings
@@ -470,6 +511,8 @@ class IslandSearch:
         The same seed gives the same search with or without it.
         """
         assert self.archive is not None
+        if self.generation >= self.settings.generations and any(self.settings.push_ends):
+            return self._push()
         spent = dict.fromkeys(TIMING_KEYS, 0.0)
         clock = time.perf_counter
         n = self.generation + 1
@@ -495,13 +538,18 @@ class IslandSearch:
             t = clock()
             competed = self._compete()
             spent["migration"] += clock() - t
-        t = clock()
+        return self._record(spent, int(feasible.sum()), migrated, competed)
+
+    def _record(self, spent: dict[str, float], feasible: int, migrated: bool = False, competed: bool = False) -> dict:
+        """Append the generation's ``history.csv`` row (and its times) and return it."""
+        assert self.archive is not None
+        t = time.perf_counter()
         row: dict = {
             "generation": self.generation,
             "evaluations": self.evaluations,
             "hypervolume": hypervolume(self.archive.F),
             "front_size": len(self.archive.F),
-            "feasible": int(feasible.sum()),
+            "feasible": feasible,
             "migrated": int(migrated),
             "competed": int(competed),
         }
@@ -509,10 +557,83 @@ class IslandSearch:
             row[f"hv_island{i}"] = hv
             row[f"front_island{i}"] = front
             row[f"size_island{i}"] = size
-        spent["hypervolume"] += clock() - t
+        spent["hypervolume"] += time.perf_counter() - t
         self.history.append(row)
         self.add_time(spent)
         return row
+
+    # ---- pushing the front's ends (push_ends) ---------------------------------------------
+    def pushing(self, generation: int) -> int | None:
+        """The objective (0 time, 1 distance, 2 stability) whose end generation ``generation`` (1-based)
+        pushes, or None for an island generation."""
+        k = generation - self.settings.generations - 1
+        if k < 0:
+            return None
+        for objective, n in enumerate(self.settings.push_ends):
+            if k < n:
+                return objective
+            k -= n
+        return None
+
+    def _push(self) -> dict:
+        """One CMA-ES generation on one objective, its penalised fitness ``f / HV_SCALE + 10 G``
+        (infeasible controllers rank behind feasible ones). A new objective, or a CMA-ES that
+        converged, starts again from the archive's best controller on the objective (from the
+        islands' least infeasible one while the archive is empty)."""
+        assert self.archive is not None
+        s = self.settings
+        k = self.pushing(self.generation + 1)
+        if k is None:
+            raise RuntimeError(f"the search has run all its {s.total_generations} generations")
+        spent = dict.fromkeys(TIMING_KEYS, 0.0)
+        clock = time.perf_counter
+        t = clock()
+        if self.pusher is None or self.pusher.objective != k or self.pusher.stop():
+            self.pusher = self._new_pusher(k)
+        P = np.asarray(self.pusher.ask())
+        spent["mating"] += clock() - t
+        t = clock()
+        pending = self.problem.submit(P)
+        ev = pending.result()
+        spent["evaluation_wait"] += clock() - t
+        spent["evaluation_work"] += pending.work_s
+        t = clock()
+        self.pusher.tell(P, (ev.objectives[:, k] / HV_SCALE[k] + 10.0 * ev.constraint).tolist())
+        spent["survival"] += clock() - t
+        t = clock()
+        feasible = ev.constraint <= 0
+        self.archive.update(P, ev.objectives, feasible, np.full(len(P), len(self.islands)), self.generation)
+        spent["archive"] += clock() - t
+        self.generation += 1
+        self.evaluations += len(P)
+        return self._record(spent, int(feasible.sum()))
+
+    def _new_pusher(self, k: int):
+        assert self.archive is not None
+        s = self.settings
+        if len(self.archive.F):
+            x0 = self.archive.X[np.argmin(self.archive.F[:, k])]
+        else:
+            self.backend.sync()  # the islands as they are now (Ray's actors hold them)
+            pops = [alg.pop for alg in self.islands]
+            X = np.vstack([p.get("X") for p in pops])
+            F = np.vstack([p.get("objectives") for p in pops])
+            G = np.concatenate([p.get("G")[:, 0] for p in pops])
+            x0 = X[np.argmin(F[:, k] / HV_SCALE[k] + 10.0 * np.maximum(G, 0.0))]
+        seed = int(np.random.SeedSequence([self.seed, 7, k, self.generation]).generate_state(1)[0])
+        es = cma.CMAEvolutionStrategy(
+            np.asarray(x0, dtype=float),
+            s.push_sigma,
+            {
+                "popsize": s.push_popsize,
+                "bounds": [float(self.problem.xl[0]), float(self.problem.xu[0])],
+                "seed": seed,
+                "randn": _Normal(seed),
+                "verbose": -9,
+            },
+        )
+        es.objective = k
+        return es
 
     def add_time(self, spent: dict[str, float]) -> None:
         """Add ``spent`` (seconds by part) to the totals and, as ``<part>_s`` columns, to the last history row."""

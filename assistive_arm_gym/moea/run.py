@@ -393,7 +393,7 @@ def _start_ray_backend(out: Path, cfg: TrainConfig, search: IslandSearch) -> Non
 
 
 def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_before: float, started: float) -> Path:
-    total = search.settings.generations
+    total = search.settings.total_generations
     bar = _bar(total, search.generation, cfg.progress)
     t_run = time.perf_counter()
     evals_start = search.evaluations

@@ -209,6 +209,8 @@ class RunData:
     """The front's mean objectives on the held-out tasks (n, 3), rows as in ``front``, from ``heldout.csv``."""
     reference: tuple[list[dict], np.ndarray] | None = None
     """``reference.csv``: the classical planners' rows and held-out objectives."""
+    push_from: int | None = None
+    """The islands' last generation when CMA-ES pushed the front's ends after it (``push_ends``), else None."""
 
     @property
     def empty(self) -> bool:
@@ -260,6 +262,7 @@ def collect_run_data(run_dir: str | Path) -> RunData:
         ],
         island_sizes=list(search_cfg.get("islands", [])),
         hv_normalisation=config.get("hv_normalisation", {}),
+        push_from=int(search_cfg["generations"]) if any(search_cfg.get("push_ends", [])) else None,
     )
     held = read_heldout(run)
     if held is not None and [r["id"] for r in held[0]] == front["ids"]:

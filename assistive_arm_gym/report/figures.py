@@ -82,13 +82,16 @@ def _scatter_front(ax, F: np.ndarray, island: np.ndarray, dims: tuple[int, ...],
     extra = {"depthshade": False} if len(dims) == 3 else {}
     for i in np.unique(island):
         sel = island == i
-        name = f"island {i}" + (f" ({strategies[i]})" if i < len(strategies) else "")
+        if strategies and i == len(strategies):  # members the end push (CMA-ES, push_ends) found
+            found = "found by the CMA-ES end push"
+        else:
+            found = f"found on island {i}" + (f" ({strategies[i]})" if i < len(strategies) else "")
         ax.scatter(
             *(F[sel, d] for d in dims),
             s=22,
             alpha=0.8,
             color=ISLAND_COLOURS[i % len(ISLAND_COLOURS)],
-            label=f"front, found on {name}",
+            label=f"front, {found}",
             **extra,
         )
 
@@ -271,10 +274,15 @@ def speed_accel_figure(columns: dict, title: str = "") -> Figure:
 
 
 def history_figure(
-    history: dict, strategies=(), island_sizes=(), hv_normalisation: dict | None = None, title: str = ""
+    history: dict,
+    strategies=(),
+    island_sizes=(),
+    hv_normalisation: dict | None = None,
+    title: str = "",
+    push_from: int | None = None,
 ) -> Figure:
     """Hypervolume and front size per generation: one line per island, the archive in black;
-    grey verticals mark migrations."""
+    grey verticals mark migrations, a shaded span the CMA-ES end push after generation ``push_from``."""
     fig = new_figure(12.0, 4.2)
     ax_hv, ax_n = fig.subplots(1, 2, sharex=True)
     g = history["generation"]
@@ -298,6 +306,9 @@ def history_figure(
         for j, gm in enumerate(g[history["migrated"] > 0]):
             for ax in (ax_hv, ax_n):
                 ax.axvline(gm, color="tab:gray", ls="--", lw=0.8, alpha=0.6, zorder=0, label="migration" if j == 0 else None)
+    if push_from is not None and len(g) and g.max() > push_from:
+        for ax in (ax_hv, ax_n):
+            ax.axvspan(push_from, g.max(), color="tab:orange", alpha=0.12, zorder=0, label="CMA-ES pushes the ends")
     hv = hv_normalisation or {}
     note = ""
     if hv.get("scale"):

@@ -121,7 +121,12 @@ def _write_group(run_dir: Path, out: Path, animation: bool, group: str) -> list[
     if group == "front":
         if data.history is not None:
             fig = history_figure(
-                data.history, data.strategies, data.island_sizes, data.hv_normalisation, f"Search progress, run {run.name}"
+                data.history,
+                data.strategies,
+                data.island_sizes,
+                data.hv_normalisation,
+                f"Search progress, run {run.name}",
+                push_from=data.push_from,
             )
             paths.append(save_figure(fig, out / "history_hypervolume.png"))
         else:

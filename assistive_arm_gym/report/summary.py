@@ -134,7 +134,14 @@ def write_summary(
         "",
         f"Multi-population NSGA-II (pymoo), islands {list(s.islands)} with strategies {list(s.strategies)}, "
         + (f"ranking on {list(s.ranks_on)}, " if s.ranks_on else "")
-        + f"{search.generation} generations"
+        + f"{min(search.generation, s.generations)} generations"
+        + (
+            f", then CMA-ES pushing the front's ends for {max(search.generation - s.generations, 0)} generations of "
+            f"{s.push_popsize} (of {list(s.push_ends)} for time, distance, stability; its finds are island {len(s.islands)} "
+            "in front.csv)"
+            if any(s.push_ends)
+            else ""
+        )
         + (f" (wall-clock budget {cfg.budget_minutes} min)" if cfg.budget_minutes else "")
         + f", ring migration every {s.migration_interval} generations ({s.migration_count} individuals)"
         + (

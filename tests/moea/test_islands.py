@@ -45,6 +45,10 @@ def run(settings: SearchSettings, seed: int = 0, generations: int | None = None)
         (dict(ranks_on=("td", "", "tds")), "distinct letters"),
         (dict(strategies=("smsemoa", "sbx_pm", "nsga3"), ranks_on=("td", "ds", "tds")), "a smsemoa island ranks on all three"),
         (dict(strategies=("sbx_pm", "sbx_pm", "nsga3"), ranks_on=("td", "ds", "ts")), "a nsga3 island ranks on all three"),
+        (dict(push_ends=(0, 5)), "--push-ends needs three generation counts"),
+        (dict(push_ends=(0, -1, 0)), "--push-ends needs three generation counts"),
+        (dict(push_popsize=1), "--push-popsize must be >= 2"),
+        (dict(push_sigma=0.0), "--push-sigma a positive finite number"),
     ],
 )
 def test_settings_are_validated_once_with_a_reason(kwargs, message):
@@ -199,3 +203,52 @@ def test_a_checkpoint_from_before_ranks_on_resumes(tmp_path):
     for _ in range(4):
         resumed.step()
     assert np.array_equal(resumed.archive.X, run(TINY).archive.X)
+
+
+# Small islands that find feasible controllers within 40 generations of the tiny problem.
+FEASIBLE = SearchSettings(islands=(16, 16), strategies=("sbx_pm1",) * 2, generations=40, init_scale=0.1, ranks_on=("td", "ds"))
+
+
+def test_push_ends_move_an_end_of_the_front_and_count_their_evaluations():
+    before = run(FEASIBLE)
+    settings = replace(FEASIBLE, push_ends=(0, 6, 0), push_popsize=8)
+    after = run(settings, generations=settings.total_generations)
+    assert len(before.archive.F) and after.archive.F[:, 1].min() < before.archive.F[:, 1].min()  # the distance end
+    assert after.history[-1]["hypervolume"] > before.history[-1]["hypervolume"]
+    assert (after.archive.island == 2).any()  # members CMA-ES found (the islands are 0 and 1)
+    assert after.evaluations == settings.evaluations == 40 * 32 + 6 * 8 == after.history[-1]["evaluations"]
+    assert len(after.history) == settings.total_generations == 46
+    # the islands stop during the push: their populations are the ones the islands' last generation left
+    assert all(np.array_equal(a.pop.get("X"), b.pop.get("X")) for a, b in zip(before.islands, after.islands))
+    with pytest.raises(RuntimeError, match="has run all its 46 generations"):
+        after.step()
+
+
+def test_push_ends_take_the_objectives_in_turn():
+    search = IslandSearch(tiny_problem(), replace(TINY, push_ends=(1, 2, 1)))
+    assert [search.pushing(g) for g in range(6, 12)] == [None, 0, 1, 1, 2, None]
+
+
+def test_a_search_pickled_during_the_push_continues_identically():
+    settings = replace(FEASIBLE, push_ends=(2, 3, 2), push_popsize=8)
+    first = run(settings, generations=43)
+    resumed = pickle.loads(pickle.dumps(first))
+    np.random.seed(123)  # CMA-ES draws from its own generator, not numpy's global state
+    for _ in range(4):
+        first.step()
+    np.random.seed(7)
+    for _ in range(4):
+        resumed.step()
+    assert np.array_equal(first.archive.X, resumed.archive.X)
+    assert [r["hypervolume"] for r in first.history] == [r["hypervolume"] for r in resumed.history]
+
+
+def test_a_push_with_an_empty_archive_starts_from_the_least_infeasible_controller():
+    settings = replace(TINY, push_ends=(0, 2, 0), push_popsize=6)  # TINY finds nothing feasible
+    search = run(settings, generations=settings.total_generations)
+    assert len(search.archive.F) == 0 and search.evaluations == 6 * TINY.population + 12
+    X = np.vstack([alg.pop.get("X") for alg in search.islands])
+    F = np.vstack([alg.pop.get("objectives") for alg in search.islands])
+    G = np.concatenate([alg.pop.get("G")[:, 0] for alg in search.islands])
+    start = X[np.argmin(F[:, 1] + 10 * G)]  # distance is in metres, its HV scale 1
+    assert np.abs(search.pusher.mean - start).max() < 0.5  # CMA-ES's mean has moved a little from there

@@ -56,7 +56,7 @@ def test_bad_settings_exit_2_in_process(tmp_path, capsys, monkeypatch, argv, mes
 def test_best_and_gentle_presets_keep_the_paper_budget():
     paper, best, gentle = (preset_config(n) for n in ("paper", "best", "gentle"))
     for cfg in (best, gentle):  # the same evaluations as the paper: 1400 x 80
-        assert abs(cfg.search.population * cfg.search.generations - 112_000) <= 0.01 * 112_000
+        assert abs(cfg.search.evaluations - 112_000) <= 0.01 * 112_000
     assert best.search.islands == (70, 70, 70) and best.action_mode == paper.action_mode == "joint"
     assert best.search.ranks_on == ("td", "ds", "ts") and paper.search.ranks_on == ()
     assert (gentle.action_mode, gentle.stability, gentle.cover_tasks, gentle.heldout_tasks) == (

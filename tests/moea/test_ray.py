@@ -18,8 +18,8 @@ pytest.importorskip("ray", reason="the [distributed] extra is not installed")
 
 from tests.helpers import ROOT, run_script
 
-# Islands ranking on different objectives: migrants are re-ranked inside the actors too.
-QUICK = ("--quick", "--no-progress", "--no-figures", "--ranks-on", "td", "ds", "tds")
+# Islands ranking on different objectives (migrants are re-ranked inside the actors too), then the CMA-ES end push.
+QUICK = ("--quick", "--no-progress", "--no-figures", "--ranks-on", "td", "ds", "tds", "--push-ends", "1", "2", "1")
 
 
 @pytest.fixture(scope="module")

@@ -114,6 +114,20 @@ def test_same_seed_same_front_and_resume_equals_uninterrupted(quick_run, tmp_pat
         assert np.array_equal(a, b)
 
 
+def test_a_run_stopped_while_cma_es_pushes_the_ends_resumes_to_the_same_front(tmp_path):
+    push = ("--quick", "--seed", "3", "--no-progress", "--no-figures", "--push-ends", "1", "3", "1", "--push-popsize", "6")
+    whole, stopped = tmp_path / "whole", tmp_path / "stopped"
+    run(*push, "--out", whole)
+    hist = read_csv(whole / "history.csv")
+    assert len(hist) == 16 + 5 and int(hist[-1]["evaluations"]) == 16 * 160 + 5 * 6
+    assert json.loads((whole / "config.json").read_text())["config"]["search"]["push_ends"] == [1, 3, 1]
+    assert "then CMA-ES pushing the front's ends for 5 generations of 6" in (whole / "summary.md").read_text()
+    first = run(*push, "--out", stopped, "--stop-after", "18", check=False)  # the second of the distance push's three
+    assert first.returncode == 130, first.stderr
+    run("--resume", stopped, "--no-progress", "--no-figures")
+    assert (stopped / "front.csv").read_bytes() == (whole / "front.csv").read_bytes()
+
+
 def test_refuses_to_overwrite_a_finished_run(quick_run):
     proc = run("--quick", "--out", quick_run, "--no-progress", check=False)
     assert proc.returncode == 2 and "--overwrite" in proc.stderr
