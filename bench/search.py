@@ -11,6 +11,8 @@ project's own island code (a single population is one island):
     paper        3 islands 500/500/400 x 80 generations, the paper's operators (Table 2)
     best         the best preset: 3 islands of 70 x 533 generations, sbx_pm1, first weights in [-0.1, 0.1],
                  the islands ranking on time-distance, distance-stability, time-stability
+    best_push    the best preset's islands for 304 generations, then CMA-ES pushing the front's ends
+                 (push_ends 312 / 875 / 312 generations of 32 for time / distance / stability)
     nsga2_1400   pymoo NSGA-II, one population of 1400 x 80 generations
     nsga2_100    pymoo NSGA-II, one population of 100 x 1120 generations (the best single size measured)
     nsga3_92     pymoo NSGA-III (91 Das-Dennis directions), 92 x 1217 generations
@@ -20,8 +22,9 @@ The single populations start from the best preset's initial weights (uniform in 
 that they differ from it only in the islands; the paper preset keeps the paper's start.
 
 For each: hypervolume at 25 / 50 / 100 % of the budget (mean ± sd over seeds), evaluations
-until the first feasible controller, held-out success of the balanced pick (float64, the
-run's 200 held-out tasks), wall clock. Writes ``search.md`` and ``search.png`` (hypervolume
+until the first feasible controller, the hypervolume of the final front re-evaluated on the
+run's 200 held-out tasks (float64; a member that misses a held-out goal pays for it in its mean
+objectives), held-out success of the balanced pick, wall clock. Writes ``search.md`` and ``search.png`` (hypervolume
 against evaluations, a band over seeds) into ``--out`` and prints last
 ``best_hv=<mean> paper_hv=<mean> strongest_single_hv=<mean> best_minus_single=<float>``.
 Figures are measured, never asserted.
@@ -38,7 +41,7 @@ import numpy as np
 import tyro
 
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
-from assistive_arm_gym.indicators import mean_interval
+from assistive_arm_gym.indicators import hypervolume, mean_interval
 from assistive_arm_gym.moea import ControllerProblem, IslandSearch, SearchSettings, preset_config
 from assistive_arm_gym.profiles import PROFILES, select_index
 from assistive_arm_gym.report.figures import new_figure, save_figure
@@ -58,16 +61,19 @@ def methods(budget: int) -> dict[str, SearchSettings]:
             islands=(size,), strategies=(strategy,), generations=generations, topology="none", init_scale=init_scale
         )
 
-    def preset(name: str) -> SearchSettings:
-        # a preset's CMA-ES end push keeps its share of the budget; the islands get the rest
-        s = preset_config(name).search
+    def fit(s: SearchSettings) -> SearchSettings:
+        # a CMA-ES end push keeps its share of the budget; the islands get the rest
         t, d, st = (int(round(g * budget / BUDGET)) for g in s.push_ends)
         s = replace(s, push_ends=(t, d, st))
         return replace(s, generations=max(1, (budget - s.push_popsize * sum(s.push_ends)) // s.population))
 
+    def preset(name: str) -> SearchSettings:
+        return fit(preset_config(name).search)
+
     return {
         "paper": preset("paper"),
         "best": preset("best"),
+        "best_push": fit(replace(preset_config("best").search, push_ends=(312, 875, 312))),
         "nsga2_1400": single(1400, "sbx_pm"),
         "nsga2_100": single(100, "sbx_pm"),
         "nsga3_92": single(92, "nsga3"),
@@ -116,10 +122,11 @@ def run_search(
         wall, cpu = time.perf_counter() - t0, time.process_time() - cpu0
         assert search.archive is not None  # IslandSearch makes one
         F = search.archive.F
-        success = float("nan")
-        if len(F):
-            pick = select_index(F, PROFILES["balanced"])
-            success = float(problem.evaluation(search.archive.X[pick : pick + 1], heldout, dtype=np.float64).success_rate[0])
+        success, heldout_hv = float("nan"), float("nan")
+        if len(F):  # the whole front on the held-out tasks: does what the search found hold there?
+            ev = problem.evaluation(search.archive.X, heldout, dtype=np.float64)
+            heldout_hv = hypervolume(ev.objectives)
+            success = float(ev.success_rate[select_index(F, PROFILES["balanced"])])
     finally:
         problem.close()
     evals = np.array([r["evaluations"] for r in search.history])
@@ -131,6 +138,7 @@ def run_search(
         "first_feasible": feasible[0] if feasible else None,
         "front": F,
         "heldout_success": success,
+        "heldout_hv": heldout_hv,
         "wall_s": wall,
         "main_cpu_s": cpu,
         "workers": problem.workers,
@@ -160,7 +168,9 @@ def compare(cfg: SearchBench) -> None:
     if cfg.quick:  # small islands, so that a tiny budget still runs generations
         chosen = {
             k: replace(
-                v, islands=tuple(min(n, 40) for n in v.islands), generations=max(2, budget // sum(min(n, 40) for n in v.islands))
+                v,
+                islands=tuple(min(n, 40) for n in v.islands),
+                generations=max(2, (budget - v.push_popsize * sum(v.push_ends)) // sum(min(n, 40) for n in v.islands)),
             )
             for k, v in chosen.items()
             if not k.startswith("nsga3")
@@ -181,33 +191,39 @@ def compare(cfg: SearchBench) -> None:
         "",
         "Hypervolume of the archive (objectives / (200 steps, 1 m, 20 m/s), reference (1, 1, 1)), mean ± sd over seeds.",
         "",
-        "| method | settings | HV @25 % | HV @50 % | HV @100 % | evals to 1st feasible | balanced pick held-out "
-        "success | wall clock s |",
-        "|---|---|---|---|---|---|---|---|",
+        "| method | settings | HV @25 % | HV @50 % | HV @100 % | evals to 1st feasible | the front's HV on the held-out "
+        "tasks | balanced pick held-out success | wall clock s |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name, rs in results.items():
         s = chosen[name]
         desc = f"{'/'.join(map(str, s.islands))} x {s.generations} gen; {'+'.join(dict.fromkeys(s.strategies))}"
         desc += f"; ranks on {' '.join(s.ranks_on)}" if s.ranks_on else ""
+        desc += f"; then CMA-ES end push {'/'.join(map(str, s.push_ends))} x {s.push_popsize}" if any(s.push_ends) else ""
         ff = [r["first_feasible"] for r in rs]
         lines.append(
             f"| {name} | {desc} | {_ms(hv_at(r, budget / 4) for r in rs)} | {_ms(hv_at(r, budget / 2) for r in rs)} | "
             f"{_ms(r['hv'][-1] for r in rs)} | {_ms(ff, ',.0f') if None not in ff else 'not on every seed'} | "
+            f"{_ms(r['heldout_hv'] for r in rs)} | "
             f"{_ms((100 * r['heldout_success'] for r in rs), '.1f')} % | {_ms((r['wall_s'] for r in rs), '.1f')} |"
         )
     if "best" in results and len(seeds) > 1:  # the same seed draws the same training tasks: compare per seed
         lines += [
             "",
-            "Paired with `best` on each seed: final HV of `best` minus the method's, mean and 95 % t-interval.",
+            "Paired with `best` on each seed: `best` minus the method, final HV and the front's HV on the held-out "
+            "tasks, per seed and mean with 95 % t-interval.",
             "",
-            "| method | per seed | mean [95 % interval] |",
-            "|---|---|---|",
+            "| method | final HV, per seed | mean [95 % interval] | held-out HV, per seed | mean [95 % interval] |",
+            "|---|---|---|---|---|",
         ]
         for name, rs in results.items():
             if name != "best":
-                d = [b["hv"][-1] - r["hv"][-1] for b, r in zip(results["best"], rs)]
-                mean, lo, hi = mean_interval(d)
-                lines.append(f"| {name} | {' / '.join(f'{x:+.4f}' for x in d)} | {mean:+.4f} [{lo:+.4f}, {hi:+.4f}] |")
+                cells = []
+                for key in ("hv", "heldout_hv"):
+                    d = [float(np.atleast_1d(b[key])[-1] - np.atleast_1d(r[key])[-1]) for b, r in zip(results["best"], rs)]
+                    mean, lo, hi = mean_interval(d)
+                    cells += [" / ".join(f"{x:+.4f}" for x in d), f"{mean:+.4f} [{lo:+.4f}, {hi:+.4f}]"]
+                lines.append(f"| {name} | {' | '.join(cells)} |")
     (out / "search.md").write_text("\n".join(lines) + "\n")
     fig = new_figure(8.0, 5.0)
     ax = fig.subplots()
@@ -225,7 +241,7 @@ def compare(cfg: SearchBench) -> None:
     save_figure(fig, out / "search.png")
     print(f"{out / 'search.md'} and {out / 'search.png'} written")
     final = {name: float(np.mean([r["hv"][-1] for r in rs])) for name, rs in results.items()}
-    singles = {k: v for k, v in final.items() if k not in ("paper", "best")}
+    singles = {k: v for k, v in final.items() if len(chosen[k].islands) == 1}
     strongest = max(singles.values()) if singles else float("nan")
     best, paper = final.get("best", float("nan")), final.get("paper", float("nan"))
     print(f"best_hv={best:.4f} paper_hv={paper:.4f} strongest_single_hv={strongest:.4f} best_minus_single={best - strongest:.4f}")

@@ -26,7 +26,7 @@ from tests.helpers import run_script
         ),
         (
             "bench/search.py",
-            ["--quick", "--only", "paper", "best", "nsga2_100", "--seeds", "0", "1", "--out", "{tmp}"],
+            ["--quick", "--only", "paper", "best", "best_push", "nsga2_100", "--seeds", "0", "1", "--out", "{tmp}"],
             r"best_hv=0\.\d+ paper_hv=0\.\d+ strongest_single_hv=0\.\d+ best_minus_single=-?0\.\d+",
         ),
         (
@@ -47,9 +47,9 @@ def test_bench_smoke(script, args, last, tmp_path):
     assert re.fullmatch(last, out[-1]), out[-1]
     if script == "bench/search.py" and "--overhead" not in args:  # two seeds: each method paired with best
         md = (tmp_path / "search.md").read_text()
-        assert re.search(
-            r"\| nsga2_100 \| [+-]0\.\d{4} / [+-]0\.\d{4} \| [+-]0\.\d{4} \[[+-]\d\.\d{4}, [+-]\d\.\d{4}\] \|", md
-        ), md
+        paired = r"[+-]0\.\d{4} / [+-]0\.\d{4} \| [+-]0\.\d{4} \[[+-]\d\.\d{4}, [+-]\d\.\d{4}\]"
+        assert re.search(rf"\| nsga2_100 \| {paired} \| {paired} \|", md), md  # final HV, then held-out HV
+        assert "| best_push | " in md and "then CMA-ES end push 11/31/11 x 32" in md, md
 
 
 def test_quality_bench_judges_a_gentle_run_beside_the_paper_preset(moea_run, ppo_run, tmp_path):
