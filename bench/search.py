@@ -225,19 +225,30 @@ def compare(cfg: SearchBench) -> None:
                     cells += [" / ".join(f"{x:+.4f}" for x in d), f"{mean:+.4f} [{lo:+.4f}, {hi:+.4f}]"]
                 lines.append(f"| {name} | {' | '.join(cells)} |")
     (out / "search.md").write_text("\n".join(lines) + "\n")
-    fig = new_figure(8.0, 5.0)
-    ax = fig.subplots()
+    fig = new_figure(13.0, 5.0)
+    ax, ax_h = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1]})
     grid = np.linspace(0, budget, 200)
     for k, (name, rs) in enumerate(results.items()):
         curves = np.array([[hv_at(r, e) for e in grid] for r in rs])
         ax.plot(grid, curves.mean(axis=0), color=f"C{k}", label=name)
         ax.fill_between(grid, curves.min(axis=0), curves.max(axis=0), color=f"C{k}", alpha=0.2)
+        # right: where each method ends, on the training tasks and on the held-out tasks, every seed
+        for x, key, marker in ((0, "hv", "o"), (1, "heldout_hv", "s")):
+            v = np.array([float(np.atleast_1d(r[key])[-1]) for r in rs])
+            off = x + (k - (len(results) - 1) / 2) * 0.08
+            ax_h.scatter(np.full(len(v), off), v, color=f"C{k}", marker=marker, s=18, alpha=0.6)
+            ax_h.errorbar(off, np.nanmean(v), yerr=np.nanstd(v), color=f"C{k}", capsize=3, lw=1.5)
     ax.set_xlabel("evaluations")
-    ax.set_ylabel("archive hypervolume")
+    ax.set_ylabel("archive hypervolume (training tasks)")
     ax.set_ylim(bottom=max(0.0, min(float(np.min([r["hv"][-1] for rs in results.values() for r in rs])) - 0.1, 0.7)))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(f"Hypervolume against evaluations (line: mean, band: min-max over {len(seeds)} seeds)", fontsize=10)
+    ax_h.set_xticks([0, 1], ["final front,\ntraining tasks", "the same front,\nheld-out tasks"])
+    ax_h.set_xlim(-0.5, 1.5)
+    ax_h.set_ylabel("hypervolume")
+    ax_h.grid(alpha=0.3, axis="y")
+    ax_h.set_title("Where each method ends (dots: seeds; bar: mean ± sd)", fontsize=10)
     save_figure(fig, out / "search.png")
     print(f"{out / 'search.md'} and {out / 'search.png'} written")
     final = {name: float(np.mean([r["hv"][-1] for r in rs])) for name, rs in results.items()}
