@@ -65,7 +65,7 @@ def methods(budget: int) -> dict[str, SearchSettings]:
         # a CMA-ES end push keeps its share of the budget; the islands get the rest
         t, d, st = (int(round(g * budget / BUDGET)) for g in s.push_ends)
         s = replace(s, push_ends=(t, d, st))
-        return replace(s, generations=max(1, (budget - s.push_popsize * sum(s.push_ends)) // s.population))
+        return replace(s, generations=island_generations(s, budget, s.population, 1))
 
     def preset(name: str) -> SearchSettings:
         return fit(preset_config(name).search)
@@ -147,6 +147,19 @@ def run_search(
     }
 
 
+def island_generations(s: SearchSettings, budget: int, population: int, least: int) -> int:
+    """The islands' generations that leave room in ``budget`` for the settings' CMA-ES end push."""
+    left = budget - s.push_popsize * sum(s.push_ends)
+    if left < population * least:
+        raise ValueError(f"the end push {s.push_ends} x {s.push_popsize} leaves no room in a budget of {budget:,}")
+    return left // population
+
+
+def final(result: dict, key: str) -> float:
+    """A search's final hypervolume (``"hv"``) or its front's on the held-out tasks (``"heldout_hv"``)."""
+    return float(np.atleast_1d(result[key])[-1])
+
+
 def hv_at(result: dict, evaluations: float) -> float:
     """The archive's hypervolume once ``evaluations`` were spent (0 before the first generation)."""
     i = np.searchsorted(result["evals"], evaluations, side="right") - 1
@@ -170,7 +183,7 @@ def compare(cfg: SearchBench) -> None:
             k: replace(
                 v,
                 islands=tuple(min(n, 40) for n in v.islands),
-                generations=max(2, (budget - v.push_popsize * sum(v.push_ends)) // sum(min(n, 40) for n in v.islands)),
+                generations=island_generations(v, budget, sum(min(n, 40) for n in v.islands), 2),
             )
             for k, v in chosen.items()
             if not k.startswith("nsga3")
@@ -220,7 +233,7 @@ def compare(cfg: SearchBench) -> None:
             if name != "best":
                 cells = []
                 for key in ("hv", "heldout_hv"):
-                    d = [float(np.atleast_1d(b[key])[-1] - np.atleast_1d(r[key])[-1]) for b, r in zip(results["best"], rs)]
+                    d = [final(b, key) - final(r, key) for b, r in zip(results["best"], rs)]
                     mean, lo, hi = mean_interval(d)
                     cells += [" / ".join(f"{x:+.4f}" for x in d), f"{mean:+.4f} [{lo:+.4f}, {hi:+.4f}]"]
                 lines.append(f"| {name} | {' | '.join(cells)} |")
@@ -234,7 +247,7 @@ def compare(cfg: SearchBench) -> None:
         ax.fill_between(grid, curves.min(axis=0), curves.max(axis=0), color=f"C{k}", alpha=0.2)
         # right: where each method ends, on the training tasks and on the held-out tasks, every seed
         for x, key, marker in ((0, "hv", "o"), (1, "heldout_hv", "s")):
-            v = np.array([float(np.atleast_1d(r[key])[-1]) for r in rs])
+            v = np.array([final(r, key) for r in rs])
             off = x + (k - (len(results) - 1) / 2) * 0.08
             ax_h.scatter(np.full(len(v), off), v, color=f"C{k}", marker=marker, s=18, alpha=0.6)
             ax_h.errorbar(off, np.nanmean(v), yerr=np.nanstd(v), color=f"C{k}", capsize=3, lw=1.5)

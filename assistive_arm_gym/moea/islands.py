@@ -200,6 +200,13 @@ def absorb(alg, problem, incoming: list) -> None:
     alg.pop_size = alg.n_offsprings = len(merged)
 
 
+def push_fitness(F: np.ndarray, G: np.ndarray, k: int) -> np.ndarray:
+    """What the ``push_ends`` CMA-ES minimises on objective ``k``: ``f_k / HV_SCALE_k + 10 G``, a
+    soft penalty on the reach constraint ``G`` (m): a controller that misses a goal can still
+    outrank a feasible one with a much worse objective; only feasible ones enter the archive."""
+    return F[:, k] / HV_SCALE[k] + 10.0 * G
+
+
 class _Normal:
     """CMA-ES's normal draws from a generator of its own, pickled with it (pycma's default draws
     from numpy's global state, which a resumed checkpoint would not restore)."""
@@ -338,7 +345,7 @@ class SearchSettings:
     strategies: tuple[str, ...] = ("sbx_pm", "explore", "gauss")
     """Each island's operators: sbx_pm (conservative), explore (high mutation), gauss (uniform crossover + Gaussian mutation)."""
     generations: int = 80
-    """Generations (paper: 80)."""
+    """The islands' generations (paper: 80); a ``push_ends`` phase follows them."""
     migration_interval: int = 10
     """Generations between migrations (0: never)."""
     migration_count: int = 10
@@ -502,7 +509,8 @@ class IslandSearch:
         return s.competition_interval > 0 and len(s.islands) > 1 and generation % s.competition_interval == 0
 
     def step(self, ahead: bool = False) -> dict:
-        """One generation of every island (:meth:`LocalIslands.generation` or the Ray actors');
+        """One generation of every island (:meth:`LocalIslands.generation` or the Ray actors'),
+        or, once the islands' generations are done, one CMA-ES generation of ``push_ends``;
         returns its ``history.csv`` row.
 
         ``ahead``: the caller will call ``step`` again before it saves or stops, so the islands may
@@ -576,10 +584,10 @@ class IslandSearch:
         return None
 
     def _push(self) -> dict:
-        """One CMA-ES generation on one objective, its penalised fitness ``f / HV_SCALE + 10 G``
-        (infeasible controllers rank behind feasible ones). A new objective, or a CMA-ES that
-        converged, starts again from the archive's best controller on the objective (from the
-        islands' least infeasible one while the archive is empty)."""
+        """One CMA-ES generation on one objective (:func:`push_fitness`; only feasible controllers
+        enter the archive). A new objective, or a CMA-ES that converged, starts again from the
+        archive's best controller on the objective (while the archive is empty, from the islands'
+        best by the same penalised fitness)."""
         assert self.archive is not None
         s = self.settings
         k = self.pushing(self.generation + 1)
@@ -598,7 +606,7 @@ class IslandSearch:
         spent["evaluation_wait"] += clock() - t
         spent["evaluation_work"] += pending.work_s
         t = clock()
-        self.pusher.tell(P, (ev.objectives[:, k] / HV_SCALE[k] + 10.0 * ev.constraint).tolist())
+        self.pusher.tell(P, push_fitness(ev.objectives, ev.constraint, k).tolist())
         spent["survival"] += clock() - t
         t = clock()
         feasible = ev.constraint <= 0
@@ -619,15 +627,15 @@ class IslandSearch:
             X = np.vstack([p.get("X") for p in pops])
             F = np.vstack([p.get("objectives") for p in pops])
             G = np.concatenate([p.get("G")[:, 0] for p in pops])
-            x0 = X[np.argmin(F[:, k] / HV_SCALE[k] + 10.0 * np.maximum(G, 0.0))]
+            x0 = X[np.argmin(push_fitness(F, G, k))]
         seed = int(np.random.SeedSequence([self.seed, 7, k, self.generation]).generate_state(1)[0])
         es = cma.CMAEvolutionStrategy(
             np.asarray(x0, dtype=float),
             s.push_sigma,
             {
                 "popsize": s.push_popsize,
-                "bounds": [float(self.problem.xl[0]), float(self.problem.xu[0])],
-                "seed": seed,
+                "bounds": [float(self.problem.xl[0]), float(self.problem.xu[0])],  # one bound for every weight
+                "seed": seed,  # unused while randn is given; kept so that nothing in pycma falls back to the clock
                 "randn": _Normal(seed),
                 "verbose": -9,
             },

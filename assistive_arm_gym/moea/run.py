@@ -341,6 +341,7 @@ def _train(cfg: TrainConfig) -> Path:
                 "or pass --overwrite to start afresh"
             )
         out.mkdir(parents=True, exist_ok=True)
+        _mark_overwritten(out)
         for p in (out / "front.csv", out / "selected.json", out / "summary.md", out / "checkpoint.pkl"):
             p.unlink(missing_ok=True)
         spec = ArmSpec()
@@ -371,6 +372,17 @@ def _train(cfg: TrainConfig) -> Path:
     finally:
         search.backend.close()
         search.problem.close()
+
+
+def _mark_overwritten(out: Path) -> None:
+    """Before --overwrite deletes a run's files, its config.json stops saying "finished" (a kill -9
+    in between must not leave a finished run without its front)."""
+    if not (out / "config.json").is_file():
+        return
+    try:
+        write_json(out / "config.json", dict(read_config(out), status="overwritten"))
+    except (RunError, ValueError):  # not a config this project can read: it goes
+        (out / "config.json").unlink()
 
 
 def _start_ray_backend(out: Path, cfg: TrainConfig, search: IslandSearch) -> None:

@@ -139,7 +139,9 @@ def summarise_sweep(out: Path, runs: list[str]) -> Path:
         f"# Seed sweep `{out.name}`",
         "",
         f"Preset `{c0['preset']}`{' (--quick)' if c0.get('quick') else ''}, islands {c0['search']['islands']}, "
-        f"{c0['search']['generations']} generations, {len(rows)} seeds. Hypervolume: the final front (float64 objectives "
+        f"{c0['search']['generations']} generations"
+        + (f" + CMA-ES end push {c0['search']['push_ends']}" if any(c0["search"].get("push_ends", ())) else "")
+        + f", {len(rows)} seeds. Hypervolume: the final front (float64 objectives "
         "on the training tasks) under the run's `hv_normalisation`; held-out success of each profile's pick "
         "(`selected.json`).",
         "",

@@ -122,7 +122,7 @@ def test_a_run_stopped_while_cma_es_pushes_the_ends_resumes_to_the_same_front(tm
     assert len(hist) == 16 + 5 and int(hist[-1]["evaluations"]) == 16 * 160 + 5 * 6
     assert json.loads((whole / "config.json").read_text())["config"]["search"]["push_ends"] == [1, 3, 1]
     assert "then CMA-ES pushing the front's ends for 5 generations of 6" in (whole / "summary.md").read_text()
-    first = run(*push, "--out", stopped, "--stop-after", "18", check=False)  # the second of the distance push's three
+    first = run(*push, "--out", stopped, "--stop-after", "18", check=False)  # after the first of three distance generations
     assert first.returncode == 130, first.stderr
     run("--resume", stopped, "--no-progress", "--no-figures")
     assert (stopped / "front.csv").read_bytes() == (whole / "front.csv").read_bytes()
@@ -400,6 +400,29 @@ def test_quick_keeps_an_explicit_generation_count():
     from assistive_arm_gym.moea.run import parse_train_config
 
     assert parse_train_config(["--quick", "--generations", "3"]).search.generations == 3
+
+
+def test_overwrite_unmarks_the_old_run_before_it_deletes_its_front(tmp_path, quick_run, monkeypatch):
+    """--overwrite dying right where it deletes the old front (as a kill -9 would) leaves no run said
+    to be finished without its front (the kill test below found this under load)."""
+    import shutil
+
+    from assistive_arm_gym.moea.run import parse_train_config, train
+
+    out = tmp_path / "old"
+    shutil.copytree(quick_run, out)
+    real_unlink = Path.unlink
+
+    def dies_at_the_front(self, *a, **kw):
+        if self.name == "front.csv":
+            raise SystemExit("killed")
+        return real_unlink(self, *a, **kw)
+
+    monkeypatch.setattr(Path, "unlink", dies_at_the_front)
+    with pytest.raises(SystemExit, match="killed"):
+        train(parse_train_config(["--quick", "--out", str(out), "--overwrite", "--no-progress"]))
+    assert (out / "front.csv").exists()
+    assert json.loads((out / "config.json").read_text())["status"] == "overwritten"
 
 
 @pytest.mark.parametrize("delay", [1.5, 3.0, 4.5, 6.0])
