@@ -155,7 +155,7 @@ def island_generations(s: SearchSettings, budget: int, population: int, least: i
     return left // population
 
 
-def final(result: dict, key: str) -> float:
+def final_value(result: dict, key: str) -> float:
     """A search's final hypervolume (``"hv"``) or its front's on the held-out tasks (``"heldout_hv"``)."""
     return float(np.atleast_1d(result[key])[-1])
 
@@ -233,7 +233,7 @@ def compare(cfg: SearchBench) -> None:
             if name != "best":
                 cells = []
                 for key in ("hv", "heldout_hv"):
-                    d = [final(b, key) - final(r, key) for b, r in zip(results["best"], rs)]
+                    d = [final_value(b, key) - final_value(r, key) for b, r in zip(results["best"], rs)]
                     mean, lo, hi = mean_interval(d)
                     cells += [" / ".join(f"{x:+.4f}" for x in d), f"{mean:+.4f} [{lo:+.4f}, {hi:+.4f}]"]
                 lines.append(f"| {name} | {' | '.join(cells)} |")
@@ -247,7 +247,7 @@ def compare(cfg: SearchBench) -> None:
         ax.fill_between(grid, curves.min(axis=0), curves.max(axis=0), color=f"C{k}", alpha=0.2)
         # right: where each method ends, on the training tasks and on the held-out tasks, every seed
         for x, key, marker in ((0, "hv", "o"), (1, "heldout_hv", "s")):
-            v = np.array([final(r, key) for r in rs])
+            v = np.array([final_value(r, key) for r in rs])
             off = x + (k - (len(results) - 1) / 2) * 0.08
             ax_h.scatter(np.full(len(v), off), v, color=f"C{k}", marker=marker, s=18, alpha=0.6)
             ax_h.errorbar(off, np.nanmean(v), yerr=np.nanstd(v), color=f"C{k}", capsize=3, lw=1.5)
