@@ -548,8 +548,11 @@ class IslandSearch:
             spent["migration"] += clock() - t
         return self._record(spent, int(feasible.sum()), migrated, competed)
 
-    def _record(self, spent: dict[str, float], feasible: int, migrated: bool = False, competed: bool = False) -> dict:
-        """Append the generation's ``history.csv`` row (and its times) and return it."""
+    def _record(
+        self, spent: dict[str, float], feasible: int, migrated: bool = False, competed: bool = False, stats: list | None = None
+    ) -> dict:
+        """Append the generation's ``history.csv`` row (and its times) and return it; ``stats``: the
+        islands' (hypervolume, front, size) if known (default: the backend's)."""
         assert self.archive is not None
         t = time.perf_counter()
         row: dict = {
@@ -561,7 +564,7 @@ class IslandSearch:
             "migrated": int(migrated),
             "competed": int(competed),
         }
-        for i, (hv, front, size) in enumerate(self.backend.stats()):
+        for i, (hv, front, size) in enumerate(self.backend.stats() if stats is None else stats):
             row[f"hv_island{i}"] = hv
             row[f"front_island{i}"] = front
             row[f"size_island{i}"] = size
@@ -614,7 +617,9 @@ class IslandSearch:
         spent["archive"] += clock() - t
         self.generation += 1
         self.evaluations += len(P)
-        return self._record(spent, int(feasible.sum()))
+        last = self.history[-1]  # the islands stand still during the push: their statistics are the last row's
+        stats = [(last[f"hv_island{i}"], last[f"front_island{i}"], last[f"size_island{i}"]) for i in range(len(self.islands))]
+        return self._record(spent, int(feasible.sum()), stats=stats)
 
     def _new_pusher(self, k: int):
         assert self.archive is not None

@@ -220,6 +220,8 @@ def test_push_ends_move_an_end_of_the_front_and_count_their_evaluations():
     assert len(after.history) == settings.total_generations == 46
     # the islands stop during the push: their populations are the ones the islands' last generation left
     assert all(np.array_equal(a.pop.get("X"), b.pop.get("X")) for a, b in zip(before.islands, after.islands))
+    island_cols = [k for k in after.history[0] if k.startswith(("hv_island", "front_island", "size_island"))]
+    assert all(row[k] == before.history[-1][k] for row in after.history[40:] for k in island_cols)
     with pytest.raises(RuntimeError, match="has run all its 46 generations"):
         after.step()
 
