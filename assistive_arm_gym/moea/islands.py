@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import cma  # type: ignore[import-untyped]
 import numpy as np
 from pymoo.algorithms.moo.nsga2 import NSGA2, RankAndCrowding
 from pymoo.core.population import Population
@@ -634,6 +633,8 @@ class IslandSearch:
             G = np.concatenate([p.get("G")[:, 0] for p in pops])
             x0 = X[np.argmin(push_fitness(F, G, k))]
         seed = int(np.random.SeedSequence([self.seed, 7, k, self.generation]).generate_state(1)[0])
+        import cma  # type: ignore[import-untyped]  # here, not at the top: it imports scipy.stats (~1 s), which a run without a push never needs
+
         es = cma.CMAEvolutionStrategy(
             np.asarray(x0, dtype=float),
             s.push_sigma,
