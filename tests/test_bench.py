@@ -38,7 +38,10 @@ from tests.helpers import run_script
             "bench/ray_scaling.py",
             ["--quick"],
             r"local_island_gens_per_s=\S+ ray1_island_gens_per_s=\S+ ray2_island_gens_per_s=\S+ ray_migration_ms=\S+",
-            marks=pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="the [distributed] extra is not installed"),
+            marks=[
+                pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="the [distributed] extra is not installed"),
+                pytest.mark.xdist_group("ray"),  # with the other tests that start a Ray runtime
+            ],
         ),
     ],
 )

@@ -30,6 +30,9 @@ from tests.hardware.helpers import CHANNELS, JOINTS, decode_ssc32, pulse_to_angl
 from tests.helpers import ROOT
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+# One test process runs the browser tests, one after the other (pytest -n 2 --dist loadgroup): each has its own
+# GUI server, board emulator and chromium, and their waits are real time.
+pytestmark = pytest.mark.xdist_group("browser")
 
 
 def test_urdf_forward_kinematics_equals_the_package(tmp_path):

@@ -18,6 +18,9 @@ pytest.importorskip("ray", reason="the [distributed] extra is not installed")
 
 from tests.helpers import ROOT, run_script
 
+# One test process runs every test that starts a local Ray runtime, one after the other (pytest -n 2 --dist loadgroup).
+pytestmark = pytest.mark.xdist_group("ray")
+
 # Islands ranking on different objectives (migrants are re-ranked inside the actors too), then the CMA-ES end push.
 QUICK = ("--quick", "--no-progress", "--no-figures", "--ranks-on", "td", "ds", "tds", "--push-ends", "1", "2", "1")
 
