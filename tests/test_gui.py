@@ -134,15 +134,20 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
         assert "t = 0.00 s" not in page.get_by_text("t = ").inner_text()
         page.get_by_role("button", name="Pause").click()
 
-        # a joint slider (typed into its number box): the shown hand equals forward_kinematics
-        q_boxes = [boxes.nth(i) for i in range(7, 10)]
-        q = [float(b.input_value()) for b in q_boxes]
-        q[0] = 0.5
-        q_boxes[0].fill("0.5")
-        q_boxes[0].press("Enter")
+        # the joint sliders (typed into their number boxes): the shown hand equals forward_kinematics.
+        # All three are typed, so the expected hand depends on nothing read back from the page (once, in a
+        # fresh virtualenv beside a search bench, the hand of a pose read back did not show within 10 s;
+        # the cause was not found, so a failure now says what the page shows).
+        q = [0.5, -1.2, 0.8]
+        for i, v in enumerate(q):
+            boxes.nth(7 + i).fill(str(v))
+            boxes.nth(7 + i).press("Enter")
         want = forward_kinematics(np.array(q), spec)
         hand = "hand (" + ", ".join(f"{v:.4f}" for v in want) + ") m"
-        page.get_by_text(hand).wait_for(timeout=10_000)
+        try:
+            page.get_by_text(hand).wait_for(timeout=10_000)
+        except Exception:  # say what the page shows instead
+            pytest.fail(f"no '{hand}' after typing q = {q}; the page shows: {page.get_by_text('hand (').all_inner_texts()}")
 
         # an unreachable goal, typed: the env's own message, nothing runs
         before = page.get_by_text("steps (").inner_text()
