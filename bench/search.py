@@ -27,12 +27,14 @@ run's 200 held-out tasks (float64; a member that misses a held-out goal pays for
 objectives), held-out success of the balanced pick, wall clock. Writes ``search.md`` and ``search.png`` (hypervolume
 against evaluations, a band over seeds) into ``--out`` and prints last
 ``best_hv=<mean> paper_hv=<mean> strongest_single_hv=<mean> best_minus_single=<float>``.
-Figures are measured, never asserted.
+Figures are measured, never asserted. Each search's result is kept in ``--out``/runs/ as it ends:
+the same command after an interruption runs only the searches still missing (``--rerun``: all).
 """
 
 from __future__ import annotations
 
 import os
+import pickle
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -45,6 +47,7 @@ from assistive_arm_gym.indicators import hypervolume, mean_interval
 from assistive_arm_gym.moea import ControllerProblem, IslandSearch, SearchSettings, preset_config
 from assistive_arm_gym.profiles import PROFILES, select_index
 from assistive_arm_gym.report.figures import new_figure, save_figure
+from assistive_arm_gym.runs import write_atomic
 from assistive_arm_gym.tasks import make_run_tasks
 
 BUDGET = 112_000
@@ -92,7 +95,11 @@ class SearchBench:
     only: tuple[str, ...] = ()
     """Run only these methods (default: all)."""
     out: str = "bench/results"
-    """Where search.md and search.png go."""
+    """Where search.md and search.png go; each search's result is kept in its runs/ as the search ends,
+    so that the same command after an interruption goes on where it stopped."""
+    rerun: bool = False
+    """Run every search again instead of taking the results kept in --out/runs/ (needed after a change
+    to the search code: a kept result is matched by the method's settings, seed and tasks, not by the code)."""
     workers: int = 0
     """Worker processes per search (0: one per core)."""
     quick: bool = False
@@ -155,6 +162,24 @@ def island_generations(s: SearchSettings, budget: int, population: int, least: i
     return left // population
 
 
+def keep(path: Path, key: str, result: dict) -> None:
+    """Keep a search's result at ``path`` (atomically: an interruption leaves the last one or none)."""
+    write_atomic(path, lambda f: pickle.dump({"key": key, "result": result}, f), binary=True)
+
+
+def kept_result(path: Path, key: str) -> dict | None:
+    """The result an earlier bench kept at ``path`` for the same search (``key``), if there is one."""
+    try:
+        with open(path, "rb") as f:
+            kept = pickle.load(f)
+    except FileNotFoundError:
+        return None
+    except Exception as exc:  # a file that is not a kept result: run the search again, say why
+        print(f"{path}: not a kept result ({exc.__class__.__name__}); running the search again", flush=True)
+        return None
+    return kept["result"] if isinstance(kept, dict) and kept.get("key") == key else None
+
+
 def final_value(result: dict, key: str) -> float:
     """A search's final hypervolume (``"hv"``) or its front's on the held-out tasks (``"heldout_hv"``)."""
     return float(np.atleast_1d(result[key])[-1])
@@ -188,17 +213,24 @@ def compare(cfg: SearchBench) -> None:
             for k, v in chosen.items()
             if not k.startswith("nsga3")
         }
+    out = Path(cfg.out)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    heldout = 20 if cfg.quick else 200
     results: dict[str, list[dict]] = {}
     for name, settings in chosen.items():
         for seed in seeds:
-            r = run_search(settings, seed, cfg.workers, train_tasks=tasks, heldout_tasks=20 if cfg.quick else 200)
+            path, key = out / "runs" / f"{name}-seed{seed}.pkl", repr((settings, seed, tasks, heldout))
+            r = None if cfg.rerun else kept_result(path, key)
+            kept = r is not None
+            if r is None:
+                r = run_search(settings, seed, cfg.workers, train_tasks=tasks, heldout_tasks=heldout)
+                keep(path, key, r)
             results.setdefault(name, []).append(r)
             print(
-                f"{name:12s} seed {seed}: HV {r['hv'][-1]:.4f} after {r['evals'][-1]:,} evaluations, {r['wall_s']:.1f} s",
+                f"{name:12s} seed {seed}: HV {r['hv'][-1]:.4f} after {r['evals'][-1]:,} evaluations, {r['wall_s']:.1f} s"
+                + (f" (kept from an earlier bench in {path}; --rerun to run it again)" if kept else ""),
                 flush=True,
             )
-    out = Path(cfg.out)
-    out.mkdir(parents=True, exist_ok=True)
     lines = [
         f"# Search benchmark: {budget:,} evaluations, seeds {list(seeds)}",
         "",

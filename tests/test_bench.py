@@ -53,6 +53,12 @@ def test_bench_smoke(script, args, last, tmp_path):
         paired = r"[+-]0\.\d{4} / [+-]0\.\d{4} \| [+-]0\.\d{4} \[[+-]\d\.\d{4}, [+-]\d\.\d{4}\]"
         assert re.search(rf"\| nsga2_100 \| {paired} \| {paired} \|", md), md  # final HV, then held-out HV
         assert "| best_push | " in md and "then CMA-ES end push 11/31/11 x 32" in md, md
+        # each search's result was kept as it ended: the same command again runs none and writes the same table
+        again = run_script(script, *(a.format(tmp=tmp_path) for a in args)).stdout
+        assert again.count("kept from an earlier bench") == 8, again
+        assert (tmp_path / "search.md").read_text() == md
+        rerun = run_script(script, *(a.format(tmp=tmp_path) for a in args), "--only", "best", "--rerun").stdout
+        assert "kept" not in rerun and "best         seed 1: HV" in rerun, rerun
 
 
 def test_quality_bench_judges_a_gentle_run_beside_the_paper_preset(moea_run, ppo_run, tmp_path):
@@ -71,3 +77,16 @@ def test_quality_bench_judges_a_gentle_run_beside_the_paper_preset(moea_run, ppo
     md = (out / "quality.md").read_text()
     assert md.count("| reference: ") == 2 and "(gentle)" in md  # the gentle run, the paper run, each one's reference
     assert (out / "quality.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_a_kept_search_result_is_taken_only_for_the_same_search(tmp_path, capsys):
+    from bench.search import keep, kept_result
+
+    path = tmp_path / "best-seed0.pkl"
+    assert kept_result(path, "k") is None  # nothing kept yet
+    keep(path, "k", {"hv": [0.5]})
+    assert kept_result(path, "k") == {"hv": [0.5]}
+    assert kept_result(path, "other settings") is None
+    path.write_bytes(b"not a pickle")
+    assert kept_result(path, "k") is None
+    assert "not a kept result" in capsys.readouterr().out
