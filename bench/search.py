@@ -33,6 +33,7 @@ the same command after an interruption runs only the searches still missing (``-
 
 from __future__ import annotations
 
+import hashlib
 import os
 import pickle
 import time
@@ -42,6 +43,7 @@ from pathlib import Path
 import numpy as np
 import tyro
 
+import assistive_arm_gym
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
 from assistive_arm_gym.indicators import hypervolume, mean_interval
 from assistive_arm_gym.moea import ControllerProblem, IslandSearch, SearchSettings, preset_config
@@ -98,8 +100,8 @@ class SearchBench:
     """Where search.md and search.png go; each search's result is kept in its runs/ as the search ends,
     so that the same command after an interruption goes on where it stopped."""
     rerun: bool = False
-    """Run every search again instead of taking the results kept in --out/runs/ (needed after a change
-    to the search code: a kept result is matched by the method's settings, seed and tasks, not by the code)."""
+    """Run the chosen searches again instead of taking the results kept in --out/runs/ (a kept result is
+    taken only for the same settings, seed, task counts and code)."""
     workers: int = 0
     """Worker processes per search (0: one per core)."""
     quick: bool = False
@@ -162,6 +164,15 @@ def island_generations(s: SearchSettings, budget: int, population: int, least: i
     return left // population
 
 
+def search_key(settings: SearchSettings, seed: int, train_tasks: int, heldout_tasks: int) -> str:
+    """What a search's result depends on: its settings, seed and task counts, and the code (the
+    package's and this file's source), so that a kept result is never taken after a change to either."""
+    code = hashlib.sha256()
+    for path in sorted(Path(assistive_arm_gym.__file__).parent.rglob("*.py")) + [Path(__file__)]:
+        code.update(path.read_bytes())
+    return hashlib.sha256(repr((settings, seed, train_tasks, heldout_tasks, code.hexdigest())).encode()).hexdigest()
+
+
 def keep(path: Path, key: str, result: dict) -> None:
     """Keep a search's result at ``path`` (atomically: an interruption leaves the last one or none)."""
     write_atomic(path, lambda f: pickle.dump({"key": key, "result": result}, f), binary=True)
@@ -177,7 +188,7 @@ def kept_result(path: Path, key: str) -> dict | None:
     except Exception as exc:  # a file that is not a kept result: run the search again, say why
         print(f"{path}: not a kept result ({exc.__class__.__name__}); running the search again", flush=True)
         return None
-    return kept["result"] if isinstance(kept, dict) and kept.get("key") == key else None
+    return kept.get("result") if isinstance(kept, dict) and kept.get("key") == key else None
 
 
 def final_value(result: dict, key: str) -> float:
@@ -217,14 +228,18 @@ def compare(cfg: SearchBench) -> None:
     (out / "runs").mkdir(parents=True, exist_ok=True)
     heldout = 20 if cfg.quick else 200
     results: dict[str, list[dict]] = {}
+    taken: list[str] = []  # searches whose result an earlier bench kept
     for name, settings in chosen.items():
         for seed in seeds:
-            path, key = out / "runs" / f"{name}-seed{seed}.pkl", repr((settings, seed, tasks, heldout))
+            key = search_key(settings, seed, tasks, heldout)
+            path = out / "runs" / f"{name}-seed{seed}-{key[:12]}.pkl"  # a --quick bench keeps its own, beside the full one's
             r = None if cfg.rerun else kept_result(path, key)
             kept = r is not None
             if r is None:
                 r = run_search(settings, seed, cfg.workers, train_tasks=tasks, heldout_tasks=heldout)
                 keep(path, key, r)
+            else:
+                taken.append(f"{name} seed {seed}")
             results.setdefault(name, []).append(r)
             print(
                 f"{name:12s} seed {seed}: HV {r['hv'][-1]:.4f} after {r['evals'][-1]:,} evaluations, {r['wall_s']:.1f} s"
@@ -269,6 +284,8 @@ def compare(cfg: SearchBench) -> None:
                     mean, lo, hi = mean_interval(d)
                     cells += [" / ".join(f"{x:+.4f}" for x in d), f"{mean:+.4f} [{lo:+.4f}, {hi:+.4f}]"]
                 lines.append(f"| {name} | {' | '.join(cells)} |")
+    if taken:
+        lines += ["", f"Taken from an earlier bench with the same code (their wall clock is that bench's): {', '.join(taken)}."]
     (out / "search.md").write_text("\n".join(lines) + "\n")
     fig = new_figure(13.0, 5.0)
     ax, ax_h = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1]})

@@ -4,6 +4,7 @@ printed, never asserted)."""
 from __future__ import annotations
 
 import importlib.util
+import pickle
 import re
 
 import pytest
@@ -56,9 +57,14 @@ def test_bench_smoke(script, args, last, tmp_path):
         # each search's result was kept as it ended: the same command again runs none and writes the same table
         again = run_script(script, *(a.format(tmp=tmp_path) for a in args)).stdout
         assert again.count("kept from an earlier bench") == 8, again
-        assert (tmp_path / "search.md").read_text() == md
+        md_again = (tmp_path / "search.md").read_text()
+        assert md_again.startswith(md) and "Taken from an earlier bench with the same code" in md_again
+        kept = sorted((tmp_path / "runs").glob("best-seed1-*.pkl"))
+        assert len(kept) == 1, kept
+        before = kept[0].stat().st_mtime_ns
         rerun = run_script(script, *(a.format(tmp=tmp_path) for a in args), "--only", "best", "--rerun").stdout
         assert "kept" not in rerun and "best         seed 1: HV" in rerun, rerun
+        assert kept[0].stat().st_mtime_ns > before  # --rerun kept the new result
 
 
 def test_quality_bench_judges_a_gentle_run_beside_the_paper_preset(moea_run, ppo_run, tmp_path):
@@ -80,13 +86,20 @@ def test_quality_bench_judges_a_gentle_run_beside_the_paper_preset(moea_run, ppo
 
 
 def test_a_kept_search_result_is_taken_only_for_the_same_search(tmp_path, capsys):
-    from bench.search import keep, kept_result
+    from bench.search import keep, kept_result, methods, search_key
+
+    best = methods(4000)["best"]
+    key = search_key(best, 0, 2, 20)
+    assert key == search_key(best, 0, 2, 20)  # the same search, the same key
+    assert len({key, search_key(best, 1, 2, 20), search_key(best, 0, 16, 20), search_key(methods(8000)["best"], 0, 2, 20)}) == 4
 
     path = tmp_path / "best-seed0.pkl"
     assert kept_result(path, "k") is None  # nothing kept yet
     keep(path, "k", {"hv": [0.5]})
     assert kept_result(path, "k") == {"hv": [0.5]}
     assert kept_result(path, "other settings") is None
+    path.write_bytes(pickle.dumps({"key": "k"}))  # the key but no result
+    assert kept_result(path, "k") is None
     path.write_bytes(b"not a pickle")
     assert kept_result(path, "k") is None
     assert "not a kept result" in capsys.readouterr().out

@@ -93,4 +93,5 @@ def test_calibration_messages_stay_short_and_a_byte_order_mark_is_harmless(tmp_p
     path.write_text(example.replace("channel = 0", "channel = " + "9" * 300))
     with pytest.raises(CalibrationError, match=r"got 9+… \(300 characters\)") as info:
         load_calibration(path)
-    assert len(str(info.value)) - len(str(path)) < 150  # the file's path is the message's; its length is the machine's
+    message = str(info.value)
+    assert str(path) in message and len(message.replace(str(path), "")) < 150  # the path's length is the machine's
