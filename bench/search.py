@@ -33,6 +33,7 @@ the same command after an interruption runs only the searches still missing (``-
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import pickle
@@ -158,19 +159,25 @@ def run_search(
 
 def island_generations(s: SearchSettings, budget: int, population: int, least: int) -> int:
     """The islands' generations that leave room in ``budget`` for the settings' CMA-ES end push."""
-    left = budget - s.push_popsize * sum(s.push_ends)
+    left = budget - s.push_evaluations
     if left < population * least:
         raise ValueError(f"the end push {s.push_ends} x {s.push_popsize} leaves no room in a budget of {budget:,}")
     return left // population
 
 
-def search_key(settings: SearchSettings, seed: int, train_tasks: int, heldout_tasks: int) -> str:
-    """What a search's result depends on: its settings, seed and task counts, and the code (the
-    package's and this file's source), so that a kept result is never taken after a change to either."""
+@functools.cache
+def code_hash() -> str:
+    """A hash of the package's and this file's source (read once per bench)."""
     code = hashlib.sha256()
     for path in sorted(Path(assistive_arm_gym.__file__).parent.rglob("*.py")) + [Path(__file__)]:
         code.update(path.read_bytes())
-    return hashlib.sha256(repr((settings, seed, train_tasks, heldout_tasks, code.hexdigest())).encode()).hexdigest()
+    return code.hexdigest()
+
+
+def search_key(settings: SearchSettings, seed: int, train_tasks: int, heldout_tasks: int) -> str:
+    """What a search's result depends on: its settings, seed and task counts, and the code
+    (:func:`code_hash`), so that a kept result is never taken after a change to either."""
+    return hashlib.sha256(repr((settings, seed, train_tasks, heldout_tasks, code_hash())).encode()).hexdigest()
 
 
 def keep(path: Path, key: str, result: dict) -> None:

@@ -439,9 +439,14 @@ class SearchSettings:
         return self.generations + int(sum(self.push_ends))
 
     @property
+    def push_evaluations(self) -> int:
+        """Controllers evaluated by the CMA-ES generations of ``push_ends``."""
+        return self.push_popsize * int(sum(self.push_ends))
+
+    @property
     def evaluations(self) -> int:
         """Controllers evaluated by the whole search."""
-        return self.population * self.generations + self.push_popsize * int(sum(self.push_ends))
+        return self.population * self.generations + self.push_evaluations
 
 
 @dataclass
