@@ -117,6 +117,8 @@ def lock_run_dir(run_dir: str | Path) -> Iterator[Path]:
 
     ``fcntl.flock`` on ``run_dir/.lock``, which holds the owner's pid; the lock goes with the
     process (also on ``kill -9``). A second holder raises :class:`RunError` at once, naming the pid.
+    Temporary files of :func:`write_atomic` found there belong to a writer that was killed before it
+    could move or remove them (only the holder writes): they are removed.
     """
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
@@ -136,6 +138,8 @@ def lock_run_dir(run_dir: str | Path) -> Iterator[Path]:
         f.truncate()
         f.write(f"{os.getpid()}\n")
         f.flush()
+        for stale in run.rglob("*.tmp"):
+            stale.unlink(missing_ok=True)
         yield run
 
 
