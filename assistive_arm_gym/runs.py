@@ -115,19 +115,26 @@ class RunError(ValueError):
 def lock_run_dir(run_dir: str | Path) -> Iterator[Path]:
     """Hold an exclusive lock on the run directory ``run_dir`` (created) for the ``with`` block.
 
-    ``fcntl.flock`` on ``run_dir/.lock``, which holds the owner's pid; the lock goes with the
-    process (also on ``kill -9``). A second holder raises :class:`RunError` at once, naming the pid.
+    A POSIX record lock (``fcntl.lockf``) on ``run_dir/.lock``, which holds the owner's pid; the lock
+    goes with the process (also on ``kill -9``) and is not shared with the processes it forks (an
+    ``flock`` is: a killed run's evaluation workers, dying a moment after it, would hold its directory
+    a moment longer). A second holder raises :class:`RunError` at once, naming the pid, also in the
+    same process (a POSIX lock does not see its own process; a second ``open`` and ``close`` of the
+    file there would even release it, so the process keeps a set of the directories it holds).
     Temporary files of :func:`write_atomic` found there belong to a writer that was killed before it
     could move or remove them (only the holder writes): they are removed.
     """
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
     path = run / ".lock"
+    held = os.path.realpath(path)
+    if held in _HELD:
+        raise RunError(f"{run} is in use by another run (pid {os.getpid()}); wait for it or choose another --out")
     with open(path, "a+") as f:
         try:
             import fcntl
 
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.lockf(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except ImportError:  # not POSIX: no lock
             pass
         except OSError:
@@ -140,7 +147,14 @@ def lock_run_dir(run_dir: str | Path) -> Iterator[Path]:
         f.flush()
         for stale in run.rglob("*.tmp"):
             stale.unlink(missing_ok=True)
-        yield run
+        _HELD.add(held)
+        try:
+            yield run
+        finally:
+            _HELD.discard(held)
+
+
+_HELD: set[str] = set()  # the run directories' lock files this process holds
 
 
 def write_atomic(path: str | Path, write: Callable[[IO[Any]], object], binary: bool = False) -> Path:

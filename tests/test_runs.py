@@ -92,3 +92,73 @@ def test_run_kinds(tmp_path, quick_moea_run):
         run_kind(legacy)
     with pytest.raises(RunError, match="no such run directory"):
         run_kind(tmp_path / "nowhere")
+
+
+def test_the_next_holder_removes_temporary_files_a_killed_writer_left(tmp_path):
+    from assistive_arm_gym.runs import lock_run_dir
+
+    run_dir = tmp_path / "r"
+    (run_dir / "controllers").mkdir(parents=True)
+    for name in ("checkpoint.pkl.tmp", "controllers/3.safetensors.tmp"):
+        (run_dir / name).write_text("cut short")
+    write_atomic(run_dir / "front.csv", lambda f: f.write("id\n"))
+    with lock_run_dir(run_dir):
+        assert not list(run_dir.rglob("*.tmp"))
+    assert (run_dir / "front.csv").read_text() == "id\n"
+
+
+def test_a_killed_holder_frees_the_directory_although_a_process_it_forked_lives_on(tmp_path):
+    """A run's forked evaluation workers die a moment after a kill -9 of the run: the directory must
+    be free at once (an ``flock`` is shared with forked children, and was not)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from assistive_arm_gym.runs import lock_run_dir
+
+    code = (
+        "import os, sys, time\n"
+        "from assistive_arm_gym.runs import lock_run_dir\n"
+        "with lock_run_dir(sys.argv[1]):\n"
+        "    child = os.fork()\n"
+        "    if child == 0:\n"
+        "        time.sleep(60)\n"
+        "        os._exit(0)\n"
+        "    print(child, flush=True)\n"
+        "    time.sleep(60)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "r")], stdout=subprocess.PIPE, text=True)
+    child = int(proc.stdout.readline())
+    try:
+        with pytest.raises(RunError, match=f"in use by another run \\(pid {proc.pid}\\)"):
+            with lock_run_dir(tmp_path / "r"):
+                pass
+        proc.kill()
+        proc.wait(timeout=10)
+        os.kill(child, 0)  # the forked child still lives
+        with lock_run_dir(tmp_path / "r"):
+            pass
+    finally:
+        proc.kill()
+        try:
+            os.kill(child, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+def test_the_same_process_cannot_take_a_directory_twice_nor_release_it_by_trying(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    from assistive_arm_gym.runs import lock_run_dir
+
+    code = "import sys\nfrom assistive_arm_gym.runs import lock_run_dir\nwith lock_run_dir(sys.argv[1]): pass"
+    probe = [sys.executable, "-c", code, str(tmp_path / "r")]
+    with lock_run_dir(tmp_path / "r"):
+        with pytest.raises(RunError, match=f"pid {os.getpid()}"):
+            with lock_run_dir(tmp_path / "x" / ".." / "r"):
+                pass
+        assert subprocess.run(probe, capture_output=True).returncode != 0  # still held
+    assert subprocess.run(probe, capture_output=True).returncode == 0

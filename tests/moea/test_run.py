@@ -258,19 +258,6 @@ def test_a_second_run_on_the_same_directory_fails_at_once_naming_the_holder(tmp_
     assert (busy / "front.csv").is_file()
 
 
-def test_the_next_holder_removes_temporary_files_a_killed_writer_left(tmp_path):
-    from assistive_arm_gym.runs import lock_run_dir, write_atomic
-
-    run_dir = tmp_path / "r"
-    (run_dir / "controllers").mkdir(parents=True)
-    for name in ("checkpoint.pkl.tmp", "controllers/3.safetensors.tmp"):
-        (run_dir / name).write_text("cut short")
-    write_atomic(run_dir / "front.csv", lambda f: f.write("id\n"))
-    with lock_run_dir(run_dir):
-        assert not list(run_dir.rglob("*.tmp"))
-    assert (run_dir / "front.csv").read_text() == "id\n"
-
-
 def test_workers_die_with_a_killed_parent(tmp_path):
     """Forked evaluation workers exit when the training process is killed with SIGKILL."""
     import os
