@@ -67,6 +67,14 @@ def _launch(playwright):
     )
 
 
+def _settle(page) -> None:
+    """viser's client (1.1) sends a panel's GUI messages through one throttled sender: at most one per
+    50 ms, and of those held back only the newest goes. So two widget changes or clicks within 50 ms
+    of a sent one lose the first (seen here: a typed value the server never got). Between actions
+    whose effect a test does not wait for, it waits that window out."""
+    page.wait_for_timeout(150)
+
+
 def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -133,15 +141,16 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
         assert int(boxes.nth(6).input_value()) > 0
         assert "t = 0.00 s" not in page.get_by_text("t = ").inner_text()
         page.get_by_role("button", name="Pause").click()
+        _settle(page)
 
         # the joint sliders (typed into their number boxes): the shown hand equals forward_kinematics.
-        # All three are typed, so the expected hand depends on nothing read back from the page (once, in a
-        # fresh virtualenv beside a search bench, the hand of a pose read back did not show within 10 s;
-        # the cause was not found, so a failure now says what the page shows).
+        # All three are typed, so the expected hand depends on nothing read back from the page. (Once,
+        # typed without a pause, the hand did not show: viser's throttled sender had dropped an angle.)
         q = [0.5, -1.2, 0.8]
         for i, v in enumerate(q):
             boxes.nth(7 + i).fill(str(v))
             boxes.nth(7 + i).press("Enter")
+            _settle(page)
         want = forward_kinematics(np.array(q), spec)
         hand = "hand (" + ", ".join(f"{v:.4f}" for v in want) + ") m"
         try:
@@ -180,6 +189,16 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
     np.testing.assert_allclose(angles, q_sim[-1], atol=0.003)  # 1 µs of pulse is ~0.0016 rad
 
 
+def _server_has(other_tab, path: str) -> None:
+    """The run path typed in one tab reached the server: the other tab shows it (before a click that
+    reads it; see _settle)."""
+    box = other_tab.get_by_role("textbox").first
+    deadline = time.time() + 10
+    while box.input_value() != path and time.time() < deadline:
+        time.sleep(0.05)
+    assert box.input_value() == path, f"the server never got the typed run path {path}"
+
+
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium)")
 def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_path):
     """Two tabs share one state; a missing run, a broken controller file and a serial port that
@@ -201,6 +220,7 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
             box = one.get_by_role("textbox").first
             box.fill(str(bad))
             box.press("Enter")
+            _server_has(two, str(bad))
             one.get_by_role("button", name="Load run").click()
             # the other tab sees the same state
             two.get_by_text(f"{says} {bad}").wait_for(timeout=10_000)
@@ -208,9 +228,11 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
         box = one.get_by_role("textbox").first
         box.fill(str(moea_run))
         box.press("Enter")
+        _server_has(two, str(moea_run))
         one.get_by_role("button", name="Load run").click()
         two.get_by_text("controllers on the front").wait_for(timeout=10_000)
         one.get_by_role("button", name="balanced").click()
+        two.get_by_text("profile balanced →").wait_for(timeout=10_000)
         one.get_by_role("button", name="Send motion").click()
         two.get_by_text("sending").wait_for(timeout=10_000)
         # pull the board away once the motion is playing on it
@@ -247,6 +269,7 @@ def test_stopping_the_gui_mid_motion_stops_the_servos_first(gui_server):
         page.goto(url)
         page.get_by_role("button", name="balanced").wait_for(timeout=30_000)
         page.get_by_role("button", name="balanced").click()
+        _settle(page)
         page.get_by_role("button", name="Send motion").click()
         assert emu.wait_for(lambda events: sum(e.kind == "move" for e in events) >= 3, timeout=30)
         proc.send_signal(signal.SIGTERM)
