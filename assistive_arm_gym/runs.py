@@ -29,6 +29,7 @@ from .tasks import Task, tasks_from_json, tasks_to_json
 
 __all__ = [
     "lock_run_dir",
+    "machine_info",
     "MOEA_FRONT_COLUMNS",
     "PPO_FRONT_COLUMNS",
     "PPO_HISTORY_COLUMNS",
@@ -108,6 +109,46 @@ PPO_HISTORY_COLUMNS = [
 
 class RunError(ValueError):
     """A run directory or one of its files is missing, unreadable or of the wrong kind."""
+
+
+def machine_info() -> dict[str, Any]:
+    """What a run's figures depend on besides its settings: the machine, the SIMD path numpy's ufuncs
+    take on it and the versions of the libraries that compute them. The same seed gives the same
+    front, bit for bit, only where these are the same: the search ranks on float32 arithmetic whose
+    last bits follow the SIMD path (with numpy's X86_V3 kernels switched off the paper preset ends
+    on another front of the same quality), and pymoo's releases differ too."""
+    import importlib
+    import platform
+    from importlib import metadata
+
+    umath: Any = None
+    for name in ("numpy._core._multiarray_umath", "numpy.core._multiarray_umath"):  # numpy 2, numpy 1
+        try:
+            umath = importlib.import_module(name)
+            break
+        except ImportError:
+            pass
+    features = getattr(umath, "__cpu_features__", {})
+    cpu = platform.processor()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    versions = {}
+    for package in ("numpy", "pymoo", "moocore", "cma", "torch", "gymnasium"):
+        try:
+            versions[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            pass
+    return {
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "cpu": cpu,
+        "cpus": os.cpu_count(),
+        "numpy_simd": [k for k in getattr(umath, "__cpu_dispatch__", []) if features.get(k)],
+        "versions": versions,
+    }
 
 
 # ---- writing ----------------------------------------------------------------------------------

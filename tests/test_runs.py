@@ -162,3 +162,13 @@ def test_the_same_process_cannot_take_a_directory_twice_nor_release_it_by_trying
                 pass
         assert subprocess.run(probe, capture_output=True).returncode != 0  # still held
     assert subprocess.run(probe, capture_output=True).returncode == 0
+
+
+def test_a_run_records_what_its_front_depends_on_besides_its_settings(quick_moea_run):
+    """The same seed gives the same front only on the same SIMD path and library versions: config.json
+    says which."""
+    import numpy
+
+    machine = json.loads((quick_moea_run / "config.json").read_text())["machine"]
+    assert machine["versions"]["numpy"] == numpy.__version__ and "pymoo" in machine["versions"]
+    assert isinstance(machine["numpy_simd"], list) and machine["cpu"] and machine["cpus"] >= 1

@@ -13,7 +13,6 @@ import argparse
 import contextlib
 import json
 import os
-import platform
 import shutil
 import sys
 import time
@@ -35,6 +34,7 @@ from ..runs import (
     MOEA_FRONT_COLUMNS,
     RunError,
     lock_run_dir,
+    machine_info,
     read_config,
     read_tasks,
     write_csv,
@@ -485,7 +485,7 @@ def _write_config(out: Path, cfg: TrainConfig, search: IslandSearch, status: str
         "hv_normalisation": {"scale": HV_SCALE.tolist(), "ref_point": HV_REF.tolist()},
         "n_params": p.arch.n_params,
         "status": status,
-        "machine": {"python": platform.python_version(), "platform": platform.platform()},
+        "machine": machine_info(),
     }
     d.update(extra or {})
     write_json(out / "config.json", d)

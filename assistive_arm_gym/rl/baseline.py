@@ -21,7 +21,6 @@ import argparse
 import importlib.util
 import math
 import os
-import platform
 import sys
 import time
 from dataclasses import asdict, dataclass, field, replace
@@ -36,7 +35,17 @@ from ..arm import ArmSpec
 from ..evaluator import evaluate_policies
 from ..indicators import wilson_interval
 from ..profiles import load_profiles, profile_weights
-from ..runs import PPO_FRONT_COLUMNS, PPO_HISTORY_COLUMNS, read_config, read_tasks, write_csv, write_json, write_tasks, write_text
+from ..runs import (
+    PPO_FRONT_COLUMNS,
+    PPO_HISTORY_COLUMNS,
+    machine_info,
+    read_config,
+    read_tasks,
+    write_csv,
+    write_json,
+    write_tasks,
+    write_text,
+)
 from ..tasks import Task, make_run_tasks
 from ..wrappers import ReachCost
 from .capql import CapqlSettings, require_morl
@@ -536,7 +545,7 @@ def run_baseline(cfg: BaselineConfig) -> Path:
         "tensorboard": str(tb_dir) if tb_dir else None,
         "status": "finished",
         "versions": {"stable_baselines3": sb3_version, "torch": torch.__version__, **_morl_version(cfg)},
-        "machine": {"python": platform.python_version(), "platform": platform.platform(), "cpus": os.cpu_count()},
+        "machine": machine_info(),
     }
     write_json(out / "config.json", config)
     write_csv(out / "front.csv", PPO_FRONT_COLUMNS, rows)
