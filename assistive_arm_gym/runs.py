@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import errno
 import io
 import json
 import os
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -162,46 +164,60 @@ def lock_run_dir(run_dir: str | Path) -> Iterator[Path]:
     a moment longer). A second holder raises :class:`RunError` at once, naming the pid, also in the
     same process (a POSIX lock does not see its own process; a second ``open`` and ``close`` of the
     file there would even release it, so the process keeps a set of the directories it holds).
-    Temporary files of :func:`write_atomic` found there belong to a writer that was killed before it
-    could move or remove them (only the holder writes): they are removed.
+    The temporary files :func:`write_atomic` leaves in the directory itself (``.<name>.tmp``; a
+    ``kill -9`` mid-write leaves one, no ``finally`` runs) are removed once the lock is taken: the
+    holder is the directory's only writer of them (the report command writes a finished run's
+    ``summary.md`` unlocked; one started at the same moment as a run on its directory could fail).
+    Nothing below the directory is touched: it may hold other runs.
     """
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
     path = run / ".lock"
     held = os.path.realpath(path)
-    if held in _HELD:
-        raise RunError(f"{run} is in use by another run (pid {os.getpid()}); wait for it or choose another --out")
-    with open(path, "a+") as f:
-        try:
-            import fcntl
+    with _HELD_GUARD:
+        if held in _HELD:
+            raise RunError(f"{run} is in use by another run (pid {_HELD[held]}); wait for it or choose another --out")
+        _HELD[held] = os.getpid()
+    try:
+        with open(path, "a+") as f:
+            locked = False
+            try:
+                import fcntl
 
-            fcntl.lockf(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except ImportError:  # not POSIX: no lock
-            pass
-        except OSError:
+                fcntl.lockf(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                locked = True
+            except ImportError:  # not POSIX: no lock
+                pass
+            except OSError as exc:
+                if exc.errno not in (errno.EACCES, errno.EAGAIN):
+                    raise RunError(
+                        f"{run}: cannot lock {path.name} ({exc.strerror}); this file system may not support locks"
+                    ) from None
+                f.seek(0)
+                owner = f.read().strip() or "unknown"
+                raise RunError(f"{run} is in use by another run (pid {owner}); wait for it or choose another --out") from None
             f.seek(0)
-            owner = f.read().strip() or "unknown"
-            raise RunError(f"{run} is in use by another run (pid {owner}); wait for it or choose another --out") from None
-        f.seek(0)
-        f.truncate()
-        f.write(f"{os.getpid()}\n")
-        f.flush()
-        for stale in run.rglob("*.tmp"):
-            stale.unlink(missing_ok=True)
-        _HELD.add(held)
-        try:
+            f.truncate()
+            f.write(f"{os.getpid()}\n")
+            f.flush()
+            if locked:
+                for stale in run.glob(".*.tmp"):
+                    if stale.is_file():
+                        stale.unlink(missing_ok=True)
             yield run
-        finally:
-            _HELD.discard(held)
+    finally:
+        with _HELD_GUARD:
+            _HELD.pop(held, None)
 
 
-_HELD: set[str] = set()  # the run directories' lock files this process holds
+_HELD: dict[str, int] = {}  # the run directories' lock files this process holds, and its pid when it took them
+_HELD_GUARD = threading.Lock()
 
 
 def write_atomic(path: str | Path, write: Callable[[IO[Any]], object], binary: bool = False) -> Path:
-    """Call ``write(f)`` on a temporary file beside ``path``, then move it into place."""
+    """Call ``write(f)`` on a temporary file beside ``path`` (``.<name>.tmp``), then move it into place."""
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = path.with_name(f".{path.name}.tmp")
     try:
         f: IO[Any]
         with open(tmp, "wb") if binary else open(tmp, "w", newline="", encoding="utf-8") as f:

@@ -94,16 +94,21 @@ def test_run_kinds(tmp_path, quick_moea_run):
         run_kind(tmp_path / "nowhere")
 
 
-def test_the_next_holder_removes_temporary_files_a_killed_writer_left(tmp_path):
+def test_the_next_holder_removes_temporary_files_a_killed_writer_left_and_nothing_else(tmp_path):
     from assistive_arm_gym.runs import lock_run_dir
 
     run_dir = tmp_path / "r"
-    (run_dir / "controllers").mkdir(parents=True)
-    for name in ("checkpoint.pkl.tmp", "controllers/3.safetensors.tmp"):
-        (run_dir / name).write_text("cut short")
+    run_dir.mkdir()
     write_atomic(run_dir / "front.csv", lambda f: f.write("id\n"))
+    (run_dir / ".checkpoint.pkl.tmp").write_text("cut short")  # what a kill -9 inside write_atomic leaves
+    kept = [run_dir / "notes.tmp", run_dir / "other_run" / ".front.csv.tmp"]  # a user's file; another run's write
+    kept[1].parent.mkdir()
+    for k in kept:
+        k.write_text("not ours")
+    (run_dir / ".odd.tmp").mkdir()  # a directory of that name is left alone, no error
     with lock_run_dir(run_dir):
-        assert not list(run_dir.rglob("*.tmp"))
+        assert not (run_dir / ".checkpoint.pkl.tmp").exists()
+    assert all(k.read_text() == "not ours" for k in kept) and (run_dir / ".odd.tmp").is_dir()
     assert (run_dir / "front.csv").read_text() == "id\n"
 
 

@@ -450,9 +450,11 @@ def test_kill_9_at_any_moment_leaves_a_consistent_run_directory(tmp_path, quick_
         assert not missing, missing
     status = json.loads((out / "config.json").read_text())["status"]
     assert status != "finished" or front.exists()
-    # a kill inside write_atomic can leave its temporary file (no finally runs on SIGKILL); the next
-    # run to take the directory removes it
+    # a kill inside write_atomic can leave its temporary file (no finally runs on SIGKILL), at most one,
+    # in the run directory itself; the next run to take the directory removes it
     from assistive_arm_gym.runs import lock_run_dir
 
+    left = [p.relative_to(out) for p in out.rglob("*.tmp") if "controllers.new" not in p.parts]
+    assert len(left) <= 1 and all(len(p.parts) == 1 and p.name.startswith(".") for p in left), left
     with lock_run_dir(out):
-        assert not list(out.rglob("*.tmp"))
+        assert not list(out.glob("*.tmp"))
