@@ -176,7 +176,7 @@ def lock_run_dir(run_dir: str | Path) -> Iterator[Path]:
     held = os.path.realpath(path)
     with _HELD_GUARD:
         if held in _HELD:
-            raise RunError(f"{run} is in use by another run (pid {_HELD[held]}); wait for it or choose another --out")
+            raise _in_use(run, _HELD[held])
         _HELD[held] = os.getpid()
     try:
         with open(path, "a+") as f:
@@ -195,7 +195,7 @@ def lock_run_dir(run_dir: str | Path) -> Iterator[Path]:
                     ) from None
                 f.seek(0)
                 owner = f.read().strip() or "unknown"
-                raise RunError(f"{run} is in use by another run (pid {owner}); wait for it or choose another --out") from None
+                raise _in_use(run, owner) from None
             f.seek(0)
             f.truncate()
             f.write(f"{os.getpid()}\n")
@@ -208,6 +208,10 @@ def lock_run_dir(run_dir: str | Path) -> Iterator[Path]:
     finally:
         with _HELD_GUARD:
             _HELD.pop(held, None)
+
+
+def _in_use(run: Path, owner: object) -> RunError:
+    return RunError(f"{run} is in use by another run (pid {owner}); wait for it or choose another --out")
 
 
 _HELD: dict[str, int] = {}  # the run directories' lock files this process holds, and its pid when it took them

@@ -11,6 +11,7 @@ from assistive_arm_gym.runs import (
     MOEA_FRONT_COLUMNS,
     RunError,
     load_run,
+    lock_run_dir,
     read_csv,
     read_front,
     read_json,
@@ -95,8 +96,6 @@ def test_run_kinds(tmp_path, quick_moea_run):
 
 
 def test_the_next_holder_removes_temporary_files_a_killed_writer_left_and_nothing_else(tmp_path):
-    from assistive_arm_gym.runs import lock_run_dir
-
     run_dir = tmp_path / "r"
     run_dir.mkdir()
     write_atomic(run_dir / "front.csv", lambda f: f.write("id\n"))
@@ -119,8 +118,6 @@ def test_a_killed_holder_frees_the_directory_although_a_process_it_forked_lives_
     import signal
     import subprocess
     import sys
-
-    from assistive_arm_gym.runs import lock_run_dir
 
     code = (
         "import os, sys, time\n"
@@ -156,8 +153,6 @@ def test_the_same_process_cannot_take_a_directory_twice_nor_release_it_by_trying
     import os
     import subprocess
     import sys
-
-    from assistive_arm_gym.runs import lock_run_dir
 
     code = "import sys\nfrom assistive_arm_gym.runs import lock_run_dir\nwith lock_run_dir(sys.argv[1]): pass"
     probe = [sys.executable, "-c", code, str(tmp_path / "r")]
