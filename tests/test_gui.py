@@ -192,18 +192,16 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
 def _server_has(other_tab, path: str) -> None:
     """The run path typed in one tab reached the server: the other tab shows it (before a click that
     reads it; see _settle)."""
-    box = other_tab.get_by_role("textbox").first
-    deadline = time.time() + 10
-    while box.input_value() != path and time.time() < deadline:
-        time.sleep(0.05)
-    assert box.input_value() == path, f"the server never got the typed run path {path}"
+    from playwright.sync_api import expect
+
+    expect(other_tab.get_by_role("textbox").first).to_have_value(path, timeout=10_000)
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium)")
 def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_path):
     """Two tabs share one state; a missing run, a broken controller file and a serial port that
     vanishes mid-motion each show an error and the server stays up; a closed tab leaves it running."""
-    from playwright.sync_api import sync_playwright
+    from playwright.sync_api import expect, sync_playwright
 
     url, emu, proc = gui_server
     broken = tmp_path / "broken_run"
@@ -246,11 +244,7 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
             )
         one.close()  # a closed tab leaves the server running
         two.get_by_role("button", name="P2").click()
-        goal_x = two.locator("input[type=text]").nth(3)
-        deadline = time.time() + 10
-        while goal_x.input_value() != "0.05" and time.time() < deadline:  # P2's goal x, 5 cm
-            time.sleep(0.1)
-        assert goal_x.input_value() == "0.05"
+        expect(two.locator("input[type=text]").nth(3)).to_have_value("0.05", timeout=10_000)  # P2's goal x, 5 cm
         two.get_by_role("button", name="STOP").click()
         two.get_by_text("stopped (nothing was being sent)").wait_for(timeout=10_000)
         browser.close()
