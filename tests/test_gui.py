@@ -101,7 +101,9 @@ def gui_server(moea_run, tmp_path):
         while "GUI at http://" not in line and time.time() < deadline:
             line = proc.stdout.readline() if proc.stdout else ""
             assert proc.poll() is None, line
-        yield f"http://localhost:{port}", emu, proc
+        url = line.split("GUI at ", 1)[1].split()[0]  # with its token
+        assert url.startswith(f"http://localhost:{port}/?token="), line
+        yield url, emu, proc
     finally:
         proc.send_signal(signal.SIGINT)  # Ctrl-C stops it cleanly (a no-op if the test stopped it already)
         try:

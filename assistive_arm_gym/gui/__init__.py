@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import tyro
 
 from ..signals import StopSignals
+from .access import Access, guarded_handshake, new_token
 
 __all__ = ["GuiConfig", "serve", "main"]
 
@@ -37,19 +38,28 @@ class GuiConfig:
     """Calibration TOML of the real arm (as deploy/real_arm.py takes it)."""
     port_serial: str | None = None
     """Serial port or pyserial URL of the arm's board (the emulator's /dev/pts/N included)."""
+    no_token: bool = False
+    """Serve without the URL's secret token (any program on this machine may then connect; the real-arm
+    controls are refused). Pages from other sites stay refused either way."""
 
 
-def serve(cfg: GuiConfig):
-    """Start the server and build the GUI; returns ``(server, gui)``."""
+def serve(cfg: GuiConfig, token: str | None = None):
+    """Start the server and build the GUI; returns ``(server, gui, access)``. Every request is checked
+    by ``access`` (:mod:`.access`: the page's own origin and ``token``, a new one if not given)."""
     try:
         import viser
     except ImportError:
         raise ValueError("the GUI needs viser: pip install -e '.[gui]'") from None
     from .app import ArmGui
 
-    server = viser.ViserServer(host=cfg.host, port=cfg.port, verbose=False)
+    access = Access(None if cfg.no_token else (token or new_token()), cfg.host)
+    with guarded_handshake(access) as guarded:
+        server = viser.ViserServer(host=cfg.host, port=cfg.port, verbose=False)
+    if not guarded:  # fail closed: an unchecked GUI would let any web page move the arm
+        server.stop()
+        raise ValueError(f"viser {viser.__version__} starts its server in a way the GUI cannot check; refusing to serve")
     server.gui.configure_theme(control_width="large")
-    return server, ArmGui(server, cfg.run_dir, cfg.calibration, cfg.port_serial)
+    return server, ArmGui(server, cfg.run_dir, cfg.calibration, cfg.port_serial, arm_controls=access.token is not None), access
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,12 +68,14 @@ def main(argv: list[str] | None = None) -> int:
     it stops is stopped first (servos stop where they are), as the STOP button does."""
     cfg = tyro.cli(GuiConfig, args=argv, prog="python -m assistive_arm_gym.gui", description=__doc__)
     try:
-        server, gui = serve(cfg)
+        server, gui, access = serve(cfg)
     except (ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if access.token is None:
+        print("warning: --no-token: any program on this machine can use the GUI; its real-arm controls are off", file=sys.stderr)
     host = "localhost" if cfg.host in ("127.0.0.1", "0.0.0.0") else cfg.host
-    print(f"assistive_arm_gym GUI at http://{host}:{server.get_port()} (Ctrl-C stops it)", flush=True)
+    print(f"assistive_arm_gym GUI at {access.url(host, server.get_port())} (Ctrl-C stops it)", flush=True)
     with StopSignals() as sig:  # not KeyboardInterrupt: absent when started with SIGINT ignored
         try:
             while sig.received is None:

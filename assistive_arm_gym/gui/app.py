@@ -32,6 +32,7 @@ MAX_CLICKABLE = 300
 """Front members drawn as clickable spheres (the rest are points, and every one is in the dropdown)."""
 FRONT_ORIGIN = np.array([0.1, -1.05, -0.95])
 """Where the front's unit cube (objectives scaled to 0..0.4 m) sits in the scene, beside the arm."""
+ARM_CONTROLS_OFF = "**refused**: the real-arm controls need the GUI's token (it was started with --no-token)"
 GREEN, RED, GREY, BLUE = (40, 160, 70), (220, 40, 40), (150, 150, 150), (40, 90, 200)
 
 
@@ -63,8 +64,17 @@ class GuiState:
 class ArmGui:
     """Builds the GUI on a ``viser.ViserServer`` and keeps it in step with :class:`GuiState`."""
 
-    def __init__(self, server, run_dir: str | None = None, calibration: str | None = None, serial_url: str | None = None):
+    def __init__(
+        self,
+        server,
+        run_dir: str | None = None,
+        calibration: str | None = None,
+        serial_url: str | None = None,
+        arm_controls: bool = True,
+    ):
         self.server, self.spec = server, ArmSpec()
+        self.arm_controls = arm_controls
+        """False when served without a token (``--no-token``): Connect and Send refuse; STOP still works."""
         self.state = GuiState()
         self.lock = threading.RLock()
         self.run: Any = None
@@ -158,7 +168,9 @@ class ArmGui:
             self.send_button = g.add_button("Send motion")
             self.mirror_button = g.add_button("Send manual pose")
             self.stop_button = g.add_button("STOP", color="red")
-            self.arm_status = g.add_markdown("not connected")
+            self.arm_status = g.add_markdown("not connected" if self.arm_controls else ARM_CONTROLS_OFF)
+        for b in (self.connect_button, self.send_button, self.mirror_button):
+            b.disabled = not self.arm_controls
 
         self.load_button.on_click(lambda _: self.load_run(self.run_text.value))
         for name, button in self.profile_buttons.items():
@@ -450,6 +462,9 @@ class ArmGui:
         from ..hardware.boards import board_class
         from ..hardware.calibration import load_calibration
 
+        if not self.arm_controls:
+            self.arm_status.content = ARM_CONTROLS_OFF
+            return
         try:
             cal = load_calibration(self.cal_input.value)
             board = board_class(cal.board)(
@@ -467,6 +482,9 @@ class ArmGui:
         from ..hardware.session import RealArmConfig, run_real_arm
         from ..hardware.trajectory import Trajectory, write_trajectory_csv
 
+        if not self.arm_controls:
+            self.arm_status.content = ARM_CONTROLS_OFF
+            return
         if self.sending is not None and self.sending.is_alive():
             self.arm_status.content = "**busy**: a motion is being sent (STOP first)"
             return
