@@ -356,8 +356,6 @@ def evaluate_population(
     path (tests/test_evaluator.py measures this). ``np.float64`` reproduces
     ``gymnasium.make`` rollouts to ~1e-13 (1e-7 for such controllers) and is what run
     directories report. ``record=True`` also returns every step's joint angles and hand.
-    (Threads over lane shards were measured slower here: numpy's many short calls contend
-    for the GIL.)
     """
     arch = arch or FFNNArch()
     spec = spec or ArmSpec()

@@ -4,7 +4,7 @@ All objectives are minimised, rows of ``F`` (n, 3) are (f_time, f_distance, f_st
 The hypervolume normalisation (:data:`HV_SCALE`, :data:`HV_REF`) is fixed before any run so
 that runs, presets and methods compare; the linear utility is the episode return PPO
 maximises under a preference, objectives divided by
-:data:`~assistive_arm_gym.profiles.OBJECTIVE_SCALES`.
+:data:`~assistive_arm_gym.objectives.OBJECTIVE_SCALES`.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .core import MAX_EPISODE_STEPS
-from .profiles import OBJECTIVE_SCALES, scalar_weights
+from .objectives import OBJECTIVE_SCALES, scalar_weights
 
 __all__ = [
     "HV_SCALE",

@@ -13,13 +13,11 @@ objectives normalised to [0, 1] between its ideal and nadir points:
 from __future__ import annotations
 
 import json
-import shutil
-import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import tyro
+
+from .objectives import OBJECTIVE_SCALES, scalar_weights
 
 __all__ = [
     "PROFILES",
@@ -28,16 +26,7 @@ __all__ = [
     "profile_weights",
     "load_profiles",
     "select_index",
-    "SelectConfig",
-    "select_controller",
-    "main",
 ]
-
-OBJECTIVE_SCALES = np.array([100.0, 0.1, 1.0])
-"""Typical size of (f_time, f_distance, f_stability) for one reach: 100 steps, 10 cm of
-detour, 1 m/s of accumulated acceleration. Dividing by these makes a unit weight on each
-objective mean roughly the same, so profile weights say what they mean (the scalarised
-reward, the ASF picks and the utilities all use them)."""
 
 PROFILES: dict[str, dict] = {
     "glass_of_water": {
@@ -61,17 +50,6 @@ PROFILES: dict[str, dict] = {
         "description": "the knee of the front: the compromise of all three",
     },
 }
-
-
-def scalar_weights(weights, scales=OBJECTIVE_SCALES) -> np.ndarray:
-    """Per-component reward weights ``w_i / scale_i`` for preference ``weights`` (3,)."""
-    w = np.asarray(weights, dtype=np.float64)
-    s = np.asarray(scales, dtype=np.float64)
-    if w.shape != (3,) or s.shape != (3,):
-        raise ValueError(f"weights and scales must have shape (3,), got {w.shape} and {s.shape}")
-    if not (np.all(np.isfinite(w)) and np.all(np.isfinite(s))) or np.any(w < 0) or not np.any(w > 0) or np.any(s <= 0):
-        raise ValueError("weights must be finite, >= 0 with at least one > 0, and scales finite and > 0")
-    return w / s
 
 
 def profile_weights(name: str, profiles: dict | None = None) -> np.ndarray:
@@ -128,56 +106,3 @@ def select_index(F: np.ndarray, profile: dict) -> int:
         return int(PseudoWeights(w).do(Fn))
     # ASF: a small weight lets an objective grow least; invert so larger = more important.
     return int(np.argmin(ASF().do(Fn, 1.0 / np.maximum(w, 1e-6))))
-
-
-@dataclass(frozen=True)
-class SelectConfig:
-    """Pick the controller of a finished run that suits a task profile."""
-
-    run_dir: tyro.conf.Positional[str]
-    """A finished MOEA run directory."""
-    profile: str = "balanced"
-    """glass_of_water, empty_bottle, shortest_path, balanced, or one from --profiles-file."""
-    out: str | None = None
-    """Copy the chosen controller file here."""
-    profiles_file: str | None = None
-    """JSON file with extra profiles: {"name": {"method": "pseudo_weights"|"asf", "weights": [t, d, s]}}."""
-
-
-def select_controller(
-    run_dir: str | Path, profile: str, out: str | Path | None = None, profiles_file: str | Path | None = None
-) -> dict:
-    """The ``front.csv`` row that ``profile`` picks from a finished run, with its file's ``path``;
-    with ``out`` the controller file is copied there (``written``)."""
-    from .runs import read_front
-
-    run = Path(run_dir)
-    profiles = load_profiles(profiles_file)
-    if profile not in profiles:
-        raise ValueError(f"unknown profile {profile!r}; known: {sorted(profiles)}")
-    front = read_front(run)
-    if not len(front):
-        raise ValueError(f"{run}: the front is empty (no controller reached every training goal)")
-    row = front.rows[select_index(front.F, profiles[profile])]
-    src = run / "controllers" / f"{row['id']}.safetensors"
-    result = {"profile": profile, **row, "path": str(src)}
-    if out:
-        dst = Path(out)
-        if dst.suffix != ".safetensors":
-            dst = dst.with_suffix(".safetensors")
-        dst.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(src, dst)
-        result["written"] = str(dst)
-    return result
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``moea_ffnn.py select`` / ``assistive-arm select``: prints the choice as JSON; exit 2 on bad input."""
-    args = tyro.cli(SelectConfig, args=argv, prog="moea_ffnn.py select")
-    try:
-        result = select_controller(args.run_dir, args.profile, args.out, args.profiles_file)
-    except (OSError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    print(json.dumps(result, indent=2))
-    return 0

@@ -1,9 +1,11 @@
-"""The run directory, in one place: atomic writers, column lists, readers and run loaders.
+"""The run directory's files, in one place: atomic writers, column lists, readers and the lock.
 
 A run directory (``runs/<name>/``) holds ``config.json``, ``tasks.json``, ``front.csv``,
 ``history.csv``, ``summary.md`` and, for a MOEA run, ``controllers/<id>.safetensors``,
-``selected.json`` and ``checkpoint.pkl``; for a PPO run, ``models/<id>.zip``.
-``config.json`` says which kind of run it is (``"kind": "moea"`` or ``"ppo"``).
+``selected.json`` and ``checkpoint.pkl``; for an RL run, ``models/<id>.zip`` (PPO) or
+``models/<id>.safetensors`` (CAPQL). ``config.json`` says which kind of run it is (``"kind":
+"moea"`` or ``"rl"``; runs written before the name changed say ``"ppo"``, read as ``"rl"``).
+Loading a run's controllers as policies is :mod:`assistive_arm_gym.policies`.
 
 Every file is written atomically (a temporary file beside it, then ``os.replace``), so a
 crash leaves either the old or the new file, never half of one.
@@ -26,7 +28,7 @@ from typing import IO, Any
 import numpy as np
 
 from . import core
-from .arm import ArmSpec
+from .indicators import wilson_interval
 from .tasks import Task, tasks_from_json, tasks_to_json
 
 __all__ = [
@@ -53,9 +55,8 @@ __all__ = [
     "read_tasks",
     "Front",
     "read_front",
+    "RUN_KINDS",
     "run_kind",
-    "RunSet",
-    "load_run",
 ]
 
 MOEA_FRONT_COLUMNS = ["id", "f_time", "f_distance", "f_stability", "train_success", "heldout_success", "island", "generation"]
@@ -115,10 +116,9 @@ class RunError(ValueError):
 
 def machine_info() -> dict[str, Any]:
     """What a run's figures depend on besides its settings: the machine, the SIMD path numpy's ufuncs
-    take on it and the versions of the libraries that compute them. The same seed gives the same
-    front, bit for bit, only where these are the same: the search ranks on float32 arithmetic whose
-    last bits follow the SIMD path (with numpy's X86_V3 kernels switched off the paper preset ends
-    on another front of the same quality), and pymoo's releases differ too."""
+    take on it and the versions of the libraries that compute them. The search ranks on float32
+    arithmetic whose last bits follow the SIMD path, so the same seed gives the same front only
+    where these are the same."""
     import importlib
     import platform
     from importlib import metadata
@@ -158,17 +158,11 @@ def machine_info() -> dict[str, Any]:
 def lock_run_dir(run_dir: str | Path) -> Iterator[Path]:
     """Hold an exclusive lock on the run directory ``run_dir`` (created) for the ``with`` block.
 
-    A POSIX record lock (``fcntl.lockf``) on ``run_dir/.lock``, which holds the owner's pid; the lock
-    goes with the process (also on ``kill -9``) and is not shared with the processes it forks (an
-    ``flock`` is: a killed run's evaluation workers, dying a moment after it, would hold its directory
-    a moment longer). A second holder raises :class:`RunError` at once, naming the pid, also in the
-    same process (a POSIX lock does not see its own process; a second ``open`` and ``close`` of the
-    file there would even release it, so the process keeps a set of the directories it holds).
-    The temporary files :func:`write_atomic` leaves in the directory itself (``.<name>.tmp``; a
-    ``kill -9`` mid-write leaves one, no ``finally`` runs) are removed once the lock is taken: the
-    holder is the directory's only writer of them (the report command writes a finished run's
-    ``summary.md`` unlocked; one started at the same moment as a run on its directory could fail).
-    Nothing below the directory is touched: it may hold other runs.
+    A POSIX record lock (``fcntl.lockf``) on ``run_dir/.lock``, which holds the owner's pid: it goes
+    with the process, also on ``kill -9``, and forked workers do not share it. A second holder, in
+    this process or another, raises :class:`RunError` at once, naming the pid. Once the lock is
+    taken, the temporaries a killed :func:`write_atomic` left in the directory itself
+    (``.<name>.tmp``) are removed; nothing below the directory is touched (it may hold other runs).
     """
     run = Path(run_dir)
     run.mkdir(parents=True, exist_ok=True)
@@ -265,8 +259,6 @@ def write_tasks(run_dir: str | Path, train: Sequence[Task], heldout: Sequence[Ta
 
 def write_heldout(run_dir: str | Path, ids: Sequence[str], evaluation: Any) -> Path:
     """``heldout.csv`` from the front's :class:`~assistive_arm_gym.evaluator.Evaluation` on the held-out tasks."""
-    from .indicators import wilson_interval
-
     rows = []
     if evaluation is not None and len(ids):
         K = evaluation.success.shape[1]
@@ -389,84 +381,19 @@ def read_reference(run_dir: str | Path) -> tuple[list[dict], np.ndarray] | None:
     return _objective_rows(path) if path.is_file() else None
 
 
+RUN_KINDS = ("moea", "rl")
+
+
 def run_kind(run_dir: str | Path) -> str:
-    """``"moea"`` or ``"ppo"``, from ``config.json`` (or, for older runs, the files present)."""
+    """``"moea"`` or ``"rl"``, from ``config.json`` (or, for older runs, the files present)."""
     run = Path(run_dir)
     if not run.is_dir():
         raise RunError(f"{run}: no such run directory")
     config = read_config(run)
     kind = config.get("kind")
     if kind is None:
-        kind = "ppo" if (run / "models").is_dir() else "moea"
-    if kind not in ("moea", "ppo"):
+        kind = "rl" if (run / "models").is_dir() else "moea"
+    kind = {"ppo": "rl"}.get(kind, kind)  # the name RL runs had before
+    if kind not in RUN_KINDS:
         raise RunError(f"{run}/config.json: unknown run kind {kind!r}")
     return str(kind)
-
-
-# ---- loading runs as policies --------------------------------------------------------------
-@dataclass
-class RunSet:
-    """The policies of one finished run directory, ready to evaluate.
-
-    ``rows`` are the run's ``front.csv`` rows in the order of ``policies``; ``weights``
-    (n, 3) is each PPO policy's profile preference (NaN for MOEA controllers).
-    """
-
-    kind: str
-    path: Path
-    config: dict
-    train_tasks: list[Task]
-    heldout_tasks: list[Task]
-    front: Front
-    policies: list
-    spec: ArmSpec
-    objective: core.ObjectiveConfig
-
-    @property
-    def rows(self) -> list[dict]:
-        return self.front.rows
-
-    @property
-    def weights(self) -> np.ndarray:
-        keys = ("w_time", "w_distance", "w_stability")
-        return np.array([[float(r.get(k, "nan")) for k in keys] for r in self.rows]).reshape(-1, 3)
-
-
-def load_run(run_dir: str | Path, kind: str | None = None) -> RunSet:
-    """A finished MOEA or PPO run as policies: ``controllers/<id>.safetensors`` or ``models/<id>.zip``.
-
-    ``kind`` ("moea" or "ppo") is what the caller expects; another kind raises :class:`RunError`
-    saying what the directory holds.
-    """
-    path = Path(run_dir)
-    found = run_kind(path)
-    if kind is not None and found != kind:
-        names = {"moea": "MOEA", "ppo": "PPO"}
-        raise RunError(f"{path}: this is a {names[found]} run, expected a {names[kind]} run")
-    missing = [n for n in ("config.json", "tasks.json", "front.csv") if not (path / n).is_file()]
-    if missing:
-        raise RunError(f"{path}: not a finished run directory (missing {', '.join(missing)})")
-    config = read_config(path)
-    try:
-        spec = ArmSpec.from_dict(config["spec"])
-        objective = core.ObjectiveConfig.from_dict(config["objective"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise RunError(f"{path}/config.json: no usable 'spec' and 'objective' ({exc})") from None
-    train, heldout = read_tasks(path)
-    front = read_front(path)
-    policies: list = []
-    if found == "moea":
-        from .controller import load_controller
-        from .evaluator import as_policy
-
-        for cid in front.ids:
-            policies.append(as_policy(load_controller(path / "controllers" / f"{cid}.safetensors"), cid))
-    else:
-        from .rl.ppo import load_rl_policy
-
-        for r in front.rows:
-            model = path / "models" / f"{r['id']}.zip"
-            if not model.is_file() and model.with_suffix(".safetensors").is_file():
-                model = model.with_suffix(".safetensors")  # a CAPQL run
-            policies.append(load_rl_policy(model, r["obs_mode"], spec, name=str(r["id"])))
-    return RunSet(found, path, config, train, heldout, front, policies, spec, objective)

@@ -36,11 +36,12 @@ import tyro
 
 from assistive_arm_gym.evaluator import Evaluation, evaluate_policies
 from assistive_arm_gym.indicators import dominated_by, hypervolume, wilson_interval
+from assistive_arm_gym.policies import RunSet, load_run
 from assistive_arm_gym.profiles import PROFILES, select_index
 from assistive_arm_gym.reference import minimum_jerk_profile, reference_family
 from assistive_arm_gym.report.data import hand_motion, trajectory_data
 from assistive_arm_gym.report.figures import new_figure, save_figure
-from assistive_arm_gym.runs import RunError, RunSet, load_run, read_json, write_text
+from assistive_arm_gym.runs import RunError, read_json, write_text
 from assistive_arm_gym.tasks import Task, paper_task, sample_tasks
 
 GLASS = "glass_of_water"
@@ -182,7 +183,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg = tyro.cli(QualityBench, args=argv)
     try:
         runs = [load_run(cfg.run, "moea")] + ([load_run(cfg.paper, "moea")] if cfg.paper else [])
-        ppo = load_run(cfg.ppo, "ppo") if cfg.ppo else None
+        ppo = load_run(cfg.ppo, "rl") if cfg.ppo else None
     except RunError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -10,7 +10,7 @@ then replies garbage (0: from the start). Ctrl-C ends it. The same as
 
 import sys
 
-from assistive_arm_gym.cli import main
+from assistive_arm_gym.commands import main
 
 if __name__ == "__main__":
     sys.exit(main(["emulator", *sys.argv[1:]]))

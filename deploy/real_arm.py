@@ -12,7 +12,7 @@ The same as ``assistive-arm deploy``; the code is in ``assistive_arm_gym.hardwar
 
 import sys
 
-from assistive_arm_gym.cli import main
+from assistive_arm_gym.commands import main
 
 if __name__ == "__main__":
     sys.exit(main(["deploy", *sys.argv[1:]]))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import shutil
+import site
 import subprocess
 import sys
 import venv
@@ -11,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from assistive_arm_gym.cli import COMMANDS, main
+from assistive_arm_gym.commands import COMMANDS, main
 from tests.helpers import ROOT
 
 
@@ -35,8 +36,8 @@ def test_every_command_has_help(name, capsys, monkeypatch):
 
 def test_deploy_and_emulator_start_without_torch():
     code = (
-        "import sys; from assistive_arm_gym import cli; import importlib;"
-        "[importlib.import_module(cli.COMMANDS[c][0]) for c in ('deploy', 'emulator')];"
+        "import sys; from assistive_arm_gym import commands; import importlib;"
+        "[importlib.import_module('assistive_arm_gym.commands.' + commands.COMMANDS[c][0]) for c in ('deploy', 'emulator')];"
         "print('torch' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
@@ -62,6 +63,10 @@ def test_entry_point_from_a_wheel(tmp_path):
     env_dir = tmp_path / "venv"
     venv.EnvBuilder(system_site_packages=True, with_pip=False).create(env_dir)
     python = env_dir / "bin" / "python"
+    # the new venv sees the base interpreter's packages; when this test runs inside a venv (the README's
+    # way), the dependencies are in this interpreter's site-packages instead: a .pth puts them on its path
+    (inner,) = (env_dir / "lib").glob("python3*/site-packages")
+    (inner / "outer_site_packages.pth").write_text("\n".join(site.getsitepackages()) + "\n")
     # this interpreter's pip installs into the venv (pip >= 22.3), which has no pip of its own
     subprocess.run(
         [sys.executable, "-m", "pip", "--python", str(python), "install", "--no-deps", "-q", str(wheel)],

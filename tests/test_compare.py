@@ -8,8 +8,9 @@ import shutil
 
 import pytest
 
-from assistive_arm_gym.compare import REFERENCE_STEPS, budget_verdict, compare_runs, write_comparison
-from assistive_arm_gym.compare import main as compare_main
+from assistive_arm_gym.commands.compare import main as compare_main
+from assistive_arm_gym.report.compare import REFERENCE_STEPS, budget_verdict, compare_runs
+from assistive_arm_gym.report.compare_files import write_comparison
 from assistive_arm_gym.runs import RunError
 from tests.helpers import read_csv, run_script
 
@@ -87,4 +88,4 @@ def test_compare_refuses_runs_that_do_not_compare(moea_run, ppo_run, tmp_path, c
     assert "no such run directory" in capsys.readouterr().err
     # arguments swapped: each run is named for what it is
     assert compare_main([str(ppo_run), str(moea_run)]) == 2
-    assert "this is a PPO run, expected a MOEA run" in capsys.readouterr().err
+    assert "this is an RL run, expected a MOEA run" in capsys.readouterr().err

@@ -21,11 +21,11 @@ pytest.importorskip("yourdfpy", reason="the [gui] extra is not installed")
 import yourdfpy
 
 from assistive_arm_gym import ArmSpec, forward_kinematics
+from assistive_arm_gym.commands.urdf import main as urdf_main
 from assistive_arm_gym.controller import load_controller
 from assistive_arm_gym.evaluator import rollout
 from assistive_arm_gym.hardware import make_emulator
 from assistive_arm_gym.tasks import paper_task
-from assistive_arm_gym.urdf import main as urdf_main
 from tests.hardware.helpers import CHANNELS, JOINTS, decode_ssc32, pulse_to_angle, write_calibration
 from tests.helpers import ROOT
 
@@ -88,7 +88,7 @@ def gui_server(moea_run, tmp_path):
     emu = make_emulator("ssc32").start()
     port = _free_port()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "assistive_arm_gym.gui", str(moea_run), "--port", str(port)]
+        [sys.executable, "-m", "assistive_arm_gym.commands", "gui", str(moea_run), "--port", str(port)]
         + ["--calibration", str(cal), "--port-serial", emu.port],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,

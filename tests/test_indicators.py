@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from assistive_arm_gym.indicators import asf_pick, expected_utility, hypervolume, linear_utility, weight_spread
-from assistive_arm_gym.profiles import OBJECTIVE_SCALES
+from assistive_arm_gym.objectives import OBJECTIVE_SCALES
 
 
 def test_hypervolume_asf_and_expected_utility():

@@ -7,16 +7,10 @@ import json
 import numpy as np
 import pytest
 
-from assistive_arm_gym.profiles import (
-    OBJECTIVE_SCALES,
-    PROFILES,
-    load_profiles,
-    main,
-    profile_weights,
-    scalar_weights,
-    select_controller,
-    select_index,
-)
+from assistive_arm_gym.commands.select import main
+from assistive_arm_gym.objectives import OBJECTIVE_SCALES, scalar_weights
+from assistive_arm_gym.policies import select_controller
+from assistive_arm_gym.profiles import PROFILES, load_profiles, profile_weights, select_index
 
 # fast / straight / smooth, and a compromise
 FRONT = np.array([[10.0, 0.30, 3.0], [60.0, 0.01, 2.0], [80.0, 0.20, 0.5], [30.0, 0.08, 1.2]])

@@ -7,10 +7,10 @@ import json
 import numpy as np
 import pytest
 
+from assistive_arm_gym.policies import load_run
 from assistive_arm_gym.runs import (
     MOEA_FRONT_COLUMNS,
     RunError,
-    load_run,
     lock_run_dir,
     read_csv,
     read_front,
@@ -79,15 +79,17 @@ def test_tasks_round_trip(tmp_path):
 
 def test_run_kinds(tmp_path, quick_moea_run):
     assert run_kind(quick_moea_run) == "moea"
-    with pytest.raises(RunError, match="this is a MOEA run, expected a PPO run"):
-        load_run(quick_moea_run, "ppo")
+    with pytest.raises(RunError, match="this is a MOEA run, expected an RL run"):
+        load_run(quick_moea_run, "rl")
     run = load_run(quick_moea_run, "moea")
     assert len(run.policies) == len(run.front) > 0 and run.train_tasks and run.heldout_tasks
     assert np.isnan(run.weights).all()
     legacy = tmp_path / "old_ppo"
     (legacy / "models").mkdir(parents=True)
     (legacy / "config.json").write_text("{}")
-    assert run_kind(legacy) == "ppo"  # runs written before config.json named their kind
+    assert run_kind(legacy) == "rl"  # runs written before config.json named their kind
+    (legacy / "config.json").write_text('{"kind": "ppo"}')
+    assert run_kind(legacy) == "rl"  # the name RL runs had before
     (legacy / "config.json").write_text('{"kind": "dqn"}')
     with pytest.raises(RunError, match="unknown run kind 'dqn'"):
         run_kind(legacy)

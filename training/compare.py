@@ -8,7 +8,7 @@ The same as ``assistive-arm compare``; the code is in ``assistive_arm_gym.compar
 
 import sys
 
-from assistive_arm_gym.cli import main
+from assistive_arm_gym.commands import main
 
 if __name__ == "__main__":
     sys.exit(main(["compare", *sys.argv[1:]]))

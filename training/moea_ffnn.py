@@ -11,7 +11,7 @@ The same as ``assistive-arm train`` (and ``assistive-arm select``); the code is 
 
 import sys
 
-from assistive_arm_gym.cli import main
+from assistive_arm_gym.commands import main
 
 if __name__ == "__main__":
     argv = sys.argv[1:]

@@ -10,7 +10,7 @@ The same as ``assistive-arm ppo``; the code is in ``assistive_arm_gym.rl.baselin
 
 import sys
 
-from assistive_arm_gym.cli import main
+from assistive_arm_gym.commands import main
 
 if __name__ == "__main__":
     sys.exit(main(["ppo", *sys.argv[1:]]))

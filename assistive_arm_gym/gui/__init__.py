@@ -1,7 +1,4 @@
-"""The simulator GUI: ``python -m assistive_arm_gym.gui [RUN_DIR] [--port 8080]`` (the ``[gui]`` extra: viser).
-
-    python -m assistive_arm_gym.gui runs/paper                  # prints the local URL; Ctrl-C stops it
-    python -m assistive_arm_gym.gui runs/gentle --calibration deploy/calibration.example.toml --port-serial /dev/pts/5
+"""The simulator GUI (the ``[gui]`` extra: viser); its command is ``assistive-arm gui [RUN_DIR]``.
 
 The paper's control panel as a local web app: the arm in 3-D with the workspace, start, goal (a
 draggable gizmo) and the hand path; a run's Pareto front (click a point) and the task-profile
@@ -12,16 +9,14 @@ arm through deploy/real_arm.py's own code, with a Stop button.
 
 from __future__ import annotations
 
-import sys
-import time
 from dataclasses import dataclass
 
 import tyro
 
-from ..signals import StopSignals
 from .access import Access, guarded_handshake, new_token
+from .app import ArmGui
 
-__all__ = ["GuiConfig", "serve", "main"]
+__all__ = ["GuiConfig", "serve"]
 
 
 @dataclass(frozen=True)
@@ -50,8 +45,6 @@ def serve(cfg: GuiConfig, token: str | None = None):
         import viser
     except ImportError:
         raise ValueError("the GUI needs viser: pip install -e '.[gui]'") from None
-    from .app import ArmGui
-
     access = Access(None if cfg.no_token else (token or new_token()), cfg.host)
     with guarded_handshake(access) as guarded:
         server = viser.ViserServer(host=cfg.host, port=cfg.port, verbose=False)
@@ -60,28 +53,3 @@ def serve(cfg: GuiConfig, token: str | None = None):
         raise ValueError(f"viser {viser.__version__} starts its server in a way the GUI cannot check; refusing to serve")
     server.gui.configure_theme(control_width="large")
     return server, ArmGui(server, cfg.run_dir, cfg.calibration, cfg.port_serial, arm_controls=access.token is not None), access
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Exit 0 on Ctrl-C or SIGTERM, 2 if the GUI cannot start (viser missing). A port in use moves to the
-    next free one (viser's choice); the printed URL says which. A motion being sent to the arm when
-    it stops is stopped first (servos stop where they are), as the STOP button does."""
-    cfg = tyro.cli(GuiConfig, args=argv, prog="python -m assistive_arm_gym.gui", description=__doc__)
-    try:
-        server, gui, access = serve(cfg)
-    except (ValueError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    if access.token is None:
-        print("warning: --no-token: any program on this machine can use the GUI; its real-arm controls are off", file=sys.stderr)
-    host = "localhost" if cfg.host in ("127.0.0.1", "0.0.0.0") else cfg.host
-    print(f"assistive_arm_gym GUI at {access.url(host, server.get_port())} (Ctrl-C stops it)", flush=True)
-    with StopSignals() as sig:  # not KeyboardInterrupt: absent when started with SIGINT ignored
-        try:
-            while sig.received is None:
-                time.sleep(0.5)
-        finally:
-            gui.shutdown()
-            server.stop()
-    print("GUI stopped", flush=True)
-    return 0

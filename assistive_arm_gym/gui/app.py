@@ -9,7 +9,6 @@ by :func:`~assistive_arm_gym.hardware.session.run_real_arm` (deploy/real_arm.py'
 
 from __future__ import annotations
 
-import io
 import threading
 import time
 from dataclasses import dataclass, field
@@ -21,8 +20,12 @@ import numpy as np
 from .. import core
 from ..arm import ArmSpec, forward_kinematics, inverse_kinematics, joint_frames
 from ..evaluator import Policy, rollout
+from ..policies import load_run
 from ..reference import MinimumJerkPlanner
+from ..report.figures import motion_plot_image
+from ..runs import read_csv, read_json
 from ..tasks import Task, check_reachable, check_start_q, paper_task
+from .real_arm import ARM_CONTROLS_OFF, RealArmControls
 
 __all__ = ["GuiState", "ArmGui"]
 
@@ -32,7 +35,6 @@ MAX_CLICKABLE = 300
 """Front members drawn as clickable spheres (the rest are points, and every one is in the dropdown)."""
 FRONT_ORIGIN = np.array([0.1, -1.05, -0.95])
 """Where the front's unit cube (objectives scaled to 0..0.4 m) sits in the scene, beside the arm."""
-ARM_CONTROLS_OFF = "**refused**: the real-arm controls need the GUI's token (it was started with --no-token)"
 GREEN, RED, GREY, BLUE = (40, 160, 70), (220, 40, 40), (150, 150, 150), (40, 90, 200)
 
 
@@ -61,7 +63,7 @@ class GuiState:
     """The motion's steps, whether it arrived, its objectives on this task."""
 
 
-class ArmGui:
+class ArmGui(RealArmControls):
     """Builds the GUI on a ``viser.ViserServer`` and keeps it in step with :class:`GuiState`."""
 
     def __init__(
@@ -196,8 +198,6 @@ class ArmGui:
     # ---- controllers -------------------------------------------------------------------
     def load_run(self, run_dir: str | None) -> None:
         """Load a MOEA run's front (or say why not); the reference planners stay selectable either way."""
-        from ..runs import load_run, read_csv, read_json
-
         self.run, self.selected, self.heldout = None, {}, None
         self.clickable: set[str] = set()
         self.front_pos: dict[str, np.ndarray] = {}
@@ -383,7 +383,7 @@ class ArmGui:
             if not from_slider and int(self.time_slider.value) != k:
                 self.time_slider.value = k
             self._draw_arm(st.q[k])
-            self.motion_text.content = f"{st.summary}\n\nt = {k * self.spec.dt:.2f} s, hand {fmt_vec(st.hand[k])} m"  # type: ignore[index]
+            self.motion_text.content = f"{st.summary}\n\nt = {k * self.spec.dt:.2f} s, hand {fmt_vec(st.hand[k])} m"
 
     def play(self) -> None:
         if self.state.q is not None and self.state.frame >= len(self.state.q) - 1:
@@ -401,34 +401,9 @@ class ArmGui:
                     self.show_frame(st.frame + 1)
 
     def _plot_image(self) -> np.ndarray:
-        from ..report.data import hand_motion
-        from ..report.figures import new_figure
-
         st = self.state
         assert st.q is not None and st.hand is not None
-        t = np.arange(len(st.q)) * self.spec.dt
-        _, speed, accel = hand_motion(st.hand, self.spec.dt)
-        fig = new_figure(5.0, 6.0)
-        axes = fig.subplots(4, 1, sharex=True)
-        for i in range(3):
-            axes[0].plot(t, np.rad2deg(st.q[:, i]), label=f"q{i + 1}")
-            axes[1].plot(t, st.hand[:, i], label="xyz"[i])
-        axes[0].set_ylabel("joint (deg)")
-        axes[1].set_ylabel("hand (m)")
-        axes[2].plot(t, speed, "C3")
-        axes[2].set_ylabel("speed (m/s)")
-        axes[3].plot(t, accel, "C4")
-        axes[3].set_ylabel("accel (m/s²)")
-        axes[3].set_xlabel("time (s)")
-        for ax in axes[:2]:
-            ax.legend(fontsize=7, ncol=3)
-        for ax in axes:
-            ax.grid(alpha=0.3)
-        buf = io.BytesIO()
-        fig.savefig(buf, format="png", dpi=80)
-        from PIL import Image
-
-        return np.asarray(Image.open(io.BytesIO(buf.getvalue())).convert("RGB"))
+        return motion_plot_image(st.q, st.hand, self.spec.dt)
 
     # ---- manual ------------------------------------------------------------------------
     def manual_pose(self) -> None:
@@ -453,87 +428,3 @@ class ArmGui:
             s.value = float(v)
         self.ik_message.content = f"elbow {self.elbow.value}: q = {fmt_vec(ik.q)} rad"
         self.manual_pose()
-
-    # ---- the real arm ------------------------------------------------------------------
-    def connect(self) -> None:
-        """Open the port with the calibration's board and read its identification (then close it again)."""
-        import serial
-
-        from ..hardware.boards import board_class
-        from ..hardware.calibration import load_calibration
-
-        if not self.arm_controls:
-            self.arm_status.content = ARM_CONTROLS_OFF
-            return
-        try:
-            cal = load_calibration(self.cal_input.value)
-            board = board_class(cal.board)(
-                serial.serial_for_url(self.serial_input.value, baudrate=cal.baud, timeout=0.5), limits=cal.limits
-            )
-            ident = board.open()
-            board.close()
-        except Exception as exc:
-            self.arm_status.content = f"**not connected**: {exc}"
-            return
-        self.arm_status.content = f"connected: {cal.board} on {self.serial_input.value}; board says {ident!r}"
-
-    def send(self, manual: bool) -> None:
-        """Play the current motion (or hold the manual pose) on the arm through deploy's run_real_arm."""
-        from ..hardware.session import RealArmConfig, run_real_arm
-        from ..hardware.trajectory import Trajectory, write_trajectory_csv
-
-        if not self.arm_controls:
-            self.arm_status.content = ARM_CONTROLS_OFF
-            return
-        if self.sending is not None and self.sending.is_alive():
-            self.arm_status.content = "**busy**: a motion is being sent (STOP first)"
-            return
-        st = self.state
-        if manual:
-            q = np.array([s.value for s in self.joint_sliders], float)
-            traj = Trajectory(np.array([0.0, 1.0]), np.vstack([q, q]))
-        else:
-            if st.q is None:
-                self.arm_status.content = "**nothing to send**: no motion"
-                return
-            traj = Trajectory(np.arange(len(st.q)) * self.spec.dt, st.q)
-        import tempfile
-
-        folder = Path(tempfile.mkdtemp(prefix="aag_gui_"))
-        csv_path = write_trajectory_csv(folder / "motion.csv", traj)
-        cfg = RealArmConfig(calibration=Path(self.cal_input.value), port=self.serial_input.value, trajectory=csv_path, settle=0.2)
-        self.stop_event.clear()
-        out, err = io.StringIO(), io.StringIO()
-        self.arm_status.content = "sending ..."
-
-        def work() -> None:
-            try:
-                code = run_real_arm(cfg, out, err, stop=self.stop_event)
-            except Exception as exc:  # a bug, not a refusal: never claim that nothing was sent
-                self.arm_status.content = (
-                    f"**failed** ({type(exc).__name__}: {exc}); the servos may not have been stopped: check the arm"
-                )
-                return
-            err_text = err.getvalue().strip()
-            text = (out.getvalue().strip().splitlines() or [""])[-1]
-            verdict = {0: "done", 2: "refused, nothing sent", 3: "board failure, servos stopped", 130: "stopped"}.get(
-                code, f"exit {code}"
-            )
-            self.arm_status.content = f"**{verdict}** (exit {code}): {err_text or text}"
-
-        self.sending = threading.Thread(target=work, daemon=True)
-        self.sending.start()
-
-    def shutdown(self, timeout: float = 10.0) -> None:
-        """Before the server goes: stop a motion being sent (as STOP does) and wait for its thread to
-        send the stop and close the port."""
-        self.stop()
-        if self.sending is not None:
-            self.sending.join(timeout)
-
-    def stop(self) -> None:
-        """Always works: stops a motion being sent between two commands (servos stop where they are)."""
-        self.stop_event.set()
-        self.state.playing = False
-        if self.sending is None or not self.sending.is_alive():
-            self.arm_status.content = "stopped (nothing was being sent)"

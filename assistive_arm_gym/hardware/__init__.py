@@ -6,23 +6,12 @@ The path from a joint trajectory to bytes on the wire::
         trajectory, return)  --validate_plan-->  problems (none, or nothing is sent)
         --Calibration.pulses-->  {channel: µs}  --Board.move-->  SSC-32 / Maestro bytes
 
-``deploy/real_arm.py`` is :func:`run_real_arm` behind a CLI; ``deploy/emulator.py`` runs a
+``assistive-arm deploy`` is :func:`run_real_arm` behind a CLI; ``assistive-arm emulator`` runs a
 :class:`BoardEmulator` on a pseudo-terminal.
 """
 
-from .boards import (
-    BOARDS,
-    PORT_ERRORS,
-    SSC32,
-    Board,
-    BoardError,
-    BoardGarbage,
-    BoardReportedError,
-    BoardTimeout,
-    Maestro,
-    UnsafeCommand,
-    board_class,
-)
+from .board import PORT_ERRORS, Board, BoardError, BoardGarbage, BoardReportedError, BoardTimeout, UnsafeCommand
+from .boards import BOARDS, SSC32, Maestro, board_class
 from .calibration import (
     JOINT_NAMES,
     Calibration,
@@ -32,7 +21,7 @@ from .calibration import (
     load_calibration,
     parse_calibration,
 )
-from .emulator import EMULATORS, BoardEmulator, EmulatorConfig, MaestroEmulator, SSC32Emulator, make_emulator
+from .emulator import EMULATORS, BoardEmulator, MaestroEmulator, SSC32Emulator, make_emulator
 from .player import (
     EXIT_BOARD,
     EXIT_INTERRUPTED,
@@ -85,7 +74,6 @@ __all__ = [
     "MaestroEmulator",
     "EMULATORS",
     "make_emulator",
-    "EmulatorConfig",
     "CommandLog",
     "PlayResult",
     "RecordingPort",

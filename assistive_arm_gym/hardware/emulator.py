@@ -29,17 +29,12 @@ from __future__ import annotations
 import os
 import re
 import select
-import sys
 import threading
 import time
 import tty
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import ClassVar, Literal
-
-import tyro
-
-from ..signals import StopSignals
+from typing import ClassVar
 
 __all__ = [
     "Event",
@@ -50,8 +45,6 @@ __all__ = [
     "make_emulator",
     "format_event",
     "GARBAGE",
-    "EmulatorConfig",
-    "main",
 ]
 
 GARBAGE = b"\xa5\x5a\xff\x00\x13"
@@ -433,42 +426,3 @@ def make_emulator(board: str, **kwargs) -> BoardEmulator:
 def format_event(ev: Event) -> str:
     detail = " ".join(f"{k}={v}" for k, v in ev.detail.items())
     return f"{ev.t:.6f} {ev.kind} {detail}".rstrip()
-
-
-@dataclass(frozen=True)
-class EmulatorConfig:
-    """Emulate a servo board on a pseudo-terminal, for trying deploy/real_arm.py without the arm.
-    It prints the device path (e.g. /dev/pts/7), then every command it receives; Ctrl-C ends it."""
-
-    board: Literal["ssc32", "maestro"] = "ssc32"
-    """Board to emulate."""
-    drop_replies: int | None = None
-    """Answer this many queries, then none (0: silent from the start)."""
-    garbage: int | None = None
-    """Answer this many queries, then reply garbage (0: garbage from the start)."""
-    quiet: bool = False
-    """Print only the device path, not every command received."""
-
-    def __post_init__(self) -> None:
-        for name in ("drop_replies", "garbage"):
-            value = getattr(self, name)
-            if value is not None and value < 0:
-                raise ValueError(f"--{name.replace('_', '-')} N must be >= 0, got {value}")
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``deploy/emulator.py`` / ``assistive-arm emulator``: runs until Ctrl-C or SIGTERM."""
-    try:
-        cfg = tyro.cli(EmulatorConfig, args=argv, prog="emulator.py")
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    on_event = None if cfg.quiet else (lambda ev: print(format_event(ev), flush=True))
-    with (
-        StopSignals() as sig,
-        make_emulator(cfg.board, drop_replies_after=cfg.drop_replies, garbage_after=cfg.garbage, on_event=on_event) as emu,
-    ):
-        print(emu.port, flush=True)
-        while sig.received is None:
-            time.sleep(0.1)
-    return 0

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Literal
 
 from ..signals import StopSignals
-from .boards import PORT_ERRORS, Board, BoardError
+from .board import PORT_ERRORS, Board, BoardError
 from .calibration import Calibration
 from .trajectory import MotionPlan
 

@@ -11,9 +11,9 @@ from typing import Literal, TextIO
 
 import numpy as np
 import serial
-import tyro
 
 from ..arm import ArmSpec
+from ..tasks import Task, check_reachable, paper_task
 from .boards import board_class
 from .calibration import CalibrationError, load_calibration
 from .player import EXIT_BOARD, EXIT_OK, EXIT_REJECTED, CommandLog, RecordingPort, encode_commands, plan_commands, play
@@ -27,7 +27,7 @@ from .trajectory import (
     write_trajectory_csv,
 )
 
-__all__ = ["RealArmConfig", "trajectory_from_controller", "run_real_arm", "default_log_path", "main"]
+__all__ = ["RealArmConfig", "trajectory_from_controller", "run_real_arm", "default_log_path"]
 
 MAX_PROBLEMS_SHOWN = 20
 
@@ -96,7 +96,7 @@ def trajectory_from_controller(path: str | Path, goal, start_q=None) -> tuple[Tr
     fully extended, outside every training task's start region.
     Returns the trajectory (one sample per ``spec.dt``), the arm spec and a summary.
     """
-    from ..controller import load_controller
+    from ..controller import load_controller  # torch: only when a controller is played (deploy starts without it)
 
     net = load_controller(path)
     spec = ArmSpec()
@@ -114,8 +114,7 @@ def trajectory_from_policy(policy, label: str, goal, start_q=None) -> tuple[Traj
     """Roll ``policy`` (a controller, a reference planner: anything the evaluator takes) out on this
     arm's ``ArmSpec()`` from ``start_q`` (default: Table 3's start pose) to ``goal``; refuse it if it
     does not arrive. Returns the trajectory, the arm spec and a summary."""
-    from ..evaluator import rollout
-    from ..tasks import Task, check_reachable, paper_task
+    from ..evaluator import rollout  # the evaluator's policies pull in torch: only for a rollout
 
     spec = ArmSpec()
     goal = check_reachable(np.asarray(goal, dtype=np.float64), spec, "--goal")
@@ -281,15 +280,3 @@ def run_real_arm(
     what = "interrupted" if result.status == "interrupted" else "board failure"
     print(f"real_arm: {what}: {result.message}; servos stopped, port closed", file=err, flush=True)
     return result.exit_code
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``deploy/real_arm.py`` / ``assistive-arm deploy``: its exit code (0, 2, 3 or 130)."""
-    from .player import EXIT_INTERRUPTED
-
-    cfg = tyro.cli(RealArmConfig, args=argv, prog="real_arm.py")
-    try:
-        return run_real_arm(cfg)
-    except KeyboardInterrupt:  # before playback started: nothing was sent
-        print("real_arm: interrupted before anything was sent", file=sys.stderr)
-        return EXIT_INTERRUPTED

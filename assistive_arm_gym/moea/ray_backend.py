@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from ..evaluator import Evaluation
-from . import islands as isl
+from .islands import IslandSearch
+from .operators import absorb, emigrants, give_up, immigrate, island_stats, tell
 from .problem import timed_evaluation
 
 __all__ = ["IslandLost", "require_ray", "start_ray", "RayIslands"]
@@ -86,7 +87,7 @@ class _Island:
         mating = clock() - t
         ev, work = self._evaluate(pop.get("X"))
         t = clock()
-        isl.tell(self.alg, pop, ev.objectives, ev.constraint)
+        tell(self.alg, pop, ev.objectives, ev.constraint)
         survival = clock() - t
         return (
             pop.get("X"),
@@ -97,19 +98,19 @@ class _Island:
         )
 
     def stats(self):
-        return isl.island_stats(self.alg)
+        return island_stats(self.alg)
 
     def emigrants(self, m: int):
-        return isl.emigrants(self.alg, m)
+        return emigrants(self.alg, m)
 
     def immigrate(self, incoming) -> None:
-        isl.immigrate(self.alg, self.problem, incoming)
+        immigrate(self.alg, self.problem, incoming)
 
     def give_up(self, give: int):
-        return isl.give_up(self.alg, self.problem, give)
+        return give_up(self.alg, self.problem, give)
 
     def absorb(self, incoming: list) -> None:
-        isl.absorb(self.alg, self.problem, incoming)
+        absorb(self.alg, self.problem, incoming)
 
     def state(self):
         return self.alg
@@ -126,7 +127,7 @@ class RayIslands:
     restart them: a restarted island would have lost its state).
     """
 
-    def __init__(self, search: isl.IslandSearch, shards: int = 0):
+    def __init__(self, search: IslandSearch, shards: int = 0):
         ray = require_ray()
         self.ray, self.search = ray, search
         cpus = float(ray.cluster_resources().get("CPU", 1.0))

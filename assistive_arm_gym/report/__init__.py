@@ -1,11 +1,11 @@
 """The paper's figures (Figs. 7-13) and ``summary.md``, for a training run or one controller.
 
-    python -m assistive_arm_gym.report runs/paper                       # a run: writes runs/paper/figures/
-    python -m assistive_arm_gym.report --controller glass.safetensors --task P1 P2 --out figs/
+    assistive-arm report runs/paper                       # a run: writes runs/paper/figures/
+    assistive-arm report --controller glass.safetensors --task P1 P2 --out figs/
 
 :mod:`.data` returns the plotted arrays (from the evaluator's float64 rollouts and the run
 files), :mod:`.figures` draws them (Agg, no pyplot), :mod:`.files` writes every figure of a
-run, :mod:`.summary` writes ``summary.md``, :mod:`.cli` is the command line.
+run, :mod:`.summary` writes ``summary.md``; the command line is :mod:`assistive_arm_gym.commands.report`.
 """
 
 from .data import ReportError, RunData, animation_frames, collect_run_data, front_data, history_data, trajectory_data

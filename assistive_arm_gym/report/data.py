@@ -17,10 +17,11 @@ import numpy as np
 
 from .. import core
 from ..arm import ArmSpec
+from ..controller import load_controller
 from ..core import MAX_EPISODE_STEPS
 from ..evaluator import rollout
 from ..network import FFNNArch
-from ..runs import RunError, read_config, read_csv, read_front, read_heldout, read_json, read_reference
+from ..runs import RunError, read_config, read_csv, read_front, read_heldout, read_json, read_reference, run_kind
 from ..tasks import PAPER_TASKS, Task, paper_task
 
 __all__ = [
@@ -222,12 +223,11 @@ def check_run(run: Path) -> dict:
     if not run.is_dir():
         raise ReportError(f"{run}: no such run directory")
     if not (run / "config.json").is_file():
-        raise ReportError(f"{run}: no config.json (is this a run directory written by training/moea_ffnn.py?)")
+        raise ReportError(f"{run}: no config.json (is this a run directory written by assistive-arm train?)")
     config = read_config(run)
-    if config.get("kind", "moea") != "moea":
+    if run_kind(run) != "moea":
         raise ReportError(
-            f"{run}: this is a {str(config.get('kind')).upper()} run; the report draws MOEA runs "
-            "(compare a PPO run with training/compare.py)"
+            f"{run}: this is an RL run; the report draws MOEA runs (compare an RL run with assistive-arm compare)"
         )
     return config
 
@@ -274,8 +274,6 @@ def collect_run_data(run_dir: str | Path) -> RunData:
         if not path.is_file():
             log.warning("%s: controller file %s of profile %s is missing; skipped", run, path.name, profile)
             continue
-        from ..controller import load_controller
-
         net = load_controller(path)
         data.controllers[profile] = net
         data.trajectories[profile] = {

@@ -11,7 +11,8 @@ same reach constraint as PPO (:class:`~assistive_arm_gym.wrappers.ReachShaping`,
 component: CAPQL's weights sum to 1, so each preference sees the PPO profile's reward, reach
 cost included). The Lagrangian variant updates λ between training chunks from the episodes that
 ended in them. Models are stored as safetensors (weights only, nothing unpickled on load), one
-file per read-out preference: the weight-conditioned network and its ``w``.
+file per read-out preference: the weight-conditioned network and its ``w``
+(read back by :func:`~assistive_arm_gym.policies.rl.load_capql_policy`).
 """
 
 from __future__ import annotations
@@ -24,24 +25,30 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
+import torch
+from safetensors.torch import save
 
-from .. import core
+from .. import (
+    core,
+    envs,  # noqa: F401  (registers the env)
+)
 from ..arm import ArmSpec
-from ..evaluator import Policy, evaluate_policies
+from ..evaluator import evaluate_policies
 from ..indicators import linear_utility
+from ..policies.rl import capql_policy, require_morl
 from ..profiles import OBJECTIVE_SCALES
+from ..runs import write_atomic
 from ..tasks import Task
 from ..wrappers import ReachCost, ReachShaping
 
 __all__ = [
     "CapqlSettings",
     "CapqlResult",
-    "require_morl",
     "make_capql_env",
     "train_capql",
     "write_capql_model",
-    "load_capql_policy",
 ]
 
 
@@ -73,20 +80,8 @@ class CapqlSettings:
             raise ValueError(f"--capql.learning-starts must be >= 0, got {self.learning_starts}")
 
 
-def require_morl() -> None:
-    """``ValueError`` with the install command if morl-baselines is missing."""
-    import importlib.util
-
-    if importlib.util.find_spec("morl_baselines") is None:
-        raise ValueError("--algo capql needs morl-baselines: pip install -e '.[morl]'")
-
-
 def make_capql_env(obs_mode: str, stability: str, reach: ReachCost | None):
     """``AssistiveArmReach-v0``, vector reward / OBJECTIVE_SCALES, plus the reach terms on every component."""
-    import gymnasium as gym
-
-    from .. import envs  # noqa: F401  (registers the env)
-
     scales = OBJECTIVE_SCALES.astype(np.float64)
     env = gym.make("AssistiveArmReach-v0", obs_mode=obs_mode, stability=stability)
     env = gym.wrappers.TransformReward(env, lambda r: (np.asarray(r, np.float64) / scales).astype(np.float32))
@@ -103,19 +98,6 @@ class CapqlResult:
     stopped_by: str
     history: list[dict] = field(default_factory=list)
     obs_mode: str = "paper"
-
-
-def _policy(network, w: Sequence[float], name: str, obs_mode: str) -> Policy:
-    import torch
-
-    wt = torch.as_tensor(np.asarray(w, dtype=np.float32))
-
-    def act(obs: np.ndarray) -> np.ndarray:
-        o = torch.as_tensor(np.asarray(obs, dtype=np.float32))
-        with torch.no_grad():
-            return network.get_action(o, wt.expand(len(o), len(wt))).numpy().astype(np.float64)
-
-    return Policy(name, obs_mode, act)
 
 
 def train_capql(
@@ -140,7 +122,6 @@ def train_capql(
     Every ``curve_every`` chunks the deterministic policy at ``curve_weights`` is evaluated on
     ``curve_tasks`` (unshaped objectives; the time is not counted against the budget)."""
     require_morl()
-    import torch
     from morl_baselines.multi_policy.capql.capql import CAPQL
 
     torch.manual_seed(seed)
@@ -191,7 +172,7 @@ def train_capql(
         }
         if curve_tasks and len(history) % curve_every == curve_every - 1:
             t = time.perf_counter()
-            ev = evaluate_policies([_policy(agent.policy, curve_weights, "current", obs_mode)], curve_tasks, spec, objective)
+            ev = evaluate_policies([capql_policy(agent.policy, curve_weights, "current", obs_mode)], curve_tasks, spec, objective)
             row["heldout_success"] = float(ev.success_rate[0])
             row["heldout_return"] = float(linear_utility(ev.objectives, np.asarray(curve_weights, float))[0, 0])
             eval_s += time.perf_counter() - t
@@ -203,10 +184,6 @@ def train_capql(
 
 def write_capql_model(result: CapqlResult, path: str | Path, weights: Sequence[float], extra: dict | None = None) -> Path:
     """The policy network and the preference ``weights`` it is read out at, as safetensors with JSON metadata."""
-    from safetensors.torch import save
-
-    from ..runs import write_atomic
-
     agent = result.agent
     meta = {
         "algo": "capql",
@@ -218,33 +195,3 @@ def write_capql_model(result: CapqlResult, path: str | Path, weights: Sequence[f
     state = {k: v.detach().cpu().contiguous() for k, v in agent.policy.state_dict().items()}
     data = save(state, metadata={"meta": json.dumps(meta)})
     return write_atomic(Path(path), lambda f: f.write(data), binary=True)
-
-
-def load_capql_policy(path: str | Path, spec: ArmSpec | None = None, name: str | None = None) -> Policy:
-    """The deterministic CAPQL policy stored at ``path`` (its preference fixed) as a :class:`Policy`."""
-    require_morl()
-    from morl_baselines.multi_policy.capql.capql import Policy as CapqlNetwork
-    from safetensors import safe_open
-    from safetensors.torch import load_file
-
-    from ..core import ReachConfig
-    from ..envs.reach_env import make_spaces
-
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path}: no such CAPQL model file")
-    try:
-        with safe_open(str(path), "pt") as f:
-            meta = json.loads((f.metadata() or {})["meta"])
-        state = load_file(str(path))
-        obs_mode, weights, net_arch = meta["obs_mode"], meta["weights"], [int(n) for n in meta["net_arch"]]
-    except Exception as exc:  # safetensors, json and the keys each raise their own
-        raise ValueError(f"{path}: not a CAPQL model of this project ({type(exc).__name__}: {exc})") from None
-    _, act_space, _ = make_spaces(ReachConfig(obs_mode=obs_mode, spec=spec or ArmSpec()))
-    network = CapqlNetwork(core.obs_dim(obs_mode), 3, 3, act_space, net_arch=net_arch)
-    try:
-        network.load_state_dict(state, strict=True)
-    except RuntimeError as exc:
-        raise ValueError(f"{path}: weights do not fit CAPQL's policy for obs_mode {obs_mode!r} ({exc})") from None
-    network.eval()
-    return _policy(network, weights, name or path.stem, obs_mode)

@@ -1,4 +1,6 @@
-"""PPO on the scalarised reach env (SB3 as it comes): vec envs, training, loading policies safely."""
+"""PPO on the scalarised reach env (SB3 as it comes): vec envs, training, writing the model.
+
+Loading a stored model back as a policy is :mod:`assistive_arm_gym.policies.rl`."""
 
 from __future__ import annotations
 
@@ -8,25 +10,28 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor, VecNormalize
 
 from .. import core
 from ..arm import ArmSpec
-from ..core import MAX_EPISODE_STEPS, ReachConfig
-from ..evaluator import Policy, evaluate_policies
+from ..core import MAX_EPISODE_STEPS
+from ..evaluator import evaluate_policies
 from ..indicators import linear_utility
+from ..policies.rl import ObsNorm, sb3_policy
+from ..runs import write_json
 from ..tasks import Task
-from ..wrappers import ReachCost
+from ..wrappers import ReachCost, ReachShaping, scalarize
+from .sb3_vec import ReachVecEnv
 
 __all__ = [
     "VEC_KINDS",
     "make_vec_env",
-    "ObsNorm",
     "TrainResult",
     "train_ppo",
-    "sb3_policy",
-    "load_ppo_policy",
-    "load_rl_policy",
     "write_model",
 ]
 
@@ -50,21 +55,14 @@ def make_vec_env(
     ``reach`` adds the reach constraint's reward terms (:class:`~assistive_arm_gym.wrappers.ReachCost`).
     Both kinds give the same observations, rewards and dones for the same seed.
     """
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor
-
     if kind not in VEC_KINDS:
         raise ValueError(f"vec env kind must be one of {VEC_KINDS}, got {kind!r}")
     if not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
         raise ValueError(f"n_envs must be a positive int, got {n_envs!r}")
     venv: VecEnv
     if kind == "batched":
-        from .sb3_vec import ReachVecEnv
-
         venv = ReachVecEnv(int(n_envs), weights, MAX_EPISODE_STEPS, reach=reach, **env_kwargs)
     else:
-        import gymnasium as gym
-
-        from ..wrappers import ReachShaping, scalarize
 
         def make():
             # The passive checker only repeats check_env's warnings, once per lane.
@@ -75,39 +73,6 @@ def make_vec_env(
     if seed is not None:
         venv.seed(seed)
     return VecMonitor(venv)
-
-
-@dataclass(frozen=True)
-class ObsNorm:
-    """VecNormalize's observation statistics, kept as plain numbers (JSON) beside the model."""
-
-    mean: tuple[float, ...]
-    var: tuple[float, ...]
-    clip: float = 10.0
-    epsilon: float = 1e-8
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        obs = np.asarray(obs, dtype=np.float64)
-        out = (obs - np.asarray(self.mean)) / np.sqrt(np.asarray(self.var) + self.epsilon)
-        return np.clip(out, -self.clip, self.clip).astype(np.float32)
-
-    @classmethod
-    def of(cls, venv) -> ObsNorm | None:
-        """The statistics of a ``VecNormalize`` (``None`` for any other VecEnv)."""
-        rms = getattr(venv, "obs_rms", None)
-        if rms is None or not getattr(venv, "norm_obs", False):
-            return None
-        return cls(tuple(map(float, rms.mean)), tuple(map(float, rms.var)), float(venv.clip_obs), float(venv.epsilon))
-
-    def to_dict(self) -> dict:
-        return {"mean": list(self.mean), "var": list(self.var), "clip": self.clip, "epsilon": self.epsilon}
-
-    @classmethod
-    def from_dict(cls, d: dict) -> ObsNorm:
-        mean, var = tuple(float(x) for x in d["mean"]), tuple(float(x) for x in d["var"])
-        if len(mean) != len(var) or not all(np.isfinite(mean + var)) or min(var) < 0:
-            raise ValueError("observation statistics must be finite, of one length, with var >= 0")
-        return cls(mean, var, float(d.get("clip", 10.0)), float(d.get("epsilon", 1e-8)))
 
 
 # ---- training -----------------------------------------------------------------------------
@@ -137,8 +102,6 @@ class _Curve:
 
 
 def _callback(budget_s, progress, history: list, t0: float, reach: ReachCost | None, curve: _Curve | None, obs_mode: str):
-    from stable_baselines3.common.callbacks import BaseCallback
-
     class Budget(BaseCallback):
         """Stops learning when the wall-clock budget is spent; per rollout: a history row, the
         Lagrangian multiplier's update and, every ``curve.every`` rollouts, a held-out evaluation."""
@@ -242,9 +205,6 @@ def train_ppo(
     scalarised return). ``progress(n)`` is called with the number of new env steps after
     every rollout.
     """
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import VecNormalize
-
     if not isinstance(total_timesteps, (int, np.integer)) or total_timesteps < 1:
         raise ValueError(f"total_timesteps must be a positive int, got {total_timesteps!r}")
     if budget_s is not None and not budget_s > 0:
@@ -298,10 +258,9 @@ def train_ppo(
 
 
 def write_model(result: TrainResult, path: str | Path, extra: dict | None = None) -> Path:
-    """Save the SB3 zip at ``path`` and, beside it, ``<stem>.json``: what :func:`load_ppo_policy`
-    needs to rebuild the policy without unpickling (obs mode, net_arch, observation statistics)."""
-    from ..runs import write_json
-
+    """Save the SB3 zip at ``path`` and, beside it, ``<stem>.json``: what
+    :func:`~assistive_arm_gym.policies.rl.load_ppo_policy` needs to rebuild the policy without
+    unpickling (obs mode, net_arch, observation statistics)."""
     path = Path(path)
     result.model.save(path)
     pk = dict(result.model.policy_kwargs or {})
@@ -315,96 +274,3 @@ def write_model(result: TrainResult, path: str | Path, extra: dict | None = None
     }
     write_json(path.with_suffix(".json"), meta)
     return path
-
-
-def load_rl_policy(path: str | Path, obs_mode: str | None = None, spec: ArmSpec | None = None, name: str | None = None) -> Policy:
-    """A stored RL policy of either kind: an SB3 PPO zip (:func:`load_ppo_policy`) or a CAPQL
-    ``.safetensors`` (:func:`~assistive_arm_gym.rl.capql.load_capql_policy`, obs mode from its metadata)."""
-    if Path(path).suffix == ".safetensors":
-        from .capql import load_capql_policy
-
-        return load_capql_policy(path, spec, name)
-    return load_ppo_policy(path, obs_mode, spec, name)
-
-
-# ---- policies and their evaluation ---------------------------------------------------------
-def sb3_policy(policy, name: str, obs_mode: str, obs_norm: ObsNorm | None = None) -> Policy:
-    """Wrap an SB3 model or policy: its deterministic action (the Gaussian's mean, clipped),
-    on observations normalised by ``obs_norm`` (a VecNormalize's statistics) when given."""
-    expected = core.obs_dim(obs_mode)
-    shape = policy.observation_space.shape
-    if shape != (expected,):
-        raise ValueError(f"policy {name!r} takes observations of shape {shape}, obs_mode {obs_mode!r} gives ({expected},)")
-    if obs_norm is not None and len(obs_norm.mean) != expected:
-        raise ValueError(
-            f"policy {name!r}: observation statistics of size {len(obs_norm.mean)}, obs_mode {obs_mode!r} gives {expected}"
-        )
-    if obs_norm is None:
-        return Policy(name, obs_mode, lambda obs: policy.predict(obs, deterministic=True)[0])
-    return Policy(name, obs_mode, lambda obs: policy.predict(obs_norm(obs), deterministic=True)[0])
-
-
-_ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU", "SiLU", "GELU")
-
-
-def load_ppo_policy(
-    path: str | Path, obs_mode: str | None = None, spec: ArmSpec | None = None, name: str | None = None
-) -> Policy:
-    """The deterministic ``MlpPolicy`` of an SB3 PPO zip as a :class:`Policy`, without unpickling.
-
-    ``PPO.load`` would cloudpickle-load the zip's ``data``; this reads only the weights
-    (torch ``weights_only=True``) into SB3's ``ActorCriticPolicy`` built for this env's spaces,
-    so a zip from elsewhere cannot run code. The ``<stem>.json`` that :func:`write_model`
-    writes beside the zip gives the network's shape and the VecNormalize observation
-    statistics (applied by the policy, so ``act(obs)`` takes the env's raw observations);
-    without it SB3's default network and no normalisation are assumed. ``obs_mode`` defaults
-    to the JSON's, else the one the network's input size says. Raises ``ValueError`` if the
-    weights do not fit.
-    """
-    import torch
-    from stable_baselines3.common.policies import ActorCriticPolicy
-    from stable_baselines3.common.save_util import load_from_zip_file
-
-    from ..envs.reach_env import make_spaces
-    from ..runs import read_json
-
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path}: no such PPO model file")
-    try:
-        _, params, _ = load_from_zip_file(path, load_data=False, device="cpu")
-    except Exception as exc:  # zipfile, torch and SB3 each raise their own
-        raise ValueError(f"{path}: not a readable SB3 model zip ({exc})") from None
-    state = (params or {}).get("policy")
-    if not isinstance(state, dict):
-        raise ValueError(f"{path}: SB3 zip without policy weights")
-    meta_path = path.with_suffix(".json")
-    meta = read_json(meta_path) if meta_path.is_file() else {}
-    obs_mode = obs_mode or meta.get("obs_mode")
-    if obs_mode is None:
-        first = state.get("mlp_extractor.policy_net.0.weight")
-        sizes = {core.obs_dim(m): m for m in core.OBS_MODES}
-        if first is None or first.shape[1] not in sizes:
-            raise ValueError(f"{path}: cannot tell the observation mode from the weights; pass obs_mode")
-        obs_mode = sizes[first.shape[1]]
-    policy_kwargs: dict[str, Any] = {}
-    if meta.get("net_arch") is not None:
-        policy_kwargs["net_arch"] = meta["net_arch"]
-    if meta.get("activation_fn") is not None:
-        if meta["activation_fn"] not in _ACTIVATIONS:
-            raise ValueError(f"{meta_path}: activation_fn must be one of {_ACTIVATIONS}, got {meta['activation_fn']!r}")
-        policy_kwargs["activation_fn"] = getattr(torch.nn, meta["activation_fn"])
-    if meta.get("log_std_init") is not None:
-        policy_kwargs["log_std_init"] = float(meta["log_std_init"])
-    try:
-        obs_norm = ObsNorm.from_dict(meta["obs_norm"]) if meta.get("obs_norm") else None
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"{meta_path}: unreadable observation statistics ({exc})") from None
-    obs_space, act_space, _ = make_spaces(ReachConfig(obs_mode=obs_mode, spec=spec or ArmSpec()))
-    policy = ActorCriticPolicy(obs_space, act_space, lambda _: 0.0, **policy_kwargs)
-    try:
-        policy.load_state_dict(state, strict=True)
-    except RuntimeError as exc:
-        raise ValueError(f"{path}: weights do not fit the MlpPolicy for obs_mode {obs_mode!r} ({exc})") from None
-    policy.set_training_mode(False)
-    return sb3_policy(policy, name or path.stem, obs_mode, obs_norm)

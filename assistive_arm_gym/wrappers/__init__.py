@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 from mo_gymnasium.wrappers import LinearReward, MORecordEpisodeStatistics
 
-from ..profiles import OBJECTIVE_SCALES, scalar_weights
+from ..objectives import OBJECTIVE_SCALES, scalar_weights
 
 __all__ = ["scalarize", "LinearReward", "MORecordEpisodeStatistics", "ReachCost", "reach_reward", "ReachShaping"]
 

@@ -46,7 +46,7 @@ def test_emulators_answer_like_the_boards():
 
 
 def test_emulator_command_rejects_bad_counts(capsys, monkeypatch):
-    from assistive_arm_gym.hardware.emulator import main
+    from assistive_arm_gym.commands.emulator import main
 
     monkeypatch.setenv("COLUMNS", "200")
     with pytest.raises(SystemExit) as exc:  # tyro reports the config's ValueError, exit 2

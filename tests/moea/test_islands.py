@@ -10,7 +10,7 @@ import pytest
 
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
 from assistive_arm_gym.moea import Archive, ControllerProblem, IslandSearch, SearchSettings
-from assistive_arm_gym.moea.islands import make_island, tell
+from assistive_arm_gym.moea.operators import make_island, tell
 from assistive_arm_gym.tasks import make_run_tasks
 
 TINY = SearchSettings(islands=(12, 12, 8), generations=6, migration_interval=2, migration_count=3)
@@ -109,7 +109,7 @@ def test_gaussian_mutation_repairs_with_the_islands_generator():
     ever do so cannot be reproduced); ours draws from the island's generator."""
     from pymoo.core.population import Population
 
-    from assistive_arm_gym.moea.islands import GaussianMutation
+    from assistive_arm_gym.moea.operators import GaussianMutation
 
     problem = tiny_problem()
     X = np.full((20, problem.n_var), 3.999)  # at the upper bound: about half of the mutations leave the box

@@ -7,8 +7,8 @@ from dataclasses import replace
 
 import pytest
 
+from assistive_arm_gym.commands.train import main
 from assistive_arm_gym.moea import PRESETS, QUICK, TrainConfig, parse_train_config, preset_config
-from assistive_arm_gym.moea.run import main
 
 
 def test_paper_preset_is_table_2():

@@ -340,8 +340,8 @@ def test_a_full_disk_keeps_the_last_checkpoint_and_exits_2(tmp_path, monkeypatch
     checkpoint intact and loadable, no temporary file left."""
     import errno
 
+    from assistive_arm_gym.commands.train import main
     from assistive_arm_gym.moea.islands import IslandSearch
-    from assistive_arm_gym.moea.run import main
     from assistive_arm_gym.runs import write_atomic
 
     saves = []
@@ -370,10 +370,12 @@ def test_a_full_disk_keeps_the_last_checkpoint_and_exits_2(tmp_path, monkeypatch
 def test_a_crash_while_finishing_never_leaves_a_front_naming_missing_files(tmp_path, monkeypatch):
     """front.csv is written after the controllers folder is in place: a crash in between leaves no
     front.csv (the run is not finished), never one that names files that are gone."""
+    from assistive_arm_gym.commands.train import main
     from assistive_arm_gym.moea import run as run_module
+    from assistive_arm_gym.moea.config import parse_train_config
 
     out = tmp_path / "crash"
-    assert run_module.main(["--quick", "--out", str(out), "--no-progress", "--no-figures", "--workers", "1"]) == 0
+    assert main(["--quick", "--out", str(out), "--no-progress", "--no-figures", "--workers", "1"]) == 0
     real = run_module.write_csv
 
     def crash(path, *args, **kwargs):
@@ -384,7 +386,7 @@ def test_a_crash_while_finishing_never_leaves_a_front_naming_missing_files(tmp_p
     monkeypatch.setattr(run_module, "write_csv", crash)
     with pytest.raises(KeyboardInterrupt):
         run_module.train(
-            run_module.parse_train_config(
+            parse_train_config(
                 ["--quick", "--out", str(out), "--seed", "9", "--overwrite", "--no-progress", "--no-figures", "--workers", "1"]
             )
         )
@@ -397,7 +399,7 @@ def test_a_crash_while_finishing_never_leaves_a_front_naming_missing_files(tmp_p
 
 
 def test_quick_keeps_an_explicit_generation_count():
-    from assistive_arm_gym.moea.run import parse_train_config
+    from assistive_arm_gym.moea.config import parse_train_config
 
     assert parse_train_config(["--quick", "--generations", "3"]).search.generations == 3
 
@@ -407,7 +409,8 @@ def test_overwrite_unmarks_the_old_run_before_it_deletes_its_front(tmp_path, qui
     to be finished without its front (the kill test below found this under load)."""
     import shutil
 
-    from assistive_arm_gym.moea.run import parse_train_config, train
+    from assistive_arm_gym.moea.config import parse_train_config
+    from assistive_arm_gym.moea.run import train
 
     out = tmp_path / "old"
     shutil.copytree(quick_run, out)

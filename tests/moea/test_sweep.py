@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 
+from assistive_arm_gym.commands.sweep import main as sweep_main
 from assistive_arm_gym.indicators import hypervolume
-from assistive_arm_gym.moea.sweep import main as sweep_main
 from assistive_arm_gym.report.data import collect_run_data
 from tests.helpers import read_csv, run_script
 
@@ -65,7 +65,7 @@ def test_sweep_bad_input(tmp_path, capsys):
 def test_ray_backend_without_ray_says_how_to_install(tmp_path, capsys, monkeypatch):
     import sys
 
-    from assistive_arm_gym.moea.run import main as train_main
+    from assistive_arm_gym.commands.train import main as train_main
 
     monkeypatch.setitem(sys.modules, "ray", None)  # as if the [distributed] extra were not installed
     out = tmp_path / "r"

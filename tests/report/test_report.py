@@ -14,7 +14,7 @@ import pytest
 from PIL import Image
 
 from assistive_arm_gym import core, evaluate_population, load_controller, paper_task, report
-from assistive_arm_gym.report.cli import main as report_main
+from assistive_arm_gym.commands.report import main as report_main
 
 ROOT = Path(__file__).resolve().parents[2]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -32,7 +32,7 @@ def _run(*args, module: str):
 def quick_run(quick_moea_run):
     """The shared --quick training run (conftest.py), then its figures regenerated through the command line."""
     out = quick_moea_run
-    proc = _run(out, module="assistive_arm_gym.report")
+    proc = _run("report", out, module="assistive_arm_gym.commands")
     return out, proc
 
 
@@ -249,7 +249,7 @@ def test_cli_bad_input_exits_2(quick_run, run_data, tmp_path, argv, capsys):
 def test_cli_refuses_a_ppo_run_and_a_file_as_out(quick_run, ppo_run, tmp_path, capsys):
     out, _ = quick_run
     assert report_main([str(ppo_run), "--out", str(tmp_path / "y")]) == 2
-    assert "this is a PPO run" in capsys.readouterr().err
+    assert "this is an RL run" in capsys.readouterr().err
     (tmp_path / "a_file").write_text("")
     assert report_main([str(out), "--out", str(tmp_path / "a_file")]) == 2
     assert "is a file; give a directory" in capsys.readouterr().err

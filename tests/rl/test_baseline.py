@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 import assistive_arm_gym as aag
+from assistive_arm_gym.commands.rl import main as baseline_main
 from assistive_arm_gym.profiles import profile_weights
-from assistive_arm_gym.rl.baseline import main as baseline_main
 from assistive_arm_gym.tasks import make_run_tasks, tasks_to_json
 from tests.helpers import read_csv
 
 
 def test_rl_baseline_quick_run_directory(ppo_run, moea_run):
     cfg = json.loads((ppo_run / "config.json").read_text())
-    assert cfg["status"] == "finished" and cfg["config"]["quick"] and cfg["arch"]["obs_mode"] == "joints"
+    assert cfg["kind"] == "rl" and cfg["status"] == "finished" and cfg["config"]["quick"] and cfg["arch"]["obs_mode"] == "joints"
     assert aag.ArmSpec.from_dict(cfg["spec"]) == aag.ArmSpec()
     rows = read_csv(ppo_run / "front.csv")
     assert list(rows[0])[:6] == ["id", "f_time", "f_distance", "f_stability", "train_success", "heldout_success"]

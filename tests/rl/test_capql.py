@@ -12,13 +12,14 @@ pytest.importorskip("morl_baselines", reason="the [morl] extra is not installed"
 
 from assistive_arm_gym import core
 from assistive_arm_gym.arm import ArmSpec
-from assistive_arm_gym.compare import compare_runs, write_comparison
+from assistive_arm_gym.commands.rl import main as baseline_main
 from assistive_arm_gym.evaluator import evaluate_policies
+from assistive_arm_gym.policies import load_run
+from assistive_arm_gym.policies.rl import load_capql_policy, load_rl_policy
 from assistive_arm_gym.profiles import OBJECTIVE_SCALES, profile_weights
-from assistive_arm_gym.rl import load_rl_policy
-from assistive_arm_gym.rl.baseline import main as baseline_main
-from assistive_arm_gym.rl.capql import load_capql_policy, make_capql_env
-from assistive_arm_gym.runs import load_run
+from assistive_arm_gym.report.compare import compare_runs
+from assistive_arm_gym.report.compare_files import write_comparison
+from assistive_arm_gym.rl.capql import make_capql_env
 from assistive_arm_gym.tasks import make_run_tasks
 from assistive_arm_gym.wrappers import ReachCost, reach_reward
 from tests.helpers import read_csv, run_script
@@ -54,7 +55,7 @@ def test_capql_env_adds_the_ppo_reach_cost_to_every_component():
 
 def test_capql_run_directory_and_policies(capql_run):
     cfg = json.loads((capql_run / "config.json").read_text())
-    assert cfg["algo"] == "capql" and cfg["algo_name"] == "CAPQL" and "morl_baselines" in cfg["versions"]
+    assert cfg["kind"] == "rl" and cfg["algo"] == "capql" and cfg["algo_name"] == "CAPQL" and "morl_baselines" in cfg["versions"]
     rows = read_csv(capql_run / "front.csv")
     # one network per seed, read out at the 4 profiles and the 3 weight vectors of --weight-set 1
     assert [r["profile"] for r in rows] == [
@@ -79,7 +80,7 @@ def test_capql_run_directory_and_policies(capql_run):
     # the read-outs are one network at different preferences: different actions
     obs = np.random.default_rng(0).normal(size=(8, core.obs_dim("joints")))
     assert not np.allclose(policies[0].act(obs), policies[2].act(obs))
-    assert load_run(capql_run, "ppo").policies[0].name == rows[0]["id"]
+    assert load_run(capql_run, "rl").policies[0].name == rows[0]["id"]
 
 
 def test_capql_compares_with_a_moea_run(capql_run, moea_run, tmp_path):

@@ -9,8 +9,9 @@ import pytest
 import torch
 from stable_baselines3 import PPO
 
+from assistive_arm_gym.policies.rl import load_ppo_policy
 from assistive_arm_gym.profiles import profile_weights
-from assistive_arm_gym.rl import load_ppo_policy, train_ppo
+from assistive_arm_gym.rl import train_ppo
 from assistive_arm_gym.rl.sb3_vec import ReachVecEnv
 
 WEIGHTS = (0.1, 0.2, 0.7)
@@ -98,7 +99,7 @@ def test_normalised_constrained_run_saves_what_load_ppo_policy_needs(tmp_path):
 
 
 def test_hyperparams_file_in_rl_zoo_format(tmp_path):
-    from assistive_arm_gym.rl.baseline import parse_baseline_config
+    from assistive_arm_gym.rl.config import parse_baseline_config
     from assistive_arm_gym.rl.hyperparams import load_hyperparams, parse_kwargs
 
     hp = load_hyperparams()

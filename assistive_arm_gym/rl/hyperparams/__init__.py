@@ -6,6 +6,8 @@ import ast
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 __all__ = ["DEFAULT_FILE", "ENV_KEY", "default_file", "load_hyperparams", "parse_kwargs"]
 
 DEFAULT_FILE = Path(__file__).with_name("ppo.yml")
@@ -80,8 +82,6 @@ def parse_kwargs(text: str | dict | None, where: str = "policy_kwargs") -> dict:
 def load_hyperparams(path: str | Path | None = None, key: str = ENV_KEY) -> dict:
     """The hyper-parameters of ``key`` in the rl-zoo3-format YAML ``path`` (default: the package's
     ``ppo.yml``), with ``policy_kwargs`` and ``normalize`` parsed. Unknown keys raise ``ValueError``."""
-    import yaml
-
     path = Path(path) if path else DEFAULT_FILE
     try:
         doc = yaml.safe_load(path.read_text())

@@ -1,6 +1,6 @@
 # CAPQL hyper-parameters for AssistiveArmReach-v0 (training/rl_baseline.py --algo capql), in
-# rl-zoo3's layout. morl-baselines 1.3's defaults except a smaller network ([64, 64]: twice the
-# updates per second of [256, 256] on a 2-core CPU) and the PPO baseline's gamma and obs mode.
+# rl-zoo3's layout. morl-baselines 1.3's defaults except a smaller network ([64, 64], for more
+# updates per second on a CPU) and the PPO baseline's gamma and obs mode.
 # How they were chosen and what they reach: README, "The multi-objective RL peer".
 AssistiveArmReach-v0:
   n_timesteps: !!float 5e6

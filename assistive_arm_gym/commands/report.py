@@ -1,8 +1,8 @@
-"""``python -m assistive_arm_gym.report`` / ``assistive-arm report``: the figures of a run or a controller.
+"""``assistive-arm report``: the figures of a run or a controller.
 
-python -m assistive_arm_gym.report runs/paper                       # a run: writes runs/paper/figures/
-python -m assistive_arm_gym.report --controller glass.safetensors --task P1 P2 --out figs/
-python -m assistive_arm_gym.report --controller glass.safetensors --task P1 --goal 0.10 0.38 -0.36 --out figs/
+assistive-arm report runs/paper                       # a run: writes runs/paper/figures/
+assistive-arm report --controller glass.safetensors --task P1 P2 --out figs/
+assistive-arm report --controller glass.safetensors --task P1 --goal 0.10 0.38 -0.36 --out figs/
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ import numpy as np
 import tyro
 
 from ..controller import ControllerFileError, load_controller
+from ..report.data import ReportError, front_data
+from ..report.files import write_controller_figures, write_figures
 from ..tasks import PAPER_TASKS, Task, check_reachable, paper_task
-from .data import ReportError, front_data
-from .files import write_controller_figures, write_figures
 
 __all__ = ["ReportConfig", "main"]
 
@@ -45,7 +45,7 @@ class ReportConfig:
 
 def main(argv: list[str] | None = None) -> int:
     """Exit 0 written, 2 bad input or an empty front."""
-    args = tyro.cli(ReportConfig, args=argv, prog="python -m assistive_arm_gym.report")
+    args = tyro.cli(ReportConfig, args=argv, prog="assistive-arm report")
     logging.basicConfig(level=logging.INFO, format="report: %(message)s", stream=sys.stderr)  # no-op if configured
     try:
         if (args.run_dir is None) == (args.controller is None):

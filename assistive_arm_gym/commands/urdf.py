@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import tyro
 
-from .arm import ArmSpec
-from .runs import write_text
+from ..arm import ArmSpec
+from ..runs import write_text
 
 __all__ = ["UrdfConfig", "main"]
 

@@ -1,0 +1,70 @@
+"""``assistive-arm compare``: a MOEA run against an RL run on the MOEA run's held-out tasks.
+
+assistive-arm compare runs/paper runs/ppo                 # writes runs/ppo/comparison/
+assistive-arm compare runs/paper runs/ppo --out report/   # elsewhere
+
+Writes comparison.md (budgets, HV, ASF-matched HV, expected utility, per-policy table),
+comparison.csv (every policy) and figures/pareto.png, figures/success.png, figures/learning_curves.png.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import tyro
+
+from ..report.compare import compare_runs
+from ..report.compare_files import write_comparison
+from ..runs import RunError
+
+__all__ = ["CompareConfig", "main"]
+
+
+@dataclass(frozen=True)
+class CompareConfig:
+    """MOEA run vs PPO run on the MOEA run's held-out tasks."""
+
+    moea_run: tyro.conf.Positional[str]
+    """MOEA run directory (training/moea_ffnn.py)."""
+    ppo_run: tyro.conf.Positional[str]
+    """RL run directory (training/rl_baseline.py: PPO, or CAPQL with --algo capql)."""
+    out: str | None = None
+    """Where to write comparison.md and figures/ (default: <ppo_run>/comparison)."""
+    budget_minutes: float = 10.0
+    """The wall-clock budget per side the comparison is meant to be at; comparison.md says whether both runs kept it."""
+    budget_tolerance: float = 0.1
+    """Budgets within this fraction of each other (and of --budget-minutes) count as equal."""
+    n_partitions: int = 12
+    """Das-Dennis partitions of the preference simplex for the expected utility (12: 91 preferences)."""
+    max_heldout: int = 0
+    """Use only the first N held-out tasks (0: all)."""
+    quick: bool = False
+    """For tests: at most 20 held-out tasks and 4 partitions."""
+
+    def __post_init__(self) -> None:
+        if self.budget_minutes <= 0 or not 0 <= self.budget_tolerance < 1:
+            raise ValueError("--budget-minutes must be > 0 and --budget-tolerance in [0, 1)")
+        if self.n_partitions < 1 or self.max_heldout < 0:
+            raise ValueError("--n-partitions must be >= 1 and --max-heldout >= 0")
+
+    def effective(self) -> CompareConfig:
+        if not self.quick:
+            return self
+        return replace(self, max_heldout=min(self.max_heldout or 20, 20), n_partitions=min(self.n_partitions, 4))
+
+
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Exit 0 written, 2 bad input."""
+    try:
+        cfg = tyro.cli(CompareConfig, args=argv, prog="assistive-arm compare", description=__doc__).effective()
+        cmp = compare_runs(cfg.moea_run, cfg.ppo_run, cfg.budget_minutes, cfg.budget_tolerance, cfg.n_partitions, cfg.max_heldout)
+        md = write_comparison(cmp, cfg.out or Path(cfg.ppo_run) / "comparison")
+    except (RunError, ValueError, OSError, KeyError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{md} written ({cmp.budgets['verdict']})")
+    return 0

@@ -1,0 +1,42 @@
+"""``assistive-arm gui``: the simulator GUI in the browser (the ``[gui]`` extra: viser).
+
+assistive-arm gui runs/paper                  # prints the URL to open (with its token); Ctrl-C stops it
+assistive-arm gui runs/gentle --calibration deploy/calibration.example.toml --port-serial /dev/pts/5
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import tyro
+
+from ..gui import GuiConfig, serve
+from ..signals import StopSignals
+
+__all__ = ["main"]
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Exit 0 on Ctrl-C or SIGTERM, 2 if the GUI cannot start (viser missing). A port in use moves to the
+    next free one (viser's choice); the printed URL says which. A motion being sent to the arm when
+    it stops is stopped first (servos stop where they are), as the STOP button does."""
+    cfg = tyro.cli(GuiConfig, args=argv, prog="assistive-arm gui", description=__doc__)
+    try:
+        server, gui, access = serve(cfg)
+    except (ValueError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if access.token is None:
+        print("warning: --no-token: any program on this machine can use the GUI; its real-arm controls are off", file=sys.stderr)
+    host = "localhost" if cfg.host in ("127.0.0.1", "0.0.0.0") else cfg.host
+    print(f"assistive_arm_gym GUI at {access.url(host, server.get_port())} (Ctrl-C stops it)", flush=True)
+    with StopSignals() as sig:  # not KeyboardInterrupt: absent when started with SIGINT ignored
+        try:
+            while sig.received is None:
+                time.sleep(0.5)
+        finally:
+            gui.shutdown()
+            server.stop()
+    print("GUI stopped", flush=True)
+    return 0

@@ -1,0 +1,42 @@
+"""``assistive-arm select``: the controller of a finished run that suits a task profile.
+
+assistive-arm select runs/paper --profile glass_of_water --out glass.safetensors
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass
+
+import tyro
+
+from ..policies import select_controller
+
+__all__ = ["SelectConfig", "main"]
+
+
+@dataclass(frozen=True)
+class SelectConfig:
+    """Pick the controller of a finished run that suits a task profile."""
+
+    run_dir: tyro.conf.Positional[str]
+    """A finished MOEA run directory."""
+    profile: str = "balanced"
+    """glass_of_water, empty_bottle, shortest_path, balanced, or one from --profiles-file."""
+    out: str | None = None
+    """Copy the chosen controller file here."""
+    profiles_file: str | None = None
+    """JSON file with extra profiles: {"name": {"method": "pseudo_weights"|"asf", "weights": [t, d, s]}}."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Prints the choice as JSON; exit 2 on bad input."""
+    args = tyro.cli(SelectConfig, args=argv, prog="assistive-arm select")
+    try:
+        result = select_controller(args.run_dir, args.profile, args.out, args.profiles_file)
+    except (OSError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(result, indent=2))
+    return 0

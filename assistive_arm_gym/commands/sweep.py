@@ -1,0 +1,71 @@
+"""``assistive-arm sweep``: one training run per seed, then a table and a figure over the seeds.
+
+assistive-arm sweep --seeds 0 1 2 3 --preset best                 # one run after the other
+assistive-arm sweep --seeds 0 1 2 3 --preset best --backend ray   # the runs as Ray tasks
+assistive-arm sweep --seeds 0 1 --quick --out runs/sweep_q        # tiny, for a smoke test
+
+Any other flag goes to every run (--generations 100, --train-tasks 32, ...). Writes OUT/seed<N>/
+per seed, OUT/sweep.md and OUT/figures/hypervolume.png.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import tyro
+
+from ..moea.ray_backend import IslandLost
+from ..moea.sweep import run_sweep, sweep_configs
+from ..report.sweep import summarise_sweep
+from ..runs import RunError
+
+__all__ = ["SweepConfig", "main"]
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """One training run per seed; any flag not listed here goes to every run."""
+
+    seeds: tuple[int, ...] = (0, 1, 2, 3)
+    """One training run per seed."""
+    preset: str = "best"
+    """The runs' preset."""
+    out: str = "runs/sweep"
+    """Sweep directory: OUT/seed<N>/ per run, OUT/sweep.md."""
+    backend: Literal["local", "ray"] = "local"
+    """'local': one run after the other; 'ray': Ray tasks."""
+    ray_address: str | None = None
+    """With --backend ray: a running cluster ('auto' or HEAD:6379)."""
+    quick: bool = False
+    """Tiny runs (training's --quick)."""
+    progress: bool = True
+    """Progress output."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Exit 0 written, 2 bad input or a failed run, 3 a run lost on Ray."""
+    try:
+        args, extra = tyro.cli(SweepConfig, args=argv, prog="assistive-arm sweep", description=__doc__, return_unknown_args=True)
+        if args.ray_address and args.backend != "ray":
+            raise ValueError("--ray-address needs --backend ray")
+        out = Path(args.out)
+        cfgs = sweep_configs(list(args.seeds), args.preset, out, args.quick, extra)
+        out.mkdir(parents=True, exist_ok=True)
+        t0 = time.perf_counter()
+        runs = run_sweep(cfgs, args.backend, args.ray_address, args.progress)
+        md = summarise_sweep(out, runs)
+    except IslandLost as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
+    except (RunError, ValueError, FileExistsError, FileNotFoundError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(
+        f"{md} written ({len(runs)} runs, {time.perf_counter() - t0:.1f} s, backend {args.backend}, {os.cpu_count()} CPUs here)"
+    )
+    return 0

@@ -1,0 +1,114 @@
+"""The state of N arms stepped together: what the core advances and the envs and evaluators hold."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .arm import ArmSpec, hand_components
+
+__all__ = ["Lanes"]
+
+
+class Lanes:
+    """State of N arms, component-major: vectors have shape (3, N), scalars (N,).
+
+    Build with :meth:`start`; advance with :func:`step`. ``objectives`` (3, N) accumulates
+    (f_time, f_distance, f_stability) in float64. ``action`` is the last action applied
+    (clipped), ``accel`` the hand's last acceleration, ``jerk_sq`` and ``peak`` the running
+    Σ|jerk|² dt and max |a| of the smooth stability measure, ``ref_vel``, ``ref_acc`` and
+    ``clock`` the minimum-jerk generator's velocity, acceleration and time (s), ``timing`` the
+    duration (s), arrival speed (m/s) and stop-short distance (m) its first action chose.
+    """
+
+    __slots__ = (
+        "q",
+        "goal",
+        "hand",
+        "delta",
+        "speed",
+        "trend",
+        "dist",
+        "start_dist",
+        "steps",
+        "done",
+        "objectives",
+        "action",
+        "accel",
+        "jerk_sq",
+        "peak",
+        "ref_vel",
+        "ref_acc",
+        "clock",
+        "timing",
+    )
+    q: np.ndarray
+    goal: np.ndarray
+    hand: np.ndarray
+    delta: np.ndarray
+    speed: np.ndarray
+    trend: np.ndarray
+    dist: np.ndarray
+    start_dist: np.ndarray
+    steps: np.ndarray
+    done: np.ndarray
+    objectives: np.ndarray
+    action: np.ndarray
+    accel: np.ndarray
+    jerk_sq: np.ndarray
+    peak: np.ndarray
+    ref_vel: np.ndarray
+    ref_acc: np.ndarray
+    clock: np.ndarray
+    timing: np.ndarray
+
+    def __init__(self, **arrays: np.ndarray) -> None:
+        for k, v in arrays.items():
+            setattr(self, k, v)
+
+    @classmethod
+    def start(cls, spec: ArmSpec, start_q: np.ndarray, goal: np.ndarray, dtype=np.float64) -> Lanes:
+        """Lanes at rest at joint angles ``start_q`` (N, 3) with targets ``goal`` (N, 3).
+
+        ``dtype`` is the precision of the kinematics (float64 for the envs; the evaluator
+        may take float32 for speed). Objectives always accumulate in float64.
+        """
+        q = np.ascontiguousarray(np.asarray(start_q, dtype=np.float64).reshape(-1, 3).T, dtype=dtype)
+        goal = np.ascontiguousarray(np.asarray(goal, dtype=np.float64).reshape(-1, 3).T, dtype=dtype)
+        if q.shape != goal.shape:
+            raise ValueError(f"start_q and goal must hold the same number of lanes, got {q.shape[1]} and {goal.shape[1]}")
+        hand = hand_components(q, spec)
+        n = q.shape[1]
+        dist = np.sqrt(((goal - hand) ** 2).sum(axis=0))
+        return cls(
+            q=q,
+            goal=goal,
+            hand=hand,
+            delta=np.zeros((3, n), dtype),
+            speed=np.zeros(n, dtype),
+            trend=np.zeros(n, np.int8),
+            dist=dist,
+            start_dist=dist.copy(),
+            steps=np.zeros(n, dtype=np.int64),
+            done=np.zeros(n, dtype=bool),
+            objectives=np.zeros((3, n)),
+            action=np.zeros((3, n), dtype),
+            accel=np.zeros((3, n), dtype),
+            jerk_sq=np.zeros(n, dtype),
+            peak=np.zeros(n, dtype),
+            ref_vel=np.zeros((3, n), dtype),
+            ref_acc=np.zeros((3, n), dtype),
+            clock=np.zeros(n, dtype),
+            timing=np.zeros((3, n), dtype),
+        )
+
+    def __len__(self) -> int:
+        return self.q.shape[1]
+
+    def take(self, idx: np.ndarray) -> Lanes:
+        """A new :class:`Lanes` holding copies of the lanes ``idx``."""
+        return Lanes(**{k: getattr(self, k)[..., idx] for k in self.__slots__})
+
+    def put(self, idx: np.ndarray, other: Lanes) -> None:
+        """Write the lanes of ``other`` back into positions ``idx``."""
+        for k in self.__slots__:
+            getattr(self, k)[..., idx] = getattr(other, k)

@@ -1,0 +1,236 @@
+"""A training run's configuration: :class:`TrainConfig`, the named presets and ``--quick``, the
+command line, and the fingerprint of what a run computes (checked on ``--resume``)."""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Annotated, Any
+
+import numpy as np
+import tyro
+
+from .. import core
+from ..core import MAX_EPISODE_STEPS
+from .settings import SearchSettings
+
+__all__ = ["TrainConfig", "BACKENDS", "PRESETS", "QUICK", "preset_config", "parse_train_config", "run_fingerprint"]
+
+
+BACKENDS = ("local", "ray")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Multi-population NSGA-II over FFNN controller weights (defaults: the paper's Table 2)."""
+
+    out: str = "runs/paper"
+    """Run directory to write (created; an existing finished run is refused unless --overwrite)."""
+    preset: str = "paper"
+    """Named settings to start from: 'paper' (Table 2), 'best' (the paper's budget, split differently) or 'gentle'
+    (a minimum-jerk primitive for a full glass). Explicit flags override a preset's values."""
+    resume: str | None = None
+    """Continue the stopped run in this directory (its config.json and checkpoint.pkl) instead of starting one."""
+    seed: int = 0
+    """Seed of everything: islands' generators, training-task sampling."""
+    search: Annotated[SearchSettings, tyro.conf.OmitArgPrefixes] = field(default_factory=SearchSettings)
+    """How the islands search."""
+    train_tasks: int = 16
+    """K training tasks: the paper's P1 plus K-1 sampled from the workspace."""
+    cover_tasks: bool = False
+    """Choose the K-1 training tasks to cover the workspace (farthest-point among many samples) instead of at random."""
+    heldout_tasks: int = 200
+    """Held-out tasks every front member is tested on (sampled with heldout_seed)."""
+    heldout_seed: int = 1_000_003
+    """Seed of the held-out tasks, apart from the training seed."""
+    hidden: int = 8
+    """Hidden units of the FFNN."""
+    obs_mode: str = "paper"
+    """Controller input: 'paper' (goal - hand, 3 values), 'joints' (adds joint angles and hand), 'motion' (goal - hand,
+    hand velocity, previous action) or 'motion_joints' (motion plus joint angles)."""
+    action_mode: str = "joint"
+    """What the outputs command: 'joint' (increments, the paper's), 'hand_velocity' or 'hand_acceleration' (Cartesian,
+    through the Jacobian), or 'minimum_jerk' (the first output chooses a minimum-jerk motion's duration and ending)."""
+    stability: str = "paper"
+    """The stability objective: 'paper' (eq. 7 as read here) or 'smooth' (root integrated squared jerk, peak acceleration,
+    arrival speed)."""
+    weight_bound: float = 4.0
+    """Each weight is searched in [-bound, bound]."""
+    checkpoint_interval: int = 10
+    """Generations between checkpoints."""
+    workers: int = 0
+    """Processes evaluating controller shards; 0: one per CPU core. With --backend ray and no --ray-address: the CPUs
+    of the local Ray runtime."""
+    backend: str = "local"
+    """Where the islands run: 'local' (this process, offspring evaluated by --workers processes) or 'ray' (each island
+    a Ray actor evaluating its own offspring; needs pip install -e '.[distributed]'). Same seed, same front on both."""
+    ray_address: str | None = None
+    """With --backend ray: a running Ray cluster to join ('auto', or HEAD:6379); default: start a local Ray runtime."""
+    ray_shards: int = 0
+    """With --backend ray: split each island's evaluation into this many Ray tasks of one CPU each (for islands larger
+    than a core can evaluate quickly); 0 or 1: each island's actor evaluates its own offspring. Same front either way."""
+    max_steps: int = MAX_EPISODE_STEPS
+    """Steps per episode before truncation."""
+    quick: bool = False
+    """Tiny run for tests and smoke checks (islands 60/60/40, 16 generations, 2 tasks, 20 held-out); explicit flags still win."""
+    progress: bool = True
+    """Show a progress bar."""
+    figures: bool = True
+    """Write the paper's figures into figures/ at the end."""
+    overwrite: bool = False
+    """Allow writing into a run directory that already holds a finished run."""
+    budget_minutes: float = 0.0
+    """Wall-clock budget of the search; it then finishes as if --generations were reached. 0: none.
+    For equal-budget comparisons (training/compare.py); a budget makes the generation count machine-dependent."""
+    stop_after: int = 0
+    """Stop (as on Ctrl-C, with a checkpoint) after this many generations; 0: run to the end. For testing resume."""
+
+    def __post_init__(self) -> None:
+        if self.preset not in PRESETS:
+            raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
+        for name in ("train_tasks", "heldout_tasks", "hidden", "max_steps", "checkpoint_interval"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        if self.backend not in BACKENDS:
+            raise ValueError(f"--backend must be one of {BACKENDS}, got {self.backend!r}")
+        if (self.ray_address or self.ray_shards) and self.backend != "ray":
+            raise ValueError("--ray-address and --ray-shards need --backend ray")
+        if self.ray_shards < 0:
+            raise ValueError(f"--ray-shards must be >= 0, got {self.ray_shards}")
+        if self.workers < 0 or self.stop_after < 0:
+            raise ValueError(f"--workers and --stop-after must be >= 0, got {self.workers} and {self.stop_after}")
+        if not (self.budget_minutes >= 0 and np.isfinite(self.budget_minutes)):
+            raise ValueError(f"--budget-minutes must be a finite number >= 0, got {self.budget_minutes}")
+        if not (self.weight_bound > 0 and np.isfinite(self.weight_bound)):
+            raise ValueError(f"--weight-bound must be a positive finite number, got {self.weight_bound}")
+        core.obs_dim(self.obs_mode)
+        core.check_action_mode(self.action_mode)
+        if self.stability not in core.STABILITY_MODES:
+            raise ValueError(f"--stability must be one of {core.STABILITY_MODES}, got {self.stability!r}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> TrainConfig:
+        """The config a run recorded in ``config.json`` (lists back to tuples)."""
+        names = {f.name for f in fields(cls)}
+        own: dict[str, Any] = {k: v for k, v in d.items() if k in names}
+        search: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in dict(own.get("search", {})).items()}
+        return cls(**dict(own, search=SearchSettings(**search)))
+
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "best": {
+        "search": {
+            "islands": (70, 70, 70),
+            "strategies": ("sbx_pm1",) * 3,
+            "generations": 533,
+            "init_scale": 0.1,
+            "ranks_on": ("td", "ds", "ts"),
+        }
+    },
+    "gentle": {
+        "search": {"islands": (105, 105), "strategies": ("sbx_pm1",) * 2, "generations": 533},
+        "action_mode": "minimum_jerk",
+        "stability": "smooth",
+        "cover_tasks": True,
+        "train_tasks": 12,
+        "heldout_tasks": 500,
+    },
+}
+"""Named starting points for a run: overrides of :class:`TrainConfig`'s defaults (``search``
+holds overrides of :class:`SearchSettings`).
+
+* ``paper``: the paper's Table 2 (3 islands of 500, 500, 400 for 80 generations) and controller.
+* ``best``: the paper's 112,000 evaluations and 59-weight controller, split differently
+  (compared in ``bench/search.py``): 3 islands of 70 for 533 generations, polynomial mutation on
+  every child, first weights drawn in [-0.1, 0.1] (small weights start gentle), each island
+  ranking on one pair of objectives (each pushes the ends of its pair; the archive joins them
+  into the three-objective front).
+* ``gentle``: the controller for a full glass. The network chooses the duration, arrival speed
+  and time scaling of a minimum-jerk primitive (``action_mode="minimum_jerk"``), judged by the
+  smooth stability measure, on 12 training tasks that cover the workspace, tested on 500
+  held-out tasks; the same 210 x 533 evaluations as ``best``, as 2 islands of 105 (one per
+  core).
+"""
+
+QUICK: dict[str, Any] = {
+    "search": {"islands": (60, 60, 40), "generations": 16, "migration_interval": 2, "migration_count": 3},
+    "train_tasks": 2,
+    "heldout_tasks": 20,
+    "checkpoint_interval": 2,
+}
+"""What ``--quick`` changes on top of the preset (for tests and smoke checks); a preset with
+another number of islands keeps it, with the same 160 individuals split evenly."""
+
+
+def _apply(cfg: TrainConfig, overrides: dict[str, Any]) -> TrainConfig:
+    search = replace(cfg.search, **overrides.get("search", {}))
+    return replace(cfg, **{k: v for k, v in overrides.items() if k != "search"}, search=search)
+
+
+def preset_config(preset: str = "paper", quick: bool = False) -> TrainConfig:
+    """The config of ``preset`` (with ``--quick`` applied on top) before any explicit flag."""
+    if preset not in PRESETS:
+        raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {preset!r}")
+    cfg = _apply(TrainConfig(preset=preset), PRESETS[preset])
+    if not quick:
+        return cfg
+    quick_cfg = {**QUICK, "search": dict(QUICK["search"])}
+    n = len(cfg.search.islands)
+    if n != len(QUICK["search"]["islands"]):
+        total = sum(QUICK["search"]["islands"])
+        quick_cfg["search"]["islands"] = tuple(total // n + (i < total % n) for i in range(n))
+    return _apply(replace(cfg, quick=True), quick_cfg)
+
+
+_RESUME_FLAGS = (
+    "--resume",
+    "--progress",
+    "--no-progress",
+    "--figures",
+    "--no-figures",
+    "--backend",
+    "--ray-address",
+    "--ray-shards",
+    "--workers",
+)
+"""What may go with --resume: everything else is the recorded run's."""
+_VOLATILE = ("out", "resume", "progress", "figures", "overwrite", "stop_after", "workers", "backend", "ray_address", "ray_shards")
+"""TrainConfig fields that do not change what a run computes (left out of its fingerprint)."""
+
+
+def run_fingerprint(config: dict, tasks: dict) -> str:
+    """SHA-256 of a run's settings (``config.json``'s ``config`` without :data:`_VOLATILE`) and its
+    tasks (``tasks.json``): stored in every checkpoint, checked on ``--resume``."""
+    settings = {k: v for k, v in config.items() if k not in _VOLATILE}
+    text = json.dumps({"config": settings, "tasks": tasks}, sort_keys=True, default=list)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def parse_train_config(argv: list[str]) -> TrainConfig:
+    """Parse the command line: ``--preset`` and ``--quick`` choose the defaults, other flags override them."""
+    pre = argparse.ArgumentParser(add_help=False)
+    pre.add_argument("--preset", default="paper")
+    pre.add_argument("--quick", action="store_true")
+    pre.add_argument("--no-quick", dest="quick", action="store_false")
+    known, _ = pre.parse_known_args(argv)
+    if any(a == "--resume" or a.startswith("--resume=") for a in argv):
+        ignored = [a for a in argv if a.startswith("--") and a.split("=")[0] not in _RESUME_FLAGS]
+        if ignored:
+            raise ValueError(
+                f"--resume continues a run with the settings it recorded; {', '.join(ignored)} would not be applied "
+                "(start a new run with them instead)"
+            )
+    default = preset_config(known.preset, known.quick)
+    return tyro.cli(
+        TrainConfig,
+        default=default,
+        args=argv,
+        prog="moea_ffnn.py",
+        description="Evolve a Pareto set of FFNN arm controllers with multi-population NSGA-II.",
+    )

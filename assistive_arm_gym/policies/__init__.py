@@ -1,0 +1,117 @@
+"""A finished run directory as policies: its front's controllers (MOEA) or models (RL), and picks.
+
+:func:`load_run` loads every member of a run's front as a
+:class:`~assistive_arm_gym.evaluator.Policy`; :func:`select_controller` picks the member a task
+profile asks for (:mod:`assistive_arm_gym.profiles`). The stored RL models are read by
+:mod:`.rl` without unpickling.
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .. import core
+from ..arm import ArmSpec
+from ..controller import load_controller
+from ..evaluator import as_policy
+from ..profiles import load_profiles, select_index
+from ..runs import Front, RunError, read_config, read_front, read_tasks, run_kind
+from ..tasks import Task
+from .rl import load_rl_policy
+
+__all__ = ["RunSet", "load_run", "select_controller"]
+
+
+@dataclass
+class RunSet:
+    """The policies of one finished run directory, ready to evaluate.
+
+    ``rows`` are the run's ``front.csv`` rows in the order of ``policies``; ``weights``
+    (n, 3) is each RL policy's profile preference (NaN for MOEA controllers).
+    """
+
+    kind: str
+    path: Path
+    config: dict
+    train_tasks: list[Task]
+    heldout_tasks: list[Task]
+    front: Front
+    policies: list
+    spec: ArmSpec
+    objective: core.ObjectiveConfig
+
+    @property
+    def rows(self) -> list[dict]:
+        return self.front.rows
+
+    @property
+    def weights(self) -> np.ndarray:
+        keys = ("w_time", "w_distance", "w_stability")
+        return np.array([[float(r.get(k, "nan")) for k in keys] for r in self.rows]).reshape(-1, 3)
+
+
+_NAMES = {"moea": "a MOEA", "rl": "an RL"}
+
+
+def load_run(run_dir: str | Path, kind: str | None = None) -> RunSet:
+    """A finished MOEA or RL run as policies: ``controllers/<id>.safetensors`` or ``models/<id>.zip``
+    (``.safetensors`` for CAPQL).
+
+    ``kind`` ("moea" or "rl"; "ppo" means "rl") is what the caller expects; another kind raises
+    :class:`~assistive_arm_gym.runs.RunError` saying what the directory holds.
+    """
+    path = Path(run_dir)
+    found = run_kind(path)
+    if kind is not None and found != {"ppo": "rl"}.get(kind, kind):
+        raise RunError(f"{path}: this is {_NAMES[found]} run, expected {_NAMES.get(kind, repr(kind))} run")
+    missing = [n for n in ("config.json", "tasks.json", "front.csv") if not (path / n).is_file()]
+    if missing:
+        raise RunError(f"{path}: not a finished run directory (missing {', '.join(missing)})")
+    config = read_config(path)
+    try:
+        spec = ArmSpec.from_dict(config["spec"])
+        objective = core.ObjectiveConfig.from_dict(config["objective"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise RunError(f"{path}/config.json: no usable 'spec' and 'objective' ({exc})") from None
+    train, heldout = read_tasks(path)
+    front = read_front(path)
+    policies: list = []
+    if found == "moea":
+        for cid in front.ids:
+            policies.append(as_policy(load_controller(path / "controllers" / f"{cid}.safetensors"), cid))
+    else:
+        for r in front.rows:
+            model = path / "models" / f"{r['id']}.zip"
+            if not model.is_file() and model.with_suffix(".safetensors").is_file():
+                model = model.with_suffix(".safetensors")  # a CAPQL run
+            policies.append(load_rl_policy(model, r["obs_mode"], spec, name=str(r["id"])))
+    return RunSet(found, path, config, train, heldout, front, policies, spec, objective)
+
+
+def select_controller(
+    run_dir: str | Path, profile: str, out: str | Path | None = None, profiles_file: str | Path | None = None
+) -> dict:
+    """The ``front.csv`` row that ``profile`` picks from a finished run, with its file's ``path``;
+    with ``out`` the controller file is copied there (``written``)."""
+    run = Path(run_dir)
+    profiles = load_profiles(profiles_file)
+    if profile not in profiles:
+        raise ValueError(f"unknown profile {profile!r}; known: {sorted(profiles)}")
+    front = read_front(run)
+    if not len(front):
+        raise ValueError(f"{run}: the front is empty (no controller reached every training goal)")
+    row = front.rows[select_index(front.F, profiles[profile])]
+    src = run / "controllers" / f"{row['id']}.safetensors"
+    result = {"profile": profile, **row, "path": str(src)}
+    if out:
+        dst = Path(out)
+        if dst.suffix != ".safetensors":
+            dst = dst.with_suffix(".safetensors")
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(src, dst)
+        result["written"] = str(dst)
+    return result

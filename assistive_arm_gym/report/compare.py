@@ -1,0 +1,246 @@
+"""Compare a MOEA run with an RL run (PPO or CAPQL): same evaluator, same held-out tasks, same indicators.
+
+:func:`compare_runs` evaluates both; :func:`~.compare_files.write_comparison` writes comparison.md,
+comparison.csv and its figures; the command is ``assistive-arm compare MOEA_RUN RL_RUN``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..evaluator import Evaluation, Policy, evaluate_policies
+from ..indicators import HV_REF, HV_SCALE, asf_pick, expected_utility, hypervolume, non_dominated, weight_spread
+from ..policies import RunSet, load_run
+from ..reference import SPACES, MinimumJerkPlanner
+from ..runs import read_json
+
+REFERENCE_STEPS = tuple(range(4, 81, 2))
+"""Durations (control periods) of the classical reference's sweep, as every MOEA run's reference.csv."""
+NEVER_MOVES = Policy("never_moves", "paper", lambda obs: np.zeros((len(obs), 3)))
+"""The arm that stands still: the trivial optimum of an unconstrained scalarised reward."""
+
+__all__ = ["Comparison", "compare_runs", "budget_verdict", "REFERENCE_STEPS", "NEVER_MOVES"]
+
+
+@dataclass
+class Comparison:
+    """Both sets evaluated by :func:`evaluate_policies` on the same tasks, and the indicators."""
+
+    moea: RunSet
+    ppo: RunSet
+    heldout: Evaluation
+    train: Evaluation
+    asf_ids: list[int]
+    asf_weights: np.ndarray
+    asf_profiles: list[str]
+    indicators: dict
+    budgets: dict
+    notes: list[str]
+    hv_scale: np.ndarray
+    hv_ref: np.ndarray
+    utility_weights: np.ndarray
+    reference_names: list[str]
+    reference_idx: np.ndarray
+    """Indices (into the joint evaluation) of the classical reference's front, then "never moves" is the last."""
+
+    @property
+    def rl(self) -> str:
+        """The RL side's algorithm as tables name it ("PPO" or "CAPQL")."""
+        return _rl_name(self.ppo)
+
+
+def _rl_name(run: RunSet) -> str:
+    """An RL run's algorithm as tables name it: its config.json's ``algo_name`` (runs before CAPQL: "PPO")."""
+    return str(run.config.get("algo_name", "PPO"))
+
+
+def compare_runs(
+    moea_dir, ppo_dir, budget_minutes: float = 10.0, budget_tolerance: float = 0.1, n_partitions: int = 12, max_heldout: int = 0
+) -> Comparison:
+    """Evaluate a MOEA run and a PPO run on the MOEA run's tasks and compute the indicators.
+
+    * Tasks: the MOEA run's ``tasks.json``; ``train`` is used only to choose (ASF picks and
+      the choice inside the expected utility), ``heldout`` to score.
+    * HV: pymoo ``HV`` on held-out mean objectives under the MOEA run's
+      ``hv_normalisation`` (one scale and reference point for both sets); also for the
+      ASF picks (as many MOEA controllers as there are PPO profiles) and PPO per seed.
+    * Expected utility: over ``weight_spread(n_partitions)``, linear utility (the PPO return).
+    """
+    moea, ppo = load_run(moea_dir, "moea"), load_run(ppo_dir, "ppo")
+    if moea.spec != ppo.spec:
+        raise ValueError(f"the runs simulate different arms ({moea.path} vs {ppo.path}: 'spec' in config.json differs)")
+    if moea.objective != ppo.objective:
+        raise ValueError(f"the runs measure different objectives ({moea.path} vs {ppo.path}: 'objective' in config.json differs)")
+    rl = _rl_name(ppo)
+    if not ppo.policies:
+        raise ValueError(f"{ppo.path}: front.csv holds no {rl} policy")
+    train_tasks, heldout_tasks = moea.train_tasks, moea.heldout_tasks
+    if max_heldout:
+        heldout_tasks = heldout_tasks[:max_heldout]
+    if not heldout_tasks or not train_tasks:
+        raise ValueError(f"{moea.path}/tasks.json: needs training and held-out tasks")
+    notes = []
+    same_train = ppo.train_tasks == train_tasks
+    if not same_train:
+        notes.append(
+            f"The {rl} run's front.csv was measured on other training tasks than the MOEA's; "
+            "here both are re-evaluated on the MOEA run's tasks."
+        )
+    planners = [MinimumJerkPlanner(space, n, moea.spec) for space in SPACES for n in REFERENCE_STEPS]  # type: ignore[arg-type]
+    policies = moea.policies + ppo.policies + planners + [NEVER_MOVES]
+    ev_train = evaluate_policies(policies, train_tasks, moea.spec, moea.objective)
+    ev_held = evaluate_policies(policies, heldout_tasks, moea.spec, moea.objective)
+    n_moea, n_ppo = len(moea.policies), len(ppo.policies)
+    ref_idx = n_moea + n_ppo + np.arange(len(planners))
+    # the reference family's own front, chosen on the training tasks like the ASF picks
+    ref_front = ref_idx[non_dominated(ev_train.objectives[ref_idx])]
+    still_idx = np.array([len(policies) - 1])
+    if n_moea:
+        err = _reproduction_error(moea.front.F, ev_train.objectives[:n_moea])
+        notes.append(f"Re-evaluating the MOEA front on its training tasks reproduces its front.csv to a relative {err:.1e}.")
+
+    hvn = moea.config.get("hv_normalisation")
+    if hvn:
+        hv_scale, hv_ref = np.asarray(hvn["scale"], float), np.asarray(hvn["ref_point"], float)
+    else:
+        hv_scale, hv_ref = HV_SCALE.astype(float), HV_REF.astype(float)
+        notes.append("The MOEA config.json has no hv_normalisation; the package's HV_SCALE and HV_REF are used.")
+
+    asf_weights = np.unique(ppo.weights, axis=0)
+    if not np.all(np.isfinite(asf_weights)):
+        raise ValueError(f"{ppo.path}/front.csv: every {rl} row needs its profile weights w_time, w_distance, w_stability")
+    asf_ids = [asf_pick(ev_train.objectives[:n_moea], w) for w in asf_weights] if n_moea else []
+    asf_profiles = []
+    for w in asf_weights:
+        names = dict.fromkeys(r.get("profile", "") for r, pw in zip(ppo.rows, ppo.weights) if np.array_equal(pw, w))
+        asf_profiles.append("/".join(n for n in names if n) or "/".join(f"{v:.3g}" for v in w))
+    if same_train:
+        err = _reproduction_error(ppo.front.F, ev_train.objectives[n_moea : n_moea + n_ppo])
+        notes.append(
+            f"Re-evaluating the {rl} models from their files on the same training tasks reproduces the {rl} "
+            f"front.csv to a relative {err:.1e}."
+        )
+    W = weight_spread(n_partitions)
+    seeds = [r["seed"] for r in ppo.rows]
+
+    feasible = np.asarray(ev_train.success.all(axis=1), dtype=bool)  # the MOEA's own rule for a valid controller
+
+    def indicators(idx: np.ndarray) -> tuple[float, float]:
+        if not len(idx):
+            return 0.0, float("nan")
+        return (
+            hypervolume(ev_held.objectives[idx], hv_scale, hv_ref),
+            expected_utility(ev_train.objectives[idx], ev_held.objectives[idx], W),
+        )
+
+    def block(idx: np.ndarray, label: str) -> dict:
+        """Indicators of the policies ``idx`` (indices into the joint evaluation), all and feasible only."""
+        hv, eu = indicators(idx)
+        ok = idx[feasible[idx]]
+        hv_ok, eu_ok = indicators(ok)
+        return {
+            "set": label,
+            "size": len(idx),
+            "hv": hv,
+            "eu": eu,
+            "feasible": len(ok),
+            "hv_feasible": hv_ok,
+            "eu_feasible": eu_ok,
+            "success": float(ev_held.success_rate[idx].mean()) if len(idx) else float("nan"),
+        }
+
+    moea_idx, ppo_idx = np.arange(n_moea), np.arange(n_moea, n_moea + n_ppo)
+    picks = np.unique(asf_ids).astype(int)
+    selected = moea.path / "selected.json"
+    ids = moea.front.ids
+    profile_picks = (
+        np.unique([ids.index(s["id"]) for s in read_json(selected).values() if s.get("id") in ids]).astype(int)
+        if selected.is_file()
+        else np.zeros(0, int)
+    )
+    ind = {
+        "moea_front": block(moea_idx, "MOEA front (all)"),
+        "moea_picks": block(profile_picks, "MOEA, its profile picks (selected.json)"),
+        "moea_asf": block(picks, f"MOEA, ASF picks at the {rl} weights"),
+        "ppo": block(ppo_idx, f"{rl} (all policies)"),
+        "reference": block(ref_front, "Classical reference (IK + minimum jerk, its front)"),
+        "never_moves": block(still_idx, "Never moves"),
+    }
+    by_seed = [ppo_idx[[i for i, x in enumerate(seeds) if x == s]] for s in dict.fromkeys(seeds)]
+    if len(by_seed) > 1:
+        blocks = [block(idx, "") for idx in by_seed]
+        row = {
+            "set": f"{rl}, one seed's policies (mean ± sd over {len(by_seed)} seeds)",
+            "size": len(by_seed[0]),
+            "feasible": float(np.mean([b["feasible"] for b in blocks])),
+            "success": ind["ppo"]["success"],
+        }
+        for key in ("hv", "eu", "hv_feasible", "eu_feasible"):
+            vals = np.array([b[key] for b in blocks])
+            row[key] = float(np.mean(vals))  # nan if any seed has no feasible policy: shown as "–"
+            row[key + "_sd"] = float(np.std(vals, ddof=1))
+        ind["ppo_per_seed"] = row
+
+    b_m = {"wall_clock_s": moea.config.get("wall_clock_s"), "env_steps": moea.config.get("env_steps")}
+    b_p = {"wall_clock_s": ppo.config.get("wall_clock_s"), "env_steps": ppo.config.get("env_steps")}
+    equal, verdict = budget_verdict(b_m["wall_clock_s"], b_p["wall_clock_s"], budget_minutes * 60.0, budget_tolerance, rl)
+    if not equal:
+        verdict += f"; to give {rl} the MOEA's wall clock, rerun it with `--match {moea.path}`"
+    budgets = {
+        "nominal_s": budget_minutes * 60.0,
+        "tolerance": budget_tolerance,
+        "moea": b_m,
+        "ppo": b_p,
+        "equal": equal,
+        "verdict": verdict,
+    }
+    m_plat = (moea.config.get("machine") or {}).get("platform")
+    p_plat = (ppo.config.get("machine") or {}).get("platform")
+    budgets["same_machine"] = m_plat is not None and m_plat == p_plat
+    return Comparison(
+        moea,
+        ppo,
+        ev_held,
+        ev_train,
+        asf_ids,
+        asf_weights,
+        asf_profiles,
+        ind,
+        budgets,
+        notes,
+        hv_scale,
+        hv_ref,
+        W,
+        [policies[i].name for i in ref_front],
+        ref_front,
+    )
+
+
+def _reproduction_error(reported: np.ndarray, F: np.ndarray) -> float:
+    """Largest relative difference between the objectives a front.csv reports and ``F``."""
+    return float(np.max(np.abs(reported - F) / np.maximum(np.abs(reported), 1e-9)))
+
+
+def budget_verdict(
+    moea_s: float | None, ppo_s: float | None, nominal_s: float, tolerance: float = 0.1, rl: str = "PPO"
+) -> tuple[bool, str]:
+    """Whether two wall-clock spends count as one budget, and a sentence saying so.
+
+    Equal: within ``tolerance`` (a fraction) of each other; "as intended" when both are
+    also within ``tolerance`` of ``nominal_s``.
+    """
+    if moea_s is None or ppo_s is None:
+        return False, "a run does not record its wall clock (wall_clock_s), so the budgets cannot be compared"
+    moea_s, ppo_s = float(moea_s), float(ppo_s)
+    if abs(moea_s - ppo_s) > tolerance * max(moea_s, ppo_s):
+        return False, (
+            f"NOT an equal-budget comparison: the MOEA spent {moea_s:.1f} s, {rl} {ppo_s:.1f} s (more than {tolerance:.0%} apart)"
+        )
+    if all(abs(w - nominal_s) <= tolerance * nominal_s for w in (moea_s, ppo_s)):
+        return (
+            True,
+            f"Equal wall-clock budgets of about {nominal_s / 60:g} min each, as intended ({moea_s:.0f} s vs {ppo_s:.0f} s)",
+        )
+    return True, (f"Equal wall-clock budgets ({moea_s:.1f} s vs {ppo_s:.1f} s), but not the intended {nominal_s / 60:g} min each")

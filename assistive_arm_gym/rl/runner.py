@@ -1,0 +1,322 @@
+"""The RL baseline as a run: the training jobs (in spawned processes), their evaluation and the run directory.
+
+Run directory: config.json (``"kind": "rl"``), tasks.json, front.csv (one row per policy),
+history.csv (one row per PPO rollout or CAPQL chunk), models/<id>.zip (SB3) or
+models/<id>.safetensors (CAPQL), tensorboard/, figures/learning_curves.png, summary.md.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import multiprocessing as mp
+import os
+import queue as queue_mod
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
+from importlib.metadata import version
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3 import __version__ as sb3_version
+from tqdm.auto import tqdm
+
+from .. import core
+from ..arm import ArmSpec
+from ..evaluator import evaluate_policies
+from ..indicators import wilson_interval
+from ..policies.rl import load_rl_policy, require_morl
+from ..profiles import load_profiles, profile_weights
+from ..report.rl import rl_summary, write_learning_curves
+from ..runs import (
+    PPO_FRONT_COLUMNS,
+    PPO_HISTORY_COLUMNS,
+    machine_info,
+    read_config,
+    read_tasks,
+    write_csv,
+    write_json,
+    write_tasks,
+    write_text,
+)
+from ..tasks import Task, make_run_tasks
+from .capql import train_capql, write_capql_model
+from .config import ALGOS, BaselineConfig, weight_set
+from .ppo import train_ppo, write_model
+
+__all__ = ["run_baseline"]
+
+
+def _tasks(cfg: BaselineConfig, spec: ArmSpec) -> tuple[list[Task], list[Task]]:
+    if cfg.match:
+        return read_tasks(cfg.match)
+    return make_run_tasks(cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec)
+
+
+def _budget_s(cfg: BaselineConfig) -> float | None:
+    if cfg.match:
+        if not (Path(cfg.match) / "config.json").is_file():
+            raise ValueError(f"--match {cfg.match}: no config.json (is it a finished MOEA run?)")
+        wall = read_config(cfg.match).get("wall_clock_s")
+        if not wall:
+            raise ValueError(f"--match {cfg.match}: config.json records no wall_clock_s")
+        return float(wall)
+    return cfg.budget_minutes * 60.0 or None
+
+
+@dataclass(frozen=True)
+class _Job:
+    """One training run (a PPO, or the CAPQL of one seed), as handed to a worker process."""
+
+    rid: str
+    profile: str
+    seed: int
+    weights: tuple[float, ...]
+    cfg: BaselineConfig
+    budget_s: float | None
+    model_path: str
+    """PPO: the SB3 zip to write (CAPQL writes its read-outs, below)."""
+    tb_dir: str | None
+    curve_tasks: tuple[Task, ...]
+    readout: tuple[tuple[str, tuple[float, ...], str], ...] = ()
+    """CAPQL: the preferences to write a policy for: (name, weights, model file)."""
+
+
+def _train_job(job: _Job, queue=None) -> dict:
+    """Train one run and write its model(s); returns its summary and history."""
+    cfg = job.cfg
+    torch.set_num_threads(cfg.torch_threads)
+    if cfg.algo == "capql":
+        return _train_capql_job(job, queue)
+    ppo_kwargs = {
+        "batch_size": cfg.batch_size,
+        "n_epochs": cfg.n_epochs,
+        "learning_rate": cfg.learning_rate,
+        "gamma": cfg.gamma,
+        "gae_lambda": cfg.gae_lambda,
+        "ent_coef": cfg.ent_coef,
+        "clip_range": cfg.clip_range,
+        "policy_kwargs": {"log_std_init": cfg.log_std_init, "net_arch": dict(pi=list(cfg.net_arch), vf=list(cfg.net_arch))},
+    }
+    res = train_ppo(
+        np.asarray(job.weights),
+        cfg.timesteps,
+        job.budget_s,
+        cfg.n_envs,
+        cfg.n_steps,
+        cfg.vec,
+        job.seed,
+        ppo_kwargs,
+        {"obs_mode": cfg.obs_mode, "stability": cfg.stability},
+        job.tb_dir,
+        job.rid,
+        progress=None if queue is None else queue.put,
+        reach=cfg.reach_cost,
+        normalize=cfg.normalize,
+        curve_tasks=job.curve_tasks,
+        curve_every=cfg.curve_every,
+    )
+    write_model(res, job.model_path, {"profile": job.profile, "seed": job.seed, "weights": list(job.weights)})
+    return {"env_steps": res.env_steps, "wall_clock_s": res.wall_clock_s, "stopped_by": res.stopped_by, "history": res.history}
+
+
+def _train_capql_job(job: _Job, queue=None) -> dict:
+    cfg = job.cfg
+    res = train_capql(
+        job.seed,
+        cfg.timesteps,
+        job.budget_s,
+        cfg.obs_mode,
+        cfg.stability,
+        cfg.reach_cost,
+        cfg.capql,
+        cfg.learning_rate,
+        cfg.gamma,
+        cfg.batch_size,
+        cfg.net_arch,
+        curve_tasks=job.curve_tasks,
+        curve_weights=job.weights,
+        curve_every=cfg.curve_every,
+        progress=None if queue is None else queue.put,
+    )
+    for name, w, path in job.readout:
+        write_capql_model(res, path, w, {"profile": name, "seed": job.seed})
+    return {"env_steps": res.env_steps, "wall_clock_s": res.wall_clock_s, "stopped_by": res.stopped_by, "history": res.history}
+
+
+def _run_jobs(jobs: list[_Job], n_procs: int, bar) -> list[dict]:
+    """Every job, ``n_procs`` at a time in spawned processes (in this one when 1), progress on ``bar``."""
+    if n_procs <= 1:
+        results = []
+        for job in jobs:
+            bar.set_postfix(run=job.rid)
+            r = _train_job(job, _BarQueue(bar))
+            bar.total -= job.cfg.timesteps - r["env_steps"]  # a run cut by the budget leaves steps undone
+            results.append(r)
+        return results
+    ctx = mp.get_context("spawn")  # torch and fork do not mix; workers import the package afresh
+    with ctx.Manager() as manager, ProcessPoolExecutor(n_procs, mp_context=ctx) as pool:
+        q = manager.Queue()
+        futures = [pool.submit(_train_job, job, q) for job in jobs]
+        pending = set(futures)
+        while pending:
+            try:
+                bar.update(q.get(timeout=0.5))
+            except queue_mod.Empty:
+                pass
+            for f in [f for f in pending if f.done()]:
+                pending.discard(f)
+                bar.total -= jobs[futures.index(f)].cfg.timesteps - f.result()["env_steps"]
+                bar.refresh()
+        while not q.empty():
+            bar.update(q.get())
+        return [f.result() for f in futures]
+
+
+class _BarQueue:
+    def __init__(self, bar):
+        self.bar = bar
+
+    def put(self, n: int) -> None:
+        self.bar.update(n)
+
+
+def run_baseline(cfg: BaselineConfig) -> Path:
+    """Train the RL policies (PPO per profile and seed, or CAPQL per seed read out at every profile),
+    evaluate them and write the run directory."""
+    if cfg.algo == "capql":
+        require_morl()  # before anything is written
+    profiles = load_profiles(cfg.profiles_file or None)  # the built-in ones without a file
+    weights = {p: profile_weights(p, profiles) for p in cfg.profiles}
+    weights.update(weight_set(cfg.weight_set) if cfg.weight_set else {})
+    budget_s = _budget_s(cfg)
+    out = Path(cfg.out)
+    if (out / "front.csv").exists() and not cfg.overwrite:
+        raise ValueError(f"{out} already holds a finished run; pass --overwrite or choose another --out")
+    spec, objective = ArmSpec(), core.ObjectiveConfig(stability=cfg.stability)
+    train_tasks, heldout_tasks = _tasks(cfg, spec)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "front.csv").unlink(missing_ok=True)
+    (out / "models").mkdir(exist_ok=True)
+    tb_dir = None
+    if cfg.tensorboard:
+        if importlib.util.find_spec("tensorboard") is None:
+            print("warning: tensorboard is not installed, so no TensorBoard logs (pip install tensorboard)", file=sys.stderr)
+        else:
+            tb_dir = out / "tensorboard"
+    write_tasks(out, train_tasks, heldout_tasks)
+
+    seeds = [cfg.seed + i for i in range(cfg.n_seeds)]
+    runs = [(p, seed) for p in weights for seed in seeds] if cfg.algo == "ppo" else [("capql", seed) for seed in seeds]
+    n_procs = min(cfg.jobs or os.cpu_count() or 1, len(runs))
+    # The runs go in rounds of n_procs at once; each round gets an equal share of the wall clock,
+    # so the whole side fits the budget (3 runs on 2 processes: 2 rounds of budget / 2).
+    per_run_s = budget_s / math.ceil(len(runs) / n_procs) if budget_s else None
+    curve = tuple(heldout_tasks[: cfg.curve_tasks])
+    w_of = {p: tuple(map(float, w)) for p, w in weights.items()}
+    models = out / "models"
+    tb = None if tb_dir is None else str(tb_dir)
+    if cfg.algo == "ppo":
+        jobs = [
+            _Job(f"{p}_s{seed}", p, seed, w_of[p], cfg, per_run_s, str(models / f"{p}_s{seed}.zip"), tb, curve)
+            for p, seed in runs
+        ]
+        # (id, profile, seed, weights, the job that trained it, its model file)
+        members = [(j.rid, j.profile, j.seed, j.weights, i, Path(j.model_path)) for i, j in enumerate(jobs)]
+    else:
+        # one CAPQL per seed; its learning curve is read out at the balanced preference (or the first one asked for)
+        on = "balanced" if "balanced" in w_of else next(iter(w_of))
+        readout = {s: tuple((p, w, str(models / f"{p}_s{s}.safetensors")) for p, w in w_of.items()) for s in seeds}
+        jobs = [_Job(f"capql_s{s}", on, s, w_of[on], cfg, per_run_s, "", None, curve, readout[s]) for s in seeds]
+        members = [(f"{p}_s{j.seed}", p, j.seed, w, i, Path(path)) for i, j in enumerate(jobs) for p, w, path in j.readout]
+    bar = tqdm(
+        total=len(runs) * cfg.timesteps,
+        unit="step",
+        unit_scale=True,
+        disable=not cfg.progress,
+        dynamic_ncols=True,
+        file=sys.stderr,
+    )
+    started = time.perf_counter()
+    trained = _run_jobs(jobs, n_procs, bar)
+    bar.close()
+    wall = time.perf_counter() - started
+
+    policies = [load_rl_policy(path, spec=spec, name=rid) for rid, *_, path in members]
+    ev_train = evaluate_policies(policies, train_tasks, spec, objective)
+    ev_held = evaluate_policies(policies, heldout_tasks, spec, objective)
+    lo, hi = wilson_interval(ev_held.success.sum(axis=1), len(heldout_tasks))
+    history = [{"id": j.rid, "profile": j.profile, "seed": j.seed, **row} for j, r in zip(jobs, trained) for row in r["history"]]
+    rows = []
+    for i, (rid, profile, seed, w, k, _) in enumerate(members):
+        r = trained[k]
+        rows.append(
+            {
+                "id": rid,
+                **{k: repr(float(v)) for k, v in zip(core.OBJECTIVE_NAMES, ev_train.objectives[i])},
+                "train_success": f"{ev_train.success_rate[i]:.6g}",
+                "heldout_success": f"{ev_held.success_rate[i]:.6g}",
+                "profile": profile,
+                "seed": seed,
+                "w_time": repr(float(w[0])),
+                "w_distance": repr(float(w[1])),
+                "w_stability": repr(float(w[2])),
+                "obs_mode": cfg.obs_mode,
+                "env_steps": r["env_steps"],
+                "wall_clock_s": f"{r['wall_clock_s']:.3f}",
+                "stopped_by": r["stopped_by"],
+                **{f"heldout_{k}": repr(float(v)) for k, v in zip(core.OBJECTIVE_NAMES, ev_held.objectives[i])},
+                "heldout_success_low": f"{lo[i]:.6g}",
+                "heldout_success_high": f"{hi[i]:.6g}",
+            }
+        )
+    write_csv(out / "history.csv", PPO_HISTORY_COLUMNS, history)
+    env_steps = sum(r["env_steps"] for r in trained)
+    config: dict[str, Any] = {
+        "kind": "rl",
+        "algo": cfg.algo,
+        "algo_name": ALGOS[cfg.algo],
+        "config": asdict(cfg),
+        "arch": {"obs_mode": cfg.obs_mode, "policy": "MlpPolicy", "net_arch": list(cfg.net_arch), "activation": "tanh"}
+        if cfg.algo == "ppo"
+        else {"obs_mode": cfg.obs_mode, "policy": "CAPQL Policy(obs, w)", "net_arch": list(cfg.net_arch), "activation": "relu"},
+        "reach": cfg.reach_cost.to_dict() if cfg.reach_cost else None,
+        "spec": spec.to_dict(),
+        "objective": objective.to_dict(),
+        "profiles": {p: w.tolist() for p, w in weights.items()},
+        "budget_s": budget_s,
+        "jobs": n_procs,
+        "wall_clock_s": round(wall, 3),
+        "train_wall_clock_s": round(sum(r["wall_clock_s"] for r in trained), 3),
+        "env_steps": int(env_steps),
+        "runs": [
+            {"id": j.rid, "env_steps": r["env_steps"], "wall_clock_s": round(r["wall_clock_s"], 3), "stopped_by": r["stopped_by"]}
+            for j, r in zip(jobs, trained)
+        ],
+        "tensorboard": str(tb_dir) if tb_dir else None,
+        "status": "finished",
+        "versions": {"stable_baselines3": sb3_version, "torch": torch.__version__, **_morl_version(cfg)},
+        "machine": machine_info(),
+    }
+    write_json(out / "config.json", config)
+    write_csv(out / "front.csv", PPO_FRONT_COLUMNS, rows)
+    figure = None
+    try:
+        figure = write_learning_curves(out, history, ALGOS[cfg.algo])
+    except Exception as exc:  # a figure must not cost the run
+        print(f"warning: learning curves not drawn ({exc})", file=sys.stderr)
+    write_text(
+        out / "summary.md", rl_summary(out, cfg, config, rows, ev_train, ev_held, len(train_tasks), len(heldout_tasks), figure)
+    )
+    print(f"run written to {out}/ ({len(rows)} {ALGOS[cfg.algo]} policies, {config['env_steps']:,} env steps, {wall:.1f} s)")
+    return out
+
+
+def _morl_version(cfg: BaselineConfig) -> dict:
+    if cfg.algo != "capql":
+        return {}
+    return {"morl_baselines": version("morl-baselines")}
