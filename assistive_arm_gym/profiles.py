@@ -26,6 +26,7 @@ __all__ = [
     "profile_weights",
     "load_profiles",
     "select_index",
+    "validated_pick",
 ]
 
 PROFILES: dict[str, dict] = {
@@ -106,3 +107,20 @@ def select_index(F: np.ndarray, profile: dict) -> int:
         return int(PseudoWeights(w).do(Fn))
     # ASF: a small weight lets an objective grow least; invert so larger = more important.
     return int(np.argmin(ASF().do(Fn, 1.0 / np.maximum(w, 1e-6))))
+
+
+def validated_pick(F: np.ndarray, validation_success, profile: dict, floor: float) -> tuple[int, bool]:
+    """The member of the front ``F`` that ``profile`` picks among those whose validation success
+    reaches ``floor``, and ``True``; where none does, its pick among the best-validating members,
+    and ``False``. ``validation_success`` (n,) is each member's share of validation tasks reached."""
+    F = np.asarray(F, dtype=float)
+    v = np.asarray(validation_success, dtype=float)
+    if v.shape != (len(F),):
+        raise ValueError(f"need one validation success per front member ({len(F)}), got shape {v.shape}")
+    if not 0.0 <= floor <= 1.0:
+        raise ValueError(f"the validation floor is a share of tasks in [0, 1], got {floor}")
+    keep = np.flatnonzero(v >= floor)
+    validated = bool(len(keep))
+    if not validated:
+        keep = np.flatnonzero(v >= v.max())
+    return int(keep[select_index(F[keep], profile)]), validated

@@ -53,13 +53,28 @@ __all__ = [
     "read_csv",
     "read_config",
     "read_tasks",
+    "read_validation_tasks",
     "Front",
     "read_front",
     "RUN_KINDS",
     "run_kind",
 ]
 
-MOEA_FRONT_COLUMNS = ["id", "f_time", "f_distance", "f_stability", "train_success", "heldout_success", "island", "generation"]
+MOEA_FRONT_COLUMNS = [
+    "id",
+    "f_time",
+    "f_distance",
+    "f_stability",
+    "train_success",
+    "validation_success",
+    "validation_low",
+    "validation_high",
+    "heldout_success",
+    "island",
+    "generation",
+]
+"""``front.csv`` of a MOEA run: objectives on the training tasks (float64), success on the training,
+validation (with its 95 % Wilson interval) and held-out tasks, where each member was found."""
 """``front.csv`` of a MOEA run: one row per controller on the final front."""
 PPO_FRONT_COLUMNS = [
     "id",
@@ -250,11 +265,14 @@ def write_csv(path: str | Path, columns: Sequence[str], rows: Sequence[dict]) ->
     return write_atomic(path, write)
 
 
-def write_tasks(run_dir: str | Path, train: Sequence[Task], heldout: Sequence[Task]) -> Path:
-    """``tasks.json``: ``{"train": [...], "heldout": [...]}``."""
-    return write_json(
-        Path(run_dir) / "tasks.json", {"train": tasks_to_json(list(train)), "heldout": tasks_to_json(list(heldout))}
-    )
+def write_tasks(
+    run_dir: str | Path, train: Sequence[Task], heldout: Sequence[Task], validation: Sequence[Task] | None = None
+) -> Path:
+    """``tasks.json``: ``{"train": [...], "heldout": [...]}`` and, for a MOEA run, ``"validation": [...]``."""
+    d = {"train": tasks_to_json(list(train)), "heldout": tasks_to_json(list(heldout))}
+    if validation is not None:
+        d["validation"] = tasks_to_json(list(validation))
+    return write_json(Path(run_dir) / "tasks.json", d)
 
 
 def write_heldout(run_dir: str | Path, ids: Sequence[str], evaluation: Any) -> Path:
@@ -321,6 +339,18 @@ def read_config(run_dir: str | Path) -> dict:
     if not isinstance(config, dict):
         raise RunError(f"{run_dir}/config.json: expected a JSON object")
     return config
+
+
+def read_validation_tasks(run_dir: str | Path) -> list[Task] | None:
+    """``tasks.json``'s validation tasks, or ``None`` for a run written before runs had them."""
+    path = Path(run_dir) / "tasks.json"
+    d = read_json(path)
+    if not isinstance(d, dict) or "validation" not in d:
+        return None
+    try:
+        return tasks_from_json(d["validation"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise RunError(f"{path}: a validation task is not {{'start_q': [3], 'goal': [3]}} ({exc})") from None
 
 
 def read_tasks(run_dir: str | Path) -> tuple[list[Task], list[Task]]:

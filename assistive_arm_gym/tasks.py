@@ -11,6 +11,8 @@ from numpy.typing import ArrayLike
 from .arm import ArmSpec, forward_kinematics, inverse_kinematics
 
 __all__ = [
+    "VALIDATION_SEED",
+    "make_validation_tasks",
     "Task",
     "Workspace",
     "PAPER_TASKS",
@@ -231,3 +233,18 @@ def make_run_tasks(
     p1 = paper_task("P1", spec)
     rest = covering_tasks(rng, n_train - 1, spec, first=[p1]) if cover else sample_tasks(rng, n_train - 1, spec)
     return [p1, *rest], sample_tasks(np.random.default_rng(heldout_seed), n_heldout, spec)
+
+
+VALIDATION_SEED = 2_000_003
+"""Seed of a run's validation tasks: a stream of its own, apart from the training and held-out tasks."""
+
+
+def make_validation_tasks(n: int, seed: int = VALIDATION_SEED, spec: ArmSpec | None = None) -> list[Task]:
+    """The validation tasks of a run: ``n`` tasks drawn like the held-out ones, from their own seed.
+
+    A run chooses among its front's members on these (the profile picks keep only members that
+    reach enough of them); the held-out tasks are the report's test set and no choice sees them.
+    """
+    if n < 1:
+        raise ValueError(f"need at least one validation task, got {n}")
+    return sample_tasks(np.random.default_rng(seed), n, spec or ArmSpec())

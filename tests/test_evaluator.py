@@ -20,7 +20,8 @@ from assistive_arm_gym import (
     sample_tasks,
 )
 from assistive_arm_gym.evaluator import Policy, as_policy, evaluate_policies
-from assistive_arm_gym.rl import sb3_policy
+from assistive_arm_gym.policies.rl import sb3_policy
+from assistive_arm_gym.reference import MinimumJerkPlanner
 from assistive_arm_gym.rl.sb3_vec import ReachVecEnv
 from tests.helpers import ik_policy_for
 
@@ -275,3 +276,16 @@ def test_evaluate_policies_equals_gymnasium_rollouts():
         sb3_policy(model, "ppo", "paper")
     with pytest.raises(ValueError, match="actions of shape"):
         evaluate_policies([Policy("bad", "paper", lambda o: np.zeros((1, 3)))], tasks)
+
+
+def test_the_paper_check_says_how_far_a_miss_is():
+    from assistive_arm_gym.checks import check_paper_tasks, miss_text
+
+    assert miss_text("P2", 0.0103, 0.01) == "P2 not reached: 10.3 mm from the goal, tolerance 10.0 mm"
+    still = Policy("still", "paper", lambda obs: np.zeros((len(obs), 3)))
+    checks = check_paper_tasks(still)
+    for name, c in checks.items():
+        assert not c["reached"] and c["steps"] == 200
+        assert c["text"] == miss_text(name, c["final_distance_m"], 0.01) and c["final_distance_m"] > 0.1
+    ik = MinimumJerkPlanner("joint", 40)
+    assert all(c["reached"] and c["text"] == f"{n} reached in {c['steps']} steps" for n, c in check_paper_tasks(ik).items())

@@ -289,17 +289,25 @@ def test_dragging_the_goal_gizmo_out_of_reach_is_refused(gui_server):
         page = browser.new_page(viewport={"width": 1200, "height": 800})
         page.goto(url)
         page.get_by_role("button", name="P1").wait_for(timeout=30_000)
-        page.wait_for_timeout(4000)  # the scene is drawn
         goal_x = page.locator("input[type=text]").nth(3)
         assert goal_x.input_value() == "0.15"
         motion = page.get_by_text("steps (").inner_text()
-        page.mouse.move(752, 306)  # on the gizmo's x arrow, beside the goal marker
-        page.mouse.down()
-        for k in range(1, 21):
-            page.mouse.move(752 + 4 * k, 306 + 2 * k)
-            page.wait_for_timeout(30)
-        page.mouse.up()
-        page.get_by_text("is not reachable").wait_for(timeout=10_000)
+        refused = page.get_by_text("is not reachable")
+        # The drag works once the 3-D scene is drawn, which nothing on the page announces (a loaded machine
+        # takes seconds): drag, and drag again until the server has answered it (the refusal shows).
+        deadline = time.time() + 60
+        while not refused.is_visible():
+            assert time.time() < deadline, "the gizmo never took the drag"
+            page.mouse.move(752, 306)  # on the gizmo's x arrow, beside the goal marker
+            page.mouse.down()
+            for k in range(1, 21):
+                page.mouse.move(752 + 4 * k, 306 + 2 * k)
+                page.wait_for_timeout(30)
+            page.mouse.up()
+            try:
+                refused.wait_for(timeout=3_000)
+            except Exception:  # not drawn yet: the drag went to the empty canvas
+                pass
         assert "refused: goal" in page.get_by_text("is not reachable").inner_text()
         moved = float(goal_x.input_value())
         assert 0.15 < moved < 0.3  # the goal followed the drag while it was reachable, then stopped

@@ -10,7 +10,8 @@ import pytest
 from assistive_arm_gym.commands.select import main
 from assistive_arm_gym.objectives import OBJECTIVE_SCALES, scalar_weights
 from assistive_arm_gym.policies import select_controller
-from assistive_arm_gym.profiles import PROFILES, load_profiles, profile_weights, select_index
+from assistive_arm_gym.profiles import PROFILES, load_profiles, profile_weights, select_index, validated_pick
+from assistive_arm_gym.runs import read_front
 
 # fast / straight / smooth, and a compromise
 FRONT = np.array([[10.0, 0.30, 3.0], [60.0, 0.01, 2.0], [80.0, 0.20, 0.5], [30.0, 0.08, 1.2]])
@@ -58,10 +59,36 @@ def test_profiles_order_their_picks(quick_moea_run):
     assert e["f_time"] <= b["f_time"] <= g["f_time"]
 
 
+def test_validated_pick_keeps_members_that_validate_and_says_when_none_does():
+    validation = np.array([0.99, 0.60, 0.97, 0.96])  # FRONT's second row (the straightest) generalises badly
+    for name, prof in PROFILES.items():
+        j, ok = validated_pick(FRONT, validation, prof, floor=0.95)
+        keep = [0, 2, 3]
+        assert ok and j == keep[select_index(FRONT[keep], prof)], name
+        assert validation[j] >= 0.95
+    straight = PROFILES["shortest_path"]
+    assert validated_pick(FRONT, validation, straight, 0.0) == (select_index(FRONT, straight), True)
+    # no member reaches the floor: the pick among the best-validating ones, flagged
+    assert validated_pick(FRONT, validation, PROFILES["balanced"], 0.995) == (0, False)
+    tie = np.array([0.9, 0.9, 0.5, 0.9])
+    j, ok = validated_pick(FRONT, tie, PROFILES["glass_of_water"], 0.95)
+    assert not ok and j in (0, 1, 3) and j == [0, 1, 3][select_index(FRONT[[0, 1, 3]], PROFILES["glass_of_water"])]
+    with pytest.raises(ValueError, match="one validation success per front member"):
+        validated_pick(FRONT, validation[:2], PROFILES["balanced"], 0.9)
+    with pytest.raises(ValueError, match=r"in \[0, 1\]"):
+        validated_pick(FRONT, validation, PROFILES["balanced"], 95)
+
+
 def test_select_controller_and_its_command(quick_moea_run, tmp_path, capsys):
     sel = json.loads((quick_moea_run / "selected.json").read_text())
     for name in PROFILES:
-        assert select_controller(quick_moea_run, name)["id"] == sel[name]["id"]
+        picked = select_controller(quick_moea_run, name)
+        assert picked["id"] == sel[name]["id"] and picked["validated"] == sel[name]["validated"]
+        assert isinstance(picked["f_time"], float) and isinstance(picked["validation_success"], float | int)
+    # a floor of 0 picks on the whole front, as the profile alone would
+    front = read_front(quick_moea_run)
+    whole = select_controller(quick_moea_run, "balanced", min_validation_success=0.0)
+    assert whole["id"] == front.ids[select_index(front.F, PROFILES["balanced"])] and whole["validated"] is True
     assert main([str(quick_moea_run), "--profile", "glass_of_water", "--out", str(tmp_path / "glass")]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["written"] == str(tmp_path / "glass.safetensors") and (tmp_path / "glass.safetensors").is_file()

@@ -16,6 +16,7 @@ from assistive_arm_gym.runs import (
     read_front,
     read_json,
     read_tasks,
+    read_validation_tasks,
     run_kind,
     write_atomic,
     write_csv,
@@ -23,7 +24,7 @@ from assistive_arm_gym.runs import (
     write_tasks,
     write_text,
 )
-from assistive_arm_gym.tasks import make_run_tasks
+from assistive_arm_gym.tasks import make_run_tasks, make_validation_tasks
 
 
 def test_writers_write_whole_files_and_leave_no_temporary(tmp_path):
@@ -55,7 +56,7 @@ def test_readers_say_what_is_wrong(tmp_path):
     (tmp_path / "front.csv").write_text("id,f_time\nc0,3\n")
     with pytest.raises(RunError, match="needs the columns id, f_time, f_distance, f_stability"):
         read_front(tmp_path)
-    (tmp_path / "front.csv").write_text(",".join(MOEA_FRONT_COLUMNS) + "\nc0,3,0.1,1.5,1,0.9,0,4\n")
+    (tmp_path / "front.csv").write_text(",".join(MOEA_FRONT_COLUMNS) + "\nc0,3,0.1,1.5,1,0.95,0.9,0.98,0.9,0,4\n")
     front = read_front(tmp_path)
     assert front.ids == ["c0"] and front.F.tolist() == [[3.0, 0.1, 1.5]] and len(front) == 1
     (tmp_path / "tasks.json").write_text("[1, 2]")
@@ -75,6 +76,16 @@ def test_tasks_round_trip(tmp_path):
     train, heldout = make_run_tasks(0, 3, 4)
     write_tasks(tmp_path, train, heldout)
     assert read_tasks(tmp_path) == (train, heldout)
+    assert read_validation_tasks(tmp_path) is None  # a run from before validation tasks
+    validation = make_validation_tasks(5)
+    write_tasks(tmp_path, train, heldout, validation)
+    assert read_tasks(tmp_path) == (train, heldout) and read_validation_tasks(tmp_path) == validation
+    # the validation stream is its own: no task of it is a training or held-out task
+    many_val, (many_train, many_held) = make_validation_tasks(200), make_run_tasks(0, 16, 200)
+    goals = {t.goal for t in many_train + many_held}
+    assert not goals & {t.goal for t in many_val}
+    with pytest.raises(ValueError, match="at least one validation task"):
+        make_validation_tasks(0)
 
 
 def test_run_kinds(tmp_path, quick_moea_run):

@@ -28,13 +28,15 @@ class SelectConfig:
     """Copy the chosen controller file here."""
     profiles_file: str | None = None
     """JSON file with extra profiles: {"name": {"method": "pseudo_weights"|"asf", "weights": [t, d, s]}}."""
+    min_validation_success: float | None = None
+    """Pick among the members reaching this share of the validation tasks (default: the run's own floor)."""
 
 
 def main(argv: list[str] | None = None) -> int:
     """Prints the choice as JSON; exit 2 on bad input."""
     args = tyro.cli(SelectConfig, args=argv, prog="assistive-arm select")
     try:
-        result = select_controller(args.run_dir, args.profile, args.out, args.profiles_file)
+        result = select_controller(args.run_dir, args.profile, args.out, args.profiles_file, args.min_validation_success)
     except (OSError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

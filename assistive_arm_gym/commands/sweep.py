@@ -21,7 +21,7 @@ import tyro
 
 from ..moea.ray_backend import IslandLost
 from ..moea.sweep import run_sweep, sweep_configs
-from ..report.sweep import summarise_sweep
+from ..report.sweep import publish_sweep, summarise_sweep
 from ..runs import RunError
 
 __all__ = ["SweepConfig", "main"]
@@ -45,6 +45,8 @@ class SweepConfig:
     """Tiny runs (training's --quick)."""
     progress: bool = True
     """Progress output."""
+    docs: str | None = None
+    """Also publish sweep.md as this docs page (its figure beside it as <page>.png)."""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,7 +60,15 @@ def main(argv: list[str] | None = None) -> int:
         out.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
         runs = run_sweep(cfgs, args.backend, args.ray_address, args.progress)
-        md = summarise_sweep(out, runs)
+        given = list(sys.argv[1:] if argv is None else argv)
+        shown = [
+            a
+            for i, a in enumerate(given)
+            if a not in ("--progress", "--no-progress", "--docs") and given[i - 1 : i] != ["--docs"]
+        ]
+        md = summarise_sweep(out, runs, "assistive-arm sweep " + " ".join(shown))
+        if args.docs:
+            md = publish_sweep(out, Path(args.docs))
     except IslandLost as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 3

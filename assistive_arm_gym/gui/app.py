@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import core
 from ..arm import ArmSpec, forward_kinematics, inverse_kinematics, joint_frames
+from ..checks import miss_text
 from ..evaluator import Policy, rollout
 from ..policies import load_run
 from ..reference import MinimumJerkPlanner
@@ -107,9 +108,9 @@ class ArmGui(RealArmControls):
             "/goal", scale=0.25, disable_rotations=True, depth_test=False, position=tuple(self.state.goal)
         )
 
-        @self.goal_gizmo.on_update
-        def _(_event) -> None:
-            self.set_goal(np.asarray(self.goal_gizmo.position, float), from_gizmo=True)
+        self.goal_gizmo.on_update(
+            self._locked(lambda _: self.set_goal(np.asarray(self.goal_gizmo.position, float), from_gizmo=True))
+        )
 
     def _draw_arm(self, q: np.ndarray) -> None:
         frames = joint_frames(q, self.spec)
@@ -174,26 +175,37 @@ class ArmGui(RealArmControls):
         for b in (self.connect_button, self.send_button, self.mirror_button):
             b.disabled = not self.arm_controls
 
-        self.load_button.on_click(lambda _: self.load_run(self.run_text.value))
+        self.load_button.on_click(self._locked(lambda _: self.load_run(self.run_text.value)))
         for name, button in self.profile_buttons.items():
-            button.on_click(lambda _, n=name: self.select_profile(n))
-        self.choice.on_update(lambda _: self.select(self.choice.value))
-        self.front_objectives.on_update(lambda _: self._draw_front())
-        self.p1_button.on_click(lambda _: self.set_task(paper_task("P1", self.spec)))
-        self.p2_button.on_click(lambda _: self.set_task(paper_task("P2", self.spec)))
-        self.goal_input.on_update(lambda _: self.set_goal(np.asarray(self.goal_input.value, float)))
-        self.start_input.on_update(lambda _: self.set_start_hand(np.asarray(self.start_input.value, float)))
+            button.on_click(self._locked(lambda _, n=name: self.select_profile(n)))
+        self.choice.on_update(self._locked(lambda _: self.select(self.choice.value)))
+        self.front_objectives.on_update(self._locked(lambda _: self._draw_front()))
+        self.p1_button.on_click(self._locked(lambda _: self.set_task(paper_task("P1", self.spec))))
+        self.p2_button.on_click(self._locked(lambda _: self.set_task(paper_task("P2", self.spec))))
+        self.goal_input.on_update(self._locked(lambda _: self.set_goal(np.asarray(self.goal_input.value, float))))
+        self.start_input.on_update(self._locked(lambda _: self.set_start_hand(np.asarray(self.start_input.value, float))))
         self.play_button.on_click(lambda _: self.play())
         self.pause_button.on_click(lambda _: setattr(self.state, "playing", False))
         self.step_button.on_click(lambda _: self.show_frame(min(self.state.frame + 1, int(self.time_slider.max))))
-        self.time_slider.on_update(lambda _: self.show_frame(int(self.time_slider.value), from_slider=True))
+        self.time_slider.on_update(self._locked(lambda _: self.show_frame(int(self.time_slider.value), from_slider=True)))
         for s in self.joint_sliders:
-            s.on_update(lambda _: self.manual_pose())
-        self.ik_button.on_click(lambda _: self.solve_ik())
-        self.connect_button.on_click(lambda _: self.connect())
-        self.send_button.on_click(lambda _: self.send(manual=False))
-        self.mirror_button.on_click(lambda _: self.send(manual=True))
+            s.on_update(self._locked(lambda _: self.manual_pose()))
+        self.ik_button.on_click(self._locked(lambda _: self.solve_ik()))
+        self.connect_button.on_click(self._locked(lambda _: self.connect()))
+        self.send_button.on_click(self._locked(lambda _: self.send(manual=False)))
+        self.mirror_button.on_click(self._locked(lambda _: self.send(manual=True)))
         self.stop_button.on_click(lambda _: self.stop())
+
+    def _locked(self, callback):
+        """viser runs synchronous callbacks in a thread pool, several at once and in no fixed order (a
+        drag sends many updates): each takes the GUI's lock and only then reads the widgets, so the
+        last one to run acts on their newest values, never an older one. STOP does not wait for it."""
+
+        def run(event) -> None:
+            with self.lock:
+                callback(event)
+
+        return run
 
     # ---- controllers -------------------------------------------------------------------
     def load_run(self, run_dir: str | None) -> None:
@@ -258,7 +270,7 @@ class ArmGui(RealArmControls):
         h = self.server.scene.add_icosphere(
             f"/front/{cid}", radius=0.016 if chosen else 0.008, color=RED if chosen else GREY, position=tuple(position)
         )
-        h.on_click(lambda _, c=cid: self.select(c))
+        h.on_click(self._locked(lambda _, c=cid: self.select(c)))
 
     def select_profile(self, name: str) -> None:
         sel = self.selected.get(name)
@@ -364,7 +376,11 @@ class ArmGui(RealArmControls):
         reached = bool(ev.success[0, 0])
         st.summary = (
             f"{len(q) - 1} steps ({(len(q) - 1) * self.spec.dt:.2f} s), "
-            + ("reached" if reached else f"**not reached** ({float(ev.final_distance[0, 0]):.3f} m left)")
+            + (
+                "reached"
+                if reached
+                else f"**{miss_text('goal', float(ev.final_distance[0, 0]), core.ObjectiveConfig().goal_tolerance)}**"
+            )
             + f"; this task: {fmt_objectives(ev.objectives[0])}"
         )
         self.start_marker.position = tuple(hand[0])

@@ -13,6 +13,7 @@ import numpy as np
 import serial
 
 from ..arm import ArmSpec
+from ..objectives import ObjectiveConfig
 from ..tasks import Task, check_reachable, paper_task
 from .boards import board_class
 from .calibration import CalibrationError, load_calibration
@@ -132,12 +133,13 @@ def trajectory_from_policy(policy, label: str, goal, start_q=None) -> tuple[Traj
         raise ValueError(
             f"{label} does not reach the goal from --start-q {np.round(start, 3).tolist()} rad in the "
             f"simulator: after {len(q) - 1} steps the hand is at {np.round(hand[-1], 3).tolist()} m, "
-            f"{float(ev.final_distance[0, 0]):.3f} m from it; nothing is sent"
+            f"{float(ev.final_distance[0, 0]) * 1000:.1f} mm from the goal (tolerance "
+            f"{ObjectiveConfig().goal_tolerance * 1000:.1f} mm); nothing is sent"
         )
     t = np.arange(len(q)) * spec.dt
     info = (
         f"{label}: {len(q) - 1} simulated steps of {spec.dt:g} s from {np.round(start, 3).tolist()} rad; "
-        f"reached the goal (final distance {float(ev.final_distance[0, 0]):.3f} m)"
+        f"reached the goal (final distance {float(ev.final_distance[0, 0]) * 1000:.1f} mm)"
     )
     return Trajectory(t, q), spec, info
 

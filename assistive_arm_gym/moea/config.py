@@ -14,6 +14,7 @@ import tyro
 
 from .. import core
 from ..core import MAX_EPISODE_STEPS
+from ..tasks import VALIDATION_SEED
 from .settings import SearchSettings
 
 __all__ = ["TrainConfig", "BACKENDS", "PRESETS", "QUICK", "preset_config", "parse_train_config", "run_fingerprint"]
@@ -39,12 +40,21 @@ class TrainConfig:
     """How the islands search."""
     train_tasks: int = 16
     """K training tasks: the paper's P1 plus K-1 sampled from the workspace."""
-    cover_tasks: bool = False
-    """Choose the K-1 training tasks to cover the workspace (farthest-point among many samples) instead of at random."""
+    cover_tasks: bool = True
+    """Choose the K-1 training tasks to cover the workspace (farthest-point among many samples); --no-cover-tasks:
+    draw them at random (as the paper's own runs may have; their fronts generalise worse)."""
     heldout_tasks: int = 200
     """Held-out tasks every front member is tested on (sampled with heldout_seed)."""
     heldout_seed: int = 1_000_003
     """Seed of the held-out tasks, apart from the training seed."""
+    validation_tasks: int = 200
+    """Validation tasks (drawn like the held-out ones, with validation_seed): the profile picks keep only front
+    members that reach enough of them. The held-out tasks are the report's test set; no choice sees them."""
+    validation_seed: int = VALIDATION_SEED
+    """Seed of the validation tasks, apart from the training and held-out seeds."""
+    min_validation_success: float = 0.98
+    """A profile picks among the front members reaching at least this share of the validation tasks; where none does,
+    among the best-validating ones (summary.md says so)."""
     hidden: int = 8
     """Hidden units of the FFNN."""
     obs_mode: str = "paper"
@@ -90,7 +100,9 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
             raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
-        for name in ("train_tasks", "heldout_tasks", "hidden", "max_steps", "checkpoint_interval"):
+        if not 0.0 <= self.min_validation_success <= 1.0:
+            raise ValueError(f"--min-validation-success must be a share in [0, 1], got {self.min_validation_success}")
+        for name in ("train_tasks", "heldout_tasks", "validation_tasks", "hidden", "max_steps", "checkpoint_interval"):
             if getattr(self, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
         if self.backend not in BACKENDS:
@@ -137,13 +149,15 @@ PRESETS: dict[str, dict[str, Any]] = {
         "search": {"islands": (105, 105), "strategies": ("sbx_pm1",) * 2, "generations": 533},
         "action_mode": "minimum_jerk",
         "stability": "smooth",
-        "cover_tasks": True,
         "train_tasks": 12,
         "heldout_tasks": 500,
     },
 }
 """Named starting points for a run: overrides of :class:`TrainConfig`'s defaults (``search``
 holds overrides of :class:`SearchSettings`).
+
+Every preset trains on P1 and tasks that cover the workspace (``cover_tasks``) and picks among
+the front members that reach 98 % of 200 validation tasks (``min_validation_success``).
 
 * ``paper``: the paper's Table 2 (3 islands of 500, 500, 400 for 80 generations) and controller.
 * ``best``: the paper's 112,000 evaluations and 59-weight controller, split differently
@@ -153,7 +167,7 @@ holds overrides of :class:`SearchSettings`).
   into the three-objective front).
 * ``gentle``: the controller for a full glass. The network chooses the duration, arrival speed
   and time scaling of a minimum-jerk primitive (``action_mode="minimum_jerk"``), judged by the
-  smooth stability measure, on 12 training tasks that cover the workspace, tested on 500
+  smooth stability measure, on 12 training tasks, tested on 500
   held-out tasks; the same 210 x 533 evaluations as ``best``, as 2 islands of 105 (one per
   core).
 """
@@ -162,6 +176,8 @@ QUICK: dict[str, Any] = {
     "search": {"islands": (60, 60, 40), "generations": 16, "migration_interval": 2, "migration_count": 3},
     "train_tasks": 2,
     "heldout_tasks": 20,
+    "validation_tasks": 20,
+    "cover_tasks": False,  # one covering task beside P1 is the far corner: too hard for a smoke test
     "checkpoint_interval": 2,
 }
 """What ``--quick`` changes on top of the preset (for tests and smoke checks); a preset with
@@ -231,6 +247,6 @@ def parse_train_config(argv: list[str]) -> TrainConfig:
         TrainConfig,
         default=default,
         args=argv,
-        prog="moea_ffnn.py",
+        prog="assistive-arm train",
         description="Evolve a Pareto set of FFNN arm controllers with multi-population NSGA-II.",
     )

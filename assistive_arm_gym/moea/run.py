@@ -23,9 +23,11 @@ import numpy as np
 
 from .. import core
 from ..arm import ArmSpec
-from ..indicators import HV_REF, HV_SCALE, non_dominated
+from ..checks import check_paper_tasks
+from ..controller import load_controller
+from ..indicators import HV_REF, HV_SCALE, non_dominated, wilson_interval
 from ..network import FFNNArch, write_controller
-from ..profiles import load_profiles, select_index
+from ..profiles import load_profiles, validated_pick
 from ..reference import reference_family
 from ..report.files import write_figures
 from ..report.summary import write_summary
@@ -36,6 +38,7 @@ from ..runs import (
     machine_info,
     read_config,
     read_tasks,
+    read_validation_tasks,
     write_csv,
     write_heldout,
     write_json,
@@ -43,7 +46,7 @@ from ..runs import (
     write_tasks,
 )
 from ..signals import StopSignals
-from ..tasks import make_run_tasks
+from ..tasks import make_run_tasks, make_validation_tasks
 from .config import TrainConfig, run_fingerprint
 from .islands import IslandSearch
 from .problem import ControllerProblem
@@ -138,7 +141,7 @@ def _train(cfg: TrainConfig) -> Path:
         )
         search = IslandSearch(problem, cfg.search, seed=cfg.seed)
         wall_before = 0.0
-        write_tasks(out, train_tasks, heldout)
+        write_tasks(out, train_tasks, heldout, make_validation_tasks(cfg.validation_tasks, cfg.validation_seed, spec))
         _write_config(out, cfg, search, status="running")
         search.fingerprint = _dir_fingerprint(out, read_config(out)["config"])
 
@@ -288,9 +291,13 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
         idx = np.sort(idx[non_dominated(ev.objectives[idx])])
         X, F, success = arc.X[idx], ev.objectives[idx], ev.success[idx]
         island, generation = arc.island[idx], arc.generation[idx]
+    validation = read_validation_tasks(out) or make_validation_tasks(cfg.validation_tasks, cfg.validation_seed, p.spec)
+    val = p.evaluation(X, validation, dtype=np.float64) if len(X) else None
     if len(X):
         held = p.evaluation(X, heldout, dtype=np.float64)
     heldout_rate = held.success_rate if held is not None else np.zeros(0)
+    val_rate = val.success_rate if val is not None else np.zeros(0)
+    val_low, val_high = wilson_interval(val.success.sum(axis=1), len(validation)) if val is not None else ((), ())
     ids = [f"c{i:04d}" for i in range(len(X))]
     _write_controllers(out, cfg, p, X, ids, F, success, heldout_rate, island, generation)
     rows = [
@@ -298,6 +305,9 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
             "id": cid,
             **{k: repr(float(v)) for k, v in zip(core.OBJECTIVE_NAMES, F[i])},
             "train_success": f"{success[i].mean():.6g}",
+            "validation_success": f"{val_rate[i]:.6g}",
+            "validation_low": f"{val_low[i]:.6g}",
+            "validation_high": f"{val_high[i]:.6g}",
             "heldout_success": f"{heldout_rate[i]:.6g}",
             "island": int(island[i]),
             "generation": int(generation[i]),
@@ -307,13 +317,18 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
     write_csv(out / "front.csv", MOEA_FRONT_COLUMNS, rows)
     selected = {}
     for name, prof in load_profiles().items() if len(F) else ():
-        j = select_index(F, prof)
+        j, validated = validated_pick(F, val_rate, prof, cfg.min_validation_success)
         selected[name] = {
             "id": ids[j],
             **dict(zip(core.OBJECTIVE_NAMES, map(float, F[j]))),
+            "validation_success": float(val_rate[j]),
+            "validated": validated,
             "heldout_success": float(heldout_rate[j]),
             "method": prof["method"],
             "weights": prof["weights"],
+            "paper_tasks": check_paper_tasks(
+                load_controller(out / "controllers" / f"{ids[j]}.safetensors"), p.spec, p.cfg, p.max_steps
+            ),
         }
     write_json(out / "selected.json", selected)
     write_heldout(out, ids, held)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -18,7 +19,7 @@ from .. import core
 from ..arm import ArmSpec
 from ..controller import load_controller
 from ..evaluator import as_policy
-from ..profiles import load_profiles, select_index
+from ..profiles import load_profiles, select_index, validated_pick
 from ..runs import Front, RunError, read_config, read_front, read_tasks, run_kind
 from ..tasks import Task
 from .rl import load_rl_policy
@@ -92,11 +93,30 @@ def load_run(run_dir: str | Path, kind: str | None = None) -> RunSet:
     return RunSet(found, path, config, train, heldout, front, policies, spec, objective)
 
 
+def _number(text: str) -> Any:
+    """A front.csv cell as the number it holds (ids and other text as they are)."""
+    try:
+        value = float(text)
+    except ValueError:
+        return text
+    return int(value) if value.is_integer() and "." not in text and "e" not in text.lower() else value
+
+
 def select_controller(
-    run_dir: str | Path, profile: str, out: str | Path | None = None, profiles_file: str | Path | None = None
+    run_dir: str | Path,
+    profile: str,
+    out: str | Path | None = None,
+    profiles_file: str | Path | None = None,
+    min_validation_success: float | None = None,
 ) -> dict:
-    """The ``front.csv`` row that ``profile`` picks from a finished run, with its file's ``path``;
-    with ``out`` the controller file is copied there (``written``)."""
+    """The ``front.csv`` row that ``profile`` picks from a finished run (numbers as numbers), with its
+    file's ``path``; with ``out`` the controller file is copied there (``written``).
+
+    As the run's own picks: among the members whose validation success reaches the floor
+    (``min_validation_success``, default the run's ``config.json``), else among the best-validating
+    ones (``validated`` is then false and ``note`` says so). A run from before validation tasks
+    picks on the whole front (``validated`` is None).
+    """
     run = Path(run_dir)
     profiles = load_profiles(profiles_file)
     if profile not in profiles:
@@ -104,9 +124,25 @@ def select_controller(
     front = read_front(run)
     if not len(front):
         raise ValueError(f"{run}: the front is empty (no controller reached every training goal)")
-    row = front.rows[select_index(front.F, profiles[profile])]
+    validated: bool | None = None
+    note = "this run has no validation tasks: picked on the whole front"
+    if all("validation_success" in r for r in front.rows):
+        floor = min_validation_success
+        if floor is None:
+            floor = float(read_config(run).get("config", {}).get("min_validation_success", 0.98))
+        rates = [float(r["validation_success"]) for r in front.rows]
+        j, validated = validated_pick(front.F, rates, profiles[profile], floor)
+        note = (
+            f"picked among the members reaching at least {floor:.0%} of the validation tasks"
+            if validated
+            else f"no member reaches {floor:.0%} of the validation tasks: this is the best-validating member's pick"
+        )
+    else:
+        j = select_index(front.F, profiles[profile])
+    row = front.rows[j]
     src = run / "controllers" / f"{row['id']}.safetensors"
-    result = {"profile": profile, **row, "path": str(src)}
+    result = {"profile": profile, **{k: _number(v) for k, v in row.items()}, "validated": validated, "note": note}
+    result["path"] = str(src)
     if out:
         dst = Path(out)
         if dst.suffix != ".safetensors":

@@ -7,34 +7,43 @@ from typing import Any
 
 import numpy as np
 
-from .. import core
-from ..arm import ArmSpec
-from ..controller import load_controller
-from ..evaluator import rollout
 from ..indicators import HV_REF, HV_SCALE, dominated_by, hypervolume
-from ..runs import read_heldout, read_reference, write_text
-from ..tasks import paper_task
+from ..runs import read_front, read_heldout, read_reference, write_text
 from .files import figures_section
 
-__all__ = ["paper_claims", "time_lines", "reference_lines", "write_summary"]
+__all__ = ["paper_claims", "validation_lines", "time_lines", "reference_lines", "write_summary"]
 
 
-def paper_claims(controller_path: Path, spec: ArmSpec, ocfg: core.ObjectiveConfig, max_steps: int) -> list[str]:
-    """The table of the paper's claim: one controller on P1 and P2."""
-    net = load_controller(controller_path)
+def paper_claims(checks: dict[str, dict]) -> list[str]:
+    """The table of the paper's claim, one controller on P1 and P2, from
+    :func:`~assistive_arm_gym.checks.check_paper_tasks` (``selected.json``'s ``paper_tasks``)."""
     lines = [
         "| task | reached | steps | path length (m) | straight line (m) | f_distance (m) | f_stability (m/s) |",
         "|---|---|---|---|---|---|---|",
     ]
-    for name in ("P1", "P2"):
-        task = paper_task(name, spec)
-        ev, _q, hand = rollout(net, task, spec, ocfg, max_steps)
-        path = float(np.linalg.norm(np.diff(hand, axis=0), axis=1).sum())
-        straight = float(np.linalg.norm(np.asarray(task.goal) - hand[0]))
+    for name, c in checks.items():
         lines.append(
-            f"| {name} | {'yes' if ev.success[0, 0] else 'no'} | {int(ev.per_task[0, 0, 0])} | {path:.3f} | "
-            f"{straight:.3f} | {ev.per_task[0, 0, 1]:.4f} | {ev.per_task[0, 0, 2]:.3f} |"
+            f"| {name} | {'yes' if c['reached'] else 'no'} | {c['steps']} | {c['path_m']:.3f} | "
+            f"{c['straight_m']:.3f} | {c['f_distance']:.4f} | {c['f_stability']:.3f} |"
         )
+    misses = [c["text"] for c in checks.values() if not c["reached"]]
+    return lines + ([""] + [f"**{m}.**" for m in misses] if misses else [])
+
+
+def validation_lines(selected: dict, floor: float, n_validation: int) -> list[str]:
+    """What the picks' validation says: the floor, and plainly where no member reached it."""
+    lines = [
+        "",
+        f"Each profile picks among the front members that reach at least {floor:.0%} of the {n_validation} "
+        "validation tasks (`--min-validation-success`); the held-out tasks are the test set, no choice sees them.",
+    ]
+    missed = [name for name, sel in selected.items() if not sel.get("validated", True)]
+    if missed:
+        lines += [
+            "",
+            f"**No front member reaches {floor:.0%} of the validation tasks: the picks of {', '.join(missed)} are the "
+            "best-validating members, below the floor.**",
+        ]
     return lines
 
 
@@ -166,14 +175,15 @@ def write_summary(
         "",
         "## Selected controllers",
         "",
-        "| profile | id | f_time | f_distance | f_stability | held-out success |",
-        "|---|---|---|---|---|---|",
+        "| profile | id | f_time | f_distance | f_stability | validation success | held-out success |",
+        "|---|---|---|---|---|---|---|",
     ]
     for name, sel in selected.items():
         L.append(
             f"| {name} | {sel['id']} | {sel['f_time']:.1f} | {sel['f_distance']:.4f} | {sel['f_stability']:.3f} | "
-            f"{sel['heldout_success']:.1%} |"
+            f"{sel['validation_success']:.1%} | {sel['heldout_success']:.1%} |"
         )
+    L += validation_lines(selected, cfg.min_validation_success, cfg.validation_tasks)
     if "balanced" in selected:
         L += [
             "",
@@ -182,19 +192,21 @@ def write_summary(
             f"Balanced controller `{selected['balanced']['id']}` (P2 moves P1's goal 10 cm in x; P2 is not a training task):",
             "",
         ]
-        L += paper_claims(out / "controllers" / f"{selected['balanced']['id']}.safetensors", p.spec, p.cfg, p.max_steps)
+        L += paper_claims(selected["balanced"]["paper_tasks"])
     L += reference_lines(out, ids, selected)
     L += [
         "",
         f"## Front ({len(F)} controllers)",
         "",
-        "| id | f_time | f_distance | f_stability | train success | held-out success |",
-        "|---|---|---|---|---|---|",
+        "| id | f_time | f_distance | f_stability | train success | validation success | held-out success |",
+        "|---|---|---|---|---|---|---|",
     ]
+    validation = [float(r["validation_success"]) for r in read_front(out).rows] if len(F) else []
     order = np.argsort(F[:, 0], kind="stable")
     for i in order:
         L.append(
-            f"| {ids[i]} | {F[i, 0]:.1f} | {F[i, 1]:.4f} | {F[i, 2]:.3f} | {success[i].mean():.0%} | {heldout_rate[i]:.1%} |"
+            f"| {ids[i]} | {F[i, 0]:.1f} | {F[i, 1]:.4f} | {F[i, 2]:.3f} | {success[i].mean():.0%} | {validation[i]:.1%} "
+            f"| {heldout_rate[i]:.1%} |"
         )
     L += figures_section(out)
     return write_text(out / "summary.md", "\n".join(L) + "\n")

@@ -1,73 +1,186 @@
-"""``sweep.md`` and ``figures/hypervolume.png`` over the runs of a seed sweep (:mod:`assistive_arm_gym.moea.sweep`)."""
+"""``sweep.md``, ``sweep.json`` and ``figures/hypervolume.png`` over the runs of a seed sweep
+(:mod:`assistive_arm_gym.moea.sweep`): what a preset gives over seeds, never one run's figure.
+
+Per seed: the front's hypervolume on the training tasks and on the held-out tasks (``heldout.csv``),
+the front's size, the wall clock, each profile pick's validation and held-out success, and whether
+the balanced pick reaches P1 and P2. Over seeds: the mean with a 95 % Student-t interval, the
+worst seed, and "k of N". The page is stamped with its date, the commit, the seeds and the machine
+(``config.json``'s ``machine``), so every figure it holds says where it came from.
+"""
 
 from __future__ import annotations
 
+import datetime
+import subprocess
 from pathlib import Path
 
 import numpy as np
 
-from ..indicators import hypervolume
-from ..runs import read_config, read_csv, read_json, write_json, write_text
+from ..indicators import dominated_by, hypervolume, mean_interval
+from ..runs import read_config, read_csv, read_heldout, read_json, read_reference, write_atomic, write_json, write_text
 from .figures import new_figure, save_figure
 
-__all__ = ["summarise_sweep"]
+__all__ = ["sweep_rows", "summarise_sweep", "publish_sweep", "interval_text", "commit_of"]
 
 
-def _ms(v) -> str:
-    v = np.asarray(v, dtype=float)
-    return f"{v.mean():.4g} ± {v.std(ddof=1):.2g}" if len(v) > 1 else f"{v[0]:.4g}"
+def commit_of(path: Path) -> str:
+    """The git commit of the checkout ``path`` lies in (``+dirty`` with uncommitted changes), or ``unknown``."""
+    try:
+        where = str(Path(path).resolve())
+        head = subprocess.run(["git", "-C", where, "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, timeout=10)
+        dirty = subprocess.run(
+            ["git", "-C", where, "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True, timeout=10
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    if head.returncode != 0:
+        return "unknown"
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
 
 
-def summarise_sweep(out: Path, runs: list[str]) -> Path:
-    """``sweep.md`` and ``figures/hypervolume.png`` over the finished runs ``runs``."""
+def interval_text(values, fmt: str = ".4f", scale: float = 1.0, unit: str = "") -> str:
+    """``mean [low, high]`` (95 % t-interval) of finite ``values``; one value alone; ``–`` for none."""
+    v = np.asarray([x for x in values if np.isfinite(x)], dtype=float) * scale
+    if not len(v):
+        return "–"
+    mean, low, high = mean_interval(v)
+    if len(v) < 2:
+        return f"{mean:{fmt}}{unit}"
+    return f"{mean:{fmt}}{unit} [{low:{fmt}}, {high:{fmt}}]"
+
+
+def sweep_rows(runs: list[str]) -> list[dict]:
+    """One row of figures per finished run, read from its files."""
     rows = []
-    curves = []
     for run in map(Path, runs):
         cfg = read_config(run)
         front = read_csv(run / "front.csv")
         F = np.array([[float(r[k]) for k in ("f_time", "f_distance", "f_stability")] for r in front]).reshape(-1, 3)
         hvn = cfg.get("hv_normalisation") or {}
         kw = {"scale": np.asarray(hvn["scale"]), "ref_point": np.asarray(hvn["ref_point"])} if hvn else {}
+        held, ref = read_heldout(run), read_reference(run)
+        undominated = None
+        if held is not None and ref is not None and len(held[1]):
+            undominated = sum(len(dominated_by(h, ref[1])) == 0 for h in held[1])
         selected = read_json(run / "selected.json") if (run / "selected.json").is_file() else {}
+        balanced = selected.get("balanced", {}).get("paper_tasks", {})
         rows.append(
             {
                 "seed": cfg["config"]["seed"],
                 "hv": hypervolume(F, **kw) if len(F) else 0.0,
+                "heldout_hv": hypervolume(held[1], **kw) if held is not None and len(held[1]) else float("nan"),
                 "front": len(F),
+                "reference_hv": hypervolume(ref[1], **kw) if ref is not None else float("nan"),
+                "undominated": undominated,
                 "wall": float(cfg.get("wall_clock_s") or np.nan),
                 "picks": {name: float(s["heldout_success"]) for name, s in selected.items()},
+                "validation": {name: float(s.get("validation_success", np.nan)) for name, s in selected.items()},
+                "validated": {name: s.get("validated") for name, s in selected.items()},
+                "balanced_p1_p2": (all(c["reached"] for c in balanced.values()) if balanced else None),
+                "balanced_p_text": "; ".join(c["text"] for c in balanced.values()),
+                "machine": cfg.get("machine", {}),
             }
         )
+    return rows
+
+
+def _machine_line(rows: list[dict]) -> str:
+    machines = {
+        (m.get("cpu"), m.get("cpus"), tuple(m.get("numpy_simd", [])), tuple(sorted(m.get("versions", {}).items())))
+        for m in (r["machine"] for r in rows)
+    }
+    parts = []
+    for cpu, cpus, simd, versions in sorted(machines, key=str):
+        simd_text = ", ".join(simd[-3:]) if simd else "none"
+        parts.append(f"{cpu} ({cpus} cores; numpy SIMD up to {simd_text}; " + ", ".join(f"{k} {v}" for k, v in versions) + ")")
+    return "; ".join(parts) or "unknown"
+
+
+def summarise_sweep(out: Path, runs: list[str], command: str | None = None) -> Path:
+    """``sweep.md``, ``sweep.json`` and ``figures/hypervolume.png`` over the finished runs ``runs``;
+    ``command`` is the command line that makes them again (named on the page)."""
+    rows = sweep_rows(runs)
+    curves = []
+    for run in map(Path, runs):
         hist = read_csv(run / "history.csv")
         curves.append((np.array([float(h["evaluations"]) for h in hist]), np.array([float(h["hypervolume"]) for h in hist])))
     profiles = list(dict.fromkeys(p for r in rows for p in r["picks"]))
     c0 = read_config(Path(runs[0]))["config"]
-    lines = [
-        f"# Seed sweep `{out.name}`",
+    seeds = [r["seed"] for r in rows]
+    reach = [r["balanced_p1_p2"] for r in rows if r["balanced_p1_p2"] is not None]
+    held_hv = [r["heldout_hv"] for r in rows if np.isfinite(r["heldout_hv"])]
+    n = len(rows)
+    default_command = f"assistive-arm sweep --preset {c0['preset']} --seeds {' '.join(map(str, seeds))}"
+    L = [
+        f"# Seed sweep `{out.name}`: preset `{c0['preset']}`{' (--quick)' if c0.get('quick') else ''}",
         "",
-        f"Preset `{c0['preset']}`{' (--quick)' if c0.get('quick') else ''}, islands {c0['search']['islands']}, "
-        f"{c0['search']['generations']} generations"
+        f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(__file__).parent)}`, seeds {seeds}, "
+        f"machine: {_machine_line(rows)}. "
+        f"Regenerate: `{command or default_command}`.",
+        "",
+        f"Islands {c0['search']['islands']}, {c0['search']['generations']} generations"
         + (f" + CMA-ES end push {c0['search']['push_ends']}" if any(c0["search"].get("push_ends", ())) else "")
-        + f", {len(rows)} seeds. Hypervolume: the final front (float64 objectives "
-        "on the training tasks) under the run's `hv_normalisation`; held-out success of each profile's pick "
-        "(`selected.json`).",
+        + f", {c0['train_tasks']} training tasks{' (covering the workspace)' if c0.get('cover_tasks') else ''}, "
+        f"{c0.get('validation_tasks', 0)} validation tasks (picks need ≥ {c0.get('min_validation_success', 0):.0%} of them), "
+        f"{c0['heldout_tasks']} held-out tasks. Hypervolume: the final front (float64 objectives) under the run's "
+        "`hv_normalisation`, on the training tasks and on the held-out tasks (each member's mean objectives there).",
         "",
-        "| | hypervolume | front size | wall clock (s) | " + " | ".join(f"{p} held-out" for p in profiles) + " |",
-        "|---|---|---|---|" + "---|" * len(profiles),
-        f"| mean ± sd | {_ms([r['hv'] for r in rows])} | {_ms([r['front'] for r in rows])} | {_ms([r['wall'] for r in rows])} | "
-        + " | ".join(_ms([r["picks"].get(p, np.nan) * 100 for r in rows]) + " %" for p in profiles)
-        + " |",
+        f"## Over {n} seeds: mean [95 % t-interval], worst seed",
+        "",
+        "| measure | mean [95 % interval] | worst seed |",
+        "|---|---|---|",
+        f"| hypervolume, training tasks | {interval_text([r['hv'] for r in rows])} | {min(r['hv'] for r in rows):.4f} |",
+        f"| hypervolume, held-out tasks | {interval_text(held_hv)} | {min(held_hv, default=float('nan')):.4f} |",
+        f"| front size | {interval_text([r['front'] for r in rows], '.1f')} | {min(r['front'] for r in rows)} |",
+        f"| hypervolume of the classical reference family, held-out tasks | "
+        f"{interval_text([r['reference_hv'] for r in rows])} | |",
+    ]
+    if all(r["undominated"] is not None for r in rows):
+        L.append(
+            "| front members dominated by no reference planner (held-out) | "
+            f"{sum(r['undominated'] for r in rows)} of {sum(r['front'] for r in rows)} | "
+            f"{min(r['undominated'] for r in rows)} |"
+        )
+    for p in profiles:
+        v = [r["picks"].get(p, np.nan) for r in rows]
+        L.append(f"| {p} pick, held-out success | {interval_text(v, '.1f', 100, ' %')} | {np.nanmin(v) * 100:.1f} % |")
+    L += [
+        f"| balanced pick reaches P1 and P2 | {sum(reach)} of {len(reach)} seeds | |" if reach else "",
+        "",
+        "## Per seed",
+        "",
+        "| seed | HV training | HV held-out | front | wall (s) | "
+        + " | ".join(f"{p} held-out (validation)" for p in profiles)
+        + " | balanced on P1, P2 |",
+        "|---|---|---|---|---|" + "---|" * len(profiles) + "---|",
     ]
     for r in rows:
-        lines.append(
-            f"| seed {r['seed']} | {r['hv']:.4f} | {r['front']} | {r['wall']:.1f} | "
-            + " | ".join(f"{r['picks'].get(p, np.nan):.1%}" for p in profiles)
-            + " |"
+        picks = []
+        for p in profiles:
+            mark = "" if r["validated"].get(p, True) is not False else " ⚠ below the floor"
+            picks.append(f"{r['picks'].get(p, np.nan):.1%} ({r['validation'].get(p, np.nan):.1%}{mark})")
+        L.append(
+            f"| {r['seed']} | {r['hv']:.4f} | {r['heldout_hv']:.4f} | {r['front']} | {r['wall']:.1f} | "
+            + " | ".join(picks)
+            + f" | {r['balanced_p_text'] or '–'} |"
         )
-    figure = _plot(out / "figures" / "hypervolume.png", curves, [r["seed"] for r in rows])
-    lines += ["", f"![hypervolume against evaluations]({figure.relative_to(out)})", ""]
-    write_json(out / "sweep.json", {"runs": [str(r) for r in runs], "rows": rows})
-    return write_text(out / "sweep.md", "\n".join(lines))
+    figure = _plot(out / "figures" / "hypervolume.png", curves, seeds)
+    L += ["", f"![hypervolume against evaluations]({figure.relative_to(out)})", ""]
+    write_json(
+        out / "sweep.json",
+        {"runs": [str(r) for r in runs], "rows": [{k: v for k, v in r.items() if k != "machine"} for r in rows]},
+    )
+    return write_text(out / "sweep.md", "\n".join(L))
+
+
+def publish_sweep(out: Path, page: Path) -> Path:
+    """Copy a sweep's ``sweep.md`` to ``page`` (a docs page) with its figure beside it as ``<stem>.png``."""
+    page = Path(page)
+    figure = page.with_suffix(".png")
+    text = (Path(out) / "sweep.md").read_text(encoding="utf-8").replace("(figures/hypervolume.png)", f"({figure.name})")
+    page.parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(figure, lambda f: f.write((Path(out) / "figures" / "hypervolume.png").read_bytes()), binary=True)
+    return write_text(page, text)
 
 
 def _plot(path: Path, curves, seeds) -> Path:

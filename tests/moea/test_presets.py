@@ -65,6 +65,9 @@ def test_best_and_gentle_presets_keep_the_paper_budget():
         True,
         500,
     )
+    for cfg in (paper, best, gentle):  # every preset trains on covering tasks and picks on validated members
+        assert cfg.cover_tasks and cfg.validation_tasks == 200 and cfg.min_validation_success == 0.98
+    assert not parse_train_config(["--no-cover-tasks"]).cover_tasks
     flags = parse_train_config(["--preset", "gentle", "--stability", "paper", "--quick"])
     assert flags.stability == "paper" and flags.action_mode == "minimum_jerk" and flags.quick
     assert flags.search.islands == (80, 80) and flags.search.strategies == ("sbx_pm1",) * 2

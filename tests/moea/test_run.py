@@ -48,7 +48,20 @@ def test_outputs_exist_and_parse(quick_run):
     selected = json.loads((out / "selected.json").read_text())
     assert set(selected) == {"glass_of_water", "empty_bottle", "shortest_path", "balanced"}
     assert all(sel["id"] in ids for sel in selected.values())
+    # validation: its own tasks, every member's share with its interval, picks that respect the floor
+    assert len(tasks["validation"]) == cfg["config"]["validation_tasks"]
+    assert not {tuple(t["goal"]) for t in tasks["validation"]} & {tuple(t["goal"]) for t in tasks["train"] + tasks["heldout"]}
+    val = {r["id"]: float(r["validation_success"]) for r in rows}
+    for r in rows:
+        assert float(r["validation_low"]) <= float(r["validation_success"]) <= float(r["validation_high"])
+    floor = cfg["config"]["min_validation_success"]
+    for sel in selected.values():
+        assert sel["validation_success"] == val[sel["id"]]
+        assert (sel["validation_success"] >= floor) if sel["validated"] else (sel["validation_success"] == max(val.values()))
+        assert set(sel["paper_tasks"]) == {"P1", "P2"} and sel["paper_tasks"]["P1"]["reached"]  # P1 is a training task
     summary = (out / "summary.md").read_text()
+    assert f"at least {floor:.0%} of the {cfg['config']['validation_tasks']} validation tasks" in summary
+    assert ("No front member reaches" in summary) == (not all(s["validated"] for s in selected.values()))
     assert "P1" in summary and "P2" in summary and "held-out" in summary.lower()
     workers = cfg["evaluation_workers"]  # the local backend's worker processes (one per core by default)
     assert ("workers were idle" in summary) == (workers > 1)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+from scipy import stats
 
 from assistive_arm_gym.commands.sweep import main as sweep_main
 from assistive_arm_gym.indicators import hypervolume
@@ -28,13 +29,24 @@ def test_sweep_writes_one_run_per_seed_and_the_table(tmp_path):
         selected = json.loads((run / "selected.json").read_text())
         assert r["picks"] == {k: v["heldout_success"] for k, v in selected.items()}
     md = (out / "sweep.md").read_text()
-    hv = [r["hv"] for r in rows]
-    assert f"| {np.mean(hv):.4g} ± {np.std(hv, ddof=1):.2g} |" in md and "| seed 1 |" in md
+    hv = np.array([r["hv"] for r in rows])
+    half = stats.t.ppf(0.975, len(hv) - 1) * hv.std(ddof=1) / np.sqrt(len(hv))  # the 95 % t-interval over seeds
+    line = f"| hypervolume, training tasks | {hv.mean():.4f} [{hv.mean() - half:.4f}, {hv.mean() + half:.4f}] | {hv.min():.4f} |"
+    assert line in md and "\n| 1 | " in md and "seeds [0, 1]" in md and "commit `" in md
+    reach = [r["balanced_p1_p2"] for r in rows if r["balanced_p1_p2"] is not None]
+    if reach:
+        assert f"| balanced pick reaches P1 and P2 | {sum(reach)} of {len(reach)} seeds |" in md
     assert (out / "figures" / "hypervolume.png").read_bytes()[:4] == b"\x89PNG"
     # run again: the finished runs are reused, not trained again
     before = {s: (out / f"seed{s}" / "front.csv").stat().st_mtime_ns for s in (0, 1)}
-    assert sweep_main(["--seeds", "0", "1", "--quick", "--out", str(out), "--no-figures", "--no-progress"]) == 0
+    page = tmp_path / "docs" / "results" / "sweep_quick.md"
+    argv = ["--seeds", "0", "1", "--quick", "--out", str(out), "--no-figures", "--no-progress", "--docs", str(page)]
+    assert sweep_main(argv) == 0
     assert before == {s: (out / f"seed{s}" / "front.csv").stat().st_mtime_ns for s in (0, 1)}
+    # published as a docs page: the same table, its figure beside it, the command that makes it named on it
+    text = page.read_text()
+    assert line in text and "(sweep_quick.png)" in text and page.with_suffix(".png").read_bytes()[:4] == b"\x89PNG"
+    assert f"Regenerate: `assistive-arm sweep --seeds 0 1 --quick --out {out} --no-figures`" in text
 
 
 def test_sweep_resumes_an_interrupted_seed(tmp_path):

@@ -1,0 +1,71 @@
+"""How the validation floor of the profile picks moves their held-out success, over a sweep's seeds.
+
+    python bench/validation_floor.py runs/sweep_paper runs/sweep_best --out docs/results/validation_floor.md
+
+Reads each run of each sweep directory (``OUT/seed<N>/``: front.csv with every member's
+validation and held-out success) and re-makes every profile's pick at each floor, exactly as a
+run does (:func:`assistive_arm_gym.profiles.validated_pick`). Prints, per floor, each pick's
+held-out success as mean and worst seed, and how many picks fell back below the floor. The
+picks never see the held-out tasks; this bench does, to choose the default floor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+from pathlib import Path
+
+import numpy as np
+
+from assistive_arm_gym.profiles import PROFILES, validated_pick
+from assistive_arm_gym.report.sweep import commit_of
+from assistive_arm_gym.runs import read_config, read_front, write_text
+
+FLOORS = (0.0, 0.9, 0.95, 0.96, 0.97, 0.975, 0.98, 0.985, 0.99)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("sweeps", nargs="+", type=Path)
+    ap.add_argument("--out", type=Path, default=None, help="also write the table as markdown here")
+    args = ap.parse_args()
+    lines = [
+        "# Validation floor of the profile picks",
+        "",
+        f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(__file__).parent)}`. "
+        f"Regenerate: `python bench/validation_floor.py {' '.join(map(str, args.sweeps))}`.",
+        "",
+        "Each profile's pick re-made at each floor from the runs' own front.csv (validation and held-out "
+        "success of every member); held-out success of the picks: mean over seeds / worst seed; "
+        "'fallback' counts picks where no member reached the floor.",
+    ]
+    for sweep in args.sweeps:
+        runs = sorted(p for p in sweep.glob("seed*") if (p / "front.csv").is_file())
+        cfg0 = read_config(runs[0])["config"]
+        seeds = [read_config(r)["config"]["seed"] for r in runs]
+        lines += ["", f"## `{sweep.name}`: preset `{cfg0['preset']}`, seeds {seeds}", ""]
+        lines += ["| floor | " + " | ".join(PROFILES) + " | fallback |", "|---|" + "---|" * (len(PROFILES) + 1)]
+        fronts = []
+        for run in runs:
+            front = read_front(run)
+            v = np.array([float(r["validation_success"]) for r in front.rows])
+            h = np.array([float(r["heldout_success"]) for r in front.rows])
+            fronts.append((front.F, v, h))
+        for floor in FLOORS:
+            cells, fallback = [], 0
+            for prof in PROFILES.values():
+                got = []
+                for F, v, h in fronts:
+                    j, ok = validated_pick(F, v, prof, floor)
+                    got.append(h[j])
+                    fallback += not ok
+                cells.append(f"{np.mean(got):.1%} / {np.min(got):.1%}")
+            lines.append(f"| {floor:.3f} | " + " | ".join(cells) + f" | {fallback} of {len(fronts) * len(PROFILES)} |")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.out:
+        write_text(args.out, text)
+
+
+if __name__ == "__main__":
+    main()
