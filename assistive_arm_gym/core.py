@@ -19,19 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from .actions import (
-    ACTION_MODES,
-    DLS_DAMPING,
-    HAND_ACCEL_MAX,
-    HAND_SPEED_MAX,
-    MIN_JERK_PEAK,
-    MJ_DURATION,
-    MJ_STOP_SHORT,
-    check_action_mode,
-    joint_increments,
-    latched,
-    minimum_jerk_s,
-)
+from .actions import check_action_mode, joint_increments, latched
 from .arm import ArmSpec, hand_components
 from .lanes import Lanes
 from .objectives import OBJECTIVE_NAMES, STABILITY_MODES, ObjectiveConfig
@@ -43,21 +31,11 @@ __all__ = [
     "OBS_MODES",
     "OBS_SCALE",
     "VEL_SCALE",
-    "ACTION_MODES",
     "STABILITY_MODES",
-    "HAND_SPEED_MAX",
-    "HAND_ACCEL_MAX",
-    "DLS_DAMPING",
-    "MJ_DURATION",
-    "MJ_STOP_SHORT",
-    "MIN_JERK_PEAK",
-    "minimum_jerk_s",
     "ObjectiveConfig",
     "ReachConfig",
     "Lanes",
     "obs_dim",
-    "check_action_mode",
-    "joint_increments",
     "observe",
     "step",
     "step_components",

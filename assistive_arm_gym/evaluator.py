@@ -17,6 +17,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from . import core
+from .actions import ACTION_MODES, check_action_mode
 from .arm import ArmSpec
 from .core import MAX_EPISODE_STEPS
 from .network import FFNNArch
@@ -126,7 +127,7 @@ class Policy:
 
     def __post_init__(self) -> None:
         core.obs_dim(self.obs_mode)
-        core.check_action_mode(self.action_mode)
+        check_action_mode(self.action_mode)
 
 
 def as_policy(obj: Any, name: str | None = None) -> Policy:
@@ -206,7 +207,7 @@ class _PolicyActor:
         P, n = len(self.policies), len(lanes)
         self.owner = np.arange(n) % P
         modes = {p.action_mode for p in self.policies}
-        codes = np.array([core.ACTION_MODES.index(p.action_mode) for p in self.policies], dtype=np.int8)
+        codes = np.array([ACTION_MODES.index(p.action_mode) for p in self.policies], dtype=np.int8)
         # one mode for all lanes (the fast path), or each lane's own
         self.action_mode: str | np.ndarray = modes.pop() if len(modes) == 1 else codes[self.owner]
         self.t = 0

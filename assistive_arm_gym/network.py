@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from . import core
+from .actions import check_action_mode
 from .arm import ArmSpec
 
 __all__ = ["FFNNArch", "FORMAT_VERSION", "META_KEY", "TENSOR_NAMES", "write_controller"]
@@ -34,7 +35,7 @@ class FFNNArch:
 
     def __post_init__(self) -> None:
         core.obs_dim(self.obs_mode)
-        core.check_action_mode(self.action_mode)
+        check_action_mode(self.action_mode)
         if not isinstance(self.hidden, int) or self.hidden < 1:
             raise ValueError(f"hidden width must be a positive int, got {self.hidden!r}")
 

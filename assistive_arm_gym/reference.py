@@ -31,6 +31,7 @@ from typing import Literal
 import numpy as np
 
 from . import core
+from .actions import minimum_jerk_s
 from .arm import ArmSpec, forward_kinematics, inverse_kinematics
 from .evaluator import Evaluation, evaluate_policies, track_plan
 from .indicators import non_dominated
@@ -42,9 +43,9 @@ SPACES = ("joint", "cartesian")
 
 
 def minimum_jerk_profile(steps: int) -> np.ndarray:
-    """``s(k / steps)`` for k = 0..steps (:func:`~assistive_arm_gym.core.minimum_jerk_s`): 0 to 1,
+    """``s(k / steps)`` for k = 0..steps (:func:`~assistive_arm_gym.actions.minimum_jerk_s`): 0 to 1,
     starting and ending at rest (zero speed and acceleration)."""
-    return core.minimum_jerk_s(np.arange(steps + 1) / steps)
+    return minimum_jerk_s(np.arange(steps + 1) / steps)
 
 
 @dataclass

@@ -7,6 +7,7 @@ import pytest
 
 from assistive_arm_gym import (
     ObjectiveConfig,
+    actions,
     core,
     forward_kinematics,
     inverse_kinematics,
@@ -204,7 +205,7 @@ def test_hand_velocity_mode_moves_the_hand_as_commanded(spec):
     before = lanes.hand.copy()
     core.step(lanes, command, spec, action_mode="hand_velocity")
     moved = (lanes.hand - before).T
-    expected = command * core.HAND_SPEED_MAX * spec.dt
+    expected = command * actions.HAND_SPEED_MAX * spec.dt
     within = np.all(np.abs(lanes.q.T - spec.qlim[:, 0]) > 1e-6, axis=1) & np.all(
         np.abs(lanes.q.T - spec.qlim[:, 1]) > 1e-6, axis=1
     )
@@ -213,7 +214,7 @@ def test_hand_velocity_mode_moves_the_hand_as_commanded(spec):
     assert np.median(err) < 2e-4 and np.quantile(err, 0.9) < 1e-3
 
 
-@pytest.mark.parametrize("action_mode", core.ACTION_MODES)
+@pytest.mark.parametrize("action_mode", actions.ACTION_MODES)
 def test_every_action_mode_respects_joint_speed_and_limits(spec, action_mode):
     lanes, _ = _lanes(spec, 300, seed=6)
     rng = np.random.default_rng(6)
@@ -224,7 +225,7 @@ def test_every_action_mode_respects_joint_speed_and_limits(spec, action_mode):
         assert np.all(lanes.q >= spec.qlim[:, :1] - 1e-12) and np.all(lanes.q <= spec.qlim[:, 1:] + 1e-12)
         if action_mode == "hand_acceleration":
             # the cap is on the command; the arc of the real motion adds a little
-            assert np.all(lanes.speed <= core.HAND_SPEED_MAX * 1.03)
+            assert np.all(lanes.speed <= actions.HAND_SPEED_MAX * 1.03)
 
 
 def test_motion_observation_holds_velocity_and_previous_action(spec):
@@ -285,7 +286,7 @@ def test_minimum_jerk_can_come_to_rest_short_of_the_goal(spec, u1, tolerance, re
         core.step(lanes, first, spec, cfg, action_mode="minimum_jerk")
         speed[moving] = np.linalg.norm(lanes.hand - before, axis=0)[moving] / spec.dt
     left = np.linalg.norm(goal.T - lanes.hand, axis=0)
-    short = -u1 * core.MJ_STOP_SHORT
+    short = -u1 * actions.MJ_STOP_SHORT
     if reaches:
         assert lanes.done.all() and np.all(speed < 0.02), speed.max()  # arrived, slower than 2 cm/s
     else:

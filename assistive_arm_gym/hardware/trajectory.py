@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..actions import MIN_JERK_PEAK, minimum_jerk_s
 from ..arm import ArmSpec
-from ..core import MIN_JERK_PEAK, minimum_jerk_s
 from .calibration import JOINT_NAMES, Calibration
 
 __all__ = [

@@ -13,6 +13,7 @@ import numpy as np
 import tyro
 
 from .. import core
+from ..actions import check_action_mode
 from ..core import MAX_EPISODE_STEPS
 from ..tasks import VALIDATION_SEED
 from .settings import SearchSettings
@@ -118,7 +119,7 @@ class TrainConfig:
         if not (self.weight_bound > 0 and np.isfinite(self.weight_bound)):
             raise ValueError(f"--weight-bound must be a positive finite number, got {self.weight_bound}")
         core.obs_dim(self.obs_mode)
-        core.check_action_mode(self.action_mode)
+        check_action_mode(self.action_mode)
         if self.stability not in core.STABILITY_MODES:
             raise ValueError(f"--stability must be one of {core.STABILITY_MODES}, got {self.stability!r}")
 
