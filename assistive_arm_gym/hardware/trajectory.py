@@ -23,6 +23,7 @@ import numpy as np
 
 from ..actions import MIN_JERK_PEAK, minimum_jerk_s
 from ..arm import ArmSpec
+from ..strict import strict_float
 from .calibration import JOINT_NAMES, Calibration
 
 __all__ = [
@@ -113,14 +114,12 @@ def read_trajectory_csv(path: str | Path) -> Trajectory:
         if len(row) != 4:
             raise TrajectoryError(f"{path}: line {lineno}: expected 4 values (t,q1,q2,q3), got {len(row)}")
         try:
-            vals = [float(c) for c in row]
+            vals = [strict_float(c) for c in row]
         except ValueError:
-            bad = next(c for c in row if not _is_float(c))
+            bad = next(c for c in row if not _is_number(c))
             cell = bad.strip()
             shown = repr(cell) if len(cell) <= 30 else f"{cell[:20]!r}… ({len(cell)} characters)"
-            raise TrajectoryError(f"{path}: line {lineno}: {shown} is not a number") from None
-        if not all(math.isfinite(v) for v in vals):
-            raise TrajectoryError(f"{path}: line {lineno}: values must be finite, got {','.join(row)}")
+            raise TrajectoryError(f"{path}: line {lineno}: {shown} is not a finite decimal number") from None
         values.append(vals)
     if not values:
         raise TrajectoryError(f"{path}: no samples after the header")
@@ -131,9 +130,9 @@ def read_trajectory_csv(path: str | Path) -> Trajectory:
         raise TrajectoryError(f"{path}: {exc}") from None
 
 
-def _is_float(s: str) -> bool:
+def _is_number(s: str) -> bool:
     try:
-        float(s)
+        strict_float(s)
     except ValueError:
         return False
     return True
