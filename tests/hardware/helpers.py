@@ -20,7 +20,10 @@ EXAMPLE_CAL = ROOT / "deploy" / "calibration.example.toml"
 SPEC = ArmSpec()
 CHANNELS = (4, 1, 7)  # deliberately not 0, 1, 2
 RESOLUTION = {"ssc32": 1.0, "maestro": 0.25}
-FAST = ["--settle", "0.02", "--timeout", "0.1"]
+# --timeout bounds the wait for a board's reply: 1 s, not 0.1 s, so that an emulator thread not scheduled for
+# a while on a loaded machine (a CPU hog on both cores) is not taken for a silent board; a silent board's
+# tests wait it out once per read.
+FAST = ["--settle", "0.02", "--timeout", "1.0"]
 SUBPROCESS_TIMEOUT = 60
 
 
