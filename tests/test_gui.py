@@ -33,6 +33,9 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 # One test process runs the browser tests, one after the other (pytest -n 2 --dist loadgroup): each has its own
 # GUI server, board emulator and chromium, and their waits are real time.
 pytestmark = pytest.mark.xdist_group("browser")
+STATE_TIMEOUT = 30_000
+"""How long (ms) a test waits for the page to show a state: generous, since a machine loaded on both
+cores takes seconds to render what takes milliseconds alone; the wait ends as soon as it shows."""
 
 
 def test_urdf_forward_kinematics_equals_the_package(tmp_path):
@@ -132,7 +135,7 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
         page.get_by_role("button", name="glass_of_water").click()
         pick = selected["glass_of_water"]
         shown = f"f_time = {pick['f_time']:.6g}, f_distance = {pick['f_distance']:.6g}, f_stability = {pick['f_stability']:.6g}"
-        page.get_by_text(f"profile glass_of_water → {pick['id']}").wait_for(timeout=10_000)
+        page.get_by_text(f"profile glass_of_water → {pick['id']}").wait_for(timeout=STATE_TIMEOUT)
         assert shown in page.get_by_text("profile glass_of_water").inner_text()
 
         # play: the time slider advances (its number box: inputs are start x3, goal x3, frame, q1..q3, IK target x3)
@@ -156,7 +159,7 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
         want = forward_kinematics(np.array(q), spec)
         hand = "hand (" + ", ".join(f"{v:.4f}" for v in want) + ") m"
         try:
-            page.get_by_text(hand).wait_for(timeout=10_000)
+            page.get_by_text(hand).wait_for(timeout=STATE_TIMEOUT)
         except Exception:  # say what the page shows instead
             pytest.fail(f"no '{hand}' after typing q = {q}; the page shows: {page.get_by_text('hand (').all_inner_texts()}")
 
@@ -165,22 +168,22 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
         goal_x = boxes.nth(3)
         goal_x.fill("0.9")
         goal_x.press("Enter")
-        page.get_by_text("refused: goal").wait_for(timeout=10_000)
+        page.get_by_text("refused: goal").wait_for(timeout=STATE_TIMEOUT)
         assert "is not reachable" in page.get_by_text("refused: goal").inner_text()
         assert page.get_by_text("steps (").inner_text() == before
         goal_x.fill("0.15")
         goal_x.press("Enter")
-        page.get_by_text("goal reachable").wait_for(timeout=10_000)
+        page.get_by_text("goal reachable").wait_for(timeout=STATE_TIMEOUT)
 
         # the real arm: connect to the emulator, send the motion, the emulator gets the planned pulses
         page.get_by_role("button", name="Connect").click()
-        page.get_by_text("connected: ssc32").wait_for(timeout=10_000)
+        page.get_by_text("connected: ssc32").wait_for(timeout=STATE_TIMEOUT)
         page.get_by_role("button", name="glass_of_water").click()
         page.get_by_role("button", name="Send motion").click()
         page.get_by_text("done (exit 0)").wait_for(timeout=60_000)
         page.screenshot(path=tmp_path / "sent.png")
         page.get_by_role("button", name="STOP").click()
-        page.get_by_text("stopped (nothing was being sent)").wait_for(timeout=10_000)
+        page.get_by_text("stopped (nothing was being sent)").wait_for(timeout=STATE_TIMEOUT)
         browser.close()
     # the emulator got the planned motion: the pick's rollout from P1's start to P1's goal, ending at its last pose
     net = load_controller(moea_run / "controllers" / f"{pick['id']}.safetensors")
@@ -196,7 +199,7 @@ def _server_has(other_tab, path: str) -> None:
     reads it; see _settle)."""
     from playwright.sync_api import expect
 
-    expect(other_tab.get_by_role("textbox").first).to_have_value(path, timeout=10_000)
+    expect(other_tab.get_by_role("textbox").first).to_have_value(path, timeout=STATE_TIMEOUT)
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium)")
@@ -223,18 +226,18 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
             _server_has(two, str(bad))
             one.get_by_role("button", name="Load run").click()
             # the other tab sees the same state
-            two.get_by_text(f"{says} {bad}").wait_for(timeout=10_000)
+            two.get_by_text(f"{says} {bad}").wait_for(timeout=STATE_TIMEOUT)
         # back to the good run; send a motion and pull the serial port away while it plays
         box = one.get_by_role("textbox").first
         box.fill(str(moea_run))
         box.press("Enter")
         _server_has(two, str(moea_run))
         one.get_by_role("button", name="Load run").click()
-        two.get_by_text("controllers on the front").wait_for(timeout=10_000)
+        two.get_by_text("controllers on the front").wait_for(timeout=STATE_TIMEOUT)
         one.get_by_role("button", name="balanced").click()
-        two.get_by_text("profile balanced →").wait_for(timeout=10_000)
+        two.get_by_text("profile balanced →").wait_for(timeout=STATE_TIMEOUT)
         one.get_by_role("button", name="Send motion").click()
-        two.get_by_text("sending").wait_for(timeout=10_000)
+        two.get_by_text("sending").wait_for(timeout=STATE_TIMEOUT)
         # pull the board away once the motion is playing on it
         assert emu.wait_for(lambda events: sum(e.kind == "move" for e in events) >= 3, timeout=30)
         emu.close()  # the board vanishes mid-motion
@@ -246,9 +249,9 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
             )
         one.close()  # a closed tab leaves the server running
         two.get_by_role("button", name="P2").click()
-        expect(two.locator("input[type=text]").nth(3)).to_have_value("0.05", timeout=10_000)  # P2's goal x, 5 cm
+        expect(two.locator("input[type=text]").nth(3)).to_have_value("0.05", timeout=STATE_TIMEOUT)  # P2's goal x, 5 cm
         two.get_by_role("button", name="STOP").click()
-        two.get_by_text("stopped (nothing was being sent)").wait_for(timeout=10_000)
+        two.get_by_text("stopped (nothing was being sent)").wait_for(timeout=STATE_TIMEOUT)
         browser.close()
     assert proc.poll() is None
 

@@ -22,7 +22,7 @@ from assistive_arm_gym.gui import GuiConfig, serve
 from assistive_arm_gym.gui.access import Access
 from assistive_arm_gym.hardware import make_emulator
 from tests.hardware.helpers import write_calibration
-from tests.test_gui import CHROMIUM, _free_port, _launch
+from tests.test_gui import CHROMIUM, STATE_TIMEOUT, _free_port, _launch
 
 pytestmark = pytest.mark.xdist_group("browser")
 TOKEN = "t0ken-for-tests_" + "x" * 27
@@ -191,7 +191,7 @@ def test_a_page_of_another_site_cannot_use_the_gui_in_the_users_browser(gui):
             for host in ("localhost", "127.0.0.1"):
                 other = context.new_page()
                 other.goto(f"http://{host}:{evil.server_port}/")
-                other.wait_for_function("document.title !== ''", timeout=10_000)
+                other.wait_for_function("document.title !== ''", timeout=STATE_TIMEOUT)
                 assert other.title() == "REFUSED", host
             browser.close()
     finally:

@@ -47,7 +47,7 @@ def test_rl_baseline_quick_run_directory(ppo_run, moea_run):
     moea_tasks = json.loads((moea_run / "tasks.json").read_text())
     moea_seed = json.loads((moea_run / "config.json").read_text())["config"]["seed"]
     train, heldout = make_run_tasks(moea_seed, len(moea_tasks["train"]), len(moea_tasks["heldout"]))
-    assert moea_tasks == {"train": tasks_to_json(train), "heldout": tasks_to_json(heldout)}
+    assert {k: moea_tasks[k] for k in ("train", "heldout")} == {"train": tasks_to_json(train), "heldout": tasks_to_json(heldout)}
 
 
 def test_rl_baseline_refuses_to_overwrite(ppo_run, capsys):
@@ -64,7 +64,8 @@ def test_rl_baseline_dummy_vec_and_match(ppo_matched, moea_run):
     assert cfg["config"]["vec"] == "dummy" and cfg["budget_s"] == pytest.approx(moea_cfg["wall_clock_s"])
     rows = read_csv(out / "front.csv")
     assert [r["profile"] for r in rows] == ["balanced", "empty_bottle"] and {r["obs_mode"] for r in rows} == {"joints"}
-    assert json.loads((out / "tasks.json").read_text()) == json.loads((moea_run / "tasks.json").read_text())
+    moea_tasks = json.loads((moea_run / "tasks.json").read_text())  # its train and held-out tasks (RL validates on none)
+    assert json.loads((out / "tasks.json").read_text()) == {k: moea_tasks[k] for k in ("train", "heldout")}
     assert not (out / "tensorboard").exists() and cfg["tensorboard"] is None
 
 
