@@ -66,7 +66,8 @@ def main(argv: list[str] | None = None) -> int:
             for i, a in enumerate(given)
             if a not in ("--progress", "--no-progress", "--docs") and given[i - 1 : i] != ["--docs"]
         ]
-        md = summarise_sweep(out, runs, "assistive-arm sweep " + " ".join(shown))
+        env = "".join(f"{k}={os.environ[k]} " for k in ("NPY_DISABLE_CPU_FEATURES",) if os.environ.get(k))
+        md = summarise_sweep(out, runs, env + "assistive-arm sweep " + " ".join(shown))
         if args.docs:
             md = publish_sweep(out, Path(args.docs))
     except IslandLost as exc:
