@@ -38,12 +38,14 @@ def commit_of(path: Path) -> str:
     return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
 
 
-def interval_text(values, fmt: str = ".4f", scale: float = 1.0, unit: str = "") -> str:
-    """``mean [low, high]`` (95 % t-interval) of finite ``values``; one value alone; ``–`` for none."""
+def interval_text(values, fmt: str = ".4f", scale: float = 1.0, unit: str = "", bounds=(-np.inf, np.inf)) -> str:
+    """``mean [low, high]`` (95 % t-interval, cut to ``bounds``: a share lies in [0, 1]) of finite
+    ``values``; one value alone; ``–`` for none."""
     v = np.asarray([x for x in values if np.isfinite(x)], dtype=float) * scale
     if not len(v):
         return "–"
     mean, low, high = mean_interval(v)
+    low, high = max(low, bounds[0] * scale), min(high, bounds[1] * scale)
     if len(v) < 2:
         return f"{mean:{fmt}}{unit}"
     return f"{mean:{fmt}}{unit} [{low:{fmt}}, {high:{fmt}}]"
@@ -91,8 +93,8 @@ def _machine_line(rows: list[dict]) -> str:
     }
     parts = []
     for cpu, cpus, simd, versions in sorted(machines, key=str):
-        simd_text = ", ".join(simd[-3:]) if simd else "none"
-        parts.append(f"{cpu} ({cpus} cores; numpy SIMD up to {simd_text}; " + ", ".join(f"{k} {v}" for k, v in versions) + ")")
+        simd_text = f"up to {', '.join(simd[-3:])}" if simd else "baseline only"
+        parts.append(f"{cpu} ({cpus} cores; numpy SIMD {simd_text}; " + ", ".join(f"{k} {v}" for k, v in versions) + ")")
     return "; ".join(parts) or "unknown"
 
 
@@ -129,11 +131,12 @@ def summarise_sweep(out: Path, runs: list[str], command: str | None = None) -> P
         "",
         "| measure | mean [95 % interval] | worst seed |",
         "|---|---|---|",
-        f"| hypervolume, training tasks | {interval_text([r['hv'] for r in rows])} | {min(r['hv'] for r in rows):.4f} |",
-        f"| hypervolume, held-out tasks | {interval_text(held_hv)} | {min(held_hv, default=float('nan')):.4f} |",
+        f"| hypervolume, training tasks | {interval_text([r['hv'] for r in rows], bounds=(0, 1))} | "
+        f"{min(r['hv'] for r in rows):.4f} |",
+        f"| hypervolume, held-out tasks | {interval_text(held_hv, bounds=(0, 1))} | {min(held_hv, default=float('nan')):.4f} |",
         f"| front size | {interval_text([r['front'] for r in rows], '.1f')} | {min(r['front'] for r in rows)} |",
         f"| hypervolume of the classical reference family, held-out tasks | "
-        f"{interval_text([r['reference_hv'] for r in rows])} | |",
+        f"{interval_text([r['reference_hv'] for r in rows], bounds=(0, 1))} | |",
     ]
     if all(r["undominated"] is not None for r in rows):
         L.append(
@@ -143,7 +146,9 @@ def summarise_sweep(out: Path, runs: list[str], command: str | None = None) -> P
         )
     for p in profiles:
         v = [r["picks"].get(p, np.nan) for r in rows]
-        L.append(f"| {p} pick, held-out success | {interval_text(v, '.1f', 100, ' %')} | {np.nanmin(v) * 100:.1f} % |")
+        L.append(
+            f"| {p} pick, held-out success | {interval_text(v, '.1f', 100, ' %', bounds=(0, 1))} | {np.nanmin(v) * 100:.1f} % |"
+        )
     L += [
         f"| balanced pick reaches P1 and P2 | {sum(reach)} of {len(reach)} seeds | |" if reach else "",
         "",

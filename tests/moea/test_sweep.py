@@ -31,7 +31,8 @@ def test_sweep_writes_one_run_per_seed_and_the_table(tmp_path):
     md = (out / "sweep.md").read_text()
     hv = np.array([r["hv"] for r in rows])
     half = stats.t.ppf(0.975, len(hv) - 1) * hv.std(ddof=1) / np.sqrt(len(hv))  # the 95 % t-interval over seeds
-    line = f"| hypervolume, training tasks | {hv.mean():.4f} [{hv.mean() - half:.4f}, {hv.mean() + half:.4f}] | {hv.min():.4f} |"
+    low, high = max(hv.mean() - half, 0.0), min(hv.mean() + half, 1.0)  # a hypervolume lies in [0, 1]
+    line = f"| hypervolume, training tasks | {hv.mean():.4f} [{low:.4f}, {high:.4f}] | {hv.min():.4f} |"
     assert line in md and "\n| 1 | " in md and "seeds [0, 1]" in md and "commit `" in md
     reach = [r["balanced_p1_p2"] for r in rows if r["balanced_p1_p2"] is not None]
     if reach:
