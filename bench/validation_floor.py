@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+import assistive_arm_gym
 from assistive_arm_gym.profiles import PROFILES, validated_pick
 from assistive_arm_gym.report.sweep import commit_of
 from assistive_arm_gym.runs import read_config, read_front, write_text
@@ -32,7 +33,7 @@ def main() -> None:
     lines = [
         "# Validation floor of the profile picks",
         "",
-        f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(__file__).parent)}`. "
+        f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(assistive_arm_gym.__file__).parent)}`. "
         f"Regenerate: `python bench/validation_floor.py {' '.join(map(str, args.sweeps))}`.",
         "",
         "Each profile's pick re-made at each floor from the runs' own front.csv (validation and held-out "

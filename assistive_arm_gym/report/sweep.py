@@ -24,7 +24,8 @@ __all__ = ["sweep_rows", "summarise_sweep", "publish_sweep", "interval_text", "c
 
 
 def commit_of(path: Path) -> str:
-    """The git commit of the checkout ``path`` lies in (``+dirty`` with uncommitted changes), or ``unknown``."""
+    """The git commit of the checkout ``path`` lies in (``+dirty`` when files below ``path`` differ from
+    it: the code, not the docs a command writes), or ``unknown``."""
     try:
         where = str(Path(path).resolve())
         head = subprocess.run(["git", "-C", where, "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, timeout=10)
@@ -116,7 +117,7 @@ def summarise_sweep(out: Path, runs: list[str], command: str | None = None) -> P
     L = [
         f"# Seed sweep `{out.name}`: preset `{c0['preset']}`{' (--quick)' if c0.get('quick') else ''}",
         "",
-        f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(__file__).parent)}`, seeds {seeds}, "
+        f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(__file__).parents[1])}`, seeds {seeds}, "
         f"machine: {_machine_line(rows)}. "
         f"Regenerate: `{command or default_command}`.",
         "",
