@@ -34,8 +34,11 @@ def ik_policy_for(spec: ArmSpec, obs_scale: float = OBS_SCALE):
     return policy
 
 
-def run_script(name: str, *args, check: bool = True, timeout: float = 300) -> subprocess.CompletedProcess:
-    """Run a repository script (``training/moea_ffnn.py``, ...) as a user does, in a subprocess."""
+def run_script(name: str, *args, check: bool = True, timeout: float = 900) -> subprocess.CompletedProcess:
+    """Run a repository script (``training/moea_ffnn.py``, ...) as a user does, in a subprocess.
+
+    ``timeout`` only catches a hung script: a --quick Ray run that takes seconds alone took over
+    300 s beside a CPU hog on both cores."""
     # A wide terminal, so tyro does not wrap the error messages the tests look for.
     env = dict(os.environ, COLUMNS="200")
     proc = subprocess.run(
