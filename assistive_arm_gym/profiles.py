@@ -20,6 +20,7 @@ import numpy as np
 from .objectives import OBJECTIVE_SCALES, scalar_weights
 
 __all__ = [
+    "MIN_VALIDATION_SUCCESS",
     "PROFILES",
     "OBJECTIVE_SCALES",
     "scalar_weights",
@@ -28,6 +29,10 @@ __all__ = [
     "select_index",
     "validated_pick",
 ]
+
+MIN_VALIDATION_SUCCESS = 0.98
+"""The default floor of the profile picks: a share of the validation tasks a member must reach
+(chosen by ``bench/validation_floor.py``; a run records the one it used in ``config.json``)."""
 
 PROFILES: dict[str, dict] = {
     "glass_of_water": {

@@ -57,6 +57,7 @@ __all__ = [
     "Front",
     "read_front",
     "RUN_KINDS",
+    "canonical_kind",
     "run_kind",
 ]
 
@@ -414,6 +415,11 @@ def read_reference(run_dir: str | Path) -> tuple[list[dict], np.ndarray] | None:
 RUN_KINDS = ("moea", "rl")
 
 
+def canonical_kind(kind: str) -> str:
+    """A run kind as this version names it: ``"ppo"`` (what RL runs were called before) is ``"rl"``."""
+    return {"ppo": "rl"}.get(kind, kind)
+
+
 def run_kind(run_dir: str | Path) -> str:
     """``"moea"`` or ``"rl"``, from ``config.json`` (or, for older runs, the files present)."""
     run = Path(run_dir)
@@ -423,7 +429,7 @@ def run_kind(run_dir: str | Path) -> str:
     kind = config.get("kind")
     if kind is None:
         kind = "rl" if (run / "models").is_dir() else "moea"
-    kind = {"ppo": "rl"}.get(kind, kind)  # the name RL runs had before
+    kind = canonical_kind(kind)
     if kind not in RUN_KINDS:
         raise RunError(f"{run}/config.json: unknown run kind {kind!r}")
     return str(kind)

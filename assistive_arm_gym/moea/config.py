@@ -15,6 +15,7 @@ import tyro
 from .. import core
 from ..actions import check_action_mode
 from ..core import MAX_EPISODE_STEPS
+from ..profiles import MIN_VALIDATION_SUCCESS
 from ..tasks import VALIDATION_SEED
 from .settings import SearchSettings
 
@@ -53,7 +54,7 @@ class TrainConfig:
     members that reach enough of them. The held-out tasks are the report's test set; no choice sees them."""
     validation_seed: int = VALIDATION_SEED
     """Seed of the validation tasks, apart from the training and held-out seeds."""
-    min_validation_success: float = 0.98
+    min_validation_success: float = MIN_VALIDATION_SUCCESS
     """A profile picks among the front members reaching at least this share of the validation tasks; where none does,
     among the best-validating ones (summary.md says so)."""
     hidden: int = 8

@@ -19,8 +19,8 @@ from .. import core
 from ..arm import ArmSpec
 from ..controller import load_controller
 from ..evaluator import as_policy
-from ..profiles import load_profiles, select_index, validated_pick
-from ..runs import Front, RunError, read_config, read_front, read_tasks, run_kind
+from ..profiles import MIN_VALIDATION_SUCCESS, load_profiles, select_index, validated_pick
+from ..runs import Front, RunError, canonical_kind, read_config, read_front, read_tasks, run_kind
 from ..tasks import Task
 from .rl import load_rl_policy
 
@@ -67,7 +67,7 @@ def load_run(run_dir: str | Path, kind: str | None = None) -> RunSet:
     """
     path = Path(run_dir)
     found = run_kind(path)
-    if kind is not None and found != {"ppo": "rl"}.get(kind, kind):
+    if kind is not None and found != canonical_kind(kind):
         raise RunError(f"{path}: this is {_NAMES[found]} run, expected {_NAMES.get(kind, repr(kind))} run")
     missing = [n for n in ("config.json", "tasks.json", "front.csv") if not (path / n).is_file()]
     if missing:
@@ -129,7 +129,7 @@ def select_controller(
     if all("validation_success" in r for r in front.rows):
         floor = min_validation_success
         if floor is None:
-            floor = float(read_config(run).get("config", {}).get("min_validation_success", 0.98))
+            floor = float(read_config(run).get("config", {}).get("min_validation_success", MIN_VALIDATION_SUCCESS))
         rates = [float(r["validation_success"]) for r in front.rows]
         j, validated = validated_pick(front.F, rates, profiles[profile], floor)
         note = (
