@@ -70,8 +70,6 @@ DLS_DAMPING = 0.02
 moves less rather than fast."""
 
 
-
-
 def check_action_mode(mode: str) -> str:
     if not isinstance(mode, str) or mode not in ACTION_MODES:
         raise ValueError(f"action mode must be one of {ACTION_MODES}, got {mode!r}")

@@ -98,6 +98,7 @@ PPO_FRONT_COLUMNS = [
     "heldout_f_stability",
     "heldout_success_low",
     "heldout_success_high",
+    "action_mode",
 ]
 """``front.csv`` of a PPO run: one row per trained policy (not necessarily non-dominated); objectives on the
 training tasks, then on the held-out tasks, with the held-out success rate's 95 % Wilson interval."""

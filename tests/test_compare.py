@@ -6,10 +6,12 @@ import json
 import re
 import shutil
 
+import numpy as np
 import pytest
 
 from assistive_arm_gym.commands.compare import main as compare_main
-from assistive_arm_gym.report.compare import REFERENCE_STEPS, budget_verdict, compare_runs
+from assistive_arm_gym.evaluator import Policy
+from assistive_arm_gym.report.compare import REFERENCE_STEPS, budget_verdict, compare_runs, modes_verdict
 from assistive_arm_gym.report.compare_files import write_comparison
 from assistive_arm_gym.runs import RunError
 from tests.helpers import read_csv, run_script
@@ -25,12 +27,25 @@ def test_budget_verdict():
     assert budget_verdict(None, 600.0, 600.0)[0] is False
 
 
+def test_modes_verdict_names_both_sides_modes():
+    def pol(obs, act):
+        return Policy("p", obs, lambda o: np.zeros((len(o), 3)), act)
+
+    same = modes_verdict([pol("paper", "minimum_jerk")], [pol("paper", "minimum_jerk")], "PPO")
+    assert same["equal"] and same["verdict"].startswith("Like with like: both sides observe `paper` and act in `minimum_jerk`")
+    other = modes_verdict([pol("paper", "minimum_jerk")], [pol("paper", "joint"), pol("joints", "joint")], "CAPQL")
+    assert not other["equal"] and other["rl"] == {"obs_mode": "joints/paper", "action_mode": "joint"}
+    assert "--obs-mode paper --action-mode minimum_jerk" in other["verdict"]
+
+
 def test_compare_quick(moea_run, ppo_run, tmp_path):
     out = tmp_path / "cmp"
     proc = run_script("training/compare.py", moea_run, ppo_run, "--quick", "--out", out)
     assert "comparison.md written" in proc.stdout
     md = (out / "comparison.md").read_text()
-    for section in ("## Budgets", "## Indicators (held-out tasks)", "## Policies (held-out tasks)", "pareto.png"):
+    # the default PPO observes the joint angles too (its YAML); the paper's network only the difference to the goal
+    assert "NOT like with like: the MOEA observes `paper` and acts in `joint` mode, PPO observes `joints`" in md
+    for section in ("## Modes", "## Budgets", "## Indicators (held-out tasks)", "## Policies (held-out tasks)", "pareto.png"):
         assert section in md
     # The verdict on the budgets is said plainly. Which one depends on the two quick runs' wall
     # clocks (both a few seconds, so either may come out): the report must state exactly the

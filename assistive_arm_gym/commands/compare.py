@@ -55,8 +55,6 @@ class CompareConfig:
         return replace(self, max_heldout=min(self.max_heldout or 20, 20), n_partitions=min(self.n_partitions, 4))
 
 
-
-
 def main(argv: list[str] | None = None) -> int:
     """Exit 0 written, 2 bad input."""
     try:

@@ -19,6 +19,7 @@ from safetensors import safe_open
 from safetensors.torch import load_file
 
 from .. import core
+from ..actions import check_action_mode
 from ..arm import ArmSpec
 from ..core import ReachConfig
 from ..envs.reach_env import make_spaces
@@ -70,9 +71,9 @@ class ObsNorm:
 
 
 # ---- PPO (SB3) ----------------------------------------------------------------------------
-def sb3_policy(policy, name: str, obs_mode: str, obs_norm: ObsNorm | None = None) -> Policy:
+def sb3_policy(policy, name: str, obs_mode: str, obs_norm: ObsNorm | None = None, action_mode: str = "joint") -> Policy:
     """Wrap an SB3 model or policy: its deterministic action (the Gaussian's mean, clipped),
-    on observations normalised by ``obs_norm`` (a VecNormalize's statistics) when given."""
+    on observations normalised by ``obs_norm`` (a VecNormalize's statistics) when given, meant for ``action_mode``."""
     expected = core.obs_dim(obs_mode)
     shape = policy.observation_space.shape
     if shape != (expected,):
@@ -82,8 +83,8 @@ def sb3_policy(policy, name: str, obs_mode: str, obs_norm: ObsNorm | None = None
             f"policy {name!r}: observation statistics of size {len(obs_norm.mean)}, obs_mode {obs_mode!r} gives {expected}"
         )
     if obs_norm is None:
-        return Policy(name, obs_mode, lambda obs: policy.predict(obs, deterministic=True)[0])
-    return Policy(name, obs_mode, lambda obs: policy.predict(obs_norm(obs), deterministic=True)[0])
+        return Policy(name, obs_mode, lambda obs: policy.predict(obs, deterministic=True)[0], action_mode)
+    return Policy(name, obs_mode, lambda obs: policy.predict(obs_norm(obs), deterministic=True)[0], action_mode)
 
 
 _ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU", "SiLU", "GELU")
@@ -145,7 +146,7 @@ def load_ppo_policy(
     except RuntimeError as exc:
         raise ValueError(f"{path}: weights do not fit the MlpPolicy for obs_mode {obs_mode!r} ({exc})") from None
     policy.set_training_mode(False)
-    return sb3_policy(policy, name or path.stem, obs_mode, obs_norm)
+    return sb3_policy(policy, name or path.stem, obs_mode, obs_norm, _action_mode(meta, meta_path))
 
 
 # ---- CAPQL (morl-baselines, the [morl] extra) ---------------------------------------------
@@ -155,7 +156,15 @@ def require_morl() -> None:
         raise ValueError("--algo capql needs morl-baselines: pip install -e '.[morl]'")
 
 
-def capql_policy(network, w: Sequence[float], name: str, obs_mode: str) -> Policy:
+def _action_mode(meta: dict, where: Path) -> str:
+    """A model's action mode from its metadata ("joint" for models that predate the option)."""
+    try:
+        return check_action_mode(meta.get("action_mode", "joint"))
+    except ValueError as exc:
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def capql_policy(network, w: Sequence[float], name: str, obs_mode: str, action_mode: str = "joint") -> Policy:
     """CAPQL's preference-conditioned policy network with its preference fixed at ``w``, deterministic."""
     wt = torch.as_tensor(np.asarray(w, dtype=np.float32))
 
@@ -164,7 +173,7 @@ def capql_policy(network, w: Sequence[float], name: str, obs_mode: str) -> Polic
         with torch.no_grad():
             return network.get_action(o, wt.expand(len(o), len(wt))).numpy().astype(np.float64)
 
-    return Policy(name, obs_mode, act)
+    return Policy(name, obs_mode, act, action_mode)
 
 
 def load_capql_policy(path: str | Path, spec: ArmSpec | None = None, name: str | None = None) -> Policy:
@@ -189,7 +198,7 @@ def load_capql_policy(path: str | Path, spec: ArmSpec | None = None, name: str |
     except RuntimeError as exc:
         raise ValueError(f"{path}: weights do not fit CAPQL's policy for obs_mode {obs_mode!r} ({exc})") from None
     network.eval()
-    return capql_policy(network, weights, name or path.stem, obs_mode)
+    return capql_policy(network, weights, name or path.stem, obs_mode, _action_mode(meta, path))
 
 
 def load_rl_policy(path: str | Path, obs_mode: str | None = None, spec: ArmSpec | None = None, name: str | None = None) -> Policy:

@@ -21,7 +21,7 @@ REFERENCE_STEPS = tuple(range(4, 81, 2))
 NEVER_MOVES = Policy("never_moves", "paper", lambda obs: np.zeros((len(obs), 3)))
 """The arm that stands still: the trivial optimum of an unconstrained scalarised reward."""
 
-__all__ = ["Comparison", "compare_runs", "budget_verdict", "REFERENCE_STEPS", "NEVER_MOVES"]
+__all__ = ["Comparison", "compare_runs", "budget_verdict", "modes_verdict", "REFERENCE_STEPS", "NEVER_MOVES"]
 
 
 @dataclass
@@ -44,6 +44,9 @@ class Comparison:
     reference_names: list[str]
     reference_idx: np.ndarray
     """Indices (into the joint evaluation) of the classical reference's front, then "never moves" is the last."""
+    modes: dict
+    """Each side's observation and action modes (``{"moea": {...}, "rl": {...}}``), whether they are
+    equal and a sentence saying so."""
 
     @property
     def rl(self) -> str:
@@ -215,12 +218,34 @@ def compare_runs(
         W,
         [policies[i].name for i in ref_front],
         ref_front,
+        modes_verdict(moea.policies, ppo.policies, rl),
     )
 
 
 def _reproduction_error(reported: np.ndarray, F: np.ndarray) -> float:
     """Largest relative difference between the objectives a front.csv reports and ``F``."""
     return float(np.max(np.abs(reported - F) / np.maximum(np.abs(reported), 1e-9)))
+
+
+def _modes(policies: list[Policy]) -> dict:
+    return {
+        "obs_mode": "/".join(sorted({p.obs_mode for p in policies})),
+        "action_mode": "/".join(sorted({str(p.action_mode) for p in policies})),
+    }
+
+
+def modes_verdict(moea: list[Policy], rl_policies: list[Policy], rl: str = "PPO") -> dict:
+    """Both sides' observation and action modes and whether the comparison is like with like."""
+    m, r = _modes(moea), _modes(rl_policies)
+    equal = m == r
+    text = (
+        f"Like with like: both sides observe `{m['obs_mode']}` and act in `{m['action_mode']}` mode"
+        if equal
+        else f"NOT like with like: the MOEA observes `{m['obs_mode']}` and acts in `{m['action_mode']}` mode, "
+        f"{rl} observes `{r['obs_mode']}` and acts in `{r['action_mode']}` mode (train {rl} with "
+        f"`--obs-mode {m['obs_mode']} --action-mode {m['action_mode']}` for a like-with-like comparison)"
+    )
+    return {"moea": m, "rl": r, "equal": equal, "verdict": text}
 
 
 def budget_verdict(

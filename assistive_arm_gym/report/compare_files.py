@@ -75,6 +75,15 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
         "Objectives are means over tasks; a task not reached counts with f_time = the 200-step limit and "
         "f_distance including the distance left.",
         "",
+        "## Modes",
+        "",
+        f"**{cmp.modes['verdict']}.**",
+        "",
+        "| side | observation mode | action mode |",
+        "|---|---|---|",
+        f"| MOEA | `{cmp.modes['moea']['obs_mode']}` | `{cmp.modes['moea']['action_mode']}` |",
+        f"| {rl} | `{cmp.modes['rl']['obs_mode']}` | `{cmp.modes['rl']['action_mode']}` |",
+        "",
         "## Budgets",
         "",
         f"**{b['verdict']}.** Nominal budget: {b['nominal_s'] / 60:g} min per side on this machine"

@@ -226,9 +226,7 @@ def check_run(run: Path) -> dict:
         raise ReportError(f"{run}: no config.json (is this a run directory written by assistive-arm train?)")
     config = read_config(run)
     if run_kind(run) != "moea":
-        raise ReportError(
-            f"{run}: this is an RL run; the report draws MOEA runs (compare an RL run with assistive-arm compare)"
-        )
+        raise ReportError(f"{run}: this is an RL run; the report draws MOEA runs (compare an RL run with assistive-arm compare)")
     return config
 
 

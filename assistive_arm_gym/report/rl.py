@@ -43,7 +43,7 @@ def rl_summary(
     if cfg.algo == "ppo":
         learner = (
             f'SB3 {config["versions"]["stable_baselines3"]} `PPO("MlpPolicy")` {list(cfg.net_arch)} tanh, obs mode '
-            f"`{cfg.obs_mode}`, stability `{cfg.stability}`, {cfg.n_envs} lanes ({cfg.vec}), "
+            f"`{cfg.obs_mode}`, action mode `{cfg.action_mode}`, stability `{cfg.stability}`, {cfg.n_envs} lanes ({cfg.vec}), "
             f"VecNormalize {'on' if cfg.normalize else 'off'}, γ {cfg.gamma}, log-std₀ {cfg.log_std_init}; "
             f"{len(rows)} runs"
         )
@@ -51,7 +51,8 @@ def rl_summary(
         c = cfg.capql
         learner = (
             f"morl-baselines {config['versions']['morl_baselines']} CAPQL (SAC conditioned on the preference) "
-            f"{list(cfg.net_arch)}, obs mode `{cfg.obs_mode}`, stability `{cfg.stability}`, γ {cfg.gamma}, α {c.alpha}, "
+            f"{list(cfg.net_arch)}, obs mode `{cfg.obs_mode}`, action mode `{cfg.action_mode}`, "
+            f"stability `{cfg.stability}`, γ {cfg.gamma}, α {c.alpha}, "
             f"batch {cfg.batch_size}, {c.learning_starts} random steps first; {len(config['runs'])} runs (one per seed), "
             f"read out at {len(rows) // max(len(config['runs']), 1)} preferences,"
         )

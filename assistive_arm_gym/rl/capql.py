@@ -80,10 +80,10 @@ class CapqlSettings:
             raise ValueError(f"--capql.learning-starts must be >= 0, got {self.learning_starts}")
 
 
-def make_capql_env(obs_mode: str, stability: str, reach: ReachCost | None):
+def make_capql_env(obs_mode: str, stability: str, reach: ReachCost | None, action_mode: str = "joint"):
     """``AssistiveArmReach-v0``, vector reward / OBJECTIVE_SCALES, plus the reach terms on every component."""
     scales = OBJECTIVE_SCALES.astype(np.float64)
-    env = gym.make("AssistiveArmReach-v0", obs_mode=obs_mode, stability=stability)
+    env = gym.make("AssistiveArmReach-v0", obs_mode=obs_mode, stability=stability, action_mode=action_mode)
     env = gym.wrappers.TransformReward(env, lambda r: (np.asarray(r, np.float64) / scales).astype(np.float32))
     return ReachShaping(env, reach if reach is not None else ReachCost(distance=0.0, success_bonus=0.0))
 
@@ -98,6 +98,7 @@ class CapqlResult:
     stopped_by: str
     history: list[dict] = field(default_factory=list)
     obs_mode: str = "paper"
+    action_mode: str = "joint"
 
 
 def train_capql(
@@ -116,6 +117,7 @@ def train_capql(
     curve_weights: Sequence[float] = (1 / 3, 1 / 3, 1 / 3),
     curve_every: int = 1,
     progress: Callable[[int], None] | None = None,
+    action_mode: str = "joint",
 ) -> CapqlResult:
     """Train CAPQL for ``total_timesteps`` or ``budget_s`` seconds (checked between chunks).
 
@@ -126,7 +128,7 @@ def train_capql(
 
     torch.manual_seed(seed)
     random.seed(seed)  # CAPQL's replay memory samples with the random module
-    env = make_capql_env(obs_mode, stability, reach)
+    env = make_capql_env(obs_mode, stability, reach, action_mode)
     env.reset(seed=seed)
     env.action_space.seed(seed)
     agent = CAPQL(
@@ -172,14 +174,18 @@ def train_capql(
         }
         if curve_tasks and len(history) % curve_every == curve_every - 1:
             t = time.perf_counter()
-            ev = evaluate_policies([capql_policy(agent.policy, curve_weights, "current", obs_mode)], curve_tasks, spec, objective)
+            ev = evaluate_policies(
+                [capql_policy(agent.policy, curve_weights, "current", obs_mode, action_mode)], curve_tasks, spec, objective
+            )
             row["heldout_success"] = float(ev.success_rate[0])
             row["heldout_return"] = float(linear_utility(ev.objectives, np.asarray(curve_weights, float))[0, 0])
             eval_s += time.perf_counter() - t
         history.append(row)
         if progress is not None:
             progress(n)
-    return CapqlResult(agent, int(agent.global_step), time.perf_counter() - t0 - eval_s, stopped_by, history, obs_mode)
+    return CapqlResult(
+        agent, int(agent.global_step), time.perf_counter() - t0 - eval_s, stopped_by, history, obs_mode, action_mode
+    )
 
 
 def write_capql_model(result: CapqlResult, path: str | Path, weights: Sequence[float], extra: dict | None = None) -> Path:
@@ -188,6 +194,7 @@ def write_capql_model(result: CapqlResult, path: str | Path, weights: Sequence[f
     meta = {
         "algo": "capql",
         "obs_mode": result.obs_mode,
+        "action_mode": result.action_mode,
         "net_arch": list(agent.net_arch),
         "weights": [float(w) for w in weights],
         **(extra or {}),

@@ -12,18 +12,29 @@ import numpy as np
 import tyro
 
 from .. import core
+from ..actions import check_action_mode
+from ..runs import RunError, read_config
 from ..wrappers import ReachCost
 from .capql import CapqlSettings
 from .hyperparams import default_file, load_hyperparams
 from .ppo import VEC_KINDS
 
-__all__ = ["BaselineConfig", "ALGOS", "QUICK", "QUICK_CAPQL", "DESCRIPTION", "parse_baseline_config", "weight_set"]
+__all__ = [
+    "BaselineConfig",
+    "ALGOS",
+    "QUICK",
+    "QUICK_CAPQL",
+    "DESCRIPTION",
+    "parse_baseline_config",
+    "matched_modes",
+    "weight_set",
+]
 
 DESCRIPTION = """The RL baseline as a run: one SB3 PPO per task profile and seed (or one morl-baselines CAPQL
 per seed, read out at every profile's weights), evaluated like the MOEA's front.
 
     assistive-arm rl                            # 4 profiles x 3 seeds, 10 min in all
-    assistive-arm rl --match runs/paper         # the MOEA run's tasks and wall clock
+    assistive-arm rl --match runs/paper         # the MOEA run's tasks, wall clock and modes
     assistive-arm rl --quick --out runs/ppo_q   # a few thousand steps, for tests
     assistive-arm rl --algo capql --out runs/capql   # the MORL peer ([morl] extra)
 
@@ -68,13 +79,17 @@ class BaselineConfig:
     """The stability objective PPO is rewarded and judged by: 'paper' or 'smooth' (as training/moea_ffnn.py --stability)."""
     obs_mode: str = "paper"
     """Policy input: 'paper' (3), 'joints' (12), 'motion' (9: with hand velocity and previous action) or 'motion_joints' (15)."""
+    action_mode: str = "joint"
+    """What the policy's action commands: 'joint' (the paper's joint increments), 'hand_velocity', 'hand_acceleration'
+    or 'minimum_jerk' (the gentle preset's primitive, chosen at the first step); as the env's action_mode."""
     budget_minutes: float = 10.0
     """Wall clock for the whole PPO side (all profiles x seeds together, in rounds of --jobs processes; each round gets
     an equal share), so it compares with one MOEA run; 0: no limit. Evaluation at the end comes on top."""
     timesteps: int = 5_000_000
     """Most env steps per run (a run stops at this or at its share of the budget, whichever comes first)."""
     match: str | None = None
-    """A MOEA run directory: use its tasks.json and its wall_clock_s as the budget (overrides --budget-minutes)."""
+    """A MOEA run directory: use its tasks.json, its wall_clock_s as the budget (overrides --budget-minutes) and,
+    unless given as flags, its observation mode, action mode and stability (like with like)."""
     vec: str = "batched"
     """Sampling: 'batched' (one SB3 VecEnv over the batched core) or 'dummy' (SB3 DummyVecEnv of gymnasium.make envs)."""
     jobs: int = 0
@@ -134,6 +149,7 @@ class BaselineConfig:
         if self.algo not in ALGOS:
             raise ValueError(f"--algo must be one of {sorted(ALGOS)}, got {self.algo!r}")
         core.obs_dim(self.obs_mode)
+        check_action_mode(self.action_mode)
         if self.stability not in core.STABILITY_MODES:
             raise ValueError(f"--stability must be one of {core.STABILITY_MODES}, got {self.stability!r}")
         if self.vec not in VEC_KINDS:
@@ -231,10 +247,11 @@ def _yaml_defaults(path: str | None, algo: str = "ppo", quick: bool = False) -> 
     if pk:
         raise ValueError(f"--hyperparams: policy_kwargs {sorted(pk)} are not supported (log_std_init and net_arch are)")
     env_kwargs = dict(hp.get("env_kwargs") or {})
-    if "obs_mode" in env_kwargs:
-        out["obs_mode"] = env_kwargs.pop("obs_mode")
+    for key in ("obs_mode", "action_mode"):
+        if key in env_kwargs:
+            out[key] = env_kwargs.pop(key)
     if env_kwargs:
-        raise ValueError(f"--hyperparams: env_kwargs {sorted(env_kwargs)} are not supported (obs_mode is)")
+        raise ValueError(f"--hyperparams: env_kwargs {sorted(env_kwargs)} are not supported (obs_mode and action_mode are)")
     return out
 
 
@@ -244,6 +261,7 @@ def parse_baseline_config(argv: list[str] | None) -> BaselineConfig:
     pre.add_argument("--hyperparams", default=None)
     pre.add_argument("--quick", action="store_true")
     pre.add_argument("--algo", default="ppo")
+    pre.add_argument("--match", default=None)
     known, _ = pre.parse_known_args(argv)
     if known.algo not in ALGOS:
         raise ValueError(f"--algo must be one of {sorted(ALGOS)}, got {known.algo!r}")
@@ -254,9 +272,27 @@ def parse_baseline_config(argv: list[str] | None) -> BaselineConfig:
     }
     if known.quick:
         defaults.update(QUICK, quick=True)
+    defaults.update(matched_modes(known.match))
     return tyro.cli(
         BaselineConfig, default=BaselineConfig(**defaults), args=argv, prog="assistive-arm rl", description=DESCRIPTION
     )
+
+
+def matched_modes(run_dir: str | None) -> dict[str, str]:
+    """The observation mode, action mode and stability of the MOEA run at ``run_dir`` (``--match``), as
+    BaselineConfig fields; empty if there is no readable run there (``--match`` itself then says what is wrong)."""
+    if not run_dir:
+        return {}
+    try:
+        cfg = read_config(run_dir)
+        arch, objective = cfg["arch"], cfg["objective"]
+        return {
+            "obs_mode": arch["obs_mode"],
+            "action_mode": arch.get("action_mode", "joint"),
+            "stability": objective["stability"],
+        }
+    except (RunError, KeyError, TypeError):
+        return {}
 
 
 def weight_set(divisions: int) -> dict[str, np.ndarray]:

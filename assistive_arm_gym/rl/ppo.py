@@ -88,6 +88,7 @@ class TrainResult:
     history: list[dict] = field(default_factory=list)
     obs_norm: ObsNorm | None = None
     obs_mode: str = "paper"
+    action_mode: str = "joint"
 
 
 @dataclass
@@ -101,7 +102,9 @@ class _Curve:
     cfg: core.ObjectiveConfig | None = None
 
 
-def _callback(budget_s, progress, history: list, t0: float, reach: ReachCost | None, curve: _Curve | None, obs_mode: str):
+def _callback(
+    budget_s, progress, history: list, t0: float, reach: ReachCost | None, curve: _Curve | None, obs_mode: str, action_mode: str
+):
     class Budget(BaseCallback):
         """Stops learning when the wall-clock budget is spent; per rollout: a history row, the
         Lagrangian multiplier's update and, every ``curve.every`` rollouts, a held-out evaluation."""
@@ -134,7 +137,7 @@ def _callback(budget_s, progress, history: list, t0: float, reach: ReachCost | N
             if curve is None:
                 return {}
             t = time.perf_counter()
-            policy = sb3_policy(self.model.policy, "current", obs_mode, ObsNorm.of(self.model.get_env()))
+            policy = sb3_policy(self.model.policy, "current", obs_mode, ObsNorm.of(self.model.get_env()), action_mode)
             ev = evaluate_policies([policy], curve.tasks, curve.spec, curve.cfg)
             ret = float(linear_utility(ev.objectives, curve.weights)[0, 0])  # the unshaped scalarised return
             self.eval_s += time.perf_counter() - t
@@ -216,6 +219,7 @@ def train_ppo(
     t0 = time.perf_counter()
     env_kwargs = dict(env_kwargs or {})
     obs_mode = env_kwargs.get("obs_mode", "paper")
+    action_mode = env_kwargs.get("action_mode", "joint")
     env = make_vec_env(vec, n_envs, weights, seed, reach, **env_kwargs)
     if normalize:
         env = VecNormalize(env, gamma=kwargs.get("gamma", 0.99))
@@ -230,11 +234,11 @@ def train_ppo(
         **kwargs,
     )
     history: list[dict] = []
-    objective = core.ReachConfig.build(**{k: v for k, v in env_kwargs.items() if k != "obs_mode"}).objective
+    objective = core.ReachConfig.build(**{k: v for k, v in env_kwargs.items() if k not in ("obs_mode", "action_mode")}).objective
     curve = (
         _Curve(list(curve_tasks), np.asarray(weights, dtype=np.float64), curve_every, cfg=objective) if len(curve_tasks) else None
     )
-    callback = _callback(budget_s, progress, history, t0, reach, curve, obs_mode)
+    callback = _callback(budget_s, progress, history, t0, reach, curve, obs_mode, action_mode)
     model.learn(total_timesteps=int(total_timesteps), callback=callback, tb_log_name=tb_log_name)
     if curve is not None and (not history or "heldout_success" not in history[-1]):
         final = {
@@ -254,6 +258,7 @@ def train_ppo(
         history,
         norm,
         obs_mode,
+        action_mode,
     )
 
 
@@ -266,6 +271,7 @@ def write_model(result: TrainResult, path: str | Path, extra: dict | None = None
     pk = dict(result.model.policy_kwargs or {})
     meta = {
         "obs_mode": result.obs_mode,
+        "action_mode": result.action_mode,
         "net_arch": pk.get("net_arch"),
         "activation_fn": getattr(pk.get("activation_fn"), "__name__", None),
         "log_std_init": pk.get("log_std_init"),

@@ -111,7 +111,7 @@ def _train_job(job: _Job, queue=None) -> dict:
         cfg.vec,
         job.seed,
         ppo_kwargs,
-        {"obs_mode": cfg.obs_mode, "stability": cfg.stability},
+        {"obs_mode": cfg.obs_mode, "stability": cfg.stability, "action_mode": cfg.action_mode},
         job.tb_dir,
         job.rid,
         progress=None if queue is None else queue.put,
@@ -142,6 +142,7 @@ def _train_capql_job(job: _Job, queue=None) -> dict:
         curve_weights=job.weights,
         curve_every=cfg.curve_every,
         progress=None if queue is None else queue.put,
+        action_mode=cfg.action_mode,
     )
     for name, w, path in job.readout:
         write_capql_model(res, path, w, {"profile": name, "seed": job.seed})
@@ -266,6 +267,7 @@ def run_baseline(cfg: BaselineConfig) -> Path:
                 "w_distance": repr(float(w[1])),
                 "w_stability": repr(float(w[2])),
                 "obs_mode": cfg.obs_mode,
+                "action_mode": cfg.action_mode,
                 "env_steps": r["env_steps"],
                 "wall_clock_s": f"{r['wall_clock_s']:.3f}",
                 "stopped_by": r["stopped_by"],
@@ -281,9 +283,15 @@ def run_baseline(cfg: BaselineConfig) -> Path:
         "algo": cfg.algo,
         "algo_name": ALGOS[cfg.algo],
         "config": asdict(cfg),
-        "arch": {"obs_mode": cfg.obs_mode, "policy": "MlpPolicy", "net_arch": list(cfg.net_arch), "activation": "tanh"}
-        if cfg.algo == "ppo"
-        else {"obs_mode": cfg.obs_mode, "policy": "CAPQL Policy(obs, w)", "net_arch": list(cfg.net_arch), "activation": "relu"},
+        "arch": {
+            "obs_mode": cfg.obs_mode,
+            "action_mode": cfg.action_mode,
+            **(
+                {"policy": "MlpPolicy", "net_arch": list(cfg.net_arch), "activation": "tanh"}
+                if cfg.algo == "ppo"
+                else {"policy": "CAPQL Policy(obs, w)", "net_arch": list(cfg.net_arch), "activation": "relu"}
+            ),
+        },
         "reach": cfg.reach_cost.to_dict() if cfg.reach_cost else None,
         "spec": spec.to_dict(),
         "objective": objective.to_dict(),

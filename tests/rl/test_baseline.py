@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -97,3 +98,38 @@ def test_capql_without_the_morl_extra_says_how_to_install(tmp_path, capsys, monk
     assert baseline_main(["--algo", "capql", "--quick", "--out", str(out), "--no-progress"]) == 2
     assert "pip install -e '.[morl]'" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_match_takes_the_moea_runs_modes_unless_flags_say_otherwise(moea_run):
+    from assistive_arm_gym.rl.config import matched_modes, parse_baseline_config
+
+    moea_cfg = json.loads((moea_run / "config.json").read_text())
+    modes = {"obs_mode": moea_cfg["arch"]["obs_mode"], "action_mode": moea_cfg["arch"]["action_mode"]}
+    assert matched_modes(str(moea_run)) == {**modes, "stability": moea_cfg["objective"]["stability"]}
+    cfg = parse_baseline_config(["--quick", "--match", str(moea_run)])
+    assert (cfg.obs_mode, cfg.action_mode) == (modes["obs_mode"], modes["action_mode"]) != ("joints", "joint")
+    cfg = parse_baseline_config(["--quick", "--match", str(moea_run), "--obs-mode", "joints"])
+    assert cfg.obs_mode == "joints"  # a flag wins
+    assert matched_modes("/no/such/run") == {}
+
+
+def test_rl_baseline_trains_and_replays_in_the_primitives_action_mode(tmp_path):
+    """--action-mode minimum_jerk: PPO chooses the gentle preset's primitive; its models replay in that mode."""
+    from assistive_arm_gym.evaluator import evaluate_policies
+    from assistive_arm_gym.policies import load_run
+
+    out = tmp_path / "ppo_mj"
+    argv = ["--quick", "--out", str(out), "--profiles", "balanced", "--action-mode", "minimum_jerk", "--no-progress"]
+    assert baseline_main([*argv, "--no-tensorboard"]) == 0
+    rows = read_csv(out / "front.csv")
+    assert [r["action_mode"] for r in rows] == ["minimum_jerk"]
+    assert json.loads((out / "models" / "balanced_s0.json").read_text())["action_mode"] == "minimum_jerk"
+    assert json.loads((out / "config.json").read_text())["arch"]["action_mode"] == "minimum_jerk"
+    run = load_run(out)
+    (policy,) = run.policies
+    assert policy.action_mode == "minimum_jerk"
+    ev = evaluate_policies([policy], run.train_tasks, run.spec, run.objective)
+    np.testing.assert_allclose(ev.objectives[0], [float(rows[0][k]) for k in ("f_time", "f_distance", "f_stability")], rtol=1e-9)
+    # the same network read as joint increments moves another way: the mode is part of the policy
+    as_joint = evaluate_policies([dataclasses.replace(policy, action_mode="joint")], run.train_tasks, run.spec, run.objective)
+    assert not np.allclose(as_joint.objectives[0], ev.objectives[0])
