@@ -7,9 +7,12 @@ and broadcast over the leading axes. Nothing here holds state.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
+
+from .armfile import read_arm_file, read_urdf, urdf_extras, write_arm_file
 
 __all__ = [
     "DHJoint",
@@ -22,6 +25,8 @@ __all__ = [
     "tracking_ik",
     "jacobian_components",
     "inverse_kinematics",
+    "numerical_ik",
+    "IK_TOLERANCE",
 ]
 
 
@@ -78,21 +83,65 @@ class ArmSpec:
     joints: tuple[DHJoint, ...] = field(default_factory=_paper_joints)
     max_joint_speed: float = np.pi / 2
     dt: float = 0.05
+    name: str = "paper"
+    """What the arm is called (an arm file's ``name``); part of the arm's identity, as its numbers are."""
+    home_q: tuple[float, float, float] | None = None
+    """The pose the arm rests in (an arm file's ``home``), rad; ``None``: hanging straight down (0, -π/2, 0)."""
+    workspace: tuple[tuple[float, float], tuple[float, float], tuple[float, float]] | None = None
+    """The box sampled tasks lie in, ((x_lo, x_hi), (y_lo, y_hi), (z_lo, z_hi)) m (an arm file's
+    ``[workspace]``); ``None``: derived from the reach (:meth:`assistive_arm_gym.tasks.Workspace.for_arm`)."""
 
     def __post_init__(self) -> None:
-        if len(self.joints) != 3:
+        if not isinstance(self.joints, tuple) or len(self.joints) != 3:
             raise ValueError(f"ArmSpec needs exactly 3 D-H joints, got {len(self.joints)}")
-        for j in self.joints:
+        for i, j in enumerate(self.joints):
             values = (j.a, j.d, j.alpha, j.offset, *j.qlim)
-            if not all(isinstance(v, (int, float, np.floating)) and np.isfinite(v) for v in values):
-                raise ValueError(f"joint {j.name!r}: every D-H value and limit must be a finite number, got {values}")
+            if not all(_is_number(v) and np.isfinite(v) for v in values) or len(j.qlim) != 2:
+                raise ValueError(
+                    f"joint {i + 1} {j.name!r}: every D-H value and both limits must be finite numbers, got {values}"
+                )
             lo, hi = j.qlim
             if not lo < hi:
-                raise ValueError(f"joint {j.name!r}: qlim {j.qlim} must satisfy lower < upper")
+                raise ValueError(f"joint {i + 1} {j.name!r}: qlim [{lo:g}, {hi:g}] rad must have lower < upper")
         for name in ("max_joint_speed", "dt"):
             v = getattr(self, name)
-            if not (isinstance(v, (int, float, np.floating)) and v > 0 and np.isfinite(v)):
+            if not (_is_number(v) and v > 0 and np.isfinite(v)):
                 raise ValueError(f"ArmSpec.{name} must be a positive finite number, got {v!r}")
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ValueError(f"ArmSpec.name must be a non-empty string, got {self.name!r}")
+        if self.home_q is not None:
+            h = self.home_q
+            if len(h) != 3 or not all(_is_number(v) and np.isfinite(v) for v in h):
+                raise ValueError(f"home must be 3 finite joint angles in rad, got {list(h)!r}")
+            lim = self.qlim
+            out = [i + 1 for i in range(3) if not lim[i, 0] <= h[i] <= lim[i, 1]]
+            if out:
+                raise ValueError(
+                    f"home {[float(v) for v in h]} rad is outside the limits of joint {out[0]} {lim[out[0] - 1].tolist()}"
+                )
+        if self.workspace is not None:
+            w = self.workspace
+            if len(w) != 3 or not all(len(r) == 2 and all(_is_number(v) and np.isfinite(v) for v in r) for r in w):
+                raise ValueError(f"workspace must be three [low, high] ranges (x, y, z) in m, got {w!r}")
+            for axis, (lo, hi) in zip("xyz", w):
+                if not lo < hi:
+                    raise ValueError(f"workspace {axis} range [{lo:g}, {hi:g}] m must have low < high")
+        if self.reach_bound < 1e-3:
+            raise ValueError("the D-H chain has no reach: its links' lengths (a, d of joints 2 and 3) are all zero")
+
+    @property
+    def paper_family(self) -> bool:
+        """The paper's D-H structure (a1 = 0, α1 = ±90°, α2 = α3 = 0, d2 = d3 = 0): a yaw joint, then two
+        pitch joints in one plane. Its inverse kinematics is analytic; other chains are solved numerically."""
+        j1, j2, j3 = self.joints
+        return bool(
+            j1.a == 0 and np.isclose(abs(j1.alpha), np.pi / 2) and j2.alpha == 0 and j3.alpha == 0 and j2.d == 0 and j3.d == 0
+        )
+
+    @property
+    def reach_bound(self) -> float:
+        """An upper bound of the hand's distance from the point (0, 0, d1), m: the lengths of the links."""
+        return float(sum(np.hypot(j.a, j.d) for j in self.joints[1:]) + abs(self.joints[0].a))
 
     # Derived values are properties so they can never drift from the rows.
     @property
@@ -107,12 +156,17 @@ class ArmSpec:
 
     @property
     def reach(self) -> float:
-        """Full extension: distance from the pitch axis to the hand with the elbow straight, m."""
+        """Full extension: distance from the pitch axis to the hand with the elbow straight, m (for arms
+        outside the paper's family: :attr:`reach_bound`)."""
+        if not self.paper_family:
+            return self.reach_bound
         return float(sum(abs(j.a) for j in self.joints[1:]))
 
     @property
     def min_reach(self) -> float:
-        """Closest the hand can come to the pitch axis within the elbow's limits, m."""
+        """Closest the hand can come to the pitch axis within the elbow's limits, m (0 outside the paper's family)."""
+        if not self.paper_family:
+            return 0.0
         a2, a3 = abs(self.joints[1].a), abs(self.joints[2].a)
         lo, hi = self.joints[2].qlim
         # |hand - shoulder|^2 = a2^2 + a3^2 + 2 a2 a3 cos(theta3): smallest at the smallest cosine.
@@ -127,8 +181,8 @@ class ArmSpec:
 
     @property
     def home(self) -> np.ndarray:
-        """Named pose: the arm hanging straight down, rad."""
-        return np.array([0.0, -np.pi / 2, 0.0])
+        """Named pose: the arm's rest pose (``home_q``; default hanging straight down), rad."""
+        return np.array([0.0, -np.pi / 2, 0.0]) if self.home_q is None else np.array(self.home_q, dtype=np.float64)
 
     @property
     def zero(self) -> np.ndarray:
@@ -138,14 +192,48 @@ class ArmSpec:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["joints"] = [dict(j, qlim=list(j["qlim"])) for j in d["joints"]]
+        d["home_q"] = None if self.home_q is None else list(self.home_q)
+        d["workspace"] = None if self.workspace is None else [list(r) for r in self.workspace]
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> ArmSpec:
+        """The spec of :meth:`to_dict` (a run's or a controller file's; files written before arms had a
+        name, a home or a workspace are the paper's arm)."""
         joints = tuple(DHJoint(**dict(j, qlim=tuple(j["qlim"]))) for j in d["joints"])
-        return cls(joints=joints, max_joint_speed=float(d["max_joint_speed"]), dt=float(d["dt"]))
+        home, ws = d.get("home_q"), d.get("workspace")
+        return cls(
+            joints=joints,
+            max_joint_speed=float(d["max_joint_speed"]),
+            dt=float(d["dt"]),
+            name=str(d.get("name", "paper")),
+            home_q=None if home is None else (float(home[0]), float(home[1]), float(home[2])),
+            workspace=None if ws is None else tuple((float(lo), float(hi)) for lo, hi in ws),  # type: ignore[arg-type]
+        )
 
-    def to_urdf(self, name: str = "assistive_arm", radius: float = 0.02) -> str:
+    @classmethod
+    def from_file(cls, path: str | Path) -> ArmSpec:
+        """The arm of a TOML arm file (:mod:`assistive_arm_gym.armfile`); ``ValueError`` naming the file and what is wrong."""
+        return cls._checked(read_arm_file(path), path)
+
+    def to_file(self, path: str | Path) -> Path:
+        """Write the arm as a TOML arm file that :meth:`from_file` reads back to this spec."""
+        return write_arm_file(self.to_dict(), path)
+
+    @classmethod
+    def from_urdf(cls, path: str | Path, name: str | None = None) -> ArmSpec:
+        """The arm of a URDF whose chain is three revolute joints that map to D-H rows
+        (:func:`~assistive_arm_gym.armfile.read_urdf`)."""
+        return cls._checked(read_urdf(path, name), path)
+
+    @classmethod
+    def _checked(cls, d: dict, path: str | Path) -> ArmSpec:
+        try:
+            return cls.from_dict(d)
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from None
+
+    def to_urdf(self, name: str | None = None, radius: float = 0.02) -> str:
         """The arm as URDF (the robot format ROS 2 / MoveIt, MuJoCo, PyBullet and viser read).
 
         Links ``base_link`` -> (revolute ``<joint>``, about z) -> ``<joint>_link`` -> (fixed
@@ -153,12 +241,16 @@ class ArmSpec:
         each D-H row ``Rz(θ + offset) Tz(d) Tx(a) Rx(α)`` as a revolute joint followed by a fixed
         one, so the URDF's joint values are this package's ``q`` and its ``hand`` frame sits at
         :func:`forward_kinematics`. Joint limits are ``qlim``, velocity ``max_joint_speed``. Each
-        link is drawn as a cylinder of ``radius`` along its D-H segment.
+        link is drawn as a cylinder of ``radius`` along its D-H segment. The robot is called ``name``
+        (default: the arm's); an ``<assistive_arm_gym>`` element keeps what URDF has no place for (the
+        control period, home and workspace), so :meth:`from_urdf` gives this spec back.
         """
         from xml.sax.saxutils import quoteattr
 
+        name = name or self.name
+
         def f(*v: float) -> str:
-            return " ".join(f"{float(x):.12g}" for x in v)
+            return " ".join(repr(float(x) + 0.0) for x in v)  # shortest round-trip form: read back exactly
 
         lines = ['<?xml version="1.0"?>', f"<robot name={quoteattr(name)}>", '  <link name="base_link"/>']
         parent = "base_link"
@@ -180,14 +272,18 @@ class ArmSpec:
                 f'  <link name="{jn}_link">{visual}</link>',
                 f'  <joint name="{jn}" type="revolute"><parent link="{parent}"/><child link="{jn}_link"/>'
                 f'<origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>'
-                f'<limit lower="{lo:.12g}" upper="{hi:.12g}" effort="10" velocity="{self.max_joint_speed:.12g}"/></joint>',
+                f'<limit lower="{f(lo)}" upper="{f(hi)}" effort="10" velocity="{f(self.max_joint_speed)}"/></joint>',
                 f'  <link name="{child}"/>',
                 f'  <joint name="{jn}_dh" type="fixed"><parent link="{jn}_link"/><child link="{child}"/>'
                 f'<origin xyz="{f(*p)}" rpy="{f(j.alpha, 0, j.offset)}"/></joint>',
             ]
             parent = child
-        lines.append("</robot>")
+        lines += [urdf_extras(self.to_dict()), "</robot>"]
         return "\n".join(lines) + "\n"
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
 
 
 def _as_q(q: np.ndarray) -> np.ndarray:
@@ -301,7 +397,13 @@ def tracking_ik(hand: np.ndarray, q: np.ndarray, spec: ArmSpec, max_change: floa
     """Joint angles (3, N) putting the hand at component-major ``hand`` (3, N), on the elbow branch
     and shoulder solution of the current angles ``q`` (3, N), and where that worked (N,): reachable,
     within the joint limits and no joint more than ``max_change`` rad away (for following a path
-    step by step; :func:`inverse_kinematics` is the general solver). Paper structure only."""
+    step by step; :func:`inverse_kinematics` is the general solver). Analytic for the paper's family;
+    other arms take damped-least-squares steps from ``q``."""
+    if not spec.paper_family:
+        out, err = _dls(hand, q.copy(), spec, iters=12)
+        lim = spec.qlim.astype(q.dtype)
+        ok = (err < IK_TOLERANCE) & np.all((out >= lim[:, :1]) & (out <= lim[:, 1:]), axis=0)
+        return out, ok & (np.abs(out - q).max(axis=0) < max_change)
     j1, j2, j3 = spec.joints
     a2, a3 = j2.a, j3.a
     x, y = hand[0], hand[1]
@@ -379,14 +481,14 @@ def inverse_kinematics(hand: np.ndarray, spec: ArmSpec | None = None, elbow: Lit
     as a human arm reaching forward); ``"up"`` takes θ3 ≤ 0. Of the two shoulder solutions
     (θ1 and θ1 ± π with the arm reaching back over) the first within the joint limits is
     returned. Only the paper's structure (a1 = 0, α1 = ±90°, α2 = α3 = 0, d2 = d3 = 0) is
-    solved; other specs raise ``ValueError``.
+    solved analytically; other arms go to :func:`numerical_ik` (``elbow`` is then not used).
     """
     spec = spec or ArmSpec()
     if elbow not in ("up", "down"):
         raise ValueError(f"elbow must be 'up' or 'down', got {elbow!r}")
+    if not spec.paper_family:
+        return numerical_ik(hand, spec)
     j1, j2, j3 = spec.joints
-    if not (j1.a == 0 and np.isclose(abs(j1.alpha), np.pi / 2) and j2.alpha == 0 and j3.alpha == 0 and j2.d == 0 and j3.d == 0):
-        raise ValueError("inverse_kinematics solves only the paper's D-H structure (Table 1)")
     hand = np.asarray(hand, dtype=np.float64)
     if hand.shape[-1:] != (3,):
         raise ValueError(f"hand positions must have shape (..., 3), got {hand.shape}")
@@ -417,3 +519,52 @@ def inverse_kinematics(hand: np.ndarray, spec: ArmSpec | None = None, elbow: Lit
     dist = np.sqrt(rho**2 + s**2)
     reason = np.where(ok, "ok", np.where(~reachable, np.where(dist > spec.reach, "out of reach", "too close"), "joint limits"))
     return IKResult(q=best_q, success=ok, reason=np.asarray(reason, dtype=object))
+
+
+IK_TOLERANCE = 1e-7
+"""Largest hand position error (m) at which a numerical inverse kinematics solution counts as found."""
+
+
+def _dls(hand: np.ndarray, q: np.ndarray, spec: ArmSpec, iters: int, damping: float = 1e-3) -> tuple[np.ndarray, np.ndarray]:
+    """Damped least squares from component-major ``q`` (3, N) towards ``hand`` (3, N), within the limits;
+    returns the angles and the hand's remaining error (N,), m."""
+    lim = spec.qlim
+    lo, hi = lim[:, :1], lim[:, 1:]
+    err = hand - hand_components(q, spec)
+    for _ in range(iters):
+        J = np.moveaxis(jacobian_components(q, spec), -1, 0)  # (N, 3, 3)
+        A = J @ np.swapaxes(J, 1, 2) + damping**2 * np.eye(3)
+        step = np.swapaxes(J, 1, 2) @ np.linalg.solve(A, err.T[..., None])
+        q = np.clip(q + step[..., 0].T, lo, hi)
+        err = hand - hand_components(q, spec)
+    return q, np.sqrt((err * err).sum(axis=0))
+
+
+def numerical_ik(hand: np.ndarray, spec: ArmSpec | None = None, starts: int = 12, iters: int = 40) -> IKResult:
+    """Joint angles that put the hand at ``hand[..., 3]`` (m) for any 3-joint D-H arm: damped least
+    squares within the joint limits from ``starts`` fixed starting poses (the limits' middle and a
+    deterministic spread), the closest result kept; solved where the hand is within
+    :data:`IK_TOLERANCE`. Same :class:`IKResult` as :func:`inverse_kinematics` (reasons ``"ok"``,
+    ``"out of reach"`` beyond the chain's :attr:`ArmSpec.reach_bound`, else ``"joint limits"``)."""
+    spec = spec or ArmSpec()
+    hand = np.asarray(hand, dtype=np.float64)
+    if hand.shape[-1:] != (3,):
+        raise ValueError(f"hand positions must have shape (..., 3), got {hand.shape}")
+    shape = hand.shape[:-1]
+    pts = hand.reshape(-1, 3).T  # (3, N)
+    n = pts.shape[1]
+    lim = spec.qlim
+    rng = np.random.default_rng(0)
+    seeds = np.vstack([lim.mean(axis=1), rng.uniform(lim[:, 0], lim[:, 1], size=(max(starts, 1) - 1, 3))])  # (S, 3)
+    S = len(seeds)
+    q0 = np.repeat(seeds.T[:, :, None], n, axis=2).reshape(3, S * n)
+    q, err = _dls(np.tile(pts, S), q0, spec, iters)
+    err = err.reshape(S, n)
+    best = np.argmin(err, axis=0)
+    q = q.reshape(3, S, n)[:, best, np.arange(n)]
+    ok = err[best, np.arange(n)] < IK_TOLERANCE
+    base = np.array([0.0, 0.0, spec.joints[0].d])  # the hand is at most reach_bound from here
+    far = np.linalg.norm(pts.T - base, axis=-1) > spec.reach_bound + 1e-9
+    reason = np.where(ok, "ok", np.where(far, "out of reach", "joint limits"))
+    out = np.where(ok, q, np.nan).T.reshape(shape + (3,))
+    return IKResult(q=out, success=ok.reshape(shape), reason=np.asarray(reason, dtype=object).reshape(shape))

@@ -13,7 +13,7 @@ import numpy as np
 from .arm import ArmSpec
 from .core import MAX_EPISODE_STEPS, ObjectiveConfig
 from .evaluator import rollout
-from .tasks import PAPER_TASKS, Task, paper_task
+from .tasks import Task, paper_task, reachable_paper_tasks
 
 __all__ = ["check_task", "check_paper_tasks", "miss_text"]
 
@@ -56,6 +56,6 @@ def check_task(
 def check_paper_tasks(
     policy: Any, spec: ArmSpec | None = None, cfg: ObjectiveConfig | None = None, max_steps: int = MAX_EPISODE_STEPS
 ) -> dict[str, dict]:
-    """:func:`check_task` on P1 and P2."""
+    """:func:`check_task` on P1 and P2: those of them the arm can reach (none on an arm that cannot)."""
     spec = spec or ArmSpec()
-    return {name: check_task(policy, paper_task(name, spec), name, spec, cfg, max_steps) for name in PAPER_TASKS}
+    return {name: check_task(policy, paper_task(name, spec), name, spec, cfg, max_steps) for name in reachable_paper_tasks(spec)}

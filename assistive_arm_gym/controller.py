@@ -81,8 +81,26 @@ def save_controller(path: str | Path, net: FFNN, **meta) -> Path:
     return write_controller(path, net.get_flat(), net.arch, net.spec, **{**net.meta, **meta})
 
 
-def load_controller(path: str | Path) -> FFNN:
-    """Load a controller file written by :func:`save_controller`.
+def _picked_file(run: Path, profile: str) -> Path:
+    """The controller file of ``profile``'s pick in the run directory ``run`` (its ``selected.json``)."""
+    try:
+        selected = json.loads((run / "selected.json").read_text())
+    except FileNotFoundError:
+        raise ControllerFileError(f"{run}: no selected.json; is it a finished MOEA run?") from None
+    except (OSError, ValueError) as exc:
+        raise ControllerFileError(f"{run}/selected.json: unreadable ({exc})") from None
+    pick = selected.get(profile) if isinstance(selected, dict) else None
+    if not isinstance(pick, dict) or not isinstance(pick.get("id"), str) or not pick["id"].isalnum():
+        known = sorted(k for k, v in selected.items() if isinstance(v, dict)) if isinstance(selected, dict) else []
+        has = ", ".join(known) or "none"
+        raise ControllerFileError(f"{run}/selected.json has no pick for profile {profile!r} (it has: {has})")
+    return run / "controllers" / f"{pick['id']}.safetensors"
+
+
+def load_controller(path: str | Path, profile: str | None = None) -> FFNN:
+    """Load a controller file written by :func:`save_controller`, or a run directory's pick for a
+    task profile: ``load_controller("runs/paper")`` is its balanced pick,
+    ``load_controller("runs/paper", "glass_of_water")`` another profile's (``selected.json``).
 
     Safetensors holds plain tensors and a JSON header, so loading never runs code from the
     file. Anything else, or a damaged file, raises :class:`ControllerFileError`.
@@ -91,6 +109,10 @@ def load_controller(path: str | Path) -> FFNN:
     from safetensors.torch import load_file
 
     path = Path(path)
+    if path.is_dir():
+        path = _picked_file(path, profile or "balanced")
+    elif profile is not None:
+        raise ControllerFileError(f"{path}: a profile picks from a run directory, not a controller file")
     if not path.is_file():
         raise ControllerFileError(f"{path}: no such controller file")
     try:

@@ -72,15 +72,20 @@ class ReachConfig:
     """The arm."""
     objective: ObjectiveConfig = field(default_factory=ObjectiveConfig)
     """Goal tolerance and the weights of eq. 7."""
-    workspace: Workspace = field(default_factory=Workspace)
-    """Where resets without options sample start and goal."""
+    workspace: Workspace | None = None
+    """Where resets without options sample start and goal (``None``: the arm's, :meth:`Workspace.for_arm`)."""
 
     def __post_init__(self) -> None:
         obs_dim(self.obs_mode)
         check_action_mode(self.action_mode)
         for name, kind in (("spec", ArmSpec), ("objective", ObjectiveConfig), ("workspace", Workspace)):
-            if not isinstance(getattr(self, name), kind):
+            if not isinstance(getattr(self, name), kind) and not (name == "workspace" and self.workspace is None):
                 raise ValueError(f"{name} must be a {kind.__name__}, got {type(getattr(self, name)).__name__}")
+
+    @property
+    def task_workspace(self) -> Workspace:
+        """The workspace resets sample from: ``workspace``, else the arm's."""
+        return self.workspace if self.workspace is not None else Workspace.for_arm(self.spec)
 
     @classmethod
     def build(cls, config: ReachConfig | None = None, **overrides: Any) -> ReachConfig:

@@ -11,12 +11,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arm import ArmSpec
 from .core import MAX_EPISODE_STEPS
 from .objectives import OBJECTIVE_SCALES, scalar_weights
+from .tasks import PAPER_REACH
 
 __all__ = [
     "HV_SCALE",
     "HV_REF",
+    "hv_scale",
     "hypervolume",
     "non_dominated",
     "asf_pick",
@@ -32,6 +35,14 @@ HV_SCALE = np.array([float(MAX_EPISODE_STEPS), 1.0, 20.0])
 """Objectives are divided by these (200 steps, 1 m, 20 m/s) before the hypervolume is taken."""
 HV_REF = np.array([1.0, 1.0, 1.0])
 """Reference point of the hypervolume, in units of :data:`HV_SCALE`."""
+
+
+def hv_scale(spec: ArmSpec) -> np.ndarray:
+    """The hypervolume's scale for an arm: :data:`HV_SCALE` with its distance and stability terms (m, m/s)
+    multiplied by the arm's reach over the paper's 0.54 m (for the paper's arm exactly :data:`HV_SCALE`),
+    so that fronts of one arm compare, and a small arm's front is not squeezed into a corner."""
+    k = spec.reach / PAPER_REACH
+    return HV_SCALE * np.array([1.0, k, k])
 
 
 def _as_points(F) -> np.ndarray:

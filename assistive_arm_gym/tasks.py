@@ -17,6 +17,9 @@ __all__ = [
     "Workspace",
     "PAPER_TASKS",
     "paper_task",
+    "reachable_paper_tasks",
+    "PAPER_REACH",
+    "PAPER_SHOULDER_Z",
     "sample_tasks",
     "make_run_tasks",
     "covering_tasks",
@@ -80,11 +83,43 @@ def paper_task(name: str, spec: ArmSpec | None = None) -> Task:
     start = np.array(start_cm) / 100.0
     ik = inverse_kinematics(start, spec)
     if not ik.success:
-        raise ValueError(f"paper task {name}: start {start} m is not reachable with this arm ({ik.reason})")
-    return Task(tuple(ik.q.tolist()), tuple((np.array(goal_cm) / 100.0).tolist()), name)
+        raise ValueError(
+            f"paper task {name}: its start {start.tolist()} m is out of arm {spec.name!r}'s reach ({ik.reason}; "
+            f"it reaches {spec.min_reach:.3f}..{spec.reach:.3f} m from its shoulder at {spec.shoulder.tolist()})"
+        )
+    goal = np.array(goal_cm) / 100.0
+    check_reachable(goal, spec, f"paper task {name}: its goal")
+    return Task(tuple(ik.q.tolist()), tuple(goal.tolist()), name)
 
 
 PAPER_TASKS = tuple(PAPER_TASKS_CM)
+
+
+def reachable_paper_tasks(spec: ArmSpec) -> tuple[str, ...]:
+    """Those of Table 3's tasks whose start and goal ``spec`` reaches (both on the paper's arm)."""
+    out = []
+    for name in PAPER_TASKS:
+        try:
+            paper_task(name, spec)
+        except ValueError:
+            continue
+        out.append(name)
+    return tuple(out)
+
+
+PAPER_REACH = 0.54
+"""The paper's arm length, m: what :meth:`Workspace.for_arm` scales the paper's workspace by."""
+PAPER_SHOULDER_Z = -0.06
+"""Height of the paper's arm's pitch axis, m."""
+
+
+def _scaled(r: tuple[float, float], k: float) -> tuple[float, float]:
+    return (round(r[0] * k, 3), round(r[1] * k, 3))
+
+
+def _shifted(r: tuple[float, float], z: float, k: float) -> tuple[float, float]:
+    """A height range of the paper's arm, for an arm of ``k`` times its reach with its shoulder at height ``z``."""
+    return (round(z + k * (r[0] - PAPER_SHOULDER_Z), 3), round(z + k * (r[1] - PAPER_SHOULDER_Z), 3))
 
 
 @dataclass(frozen=True)
@@ -102,6 +137,25 @@ class Workspace:
     z_range: tuple[float, float] = (-0.58, -0.06)
     margin: float = 0.02
     distance_range: tuple[float, float] = (0.10, 0.50)
+
+    @classmethod
+    def for_arm(cls, spec: ArmSpec) -> Workspace:
+        """The workspace of ``spec``: its arm file's ``[workspace]`` box if it has one, else the paper's
+        box, margin and distances scaled by the arm's reach about its shoulder (rounded to 1 mm; for the
+        paper's arm exactly the defaults)."""
+        paper = cls()
+        k = spec.reach / PAPER_REACH
+        sz = float(spec.shoulder[2])
+        box: tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
+        if spec.workspace is not None:
+            box = spec.workspace
+        else:
+            box = (
+                _scaled(paper.x_range, k),
+                _scaled(paper.y_range, k),
+                _shifted(paper.z_range, sz, k),
+            )
+        return cls(box[0], box[1], box[2], round(paper.margin * k, 3), _scaled(paper.distance_range, k))
 
     def contains(self, hand: np.ndarray, spec: ArmSpec) -> np.ndarray:
         hand = np.asarray(hand, dtype=np.float64)
@@ -122,7 +176,7 @@ def _box_points(rng: np.random.Generator, ws: Workspace, n: int) -> np.ndarray:
 def sample_tasks(rng: np.random.Generator, n: int, spec: ArmSpec | None = None, workspace: Workspace | None = None) -> list[Task]:
     """``n`` tasks drawn with ``rng``: a start and a goal in the workspace, distance in range."""
     spec = spec or ArmSpec()
-    ws = workspace or Workspace()
+    ws = workspace or Workspace.for_arm(spec)
     tasks: list[Task] = []
     for _ in range(1000):
         if len(tasks) >= n:
@@ -139,7 +193,10 @@ def sample_tasks(rng: np.random.Generator, n: int, spec: ArmSpec | None = None, 
         q = inverse_kinematics(start, spec).q
         tasks.extend(Task(tuple(qi.tolist()), tuple(g.tolist())) for qi, g in zip(q, goal))
     if len(tasks) < n:
-        raise RuntimeError("workspace too small to sample tasks from; check Workspace ranges against the arm")
+        raise ValueError(
+            f"the workspace {ws.x_range, ws.y_range, ws.z_range} m holds too few reachable tasks for arm "
+            f"{spec.name!r}; give its arm file a [workspace] the hand can reach"
+        )
     return tasks[:n]
 
 
@@ -222,7 +279,7 @@ def make_run_tasks(
 ) -> tuple[list[Task], list[Task]]:
     """The training and held-out tasks of a run with ``seed`` (MOEA and PPO runs alike).
 
-    Training: the paper's P1 plus ``n_train - 1`` tasks drawn with ``SeedSequence([seed, 1])``,
+    Training: the paper's P1 (on an arm that reaches it) plus tasks drawn with ``SeedSequence([seed, 1])``,
     sampled from the workspace, or with ``cover`` chosen to cover it (:func:`covering_tasks`);
     held-out: ``n_heldout`` tasks sampled with ``heldout_seed``, apart from training.
     """
@@ -230,9 +287,10 @@ def make_run_tasks(
     if n_train < 1 or n_heldout < 1:
         raise ValueError(f"need at least one training and one held-out task, got {n_train} and {n_heldout}")
     rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
-    p1 = paper_task("P1", spec)
-    rest = covering_tasks(rng, n_train - 1, spec, first=[p1]) if cover else sample_tasks(rng, n_train - 1, spec)
-    return [p1, *rest], sample_tasks(np.random.default_rng(heldout_seed), n_heldout, spec)
+    first = [paper_task("P1", spec)] if "P1" in reachable_paper_tasks(spec) else []
+    n = n_train - len(first)
+    rest = covering_tasks(rng, n, spec, first=first) if cover else sample_tasks(rng, n, spec)
+    return [*first, *rest], sample_tasks(np.random.default_rng(heldout_seed), n_heldout, spec)
 
 
 VALIDATION_SEED = 2_000_003

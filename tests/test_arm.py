@@ -213,8 +213,11 @@ def test_ik_bad_input(spec):
         inverse_kinematics(np.zeros(3), spec, elbow="sideways")
     with pytest.raises(ValueError, match="shape"):
         inverse_kinematics(np.zeros(2), spec)
-    with pytest.raises(ValueError, match="D-H structure"):
-        inverse_kinematics(np.zeros(3), GENERAL_SPEC)
+    # an arm outside the paper's family is solved numerically, with the same result type
+    q = np.array([0.3, -0.4, 0.5])
+    ik = inverse_kinematics(forward_kinematics(q, GENERAL_SPEC), GENERAL_SPEC)
+    assert ik.success and ik.reason == "ok"
+    np.testing.assert_allclose(forward_kinematics(ik.q, GENERAL_SPEC), forward_kinematics(q, GENERAL_SPEC), atol=1e-7)
 
 
 # --- the spec ------------------------------------------------------------------------------------

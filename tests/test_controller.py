@@ -198,7 +198,7 @@ BAD_FILES = {
     ),
     "header_not_object": (lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors", lambda m: [m]), "metadata is damaged"),
     "missing": (lambda d: d / "missing.safetensors", "no such controller file"),
-    "directory": (lambda d: d, "no such controller file"),
+    "directory": (lambda d: d, "no selected.json; is it a finished MOEA run"),  # a directory is a run's pick
 }
 
 

@@ -19,7 +19,7 @@ import tyro
 from ..controller import ControllerFileError, load_controller
 from ..report.data import ReportError, front_data
 from ..report.files import write_controller_figures, write_figures
-from ..tasks import PAPER_TASKS, Task, check_reachable, paper_task
+from ..tasks import Task, check_reachable, paper_task, reachable_paper_tasks
 
 __all__ = ["ReportConfig", "main"]
 
@@ -60,10 +60,12 @@ def main(argv: list[str] | None = None) -> int:
             empty = not front_file.is_file() or not front_data(args.run_dir)["ids"]
         else:
             controller = Path(str(args.controller))
-            names: list[str] = list(args.task) or list(PAPER_TASKS)
+            net_spec = load_controller(controller).spec
+            names: list[str] = list(args.task) or list(reachable_paper_tasks(net_spec))
+            if not names:
+                raise ReportError(f"arm {net_spec.name!r} reaches neither P1 nor P2; report its run directory instead")
             if args.goal is not None and len(names) != 1:
                 raise ReportError("--goal replaces one task's goal: give exactly one --task with it")
-            net_spec = load_controller(controller).spec
             tasks = {}
             for name in names:
                 task = paper_task(name, net_spec)

@@ -1,7 +1,8 @@
-"""``assistive-arm urdf``: write the arm as URDF (:meth:`~assistive_arm_gym.arm.ArmSpec.to_urdf`).
+"""``assistive-arm urdf``: write an arm as URDF (:meth:`~assistive_arm_gym.arm.ArmSpec.to_urdf`), or a URDF as an arm file.
 
-assistive-arm urdf --out assistive_arm.urdf     # for ROS 2 / MoveIt, MuJoCo, PyBullet, viser
-assistive-arm urdf                              # to stdout
+assistive-arm urdf --out assistive_arm.urdf                       # the paper's arm, for ROS 2 / MoveIt, MuJoCo, viser
+assistive-arm urdf --arm examples/arms/desktop.toml               # another arm, to stdout
+assistive-arm urdf --from-urdf my_arm.urdf --out my_arm.toml      # a URDF's 3-joint chain as an arm file
 """
 
 from __future__ import annotations
@@ -19,25 +20,42 @@ __all__ = ["UrdfConfig", "main"]
 
 @dataclass(frozen=True)
 class UrdfConfig:
-    """Write this package's arm (ArmSpec(), the paper's D-H rows) as a URDF file."""
+    """Write an arm (the paper's, or --arm FILE) as URDF; or, with --from-urdf, a URDF's chain as an arm file."""
 
     out: str | None = None
     """File to write (default: print to stdout)."""
-    name: str = "assistive_arm"
-    """The robot's name in the URDF."""
+    arm: str | None = None
+    """Arm file (TOML) to export (default: the paper's arm)."""
+    name: str | None = None
+    """The robot's name in the URDF (default: the arm's name)."""
+    from_urdf: str | None = None
+    """Read this URDF (three revolute joints that map to D-H rows) and write it as an arm file (TOML)."""
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Exit 0 written, 2 the file cannot be written."""
+    """Exit 0 written, 2 a bad arm file or URDF, or the file cannot be written."""
     cfg = tyro.cli(UrdfConfig, args=argv, prog="assistive-arm urdf", description=__doc__)
-    text = ArmSpec().to_urdf(cfg.name)
-    if cfg.out is None:
-        sys.stdout.write(text)
-        return 0
     try:
+        if cfg.from_urdf is not None:
+            if cfg.arm is not None:
+                raise ValueError("give --arm FILE (to export) or --from-urdf FILE (to import), not both")
+            spec = ArmSpec.from_urdf(cfg.from_urdf, cfg.name)
+            if cfg.out is None:
+                raise ValueError("--from-urdf needs --out FILE.toml for the arm file")
+            spec.to_file(cfg.out)
+            print(f"{cfg.out} written (arm {spec.name!r} from {cfg.from_urdf})")
+            return 0
+        spec = ArmSpec.from_file(cfg.arm) if cfg.arm else ArmSpec()
+        text = spec.to_urdf(cfg.name)
+        if cfg.out is None:
+            sys.stdout.write(text)
+            return 0
         write_text(cfg.out, text)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     except OSError as exc:
         print(f"error: cannot write {cfg.out}: {exc.strerror or exc}", file=sys.stderr)
         return 2
-    print(f"{cfg.out} written (links and joints of ArmSpec(); its hand frame is forward_kinematics)")
+    print(f"{cfg.out} written (the links and joints of arm {spec.name!r}; its hand frame is forward_kinematics)")
     return 0

@@ -54,7 +54,7 @@ def make_spaces(config: ReachConfig) -> tuple[spaces.Box, spaces.Box, spaces.Box
 
 def resolve_reset(rng: np.random.Generator, options: dict | None, config: ReachConfig) -> tuple[np.ndarray, np.ndarray]:
     """Start joint angles and goal for one reset, from ``options`` or sampled with ``rng``."""
-    spec, workspace, tolerance = config.spec, config.workspace, config.objective.goal_tolerance
+    spec, workspace, tolerance = config.spec, config.task_workspace, config.objective.goal_tolerance
     options = dict(options or {})
     known = {"start_q", "start", "goal", "task"}
     unknown = set(options) - known
@@ -236,7 +236,7 @@ class AssistiveArmReachEnv(gym.Env):
     | `action_mode`    | str             | `"joint"` | `"joint"`, `"hand_velocity"`, `"hand_acceleration"` |
     | `spec`           | ArmSpec         | `ArmSpec()` | the arm                                          |
     | `objective`      | ObjectiveConfig | `ObjectiveConfig()` | goal tolerance and eq. 7's weights     |
-    | `workspace`      | Workspace       | `Workspace()` | where resets sample                            |
+    | `workspace`      | Workspace/None  | `None`    | where resets sample (`None`: the arm's)          |
     | `goal_tolerance` | float           | `0.01`    | reach radius around the goal, m                    |
     | `w_end`          | float           | `1.0`     | weight of the arrival speed in f_stability         |
     | `w_vc`           | float           | `0.02`    | cost of one velocity change in f_stability, m/s    |

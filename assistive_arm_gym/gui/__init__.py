@@ -13,6 +13,9 @@ from dataclasses import dataclass
 
 import tyro
 
+from ..arm import ArmSpec
+from ..hardware.session import check_same_arm
+from ..policies import load_run
 from .access import Access, guarded_handshake, new_token
 from .app import ArmGui
 
@@ -33,6 +36,9 @@ class GuiConfig:
     """Calibration TOML of the real arm (as deploy/real_arm.py takes it)."""
     port_serial: str | None = None
     """Serial port or pyserial URL of the arm's board (the emulator's /dev/pts/N included)."""
+    arm: str | None = None
+    """Arm file (TOML, see examples/arms/) of the arm shown and driven (default: the paper's arm); a run trained
+    for another arm is refused."""
     no_token: bool = False
     """Serve without the URL's secret token (any program on this machine may then connect; the real-arm
     controls are refused). Pages from other sites stay refused either way."""
@@ -45,6 +51,9 @@ def serve(cfg: GuiConfig, token: str | None = None):
         import viser
     except ImportError:
         raise ValueError("the GUI needs viser: pip install -e '.[gui]'") from None
+    spec = ArmSpec.from_file(cfg.arm) if cfg.arm else ArmSpec()
+    if cfg.run_dir is not None:
+        check_gui_run(cfg.run_dir, spec)  # before anything is served: a missing or broken run is exit 2
     access = Access(None if cfg.no_token else (token or new_token()), cfg.host)
     with guarded_handshake(access) as guarded:
         server = viser.ViserServer(host=cfg.host, port=cfg.port, verbose=False)
@@ -52,4 +61,11 @@ def serve(cfg: GuiConfig, token: str | None = None):
         server.stop()
         raise ValueError(f"viser {viser.__version__} starts its server in a way the GUI cannot check; refusing to serve")
     server.gui.configure_theme(control_width="large")
-    return server, ArmGui(server, cfg.run_dir, cfg.calibration, cfg.port_serial, arm_controls=access.token is not None), access
+    gui = ArmGui(server, cfg.run_dir, cfg.calibration, cfg.port_serial, arm_controls=access.token is not None, spec=spec)
+    return server, gui, access
+
+
+def check_gui_run(run_dir: str, spec: ArmSpec) -> None:
+    """``ValueError`` (``RunError``) if ``run_dir`` is not a finished MOEA run the GUI can show for the arm ``spec``."""
+    run = load_run(run_dir, "moea")
+    check_same_arm(run.spec, spec, f"run {run_dir}", "the GUI")

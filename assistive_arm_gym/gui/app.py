@@ -21,11 +21,12 @@ from .. import core
 from ..arm import ArmSpec, forward_kinematics, inverse_kinematics, joint_frames
 from ..checks import miss_text
 from ..evaluator import Policy, rollout
+from ..hardware.session import check_same_arm
 from ..policies import load_run
 from ..reference import MinimumJerkPlanner
 from ..report.figures import motion_plot_image
 from ..runs import read_csv, read_json
-from ..tasks import Task, check_reachable, check_start_q, paper_task
+from ..tasks import Task, check_reachable, check_start_q, paper_task, reachable_paper_tasks, sample_tasks
 from .real_arm import ARM_CONTROLS_OFF, RealArmControls
 
 __all__ = ["GuiState", "ArmGui"]
@@ -74,8 +75,9 @@ class ArmGui(RealArmControls):
         calibration: str | None = None,
         serial_url: str | None = None,
         arm_controls: bool = True,
+        spec: ArmSpec | None = None,
     ):
-        self.server, self.spec = server, ArmSpec()
+        self.server, self.spec = server, spec or ArmSpec()
         self.arm_controls = arm_controls
         """False when served without a token (``--no-token``): Connect and Send refuse; STOP still works."""
         self.state = GuiState()
@@ -84,8 +86,11 @@ class ArmGui(RealArmControls):
         self.selected: dict = {}
         self.stop_event = threading.Event()
         self.sending: threading.Thread | None = None
-        p1 = paper_task("P1", self.spec)
-        self.state.start_q, self.state.goal = np.asarray(p1.start_q, float), np.asarray(p1.goal, float)
+        self.paper_tasks = reachable_paper_tasks(self.spec)
+        first = (
+            paper_task("P1", self.spec) if "P1" in self.paper_tasks else sample_tasks(np.random.default_rng(0), 1, self.spec)[0]
+        )
+        self.state.start_q, self.state.goal = np.asarray(first.start_q, float), np.asarray(first.goal, float)
         self._build_scene()
         self._build_gui(calibration, serial_url)
         self.load_run(run_dir)
@@ -142,6 +147,7 @@ class ArmGui(RealArmControls):
             self.selection = g.add_markdown("")
         with g.add_folder("Task"):
             self.p1_button, self.p2_button = g.add_button("P1"), g.add_button("P2")
+            self.p1_button.disabled, self.p2_button.disabled = "P1" not in self.paper_tasks, "P2" not in self.paper_tasks
             self.start_input = g.add_vector3("start hand (m)", initial_value=tuple(np.round(self._start_hand(), 4)), step=0.001)
             self.goal_input = g.add_vector3("goal (m)", initial_value=tuple(np.round(self.state.goal, 4)), step=0.001)
             self.task_message = g.add_markdown("")
@@ -218,7 +224,9 @@ class ArmGui(RealArmControls):
         if run_dir:
             self.run_text.value = str(run_dir)
             try:
-                self.run = load_run(run_dir, "moea")
+                run = load_run(run_dir, "moea")
+                check_same_arm(run.spec, self.spec, f"run {run_dir}", "the GUI")
+                self.run = run
                 path = Path(run_dir) / "selected.json"
                 self.selected = read_json(path) if path.is_file() else {}
                 held = Path(run_dir) / "heldout.csv"

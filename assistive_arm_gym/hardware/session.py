@@ -14,7 +14,7 @@ import serial
 
 from ..arm import ArmSpec
 from ..objectives import ObjectiveConfig
-from ..tasks import Task, check_reachable, paper_task
+from ..tasks import Task, check_reachable, paper_task, reachable_paper_tasks
 from .boards import board_class
 from .calibration import CalibrationError, load_calibration
 from .player import EXIT_BOARD, EXIT_OK, EXIT_REJECTED, CommandLog, RecordingPort, encode_commands, plan_commands, play
@@ -28,7 +28,15 @@ from .trajectory import (
     write_trajectory_csv,
 )
 
-__all__ = ["RealArmConfig", "trajectory_from_controller", "run_real_arm", "default_log_path"]
+__all__ = [
+    "RealArmConfig",
+    "trajectory_from_controller",
+    "trajectory_from_policy",
+    "check_same_arm",
+    "default_start",
+    "run_real_arm",
+    "default_log_path",
+]
 
 MAX_PROBLEMS_SHOWN = 20
 
@@ -75,17 +83,24 @@ class RealArmConfig:
     """Set the gripper to 'open' or 'closed' with the first command (needs [gripper] in the calibration)."""
     dry_run: bool = False
     """Print the exact bytes of every move and send nothing (the port is not opened)."""
+    quiet: bool = False
+    """With --dry-run: print the summary only, not every move's bytes."""
     timeout: float = 0.5
     """Seconds to wait for a board reply before stopping and exiting with code 3."""
     log: Path | None = None
     """Command log file (default: <input stem>.real_arm-<time>.log beside the trajectory or controller file)."""
+    arm: Path | None = None
+    """Arm file (TOML, see examples/arms/) of the arm on the board; every motion is checked against it
+    (default: the paper's arm). A controller trained for another arm is refused."""
 
 
 class _Rejected(Exception):
     """Input that cannot be played; the message says why. Nothing has been sent."""
 
 
-def trajectory_from_controller(path: str | Path, goal, start_q=None) -> tuple[Trajectory, ArmSpec, str]:
+def trajectory_from_controller(
+    path: str | Path, goal, start_q=None, spec: ArmSpec | None = None
+) -> tuple[Trajectory, ArmSpec, str]:
     """Roll the controller out in the simulator from ``start_q`` to ``goal``.
 
     Hobby boards report only what they were told, not where the servo is, so the controller
@@ -100,27 +115,42 @@ def trajectory_from_controller(path: str | Path, goal, start_q=None) -> tuple[Tr
     from ..controller import load_controller  # torch: only when a controller is played (deploy starts without it)
 
     net = load_controller(path)
-    spec = ArmSpec()
-    if net.spec != spec:
-        theirs, ours = net.spec.to_dict(), spec.to_dict()
-        differ = sorted(k for k in ours if theirs.get(k) != ours[k])
-        raise ValueError(
-            f"controller {Path(path).name} was trained for another arm (its spec differs in {', '.join(differ)}); "
-            "deploy checks every motion against this arm's ArmSpec(), so it refuses the controller"
-        )
-    return trajectory_from_policy(net, f"controller {Path(path).name}", goal, start_q)
+    spec = spec or ArmSpec()
+    check_same_arm(net.spec, spec, f"controller {Path(path).name}", "deploy")
+    return trajectory_from_policy(net, f"controller {Path(path).name}", goal, start_q, spec)
 
 
-def trajectory_from_policy(policy, label: str, goal, start_q=None) -> tuple[Trajectory, ArmSpec, str]:
-    """Roll ``policy`` (a controller, a reference planner: anything the evaluator takes) out on this
-    arm's ``ArmSpec()`` from ``start_q`` (default: Table 3's start pose) to ``goal``; refuse it if it
-    does not arrive. Returns the trajectory, the arm spec and a summary."""
+def check_same_arm(trained: ArmSpec, given: ArmSpec, what: str, where: str) -> None:
+    """``ValueError`` naming both arms if ``what`` was trained for another arm than the one ``where`` was given."""
+    if trained == given:
+        return
+    theirs, ours = trained.to_dict(), given.to_dict()
+    differ = sorted(k for k in ours if theirs.get(k) != ours[k])
+    raise ValueError(
+        f"{what} was trained for another arm than {where} was given: arm {trained.name!r} vs arm {given.name!r} "
+        f"(they differ in {', '.join(differ)}); pass its arm with --arm FILE, or train for this one"
+    )
+
+
+def default_start(spec: ArmSpec) -> np.ndarray:
+    """Where a rollout starts unless told: Table 3's start pose if the arm reaches it, else the arm's home."""
+    if "P1" in reachable_paper_tasks(spec):
+        return np.asarray(paper_task("P1", spec).start_q, dtype=np.float64)
+    return spec.home
+
+
+def trajectory_from_policy(
+    policy, label: str, goal, start_q=None, spec: ArmSpec | None = None
+) -> tuple[Trajectory, ArmSpec, str]:
+    """Roll ``policy`` (a controller, a reference planner: anything the evaluator takes) out on the
+    arm ``spec`` (default: the paper's) from ``start_q`` (default: :func:`default_start`) to ``goal``;
+    refuse it if it does not arrive. Returns the trajectory, the arm spec and a summary."""
     from ..evaluator import rollout  # the evaluator's policies pull in torch: only for a rollout
 
-    spec = ArmSpec()
+    spec = spec or ArmSpec()
     goal = check_reachable(np.asarray(goal, dtype=np.float64), spec, "--goal")
     if start_q is None:
-        start = np.asarray(paper_task("P1", spec).start_q, dtype=np.float64)
+        start = default_start(spec)
     else:
         start = np.asarray(start_q, dtype=np.float64)
         if start.shape != (3,) or not np.all(np.isfinite(start)):
@@ -170,6 +200,7 @@ def run_real_arm(
         print(*a, file=out, flush=True)
 
     try:
+        arm = ArmSpec.from_file(cfg.arm) if cfg.arm is not None else ArmSpec()
         cal = load_calibration(cfg.calibration)
         board_cls = board_class(cal.board)
         if sum(x is not None for x in (cfg.trajectory, cfg.controller, cfg.reference)) != 1:
@@ -178,7 +209,7 @@ def run_real_arm(
             if cfg.goal is None:
                 raise _Rejected(f"--{'controller' if cfg.controller is not None else 'reference'} needs --goal X Y Z (metres)")
             if cfg.controller is not None:
-                traj, spec, info = trajectory_from_controller(cfg.controller, cfg.goal, cfg.start_q)
+                traj, spec, info = trajectory_from_controller(cfg.controller, cfg.goal, cfg.start_q, arm)
                 source = Path(cfg.controller)
             else:
                 from ..reference import MinimumJerkPlanner
@@ -186,15 +217,15 @@ def run_real_arm(
                 if cfg.reference_steps < 1:
                     raise _Rejected(f"--reference-steps must be >= 1, got {cfg.reference_steps}")
                 assert cfg.reference is not None
-                planner = MinimumJerkPlanner(cfg.reference, cfg.reference_steps, ArmSpec())
-                traj, spec, info = trajectory_from_policy(planner, f"reference {planner.name}", cfg.goal, cfg.start_q)
+                planner = MinimumJerkPlanner(cfg.reference, cfg.reference_steps, arm)
+                traj, spec, info = trajectory_from_policy(planner, f"reference {planner.name}", cfg.goal, cfg.start_q, arm)
                 source = Path.cwd() / f"{planner.name}.trajectory"
             say(info)
         else:
             if cfg.goal is not None or cfg.start_q is not None:
                 raise _Rejected("--goal and --start-q go with --controller or --reference, not --trajectory")
             assert cfg.trajectory is not None
-            traj, spec = read_trajectory_csv(cfg.trajectory), ArmSpec()
+            traj, spec = read_trajectory_csv(cfg.trajectory), arm
             source = Path(cfg.trajectory)
         if not cfg.timeout > 0:
             raise _Rejected(f"--timeout must be positive, got {cfg.timeout}")
@@ -236,6 +267,9 @@ def run_real_arm(
 
     if cfg.dry_run:
         query = "51 0d (Q)" if cal.board == "ssc32" else "a1 (Get Errors)"
+        if cfg.quiet:
+            say(f"dry run: {len(commands)} moves planned and checked; nothing is sent (without --quiet: every move's bytes)")
+            return EXIT_OK
         say(
             f"dry run: the exact bytes of every move; nothing is sent. Not shown: the handshake, the status query "
             f"after each move ({query}) and the stop on Ctrl-C or board failure."

@@ -38,6 +38,9 @@ class TrainConfig:
     """Continue the stopped run in this directory (its config.json and checkpoint.pkl) instead of starting one."""
     seed: int = 0
     """Seed of everything: islands' generators, training-task sampling."""
+    arm: str | None = None
+    """Arm file (TOML, see examples/arms/) to train for (default: the paper's arm). Its spec is written into
+    config.json and every controller file; tasks, workspace and the hypervolume's scale follow the arm."""
     search: Annotated[SearchSettings, tyro.conf.OmitArgPrefixes] = field(default_factory=SearchSettings)
     """How the islands search."""
     train_tasks: int = 16

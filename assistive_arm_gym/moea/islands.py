@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ..indicators import hypervolume
+from ..indicators import hv_scale, hypervolume
 from ..runs import write_atomic
 from .archive import Archive
 from .operators import absorb, emigrants, give_up, immigrate, island_stats, make_island, tell
@@ -258,7 +258,7 @@ class IslandSearch:
         row: dict = {
             "generation": self.generation,
             "evaluations": self.evaluations,
-            "hypervolume": hypervolume(self.archive.F),
+            "hypervolume": hypervolume(self.archive.F, hv_scale(self.problem.spec)),
             "front_size": len(self.archive.F),
             "feasible": feasible,
             "migrated": int(migrated),

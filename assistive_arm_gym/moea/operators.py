@@ -17,7 +17,7 @@ from pymoo.operators.mutation.gauss import GaussianMutation as _PymooGaussianMut
 from pymoo.operators.mutation.pm import PM
 from pymoo.operators.repair.bounds_repair import repair_random_init
 
-from ..indicators import hypervolume, non_dominated
+from ..indicators import hv_scale, hypervolume, non_dominated
 from .problem import ControllerProblem
 
 __all__ = [
@@ -133,7 +133,7 @@ def island_stats(alg) -> tuple[float, int, int]:
     non-dominated individuals, their number, and its size (``history.csv``, competitions)."""
     F = alg.pop.get("objectives")[alg.pop.get("feas")]
     nd = F[non_dominated(F)]
-    return hypervolume(nd), len(nd), len(alg.pop)
+    return hypervolume(nd, hv_scale(alg.problem.spec)), len(nd), len(alg.pop)
 
 
 def emigrants(alg, m: int):

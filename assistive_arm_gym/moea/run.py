@@ -25,7 +25,7 @@ from .. import core
 from ..arm import ArmSpec
 from ..checks import check_paper_tasks
 from ..controller import load_controller
-from ..indicators import HV_REF, HV_SCALE, non_dominated, wilson_interval
+from ..indicators import HV_REF, hv_scale, non_dominated, wilson_interval
 from ..network import FFNNArch, write_controller
 from ..profiles import load_profiles, validated_pick
 from ..reference import reference_family
@@ -71,6 +71,8 @@ def train(cfg: TrainConfig) -> Path:
 
     Exits with a checkpoint on Ctrl-C/SIGTERM (raises ``KeyboardInterrupt`` afterwards).
     """
+    if cfg.arm and not cfg.resume:
+        ArmSpec.from_file(cfg.arm)  # a bad arm file is refused before anything (the lock included) is written
     with lock_run_dir(cfg.resume or cfg.out):
         return _train(cfg)
 
@@ -115,6 +117,7 @@ def _train(cfg: TrainConfig) -> Path:
         wall_before = float(search.history[-1].get("wall_s", 0.0)) if search.history else 0.0
     else:
         out = Path(cfg.out)
+        spec = ArmSpec.from_file(cfg.arm) if cfg.arm else ArmSpec()
         if (out / "front.csv").exists() and not cfg.overwrite:
             raise FileExistsError(f"{out} already holds a finished run; pass --overwrite or choose another --out")
         if (out / "checkpoint.pkl").exists() and not cfg.overwrite:
@@ -126,7 +129,6 @@ def _train(cfg: TrainConfig) -> Path:
         _mark_overwritten(out)
         for p in (out / "front.csv", out / "selected.json", out / "summary.md", out / "checkpoint.pkl"):
             p.unlink(missing_ok=True)
-        spec = ArmSpec()
         arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden, action_mode=cfg.action_mode)
         train_tasks, heldout = make_run_tasks(
             cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec, cover=cfg.cover_tasks
@@ -260,7 +262,7 @@ def _write_config(out: Path, cfg: TrainConfig, search: IslandSearch, status: str
         "arch": asdict(p.arch),
         "spec": p.spec.to_dict(),
         "objective": p.cfg.to_dict(),
-        "hv_normalisation": {"scale": HV_SCALE.tolist(), "ref_point": HV_REF.tolist()},
+        "hv_normalisation": {"scale": hv_scale(p.spec).tolist(), "ref_point": HV_REF.tolist()},
         "n_params": p.arch.n_params,
         "status": status,
         "machine": machine_info(),

@@ -190,7 +190,7 @@ def compare_runs(
     b_p = {"wall_clock_s": ppo.config.get("wall_clock_s"), "env_steps": ppo.config.get("env_steps")}
     equal, verdict = budget_verdict(b_m["wall_clock_s"], b_p["wall_clock_s"], budget_minutes * 60.0, budget_tolerance, rl)
     if not equal:
-        verdict += f"; to give {rl} the MOEA's wall clock, rerun it with `--match {moea.path}`"
+        verdict += f"; to give {rl} the MOEA's wall clock, rerun it with `--match` on the MOEA run (`{moea.path.name}`)"
     budgets = {
         "nominal_s": budget_minutes * 60.0,
         "tolerance": budget_tolerance,

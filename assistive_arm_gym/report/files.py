@@ -60,8 +60,8 @@ FIGURE_NAMES = (
 )
 
 
-def _pick_title(profile: str, cid: str, d: dict) -> str:
-    return f"{profile} ({cid})\non P1: {d['steps']} steps, f_stability {d['objectives'][2]:.2f} m/s"
+def _pick_title(profile: str, cid: str, d: dict, task: str = "P1") -> str:
+    return f"{profile} ({cid})\non {task}: {d['steps']} steps, f_stability {d['objectives'][2]:.2f} m/s"
 
 
 def _trajectory_figures(trajs: dict, spec: ArmSpec, who: str, out: Path) -> list[Path]:
@@ -150,8 +150,12 @@ def _write_group(run_dir: Path, out: Path, animation: bool, group: str) -> list[
             fig = reference_figure(data.heldout, front["picks"], ids, data.reference)
             paths.append(save_figure(fig, out / "fig07_heldout_vs_reference.png"))
         if data.trajectories:
-            columns = {_pick_title(p, picks[p], data.trajectories[p]["P1"]): data.trajectories[p] for p in data.trajectories}
-            fig = speed_accel_figure(columns, "Hand speed (top) and acceleration (bottom) of each profile pick, P1 and P2")
+            first = next(iter(data.tasks))
+            columns = {
+                _pick_title(p, picks[p], data.trajectories[p][first], first): data.trajectories[p] for p in data.trajectories
+            }
+            on = " and ".join(data.tasks)
+            fig = speed_accel_figure(columns, f"Hand speed (top) and acceleration (bottom) of each profile pick, {on}")
             paths.append(save_figure(fig, out / "fig13_speed_accel.png"))
         return paths
     if "balanced" not in data.trajectories:
@@ -162,11 +166,11 @@ def _write_group(run_dir: Path, out: Path, animation: bool, group: str) -> list[
         paths.append(
             _gif(
                 data.controllers["balanced"],
-                data.tasks["P1"],
+                data.tasks[next(iter(data.tasks))],
                 data.spec,
                 data.objective,
                 data.max_steps,
-                out / "animation_P1.gif",
+                out / f"animation_{next(iter(data.tasks))}.gif",
             )
         )
     return paths

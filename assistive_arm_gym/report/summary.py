@@ -7,7 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from ..indicators import HV_REF, HV_SCALE, dominated_by, hypervolume
+from ..arm import ArmSpec
+from ..indicators import HV_REF, HV_SCALE, dominated_by, hv_scale, hypervolume
 from ..runs import read_front, read_heldout, read_reference, write_text
 from .files import figures_section
 
@@ -88,8 +89,9 @@ def time_lines(extra: dict) -> list[str]:
     return lines
 
 
-def reference_lines(out: Path, ids: list[str], selected: dict) -> list[str]:
-    """The summary's section on the held-out tasks: the front beside the classical reference planners."""
+def reference_lines(out: Path, ids: list[str], selected: dict, scale: np.ndarray = HV_SCALE) -> list[str]:
+    """The summary's section on the held-out tasks: the front beside the classical reference planners
+    (hypervolumes under ``scale``, the run's normalisation)."""
     held, ref = read_heldout(out), read_reference(out)
     if held is None or ref is None or not len(held[1]):
         return []
@@ -104,8 +106,8 @@ def reference_lines(out: Path, ids: list[str], selected: dict) -> list[str]:
         f"straight line, each time-scaled to the joint speed limit and swept over {len(ref_rows) // 2} durations "
         "(`reference.csv`, `assistive_arm_gym.reference`). All numbers here are on the held-out tasks (`heldout.csv`).",
         "",
-        f"- hypervolume of the front {hypervolume(H):.4f}, of the reference family {hypervolume(R):.4f} "
-        f"(the same normalisation as the search: scale {HV_SCALE.tolist()}, ref {HV_REF.tolist()})",
+        f"- hypervolume of the front {hypervolume(H, scale):.4f}, of the reference family {hypervolume(R, scale):.4f} "
+        f"(the same normalisation as the search: scale {scale.tolist()}, ref {HV_REF.tolist()})",
         f"- {sum(beaten)} of {len(H)} front members are dominated by no reference planner",
         "",
         "| profile | id | f_time | f_distance | f_stability | held-out success (95 % interval) | dominated by |",
@@ -162,7 +164,9 @@ def write_summary(
         f"seed {cfg.seed}. Controller: FFNN {p.arch.n_inputs}-{p.arch.hidden}-3 tanh, obs mode `{p.arch.obs_mode}`, action mode "
         f"`{p.arch.action_mode}`, stability `{p.cfg.stability}`, "
         f"{p.arch.n_params} weights in [-{cfg.weight_bound}, {cfg.weight_bound}]. "
-        f"{len(p.tasks)} training tasks (P1 + sampled), {len(heldout)} held-out tasks.",
+        f"{len(p.tasks)} training tasks ({'P1 + ' if p.tasks[0].name == 'P1' else ''}"
+        f"{'covering the workspace' if cfg.cover_tasks else 'sampled'}), {len(heldout)} held-out tasks. "
+        f"Arm `{p.spec.name}`{' (the paper' + chr(39) + 's)' if p.spec == ArmSpec() else ''}, reach {p.spec.reach:.3f} m.",
         "",
         "## Time",
         "",
@@ -170,7 +174,8 @@ def write_summary(
         f"- {extra['evaluations']} controller evaluations, {extra['env_steps']:,} arm-steps simulated "
         f"({extra['env_steps'] / max(extra['timings_s']['evaluation_work'], 1e-9) / 1e6:.1f} M arm-steps/s per worker "
         "in evaluation)",
-        f"- final hypervolume {search.history[-1]['hypervolume']:.4f} (scale {HV_SCALE.tolist()}, ref {HV_REF.tolist()}), "
+        f"- final hypervolume {search.history[-1]['hypervolume']:.4f} (scale {hv_scale(p.spec).tolist()}, "
+        f"ref {HV_REF.tolist()}), "
         f"{search.migrations} migrations",
         "",
         "## Selected controllers",
@@ -184,7 +189,9 @@ def write_summary(
             f"{sel['validation_success']:.1%} | {sel['heldout_success']:.1%} |"
         )
     L += validation_lines(selected, cfg.min_validation_success, cfg.validation_tasks)
-    if "balanced" in selected:
+    if "balanced" in selected and not selected["balanced"].get("paper_tasks"):
+        L += ["", f"Arm `{p.spec.name}` reaches neither of the paper's tasks P1 and P2; no paper check."]
+    elif "balanced" in selected:
         L += [
             "",
             "## The paper's claim: one controller for P1 and P2",
@@ -193,7 +200,7 @@ def write_summary(
             "",
         ]
         L += paper_claims(selected["balanced"]["paper_tasks"])
-    L += reference_lines(out, ids, selected)
+    L += reference_lines(out, ids, selected, hv_scale(p.spec))
     L += [
         "",
         f"## Front ({len(F)} controllers)",

@@ -20,7 +20,7 @@ from ..indicators import dominated_by, hypervolume, mean_interval
 from ..runs import read_config, read_csv, read_heldout, read_json, read_reference, write_atomic, write_json, write_text
 from .figures import new_figure, save_figure
 
-__all__ = ["sweep_rows", "summarise_sweep", "publish_sweep", "interval_text", "commit_of"]
+__all__ = ["sweep_rows", "summarise_sweep", "publish_sweep", "interval_text", "commit_of", "machine_line"]
 
 
 def commit_of(path: Path) -> str:
@@ -84,19 +84,22 @@ def sweep_rows(runs: list[str]) -> list[dict]:
                 "validated": {name: s.get("validated") for name, s in selected.items()},
                 "balanced_p1_p2": (all(c["reached"] for c in balanced.values()) if balanced else None),
                 "balanced_p_text": "; ".join(c["text"] for c in balanced.values()),
+                "balanced_p_names": " and ".join(balanced),
+                "arm": str(cfg.get("spec", {}).get("name", "paper")),
                 "machine": cfg.get("machine", {}),
             }
         )
     return rows
 
 
-def _machine_line(rows: list[dict]) -> str:
-    machines = {
+def machine_line(machines: list[dict]) -> str:
+    """The distinct machines of runs (``config.json``'s ``machine``) in one line: CPU, cores, numpy's SIMD, versions."""
+    distinct = {
         (m.get("cpu"), m.get("cpus"), tuple(m.get("numpy_simd", [])), tuple(sorted(m.get("versions", {}).items())))
-        for m in (r["machine"] for r in rows)
+        for m in machines
     }
     parts = []
-    for cpu, cpus, simd, versions in sorted(machines, key=str):
+    for cpu, cpus, simd, versions in sorted(distinct, key=str):
         simd_text = f"up to {', '.join(simd[-3:])}" if simd else "baseline only"
         parts.append(f"{cpu} ({cpus} cores; numpy SIMD {simd_text}; " + ", ".join(f"{k} {v}" for k, v in versions) + ")")
     return "; ".join(parts) or "unknown"
@@ -118,10 +121,11 @@ def summarise_sweep(out: Path, runs: list[str], command: str | None = None) -> P
     n = len(rows)
     default_command = f"assistive-arm sweep --preset {c0['preset']} --seeds {' '.join(map(str, seeds))}"
     L = [
-        f"# Seed sweep `{out.name}`: preset `{c0['preset']}`{' (--quick)' if c0.get('quick') else ''}",
+        f"# Seed sweep `{out.name}`: preset `{c0['preset']}`{' (--quick)' if c0.get('quick') else ''}"
+        + (f", arm `{rows[0]['arm']}`" if rows[0]["arm"] != "paper" else ""),
         "",
         f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(__file__).parents[1])}`, seeds {seeds}, "
-        f"machine: {_machine_line(rows)}. "
+        f"machine: {machine_line([r['machine'] for r in rows])}. "
         f"Regenerate: `{command or default_command}`.",
         "",
         f"Islands {c0['search']['islands']}, {c0['search']['generations']} generations"
@@ -154,7 +158,10 @@ def summarise_sweep(out: Path, runs: list[str], command: str | None = None) -> P
             f"| {p} pick, held-out success | {interval_text(v, '.1f', 100, ' %', bounds=(0, 1))} | {np.nanmin(v) * 100:.1f} % |"
         )
     L += [
-        f"| balanced pick reaches P1 and P2 | {sum(reach)} of {len(reach)} seeds | |" if reach else "",
+        f"| balanced pick reaches {next(r['balanced_p_names'] for r in rows if r['balanced_p_names'])} | "
+        f"{sum(reach)} of {len(reach)} seeds | |"
+        if reach
+        else "",
         "",
         "## Per seed",
         "",

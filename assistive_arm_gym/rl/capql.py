@@ -80,10 +80,12 @@ class CapqlSettings:
             raise ValueError(f"--capql.learning-starts must be >= 0, got {self.learning_starts}")
 
 
-def make_capql_env(obs_mode: str, stability: str, reach: ReachCost | None, action_mode: str = "joint"):
+def make_capql_env(
+    obs_mode: str, stability: str, reach: ReachCost | None, action_mode: str = "joint", spec: ArmSpec | None = None
+):
     """``AssistiveArmReach-v0``, vector reward / OBJECTIVE_SCALES, plus the reach terms on every component."""
     scales = OBJECTIVE_SCALES.astype(np.float64)
-    env = gym.make("AssistiveArmReach-v0", obs_mode=obs_mode, stability=stability, action_mode=action_mode)
+    env = gym.make("AssistiveArmReach-v0", obs_mode=obs_mode, stability=stability, action_mode=action_mode, spec=spec)
     env = gym.wrappers.TransformReward(env, lambda r: (np.asarray(r, np.float64) / scales).astype(np.float32))
     return ReachShaping(env, reach if reach is not None else ReachCost(distance=0.0, success_bonus=0.0))
 
@@ -118,6 +120,7 @@ def train_capql(
     curve_every: int = 1,
     progress: Callable[[int], None] | None = None,
     action_mode: str = "joint",
+    spec: ArmSpec | None = None,
 ) -> CapqlResult:
     """Train CAPQL for ``total_timesteps`` or ``budget_s`` seconds (checked between chunks).
 
@@ -128,7 +131,8 @@ def train_capql(
 
     torch.manual_seed(seed)
     random.seed(seed)  # CAPQL's replay memory samples with the random module
-    env = make_capql_env(obs_mode, stability, reach, action_mode)
+    spec = spec or ArmSpec()
+    env = make_capql_env(obs_mode, stability, reach, action_mode, spec)
     env.reset(seed=seed)
     env.action_space.seed(seed)
     agent = CAPQL(
@@ -146,7 +150,7 @@ def train_capql(
         seed=seed,
         device="cpu",
     )
-    spec, objective = ArmSpec(), core.ObjectiveConfig(stability=stability)
+    objective = core.ObjectiveConfig(stability=stability)
     history: list[dict] = []
     t0 = time.perf_counter()
     eval_s = 0.0

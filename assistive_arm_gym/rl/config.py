@@ -61,6 +61,8 @@ class BaselineConfig:
     algo: str = "ppo"
     """'ppo' (SB3 PPO, one policy per profile and seed) or 'capql' (morl-baselines' CAPQL: one preference-conditioned
     policy per seed on the vector reward, read out at every profile's weights; needs pip install -e '.[morl]')."""
+    arm: str | None = None
+    """Arm file (TOML, see examples/arms/) to train for (default: the paper's arm, or with --match the MOEA run's)."""
     seed: int = 0
     """First seed; the runs of a profile use seed, seed+1, ... It also draws the tasks, as the MOEA's seed does."""
     n_seeds: int = 3

@@ -236,7 +236,9 @@ def train_ppo(
     history: list[dict] = []
     objective = core.ReachConfig.build(**{k: v for k, v in env_kwargs.items() if k not in ("obs_mode", "action_mode")}).objective
     curve = (
-        _Curve(list(curve_tasks), np.asarray(weights, dtype=np.float64), curve_every, cfg=objective) if len(curve_tasks) else None
+        _Curve(list(curve_tasks), np.asarray(weights, dtype=np.float64), curve_every, env_kwargs.get("spec"), objective)
+        if len(curve_tasks)
+        else None
     )
     callback = _callback(budget_s, progress, history, t0, reach, curve, obs_mode, action_mode)
     model.learn(total_timesteps=int(total_timesteps), callback=callback, tb_log_name=tb_log_name)

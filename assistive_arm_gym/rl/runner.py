@@ -15,7 +15,7 @@ import queue as queue_mod
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from importlib.metadata import version
 from pathlib import Path
 from typing import Any
@@ -57,6 +57,20 @@ def _tasks(cfg: BaselineConfig, spec: ArmSpec) -> tuple[list[Task], list[Task]]:
     return make_run_tasks(cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec)
 
 
+def _spec(cfg: BaselineConfig) -> ArmSpec:
+    """The arm: --arm FILE, else the --match run's, else the paper's; a --match run of another arm than --arm is refused."""
+    given = ArmSpec.from_file(cfg.arm) if cfg.arm else None
+    if cfg.match:
+        try:
+            matched = ArmSpec.from_dict(read_config(cfg.match)["spec"])
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"--match {cfg.match}: config.json has no usable 'spec' ({exc})") from None
+        if given is not None and given != matched:
+            raise ValueError(f"--match {cfg.match} was trained for arm {matched.name!r}, --arm gives {given.name!r}")
+        return matched
+    return given or ArmSpec()
+
+
 def _budget_s(cfg: BaselineConfig) -> float | None:
     if cfg.match:
         if not (Path(cfg.match) / "config.json").is_file():
@@ -84,6 +98,8 @@ class _Job:
     curve_tasks: tuple[Task, ...]
     readout: tuple[tuple[str, tuple[float, ...], str], ...] = ()
     """CAPQL: the preferences to write a policy for: (name, weights, model file)."""
+    spec: ArmSpec = field(default_factory=ArmSpec)
+    """The arm trained for."""
 
 
 def _train_job(job: _Job, queue=None) -> dict:
@@ -111,7 +127,7 @@ def _train_job(job: _Job, queue=None) -> dict:
         cfg.vec,
         job.seed,
         ppo_kwargs,
-        {"obs_mode": cfg.obs_mode, "stability": cfg.stability, "action_mode": cfg.action_mode},
+        {"obs_mode": cfg.obs_mode, "stability": cfg.stability, "action_mode": cfg.action_mode, "spec": job.spec},
         job.tb_dir,
         job.rid,
         progress=None if queue is None else queue.put,
@@ -143,6 +159,7 @@ def _train_capql_job(job: _Job, queue=None) -> dict:
         curve_every=cfg.curve_every,
         progress=None if queue is None else queue.put,
         action_mode=cfg.action_mode,
+        spec=job.spec,
     )
     for name, w, path in job.readout:
         write_capql_model(res, path, w, {"profile": name, "seed": job.seed})
@@ -198,7 +215,7 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     out = Path(cfg.out)
     if (out / "front.csv").exists() and not cfg.overwrite:
         raise ValueError(f"{out} already holds a finished run; pass --overwrite or choose another --out")
-    spec, objective = ArmSpec(), core.ObjectiveConfig(stability=cfg.stability)
+    spec, objective = _spec(cfg), core.ObjectiveConfig(stability=cfg.stability)
     train_tasks, heldout_tasks = _tasks(cfg, spec)
     out.mkdir(parents=True, exist_ok=True)
     (out / "front.csv").unlink(missing_ok=True)
@@ -223,7 +240,7 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     tb = None if tb_dir is None else str(tb_dir)
     if cfg.algo == "ppo":
         jobs = [
-            _Job(f"{p}_s{seed}", p, seed, w_of[p], cfg, per_run_s, str(models / f"{p}_s{seed}.zip"), tb, curve)
+            _Job(f"{p}_s{seed}", p, seed, w_of[p], cfg, per_run_s, str(models / f"{p}_s{seed}.zip"), tb, curve, spec=spec)
             for p, seed in runs
         ]
         # (id, profile, seed, weights, the job that trained it, its model file)
@@ -232,7 +249,7 @@ def run_baseline(cfg: BaselineConfig) -> Path:
         # one CAPQL per seed; its learning curve is read out at the balanced preference (or the first one asked for)
         on = "balanced" if "balanced" in w_of else next(iter(w_of))
         readout = {s: tuple((p, w, str(models / f"{p}_s{s}.safetensors")) for p, w in w_of.items()) for s in seeds}
-        jobs = [_Job(f"capql_s{s}", on, s, w_of[on], cfg, per_run_s, "", None, curve, readout[s]) for s in seeds]
+        jobs = [_Job(f"capql_s{s}", on, s, w_of[on], cfg, per_run_s, "", None, curve, readout[s], spec) for s in seeds]
         members = [(f"{p}_s{j.seed}", p, j.seed, w, i, Path(path)) for i, j in enumerate(jobs) for p, w, path in j.readout]
     bar = tqdm(
         total=len(runs) * cfg.timesteps,
