@@ -1,0 +1,56 @@
+site_name: assistive_arm_gym
+site_description: A 3-DOF assistive robot arm as a multi-objective Gymnasium environment, with evolved neural controllers.
+docs_dir: docs
+site_dir: site
+theme:
+  name: material
+  features: [navigation.sections, content.code.copy]
+plugins:
+  - search
+  - mkdocstrings:
+      default_handler: python
+      handlers:
+        python:
+          options:
+            show_source: false
+            members_order: source
+            docstring_style: sphinx
+validation:
+  links:
+    not_found: warn
+    anchors: warn
+    absolute_links: warn
+    unrecognized_links: warn
+nav:
+  - Home: index.md
+  - The environment: environment.md
+  - Training and presets: training.md
+  - Choosing a controller: choosing.md
+  - The run directory: run_directory.md
+  - Your arm: arms.md
+  - RL baseline and MOEA vs RL: rl.md
+  - The real arm: real_arm.md
+  - The GUI: gui.md
+  - Clusters: clusters.md
+  - Faults and hostile input: faults.md
+  - Performance: performance.md
+  - The search's budget: search_budget.md
+  - Controller quality: controller_quality.md
+  - The paper as read: paper.md
+  - The layers: architecture.md
+  - Where things are: layout.md
+  - Results:
+      - results/index.md
+      - results/sweep_paper.md
+      - results/sweep_paper_sampled.md
+      - results/sweep_paper_x86v3off.md
+      - results/sweep_best.md
+      - results/sweep_best_x86v3off.md
+      - results/sweep_gentle.md
+      - results/sweep_gentle_x86v3off.md
+      - results/validation_floor.md
+      - search.md
+      - quality.md
+      - compare_gentle_ppo.md
+      - compare_gentle_capql.md
+  - API reference: api.md
