@@ -35,6 +35,11 @@ from tests.helpers import run_script
             ["--quick", "--overhead"],
             r"overhead 'best preset, 0\.05 min': workers_idle=-?\d\.\d+ main_cpu_share=\d\.\d+ wall_s=\d+\.\d",
         ),
+        (
+            "bench/moea_vs_rl.py",
+            ["--quick", "--seeds", "0", "--out", "{tmp}", "--docs", "{tmp}/page.md"],
+            r"moea_picks_hv=0\.\d+ rl_hv=0\.\d+ reference_hv=0\.\d+ seeds=1",
+        ),
         pytest.param(
             "bench/ray_scaling.py",
             ["--quick"],
