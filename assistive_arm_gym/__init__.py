@@ -9,9 +9,10 @@ from typing import Any
 
 from gymnasium.envs.registration import register, registry
 
-from .arm import ArmSpec, DHJoint, IKResult, forward_kinematics, inverse_kinematics, joint_frames
+from .arm import ArmSpec, DHJoint, forward_kinematics, joint_frames
 from .core import MAX_EPISODE_STEPS, OBJECTIVE_NAMES, ObjectiveConfig, ReachConfig
 from .evaluator import Evaluation, Policy, evaluate_policies, evaluate_population, rollout
+from .ik import IKResult, inverse_kinematics
 from .network import FFNNArch
 from .tasks import Task, Workspace, paper_task, sample_tasks
 

@@ -29,7 +29,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .arm import ArmSpec, hand_components, jacobian_components, tracking_ik
+from .arm import ArmSpec, hand_components, jacobian_components
+from .ik import tracking_ik
 from .lanes import Lanes
 
 __all__ = [

@@ -32,8 +32,9 @@ import numpy as np
 
 from . import core
 from .actions import minimum_jerk_s
-from .arm import ArmSpec, forward_kinematics, inverse_kinematics
+from .arm import ArmSpec, forward_kinematics
 from .evaluator import Evaluation, evaluate_policies, track_plan
+from .ik import inverse_kinematics
 from .indicators import non_dominated
 from .tasks import Task
 

@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .arm import ArmSpec, forward_kinematics, inverse_kinematics
+from .arm import ArmSpec, forward_kinematics
+from .ik import inverse_kinematics
 
 __all__ = [
     "VALIDATION_SEED",
@@ -18,6 +19,7 @@ __all__ = [
     "PAPER_TASKS",
     "paper_task",
     "reachable_paper_tasks",
+    "default_task",
     "PAPER_REACH",
     "PAPER_SHOULDER_Z",
     "sample_tasks",
@@ -93,6 +95,13 @@ def paper_task(name: str, spec: ArmSpec | None = None) -> Task:
 
 
 PAPER_TASKS = tuple(PAPER_TASKS_CM)
+
+
+def default_task(spec: ArmSpec) -> Task:
+    """The task to show first: Table 3's P1 on an arm that reaches it, else one drawn from the arm's workspace."""
+    if "P1" in reachable_paper_tasks(spec):
+        return paper_task("P1", spec)
+    return sample_tasks(np.random.default_rng(0), 1, spec)[0]
 
 
 def reachable_paper_tasks(spec: ArmSpec) -> tuple[str, ...]:

@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from assistive_arm_gym.arm import ArmSpec, forward_kinematics, inverse_kinematics, numerical_ik
+from assistive_arm_gym.arm import ArmSpec, forward_kinematics
 from assistive_arm_gym.commands.urdf import main as urdf_main
+from assistive_arm_gym.ik import inverse_kinematics, numerical_ik
 from assistive_arm_gym.indicators import HV_SCALE, hv_scale
 from assistive_arm_gym.tasks import Workspace, make_run_tasks, paper_task, reachable_paper_tasks
 

@@ -11,8 +11,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from .. import core
-from ..arm import inverse_kinematics
 from ..core import MAX_EPISODE_STEPS, OBS_SCALE, VEL_SCALE, ReachConfig
+from ..ik import inverse_kinematics
 from ..tasks import Task, check_reachable, check_start_q, paper_task, sample_tasks
 
 __all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "ReachLanes", "make_spaces", "resolve_reset"]

@@ -18,15 +18,16 @@ from typing import Any
 import numpy as np
 
 from .. import core
-from ..arm import ArmSpec, forward_kinematics, inverse_kinematics, joint_frames
+from ..arm import ArmSpec, forward_kinematics, joint_frames
 from ..checks import miss_text
 from ..evaluator import Policy, rollout
 from ..hardware.session import check_same_arm
+from ..ik import inverse_kinematics
 from ..policies import load_run
 from ..reference import MinimumJerkPlanner
 from ..report.figures import motion_plot_image
 from ..runs import read_csv, read_json
-from ..tasks import Task, check_reachable, check_start_q, paper_task, reachable_paper_tasks, sample_tasks
+from ..tasks import Task, check_reachable, check_start_q, default_task, paper_task, reachable_paper_tasks
 from .real_arm import ARM_CONTROLS_OFF, RealArmControls
 
 __all__ = ["GuiState", "ArmGui"]
@@ -86,10 +87,7 @@ class ArmGui(RealArmControls):
         self.selected: dict = {}
         self.stop_event = threading.Event()
         self.sending: threading.Thread | None = None
-        self.paper_tasks = reachable_paper_tasks(self.spec)
-        first = (
-            paper_task("P1", self.spec) if "P1" in self.paper_tasks else sample_tasks(np.random.default_rng(0), 1, self.spec)[0]
-        )
+        self.paper_tasks, first = reachable_paper_tasks(self.spec), default_task(self.spec)
         self.state.start_q, self.state.goal = np.asarray(first.start_q, float), np.asarray(first.goal, float)
         self._build_scene()
         self._build_gui(calibration, serial_url)
@@ -224,9 +222,7 @@ class ArmGui(RealArmControls):
         if run_dir:
             self.run_text.value = str(run_dir)
             try:
-                run = load_run(run_dir, "moea")
-                check_same_arm(run.spec, self.spec, f"run {run_dir}", "the GUI")
-                self.run = run
+                self.run = check_same_arm(load_run(run_dir, "moea"), self.spec, f"run {run_dir}", "the GUI")
                 path = Path(run_dir) / "selected.json"
                 self.selected = read_json(path) if path.is_file() else {}
                 held = Path(run_dir) / "heldout.csv"

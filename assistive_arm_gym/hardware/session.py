@@ -120,10 +120,12 @@ def trajectory_from_controller(
     return trajectory_from_policy(net, f"controller {Path(path).name}", goal, start_q, spec)
 
 
-def check_same_arm(trained: ArmSpec, given: ArmSpec, what: str, where: str) -> None:
-    """``ValueError`` naming both arms if ``what`` was trained for another arm than the one ``where`` was given."""
+def check_same_arm(thing, given: ArmSpec, what: str, where: str):
+    """``thing`` (a controller, a run: anything with a ``spec``, or an ``ArmSpec``) if it was made for the arm
+    ``given``; else ``ValueError`` naming both arms, as ``what`` (a controller file, a run) and ``where`` (deploy, the GUI)."""
+    trained = thing if isinstance(thing, ArmSpec) else thing.spec
     if trained == given:
-        return
+        return thing
     theirs, ours = trained.to_dict(), given.to_dict()
     differ = sorted(k for k in ours if theirs.get(k) != ours[k])
     raise ValueError(
