@@ -49,6 +49,10 @@ nav:
       - results/sweep_gentle.md
       - results/sweep_gentle_x86v3off.md
       - results/validation_floor.md
+      - results/moea_vs_rl_paper.md
+      - results/moea_vs_rl_gentle.md
+      - results/sweep_gentle_desktop.md
+      - results/sweep_gentle_large.md
       - search.md
       - quality.md
       - compare_gentle_ppo.md
