@@ -38,6 +38,8 @@ from typing import Any
 
 import numpy as np
 
+from .strict import strict_float
+
 __all__ = ["read_arm_file", "write_arm_file", "read_urdf", "urdf_extras"]
 
 _TOP = {"name", "dt", "max_joint_speed", "home", "joints", "workspace"}
@@ -197,12 +199,13 @@ def urdf_extras(spec: dict) -> str:
 
 
 def _floats(text: str | None, n: int, where: str) -> np.ndarray:
+    """``n`` decimal numbers of a URDF attribute, read by the project's one strict parser (``0_1``, ``nan``: refused)."""
     try:
-        v = np.array([float(x) for x in (text or " ".join(["0"] * n)).split()], dtype=np.float64)
+        v = np.array([strict_float(x) for x in (text or " ".join(["0"] * n)).split()], dtype=np.float64)
     except ValueError:
-        raise ValueError(f"{where}: {text!r} is not {n} numbers") from None
-    if v.shape != (n,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"{where}: {text!r} is not {n} finite numbers")
+        raise ValueError(f"{where}: {str(text)[:40]!r} is not {n} finite decimal numbers") from None
+    if v.shape != (n,):
+        raise ValueError(f"{where}: {str(text)[:40]!r} is not {n} finite decimal numbers")
     return v
 
 

@@ -13,7 +13,7 @@ import numpy as np
 from .arm import ArmSpec
 from .core import MAX_EPISODE_STEPS, ObjectiveConfig
 from .evaluator import rollout
-from .tasks import Task, paper_task, reachable_paper_tasks
+from .tasks import Task, reachable_paper_tasks
 
 __all__ = ["check_task", "check_paper_tasks", "miss_text"]
 
@@ -58,4 +58,4 @@ def check_paper_tasks(
 ) -> dict[str, dict]:
     """:func:`check_task` on P1 and P2: those of them the arm can reach (none on an arm that cannot)."""
     spec = spec or ArmSpec()
-    return {name: check_task(policy, paper_task(name, spec), name, spec, cfg, max_steps) for name in reachable_paper_tasks(spec)}
+    return {name: check_task(policy, task, name, spec, cfg, max_steps) for name, task in reachable_paper_tasks(spec).items()}

@@ -20,11 +20,18 @@ def tracking_ik(hand: np.ndarray, q: np.ndarray, spec: ArmSpec, max_change: floa
     within the joint limits and no joint more than ``max_change`` rad away (for following a path
     step by step; :func:`inverse_kinematics` is the general solver). Analytic for the paper's family;
     other arms take damped-least-squares steps from ``q``."""
-    if not spec.paper_family:
+    if spec.paper_family:
+        out, found = _tracking_analytic(hand, q, spec)
+    else:
         out, err = _dls(hand, q.copy(), spec, iters=12)
-        lim = spec.qlim.astype(q.dtype)
-        ok = (err < IK_TOLERANCE) & np.all((out >= lim[:, :1]) & (out <= lim[:, 1:]), axis=0)
-        return out, ok & (np.abs(out - q).max(axis=0) < max_change)
+        found = err < IK_TOLERANCE
+    lim = spec.qlim.astype(q.dtype)
+    ok = found & np.all((out >= lim[:, :1]) & (out <= lim[:, 1:]), axis=0) & (np.abs(out - q).max(axis=0) < max_change)
+    return out, ok
+
+
+def _tracking_analytic(hand: np.ndarray, q: np.ndarray, spec: ArmSpec) -> tuple[np.ndarray, np.ndarray]:
+    """The paper family's closed form on the elbow branch of ``q``; and where the point is reachable."""
     j1, j2, j3 = spec.joints
     a2, a3 = j2.a, j3.a
     x, y = hand[0], hand[1]
@@ -38,9 +45,7 @@ def tracking_ik(hand: np.ndarray, q: np.ndarray, spec: ArmSpec, max_change: floa
     th2 = np.arctan2(s, rho) - np.arctan2(a3 * np.sin(th3), a2 + a3 * np.cos(th3))
     out = np.empty_like(q)
     out[0], out[1], out[2] = th1 - j1.offset, th2 - j2.offset, th3 - j3.offset
-    lim = spec.qlim.astype(q.dtype)
-    ok = reachable & np.all((out >= lim[:, :1]) & (out <= lim[:, 1:]), axis=0) & (np.abs(out - q).max(axis=0) < max_change)
-    return out, ok
+    return out, reachable
 
 
 @dataclass(frozen=True)

@@ -99,21 +99,18 @@ PAPER_TASKS = tuple(PAPER_TASKS_CM)
 
 def default_task(spec: ArmSpec) -> Task:
     """The task to show first: Table 3's P1 on an arm that reaches it, else one drawn from the arm's workspace."""
-    if "P1" in reachable_paper_tasks(spec):
-        return paper_task("P1", spec)
-    return sample_tasks(np.random.default_rng(0), 1, spec)[0]
+    return reachable_paper_tasks(spec).get("P1") or sample_tasks(np.random.default_rng(0), 1, spec)[0]
 
 
-def reachable_paper_tasks(spec: ArmSpec) -> tuple[str, ...]:
-    """Those of Table 3's tasks whose start and goal ``spec`` reaches (both on the paper's arm)."""
-    out = []
+def reachable_paper_tasks(spec: ArmSpec) -> dict[str, Task]:
+    """Those of Table 3's tasks whose start and goal ``spec`` reaches, by name (both on the paper's arm)."""
+    out = {}
     for name in PAPER_TASKS:
         try:
-            paper_task(name, spec)
+            out[name] = paper_task(name, spec)
         except ValueError:
             continue
-        out.append(name)
-    return tuple(out)
+    return out
 
 
 PAPER_REACH = 0.54
@@ -296,7 +293,8 @@ def make_run_tasks(
     if n_train < 1 or n_heldout < 1:
         raise ValueError(f"need at least one training and one held-out task, got {n_train} and {n_heldout}")
     rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
-    first = [paper_task("P1", spec)] if "P1" in reachable_paper_tasks(spec) else []
+    p1 = reachable_paper_tasks(spec).get("P1")
+    first = [p1] if p1 is not None else []
     n = n_train - len(first)
     rest = covering_tasks(rng, n, spec, first=first) if cover else sample_tasks(rng, n, spec)
     return [*first, *rest], sample_tasks(np.random.default_rng(heldout_seed), n_heldout, spec)

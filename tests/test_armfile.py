@@ -26,7 +26,7 @@ def test_the_examples_are_the_paper_arm_and_two_of_real_world_size():
     assert names["large"].reach > ArmSpec().reach
     assert np.ptp(names["large"].qlim, axis=1).max() < np.ptp(ArmSpec().qlim, axis=1).max()  # narrower limits
     # P1 and P2 are refused with the reach on an arm that cannot reach them
-    assert reachable_paper_tasks(names["desktop"]) == () and reachable_paper_tasks(names["large"]) == ("P1",)
+    assert tuple(reachable_paper_tasks(names["desktop"])) == () and tuple(reachable_paper_tasks(names["large"])) == ("P1",)
     with pytest.raises(ValueError, match=r"out of arm 'desktop''s reach .* it reaches 0\.170\.\.0\.240 m"):
         paper_task("P1", names["desktop"])
 
@@ -156,6 +156,7 @@ def test_chains_that_are_not_three_joints_or_have_no_reach_are_refused(tmp_path)
         (lambda u: u.replace('rpy="1.5707963267948966 0.0 0.0"', 'rpy="1.5707963267948966 0.3 0.0"', 1), "is not a D-H row"),
         (lambda u: u.replace("<robot", "<robut", 1).replace("</robot>", "</robut>"), "not <robot>"),
         (lambda u: u[: len(u) // 2], "not a URDF"),
+        (lambda u: u.replace('xyz="0.0 0.0 -0.06"', 'xyz="0.0 0.0 -0_06"', 1), "is not 3 finite decimal numbers"),
     ],
 )
 def test_a_urdf_that_does_not_map_to_dh_rows_is_refused(tmp_path, capsys, edit, message):

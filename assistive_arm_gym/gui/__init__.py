@@ -52,8 +52,8 @@ def serve(cfg: GuiConfig, token: str | None = None):
     except ImportError:
         raise ValueError("the GUI needs viser: pip install -e '.[gui]'") from None
     spec = ArmSpec.from_file(cfg.arm) if cfg.arm else ArmSpec()
-    if cfg.run_dir is not None:
-        check_gui_run(cfg.run_dir, spec)  # before anything is served: a missing or broken run is exit 2
+    # before anything is served: a missing or broken run is exit 2; the GUI then shows this run, not a second load of it
+    run = check_gui_run(cfg.run_dir, spec) if cfg.run_dir is not None else None
     access = Access(None if cfg.no_token else (token or new_token()), cfg.host)
     with guarded_handshake(access) as guarded:
         server = viser.ViserServer(host=cfg.host, port=cfg.port, verbose=False)
@@ -61,11 +61,10 @@ def serve(cfg: GuiConfig, token: str | None = None):
         server.stop()
         raise ValueError(f"viser {viser.__version__} starts its server in a way the GUI cannot check; refusing to serve")
     server.gui.configure_theme(control_width="large")
-    gui = ArmGui(server, cfg.run_dir, cfg.calibration, cfg.port_serial, arm_controls=access.token is not None, spec=spec)
+    gui = ArmGui(server, cfg.run_dir, cfg.calibration, cfg.port_serial, arm_controls=access.token is not None, spec=spec, run=run)
     return server, gui, access
 
 
-def check_gui_run(run_dir: str, spec: ArmSpec) -> None:
-    """``ValueError`` (``RunError``) if ``run_dir`` is not a finished MOEA run the GUI can show for the arm ``spec``."""
-    run = load_run(run_dir, "moea")
-    check_same_arm(run.spec, spec, f"run {run_dir}", "the GUI")
+def check_gui_run(run_dir: str, spec: ArmSpec):
+    """The finished MOEA run at ``run_dir`` if the GUI can show it for the arm ``spec``; else ``ValueError`` (``RunError``)."""
+    return check_same_arm(load_run(run_dir, "moea"), spec, f"run {run_dir}", "the GUI")

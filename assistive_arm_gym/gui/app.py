@@ -77,6 +77,7 @@ class ArmGui(RealArmControls):
         serial_url: str | None = None,
         arm_controls: bool = True,
         spec: ArmSpec | None = None,
+        run: Any = None,
     ):
         self.server, self.spec = server, spec or ArmSpec()
         self.arm_controls = arm_controls
@@ -91,7 +92,7 @@ class ArmGui(RealArmControls):
         self.state.start_q, self.state.goal = np.asarray(first.start_q, float), np.asarray(first.goal, float)
         self._build_scene()
         self._build_gui(calibration, serial_url)
-        self.load_run(run_dir)
+        self.load_run(run_dir, run)
         self._player = threading.Thread(target=self._play_loop, daemon=True)
         self._player.start()
 
@@ -212,8 +213,8 @@ class ArmGui(RealArmControls):
         return run
 
     # ---- controllers -------------------------------------------------------------------
-    def load_run(self, run_dir: str | None) -> None:
-        """Load a MOEA run's front (or say why not); the reference planners stay selectable either way."""
+    def load_run(self, run_dir: str | None, run: Any = None) -> None:
+        """Load a MOEA run's front (``run``: it, already loaded) or say why not; the planners stay selectable."""
         self.run, self.selected, self.heldout = None, {}, None
         self.clickable: set[str] = set()
         self.front_pos: dict[str, np.ndarray] = {}
@@ -222,9 +223,8 @@ class ArmGui(RealArmControls):
         if run_dir:
             self.run_text.value = str(run_dir)
             try:
-                self.run = check_same_arm(load_run(run_dir, "moea"), self.spec, f"run {run_dir}", "the GUI")
-                path = Path(run_dir) / "selected.json"
-                self.selected = read_json(path) if path.is_file() else {}
+                self.run = run or check_same_arm(load_run(run_dir, "moea"), self.spec, f"run {run_dir}", "the GUI")
+                self.selected = read_json(sel) if (sel := Path(run_dir) / "selected.json").is_file() else {}
                 held = Path(run_dir) / "heldout.csv"
                 if held.is_file():
                     rows = {r["id"]: r for r in read_csv(held)}

@@ -14,7 +14,7 @@ import serial
 
 from ..arm import ArmSpec
 from ..objectives import ObjectiveConfig
-from ..tasks import Task, check_reachable, paper_task, reachable_paper_tasks
+from ..tasks import Task, check_reachable, reachable_paper_tasks
 from .boards import board_class
 from .calibration import CalibrationError, load_calibration
 from .player import EXIT_BOARD, EXIT_OK, EXIT_REJECTED, CommandLog, RecordingPort, encode_commands, plan_commands, play
@@ -136,9 +136,8 @@ def check_same_arm(thing, given: ArmSpec, what: str, where: str):
 
 def default_start(spec: ArmSpec) -> np.ndarray:
     """Where a rollout starts unless told: Table 3's start pose if the arm reaches it, else the arm's home."""
-    if "P1" in reachable_paper_tasks(spec):
-        return np.asarray(paper_task("P1", spec).start_q, dtype=np.float64)
-    return spec.home
+    p1 = reachable_paper_tasks(spec).get("P1")
+    return spec.home if p1 is None else np.asarray(p1.start_q, dtype=np.float64)
 
 
 def trajectory_from_policy(

@@ -22,7 +22,7 @@ from ..core import MAX_EPISODE_STEPS
 from ..evaluator import rollout
 from ..network import FFNNArch
 from ..runs import RunError, read_config, read_csv, read_front, read_heldout, read_json, read_reference, read_tasks, run_kind
-from ..tasks import Task, paper_task, reachable_paper_tasks
+from ..tasks import Task, reachable_paper_tasks
 
 __all__ = [
     "ReportError",
@@ -266,7 +266,7 @@ def collect_run_data(run_dir: str | Path) -> RunData:
     if held is not None and [r["id"] for r in held[0]] == front["ids"]:
         data.heldout = held[1]
     data.reference = read_reference(run)
-    data.tasks = {name: paper_task(name, spec) for name in reachable_paper_tasks(spec)}
+    data.tasks = reachable_paper_tasks(spec)
     if not data.tasks:  # an arm that reaches neither of Table 3's tasks: its first training task instead
         data.tasks = {"T1": read_tasks(run)[0][0]}
     for profile, row in front["picks"].items():
