@@ -194,7 +194,7 @@ class ArmSpec:
     def from_dict(cls, d: dict) -> ArmSpec:
         """The spec of :meth:`to_dict` (a run's or a controller file's; files written before arms had a
         name, a home or a workspace are the paper's arm)."""
-        joints = tuple(DHJoint(**dict(j, qlim=tuple(j["qlim"]))) for j in d["joints"])
+        joints = tuple(DHJoint(**{**j, "qlim": tuple(j["qlim"])}) for j in d["joints"])
         home, ws = d.get("home_q"), d.get("workspace")
         return cls(
             joints=joints,

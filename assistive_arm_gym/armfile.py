@@ -31,14 +31,13 @@ from __future__ import annotations
 
 import difflib
 import math
-import tomllib
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .strict import strict_float
+from .strict import parse_toml, strict_float
 
 __all__ = ["read_arm_file", "write_arm_file", "read_urdf", "urdf_extras"]
 
@@ -81,8 +80,8 @@ def read_arm_file(path: str | Path) -> dict:
     """The arm of a TOML arm file as ``ArmSpec.to_dict`` gives it; ``ValueError`` saying what is wrong."""
     path = Path(path)
     try:
-        data = tomllib.loads(_read_bytes(path, "arm file").decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        data = parse_toml(_read_bytes(path, "arm file").decode("utf-8"))
+    except (ValueError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: not a TOML arm file ({exc})") from None
     try:
         return _spec_of(data)

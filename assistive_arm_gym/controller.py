@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +9,8 @@ import torch
 from torch import nn
 
 from .arm import ArmSpec
-from .network import META_KEY, FFNNArch, write_controller
+from .network import FORMAT_VERSION, META_KEY, TENSOR_NAMES, FFNNArch, read_selected, write_controller
+from .strict import cut, parse_json
 
 __all__ = ["FFNN", "save_controller", "load_controller", "ControllerFileError"]
 
@@ -83,18 +83,17 @@ def save_controller(path: str | Path, net: FFNN, **meta) -> Path:
 
 def _picked_file(run: Path, profile: str) -> Path:
     """The controller file of ``profile``'s pick in the run directory ``run`` (its ``selected.json``)."""
+    if not (run / "selected.json").is_file():
+        raise ControllerFileError(f"{run}: no selected.json; is it a finished MOEA run?")
     try:
-        selected = json.loads((run / "selected.json").read_text())
-    except FileNotFoundError:
-        raise ControllerFileError(f"{run}: no selected.json; is it a finished MOEA run?") from None
-    except (OSError, ValueError) as exc:
-        raise ControllerFileError(f"{run}/selected.json: unreadable ({exc})") from None
-    pick = selected.get(profile) if isinstance(selected, dict) else None
-    if not isinstance(pick, dict) or not isinstance(pick.get("id"), str) or not pick["id"].isalnum():
-        known = sorted(k for k, v in selected.items() if isinstance(v, dict)) if isinstance(selected, dict) else []
-        has = ", ".join(known) or "none"
-        raise ControllerFileError(f"{run}/selected.json has no pick for profile {profile!r} (it has: {has})")
-    return run / "controllers" / f"{pick['id']}.safetensors"
+        selected = read_selected(run)
+    except ValueError as exc:
+        raise ControllerFileError(str(exc)) from None
+    if profile not in selected:
+        raise ControllerFileError(
+            f"{run}/selected.json has no pick for profile {profile!r} (it has: {', '.join(sorted(selected)) or 'none'})"
+        )
+    return run / "controllers" / f"{selected[profile]['id']}.safetensors"
 
 
 def load_controller(path: str | Path, profile: str | None = None) -> FFNN:
@@ -124,14 +123,25 @@ def load_controller(path: str | Path, profile: str | None = None) -> FFNN:
     if raw is None:
         raise ControllerFileError(f"{path}: safetensors file without assistive_arm_gym metadata; not a controller")
     try:
-        header = json.loads(raw)
+        header = parse_json(raw)
+        if not isinstance(header, dict):
+            raise TypeError(f"the header must be a JSON object, got {type(header).__name__}")
+        version = header.get("format_version")
+        if version != FORMAT_VERSION or isinstance(version, bool):
+            raise ValueError(f"format_version {cut(repr(version), 40)}; this version reads format_version {FORMAT_VERSION}")
         arch = FFNNArch(**header["arch"])
         spec = ArmSpec.from_dict(header["spec"])
         meta = header.get("meta", {})
         if not isinstance(meta, dict):
             raise TypeError(f"'meta' must be a JSON object, got {type(meta).__name__}")
     except (ValueError, KeyError, TypeError, AttributeError) as exc:
-        raise ControllerFileError(f"{path}: controller metadata is damaged ({exc})") from None
+        raise ControllerFileError(cut(f"{path}: controller metadata is damaged ({exc})")) from None
+    # the file's tensors against the header before anything of the header's size is allocated
+    shapes = {k: tuple(v.shape) for k, v in tensors.items()}
+    if shapes != dict(zip(TENSOR_NAMES, arch.shapes)):
+        raise ControllerFileError(cut(f"{path}: weights do not match the architecture {arch}: the file has {shapes}"))
+    if not all(bool(torch.isfinite(v).all()) for v in tensors.values()):
+        raise ControllerFileError(f"{path}: weights that are NaN or infinite; not a usable controller")
     net = FFNN(arch, meta=meta, spec=spec)
     try:
         net.load_state_dict({k: v.to(torch.float64) for k, v in tensors.items()}, strict=True)

@@ -4,7 +4,10 @@ module and loads the files)."""
 
 from __future__ import annotations
 
+import errno
 import json
+import os
+import re
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -13,12 +16,15 @@ import numpy as np
 from . import core
 from .actions import check_action_mode
 from .arm import ArmSpec
+from .strict import cut, parse_json
 
-__all__ = ["FFNNArch", "FORMAT_VERSION", "META_KEY", "TENSOR_NAMES", "write_controller"]
+__all__ = ["FFNNArch", "FORMAT_VERSION", "META_KEY", "TENSOR_NAMES", "read_selected", "write_controller"]
 
 META_KEY = "assistive_arm_gym"
 """The safetensors metadata key holding a controller file's JSON header."""
 FORMAT_VERSION = 1
+MAX_HIDDEN = 4096
+"""The widest hidden layer a controller may have (the presets use 8-32)."""
 TENSOR_NAMES = ("hidden.weight", "hidden.bias", "out.weight", "out.bias")
 """The file's tensors, as the torch module names its parameters (W1, b1, W2, b2)."""
 
@@ -36,8 +42,13 @@ class FFNNArch:
     def __post_init__(self) -> None:
         core.obs_dim(self.obs_mode)
         check_action_mode(self.action_mode)
-        if not isinstance(self.hidden, int) or self.hidden < 1:
-            raise ValueError(f"hidden width must be a positive int, got {self.hidden!r}")
+        if not isinstance(self.hidden, int) or isinstance(self.hidden, bool) or not 1 <= self.hidden <= MAX_HIDDEN:
+            raise ValueError(f"hidden width must be an int in 1..{MAX_HIDDEN}, got {self.hidden!r:.40}")
+
+    @property
+    def shapes(self) -> tuple[tuple[int, ...], ...]:
+        """The shapes of W1, b1, W2, b2 (:data:`TENSOR_NAMES`)."""
+        return (self.hidden, self.n_inputs), (self.hidden,), (3, self.hidden), (3,)
 
     @property
     def n_inputs(self) -> int:
@@ -68,6 +79,7 @@ def write_controller(path: str | Path, flat: np.ndarray, arch: FFNNArch, spec: A
     header (format version, architecture, arm spec, ``meta``). A suffix other than
     ``.safetensors`` gets it appended. Reading it back (:func:`~assistive_arm_gym.controller.load_controller`)
     never unpickles anything."""
+    from safetensors import SafetensorError
     from safetensors.numpy import save_file
 
     path = Path(path)
@@ -77,5 +89,31 @@ def write_controller(path: str | Path, flat: np.ndarray, arch: FFNNArch, spec: A
     path.parent.mkdir(parents=True, exist_ok=True)
     parts = arch.unflatten(np.asarray(flat, dtype=np.float64))
     tensors = {name: np.ascontiguousarray(a) for name, a in zip(TENSOR_NAMES, parts)}
-    save_file(tensors, str(path), metadata={META_KEY: json.dumps(header, default=float)})
+    try:
+        save_file(tensors, str(path), metadata={META_KEY: json.dumps(header, default=float)})
+    except SafetensorError as exc:  # safetensors reports the OS's error (a full disk) as its own: give it back as one
+        found = re.search(r"os error (\d+)", str(exc))
+        code = int(found.group(1)) if found else errno.EIO
+        raise OSError(code, os.strerror(code), str(path)) from None
     return path
+
+
+def read_selected(run_dir: str | Path) -> dict[str, dict]:
+    """A run's ``selected.json``, {profile: its pick (``id`` and the pick's figures)}; ``{}`` if there is none.
+
+    ``ValueError`` unless it is a JSON object of objects each with a controller ``id`` (letters and digits),
+    the name of a file ``controllers/<id>.safetensors``."""
+    path = Path(run_dir) / "selected.json"
+    if not path.is_file():
+        return {}
+    try:
+        data = parse_json(path.read_text(encoding="utf-8"), finite=False)
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: not readable JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: expected a JSON object {{profile: pick}}, got {type(data).__name__}")
+    for name, pick in data.items():
+        cid = pick.get("id") if isinstance(pick, dict) else None
+        if not (isinstance(cid, str) and cid.isascii() and cid.isalnum() and len(cid) <= 64):
+            raise ValueError(cut(f"{path}: the pick of profile {name!r} is not an object with a controller id: {pick!r}"))
+    return data

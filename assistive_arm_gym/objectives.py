@@ -50,6 +50,11 @@ objective mean roughly the same, so profile weights say what they mean (the scal
 reward, the ASF picks and the utilities all use them)."""
 
 
+MAX_WEIGHT = 1e3
+"""The largest weight of a stability term (the defaults are 0.02-1): larger ones overflow a sum of squares to inf."""
+_WEIGHTS = ("w_end", "w_vc", "speed_eps", "w_jerk", "w_peak")
+
+
 @dataclass(frozen=True)
 class ObjectiveConfig:
     """Termination tolerance and the weights of eq. 7."""
@@ -71,12 +76,13 @@ class ObjectiveConfig:
     """``"smooth"``: weight of the peak hand acceleration, s (so the term is in m/s)."""
 
     def __post_init__(self) -> None:
-        if not (self.goal_tolerance > 0 and np.isfinite(self.goal_tolerance)):
-            raise ValueError(f"goal_tolerance must be a positive finite number, got {self.goal_tolerance}")
-        for name in ("w_end", "w_vc", "speed_eps", "w_jerk", "w_peak"):
+        for name, low, high in (("goal_tolerance", 0.0, 1.0), *((n, 0.0, MAX_WEIGHT) for n in _WEIGHTS)):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value >= 0 and np.isfinite(value)):
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+            number = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if not (number and (value > low if name == "goal_tolerance" else value >= low) and value <= high):
+                raise ValueError(
+                    f"{name} must be a number in {'(' if name == 'goal_tolerance' else '['}{low:g}, {high:g}], got {value!r:.40}"
+                )
         if self.stability not in STABILITY_MODES:
             raise ValueError(f"stability must be one of {STABILITY_MODES}, got {self.stability!r}")
 

@@ -12,12 +12,12 @@ objectives normalised to [0, 1] between its ideal and nadir points:
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from .objectives import OBJECTIVE_SCALES, scalar_weights
+from .strict import parse_json
 
 __all__ = [
     "MIN_VALIDATION_SUCCESS",
@@ -73,8 +73,8 @@ def load_profiles(path: str | Path | None = None) -> dict[str, dict]:
     profiles = {k: dict(v) for k, v in PROFILES.items()}
     if path is not None:
         try:
-            extra = json.loads(Path(path).read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            extra = parse_json(Path(path).read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
             raise ValueError(f"{path}: not a readable JSON profiles file ({exc})") from None
         if not isinstance(extra, dict):
             raise ValueError(f"{path}: expected a JSON object of profiles")

@@ -19,6 +19,7 @@ import errno
 import io
 import json
 import os
+import shutil
 import threading
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -29,9 +30,12 @@ import numpy as np
 
 from . import core
 from .indicators import wilson_interval
+from .strict import parse_json
 from .tasks import Task, tasks_from_json, tasks_to_json
 
 __all__ = [
+    "RUN_OUTPUTS",
+    "clear_run_outputs",
     "lock_run_dir",
     "machine_info",
     "MOEA_FRONT_COLUMNS",
@@ -314,14 +318,42 @@ def write_reference(run_dir: str | Path, family: Any) -> Path:
     return write_csv(Path(run_dir) / "reference.csv", REFERENCE_COLUMNS, rows)
 
 
+RUN_OUTPUTS = (
+    "front.csv",  # first: a crash part-way through leaves no finished run with some of its files gone
+    "selected.json",
+    "summary.md",
+    "checkpoint.pkl",
+    "controllers",
+    "controllers.new",
+    "controllers.old",
+    "heldout.csv",
+    "reference.csv",
+    "history.csv",
+    "tasks.json",
+    "ray_actors.json",
+    "figures",
+)
+"""What a run writes into its directory besides ``config.json`` (and the lock): what ``--overwrite`` deletes."""
+
+
+def clear_run_outputs(run_dir: str | Path) -> None:
+    """Delete the files and folders of :data:`RUN_OUTPUTS` in ``run_dir``; anything else there stays."""
+    for name in RUN_OUTPUTS:
+        path = Path(run_dir) / name
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        else:
+            path.unlink(missing_ok=True)
+
+
 # ---- reading ----------------------------------------------------------------------------------
 def read_json(path: str | Path) -> Any:
     path = Path(path)
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        return parse_json(path.read_text(encoding="utf-8"), finite=False)
     except FileNotFoundError:
         raise RunError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError) as exc:
         raise RunError(f"{path}: not readable JSON ({exc})") from None
 
 

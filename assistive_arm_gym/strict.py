@@ -1,16 +1,29 @@
-"""One strict parser for the numbers a user's text file gives (trajectories): decimal notation only.
+"""Reading what a user's files give, strictly, and showing it back briefly.
 
-Python's ``float()`` also reads ``0_1`` (as 1.0), ``nan``, ``inf``, ``infinity`` and surrounding
-whitespace of any kind; a joint angle typed as ``0_1`` would then be played as 1 rad. Here a number
-is ``[+-]digits[.digits][e[+-]digits]`` (or ``.digits``), finite, and nothing else.
+- :func:`strict_float`, the one parser for numbers in text (trajectories, URDF): decimal notation only.
+  Python's ``float()`` also reads ``0_1`` (as 1.0), ``nan``, ``inf``, ``infinity`` and surrounding
+  whitespace of any kind; a joint angle typed as ``0_1`` would then be played as 1 rad. Here a number
+  is ``[+-]digits[.digits][e[+-]digits]`` (or ``.digits``), finite, and nothing else.
+- :func:`parse_toml` and :func:`parse_json`: a ``ValueError`` for anything that is not a document,
+  including one nested deeper than Python's recursion limit (``[[[[…`` 5000 deep: the standard
+  parsers raise ``RecursionError``).
+- :func:`cut`: a message with every line at most a few hundred characters, however long the value
+  it quotes (a 100 KB cell, a 300-digit number).
 """
 
 from __future__ import annotations
 
+import json
 import math
 import re
+import tomllib
+from typing import Any
 
-__all__ = ["NUMBER", "strict_float"]
+__all__ = ["NUMBER", "MAX_LINE", "cut", "parse_json", "parse_toml", "strict_float"]
+
+MAX_LINE = 300
+"""The longest line a message shows; longer ones are cut, saying how long they were."""
+TOO_DEEP = "arrays or tables nested too deep to read"
 
 NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 """What counts as a number: ASCII decimal digits (``\\d`` would take any script's), an optional fraction and exponent."""
@@ -25,3 +38,41 @@ def strict_float(text: str) -> float:
     if not math.isfinite(value):
         raise ValueError(f"{cell[:20]!r} is too large")
     return value
+
+
+def cut(text: str, limit: int = MAX_LINE, max_lines: int = 40) -> str:
+    """``text`` with every line at most ``limit`` characters and at most ``max_lines`` lines, saying what was cut."""
+    lines = str(text).splitlines() or [""]
+    shown = [ln if len(ln) <= limit else f"{ln[: limit - 30]}… ({len(ln)} characters)" for ln in lines[:max_lines]]
+    if len(lines) > max_lines:
+        shown.append(f"… and {len(lines) - max_lines} more lines")
+    return "\n".join(shown)
+
+
+def parse_toml(text: str) -> dict[str, Any]:
+    """``tomllib.loads(text)``; ``ValueError`` (the parser's message) for invalid or too deeply nested TOML."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(str(exc)) from None
+    except RecursionError:  # the parser recurses once per nested array or inline table
+        raise ValueError(TOO_DEEP) from None
+
+
+def parse_json(text: str, finite: bool = True) -> Any:
+    """``json.loads(text)``; ``ValueError`` for invalid or too deeply nested JSON and (``finite``) for NaN or
+    infinities (which ``json`` reads by default: ``NaN``, ``Infinity``, ``1e999``)."""
+
+    def refuse(name: str) -> float:
+        raise ValueError(f"{name} is not a finite number")
+
+    def number(cell: str) -> float:
+        value = float(cell)
+        return value if math.isfinite(value) else refuse(cut(cell, 40))
+
+    try:
+        if finite:
+            return json.loads(text, parse_constant=refuse, parse_float=number)
+        return json.loads(text)
+    except RecursionError:
+        raise ValueError(TOO_DEEP) from None

@@ -119,6 +119,11 @@ PAPER_SHOULDER_Z = -0.06
 """Height of the paper's arm's pitch axis, m."""
 
 
+def _is_metres(v: object) -> bool:
+    """A finite length a workspace may have (a number, not a bool, within a kilometre)."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) <= 1e3
+
+
 def _scaled(r: tuple[float, float], k: float) -> tuple[float, float]:
     return (round(r[0] * k, 3), round(r[1] * k, 3))
 
@@ -143,6 +148,17 @@ class Workspace:
     z_range: tuple[float, float] = (-0.58, -0.06)
     margin: float = 0.02
     distance_range: tuple[float, float] = (0.10, 0.50)
+
+    def __post_init__(self) -> None:
+        for name in ("x_range", "y_range", "z_range", "distance_range"):
+            r = getattr(self, name)
+            ok = isinstance(r, (tuple, list)) and len(r) == 2 and all(_is_metres(v) for v in r)
+            if not (ok and r[0] < r[1]):
+                raise ValueError(f"Workspace.{name} must be (low, high) in m with low < high, both finite, got {r!r:.80}")
+        if not self.distance_range[0] > 0:
+            raise ValueError(f"Workspace.distance_range must be positive, got {self.distance_range!r}")
+        if not (_is_metres(self.margin) and self.margin >= 0):
+            raise ValueError(f"Workspace.margin must be a finite distance >= 0 in m, got {self.margin!r:.40}")
 
     @classmethod
     def for_arm(cls, spec: ArmSpec) -> Workspace:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+from dataclasses import dataclass
 from pathlib import Path
 
 import gymnasium as gym
@@ -16,6 +17,7 @@ from safetensors.torch import save_file
 from assistive_arm_gym import FFNN, ArmSpec, DHJoint, FFNNArch, load_controller, save_controller
 from assistive_arm_gym.controller import ControllerFileError
 from assistive_arm_gym.evaluator import _lane_forward
+from assistive_arm_gym.network import write_controller
 
 pytestmark = pytest.mark.filterwarnings(r"ignore:.*reward returned by .step\(\). must be a float")
 
@@ -139,10 +141,18 @@ def _rewrite_metadata(path: Path, out: Path, edit) -> Path:
     n = int.from_bytes(data[:8], "little")
     header = json.loads(data[8 : 8 + n])
     ours = json.loads(header["__metadata__"]["assistive_arm_gym"])
-    header["__metadata__"]["assistive_arm_gym"] = json.dumps(edit(ours))
+    edited = edit(ours)
+    header["__metadata__"]["assistive_arm_gym"] = edited.text if isinstance(edited, RawJSON) else json.dumps(edited)
     blob = json.dumps(header).encode()
     out.write_bytes(len(blob).to_bytes(8, "little") + blob + data[8 + n :])
     return out
+
+
+@dataclass
+class RawJSON:
+    """Metadata given as text (JSON that ``json.dumps`` itself could not write)."""
+
+    text: str
 
 
 class _Exploit:
@@ -167,6 +177,7 @@ def _foreign_safetensors(d: Path) -> Path:
     return d / "plain.safetensors"
 
 
+DEEP = '{"meta": ' + "[" * 100_000 + "]" * 100_000 + "}"
 BAD_FILES = {
     "truncated": (lambda d: _write(d, "t.safetensors", _valid_file(d).read_bytes()[:300]), "not a safetensors controller file"),
     "two_bytes": (lambda d: _write(d, "t.safetensors", b"\x01\x02"), "not a safetensors controller file"),
@@ -197,6 +208,31 @@ BAD_FILES = {
         "metadata is damaged",
     ),
     "header_not_object": (lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors", lambda m: [m]), "metadata is damaged"),
+    "future_format": (
+        lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors", lambda m: dict(m, format_version=999)),
+        "format_version 999; this version reads format_version 1",
+    ),
+    "hidden_true": (
+        lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors", lambda m: dict(m, arch={**m["arch"], "hidden": True})),
+        "hidden width must be an int",
+    ),
+    # a small file whose header asks for a billion hidden units: refused before torch allocates 24 GB
+    "hidden_huge": (
+        lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors", lambda m: dict(m, arch={**m["arch"], "hidden": 10**9})),
+        "hidden width must be an int in 1..4096",
+    ),
+    "header_shapes_lie": (
+        lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors", lambda m: dict(m, arch={**m["arch"], "hidden": 4000})),
+        "weights do not match the architecture",
+    ),
+    "deep_nesting": (
+        lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors", lambda m: RawJSON(DEEP)),
+        "nested too deep",
+    ),
+    "nan_weights": (
+        lambda d: write_controller(d / "t.safetensors", np.full(FFNNArch().n_params, np.nan), FFNNArch(), ArmSpec()),
+        "NaN or infinite",
+    ),
     "missing": (lambda d: d / "missing.safetensors", "no such controller file"),
     "directory": (lambda d: d, "no selected.json; is it a finished MOEA run"),  # a directory is a run's pick
 }

@@ -21,7 +21,7 @@ from websockets.sync.client import connect
 from assistive_arm_gym.gui import GuiConfig, serve
 from assistive_arm_gym.gui.access import Access
 from assistive_arm_gym.hardware import make_emulator
-from tests.hardware.helpers import write_calibration
+from tests.hardware.helpers import decode_ssc32, write_calibration
 from tests.test_gui import CHROMIUM, STATE_TIMEOUT, _free_port, _launch
 
 pytestmark = pytest.mark.xdist_group("browser")
@@ -198,3 +198,44 @@ def test_a_page_of_another_site_cannot_use_the_gui_in_the_users_browser(gui):
         evil.shutdown()
     assert bytes(emu.raw) == b""
     np.testing.assert_equal(app.state.playing, False)
+
+
+HOSTILE_VALUES = [1e308, -1e308, float("nan"), float("inf"), "x", None, [], {}, True, 2**63 - 1]
+HOSTILE_VECTORS = [[1e308, 0.0, 0.0], [float("nan")] * 3, [1.0, 2.0], "abc", [True, 1, 2], None, [[0.1], 0.2, 0.3]]
+
+
+def test_hostile_messages_of_the_token_holder_are_refused_and_the_gui_stays_up(gui):
+    """What no widget of the page would send (NaN, 1e308, a string, a list of the wrong length), sent
+    as viser's messages by a client holding the token, then Send: refused in the status, never a
+    failure, a traceback or an unchecked pose on the board; the GUI still serves its state after."""
+    server, app, emu = gui
+    port = server.get_port()
+    own = f"http://localhost:{port}"
+    rng = np.random.default_rng(0)
+    numbers = [*app.joint_sliders, app.time_slider]
+    vectors = [app.goal_input, app.start_input, app.ik_target]
+    with _ws(port, own, f"?token={TOKEN}") as ws:
+        ws.recv(timeout=10)
+        for k in range(24):
+            handle, values = (
+                (numbers[rng.integers(len(numbers))], HOSTILE_VALUES)
+                if k % 2
+                else (vectors[rng.integers(len(vectors))], HOSTILE_VECTORS)
+            )
+            value = values[rng.integers(len(values))]
+            update = {"type": "GuiUpdateMessage", "uuid": handle._impl.uuid, "updates": {"value": value}}
+            ws.send(msgspec.msgpack.encode(update))
+            _click(ws, app.mirror_button if k % 3 else app.send_button)
+            time.sleep(0.3)
+            if app.sending is not None and app.sending.is_alive():  # a valid motion (an earlier value stayed): stop it
+                app.stop()
+                app.sending.join(timeout=30)
+            with app.lock:
+                status = f"{app.status.content} {app.arm_status.content}"
+            assert "failed" not in status and "may not have been stopped" not in status, (value, status)
+    # whatever reached the board was a pose the calibration allows (a refused value sends nothing)
+    moves, _, other = decode_ssc32(bytes(emu.raw))
+    assert all(500 <= us <= 2500 for move in moves for us in move.values())
+    assert not [line for line in other if not line.startswith((b"VER", b"Q", b"STOP"))], other[:5]
+    with _ws(port, own, f"?token={TOKEN}") as ws:  # still up
+        assert len(ws.recv(timeout=10)) > 100

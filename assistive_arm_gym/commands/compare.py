@@ -18,6 +18,7 @@ import tyro
 from ..report.compare import compare_runs
 from ..report.compare_files import write_comparison
 from ..runs import RunError
+from ..strict import cut
 
 __all__ = ["CompareConfig", "main"]
 
@@ -62,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
         cmp = compare_runs(cfg.moea_run, cfg.ppo_run, cfg.budget_minutes, cfg.budget_tolerance, cfg.n_partitions, cfg.max_heldout)
         md = write_comparison(cmp, cfg.out or Path(cfg.ppo_run) / "comparison")
     except (RunError, ValueError, OSError, KeyError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {cut(str(exc))}", file=sys.stderr)
         return 2
     print(f"{md} written ({cmp.budgets['verdict']})")
     return 0

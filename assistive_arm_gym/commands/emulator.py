@@ -15,6 +15,7 @@ import tyro
 
 from ..hardware.emulator import format_event, make_emulator
 from ..signals import StopSignals
+from ..strict import cut
 
 __all__ = ["EmulatorConfig", "main"]
 
@@ -45,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = tyro.cli(EmulatorConfig, args=argv, prog="assistive-arm emulator")
     except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {cut(str(exc))}", file=sys.stderr)
         return 2
     on_event = None if cfg.quiet else (lambda ev: print(format_event(ev), flush=True))
     with (

@@ -13,6 +13,7 @@ import tyro
 
 from ..gui import GuiConfig, serve
 from ..signals import StopSignals
+from ..strict import cut
 
 __all__ = ["main"]
 
@@ -25,7 +26,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         server, gui, access = serve(cfg)
     except (ValueError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {cut(str(exc))}", file=sys.stderr)
         return 2
     if access.token is None:
         print("warning: --no-token: any program on this machine can use the GUI; its real-arm controls are off", file=sys.stderr)

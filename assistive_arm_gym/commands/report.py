@@ -19,6 +19,7 @@ import tyro
 from ..controller import ControllerFileError, load_controller
 from ..report.data import ReportError, front_data
 from ..report.files import write_controller_figures, write_figures
+from ..strict import cut
 from ..tasks import Task, check_reachable, paper_task, reachable_paper_tasks
 
 __all__ = ["ReportConfig", "main"]
@@ -80,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
             paths = write_controller_figures(controller, tasks, out, animation=args.animation)
             empty = False
     except (ReportError, ControllerFileError, ValueError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {cut(str(exc))}", file=sys.stderr)
         return 2
     for p in paths:
         print(p)

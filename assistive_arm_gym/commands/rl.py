@@ -14,6 +14,7 @@ import sys
 
 from ..rl.config import parse_baseline_config
 from ..rl.runner import run_baseline
+from ..strict import cut
 
 __all__ = ["main"]
 
@@ -24,6 +25,6 @@ def main(argv: list[str] | None = None) -> int:
         cfg = parse_baseline_config(argv)
         run_baseline(cfg)
     except (ValueError, OSError, KeyError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {cut(str(exc))}", file=sys.stderr)
         return 2
     return 0

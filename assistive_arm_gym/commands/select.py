@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import tyro
 
 from ..policies import select_controller
+from ..strict import cut
 
 __all__ = ["SelectConfig", "main"]
 
@@ -38,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         result = select_controller(args.run_dir, args.profile, args.out, args.profiles_file, args.min_validation_success)
     except (OSError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {cut(str(exc))}", file=sys.stderr)
         return 2
     print(json.dumps(result, indent=2))
     return 0

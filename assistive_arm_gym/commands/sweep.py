@@ -23,6 +23,7 @@ from ..moea.ray_backend import IslandLost
 from ..moea.sweep import run_sweep, sweep_configs
 from ..report.sweep import publish_sweep, summarise_sweep
 from ..runs import RunError
+from ..strict import cut
 
 __all__ = ["SweepConfig", "main"]
 
@@ -71,10 +72,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.docs:
             md = publish_sweep(out, Path(args.docs))
     except IslandLost as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {cut(str(exc))}", file=sys.stderr)
         return 3
     except (RunError, ValueError, FileExistsError, FileNotFoundError, OSError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {cut(str(exc))}", file=sys.stderr)
         return 2
     print(
         f"{md} written ({len(runs)} runs, {time.perf_counter() - t0:.1f} s, backend {args.backend}, {os.cpu_count()} CPUs here)"

@@ -13,6 +13,7 @@ from ..moea.config import parse_train_config
 from ..moea.ray_backend import IslandLost
 from ..moea.run import train
 from ..runs import RunError
+from ..strict import cut
 
 __all__ = ["main"]
 
@@ -26,10 +27,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         return 130
     except IslandLost as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {cut(str(exc))}", file=sys.stderr)
         return 3
     except (FileExistsError, FileNotFoundError, RunError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {cut(str(exc))}", file=sys.stderr)
         return 2
     except OSError as exc:  # a full disk, a read-only directory: every file is written atomically, none is half-written
         print(

@@ -14,6 +14,7 @@ import tyro
 
 from ..arm import ArmSpec
 from ..runs import write_text
+from ..strict import cut
 
 __all__ = ["UrdfConfig", "main"]
 
@@ -52,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         write_text(cfg.out, text)
     except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {cut(str(exc))}", file=sys.stderr)
         return 2
     except OSError as exc:
         print(f"error: cannot write {cfg.out}: {exc.strerror or exc}", file=sys.stderr)

@@ -14,10 +14,8 @@ from dataclasses import dataclass
 import tyro
 
 from ..arm import ArmSpec
-from ..hardware.session import check_same_arm
-from ..policies import load_run
 from .access import Access, guarded_handshake, new_token
-from .app import ArmGui
+from .app import ArmGui, check_gui_run
 
 __all__ = ["GuiConfig", "serve"]
 
@@ -63,8 +61,3 @@ def serve(cfg: GuiConfig, token: str | None = None):
     server.gui.configure_theme(control_width="large")
     gui = ArmGui(server, cfg.run_dir, cfg.calibration, cfg.port_serial, arm_controls=access.token is not None, spec=spec, run=run)
     return server, gui, access
-
-
-def check_gui_run(run_dir: str, spec: ArmSpec):
-    """The finished MOEA run at ``run_dir`` if the GUI can show it for the arm ``spec``; else ``ValueError`` (``RunError``)."""
-    return check_same_arm(load_run(run_dir, "moea"), spec, f"run {run_dir}", "the GUI")

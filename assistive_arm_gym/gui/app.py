@@ -23,14 +23,16 @@ from ..checks import miss_text
 from ..evaluator import Policy, rollout
 from ..hardware.session import check_same_arm
 from ..ik import inverse_kinematics
+from ..network import read_selected
 from ..policies import load_run
 from ..reference import MinimumJerkPlanner
 from ..report.figures import motion_plot_image
-from ..runs import read_csv, read_json
+from ..runs import read_csv
+from ..strict import cut
 from ..tasks import Task, check_reachable, check_start_q, default_task, paper_task, reachable_paper_tasks
-from .real_arm import ARM_CONTROLS_OFF, RealArmControls
+from .real_arm import ARM_CONTROLS_OFF, RealArmControls, fmt_vec
 
-__all__ = ["GuiState", "ArmGui"]
+__all__ = ["GuiState", "ArmGui", "check_gui_run"]
 
 PROFILE_BUTTONS = ("glass_of_water", "empty_bottle", "shortest_path", "balanced")
 REFERENCES = {"reference: joint space": "joint", "reference: straight line": "cartesian"}
@@ -46,8 +48,12 @@ def fmt_objectives(values) -> str:
     return ", ".join(f"{k} = {float(v):.6g}" for k, v in zip(core.OBJECTIVE_NAMES, values))
 
 
-def fmt_vec(v) -> str:
-    return "(" + ", ".join(f"{float(x):.4f}" for x in v) + ")"
+def check_gui_run(run_dir: str, spec: ArmSpec):
+    """The finished MOEA run at ``run_dir`` if the GUI can show it for the arm ``spec`` (and its picks can be read);
+    else ``ValueError`` (``RunError``)."""
+    run = check_same_arm(load_run(run_dir, "moea"), spec, f"run {run_dir}", "the GUI")
+    read_selected(run_dir)
+    return run
 
 
 @dataclass
@@ -154,7 +160,9 @@ class ArmGui(RealArmControls):
             self.play_button = g.add_button("Play")
             self.pause_button = g.add_button("Pause")
             self.step_button = g.add_button("Step")
-            self.time_slider = g.add_slider("frame", min=0, max=1, step=1, initial_value=0)
+            # a float slider: viser casts a client's value to the initial value's type, and int(1e308), a
+            # 309-digit int, would be broadcast to every client and break msgpack (the GUI dead for all)
+            self.time_slider = g.add_slider("frame", min=0.0, max=1.0, step=1.0, initial_value=0.0)
             self.motion_text = g.add_markdown("")
             self.plot = g.add_image(np.full((10, 10, 3), 255, np.uint8), label="joint angles, hand, speed, acceleration")
         with g.add_folder("Manual"):
@@ -192,7 +200,7 @@ class ArmGui(RealArmControls):
         self.play_button.on_click(lambda _: self.play())
         self.pause_button.on_click(lambda _: setattr(self.state, "playing", False))
         self.step_button.on_click(lambda _: self.show_frame(min(self.state.frame + 1, int(self.time_slider.max))))
-        self.time_slider.on_update(self._locked(lambda _: self.show_frame(int(self.time_slider.value), from_slider=True)))
+        self.time_slider.on_update(self._locked(lambda _: self._slid()))
         for s in self.joint_sliders:
             s.on_update(self._locked(lambda _: self.manual_pose()))
         self.ik_button.on_click(self._locked(lambda _: self.solve_ik()))
@@ -204,11 +212,16 @@ class ArmGui(RealArmControls):
     def _locked(self, callback):
         """viser runs synchronous callbacks in a thread pool, several at once and in no fixed order (a
         drag sends many updates): each takes the GUI's lock and only then reads the widgets, so the
-        last one to run acts on their newest values, never an older one. STOP does not wait for it."""
+        last one to run acts on their newest values, never an older one. STOP does not wait for it.
+        A value no widget of this page would send (a client's own message: NaN, 1e308, a string) is refused
+        in the status line."""
 
         def run(event) -> None:
             with self.lock:
-                callback(event)
+                try:
+                    callback(event)
+                except (ValueError, TypeError, OverflowError) as exc:
+                    self.status.content = f"**refused**: {cut(f'{type(exc).__name__}: {exc}')}"
 
         return run
 
@@ -222,24 +235,26 @@ class ArmGui(RealArmControls):
         options = list(REFERENCES)
         if run_dir:
             self.run_text.value = str(run_dir)
-            try:
-                self.run = run or check_same_arm(load_run(run_dir, "moea"), self.spec, f"run {run_dir}", "the GUI")
-                self.selected = read_json(sel) if (sel := Path(run_dir) / "selected.json").is_file() else {}
-                held = Path(run_dir) / "heldout.csv"
+            try:  # all or nothing: a damaged file leaves no half-loaded run
+                loaded = run or check_gui_run(run_dir, self.spec)
+                selected, heldout, held = read_selected(run_dir), None, Path(run_dir) / "heldout.csv"
                 if held.is_file():
                     rows = {r["id"]: r for r in read_csv(held)}
-                    self.heldout = np.array([[float(rows[c][k]) for k in core.OBJECTIVE_NAMES] for c in self.run.front.ids])
-                options = [*self.run.front.ids, *REFERENCES]
-                self.status.content = f"**{run_dir}**: {len(self.run.front.ids)} controllers on the front"
-            except Exception as exc:  # a missing or foreign directory must not take the server down
-                self.status.content = f"**cannot load {run_dir}**: {exc}"
+                    heldout = np.array([[float(rows[c][k]) for k in core.OBJECTIVE_NAMES] for c in loaded.front.ids])
+            except Exception as exc:  # a missing, foreign or damaged directory must not take the server down
+                self.status.content = f"**cannot load {run_dir}**: {cut(str(exc))}"
+            else:
+                self.run, self.selected, self.heldout = loaded, selected, heldout
+                options = [*loaded.front.ids, *REFERENCES]
+                self.status.content = f"**{run_dir}**: {len(loaded.front.ids)} controllers on the front"
         else:
             self.status.content = "no run loaded: the classical reference planners only"
         for b in self.profile_buttons.values():
             b.disabled = self.run is None
         self.choice.options = tuple(options)
         self._draw_front()
-        self.select(self.selected.get("balanced", {}).get("id") or options[0])
+        pick = self.selected.get("balanced", {}).get("id")
+        self.select(pick if pick in options else options[0])
 
     def _front_F(self) -> np.ndarray:
         """The front's objectives as shown: on the training tasks, or on the held-out tasks (heldout.csv)."""
@@ -388,10 +403,19 @@ class ArmGui(RealArmControls):
             + f"; this task: {fmt_objectives(ev.objectives[0])}"
         )
         self.start_marker.position = tuple(hand[0])
-        self.time_slider.max = max(len(q) - 1, 1)
+        self.time_slider.max = float(max(len(q) - 1, 1))
         self._draw_path()
         self.plot.image = self._plot_image()
         self.show_frame(0)
+
+    def _slid(self) -> None:
+        """The frame slider moved: show that frame; a value no slider gives (NaN, 1e308, 2.5) is put back."""
+        v = float(self.time_slider.value)
+        k = int(np.clip(v, 0, self.time_slider.max)) if np.isfinite(v) else self.state.frame
+        if v != k:
+            self.time_slider.value = float(k)  # runs this again, with k
+            return
+        self.show_frame(k, from_slider=True)
 
     def show_frame(self, k: int, from_slider: bool = False) -> None:
         with self.lock:
@@ -400,8 +424,8 @@ class ArmGui(RealArmControls):
                 return
             k = int(np.clip(k, 0, len(st.q) - 1))
             st.frame = k
-            if not from_slider and int(self.time_slider.value) != k:
-                self.time_slider.value = k
+            if not from_slider and self.time_slider.value != k:
+                self.time_slider.value = float(k)
             self._draw_arm(st.q[k])
             self.motion_text.content = f"{st.summary}\n\nt = {k * self.spec.dt:.2f} s, hand {fmt_vec(st.hand[k])} m"
 
@@ -424,27 +448,3 @@ class ArmGui(RealArmControls):
         st = self.state
         assert st.q is not None and st.hand is not None
         return motion_plot_image(st.q, st.hand, self.spec.dt)
-
-    # ---- manual ------------------------------------------------------------------------
-    def manual_pose(self) -> None:
-        q = np.array([s.value for s in self.joint_sliders], float)
-        hand = forward_kinematics(q, self.spec)
-        self.state.playing = False
-        self._draw_arm(q)
-        self.manual_text.content = f"hand {fmt_vec(hand)} m"
-
-    def solve_ik(self) -> None:
-        target = np.asarray(self.ik_target.value, float)
-        try:
-            target = check_reachable(target, self.spec, "IK target")
-        except ValueError as exc:
-            self.ik_message.content = f"**refused**: {exc}"
-            return
-        ik = inverse_kinematics(target, self.spec, elbow=self.elbow.value)
-        if not bool(ik.success):
-            self.ik_message.content = f"**refused**: no elbow-{self.elbow.value} solution ({ik.reason})"
-            return
-        for s, v in zip(self.joint_sliders, ik.q):
-            s.value = float(v)
-        self.ik_message.content = f"elbow {self.elbow.value}: q = {fmt_vec(ik.q)} rad"
-        self.manual_pose()

@@ -1,4 +1,5 @@
-"""The GUI's real-arm panel: connect to the board, send the motion or the manual pose, STOP.
+"""The GUI's manual pose and real-arm panel: joint sliders and IK, connect to the board, send the motion or
+the manual pose, STOP.
 
 Sending goes through :func:`~assistive_arm_gym.hardware.session.run_real_arm`, deploy's own code
 and checks, in a thread, so STOP (which always works) stops the servos between two commands.
@@ -9,24 +10,33 @@ from __future__ import annotations
 import io
 import tempfile
 import threading
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import serial
 
+from ..arm import forward_kinematics
 from ..hardware.boards import board_class
 from ..hardware.calibration import load_calibration
 from ..hardware.session import RealArmConfig, run_real_arm
 from ..hardware.trajectory import Trajectory, write_trajectory_csv
+from ..ik import inverse_kinematics
+from ..strict import cut
+from ..tasks import check_reachable, check_start_q
 
-__all__ = ["ARM_CONTROLS_OFF", "RealArmControls"]
+__all__ = ["ARM_CONTROLS_OFF", "RealArmControls", "fmt_vec"]
 
 ARM_CONTROLS_OFF = "**refused**: the real-arm controls need the GUI's token (it was started with --no-token)"
 
 
+def fmt_vec(v) -> str:
+    return "(" + ", ".join(f"{float(x):.4f}" for x in v) + ")"
+
+
 class RealArmControls:
-    """The real-arm half of :class:`~.app.ArmGui` (its panel widgets are built there)."""
+    """The manual-pose and real-arm half of :class:`~.app.ArmGui` (its panel widgets are built there)."""
 
     arm_controls: bool
     arm_status: Any
@@ -35,8 +45,44 @@ class RealArmControls:
     joint_sliders: list
     state: Any
     spec: Any
+    manual_text: Any
+    _draw_arm: Callable[[np.ndarray], None]
+    ik_target: Any
+    ik_message: Any
+    elbow: Any
     stop_event: threading.Event
     sending: threading.Thread | None
+    send_folder: Path | None = None
+    """One folder per GUI for what its sends write (each send's motion CSV and command log), made at the first send."""
+    sends: int = 0
+
+    # ---- the manual pose ------------------------------------------------------------------------
+    def manual_pose(self) -> None:
+        try:  # a client's message can set a slider to anything
+            q = check_start_q([s.value for s in self.joint_sliders], self.spec, "manual pose")
+        except (ValueError, TypeError) as exc:
+            self.manual_text.content = f"**refused**: {cut(str(exc))}"
+            return
+        hand = forward_kinematics(q, self.spec)
+        self.state.playing = False
+        self._draw_arm(q)
+        self.manual_text.content = f"hand {fmt_vec(hand)} m"
+
+    def solve_ik(self) -> None:
+        target = np.asarray(self.ik_target.value, float)
+        try:
+            target = check_reachable(target, self.spec, "IK target")
+        except ValueError as exc:
+            self.ik_message.content = f"**refused**: {exc}"
+            return
+        ik = inverse_kinematics(target, self.spec, elbow=self.elbow.value)
+        if not bool(ik.success):
+            self.ik_message.content = f"**refused**: no elbow-{self.elbow.value} solution ({ik.reason})"
+            return
+        for s, v in zip(self.joint_sliders, ik.q):
+            s.value = float(v)
+        self.ik_message.content = f"elbow {self.elbow.value}: q = {fmt_vec(ik.q)} rad"
+        self.manual_pose()
 
     # ---- the real arm ------------------------------------------------------------------
     def connect(self) -> None:
@@ -73,8 +119,10 @@ class RealArmControls:
                 self.arm_status.content = "**nothing to send**: no motion"
                 return
             traj = Trajectory(np.arange(len(st.q)) * self.spec.dt, st.q)
-        folder = Path(tempfile.mkdtemp(prefix="aag_gui_"))
-        csv_path = write_trajectory_csv(folder / "motion.csv", traj)
+        if self.send_folder is None:
+            self.send_folder = Path(tempfile.mkdtemp(prefix="aag_gui_"))
+        self.sends += 1
+        csv_path = write_trajectory_csv(self.send_folder / f"send-{self.sends:03d}.csv", traj)
         cfg = RealArmConfig(calibration=Path(self.cal_input.value), port=self.serial_input.value, trajectory=csv_path, settle=0.2)
         self.stop_event.clear()
         out, err = io.StringIO(), io.StringIO()
@@ -93,7 +141,7 @@ class RealArmControls:
             verdict = {0: "done", 2: "refused, nothing sent", 3: "board failure, servos stopped", 130: "stopped"}.get(
                 code, f"exit {code}"
             )
-            self.arm_status.content = f"**{verdict}** (exit {code}): {err_text or text}"
+            self.arm_status.content = f"**{verdict}** (exit {code}): {err_text or text} (files: {csv_path.parent})"
 
         self.sending = threading.Thread(target=work, daemon=True)
         self.sending.start()

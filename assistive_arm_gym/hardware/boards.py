@@ -49,7 +49,9 @@ class SSC32(Board):
 
     def open(self) -> str:
         self._flush_stale()
-        self._write(b"VER\r")
+        # ESC first: it discards whatever partial line the board holds (another program's, another protocol's
+        # bytes), which would otherwise be prefixed to VER and make the first handshake fail.
+        self._write(self.ESC + b"VER\r")
         line = self._read_line("VER")
         text = line.rstrip(b"\r\n")
         if not text or any(b < 0x20 or b > 0x7E for b in text):

@@ -25,12 +25,12 @@ from __future__ import annotations
 
 import difflib
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..strict import parse_toml
 from .boards import BOARDS, SSC32, Maestro
 
 __all__ = [
@@ -137,10 +137,10 @@ def load_calibration(path: str | Path) -> Calibration:
     except OSError as exc:
         raise CalibrationError(f"{path}: cannot read the calibration file ({exc.strerror or exc})") from None
     try:
-        data = tomllib.loads(raw.decode("utf-8-sig"))  # a leading byte-order mark is not TOML, but harmless
+        data = parse_toml(raw.decode("utf-8-sig"))  # a leading byte-order mark is not TOML, but harmless
     except UnicodeDecodeError as exc:
         raise CalibrationError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
-    except tomllib.TOMLDecodeError as exc:
+    except ValueError as exc:
         raise CalibrationError(f"{path}: not valid TOML: {exc}") from None
     return parse_calibration(data, source=str(path))
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 import threading
 import time
@@ -14,11 +15,13 @@ import serial
 
 from ..arm import ArmSpec
 from ..objectives import ObjectiveConfig
+from ..strict import cut
 from ..tasks import Task, check_reachable, reachable_paper_tasks
 from .boards import board_class
 from .calibration import CalibrationError, load_calibration
 from .player import EXIT_BOARD, EXIT_OK, EXIT_REJECTED, CommandLog, RecordingPort, encode_commands, plan_commands, play
 from .trajectory import (
+    MAX_PLAY_S,
     Trajectory,
     TrajectoryError,
     plan_motion,
@@ -39,6 +42,8 @@ __all__ = [
 ]
 
 MAX_PROBLEMS_SHOWN = 20
+MAX_TIMEOUT_S = 60.0
+"""The longest wait for a board's reply that --timeout takes (a board answers within milliseconds)."""
 
 
 @dataclass(frozen=True)
@@ -92,6 +97,14 @@ class RealArmConfig:
     arm: Path | None = None
     """Arm file (TOML, see examples/arms/) of the arm on the board; every motion is checked against it
     (default: the paper's arm). A controller trained for another arm is refused."""
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    """Whether ``a`` and ``b`` name one file (links and relative paths included)."""
+    try:
+        return Path(a).resolve() == Path(b).resolve() or Path(a).samefile(b)
+    except OSError:
+        return False
 
 
 class _Rejected(Exception):
@@ -215,8 +228,12 @@ def run_real_arm(
             else:
                 from ..reference import MinimumJerkPlanner
 
-                if cfg.reference_steps < 1:
-                    raise _Rejected(f"--reference-steps must be >= 1, got {cfg.reference_steps}")
+                longest = int(MAX_PLAY_S / arm.dt)
+                if not 1 <= cfg.reference_steps <= longest:
+                    raise _Rejected(
+                        f"--reference-steps must be 1..{longest} ({MAX_PLAY_S:g} s of {arm.dt:g} s periods), "
+                        f"got {cfg.reference_steps}"
+                    )
                 assert cfg.reference is not None
                 planner = MinimumJerkPlanner(cfg.reference, cfg.reference_steps, arm)
                 traj, spec, info = trajectory_from_policy(planner, f"reference {planner.name}", cfg.goal, cfg.start_q, arm)
@@ -228,8 +245,17 @@ def run_real_arm(
             assert cfg.trajectory is not None
             traj, spec = read_trajectory_csv(cfg.trajectory), arm
             source = Path(cfg.trajectory)
-        if not cfg.timeout > 0:
-            raise _Rejected(f"--timeout must be positive, got {cfg.timeout}")
+        if not 0 < cfg.timeout <= MAX_TIMEOUT_S:
+            raise _Rejected(f"--timeout is the wait for a board's reply, in (0, {MAX_TIMEOUT_S:g}] s; got {cfg.timeout:.4g}")
+        if not (math.isfinite(cfg.speed_scale) and cfg.speed_scale > 0):
+            raise _Rejected(f"--speed-scale must be a positive number, got {cfg.speed_scale:.4g}")
+        if cfg.log is not None:
+            inputs = [p for p in (cfg.calibration, cfg.trajectory, cfg.controller, cfg.arm) if p is not None]
+            outputs = [cfg.log] + ([Path(cfg.log).with_suffix(".trajectory.csv")] if cfg.trajectory is None else [])
+            for out_path in outputs:
+                clash = next((p for p in inputs if _same_file(p, out_path)), None)
+                if clash is not None:
+                    raise _Rejected(f"--log {cfg.log}: deploy would write {out_path}, which is an input ({clash})")
         gripper_us = None
         if cfg.gripper is not None:
             if cal.gripper is None:
@@ -258,7 +284,7 @@ def run_real_arm(
                 lines.append(f"  ... and {len(problems) - MAX_PROBLEMS_SHOWN} more")
             raise _Rejected("\n".join(lines))
     except (_Rejected, CalibrationError, TrajectoryError, ValueError, OSError) as exc:
-        print(f"real_arm: {exc}", file=err, flush=True)
+        print(f"real_arm: {cut(str(exc))}", file=err, flush=True)
         return EXIT_REJECTED
 
     counts = ", ".join(

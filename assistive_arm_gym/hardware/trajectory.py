@@ -37,14 +37,27 @@ __all__ = [
     "plan_motion",
     "validate_plan",
     "wire_time_problems",
+    "MAX_PLAY_S",
 ]
 
 TRAJECTORY_HEADER = ("t", "q1", "q2", "q3")
 _TOL = 1e-9
+MAX_PLAY_S = 3600.0
+"""The longest motion (and each of its parts) the player plans: one hour. Checked before any array is allocated,
+so that a typo (a sample at t = 1e7 s, --speed-scale 1e-7) is refused instead of filling the memory."""
 
 
 class TrajectoryError(ValueError):
     """A trajectory file or array that cannot be played (format, values, order)."""
+
+
+def periods(duration_s: float, rate_hz: float, what: str, round_up: bool = False) -> int:
+    """``duration_s`` in periods of ``1 / rate_hz`` (rounded down, or up); ``TrajectoryError`` naming ``what``
+    if the duration is not finite or longer than :data:`MAX_PLAY_S`."""
+    if not (math.isfinite(duration_s) and 0 <= duration_s <= MAX_PLAY_S):
+        raise TrajectoryError(f"{what} would last {duration_s:.4g} s; the player plans at most {MAX_PLAY_S:g} s")
+    x = duration_s * rate_hz
+    return int(math.ceil(x - _TOL)) if round_up else int(math.floor(x + _TOL))
 
 
 @dataclass(frozen=True)
@@ -83,7 +96,7 @@ class Trajectory:
         if not (speed_scale > 0 and math.isfinite(speed_scale)):
             raise ValueError(f"speed_scale must be positive, got {speed_scale}")
         play = self.duration / speed_scale
-        n = int(math.floor(play * rate_hz + _TOL))
+        n = periods(play, rate_hz, f"the trajectory ({self.duration:.4g} s) at speed scale {speed_scale:.4g}")
         tau = np.arange(n + 1) / rate_hz
         if play - tau[-1] > _TOL:
             tau = np.append(tau, play)
@@ -150,7 +163,7 @@ def write_trajectory_csv(path: str | Path, trajectory: Trajectory) -> Path:
     return path
 
 
-def minimum_jerk(q_from: np.ndarray, q_to: np.ndarray, speed: float, rate_hz: float) -> np.ndarray:
+def minimum_jerk(q_from: np.ndarray, q_to: np.ndarray, speed: float, rate_hz: float, what: str = "a slow move") -> np.ndarray:
     """Poses (K, 3) after ``q_from`` up to and including ``q_to``, one per period, peak joint speed ≤ ``speed``.
 
     Minimum-jerk profile ``s(τ) = 10τ³ − 15τ⁴ + 6τ⁵``: starts and ends at rest, peak speed
@@ -161,7 +174,7 @@ def minimum_jerk(q_from: np.ndarray, q_to: np.ndarray, speed: float, rate_hz: fl
     if span == 0.0:
         return np.empty((0, 3))
     duration = MIN_JERK_PEAK * span / speed
-    n = max(1, int(math.ceil(duration * rate_hz - _TOL)))
+    n = max(1, periods(duration, rate_hz, f"{what} ({span:.4g} rad at {speed:.4g} rad/s)", round_up=True))
     s = minimum_jerk_s(np.arange(1, n + 1) / n)
     return q_from + s[:, None] * (q_to - q_from)
 
@@ -218,24 +231,36 @@ def plan_motion(
         raise ValueError(f"approach_speed is a fraction of the joint speed limit, in (0, 1]; got {approach_speed}")
     if not settle_s >= 0:
         raise ValueError(f"settle_s must be ≥ 0, got {settle_s}")
+    n_settle = 1 + periods(settle_s, rate_hz, f"holding home for --settle {settle_s:.4g} s", round_up=True)
+    for k, name in ((0, "first"), (-1, "last")):
+        pose = trajectory.q[k]
+        if np.any(pose < spec.qlim[:, 0] - _TOL) or np.any(pose > spec.qlim[:, 1] + _TOL):
+            raise TrajectoryError(
+                f"the {name} sample (t = {trajectory.t[k]:.4g} s) q = [{', '.join(f'{v:.4g}' for v in pose)}] rad is "
+                f"outside the joint limits {np.round(spec.qlim, 4).tolist()} rad"
+            )
     played = trajectory.resample(rate_hz, speed_scale)
     home = np.asarray(spec.home, dtype=np.float64)
     speed = approach_speed * spec.max_joint_speed
-    n_settle = 1 + int(math.ceil(settle_s * rate_hz - _TOL))
     parts = [(np.repeat(home[None], n_settle, axis=0), "settle", np.full(n_settle, np.nan))]
-    approach = minimum_jerk(home, played.q[0], speed, rate_hz)
+    approach = minimum_jerk(home, played.q[0], speed, rate_hz, f"the approach from home at --approach-speed {approach_speed:.4g}")
     parts.append((approach, "approach", np.full(len(approach), np.nan)))
     # The approach ends on the first pose; do not send it twice.
     skip = 1 if len(approach) else 0
     src_t = trajectory.t[0] + played.t * speed_scale
     parts.append((played.q[skip:], "trajectory", src_t[skip:]))
     if home_after:
-        back = minimum_jerk(played.q[-1], home, speed, rate_hz)
+        back = minimum_jerk(played.q[-1], home, speed, rate_hz, f"the return home at --approach-speed {approach_speed:.4g}")
         parts.append((back, "return", np.full(len(back), np.nan)))
     q = np.concatenate([p[0] for p in parts])
     segment = tuple(name for p in parts for name in [p[1]] * len(p[0]))
     source_t = np.concatenate([p[2] for p in parts])
     return MotionPlan(q, segment, source_t, float(rate_hz))
+
+
+def _num(x: float, digits: int) -> str:
+    """``x`` with ``digits`` decimals, or in ``g`` notation when that would print hundreds of digits (1e300)."""
+    return f"{x:.{digits}f}" if abs(x) < 1e6 else f"{x:.{digits}g}"
 
 
 def _runs(bad: np.ndarray, badness: np.ndarray):
@@ -297,7 +322,7 @@ def validate_plan(
                 where = f"input sample {a}" if a == b else f"input samples {a}..{b}"
                 t = f"{trajectory.t[a]:.3f} s" if a == b else f"{trajectory.t[a]:.3f}..{trajectory.t[b]:.3f} s"
                 problems.append(
-                    f"{where} (t = {t}): q{i + 1} ({names[i]}) {'=' if a == b else 'reaches'} {v[n]:.4f} rad, "
+                    f"{where} (t = {t}): q{i + 1} ({names[i]}) {'=' if a == b else 'reaches'} {_num(v[n], 4)} rad, "
                     f"outside the joint limits [{lo:.4f}, {hi:.4f}] rad"
                 )
 
@@ -310,7 +335,7 @@ def validate_plan(
                 for a, b, n in _runs(over, np.concatenate([[0.0], rate[:, i]])):
                     problems.append(
                         f"input samples {a - 1}..{b} (t = {trajectory.t[a - 1]:.3f}..{trajectory.t[b]:.3f} s): q{i + 1} "
-                        f"({names[i]}) needs up to {rate[n - 1, i]:.3f} rad/s at --speed-scale {speed_scale:g}, above the "
+                        f"({names[i]}) needs up to {_num(rate[n - 1, i], 3)} rad/s at --speed-scale {speed_scale:g}, above the "
                         f"joint speed limit {spec.max_joint_speed:.3f} rad/s"
                     )
             # every input sample is passed by the commands (linear between them)
@@ -325,7 +350,7 @@ def validate_plan(
                         problems.append(
                             f"input samples {a}..{b} (t = {trajectory.t[a]:.3f}..{trajectory.t[b]:.3f} s): resampled to "
                             f"{plan.rate_hz:g} Hz at --speed-scale {speed_scale:g}, the commands pass q{i + 1} ({names[i]}) "
-                            f"up to {miss[n]:.3f} rad away from the input (the motion between commands would be skipped)"
+                            f"up to {_num(miss[n], 3)} rad away from the input (the motion between commands would be skipped)"
                         )
 
     q = plan.q
@@ -334,7 +359,7 @@ def validate_plan(
         excess = np.maximum(lo - q[:, i], q[:, i] - hi)
         for a, b, k in _runs(excess > _TOL, excess):
             problems.append(
-                f"{_span(plan, a, b)}: q{i + 1} ({names[i]}) {'=' if a == b else 'reaches'} {q[k, i]:.4f} rad, "
+                f"{_span(plan, a, b)}: q{i + 1} ({names[i]}) {'=' if a == b else 'reaches'} {_num(q[k, i], 4)} rad, "
                 f"outside the joint limits [{lo:.4f}, {hi:.4f}] rad"
             )
 
@@ -343,7 +368,7 @@ def validate_plan(
         excess = np.maximum(j.min_us - pulses[:, i], pulses[:, i] - j.max_us)
         for a, b, k in _runs(excess > 0, excess):
             problems.append(
-                f"{_span(plan, a, b)}: q{i + 1} ({names[i]}) {'=' if a == b else 'reaches'} {q[k, i]:.4f} rad and "
+                f"{_span(plan, a, b)}: q{i + 1} ({names[i]}) {'=' if a == b else 'reaches'} {_num(q[k, i], 4)} rad and "
                 f"needs {pulses[k, i]:g} µs on channel {j.channel}, outside the calibration's {j.min_us:g}..{j.max_us:g} µs"
             )
 
@@ -354,8 +379,9 @@ def validate_plan(
             for a, b, k in _runs(step[:, i] > limit * (1 + 1e-9) + 1e-12, step[:, i]):
                 speed = step[k, i] / plan.period
                 problems.append(
-                    f"{_span(plan, a, b)}: q{i + 1} ({names[i]}) moves {'' if a == b else 'up to '}{step[k, i]:.4f} rad "
-                    f"in {plan.period:.3f} s = {speed:.3f} rad/s, above the joint speed limit {spec.max_joint_speed:.3f} rad/s"
+                    f"{_span(plan, a, b)}: q{i + 1} ({names[i]}) moves {'' if a == b else 'up to '}{_num(step[k, i], 4)} rad "
+                    f"in {plan.period:.3f} s = {_num(speed, 3)} rad/s, above the joint speed limit "
+                    f"{spec.max_joint_speed:.3f} rad/s"
                 )
 
     return problems

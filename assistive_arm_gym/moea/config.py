@@ -136,7 +136,8 @@ class TrainConfig:
         names = {f.name for f in fields(cls)}
         own: dict[str, Any] = {k: v for k, v in d.items() if k in names}
         search: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in dict(own.get("search", {})).items()}
-        return cls(**dict(own, search=SearchSettings(**search)))
+        own["search"] = SearchSettings(**search)
+        return cls(**own)
 
 
 PRESETS: dict[str, dict[str, Any]] = {

@@ -34,6 +34,7 @@ from ..report.summary import write_summary
 from ..runs import (
     MOEA_FRONT_COLUMNS,
     RunError,
+    clear_run_outputs,
     lock_run_dir,
     machine_info,
     read_config,
@@ -127,8 +128,7 @@ def _train(cfg: TrainConfig) -> Path:
             )
         out.mkdir(parents=True, exist_ok=True)
         _mark_overwritten(out)
-        for p in (out / "front.csv", out / "selected.json", out / "summary.md", out / "checkpoint.pkl"):
-            p.unlink(missing_ok=True)
+        clear_run_outputs(out)
         arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden, action_mode=cfg.action_mode)
         train_tasks, heldout = make_run_tasks(
             cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec, cover=cfg.cover_tasks
@@ -375,18 +375,22 @@ def _write_controllers(
     fresh = out / "controllers.new"
     shutil.rmtree(fresh, ignore_errors=True)
     fresh.mkdir()
-    for i, cid in enumerate(ids):
-        meta = dict(
-            zip(core.OBJECTIVE_NAMES, map(float, F[i])),
-            id=cid,
-            run=str(out),
-            island=int(island[i]),
-            generation=int(generation[i]),
-            train_success=float(success[i].mean()),
-            heldout_success=float(heldout_rate[i]),
-            seed=cfg.seed,
-        )
-        write_controller(fresh / f"{cid}.safetensors", X[i], p.arch, p.spec, **meta)
+    try:
+        for i, cid in enumerate(ids):
+            meta = dict(
+                zip(core.OBJECTIVE_NAMES, map(float, F[i])),
+                id=cid,
+                run=str(out),
+                island=int(island[i]),
+                generation=int(generation[i]),
+                train_success=float(success[i].mean()),
+                heldout_success=float(heldout_rate[i]),
+                seed=cfg.seed,
+            )
+            write_controller(fresh / f"{cid}.safetensors", X[i], p.arch, p.spec, **meta)
+    except BaseException:  # a full disk: the old controllers/ stays as it was, the half-written copy goes
+        shutil.rmtree(fresh, ignore_errors=True)
+        raise
     old = out / "controllers"
     if old.exists():
         stale = out / "controllers.old"

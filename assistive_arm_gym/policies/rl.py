@@ -7,7 +7,6 @@ too, which do not need it, and it is slow to import. morl-baselines is the optio
 from __future__ import annotations
 
 import importlib.util
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +24,7 @@ from ..core import ReachConfig
 from ..envs.reach_env import make_spaces
 from ..evaluator import Policy
 from ..runs import read_json
+from ..strict import parse_json
 
 __all__ = [
     "ObsNorm",
@@ -186,7 +186,7 @@ def load_capql_policy(path: str | Path, spec: ArmSpec | None = None, name: str |
         raise ValueError(f"{path}: no such CAPQL model file")
     try:
         with safe_open(str(path), "pt") as f:
-            meta = json.loads((f.metadata() or {})["meta"])
+            meta = parse_json((f.metadata() or {})["meta"])
         state = load_file(str(path))
         obs_mode, weights, net_arch = meta["obs_mode"], meta["weights"], [int(n) for n in meta["net_arch"]]
     except Exception as exc:  # safetensors, json and the keys each raise their own

@@ -12,9 +12,9 @@ import numpy as np
 
 from ..evaluator import Evaluation, Policy, evaluate_policies
 from ..indicators import HV_REF, HV_SCALE, asf_pick, expected_utility, hypervolume, non_dominated, weight_spread
+from ..network import read_selected
 from ..policies import RunSet, load_run
 from ..reference import SPACES, MinimumJerkPlanner
-from ..runs import read_json
 
 REFERENCE_STEPS = tuple(range(4, 81, 2))
 """Durations (control periods) of the classical reference's sweep, as every MOEA run's reference.csv."""
@@ -156,13 +156,8 @@ def compare_runs(
 
     moea_idx, ppo_idx = np.arange(n_moea), np.arange(n_moea, n_moea + n_ppo)
     picks = np.unique(asf_ids).astype(int)
-    selected = moea.path / "selected.json"
     ids = moea.front.ids
-    profile_picks = (
-        np.unique([ids.index(s["id"]) for s in read_json(selected).values() if s.get("id") in ids]).astype(int)
-        if selected.is_file()
-        else np.zeros(0, int)
-    )
+    profile_picks = np.unique([ids.index(s["id"]) for s in read_selected(moea.path).values() if s["id"] in ids]).astype(int)
     ind = {
         "moea_front": block(moea_idx, "MOEA front (all)"),
         "moea_picks": block(profile_picks, "MOEA, its profile picks (selected.json)"),

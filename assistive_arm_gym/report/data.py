@@ -20,8 +20,8 @@ from ..arm import ArmSpec
 from ..controller import load_controller
 from ..core import MAX_EPISODE_STEPS
 from ..evaluator import rollout
-from ..network import FFNNArch
-from ..runs import RunError, read_config, read_csv, read_front, read_heldout, read_json, read_reference, read_tasks, run_kind
+from ..network import FFNNArch, read_selected
+from ..runs import RunError, read_config, read_csv, read_front, read_heldout, read_reference, read_tasks, run_kind
 from ..tasks import Task, reachable_paper_tasks
 
 __all__ = [
@@ -100,10 +100,10 @@ def front_data(run_dir: str | Path) -> dict:
     run = Path(run_dir)
     try:
         front = read_front(run)
-    except RunError as exc:
+        selected = read_selected(run)
+    except ValueError as exc:  # RunError is one
         raise ReportError(str(exc)) from None
-    selected = read_json(run / "selected.json") if (run / "selected.json").is_file() else {}
-    picks = {name: front.ids.index(sel["id"]) for name, sel in selected.items() if sel.get("id") in front.ids}
+    picks = {name: front.ids.index(sel["id"]) for name, sel in selected.items() if sel["id"] in front.ids}
     return {
         "ids": front.ids,
         "F": front.F,

@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from ..indicators import dominated_by, hypervolume, mean_interval
-from ..runs import read_config, read_csv, read_heldout, read_json, read_reference, write_atomic, write_json, write_text
+from ..network import read_selected
+from ..runs import read_config, read_csv, read_heldout, read_reference, write_atomic, write_json, write_text
 from .figures import new_figure, save_figure
 
 __all__ = ["sweep_rows", "summarise_sweep", "publish_sweep", "interval_text", "commit_of", "machine_line"]
@@ -68,7 +69,7 @@ def sweep_rows(runs: list[str]) -> list[dict]:
         undominated = None
         if held is not None and ref is not None and len(held[1]):
             undominated = sum(len(dominated_by(h, ref[1])) == 0 for h in held[1])
-        selected = read_json(run / "selected.json") if (run / "selected.json").is_file() else {}
+        selected = read_selected(run)
         balanced = selected.get("balanced", {}).get("paper_tasks", {})
         rows.append(
             {
