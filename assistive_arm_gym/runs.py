@@ -80,7 +80,6 @@ MOEA_FRONT_COLUMNS = [
 ]
 """``front.csv`` of a MOEA run: objectives on the training tasks (float64), success on the training,
 validation (with its 95 % Wilson interval) and held-out tasks, where each member was found."""
-"""``front.csv`` of a MOEA run: one row per controller on the final front."""
 PPO_FRONT_COLUMNS = [
     "id",
     "f_time",
@@ -112,21 +111,10 @@ success rate and the rate's 95 % Wilson interval."""
 REFERENCE_COLUMNS = ["name", "space", "steps", "f_time", "f_distance", "f_stability", "success", "non_dominated"]
 """``reference.csv``: the classical planners (IK + minimum jerk, :mod:`assistive_arm_gym.reference`) on the
 same held-out tasks, and whether each is on the reference family's own front."""
-PPO_HISTORY_COLUMNS = [
-    "id",
-    "profile",
-    "seed",
-    "iteration",
-    "env_steps",
-    "wall_clock_s",
-    "episodes",
-    "ep_rew_mean",
-    "ep_len_mean",
-    "success_rate",
-    "multiplier",
-    "heldout_success",
-    "heldout_return",
-]
+PPO_HISTORY_COLUMNS = (
+    "id profile seed iteration env_steps wall_clock_s episodes ep_rew_mean ep_len_mean success_rate multiplier "
+    "heldout_success heldout_return"
+).split()
 """``history.csv`` of a PPO run: one row per PPO rollout (``success_rate`` of the episodes that ended in it,
 ``multiplier`` the reach cost's λ, ``heldout_*`` the learning curve's points: every ``curve_every`` rollouts)."""
 
@@ -318,22 +306,12 @@ def write_reference(run_dir: str | Path, family: Any) -> Path:
     return write_csv(Path(run_dir) / "reference.csv", REFERENCE_COLUMNS, rows)
 
 
-RUN_OUTPUTS = (
-    "front.csv",  # first: a crash part-way through leaves no finished run with some of its files gone
-    "selected.json",
-    "summary.md",
-    "checkpoint.pkl",
-    "controllers",
-    "controllers.new",
-    "controllers.old",
-    "heldout.csv",
-    "reference.csv",
-    "history.csv",
-    "tasks.json",
-    "ray_actors.json",
-    "figures",
+RUN_OUTPUTS = tuple(
+    "front.csv selected.json summary.md checkpoint.pkl controllers controllers.new controllers.old heldout.csv "
+    "reference.csv history.csv tasks.json ray_actors.json figures".split()
 )
-"""What a run writes into its directory besides ``config.json`` (and the lock): what ``--overwrite`` deletes."""
+"""What a run writes into its directory besides ``config.json`` (and the lock): what ``--overwrite`` deletes,
+``front.csv`` first (a crash part-way through leaves no finished run with some of its files gone)."""
 
 
 def clear_run_outputs(run_dir: str | Path) -> None:
