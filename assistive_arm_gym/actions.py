@@ -115,9 +115,10 @@ def _needed_duration(q: np.ndarray, goal: np.ndarray, spec: ArmSpec, samples: in
     start = np.repeat(q[:, None, :], samples + 1, axis=1).reshape(3, -1)
     path, ok = tracking_ik(points, start, spec, max_change=np.inf)
     path, ok = path.reshape(3, samples + 1, n), ok.reshape(samples + 1, n)
-    step = np.abs(np.diff(path, axis=1)).max(axis=(0, 1))  # rad per 1/samples of the duration
-    joint_space = np.where(ok[-1], MIN_JERK_PEAK * np.abs(path[:, -1] - q).max(axis=0) / spec.max_joint_speed, 0.0)
-    return np.where(ok.all(axis=0), step * samples / spec.max_joint_speed, joint_space)
+    speed = spec.joint_speeds  # each joint at its own limit: the slowest to arrive sets the duration
+    step = (np.abs(np.diff(path, axis=1)) * samples / speed[:, None, None]).max(axis=(0, 1))
+    joint_space = np.where(ok[-1], (MIN_JERK_PEAK * np.abs(path[:, -1] - q) / speed[:, None]).max(axis=0), 0.0)
+    return np.where(ok.all(axis=0), step, joint_space)
 
 
 def _minimum_jerk_timing(q: np.ndarray, goal: np.ndarray, u: np.ndarray, spec: ArmSpec) -> np.ndarray:
@@ -182,7 +183,7 @@ def _increments(
     """Joint increments of the lanes ``sel`` in ``mode``, and the generator's new state (minimum_jerk)."""
     q, hand, delta = lanes.q[:, sel], lanes.hand[:, sel], lanes.delta[:, sel]
     if mode == "joint":
-        return u * spec.max_step, None
+        return u * spec.max_step.astype(u.dtype)[:, None], None
     if mode == "hand_velocity":
         dx = u * (HAND_SPEED_MAX * spec.dt)
     elif mode == "hand_acceleration":
@@ -215,7 +216,8 @@ def _increments(
             dq[:, ~ok] = _dls_increments(q[:, ~ok], hand[:, ~ok], dx[:, ~ok], spec)
     else:
         dq = _dls_increments(q, hand, dx, spec)
-    scale = np.minimum(1.0, spec.max_step / np.maximum(np.abs(dq).max(axis=0), 1e-12))
+    limit = spec.max_step.astype(dq.dtype)[:, None]
+    scale = np.minimum(1.0, (limit / np.maximum(np.abs(dq), dq.dtype.type(1e-12))).min(axis=0))
     state = None
     if mode == "minimum_jerk":
         # the joints follow only a fraction of the step: the generator's clock advances by as much

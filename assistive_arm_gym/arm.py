@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -70,12 +71,13 @@ class ArmSpec:
     (the task asks for ≥ 2 cm). Joint limits keep the hand in front of and around the body
     and allow both elbow branches (θ3 of either sign).
 
-    ``max_joint_speed`` (rad/s) bounds every joint's speed; ``dt`` (s) is the control
-    period, so one step moves a joint at most ``max_joint_speed * dt``.
+    ``max_joint_speed`` (rad/s) bounds the joints' speeds: one value for every joint, or one per
+    joint (base to hand: servos differ); ``dt`` (s) is the control period, so one step moves joint
+    ``i`` at most ``joint_speeds[i] * dt`` (:attr:`max_step`).
     """
 
     joints: tuple[DHJoint, ...] = field(default_factory=_paper_joints)
-    max_joint_speed: float = np.pi / 2
+    max_joint_speed: float | tuple[float, float, float] = np.pi / 2
     dt: float = 0.05
     name: str = "paper"
     """What the arm is called (an arm file's ``name``); part of the arm's identity, as its numbers are."""
@@ -97,10 +99,17 @@ class ArmSpec:
             lo, hi = j.qlim
             if not lo < hi:
                 raise ValueError(f"joint {i + 1} {j.name!r}: qlim [{lo:g}, {hi:g}] rad must have lower < upper")
-        for name in ("max_joint_speed", "dt"):
-            v = getattr(self, name)
-            if not (_is_number(v) and v > 0 and np.isfinite(v)):
-                raise ValueError(f"ArmSpec.{name} must be a positive finite number, got {v!r}")
+        speed = self.max_joint_speed
+        many = isinstance(speed, (tuple, list))
+        speeds: tuple[Any, ...] = tuple(speed) if isinstance(speed, (tuple, list)) else (speed,)
+        if len(speeds) != (3 if many else 1) or not all(_is_number(v) and v > 0 and np.isfinite(v) for v in speeds):
+            raise ValueError(
+                f"ArmSpec.max_joint_speed must be a positive finite number or three (one per joint), rad/s, got {speed!r:.80}"
+            )
+        if many:  # three equal speeds are one speed: the same arm, the same file
+            object.__setattr__(self, "max_joint_speed", float(speeds[0]) if len(set(speeds)) == 1 else tuple(map(float, speeds)))
+        if not (_is_number(self.dt) and self.dt > 0 and np.isfinite(self.dt)):
+            raise ValueError(f"ArmSpec.dt must be a positive finite number, got {self.dt!r:.80}")
         if not isinstance(self.name, str) or not self.name.strip():
             raise ValueError(f"ArmSpec.name must be a non-empty string, got {self.name!r}")
         if self.home_q is not None:
@@ -144,9 +153,14 @@ class ArmSpec:
         return np.array([j.qlim for j in self.joints], dtype=np.float64)
 
     @property
-    def max_step(self) -> float:
-        """Largest joint-angle change in one control period, rad."""
-        return self.max_joint_speed * self.dt
+    def joint_speeds(self) -> np.ndarray:
+        """Each joint's speed limit, shape (3,), rad/s (``max_joint_speed`` for every joint, or its three values)."""
+        return np.broadcast_to(np.asarray(self.max_joint_speed, dtype=np.float64), (3,)).copy()
+
+    @property
+    def max_step(self) -> np.ndarray:
+        """Each joint's largest angle change in one control period, shape (3,), rad."""
+        return self.joint_speeds * self.dt
 
     @property
     def reach(self) -> float:
@@ -198,7 +212,7 @@ class ArmSpec:
         home, ws = d.get("home_q"), d.get("workspace")
         return cls(
             joints=joints,
-            max_joint_speed=float(d["max_joint_speed"]),
+            max_joint_speed=_speed(d["max_joint_speed"]),
             dt=float(d["dt"]),
             name=str(d.get("name", "paper")),
             home_q=None if home is None else (float(home[0]), float(home[1]), float(home[2])),
@@ -234,7 +248,7 @@ class ArmSpec:
         ``<joint>_dh``: the row's offset, d, a and alpha) -> ``<joint>_frame`` ... -> ``hand``:
         each D-H row ``Rz(θ + offset) Tz(d) Tx(a) Rx(α)`` as a revolute joint followed by a fixed
         one, so the URDF's joint values are this package's ``q`` and its ``hand`` frame sits at
-        :func:`forward_kinematics`. Joint limits are ``qlim``, velocity ``max_joint_speed``. Each
+        :func:`forward_kinematics`. Joint limits are ``qlim``, velocities ``joint_speeds``. Each
         link is drawn as a cylinder of ``radius`` along its D-H segment. The robot is called ``name``
         (default: the arm's); an ``<assistive_arm_gym>`` element keeps what URDF has no place for (the
         control period, home and workspace), so :meth:`from_urdf` gives this spec back.
@@ -266,7 +280,7 @@ class ArmSpec:
                 f'  <link name="{jn}_link">{visual}</link>',
                 f'  <joint name="{jn}" type="revolute"><parent link="{parent}"/><child link="{jn}_link"/>'
                 f'<origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>'
-                f'<limit lower="{f(lo)}" upper="{f(hi)}" effort="10" velocity="{f(self.max_joint_speed)}"/></joint>',
+                f'<limit lower="{f(lo)}" upper="{f(hi)}" effort="10" velocity="{f(self.joint_speeds[i])}"/></joint>',
                 f'  <link name="{child}"/>',
                 f'  <joint name="{jn}_dh" type="fixed"><parent link="{jn}_link"/><child link="{child}"/>'
                 f'<origin xyz="{f(*p)}" rpy="{f(j.alpha, 0, j.offset)}"/></joint>',
@@ -274,6 +288,11 @@ class ArmSpec:
             parent = child
         lines += [urdf_extras(self.to_dict()), "</robot>"]
         return "\n".join(lines) + "\n"
+
+
+def _speed(v) -> float | tuple[float, float, float]:
+    """``max_joint_speed`` as a spec's dict holds it (a number, or a list of three) as the field takes it."""
+    return tuple(float(x) for x in v) if isinstance(v, (list, tuple)) else float(v)  # type: ignore[return-value]
 
 
 def _is_number(v) -> bool:

@@ -4,7 +4,7 @@ An arm file::
 
     name = "desktop"                 # what the arm is called
     dt = 0.05                        # control period, s
-    max_joint_speed = 2.0            # rad/s, every joint
+    max_joint_speed = 2.0            # rad/s, every joint (or one per joint, base to hand: [2.0, 1.5, 3.0])
     home = [0.0, 1.2, -1.5]          # rest pose, rad (optional; default hanging down: 0, -pi/2, 0)
 
     [[joints]]                       # one table per joint, base to hand: standard D-H rows
@@ -22,7 +22,7 @@ An arm file::
 
 :func:`read_arm_file` says what is wrong with a file in one line (``ValueError``, the file named):
 not three joints, a missing or unknown key (with a did-you-mean), a limit with lo >= hi, a
-non-positive speed or period, a home outside the limits, a chain with no reach. This module reads
+non-positive speed (or not one or three) or period, a home outside the limits, a chain with no reach. This module reads
 and writes the files as the dicts of :meth:`ArmSpec.to_dict <assistive_arm_gym.arm.ArmSpec.to_dict>`;
 ``ArmSpec.from_file``, ``to_file`` and ``from_urdf`` are the way in.
 """
@@ -97,11 +97,12 @@ def _spec_of(data: dict) -> dict:
     name = data["name"]
     if not isinstance(name, str) or not name.strip():
         raise ValueError(f"name must be a non-empty string, got {name!r}")
-    speed = data["max_joint_speed"]
-    if isinstance(speed, list):
-        raise ValueError("max_joint_speed: one value for every joint (per-joint speeds are not supported; give the slowest)")
-    dt, speed = _number(data["dt"], "dt"), _number(speed, "max_joint_speed")
-    for key, v in (("dt", dt), ("max_joint_speed", speed)):
+    speed: Any = data["max_joint_speed"]
+    if isinstance(speed, list) and len(speed) != 3:
+        raise ValueError(f"max_joint_speed: one value for every joint, or three (base to hand), got {len(speed)}")
+    dt = _number(data["dt"], "dt")
+    speed = list(_numbers(speed, 3, "max_joint_speed")) if isinstance(speed, list) else _number(speed, "max_joint_speed")
+    for key, v in (("dt", dt), ("max_joint_speed", min(speed) if isinstance(speed, list) else speed)):
         if v <= 0:
             raise ValueError(f"{key} must be positive, got {v:g}")
     rows = data["joints"]
@@ -160,11 +161,19 @@ def _num(v: float) -> str:
     return repr(float(v))
 
 
+def _nums(v: Any, sep: str = ", ") -> str:
+    """A number, or a list of them (``[a, b, c]`` in TOML; ``sep`` joins them, bare, for an XML attribute)."""
+    if not isinstance(v, (list, tuple)):
+        return _num(v)
+    inner = sep.join(map(_num, v))
+    return f"[{inner}]" if sep == ", " else inner
+
+
 def write_arm_file(spec: dict, path: str | Path) -> Path:
     """Write an arm (``ArmSpec.to_dict``) as a TOML arm file (numbers as Python's shortest round-trip repr,
     so it reads back equal)."""
     path = Path(path)
-    L = [f"name = {_toml_str(spec['name'])}", f"dt = {_num(spec['dt'])}", f"max_joint_speed = {_num(spec['max_joint_speed'])}"]
+    L = [f"name = {_toml_str(spec['name'])}", f"dt = {_num(spec['dt'])}", f"max_joint_speed = {_nums(spec['max_joint_speed'])}"]
     if spec.get("home_q") is not None:
         L.append(f"home = [{', '.join(map(_num, spec['home_q']))}]")
     for j in spec["joints"]:
@@ -189,7 +198,7 @@ other URDF readers ignore it."""
 
 def urdf_extras(spec: dict) -> str:
     """The ``<assistive_arm_gym .../>`` element of an arm's URDF (``spec``: ``ArmSpec.to_dict``)."""
-    attrs = [f'dt="{_num(spec["dt"])}"', f'max_joint_speed="{_num(spec["max_joint_speed"])}"']
+    attrs = [f'dt="{_num(spec["dt"])}"', f'max_joint_speed="{_nums(spec["max_joint_speed"], " ")}"']
     if spec.get("home_q") is not None:
         attrs.append(f'home="{" ".join(map(_num, spec["home_q"]))}"')
     if spec.get("workspace") is not None:
@@ -315,11 +324,16 @@ def _urdf_spec(root: ET.Element, name: str | None) -> dict:
         text = extras.get(key) if extras is not None else None
         return None if text is None else _floats(text, n, f"<{EXTRAS_TAG}> {key}")
 
-    speeds = [v for *_, v in revolute if np.isfinite(v) and v > 0]
-    speed, dt, home, ws_v = extra("max_joint_speed", 1), extra("dt", 1), extra("home", 3), extra("workspace", 6)
+    text = extras.get("max_joint_speed") if extras is not None else None
+    speed = extra("max_joint_speed", 3 if text is not None and len(text.split()) == 3 else 1)
+    dt, home, ws_v = extra("dt", 1), extra("home", 3), extra("workspace", 6)
+    if speed is None:  # the joints' velocity limits; a joint without one gets the slowest given (none: pi/2 rad/s)
+        given = [v if np.isfinite(v) and 0 < v < 1e300 else None for *_, v in revolute]
+        known = [v for v in given if v is not None]
+        speed = np.array([v if v is not None else min(known, default=float(np.pi / 2)) for v in given])
     return {
         "joints": rows,
-        "max_joint_speed": float(speed[0]) if speed is not None else (min(speeds) if speeds else float(np.pi / 2)),
+        "max_joint_speed": float(speed[0]) if len(speed) == 1 else speed.tolist(),
         "dt": float(dt[0]) if dt is not None else 0.05,
         "name": name or root.get("name") or "urdf_arm",
         "home_q": None if home is None else home.tolist(),

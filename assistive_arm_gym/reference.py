@@ -87,7 +87,7 @@ class MinimumJerkPlanner:
         # The sampled profile's largest step shrinks a little slower than 1/T (and an IK path is not
         # a straight line in joint space), so stretch until every step is within the joint speed.
         while True:
-            need = np.array([np.abs(np.diff(r, axis=0)).max() for r in rows]) / self.spec.max_step  # > 1: too fast
+            need = np.array([(np.abs(np.diff(r, axis=0)) / self.spec.max_step).max() for r in rows])  # > 1: too fast
             slow = need > 1 + 1e-9
             if not slow.any():
                 break

@@ -111,7 +111,7 @@ success rate and the rate's 95 % Wilson interval."""
 REFERENCE_COLUMNS = ["name", "space", "steps", "f_time", "f_distance", "f_stability", "success", "non_dominated"]
 """``reference.csv``: the classical planners (IK + minimum jerk, :mod:`assistive_arm_gym.reference`) on the
 same held-out tasks, and whether each is on the reference family's own front."""
-PPO_HISTORY_COLUMNS = (
+PPO_HISTORY_COLUMNS = (  # noqa: SIM905 (a list literal is one line per name: this module past 450 lines)
     "id profile seed iteration env_steps wall_clock_s episodes ep_rew_mean ep_len_mean success_rate multiplier "
     "heldout_success heldout_return"
 ).split()
@@ -306,10 +306,10 @@ def write_reference(run_dir: str | Path, family: Any) -> Path:
     return write_csv(Path(run_dir) / "reference.csv", REFERENCE_COLUMNS, rows)
 
 
-RUN_OUTPUTS = tuple(
+RUN_OUTPUTS = (  # noqa: SIM905
     "front.csv selected.json summary.md checkpoint.pkl controllers controllers.new controllers.old heldout.csv "
-    "reference.csv history.csv tasks.json ray_actors.json figures".split()
-)
+    "reference.csv history.csv tasks.json ray_actors.json figures"
+).split()
 """What a run writes into its directory besides ``config.json`` (and the lock): what ``--overwrite`` deletes,
 ``front.csv`` first (a crash part-way through leaves no finished run with some of its files gone)."""
 

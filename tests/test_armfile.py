@@ -107,7 +107,9 @@ def _bad(tmp_path: Path, old: str, new: str) -> Path:
         ('[[joints]]\nname = "lower_arm"', '[[nope]]\nname = "lower_arm"', "unknown key 'nope'"),
         ("qlim = [-1.5707963267948966, 1.5707963267948966]", "qlim = [1.0, -1.0]", "qlim [1, -1] rad must have lower < upper"),
         ("max_joint_speed = 2.0", "max_joint_speed = 0.0", "max_joint_speed must be positive"),
-        ("max_joint_speed = 2.0", "max_joint_speed = [2.0, 2.0, 2.0]", "per-joint speeds are not supported"),
+        ("max_joint_speed = 2.0", "max_joint_speed = [2.0, 2.0]", "one value for every joint, or three (base to hand), got 2"),
+        ("max_joint_speed = 2.0", "max_joint_speed = [2.0, 0.0, 2.0]", "max_joint_speed must be positive, got 0"),
+        ("max_joint_speed = 2.0", "max_joint_speed = [2.0, nan, 2.0]", "max_joint_speed[1] must be a finite number"),
         ("dt = 0.05", "dt = -0.05", "dt must be positive"),
         ("dt = 0.05", "dt = nan", "dt must be a finite number"),
         ("dt = 0.05", "dt = true", "dt must be a finite number"),
@@ -169,3 +171,70 @@ def test_a_urdf_that_does_not_map_to_dh_rows_is_refused(tmp_path, capsys, edit, 
     assert message in str(exc.value), str(exc.value)
     assert urdf_main(["--from-urdf", str(path), "--out", str(tmp_path / "x.toml")]) == 2
     assert message in capsys.readouterr().err and not (tmp_path / "x.toml").exists()
+
+
+PER_JOINT = (1.0, 2.0, 3.0)  # rad/s, base to hand: a slow base servo, a fast wrist
+
+
+def _per_joint_arm(tmp_path: Path) -> Path:
+    path = tmp_path / "per_joint.toml"
+    path.write_text(GOOD.read_text().replace("max_joint_speed = 2.0", f"max_joint_speed = {list(PER_JOINT)}", 1))
+    return path
+
+
+def test_per_joint_speeds_round_trip_and_bound_each_joint_in_every_action_mode(tmp_path):
+    import gymnasium as gym
+
+    spec = ArmSpec.from_file(_per_joint_arm(tmp_path))
+    assert spec.max_joint_speed == PER_JOINT and spec.max_step == pytest.approx(np.array(PER_JOINT) * spec.dt)
+    assert ArmSpec.from_file(spec.to_file(tmp_path / "again.toml")) == spec
+    (tmp_path / "arm.urdf").write_text(spec.to_urdf())
+    assert ArmSpec.from_urdf(tmp_path / "arm.urdf") == spec
+    assert ArmSpec(max_joint_speed=(2.0, 2.0, 2.0)) == ArmSpec(max_joint_speed=2.0)  # three equal speeds are one
+    rng = np.random.default_rng(0)
+    for mode in ("joint", "hand_velocity", "minimum_jerk"):
+        env = gym.make("AssistiveArmReach-v0", spec=spec, action_mode=mode, obs_mode="joints")
+        _, info = env.reset(seed=1)
+        moved = np.zeros(3)
+        for _ in range(30):
+            q = info["q"]
+            action = np.ones(3) if mode == "joint" else rng.uniform(-1, 1, 3)
+            _, _, terminated, truncated, info = env.step(action.astype(np.float32))
+            step = np.abs(info["q"] - q)
+            assert np.all(step <= spec.max_step * (1 + 1e-6)), (mode, step / spec.max_step)
+            moved = np.maximum(moved, step / spec.max_step)
+            if terminated or truncated:
+                _, info = env.reset()
+        if mode == "joint":  # full increments: every joint at its own limit, not the slowest one's
+            assert moved == pytest.approx(np.ones(3), rel=1e-6)
+        env.close()
+
+
+def test_per_joint_speeds_in_the_reference_and_deploy(tmp_path, capsys):
+    from assistive_arm_gym.commands.deploy import main as deploy_main
+    from assistive_arm_gym.reference import MinimumJerkPlanner
+    from assistive_arm_gym.tasks import sample_tasks
+    from tests.hardware.helpers import write_csv
+
+    arm = _per_joint_arm(tmp_path)
+    spec = ArmSpec.from_file(arm)
+    tasks = sample_tasks(np.random.default_rng(0), 40, spec)
+    plan = MinimumJerkPlanner("joint", steps=4, spec=spec).plan(
+        np.array([t.start_q for t in tasks]), np.array([t.goal for t in tasks])
+    )
+    ratio = (np.abs(np.diff(plan, axis=1)) / spec.max_step).max(axis=(0, 1))
+    assert ratio.max() <= 1 + 1e-9 and ratio.max() > 0.99  # stretched until the slowest-to-arrive joint is at its limit
+    # deploy: the wrist at 2.5 rad/s is within its 3 rad/s; the base at 1.5 rad/s is above its 1 rad/s
+    cal = ARMS / "desktop.calibration.toml"
+    home = np.array(spec.home)
+    t = np.linspace(0.0, 0.4, 9)
+    wrist = write_csv(tmp_path / "wrist.csv", t, home + np.outer(t, [0.0, 0.0, 2.5]))
+    base = write_csv(tmp_path / "base.csv", t, home + np.outer(t, [1.5, 0.0, 0.0]))
+    common = ["--calibration", str(cal), "--arm", str(arm), "--dry-run", "--quiet", "--settle", "0"]
+    assert deploy_main([*common, "--trajectory", str(wrist)]) == 0
+    assert deploy_main([*common, "--trajectory", str(base)]) == 2
+    err = capsys.readouterr().err
+    assert "q1 (shoulder) needs up to 1.500 rad/s" in err and "joint speed limit 1.000 rad/s" in err
+    # the scalar file (2 rad/s for every joint) refuses the wrist motion
+    assert deploy_main([*common[:2], "--arm", str(GOOD), *common[4:], "--trajectory", str(wrist)]) == 2
+    assert "joint speed limit 2.000 rad/s" in capsys.readouterr().err

@@ -221,7 +221,7 @@ def test_every_action_mode_respects_joint_speed_and_limits(spec, action_mode):
     for _ in range(60):
         q0 = lanes.q.copy()
         core.step(lanes, rng.uniform(-3, 3, size=(300, 3)), spec, action_mode=action_mode)
-        assert np.all(np.abs(lanes.q - q0) <= spec.max_step * (1 + 1e-9))
+        assert np.all(np.abs(lanes.q - q0) <= spec.max_step[:, None] * (1 + 1e-9))
         assert np.all(lanes.q >= spec.qlim[:, :1] - 1e-12) and np.all(lanes.q <= spec.qlim[:, 1:] + 1e-12)
         if action_mode == "hand_acceleration":
             # the cap is on the command; the arc of the real motion adds a little

@@ -27,7 +27,7 @@ def test_planner_reaches_every_task_within_the_joint_speed(space):
     tasks = sample_tasks(np.random.default_rng(0), 60, SPEC)
     planner = MinimumJerkPlanner(space, steps=4, spec=SPEC)  # asks for more than the joints can give
     plan = planner.plan(np.array([t.start_q for t in tasks]), np.array([t.goal for t in tasks]))
-    assert np.abs(np.diff(plan, axis=1)).max() <= SPEC.max_step * (1 + 1e-9)  # stretched in time, not clipped
+    assert np.all(np.abs(np.diff(plan, axis=1)) <= SPEC.max_step * (1 + 1e-9))  # stretched in time, not clipped
     assert plan.shape[1] - 1 > 4
     ev = evaluate_policies([planner, MinimumJerkPlanner(space, steps=40, spec=SPEC)], tasks, SPEC)
     assert ev.success_rate.tolist() == [1.0, 1.0]

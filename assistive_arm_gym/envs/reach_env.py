@@ -23,7 +23,7 @@ def make_spaces(config: ReachConfig) -> tuple[spaces.Box, spaces.Box, spaces.Box
     spec, cfg, dt = config.spec, config.objective, config.spec.dt
     # Largest hand step in one period: joint 1 moves the hand across the arm's plane, joints 2
     # and 3 within it, each at most max_step radians on a lever of at most the reach.
-    step_max = 2.0 * spec.max_step * spec.reach
+    step_max = 2.0 * float(spec.max_step.max()) * spec.reach
     err = np.full(3, 2.0 * spec.reach / OBS_SCALE)
     hand = np.full(3, (np.linalg.norm(spec.shoulder) + spec.reach) / OBS_SCALE)
     vel = np.full(3, step_max / dt / VEL_SCALE)
@@ -161,7 +161,7 @@ class AssistiveArmReachEnv(gym.Env):
 
     ## Action Space
     ``Box(-1, 1, (3,), float32)``, clipped. ``action_mode="joint"`` (default, the paper's):
-    joint increment ``Δq_i = a_i · max_joint_speed · dt``.
+    joint increment ``Δq_i = a_i · joint_speeds[i] · dt`` (``ArmSpec.max_step``).
 
     | Num | Action (`"joint"`)            | Min | Max | Unit after scaling |
     |-----|-------------------------------|-----|-----|--------------------|

@@ -163,18 +163,22 @@ def write_trajectory_csv(path: str | Path, trajectory: Trajectory) -> Path:
     return path
 
 
-def minimum_jerk(q_from: np.ndarray, q_to: np.ndarray, speed: float, rate_hz: float, what: str = "a slow move") -> np.ndarray:
-    """Poses (K, 3) after ``q_from`` up to and including ``q_to``, one per period, peak joint speed ≤ ``speed``.
+def minimum_jerk(
+    q_from: np.ndarray, q_to: np.ndarray, speed: float | np.ndarray, rate_hz: float, what: str = "a slow move"
+) -> np.ndarray:
+    """Poses (K, 3) after ``q_from`` up to and including ``q_to``, one per period, each joint's peak speed
+    ≤ ``speed`` (rad/s: one value, or one per joint).
 
     Minimum-jerk profile ``s(τ) = 10τ³ − 15τ⁴ + 6τ⁵``: starts and ends at rest, peak speed
     1.875 × the average. Empty when the poses are equal.
     """
     q_from, q_to = np.asarray(q_from, dtype=np.float64), np.asarray(q_to, dtype=np.float64)
-    span = float(np.max(np.abs(q_to - q_from)))
-    if span == 0.0:
+    delta = np.abs(q_to - q_from)
+    if not delta.any():
         return np.empty((0, 3))
-    duration = MIN_JERK_PEAK * span / speed
-    n = max(1, periods(duration, rate_hz, f"{what} ({span:.4g} rad at {speed:.4g} rad/s)", round_up=True))
+    duration = float((MIN_JERK_PEAK * delta / speed).max())
+    slowest = float(np.min(speed))
+    n = max(1, periods(duration, rate_hz, f"{what} ({delta.max():.4g} rad at {slowest:.4g} rad/s)", round_up=True))
     s = minimum_jerk_s(np.arange(1, n + 1) / n)
     return q_from + s[:, None] * (q_to - q_from)
 
@@ -222,7 +226,7 @@ def plan_motion(
     """Settle at ``spec.home``, approach the first pose, play the resampled trajectory, maybe return home.
 
     ``approach_speed`` is the peak joint speed of the approach and the return as a fraction of
-    ``spec.max_joint_speed``; ``settle_s`` how long home is held before the approach.
+    each joint's speed limit (``spec.joint_speeds``); ``settle_s`` how long home is held before the approach.
 
     The resampled trajectory is sent at the calibration's rate even where the last step is
     shorter than a period (it is then slower, never faster).
@@ -241,7 +245,7 @@ def plan_motion(
             )
     played = trajectory.resample(rate_hz, speed_scale)
     home = np.asarray(spec.home, dtype=np.float64)
-    speed = approach_speed * spec.max_joint_speed
+    speed = approach_speed * spec.joint_speeds
     parts = [(np.repeat(home[None], n_settle, axis=0), "settle", np.full(n_settle, np.nan))]
     approach = minimum_jerk(home, played.q[0], speed, rate_hz, f"the approach from home at --approach-speed {approach_speed:.4g}")
     parts.append((approach, "approach", np.full(len(approach), np.nan)))
@@ -303,14 +307,14 @@ def validate_plan(
 
     Checks every pose against the joint limits of ``spec`` and (after ``quantize``, the
     board's rounding) the calibration's pulse range; every step between consecutive poses
-    against ``spec.max_joint_speed`` (the first command is exempt: nothing is known about where
+    against the joint's speed limit (``spec.joint_speeds``; the first command is exempt: nothing is known about where
     the arm was); and the raw input samples of ``trajectory``: against the joint limits, their
     speed when played at ``speed_scale`` against the joint speed limit, and that the commands
-    pass every one of them within ``max_joint_speed * period / 2`` (what linear resampling of an
+    pass every one of them within ``speed limit * period / 2`` (what linear resampling of an
     input within the speed limit can differ by), so that no excursion between two commands is cut off.
     """
     problems: list[str] = []
-    qlim = spec.qlim
+    qlim, speeds = spec.qlim, spec.joint_speeds
     names = [j.name or JOINT_NAMES[i] for i, j in enumerate(spec.joints)]
 
     if trajectory is not None:
@@ -331,22 +335,22 @@ def validate_plan(
             dt = np.diff(trajectory.t) / speed_scale
             rate = np.abs(np.diff(trajectory.q, axis=0)) / dt[:, None]
             for i in range(3):
-                over = np.concatenate([[False], rate[:, i] > spec.max_joint_speed * (1 + 1e-9)])
+                over = np.concatenate([[False], rate[:, i] > speeds[i] * (1 + 1e-9)])
                 for a, b, n in _runs(over, np.concatenate([[0.0], rate[:, i]])):
                     problems.append(
                         f"input samples {a - 1}..{b} (t = {trajectory.t[a - 1]:.3f}..{trajectory.t[b]:.3f} s): q{i + 1} "
                         f"({names[i]}) needs up to {_num(rate[n - 1, i], 3)} rad/s at --speed-scale {speed_scale:g}, above the "
-                        f"joint speed limit {spec.max_joint_speed:.3f} rad/s"
+                        f"joint speed limit {speeds[i]:.3f} rad/s"
                     )
             # every input sample is passed by the commands (linear between them)
-            tol = spec.max_joint_speed * plan.period / 2 * (1 + 1e-6) + 1e-9
+            tols = speeds * plan.period / 2 * (1 + 1e-6) + 1e-9
             k = [j for j, seg in enumerate(plan.segment) if seg == "trajectory"]
             if k:
                 idx = ([k[0] - 1] if k[0] > 0 else []) + k
                 src = np.where(np.isfinite(plan.source_t[idx]), plan.source_t[idx], trajectory.t[0])
                 for i in range(3):
                     miss = np.abs(np.interp(trajectory.t, src, plan.q[idx, i]) - trajectory.q[:, i])
-                    for a, b, n in _runs(miss > tol, miss):
+                    for a, b, n in _runs(miss > tols[i], miss):
                         problems.append(
                             f"input samples {a}..{b} (t = {trajectory.t[a]:.3f}..{trajectory.t[b]:.3f} s): resampled to "
                             f"{plan.rate_hz:g} Hz at --speed-scale {speed_scale:g}, the commands pass q{i + 1} ({names[i]}) "
@@ -372,16 +376,16 @@ def validate_plan(
                 f"needs {pulses[k, i]:g} µs on channel {j.channel}, outside the calibration's {j.min_us:g}..{j.max_us:g} µs"
             )
 
-    limit = spec.max_joint_speed * plan.period
+    limits = speeds * plan.period
     if len(q) > 1:
         step = np.concatenate([np.zeros((1, 3)), np.abs(np.diff(q, axis=0))])  # step[k]: from pose k-1 to k
         for i in range(3):
-            for a, b, k in _runs(step[:, i] > limit * (1 + 1e-9) + 1e-12, step[:, i]):
+            for a, b, k in _runs(step[:, i] > limits[i] * (1 + 1e-9) + 1e-12, step[:, i]):
                 speed = step[k, i] / plan.period
                 problems.append(
                     f"{_span(plan, a, b)}: q{i + 1} ({names[i]}) moves {'' if a == b else 'up to '}{_num(step[k, i], 4)} rad "
                     f"in {plan.period:.3f} s = {_num(speed, 3)} rad/s, above the joint speed limit "
-                    f"{spec.max_joint_speed:.3f} rad/s"
+                    f"{speeds[i]:.3f} rad/s"
                 )
 
     return problems
