@@ -1,7 +1,7 @@
 """``assistive-arm compare``: a MOEA run against an RL run on the MOEA run's held-out tasks.
 
-assistive-arm compare runs/paper runs/ppo                 # writes runs/ppo/comparison/
-assistive-arm compare runs/paper runs/ppo --out report/   # elsewhere
+    assistive-arm compare runs/paper runs/ppo                 # writes runs/ppo/comparison/
+    assistive-arm compare runs/paper runs/ppo --out report/   # elsewhere
 
 Writes comparison.md (budgets, HV, ASF-matched HV, expected utility, per-policy table),
 comparison.csv (every policy) and figures/pareto.png, figures/success.png, figures/learning_curves.png.
@@ -12,9 +12,11 @@ from __future__ import annotations
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Annotated
 
 import tyro
 
+from ..cliargs import description, optional
 from ..report.compare import compare_runs
 from ..report.compare_files import write_comparison
 from ..runs import RunError
@@ -31,7 +33,7 @@ class CompareConfig:
     """MOEA run directory (training/moea_ffnn.py)."""
     ppo_run: tyro.conf.Positional[str]
     """RL run directory (training/rl_baseline.py: PPO, or CAPQL with --algo capql)."""
-    out: str | None = None
+    out: Annotated[str | None, optional("DIR")] = None
     """Where to write comparison.md and figures/ (default: <ppo_run>/comparison)."""
     budget_minutes: float = 10.0
     """The wall-clock budget per side the comparison is meant to be at; comparison.md says whether both runs kept it."""
@@ -59,7 +61,7 @@ class CompareConfig:
 def main(argv: list[str] | None = None) -> int:
     """Exit 0 written, 2 bad input."""
     try:
-        cfg = tyro.cli(CompareConfig, args=argv, prog="assistive-arm compare", description=__doc__).effective()
+        cfg = tyro.cli(CompareConfig, args=argv, prog="assistive-arm compare", description=description(__doc__)).effective()
         cmp = compare_runs(cfg.moea_run, cfg.ppo_run, cfg.budget_minutes, cfg.budget_tolerance, cfg.n_partitions, cfg.max_heldout)
         md = write_comparison(cmp, cfg.out or Path(cfg.ppo_run) / "comparison")
     except (RunError, ValueError, OSError, KeyError) as exc:

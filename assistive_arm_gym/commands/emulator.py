@@ -9,10 +9,11 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
 
 import tyro
 
+from ..cliargs import optional
 from ..hardware.emulator import format_event, make_emulator
 from ..signals import StopSignals
 from ..strict import cut
@@ -27,9 +28,9 @@ class EmulatorConfig:
 
     board: Literal["ssc32", "maestro"] = "ssc32"
     """Board to emulate."""
-    drop_replies: int | None = None
+    drop_replies: Annotated[int | None, optional("N")] = None
     """Answer this many queries, then none (0: silent from the start)."""
-    garbage: int | None = None
+    garbage: Annotated[int | None, optional("N")] = None
     """Answer this many queries, then reply garbage (0: garbage from the start)."""
     quiet: bool = False
     """Print only the device path, not every command received."""

@@ -1,7 +1,9 @@
 """``assistive-arm gui``: the simulator GUI in the browser (the ``[gui]`` extra: viser).
 
-assistive-arm gui runs/paper                  # prints the URL to open (with its token); Ctrl-C stops it
-assistive-arm gui runs/gentle --calibration deploy/calibration.example.toml --port-serial /dev/pts/5
+    assistive-arm gui runs/paper                  # prints the URL to open (with its token); Ctrl-C stops it
+    assistive-arm gui runs/gentle --calibration deploy/calibration.example.toml --port-serial /dev/pts/5
+
+Only the page opened with the URL it prints (its token) can use the GUI; see docs/gui.md.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import time
 
 import tyro
 
+from ..cliargs import description
 from ..gui import GuiConfig, serve
 from ..signals import StopSignals
 from ..strict import cut
@@ -22,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     """Exit 0 on Ctrl-C or SIGTERM, 2 if the GUI cannot start (viser missing). A port in use moves to the
     next free one (viser's choice); the printed URL says which. A motion being sent to the arm when
     it stops is stopped first (servos stop where they are), as the STOP button does."""
-    cfg = tyro.cli(GuiConfig, args=argv, prog="assistive-arm gui", description=__doc__)
+    cfg = tyro.cli(GuiConfig, args=argv, prog="assistive-arm gui", description=description(__doc__))
     try:
         server, gui, access = serve(cfg)
     except (ValueError, OSError) as exc:

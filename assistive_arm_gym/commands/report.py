@@ -11,11 +11,12 @@ import logging
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 import tyro
 
+from ..cliargs import optional
 from ..controller import ControllerFileError, load_controller
 from ..report.data import ReportError, front_data
 from ..report.files import write_controller_figures, write_figures
@@ -30,15 +31,15 @@ class ReportConfig:
     """Write the paper's figures (Figs. 7-13, hypervolume history, an animation) as PNG/GIF,
     for a training run (into RUN_DIR/figures/) or for one controller file."""
 
-    run_dir: tyro.conf.Positional[str | None] = None
+    run_dir: Annotated[tyro.conf.Positional[str | None], optional("[RUN]")] = None
     """A finished run directory (runs/<name>)."""
-    controller: str | None = None
+    controller: Annotated[str | None, optional("ID")] = None
     """A controller .safetensors file instead of a run."""
     task: tuple[Literal["P1", "P2"], ...] = ()
     """With --controller: paper task(s) of Table 3 to roll out (default: P1 P2)."""
-    goal: tuple[float, float, float] | None = None
+    goal: Annotated[tuple[float, float, float] | None, optional("X Y Z")] = None
     """With --controller: replace the task's goal by this hand position X Y Z, m (one --task only)."""
-    out: str | None = None
+    out: Annotated[str | None, optional("DIR")] = None
     """Where to write (default: RUN_DIR/figures, or FILE's name + _figures)."""
     animation: bool = True
     """Write the GIF (the slowest figure)."""

@@ -8,9 +8,11 @@ from __future__ import annotations
 import json
 import sys
 from dataclasses import dataclass
+from typing import Annotated
 
 import tyro
 
+from ..cliargs import optional
 from ..policies import select_controller
 from ..strict import cut
 
@@ -25,11 +27,11 @@ class SelectConfig:
     """A finished MOEA run directory."""
     profile: str = "balanced"
     """glass_of_water, empty_bottle, shortest_path, balanced, or one from --profiles-file."""
-    out: str | None = None
+    out: Annotated[str | None, optional("FILE")] = None
     """Copy the chosen controller file here."""
-    profiles_file: str | None = None
+    profiles_file: Annotated[str | None, optional("FILE.json")] = None
     """JSON file with extra profiles: {"name": {"method": "pseudo_weights"|"asf", "weights": [t, d, s]}}."""
-    min_validation_success: float | None = None
+    min_validation_success: Annotated[float | None, optional("SHARE")] = None
     """Pick among the members reaching this share of the validation tasks (default: the run's own floor)."""
 
 

@@ -1,8 +1,8 @@
 """``assistive-arm sweep``: one training run per seed, then a table and a figure over the seeds.
 
-assistive-arm sweep --seeds 0 1 2 3 --preset best                 # one run after the other
-assistive-arm sweep --seeds 0 1 2 3 --preset best --backend ray   # the runs as Ray tasks
-assistive-arm sweep --seeds 0 1 --quick --out runs/sweep_q        # tiny, for a smoke test
+    assistive-arm sweep --seeds 0 1 2 3 --preset best                 # one run after the other
+    assistive-arm sweep --seeds 0 1 2 3 --preset best --backend ray   # the runs as Ray tasks
+    assistive-arm sweep --seeds 0 1 --quick --out runs/sweep_q        # tiny, for a smoke test
 
 Any other flag goes to every run (--generations 100, --train-tasks 32, ...). Writes OUT/seed<N>/
 per seed, OUT/sweep.md and OUT/figures/hypervolume.png.
@@ -15,10 +15,11 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import tyro
 
+from ..cliargs import description, optional
 from ..moea.ray_backend import IslandLost
 from ..moea.sweep import run_sweep, sweep_configs
 from ..report.sweep import publish_sweep, summarise_sweep
@@ -40,20 +41,22 @@ class SweepConfig:
     """Sweep directory: OUT/seed<N>/ per run, OUT/sweep.md."""
     backend: Literal["local", "ray"] = "local"
     """'local': one run after the other; 'ray': Ray tasks."""
-    ray_address: str | None = None
+    ray_address: Annotated[str | None, optional("ADDRESS")] = None
     """With --backend ray: a running cluster ('auto' or HEAD:6379)."""
     quick: bool = False
     """Tiny runs (training's --quick)."""
     progress: bool = True
     """Progress output."""
-    docs: str | None = None
+    docs: Annotated[str | None, optional("PAGE.md")] = None
     """Also publish sweep.md as this docs page (its figure beside it as <page>.png)."""
 
 
 def main(argv: list[str] | None = None) -> int:
     """Exit 0 written, 2 bad input or a failed run, 3 a run lost on Ray."""
     try:
-        args, extra = tyro.cli(SweepConfig, args=argv, prog="assistive-arm sweep", description=__doc__, return_unknown_args=True)
+        args, extra = tyro.cli(
+            SweepConfig, args=argv, prog="assistive-arm sweep", description=description(__doc__), return_unknown_args=True
+        )
         if args.ray_address and args.backend != "ray":
             raise ValueError("--ray-address needs --backend ray")
         out = Path(args.out)

@@ -1,18 +1,22 @@
 """``assistive-arm urdf``: write an arm as URDF (:meth:`~assistive_arm_gym.arm.ArmSpec.to_urdf`), or a URDF as an arm file.
 
-assistive-arm urdf --out assistive_arm.urdf                       # the paper's arm, for ROS 2 / MoveIt, MuJoCo, viser
-assistive-arm urdf --arm examples/arms/desktop.toml               # another arm, to stdout
-assistive-arm urdf --from-urdf my_arm.urdf --out my_arm.toml      # a URDF's 3-joint chain as an arm file
+    assistive-arm urdf --out assistive_arm.urdf                       # the paper's arm, for ROS 2 / MoveIt, MuJoCo, viser
+    assistive-arm urdf --arm examples/arms/desktop.toml               # another arm, to stdout
+    assistive-arm urdf --from-urdf my_arm.urdf --out my_arm.toml      # a URDF's 3-joint chain as an arm file
+
+URDF numbers are written in their shortest round-trip form, so an arm reads back exactly.
 """
 
 from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
+from typing import Annotated
 
 import tyro
 
 from ..arm import ArmSpec
+from ..cliargs import description, optional
 from ..runs import write_text
 from ..strict import cut
 
@@ -23,19 +27,19 @@ __all__ = ["UrdfConfig", "main"]
 class UrdfConfig:
     """Write an arm (the paper's, or --arm FILE) as URDF; or, with --from-urdf, a URDF's chain as an arm file."""
 
-    out: str | None = None
+    out: Annotated[str | None, optional("FILE")] = None
     """File to write (default: print to stdout)."""
-    arm: str | None = None
+    arm: Annotated[str | None, optional("FILE.toml")] = None
     """Arm file (TOML) to export (default: the paper's arm)."""
-    name: str | None = None
+    name: Annotated[str | None, optional("NAME")] = None
     """The robot's name in the URDF (default: the arm's name)."""
-    from_urdf: str | None = None
+    from_urdf: Annotated[str | None, optional("FILE.urdf")] = None
     """Read this URDF (three revolute joints that map to D-H rows) and write it as an arm file (TOML)."""
 
 
 def main(argv: list[str] | None = None) -> int:
     """Exit 0 written, 2 a bad arm file or URDF, or the file cannot be written."""
-    cfg = tyro.cli(UrdfConfig, args=argv, prog="assistive-arm urdf", description=__doc__)
+    cfg = tyro.cli(UrdfConfig, args=argv, prog="assistive-arm urdf", description=description(__doc__))
     try:
         if cfg.from_urdf is not None:
             if cfg.arm is not None:

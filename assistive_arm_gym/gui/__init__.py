@@ -10,10 +10,12 @@ arm through deploy/real_arm.py's own code, with a Stop button.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import tyro
 
 from ..arm import ArmSpec
+from ..cliargs import optional
 from .access import Access, guarded_handshake, new_token
 from .app import ArmGui, check_gui_run
 
@@ -24,17 +26,17 @@ __all__ = ["GuiConfig", "serve"]
 class GuiConfig:
     """Serve the simulator GUI on this machine."""
 
-    run_dir: tyro.conf.Positional[str | None] = None
+    run_dir: Annotated[tyro.conf.Positional[str | None], optional("[RUN]")] = None
     """A MOEA run directory (training/moea_ffnn.py) whose front to show; without one, the reference planners only."""
     port: int = 8080
     """Port of the web page (http://localhost:PORT); if it is taken, the next free one (the printed URL says)."""
     host: str = "127.0.0.1"
     """Interface to listen on (0.0.0.0 to reach it from other machines)."""
-    calibration: str | None = None
+    calibration: Annotated[str | None, optional("FILE.toml")] = None
     """Calibration TOML of the real arm (as deploy/real_arm.py takes it)."""
-    port_serial: str | None = None
+    port_serial: Annotated[str | None, optional("URL")] = None
     """Serial port or pyserial URL of the arm's board (the emulator's /dev/pts/N included)."""
-    arm: str | None = None
+    arm: Annotated[str | None, optional("FILE.toml")] = None
     """Arm file (TOML, see examples/arms/) of the arm shown and driven (default: the paper's arm); a run trained
     for another arm is refused."""
     no_token: bool = False

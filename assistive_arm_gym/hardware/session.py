@@ -8,12 +8,13 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal, TextIO
+from typing import Annotated, Literal, TextIO
 
 import numpy as np
 import serial
 
 from ..arm import ArmSpec
+from ..cliargs import optional
 from ..objectives import ObjectiveConfig
 from ..strict import cut
 from ..tasks import Task, check_reachable, reachable_paper_tasks
@@ -62,18 +63,18 @@ class RealArmConfig:
     """Calibration TOML: board, baud, rate_hz and per joint channel, zero_us, us_per_rad, invert, min_us, max_us."""
     port: str = "/dev/ttyUSB0"
     """Serial port or any pyserial URL (/dev/ttyUSB0, COM3, /dev/pts/N of the emulator, socket://host:port, loop://)."""
-    trajectory: Path | None = None
+    trajectory: Annotated[Path | None, optional("FILE.csv")] = None
     """Joint trajectory CSV with header t,q1,q2,q3 (s, rad) to play."""
-    controller: Path | None = None
+    controller: Annotated[Path | None, optional("FILE")] = None
     """Controller file to roll out in the simulator from --start-q to --goal; the result is played."""
-    reference: Literal["joint", "cartesian"] | None = None
+    reference: Annotated[Literal["joint", "cartesian"] | None, optional("{joint,cartesian}")] = None
     """Play the classical reference instead of a controller: IK + a minimum-jerk profile in joint space or along the
     straight line (assistive_arm_gym.reference), from --start-q to --goal over --reference-steps control periods."""
     reference_steps: int = 40
     """Duration of the --reference motion in control periods (stretched where the joints would be too fast)."""
-    goal: tuple[float, float, float] | None = None
+    goal: Annotated[tuple[float, float, float] | None, optional("X Y Z")] = None
     """Goal hand position X Y Z in metres (with --controller or --reference)."""
-    start_q: tuple[float, float, float] | None = None
+    start_q: Annotated[tuple[float, float, float] | None, optional("Q1 Q2 Q3")] = None
     """Start joint angles Q1 Q2 Q3 in rad for the rollout (with --controller; default: Table 3's start pose, where
     training tasks start; the arm moves there slowly from home first)."""
     speed_scale: float = 1.0
@@ -84,7 +85,7 @@ class RealArmConfig:
     """Seconds to hold home after the first command, before the approach."""
     home_after: bool = False
     """Go back home slowly at the end instead of holding the last pose."""
-    gripper: Literal["open", "closed"] | None = None
+    gripper: Annotated[Literal["open", "closed"] | None, optional("{open,closed}")] = None
     """Set the gripper to 'open' or 'closed' with the first command (needs [gripper] in the calibration)."""
     dry_run: bool = False
     """Print the exact bytes of every move and send nothing (the port is not opened)."""
@@ -92,9 +93,9 @@ class RealArmConfig:
     """With --dry-run: print the summary only, not every move's bytes."""
     timeout: float = 0.5
     """Seconds to wait for a board reply before stopping and exiting with code 3."""
-    log: Path | None = None
+    log: Annotated[Path | None, optional("FILE")] = None
     """Command log file (default: <input stem>.real_arm-<time>.log beside the trajectory or controller file)."""
-    arm: Path | None = None
+    arm: Annotated[Path | None, optional("FILE.toml")] = None
     """Arm file (TOML, see examples/arms/) of the arm on the board; every motion is checked against it
     (default: the paper's arm). A controller trained for another arm is refused."""
 

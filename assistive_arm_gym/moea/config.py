@@ -14,6 +14,7 @@ import tyro
 
 from .. import core
 from ..actions import check_action_mode
+from ..cliargs import optional
 from ..core import MAX_EPISODE_STEPS
 from ..profiles import MIN_VALIDATION_SUCCESS
 from ..tasks import VALIDATION_SEED
@@ -34,11 +35,11 @@ class TrainConfig:
     preset: str = "paper"
     """Named settings to start from: 'paper' (Table 2), 'best' (the paper's budget, split differently) or 'gentle'
     (a minimum-jerk primitive for a full glass). Explicit flags override a preset's values."""
-    resume: str | None = None
+    resume: Annotated[str | None, optional("DIR")] = None
     """Continue the stopped run in this directory (its config.json and checkpoint.pkl) instead of starting one."""
     seed: int = 0
     """Seed of everything: islands' generators, training-task sampling."""
-    arm: str | None = None
+    arm: Annotated[str | None, optional("FILE.toml")] = None
     """Arm file (TOML, see examples/arms/) to train for (default: the paper's arm). Its spec is written into
     config.json and every controller file; tasks, workspace and the hypervolume's scale follow the arm."""
     search: Annotated[SearchSettings, tyro.conf.OmitArgPrefixes] = field(default_factory=SearchSettings)
@@ -81,7 +82,7 @@ class TrainConfig:
     backend: str = "local"
     """Where the islands run: 'local' (this process, offspring evaluated by --workers processes) or 'ray' (each island
     a Ray actor evaluating its own offspring; needs pip install -e '.[distributed]'). Same seed, same front on both."""
-    ray_address: str | None = None
+    ray_address: Annotated[str | None, optional("ADDRESS")] = None
     """With --backend ray: a running Ray cluster to join ('auto', or HEAD:6379); default: start a local Ray runtime."""
     ray_shards: int = 0
     """With --backend ray: split each island's evaluation into this many Ray tasks of one CPU each (for islands larger

@@ -6,13 +6,14 @@ from __future__ import annotations
 import argparse
 import math
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 import tyro
 
 from .. import core
 from ..actions import check_action_mode
+from ..cliargs import optional
 from ..runs import RunError, read_config
 from ..wrappers import ReachCost
 from .capql import CapqlSettings
@@ -61,7 +62,7 @@ class BaselineConfig:
     algo: str = "ppo"
     """'ppo' (SB3 PPO, one policy per profile and seed) or 'capql' (morl-baselines' CAPQL: one preference-conditioned
     policy per seed on the vector reward, read out at every profile's weights; needs pip install -e '.[morl]')."""
-    arm: str | None = None
+    arm: Annotated[str | None, optional("FILE.toml")] = None
     """Arm file (TOML, see examples/arms/) to train for (default: the paper's arm, or with --match the MOEA run's)."""
     seed: int = 0
     """First seed; the runs of a profile use seed, seed+1, ... It also draws the tasks, as the MOEA's seed does."""
@@ -69,13 +70,13 @@ class BaselineConfig:
     """PPO runs (seeds) per profile."""
     profiles: tuple[str, ...] = ("glass_of_water", "empty_bottle", "shortest_path", "balanced")
     """Task profiles to train one PPO policy each for (their weights come from assistive_arm_gym.profiles)."""
-    profiles_file: str | None = None
+    profiles_file: Annotated[str | None, optional("FILE.json")] = None
     """JSON file with extra profiles, as assistive_arm_gym.profiles.load_profiles reads it:
     {"name": {"method": "asf", "weights": [w_time, w_distance, w_stability]}}; PPO uses only the weights."""
     weight_set: int = 0
     """Also train one PPO per weight vector of an even spread over the simplex with this many divisions per
     axis (the simple MORL set; 3 gives 10 vectors), named w<t>_<d>_<s>."""
-    hyperparams: str | None = None
+    hyperparams: Annotated[str | None, optional("FILE.yml")] = None
     """rl-zoo3-format YAML with an 'AssistiveArmReach-v0' section (default: the package's rl/hyperparams/<algo>.yml)."""
     stability: str = "paper"
     """The stability objective PPO is rewarded and judged by: 'paper' or 'smooth' (as training/moea_ffnn.py --stability)."""
@@ -89,7 +90,7 @@ class BaselineConfig:
     an equal share), so it compares with one MOEA run; 0: no limit. Evaluation at the end comes on top."""
     timesteps: int = 5_000_000
     """Most env steps per run (a run stops at this or at its share of the budget, whichever comes first)."""
-    match: str | None = None
+    match: Annotated[str | None, optional("RUN")] = None
     """A MOEA run directory: use its tasks.json, its wall_clock_s as the budget (overrides --budget-minutes) and,
     unless given as flags, its observation mode, action mode and stability (like with like)."""
     vec: str = "batched"
