@@ -20,10 +20,10 @@ EXAMPLE_CAL = ROOT / "deploy" / "calibration.example.toml"
 SPEC = ArmSpec()
 CHANNELS = (4, 1, 7)  # deliberately not 0, 1, 2
 RESOLUTION = {"ssc32": 1.0, "maestro": 0.25}
-# --timeout bounds the wait for a board's reply: 1 s, not 0.1 s, so that an emulator thread not scheduled for
-# a while on a loaded machine (a CPU hog on both cores) is not taken for a silent board; a silent board's
-# tests wait it out once per read.
-FAST = ["--settle", "0.02", "--timeout", "1.0"]
+# --timeout bounds the wait for a board's reply (and for a write): 5 s, not 0.1 s, so that an emulator thread not
+# scheduled for a while on a loaded machine is not taken for a silent board (at 1 s, a full suite beside other
+# work once saw "writing 2 bytes timed out"); a silent board's tests wait it out once per read.
+FAST = ["--settle", "0.02", "--timeout", "5.0"]
 SUBPROCESS_TIMEOUT = 60
 
 

@@ -226,7 +226,7 @@ def _assert_maestro_held_last_targets(raw: bytes):
     "board, mode, message",
     [
         ("ssc32", "garbage", "ssc32: answer to Q must be '.' or '+', got a5"),
-        ("maestro", "silent", "maestro: no answer to Get Errors (0xA1) within 1 s"),
+        ("maestro", "silent", "maestro: no answer to Get Errors (0xA1) within 5 s"),
         ("maestro", "garbage", "maestro: answer to Get Errors has undefined bits set: a5 5a"),
     ],
 )
@@ -329,7 +329,7 @@ def test_silent_board_via_emulator_cli_stops_and_exits_3(tmp_path, silent_emulat
             timeout=SUBPROCESS_TIMEOUT,
         )
         assert proc.returncode == 3, proc.stderr
-        assert "no answer to Q within 1 s" in proc.stderr  # the emulator handles what is still in the pty when it stops
+        assert "no answer to Q within 5 s" in proc.stderr  # the emulator handles what is still in the pty when it stops
     finally:
         emu.send_signal(signal.SIGINT)
         out, _ = emu.communicate(timeout=SUBPROCESS_TIMEOUT)
