@@ -53,6 +53,7 @@ nav:
       - results/moea_vs_rl_gentle.md
       - results/sweep_gentle_desktop.md
       - results/sweep_gentle_large.md
+      - results/ray_scaling.md
       - search.md
       - quality.md
       - compare_gentle_ppo.md

@@ -2,6 +2,7 @@
 
     python bench/ray_scaling.py              # the paper preset's islands (500/500/400), 20 generations each
     python bench/ray_scaling.py --quick      # tiny, for the tests
+    python bench/ray_scaling.py --docs docs/results/ray_scaling.md   # also publish the table as a docs page
 
 Runs the same search (same seed, training tasks and settings, migration every 2 generations)
 four times: the local backend (this process, offspring evaluated by one forked worker per
@@ -28,6 +29,7 @@ import tyro
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
 from assistive_arm_gym.moea import ControllerProblem, IslandSearch, SearchSettings, preset_config
 from assistive_arm_gym.moea.ray_backend import RayIslands, require_ray, start_ray
+from assistive_arm_gym.runs import write_text
 from assistive_arm_gym.tasks import make_run_tasks
 
 
@@ -43,6 +45,8 @@ class Config:
     """Training tasks (the paper preset's 16)."""
     quick: bool = False
     """Tiny: islands 40/40/40, 4 generations, 2 tasks."""
+    docs: str | None = None
+    """Also write the table as this docs page, stamped with the date, commit and machine."""
 
 
 def _search(cfg: Config, workers: int) -> IslandSearch:
@@ -79,7 +83,7 @@ def _measure(search: IslandSearch, generations: int) -> dict:
 
 def main(cfg: Config) -> None:
     if cfg.quick:
-        cfg = Config(islands=(40, 40, 40), generations=4, train_tasks=2)
+        cfg = Config(islands=(40, 40, 40), generations=4, train_tasks=2, docs=cfg.docs, quick=True)
     ray = require_ray()
     results = {}
     search = _search(cfg, workers=os.cpu_count() or 1)
@@ -113,12 +117,54 @@ def main(cfg: Config) -> None:
         )
     same = all(np.array_equal(results["local"]["archive"], r["archive"]) for r in results.values())
     print(f"same search on every backend (identical archives): {'yes' if same else 'NO'}")
+    if cfg.docs:
+        write_text(cfg.docs, _page(cfg, results, same))
+        print(f"{cfg.docs} written")
     print(
         f"local_island_gens_per_s={results['local']['island_gens_per_s']:.3f} "
         f"ray1_island_gens_per_s={results['ray1']['island_gens_per_s']:.3f} "
         f"ray2_island_gens_per_s={results['ray2']['island_gens_per_s']:.3f} "
         f"ray_migration_ms={results['ray2']['migration_ms']:.2f}"
     )
+
+
+NAMES = {
+    "local": "local (one forked evaluation worker per core)",
+    "ray1": "Ray, 1 CPU (the actors pinned to one core)",
+    "ray2": "Ray, 2 CPUs",
+    "ray2_shards2": "Ray, 2 CPUs, `--ray-shards 2`",
+}
+
+
+def _page(cfg: Config, results: dict, same: bool) -> str:
+    import datetime
+    from pathlib import Path
+
+    import assistive_arm_gym
+    from assistive_arm_gym.report.sweep import commit_of, machine_line
+    from assistive_arm_gym.runs import machine_info
+
+    command = "python bench/ray_scaling.py" + (" --quick" if cfg.quick else "") + f" --docs {cfg.docs}"
+    L = [
+        "# What Ray buys on one machine",
+        "",
+        f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(assistive_arm_gym.__file__).parent)}`, "
+        f"machine: {machine_line([machine_info()])}. Regenerate: `{command}` (alone: it times the machine).",
+        "",
+        f"The same search (islands {list(cfg.islands)}, {cfg.train_tasks} training tasks, migration every 2 "
+        f"generations) for {cfg.generations} timed generations on each backend. Driver time: the wall clock "
+        "per generation outside the islands' own work; migration: the emigrants' round trip through the driver.",
+        "",
+        "| backend | island-generations/s | evaluations/s | driver ms per generation | ms per migration | wall s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, r in results.items():
+        L.append(
+            f"| {NAMES.get(name, name)} | {r['island_gens_per_s']:.2f} | {r['evals_per_s']:,.0f} | "
+            f"{r['driver_ms_per_gen']:.1f} | {r['migration_ms']:.1f} | {r['wall_s']:.1f} |"
+        )
+    L += ["", f"Identical archives on every backend: {'yes' if same else '**no**'}.", ""]
+    return "\n".join(L)
 
 
 if __name__ == "__main__":
