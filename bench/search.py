@@ -100,6 +100,8 @@ class SearchBench:
     out: str = "bench/results"
     """Where search.md and search.png go; each search's result is kept in its runs/ as the search ends,
     so that the same command after an interruption goes on where it stopped."""
+    docs: str | None = None
+    """Also publish search.md as this docs page (the figure beside it as <page>.png)."""
     rerun: bool = False
     """Run the chosen searches again instead of taking the results kept in --out/runs/ (a kept result is
     taken only for the same settings, seed, task counts and code)."""
@@ -253,8 +255,19 @@ def compare(cfg: SearchBench) -> None:
                 + (f" (kept from an earlier bench in {path}; --rerun to run it again)" if kept else ""),
                 flush=True,
             )
+    from assistive_arm_gym.report.sweep import commit_of, machine_line
+    from assistive_arm_gym.runs import machine_info
+
+    command = "python bench/search.py" + (f" --seeds {' '.join(map(str, seeds))}" if not cfg.quick else " --quick")
+    command += (f" --budget {budget}" if budget != BUDGET and not cfg.quick else "") + (
+        f" --only {' '.join(cfg.only)}" if cfg.only else ""
+    )
+    command += f" --docs {cfg.docs}" if cfg.docs else ""
     lines = [
         f"# Search benchmark: {budget:,} evaluations, seeds {list(seeds)}",
+        "",
+        f"{time.strftime('%Y-%m-%d')}, commit `{commit_of(Path(assistive_arm_gym.__file__).parent)}`, machine: "
+        f"{machine_line([machine_info()])}. Regenerate: `{command}` (alone: it times the machine).",
         "",
         "Hypervolume of the archive (objectives / (200 steps, 1 m, 20 m/s), reference (1, 1, 1)), mean ± sd over seeds.",
         "",
@@ -320,6 +333,14 @@ def compare(cfg: SearchBench) -> None:
     ax_h.set_title("Where each method ends (dots: seeds; bar: mean ± sd)", fontsize=10)
     save_figure(fig, out / "search.png")
     print(f"{out / 'search.md'} and {out / 'search.png'} written")
+    if cfg.docs:
+        import shutil
+
+        page = Path(cfg.docs)
+        page.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(out / "search.md", page)
+        shutil.copyfile(out / "search.png", page.with_suffix(".png"))
+        print(f"{page} and {page.with_suffix('.png')} written")
     final = {name: float(np.mean([r["hv"][-1] for r in rs])) for name, rs in results.items()}
     singles = {k: v for k, v in final.items() if len(chosen[k].islands) == 1}
     strongest = max(singles.values()) if singles else float("nan")
