@@ -56,6 +56,4 @@ nav:
       - results/ray_scaling.md
       - search.md
       - quality.md
-      - compare_gentle_ppo.md
-      - compare_gentle_capql.md
   - API reference: api.md

@@ -28,12 +28,14 @@ Figures are measured, never asserted.
 from __future__ import annotations
 
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import tyro
 
+import assistive_arm_gym
 from assistive_arm_gym.evaluator import Evaluation, evaluate_policies
 from assistive_arm_gym.indicators import dominated_by, hypervolume, wilson_interval
 from assistive_arm_gym.policies import RunSet, load_run
@@ -61,6 +63,8 @@ class QualityBench:
     """Held-out tasks (drawn with the run's held-out seed, as a run draws its own)."""
     out: str = "bench/results"
     """Where quality.md and quality.png go."""
+    docs: str | None = None
+    """Also publish quality.md as this docs page (the figure beside it, as quality.png)."""
 
 
 @dataclass
@@ -197,8 +201,18 @@ def main(argv: list[str] | None = None) -> int:
     save_figure_path = out / "quality.png"
     _plot(rows, save_figure_path)
 
+    from assistive_arm_gym.report.sweep import commit_of, machine_line
+
+    command = f"python bench/quality.py {cfg.run}" + "".join(
+        f" --{k} {v}" for k, v in (("paper", cfg.paper), ("ppo", cfg.ppo), ("docs", cfg.docs)) if v
+    )
+    names = ", ".join(f"`{rs.path.name}` (seed {rs.config['config'].get('seed')})" for rs in runs)
     L = [
         f"# Controller quality on {cfg.heldout} held-out tasks",
+        "",
+        f"{time.strftime('%Y-%m-%d')}, commit `{commit_of(Path(assistive_arm_gym.__file__).parent)}`, the runs' machine: "
+        f"{machine_line([rs.config.get('machine', {}) for rs in runs])}; runs "
+        f"{names}. Regenerate: `{command}`.",
         "",
         "Each run under its own objective; the reference is the IK + minimum-jerk family under the same objective.",
         "Glass pick: peak acceleration over a minimum-jerk motion's (same distance, duration), arrival speed (m/s),",
@@ -231,6 +245,13 @@ def main(argv: list[str] | None = None) -> int:
     first = rows[0]
     ratio, arr = _glass_cells(first["glass"])
     print(f"quality.md and quality.png written to {out}/")
+    if cfg.docs:
+        import shutil
+
+        page = Path(cfg.docs)
+        write_text(page, "\n".join(L))
+        shutil.copyfile(save_figure_path, page.parent / "quality.png")
+        print(f"{page} written")
     print(
         f"min_pick_success={min(p['success'] for p in first['picks'].values()):.4f} front_hv={first['front_hv']:.4f} "
         f"reference_hv={first['reference_hv']:.4f} glass_peak_accel_ratio={max(ratio):.3f} glass_arrival_speed={max(arr):.4f}"

@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import datetime
 from pathlib import Path
 
 import numpy as np
 
 from .. import core
 from ..indicators import wilson_interval
-from ..runs import read_csv, write_csv, write_text
+from ..runs import read_config, read_csv, write_csv, write_text
 from .compare import NEVER_MOVES, Comparison
 from .figures import new_figure, save_figure
+from .sweep import commit_of, machine_line
 
 __all__ = ["write_comparison"]
 
@@ -66,8 +68,12 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
 
     b = cmp.budgets
     K_t = train.success.shape[1]
+    machines = [m for m in (read_config(r.path).get("machine") for r in (moea, ppo)) if isinstance(m, dict)]
     L = [
         f"# MOEA vs {rl}: `{moea.path.name}` vs `{ppo.path.name}`",
+        "",
+        f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(__file__).parents[1])}`, the runs' machine: "
+        f"{machine_line(machines)}. Regenerate: `assistive-arm compare {moea.path} {ppo.path}`.",
         "",
         f"Both sets evaluated by the same evaluator (`assistive_arm_gym.evaluator.evaluate_policies`: every policy x task "
         f"as lanes of the simulation core, float64, deterministic policies) on the MOEA run's {K_h} held-out tasks; "
