@@ -44,6 +44,7 @@ nav:
       - results/sweep_paper.md
       - results/sweep_paper_sampled.md
       - results/sweep_paper_x86v3off.md
+      - results/sweep_paper_avx512.md
       - results/sweep_best.md
       - results/sweep_best_x86v3off.md
       - results/sweep_gentle.md
