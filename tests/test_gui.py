@@ -316,3 +316,14 @@ def test_dragging_the_goal_gizmo_out_of_reach_is_refused(gui_server):
         assert 0.15 < moved < 0.3  # the goal followed the drag while it was reachable, then stopped
         assert page.get_by_text("steps (").inner_text() != motion  # re-planned to the last reachable goal
         browser.close()
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium)")
+def test_the_docs_screenshot_is_made_by_its_script(moea_run, tmp_path):
+    from PIL import Image
+
+    from tests.helpers import run_script
+
+    out = tmp_path / "gui.png"
+    run_script("bench/gui_screenshot.py", moea_run, "--out", out, timeout=300)
+    assert Image.open(out).size == (1500, 950)
