@@ -428,7 +428,7 @@ RUN_KINDS = ("moea", "rl")
 
 def canonical_kind(kind: str) -> str:
     """A run kind as this version names it: ``"ppo"`` (what RL runs were called before) is ``"rl"``."""
-    return {"ppo": "rl"}.get(kind, kind)
+    return "rl" if kind == "ppo" else kind
 
 
 def run_kind(run_dir: str | Path) -> str:

@@ -104,6 +104,9 @@ def test_run_kinds(tmp_path, quick_moea_run):
     (legacy / "config.json").write_text('{"kind": "dqn"}')
     with pytest.raises(RunError, match="unknown run kind 'dqn'"):
         run_kind(legacy)
+    (legacy / "config.json").write_text('{"kind": ["moea"]}')  # a hostile file: a refusal, not a TypeError
+    with pytest.raises(RunError, match=r"unknown run kind \['moea'\]"):
+        run_kind(legacy)
     with pytest.raises(RunError, match="no such run directory"):
         run_kind(tmp_path / "nowhere")
 

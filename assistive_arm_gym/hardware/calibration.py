@@ -197,8 +197,9 @@ def parse_calibration(data: dict, source: str = "<calibration>") -> Calibration:
     _check_keys(data, source, _TOP_KEYS, ("board", "joints"))
 
     board = data["board"]
-    if board not in BOARDS:
-        raise CalibrationError(f"{source}: board = {board!r} is not a known board; allowed: {', '.join(repr(b) for b in BOARDS)}")
+    if not isinstance(board, str) or board not in BOARDS:
+        allowed = ", ".join(repr(b) for b in BOARDS)
+        raise CalibrationError(f"{source}: board = {_show(board)} is not a known board; allowed: {allowed}")
     cls = BOARDS[board]
 
     baud = data.get("baud", DEFAULT_BAUD)

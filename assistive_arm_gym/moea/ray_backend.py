@@ -39,7 +39,9 @@ def require_ray():
 
 
 def start_ray(address: str | None = None, num_cpus: int | None = None):
-    """Connect to (``address``) or start a Ray runtime, quietly: no dashboard, warnings only."""
+    """Connect to (``address``) or start a Ray runtime, quietly: no dashboard, warnings only. A runtime
+    started here runs its workers at the caller's priority: Ray's default (nice 15) starves the
+    islands behind any other busy process on the machine, where the local backend's workers are not."""
     ray = require_ray()
     if ray.is_initialized():
         return ray
@@ -49,7 +51,7 @@ def start_ray(address: str | None = None, num_cpus: int | None = None):
     if address:
         ray.init(address=address, **kw)
     else:
-        ray.init(num_cpus=num_cpus, include_dashboard=False, **kw)
+        ray.init(num_cpus=num_cpus, include_dashboard=False, _system_config={"worker_niceness": 0}, **kw)
     return ray
 
 

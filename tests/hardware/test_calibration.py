@@ -33,6 +33,7 @@ def test_example_calibration_is_valid_and_home_fits():
             ["zero_usec", "did you mean 'zero_us'", "allowed keys: channel, zero_us"],
         ),
         (lambda s: s.replace('\nboard = "ssc32"', '\nboard = "ssc-32"'), ["ssc-32", "'ssc32', 'maestro'"]),
+        (lambda s: s.replace('\nboard = "ssc32"', "\nboard = []"), ["board = []", "'ssc32', 'maestro'"]),
         (lambda s: s.replace("\nbaud = 115200", "\nbaud = 57600"), ["57600", "9600, 38400, 115200"]),
         (lambda s: s.replace("[joints.lower_arm]", "[joints.lowerarm]"), ["lowerarm", "did you mean 'lower_arm'"]),
         (lambda s: s.replace("\ninvert = false", '\ninvert = "no"', 1), ["invert must be true or false"]),
@@ -45,6 +46,7 @@ def test_example_calibration_is_valid_and_home_fits():
     ids=[
         "key-typo",
         "board",
+        "board-array",
         "baud",
         "joint-typo",
         "invert-type",

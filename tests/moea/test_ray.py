@@ -32,6 +32,18 @@ def local_quick(tmp_path_factory):
     return out
 
 
+def test_a_runtime_started_here_runs_its_workers_at_the_callers_priority():
+    # Ray's default (nice 15) starves the islands behind any other busy process on the machine.
+    code = (
+        "import os, ray; from assistive_arm_gym.moea.ray_backend import start_ray; start_ray(num_cpus=1); "
+        "print(os.nice(0), ray.get(ray.remote(lambda: os.nice(0)).remote()))"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    caller, worker = proc.stdout.split()[-2:]
+    assert worker == caller
+
+
 def test_ray_backend_makes_the_local_backends_front(local_quick, tmp_path):
     out = tmp_path / "ray"
     proc = run_script("training/moea_ffnn.py", *QUICK, "--out", out, "--backend", "ray")
@@ -72,9 +84,10 @@ def test_killed_island_actor_exits_3_with_a_usable_checkpoint(tmp_path):
         cwd=ROOT,
     )
     try:
-        deadline = time.time() + 120
-        while not ((out / "ray_actors.json").is_file() and (out / "history.csv").is_file()) and time.time() < deadline:
+        deadline = time.time() + 300  # a hang guard: the wait is on the files, however loaded the machine
+        while not ((out / "ray_actors.json").is_file() and (out / "history.csv").is_file()):
             assert proc.poll() is None, proc.communicate()
+            assert time.time() < deadline, "no island actor and no generation within 300 s"
             time.sleep(0.2)
         pid = json.loads((out / "ray_actors.json").read_text())["pids"][1]
         os.kill(pid, signal.SIGKILL)
