@@ -23,7 +23,7 @@ import assistive_arm_gym
 from assistive_arm_gym.report.compare import compare_runs
 from assistive_arm_gym.report.compare_files import write_comparison
 from assistive_arm_gym.report.sweep import commit_of, interval_text, machine_line
-from assistive_arm_gym.runs import read_config, write_text
+from assistive_arm_gym.runs import read_config, write_atomic, write_text
 
 SETS = (
     ("moea_front", "MOEA front (all members)"),
@@ -99,8 +99,10 @@ def main() -> None:
     md = page(args, rows)
     print(md)
     if args.docs:
+        curves = args.out / f"compare_s{rows[0]['seed']}" / "figures" / "learning_curves.png"
+        write_atomic(args.docs.with_suffix(".png"), lambda f: f.write(curves.read_bytes()), binary=True)
         write_text(args.docs, md)
-        print(f"{args.docs} written")
+        print(f"{args.docs} and its figure written")
     mean = {k: sum(r[k] for r in rows) / len(rows) for k in ("moea_picks_hv", "ppo_hv", "reference_hv")}
     print(
         f"moea_picks_hv={mean['moea_picks_hv']:.4f} rl_hv={mean['ppo_hv']:.4f} "
@@ -172,6 +174,8 @@ def page(args: argparse.Namespace, rows: list[dict]) -> str:
         "`compare_s<seed>/comparison.md` in the bench's output directory.",
         "",
     ]
+    if args.docs:
+        L += [f"![Learning curves of both sides against wall clock, seed {seeds[0]}]({args.docs.with_suffix('.png').name})", ""]
     return "\n".join(L)
 
 

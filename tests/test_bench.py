@@ -54,6 +54,9 @@ from tests.helpers import run_script
 def test_bench_smoke(script, args, last, tmp_path):
     out = run_script(script, *(a.format(tmp=tmp_path) for a in args)).stdout.strip().splitlines()
     assert re.fullmatch(last, out[-1]), out[-1]
+    if script == "bench/moea_vs_rl.py":  # the page and its learning-curve figure beside it
+        assert (tmp_path / "page.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert "](page.png)" in (tmp_path / "page.md").read_text()
     if script == "bench/search.py" and "--overhead" not in args:  # two seeds: each method paired with best
         md = (tmp_path / "search.md").read_text()
         paired = r"[+-]0\.\d{4} / [+-]0\.\d{4} \| [+-]0\.\d{4} \[[+-]\d\.\d{4}, [+-]\d\.\d{4}\]"
