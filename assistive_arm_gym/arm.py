@@ -12,9 +12,11 @@ from typing import Any
 
 import numpy as np
 
-from .armfile import read_arm_file, read_urdf, urdf_extras, write_arm_file
+from .armfile import read_arm_file, read_urdf, write_arm_file, write_urdf
 
 __all__ = [
+    "HAND_RADIUS",
+    "LINK_RADIUS",
     "DHJoint",
     "ArmSpec",
     "forward_kinematics",
@@ -23,6 +25,12 @@ __all__ = [
     "jacobian",
     "jacobian_components",
 ]
+
+
+LINK_RADIUS = 0.03
+"""A link's capsule radius when its arm file gives none, m (a 6 cm thick arm, the paper's robot's size)."""
+HAND_RADIUS = 0.04
+"""The hand's sphere radius when the arm file gives none, m (a hand around a glass)."""
 
 
 @dataclass(frozen=True)
@@ -38,6 +46,8 @@ class DHJoint:
     offset: float = 0.0
     qlim: tuple[float, float] = (-np.pi, np.pi)
     name: str = ""
+    radius: float | None = None
+    """The link's capsule radius for collision checks, m (``None``: :data:`LINK_RADIUS`)."""
 
 
 def _paper_joints() -> tuple[DHJoint, ...]:
@@ -86,6 +96,8 @@ class ArmSpec:
     workspace: tuple[tuple[float, float], tuple[float, float], tuple[float, float]] | None = None
     """The box sampled tasks lie in, ((x_lo, x_hi), (y_lo, y_hi), (z_lo, z_hi)) m (an arm file's
     ``[workspace]``); ``None``: derived from the reach (:meth:`assistive_arm_gym.tasks.Workspace.for_arm`)."""
+    hand_radius: float | None = None
+    """The hand's sphere radius for collision checks, m (an arm file's ``hand_radius``; ``None``: :data:`HAND_RADIUS`)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.joints, tuple) or len(self.joints) != 3:
@@ -129,6 +141,11 @@ class ArmSpec:
             for axis, (lo, hi) in zip("xyz", w):
                 if not lo < hi:
                     raise ValueError(f"workspace {axis} range [{lo:g}, {hi:g}] m must have low < high")
+        for what, r in [(f"joint {i + 1} radius", j.radius) for i, j in enumerate(self.joints)] + [
+            ("hand_radius", self.hand_radius)
+        ]:
+            if r is not None and not (_is_number(r) and 0 < r <= 0.5):
+                raise ValueError(f"{what} must be a number in (0, 0.5] m, got {r!r:.80}")
         if self.reach_bound < 1e-3:
             raise ValueError("the D-H chain has no reach: its links' lengths (a, d of joints 2 and 3) are all zero")
 
@@ -161,6 +178,16 @@ class ArmSpec:
     def max_step(self) -> np.ndarray:
         """Each joint's largest angle change in one control period, shape (3,), rad."""
         return self.joint_speeds * self.dt
+
+    @property
+    def link_radii(self) -> np.ndarray:
+        """Each link's capsule radius, (3,), m (:data:`LINK_RADIUS` where a joint gives none)."""
+        return np.array([LINK_RADIUS if j.radius is None else j.radius for j in self.joints], dtype=np.float64)
+
+    @property
+    def hand_sphere(self) -> float:
+        """The hand's sphere radius, m (:data:`HAND_RADIUS` unless ``hand_radius`` is given)."""
+        return HAND_RADIUS if self.hand_radius is None else float(self.hand_radius)
 
     @property
     def reach(self) -> float:
@@ -199,7 +226,12 @@ class ArmSpec:
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        d["joints"] = [dict(j, qlim=list(j["qlim"])) for j in d["joints"]]
+        # Radii left at their defaults are not written: the arm's dict (and file) stays as before they existed.
+        d["joints"] = [
+            {k: v for k, v in dict(j, qlim=list(j["qlim"])).items() if not (k == "radius" and v is None)} for j in d["joints"]
+        ]
+        if self.hand_radius is None:
+            del d["hand_radius"]
         d["home_q"] = None if self.home_q is None else list(self.home_q)
         d["workspace"] = None if self.workspace is None else [list(r) for r in self.workspace]
         return d
@@ -217,6 +249,7 @@ class ArmSpec:
             name=str(d.get("name", "paper")),
             home_q=None if home is None else (float(home[0]), float(home[1]), float(home[2])),
             workspace=None if ws is None else tuple((float(lo), float(hi)) for lo, hi in ws),  # type: ignore[arg-type]
+            hand_radius=None if d.get("hand_radius") is None else float(d["hand_radius"]),
         )
 
     @classmethod
@@ -253,41 +286,7 @@ class ArmSpec:
         (default: the arm's); an ``<assistive_arm_gym>`` element keeps what URDF has no place for (the
         control period, home and workspace), so :meth:`from_urdf` gives this spec back.
         """
-        from xml.sax.saxutils import quoteattr
-
-        name = name or self.name
-
-        def f(*v: float) -> str:
-            return " ".join(repr(float(x) + 0.0) for x in v)  # shortest round-trip form: read back exactly
-
-        lines = ['<?xml version="1.0"?>', f"<robot name={quoteattr(name)}>", '  <link name="base_link"/>']
-        parent = "base_link"
-        for i, j in enumerate(self.joints):
-            jn = j.name or f"joint{i + 1}"
-            p = np.array([j.a * np.cos(j.offset), j.a * np.sin(j.offset), j.d])
-            length = float(np.linalg.norm(p))
-            visual = ""
-            if length > 1e-9:
-                u = p / length
-                pitch, yaw = float(np.arctan2(np.hypot(u[0], u[1]), u[2])), float(np.arctan2(u[1], u[0]))
-                visual = (
-                    f'<visual><origin xyz="{f(*(p / 2))}" rpy="{f(0, pitch, yaw)}"/>'
-                    f'<geometry><cylinder radius="{radius:g}" length="{length:.12g}"/></geometry></visual>'
-                )
-            child = "hand" if i == len(self.joints) - 1 else f"{jn}_frame"
-            lo, hi = j.qlim
-            lines += [
-                f'  <link name="{jn}_link">{visual}</link>',
-                f'  <joint name="{jn}" type="revolute"><parent link="{parent}"/><child link="{jn}_link"/>'
-                f'<origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>'
-                f'<limit lower="{f(lo)}" upper="{f(hi)}" effort="10" velocity="{f(self.joint_speeds[i])}"/></joint>',
-                f'  <link name="{child}"/>',
-                f'  <joint name="{jn}_dh" type="fixed"><parent link="{jn}_link"/><child link="{child}"/>'
-                f'<origin xyz="{f(*p)}" rpy="{f(j.alpha, 0, j.offset)}"/></joint>',
-            ]
-            parent = child
-        lines += [urdf_extras(self.to_dict()), "</robot>"]
-        return "\n".join(lines) + "\n"
+        return write_urdf(self.to_dict(), name or self.name, radius)
 
 
 def _speed(v) -> float | tuple[float, float, float]:

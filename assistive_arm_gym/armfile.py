@@ -6,6 +6,7 @@ An arm file::
     dt = 0.05                        # control period, s
     max_joint_speed = 2.0            # rad/s, every joint (or one per joint, base to hand: [2.0, 1.5, 3.0])
     home = [0.0, 1.2, -1.5]          # rest pose, rad (optional; default hanging down: 0, -pi/2, 0)
+    hand_radius = 0.04               # the hand's sphere for collision checks, m (optional, default 0.04)
 
     [[joints]]                       # one table per joint, base to hand: standard D-H rows
     name = "base"                    #   A = Rz(theta + offset) Tz(d) Tx(a) Rx(alpha)
@@ -14,6 +15,7 @@ An arm file::
     alpha = 1.5707963267948966       #   rad
     offset = 0.0                     #   rad (optional, default 0)
     qlim = [-1.5708, 1.5708]         #   joint limits of theta, rad
+    radius = 0.03                    #   the link's capsule for collision checks, m (optional, default 0.03)
 
     [workspace]                      # optional: the box sampled tasks lie in, m (else derived from the reach)
     x = [0.05, 0.22]
@@ -34,15 +36,16 @@ import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
+from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
 from .strict import parse_toml, strict_float
 
-__all__ = ["read_arm_file", "write_arm_file", "read_urdf", "urdf_extras"]
+__all__ = ["read_arm_file", "write_arm_file", "read_urdf", "write_urdf", "urdf_extras"]
 
-_TOP = {"name", "dt", "max_joint_speed", "home", "joints", "workspace"}
-_JOINT = {"name", "a", "d", "alpha", "offset", "qlim"}
+_TOP = {"name", "dt", "max_joint_speed", "home", "hand_radius", "joints", "workspace"}
+_JOINT = {"name", "a", "d", "alpha", "offset", "qlim", "radius"}
 _WORKSPACE = ("x", "y", "z")
 MAX_FILE_BYTES = 1 << 20
 """Arm files and URDFs larger than this are refused before they are parsed."""
@@ -130,6 +133,7 @@ def _spec_of(data: dict) -> dict:
                 "offset": _number(r.get("offset", 0.0), f"{where} offset"),
                 "qlim": [lo, hi],
                 "name": jname,
+                **({"radius": _number(r["radius"], f"{where} radius")} if "radius" in r else {}),
             }
         )
     home = _numbers(data["home"], 3, "home") if "home" in data else None
@@ -150,6 +154,7 @@ def _spec_of(data: dict) -> dict:
         "name": name.strip(),
         "home_q": None if home is None else list(home),
         "workspace": ws,
+        **({"hand_radius": _number(data["hand_radius"], "hand_radius")} if "hand_radius" in data else {}),
     }
 
 
@@ -176,6 +181,8 @@ def write_arm_file(spec: dict, path: str | Path) -> Path:
     L = [f"name = {_toml_str(spec['name'])}", f"dt = {_num(spec['dt'])}", f"max_joint_speed = {_nums(spec['max_joint_speed'])}"]
     if spec.get("home_q") is not None:
         L.append(f"home = [{', '.join(map(_num, spec['home_q']))}]")
+    if spec.get("hand_radius") is not None:
+        L.append(f"hand_radius = {_num(spec['hand_radius'])}")
     for j in spec["joints"]:
         L += ["", "[[joints]]"]
         if j.get("name"):
@@ -184,6 +191,8 @@ def write_arm_file(spec: dict, path: str | Path) -> Path:
         if j.get("offset"):
             L.append(f"offset = {_num(j['offset'])}")
         L.append(f"qlim = [{_num(j['qlim'][0])}, {_num(j['qlim'][1])}]")
+        if j.get("radius") is not None:
+            L.append(f"radius = {_num(j['radius'])}")
     if spec.get("workspace") is not None:
         L += ["", "[workspace]"] + [f"{k} = [{_num(lo)}, {_num(hi)}]" for k, (lo, hi) in zip(_WORKSPACE, spec["workspace"])]
     path.write_text("\n".join(L) + "\n")
@@ -203,7 +212,51 @@ def urdf_extras(spec: dict) -> str:
         attrs.append(f'home="{" ".join(map(_num, spec["home_q"]))}"')
     if spec.get("workspace") is not None:
         attrs.append(f'workspace="{" ".join(_num(v) for r in spec["workspace"] for v in r)}"')
+    if spec.get("hand_radius") is not None:
+        attrs.append(f'hand_radius="{_num(spec["hand_radius"])}"')
+    radii = [j.get("radius") for j in spec["joints"]]
+    if any(r is not None for r in radii):
+        attrs.append(f'radii="{" ".join(_num(r) if r is not None else "0" for r in radii)}"')
     return f"  <{EXTRAS_TAG} {' '.join(attrs)}/>"
+
+
+def write_urdf(spec: dict, name: str, radius: float) -> str:
+    """The URDF of an arm (``spec``: ``ArmSpec.to_dict``), as
+    :meth:`ArmSpec.to_urdf <assistive_arm_gym.arm.ArmSpec.to_urdf>` describes it."""
+    speeds = np.broadcast_to(np.asarray(spec["max_joint_speed"], dtype=np.float64), (3,))
+
+    def f(*v: float) -> str:
+        return " ".join(repr(float(x) + 0.0) for x in v)  # shortest round-trip form: read back exactly
+
+    lines = ['<?xml version="1.0"?>', f"<robot name={quoteattr(name)}>", '  <link name="base_link"/>']
+    parent = "base_link"
+    for i, j in enumerate(spec["joints"]):
+        jn = j.get("name") or f"joint{i + 1}"
+        a, d, alpha, offset = j["a"], j["d"], j["alpha"], j.get("offset", 0.0)
+        p = np.array([a * np.cos(offset), a * np.sin(offset), d])
+        length = float(np.linalg.norm(p))
+        visual = ""
+        if length > 1e-9:
+            u = p / length
+            pitch, yaw = float(np.arctan2(np.hypot(u[0], u[1]), u[2])), float(np.arctan2(u[1], u[0]))
+            visual = (
+                f'<visual><origin xyz="{f(*(p / 2))}" rpy="{f(0, pitch, yaw)}"/>'
+                f'<geometry><cylinder radius="{j.get("radius") or radius:g}" length="{length:.12g}"/></geometry></visual>'
+            )
+        child = "hand" if i == len(spec["joints"]) - 1 else f"{jn}_frame"
+        lo, hi = j["qlim"]
+        lines += [
+            f'  <link name="{jn}_link">{visual}</link>',
+            f'  <joint name="{jn}" type="revolute"><parent link="{parent}"/><child link="{jn}_link"/>'
+            f'<origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>'
+            f'<limit lower="{f(lo)}" upper="{f(hi)}" effort="10" velocity="{f(speeds[i])}"/></joint>',
+            f'  <link name="{child}"/>',
+            f'  <joint name="{jn}_dh" type="fixed"><parent link="{jn}_link"/><child link="{child}"/>'
+            f'<origin xyz="{f(*p)}" rpy="{f(alpha, 0, offset)}"/></joint>',
+        ]
+        parent = child
+    lines += [urdf_extras(spec), "</robot>"]
+    return "\n".join(lines) + "\n"
 
 
 def _floats(text: str | None, n: int, where: str) -> np.ndarray:
@@ -327,6 +380,10 @@ def _urdf_spec(root: ET.Element, name: str | None) -> dict:
     text = extras.get("max_joint_speed") if extras is not None else None
     speed = extra("max_joint_speed", 3 if text is not None and len(text.split()) == 3 else 1)
     dt, home, ws_v = extra("dt", 1), extra("home", 3), extra("workspace", 6)
+    hand, radii = extra("hand_radius", 1), extra("radii", 3)
+    for row, r in zip(rows, radii if radii is not None else ()):
+        if r > 0:  # 0: that joint's radius is the default
+            row["radius"] = float(r)
     if speed is None:  # the joints' velocity limits; a joint without one gets the slowest given (none: pi/2 rad/s)
         given = [v if np.isfinite(v) and 0 < v < 1e300 else None for *_, v in revolute]
         known = [v for v in given if v is not None]
@@ -338,6 +395,7 @@ def _urdf_spec(root: ET.Element, name: str | None) -> dict:
         "name": name or root.get("name") or "urdf_arm",
         "home_q": None if home is None else home.tolist(),
         "workspace": None if ws_v is None else ws_v.reshape(3, 2).tolist(),
+        **({} if hand is None else {"hand_radius": float(hand[0])}),
     }
 
 

@@ -23,6 +23,7 @@ from .actions import check_action_mode, joint_increments, latched
 from .arm import ArmSpec, hand_components
 from .lanes import Lanes
 from .objectives import OBJECTIVE_NAMES, STABILITY_MODES, ObjectiveConfig
+from .scene import Scene, clearance
 from .tasks import Workspace
 
 __all__ = [
@@ -74,12 +75,14 @@ class ReachConfig:
     """Goal tolerance and the weights of eq. 7."""
     workspace: Workspace | None = None
     """Where resets without options sample start and goal (``None``: the arm's, :meth:`Workspace.for_arm`)."""
+    scene: Scene | None = None
+    """Boxes the arm must not touch (``None``: free space, the paper's); touching one ends the episode, failed."""
 
     def __post_init__(self) -> None:
         obs_dim(self.obs_mode)
         check_action_mode(self.action_mode)
-        for name, kind in (("spec", ArmSpec), ("objective", ObjectiveConfig), ("workspace", Workspace)):
-            if not isinstance(getattr(self, name), kind) and not (name == "workspace" and self.workspace is None):
+        for name, kind in (("spec", ArmSpec), ("objective", ObjectiveConfig), ("workspace", Workspace), ("scene", Scene)):
+            if not isinstance(getattr(self, name), kind) and not (name in ("workspace", "scene") and getattr(self, name) is None):
                 raise ValueError(f"{name} must be a {kind.__name__}, got {type(getattr(self, name)).__name__}")
 
     @property
@@ -140,24 +143,35 @@ def observe(lanes: Lanes, mode: str = "paper", spec: ArmSpec | None = None) -> n
 
 
 def step(
-    lanes: Lanes, action: np.ndarray, spec: ArmSpec, cfg: ObjectiveConfig | None = None, action_mode: str | np.ndarray = "joint"
+    lanes: Lanes,
+    action: np.ndarray,
+    spec: ArmSpec,
+    cfg: ObjectiveConfig | None = None,
+    action_mode: str | np.ndarray = "joint",
+    scene: Scene | None = None,
 ) -> np.ndarray:
     """Advance every lane one control period, in place; returns the reward (3, N), float64.
 
     ``action`` (N, 3) is clipped to [-1, 1] and turned into joint increments by
     ``action_mode`` (see the module docstring), at most ``spec.max_step`` per joint; the joint
     limits are enforced by clipping the angles. ``lanes.done`` marks terminated lanes; done
-    lanes do not move and earn zero.
+    lanes do not move and earn zero. With a ``scene``, every lane's clearance is computed after
+    the move; a lane that touches a box is collided and done (a failure: :attr:`Lanes.reached`).
     """
     cfg = cfg or ObjectiveConfig()
     act = np.asarray(action, dtype=np.float64)
     if act.ndim != 2 or act.shape[1] != 3 or act.shape[0] != len(lanes):
         raise ValueError(f"action must have shape ({len(lanes)}, 3), got {act.shape}")
-    return -step_components(lanes, act.T.astype(lanes.q.dtype), spec, cfg, action_mode)
+    return -step_components(lanes, act.T.astype(lanes.q.dtype), spec, cfg, action_mode, scene)
 
 
 def step_components(
-    lanes: Lanes, act: np.ndarray, spec: ArmSpec, cfg: ObjectiveConfig, action_mode: str | np.ndarray = "joint"
+    lanes: Lanes,
+    act: np.ndarray,
+    spec: ArmSpec,
+    cfg: ObjectiveConfig,
+    action_mode: str | np.ndarray = "joint",
+    scene: Scene | None = None,
 ) -> np.ndarray:
     """:func:`step` with a component-major action (3, N), unchecked; returns the costs (3, N).
 
@@ -238,5 +252,14 @@ def step_components(
     else:
         lanes.trend = trend
     lanes.objectives += cost
+    if scene is not None:
+        clear = clearance(q, spec, scene)
+        hit = clear <= 0
+        if frozen:
+            clear = np.where(active, clear, lanes.clearance)
+            hit &= active
+        lanes.clearance = clear
+        lanes.collided |= hit
+        lanes.done |= hit
     lanes.done |= dist <= cfg.goal_tolerance
     return cost

@@ -21,6 +21,7 @@ from .actions import ACTION_MODES, check_action_mode
 from .arm import ArmSpec
 from .core import MAX_EPISODE_STEPS
 from .network import FFNNArch
+from .scene import Scene
 from .tasks import Task
 
 __all__ = [
@@ -32,7 +33,12 @@ __all__ = [
     "evaluate_population",
     "evaluate_policies",
     "rollout",
+    "COLLISION_VIOLATION",
 ]
+
+COLLISION_VIOLATION = 1.0
+"""What touching the scene adds to a task's reach violation, m: more than any miss, so among infeasible
+controllers the search prefers one that misses to one that collides."""
 
 
 @dataclass
@@ -54,7 +60,9 @@ class Evaluation:
     goal, ``final_distance`` (P, K) in metres, and ``constraint`` (P,) the graded reach
     violation for the optimiser: mean over tasks of ``max(0, final_distance - tolerance)``,
     in metres (≤ 0 means every task reached). ``steps`` counts the arm-steps simulated
-    (= Σ f_time over all lanes).
+    (= Σ f_time over all lanes). ``collision`` (P, K) whether the arm touched the scene (never
+    without one): a collided task failed, and adds :data:`COLLISION_VIOLATION` to its violation,
+    so a controller that touches the scene is infeasible however near the goal it ended.
     """
 
     objectives: np.ndarray
@@ -64,6 +72,7 @@ class Evaluation:
     constraint: np.ndarray
     steps: int
     trajectories: Trajectories | None = None
+    collision: np.ndarray | None = None
 
     @property
     def success_rate(self) -> np.ndarray:
@@ -79,9 +88,10 @@ class Evaluation:
             return np.asarray(a).reshape(K, P).T.copy()
 
         per_task = np.stack([grid(lanes.objectives[i]) for i in range(3)], axis=-1)
-        success = grid(lanes.done)
+        success = grid(lanes.reached)
+        collision = grid(lanes.collided)
         final = grid(lanes.dist.astype(np.float64))
-        violation = np.where(success, 0.0, np.maximum(final - cfg.goal_tolerance, 0.0))
+        violation = np.where(success, 0.0, np.maximum(final - cfg.goal_tolerance, 0.0)) + COLLISION_VIOLATION * collision
         return cls(
             objectives=per_task.mean(axis=1),
             per_task=per_task,
@@ -90,6 +100,7 @@ class Evaluation:
             constraint=violation.mean(axis=1),
             steps=int(lanes.steps.sum()),
             trajectories=trajectories,
+            collision=collision,
         )
 
     @classmethod
@@ -106,6 +117,7 @@ class Evaluation:
             final_distance=cat("final_distance"),
             constraint=cat("constraint"),
             steps=int(sum(e.steps for e in parts)),
+            collision=None if any(e.collision is None for e in parts) else cat("collision"),
         )
 
 
@@ -286,7 +298,7 @@ def track_plan(plan: np.ndarray, t: int, q: np.ndarray, spec: ArmSpec) -> np.nda
 
 
 def _run(
-    lanes: core.Lanes, actor: _Actor, spec: ArmSpec, cfg: core.ObjectiveConfig, max_steps: int, record: bool
+    lanes: core.Lanes, actor: _Actor, spec: ArmSpec, cfg: core.ObjectiveConfig, max_steps: int, record: bool, scene: Scene | None
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Roll all lanes out in place; compacts finished lanes away unless recording, in which
     case it returns every step's ``q`` and ``hand``, shape (max_steps + 1, 3, N)."""
@@ -300,7 +312,7 @@ def _run(
     for t in range(max_steps):
         if len(work) == 0:
             break
-        core.step_components(work, actor.act(work), spec, cfg, actor.action_mode)
+        core.step_components(work, actor.act(work), spec, cfg, actor.action_mode, scene)
         if record:
             qs[t + 1], hands[t + 1] = work.q, work.hand
             continue
@@ -319,12 +331,12 @@ def _run(
     return None
 
 
-def _start(tasks: Sequence[Task], P: int, spec: ArmSpec, dtype) -> core.Lanes:
+def _start(tasks: Sequence[Task], P: int, spec: ArmSpec, dtype, scene: Scene | None) -> core.Lanes:
     if not tasks:
         raise ValueError("need at least one task")
     start_q = np.repeat(np.array([t.start_q for t in tasks], dtype=np.float64), P, axis=0)
     goal = np.repeat(np.array([t.goal for t in tasks], dtype=np.float64), P, axis=0)
-    return core.Lanes.start(spec, start_q, goal, dtype=dtype)
+    return core.Lanes.start(spec, start_q, goal, dtype=dtype, scene=scene)
 
 
 def _finish(lanes: core.Lanes, recorded, P: int, K: int, spec: ArmSpec, cfg: core.ObjectiveConfig, max_steps: int) -> Evaluation:
@@ -348,6 +360,7 @@ def evaluate_population(
     max_steps: int = MAX_EPISODE_STEPS,
     dtype=np.float32,
     record: bool = False,
+    scene: Scene | None = None,
 ) -> Evaluation:
     """Evaluate flat weight vectors ``weights`` (P, n_params) on every task, all at once.
 
@@ -356,7 +369,8 @@ def evaluate_population(
     near bang-bang controller chattering on a task it misses can end on a visibly different
     path (tests/test_evaluator.py measures this). ``np.float64`` reproduces
     ``gymnasium.make`` rollouts to ~1e-13 (1e-7 for such controllers) and is what run
-    directories report. ``record=True`` also returns every step's joint angles and hand.
+    directories report. ``record=True`` also returns every step's joint angles and hand. In a
+    ``scene`` every step checks every lane's clearance (:func:`assistive_arm_gym.core.step`).
     """
     arch = arch or FFNNArch()
     spec = spec or ArmSpec()
@@ -367,10 +381,10 @@ def evaluate_population(
     if not np.all(np.isfinite(weights)):
         raise ValueError("weights must be finite")
     P, K = weights.shape[0], len(tasks)
-    lanes = _start(tasks, P, spec, dtype)
+    lanes = _start(tasks, P, spec, dtype, scene)
     # Per-lane weights, lane-last so every numpy op runs over a long contiguous axis.
     per_lane = _per_lane_weights(arch, weights, K, dtype)
-    recorded = _run(lanes, _WeightActor(per_lane, arch, spec), spec, cfg, max_steps, record)
+    recorded = _run(lanes, _WeightActor(per_lane, arch, spec), spec, cfg, max_steps, record, scene)
     return _finish(lanes, recorded, P, K, spec, cfg, max_steps)
 
 
@@ -381,6 +395,7 @@ def evaluate_policies(
     cfg: core.ObjectiveConfig | None = None,
     max_steps: int = MAX_EPISODE_STEPS,
     record: bool = False,
+    scene: Scene | None = None,
 ) -> Evaluation:
     """Every policy on every task, float64: the same numbers ``gymnasium.make`` gives.
 
@@ -394,8 +409,8 @@ def evaluate_policies(
     if not pols:
         raise ValueError("need at least one policy")
     P, K = len(pols), len(tasks)
-    lanes = _start(tasks, P, spec, np.float64)
-    recorded = _run(lanes, _PolicyActor(pols, lanes, spec), spec, cfg, max_steps, record)
+    lanes = _start(tasks, P, spec, np.float64, scene)
+    recorded = _run(lanes, _PolicyActor(pols, lanes, spec), spec, cfg, max_steps, record, scene)
     return _finish(lanes, recorded, P, K, spec, cfg, max_steps)
 
 
@@ -405,6 +420,7 @@ def rollout(
     spec: ArmSpec | None = None,
     cfg: core.ObjectiveConfig | None = None,
     max_steps: int = MAX_EPISODE_STEPS,
+    scene: Scene | None = None,
 ) -> tuple[Evaluation, np.ndarray, np.ndarray]:
     """One controller or policy on one task, float64, recorded.
 
@@ -414,10 +430,10 @@ def rollout(
     """
     if hasattr(controller, "get_flat") and hasattr(controller, "arch"):
         ev = evaluate_population(
-            controller.get_flat()[None], [task], controller.arch, spec, cfg, max_steps, dtype=np.float64, record=True
+            controller.get_flat()[None], [task], controller.arch, spec, cfg, max_steps, dtype=np.float64, record=True, scene=scene
         )
     else:
-        ev = evaluate_policies([controller], [task], spec, cfg, max_steps, record=True)
+        ev = evaluate_policies([controller], [task], spec, cfg, max_steps, record=True, scene=scene)
     assert ev.trajectories is not None
     n = int(ev.trajectories.steps[0, 0])
     return ev, ev.trajectories.q[0, 0, : n + 1], ev.trajectories.hand[0, 0, : n + 1]

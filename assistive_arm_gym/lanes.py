@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .arm import ArmSpec, hand_components
+from .scene import Scene, clearance
 
 __all__ = ["Lanes"]
 
@@ -18,6 +19,8 @@ class Lanes:
     Σ|jerk|² dt and max |a| of the smooth stability measure, ``ref_vel``, ``ref_acc`` and
     ``clock`` the minimum-jerk generator's velocity, acceleration and time (s), ``timing`` the
     duration (s), arrival speed (m/s) and stop-short distance (m) its first action chose.
+    ``clearance`` is the arm's signed distance to the scene (m; ``inf`` without one) and ``collided``
+    whether it touched it: a collided lane is done, and failed (:attr:`reached`).
     """
 
     __slots__ = (
@@ -40,6 +43,8 @@ class Lanes:
         "ref_acc",
         "clock",
         "timing",
+        "clearance",
+        "collided",
     )
     q: np.ndarray
     goal: np.ndarray
@@ -60,14 +65,17 @@ class Lanes:
     ref_acc: np.ndarray
     clock: np.ndarray
     timing: np.ndarray
+    clearance: np.ndarray
+    collided: np.ndarray
 
     def __init__(self, **arrays: np.ndarray) -> None:
         for k, v in arrays.items():
             setattr(self, k, v)
 
     @classmethod
-    def start(cls, spec: ArmSpec, start_q: np.ndarray, goal: np.ndarray, dtype=np.float64) -> Lanes:
-        """Lanes at rest at joint angles ``start_q`` (N, 3) with targets ``goal`` (N, 3).
+    def start(cls, spec: ArmSpec, start_q: np.ndarray, goal: np.ndarray, dtype=np.float64, scene: Scene | None = None) -> Lanes:
+        """Lanes at rest at joint angles ``start_q`` (N, 3) with targets ``goal`` (N, 3) (their clearance
+        to ``scene``, if given; a start that touches it is collided from the outset).
 
         ``dtype`` is the precision of the kinematics (float64 for the envs; the evaluator
         may take float32 for speed). Objectives always accumulate in float64.
@@ -79,6 +87,8 @@ class Lanes:
         hand = hand_components(q, spec)
         n = q.shape[1]
         dist = np.sqrt(((goal - hand) ** 2).sum(axis=0))
+        clear = np.full(n, np.inf, dtype) if scene is None else clearance(q, spec, scene)
+        hit = clear <= 0
         return cls(
             q=q,
             goal=goal,
@@ -89,7 +99,7 @@ class Lanes:
             dist=dist,
             start_dist=dist.copy(),
             steps=np.zeros(n, dtype=np.int64),
-            done=np.zeros(n, dtype=bool),
+            done=hit.copy(),
             objectives=np.zeros((3, n)),
             action=np.zeros((3, n), dtype),
             accel=np.zeros((3, n), dtype),
@@ -99,7 +109,14 @@ class Lanes:
             ref_acc=np.zeros((3, n), dtype),
             clock=np.zeros(n, dtype),
             timing=np.zeros((3, n), dtype),
+            clearance=clear,
+            collided=hit,
         )
+
+    @property
+    def reached(self) -> np.ndarray:
+        """Lanes whose hand came within the tolerance of the goal without touching the scene, (N,)."""
+        return self.done & ~self.collided
 
     def __len__(self) -> int:
         return self.q.shape[1]

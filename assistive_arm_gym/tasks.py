@@ -10,6 +10,7 @@ from numpy.typing import ArrayLike
 
 from .arm import ArmSpec, forward_kinematics
 from .ik import inverse_kinematics
+from .scene import Scene, clearance
 
 __all__ = [
     "VALIDATION_SEED",
@@ -27,6 +28,7 @@ __all__ = [
     "covering_tasks",
     "check_reachable",
     "check_start_q",
+    "straight_line_collides",
     "tasks_to_json",
     "tasks_from_json",
 ]
@@ -195,8 +197,11 @@ def _box_points(rng: np.random.Generator, ws: Workspace, n: int) -> np.ndarray:
     return rng.uniform(lo, hi, size=(n, 3))
 
 
-def sample_tasks(rng: np.random.Generator, n: int, spec: ArmSpec | None = None, workspace: Workspace | None = None) -> list[Task]:
-    """``n`` tasks drawn with ``rng``: a start and a goal in the workspace, distance in range."""
+def sample_tasks(
+    rng: np.random.Generator, n: int, spec: ArmSpec | None = None, workspace: Workspace | None = None, scene: Scene | None = None
+) -> list[Task]:
+    """``n`` tasks drawn with ``rng``: a start and a goal in the workspace, distance in range; in a ``scene``,
+    the arm is clear of every box at the start and in the goal's (elbow-down) pose."""
     spec = spec or ArmSpec()
     ws = workspace or Workspace.for_arm(spec)
     tasks: list[Task] = []
@@ -213,6 +218,9 @@ def sample_tasks(rng: np.random.Generator, n: int, spec: ArmSpec | None = None, 
         ok = ws.contains(goal, spec)
         start, goal = start[ok], goal[ok]
         q = inverse_kinematics(start, spec).q
+        if scene is not None:
+            free = (clearance(q.T, spec, scene) > 0) & (clearance(inverse_kinematics(goal, spec).q.T, spec, scene) > 0)
+            q, goal = q[free], goal[free]
         tasks.extend(Task(tuple(qi.tolist()), tuple(g.tolist())) for qi, g in zip(q, goal))
     if len(tasks) < n:
         raise ValueError(
@@ -220,6 +228,17 @@ def sample_tasks(rng: np.random.Generator, n: int, spec: ArmSpec | None = None, 
             f"{spec.name!r}; give its arm file a [workspace] the hand can reach"
         )
     return tasks[:n]
+
+
+def straight_line_collides(tasks: Sequence[Task], spec: ArmSpec, scene: Scene, points: int = 64) -> np.ndarray:
+    """Whether the arm, its hand moved along the straight line from start to goal (elbow-down poses at
+    ``points`` points), touches the scene: the tasks a straight-line motion cannot do, (len(tasks),)."""
+    start = forward_kinematics(np.array([t.start_q for t in tasks], dtype=np.float64), spec)
+    goal = np.array([t.goal for t in tasks], dtype=np.float64)
+    s = np.linspace(0.0, 1.0, points)[:, None, None]
+    line = start[None] + s * (goal - start)[None]  # (points, T, 3)
+    q = inverse_kinematics(line.reshape(-1, 3), spec).q
+    return np.asarray((clearance(q.T, spec, scene).reshape(points, len(tasks)) <= 0).any(axis=0))
 
 
 def check_reachable(hand: ArrayLike, spec: ArmSpec, what: str) -> np.ndarray:

@@ -13,6 +13,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from .. import core
 from ..core import MAX_EPISODE_STEPS, OBS_SCALE, VEL_SCALE, ReachConfig
 from ..ik import inverse_kinematics
+from ..scene import check_free
 from ..tasks import Task, check_reachable, check_start_q, paper_task, sample_tasks
 
 __all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "ReachLanes", "make_spaces", "resolve_reset"]
@@ -70,7 +71,7 @@ def resolve_reset(rng: np.random.Generator, options: dict | None, config: ReachC
             raise ValueError(f"option 'task' must be 'P1', 'P2' or a Task, got {task!r}")
     sampled = None
     if task is None and ("goal" not in options or ("start_q" not in options and "start" not in options)):
-        sampled = sample_tasks(rng, 1, spec, workspace)[0]
+        sampled = sample_tasks(rng, 1, spec, workspace, config.scene)[0]
     if "start_q" in options:
         q = check_start_q(options["start_q"], spec, "start_q")
     elif "start" in options:
@@ -91,6 +92,8 @@ def resolve_reset(rng: np.random.Generator, options: dict | None, config: ReachC
     lanes = core.Lanes.start(spec, q[None], goal[None])
     if lanes.dist[0] <= tolerance:
         raise ValueError(f"the start is already within the goal tolerance ({tolerance} m) of the goal {goal.tolist()}")
+    if config.scene is not None:
+        check_free(q, goal, spec, config.scene)
     return q, goal
 
 
@@ -121,7 +124,7 @@ class ReachLanes:
     def reset(self, idx: np.ndarray, options: list[dict | None]) -> None:
         """Reset the lanes ``idx``, each from its options (or sampled from its generator)."""
         qs, goals = zip(*(resolve_reset(self.rngs[i], opt, self.config) for i, opt in zip(idx, options)))
-        self.lanes.put(idx, core.Lanes.start(self.config.spec, np.array(qs), np.array(goals)))
+        self.lanes.put(idx, core.Lanes.start(self.config.spec, np.array(qs), np.array(goals), scene=self.config.scene))
         self.elapsed[idx] = 0
         self.started = True
 
@@ -138,7 +141,8 @@ class ReachLanes:
 
     def step(self, act: np.ndarray) -> np.ndarray:
         """Apply checked actions (:meth:`check`); returns the float32 vector rewards (num_envs, 3)."""
-        reward = core.step(self.lanes, act, self.config.spec, self.config.objective, self.config.action_mode)
+        cfg = self.config
+        reward = core.step(self.lanes, act, cfg.spec, cfg.objective, cfg.action_mode, cfg.scene)
         self.elapsed += 1
         return np.ascontiguousarray(reward.T, dtype=np.float32)
 
@@ -220,7 +224,9 @@ class AssistiveArmReachEnv(gym.Env):
     ``goal`` (hand position, m), ``task`` (``"P1"``/``"P2"`` of Table 3, or a ``Task``).
 
     ## Episode End
-    Termination: the hand is within ``goal_tolerance`` of the goal (``info["is_success"]``).
+    Termination: the hand is within ``goal_tolerance`` of the goal (``info["is_success"]``), or, in a
+    ``scene``, the arm touched a box (``info["collision"]``: a failure; ``info["clearance"]`` is the
+    arm's signed distance to the nearest box, m). A start or goal inside a box is refused at reset.
     Truncation: ``max_episode_steps`` = 200 steps (10 s) from ``register``.
 
     ## Arguments
@@ -237,6 +243,7 @@ class AssistiveArmReachEnv(gym.Env):
     | `spec`           | ArmSpec         | `ArmSpec()` | the arm                                          |
     | `objective`      | ObjectiveConfig | `ObjectiveConfig()` | goal tolerance and eq. 7's weights     |
     | `workspace`      | Workspace/None  | `None`    | where resets sample (`None`: the arm's)          |
+    | `scene`          | Scene/None      | `None`    | boxes the arm must not touch (`None`: free space) |
     | `goal_tolerance` | float           | `0.01`    | reach radius around the goal, m                    |
     | `w_end`          | float           | `1.0`     | weight of the arrival speed in f_stability         |
     | `w_vc`           | float           | `0.02`    | cost of one velocity change in f_stability, m/s    |
@@ -276,7 +283,7 @@ class AssistiveArmReachEnv(gym.Env):
         if not np.all(np.isfinite(act)):
             raise ValueError(f"action must be finite, got {act}")
         cfg = self.config
-        reward = core.step(lanes, act[None], cfg.spec, cfg.objective, cfg.action_mode)[:, 0].astype(np.float32)
+        reward = core.step(lanes, act[None], cfg.spec, cfg.objective, cfg.action_mode, cfg.scene)[:, 0].astype(np.float32)
         terminated = bool(lanes.done[0])
         self._path.append(lanes.hand[:, 0].copy())
         if self.render_mode == "human":
@@ -286,7 +293,7 @@ class AssistiveArmReachEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         q, goal = resolve_reset(self.np_random, options, self.config)
-        self._lanes = core.Lanes.start(self.config.spec, q[None], goal[None])
+        self._lanes = core.Lanes.start(self.config.spec, q[None], goal[None], scene=self.config.scene)
         self._path = [self._lanes.hand[:, 0].copy()]
         if self.render_mode == "human":
             self.render()
@@ -303,7 +310,9 @@ class AssistiveArmReachEnv(gym.Env):
     def _get_info(self) -> dict:
         lanes = self._started()
         return {
-            "is_success": bool(lanes.done[0]),
+            "is_success": bool(lanes.reached[0]),
+            "collision": bool(lanes.collided[0]),
+            "clearance": float(lanes.clearance[0]),
             "distance": float(lanes.dist[0]),
             "objectives": tuple(float(v) for v in lanes.objectives[:, 0]),
             "q": lanes.q[:, 0].copy(),
@@ -409,8 +418,12 @@ class AssistiveArmReachVectorEnv(VectorEnv):
         ones = np.ones(self.num_envs, dtype=bool)
         lanes = self._batch.lanes
         return {
-            "is_success": lanes.done.copy(),
+            "is_success": lanes.reached,
             "_is_success": ones,
+            "collision": lanes.collided.copy(),
+            "_collision": ones,
+            "clearance": lanes.clearance.copy(),
+            "_clearance": ones,
             "distance": lanes.dist.copy(),
             "_distance": ones,
             "objectives": lanes.objectives.T.copy(),
