@@ -61,7 +61,7 @@ def test_bench_smoke(script, args, last, tmp_path):
         md = (tmp_path / "search.md").read_text()
         paired = r"[+-]0\.\d{4} / [+-]0\.\d{4} \| [+-]0\.\d{4} \[[+-]\d\.\d{4}, [+-]\d\.\d{4}\]"
         assert re.search(rf"\| nsga2_100 \| {paired} \| {paired} \|", md), md  # final HV, then held-out HV
-        assert "| best_push | " in md and "then CMA-ES end push 11/31/11 x 32" in md, md
+        assert "| best_push | " in md and "then CMA-ES end push 6/16/6 x 32" in md, md
         # each search's result was kept as it ended: the same command again runs none and writes the same table
         again = run_script(script, *(a.format(tmp=tmp_path) for a in args)).stdout
         assert again.count("kept from an earlier bench") == 8, again

@@ -26,6 +26,18 @@ QUICK = ("--quick", "--no-progress", "--no-figures", "--ranks-on", "td", "ds", "
 
 
 @pytest.fixture(scope="module")
+def cluster():
+    """One local Ray runtime for this module's runs to join with ``--ray-address`` (the way a cluster is
+    used): a runtime start costs ~10 s here, and each test would otherwise start its own. The test of
+    the front (and of the priority) still starts its own runtime, the default way."""
+    from assistive_arm_gym.moea.ray_backend import start_ray
+
+    ray = start_ray(num_cpus=2)
+    yield ("--ray-address", ray.get_runtime_context().gcs_address)
+    ray.shutdown()
+
+
+@pytest.fixture(scope="module")
 def local_quick(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs") / "local"
     run_script("training/moea_ffnn.py", *QUICK, "--out", out)
@@ -54,30 +66,32 @@ def test_ray_backend_makes_the_local_backends_front(local_quick, tmp_path):
     assert "dashboard" not in proc.stderr.lower()  # Ray's own logs stay out of the way
 
 
-def test_ray_shards_split_each_islands_evaluation_into_tasks_same_front(local_quick, tmp_path):
+def test_ray_shards_split_each_islands_evaluation_into_tasks_same_front(local_quick, cluster, tmp_path):
     out = tmp_path / "shards"
-    run_script("training/moea_ffnn.py", *QUICK, "--out", out, "--backend", "ray", "--ray-shards", "3")
+    run_script("training/moea_ffnn.py", *QUICK, "--out", out, "--backend", "ray", *cluster, "--ray-shards", "3")
     assert (out / "front.csv").read_bytes() == (local_quick / "front.csv").read_bytes()
     bad = run_script("training/moea_ffnn.py", *QUICK, "--out", tmp_path / "bad", "--ray-shards", "2", check=False)
     assert bad.returncode == 2 and "--ray-shards need --backend ray" in bad.stderr
 
 
-def test_ray_backend_checkpoint_and_resume(local_quick, tmp_path):
+def test_ray_backend_checkpoint_and_resume(local_quick, cluster, tmp_path):
     out = tmp_path / "stopped"
-    stopped = run_script("training/moea_ffnn.py", *QUICK, "--out", out, "--backend", "ray", "--stop-after", "5", check=False)
+    stopped = run_script(
+        "training/moea_ffnn.py", *QUICK, "--out", out, "--backend", "ray", *cluster, "--stop-after", "5", check=False
+    )
     assert stopped.returncode == 130, stopped.stderr
     assert not (out / "front.csv").exists()
     with open(out / "checkpoint.pkl", "rb") as f:
         assert pickle.load(f).generation == 5  # the islands came back from the actors into the checkpoint
-    run_script("training/moea_ffnn.py", "--resume", out, "--no-progress", "--no-figures", "--backend", "ray")
+    run_script("training/moea_ffnn.py", "--resume", out, "--no-progress", "--no-figures", "--backend", "ray", *cluster)
     assert (out / "front.csv").read_bytes() == (local_quick / "front.csv").read_bytes()
 
 
-def test_killed_island_actor_exits_3_with_a_usable_checkpoint(tmp_path):
+def test_killed_island_actor_exits_3_with_a_usable_checkpoint(cluster, tmp_path):
     long = (*QUICK, "--generations", "60", "--checkpoint-interval", "2")
     out = tmp_path / "killed"
     proc = subprocess.Popen(
-        [sys.executable, str(ROOT / "training/moea_ffnn.py"), *long, "--out", str(out), "--backend", "ray"],
+        [sys.executable, str(ROOT / "training/moea_ffnn.py"), *long, "--out", str(out), "--backend", "ray", *cluster],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -105,12 +119,23 @@ def test_killed_island_actor_exits_3_with_a_usable_checkpoint(tmp_path):
     assert (out / "front.csv").read_bytes() == (whole / "front.csv").read_bytes()
 
 
-def test_sweep_on_ray_tasks_matches_the_local_sweep(tmp_path):
+def test_sweep_on_ray_tasks_matches_the_local_sweep(cluster, tmp_path):
     local = tmp_path / "local"
     run_script("training/sweep.py", "--seeds", "3", "4", "--quick", "--out", local, "--no-figures", "--no-progress")
     ray_out = tmp_path / "ray"
     proc = run_script(
-        "training/sweep.py", "--seeds", "3", "4", "--quick", "--out", ray_out, "--no-figures", "--backend", "ray", "--no-progress"
+        "training/sweep.py",
+        "--seeds",
+        "3",
+        "4",
+        "--quick",
+        "--out",
+        ray_out,
+        "--no-figures",
+        "--backend",
+        "ray",
+        *cluster,
+        "--no-progress",
     )
     assert "backend ray" in proc.stdout
     for s in (3, 4):
