@@ -28,6 +28,7 @@ nav:
   - Choosing a controller: choosing.md
   - The run directory: run_directory.md
   - Your arm: arms.md
+  - A scene: scenes.md
   - RL baseline and MOEA vs RL: rl.md
   - The real arm: real_arm.md
   - The GUI: gui.md

@@ -9,8 +9,7 @@ import torch
 from torch import nn
 
 from .arm import ArmSpec
-from .network import FORMAT_VERSION, META_KEY, TENSOR_NAMES, FFNNArch, read_selected, write_controller
-from .strict import cut, parse_json
+from .network import ControllerFileError, FFNNArch, read_controller, write_controller
 
 __all__ = ["FFNN", "save_controller", "load_controller", "ControllerFileError"]
 
@@ -72,80 +71,21 @@ class FFNN(nn.Module):
         return self(x).cpu().numpy()
 
 
-class ControllerFileError(ValueError):
-    """The file is not a readable assistive_arm_gym controller."""
-
-
 def save_controller(path: str | Path, net: FFNN, **meta) -> Path:
     """Write ``net`` as safetensors with JSON metadata (architecture, its arm spec, ``net.meta`` and ``meta``)."""
     return write_controller(path, net.get_flat(), net.arch, net.spec, **{**net.meta, **meta})
 
 
-def _picked_file(run: Path, profile: str) -> Path:
-    """The controller file of ``profile``'s pick in the run directory ``run`` (its ``selected.json``)."""
-    if not (run / "selected.json").is_file():
-        raise ControllerFileError(f"{run}: no selected.json; is it a finished MOEA run?")
-    try:
-        selected = read_selected(run)
-    except ValueError as exc:
-        raise ControllerFileError(str(exc)) from None
-    if profile not in selected:
-        raise ControllerFileError(
-            f"{run}/selected.json has no pick for profile {profile!r} (it has: {', '.join(sorted(selected)) or 'none'})"
-        )
-    return run / "controllers" / f"{selected[profile]['id']}.safetensors"
-
-
 def load_controller(path: str | Path, profile: str | None = None) -> FFNN:
-    """Load a controller file written by :func:`save_controller`, or a run directory's pick for a
-    task profile: ``load_controller("runs/paper")`` is its balanced pick,
+    """Load a controller file written by :func:`save_controller` as the torch module, or a run
+    directory's pick for a task profile: ``load_controller("runs/paper")`` is its balanced pick,
     ``load_controller("runs/paper", "glass_of_water")`` another profile's (``selected.json``).
 
-    Safetensors holds plain tensors and a JSON header, so loading never runs code from the
-    file. Anything else, or a damaged file, raises :class:`ControllerFileError`.
+    The file is read and checked by :func:`~assistive_arm_gym.network.read_controller` (no code
+    from the file ever runs); anything else, or a damaged file, raises :class:`ControllerFileError`.
     """
-    from safetensors import SafetensorError, safe_open
-    from safetensors.torch import load_file
-
-    path = Path(path)
-    if path.is_dir():
-        path = _picked_file(path, profile or "balanced")
-    elif profile is not None:
-        raise ControllerFileError(f"{path}: a profile picks from a run directory, not a controller file")
-    if not path.is_file():
-        raise ControllerFileError(f"{path}: no such controller file")
-    try:
-        with safe_open(str(path), framework="pt") as f:
-            raw = (f.metadata() or {}).get(META_KEY)
-        tensors = load_file(str(path))
-    except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
-        raise ControllerFileError(f"{path}: not a safetensors controller file ({exc})") from None
-    if raw is None:
-        raise ControllerFileError(f"{path}: safetensors file without assistive_arm_gym metadata; not a controller")
-    try:
-        header = parse_json(raw)
-        if not isinstance(header, dict):
-            raise TypeError(f"the header must be a JSON object, got {type(header).__name__}")
-        version = header.get("format_version")
-        if version != FORMAT_VERSION or isinstance(version, bool):
-            raise ValueError(f"format_version {cut(repr(version), 40)}; this version reads format_version {FORMAT_VERSION}")
-        arch = FFNNArch(**header["arch"])
-        spec = ArmSpec.from_dict(header["spec"])
-        meta = header.get("meta", {})
-        if not isinstance(meta, dict):
-            raise TypeError(f"'meta' must be a JSON object, got {type(meta).__name__}")
-    except (ValueError, KeyError, TypeError, AttributeError) as exc:
-        raise ControllerFileError(cut(f"{path}: controller metadata is damaged ({exc})")) from None
-    # the file's tensors against the header before anything of the header's size is allocated
-    shapes = {k: tuple(v.shape) for k, v in tensors.items()}
-    if shapes != dict(zip(TENSOR_NAMES, arch.shapes)):
-        raise ControllerFileError(cut(f"{path}: weights do not match the architecture {arch}: the file has {shapes}"))
-    if not all(bool(torch.isfinite(v).all()) for v in tensors.values()):
-        raise ControllerFileError(f"{path}: weights that are NaN or infinite; not a usable controller")
-    net = FFNN(arch, meta=meta, spec=spec)
-    try:
-        net.load_state_dict({k: v.to(torch.float64) for k, v in tensors.items()}, strict=True)
-    except RuntimeError as exc:
-        raise ControllerFileError(f"{path}: weights do not match the architecture {arch} ({exc})") from None
+    c = read_controller(path, profile)
+    net = FFNN(c.arch, meta=c.meta, spec=c.spec)
+    net.load_state_dict({k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in c.tensors.items()}, strict=True)
     net.eval()
     return net

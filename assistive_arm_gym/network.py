@@ -18,7 +18,17 @@ from .actions import check_action_mode
 from .arm import ArmSpec
 from .strict import cut, parse_json
 
-__all__ = ["FFNNArch", "FORMAT_VERSION", "META_KEY", "TENSOR_NAMES", "read_selected", "write_controller"]
+__all__ = [
+    "Controller",
+    "ControllerFileError",
+    "FFNNArch",
+    "FORMAT_VERSION",
+    "META_KEY",
+    "TENSOR_NAMES",
+    "read_controller",
+    "read_selected",
+    "write_controller",
+]
 
 META_KEY = "assistive_arm_gym"
 """The safetensors metadata key holding a controller file's JSON header."""
@@ -96,6 +106,108 @@ def write_controller(path: str | Path, flat: np.ndarray, arch: FFNNArch, spec: A
         code = int(found.group(1)) if found else errno.EIO
         raise OSError(code, os.strerror(code), str(path)) from None
     return path
+
+
+class ControllerFileError(ValueError):
+    """The file is not a readable assistive_arm_gym controller."""
+
+
+@dataclass(frozen=True)
+class Controller:
+    """A controller file's contents as numpy: its architecture, arm, metadata and weights. A policy for the
+    evaluators (the same numbers as the torch :class:`~assistive_arm_gym.controller.FFNN` of the same file)."""
+
+    arch: FFNNArch
+    spec: ArmSpec
+    meta: dict
+    tensors: dict
+    """``TENSOR_NAMES`` -> float64 arrays (W1, b1, W2, b2)."""
+
+    @property
+    def obs_mode(self) -> str:
+        return self.arch.obs_mode
+
+    @property
+    def action_mode(self) -> str:
+        return self.arch.action_mode
+
+    def get_flat(self) -> np.ndarray:
+        return np.concatenate([np.ravel(self.tensors[k]) for k in TENSOR_NAMES]).astype(np.float64)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Action(s) for observation(s) ``(obs_dim,)`` or ``(N, obs_dim)``."""
+        w1, b1, w2, b2 = (self.tensors[k] for k in TENSOR_NAMES)
+        return np.tanh(np.tanh(np.asarray(obs, dtype=np.float64) @ w1.T + b1) @ w2.T + b2)
+
+
+def _picked_file(run: Path, profile: str) -> Path:
+    """The controller file of ``profile``'s pick in the run directory ``run`` (its ``selected.json``)."""
+    if not (run / "selected.json").is_file():
+        raise ControllerFileError(f"{run}: no selected.json; is it a finished MOEA run?")
+    try:
+        selected = read_selected(run)
+    except ValueError as exc:
+        raise ControllerFileError(str(exc)) from None
+    if profile not in selected:
+        raise ControllerFileError(
+            f"{run}/selected.json has no pick for profile {profile!r} (it has: {', '.join(sorted(selected)) or 'none'})"
+        )
+    return run / "controllers" / f"{selected[profile]['id']}.safetensors"
+
+
+def read_controller(path: str | Path, profile: str | None = None) -> Controller:
+    """Read a controller file of :func:`write_controller` (or a run directory's pick for ``profile``,
+    default the balanced one), checked, without torch.
+
+    Safetensors holds plain tensors and a JSON header, so reading never runs code from the file.
+    Anything else, or a damaged file, raises :class:`ControllerFileError`.
+    """
+    from safetensors import SafetensorError, safe_open
+
+    path = Path(path)
+    if path.is_dir():
+        path = _picked_file(path, profile or "balanced")
+    elif profile is not None:
+        raise ControllerFileError(f"{path}: a profile picks from a run directory, not a controller file")
+    if not path.is_file():
+        raise ControllerFileError(f"{path}: no such controller file")
+    try:
+        with safe_open(str(path), framework="np") as f:
+            raw = (f.metadata() or {}).get(META_KEY)
+            shapes = {k: tuple(f.get_slice(k).get_shape()) for k in f.keys()}  # noqa: SIM118 (not a dict)
+            header, arch = _checked_header(path, raw) if raw is not None else (None, None)
+            # the file's shapes against the header before anything of the header's size is read
+            if arch is not None and shapes != dict(zip(TENSOR_NAMES, arch.shapes)):
+                raise ControllerFileError(cut(f"{path}: weights do not match the architecture {arch}: the file has {shapes}"))
+            tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
+    except ControllerFileError:
+        raise
+    except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
+        raise ControllerFileError(f"{path}: not a safetensors controller file ({exc})") from None
+    if header is None or arch is None:
+        raise ControllerFileError(f"{path}: safetensors file without assistive_arm_gym metadata; not a controller")
+    if not all(np.issubdtype(v.dtype, np.floating) and np.isfinite(v).all() for v in tensors.values()):
+        raise ControllerFileError(f"{path}: weights that are NaN or infinite; not a usable controller")
+    weights = {k: v.astype(np.float64) for k, v in tensors.items()}
+    return Controller(arch, ArmSpec.from_dict(header["spec"]), header.get("meta", {}), weights)
+
+
+def _checked_header(path: Path, raw: str) -> tuple[dict, FFNNArch]:
+    """The JSON header of a controller file and its architecture, or :class:`ControllerFileError`."""
+    try:
+        header = parse_json(raw)
+        if not isinstance(header, dict):
+            raise TypeError(f"the header must be a JSON object, got {type(header).__name__}")
+        version = header.get("format_version")
+        if version != FORMAT_VERSION or isinstance(version, bool):
+            raise ValueError(f"format_version {cut(repr(version), 40)}; this version reads format_version {FORMAT_VERSION}")
+        arch = FFNNArch(**header["arch"])
+        ArmSpec.from_dict(header["spec"])
+        if not isinstance(header.get("meta", {}), dict):
+            raise TypeError(f"'meta' must be a JSON object, got {type(header['meta']).__name__}")
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise ControllerFileError(cut(f"{path}: controller metadata is damaged ({exc})")) from None
+    return header, arch
 
 
 def read_selected(run_dir: str | Path) -> dict[str, dict]:

@@ -36,6 +36,7 @@ from .arm import ArmSpec, forward_kinematics
 from .evaluator import Evaluation, evaluate_policies, track_plan
 from .ik import inverse_kinematics
 from .indicators import non_dominated
+from .scene import Scene
 from .tasks import Task
 
 __all__ = ["SPACES", "minimum_jerk_profile", "MinimumJerkPlanner", "reference_family", "ReferenceFamily"]
@@ -182,9 +183,11 @@ def reference_family(
     spec: ArmSpec | None = None,
     cfg: core.ObjectiveConfig | None = None,
     max_steps: int = core.MAX_EPISODE_STEPS,
+    scene: Scene | None = None,
 ) -> ReferenceFamily:
-    """Every planner of ``spaces`` x ``steps`` on ``tasks`` (float64), and its non-dominated set."""
+    """Every planner of ``spaces`` x ``steps`` on ``tasks`` (float64), and its non-dominated set; in a
+    ``scene`` the planners' collisions count (they plan straight lines, blind to it)."""
     spec = spec or ArmSpec()
     planners = [MinimumJerkPlanner(space, int(n), spec) for space in spaces for n in steps]  # type: ignore[arg-type]
-    ev = evaluate_policies(planners, tasks, spec, cfg, max_steps)
+    ev = evaluate_policies(planners, tasks, spec, cfg, max_steps, scene=scene)
     return ReferenceFamily(planners, ev, non_dominated(ev.objectives))

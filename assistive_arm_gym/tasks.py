@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike
 
 from .arm import ArmSpec, forward_kinematics
 from .ik import inverse_kinematics
-from .scene import Scene, clearance
+from .scene import Scene, check_free, clearance
 
 __all__ = [
     "VALIDATION_SEED",
@@ -279,6 +279,7 @@ def covering_tasks(
     workspace: Workspace | None = None,
     first: Sequence[Task] = (),
     pool: int = 40,
+    scene: Scene | None = None,
 ) -> list[Task]:
     """``n`` tasks that cover the workspace: from ``pool * n`` sampled candidates, greedily the one
     farthest (in start and goal hand position, 6-D) from those already chosen, after ``first``.
@@ -289,7 +290,7 @@ def covering_tasks(
     spec = spec or ArmSpec()
     if n <= 0:
         return []
-    candidates = sample_tasks(rng, pool * n, spec, workspace)
+    candidates = sample_tasks(rng, pool * n, spec, workspace, scene)
 
     def features(tasks: Sequence[Task]) -> np.ndarray:
         start = forward_kinematics(np.array([t.start_q for t in tasks]), spec)
@@ -317,8 +318,10 @@ def make_run_tasks(
     heldout_seed: int = 1_000_003,
     spec: ArmSpec | None = None,
     cover: bool = False,
+    scene: Scene | None = None,
 ) -> tuple[list[Task], list[Task]]:
-    """The training and held-out tasks of a run with ``seed`` (MOEA and PPO runs alike).
+    """The training and held-out tasks of a run with ``seed`` (MOEA and PPO runs alike); in a ``scene``,
+    all of them collision-free at start and goal (P1 only if it is).
 
     Training: the paper's P1 (on an arm that reaches it) plus tasks drawn with ``SeedSequence([seed, 1])``,
     sampled from the workspace, or with ``cover`` chosen to cover it (:func:`covering_tasks`);
@@ -329,17 +332,29 @@ def make_run_tasks(
         raise ValueError(f"need at least one training and one held-out task, got {n_train} and {n_heldout}")
     rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
     p1 = reachable_paper_tasks(spec).get("P1")
+    if p1 is not None and scene is not None and not _free(p1, spec, scene):
+        p1 = None
     first = [p1] if p1 is not None else []
     n = n_train - len(first)
-    rest = covering_tasks(rng, n, spec, first=first) if cover else sample_tasks(rng, n, spec)
-    return [*first, *rest], sample_tasks(np.random.default_rng(heldout_seed), n_heldout, spec)
+    rest = covering_tasks(rng, n, spec, first=first, scene=scene) if cover else sample_tasks(rng, n, spec, scene=scene)
+    return [*first, *rest], sample_tasks(np.random.default_rng(heldout_seed), n_heldout, spec, scene=scene)
+
+
+def _free(task: Task, spec: ArmSpec, scene: Scene) -> bool:
+    try:
+        check_free(np.array(task.start_q), np.array(task.goal), spec, scene)
+    except ValueError:
+        return False
+    return True
 
 
 VALIDATION_SEED = 2_000_003
 """Seed of a run's validation tasks: a stream of its own, apart from the training and held-out tasks."""
 
 
-def make_validation_tasks(n: int, seed: int = VALIDATION_SEED, spec: ArmSpec | None = None) -> list[Task]:
+def make_validation_tasks(
+    n: int, seed: int = VALIDATION_SEED, spec: ArmSpec | None = None, scene: Scene | None = None
+) -> list[Task]:
     """The validation tasks of a run: ``n`` tasks drawn like the held-out ones, from their own seed.
 
     A run chooses among its front's members on these (the profile picks keep only members that
@@ -347,4 +362,4 @@ def make_validation_tasks(n: int, seed: int = VALIDATION_SEED, spec: ArmSpec | N
     """
     if n < 1:
         raise ValueError(f"need at least one validation task, got {n}")
-    return sample_tasks(np.random.default_rng(seed), n, spec or ArmSpec())
+    return sample_tasks(np.random.default_rng(seed), n, spec or ArmSpec(), scene=scene)

@@ -2,6 +2,7 @@
 
     python bench/rollout.py                 # P=1400 controllers x K=8 tasks x 200 steps
     python bench/rollout.py --P 200 --K 4 --naive-seconds 1
+    python bench/rollout.py --scene examples/scenes/table.toml   # also: what the scene's clearance costs
 
 batched: ``evaluate_population(weights, tasks, dtype=np.float32)`` — every lane's
 observation, FFNN forward, arm step and all three objectives in one numpy op per stage;
@@ -9,6 +10,9 @@ it counts the arm-steps it actually simulated (``Evaluation.steps``; lanes that 
 the goal stop being simulated). naive: ``gymnasium.make("AssistiveArmReach-v0")`` and the
 torch ``FFNN`` module, ``env.step(net.act(obs))`` one step at a time, over the same
 controllers and tasks, for a few seconds. Both are measured in this run, on this machine.
+With ``--scene``: the core step of the same P x K lanes (float32, random actions, tasks drawn
+collision-free in the scene) timed with and without the scene; the difference is what the
+clearance of every lane at every step costs, printed as a share of the step without it.
 
 The last line is machine-readable:
 ``batched_steps_per_s=<float> naive_steps_per_s=<float> ratio=<float>``.
@@ -29,7 +33,9 @@ import numpy as np
 import tyro
 
 import assistive_arm_gym  # noqa: F401  (registers the env id)
-from assistive_arm_gym import FFNN, FFNNArch, evaluate_population, paper_task, sample_tasks
+from assistive_arm_gym import FFNN, FFNNArch, core, evaluate_population, paper_task, sample_tasks
+from assistive_arm_gym.arm import ArmSpec
+from assistive_arm_gym.scene import Scene
 
 
 @dataclass(frozen=True)
@@ -50,6 +56,8 @@ class RolloutBench:
     """How long to run the naive loop, s."""
     seed: int = 0
     """Seed of the random weights and sampled tasks."""
+    scene: str | None = None
+    """Scene file: also time the core step with and without its clearance (the same lanes, the same actions)."""
 
     def __post_init__(self) -> None:
         if min(self.P, self.K, self.steps, self.repeats, self.hidden) < 1 or not self.naive_seconds > 0:
@@ -65,6 +73,38 @@ def timed_batched(weights, tasks, arch, steps, dtype, repeats):
         ev = evaluate_population(weights, tasks, arch, max_steps=steps, dtype=dtype)
         best = max(best, ev.steps / (time.perf_counter() - t0))
     return best, ev
+
+
+def timed_core(lanes0, spec, scene, actions, repeats) -> float:
+    """Best-of-``repeats`` seconds of ``len(actions)`` core steps of copies of ``lanes0``."""
+    cfg = core.ObjectiveConfig()
+    best = float("inf")
+    for _ in range(repeats):
+        lanes = lanes0.take(np.arange(len(lanes0)))
+        t0 = time.perf_counter()
+        for act in actions:
+            core.step_components(lanes, act, spec, cfg, "joint", scene)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def scene_cost(args: RolloutBench, rng: np.random.Generator) -> float:
+    spec, scene = ArmSpec(), Scene.from_file(args.scene)
+    tasks = sample_tasks(rng, args.K, spec, scene=scene)
+    start = np.repeat(np.array([t.start_q for t in tasks]), args.P, axis=0)
+    goal = np.repeat(np.array([t.goal for t in tasks]), args.P, axis=0)
+    lanes = core.Lanes.start(spec, start, goal, dtype=np.float32, scene=scene)
+    steps = min(args.steps, 50)
+    actions = rng.uniform(-1.0, 1.0, size=(steps, 3, len(lanes))).astype(np.float32)
+    free = timed_core(lanes, spec, None, actions, args.repeats)
+    with_scene = timed_core(lanes, spec, scene, actions, args.repeats)
+    share = (with_scene - free) / free
+    print(
+        f"core step, {len(lanes)} lanes x {steps} steps float32: {free / steps * 1e3:.3f} ms a step without a scene, "
+        f"{with_scene / steps * 1e3:.3f} ms in {scene.name!r} ({len(scene.boxes)} boxes): the clearance costs "
+        f"{share * 100:.0f} % of the step"
+    )
+    return share
 
 
 def timed_naive(weights, tasks, arch, steps, seconds):
@@ -121,6 +161,8 @@ def main(argv: list[str] | None = None) -> None:
         f"peak memory: maxrss {maxrss_mib:.0f} MiB (whole process, torch included); "
         f"evaluate_population float32 peak allocation {peak / 2**20:.1f} MiB (tracemalloc)"
     )
+    if args.scene is not None:
+        print(f"scene_clearance_share={scene_cost(args, rng):.4g}")
     print(f"batched_steps_per_s={rate32:.6g} naive_steps_per_s={naive:.6g} ratio={rate32 / naive:.6g}")
 
 

@@ -108,7 +108,7 @@ class SearchBench:
     workers: int = 0
     """Worker processes per search (0: one per core)."""
     quick: bool = False
-    """A tiny budget (2,000 evaluations, seed 0 unless --seeds says, 2 training tasks; --overhead: 3 paper
+    """A tiny budget (4,000 evaluations, seed 0 unless --seeds says, 2 training tasks; --overhead: 3 paper
     generations, 3 s), for the tests."""
     overhead: bool = False
     """Instead: the time split of a paper-preset run and of a --overhead-minutes run of the best preset."""
@@ -219,7 +219,7 @@ def _ms(values, fmt: str = ".4f") -> str:
 
 
 def compare(cfg: SearchBench) -> None:
-    budget = 2_000 if cfg.quick else cfg.budget
+    budget = 4_000 if cfg.quick else cfg.budget
     seeds = cfg.seeds if cfg.seeds is not None else (0,) if cfg.quick else (0, 1, 2)
     tasks = 2 if cfg.quick else 16
     chosen = {k: v for k, v in methods(budget).items() if not cfg.only or k in cfg.only}

@@ -17,7 +17,20 @@ from tests.helpers import run_script
     [
         (
             "bench/rollout.py",
-            ["--P", "20", "--K", "2", "--steps", "20", "--repeats", "1", "--naive-seconds", "0.2"],
+            [
+                "--P",
+                "20",
+                "--K",
+                "2",
+                "--steps",
+                "20",
+                "--repeats",
+                "1",
+                "--naive-seconds",
+                "0.2",
+                "--scene",
+                "examples/scenes/table.toml",
+            ],
             r"batched_steps_per_s=\S+ naive_steps_per_s=\S+ ratio=\S+",
         ),
         (
@@ -54,6 +67,8 @@ from tests.helpers import run_script
 def test_bench_smoke(script, args, last, tmp_path):
     out = run_script(script, *(a.format(tmp=tmp_path) for a in args)).stdout.strip().splitlines()
     assert re.fullmatch(last, out[-1]), out[-1]
+    if script == "bench/rollout.py":  # the scene's clearance, timed beside the step without it
+        assert re.fullmatch(r"scene_clearance_share=-?\d+(\.\d+)?(e-?\d+)?", out[-2]), out[-2]
     if script == "bench/moea_vs_rl.py":  # the page and its learning-curve figure beside it
         assert (tmp_path / "page.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert "](page.png)" in (tmp_path / "page.md").read_text()
@@ -61,7 +76,7 @@ def test_bench_smoke(script, args, last, tmp_path):
         md = (tmp_path / "search.md").read_text()
         paired = r"[+-]0\.\d{4} / [+-]0\.\d{4} \| [+-]0\.\d{4} \[[+-]\d\.\d{4}, [+-]\d\.\d{4}\]"
         assert re.search(rf"\| nsga2_100 \| {paired} \| {paired} \|", md), md  # final HV, then held-out HV
-        assert "| best_push | " in md and "then CMA-ES end push 6/16/6 x 32" in md, md
+        assert "| best_push | " in md and "then CMA-ES end push 11/31/11 x 32" in md, md
         # each search's result was kept as it ended: the same command again runs none and writes the same table
         again = run_script(script, *(a.format(tmp=tmp_path) for a in args)).stdout
         assert again.count("kept from an earlier bench") == 8, again

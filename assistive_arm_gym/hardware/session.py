@@ -16,6 +16,7 @@ import serial
 from ..arm import ArmSpec
 from ..cliargs import optional
 from ..objectives import ObjectiveConfig
+from ..scene import Scene
 from ..strict import cut
 from ..tasks import Task, check_reachable, reachable_paper_tasks
 from .boards import board_class
@@ -27,6 +28,7 @@ from .trajectory import (
     TrajectoryError,
     plan_motion,
     read_trajectory_csv,
+    scene_problems,
     validate_plan,
     wire_time_problems,
     write_trajectory_csv,
@@ -98,6 +100,9 @@ class RealArmConfig:
     arm: Annotated[Path | None, optional("FILE.toml")] = None
     """Arm file (TOML, see examples/arms/) of the arm on the board; every motion is checked against it
     (default: the paper's arm). A controller trained for another arm is refused."""
+    scene: Annotated[Path | None, optional("FILE.toml")] = None
+    """Scene file (TOML boxes, see examples/scenes/) around the arm: every pose played (the approach from home,
+    the motion, the way back) must clear it; a motion that touches a box is refused and nothing is sent."""
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -216,6 +221,7 @@ def run_real_arm(
 
     try:
         arm = ArmSpec.from_file(cfg.arm) if cfg.arm is not None else ArmSpec()
+        scene = Scene.from_file(cfg.scene) if cfg.scene is not None else None
         cal = load_calibration(cfg.calibration)
         board_cls = board_class(cal.board)
         if sum(x is not None for x in (cfg.trajectory, cfg.controller, cfg.reference)) != 1:
@@ -251,7 +257,7 @@ def run_real_arm(
         if not (math.isfinite(cfg.speed_scale) and cfg.speed_scale > 0):
             raise _Rejected(f"--speed-scale must be a positive number, got {cfg.speed_scale:.4g}")
         if cfg.log is not None:
-            inputs = [p for p in (cfg.calibration, cfg.trajectory, cfg.controller, cfg.arm) if p is not None]
+            inputs = [p for p in (cfg.calibration, cfg.trajectory, cfg.controller, cfg.arm, cfg.scene) if p is not None]
             outputs = [cfg.log] + ([Path(cfg.log).with_suffix(".trajectory.csv")] if cfg.trajectory is None else [])
             for out_path in outputs:
                 clash = next((p for p in inputs if _same_file(p, out_path)), None)
@@ -274,6 +280,8 @@ def run_real_arm(
             home_after=cfg.home_after,
         )
         problems = validate_plan(plan, spec, cal, board_cls.quantize, traj, cfg.speed_scale)
+        if scene is not None:
+            problems += scene_problems(plan, spec, scene)
         commands = plan_commands(plan, cal, gripper_us)
         if not problems:
             encoded = encode_commands(board_cls, commands, plan.period, cal.limits)

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..actions import MIN_JERK_PEAK, minimum_jerk_s
 from ..arm import ArmSpec
+from ..scene import Scene, clearance, segment_names
 from ..strict import strict_float
 from .calibration import JOINT_NAMES, Calibration
 
@@ -36,6 +37,7 @@ __all__ = [
     "MotionPlan",
     "plan_motion",
     "validate_plan",
+    "scene_problems",
     "wire_time_problems",
     "MAX_PLAY_S",
 ]
@@ -275,6 +277,23 @@ def _runs(bad: np.ndarray, badness: np.ndarray):
     cuts = np.flatnonzero(np.diff(idx) > 1) + 1
     for run in np.split(idx, cuts):
         yield int(run[0]), int(run[-1]), int(run[np.argmax(badness[run])])
+
+
+def scene_problems(plan: MotionPlan, spec: ArmSpec, scene: Scene) -> list[str]:
+    """Every run of commanded poses in which the arm touches a box of ``scene``: the path actually
+    played (settle, approach, motion, return), one message per run naming the part and the box."""
+    per = clearance(np.ascontiguousarray(plan.q.T), spec, scene, per_box=True)  # (parts, boxes, commands)
+    flat = per.reshape(-1, per.shape[-1])
+    worst = flat.min(axis=0)
+    names = segment_names(spec)
+    problems = []
+    for a, b, n in _runs(worst <= 0, -worst):
+        part, box = np.unravel_index(int(np.argmin(flat[:, n])), per.shape[:2])
+        problems.append(
+            f"{_span(plan, a, b)}: the {names[part]} touches box {scene.boxes[box].name!r} "
+            f"(at worst {-worst[n] * 1000:.1f} mm into it, at command {n})"
+        )
+    return problems
 
 
 def _span(plan: MotionPlan, a: int, b: int) -> str:

@@ -42,6 +42,10 @@ class TrainConfig:
     arm: Annotated[str | None, optional("FILE.toml")] = None
     """Arm file (TOML, see examples/arms/) to train for (default: the paper's arm). Its spec is written into
     config.json and every controller file; tasks, workspace and the hypervolume's scale follow the arm."""
+    scene: Annotated[str | None, optional("FILE.toml")] = None
+    """Scene file (TOML boxes, see examples/scenes/) the arm must not touch (default: free space). Its boxes are
+    written into config.json; every task is collision-free at start and goal, and a controller whose rollout
+    touches a box on any training task is infeasible."""
     search: Annotated[SearchSettings, tyro.conf.OmitArgPrefixes] = field(default_factory=SearchSettings)
     """How the islands search."""
     train_tasks: int = 16

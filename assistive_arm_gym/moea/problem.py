@@ -18,6 +18,7 @@ from ..arm import ArmSpec
 from ..core import MAX_EPISODE_STEPS
 from ..evaluator import Evaluation, evaluate_population
 from ..network import FFNNArch
+from ..scene import Scene
 from ..tasks import Task
 
 __all__ = ["ControllerProblem", "PendingEvaluation", "MIN_SHARD_LANES", "timed_evaluation"]
@@ -45,11 +46,18 @@ def die_with_parent(parent: int) -> None:
 
 
 def timed_evaluation(
-    X: np.ndarray, tasks: list[Task], arch: FFNNArch, spec: ArmSpec, cfg: core.ObjectiveConfig, max_steps: int, dtype
+    X: np.ndarray,
+    tasks: list[Task],
+    arch: FFNNArch,
+    spec: ArmSpec,
+    cfg: core.ObjectiveConfig,
+    max_steps: int,
+    dtype,
+    scene: Scene | None = None,
 ) -> tuple[Evaluation, float]:
     """The population evaluator on one shard of controllers, and the seconds it took (what a worker runs)."""
     t0 = time.perf_counter()
-    ev = evaluate_population(X, tasks, arch, spec, cfg, max_steps, dtype=dtype)
+    ev = evaluate_population(X, tasks, arch, spec, cfg, max_steps, dtype=dtype, scene=scene)
     return ev, time.perf_counter() - t0
 
 
@@ -89,7 +97,9 @@ class ControllerProblem(Problem):
     batched evaluator at once. With ``workers > 1`` the controllers are split into that many
     consecutive shards evaluated in forked worker processes (numpy's many short calls do not
     scale over threads); the shard split is fixed, so results stay bit-for-bit reproducible.
-    The reach constraint is ``G = mean_k max(0, final_distance_k - tolerance)`` (metres).
+    The reach constraint is ``G = mean_k max(0, final_distance_k - tolerance)`` (metres); in a
+    ``scene`` a task whose rollout touches a box adds :data:`~assistive_arm_gym.evaluator.COLLISION_VIOLATION`,
+    so no colliding controller is feasible.
     """
 
     def __init__(
@@ -102,14 +112,19 @@ class ControllerProblem(Problem):
         max_steps: int = MAX_EPISODE_STEPS,
         dtype=np.float32,
         workers: int = 1,
+        scene: Scene | None = None,
     ):
         # The worker pool is not part of a checkpoint (pymoo's own serialisation hook).
         super().__init__(n_var=arch.n_params, n_obj=3, n_ieq_constr=1, xl=-bound, xu=bound, exclude_from_serialization=["_pool"])
         self.tasks, self.arch, self.spec, self.cfg = list(tasks), arch, spec, cfg
-        self.max_steps, self.dtype = max_steps, dtype
+        self.max_steps, self.dtype, self.scene = max_steps, dtype, scene
         self.workers = max(1, int(workers))
         self.steps = 0  # arm-steps simulated so far
         self._pool: ProcessPoolExecutor | None = None
+
+    def __setstate__(self, state: dict) -> None:
+        state.setdefault("scene", None)  # checkpoints written before scenes existed
+        self.__dict__.update(state)
 
     def start_workers(self) -> None:
         """Fork the worker processes now (before any threads exist, e.g. a progress bar's)."""
@@ -145,9 +160,9 @@ class ControllerProblem(Problem):
             self.start_workers()
             assert self._pool is not None
             parts = np.array_split(np.asarray(X), max(shards, 1))
-            futures = [self._pool.submit(timed_evaluation, x, *args, dtype) for x in parts]
+            futures = [self._pool.submit(timed_evaluation, x, *args, dtype, self.scene) for x in parts]
             return PendingEvaluation(self, futures=futures, count=search)
-        ev, seconds = timed_evaluation(np.asarray(X), *args, dtype)
+        ev, seconds = timed_evaluation(np.asarray(X), *args, dtype, self.scene)
         if search:
             self.steps += ev.steps
         return PendingEvaluation(self, done=(ev, seconds))

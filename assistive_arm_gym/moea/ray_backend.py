@@ -70,13 +70,13 @@ class _Island:
     def _evaluate(self, X: np.ndarray):
         p = self.problem
         if self.shards <= 1:
-            return timed_evaluation(X, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype)
+            return timed_evaluation(X, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype, p.scene)
         import ray
 
         if self._task is None:
             self._task = ray.remote(num_cpus=1, max_retries=0)(timed_evaluation)
         parts = np.array_split(X, min(self.shards, len(X)))
-        done = ray.get([self._task.remote(x, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype) for x in parts])
+        done = ray.get([self._task.remote(x, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype, p.scene) for x in parts])
         return Evaluation.concat([d[0] for d in done]), float(sum(d[1] for d in done))
 
     def pid(self) -> int:

@@ -24,9 +24,8 @@ import numpy as np
 from .. import core
 from ..arm import ArmSpec
 from ..checks import check_paper_tasks
-from ..controller import load_controller
 from ..indicators import HV_REF, hv_scale, non_dominated, wilson_interval
-from ..network import FFNNArch, write_controller
+from ..network import FFNNArch, read_controller, write_controller
 from ..profiles import load_profiles, validated_pick
 from ..reference import reference_family
 from ..report.files import write_figures
@@ -46,6 +45,7 @@ from ..runs import (
     write_reference,
     write_tasks,
 )
+from ..scene import Scene
 from ..signals import StopSignals
 from ..tasks import make_run_tasks, make_validation_tasks
 from .config import TrainConfig, run_fingerprint
@@ -74,6 +74,8 @@ def train(cfg: TrainConfig) -> Path:
     """
     if cfg.arm and not cfg.resume:
         ArmSpec.from_file(cfg.arm)  # a bad arm file is refused before anything (the lock included) is written
+    if cfg.scene and not cfg.resume:
+        Scene.from_file(cfg.scene)  # so is a bad scene file
     with lock_run_dir(cfg.resume or cfg.out):
         return _train(cfg)
 
@@ -119,6 +121,7 @@ def _train(cfg: TrainConfig) -> Path:
     else:
         out = Path(cfg.out)
         spec = ArmSpec.from_file(cfg.arm) if cfg.arm else ArmSpec()
+        scene = Scene.from_file(cfg.scene) if cfg.scene else None
         if (out / "front.csv").exists() and not cfg.overwrite:
             raise FileExistsError(f"{out} already holds a finished run; pass --overwrite or choose another --out")
         if (out / "checkpoint.pkl").exists() and not cfg.overwrite:
@@ -131,7 +134,7 @@ def _train(cfg: TrainConfig) -> Path:
         clear_run_outputs(out)
         arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden, action_mode=cfg.action_mode)
         train_tasks, heldout = make_run_tasks(
-            cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec, cover=cfg.cover_tasks
+            cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec, cover=cfg.cover_tasks, scene=scene
         )
         problem = ControllerProblem(
             train_tasks,
@@ -140,10 +143,11 @@ def _train(cfg: TrainConfig) -> Path:
             core.ObjectiveConfig(stability=cfg.stability),
             cfg.weight_bound,
             cfg.max_steps,
+            scene=scene,
         )
         search = IslandSearch(problem, cfg.search, seed=cfg.seed)
         wall_before = 0.0
-        write_tasks(out, train_tasks, heldout, make_validation_tasks(cfg.validation_tasks, cfg.validation_seed, spec))
+        write_tasks(out, train_tasks, heldout, make_validation_tasks(cfg.validation_tasks, cfg.validation_seed, spec, scene))
         _write_config(out, cfg, search, status="running")
         search.fingerprint = _dir_fingerprint(out, read_config(out)["config"])
 
@@ -256,11 +260,13 @@ def _lost_islands(out: Path, search: IslandSearch, checkpointed):
 
 def _write_config(out: Path, cfg: TrainConfig, search: IslandSearch, status: str, extra: dict | None = None) -> None:
     p = search.problem
+    scene = getattr(p, "scene", None)
     d = {
         "kind": "moea",
         "config": cfg.to_dict(),
         "arch": asdict(p.arch),
         "spec": p.spec.to_dict(),
+        **({"scene": scene.to_dict()} if scene is not None else {}),
         "objective": p.cfg.to_dict(),
         "hv_normalisation": {"scale": hv_scale(p.spec).tolist(), "ref_point": HV_REF.tolist()},
         "n_params": p.arch.n_params,
@@ -293,7 +299,7 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
         idx = np.sort(idx[non_dominated(ev.objectives[idx])])
         X, F, success = arc.X[idx], ev.objectives[idx], ev.success[idx]
         island, generation = arc.island[idx], arc.generation[idx]
-    validation = read_validation_tasks(out) or make_validation_tasks(cfg.validation_tasks, cfg.validation_seed, p.spec)
+    validation = read_validation_tasks(out) or make_validation_tasks(cfg.validation_tasks, cfg.validation_seed, p.spec, p.scene)
     val = p.evaluation(X, validation, dtype=np.float64) if len(X) else None
     if len(X):
         held = p.evaluation(X, heldout, dtype=np.float64)
@@ -329,12 +335,12 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
             "method": prof["method"],
             "weights": prof["weights"],
             "paper_tasks": check_paper_tasks(
-                load_controller(out / "controllers" / f"{ids[j]}.safetensors"), p.spec, p.cfg, p.max_steps
+                read_controller(out / "controllers" / f"{ids[j]}.safetensors"), p.spec, p.cfg, p.max_steps
             ),
         }
     write_json(out / "selected.json", selected)
     write_heldout(out, ids, held)
-    write_reference(out, reference_family(heldout, spec=p.spec, cfg=p.cfg, max_steps=p.max_steps))
+    write_reference(out, reference_family(heldout, spec=p.spec, cfg=p.cfg, max_steps=p.max_steps, scene=p.scene))
     report_s = time.perf_counter() - t0
     extra = {
         "wall_clock_s": round(search_wall, 3),

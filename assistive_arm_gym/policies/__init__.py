@@ -17,10 +17,11 @@ import numpy as np
 
 from .. import core
 from ..arm import ArmSpec
-from ..controller import load_controller
 from ..evaluator import as_policy
+from ..network import read_controller
 from ..profiles import MIN_VALIDATION_SUCCESS, load_profiles, select_index, validated_pick
 from ..runs import Front, RunError, canonical_kind, read_config, read_front, read_tasks, run_kind
+from ..scene import Scene
 from ..tasks import Task
 from .rl import load_rl_policy
 
@@ -44,6 +45,8 @@ class RunSet:
     policies: list
     spec: ArmSpec
     objective: core.ObjectiveConfig
+    scene: Scene | None = None
+    """The boxes the run was trained among (its ``config.json``'s ``scene``), or ``None``."""
 
     @property
     def rows(self) -> list[dict]:
@@ -76,21 +79,22 @@ def load_run(run_dir: str | Path, kind: str | None = None) -> RunSet:
     try:
         spec = ArmSpec.from_dict(config["spec"])
         objective = core.ObjectiveConfig.from_dict(config["objective"])
+        scene = Scene.from_dict(config["scene"]) if config.get("scene") is not None else None
     except (KeyError, TypeError, ValueError) as exc:
-        raise RunError(f"{path}/config.json: no usable 'spec' and 'objective' ({exc})") from None
+        raise RunError(f"{path}/config.json: no usable 'spec', 'objective' and 'scene' ({exc})") from None
     train, heldout = read_tasks(path)
     front = read_front(path)
     policies: list = []
     if found == "moea":
         for cid in front.ids:
-            policies.append(as_policy(load_controller(path / "controllers" / f"{cid}.safetensors"), cid))
+            policies.append(as_policy(read_controller(path / "controllers" / f"{cid}.safetensors"), cid))
     else:
         for r in front.rows:
             model = path / "models" / f"{r['id']}.zip"
             if not model.is_file() and model.with_suffix(".safetensors").is_file():
                 model = model.with_suffix(".safetensors")  # a CAPQL run
             policies.append(load_rl_policy(model, r["obs_mode"], spec, name=str(r["id"])))
-    return RunSet(found, path, config, train, heldout, front, policies, spec, objective)
+    return RunSet(found, path, config, train, heldout, front, policies, spec, objective, scene)
 
 
 def _number(text: str) -> Any:

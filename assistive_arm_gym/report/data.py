@@ -17,10 +17,9 @@ import numpy as np
 
 from .. import core
 from ..arm import ArmSpec
-from ..controller import load_controller
 from ..core import MAX_EPISODE_STEPS
 from ..evaluator import rollout
-from ..network import FFNNArch, read_selected
+from ..network import FFNNArch, read_controller, read_selected
 from ..runs import RunError, read_config, read_csv, read_front, read_heldout, read_reference, read_tasks, run_kind
 from ..tasks import Task, reachable_paper_tasks
 
@@ -205,7 +204,7 @@ class RunData:
     trajectories: dict = field(default_factory=dict)
     """{profile: {task name: trajectory_data(...)}} for every profile pick."""
     controllers: dict = field(default_factory=dict)
-    """{profile: FFNN} loaded from ``controllers/<id>.safetensors``."""
+    """{profile: Controller} read from ``controllers/<id>.safetensors`` (numpy; no torch)."""
     heldout: np.ndarray | None = None
     """The front's mean objectives on the held-out tasks (n, 3), rows as in ``front``, from ``heldout.csv``."""
     reference: tuple[list[dict], np.ndarray] | None = None
@@ -274,7 +273,7 @@ def collect_run_data(run_dir: str | Path) -> RunData:
         if not path.is_file():
             log.warning("%s: controller file %s of profile %s is missing; skipped", run, path.name, profile)
             continue
-        net = load_controller(path)
+        net = read_controller(path)
         data.controllers[profile] = net
         data.trajectories[profile] = {
             name: trajectory_data(net, task, spec, objective, max_steps) for name, task in data.tasks.items()

@@ -24,8 +24,8 @@ from typing import Any
 
 from .. import core
 from ..arm import ArmSpec
-from ..controller import load_controller
 from ..core import MAX_EPISODE_STEPS
+from ..network import read_controller
 from ..runs import write_text
 from .data import animation_frames, check_run, collect_run_data, trajectory_data
 from .figures import (
@@ -211,7 +211,7 @@ def write_controller_figures(
 ) -> list[Path]:
     """Motion, joint angles, hand xyz and speed/acceleration of one controller file on ``tasks``
     ({name: Task}); with ``animation`` a GIF on the first task. Returns the written paths."""
-    net = load_controller(controller_path)
+    net = read_controller(controller_path)
     spec = getattr(net, "spec", None) or ArmSpec()
     cfg = cfg or core.ObjectiveConfig()
     out = Path(out_dir)

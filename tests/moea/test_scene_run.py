@@ -1,0 +1,45 @@
+"""Training in a scene: the tasks are collision-free, the boxes go into config.json, and no member of the
+front touches the scene on a training task (a collision is infeasible)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from assistive_arm_gym.arm import ArmSpec
+from assistive_arm_gym.evaluator import evaluate_policies
+from assistive_arm_gym.policies import load_run
+from assistive_arm_gym.runs import read_tasks
+from assistive_arm_gym.scene import Scene, clearance
+from tests.helpers import ROOT, run_script
+
+TABLE = ROOT / "examples" / "scenes" / "table.toml"
+
+
+def test_a_run_in_a_scene_keeps_no_colliding_controller(tmp_path):
+    out = tmp_path / "table"
+    run_script("training/moea_ffnn.py", "--quick", "--scene", TABLE, "--out", out, "--no-progress", "--no-figures")
+    config = json.loads((out / "config.json").read_text())
+    scene = Scene.from_dict(config["scene"])
+    assert scene == Scene.from_file(TABLE)
+    train, heldout = read_tasks(out)
+    spec = ArmSpec.from_dict(config["spec"])
+    for tasks in (train, heldout):
+        q = np.array([t.start_q for t in tasks]).T
+        assert (clearance(q, spec, scene) > 0).all()
+    run = load_run(out)
+    assert run.scene == scene
+    if run.policies:  # every member of the front reaches every training task without touching the table
+        ev = evaluate_policies(run.policies, train, spec, run.objective, scene=scene)
+        assert not ev.collision.any() and ev.success.all()
+
+
+def test_a_bad_scene_file_is_refused_before_anything_is_written(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[boxes]]\nname = "flat"\ncenter = [0, 0, 0]\nsize = [1, 1, 0]\n')
+    out = tmp_path / "run"
+    proc = run_script("training/moea_ffnn.py", "--quick", "--scene", bad, "--out", out, check=False)
+    assert proc.returncode == 2 and "at least 1 mm" in proc.stderr and str(bad) in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert not out.exists()
