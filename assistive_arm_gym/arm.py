@@ -180,6 +180,13 @@ class ArmSpec:
         return self.joint_speeds * self.dt
 
     @property
+    def chain_lengths(self) -> np.ndarray:
+        """For each joint, the length of the chain beyond it (its rows' and the later rows' ``|(a, d)|``), (3,), m:
+        a bound of any arm point's distance from that joint's axis, so of how far a turn of it moves the arm."""
+        lengths = [float(np.hypot(j.a, j.d)) for j in self.joints]
+        return np.array([sum(lengths[i:]) for i in range(3)])
+
+    @property
     def link_radii(self) -> np.ndarray:
         """Each link's capsule radius, (3,), m (:data:`LINK_RADIUS` where a joint gives none)."""
         return np.array([LINK_RADIUS if j.radius is None else j.radius for j in self.joints], dtype=np.float64)

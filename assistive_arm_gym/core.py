@@ -32,6 +32,7 @@ __all__ = [
     "OBS_MODES",
     "OBS_SCALE",
     "VEL_SCALE",
+    "CLEARANCE_EXACT",
     "STABILITY_MODES",
     "ObjectiveConfig",
     "ReachConfig",
@@ -56,6 +57,10 @@ OBS_SCALE = 0.1
 observation modes, not a setting: a controller trained on one scale only works on it."""
 VEL_SCALE = 0.5
 """Observations divide the hand's velocity by this, m/s."""
+CLEARANCE_EXACT = 0.02
+"""In a scene, a lane's clearance (m) is exact whenever it is below this; above it, it may be a lower bound
+(at least this), carried from the last exact one by how far the arm can have moved since. Collisions are
+decided exactly either way."""
 
 
 @dataclass(frozen=True)
@@ -190,6 +195,7 @@ def step_components(
         dq *= active
     q = np.add(lanes.q, dq, out=dq)
     np.clip(q, lim[:, :1], lim[:, 1:], out=q)
+    old_q = lanes.q
     hand = hand_components(q, spec)
     # Three vectors at once: the step, its change (acceleration x dt^2) and the goal error.
     vec = np.empty((3,) + hand.shape, dtype=dtype)
@@ -253,7 +259,13 @@ def step_components(
         lanes.trend = trend
     lanes.objectives += cost
     if scene is not None:
-        clear = clearance(q, spec, scene)
+        # A point of the arm moves at most sum_i |dq_i| * (the chain's length beyond joint i) in a step, and
+        # its clearance no more than that: only lanes whose bound falls to CLEARANCE_EXACT are computed anew.
+        clear = lanes.clearance - (np.abs(q - old_q) * spec.chain_lengths.astype(dtype)[:, None]).sum(axis=0)
+        near = (clear <= CLEARANCE_EXACT) | np.isinf(clear)  # inf: lanes started without the scene, never computed
+        idx = np.flatnonzero(near & active if frozen else near)
+        if len(idx):
+            clear[idx] = clearance(q[:, idx], spec, scene)
         hit = clear <= 0
         if frozen:
             clear = np.where(active, clear, lanes.clearance)

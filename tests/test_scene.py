@@ -226,3 +226,28 @@ def test_link_radii_come_from_the_arm_file_and_round_trip(tmp_path):
     assert "radius" not in ArmSpec().to_file(tmp_path / "paper.toml").read_text()  # defaults are not written
     with pytest.raises(ValueError, match="radius must be a number in"):
         ArmSpec(joints=tuple(DHJoint(**{**vars(j), "radius": -1.0}) for j in spec.joints))
+
+
+def test_the_cores_clearance_is_exact_near_the_scene_and_a_lower_bound_elsewhere():
+    """Carried bounds skip the far lanes; collisions are decided as if every lane were computed every step."""
+    spec = ArmSpec()
+    rng = np.random.default_rng(5)
+    tasks = sample_tasks(rng, 400, spec, scene=TABLE)
+    start, goal = np.array([t.start_q for t in tasks]), np.array([t.goal for t in tasks])
+    lanes = core.Lanes.start(spec, start, goal, scene=TABLE)
+    ever_hit = np.zeros(len(tasks), bool)
+    for _ in range(40):
+        act = rng.uniform(-1, 1, (len(tasks), 3))
+        before = lanes.done.copy()
+        core.step(lanes, act, spec, scene=TABLE)
+        exact = clearance(lanes.q, spec, TABLE)
+        moved = ~before
+        assert (lanes.clearance[moved] <= exact[moved] + 1e-12).all()  # never more than the truth
+        close = moved & (exact <= core.CLEARANCE_EXACT)
+        assert np.allclose(lanes.clearance[close], exact[close], atol=1e-12)  # exact where it matters
+        ever_hit |= moved & (exact <= 0)
+    assert ever_hit.any() and np.array_equal(lanes.collided, ever_hit)
+    # Lanes started without the scene are computed on their first step in it.
+    free = core.Lanes.start(spec, start[:5], goal[:5])
+    core.step(free, np.zeros((5, 3)), spec, scene=TABLE)
+    assert np.isfinite(free.clearance).all()
