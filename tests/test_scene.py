@@ -251,3 +251,19 @@ def test_the_cores_clearance_is_exact_near_the_scene_and_a_lower_bound_elsewhere
     free = core.Lanes.start(spec, start[:5], goal[:5])
     core.step(free, np.zeros((5, 3)), spec, scene=TABLE)
     assert np.isfinite(free.clearance).all()
+
+
+def test_reach_shaping_counts_a_collision_as_a_failed_end():
+    from assistive_arm_gym.wrappers import ReachCost, ReachShaping, scalarize
+
+    cost = ReachCost(success_bonus=5.0, terminal=3.0)
+    env = ReachShaping(scalarize(gym.make("AssistiveArmReach-v0", scene=TABLE, action_mode="hand_velocity")), cost)
+    obs, info = env.reset(options={"task": "P1"})
+    for _ in range(200):
+        obs, _, terminated, truncated, info = env.step(np.clip(obs[:3], -1, 1))
+        if terminated or truncated:
+            break
+    assert info["collision"] and terminated
+    # no success bonus; the terminal cost on the distance left, as when time runs out
+    assert info["reach_reward"] == pytest.approx(-(1.0 * info["distance"] + 3.0 * info["distance"]))
+    assert (env.episodes, env.failures) == (1, 1)

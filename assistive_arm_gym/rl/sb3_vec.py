@@ -99,8 +99,11 @@ class ReachVecEnv(VecEnv):
         rewards = np.vecdot(vector_reward, self.reward_weights)
         terminated = batch.lanes.done.copy()
         truncated = (batch.elapsed >= self.max_episode_steps) & ~terminated
-        if self.reach is not None:
-            extra = reach_reward(self.reach, before, batch.lanes.dist, terminated, truncated, self.reach_multiplier)
+        if self.reach is not None:  # a collision (in a scene) ends an episode failed, like the time limit
+            reached = batch.lanes.reached
+            extra = reach_reward(
+                self.reach, before, batch.lanes.dist, reached, (terminated | truncated) & ~reached, self.reach_multiplier
+            )
             rewards = (rewards + extra).astype(np.float32)
         dones = terminated | truncated
         obs = batch.observe()
@@ -148,8 +151,8 @@ class ReachVecEnv(VecEnv):
         lanes = self._batch.lanes
         # tolist() converts to Python bools and floats in one call per field (the hot path).
         return [
-            {"is_success": done, "distance": dist, "objectives": tuple(objectives)}
-            for done, dist, objectives in zip(
-                lanes.done[idx].tolist(), lanes.dist[idx].tolist(), lanes.objectives[:, idx].T.tolist()
+            {"is_success": reached, "distance": dist, "objectives": tuple(objectives)}
+            for reached, dist, objectives in zip(
+                lanes.reached[idx].tolist(), lanes.dist[idx].tolist(), lanes.objectives[:, idx].T.tolist()
             )
         ]

@@ -130,14 +130,14 @@ class ReachShaping(gym.Wrapper):
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        extra = float(
-            reach_reward(self.cost, self._dist, info["distance"], terminated, truncated and not terminated, self.reach_multiplier)
-        )
+        reached = bool(info.get("is_success", terminated))  # in a scene a collision terminates, failed
+        failed_end = (truncated or terminated) and not reached
+        extra = float(reach_reward(self.cost, self._dist, info["distance"], reached, failed_end, self.reach_multiplier))
         self._dist = float(info["distance"])
         info["reach_reward"] = extra
         if terminated or truncated:
             self.episodes += 1
-            self.failures += not terminated
+            self.failures += not reached
         if isinstance(reward, np.ndarray) and reward.ndim:
             return obs, (reward.astype(np.float64) + extra).astype(np.float32), terminated, truncated, info
         return obs, float(reward) + extra, terminated, truncated, info
