@@ -11,6 +11,7 @@ import assistive_arm_gym  # noqa: F401  (registers the env id)
 from assistive_arm_gym import core
 from assistive_arm_gym.arm import ArmSpec, DHJoint
 from assistive_arm_gym.evaluator import COLLISION_VIOLATION, evaluate_policies
+from assistive_arm_gym.ik import inverse_kinematics
 from assistive_arm_gym.scene import Box, Scene, arm_segments, check_free, clearance, nearest
 from assistive_arm_gym.tasks import Task, paper_task, sample_tasks, straight_line_collides
 
@@ -267,3 +268,24 @@ def test_reach_shaping_counts_a_collision_as_a_failed_end():
     # no success bonus; the terminal cost on the distance left, as when time runs out
     assert info["reach_reward"] == pytest.approx(-(1.0 * info["distance"] + 3.0 * info["distance"]))
     assert (env.episodes, env.failures) == (1, 1)
+
+
+def test_the_collision_aware_reference_goes_around_the_table():
+    pytest.importorskip("ompl", reason="OMPL's Python bindings are not installed (pip install 'ompl>=2')")
+    from assistive_arm_gym.planning import PlanningError, ScenePlanner
+    from assistive_arm_gym.reference import MinimumJerkPlanner
+
+    spec = ArmSpec()
+    tasks = [paper_task("P1"), paper_task("P2")]
+    planner = ScenePlanner(steps=20, spec=spec, scene=TABLE, seconds=2.0)
+    plan = planner.plan(np.array([t.start_q for t in tasks]), np.array([t.goal for t in tasks]))
+    assert (np.abs(np.diff(plan, axis=1)) <= spec.max_step * (1 + 1e-9)).all()  # within every joint's speed limit
+    assert (clearance(plan.reshape(-1, 3).T, spec, TABLE) > 0).all()
+    ev = evaluate_policies([planner, MinimumJerkPlanner("cartesian", 20, spec)], tasks, spec, scene=TABLE)
+    assert ev.success[0].all() and not ev.collision[0].any()  # around the table's edge
+    assert ev.collision[1].all()  # the straight line goes through it
+    with pytest.raises(PlanningError, match="touches the scene"):
+        inside = inverse_kinematics(np.array([[0.15, 0.3, -0.45]]), spec).q  # the hand inside the table
+        planner.plan(inside, np.array([tasks[0].goal]))
+    with pytest.raises(ValueError, match="needs the scene"):
+        ScenePlanner(spec=spec)
