@@ -47,7 +47,7 @@ from ..runs import (
 )
 from ..scene import Scene
 from ..signals import StopSignals
-from ..tasks import make_run_tasks, make_validation_tasks
+from ..tasks import make_run_tasks, make_validation_tasks, straight_line_collides
 from .config import TrainConfig, run_fingerprint
 from .islands import IslandSearch
 from .problem import ControllerProblem
@@ -323,6 +323,8 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
         for i, cid in enumerate(ids)
     ]
     write_csv(out / "front.csv", MOEA_FRONT_COLUMNS, rows)
+    # In a scene, the held-out tasks whose straight line collides, reported apart: the ones a scene makes hard.
+    hard = straight_line_collides(heldout, p.spec, p.scene) if p.scene is not None and held is not None else None
     selected = {}
     for name, prof in load_profiles().items() if len(F) else ():
         j, validated = validated_pick(F, val_rate, prof, cfg.min_validation_success)
@@ -332,6 +334,11 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
             "validation_success": float(val_rate[j]),
             "validated": validated,
             "heldout_success": float(heldout_rate[j]),
+            **(
+                {"heldout_line_collides": int(hard.sum()), "heldout_success_line_collides": float(held.success[j, hard].mean())}
+                if hard is not None and hard.any() and held is not None
+                else {}
+            ),
             "method": prof["method"],
             "weights": prof["weights"],
             "paper_tasks": check_paper_tasks(

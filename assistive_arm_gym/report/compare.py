@@ -91,10 +91,13 @@ def compare_runs(
             f"The {rl} run's front.csv was measured on other training tasks than the MOEA's; "
             "here both are re-evaluated on the MOEA run's tasks."
         )
+    if ppo.scene != moea.scene:
+        where = "in the MOEA run's scene" if moea.scene is not None else "without a scene, as the MOEA run was trained"
+        notes.append(f"The {rl} run was trained in another scene (or none); here both are evaluated {where}.")
     planners = [MinimumJerkPlanner(space, n, moea.spec) for space in SPACES for n in REFERENCE_STEPS]  # type: ignore[arg-type]
     policies = moea.policies + ppo.policies + planners + [NEVER_MOVES]
-    ev_train = evaluate_policies(policies, train_tasks, moea.spec, moea.objective)
-    ev_held = evaluate_policies(policies, heldout_tasks, moea.spec, moea.objective)
+    ev_train = evaluate_policies(policies, train_tasks, moea.spec, moea.objective, scene=moea.scene)
+    ev_held = evaluate_policies(policies, heldout_tasks, moea.spec, moea.objective, scene=moea.scene)
     n_moea, n_ppo = len(moea.policies), len(ppo.policies)
     ref_idx = n_moea + n_ppo + np.arange(len(planners))
     # the reference family's own front, chosen on the training tasks like the ASF picks

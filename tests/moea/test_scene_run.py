@@ -12,6 +12,7 @@ from assistive_arm_gym.evaluator import evaluate_policies
 from assistive_arm_gym.policies import load_run
 from assistive_arm_gym.runs import read_tasks
 from assistive_arm_gym.scene import Scene, clearance
+from assistive_arm_gym.tasks import straight_line_collides
 from tests.helpers import ROOT, run_script
 
 TABLE = ROOT / "examples" / "scenes" / "table.toml"
@@ -30,6 +31,13 @@ def test_a_run_in_a_scene_keeps_no_colliding_controller(tmp_path):
         assert (clearance(q, spec, scene) > 0).all()
     run = load_run(out)
     assert run.scene == scene
+    hard = straight_line_collides(heldout, spec, scene)
+    for pick in json.loads((out / "selected.json").read_text()).values():
+        if hard.any():  # the held-out tasks a straight line cannot do, reported apart
+            assert pick["heldout_line_collides"] == int(hard.sum())
+            assert 0.0 <= pick["heldout_success_line_collides"] <= 1.0
+        else:
+            assert "heldout_line_collides" not in pick
     if run.policies:  # every member of the front reaches every training task without touching the table
         ev = evaluate_policies(run.policies, train, spec, run.objective, scene=scene)
         assert not ev.collision.any() and ev.success.all()
