@@ -31,8 +31,6 @@ and writes the files as the dicts of :meth:`ArmSpec.to_dict <assistive_arm_gym.a
 
 from __future__ import annotations
 
-import difflib
-import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
@@ -40,7 +38,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .strict import parse_toml, strict_float
+from .strict import check_keys, finite_number, parse_toml, strict_float, toml_str
 
 __all__ = ["read_arm_file", "write_arm_file", "read_urdf", "write_urdf", "urdf_extras"]
 
@@ -51,24 +49,10 @@ MAX_FILE_BYTES = 1 << 20
 """Arm files and URDFs larger than this are refused before they are parsed."""
 
 
-def _unknown(keys, known, where: str) -> None:
-    for k in keys:
-        if k not in known:
-            near = difflib.get_close_matches(k, sorted(known), n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else f" (known: {', '.join(sorted(known))})"
-            raise ValueError(f"{where}: unknown key {k!r}{hint}")
-
-
-def _number(v: Any, where: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ValueError(f"{where} must be a finite number, got {v!r}")
-    return float(v)
-
-
 def _numbers(v: Any, n: int, where: str) -> tuple[float, ...]:
     if not isinstance(v, list) or len(v) != n:
         raise ValueError(f"{where} must be a list of {n} numbers, got {v!r}")
-    return tuple(_number(x, f"{where}[{i}]") for i, x in enumerate(v))
+    return tuple(finite_number(x, f"{where}[{i}]") for i, x in enumerate(v))
 
 
 def _read_bytes(path: Path, what: str) -> bytes:
@@ -93,7 +77,7 @@ def read_arm_file(path: str | Path) -> dict:
 
 
 def _spec_of(data: dict) -> dict:
-    _unknown(data, _TOP, "arm file")
+    check_keys(data, _TOP, "arm file")
     for key in ("name", "dt", "max_joint_speed", "joints"):
         if key not in data:
             raise ValueError(f"missing {key!r}")
@@ -103,8 +87,8 @@ def _spec_of(data: dict) -> dict:
     speed: Any = data["max_joint_speed"]
     if isinstance(speed, list) and len(speed) != 3:
         raise ValueError(f"max_joint_speed: one value for every joint, or three (base to hand), got {len(speed)}")
-    dt = _number(data["dt"], "dt")
-    speed = list(_numbers(speed, 3, "max_joint_speed")) if isinstance(speed, list) else _number(speed, "max_joint_speed")
+    dt = finite_number(data["dt"], "dt")
+    speed = list(_numbers(speed, 3, "max_joint_speed")) if isinstance(speed, list) else finite_number(speed, "max_joint_speed")
     for key, v in (("dt", dt), ("max_joint_speed", min(speed) if isinstance(speed, list) else speed)):
         if v <= 0:
             raise ValueError(f"{key} must be positive, got {v:g}")
@@ -115,7 +99,7 @@ def _spec_of(data: dict) -> dict:
     joints = []
     for i, r in enumerate(rows, 1):
         where = f"joint {i}"
-        _unknown(r, _JOINT, where)
+        check_keys(r, _JOINT, where)
         for key in ("a", "d", "alpha", "qlim"):
             if key not in r:
                 raise ValueError(f"{where}: missing {key!r}")
@@ -127,13 +111,13 @@ def _spec_of(data: dict) -> dict:
             raise ValueError(f"{where}: name must be a string, got {jname!r}")
         joints.append(
             {
-                "a": _number(r["a"], f"{where} a"),
-                "d": _number(r["d"], f"{where} d"),
-                "alpha": _number(r["alpha"], f"{where} alpha"),
-                "offset": _number(r.get("offset", 0.0), f"{where} offset"),
+                "a": finite_number(r["a"], f"{where} a"),
+                "d": finite_number(r["d"], f"{where} d"),
+                "alpha": finite_number(r["alpha"], f"{where} alpha"),
+                "offset": finite_number(r.get("offset", 0.0), f"{where} offset"),
                 "qlim": [lo, hi],
                 "name": jname,
-                **({"radius": _number(r["radius"], f"{where} radius")} if "radius" in r else {}),
+                **({"radius": finite_number(r["radius"], f"{where} radius")} if "radius" in r else {}),
             }
         )
     home = _numbers(data["home"], 3, "home") if "home" in data else None
@@ -142,7 +126,7 @@ def _spec_of(data: dict) -> dict:
         w = data["workspace"]
         if not isinstance(w, dict):
             raise ValueError("[workspace] must be a table with x, y and z ranges")
-        _unknown(w, set(_WORKSPACE), "[workspace]")
+        check_keys(w, set(_WORKSPACE), "[workspace]")
         missing = [k for k in _WORKSPACE if k not in w]
         if missing:
             raise ValueError(f"[workspace]: missing {missing[0]!r}")
@@ -154,12 +138,8 @@ def _spec_of(data: dict) -> dict:
         "name": name.strip(),
         "home_q": None if home is None else list(home),
         "workspace": ws,
-        **({"hand_radius": _number(data["hand_radius"], "hand_radius")} if "hand_radius" in data else {}),
+        **({"hand_radius": finite_number(data["hand_radius"], "hand_radius")} if "hand_radius" in data else {}),
     }
-
-
-def _toml_str(s: str) -> str:
-    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
 def _num(v: float) -> str:
@@ -178,7 +158,7 @@ def write_arm_file(spec: dict, path: str | Path) -> Path:
     """Write an arm (``ArmSpec.to_dict``) as a TOML arm file (numbers as Python's shortest round-trip repr,
     so it reads back equal)."""
     path = Path(path)
-    L = [f"name = {_toml_str(spec['name'])}", f"dt = {_num(spec['dt'])}", f"max_joint_speed = {_nums(spec['max_joint_speed'])}"]
+    L = [f"name = {toml_str(spec['name'])}", f"dt = {_num(spec['dt'])}", f"max_joint_speed = {_nums(spec['max_joint_speed'])}"]
     if spec.get("home_q") is not None:
         L.append(f"home = [{', '.join(map(_num, spec['home_q']))}]")
     if spec.get("hand_radius") is not None:
@@ -186,7 +166,7 @@ def write_arm_file(spec: dict, path: str | Path) -> Path:
     for j in spec["joints"]:
         L += ["", "[[joints]]"]
         if j.get("name"):
-            L.append(f"name = {_toml_str(j['name'])}")
+            L.append(f"name = {toml_str(j['name'])}")
         L += [f"a = {_num(j['a'])}", f"d = {_num(j['d'])}", f"alpha = {_num(j['alpha'])}"]
         if j.get("offset"):
             L.append(f"offset = {_num(j['offset'])}")

@@ -9,12 +9,12 @@ import torch
 from torch import nn
 
 from .arm import ArmSpec
-from .network import ControllerFileError, FFNNArch, read_controller, write_controller
+from .network import ArchModes, ControllerFileError, FFNNArch, read_controller, write_controller
 
 __all__ = ["FFNN", "save_controller", "load_controller", "ControllerFileError"]
 
 
-class FFNN(nn.Module):
+class FFNN(nn.Module, ArchModes):
     """``action = tanh(W2 tanh(W1 obs + b1) + b2)``: obs to joint increments in [-1, 1].
 
     float64 by default so it acts exactly as the population evaluator computes. ``spec`` is
@@ -37,14 +37,6 @@ class FFNN(nn.Module):
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.out(torch.tanh(self.hidden(obs))))
-
-    @property
-    def obs_mode(self) -> str:
-        return self.arch.obs_mode
-
-    @property
-    def action_mode(self) -> str:
-        return self.arch.action_mode
 
     def get_flat(self) -> np.ndarray:
         return nn.utils.parameters_to_vector(self.parameters()).detach().cpu().numpy().astype(np.float64)

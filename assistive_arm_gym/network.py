@@ -19,6 +19,7 @@ from .arm import ArmSpec
 from .strict import cut, parse_json
 
 __all__ = [
+    "ArchModes",
     "Controller",
     "ControllerFileError",
     "FFNNArch",
@@ -112,16 +113,10 @@ class ControllerFileError(ValueError):
     """The file is not a readable assistive_arm_gym controller."""
 
 
-@dataclass(frozen=True)
-class Controller:
-    """A controller file's contents as numpy: its architecture, arm, metadata and weights. A policy for the
-    evaluators (the same numbers as the torch :class:`~assistive_arm_gym.controller.FFNN` of the same file)."""
+class ArchModes:
+    """``obs_mode`` and ``action_mode`` of a controller, from its :class:`FFNNArch` ``arch``."""
 
     arch: FFNNArch
-    spec: ArmSpec
-    meta: dict
-    tensors: dict
-    """``TENSOR_NAMES`` -> float64 arrays (W1, b1, W2, b2)."""
 
     @property
     def obs_mode(self) -> str:
@@ -130,6 +125,18 @@ class Controller:
     @property
     def action_mode(self) -> str:
         return self.arch.action_mode
+
+
+@dataclass(frozen=True)
+class Controller(ArchModes):
+    """A controller file's contents as numpy: its architecture, arm, metadata and weights. A policy for the
+    evaluators (the same numbers as the torch :class:`~assistive_arm_gym.controller.FFNN` of the same file)."""
+
+    arch: FFNNArch
+    spec: ArmSpec
+    meta: dict
+    tensors: dict
+    """``TENSOR_NAMES`` -> float64 arrays (W1, b1, W2, b2)."""
 
     def get_flat(self) -> np.ndarray:
         return np.concatenate([np.ravel(self.tensors[k]) for k in TENSOR_NAMES]).astype(np.float64)

@@ -26,7 +26,6 @@ the ends and where two of its six lines cross. Every lane and pair is solved at 
 
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from .arm import ArmSpec
-from .strict import parse_toml
+from .strict import check_keys, finite_number, parse_toml, toml_str
 
 __all__ = [
     "Box",
@@ -72,7 +71,7 @@ class Box:
             raise ValueError(f"a box's name must be a non-empty string, got {self.name!r:.80}")
         object.__setattr__(self, "center", _vector(self.center, f"{where} center"))
         object.__setattr__(self, "size", _vector(self.size, f"{where} size"))
-        object.__setattr__(self, "yaw", _number(self.yaw, f"{where} yaw"))
+        object.__setattr__(self, "yaw", finite_number(self.yaw, f"{where} yaw"))
         if min(self.size) < MIN_EDGE:
             raise ValueError(f"{where}: every edge of size must be at least {MIN_EDGE * 1000:g} mm, got {list(self.size)} m")
         if max(map(abs, self.center + self.size)) > MAX_EXTENT:
@@ -122,13 +121,13 @@ class Scene:
         """The scene of :meth:`to_dict` or of a parsed scene file; ``ValueError`` saying what is wrong."""
         if not isinstance(data, dict):
             raise ValueError("a scene is a table with [[boxes]]")
-        _unknown(data, {"name", "boxes"}, "scene")
+        check_keys(data, {"name", "boxes"}, "scene")
         rows = data.get("boxes")
         if not isinstance(rows, list) or not rows or not all(isinstance(r, dict) for r in rows):
             raise ValueError("a scene needs one or more [[boxes]] tables (name, center, size, optional yaw)")
         boxes = []
         for i, r in enumerate(rows, 1):
-            _unknown(r, {"name", "center", "size", "yaw"}, f"box {i}")
+            check_keys(r, {"name", "center", "size", "yaw"}, f"box {i}")
             missing = [k for k in ("name", "center", "size") if k not in r]
             if missing:
                 raise ValueError(f"box {i}: missing {missing[0]!r}")
@@ -150,9 +149,9 @@ class Scene:
 
     def to_file(self, path: str | Path) -> Path:
         """Write the scene as a TOML file :meth:`from_file` reads back to this scene."""
-        lines = [f"name = {_toml_str(self.name)}"]
+        lines = [f"name = {toml_str(self.name)}"]
         for b in self.boxes:
-            lines += ["", "[[boxes]]", f"name = {_toml_str(b.name)}", f"center = [{', '.join(map(repr, b.center))}]"]
+            lines += ["", "[[boxes]]", f"name = {toml_str(b.name)}", f"center = [{', '.join(map(repr, b.center))}]"]
             lines += [f"size = [{', '.join(map(repr, b.size))}]", f"yaw = {b.yaw!r}"]
         path = Path(path)
         path.write_text("\n".join(lines) + "\n")
@@ -328,26 +327,8 @@ def _lanes(arrays: tuple[np.ndarray, ...], idx: np.ndarray, n: int) -> tuple[np.
     return tuple(np.broadcast_to(v, (3, n))[:, idx] for v in arrays)
 
 
-def _unknown(keys, known: set[str], where: str) -> None:
-    for k in keys:
-        if k not in known:
-            near = difflib.get_close_matches(k, sorted(known), n=1)
-            hint = f" (did you mean {near[0]!r}?)" if near else f" (known: {', '.join(sorted(known))})"
-            raise ValueError(f"{where}: unknown key {k!r}{hint}")
-
-
-def _number(v: Any, where: str) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(v):
-        raise ValueError(f"{where} must be a finite number, got {v!r:.80}")
-    return float(v)
-
-
 def _vector(v: Any, where: str) -> tuple[float, float, float]:
     if not isinstance(v, (list, tuple, np.ndarray)) or len(v) != 3:
         raise ValueError(f"{where} must be 3 numbers [x, y, z] in m, got {v!r:.80}")
-    x, y, z = (_number(e, f"{where}[{i}]") for i, e in enumerate(v))
+    x, y, z = (finite_number(e, f"{where}[{i}]") for i, e in enumerate(v))
     return (x, y, z)
-
-
-def _toml_str(s: str) -> str:
-    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'

@@ -13,13 +13,15 @@
 
 from __future__ import annotations
 
+import difflib
 import json
 import math
+import numbers
 import re
 import tomllib
 from typing import Any
 
-__all__ = ["NUMBER", "MAX_LINE", "cut", "parse_json", "parse_toml", "strict_float"]
+__all__ = ["NUMBER", "MAX_LINE", "check_keys", "cut", "finite_number", "parse_json", "parse_toml", "strict_float", "toml_str"]
 
 MAX_LINE = 300
 """The longest line a message shows; longer ones are cut, saying how long they were."""
@@ -76,3 +78,24 @@ def parse_json(text: str, finite: bool = True) -> Any:
         return json.loads(text)
     except RecursionError:
         raise ValueError(TOO_DEEP) from None
+
+
+def check_keys(keys, known, where: str) -> None:
+    """``ValueError`` for the first of ``keys`` (a file table's) not in ``known``, with a did-you-mean."""
+    for k in keys:
+        if k not in known:
+            near = difflib.get_close_matches(k, sorted(known), n=1)
+            hint = f" (did you mean {near[0]!r}?)" if near else f" (known: {', '.join(sorted(known))})"
+            raise ValueError(f"{where}: unknown key {k!r}{hint}")
+
+
+def finite_number(v: Any, where: str) -> float:
+    """``v`` (a real number, not a bool) as a finite float, or ``ValueError`` naming ``where``."""
+    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+        raise ValueError(cut(f"{where} must be a finite number, got {v!r}"))
+    return float(v)
+
+
+def toml_str(s: str) -> str:
+    """``s`` as a TOML basic string."""
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
