@@ -182,25 +182,25 @@ def read_controller(path: str | Path, profile: str | None = None) -> Controller:
         with safe_open(str(path), framework="np") as f:
             raw = (f.metadata() or {}).get(META_KEY)
             shapes = {k: tuple(f.get_slice(k).get_shape()) for k in f.keys()}  # noqa: SIM118 (not a dict)
-            header, arch = _checked_header(path, raw) if raw is not None else (None, None)
+            if raw is None:
+                raise ControllerFileError(f"{path}: safetensors file without assistive_arm_gym metadata; not a controller")
+            header, arch, spec = _checked_header(path, raw)
             # the file's shapes against the header before anything of the header's size is read
-            if arch is not None and shapes != dict(zip(TENSOR_NAMES, arch.shapes)):
+            if shapes != dict(zip(TENSOR_NAMES, arch.shapes)):
                 raise ControllerFileError(cut(f"{path}: weights do not match the architecture {arch}: the file has {shapes}"))
             tensors = {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
     except ControllerFileError:
         raise
     except (SafetensorError, OSError, ValueError, RuntimeError) as exc:
         raise ControllerFileError(f"{path}: not a safetensors controller file ({exc})") from None
-    if header is None or arch is None:
-        raise ControllerFileError(f"{path}: safetensors file without assistive_arm_gym metadata; not a controller")
     if not all(np.issubdtype(v.dtype, np.floating) and np.isfinite(v).all() for v in tensors.values()):
         raise ControllerFileError(f"{path}: weights that are NaN or infinite; not a usable controller")
     weights = {k: v.astype(np.float64) for k, v in tensors.items()}
-    return Controller(arch, ArmSpec.from_dict(header["spec"]), header.get("meta", {}), weights)
+    return Controller(arch, spec, header.get("meta", {}), weights)
 
 
-def _checked_header(path: Path, raw: str) -> tuple[dict, FFNNArch]:
-    """The JSON header of a controller file and its architecture, or :class:`ControllerFileError`."""
+def _checked_header(path: Path, raw: str) -> tuple[dict, FFNNArch, ArmSpec]:
+    """The JSON header of a controller file, its architecture and arm, or :class:`ControllerFileError`."""
     try:
         header = parse_json(raw)
         if not isinstance(header, dict):
@@ -209,12 +209,12 @@ def _checked_header(path: Path, raw: str) -> tuple[dict, FFNNArch]:
         if version != FORMAT_VERSION or isinstance(version, bool):
             raise ValueError(f"format_version {cut(repr(version), 40)}; this version reads format_version {FORMAT_VERSION}")
         arch = FFNNArch(**header["arch"])
-        ArmSpec.from_dict(header["spec"])
+        spec = ArmSpec.from_dict(header["spec"])
         if not isinstance(header.get("meta", {}), dict):
             raise TypeError(f"'meta' must be a JSON object, got {type(header['meta']).__name__}")
     except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise ControllerFileError(cut(f"{path}: controller metadata is damaged ({exc})")) from None
-    return header, arch
+    return header, arch, spec
 
 
 def read_selected(run_dir: str | Path) -> dict[str, dict]:

@@ -19,9 +19,10 @@ The distance from a segment ``x(t) = A + t D`` (t in [0, 1]) to an axis-aligned 
 sizes ``h``: ``f(t) = |x(t) - clip(x(t), -h, h)|^2`` is convex with the nondecreasing derivative
 ``2 D . (x - clip(x))``, linear between the six points where a coordinate crosses a face. Where
 that derivative has one sign along the whole segment the nearest point is an end (most pairs);
-elsewhere its zero lies between two of those points and is interpolated there, exactly. Inside a box (a collision) the depth,
-``min_t max_i(|x_i(t)| - h_i)``, is exact: the least of that convex piecewise-linear function at
-the ends and where two of its six lines cross. Every lane and pair is solved at once in numpy.
+elsewhere its zero lies between two of those points and is interpolated there, exactly. Inside a
+box (a collision) the depth, ``min_t max_i(|x_i(t)| - h_i)``, is exact: the least of that convex
+piecewise-linear function at the ends and where two of its six lines cross. Every lane and pair is
+solved at once in numpy.
 """
 
 from __future__ import annotations
@@ -106,10 +107,6 @@ class Scene:
             raise ValueError(f"Scene.name must be a non-empty string, got {self.name!r:.80}")
         object.__setattr__(self, "boxes", boxes)
 
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(b.name for b in self.boxes)
-
     def to_dict(self) -> dict:
         return {
             "name": self.name,
@@ -157,15 +154,6 @@ class Scene:
         path.write_text("\n".join(lines) + "\n")
         return path
 
-    def frames(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Centres (B, 3), world-to-box rotations (B, 3, 3) and half sizes (B, 3)."""
-        c = np.array([b.center for b in self.boxes], dtype=np.float64)
-        yaw = np.array([b.yaw for b in self.boxes], dtype=np.float64)
-        cy, sy = np.cos(yaw), np.sin(yaw)
-        rot = np.zeros((len(self.boxes), 3, 3))
-        rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1], rot[:, 2, 2] = cy, sy, -sy, cy, 1.0
-        return c, rot, np.array([b.half for b in self.boxes])
-
 
 def arm_chain(q: np.ndarray, spec: ArmSpec) -> tuple[list[np.ndarray], np.ndarray]:
     """The arm as a polyline for component-major joint angles ``q`` (3, N): its points, base to hand, each
@@ -202,7 +190,7 @@ def arm_segments(q: np.ndarray, spec: ArmSpec) -> tuple[np.ndarray, np.ndarray, 
     points, radii = arm_chain(q, spec)
     shape = (3, q.shape[1])
     full = [np.broadcast_to(p, shape) for p in points]
-    return np.stack(full[:-1] + full[-1:]), np.stack(full[1:] + full[-1:]), radii
+    return np.stack(full), np.stack(full[1:] + full[-1:]), radii
 
 
 def segment_names(spec: ArmSpec) -> list[str]:
@@ -229,13 +217,11 @@ def check_free(start_q: np.ndarray, goal: np.ndarray, spec: ArmSpec, scene: Scen
     if clear <= 0:
         raise ValueError(f"the start pose puts the {part} {-clear * 1000:.1f} mm into box {box!r}")
     g = np.asarray(goal, dtype=np.float64).reshape(3, 1)
-    c, rot, half = scene.frames()
-    local = np.einsum("bij,jb->ib", rot, g - c.T)
-    into = segment_box_distance(local, local, half.T) - spec.hand_sphere
-    if into.min() <= 0:
-        raise ValueError(
-            f"the goal puts the hand {-into.min() * 1000:.1f} mm into box {scene.boxes[int(np.argmin(into))].name!r}"
-        )
+    for b in scene.boxes:
+        local = _to_box(g, b, np.float64)
+        into = float(segment_box_distance(local, local, b.half[:, None])[0]) - spec.hand_sphere
+        if into <= 0:
+            raise ValueError(f"the goal puts the hand {-into * 1000:.1f} mm into box {b.name!r}")
 
 
 def segment_box_distance(a: np.ndarray, b: np.ndarray, half: np.ndarray) -> np.ndarray:

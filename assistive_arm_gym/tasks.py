@@ -10,7 +10,7 @@ from numpy.typing import ArrayLike
 
 from .arm import ArmSpec, forward_kinematics
 from .ik import inverse_kinematics
-from .scene import Scene, check_free, clearance
+from .scene import Scene, clearance
 
 __all__ = [
     "VALIDATION_SEED",
@@ -219,7 +219,7 @@ def sample_tasks(
         start, goal = start[ok], goal[ok]
         q = inverse_kinematics(start, spec).q
         if scene is not None:
-            free = (clearance(q.T, spec, scene) > 0) & (clearance(inverse_kinematics(goal, spec).q.T, spec, scene) > 0)
+            free = _clear(q, goal, spec, scene)
             q, goal = q[free], goal[free]
         tasks.extend(Task(tuple(qi.tolist()), tuple(g.tolist())) for qi, g in zip(q, goal))
     if len(tasks) < n:
@@ -332,7 +332,7 @@ def make_run_tasks(
         raise ValueError(f"need at least one training and one held-out task, got {n_train} and {n_heldout}")
     rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
     p1 = reachable_paper_tasks(spec).get("P1")
-    if p1 is not None and scene is not None and not _free(p1, spec, scene):
+    if p1 is not None and scene is not None and not _clear(np.array([p1.start_q]), np.array([p1.goal]), spec, scene)[0]:
         p1 = None
     first = [p1] if p1 is not None else []
     n = n_train - len(first)
@@ -340,12 +340,10 @@ def make_run_tasks(
     return [*first, *rest], sample_tasks(np.random.default_rng(heldout_seed), n_heldout, spec, scene=scene)
 
 
-def _free(task: Task, spec: ArmSpec, scene: Scene) -> bool:
-    try:
-        check_free(np.array(task.start_q), np.array(task.goal), spec, scene)
-    except ValueError:
-        return False
-    return True
+def _clear(start_q: np.ndarray, goal: np.ndarray, spec: ArmSpec, scene: Scene) -> np.ndarray:
+    """Which tasks (start joint angles (N, 3), goals (N, 3)) a run may use in ``scene``: the arm clear of
+    every box at the start and in the goal's elbow-down pose."""
+    return (clearance(start_q.T, spec, scene) > 0) & (clearance(inverse_kinematics(goal, spec).q.T, spec, scene) > 0)
 
 
 VALIDATION_SEED = 2_000_003
