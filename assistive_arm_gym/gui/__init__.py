@@ -1,10 +1,11 @@
 """The simulator GUI (the ``[gui]`` extra: viser); its command is ``assistive-arm gui [RUN_DIR]``.
 
 The paper's control panel as a local web app: the arm in 3-D with the workspace, start, goal (a
-draggable gizmo) and the hand path; a run's Pareto front (click a point) and the task-profile
-picks; P1 / P2 and numeric start and goal; play, pause, step and a time slider; the joint, hand,
-speed and acceleration plots of the current motion; joint sliders and Cartesian IK; and the real
-arm through deploy/real_arm.py's own code, with a Stop button.
+draggable gizmo) and the hand path; a scene's boxes (``--scene``; a pose that touches one is red); a
+run's Pareto front (click a point) and the task-profile picks; P1 / P2 and numeric start and goal;
+play, pause, step and a time slider; the joint, hand, speed and acceleration plots of the current
+motion; joint sliders and Cartesian IK; and the real arm through deploy/real_arm.py's own code, with
+a Stop button.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import tyro
 
 from ..arm import ArmSpec
 from ..cliargs import optional
+from ..scene import Scene
 from .access import Access, guarded_handshake, new_token
 from .app import ArmGui, check_gui_run
 
@@ -39,6 +41,10 @@ class GuiConfig:
     arm: Annotated[str | None, optional("FILE.toml")] = None
     """Arm file (TOML, see examples/arms/) of the arm shown and driven (default: the paper's arm); a run trained
     for another arm is refused."""
+    scene: Annotated[str | None, optional("FILE.toml")] = None
+    """Scene file (TOML boxes, see examples/scenes/) drawn around the arm; motions are rolled out in it (a pose
+    that touches a box is red) and a motion sent to the real arm is checked against it. Default: the run's own
+    scene (its config.json), else free space; a run trained in another scene is refused."""
     no_token: bool = False
     """Serve without the URL's secret token (any program on this machine may then connect; the real-arm
     controls are refused). Pages from other sites stay refused either way."""
@@ -54,6 +60,11 @@ def serve(cfg: GuiConfig, token: str | None = None):
     spec = ArmSpec.from_file(cfg.arm) if cfg.arm else ArmSpec()
     # before anything is served: a missing or broken run is exit 2; the GUI then shows this run, not a second load of it
     run = check_gui_run(cfg.run_dir, spec) if cfg.run_dir is not None else None
+    scene = Scene.from_file(cfg.scene) if cfg.scene else None
+    if run is not None and run.scene is not None:
+        if scene is not None and scene != run.scene:
+            raise ValueError(f"run {cfg.run_dir} was trained in scene {run.scene.name!r}, not in {cfg.scene}'s; drop --scene")
+        scene = run.scene
     access = Access(None if cfg.no_token else (token or new_token()), cfg.host)
     with guarded_handshake(access) as guarded:
         server = viser.ViserServer(host=cfg.host, port=cfg.port, verbose=False)
@@ -61,5 +72,14 @@ def serve(cfg: GuiConfig, token: str | None = None):
         server.stop()
         raise ValueError(f"viser {viser.__version__} starts its server in a way the GUI cannot check; refusing to serve")
     server.gui.configure_theme(control_width="large")
-    gui = ArmGui(server, cfg.run_dir, cfg.calibration, cfg.port_serial, arm_controls=access.token is not None, spec=spec, run=run)
+    gui = ArmGui(
+        server,
+        cfg.run_dir,
+        cfg.calibration,
+        cfg.port_serial,
+        arm_controls=access.token is not None,
+        spec=spec,
+        run=run,
+        scene=scene,
+    )
     return server, gui, access

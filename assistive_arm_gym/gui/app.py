@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from .. import core
-from ..arm import ArmSpec, forward_kinematics, joint_frames
+from ..arm import ArmSpec, forward_kinematics
 from ..checks import miss_text
 from ..evaluator import Policy, rollout
 from ..hardware.session import check_same_arm
@@ -28,9 +28,11 @@ from ..policies import load_run
 from ..reference import MinimumJerkPlanner
 from ..report.figures import motion_plot_image
 from ..runs import read_csv
+from ..scene import Scene
 from ..strict import cut
 from ..tasks import Task, check_reachable, check_start_q, default_task, paper_task, reachable_paper_tasks
 from .real_arm import ARM_CONTROLS_OFF, RealArmControls, fmt_vec
+from .scene_view import GREEN, GREY, RED, SceneView
 
 __all__ = ["GuiState", "ArmGui", "check_gui_run"]
 
@@ -40,7 +42,6 @@ MAX_CLICKABLE = 300
 """Front members drawn as clickable spheres (the rest are points, and every one is in the dropdown)."""
 FRONT_ORIGIN = np.array([0.1, -1.05, -0.95])
 """Where the front's unit cube (objectives scaled to 0..0.4 m) sits in the scene, beside the arm."""
-GREEN, RED, GREY, BLUE = (40, 160, 70), (220, 40, 40), (150, 150, 150), (40, 90, 200)
 
 
 def fmt_objectives(values) -> str:
@@ -72,7 +73,7 @@ class GuiState:
     """The motion's steps, whether it arrived, its objectives on this task."""
 
 
-class ArmGui(RealArmControls):
+class ArmGui(SceneView, RealArmControls):
     """Builds the GUI on a ``viser.ViserServer`` and keeps it in step with :class:`GuiState`."""
 
     def __init__(
@@ -84,8 +85,9 @@ class ArmGui(RealArmControls):
         arm_controls: bool = True,
         spec: ArmSpec | None = None,
         run: Any = None,
+        scene: Scene | None = None,
     ):
-        self.server, self.spec = server, spec or ArmSpec()
+        self.server, self.spec, self.scene = server, spec or ArmSpec(), scene
         self.arm_controls = arm_controls
         """False when served without a token (``--no-token``): Connect and Send refuse; STOP still works."""
         self.state = GuiState()
@@ -97,47 +99,13 @@ class ArmGui(RealArmControls):
         self.paper_tasks, first = reachable_paper_tasks(self.spec), default_task(self.spec)
         self.state.start_q, self.state.goal = np.asarray(first.start_q, float), np.asarray(first.goal, float)
         self._build_scene()
+        self.goal_gizmo.on_update(
+            self._locked(lambda _: self.set_goal(np.asarray(self.goal_gizmo.position, float), from_gizmo=True))
+        )
         self._build_gui(calibration, serial_url)
         self.load_run(run_dir, run)
         self._player = threading.Thread(target=self._play_loop, daemon=True)
         self._player.start()
-
-    # ---- scene -------------------------------------------------------------------------
-    def _build_scene(self) -> None:
-        sc, spec = self.server.scene, self.spec
-        sc.set_up_direction("+z")
-        self.server.initial_camera.position = (1.1, -1.5, 0.5)
-        self.server.initial_camera.look_at = (0.15, -0.35, -0.5)
-        sc.add_grid("/ground", width=1.5, height=1.5, position=(0.0, 0.0, -0.9))
-        # the body for scale: a torso beside the shoulder
-        sc.add_box("/body", dimensions=(0.25, 0.35, 0.6), color=(200, 190, 170), position=(-0.2, -0.1, -0.3), opacity=0.5)
-        sc.add_icosphere("/workspace", radius=spec.reach, color=(120, 160, 220), opacity=0.08, position=tuple(spec.shoulder))
-        self.start_marker = sc.add_icosphere("/start", radius=0.02, color=BLUE, position=(0.0, 0.0, 0.0))
-        self.goal_marker = sc.add_icosphere("/goal_marker", radius=0.025, color=GREEN, position=tuple(self.state.goal))
-        self.goal_gizmo = sc.add_transform_controls(
-            "/goal", scale=0.25, disable_rotations=True, depth_test=False, position=tuple(self.state.goal)
-        )
-
-        self.goal_gizmo.on_update(
-            self._locked(lambda _: self.set_goal(np.asarray(self.goal_gizmo.position, float), from_gizmo=True))
-        )
-
-    def _draw_arm(self, q: np.ndarray) -> None:
-        frames = joint_frames(q, self.spec)
-        pts = np.vstack([np.zeros(3), self.spec.shoulder, frames[1, :3, 3], frames[2, :3, 3]])
-        segs = np.stack([pts[:-1], pts[1:]], axis=1)
-        self.server.scene.add_line_segments("/arm/links", segs, colors=(60, 60, 60), thickness=0.025)
-        for i, p in enumerate(pts[1:]):
-            self.server.scene.add_icosphere(
-                f"/arm/joint{i}", radius=0.03 if i < 2 else 0.022, color=(240, 160, 40), position=tuple(p)
-            )
-
-    def _draw_path(self) -> None:
-        hand = self.state.hand
-        if hand is None or len(hand) < 2:
-            return
-        segs = np.stack([hand[:-1], hand[1:]], axis=1)
-        self.server.scene.add_line_segments("/path", segs, colors=BLUE, thickness=0.006)
 
     # ---- GUI panel ---------------------------------------------------------------------
     def _build_gui(self, calibration: str | None, serial_url: str | None) -> None:
@@ -355,6 +323,7 @@ class ArmGui(RealArmControls):
         with self.lock:
             try:
                 goal = check_reachable(goal, self.spec, "goal")
+                self.check_task_free(self.state.start_q, goal)
             except ValueError as exc:
                 self.goal_marker.position = tuple(goal)
                 self.goal_marker.color = RED
@@ -378,6 +347,7 @@ class ArmGui(RealArmControls):
             try:
                 hand = check_reachable(hand, self.spec, "start")
                 q = check_start_q(inverse_kinematics(hand, self.spec).q, self.spec, "start")
+                self.check_task_free(q, self.state.goal)
             except ValueError as exc:
                 self.task_message.content = f"**refused**: {exc}"
                 return
@@ -390,17 +360,17 @@ class ArmGui(RealArmControls):
         st = self.state
         if st.policy is None:
             return
-        ev, q, hand = rollout(st.policy, Task(tuple(st.start_q), tuple(st.goal)), self.spec)
+        ev, q, hand = rollout(st.policy, Task(tuple(st.start_q), tuple(st.goal)), self.spec, scene=self.scene)
         st.q, st.hand, st.playing = q, hand, False
-        reached = bool(ev.success[0, 0])
+        touched = self.touching(q[-1]) if bool(ev.collision[0, 0]) else None
+        if touched:
+            outcome = f"**collides** at step {len(q) - 1}: {touched}"
+        elif bool(ev.success[0, 0]):
+            outcome = "reached"
+        else:
+            outcome = f"**{miss_text('goal', float(ev.final_distance[0, 0]), core.ObjectiveConfig().goal_tolerance)}**"
         st.summary = (
-            f"{len(q) - 1} steps ({(len(q) - 1) * self.spec.dt:.2f} s), "
-            + (
-                "reached"
-                if reached
-                else f"**{miss_text('goal', float(ev.final_distance[0, 0]), core.ObjectiveConfig().goal_tolerance)}**"
-            )
-            + f"; this task: {fmt_objectives(ev.objectives[0])}"
+            f"{len(q) - 1} steps ({(len(q) - 1) * self.spec.dt:.2f} s), {outcome}; this task: {fmt_objectives(ev.objectives[0])}"
         )
         self.start_marker.position = tuple(hand[0])
         self.time_slider.max = float(max(len(q) - 1, 1))

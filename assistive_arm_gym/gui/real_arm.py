@@ -2,7 +2,8 @@
 the manual pose, STOP.
 
 Sending goes through :func:`~assistive_arm_gym.hardware.session.run_real_arm`, deploy's own code
-and checks, in a thread, so STOP (which always works) stops the servos between two commands.
+and checks (the GUI's scene among them: a motion that touches a box is refused, nothing sent), in a
+thread, so STOP (which always works) stops the servos between two commands.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ class RealArmControls:
     joint_sliders: list
     state: Any
     spec: Any
+    scene: Any
     manual_text: Any
     _draw_arm: Callable[[np.ndarray], None]
     ik_target: Any
@@ -123,7 +125,10 @@ class RealArmControls:
             self.send_folder = Path(tempfile.mkdtemp(prefix="aag_gui_"))
         self.sends += 1
         csv_path = write_trajectory_csv(self.send_folder / f"send-{self.sends:03d}.csv", traj)
-        cfg = RealArmConfig(calibration=Path(self.cal_input.value), port=self.serial_input.value, trajectory=csv_path, settle=0.2)
+        scene = self.scene.to_file(self.send_folder / "scene.toml") if self.scene is not None else None
+        cfg = RealArmConfig(
+            calibration=Path(self.cal_input.value), port=self.serial_input.value, trajectory=csv_path, settle=0.2, scene=scene
+        )
         self.stop_event.clear()
         out, err = io.StringIO(), io.StringIO()
         self.arm_status.content = "sending ..."
