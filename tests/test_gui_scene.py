@@ -25,9 +25,7 @@ TABLE = "examples/scenes/table.toml"
 def gui(tmp_path):
     cal = write_calibration(tmp_path / "cal.toml", "ssc32", min_max=(500, 2500))
     emu = make_emulator("ssc32").start()
-    server, app, _ = serve(
-        GuiConfig(port=_free_port(), calibration=str(cal), port_serial=emu.port, scene=TABLE), token="t" * 43
-    )
+    server, app, _ = serve(GuiConfig(port=_free_port(), calibration=str(cal), port_serial=emu.port, scene=TABLE), token="t" * 43)
     try:
         yield app, emu
     finally:

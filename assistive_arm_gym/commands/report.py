@@ -3,6 +3,7 @@
 assistive-arm report runs/paper                       # a run: writes runs/paper/figures/
 assistive-arm report --controller glass.safetensors --task P1 P2 --out figs/
 assistive-arm report --controller glass.safetensors --task P1 --goal 0.10 0.38 -0.36 --out figs/
+assistive-arm report --controller glass.safetensors --scene examples/scenes/table.toml --out figs/
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from ..cliargs import optional
 from ..controller import ControllerFileError, load_controller
 from ..report.data import ReportError, front_data
 from ..report.files import write_controller_figures, write_figures
+from ..scene import Scene
 from ..strict import cut
 from ..tasks import Task, check_reachable, paper_task, reachable_paper_tasks
 
@@ -43,6 +45,9 @@ class ReportConfig:
     """Where to write (default: RUN_DIR/figures, or FILE's name + _figures)."""
     animation: bool = True
     """Write the GIF (the slowest figure)."""
+    scene: Annotated[str | None, optional("FILE.toml")] = None
+    """With --controller: roll it out among these boxes (TOML, see examples/scenes/); a motion that touches one ends
+    there, as in the env. A run is reported in its own scene (config.json)."""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -53,8 +58,10 @@ def main(argv: list[str] | None = None) -> int:
         if (args.run_dir is None) == (args.controller is None):
             raise ReportError("give either a RUN_DIR or --controller FILE")
         if args.run_dir is not None:
-            if args.task or args.goal:
-                raise ReportError("--task and --goal go with --controller; a run is reported on P1 and P2")
+            if args.task or args.goal or args.scene:
+                raise ReportError(
+                    "--task, --goal and --scene go with --controller; a run is reported on P1 and P2 in its own scene"
+                )
             if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
                 raise ReportError(f"--out {args.out} is a file; give a directory")
             paths = write_figures(args.run_dir, args.out, animation=args.animation)
@@ -79,7 +86,8 @@ def main(argv: list[str] | None = None) -> int:
             out = args.out or str(controller.with_suffix("")) + "_figures"
             if Path(out).exists() and not Path(out).is_dir():
                 raise ReportError(f"--out {out} is a file; give a directory")
-            paths = write_controller_figures(controller, tasks, out, animation=args.animation)
+            scene = Scene.from_file(args.scene) if args.scene else None
+            paths = write_controller_figures(controller, tasks, out, animation=args.animation, scene=scene)
             empty = False
     except (ReportError, ControllerFileError, ValueError, OSError) as exc:
         print(f"error: {cut(str(exc))}", file=sys.stderr)

@@ -362,7 +362,7 @@ class ArmGui(SceneView, RealArmControls):
             return
         ev, q, hand = rollout(st.policy, Task(tuple(st.start_q), tuple(st.goal)), self.spec, scene=self.scene)
         st.q, st.hand, st.playing = q, hand, False
-        touched = self.touching(q[-1]) if bool(ev.collision[0, 0]) else None
+        touched = self.touching(q[-1]) if ev.collision is not None and ev.collision[0, 0] else None
         if touched:
             outcome = f"**collides** at step {len(q) - 1}: {touched}"
         elif bool(ev.success[0, 0]):

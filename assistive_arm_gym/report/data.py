@@ -21,6 +21,7 @@ from ..core import MAX_EPISODE_STEPS
 from ..evaluator import rollout
 from ..network import FFNNArch, read_controller, read_selected
 from ..runs import RunError, read_config, read_csv, read_front, read_heldout, read_reference, read_tasks, run_kind
+from ..scene import Scene
 from ..tasks import Task, reachable_paper_tasks
 
 __all__ = [
@@ -59,20 +60,21 @@ def trajectory_data(
     spec: ArmSpec | None = None,
     cfg: core.ObjectiveConfig | None = None,
     max_steps: int = MAX_EPISODE_STEPS,
+    scene: Scene | None = None,
 ) -> dict:
-    """The plotted quantities of one rollout, from the evaluator's recorded float64 trajectory.
+    """The plotted quantities of one rollout (in ``scene``, if given), from the evaluator's recorded float64 trajectory.
 
     Arrays have one row per instant ``t_k = k dt``, k = 0..n (n = steps taken):
     ``t`` (s), ``q`` (rad, θ1..θ3), ``hand`` (m), ``velocity`` (m/s, ``(hand_k - hand_{k-1}) / dt``,
     0 at the start: the arm starts at rest), ``speed = |velocity|`` (m/s) and
     ``accel = |velocity_k - velocity_{k-1}| / dt`` (m/s²), the same quantities the simulation
     core accumulates into f_distance and f_stability. Also ``goal``, ``start`` (m), ``steps``,
-    ``reached``, ``final_distance`` (m) and ``objectives`` (f_time, f_distance, f_stability) of
-    this task alone.
+    ``reached``, ``collided`` (it touched the scene), ``final_distance`` (m) and ``objectives``
+    (f_time, f_distance, f_stability) of this task alone.
     """
     spec = spec or getattr(controller, "spec", None) or ArmSpec()
     cfg = cfg or core.ObjectiveConfig()
-    ev, q, hand = rollout(controller, task, spec, cfg, max_steps)
+    ev, q, hand = rollout(controller, task, spec, cfg, max_steps, scene=scene)
     steps = len(hand) - 1
     dt = spec.dt
     velocity, speed, accel = hand_motion(hand, dt)
@@ -88,6 +90,7 @@ def trajectory_data(
         "dt": dt,
         "steps": steps,
         "reached": bool(ev.success[0, 0]),
+        "collided": ev.collision is not None and bool(ev.collision[0, 0]),
         "final_distance": float(ev.final_distance[0, 0]),
         "objectives": ev.per_task[0, 0].copy(),
     }
@@ -140,6 +143,7 @@ def animation_frames(
     max_steps: int = MAX_EPISODE_STEPS,
     stride: int = 2,
     max_frames: int = 60,
+    scene: Scene | None = None,
 ) -> dict:
     """Roll the controller out in ``gymnasium.make("AssistiveArmReach-v0", render_mode="rgb_array")``
     and keep every ``stride``-th frame (a larger stride when needed to stay within
@@ -153,7 +157,7 @@ def animation_frames(
     spec = spec or getattr(controller, "spec", None) or ArmSpec()
     cfg = cfg or core.ObjectiveConfig()
     # The evaluator tells how long the episode is, so the stride can be fixed before rendering.
-    n = trajectory_data(controller, task, spec, cfg, max_steps)["steps"]
+    n = trajectory_data(controller, task, spec, cfg, max_steps, scene)["steps"]
     stride = max(int(stride), math.ceil((n + 1) / max(max_frames - 1, 1)), 1)
     keep = set(range(0, n + 1, stride)) | {n}
     env = gym.make(
@@ -164,6 +168,7 @@ def animation_frames(
         spec=spec,
         objective=cfg,
         max_episode_steps=max_steps,
+        scene=scene,
         disable_env_checker=True,
     )
     frames, steps, hands = [], [], []
@@ -211,6 +216,8 @@ class RunData:
     """``reference.csv``: the classical planners' rows and held-out objectives."""
     push_from: int | None = None
     """The islands' last generation when CMA-ES pushed the front's ends after it (``push_ends``), else None."""
+    scene: Scene | None = None
+    """The boxes the run was trained among (``config.json``'s ``scene``): the picks' motions are rolled out in them."""
 
     @property
     def empty(self) -> bool:
@@ -260,6 +267,7 @@ def collect_run_data(run_dir: str | Path) -> RunData:
         island_sizes=list(search_cfg.get("islands", [])),
         hv_normalisation=config.get("hv_normalisation", {}),
         push_from=int(search_cfg["generations"]) if any(search_cfg.get("push_ends", [])) else None,
+        scene=Scene.from_dict(config["scene"]) if config.get("scene") is not None else None,
     )
     held = read_heldout(run)
     if held is not None and [r["id"] for r in held[0]] == front["ids"]:
@@ -276,6 +284,6 @@ def collect_run_data(run_dir: str | Path) -> RunData:
         net = read_controller(path)
         data.controllers[profile] = net
         data.trajectories[profile] = {
-            name: trajectory_data(net, task, spec, objective, max_steps) for name, task in data.tasks.items()
+            name: trajectory_data(net, task, spec, objective, max_steps, data.scene) for name, task in data.tasks.items()
         }
     return data

@@ -168,6 +168,8 @@ def _fmt_point(p) -> str:
 
 
 def _outcome(d: dict) -> str:
+    if d.get("collided"):
+        return f"collided with the scene at step {d['steps']}"
     if d["reached"]:
         return f"reached in {d['steps']} steps ({d['steps'] * d['dt']:.2f} s)"
     return f"not reached: {d['final_distance'] * 100:.1f} cm short after {d['steps']} steps"

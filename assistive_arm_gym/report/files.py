@@ -27,6 +27,7 @@ from ..arm import ArmSpec
 from ..core import MAX_EPISODE_STEPS
 from ..network import read_controller
 from ..runs import write_text
+from ..scene import Scene
 from .data import animation_frames, check_run, collect_run_data, trajectory_data
 from .figures import (
     hand_xyz_figure,
@@ -77,8 +78,8 @@ def _trajectory_figures(trajs: dict, spec: ArmSpec, who: str, out: Path) -> list
     return paths
 
 
-def _gif(controller, task, spec, cfg, max_steps, path: Path) -> Path:
-    a = animation_frames(controller, task, spec, cfg, max_steps)
+def _gif(controller, task, spec, cfg, max_steps, path: Path, scene=None) -> Path:
+    a = animation_frames(controller, task, spec, cfg, max_steps, scene=scene)
     frame_ms = 1000 * a["dt"] * (a["steps"][1] - a["steps"][0]) if len(a["steps"]) > 1 else 100
     return write_animation(a["frames"], path, frame_ms)
 
@@ -171,6 +172,7 @@ def _write_group(run_dir: Path, out: Path, animation: bool, group: str) -> list[
                 data.objective,
                 data.max_steps,
                 out / f"animation_{next(iter(data.tasks))}.gif",
+                data.scene,
             )
         )
     return paths
@@ -208,15 +210,16 @@ def write_controller_figures(
     animation: bool = True,
     cfg: core.ObjectiveConfig | None = None,
     max_steps: int = MAX_EPISODE_STEPS,
+    scene: Scene | None = None,
 ) -> list[Path]:
     """Motion, joint angles, hand xyz and speed/acceleration of one controller file on ``tasks``
-    ({name: Task}); with ``animation`` a GIF on the first task. Returns the written paths."""
+    ({name: Task}), in ``scene`` if given; with ``animation`` a GIF on the first task. Returns the written paths."""
     net = read_controller(controller_path)
     spec = getattr(net, "spec", None) or ArmSpec()
     cfg = cfg or core.ObjectiveConfig()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    trajs = {name: trajectory_data(net, task, spec, cfg, max_steps) for name, task in tasks.items()}
+    trajs = {name: trajectory_data(net, task, spec, cfg, max_steps, scene) for name, task in tasks.items()}
     who = f"controller {Path(controller_path).stem}"
     paths = _trajectory_figures(trajs, spec, who, out)
     paths.append(
@@ -226,5 +229,5 @@ def write_controller_figures(
     )
     if animation:
         name, task = next(iter(tasks.items()))
-        paths.append(_gif(net, task, spec, cfg, max_steps, out / f"animation_{name}.gif"))
+        paths.append(_gif(net, task, spec, cfg, max_steps, out / f"animation_{name}.gif", scene))
     return paths

@@ -40,6 +40,7 @@ from ..indicators import linear_utility
 from ..policies.rl import capql_policy, require_morl
 from ..profiles import OBJECTIVE_SCALES
 from ..runs import write_atomic
+from ..scene import Scene
 from ..tasks import Task
 from ..wrappers import ReachCost, ReachShaping
 
@@ -81,11 +82,18 @@ class CapqlSettings:
 
 
 def make_capql_env(
-    obs_mode: str, stability: str, reach: ReachCost | None, action_mode: str = "joint", spec: ArmSpec | None = None
+    obs_mode: str,
+    stability: str,
+    reach: ReachCost | None,
+    action_mode: str = "joint",
+    spec: ArmSpec | None = None,
+    scene: Scene | None = None,
 ):
     """``AssistiveArmReach-v0``, vector reward / OBJECTIVE_SCALES, plus the reach terms on every component."""
     scales = OBJECTIVE_SCALES.astype(np.float64)
-    env = gym.make("AssistiveArmReach-v0", obs_mode=obs_mode, stability=stability, action_mode=action_mode, spec=spec)
+    env = gym.make(
+        "AssistiveArmReach-v0", obs_mode=obs_mode, stability=stability, action_mode=action_mode, spec=spec, scene=scene
+    )
     env = gym.wrappers.TransformReward(env, lambda r: (np.asarray(r, np.float64) / scales).astype(np.float32))
     return ReachShaping(env, reach if reach is not None else ReachCost(distance=0.0, success_bonus=0.0))
 
@@ -121,6 +129,7 @@ def train_capql(
     progress: Callable[[int], None] | None = None,
     action_mode: str = "joint",
     spec: ArmSpec | None = None,
+    scene: Scene | None = None,
 ) -> CapqlResult:
     """Train CAPQL for ``total_timesteps`` or ``budget_s`` seconds (checked between chunks).
 
@@ -132,7 +141,7 @@ def train_capql(
     torch.manual_seed(seed)
     random.seed(seed)  # CAPQL's replay memory samples with the random module
     spec = spec or ArmSpec()
-    env = make_capql_env(obs_mode, stability, reach, action_mode, spec)
+    env = make_capql_env(obs_mode, stability, reach, action_mode, spec, scene)
     env.reset(seed=seed)
     env.action_space.seed(seed)
     agent = CAPQL(
@@ -179,7 +188,11 @@ def train_capql(
         if curve_tasks and len(history) % curve_every == curve_every - 1:
             t = time.perf_counter()
             ev = evaluate_policies(
-                [capql_policy(agent.policy, curve_weights, "current", obs_mode, action_mode)], curve_tasks, spec, objective
+                [capql_policy(agent.policy, curve_weights, "current", obs_mode, action_mode)],
+                curve_tasks,
+                spec,
+                objective,
+                scene=scene,
             )
             row["heldout_success"] = float(ev.success_rate[0])
             row["heldout_return"] = float(linear_utility(ev.objectives, np.asarray(curve_weights, float))[0, 0])

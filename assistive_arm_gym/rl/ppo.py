@@ -23,6 +23,7 @@ from ..evaluator import evaluate_policies
 from ..indicators import linear_utility
 from ..policies.rl import ObsNorm, sb3_policy
 from ..runs import write_json
+from ..scene import Scene
 from ..tasks import Task
 from ..wrappers import ReachCost, ReachShaping, scalarize
 from .sb3_vec import ReachVecEnv
@@ -100,6 +101,7 @@ class _Curve:
     every: int = 10
     spec: ArmSpec | None = None
     cfg: core.ObjectiveConfig | None = None
+    scene: Scene | None = None
 
 
 def _callback(
@@ -138,7 +140,7 @@ def _callback(
                 return {}
             t = time.perf_counter()
             policy = sb3_policy(self.model.policy, "current", obs_mode, ObsNorm.of(self.model.get_env()), action_mode)
-            ev = evaluate_policies([policy], curve.tasks, curve.spec, curve.cfg)
+            ev = evaluate_policies([policy], curve.tasks, curve.spec, curve.cfg, scene=curve.scene)
             ret = float(linear_utility(ev.objectives, curve.weights)[0, 0])  # the unshaped scalarised return
             self.eval_s += time.perf_counter() - t
             return {"heldout_success": float(ev.success_rate[0]), "heldout_return": ret}
@@ -236,7 +238,14 @@ def train_ppo(
     history: list[dict] = []
     objective = core.ReachConfig.build(**{k: v for k, v in env_kwargs.items() if k not in ("obs_mode", "action_mode")}).objective
     curve = (
-        _Curve(list(curve_tasks), np.asarray(weights, dtype=np.float64), curve_every, env_kwargs.get("spec"), objective)
+        _Curve(
+            list(curve_tasks),
+            np.asarray(weights, dtype=np.float64),
+            curve_every,
+            env_kwargs.get("spec"),
+            objective,
+            env_kwargs.get("scene"),
+        )
         if len(curve_tasks)
         else None
     )

@@ -43,6 +43,7 @@ from ..runs import (
     write_tasks,
     write_text,
 )
+from ..scene import Scene
 from ..tasks import Task, make_run_tasks
 from .capql import train_capql, write_capql_model
 from .config import ALGOS, BaselineConfig, weight_set
@@ -51,10 +52,26 @@ from .ppo import train_ppo, write_model
 __all__ = ["run_baseline"]
 
 
-def _tasks(cfg: BaselineConfig, spec: ArmSpec) -> tuple[list[Task], list[Task]]:
+def _tasks(cfg: BaselineConfig, spec: ArmSpec, scene: Scene | None) -> tuple[list[Task], list[Task]]:
     if cfg.match:
         return read_tasks(cfg.match)
-    return make_run_tasks(cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec)
+    return make_run_tasks(cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec, scene=scene)
+
+
+def _scene(cfg: BaselineConfig) -> Scene | None:
+    """The boxes: --scene FILE, else the --match run's, else none; a --match run of another scene than --scene is refused."""
+    given = Scene.from_file(cfg.scene) if cfg.scene else None
+    if not cfg.match:
+        return given
+    recorded = read_config(cfg.match).get("scene")
+    try:
+        matched = Scene.from_dict(recorded) if recorded is not None else None
+    except ValueError as exc:
+        raise ValueError(f"--match {cfg.match}: config.json has no usable 'scene' ({exc})") from None
+    if given is not None and given != matched:
+        where = f"scene {matched.name!r}" if matched is not None else "free space"
+        raise ValueError(f"--match {cfg.match} was trained in {where}, --scene gives {given.name!r}")
+    return matched
 
 
 def _spec(cfg: BaselineConfig) -> ArmSpec:
@@ -100,6 +117,8 @@ class _Job:
     """CAPQL: the preferences to write a policy for: (name, weights, model file)."""
     spec: ArmSpec = field(default_factory=ArmSpec)
     """The arm trained for."""
+    scene: Scene | None = None
+    """The boxes it must not touch."""
 
 
 def _train_job(job: _Job, queue=None) -> dict:
@@ -127,7 +146,13 @@ def _train_job(job: _Job, queue=None) -> dict:
         cfg.vec,
         job.seed,
         ppo_kwargs,
-        {"obs_mode": cfg.obs_mode, "stability": cfg.stability, "action_mode": cfg.action_mode, "spec": job.spec},
+        {
+            "obs_mode": cfg.obs_mode,
+            "stability": cfg.stability,
+            "action_mode": cfg.action_mode,
+            "spec": job.spec,
+            "scene": job.scene,
+        },
         job.tb_dir,
         job.rid,
         progress=None if queue is None else queue.put,
@@ -160,6 +185,7 @@ def _train_capql_job(job: _Job, queue=None) -> dict:
         progress=None if queue is None else queue.put,
         action_mode=cfg.action_mode,
         spec=job.spec,
+        scene=job.scene,
     )
     for name, w, path in job.readout:
         write_capql_model(res, path, w, {"profile": name, "seed": job.seed})
@@ -215,8 +241,8 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     out = Path(cfg.out)
     if (out / "front.csv").exists() and not cfg.overwrite:
         raise ValueError(f"{out} already holds a finished run; pass --overwrite or choose another --out")
-    spec, objective = _spec(cfg), core.ObjectiveConfig(stability=cfg.stability)
-    train_tasks, heldout_tasks = _tasks(cfg, spec)
+    spec, scene, objective = _spec(cfg), _scene(cfg), core.ObjectiveConfig(stability=cfg.stability)
+    train_tasks, heldout_tasks = _tasks(cfg, spec, scene)
     out.mkdir(parents=True, exist_ok=True)
     (out / "front.csv").unlink(missing_ok=True)
     (out / "models").mkdir(exist_ok=True)
@@ -240,7 +266,19 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     tb = None if tb_dir is None else str(tb_dir)
     if cfg.algo == "ppo":
         jobs = [
-            _Job(f"{p}_s{seed}", p, seed, w_of[p], cfg, per_run_s, str(models / f"{p}_s{seed}.zip"), tb, curve, spec=spec)
+            _Job(
+                f"{p}_s{seed}",
+                p,
+                seed,
+                w_of[p],
+                cfg,
+                per_run_s,
+                str(models / f"{p}_s{seed}.zip"),
+                tb,
+                curve,
+                spec=spec,
+                scene=scene,
+            )
             for p, seed in runs
         ]
         # (id, profile, seed, weights, the job that trained it, its model file)
@@ -249,7 +287,7 @@ def run_baseline(cfg: BaselineConfig) -> Path:
         # one CAPQL per seed; its learning curve is read out at the balanced preference (or the first one asked for)
         on = "balanced" if "balanced" in w_of else next(iter(w_of))
         readout = {s: tuple((p, w, str(models / f"{p}_s{s}.safetensors")) for p, w in w_of.items()) for s in seeds}
-        jobs = [_Job(f"capql_s{s}", on, s, w_of[on], cfg, per_run_s, "", None, curve, readout[s], spec) for s in seeds]
+        jobs = [_Job(f"capql_s{s}", on, s, w_of[on], cfg, per_run_s, "", None, curve, readout[s], spec, scene) for s in seeds]
         members = [(f"{p}_s{j.seed}", p, j.seed, w, i, Path(path)) for i, j in enumerate(jobs) for p, w, path in j.readout]
     bar = tqdm(
         total=len(runs) * cfg.timesteps,
@@ -265,8 +303,8 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     wall = time.perf_counter() - started
 
     policies = [load_rl_policy(path, spec=spec, name=rid) for rid, *_, path in members]
-    ev_train = evaluate_policies(policies, train_tasks, spec, objective)
-    ev_held = evaluate_policies(policies, heldout_tasks, spec, objective)
+    ev_train = evaluate_policies(policies, train_tasks, spec, objective, scene=scene)
+    ev_held = evaluate_policies(policies, heldout_tasks, spec, objective, scene=scene)
     lo, hi = wilson_interval(ev_held.success.sum(axis=1), len(heldout_tasks))
     history = [{"id": j.rid, "profile": j.profile, "seed": j.seed, **row} for j, r in zip(jobs, trained) for row in r["history"]]
     rows = []
@@ -311,6 +349,7 @@ def run_baseline(cfg: BaselineConfig) -> Path:
         },
         "reach": cfg.reach_cost.to_dict() if cfg.reach_cost else None,
         "spec": spec.to_dict(),
+        "scene": scene.to_dict() if scene is not None else None,
         "objective": objective.to_dict(),
         "profiles": {p: w.tolist() for p, w in weights.items()},
         "budget_s": budget_s,

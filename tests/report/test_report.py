@@ -15,6 +15,8 @@ from PIL import Image
 
 from assistive_arm_gym import core, evaluate_population, load_controller, paper_task, report
 from assistive_arm_gym.commands.report import main as report_main
+from assistive_arm_gym.core import MAX_EPISODE_STEPS
+from assistive_arm_gym.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[2]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -223,6 +225,25 @@ def test_controller_mode(quick_run, run_data, tmp_path):
         record=True,
     )
     np.testing.assert_allclose(d["hand"], ev.trajectories.hand[0, 0, : d["steps"] + 1], rtol=0, atol=1e-12)
+
+
+def test_controller_mode_in_a_scene(quick_run, run_data, tmp_path):
+    out, _ = quick_run
+    ctrl = out / "controllers" / f"{run_data.front['ids'][0]}.safetensors"
+    table = ROOT / "examples" / "scenes" / "table.toml"
+    figs = tmp_path / "table"
+    assert (
+        report_main(["--controller", str(ctrl), "--task", "P1", "--scene", str(table), "--out", str(figs), "--no-animation"]) == 0
+    )
+    assert (figs / "fig09_motion_P1.png").read_bytes()[:8] == PNG_MAGIC
+    net, scene = load_controller(ctrl), Scene.from_file(table)
+    task = paper_task("P1", net.spec)
+    d = report.trajectory_data(net, task, scene=scene)
+    ev = evaluate_population(net.get_flat()[None], [task], net.arch, net.spec, dtype=np.float64, record=True, scene=scene)
+    assert d["collided"] == bool(ev.collision[0, 0]) and d["steps"] == int(ev.trajectories.steps[0, 0])
+    assert d["collided"] or d["reached"] or d["steps"] == MAX_EPISODE_STEPS
+    # a run is reported in its own scene: --scene with a run directory is refused
+    assert report_main([str(out), "--scene", str(table)]) == 2
 
 
 @pytest.mark.parametrize(
