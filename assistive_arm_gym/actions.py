@@ -20,6 +20,13 @@ Actions (``action_mode``), clipped to [-1, 1]:
   Where the joints cannot follow, the generator's clock ``t`` runs slower by as much as the
   step had to be scaled down, so the motion stretches instead of lagging (time scaling). The
   generator restarts from wherever the hand is, so it follows a moved goal or a perturbed arm.
+* ``"joint_via"``: a joint-space motion through a via point the network chooses when the motion starts
+  (for a scene, where a straight line may go through a box): from the start's angles ``q_0`` to the
+  goal's elbow-down IK ``q_G`` along the quadratic Bézier through ``V = (q_0 + q_G)/2 + u ⊙ VIA_RANGE``
+  (within the joint limits) at the Bézier's middle, timed on the minimum-jerk profile over the
+  shortest duration that keeps every joint within ``VIA_SPEED_SHARE`` of its speed limit (the profile
+  sampled at 33 points); later
+  actions are ignored. ``u = 0`` is the straight line in joint space.
 
 Every mode then respects the joint speed (the increment is scaled down as a whole, so the
 direction stays) and the joint limits (angles are clipped).
@@ -30,7 +37,7 @@ from __future__ import annotations
 import numpy as np
 
 from .arm import ArmSpec, hand_components, jacobian_components
-from .ik import tracking_ik
+from .ik import inverse_kinematics, tracking_ik
 from .lanes import Lanes
 
 __all__ = [
@@ -45,9 +52,21 @@ __all__ = [
     "check_action_mode",
     "joint_increments",
     "latched",
+    "PRIMITIVES",
+    "VIA_RANGE",
+    "VIA_SPEED_SHARE",
 ]
 
-ACTION_MODES = ("joint", "hand_velocity", "hand_acceleration", "minimum_jerk")
+ACTION_MODES = ("joint", "hand_velocity", "hand_acceleration", "minimum_jerk", "joint_via")
+PRIMITIVES = ("minimum_jerk", "joint_via")
+"""The action modes whose first action chooses the whole motion (a parametrised motion primitive)."""
+
+VIA_RANGE = np.array([0.75, 1.5, 2.0])
+"""How far from the joint-space midpoint an action of ±1 puts a ``"joint_via"`` motion's via point, rad per joint."""
+
+VIA_SPEED_SHARE = 0.8
+"""The share of each joint's speed limit a ``"joint_via"`` motion's timing keeps within."""
+_VIA_SAMPLES = 33
 
 HAND_SPEED_MAX = 0.5
 """Hand speed an action of 1 commands in ``"hand_velocity"`` mode (and the cap of
@@ -177,14 +196,49 @@ def _quintic_rates(
     return e * Av + vel * Bv + acc * Cv, e * Aa + vel * Ba + acc * Ca
 
 
+def _via_plan(q0: np.ndarray, goal: np.ndarray, u: np.ndarray, spec: ArmSpec) -> tuple[np.ndarray, np.ndarray]:
+    """A ``"joint_via"`` motion from angles ``q0`` (3, N) to ``goal`` (3, N) for actions ``u`` (3, N): its
+    plan (9, N), the Bézier's start, control point and end, and its duration (N,), s."""
+    q0 = q0.astype(np.float64)
+    qg = inverse_kinematics(goal.T.astype(np.float64), spec).q.T
+    lim = spec.qlim
+    mid = 0.5 * (q0 + qg)
+    via = np.clip(mid + u.astype(np.float64) * VIA_RANGE[:, None], lim[:, :1], lim[:, 1:])
+    ctrl = 2.0 * via - mid  # the quadratic Bézier q0 -> ctrl -> qg passes through via at its middle
+    # joint speed over the duration T: |dq/ds| ds/dτ / T, sampled along the profile (dq/ds is linear in s)
+    tau = np.linspace(0.0, 1.0, _VIA_SAMPLES)[:, None, None]
+    s = minimum_jerk_s(tau)
+    rate = np.abs(2.0 * (1.0 - s) * (ctrl - q0) + 2.0 * s * (qg - ctrl)) * (30.0 * tau**2 * (1.0 - tau) ** 2)
+    duration = (rate / (VIA_SPEED_SHARE * spec.joint_speeds[:, None])).max(axis=(0, 1))
+    return np.concatenate([q0, ctrl, qg]), np.maximum(duration, spec.dt)
+
+
+def _via_point(plan: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """The ``"joint_via"`` motion's angles (3, N) at the share ``tau`` (N,) of its duration."""
+    s = minimum_jerk_s(np.clip(tau, 0.0, 1.0))
+    a, b = (1.0 - s) ** 2, 2.0 * (1.0 - s) * s
+    return a * plan[0:3] + b * plan[3:6] + (s * s) * plan[6:9]
+
+
 def _increments(
     lanes: Lanes, sel: slice | np.ndarray, u: np.ndarray, spec: ArmSpec, mode: str
 ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
-    """Joint increments of the lanes ``sel`` in ``mode``, and the generator's new state (minimum_jerk)."""
+    """Joint increments of the lanes ``sel`` in ``mode``, and the generator's new state (the primitives)."""
     q, hand, delta = lanes.q[:, sel], lanes.hand[:, sel], lanes.delta[:, sel]
-    if mode == "joint":
+    if mode == "joint_via":
+        plan, timing, clock = lanes.plan[:, sel], lanes.timing[:, sel], lanes.clock[sel]
+        starting = lanes.steps[sel] == 0
+        if starting.any():  # chosen at the start, then kept
+            plan, timing = plan.copy(), timing.copy()
+            p, duration = _via_plan(q[:, starting], lanes.goal[:, sel][:, starting], u[:, starting], spec)
+            plan[:, starting], timing[0, starting] = p.astype(plan.dtype), duration.astype(timing.dtype)
+        h = np.full_like(clock, spec.dt)
+        lim = spec.qlim
+        target = np.clip(_via_point(plan.astype(np.float64), (clock + h) / timing[0]), lim[:, :1], lim[:, 1:])
+        dq = (target - q).astype(q.dtype)  # the Bezier where it stays within the joint limits, else on them
+    elif mode == "joint":
         return u * spec.max_step.astype(u.dtype)[:, None], None
-    if mode == "hand_velocity":
+    elif mode == "hand_velocity":
         dx = u * (HAND_SPEED_MAX * spec.dt)
     elif mode == "hand_acceleration":
         v = delta * (1.0 / spec.dt) + u * (HAND_ACCEL_MAX * spec.dt)
@@ -214,7 +268,7 @@ def _increments(
         dq = (q_next - q64).astype(q.dtype)
         if not ok.all():
             dq[:, ~ok] = _dls_increments(q[:, ~ok], hand[:, ~ok], dx[:, ~ok], spec)
-    else:
+    elif mode != "joint_via":
         dq = _dls_increments(q, hand, dx, spec)
     limit = spec.max_step.astype(dq.dtype)[:, None]
     scale = np.minimum(1.0, (limit / np.maximum(np.abs(dq), dq.dtype.type(1e-12))).min(axis=0))
@@ -223,7 +277,9 @@ def _increments(
         # the joints follow only a fraction of the step: the generator's clock advances by as much
         h = h * scale
         vel, acc = _quintic_rates(e, vel, acc, T, kappa, h)
-        state = (vel, acc, clock + h, timing)
+        state = (vel, acc, clock + h, timing, lanes.plan[:, sel])
+    elif mode == "joint_via":  # a step the joints could not follow in full delays the motion by as much
+        state = (lanes.ref_vel[:, sel], lanes.ref_acc[:, sel], clock + h * scale, timing, plan)
     return (dq * scale).astype(q.dtype, copy=False), state
 
 
@@ -234,8 +290,9 @@ def joint_increments(
     action_mode: str | np.ndarray = "joint",
 ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
     """Joint increments (3, N) for clipped actions ``u`` (3, N), within the joint speed limit
-    (a larger increment is scaled down as a whole, keeping its direction), and the
-    minimum-jerk generator's next velocity, acceleration, clock and timing (None if no lane uses it).
+    (a larger increment is scaled down as a whole, keeping its direction), and the primitives'
+    next state: the minimum-jerk generator's velocity, acceleration, clock, timing and the via
+    motion's plan (None if no lane uses a primitive).
 
     ``action_mode`` is one of :data:`ACTION_MODES` for every lane, or an array (N,) of indices
     into it, one per lane (policies of several action modes evaluated together).
@@ -250,15 +307,14 @@ def joint_increments(
         dq[:, sel], part = _increments(lanes, sel, u[:, sel], spec, ACTION_MODES[int(code)])
         if part is not None:
             if state is None:
-                state = (lanes.ref_vel.copy(), lanes.ref_acc.copy(), lanes.clock.copy(), lanes.timing.copy())
-            state[0][:, sel], state[1][:, sel], state[2][sel], state[3][:, sel] = part
+                state = (lanes.ref_vel.copy(), lanes.ref_acc.copy(), lanes.clock.copy(), lanes.timing.copy(), lanes.plan.copy())
+            state[0][:, sel], state[1][:, sel], state[2][sel], state[3][:, sel], state[4][:, sel] = part
     return dq, state
 
 
 def latched(lanes: Lanes, action_mode: str | np.ndarray) -> np.ndarray | None:
-    """Lanes whose action is fixed by their first one (``"minimum_jerk"`` after its first step)."""
-    code = ACTION_MODES.index("minimum_jerk")
+    """Lanes whose action is fixed by their first one (a :data:`PRIMITIVES` mode after its first step)."""
     if isinstance(action_mode, str):
-        return lanes.steps > 0 if action_mode == "minimum_jerk" else None
-    mj = np.asarray(action_mode) == code
-    return (lanes.steps > 0) & mj if mj.any() else None
+        return lanes.steps > 0 if action_mode in PRIMITIVES else None
+    prim = np.isin(np.asarray(action_mode), [ACTION_MODES.index(m) for m in PRIMITIVES])
+    return (lanes.steps > 0) & prim if prim.any() else None

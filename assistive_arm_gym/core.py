@@ -188,7 +188,7 @@ def step_components(
     u = np.clip(act, -1.0, 1.0)
     dq, generator = joint_increments(lanes, u, spec, action_mode)
     fixed = latched(lanes, action_mode)
-    if fixed is not None:  # a minimum_jerk lane's action is its first one
+    if fixed is not None:  # a primitive's action is its first one
         u = np.where(fixed, lanes.action, u)
     if frozen:
         active = ~lanes.done
@@ -239,7 +239,7 @@ def step_components(
         speed = np.where(active, speed, lanes.speed)
         u = np.where(active, u, lanes.action)
         if generator is not None:
-            previous = (lanes.ref_vel, lanes.ref_acc, lanes.clock, lanes.timing)
+            previous = (lanes.ref_vel, lanes.ref_acc, lanes.clock, lanes.timing, lanes.plan)
             generator = tuple(np.where(active, new, old) for new, old in zip(generator, previous))
         if smooth:
             accel = np.where(active, accel, lanes.accel)
@@ -252,7 +252,7 @@ def step_components(
         lanes.steps += 1
     lanes.q, lanes.hand, lanes.delta, lanes.speed, lanes.dist, lanes.action = q, hand, delta, speed, dist, u
     if generator is not None:
-        lanes.ref_vel, lanes.ref_acc, lanes.clock, lanes.timing = generator
+        lanes.ref_vel, lanes.ref_acc, lanes.clock, lanes.timing, lanes.plan = generator
     if smooth:
         lanes.accel, lanes.jerk_sq, lanes.peak = accel, jerk_sq, peak
     else:

@@ -17,7 +17,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from . import core
-from .actions import ACTION_MODES, check_action_mode
+from .actions import ACTION_MODES, PRIMITIVES, check_action_mode
 from .arm import ArmSpec
 from .core import MAX_EPISODE_STEPS
 from .network import FFNNArch
@@ -192,7 +192,7 @@ class _WeightActor:
         self.action_mode: str | np.ndarray = arch.action_mode
 
     def act(self, lanes: core.Lanes) -> np.ndarray:
-        if self.action_mode == "minimum_jerk" and not np.any(lanes.steps == 0):
+        if isinstance(self.action_mode, str) and self.action_mode in PRIMITIVES and not np.any(lanes.steps == 0):
             return lanes.action  # the primitive runs on its first action; the network need not be asked again
         return _lane_forward(self.w, core.observe(lanes, self.obs_mode, self.spec).T)
 

@@ -18,7 +18,9 @@ class Lanes:
     (clipped), ``accel`` the hand's last acceleration, ``jerk_sq`` and ``peak`` the running
     Σ|jerk|² dt and max |a| of the smooth stability measure, ``ref_vel``, ``ref_acc`` and
     ``clock`` the minimum-jerk generator's velocity, acceleration and time (s), ``timing`` the
-    duration (s), arrival speed (m/s) and stop-short distance (m) its first action chose.
+    duration (s), arrival speed (m/s) and stop-short distance (m) its first action chose (a
+    ``"joint_via"`` motion: its duration), ``plan`` (9, N) a ``"joint_via"`` motion's start,
+    control point and end angles.
     ``clearance`` is the arm's signed distance to the scene (m; ``inf`` without one) and ``collided``
     whether it touched it: a collided lane is done, and failed (:attr:`reached`).
     """
@@ -43,6 +45,7 @@ class Lanes:
         "ref_acc",
         "clock",
         "timing",
+        "plan",
         "clearance",
         "collided",
     )
@@ -65,6 +68,7 @@ class Lanes:
     ref_acc: np.ndarray
     clock: np.ndarray
     timing: np.ndarray
+    plan: np.ndarray
     clearance: np.ndarray
     collided: np.ndarray
 
@@ -109,6 +113,7 @@ class Lanes:
             ref_acc=np.zeros((3, n), dtype),
             clock=np.zeros(n, dtype),
             timing=np.zeros((3, n), dtype),
+            plan=np.zeros((9, n), dtype),
             clearance=clear,
             collided=hit,
         )

@@ -198,11 +198,20 @@ def _box_points(rng: np.random.Generator, ws: Workspace, n: int) -> np.ndarray:
 
 
 def sample_tasks(
-    rng: np.random.Generator, n: int, spec: ArmSpec | None = None, workspace: Workspace | None = None, scene: Scene | None = None
+    rng: np.random.Generator,
+    n: int,
+    spec: ArmSpec | None = None,
+    workspace: Workspace | None = None,
+    scene: Scene | None = None,
+    line_collides_share: float = 0.0,
 ) -> list[Task]:
     """``n`` tasks drawn with ``rng``: a start and a goal in the workspace, distance in range; in a ``scene``,
-    the arm is clear of every box at the start and in the goal's (elbow-down) pose."""
+    the arm is clear of every box at the start and in the goal's (elbow-down) pose. With ``line_collides_share``
+    (in a scene) ``ceil(share * n)`` of them are tasks whose straight line collides (:func:`straight_line_collides`),
+    the rest tasks whose straight line is free, in an order drawn with ``rng``."""
     spec = spec or ArmSpec()
+    if line_collides_share > 0 and scene is not None:
+        return _sample_with_share(rng, n, spec, workspace, scene, line_collides_share)
     ws = workspace or Workspace.for_arm(spec)
     tasks: list[Task] = []
     for _ in range(1000):
@@ -228,6 +237,30 @@ def sample_tasks(
             f"{spec.name!r}; give its arm file a [workspace] the hand can reach"
         )
     return tasks[:n]
+
+
+def _sample_with_share(
+    rng: np.random.Generator, n: int, spec: ArmSpec, workspace: Workspace | None, scene: Scene, share: float
+) -> list[Task]:
+    if not 0.0 < share <= 1.0:
+        raise ValueError(f"the share of tasks whose straight line collides must be in (0, 1], got {share}")
+    want = int(np.ceil(share * n))
+    hard: list[Task] = []
+    free: list[Task] = []
+    for _ in range(200):
+        if len(hard) >= want and len(free) >= n - want:
+            break
+        batch = sample_tasks(rng, max(256, 4 * n), spec, workspace, scene)
+        collides = straight_line_collides(batch, spec, scene)
+        hard += [t for t, c in zip(batch, collides) if c]
+        free += [t for t, c in zip(batch, collides) if not c]
+    if len(hard) < want:
+        raise ValueError(
+            f"scene {scene.name!r} gives too few tasks whose straight line collides ({len(hard)} of the {want} asked for); "
+            "lower the share"
+        )
+    chosen = hard[:want] + free[: n - want]
+    return [chosen[i] for i in rng.permutation(len(chosen))]
 
 
 def straight_line_collides(tasks: Sequence[Task], spec: ArmSpec, scene: Scene, points: int = 64) -> np.ndarray:
@@ -280,17 +313,32 @@ def covering_tasks(
     first: Sequence[Task] = (),
     pool: int = 40,
     scene: Scene | None = None,
+    line_collides_share: float = 0.0,
 ) -> list[Task]:
     """``n`` tasks that cover the workspace: from ``pool * n`` sampled candidates, greedily the one
     farthest (in start and goal hand position, 6-D) from those already chosen, after ``first``.
 
     The same number of training tasks then spans the start positions, goal positions and
-    distances instead of clustering where random draws happen to fall.
+    distances instead of clustering where random draws happen to fall. With ``line_collides_share``
+    (in a scene), ``ceil(share * n)`` of them cover the tasks whose straight line collides, the rest the others.
     """
     spec = spec or ArmSpec()
     if n <= 0:
         return []
-    candidates = sample_tasks(rng, pool * n, spec, workspace, scene)
+    if line_collides_share > 0 and scene is not None:
+        want = int(np.ceil(line_collides_share * n))
+        pool_tasks = sample_tasks(rng, pool * n, spec, workspace, scene, line_collides_share)
+        collides = straight_line_collides(pool_tasks, spec, scene)
+        hard = _covering_from([t for t, c in zip(pool_tasks, collides) if c], want, spec, first)
+        return hard + _covering_from([t for t, c in zip(pool_tasks, collides) if not c], n - want, spec, [*first, *hard])
+    return _covering_from(sample_tasks(rng, pool * n, spec, workspace, scene), n, spec, first)
+
+
+def _covering_from(candidates: Sequence[Task], n: int, spec: ArmSpec, first: Sequence[Task] = ()) -> list[Task]:
+    """``n`` of ``candidates`` chosen greedily, each the farthest (start and goal hand positions, 6-D) from those
+    already chosen and ``first``."""
+    if n <= 0:
+        return []
 
     def features(tasks: Sequence[Task]) -> np.ndarray:
         start = forward_kinematics(np.array([t.start_q for t in tasks]), spec)
@@ -319,13 +367,16 @@ def make_run_tasks(
     spec: ArmSpec | None = None,
     cover: bool = False,
     scene: Scene | None = None,
+    line_collides_share: float = 0.0,
 ) -> tuple[list[Task], list[Task]]:
     """The training and held-out tasks of a run with ``seed`` (MOEA and PPO runs alike); in a ``scene``,
     all of them collision-free at start and goal (P1 only if it is).
 
     Training: the paper's P1 (on an arm that reaches it) plus tasks drawn with ``SeedSequence([seed, 1])``,
     sampled from the workspace, or with ``cover`` chosen to cover it (:func:`covering_tasks`);
-    held-out: ``n_heldout`` tasks sampled with ``heldout_seed``, apart from training.
+    held-out: ``n_heldout`` tasks sampled with ``heldout_seed``, apart from training. With
+    ``line_collides_share`` (in a scene) that share of the sampled training and held-out tasks have a
+    straight line that collides (:func:`sample_tasks`).
     """
     spec = spec or ArmSpec()
     if n_train < 1 or n_heldout < 1:
@@ -336,8 +387,14 @@ def make_run_tasks(
         p1 = None
     first = [p1] if p1 is not None else []
     n = n_train - len(first)
-    rest = covering_tasks(rng, n, spec, first=first, scene=scene) if cover else sample_tasks(rng, n, spec, scene=scene)
-    return [*first, *rest], sample_tasks(np.random.default_rng(heldout_seed), n_heldout, spec, scene=scene)
+    share = line_collides_share
+    if cover:
+        rest = covering_tasks(rng, n, spec, first=first, scene=scene, line_collides_share=share)
+    else:
+        rest = sample_tasks(rng, n, spec, scene=scene, line_collides_share=share)
+    return [*first, *rest], sample_tasks(
+        np.random.default_rng(heldout_seed), n_heldout, spec, scene=scene, line_collides_share=share
+    )
 
 
 def _clear(start_q: np.ndarray, goal: np.ndarray, spec: ArmSpec, scene: Scene) -> np.ndarray:
@@ -351,7 +408,7 @@ VALIDATION_SEED = 2_000_003
 
 
 def make_validation_tasks(
-    n: int, seed: int = VALIDATION_SEED, spec: ArmSpec | None = None, scene: Scene | None = None
+    n: int, seed: int = VALIDATION_SEED, spec: ArmSpec | None = None, scene: Scene | None = None, line_collides_share: float = 0.0
 ) -> list[Task]:
     """The validation tasks of a run: ``n`` tasks drawn like the held-out ones, from their own seed.
 
@@ -360,4 +417,4 @@ def make_validation_tasks(
     """
     if n < 1:
         raise ValueError(f"need at least one validation task, got {n}")
-    return sample_tasks(np.random.default_rng(seed), n, spec or ArmSpec(), scene=scene)
+    return sample_tasks(np.random.default_rng(seed), n, spec or ArmSpec(), scene=scene, line_collides_share=line_collides_share)

@@ -7,6 +7,7 @@ import argparse
 import hashlib
 import json
 from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
@@ -23,6 +24,8 @@ from .settings import SearchSettings
 __all__ = ["TrainConfig", "BACKENDS", "PRESETS", "QUICK", "preset_config", "parse_train_config", "run_fingerprint"]
 
 
+TABLE_SCENE = Path(__file__).resolve().parents[2] / "examples" / "scenes" / "table.toml"
+"""The ``scene`` preset's scene file (in the project's checkout)."""
 BACKENDS = ("local", "ray")
 
 
@@ -34,7 +37,8 @@ class TrainConfig:
     """Run directory to write (created; an existing finished run is refused unless --overwrite)."""
     preset: str = "paper"
     """Named settings to start from: 'paper' (Table 2), 'best' (the paper's budget, split differently) or 'gentle'
-    (a minimum-jerk primitive for a full glass). Explicit flags override a preset's values."""
+    (a minimum-jerk primitive for a full glass) or 'scene' (a via-point motion around the table scene's table and torso).
+    Explicit flags override a preset's values."""
     resume: Annotated[str | None, optional("DIR")] = None
     """Continue the stopped run in this directory (its config.json and checkpoint.pkl) instead of starting one."""
     seed: int = 0
@@ -46,6 +50,9 @@ class TrainConfig:
     """Scene file (TOML boxes, see examples/scenes/) the arm must not touch (default: free space). Its boxes are
     written into config.json; every task is collision-free at start and goal, and a controller whose rollout
     touches a box on any training task is infeasible."""
+    line_collides_share: float = 0.0
+    """With --scene: the share of the sampled training, validation and held-out tasks whose straight line from start to
+    goal collides (the tasks a straight-line motion cannot do; the table scene's random tasks hold ~4 %)."""
     search: Annotated[SearchSettings, tyro.conf.OmitArgPrefixes] = field(default_factory=SearchSettings)
     """How the islands search."""
     train_tasks: int = 16
@@ -72,7 +79,8 @@ class TrainConfig:
     hand velocity, previous action) or 'motion_joints' (motion plus joint angles)."""
     action_mode: str = "joint"
     """What the outputs command: 'joint' (increments, the paper's), 'hand_velocity' or 'hand_acceleration' (Cartesian,
-    through the Jacobian), or 'minimum_jerk' (the first output chooses a minimum-jerk motion's duration and ending)."""
+    through the Jacobian), or 'minimum_jerk' (the first output chooses a minimum-jerk motion's duration and ending), or 'joint_via' (the
+    first output chooses a via point of a joint-space motion)."""
     stability: str = "paper"
     """The stability objective: 'paper' (eq. 7 as read here) or 'smooth' (root integrated squared jerk, peak acceleration,
     arrival speed)."""
@@ -110,6 +118,10 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
             raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
+        if not 0.0 <= self.line_collides_share <= 1.0:
+            raise ValueError(f"--line-collides-share must be a share in [0, 1], got {self.line_collides_share}")
+        if self.line_collides_share and not self.scene:
+            raise ValueError("--line-collides-share needs --scene (which boxes would the straight lines collide with?)")
         if not 0.0 <= self.min_validation_success <= 1.0:
             raise ValueError(f"--min-validation-success must be a share in [0, 1], got {self.min_validation_success}")
         for name in ("train_tasks", "heldout_tasks", "validation_tasks", "hidden", "max_steps", "checkpoint_interval"):
@@ -163,6 +175,16 @@ PRESETS: dict[str, dict[str, Any]] = {
         "train_tasks": 12,
         "heldout_tasks": 500,
     },
+    "scene": {
+        "search": {"islands": (105, 105), "strategies": ("sbx_pm1",) * 2, "generations": 533},
+        "scene": str(TABLE_SCENE),
+        "line_collides_share": 0.5,
+        "obs_mode": "joints",
+        "action_mode": "joint_via",
+        "stability": "smooth",
+        "train_tasks": 24,
+        "heldout_tasks": 500,
+    },
 }
 """Named starting points for a run: overrides of :class:`TrainConfig`'s defaults (``search``
 holds overrides of :class:`SearchSettings`).
@@ -181,6 +203,11 @@ the front members that reach 98 % of 200 validation tasks (``min_validation_succ
   smooth stability measure, on 12 training tasks, tested on 500
   held-out tasks; the same 210 x 533 evaluations as ``best``, as 2 islands of 105 (one per
   core).
+* ``scene``: the table scene (``examples/scenes/table.toml``: the table and the robot's torso), where
+  a straight line may go through a box. The network sees the joint angles and the hand as well
+  (``obs_mode="joints"``) and chooses a via point in joint space (``action_mode="joint_via"``); half
+  of the sampled training, validation and held-out tasks (24 and 500) are ones whose straight line
+  collides (``line_collides_share``); the search as ``gentle``'s.
 """
 
 QUICK: dict[str, Any] = {

@@ -134,7 +134,14 @@ def _train(cfg: TrainConfig) -> Path:
         clear_run_outputs(out)
         arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden, action_mode=cfg.action_mode)
         train_tasks, heldout = make_run_tasks(
-            cfg.seed, cfg.train_tasks, cfg.heldout_tasks, cfg.heldout_seed, spec, cover=cfg.cover_tasks, scene=scene
+            cfg.seed,
+            cfg.train_tasks,
+            cfg.heldout_tasks,
+            cfg.heldout_seed,
+            spec,
+            cover=cfg.cover_tasks,
+            scene=scene,
+            line_collides_share=cfg.line_collides_share,
         )
         problem = ControllerProblem(
             train_tasks,
@@ -147,7 +154,8 @@ def _train(cfg: TrainConfig) -> Path:
         )
         search = IslandSearch(problem, cfg.search, seed=cfg.seed)
         wall_before = 0.0
-        write_tasks(out, train_tasks, heldout, make_validation_tasks(cfg.validation_tasks, cfg.validation_seed, spec, scene))
+        validation = make_validation_tasks(cfg.validation_tasks, cfg.validation_seed, spec, scene, cfg.line_collides_share)
+        write_tasks(out, train_tasks, heldout, validation)
         _write_config(out, cfg, search, status="running")
         search.fingerprint = _dir_fingerprint(out, read_config(out)["config"])
 
@@ -299,7 +307,9 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
         idx = np.sort(idx[non_dominated(ev.objectives[idx])])
         X, F, success = arc.X[idx], ev.objectives[idx], ev.success[idx]
         island, generation = arc.island[idx], arc.generation[idx]
-    validation = read_validation_tasks(out) or make_validation_tasks(cfg.validation_tasks, cfg.validation_seed, p.spec, p.scene)
+    validation = read_validation_tasks(out) or make_validation_tasks(
+        cfg.validation_tasks, cfg.validation_seed, p.spec, p.scene, cfg.line_collides_share
+    )
     val = p.evaluation(X, validation, dtype=np.float64) if len(X) else None
     if len(X):
         held = p.evaluation(X, heldout, dtype=np.float64)
