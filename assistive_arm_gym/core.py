@@ -32,6 +32,7 @@ __all__ = [
     "OBS_MODES",
     "OBS_SCALE",
     "VEL_SCALE",
+    "LINE_SCALE",
     "CLEARANCE_EXACT",
     "STABILITY_MODES",
     "ObjectiveConfig",
@@ -46,15 +47,21 @@ __all__ = [
 MAX_EPISODE_STEPS = 200
 """Steps before truncation (10 s at 50 ms): the env's ``register(max_episode_steps=...)``, the
 vector envs and the evaluators all use this value."""
-OBS_MODES = ("paper", "joints", "motion", "motion_joints")
+OBS_MODES = ("paper", "joints", "motion", "motion_joints", "joints_line")
 """``"paper"``: (goal - hand) / OBS_SCALE (3 values, the paper's controller input);
 ``"joints"``: that, sin q, cos q, hand / OBS_SCALE (12); ``"motion"``: (goal - hand) /
 OBS_SCALE, the hand's velocity / VEL_SCALE and the previous action (9: what a controller
 needs to start and stop gently, and what makes the reward Markov); ``"motion_joints"``:
-``"motion"`` plus sin q, cos q (15)."""
+``"motion"`` plus sin q, cos q (15); ``"joints_line"``: ``"joints"`` plus what the straight line in
+joint space from the start to the goal meets in the scene (:func:`~assistive_arm_gym.lanes.line_features`:
+its least clearance / LINE_SCALE, clipped to [-1, 1], where along it, the hand there / OBS_SCALE; 17)."""
 OBS_SCALE = 0.1
 """Observations divide positions by this, m (so 10 cm reads as 1.0). A constant of the
 observation modes, not a setting: a controller trained on one scale only works on it."""
+LINE_SCALE = 0.01
+"""The ``"joints_line"`` observation divides a straight line's least clearance by this, m, and clips it to [-1, 1]:
+the millimetres between touching and not touching are what a controller needs to tell apart (a weight of 4 turns
+±2.5 mm into a whole tanh swing)."""
 VEL_SCALE = 0.5
 """Observations divide the hand's velocity by this, m/s."""
 CLEARANCE_EXACT = 0.02
@@ -122,7 +129,7 @@ class ReachConfig:
         return replace(base, **mine) if mine else base
 
 
-_OBS_DIMS = {"paper": 3, "joints": 12, "motion": 9, "motion_joints": 15}
+_OBS_DIMS = {"paper": 3, "joints": 12, "motion": 9, "motion_joints": 15, "joints_line": 17}
 
 
 def obs_dim(mode: str) -> int:
@@ -138,8 +145,12 @@ def observe(lanes: Lanes, mode: str = "paper", spec: ArmSpec | None = None) -> n
     err = (lanes.goal - lanes.hand) * (1.0 / OBS_SCALE)
     if mode == "paper":
         return err.T
-    if mode == "joints":
-        return np.concatenate([err, np.sin(lanes.q), np.cos(lanes.q), lanes.hand * (1.0 / OBS_SCALE)]).T
+    if mode in ("joints", "joints_line"):
+        parts = [err, np.sin(lanes.q), np.cos(lanes.q), lanes.hand * (1.0 / OBS_SCALE)]
+        if mode == "joints_line":
+            line = lanes.line
+            parts += [np.clip(line[:1] * (1.0 / LINE_SCALE), -1.0, 1.0), line[1:2], line[2:5] * (1.0 / OBS_SCALE)]
+        return np.concatenate(parts).T
     if mode in ("motion", "motion_joints"):
         vel = lanes.delta * (1.0 / (VEL_SCALE * (spec or ArmSpec()).dt))
         parts = [err, vel, lanes.action] + ([np.sin(lanes.q), np.cos(lanes.q)] if mode == "motion_joints" else [])

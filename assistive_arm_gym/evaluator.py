@@ -20,6 +20,7 @@ from . import core
 from .actions import ACTION_MODES, PRIMITIVES, check_action_mode
 from .arm import ArmSpec
 from .core import MAX_EPISODE_STEPS
+from .lanes import line_features
 from .network import FFNNArch
 from .scene import Scene
 from .tasks import Task
@@ -73,10 +74,23 @@ class Evaluation:
     steps: int
     trajectories: Trajectories | None = None
     collision: np.ndarray | None = None
+    violation: np.ndarray | None = None
+    """(P, K) each task's share of the constraint (``constraint`` is its mean)."""
 
     @property
     def success_rate(self) -> np.ndarray:
         return self.success.mean(axis=1)
+
+    def allowing_misses(self, misses: int) -> Evaluation:
+        """The same evaluation with a constraint that forgives each policy its ``misses`` worst tasks: the mean
+        violation of the others (a policy that fails at most ``misses`` tasks is feasible)."""
+        if misses <= 0:
+            return self
+        assert self.violation is not None
+        K = self.violation.shape[1]
+        if misses >= K:
+            raise ValueError(f"cannot forgive {misses} of {K} tasks")
+        return replace(self, constraint=np.sort(self.violation, axis=1)[:, : K - misses].mean(axis=1))
 
     @classmethod
     def from_lanes(
@@ -101,6 +115,7 @@ class Evaluation:
             steps=int(lanes.steps.sum()),
             trajectories=trajectories,
             collision=collision,
+            violation=violation,
         )
 
     @classmethod
@@ -118,6 +133,7 @@ class Evaluation:
             constraint=cat("constraint"),
             steps=int(sum(e.steps for e in parts)),
             collision=None if any(e.collision is None for e in parts) else cat("collision"),
+            violation=None if any(e.violation is None for e in parts) else cat("violation"),
         )
 
 
@@ -331,12 +347,13 @@ def _run(
     return None
 
 
-def _start(tasks: Sequence[Task], P: int, spec: ArmSpec, dtype, scene: Scene | None) -> core.Lanes:
+def _start(tasks: Sequence[Task], P: int, spec: ArmSpec, dtype, scene: Scene | None, obs_modes: Sequence[str]) -> core.Lanes:
     if not tasks:
         raise ValueError("need at least one task")
-    start_q = np.repeat(np.array([t.start_q for t in tasks], dtype=np.float64), P, axis=0)
-    goal = np.repeat(np.array([t.goal for t in tasks], dtype=np.float64), P, axis=0)
-    return core.Lanes.start(spec, start_q, goal, dtype=dtype, scene=scene)
+    q, g = np.array([t.start_q for t in tasks], dtype=np.float64), np.array([t.goal for t in tasks], dtype=np.float64)
+    # the straight-line features once per task (only an observation that needs them pays for them)
+    line = np.repeat(line_features(q, g, spec, scene), P, axis=1) if "joints_line" in obs_modes else None
+    return core.Lanes.start(spec, np.repeat(q, P, axis=0), np.repeat(g, P, axis=0), dtype=dtype, scene=scene, line=line)
 
 
 def _finish(lanes: core.Lanes, recorded, P: int, K: int, spec: ArmSpec, cfg: core.ObjectiveConfig, max_steps: int) -> Evaluation:
@@ -381,7 +398,7 @@ def evaluate_population(
     if not np.all(np.isfinite(weights)):
         raise ValueError("weights must be finite")
     P, K = weights.shape[0], len(tasks)
-    lanes = _start(tasks, P, spec, dtype, scene)
+    lanes = _start(tasks, P, spec, dtype, scene, [arch.obs_mode])
     # Per-lane weights, lane-last so every numpy op runs over a long contiguous axis.
     per_lane = _per_lane_weights(arch, weights, K, dtype)
     recorded = _run(lanes, _WeightActor(per_lane, arch, spec), spec, cfg, max_steps, record, scene)
@@ -409,7 +426,7 @@ def evaluate_policies(
     if not pols:
         raise ValueError("need at least one policy")
     P, K = len(pols), len(tasks)
-    lanes = _start(tasks, P, spec, np.float64, scene)
+    lanes = _start(tasks, P, spec, np.float64, scene, [p.obs_mode for p in pols])
     recorded = _run(lanes, _PolicyActor(pols, lanes, spec), spec, cfg, max_steps, record, scene)
     return _finish(lanes, recorded, P, K, spec, cfg, max_steps)
 

@@ -4,10 +4,32 @@ from __future__ import annotations
 
 import numpy as np
 
-from .arm import ArmSpec, hand_components
+from .arm import ArmSpec, forward_kinematics, hand_components
+from .ik import inverse_kinematics
 from .scene import Scene, clearance
 
-__all__ = ["Lanes"]
+__all__ = ["Lanes", "LINE_POINTS", "line_features"]
+
+LINE_POINTS = 17
+"""Poses along the joint-space straight line :func:`line_features` checks."""
+
+
+def line_features(start_q: np.ndarray, goal: np.ndarray, spec: ArmSpec, scene: Scene | None) -> np.ndarray:
+    """What the straight line in joint space from ``start_q`` (N, 3) to the goal's (elbow-down) IK meets in
+    ``scene``, (5, N): its least clearance (m; ``inf`` without a scene), where along it (0..1) and the hand
+    there (m). The ``"joints_line"`` observation's last values: whether, how deep and where a motion that
+    does not go around would touch a box."""
+    q0 = np.asarray(start_q, dtype=np.float64).reshape(-1, 3)
+    n = len(q0)
+    if scene is None:
+        return np.vstack([np.full(n, np.inf), np.zeros(n), forward_kinematics(q0, spec).T])
+    qg = inverse_kinematics(np.asarray(goal, dtype=np.float64).reshape(-1, 3), spec).q
+    s = np.linspace(0.0, 1.0, LINE_POINTS)
+    line = q0[None] + s[:, None, None] * (qg - q0)[None]  # (points, N, 3)
+    clear = clearance(line.reshape(-1, 3).T, spec, scene).reshape(LINE_POINTS, n)
+    k = np.argmin(clear, axis=0)
+    at = line[k, np.arange(n)]
+    return np.vstack([clear[k, np.arange(n)], s[k], forward_kinematics(at, spec).T])
 
 
 class Lanes:
@@ -20,7 +42,7 @@ class Lanes:
     ``clock`` the minimum-jerk generator's velocity, acceleration and time (s), ``timing`` the
     duration (s), arrival speed (m/s) and stop-short distance (m) its first action chose (a
     ``"joint_via"`` motion: its duration), ``plan`` (9, N) a ``"joint_via"`` motion's start,
-    control point and end angles.
+    control point and end angles, ``line`` (5, N) the task's :func:`line_features`.
     ``clearance`` is the arm's signed distance to the scene (m; ``inf`` without one) and ``collided``
     whether it touched it: a collided lane is done, and failed (:attr:`reached`).
     """
@@ -46,6 +68,7 @@ class Lanes:
         "clock",
         "timing",
         "plan",
+        "line",
         "clearance",
         "collided",
     )
@@ -69,6 +92,7 @@ class Lanes:
     clock: np.ndarray
     timing: np.ndarray
     plan: np.ndarray
+    line: np.ndarray
     clearance: np.ndarray
     collided: np.ndarray
 
@@ -77,9 +101,18 @@ class Lanes:
             setattr(self, k, v)
 
     @classmethod
-    def start(cls, spec: ArmSpec, start_q: np.ndarray, goal: np.ndarray, dtype=np.float64, scene: Scene | None = None) -> Lanes:
+    def start(
+        cls,
+        spec: ArmSpec,
+        start_q: np.ndarray,
+        goal: np.ndarray,
+        dtype=np.float64,
+        scene: Scene | None = None,
+        line: np.ndarray | None = None,
+    ) -> Lanes:
         """Lanes at rest at joint angles ``start_q`` (N, 3) with targets ``goal`` (N, 3) (their clearance
-        to ``scene``, if given; a start that touches it is collided from the outset).
+        to ``scene``, if given; a start that touches it is collided from the outset). ``line`` (5, N): the
+        tasks' :func:`line_features`, for the ``"joints_line"`` observation (default: as in free space).
 
         ``dtype`` is the precision of the kinematics (float64 for the envs; the evaluator
         may take float32 for speed). Objectives always accumulate in float64.
@@ -114,6 +147,7 @@ class Lanes:
             clock=np.zeros(n, dtype),
             timing=np.zeros((3, n), dtype),
             plan=np.zeros((9, n), dtype),
+            line=(line_features(start_q, goal, spec, None) if line is None else np.asarray(line, np.float64)).astype(dtype),
             clearance=clear,
             collided=hit,
         )

@@ -13,7 +13,7 @@ stateful). Needs OMPL's Python bindings (``pip install ompl``, version 2).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -60,6 +60,12 @@ class ScenePlanner(MinimumJerkPlanner):
     margin: float = 0.0
     seconds: float = 1.0
     seed: int = 0
+    paths: dict = field(default_factory=dict, repr=False, compare=False)
+    """Simplified paths already planned, by task (give planners of several ``steps`` one dict: a family that
+    plans each task once)."""
+    stay_on_failure: bool = False
+    """A task with no plan within ``seconds``: hold the start (the reference fails that task) instead of raising
+    :class:`PlanningError`."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -74,7 +80,14 @@ class ScenePlanner(MinimumJerkPlanner):
         """Joint waypoints (N, T + 1, 3) from ``start_q`` (N, 3) to ``goal`` (N, 3) (m), each clear of the scene."""
         start_q = np.asarray(start_q, dtype=np.float64).reshape(-1, 3)
         goal = np.asarray(goal, dtype=np.float64).reshape(-1, 3)
-        rows = [self._timed(self._path(q0, g)) for q0, g in zip(start_q, goal)]
+        rows = []
+        for q0, g in zip(start_q, goal):
+            try:
+                rows.append(self._timed(self._cached_path(q0, g)))
+            except PlanningError:
+                if not self.stay_on_failure:
+                    raise
+                rows.append(q0[None].copy())
         out = np.empty((len(rows), max(len(r) for r in rows), 3))
         for j, r in enumerate(rows):
             out[j, : len(r)] = r
@@ -92,6 +105,18 @@ class ScenePlanner(MinimumJerkPlanner):
             if ik.success[0] and self._free(ik.q[0])[0]:
                 return ik.q[0]
         raise PlanningError(f"the goal {goal.tolist()} m has no pose within the joint limits clear of the scene")
+
+    def _cached_path(self, start_q: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        key = (tuple(start_q.tolist()), tuple(goal.tolist()))
+        if key not in self.paths:
+            try:
+                self.paths[key] = self._path(start_q, goal)
+            except PlanningError as exc:
+                self.paths[key] = exc  # a failure is remembered too: a family does not try again
+        found = self.paths[key]
+        if isinstance(found, PlanningError):
+            raise found
+        return found
 
     def _path(self, start_q: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """The simplified RRT-Connect path (M, 3) from ``start_q`` to the goal's pose."""

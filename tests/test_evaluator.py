@@ -289,3 +289,28 @@ def test_the_paper_check_says_how_far_a_miss_is():
         assert c["text"] == miss_text(name, c["final_distance_m"], 0.01) and c["final_distance_m"] > 0.1
     ik = MinimumJerkPlanner("joint", 40)
     assert all(c["reached"] and c["text"] == f"{n} reached in {c['steps']} steps" for n, c in check_paper_tasks(ik).items())
+
+
+def test_a_constraint_that_forgives_the_worst_tasks():
+    from assistive_arm_gym.arm import ArmSpec
+    from assistive_arm_gym.moea import TrainConfig
+    from assistive_arm_gym.tasks import sample_tasks
+
+    class Still:
+        obs_mode, action_mode, name = "paper", "joint", "still"
+
+        def act(self, obs):
+            return np.zeros((len(obs), 3))
+
+    spec = ArmSpec()
+    tasks = sample_tasks(np.random.default_rng(0), 5, spec)
+    ev = evaluate_policies([Still()], tasks, spec, max_steps=3)
+    v = ev.violation[0]
+    assert not ev.success.any() and np.all(v > 0)
+    np.testing.assert_allclose(ev.constraint[0], v.mean())
+    np.testing.assert_allclose(ev.allowing_misses(2).constraint[0], np.sort(v)[:3].mean())
+    assert ev.allowing_misses(0) is ev
+    with pytest.raises(ValueError, match="cannot forgive 5 of 5"):
+        ev.allowing_misses(5)
+    with pytest.raises(ValueError, match=r"--train-misses must be in 0\.\.train_tasks-1 \(15\)"):
+        TrainConfig(train_misses=16)

@@ -85,11 +85,11 @@ def test_a_via_point_goes_around_the_table_where_the_joint_space_line_does_not()
     assert ev.success[1, 0] and not ev.collision[1, 0]
 
 
-@pytest.mark.filterwarnings("ignore:.*The reward returned by .step\(\). must be a float")
+@pytest.mark.filterwarnings(r"ignore:.*The reward returned by .step\(\). must be a float")
 def test_the_env_takes_the_via_mode():
     env = gym.make("AssistiveArmReach-v0", action_mode="joint_via", obs_mode="joints", scene=TABLE)
     check_env(env.unwrapped, skip_render_check=True)
-    obs, info = env.reset(seed=0)
+    env.reset(seed=0)
     _, _, terminated, truncated, info = env.step(np.array([0.0, 0.5, 0.5], np.float32))
     assert "clearance" in info and not (terminated or truncated)
     env.close()
@@ -107,3 +107,36 @@ def test_tasks_drawn_with_a_share_of_colliding_straight_lines(share):
     assert straight_line_collides(heldout, spec, TABLE).sum() == int(np.ceil(share * 40))
     with pytest.raises(ValueError, match="in \\(0, 1\\]"):
         sample_tasks(np.random.default_rng(3), 5, spec, scene=TABLE, line_collides_share=1.5)
+
+
+def test_the_line_observation_says_where_the_joint_space_line_meets_the_table():
+    spec = ArmSpec()
+    p1, p2 = paper_task("P1", spec), paper_task("P2", spec)
+    from assistive_arm_gym.lanes import line_features
+
+    f = line_features(np.array([p1.start_q, p2.start_q]), np.array([p1.goal, p2.goal]), spec, TABLE)
+    # P1's joint-space line goes through the table (the least clearance negative), and the hand there is at its edge
+    assert f[0, 0] < 0 and 0 < f[1, 0] < 1
+    assert abs(f[3, 0] - 0.15) < 0.1 and f[4, 0] < -0.42 + 0.04  # the near edge (y = 15 cm), below the top's level
+    env = gym.make("AssistiveArmReach-v0", obs_mode="joints_line", action_mode="joint_via", scene=TABLE)
+    obs, _ = env.reset(options={"task": p1})
+    np.testing.assert_allclose(obs[12:], [max(f[0, 0] / 0.01, -1.0), f[1, 0], *(f[2:, 0] / 0.1)], rtol=1e-9)
+    assert env.observation_space.contains(obs)
+    # without a scene the line meets nothing: clearance reads 1 (>= 1 cm), at its start
+    free = gym.make("AssistiveArmReach-v0", obs_mode="joints_line")
+    obs, _ = free.reset(options={"task": p1})
+    assert obs[12] == 1.0 and obs[13] == 0.0
+    # the evaluator gives a policy the same observation as the env
+    seen = []
+
+    class Recorder(_Via):
+        obs_mode = "joints_line"
+
+        def act(self, obs):
+            seen.append(np.array(obs[0]))
+            return super().act(obs)
+
+    ev = evaluate_policies([Recorder((0, 0.65, 0.6))], [p1], spec, scene=TABLE)
+    assert ev.success[0, 0]
+    env_obs, _ = env.reset(options={"task": p1})
+    np.testing.assert_allclose(seen[0], env_obs, rtol=1e-12)

@@ -13,6 +13,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from .. import core
 from ..core import MAX_EPISODE_STEPS, OBS_SCALE, VEL_SCALE, ReachConfig
 from ..ik import inverse_kinematics
+from ..lanes import line_features
 from ..scene import check_free
 from ..tasks import Task, check_reachable, check_start_q, paper_task, sample_tasks
 
@@ -33,6 +34,7 @@ def make_spaces(config: ReachConfig) -> tuple[spaces.Box, spaces.Box, spaces.Box
         "joints": [err, np.ones(6), hand],
         "motion": [err, vel, np.ones(3)],
         "motion_joints": [err, vel, np.ones(3), np.ones(6)],
+        "joints_line": [err, np.ones(6), hand, np.ones(2), hand],
     }[config.obs_mode]
     high = np.concatenate(parts)
     obs = spaces.Box(-high, high, dtype=np.float64)
@@ -97,6 +99,14 @@ def resolve_reset(rng: np.random.Generator, options: dict | None, config: ReachC
     return q, goal
 
 
+def start_lanes(config: ReachConfig, q: np.ndarray, goal: np.ndarray) -> core.Lanes:
+    """Lanes at ``q`` (N, 3) for ``goal`` (N, 3) in the config's scene (with the straight-line features when
+    the observation needs them)."""
+    cfg = config
+    line = line_features(q, goal, cfg.spec, cfg.scene) if cfg.obs_mode == "joints_line" else None
+    return core.Lanes.start(cfg.spec, q, goal, scene=cfg.scene, line=line)
+
+
 class ReachLanes:
     """The lane state shared by the batched envs (Gymnasium's vector env and SB3's ``ReachVecEnv``):
     ``num_envs`` lanes of the core, one random generator per lane (lane i seeded with seed + i),
@@ -124,7 +134,7 @@ class ReachLanes:
     def reset(self, idx: np.ndarray, options: list[dict | None]) -> None:
         """Reset the lanes ``idx``, each from its options (or sampled from its generator)."""
         qs, goals = zip(*(resolve_reset(self.rngs[i], opt, self.config) for i, opt in zip(idx, options)))
-        self.lanes.put(idx, core.Lanes.start(self.config.spec, np.array(qs), np.array(goals), scene=self.config.scene))
+        self.lanes.put(idx, start_lanes(self.config, np.array(qs), np.array(goals)))
         self.elapsed[idx] = 0
         self.started = True
 
@@ -293,7 +303,7 @@ class AssistiveArmReachEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         q, goal = resolve_reset(self.np_random, options, self.config)
-        self._lanes = core.Lanes.start(self.config.spec, q[None], goal[None], scene=self.config.scene)
+        self._lanes = start_lanes(self.config, q[None], goal[None])
         self._path = [self._lanes.hand[:, 0].copy()]
         if self.render_mode == "human":
             self.render()

@@ -57,6 +57,9 @@ class TrainConfig:
     """How the islands search."""
     train_tasks: int = 16
     """K training tasks: the paper's P1 plus K-1 sampled from the workspace."""
+    train_misses: int = 0
+    """Training tasks a front member may fail (miss, or touch the scene on): 0, the paper's, keeps only controllers that
+    reach every one. With many training tasks a few misses let the search generalise instead of fitting all of them."""
     cover_tasks: bool = True
     """Choose the K-1 training tasks to cover the workspace (farthest-point among many samples); --no-cover-tasks:
     draw them at random (as the paper's own runs may have; their fronts generalise worse)."""
@@ -76,11 +79,12 @@ class TrainConfig:
     """Hidden units of the FFNN."""
     obs_mode: str = "paper"
     """Controller input: 'paper' (goal - hand, 3 values), 'joints' (adds joint angles and hand), 'motion' (goal - hand,
-    hand velocity, previous action) or 'motion_joints' (motion plus joint angles)."""
+    hand velocity, previous action), 'motion_joints' (motion plus joint angles) or 'joints_line' (joints plus where the
+    straight line in joint space to the goal meets the scene)."""
     action_mode: str = "joint"
     """What the outputs command: 'joint' (increments, the paper's), 'hand_velocity' or 'hand_acceleration' (Cartesian,
-    through the Jacobian), or 'minimum_jerk' (the first output chooses a minimum-jerk motion's duration and ending), or 'joint_via' (the
-    first output chooses a via point of a joint-space motion)."""
+    through the Jacobian), 'minimum_jerk' (the first output chooses a minimum-jerk motion's duration and ending) or
+    'joint_via' (the first output chooses a via point of a joint-space motion)."""
     stability: str = "paper"
     """The stability objective: 'paper' (eq. 7 as read here) or 'smooth' (root integrated squared jerk, peak acceleration,
     arrival speed)."""
@@ -120,6 +124,8 @@ class TrainConfig:
             raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
         if not 0.0 <= self.line_collides_share <= 1.0:
             raise ValueError(f"--line-collides-share must be a share in [0, 1], got {self.line_collides_share}")
+        if not 0 <= self.train_misses < self.train_tasks:
+            raise ValueError(f"--train-misses must be in 0..train_tasks-1 ({self.train_tasks - 1}), got {self.train_misses}")
         if self.line_collides_share and not self.scene:
             raise ValueError("--line-collides-share needs --scene (which boxes would the straight lines collide with?)")
         if not 0.0 <= self.min_validation_success <= 1.0:
@@ -176,13 +182,14 @@ PRESETS: dict[str, dict[str, Any]] = {
         "heldout_tasks": 500,
     },
     "scene": {
-        "search": {"islands": (105, 105), "strategies": ("sbx_pm1",) * 2, "generations": 533},
+        "search": {"islands": (105, 105), "strategies": ("sbx_pm1",) * 2, "generations": 533, "init_scale": 0.1},
         "scene": str(TABLE_SCENE),
         "line_collides_share": 0.5,
-        "obs_mode": "joints",
+        "obs_mode": "joints_line",
         "action_mode": "joint_via",
         "stability": "smooth",
-        "train_tasks": 24,
+        "train_tasks": 64,
+        "train_misses": 3,
         "heldout_tasks": 500,
     },
 }
@@ -204,15 +211,20 @@ the front members that reach 98 % of 200 validation tasks (``min_validation_succ
   held-out tasks; the same 210 x 533 evaluations as ``best``, as 2 islands of 105 (one per
   core).
 * ``scene``: the table scene (``examples/scenes/table.toml``: the table and the robot's torso), where
-  a straight line may go through a box. The network sees the joint angles and the hand as well
-  (``obs_mode="joints"``) and chooses a via point in joint space (``action_mode="joint_via"``); half
-  of the sampled training, validation and held-out tasks (24 and 500) are ones whose straight line
-  collides (``line_collides_share``); the search as ``gentle``'s.
+  a straight line may go through a box. The network sees the joint angles, the hand and where the
+  joint-space straight line to the goal meets the scene (``obs_mode="joints_line"``) and chooses a
+  via point in joint space (``action_mode="joint_via"``); half of the sampled training, validation
+  and held-out tasks (64, 200 and 500) are ones whose straight line collides
+  (``line_collides_share``); a front member may fail 3 of the 64 training tasks
+  (``train_misses``: with all 64 required the search finds none, with 24 it fits them and
+  generalises worse); the search as ``gentle``'s, first weights in [-0.1, 0.1] (a via near the
+  midpoint to start from).
 """
 
 QUICK: dict[str, Any] = {
     "search": {"islands": (60, 60, 40), "generations": 16, "migration_interval": 2, "migration_count": 3},
     "train_tasks": 2,
+    "train_misses": 0,
     "heldout_tasks": 20,
     "validation_tasks": 20,
     "cover_tasks": False,  # one covering task beside P1 is the far corner: too hard for a smoke test

@@ -54,10 +54,12 @@ def timed_evaluation(
     max_steps: int,
     dtype,
     scene: Scene | None = None,
+    misses: int = 0,
 ) -> tuple[Evaluation, float]:
-    """The population evaluator on one shard of controllers, and the seconds it took (what a worker runs)."""
+    """The population evaluator on one shard of controllers, and the seconds it took (what a worker runs); the
+    constraint forgives each controller its ``misses`` worst tasks."""
     t0 = time.perf_counter()
-    ev = evaluate_population(X, tasks, arch, spec, cfg, max_steps, dtype=dtype, scene=scene)
+    ev = evaluate_population(X, tasks, arch, spec, cfg, max_steps, dtype=dtype, scene=scene).allowing_misses(misses)
     return ev, time.perf_counter() - t0
 
 
@@ -99,7 +101,9 @@ class ControllerProblem(Problem):
     scale over threads); the shard split is fixed, so results stay bit-for-bit reproducible.
     The reach constraint is ``G = mean_k max(0, final_distance_k - tolerance)`` (metres); in a
     ``scene`` a task whose rollout touches a box adds :data:`~assistive_arm_gym.evaluator.COLLISION_VIOLATION`,
-    so no colliding controller is feasible.
+    so no colliding controller is feasible. With ``misses``, each controller's ``misses`` worst tasks are
+    left out of its constraint (:meth:`~assistive_arm_gym.evaluator.Evaluation.allowing_misses`): one that
+    fails at most that many training tasks is feasible.
     """
 
     def __init__(
@@ -113,17 +117,19 @@ class ControllerProblem(Problem):
         dtype=np.float32,
         workers: int = 1,
         scene: Scene | None = None,
+        misses: int = 0,
     ):
         # The worker pool is not part of a checkpoint (pymoo's own serialisation hook).
         super().__init__(n_var=arch.n_params, n_obj=3, n_ieq_constr=1, xl=-bound, xu=bound, exclude_from_serialization=["_pool"])
         self.tasks, self.arch, self.spec, self.cfg = list(tasks), arch, spec, cfg
-        self.max_steps, self.dtype, self.scene = max_steps, dtype, scene
+        self.max_steps, self.dtype, self.scene, self.misses = max_steps, dtype, scene, int(misses)
         self.workers = max(1, int(workers))
         self.steps = 0  # arm-steps simulated so far
         self._pool: ProcessPoolExecutor | None = None
 
     def __setstate__(self, state: dict) -> None:
         state.setdefault("scene", None)  # checkpoints written before scenes existed
+        state.setdefault("misses", 0)
         self.__dict__.update(state)
 
     def start_workers(self) -> None:
@@ -160,9 +166,9 @@ class ControllerProblem(Problem):
             self.start_workers()
             assert self._pool is not None
             parts = np.array_split(np.asarray(X), max(shards, 1))
-            futures = [self._pool.submit(timed_evaluation, x, *args, dtype, self.scene) for x in parts]
+            futures = [self._pool.submit(timed_evaluation, x, *args, dtype, self.scene, self.misses) for x in parts]
             return PendingEvaluation(self, futures=futures, count=search)
-        ev, seconds = timed_evaluation(np.asarray(X), *args, dtype, self.scene)
+        ev, seconds = timed_evaluation(np.asarray(X), *args, dtype, self.scene, self.misses)
         if search:
             self.steps += ev.steps
         return PendingEvaluation(self, done=(ev, seconds))

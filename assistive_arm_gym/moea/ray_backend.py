@@ -70,13 +70,14 @@ class _Island:
     def _evaluate(self, X: np.ndarray):
         p = self.problem
         if self.shards <= 1:
-            return timed_evaluation(X, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype, p.scene)
+            return timed_evaluation(X, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype, p.scene, p.misses)
         import ray
 
         if self._task is None:
             self._task = ray.remote(num_cpus=1, max_retries=0)(timed_evaluation)
         parts = np.array_split(X, min(self.shards, len(X)))
-        done = ray.get([self._task.remote(x, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype, p.scene) for x in parts])
+        args = (p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype, p.scene, p.misses)
+        done = ray.get([self._task.remote(x, *args) for x in parts])
         return Evaluation.concat([d[0] for d in done]), float(sum(d[1] for d in done))
 
     def pid(self) -> int:

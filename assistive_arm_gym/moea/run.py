@@ -151,6 +151,7 @@ def _train(cfg: TrainConfig) -> Path:
             cfg.weight_bound,
             cfg.max_steps,
             scene=scene,
+            misses=cfg.train_misses,
         )
         search = IslandSearch(problem, cfg.search, seed=cfg.seed)
         wall_before = 0.0

@@ -71,3 +71,20 @@ def test_best_and_gentle_presets_keep_the_paper_budget():
     flags = parse_train_config(["--preset", "gentle", "--stability", "paper", "--quick"])
     assert flags.stability == "paper" and flags.action_mode == "minimum_jerk" and flags.quick
     assert flags.search.islands == (80, 80) and flags.search.strategies == ("sbx_pm1",) * 2
+
+
+def test_the_scene_preset_keeps_the_budget_and_its_table():
+    from assistive_arm_gym.scene import Scene
+
+    scene = preset_config("scene")
+    assert abs(scene.search.evaluations - 112_000) <= 0.01 * 112_000
+    assert (scene.obs_mode, scene.action_mode, scene.line_collides_share, scene.train_tasks, scene.train_misses) == (
+        "joints_line",
+        "joint_via",
+        0.5,
+        64,
+        3,
+    )
+    assert Scene.from_file(scene.scene).name == "table"
+    quick = parse_train_config(["--preset", "scene", "--quick"])
+    assert quick.train_tasks == 2 and quick.train_misses == 0 and quick.scene == scene.scene

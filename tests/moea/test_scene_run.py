@@ -4,6 +4,7 @@ front touches the scene on a training task (a collision is infeasible)."""
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 
@@ -51,3 +52,25 @@ def test_a_bad_scene_file_is_refused_before_anything_is_written(tmp_path):
     assert proc.returncode == 2 and "at least 1 mm" in proc.stderr and str(bad) in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_the_scene_preset_and_its_bench(tmp_path):
+    out = tmp_path / "scene"
+    run_script("training/moea_ffnn.py", "--preset", "scene", "--quick", "--out", out, "--no-progress", "--no-figures")
+    config = json.loads((out / "config.json").read_text())["config"]
+    assert (config["obs_mode"], config["action_mode"], config["line_collides_share"]) == ("joints_line", "joint_via", 0.5)
+    _, heldout = read_tasks(out)
+    spec, scene = ArmSpec(), Scene.from_file(TABLE)
+    assert straight_line_collides(heldout, spec, scene).sum() == len(heldout) // 2
+    bench = tmp_path / "bench"
+    args = ("bench/scene.py", out, "--reference-steps", "20", "40", "--seconds", "0.5", "--out", bench)
+    last = run_script(*args).stdout.strip().splitlines()[-1]
+    pattern = (
+        r"min_pick_success=\d\.\d{4} min_pick_success_line_collides=\d\.\d{4} pick_collisions=\d+ "
+        r"reference_success=\d\.\d{4} reference_collisions=\d+ dominated_picks=\d+ hv_front_minus_reference=-?\d\.\d{4}"
+    )
+    assert re.fullmatch(pattern, last), last
+    md = (bench / "scene.md").read_text()
+    assert "| rrtconnect_minjerk_20 |" in md and "| rrtconnect_minjerk_40 |" in md and "| balanced |" in md
+    # the plans are kept: a second bench of the same tasks plans nothing and finds the same figures
+    assert run_script(*args).stdout.strip().splitlines()[-1] == last
