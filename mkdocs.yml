@@ -51,6 +51,7 @@ nav:
       - results/sweep_gentle.md
       - results/sweep_gentle_x86v3off.md
       - results/validation_floor.md
+      - results/scene.md
       - results/moea_vs_rl_paper.md
       - results/moea_vs_rl_gentle.md
       - results/sweep_gentle_desktop.md

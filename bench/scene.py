@@ -1,17 +1,18 @@
 """The scene preset judged on its held-out tasks against the collision-aware classical reference.
 
-    python training/sweep.py --preset scene --seeds 0 1 2 --out runs/sweep_scene
-    python bench/scene.py runs/sweep_scene/seed_0 runs/sweep_scene/seed_1 runs/sweep_scene/seed_2
+    assistive-arm sweep --preset scene --seeds 0 1 2 --out runs/sweep_scene
+    python bench/scene.py runs/sweep_scene/seed0 runs/sweep_scene/seed1 runs/sweep_scene/seed2
 
 Every run is evaluated in its own scene (float64) on its held-out tasks (the preset's 500, half of them
 with a straight line that collides), beside ``planning.ScenePlanner`` (OMPL's RRT-Connect, then
 minimum-jerk timing at the joint speed limits) swept over its shortest duration (one plan per task,
 timed at each duration: the reference family). Per run and pick: held-out success with its 95 %
 Wilson interval, success on the tasks whose straight line collides, collisions, and whether a
-reference member dominates the pick in (mean steps, mean f_distance, mean peak hand acceleration);
-per run the front's held-out hypervolume and the reference family's. Then mean and range over the
+reference member dominates the pick in (mean steps, mean f_distance, mean peak hand acceleration) on
+the tasks the pick reaches; per run the front's held-out hypervolume and the reference family's (a
+failed task's f_time counted as a miss's 200 steps). Then mean and range over the
 runs. Writes ``scene.md`` into ``--out`` (and ``--docs``), and prints last
-``min_pick_success=<f> min_pick_success_line_collides=<f> pick_collisions=<n> reference_success=<f>
+``min_pick_success=<f> min_pick_success_line_collides=<f> max_pick_collisions=<n> reference_success=<f>
 reference_collisions=<n> dominated_picks=<n> hv_front_minus_reference=<f>`` (worst over the runs).
 Figures are measured, never asserted.
 """
@@ -53,7 +54,7 @@ class SceneBench:
 
 
 def peak_acceleration(ev: Evaluation, dt: float) -> np.ndarray:
-    """Each policy's mean over tasks of the hand's peak acceleration (the start from rest included), (P,)."""
+    """The hand's peak acceleration (the start from rest included) of each policy on each task, (P, K)."""
     tr = ev.trajectories
     assert tr is not None
     P, K = tr.steps.shape
@@ -62,12 +63,20 @@ def peak_acceleration(ev: Evaluation, dt: float) -> np.ndarray:
         for k in range(K):
             hand = tr.hand[p, k, : int(tr.steps[p, k]) + 1]
             peak[p, k] = hand_motion(hand, dt)[2].max() if len(hand) > 1 else 0.0
-    return peak.mean(axis=1)
+    return peak
 
 
-def _triple(ev: Evaluation, dt: float) -> np.ndarray:
-    """(mean steps, mean f_distance, mean peak acceleration) per policy, (P, 3): what a pick is compared in."""
-    return np.column_stack([ev.objectives[:, 0], ev.objectives[:, 1], peak_acceleration(ev, dt)])
+def per_task_triple(ev: Evaluation, dt: float) -> np.ndarray:
+    """(steps, f_distance, peak acceleration) of each policy on each task, (P, K, 3): what a pick is compared in."""
+    return np.concatenate([ev.per_task[:, :, :2], peak_acceleration(ev, dt)[:, :, None]], axis=2)
+
+
+def failures_as_misses(ev: Evaluation, max_steps: int) -> np.ndarray:
+    """Mean objectives (P, 3) with every failed task's f_time at ``max_steps``, as a miss in free space scores: a
+    collision ends its episode early, and must not look quicker than a motion that arrives."""
+    per = ev.per_task.copy()
+    per[..., 0] = np.where(ev.success, per[..., 0], float(max_steps))
+    return per.mean(axis=1)
 
 
 def reference(rs: RunSet, steps: tuple[int, ...], seconds: float, cache: Path) -> tuple[list, Evaluation, float]:
@@ -91,12 +100,15 @@ def reference(rs: RunSet, steps: tuple[int, ...], seconds: float, cache: Path) -
 def judge(rs: RunSet, ref_ev: Evaluation, hard: np.ndarray) -> dict:
     ev = evaluate_policies(rs.policies, rs.heldout_tasks, rs.spec, rs.objective, record=True, scene=rs.scene)
     K = len(rs.heldout_tasks)
-    ref_triple = _triple(ref_ev, rs.spec.dt)
-    triple = _triple(ev, rs.spec.dt)
+    ref_tasks = per_task_triple(ref_ev, rs.spec.dt)
+    tasks = per_task_triple(ev, rs.spec.dt)
     picks = {}
     for name, s in read_json(rs.path / "selected.json").items():
         i = rs.front.ids.index(s["id"])
         ok = ev.success[i]
+        # compared where the pick arrives (the reference arrives everywhere): its failures are counted apart
+        both = ok & ref_ev.success.all(axis=0)
+        triple, ref_triple = tasks[i, both].mean(axis=0), ref_tasks[:, both].mean(axis=1)
         lo, hi = wilson_interval(ok.sum(), K)
         hlo, hhi = wilson_interval(ok[hard].sum(), max(int(hard.sum()), 1))
         picks[name] = {
@@ -106,14 +118,15 @@ def judge(rs: RunSet, ref_ev: Evaluation, hard: np.ndarray) -> dict:
             "hard": float(ok[hard].mean()) if hard.any() else float("nan"),
             "hard_ci": (float(hlo), float(hhi)),
             "collisions": int(ev.collision[i].sum()),
-            "dominated": len(dominated_by(triple[i], ref_triple)) > 0,
-            "triple": triple[i],
+            "dominated": len(dominated_by(triple, ref_triple)) > 0,
+            "triple": triple,
         }
-    ref_F = ref_ev.objectives
+    max_steps = int(rs.config["config"].get("max_steps", 200))
+    ref_F = failures_as_misses(ref_ev, max_steps)
     return {
         "run": rs,
         "picks": picks,
-        "front_hv": hypervolume(ev.objectives),
+        "front_hv": hypervolume(failures_as_misses(ev, max_steps)),
         "reference_hv": hypervolume(ref_F[non_dominated(ref_F)]),
     }
 
@@ -136,9 +149,10 @@ def write_markdown(rows: list[dict], planners: list, ref_ev: Evaluation, hard: n
         "",
         f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(assistive_arm_gym.__file__).parent)}`, "
         f"preset {', '.join(presets)}, seeds {seeds}; runs trained on: "
-        f"{machine_line([r['run'].config.get('machine', {}) for r in rows])}. Regenerate: train each seed "
-        "(`assistive-arm train --preset scene --seed S --out runs/scene_sS`), then "
-        f"`python bench/scene.py runs/scene_s0 ...`. Scene `{rs0.scene.name}`; {K} held-out tasks, {int(hard.sum())} of "
+        f"{machine_line([r['run'].config.get('machine', {}) for r in rows])}. Regenerate: "
+        "`assistive-arm sweep --preset scene --seeds 0 1 2 --out runs/sweep_scene`, then "
+        "`python bench/scene.py runs/sweep_scene/seed0 runs/sweep_scene/seed1 runs/sweep_scene/seed2 --docs "
+        f"docs/results/scene.md`. Scene `{rs0.scene.name}`; {K} held-out tasks, {int(hard.sum())} of "
         "them with a straight line that collides; every policy evaluated in float64 in the scene (a collision fails "
         "the task).",
         "",
@@ -150,7 +164,7 @@ def write_markdown(rows: list[dict], planners: list, ref_ev: Evaluation, hard: n
         "| planner | success | collisions | mean steps | mean f_distance | mean peak accel (m/s²) |",
         "|---|---|---|---|---|---|",
     ]
-    tri = _triple(ref_ev, rs0.spec.dt)
+    tri = per_task_triple(ref_ev, rs0.spec.dt).mean(axis=1)
     for j, p in enumerate(planners):
         L.append(
             f"| {p.name} | {_f(ref_ev.success_rate[j])} | {int(ref_ev.collision[j].sum())} | {tri[j, 0]:.1f} | "
@@ -161,7 +175,7 @@ def write_markdown(rows: list[dict], planners: list, ref_ev: Evaluation, hard: n
         "## Picks, per run",
         "",
         "| run | pick | held-out success [95 % CI] | straight line collides: success [CI] | collisions | "
-        "steps / f_distance / peak accel | dominated by the reference |",
+        "steps / f_distance / peak accel where it arrives | dominated there by the reference |",
         "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -184,11 +198,14 @@ def write_markdown(rows: list[dict], planners: list, ref_ev: Evaluation, hard: n
     L += [
         f"| worst pick's held-out success | {span(worst)} |",
         f"| worst pick's success where the straight line collides | {span(worst_hard)} |",
-        f"| picks' collisions (all runs) | {sum(p['collisions'] for r in rows for p in r['picks'].values())} |",
+        f"| collisions of a pick, of the {K} tasks | {span([p['collisions'] / K for r in rows for p in r['picks'].values()])} |",
         f"| picks dominated by a reference member | {sum(p['dominated'] for r in rows for p in r['picks'].values())} |",
         f"| front HV − reference family HV | {span([r['front_hv'] - r['reference_hv'] for r in rows], pct=False)} |",
         "",
-        "Hypervolumes under the fixed normalisation (`indicators.hypervolume`), of the held-out objectives.",
+        "A pick is compared with the reference on the held-out tasks it reaches (mean steps, f_distance and peak hand "
+        "acceleration there; the reference reaches every task); its failures are the success columns. Hypervolumes under "
+        "the fixed normalisation (`indicators.hypervolume`), of the mean held-out objectives with a failed task's f_time "
+        "counted as a miss's (the episode's 200 steps): a collision ends an episode early and must not look quick.",
     ]
     return write_text(path, "\n".join(L) + "\n")
 
@@ -223,7 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     worst_hard = min(p["hard"] for r in rows for p in r["picks"].values())
     print(
         f"min_pick_success={worst:.4f} min_pick_success_line_collides={worst_hard:.4f} "
-        f"pick_collisions={sum(p['collisions'] for r in rows for p in r['picks'].values())} "
+        f"max_pick_collisions={max(p['collisions'] for r in rows for p in r['picks'].values())} "
         f"reference_success={ref_ev.success_rate.min():.4f} reference_collisions={int(ref_ev.collision.sum())} "
         f"dominated_picks={sum(p['dominated'] for r in rows for p in r['picks'].values())} "
         f"hv_front_minus_reference={min(r['front_hv'] - r['reference_hv'] for r in rows):.4f}"

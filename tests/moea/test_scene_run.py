@@ -66,7 +66,7 @@ def test_the_scene_preset_and_its_bench(tmp_path):
     args = ("bench/scene.py", out, "--reference-steps", "20", "40", "--seconds", "0.5", "--out", bench)
     last = run_script(*args).stdout.strip().splitlines()[-1]
     pattern = (
-        r"min_pick_success=\d\.\d{4} min_pick_success_line_collides=\d\.\d{4} pick_collisions=\d+ "
+        r"min_pick_success=\d\.\d{4} min_pick_success_line_collides=\d\.\d{4} max_pick_collisions=\d+ "
         r"reference_success=\d\.\d{4} reference_collisions=\d+ dominated_picks=\d+ hv_front_minus_reference=-?\d\.\d{4}"
     )
     assert re.fullmatch(pattern, last), last
