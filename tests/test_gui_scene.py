@@ -58,3 +58,19 @@ def test_the_gui_draws_the_scene_and_refuses_a_motion_through_the_table(gui):
     # a reachable goal that puts the hand into the table is refused with the env's words
     app.set_goal(np.array([0.15, 0.25, -0.40]))
     assert "refused" in app.task_message.content and "'table'" in app.task_message.content, app.task_message.content
+
+
+def test_a_run_trained_in_a_scene_is_shown_in_it_and_another_scene_is_refused(tmp_path):
+    from tests.helpers import run_script
+
+    torso = "examples/scenes/torso.toml"
+    out = tmp_path / "torso_run"
+    run_script("training/moea_ffnn.py", "--quick", "--scene", torso, "--out", out, "--no-progress", "--no-figures")
+    with pytest.raises(ValueError, match="trained in scene 'torso'"):
+        serve(GuiConfig(run_dir=str(out), port=_free_port(), scene=TABLE), token="t" * 43)
+    server, app, _ = serve(GuiConfig(run_dir=str(out), port=_free_port()), token="t" * 43)
+    try:
+        assert app.scene == Scene.from_file(torso) and sorted(app.box_handles) == ["torso"]
+    finally:
+        app.shutdown()
+        server.stop()
