@@ -87,3 +87,13 @@ def test_ray_backend_without_ray_says_how_to_install(tmp_path, capsys, monkeypat
     assert not (out / "config.json").exists() and not (out / "checkpoint.pkl").exists()  # nothing written
     assert sweep_main(["--seeds", "0", "--quick", "--out", str(tmp_path / "s"), "--backend", "ray"]) == 2
     assert "pip install -e '.[distributed]'" in capsys.readouterr().err
+
+
+def test_a_sweep_passes_the_scene_to_every_seed(tmp_path):
+    from assistive_arm_gym.moea.sweep import sweep_configs
+
+    table = "examples/scenes/table.toml"
+    cfgs = sweep_configs([0, 1], "paper", tmp_path, True, ["--scene", table])
+    assert [(c.seed, c.scene, c.out) for c in cfgs] == [(0, table, str(tmp_path / "seed0")), (1, table, str(tmp_path / "seed1"))]
+    scene = sweep_configs([3], "scene", tmp_path, False, [])[0]
+    assert scene.scene.endswith("examples/scenes/table.toml") and scene.line_collides_share == 0.5
