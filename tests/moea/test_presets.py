@@ -82,8 +82,8 @@ def test_the_scene_preset_keeps_the_budget_and_its_table():
         "joints_line",
         "joint_via",
         0.5,
-        64,
-        3,
+        128,
+        6,
     )
     assert Scene.from_file(scene.scene).name == "table"
     quick = parse_train_config(["--preset", "scene", "--quick"])
