@@ -84,15 +84,16 @@ def reference(rs: RunSet, steps: tuple[int, ...], seconds: float, cache: Path) -
     planner's paths, by task) so that a second bench of the same tasks does not plan again."""
     from assistive_arm_gym.planning import ScenePlanner
 
-    paths: dict = pickle.loads(cache.read_bytes()) if cache.is_file() else {}
+    kept = pickle.loads(cache.read_bytes()) if cache.is_file() else {"paths": {}, "plan_s": 0.0}
+    paths: dict = kept["paths"]
     planners = [
         ScenePlanner(steps=n, spec=rs.spec, scene=rs.scene, seconds=seconds, paths=paths, stay_on_failure=True) for n in steps
     ]
     t = time.perf_counter()
     planners[0].plan(np.array([t.start_q for t in rs.heldout_tasks]), np.array([t.goal for t in rs.heldout_tasks]))
-    plan_s = time.perf_counter() - t
+    plan_s = kept["plan_s"] + time.perf_counter() - t  # the planning time of every plan, this bench's and earlier ones'
     cache.parent.mkdir(parents=True, exist_ok=True)
-    cache.write_bytes(pickle.dumps(paths))
+    cache.write_bytes(pickle.dumps({"paths": paths, "plan_s": plan_s}))
     ev = evaluate_policies(planners, rs.heldout_tasks, rs.spec, rs.objective, record=True, scene=rs.scene)
     return planners, ev, plan_s
 
@@ -158,8 +159,8 @@ def write_markdown(rows: list[dict], planners: list, ref_ev: Evaluation, hard: n
         "",
         "## Reference: ScenePlanner (OMPL RRT-Connect + minimum-jerk timing)",
         "",
-        f"One plan per task ({plan_s:.0f} s for the {K} tasks, or less where an earlier bench's plans were kept in "
-        "`scene_plans.pkl`), timed at each shortest duration; a task without a plan in the time given is a failure.",
+        f"One plan per task ({plan_s:.0f} s of planning for the {K} tasks, kept in `scene_plans.pkl` for the next bench "
+        "of the same tasks), timed at each shortest duration; a task without a plan in the time given is a failure.",
         "",
         "| planner | success | collisions | mean steps | mean f_distance | mean peak accel (m/s²) |",
         "|---|---|---|---|---|---|",
