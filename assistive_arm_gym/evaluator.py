@@ -352,7 +352,9 @@ def _start(tasks: Sequence[Task], P: int, spec: ArmSpec, dtype, scene: Scene | N
         raise ValueError("need at least one task")
     q, g = np.array([t.start_q for t in tasks], dtype=np.float64), np.array([t.goal for t in tasks], dtype=np.float64)
     # the straight-line features once per task (only an observation that needs them pays for them)
-    line = np.repeat(line_features(q, g, spec, scene), P, axis=1) if "joints_line" in obs_modes else None
+    line = line_features(q, g, spec, scene) if "joints_line" in obs_modes else None
+    if line is not None:
+        line = np.repeat(line, P, axis=1)
     return core.Lanes.start(spec, np.repeat(q, P, axis=0), np.repeat(g, P, axis=0), dtype=dtype, scene=scene, line=line)
 
 

@@ -14,15 +14,15 @@ LINE_POINTS = 17
 """Poses along the joint-space straight line :func:`line_features` checks."""
 
 
-def line_features(start_q: np.ndarray, goal: np.ndarray, spec: ArmSpec, scene: Scene | None) -> np.ndarray:
+def line_features(start_q: np.ndarray, goal: np.ndarray, spec: ArmSpec, scene: Scene | None) -> np.ndarray | None:
     """What the straight line in joint space from ``start_q`` (N, 3) to the goal's (elbow-down) IK meets in
-    ``scene``, (5, N): its least clearance (m; ``inf`` without a scene), where along it (0..1) and the hand
-    there (m). The ``"joints_line"`` observation's last values: whether, how deep and where a motion that
-    does not go around would touch a box."""
+    ``scene``, (5, N): its least clearance (m), where along it (0..1) and the hand there (m). The
+    ``"joints_line"`` observation's last values: whether, how deep and where a motion that does not go
+    around would touch a box. ``None`` without a scene (:meth:`Lanes.start` then says: nothing, at the start)."""
+    if scene is None:
+        return None
     q0 = np.asarray(start_q, dtype=np.float64).reshape(-1, 3)
     n = len(q0)
-    if scene is None:
-        return np.vstack([np.full(n, np.inf), np.zeros(n), forward_kinematics(q0, spec).T])
     qg = inverse_kinematics(np.asarray(goal, dtype=np.float64).reshape(-1, 3), spec).q
     s = np.linspace(0.0, 1.0, LINE_POINTS)
     line = q0[None] + s[:, None, None] * (qg - q0)[None]  # (points, N, 3)
@@ -147,7 +147,10 @@ class Lanes:
             clock=np.zeros(n, dtype),
             timing=np.zeros((3, n), dtype),
             plan=np.zeros((9, n), dtype),
-            line=(line_features(start_q, goal, spec, None) if line is None else np.asarray(line, np.float64)).astype(dtype),
+            # without a scene the straight line meets nothing (clearance inf) and the hand "there" is at the start
+            line=np.vstack([np.full((1, n), np.inf), np.zeros((1, n)), hand]).astype(dtype)
+            if line is None
+            else np.asarray(line, np.float64).astype(dtype),
             clearance=clear,
             collided=hit,
         )
