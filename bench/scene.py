@@ -89,9 +89,10 @@ def reference(rs: RunSet, steps: tuple[int, ...], seconds: float, cache: Path) -
     planners = [
         ScenePlanner(steps=n, spec=rs.spec, scene=rs.scene, seconds=seconds, paths=paths, stay_on_failure=True) for n in steps
     ]
-    t = time.perf_counter()
-    planners[0].plan(np.array([t.start_q for t in rs.heldout_tasks]), np.array([t.goal for t in rs.heldout_tasks]))
-    plan_s = kept["plan_s"] + time.perf_counter() - t  # the planning time of every plan, this bench's and earlier ones'
+    planned, t0 = len(paths), time.perf_counter()
+    planners[0].plan(np.array([task.start_q for task in rs.heldout_tasks]), np.array([task.goal for task in rs.heldout_tasks]))
+    # the planning time of every kept plan: this bench's counts only if it planned something new
+    plan_s = kept["plan_s"] + (time.perf_counter() - t0 if len(paths) > planned else 0.0)
     cache.parent.mkdir(parents=True, exist_ok=True)
     cache.write_bytes(pickle.dumps({"paths": paths, "plan_s": plan_s}))
     ev = evaluate_policies(planners, rs.heldout_tasks, rs.spec, rs.objective, record=True, scene=rs.scene)
@@ -99,17 +100,23 @@ def reference(rs: RunSet, steps: tuple[int, ...], seconds: float, cache: Path) -
 
 
 def judge(rs: RunSet, ref_ev: Evaluation, hard: np.ndarray) -> dict:
-    ev = evaluate_policies(rs.policies, rs.heldout_tasks, rs.spec, rs.objective, record=True, scene=rs.scene)
+    ev = evaluate_policies(rs.policies, rs.heldout_tasks, rs.spec, rs.objective, scene=rs.scene)
     K = len(rs.heldout_tasks)
     ref_tasks = per_task_triple(ref_ev, rs.spec.dt)
-    tasks = per_task_triple(ev, rs.spec.dt)
+    selected = read_json(rs.path / "selected.json")
+    # only the picks' motions are recorded (the front's hypervolume needs its objectives alone)
+    picked = sorted({rs.front.ids.index(s["id"]) for s in selected.values()})
+    recorded = evaluate_policies(
+        [rs.policies[i] for i in picked], rs.heldout_tasks, rs.spec, rs.objective, record=True, scene=rs.scene
+    )
+    tasks = dict(zip(picked, per_task_triple(recorded, rs.spec.dt)))
     picks = {}
-    for name, s in read_json(rs.path / "selected.json").items():
+    for name, s in selected.items():
         i = rs.front.ids.index(s["id"])
         ok = ev.success[i]
         # compared where the pick arrives (the reference arrives everywhere): its failures are counted apart
         both = ok & ref_ev.success.all(axis=0)
-        triple, ref_triple = tasks[i, both].mean(axis=0), ref_tasks[:, both].mean(axis=1)
+        triple, ref_triple = tasks[i][both].mean(axis=0), ref_tasks[:, both].mean(axis=1)
         lo, hi = wilson_interval(ok.sum(), K)
         hlo, hhi = wilson_interval(ok[hard].sum(), max(int(hard.sum()), 1))
         picks[name] = {
