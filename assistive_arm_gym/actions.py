@@ -27,6 +27,12 @@ Actions (``action_mode``), clipped to [-1, 1]:
   shortest duration that keeps every joint within ``VIA_SPEED_SHARE`` of its speed limit (the profile
   sampled at 33 points); later
   actions are ignored. ``u = 0`` is the straight line in joint space.
+* ``"checked_via"``: ``"joint_via"`` whose path is checked against the scene before the arm moves
+  (a safety filter): if the arm would come within reach of a box anywhere along the Bézier (its
+  clearance at ``CHECK_POINTS`` points less the most any arm point can move between two of them),
+  the nearest of ``VIA_CANDIDATES`` (distance to the network's ``u``) whose path is clear is taken
+  instead; if none is, the arm stays where it is (a miss, never a collision). Without a scene it is
+  ``"joint_via"``.
 
 Every mode then respects the joint speed (the increment is scaled down as a whole, so the
 direction stays) and the joint limits (angles are clipped).
@@ -34,11 +40,14 @@ direction stays) and the joint limits (angles are clipped).
 
 from __future__ import annotations
 
+from collections import OrderedDict
+
 import numpy as np
 
 from .arm import ArmSpec, hand_components, jacobian_components
 from .ik import inverse_kinematics, tracking_ik
 from .lanes import Lanes
+from .scene import Scene, clearance
 
 __all__ = [
     "ACTION_MODES",
@@ -53,12 +62,16 @@ __all__ = [
     "joint_increments",
     "latched",
     "PRIMITIVES",
+    "CHECK_HALVINGS",
+    "CHECK_POINTS",
+    "path_is_clear",
+    "VIA_CANDIDATES",
     "VIA_RANGE",
     "VIA_SPEED_SHARE",
 ]
 
-ACTION_MODES = ("joint", "hand_velocity", "hand_acceleration", "minimum_jerk", "joint_via")
-PRIMITIVES = ("minimum_jerk", "joint_via")
+ACTION_MODES = ("joint", "hand_velocity", "hand_acceleration", "minimum_jerk", "joint_via", "checked_via")
+PRIMITIVES = ("minimum_jerk", "joint_via", "checked_via")
 """The action modes whose first action chooses the whole motion (a parametrised motion primitive)."""
 
 VIA_RANGE = np.array([0.75, 1.5, 2.0])
@@ -67,6 +80,18 @@ VIA_RANGE = np.array([0.75, 1.5, 2.0])
 VIA_SPEED_SHARE = 0.8
 """The share of each joint's speed limit a ``"joint_via"`` motion's timing keeps within."""
 _VIA_SAMPLES = 33
+
+VIA_CANDIDATES = np.stack(np.meshgrid(*[np.linspace(-1.0, 1.0, 5)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
+"""The actions (125, 3) a ``"checked_via"`` motion falls back on, nearest to the network's first."""
+
+CHECK_POINTS = 3
+"""Points along a ``"checked_via"`` motion's path at which its clearance is computed first (evenly in the
+Bézier's parameter: the ends and the middle); :func:`path_is_clear` halves the stretches between them
+where it needs to."""
+
+CHECK_HALVINGS = 11
+PROOF_EXACT = 0.02  # m: a clearance above this may be a lower bound in the proof (it is conservative)
+"""How many times :func:`path_is_clear` may halve a stretch of path it cannot yet prove clear."""
 
 HAND_SPEED_MAX = 0.5
 """Hand speed an action of 1 commands in ``"hand_velocity"`` mode (and the cap of
@@ -196,11 +221,9 @@ def _quintic_rates(
     return e * Av + vel * Bv + acc * Cv, e * Aa + vel * Ba + acc * Ca
 
 
-def _via_plan(q0: np.ndarray, goal: np.ndarray, u: np.ndarray, spec: ArmSpec) -> tuple[np.ndarray, np.ndarray]:
-    """A ``"joint_via"`` motion from angles ``q0`` (3, N) to ``goal`` (3, N) for actions ``u`` (3, N): its
+def _via_plan(q0: np.ndarray, qg: np.ndarray, u: np.ndarray, spec: ArmSpec) -> tuple[np.ndarray, np.ndarray]:
+    """A ``"joint_via"`` motion from angles ``q0`` (3, N) to ``qg`` (3, N) for actions ``u`` (3, N): its
     plan (9, N), the Bézier's start, control point and end, and its duration (N,), s."""
-    q0 = q0.astype(np.float64)
-    qg = inverse_kinematics(goal.T.astype(np.float64), spec).q.T
     lim = spec.qlim
     mid = 0.5 * (q0 + qg)
     via = np.clip(mid + u.astype(np.float64) * VIA_RANGE[:, None], lim[:, :1], lim[:, 1:])
@@ -213,6 +236,103 @@ def _via_plan(q0: np.ndarray, goal: np.ndarray, u: np.ndarray, spec: ArmSpec) ->
     return np.concatenate([q0, ctrl, qg]), np.maximum(duration, spec.dt)
 
 
+def _bezier(plan: np.ndarray, s: np.ndarray, spec: ArmSpec) -> tuple[np.ndarray, np.ndarray]:
+    """Angles (3, M) of ``"joint_via"`` plans (9, M) at Bézier parameters ``s`` (M,), joint limits applied,
+    and ``|dq/ds|`` there (3, M)."""
+    q0, ctrl, qg = plan[0:3], plan[3:6], plan[6:9]
+    lim = spec.qlim
+    q = np.clip((1.0 - s) ** 2 * q0 + 2.0 * (1.0 - s) * s * ctrl + s * s * qg, lim[:, :1], lim[:, 1:])
+    return q, np.abs(2.0 * (1.0 - s) * (ctrl - q0) + 2.0 * s * (qg - ctrl))
+
+
+def path_is_clear(plan: np.ndarray, spec: ArmSpec, scene: Scene) -> np.ndarray:
+    """Whether the arm stays clear of ``scene`` all along ``"joint_via"`` plans (9, N), joint limits applied
+    (N,): a proof, not a sample.
+
+    The clearance is computed at :data:`CHECK_POINTS` points. Between two neighbours with clearances
+    ``c_a``, ``c_b`` no arm point moves farther than ``δ`` (each joint's turn, bounded by ``|dq/ds|`` at
+    the ends since it is linear in ``s``, times its :attr:`~assistive_arm_gym.arm.ArmSpec.chain_lengths`),
+    so the clearance there is at least ``(c_a + c_b - δ) / 2``. A stretch where that bound is not positive
+    is halved, up to :data:`CHECK_HALVINGS` times; one still unproven counts as not clear."""
+    n = plan.shape[1]
+    chain = spec.chain_lengths
+    s = np.repeat(np.linspace(0.0, 1.0, CHECK_POINTS), n)
+    lane = np.tile(np.arange(n), CHECK_POINTS)
+    q, rate = _bezier(plan[:, lane], s, spec)
+    c = clearance(q, spec, scene, exact_below=PROOF_EXACT)
+    clear = ~np.isin(np.arange(n), lane[c <= 0.0])
+    # stretches between neighbours: (lane, s_a, s_b, c_a, c_b, |dq/ds|·chain at a and b)
+    r = chain @ rate
+    m = CHECK_POINTS
+    shape = (m, n)
+    s2, c2, r2 = s.reshape(shape), c.reshape(shape), r.reshape(shape)
+    ln = np.broadcast_to(np.arange(n), (m - 1, n)).ravel()
+    sa, sb, ca, cb = s2[:-1].ravel(), s2[1:].ravel(), c2[:-1].ravel(), c2[1:].ravel()
+    ra, rb = r2[:-1].ravel(), r2[1:].ravel()
+    for _ in range(CHECK_HALVINGS + 1):
+        open_ = clear[ln] & (ca + cb <= np.maximum(ra, rb) * (sb - sa))
+        if not open_.any():
+            break
+        ln, sa, sb, ca, cb, ra, rb = (x[open_] for x in (ln, sa, sb, ca, cb, ra, rb))
+        sm = 0.5 * (sa + sb)
+        qm, ratem = _bezier(plan[:, ln], sm, spec)
+        cm, rm = clearance(qm, spec, scene, exact_below=PROOF_EXACT), chain @ ratem
+        clear[ln[cm <= 0.0]] = False
+        ln, sa, sb = np.concatenate([ln, ln]), np.concatenate([sa, sm]), np.concatenate([sm, sb])
+        ca, cb = np.concatenate([ca, cm]), np.concatenate([cm, cb])
+        ra, rb = np.concatenate([ra, rm]), np.concatenate([rm, rb])
+    else:
+        clear[ln] = False
+    return clear
+
+
+_FREE: OrderedDict[tuple, np.ndarray] = OrderedDict()
+_FREE_SIZE = 8192
+
+
+def free_candidates(q0: np.ndarray, qg: np.ndarray, spec: ArmSpec, scene: Scene) -> np.ndarray:
+    """Which of :data:`VIA_CANDIDATES` give a clear path (:func:`path_is_clear`) from ``q0`` (3, N) to
+    ``qg`` (3, N), (N, candidates). A pure function of the motion's ends, remembered for the last
+    8,192 of them: a search evaluates the same training tasks generation after generation."""
+    ends = np.ascontiguousarray(np.vstack([q0, qg]).T)  # (N, 6)
+    keys = [(spec, scene, row.tobytes()) for row in ends]
+    rows = {k: _FREE[k] for k in keys if k in _FREE}
+    new = {k: i for i, k in enumerate(keys) if k not in rows}
+    if new:
+        idx = np.fromiter(new.values(), dtype=np.intp)
+        m = len(VIA_CANDIDATES)
+        lanes = np.repeat(idx, m)
+        p, _ = _via_plan(q0[:, lanes], qg[:, lanes], np.tile(VIA_CANDIDATES.T, (1, idx.size)), spec)
+        rows.update(zip(new, path_is_clear(p, spec, scene).reshape(-1, m)))
+        _FREE.update((k, rows[k]) for k in new)
+        while len(_FREE) > _FREE_SIZE:
+            _FREE.popitem(last=False)
+    return np.array([rows[k] for k in keys]).reshape(len(keys), len(VIA_CANDIDATES))
+
+
+def _checked_via_plan(
+    q0: np.ndarray, qg: np.ndarray, u: np.ndarray, spec: ArmSpec, scene: Scene | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_via_plan` with the ``"checked_via"`` safety filter (see the module's docstring)."""
+    plan, duration = _via_plan(q0, qg, u, spec)
+    if scene is None:
+        return plan, duration
+    todo = np.flatnonzero(~path_is_clear(plan, spec, scene))
+    if todo.size == 0:
+        return plan, duration
+    free = free_candidates(q0[:, todo], qg[:, todo], spec, scene)
+    # the nearest clear candidate to the network's action (ties: the grid's first)
+    gap = np.square(u[:, todo].T.astype(np.float64)[:, None, :] - VIA_CANDIDATES[None]).sum(axis=2)
+    best = np.argmin(np.where(free, gap, np.inf), axis=1)
+    found = free.any(axis=1)
+    go, stay = todo[found], todo[~found]
+    if go.size:
+        plan[:, go], duration[go] = _via_plan(q0[:, go], qg[:, go], VIA_CANDIDATES[best[found]].T, spec)
+    plan[:, stay] = np.tile(q0[:, stay], (3, 1))  # no clear path: the arm stays where it is
+    duration[stay] = spec.dt
+    return plan, duration
+
+
 def _via_point(plan: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """The ``"joint_via"`` motion's angles (3, N) at the share ``tau`` (N,) of its duration."""
     s = minimum_jerk_s(np.clip(tau, 0.0, 1.0))
@@ -221,16 +341,19 @@ def _via_point(plan: np.ndarray, tau: np.ndarray) -> np.ndarray:
 
 
 def _increments(
-    lanes: Lanes, sel: slice | np.ndarray, u: np.ndarray, spec: ArmSpec, mode: str
+    lanes: Lanes, sel: slice | np.ndarray, u: np.ndarray, spec: ArmSpec, mode: str, scene: Scene | None
 ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
     """Joint increments of the lanes ``sel`` in ``mode``, and the generator's new state (the primitives)."""
     q, hand, delta = lanes.q[:, sel], lanes.hand[:, sel], lanes.delta[:, sel]
-    if mode == "joint_via":
+    if mode in ("joint_via", "checked_via"):
         plan, timing, clock = lanes.plan[:, sel], lanes.timing[:, sel], lanes.clock[sel]
         starting = lanes.steps[sel] == 0
         if starting.any():  # chosen at the start, then kept
             plan, timing = plan.copy(), timing.copy()
-            p, duration = _via_plan(q[:, starting], lanes.goal[:, sel][:, starting], u[:, starting], spec)
+            q0 = q[:, starting].astype(np.float64)
+            qg = inverse_kinematics(lanes.goal[:, sel][:, starting].T.astype(np.float64), spec).q.T
+            us = u[:, starting]
+            p, duration = _checked_via_plan(q0, qg, us, spec, scene if mode == "checked_via" else None)
             plan[:, starting], timing[0, starting] = p.astype(plan.dtype), duration.astype(timing.dtype)
         h = np.full_like(clock, spec.dt)
         lim = spec.qlim
@@ -268,7 +391,7 @@ def _increments(
         dq = (q_next - q64).astype(q.dtype)
         if not ok.all():
             dq[:, ~ok] = _dls_increments(q[:, ~ok], hand[:, ~ok], dx[:, ~ok], spec)
-    elif mode != "joint_via":
+    elif mode not in ("joint_via", "checked_via"):
         dq = _dls_increments(q, hand, dx, spec)
     limit = spec.max_step.astype(dq.dtype)[:, None]
     scale = np.minimum(1.0, (limit / np.maximum(np.abs(dq), dq.dtype.type(1e-12))).min(axis=0))
@@ -278,7 +401,7 @@ def _increments(
         h = h * scale
         vel, acc = _quintic_rates(e, vel, acc, T, kappa, h)
         state = (vel, acc, clock + h, timing, lanes.plan[:, sel])
-    elif mode == "joint_via":  # a step the joints could not follow in full delays the motion by as much
+    elif mode in ("joint_via", "checked_via"):  # a step the joints could not follow in full delays the motion by as much
         state = (lanes.ref_vel[:, sel], lanes.ref_acc[:, sel], clock + h * scale, timing, plan)
     return (dq * scale).astype(q.dtype, copy=False), state
 
@@ -288,23 +411,25 @@ def joint_increments(
     u: np.ndarray,
     spec: ArmSpec,
     action_mode: str | np.ndarray = "joint",
+    scene: Scene | None = None,
 ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
     """Joint increments (3, N) for clipped actions ``u`` (3, N), within the joint speed limit
     (a larger increment is scaled down as a whole, keeping its direction), and the primitives'
     next state: the minimum-jerk generator's velocity, acceleration, clock, timing and the via
     motion's plan (None if no lane uses a primitive).
 
+    ``scene`` is what a ``"checked_via"`` motion's path is checked against.
     ``action_mode`` is one of :data:`ACTION_MODES` for every lane, or an array (N,) of indices
     into it, one per lane (policies of several action modes evaluated together).
     """
     if isinstance(action_mode, str):
-        return _increments(lanes, slice(None), u, spec, action_mode)
+        return _increments(lanes, slice(None), u, spec, action_mode, scene)
     codes = np.asarray(action_mode)
     dq = np.empty_like(u)
     state = None
     for code in np.unique(codes):
         sel = codes == code
-        dq[:, sel], part = _increments(lanes, sel, u[:, sel], spec, ACTION_MODES[int(code)])
+        dq[:, sel], part = _increments(lanes, sel, u[:, sel], spec, ACTION_MODES[int(code)], scene)
         if part is not None:
             if state is None:
                 state = (lanes.ref_vel.copy(), lanes.ref_acc.copy(), lanes.clock.copy(), lanes.timing.copy(), lanes.plan.copy())

@@ -197,7 +197,7 @@ def step_components(
     dtype = lanes.q.dtype
     lim = spec.qlim.astype(dtype)
     u = np.clip(act, -1.0, 1.0)
-    dq, generator = joint_increments(lanes, u, spec, action_mode)
+    dq, generator = joint_increments(lanes, u, spec, action_mode, scene)
     fixed = latched(lanes, action_mode)
     if fixed is not None:  # a primitive's action is its first one
         u = np.where(fixed, lanes.action, u)
@@ -276,7 +276,7 @@ def step_components(
         near = (clear <= CLEARANCE_EXACT) | np.isinf(clear)  # inf: lanes started without the scene, never computed
         idx = np.flatnonzero(near & active if frozen else near)
         if len(idx):
-            clear[idx] = clearance(q[:, idx], spec, scene)
+            clear[idx] = clearance(q[:, idx], spec, scene, exact_below=CLEARANCE_EXACT)
         hit = clear <= 0
         if frozen:
             clear = np.where(active, clear, lanes.clearance)

@@ -231,14 +231,21 @@ def segment_box_distance(a: np.ndarray, b: np.ndarray, half: np.ndarray) -> np.n
     return _solve(a, b - a, half, ea, eb, np.sqrt(np.square(ea).sum(axis=0)), np.sqrt(np.square(eb).sum(axis=0)))
 
 
-def _solve(a, d, half, ea, eb, na, nb) -> np.ndarray:
+def _solve(a, d, half, ea, eb, na, nb, exact_below: float = np.inf) -> np.ndarray:
     """:func:`segment_box_distance` from the ends' excesses over the box ``ea``, ``eb`` (3, M) and their
     norms ``na``, ``nb`` (M,) (shared with the neighbouring segments of a chain); any of them may be
-    (3, 1) or (1,) for a point that does not move."""
+    (3, 1) or (1,) for a point that does not move. Where the nearest point lies inside the segment, the
+    convex distance's bound ``(na + nb - |d|) / 2`` stands in for it when that is ``exact_below`` or more."""
     n = max(a.shape[1], d.shape[1], na.shape[0], nb.shape[0])
     g0, g1 = (d * ea).sum(axis=0), (d * eb).sum(axis=0)  # f'(0) / 2 and f'(1) / 2
     out = np.broadcast_to(np.where(g0 >= 0, na, nb), (n,)).copy()
     mid = np.flatnonzero(np.broadcast_to((g0 < 0) & (g1 > 0), (n,)))  # the nearest point lies inside the segment
+    if len(mid) and np.isfinite(exact_below):
+        dm = np.broadcast_to(d, (3, n))[:, mid]
+        bound = 0.5 * (np.broadcast_to(na, (n,))[mid] + np.broadcast_to(nb, (n,))[mid] - np.sqrt(np.square(dm).sum(axis=0)))
+        far = bound >= exact_below
+        out[mid[far]] = bound[far]
+        mid = mid[~far]
     if len(mid):
         out[mid] = _interior(*_lanes((a, d, half), mid, n))
     hit = np.flatnonzero(out <= (1e-9 if out.dtype == np.float64 else 1e-5))  # touching, to rounding
@@ -280,10 +287,14 @@ def _depth(a: np.ndarray, d: np.ndarray, half: np.ndarray) -> np.ndarray:
     return np.minimum((slope[None] * t[:, None] + icpt[None]).max(axis=1).min(axis=0), 0.0)
 
 
-def clearance(q: np.ndarray, spec: ArmSpec, scene: Scene, per_box: bool = False) -> np.ndarray:
+def clearance(q: np.ndarray, spec: ArmSpec, scene: Scene, per_box: bool = False, exact_below: float = np.inf) -> np.ndarray:
     """Each lane's clearance (N,), m, for component-major joint angles ``q`` (3, N): the signed distance
     from the arm's nearest capsule or hand sphere to the nearest box (``per_box``: (S, B, N), every
-    part of :func:`arm_chain` against every box)."""
+    part of :func:`arm_chain` against every box).
+
+    Exact below ``exact_below``; above it a value may be a lower bound (at least ``exact_below``): a
+    capsule whose ends are ``n_a``, ``n_b`` from a box is at least ``(n_a + n_b - length) / 2`` from it,
+    which spares the exact solve where that is far enough."""
     points, radii = arm_chain(q, spec)
     n, dtype = q.shape[1], q.dtype
     out = np.empty((len(radii), len(scene.boxes), n), dtype)
@@ -296,7 +307,7 @@ def clearance(q: np.ndarray, spec: ArmSpec, scene: Scene, per_box: bool = False)
             last = k == len(points) - 1  # the hand's sphere: a segment of length zero
             j = k if last else k + 1
             d = np.zeros_like(local[k]) if last else local[j] - local[k]
-            out[k, b] = _solve(local[k], d, half, excess[k], excess[j], near[k], near[j]) - radii[k]
+            out[k, b] = _solve(local[k], d, half, excess[k], excess[j], near[k], near[j], exact_below + radii[k]) - radii[k]
     return out if per_box else out.min(axis=(0, 1))
 
 

@@ -9,7 +9,8 @@ minimum-jerk timing at the joint speed limits) swept over its shortest duration 
 timed at each duration: the reference family). Per run and pick: held-out success with its 95 %
 Wilson interval, success on the tasks whose straight line collides, collisions, and whether a
 reference member dominates the pick in (mean steps, mean f_distance, mean peak hand acceleration) on
-the tasks the pick reaches; per run the front's held-out hypervolume and the reference family's (a
+the tasks the pick reaches, and a ``"checked_via"`` pick's network alone (its via points unchecked:
+how often the safety filter stepped in); per run the front's held-out hypervolume and the reference family's (a
 failed task's f_time counted as a miss's 200 steps). Then mean and range over the
 runs. Writes ``scene.md`` into ``--out`` (and ``--docs``), and prints last
 ``min_pick_success=<f> min_pick_success_line_collides=<f> max_pick_collisions=<n> reference_success=<f>
@@ -22,7 +23,7 @@ from __future__ import annotations
 import pickle
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -110,6 +111,13 @@ def judge(rs: RunSet, ref_ev: Evaluation, hard: np.ndarray) -> dict:
         [rs.policies[i] for i in picked], rs.heldout_tasks, rs.spec, rs.objective, record=True, scene=rs.scene
     )
     tasks = dict(zip(picked, per_task_triple(recorded, rs.spec.dt)))
+    # a "checked_via" pick's network alone, its via points unchecked: what the safety filter stopped
+    unchecked = {i: replace(rs.policies[i], action_mode="joint_via") for i in picked}
+    alone = {
+        i: evaluate_policies([unchecked[i]], rs.heldout_tasks, rs.spec, rs.objective, scene=rs.scene)
+        for i in picked
+        if rs.policies[i].action_mode == "checked_via"
+    }
     picks = {}
     for name, s in selected.items():
         i = rs.front.ids.index(s["id"])
@@ -128,6 +136,7 @@ def judge(rs: RunSet, ref_ev: Evaluation, hard: np.ndarray) -> dict:
             "collisions": int(ev.collision[i].sum()),
             "dominated": len(dominated_by(triple, ref_triple)) > 0,
             "triple": triple,
+            "alone": (float(alone[i].success[0].mean()), int(alone[i].collision[0].sum())) if i in alone else None,
         }
     max_steps = int(rs.config["config"].get("max_steps", 200))
     ref_F = failures_as_misses(ref_ev, max_steps)
@@ -183,16 +192,18 @@ def write_markdown(rows: list[dict], planners: list, ref_ev: Evaluation, hard: n
         "## Picks, per run",
         "",
         "| run | pick | held-out success [95 % CI] | straight line collides: success [CI] | collisions | "
-        "steps / f_distance / peak accel where it arrives | dominated there by the reference |",
-        "|---|---|---|---|---|---|---|",
+        "steps / f_distance / peak accel where it arrives | dominated there by the reference | "
+        "its network alone (via unchecked): success / collisions |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         for name, p in r["picks"].items():
             t = p["triple"]
+            alone = "—" if p["alone"] is None else f"{_f(p['alone'][0])} / {p['alone'][1]}"
             L.append(
                 f"| {r['run'].path.name} | {name} | {_f(p['success'])} [{_f(p['ci'][0])}, {_f(p['ci'][1])}] | "
                 f"{_f(p['hard'])} [{_f(p['hard_ci'][0])}, {_f(p['hard_ci'][1])}] | {p['collisions']} | "
-                f"{t[0]:.1f} / {t[1]:.4f} / {t[2]:.2f} | {'yes' if p['dominated'] else 'no'} |"
+                f"{t[0]:.1f} / {t[1]:.4f} / {t[2]:.2f} | {'yes' if p['dominated'] else 'no'} | {alone} |"
             )
     L += ["", "## Over the runs (mean [min, max])", "", "| quantity | value |", "|---|---|"]
 
@@ -213,7 +224,9 @@ def write_markdown(rows: list[dict], planners: list, ref_ev: Evaluation, hard: n
         "A pick is compared with the reference on the held-out tasks it reaches (mean steps, f_distance and peak hand "
         "acceleration there; the reference reaches every task); its failures are the success columns. Hypervolumes under "
         "the fixed normalisation (`indicators.hypervolume`), of the mean held-out objectives with a failed task's f_time "
-        "counted as a miss's (the episode's 200 steps): a collision ends an episode early and must not look quick.",
+        "counted as a miss's (the episode's 200 steps): a collision ends an episode early and must not look quick. "
+        "The last column plays a `checked_via` pick's network with its via points unchecked (`joint_via`): where it "
+        "collides, the safety filter took another via point or kept the arm still.",
     ]
     return write_text(path, "\n".join(L) + "\n")
 

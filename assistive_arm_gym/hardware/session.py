@@ -16,7 +16,7 @@ import serial
 from ..arm import ArmSpec
 from ..cliargs import optional
 from ..objectives import ObjectiveConfig
-from ..scene import Scene
+from ..scene import Scene, nearest
 from ..strict import cut
 from ..tasks import Task, check_reachable, reachable_paper_tasks
 from .boards import board_class
@@ -118,7 +118,7 @@ class _Rejected(Exception):
 
 
 def trajectory_from_controller(
-    path: str | Path, goal, start_q=None, spec: ArmSpec | None = None
+    path: str | Path, goal, start_q=None, spec: ArmSpec | None = None, scene: Scene | None = None
 ) -> tuple[Trajectory, ArmSpec, str]:
     """Roll the controller out in the simulator from ``start_q`` to ``goal``.
 
@@ -126,7 +126,9 @@ def trajectory_from_controller(
     cannot be run in closed loop on the arm: its simulated joint trajectory is played instead.
     Every check is made against the arm's own :class:`ArmSpec` — never the limits a controller
     file claims — so a controller trained for another arm is refused, and so is a rollout that
-    does not reach its goal. ``start_q`` defaults to Table 3's start pose (where training tasks
+    does not reach its goal. It is rolled out among the boxes of ``scene``: a ``"checked_via"``
+    controller checks its path against them (and is refused without one). ``start_q`` defaults
+    to Table 3's start pose (where training tasks
     start; the player moves there slowly from ``home`` first), not ``home`` itself, which hangs
     fully extended, outside every training task's start region.
     Returns the trajectory (one sample per ``spec.dt``), the arm spec and a summary.
@@ -136,7 +138,12 @@ def trajectory_from_controller(
     net = load_controller(path)
     spec = spec or ArmSpec()
     check_same_arm(net.spec, spec, f"controller {Path(path).name}", "deploy")
-    return trajectory_from_policy(net, f"controller {Path(path).name}", goal, start_q, spec)
+    if net.action_mode == "checked_via" and scene is None:
+        raise ValueError(
+            f"controller {Path(path).name} checks its path against a scene before it moves (action mode "
+            "checked_via): give the scene it is to move in with --scene FILE.toml; nothing is sent"
+        )
+    return trajectory_from_policy(net, f"controller {Path(path).name}", goal, start_q, spec, scene)
 
 
 def check_same_arm(thing, given: ArmSpec, what: str, where: str):
@@ -160,11 +167,11 @@ def default_start(spec: ArmSpec) -> np.ndarray:
 
 
 def trajectory_from_policy(
-    policy, label: str, goal, start_q=None, spec: ArmSpec | None = None
+    policy, label: str, goal, start_q=None, spec: ArmSpec | None = None, scene: Scene | None = None
 ) -> tuple[Trajectory, ArmSpec, str]:
     """Roll ``policy`` (a controller, a reference planner: anything the evaluator takes) out on the
-    arm ``spec`` (default: the paper's) from ``start_q`` (default: :func:`default_start`) to ``goal``;
-    refuse it if it does not arrive. Returns the trajectory, the arm spec and a summary."""
+    arm ``spec`` (default: the paper's) among the boxes of ``scene`` from ``start_q`` (default:
+    :func:`default_start`) to ``goal``; refuse it if it does not arrive. Returns the trajectory, the arm spec and a summary."""
     from ..evaluator import rollout  # the evaluator's policies pull in torch: only for a rollout
 
     spec = spec or ArmSpec()
@@ -178,7 +185,13 @@ def trajectory_from_policy(
         lo, hi = spec.qlim[:, 0], spec.qlim[:, 1]
         if np.any(start < lo) or np.any(start > hi):
             raise ValueError(f"--start-q {start.tolist()} rad is outside the joint limits {spec.qlim.tolist()} rad")
-    ev, q, hand = rollout(policy, Task(tuple(start.tolist()), tuple(goal.tolist())), spec)
+    ev, q, hand = rollout(policy, Task(tuple(start.tolist()), tuple(goal.tolist())), spec, scene=scene)
+    if scene is not None and ev.collision is not None and bool(ev.collision[0, 0]):
+        clear, part, box = nearest(q[-1], spec, scene)
+        raise ValueError(
+            f"{label} touches box {box!r} in the simulator: at step {len(q) - 1} of its rollout the {part} is "
+            f"{-clear * 1000:.1f} mm into it; nothing is sent"
+        )
     if not bool(ev.success[0, 0]):
         raise ValueError(
             f"{label} does not reach the goal from --start-q {np.round(start, 3).tolist()} rad in the "
@@ -230,7 +243,7 @@ def run_real_arm(
             if cfg.goal is None:
                 raise _Rejected(f"--{'controller' if cfg.controller is not None else 'reference'} needs --goal X Y Z (metres)")
             if cfg.controller is not None:
-                traj, spec, info = trajectory_from_controller(cfg.controller, cfg.goal, cfg.start_q, arm)
+                traj, spec, info = trajectory_from_controller(cfg.controller, cfg.goal, cfg.start_q, arm, scene)
                 source = Path(cfg.controller)
             else:
                 from ..reference import MinimumJerkPlanner
@@ -243,7 +256,7 @@ def run_real_arm(
                     )
                 assert cfg.reference is not None
                 planner = MinimumJerkPlanner(cfg.reference, cfg.reference_steps, arm)
-                traj, spec, info = trajectory_from_policy(planner, f"reference {planner.name}", cfg.goal, cfg.start_q, arm)
+                traj, spec, info = trajectory_from_policy(planner, f"reference {planner.name}", cfg.goal, cfg.start_q, arm, scene)
                 source = Path.cwd() / f"{planner.name}.trajectory"
             say(info)
         else:

@@ -84,7 +84,8 @@ class TrainConfig:
     action_mode: str = "joint"
     """What the outputs command: 'joint' (increments, the paper's), 'hand_velocity' or 'hand_acceleration' (Cartesian,
     through the Jacobian), 'minimum_jerk' (the first output chooses a minimum-jerk motion's duration and ending) or
-    'joint_via' (the first output chooses a via point of a joint-space motion)."""
+    'joint_via' (the first output chooses a via point of a joint-space motion) or 'checked_via' (that via motion, its path
+    proven clear of the scene before the arm moves, else the nearest clear candidate via, else none)."""
     stability: str = "paper"
     """The stability objective: 'paper' (eq. 7 as read here) or 'smooth' (root integrated squared jerk, peak acceleration,
     arrival speed)."""
@@ -186,7 +187,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "scene": str(TABLE_SCENE),
         "line_collides_share": 0.5,
         "obs_mode": "joints_line",
-        "action_mode": "joint_via",
+        "action_mode": "checked_via",
         "stability": "smooth",
         "train_tasks": 128,
         "train_misses": 6,
@@ -213,12 +214,12 @@ the front members that reach 98 % of 200 validation tasks (``min_validation_succ
 * ``scene``: the table scene (``examples/scenes/table.toml``: the table and the robot's torso), where
   a straight line may go through a box. The network sees the joint angles, the hand and where the
   joint-space straight line to the goal meets the scene (``obs_mode="joints_line"``) and chooses a
-  via point in joint space (``action_mode="joint_via"``); half of the sampled training, validation
-  and held-out tasks (128, 200 and 500) are ones whose straight line collides
-  (``line_collides_share``); a front member may fail 6 of the 128 training tasks
-  (``train_misses``: with all required the search finds none, and fewer tasks generalise worse:
-  24, 64, 128 tasks gave 91, 95, 98 % held-out success); the search as ``gentle``'s, first
-  weights in [-0.1, 0.1] (a via near the midpoint to start from).
+  via point in joint space, whose path is proven clear before the arm moves, else replaced by the
+  nearest clear candidate (``action_mode="checked_via"``, a safety filter: the network alone touches
+  on a few % of unseen tasks); half of the sampled training, validation and held-out tasks (128, 200
+  and 500) are ones whose straight line collides (``line_collides_share``); a front member may fail 6
+  of the 128 training tasks (``train_misses``); the search as ``gentle``'s, first weights in
+  [-0.1, 0.1] (a via near the midpoint to start from). docs/scenes.md tells what was measured.
 """
 
 QUICK: dict[str, Any] = {

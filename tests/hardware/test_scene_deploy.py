@@ -8,7 +8,7 @@ import numpy as np
 from assistive_arm_gym.arm import ArmSpec
 from assistive_arm_gym.ik import inverse_kinematics
 from assistive_arm_gym.tasks import paper_task
-from tests.hardware.helpers import FAST, make_emulator, run_cli, write_calibration, write_csv
+from tests.hardware.helpers import FAST, JOINTS, make_emulator, run_cli, write_calibration, write_csv
 from tests.helpers import ROOT
 
 TABLE = ROOT / "examples" / "scenes" / "table.toml"
@@ -22,8 +22,8 @@ def _straight_to_p1(n: int = 60) -> tuple[np.ndarray, np.ndarray]:
     return np.linspace(0.0, 3.0, n), inverse_kinematics(line, ArmSpec()).q
 
 
-def _deploy(tmp_path, capsys, *args) -> tuple[int, bytes, str]:
-    cal = write_calibration(tmp_path / "cal.toml", "ssc32")
+def _deploy(tmp_path, capsys, *args, joints=JOINTS) -> tuple[int, bytes, str]:
+    cal = write_calibration(tmp_path / "cal.toml", "ssc32", joints)
     with make_emulator("ssc32") as emu:
         rc = run_cli(["--calibration", cal, "--port", emu.port, *FAST, *map(str, args)])
         raw, _ = emu.snapshot()
@@ -54,3 +54,24 @@ def test_a_degenerate_scene_file_is_refused_in_one_line(tmp_path, capsys):
     rc, raw, err = _deploy(tmp_path, capsys, "--trajectory", write_csv(tmp_path / "m.csv", t, q), "--scene", bad)
     assert rc == 2 and raw == b""
     assert len(err.strip().splitlines()) == 1 and "at least 1 mm" in err and str(bad) in err
+
+
+def test_a_checked_via_controller_goes_around_the_table_and_needs_the_scene(tmp_path, capsys):
+    import torch
+
+    from assistive_arm_gym import FFNN, FFNNArch, save_controller
+
+    net = FFNN(FFNNArch("paper", 2, action_mode="checked_via"))
+    with torch.no_grad():
+        net.set_flat(np.zeros(net.arch.n_params))  # u = 0: the straight line in joint space, through the table to P1
+    path = save_controller(tmp_path / "around", net)
+    p1 = paper_task("P1")
+    goal = [str(x) for x in p1.goal]
+    # Without the scene its motion is not the one it was checked for: refused before anything is sent.
+    rc, raw, err = _deploy(tmp_path, capsys, "--controller", path, "--goal", *goal)
+    assert rc == 2 and raw == b"" and "checks its path against a scene" in err and "--scene" in err, err
+    # In the scene the filter takes a via point whose path clears the table; deploy's own check passes it
+    # (the way over the table bends the elbow farther than the other tests' calibration reaches).
+    wide = {**JOINTS, "lower_arm": (1500, 400.0, True)}
+    rc, raw, err = _deploy(tmp_path, capsys, "--controller", path, "--goal", *goal, "--scene", TABLE, joints=wide)
+    assert rc == 0 and raw, err

@@ -80,7 +80,7 @@ def test_the_scene_preset_keeps_the_budget_and_its_table():
     assert abs(scene.search.evaluations - 112_000) <= 0.01 * 112_000
     assert (scene.obs_mode, scene.action_mode, scene.line_collides_share, scene.train_tasks, scene.train_misses) == (
         "joints_line",
-        "joint_via",
+        "checked_via",
         0.5,
         128,
         6,

@@ -58,7 +58,7 @@ def test_the_scene_preset_and_its_bench(tmp_path):
     out = tmp_path / "scene"
     run_script("training/moea_ffnn.py", "--preset", "scene", "--quick", "--out", out, "--no-progress", "--no-figures")
     config = json.loads((out / "config.json").read_text())["config"]
-    assert (config["obs_mode"], config["action_mode"], config["line_collides_share"]) == ("joints_line", "joint_via", 0.5)
+    assert (config["obs_mode"], config["action_mode"], config["line_collides_share"]) == ("joints_line", "checked_via", 0.5)
     _, heldout = read_tasks(out)
     spec, scene = ArmSpec(), Scene.from_file(TABLE)
     assert straight_line_collides(heldout, spec, scene).sum() == len(heldout) // 2
@@ -72,5 +72,8 @@ def test_the_scene_preset_and_its_bench(tmp_path):
     assert re.fullmatch(pattern, last), last
     md = (bench / "scene.md").read_text()
     assert "| rrtconnect_minjerk_20 |" in md and "| rrtconnect_minjerk_40 |" in md and "| balanced |" in md
+    # a pick's network alone (its via points unchecked): a success share and a collision count, not a dash
+    row = next(line for line in md.splitlines() if line.startswith("| scene | balanced |"))
+    assert re.search(r"\| \d+\.\d % / \d+ \|$", row), row
     # the plans are kept: a second bench of the same tasks plans nothing and finds the same figures
     assert run_script(*args).stdout.strip().splitlines()[-1] == last
