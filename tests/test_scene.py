@@ -104,6 +104,20 @@ def test_clearance_is_batched_and_float32_agrees():
     assert np.allclose(one, c64[:50], atol=1e-12)
 
 
+def test_clearance_exact_below_a_threshold_is_exact_there_and_a_lower_bound_above():
+    rng = np.random.default_rng(2)
+    q = rng.uniform(-2, 2, (3, 4000))
+    spec = ArmSpec()
+    exact = clearance(q, spec, TABLE)
+    fast = clearance(q, spec, TABLE, exact_below=0.02)
+    near = exact < 0.02
+    assert near.sum() > 200 and np.array_equal(fast[near], exact[near])
+    assert (fast <= exact + 1e-12).all() and (fast[~near] >= 0.02 - 1e-12).all()
+    parts = clearance(q, spec, TABLE, per_box=True)
+    bounded = clearance(q, spec, TABLE, per_box=True, exact_below=0.02)
+    assert (bounded <= parts + 1e-12).all() and (bounded < parts - 1e-3).sum() > 100  # far capsules are bounded, not solved
+
+
 def test_a_scene_file_is_checked_with_one_clear_line(tmp_path):
     cases = {
         "degenerate": ('[[boxes]]\nname = "x"\ncenter = [0, 0, 0]\nsize = [0.5, 0.0, 0.5]\n', "at least 1 mm"),
