@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from filelock import FileLock
 
 from assistive_arm_gym import ArmSpec
 from tests.helpers import ik_policy_for, run_script
@@ -23,12 +25,30 @@ def ik_policy(spec):
 QUICK_SEED = 3
 
 
-@pytest.fixture(scope="session")
-def quick_moea_run(tmp_path_factory) -> Path:
-    """One ``--quick`` training run (figures included) shared by the training, report and RL tests."""
-    out = tmp_path_factory.mktemp("runs") / "quick"
-    run_script("training/moea_ffnn.py", "--quick", "--out", out, "--seed", QUICK_SEED, "--no-progress")
+def shared_run(tmp_path_factory, worker_id: str, name: str, make: Callable[[Path], object]) -> Path:
+    """A run directory made once per test session, however many xdist workers ask for it: the first makes it
+    (under a file lock), the others wait and read it. Tests read a shared run and write only into their own
+    ``tmp_path``."""
+    base = tmp_path_factory.getbasetemp()
+    root = base.parent if worker_id != "master" else base  # the session's directory, shared by its workers
+    out, done = root / "shared" / name, root / "shared" / f"{name}.done"
+    out.parent.mkdir(exist_ok=True)
+    with FileLock(str(root / "shared" / f"{name}.lock")):
+        if not done.is_file():
+            make(out)
+            done.touch()
     return out
+
+
+@pytest.fixture(scope="session")
+def quick_moea_run(tmp_path_factory, worker_id) -> Path:
+    """One ``--quick`` training run (figures included) shared by the training, report and RL tests."""
+    return shared_run(
+        tmp_path_factory,
+        worker_id,
+        "quick",
+        lambda out: run_script("training/moea_ffnn.py", "--quick", "--out", out, "--seed", QUICK_SEED, "--no-progress"),
+    )
 
 
 @pytest.fixture(scope="session")
@@ -36,33 +56,23 @@ def moea_run(quick_moea_run):
     return quick_moea_run
 
 
-@pytest.fixture(scope="session")
-def ppo_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("runs") / "ppo"
+def _ppo(out: Path) -> None:
     proc = run_script("training/rl_baseline.py", "--quick", "--out", out, "--seed", 0, "--no-progress")
     assert "run written" in proc.stdout
-    return out
 
 
 @pytest.fixture(scope="session")
-def ppo_matched(tmp_path_factory, quick_moea_run):
+def ppo_run(tmp_path_factory, worker_id):
+    return shared_run(tmp_path_factory, worker_id, "ppo", _ppo)
+
+
+@pytest.fixture(scope="session")
+def ppo_matched(tmp_path_factory, worker_id, quick_moea_run):
     """A PPO run on DummyVecEnv with the MOEA run's tasks and wall clock (--match)."""
-    out = tmp_path_factory.mktemp("runs") / "ppo_dummy"
-    run_script(
-        "training/rl_baseline.py",
-        "--quick",
-        "--out",
-        out,
-        "--vec",
-        "dummy",
-        "--profiles",
-        "balanced",
-        "empty_bottle",
-        "--obs-mode",
-        "joints",
-        "--match",
-        quick_moea_run,
-        "--no-progress",
-        "--no-tensorboard",
+    args = ("--vec", "dummy", "--profiles", "balanced", "empty_bottle", "--obs-mode", "joints", "--match", quick_moea_run)
+    return shared_run(
+        tmp_path_factory,
+        worker_id,
+        "ppo_dummy",
+        lambda out: run_script("training/rl_baseline.py", "--quick", "--out", out, *args, "--no-progress", "--no-tensorboard"),
     )
-    return out
