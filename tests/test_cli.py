@@ -34,6 +34,44 @@ def test_every_command_has_help(name, capsys, monkeypatch):
     assert "--" in capsys.readouterr().out  # tyro printed the options
 
 
+def _help(name, capsys, monkeypatch) -> str:
+    monkeypatch.setenv("COLUMNS", "200")
+    with pytest.raises(SystemExit):
+        main([name, "--help"])
+    return capsys.readouterr().out
+
+
+def test_help_placeholders_and_defaults(capsys, monkeypatch):
+    assert "MOEA_RUN RL_RUN" in _help("compare", capsys, monkeypatch)
+    assert "[OPTIONS] RUN" in _help("select", capsys, monkeypatch)
+    report = _help("report", capsys, monkeypatch)
+    assert "--controller FILE" in report and "(default: )" not in report
+    train = _help("train", capsys, monkeypatch)
+    assert "(default: )" not in train and "(default: every island all three)" in train
+    gui = _help("gui", capsys, monkeypatch)
+    assert "--token, --no-token" in gui and "--no-no-token" not in gui
+    assert "a run trained for another arm is refused" in gui  # one docstring, no hard line break
+
+
+def test_sweep_names_the_flag_it_does_not_know(capsys):
+    assert main(["sweep", "--seds", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err == "error: unrecognized option --seds (did you mean --seeds?)\n"
+
+
+@pytest.mark.parametrize(
+    ("args", "line"),
+    [
+        (["--goal", "1", "2"], "error: --goal takes 3 numbers X Y Z in metres (got 2)\n"),
+        (["--goal", "0.1", "0.2", "-0.3", "--start-q", "0", "-1"], "error: --start-q takes 3 numbers Q1 Q2 Q3 in rad (got 2)\n"),
+    ],
+)
+def test_deploy_says_how_many_numbers_a_triple_takes(args, line, capsys):
+    argv = ["deploy", "--calibration", str(ROOT / "deploy" / "calibration.example.toml"), "--controller", "x", *args]
+    assert main(argv) == 2
+    assert capsys.readouterr().err == line
+
+
 def test_deploy_and_emulator_start_without_torch():
     code = (
         "import sys; from assistive_arm_gym import commands; import importlib;"

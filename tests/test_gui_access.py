@@ -129,7 +129,7 @@ def test_the_rule_itself():
 def test_no_token_refuses_the_real_arm_controls(tmp_path):
     cal = write_calibration(tmp_path / "cal.toml", "ssc32", min_max=(500, 2500))
     emu = make_emulator("ssc32").start()
-    server, app, access = serve(GuiConfig(port=_free_port(), calibration=str(cal), port_serial=emu.port, no_token=True))
+    server, app, access = serve(GuiConfig(port=_free_port(), calibration=str(cal), port_serial=emu.port, token=False))
     try:
         assert access.token is None and app.send_button.disabled
         app.send(manual=True)

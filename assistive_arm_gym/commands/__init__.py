@@ -5,7 +5,7 @@
     assistive-arm report RUN_DIR
     assistive-arm sweep --seeds 0 1 2 3 --preset best [--backend ray]
     assistive-arm rl --out runs/ppo
-    assistive-arm compare MOEA_RUN PPO_RUN
+    assistive-arm compare MOEA_RUN RL_RUN
     assistive-arm deploy --calibration arm.toml --trajectory motion.csv --dry-run
     assistive-arm emulator --board ssc32
     assistive-arm urdf --out assistive_arm.urdf

@@ -29,12 +29,12 @@ __all__ = ["CompareConfig", "main"]
 class CompareConfig:
     """MOEA run vs PPO run on the MOEA run's held-out tasks."""
 
-    moea_run: tyro.conf.Positional[str]
-    """MOEA run directory (training/moea_ffnn.py)."""
-    ppo_run: tyro.conf.Positional[str]
-    """RL run directory (training/rl_baseline.py: PPO, or CAPQL with --algo capql)."""
+    moea_run: Annotated[tyro.conf.Positional[str], tyro.conf.arg(metavar="MOEA_RUN")]
+    """MOEA run directory (assistive-arm train)."""
+    ppo_run: Annotated[tyro.conf.Positional[str], tyro.conf.arg(metavar="RL_RUN")]
+    """RL run directory (assistive-arm rl: PPO, or CAPQL with --algo capql)."""
     out: Annotated[str | None, optional("DIR")] = None
-    """Where to write comparison.md and figures/ (default: <ppo_run>/comparison)."""
+    """Where to write comparison.md and figures/ (default: RL_RUN/comparison)."""
     budget_minutes: float = 10.0
     """The wall-clock budget per side the comparison is meant to be at; comparison.md says whether both runs kept it."""
     budget_tolerance: float = 0.1

@@ -23,7 +23,7 @@ __all__ = ["EmulatorConfig", "main"]
 
 @dataclass(frozen=True)
 class EmulatorConfig:
-    """Emulate a servo board on a pseudo-terminal, for trying deploy/real_arm.py without the arm.
+    """Emulate a servo board on a pseudo-terminal, for trying assistive-arm deploy without the arm.
     It prints the device path (e.g. /dev/pts/7), then every command it receives; Ctrl-C ends it."""
 
     board: Literal["ssc32", "maestro"] = "ssc32"

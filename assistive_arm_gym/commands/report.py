@@ -35,10 +35,10 @@ class ReportConfig:
 
     run_dir: Annotated[tyro.conf.Positional[str | None], optional("[RUN]")] = None
     """A finished run directory (runs/<name>)."""
-    controller: Annotated[str | None, optional("ID")] = None
+    controller: Annotated[str | None, optional("FILE")] = None
     """A controller .safetensors file instead of a run."""
-    task: tuple[Literal["P1", "P2"], ...] = ()
-    """With --controller: paper task(s) of Table 3 to roll out (default: P1 P2)."""
+    task: Annotated[tuple[Literal["P1", "P2"], ...], tyro.conf.arg(help_behavior_hint="")] = ()
+    """With --controller: paper task(s) of Table 3 to roll out (default: P1 P2, those the controller's arm reaches)."""
     goal: Annotated[tuple[float, float, float] | None, optional("X Y Z")] = None
     """With --controller: replace the task's goal by this hand position X Y Z, m (one --task only)."""
     out: Annotated[str | None, optional("DIR")] = None
@@ -46,8 +46,7 @@ class ReportConfig:
     animation: bool = True
     """Write the GIF (the slowest figure)."""
     scene: Annotated[str | None, optional("FILE.toml")] = None
-    """With --controller: roll it out among these boxes (TOML, see examples/scenes/); a motion that touches one ends
-    there, as in the env. A run is reported in its own scene (config.json)."""
+    """With --controller: roll it out among these boxes (TOML, see examples/scenes/); a motion that touches one ends there, as in the env. A run is reported in its own scene (config.json)."""  # noqa: E501
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -23,7 +23,7 @@ __all__ = ["SelectConfig", "main"]
 class SelectConfig:
     """Pick the controller of a finished run that suits a task profile."""
 
-    run_dir: tyro.conf.Positional[str]
+    run_dir: Annotated[tyro.conf.Positional[str], tyro.conf.arg(metavar="RUN")]
     """A finished MOEA run directory."""
     profile: str = "balanced"
     """glass_of_water, empty_bottle, shortest_path, balanced, or one from --profiles-file."""

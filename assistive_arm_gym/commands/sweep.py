@@ -10,16 +10,18 @@ per seed, OUT/sweep.md and OUT/figures/hypervolume.png.
 
 from __future__ import annotations
 
+import difflib
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, is_dataclass
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Literal, get_type_hints
 
 import tyro
 
 from ..cliargs import description, optional
+from ..moea.config import TrainConfig
 from ..moea.ray_backend import IslandLost
 from ..moea.sweep import run_sweep, sweep_configs
 from ..report.sweep import publish_sweep, summarise_sweep
@@ -51,6 +53,39 @@ class SweepConfig:
     """Also publish sweep.md as this docs page (its figure beside it as <page>.png)."""
 
 
+def _flags(cls: type) -> list[str]:
+    """The ``--flags`` tyro makes of a config dataclass (nested dataclasses without a prefix, as TrainConfig's search)."""
+    out = []
+    for f in fields(cls):
+        kind = get_type_hints(cls)[f.name]
+        if is_dataclass(kind):
+            out += _flags(kind)  # type: ignore[arg-type]
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        out += [flag, "--no-" + flag[2:]] if kind is bool else [flag]
+    return out
+
+
+_REFUSED = ("--seed", "--out", "--resume", "--backend", "--ray-address")
+"""Training flags the sweep sets itself (moea.sweep.sweep_configs refuses them)."""
+
+
+def _check_flags(extra: list[str]) -> None:
+    """A flag neither the sweep's nor a run's: one line naming the nearest of the flags the sweep takes."""
+    own = _flags(SweepConfig)
+    known = set(own) | set(_flags(TrainConfig))
+    runs = [f for f in _flags(TrainConfig) if f not in _REFUSED and f not in own]
+    for a in extra:
+        if not a.startswith("--"):
+            continue
+        flag = "--" + a[2:].split("=")[0].replace("_", "-")
+        if flag in known:
+            continue
+        near = difflib.get_close_matches(flag, own, n=1) or difflib.get_close_matches(flag, runs, n=1)
+        hint = f"did you mean {near[0]}?" if near else "see assistive-arm sweep --help"
+        raise ValueError(f"unrecognized option {a.split('=')[0]} ({hint})")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Exit 0 written, 2 bad input or a failed run, 3 a run lost on Ray."""
     try:
@@ -59,6 +94,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         if args.ray_address and args.backend != "ray":
             raise ValueError("--ray-address needs --backend ray")
+        _check_flags(extra)
         out = Path(args.out)
         cfgs = sweep_configs(list(args.seeds), args.preset, out, args.quick, extra)
         out.mkdir(parents=True, exist_ok=True)

@@ -93,7 +93,10 @@ def resolve_reset(rng: np.random.Generator, options: dict | None, config: ReachC
         goal = np.asarray(sampled.goal, dtype=np.float64)
     lanes = core.Lanes.start(spec, q[None], goal[None])
     if lanes.dist[0] <= tolerance:
-        raise ValueError(f"the start is already within the goal tolerance ({tolerance} m) of the goal {goal.tolist()}")
+        raise ValueError(
+            f"the start is already within the goal tolerance of the goal {goal.tolist()}: "
+            f"{lanes.dist[0] * 1000:.1f} mm from it, tolerance {tolerance * 1000:.1f} mm"
+        )
     if config.scene is not None:
         check_free(q, goal, spec, config.scene)
     return q, goal

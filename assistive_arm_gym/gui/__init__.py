@@ -4,8 +4,8 @@ The paper's control panel as a local web app: the arm in 3-D with the workspace,
 draggable gizmo) and the hand path; a scene's boxes (``--scene``; a pose that touches one is red); a
 run's Pareto front (click a point) and the task-profile picks; P1 / P2 and numeric start and goal;
 play, pause, step and a time slider; the joint, hand, speed and acceleration plots of the current
-motion; joint sliders and Cartesian IK; and the real arm through deploy/real_arm.py's own code, with
-a Stop button.
+motion; joint sliders and Cartesian IK; and the real arm through ``assistive-arm deploy``'s own code,
+with a Stop button.
 """
 
 from __future__ import annotations
@@ -29,25 +29,21 @@ class GuiConfig:
     """Serve the simulator GUI on this machine."""
 
     run_dir: Annotated[tyro.conf.Positional[str | None], optional("[RUN]")] = None
-    """A MOEA run directory (training/moea_ffnn.py) whose front to show; without one, the reference planners only."""
+    """A MOEA run directory (assistive-arm train) whose front to show; without one, the reference planners only."""
     port: int = 8080
     """Port of the web page (http://localhost:PORT); if it is taken, the next free one (the printed URL says)."""
     host: str = "127.0.0.1"
     """Interface to listen on (0.0.0.0 to reach it from other machines)."""
     calibration: Annotated[str | None, optional("FILE.toml")] = None
-    """Calibration TOML of the real arm (as deploy/real_arm.py takes it)."""
+    """Calibration TOML of the real arm (as assistive-arm deploy takes it)."""
     port_serial: Annotated[str | None, optional("URL")] = None
     """Serial port or pyserial URL of the arm's board (the emulator's /dev/pts/N included)."""
     arm: Annotated[str | None, optional("FILE.toml")] = None
-    """Arm file (TOML, see examples/arms/) of the arm shown and driven (default: the paper's arm); a run trained
-    for another arm is refused."""
+    """Arm file (TOML, see examples/arms/) of the arm shown and driven (default: the paper's arm); a run trained for another arm is refused."""  # noqa: E501
     scene: Annotated[str | None, optional("FILE.toml")] = None
-    """Scene file (TOML boxes, see examples/scenes/) drawn around the arm; motions are rolled out in it (a pose
-    that touches a box is red) and a motion sent to the real arm is checked against it. Default: the run's own
-    scene (its config.json), else free space; a run trained in another scene is refused."""
-    no_token: bool = False
-    """Serve without the URL's secret token (any program on this machine may then connect; the real-arm
-    controls are refused). Pages from other sites stay refused either way."""
+    """Scene file (TOML boxes, see examples/scenes/) drawn around the arm; motions are rolled out in it (a pose that touches a box is red) and a motion sent to the real arm is checked against it. Default: the run's own scene (its config.json), else free space; a run trained in another scene is refused."""  # noqa: E501
+    token: bool = True
+    """Only the page opened with the printed URL (its secret token) may connect; --no-token: any program on this machine may, and the real-arm controls are refused. Pages from other sites stay refused either way."""  # noqa: E501
 
 
 def serve(cfg: GuiConfig, token: str | None = None):
@@ -65,7 +61,7 @@ def serve(cfg: GuiConfig, token: str | None = None):
         if scene is not None and scene != run.scene:
             raise ValueError(f"run {cfg.run_dir} was trained in scene {run.scene.name!r}, not in {cfg.scene}'s; drop --scene")
         scene = run.scene
-    access = Access(None if cfg.no_token else (token or new_token()), cfg.host)
+    access = Access((token or new_token()) if cfg.token else None, cfg.host)
     with guarded_handshake(access) as guarded:
         server = viser.ViserServer(host=cfg.host, port=cfg.port, verbose=False)
     if not guarded:  # fail closed: an unchecked GUI would let any web page move the arm

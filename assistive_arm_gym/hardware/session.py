@@ -306,7 +306,7 @@ def run_real_arm(
                 lines.append(f"  ... and {len(problems) - MAX_PROBLEMS_SHOWN} more")
             raise _Rejected("\n".join(lines))
     except (_Rejected, CalibrationError, TrajectoryError, ValueError, OSError) as exc:
-        print(f"real_arm: {cut(str(exc))}", file=err, flush=True)
+        print(f"assistive-arm deploy: {cut(str(exc))}", file=err, flush=True)
         return EXIT_REJECTED
 
     counts = ", ".join(
@@ -335,7 +335,10 @@ def run_real_arm(
     try:
         cmd_log = CommandLog(log_path)
     except OSError as exc:  # nothing has been sent yet: a play without its log is refused
-        print(f"real_arm: refusing to play: cannot write the command log {log_path} ({exc.strerror}); nothing was sent", file=err)
+        print(
+            f"assistive-arm deploy: refusing to play: cannot write the command log {log_path} ({exc.strerror}); nothing was sent",
+            file=err,
+        )
         return EXIT_REJECTED
     cmd_log.note(f"real_arm: board={cal.board} port={cfg.port} baud={cal.baud} rate_hz={cal.rate_hz:g} source={source}")
     if cfg.controller is not None or cfg.reference is not None:
@@ -349,7 +352,7 @@ def run_real_arm(
     except (serial.SerialException, ValueError, OSError) as exc:
         cmd_log.note(f"cannot open {cfg.port}: {exc}")
         cmd_log.close()
-        print(f"real_arm: cannot open {cfg.port}: {exc}", file=err, flush=True)
+        print(f"assistive-arm deploy: cannot open {cfg.port}: {exc}", file=err, flush=True)
         return EXIT_BOARD
     board = board_cls(ser, log=cmd_log, limits=cal.limits)
     try:
@@ -363,5 +366,5 @@ def run_real_arm(
         )
         return EXIT_OK
     what = "interrupted" if result.status == "interrupted" else "board failure"
-    print(f"real_arm: {what}: {result.message}; servos stopped, port closed", file=err, flush=True)
+    print(f"assistive-arm deploy: {what}: {result.message}; servos stopped, port closed", file=err, flush=True)
     return result.exit_code

@@ -116,7 +116,7 @@ class TrainConfig:
     """Allow writing into a run directory that already holds a finished run."""
     budget_minutes: float = 0.0
     """Wall-clock budget of the search; it then finishes as if --generations were reached. 0: none.
-    For equal-budget comparisons (training/compare.py); a budget makes the generation count machine-dependent."""
+    For equal-budget comparisons (assistive-arm compare); a budget makes the generation count machine-dependent."""
     stop_after: int = 0
     """Stop (as on Ctrl-C, with a checkpoint) after this many generations; 0: run to the end. For testing resume."""
 

@@ -241,7 +241,7 @@ def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_befor
     if interrupted:
         print(
             f"stopped after generation {search.generation}; checkpoint written. Resume with:\n"
-            f"  python training/moea_ffnn.py --resume {out}",
+            f"  assistive-arm train --resume {out}",
             file=sys.stderr,
         )
         raise KeyboardInterrupt
@@ -260,7 +260,7 @@ def _lost_islands(out: Path, search: IslandSearch, checkpointed):
             raise
         gen = checkpointed()
         left = (
-            f"the last checkpoint (generation {gen}) is intact: continue with python training/moea_ffnn.py --resume {out}"
+            f"the last checkpoint (generation {gen}) is intact: continue with assistive-arm train --resume {out}"
             if gen is not None
             else "no checkpoint was written; start the run again"
         )

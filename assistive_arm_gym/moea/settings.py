@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
+import tyro
 
 from .operators import NSGA3_PARTITIONS, OBJECTIVE_LETTERS, STRATEGIES
 
@@ -31,10 +33,10 @@ class SearchSettings:
     """Individuals each island sends per migration."""
     topology: str = "ring"
     """Migration topology: 'ring' (island i -> i+1) or 'none'."""
-    ranks_on: tuple[str, ...] = ()
+    ranks_on: Annotated[tuple[str, ...], tyro.conf.arg(help_behavior_hint="(default: every island all three)")] = ()
     """The objectives each island ranks its individuals on, as letters: t (time), d (distance), s (stability), e.g.
-    'td ds ts' (each island one pair; migrants are re-ranked by the island they join); empty: every island all three.
-    The archive always keeps the three-objective front."""
+    'td ds ts' (each island one pair; migrants are re-ranked by the island they join). The archive always keeps the
+    three-objective front."""
     init_scale: float = 1.0
     """First populations are drawn uniformly in [-init_scale, init_scale]."""
     competition_interval: int = 0

@@ -79,7 +79,7 @@ class BaselineConfig:
     hyperparams: Annotated[str | None, optional("FILE.yml")] = None
     """rl-zoo3-format YAML with an 'AssistiveArmReach-v0' section (default: the package's rl/hyperparams/<algo>.yml)."""
     stability: str = "paper"
-    """The stability objective PPO is rewarded and judged by: 'paper' or 'smooth' (as training/moea_ffnn.py --stability)."""
+    """The stability objective PPO is rewarded and judged by: 'paper' or 'smooth' (as assistive-arm train --stability)."""
     obs_mode: str = "paper"
     """Policy input: 'paper' (3), 'joints' (12), 'motion' (9: with hand velocity and previous action) or 'motion_joints' (15)."""
     action_mode: str = "joint"

@@ -293,7 +293,7 @@ def test_a_board_unplugged_mid_motion_stops_and_exits_3(tmp_path, capsys, board)
         thread.join()
     err = capsys.readouterr().err
     assert rc == 3, err
-    assert "real_arm: board failure:" in err and "port failed" in err and "servos stopped" in err
+    assert "assistive-arm deploy: board failure:" in err and "port failed" in err and "servos stopped" in err
     assert "stopping: " in next(tmp_path.glob("m.real_arm-*.log")).read_text()
 
 
