@@ -119,7 +119,7 @@ def gui_server(moea_run, tmp_path):
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium)")
 def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
-    from playwright.sync_api import sync_playwright
+    from playwright.sync_api import expect, sync_playwright
 
     url, emu, _ = gui_server
     spec = ArmSpec()
@@ -142,7 +142,7 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
         boxes = page.locator("input[type=text]")
         assert boxes.nth(6).input_value() == "0"
         page.get_by_role("button", name="Play").click()
-        page.wait_for_timeout(1500)
+        expect(boxes.nth(6)).not_to_have_value("0", timeout=STATE_TIMEOUT)  # the frame moves on, however loaded the machine
         assert int(boxes.nth(6).input_value()) > 0
         assert "t = 0.00 s" not in page.get_by_text("t = ").inner_text()
         page.get_by_role("button", name="Pause").click()

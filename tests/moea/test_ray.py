@@ -88,7 +88,7 @@ def test_ray_backend_checkpoint_and_resume(local_quick, cluster, tmp_path):
 
 
 def test_killed_island_actor_exits_3_with_a_usable_checkpoint(cluster, tmp_path):
-    long = (*QUICK, "--generations", "60", "--checkpoint-interval", "2")
+    long = (*QUICK, "--generations", "20", "--checkpoint-interval", "2")
     out = tmp_path / "killed"
     proc = subprocess.Popen(
         [sys.executable, str(ROOT / "training/moea_ffnn.py"), *long, "--out", str(out), "--backend", "ray", *cluster],
