@@ -101,11 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         runs = run_sweep(cfgs, args.backend, args.ray_address, args.progress)
         given = list(sys.argv[1:] if argv is None else argv)
-        shown = [
-            a
-            for i, a in enumerate(given)
-            if a not in ("--progress", "--no-progress", "--docs") and given[i - 1 : i] != ["--docs"]
-        ]
+        shown = [a for a in given if a not in ("--progress", "--no-progress")]  # --docs stays: the page's own command
         env = "".join(f"{k}={os.environ[k]} " for k in ("NPY_DISABLE_CPU_FEATURES",) if os.environ.get(k))
         md = summarise_sweep(out, runs, env + "assistive-arm sweep " + " ".join(shown))
         if args.docs:

@@ -47,7 +47,7 @@ def test_sweep_writes_one_run_per_seed_and_the_table(tmp_path):
     # published as a docs page: the same table, its figure beside it, the command that makes it named on it
     text = page.read_text()
     assert line in text and "(sweep_quick.png)" in text and page.with_suffix(".png").read_bytes()[:4] == b"\x89PNG"
-    assert f"Regenerate: `assistive-arm sweep --seeds 0 1 --quick --out {out} --no-figures`" in text
+    assert f"Regenerate: `assistive-arm sweep --seeds 0 1 --quick --out {out} --no-figures --docs {page}`" in text
 
 
 def test_sweep_resumes_an_interrupted_seed(tmp_path):
