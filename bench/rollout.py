@@ -3,6 +3,7 @@
     python bench/rollout.py                 # P=1400 controllers x K=8 tasks x 200 steps
     python bench/rollout.py --P 200 --K 4 --naive-seconds 1
     python bench/rollout.py --scene examples/scenes/table.toml   # also: what the scene's clearance costs
+    python bench/rollout.py --scene examples/scenes/table.toml --docs docs/results/performance.md
 
 batched: ``evaluate_population(weights, tasks, dtype=np.float32)`` — every lane's
 observation, FFNN forward, arm step and all three objectives in one numpy op per stage;
@@ -27,12 +28,13 @@ import time
 import tracemalloc
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import tyro
 
-import assistive_arm_gym  # noqa: F401  (registers the env id)
+import assistive_arm_gym
 from assistive_arm_gym import FFNN, FFNNArch, core, evaluate_population, paper_task, sample_tasks
 from assistive_arm_gym.arm import ArmSpec
 from assistive_arm_gym.scene import Scene
@@ -58,6 +60,8 @@ class RolloutBench:
     """Seed of the random weights and sampled tasks."""
     scene: str | None = None
     """Scene file: also time the core step with and without its clearance (the same lanes, the same actions)."""
+    docs: str | None = None
+    """Also write the figures as this docs page (stamped with date, commit, machine and this command)."""
 
     def __post_init__(self) -> None:
         if min(self.P, self.K, self.steps, self.repeats, self.hidden) < 1 or not self.naive_seconds > 0:
@@ -161,9 +165,47 @@ def main(argv: list[str] | None = None) -> None:
         f"peak memory: maxrss {maxrss_mib:.0f} MiB (whole process, torch included); "
         f"evaluate_population float32 peak allocation {peak / 2**20:.1f} MiB (tracemalloc)"
     )
-    if args.scene is not None:
-        print(f"scene_clearance_share={scene_cost(args, rng):.4g}")
+    share = scene_cost(args, rng) if args.scene is not None else None
+    if share is not None:
+        print(f"scene_clearance_share={share:.4g}")
+    if args.docs:
+        rows = [
+            ("population evaluator, float32 (the search), one process", f"{rate32 / 1e6:.2f} M arm-steps/s"),
+            ("population evaluator, float64 (reports)", f"{rate64 / 1e6:.2f} M arm-steps/s"),
+            ("naive loop: `gymnasium.make` + `FFNN.act`, one step at a time", f"{naive:,.0f} steps/s"),
+            ("batched float32 / naive", f"{rate32 / naive:,.0f}"),
+            ("peak memory, whole process (torch included)", f"{maxrss_mib:.0f} MiB"),
+            ("peak allocation of one float32 evaluation", f"{peak / 2**20:.1f} MiB"),
+        ]
+        if share is not None:
+            what = f"the clearance in scene `{Path(args.scene).stem}`, as a share of the core step without it"
+            rows.append((what, f"{share * 100:.0f} %"))
+        write_page(Path(args.docs), args, rows, argv)
     print(f"batched_steps_per_s={rate32:.6g} naive_steps_per_s={naive:.6g} ratio={rate32 / naive:.6g}")
+
+
+def write_page(page: Path, args: RolloutBench, rows: list[tuple[str, str]], argv: list[str] | None) -> None:
+    import datetime
+    import sys
+
+    from assistive_arm_gym.report.sweep import commit_of, machine_line
+    from assistive_arm_gym.runs import machine_info, write_text
+
+    given = list(sys.argv[1:] if argv is None else argv)
+    lines = [
+        "# The evaluator's throughput",
+        "",
+        f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(assistive_arm_gym.__file__).parent)}`, seed {args.seed}; "
+        f"{machine_line([machine_info()])}. P = {args.P} controllers x K = {args.K} tasks x {args.steps} steps, "
+        f"every objective; the batched figures are the best of {args.repeats} runs. Regenerate: "
+        f"`python bench/rollout.py {' '.join(given)}` (alone on the machine: other work makes it slower).",
+        "",
+        "| what | measured |",
+        "|---|---|",
+        *(f"| {what} | {value} |" for what, value in rows),
+    ]
+    write_text(page, "\n".join(lines) + "\n")
+    print(f"{page} written")
 
 
 if __name__ == "__main__":
