@@ -30,6 +30,8 @@ from tests.helpers import run_script
                 "0.2",
                 "--scene",
                 "examples/scenes/table.toml",
+                "--docs",
+                "{tmp}/performance.md",
             ],
             r"batched_steps_per_s=\S+ naive_steps_per_s=\S+ ratio=\S+",
         ),
@@ -67,8 +69,10 @@ from tests.helpers import run_script
 def test_bench_smoke(script, args, last, tmp_path):
     out = run_script(script, *(a.format(tmp=tmp_path) for a in args)).stdout.strip().splitlines()
     assert re.fullmatch(last, out[-1]), out[-1]
-    if script == "bench/rollout.py":  # the scene's clearance, timed beside the step without it
-        assert re.fullmatch(r"scene_clearance_share=-?\d+(\.\d+)?(e-?\d+)?", out[-2]), out[-2]
+    if script == "bench/rollout.py":  # the scene's clearance, timed beside the step without it, and the page
+        assert re.fullmatch(r"scene_clearance_share=-?\d+(\.\d+)?(e-?\d+)?", out[-3]), out[-3]
+        page = (tmp_path / "performance.md").read_text()
+        assert "Regenerate: `python bench/rollout.py --P 20" in page and "| the clearance in scene `table`" in page
     if script == "bench/moea_vs_rl.py":  # the page and its learning-curve figure beside it
         assert (tmp_path / "page.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert "](page.png)" in (tmp_path / "page.md").read_text()
