@@ -56,6 +56,7 @@ nav:
       - results/moea_vs_rl_gentle.md
       - results/sweep_gentle_desktop.md
       - results/sweep_gentle_large.md
+      - results/performance.md
       - results/ray_scaling.md
       - search.md
       - quality.md
