@@ -48,7 +48,7 @@ def test_blocks_not_run_are_the_two_commands_and_named_servers_and_long_jobs():
     readme = blocks(ROOT / "README.md")
     skipped = [code for _, code, why in readme if why]
     # the two commands: the test command is exactly .ci/run's, the main job is the training script's default run
-    (two,) = [c for c in skipped if "pip install" in c]
+    (two,) = [c for c in skipped if "pip install" in c and "pytest" in c]
     test_cmd = [line for line in two.splitlines() if "pytest" in line][0]
     assert test_cmd.split(" && ", 1)[1] in (ROOT / ".ci" / "run").read_text()
     assert "python training/moea_ffnn.py" in two
