@@ -28,10 +28,9 @@ Actions (``action_mode``), clipped to [-1, 1]:
   sampled at 33 points); later
   actions are ignored. ``u = 0`` is the straight line in joint space.
 * ``"checked_via"``: ``"joint_via"`` whose path is checked against the scene before the arm moves
-  (a safety filter): if the arm would come within reach of a box anywhere along the Bézier (its
-  clearance at ``CHECK_POINTS`` points less the most any arm point can move between two of them),
-  the nearest of ``VIA_CANDIDATES`` (distance to the network's ``u``) whose path is clear is taken
-  instead; if none is, the arm stays where it is (a miss, never a collision). Without a scene it is
+  (a safety filter): if :func:`path_is_clear` cannot prove the Bézier clear of every box, the
+  nearest of ``VIA_CANDIDATES`` (distance to the network's ``u``) whose path is proven clear is
+  taken instead; if none is, the arm stays where it is (a miss, never a collision). Without a scene it is
   ``"joint_via"``.
 
 Every mode then respects the joint speed (the increment is scaled down as a whole, so the
@@ -90,8 +89,8 @@ Bézier's parameter: the ends and the middle); :func:`path_is_clear` halves the 
 where it needs to."""
 
 CHECK_HALVINGS = 11
-PROOF_EXACT = 0.02  # m: a clearance above this may be a lower bound in the proof (it is conservative)
 """How many times :func:`path_is_clear` may halve a stretch of path it cannot yet prove clear."""
+PROOF_EXACT = 0.02  # m: a clearance above this may be a lower bound in the proof (it is conservative)
 
 HAND_SPEED_MAX = 0.5
 """Hand speed an action of 1 commands in ``"hand_velocity"`` mode (and the cap of
@@ -228,21 +227,29 @@ def _via_plan(q0: np.ndarray, qg: np.ndarray, u: np.ndarray, spec: ArmSpec) -> t
     mid = 0.5 * (q0 + qg)
     via = np.clip(mid + u.astype(np.float64) * VIA_RANGE[:, None], lim[:, :1], lim[:, 1:])
     ctrl = 2.0 * via - mid  # the quadratic Bézier q0 -> ctrl -> qg passes through via at its middle
+    plan = np.concatenate([q0, ctrl, qg])
     # joint speed over the duration T: |dq/ds| ds/dτ / T, sampled along the profile (dq/ds is linear in s)
     tau = np.linspace(0.0, 1.0, _VIA_SAMPLES)[:, None, None]
-    s = minimum_jerk_s(tau)
-    rate = np.abs(2.0 * (1.0 - s) * (ctrl - q0) + 2.0 * s * (qg - ctrl)) * (30.0 * tau**2 * (1.0 - tau) ** 2)
+    rate = _bezier_rate(plan, minimum_jerk_s(tau)) * (30.0 * tau**2 * (1.0 - tau) ** 2)
     duration = (rate / (VIA_SPEED_SHARE * spec.joint_speeds[:, None])).max(axis=(0, 1))
-    return np.concatenate([q0, ctrl, qg]), np.maximum(duration, spec.dt)
+    return plan, np.maximum(duration, spec.dt)
+
+
+def _bezier_q(plan: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Angles (3, M) of ``"joint_via"`` plans (9, M) at Bézier parameters ``s`` (broadcast against (3, M))."""
+    return (1.0 - s) ** 2 * plan[0:3] + 2.0 * (1.0 - s) * s * plan[3:6] + s * s * plan[6:9]
+
+
+def _bezier_rate(plan: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """``|dq/ds|`` (3, M) of ``"joint_via"`` plans (9, M) at Bézier parameters ``s``: linear in ``s``."""
+    return np.abs(2.0 * (1.0 - s) * (plan[3:6] - plan[0:3]) + 2.0 * s * (plan[6:9] - plan[3:6]))
 
 
 def _bezier(plan: np.ndarray, s: np.ndarray, spec: ArmSpec) -> tuple[np.ndarray, np.ndarray]:
     """Angles (3, M) of ``"joint_via"`` plans (9, M) at Bézier parameters ``s`` (M,), joint limits applied,
     and ``|dq/ds|`` there (3, M)."""
-    q0, ctrl, qg = plan[0:3], plan[3:6], plan[6:9]
     lim = spec.qlim
-    q = np.clip((1.0 - s) ** 2 * q0 + 2.0 * (1.0 - s) * s * ctrl + s * s * qg, lim[:, :1], lim[:, 1:])
-    return q, np.abs(2.0 * (1.0 - s) * (ctrl - q0) + 2.0 * s * (qg - ctrl))
+    return np.clip(_bezier_q(plan, s), lim[:, :1], lim[:, 1:]), _bezier_rate(plan, s)
 
 
 def path_is_clear(plan: np.ndarray, spec: ArmSpec, scene: Scene) -> np.ndarray:
@@ -335,9 +342,7 @@ def _checked_via_plan(
 
 def _via_point(plan: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """The ``"joint_via"`` motion's angles (3, N) at the share ``tau`` (N,) of its duration."""
-    s = minimum_jerk_s(np.clip(tau, 0.0, 1.0))
-    a, b = (1.0 - s) ** 2, 2.0 * (1.0 - s) * s
-    return a * plan[0:3] + b * plan[3:6] + (s * s) * plan[6:9]
+    return _bezier_q(plan, minimum_jerk_s(np.clip(tau, 0.0, 1.0)))
 
 
 def _increments(
