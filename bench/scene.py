@@ -112,12 +112,12 @@ def judge(rs: RunSet, ref_ev: Evaluation, hard: np.ndarray) -> dict:
     )
     tasks = dict(zip(picked, per_task_triple(recorded, rs.spec.dt)))
     # a "checked_via" pick's network alone, its via points unchecked: what the safety filter stopped
-    unchecked = {i: replace(rs.policies[i], action_mode="joint_via") for i in picked}
-    alone = {
-        i: evaluate_policies([unchecked[i]], rs.heldout_tasks, rs.spec, rs.objective, scene=rs.scene)
-        for i in picked
-        if rs.policies[i].action_mode == "checked_via"
-    }
+    checked = [i for i in picked if rs.policies[i].action_mode == "checked_via"]
+    alone = {}
+    if checked:
+        unchecked = [replace(rs.policies[i], action_mode="joint_via") for i in checked]
+        ev_alone = evaluate_policies(unchecked, rs.heldout_tasks, rs.spec, rs.objective, scene=rs.scene)
+        alone = {i: (float(ev_alone.success[j].mean()), int(ev_alone.collision[j].sum())) for j, i in enumerate(checked)}
     picks = {}
     for name, s in selected.items():
         i = rs.front.ids.index(s["id"])
@@ -136,7 +136,7 @@ def judge(rs: RunSet, ref_ev: Evaluation, hard: np.ndarray) -> dict:
             "collisions": int(ev.collision[i].sum()),
             "dominated": len(dominated_by(triple, ref_triple)) > 0,
             "triple": triple,
-            "alone": (float(alone[i].success[0].mean()), int(alone[i].collision[0].sum())) if i in alone else None,
+            "alone": alone.get(i),
         }
     max_steps = int(rs.config["config"].get("max_steps", 200))
     ref_F = failures_as_misses(ref_ev, max_steps)

@@ -55,9 +55,9 @@ class SweepConfig:
 
 def _flags(cls: type) -> list[str]:
     """The ``--flags`` tyro makes of a config dataclass (nested dataclasses without a prefix, as TrainConfig's search)."""
-    out = []
+    out, hints = [], get_type_hints(cls)
     for f in fields(cls):
-        kind = get_type_hints(cls)[f.name]
+        kind = hints[f.name]
         if is_dataclass(kind):
             out += _flags(kind)  # type: ignore[arg-type]
             continue
@@ -72,9 +72,9 @@ _REFUSED = ("--seed", "--out", "--resume", "--backend", "--ray-address")
 
 def _check_flags(extra: list[str]) -> None:
     """A flag neither the sweep's nor a run's: one line naming the nearest of the flags the sweep takes."""
-    own = _flags(SweepConfig)
-    known = set(own) | set(_flags(TrainConfig))
-    runs = [f for f in _flags(TrainConfig) if f not in _REFUSED and f not in own]
+    own, train = _flags(SweepConfig), _flags(TrainConfig)
+    known = set(own) | set(train)
+    runs = [f for f in train if f not in _REFUSED and f not in own]
     for a in extra:
         if not a.startswith("--"):
             continue
