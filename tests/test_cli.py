@@ -53,6 +53,14 @@ def test_help_placeholders_and_defaults(capsys, monkeypatch):
     assert "a run trained for another arm is refused" in gui  # one docstring, no hard line break
 
 
+def test_help_never_breaks_a_docstring_mid_sentence(capsys, monkeypatch):
+    # docstrings wrapped in the source, continued by a line starting with "(" or indented in the class body
+    deploy = _help("deploy", capsys, monkeypatch)
+    assert "every motion is checked against it (default: the paper's arm)" in deploy
+    assert "in joint space or along the straight line" in deploy
+    assert "(the approach from home, the motion, the way back)" in deploy
+
+
 def test_sweep_names_the_flag_it_does_not_know(capsys):
     assert main(["sweep", "--seds", "1"]) == 2
     err = capsys.readouterr().err
