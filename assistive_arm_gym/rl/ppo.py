@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor, VecNormalize
 
 from .. import core
@@ -235,6 +236,8 @@ def train_ppo(
         verbose=0,
         **kwargs,
     )
+    if tensorboard_log is None:
+        model.set_logger(Logger(folder=None, output_formats=[]))  # SB3's default makes an empty /tmp/SB3-<time>/ per run
     history: list[dict] = []
     objective = core.ReachConfig.build(**{k: v for k, v in env_kwargs.items() if k not in ("obs_mode", "action_mode")}).objective
     curve = (

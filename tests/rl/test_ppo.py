@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import tempfile
 import zipfile
 
 import numpy as np
@@ -43,10 +44,12 @@ def test_load_ppo_policy_reads_weights_only(tmp_path):
         load_ppo_policy(tmp_path / "missing.zip", "paper")
 
 
-def test_train_ppo_stops_on_steps_or_budget():
+def test_train_ppo_stops_on_steps_or_budget(tmp_path, monkeypatch):
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # where SB3's default logger would make SB3-<time>/
     w = profile_weights("balanced")
     res = train_ppo(w, 96, n_envs=4, n_steps=16, seed=0, ppo_kwargs={"batch_size": 32, "n_epochs": 1})
     assert res.stopped_by == "timesteps" and res.env_steps == 128  # two rollouts of 4 x 16
+    assert not list(tmp_path.glob("SB3-*"))  # no log directory left behind without tensorboard
     assert [h["env_steps"] for h in res.history] == [64, 128]
     res = train_ppo(w, 10**7, budget_s=0.5, n_envs=4, n_steps=16, seed=0, ppo_kwargs={"batch_size": 32, "n_epochs": 1})
     assert res.stopped_by == "budget" and res.env_steps < 10**7
