@@ -1,6 +1,6 @@
 """How the validation floor of the profile picks moves their held-out success, over a sweep's seeds.
 
-    python bench/validation_floor.py runs/sweep_paper runs/sweep_best --out docs/results/validation_floor.md
+    python bench/validation_floor.py runs/sweep_paper runs/sweep_best --docs docs/results/validation_floor.md
 
 Reads each run of each sweep directory (``OUT/seed<N>/``: front.csv with every member's
 validation and held-out success) and re-makes every profile's pick at each floor, exactly as a
@@ -19,7 +19,7 @@ import numpy as np
 
 import assistive_arm_gym
 from assistive_arm_gym.profiles import PROFILES, validated_pick
-from assistive_arm_gym.report.sweep import commit_of
+from assistive_arm_gym.report.sweep import commit_of, machine_line
 from assistive_arm_gym.runs import read_config, read_front, write_text
 
 FLOORS = (0.0, 0.9, 0.95, 0.96, 0.97, 0.975, 0.98, 0.985, 0.99)
@@ -28,20 +28,26 @@ FLOORS = (0.0, 0.9, 0.95, 0.96, 0.97, 0.975, 0.98, 0.985, 0.99)
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("sweeps", nargs="+", type=Path)
-    ap.add_argument("--out", type=Path, default=None, help="also write the table as markdown here")
+    ap.add_argument("--docs", type=Path, default=None, help="also write the table as this docs page")
     args = ap.parse_args()
+    runs_of = {sweep: sorted(p for p in sweep.glob("seed*") if (p / "front.csv").is_file()) for sweep in args.sweeps}
+    for sweep, runs in runs_of.items():
+        if not runs:
+            raise SystemExit(f"error: {sweep} holds no finished run (seed*/front.csv)")
+    machines = [read_config(r).get("machine", {}) for runs in runs_of.values() for r in runs]
+    docs = [f"--docs {args.docs}"] if args.docs else []
+    command = " ".join(["python bench/validation_floor.py", *map(str, args.sweeps), *docs])
     lines = [
         "# Validation floor of the profile picks",
         "",
-        f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(assistive_arm_gym.__file__).parent)}`. "
-        f"Regenerate: `python bench/validation_floor.py {' '.join(map(str, args.sweeps))}`.",
+        f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(assistive_arm_gym.__file__).parent)}`, "
+        f"the runs' machine: {machine_line(machines)}. Regenerate: `{command}`.",
         "",
         "Each profile's pick re-made at each floor from the runs' own front.csv (validation and held-out "
         "success of every member); held-out success of the picks: mean over seeds / worst seed; "
         "'fallback' counts picks where no member reached the floor.",
     ]
-    for sweep in args.sweeps:
-        runs = sorted(p for p in sweep.glob("seed*") if (p / "front.csv").is_file())
+    for sweep, runs in runs_of.items():
         cfg0 = read_config(runs[0])["config"]
         seeds = [read_config(r)["config"]["seed"] for r in runs]
         lines += ["", f"## `{sweep.name}`: preset `{cfg0['preset']}`, seeds {seeds}", ""]
@@ -64,8 +70,8 @@ def main() -> None:
             lines.append(f"| {floor:.3f} | " + " | ".join(cells) + f" | {fallback} of {len(fronts) * len(PROFILES)} |")
     text = "\n".join(lines) + "\n"
     print(text)
-    if args.out:
-        write_text(args.out, text)
+    if args.docs:
+        write_text(args.docs, text)
 
 
 if __name__ == "__main__":

@@ -112,6 +112,19 @@ def test_quality_bench_judges_a_gentle_run_beside_the_paper_preset(moea_run, ppo
     assert (out / "quality.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_validation_floor_bench_remakes_the_picks_and_stamps_its_page(moea_run, tmp_path):
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    (sweep / "seed0").symlink_to(moea_run, target_is_directory=True)
+    page = tmp_path / "floor.md"
+    run_script("bench/validation_floor.py", sweep, "--docs", page)
+    md = page.read_text()
+    assert "the runs' machine: " in md and "unknown" not in md.splitlines()[2] and f"--docs {page}`" in md
+    assert re.search(r"## `sweep`: preset `\w+`, seeds \[\d+\]", md) and md.count(" of 4 |") == 9  # 9 floors, 4 picks each
+    empty = run_script("bench/validation_floor.py", tmp_path / "none", check=False)
+    assert empty.returncode != 0 and "holds no finished run" in empty.stderr
+
+
 def test_a_kept_search_result_is_taken_only_for_the_same_search(tmp_path, capsys):
     from bench.search import keep, kept_result, methods, search_key
 
