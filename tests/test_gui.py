@@ -33,9 +33,10 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 # One test process runs the browser tests, one after the other (pytest -n 2 --dist loadgroup): each has its own
 # GUI server, board emulator and chromium, and their waits are real time.
 pytestmark = pytest.mark.xdist_group("browser")
-STATE_TIMEOUT = 30_000
-"""How long (ms) a test waits for the page to show a state: generous, since a machine loaded on both
-cores takes seconds to render what takes milliseconds alone; the wait ends as soon as it shows."""
+STATE_TIMEOUT = 120_000
+"""How long (ms) a test waits for the page to show a state or to take a click: generous, since a machine
+loaded on both cores takes seconds to render what takes milliseconds alone (and Playwright's own 30 s
+default then runs out); the wait ends as soon as it shows."""
 
 
 def test_urdf_forward_kinematics_equals_the_package(tmp_path):
@@ -68,6 +69,13 @@ def _launch(playwright):
     return playwright.chromium.launch(
         executable_path=CHROMIUM, args=["--no-sandbox", "--use-gl=swiftshader", "--enable-unsafe-swiftshader"]
     )
+
+
+def _page(browser, **kwargs):
+    """A new page whose every wait and click allows STATE_TIMEOUT."""
+    page = browser.new_page(**kwargs)
+    page.set_default_timeout(STATE_TIMEOUT)
+    return page
 
 
 def _settle(page) -> None:
@@ -126,9 +134,9 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
     selected = json.loads((moea_run / "selected.json").read_text())
     with sync_playwright() as p:
         browser = _launch(p)
-        page = browser.new_page(viewport={"width": 1400, "height": 1000})
+        page = _page(browser, viewport={"width": 1400, "height": 1000})
         page.goto(url)
-        page.get_by_role("button", name="glass_of_water").wait_for(timeout=30_000)
+        page.get_by_role("button", name="glass_of_water").wait_for(timeout=STATE_TIMEOUT)
         page.screenshot(path=tmp_path / "loaded.png")
 
         # a task-profile button selects its pick and shows its objectives as selected.json has them
@@ -180,7 +188,7 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
         page.get_by_text("connected: ssc32").wait_for(timeout=STATE_TIMEOUT)
         page.get_by_role("button", name="glass_of_water").click()
         page.get_by_role("button", name="Send motion").click()
-        page.get_by_text("done (exit 0)").wait_for(timeout=60_000)
+        page.get_by_text("done (exit 0)").wait_for(timeout=STATE_TIMEOUT)
         page.screenshot(path=tmp_path / "sent.png")
         page.get_by_role("button", name="STOP").click()
         page.get_by_text("stopped (nothing was being sent)").wait_for(timeout=STATE_TIMEOUT)
@@ -215,10 +223,10 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
     first.write_bytes(b"not a controller")
     with sync_playwright() as p:
         browser = _launch(p)
-        one, two = browser.new_page(), browser.new_page()
+        one, two = _page(browser), _page(browser)
         for page in (one, two):
             page.goto(url)
-            page.get_by_role("button", name="Load run").wait_for(timeout=30_000)
+            page.get_by_role("button", name="Load run").wait_for(timeout=STATE_TIMEOUT)
         for bad, says in ((tmp_path / "missing", "cannot load"), (broken, "cannot load")):
             box = one.get_by_role("textbox").first
             box.fill(str(bad))
@@ -242,7 +250,7 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
         assert emu.wait_for(lambda events: sum(e.kind == "move" for e in events) >= 3, timeout=30)
         emu.close()  # the board vanishes mid-motion
         try:
-            two.get_by_text("board failure").wait_for(timeout=30_000)
+            two.get_by_text("board failure").wait_for(timeout=STATE_TIMEOUT)
         except Exception:  # say what the page shows instead
             pytest.fail(
                 "no 'board failure' after the board vanished; the page says:\n" + two.locator("body").inner_text()[-3000:]
@@ -264,9 +272,9 @@ def test_stopping_the_gui_mid_motion_stops_the_servos_first(gui_server):
     url, emu, proc = gui_server
     with sync_playwright() as p:
         browser = _launch(p)
-        page = browser.new_page()
+        page = _page(browser)
         page.goto(url)
-        page.get_by_role("button", name="balanced").wait_for(timeout=30_000)
+        page.get_by_role("button", name="balanced").wait_for(timeout=STATE_TIMEOUT)
         page.get_by_role("button", name="balanced").click()
         _settle(page)
         page.get_by_role("button", name="Send motion").click()
@@ -289,9 +297,9 @@ def test_dragging_the_goal_gizmo_out_of_reach_is_refused(gui_server):
     url, _, _ = gui_server
     with sync_playwright() as p:
         browser = _launch(p)
-        page = browser.new_page(viewport={"width": 1200, "height": 800})
+        page = _page(browser, viewport={"width": 1200, "height": 800})
         page.goto(url)
-        page.get_by_role("button", name="P1").wait_for(timeout=30_000)
+        page.get_by_role("button", name="P1").wait_for(timeout=STATE_TIMEOUT)
         goal_x = page.locator("input[type=text]").nth(3)
         assert goal_x.input_value() == "0.15"
         motion = page.get_by_text("steps (").inner_text()

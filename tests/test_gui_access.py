@@ -177,6 +177,7 @@ def test_a_page_of_another_site_cannot_use_the_gui_in_the_users_browser(gui):
         with sync_playwright() as p:
             browser = _launch(p)
             context = browser.new_context()
+            context.set_default_timeout(STATE_TIMEOUT)
             page = context.new_page()
             # without the token the page says where to find it
             response = page.goto(f"http://localhost:{port}/")
@@ -184,9 +185,9 @@ def test_a_page_of_another_site_cannot_use_the_gui_in_the_users_browser(gui):
             assert "printed at start" in page.content()
             # the user's own page, opened with the URL printed at start: the GUI loads (and sets the cookie)
             page.goto(f"http://localhost:{port}/?token={TOKEN}")
-            page.get_by_role("button", name="Send motion").wait_for(timeout=30_000)
+            page.get_by_role("button", name="Send motion").wait_for(timeout=STATE_TIMEOUT)
             page.goto(f"http://localhost:{port}/")  # the cookie now stands for the token
-            page.get_by_role("button", name="Send motion").wait_for(timeout=30_000)
+            page.get_by_role("button", name="Send motion").wait_for(timeout=STATE_TIMEOUT)
             # a page of another site (another port of localhost, or 127.0.0.1), in the same browser
             for host in ("localhost", "127.0.0.1"):
                 other = context.new_page()
