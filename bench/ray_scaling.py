@@ -92,18 +92,21 @@ def main(cfg: Config) -> None:
         results["local"] = _measure(search, cfg.generations)
     finally:
         search.problem.close()
-    for cpus, shards in ((1, 0), (2, 0), (2, 2)):
+    for cpus, variants in ((1, (0,)), (2, (0, 2))):  # one runtime per CPU count
         start_ray(num_cpus=cpus)
-        search = _search(cfg, workers=1)
-        backend = RayIslands(search, shards)
-        search.use_backend(backend)
-        cores = sorted(os.sched_getaffinity(0))[:cpus]
-        for pid in backend.pids:
-            os.sched_setaffinity(pid, cores)
         try:
-            results[f"ray{cpus}" + (f"_shards{shards}" if shards else "")] = _measure(search, cfg.generations)
+            for shards in variants:
+                search = _search(cfg, workers=1)
+                backend = RayIslands(search, shards)
+                search.use_backend(backend)
+                cores = sorted(os.sched_getaffinity(0))[:cpus]
+                for pid in backend.pids:
+                    os.sched_setaffinity(pid, cores)
+                try:
+                    results[f"ray{cpus}" + (f"_shards{shards}" if shards else "")] = _measure(search, cfg.generations)
+                finally:
+                    search.backend.close()
         finally:
-            search.backend.close()
             ray.shutdown()
     print(
         f"islands {list(cfg.islands)}, {cfg.generations} timed generations, {cfg.train_tasks} training tasks, "
