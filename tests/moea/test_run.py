@@ -128,14 +128,16 @@ def test_same_seed_same_front_and_resume_equals_uninterrupted(quick_run, tmp_pat
 
 
 def test_a_run_stopped_while_cma_es_pushes_the_ends_resumes_to_the_same_front(tmp_path):
-    push = ("--quick", "--seed", "3", "--no-progress", "--no-figures", "--push-ends", "1", "3", "1", "--push-popsize", "6")
+    push = ("--quick", "--seed", "3", "--no-progress", "--no-figures", "--generations", "8")
+    push += ("--push-ends", "1", "3", "1", "--push-popsize", "6")
     whole, stopped = tmp_path / "whole", tmp_path / "stopped"
     run(*push, "--out", whole)
     hist = read_csv(whole / "history.csv")
-    assert len(hist) == 16 + 5 and int(hist[-1]["evaluations"]) == 16 * 160 + 5 * 6
+    assert len(hist) == 8 + 5 and int(hist[-1]["evaluations"]) == 8 * 160 + 5 * 6
     assert json.loads((whole / "config.json").read_text())["config"]["search"]["push_ends"] == [1, 3, 1]
     assert "then CMA-ES pushing the front's ends for 5 generations of 6" in (whole / "summary.md").read_text()
-    first = run(*push, "--out", stopped, "--stop-after", "18", check=False)  # after the first of three distance generations
+    assert len(read_csv(whole / "front.csv")) > 5  # a front to push the ends of
+    first = run(*push, "--out", stopped, "--stop-after", "10", check=False)  # after the first of three distance generations
     assert first.returncode == 130, first.stderr
     run("--resume", stopped, "--no-progress", "--no-figures")
     assert (stopped / "front.csv").read_bytes() == (whole / "front.csv").read_bytes()
