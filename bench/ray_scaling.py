@@ -152,7 +152,8 @@ def _page(cfg: Config, results: dict, same: bool) -> str:
         "# What Ray buys on one machine",
         "",
         f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(assistive_arm_gym.__file__).parent)}`, "
-        f"machine: {machine_line([machine_info()])}. Regenerate: `{command}` (alone: it times the machine).",
+        f"search seed 0 (one timed run per backend), machine: {machine_line([machine_info()])}. "
+        f"Regenerate: `{command}` (alone: it times the machine).",
         "",
         f"The same search (islands {list(cfg.islands)}, {cfg.train_tasks} training tasks, migration every 2 "
         f"generations) for {cfg.generations} timed generations on each backend. Driver time: the wall clock "
