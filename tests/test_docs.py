@@ -1,12 +1,16 @@
 """The README's and the docs' code blocks, run as a reader runs them: in file order, in a fresh
-working directory beside the repository's scripts and examples. A block that cannot run in a test
-(a server that runs until Ctrl-C, a paper-scale job, a cluster, the test suite itself) carries
-``<!-- not run: why -->`` on the line before its fence and is checked otherwise (below)."""
+working directory beside the repository's scripts and examples. A block that works on the main
+job's run carries ``<!-- given: runs/paper -->`` on the line before its fence: the test puts a
+``--quick`` run there first (the session's shared one, copied), as the README's first command
+would have. A block that cannot run in a test (a server that runs until Ctrl-C, a paper-scale
+job, a cluster, the test suite itself) carries ``<!-- not run: why -->`` and is checked
+otherwise (below)."""
 
 from __future__ import annotations
 
 import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -15,12 +19,20 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
-FENCE = re.compile(r"(?:^<!-- not run: (?P<why>[^>]+) -->\n)?^```(?P<lang>python|bash)\n(?P<code>.*?)^```$", re.M | re.S)
+FENCE = re.compile(
+    r"(?:^<!-- (?:not run: (?P<why>[^>]+)|given: (?P<given>runs/paper)) -->\n)?^```(?P<lang>python|bash)\n(?P<code>.*?)^```$",
+    re.M | re.S,
+)
 SHARED = ("training", "deploy", "examples", "bench")
 
 
 def blocks(page: Path) -> list[tuple[str, str, str | None]]:
     return [(m["lang"], m["code"], m["why"]) for m in FENCE.finditer(page.read_text())]
+
+
+def given(page: Path) -> bool:
+    """Whether a block of ``page`` works on the main job's ``runs/paper``."""
+    return any(m["given"] for m in FENCE.finditer(page.read_text()))
 
 
 def _run(lang: str, code: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -30,9 +42,11 @@ def _run(lang: str, code: str, cwd: Path) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.parametrize("page", [p for p in PAGES if blocks(p)], ids=lambda p: p.name)
-def test_every_code_block_runs(page, tmp_path):
+def test_every_code_block_runs(page, tmp_path, request):
     for name in SHARED:
         (tmp_path / name).symlink_to(ROOT / name)
+    if given(page):
+        shutil.copytree(request.getfixturevalue("quick_moea_run"), tmp_path / "runs" / "paper")
     ran = 0
     for i, (lang, code, why) in enumerate(blocks(page)):
         if why:
