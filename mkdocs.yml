@@ -58,6 +58,6 @@ nav:
       - results/sweep_gentle_large.md
       - results/performance.md
       - results/ray_scaling.md
-      - search.md
-      - quality.md
+      - results/search.md
+      - results/quality.md
   - API reference: api.md
