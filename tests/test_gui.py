@@ -136,14 +136,14 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
         browser = _launch(p)
         page = _page(browser, viewport={"width": 1400, "height": 1000})
         page.goto(url)
-        page.get_by_role("button", name="glass_of_water").wait_for(timeout=STATE_TIMEOUT)
+        page.get_by_role("button", name="glass_of_water").wait_for()
         page.screenshot(path=tmp_path / "loaded.png")
 
         # a task-profile button selects its pick and shows its objectives as selected.json has them
         page.get_by_role("button", name="glass_of_water").click()
         pick = selected["glass_of_water"]
         shown = f"f_time = {pick['f_time']:.6g}, f_distance = {pick['f_distance']:.6g}, f_stability = {pick['f_stability']:.6g}"
-        page.get_by_text(f"profile glass_of_water → {pick['id']}").wait_for(timeout=STATE_TIMEOUT)
+        page.get_by_text(f"profile glass_of_water → {pick['id']}").wait_for()
         assert shown in page.get_by_text("profile glass_of_water").inner_text()
 
         # play: the time slider advances (its number box: inputs are start x3, goal x3, frame, q1..q3, IK target x3)
@@ -167,7 +167,7 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
         want = forward_kinematics(np.array(q), spec)
         hand = "hand (" + ", ".join(f"{v:.4f}" for v in want) + ") m"
         try:
-            page.get_by_text(hand).wait_for(timeout=STATE_TIMEOUT)
+            page.get_by_text(hand).wait_for()
         except Exception:  # say what the page shows instead
             pytest.fail(f"no '{hand}' after typing q = {q}; the page shows: {page.get_by_text('hand (').all_inner_texts()}")
 
@@ -176,22 +176,22 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
         goal_x = boxes.nth(3)
         goal_x.fill("0.9")
         goal_x.press("Enter")
-        page.get_by_text("refused: goal").wait_for(timeout=STATE_TIMEOUT)
+        page.get_by_text("refused: goal").wait_for()
         assert "is not reachable" in page.get_by_text("refused: goal").inner_text()
         assert page.get_by_text("steps (").inner_text() == before
         goal_x.fill("0.15")
         goal_x.press("Enter")
-        page.get_by_text("goal reachable").wait_for(timeout=STATE_TIMEOUT)
+        page.get_by_text("goal reachable").wait_for()
 
         # the real arm: connect to the emulator, send the motion, the emulator gets the planned pulses
         page.get_by_role("button", name="Connect").click()
-        page.get_by_text("connected: ssc32").wait_for(timeout=STATE_TIMEOUT)
+        page.get_by_text("connected: ssc32").wait_for()
         page.get_by_role("button", name="glass_of_water").click()
         page.get_by_role("button", name="Send motion").click()
-        page.get_by_text("done (exit 0)").wait_for(timeout=STATE_TIMEOUT)
+        page.get_by_text("done (exit 0)").wait_for()
         page.screenshot(path=tmp_path / "sent.png")
         page.get_by_role("button", name="STOP").click()
-        page.get_by_text("stopped (nothing was being sent)").wait_for(timeout=STATE_TIMEOUT)
+        page.get_by_text("stopped (nothing was being sent)").wait_for()
         browser.close()
     # the emulator got the planned motion: the pick's rollout from P1's start to P1's goal, ending at its last pose
     net = load_controller(moea_run / "controllers" / f"{pick['id']}.safetensors")
@@ -226,7 +226,7 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
         one, two = _page(browser), _page(browser)
         for page in (one, two):
             page.goto(url)
-            page.get_by_role("button", name="Load run").wait_for(timeout=STATE_TIMEOUT)
+            page.get_by_role("button", name="Load run").wait_for()
         for bad, says in ((tmp_path / "missing", "cannot load"), (broken, "cannot load")):
             box = one.get_by_role("textbox").first
             box.fill(str(bad))
@@ -234,23 +234,23 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
             _server_has(two, str(bad))
             one.get_by_role("button", name="Load run").click()
             # the other tab sees the same state
-            two.get_by_text(f"{says} {bad}").wait_for(timeout=STATE_TIMEOUT)
+            two.get_by_text(f"{says} {bad}").wait_for()
         # back to the good run; send a motion and pull the serial port away while it plays
         box = one.get_by_role("textbox").first
         box.fill(str(moea_run))
         box.press("Enter")
         _server_has(two, str(moea_run))
         one.get_by_role("button", name="Load run").click()
-        two.get_by_text("controllers on the front").wait_for(timeout=STATE_TIMEOUT)
+        two.get_by_text("controllers on the front").wait_for()
         one.get_by_role("button", name="balanced").click()
-        two.get_by_text("profile balanced →").wait_for(timeout=STATE_TIMEOUT)
+        two.get_by_text("profile balanced →").wait_for()
         one.get_by_role("button", name="Send motion").click()
-        two.get_by_text("sending").wait_for(timeout=STATE_TIMEOUT)
+        two.get_by_text("sending").wait_for()
         # pull the board away once the motion is playing on it
         assert emu.wait_for(lambda events: sum(e.kind == "move" for e in events) >= 3, timeout=30)
         emu.close()  # the board vanishes mid-motion
         try:
-            two.get_by_text("board failure").wait_for(timeout=STATE_TIMEOUT)
+            two.get_by_text("board failure").wait_for()
         except Exception:  # say what the page shows instead
             pytest.fail(
                 "no 'board failure' after the board vanished; the page says:\n" + two.locator("body").inner_text()[-3000:]
@@ -259,7 +259,7 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
         two.get_by_role("button", name="P2").click()
         expect(two.locator("input[type=text]").nth(3)).to_have_value("0.05", timeout=STATE_TIMEOUT)  # P2's goal x, 5 cm
         two.get_by_role("button", name="STOP").click()
-        two.get_by_text("stopped (nothing was being sent)").wait_for(timeout=STATE_TIMEOUT)
+        two.get_by_text("stopped (nothing was being sent)").wait_for()
         browser.close()
     assert proc.poll() is None
 
@@ -274,7 +274,7 @@ def test_stopping_the_gui_mid_motion_stops_the_servos_first(gui_server):
         browser = _launch(p)
         page = _page(browser)
         page.goto(url)
-        page.get_by_role("button", name="balanced").wait_for(timeout=STATE_TIMEOUT)
+        page.get_by_role("button", name="balanced").wait_for()
         page.get_by_role("button", name="balanced").click()
         _settle(page)
         page.get_by_role("button", name="Send motion").click()
@@ -299,7 +299,7 @@ def test_dragging_the_goal_gizmo_out_of_reach_is_refused(gui_server):
         browser = _launch(p)
         page = _page(browser, viewport={"width": 1200, "height": 800})
         page.goto(url)
-        page.get_by_role("button", name="P1").wait_for(timeout=STATE_TIMEOUT)
+        page.get_by_role("button", name="P1").wait_for()
         goal_x = page.locator("input[type=text]").nth(3)
         assert goal_x.input_value() == "0.15"
         motion = page.get_by_text("steps (").inner_text()

@@ -185,14 +185,14 @@ def test_a_page_of_another_site_cannot_use_the_gui_in_the_users_browser(gui):
             assert "printed at start" in page.content()
             # the user's own page, opened with the URL printed at start: the GUI loads (and sets the cookie)
             page.goto(f"http://localhost:{port}/?token={TOKEN}")
-            page.get_by_role("button", name="Send motion").wait_for(timeout=STATE_TIMEOUT)
+            page.get_by_role("button", name="Send motion").wait_for()
             page.goto(f"http://localhost:{port}/")  # the cookie now stands for the token
-            page.get_by_role("button", name="Send motion").wait_for(timeout=STATE_TIMEOUT)
+            page.get_by_role("button", name="Send motion").wait_for()
             # a page of another site (another port of localhost, or 127.0.0.1), in the same browser
             for host in ("localhost", "127.0.0.1"):
                 other = context.new_page()
                 other.goto(f"http://{host}:{evil.server_port}/")
-                other.wait_for_function("document.title !== ''", timeout=STATE_TIMEOUT)
+                other.wait_for_function("document.title !== ''")
                 assert other.title() == "REFUSED", host
             browser.close()
     finally:
