@@ -94,12 +94,12 @@ def main(cfg: Config) -> None:
         search.problem.close()
     for cpus, variants in ((1, (0,)), (2, (0, 2))):  # one runtime per CPU count
         start_ray(num_cpus=cpus)
+        cores = sorted(os.sched_getaffinity(0))[:cpus]
         try:
             for shards in variants:
                 search = _search(cfg, workers=1)
                 backend = RayIslands(search, shards)
                 search.use_backend(backend)
-                cores = sorted(os.sched_getaffinity(0))[:cpus]
                 for pid in backend.pids:
                     os.sched_setaffinity(pid, cores)
                 try:

@@ -34,7 +34,8 @@ def main() -> None:
     for sweep, runs in runs_of.items():
         if not runs:
             raise SystemExit(f"error: {sweep} holds no finished run (seed*/front.csv)")
-    machines = [read_config(r).get("machine", {}) for runs in runs_of.values() for r in runs]
+    configs = {r: read_config(r) for runs in runs_of.values() for r in runs}
+    machines = [c.get("machine", {}) for c in configs.values()]
     docs = [f"--docs {args.docs}"] if args.docs else []
     command = " ".join(["python bench/validation_floor.py", *map(str, args.sweeps), *docs])
     lines = [
@@ -48,8 +49,8 @@ def main() -> None:
         "'fallback' counts picks where no member reached the floor.",
     ]
     for sweep, runs in runs_of.items():
-        cfg0 = read_config(runs[0])["config"]
-        seeds = [read_config(r)["config"]["seed"] for r in runs]
+        cfg0 = configs[runs[0]]["config"]
+        seeds = [configs[r]["config"]["seed"] for r in runs]
         lines += ["", f"## `{sweep.name}`: preset `{cfg0['preset']}`, seeds {seeds}", ""]
         lines += ["| floor | " + " | ".join(PROFILES) + " | fallback |", "|---|" + "---|" * (len(PROFILES) + 1)]
         fronts = []
