@@ -222,8 +222,10 @@ _HELD_GUARD = threading.Lock()
 
 
 def write_atomic(path: str | Path, write: Callable[[IO[Any]], object], binary: bool = False) -> Path:
-    """Call ``write(f)`` on a temporary file beside ``path`` (``.<name>.tmp``), then move it into place."""
+    """Call ``write(f)`` on a temporary file beside ``path`` (``.<name>.tmp``), then move it into place
+    (its directory made first if it is missing, e.g. a bench's new ``--docs`` page)."""
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
     try:
         f: IO[Any]

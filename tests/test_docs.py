@@ -1,10 +1,15 @@
 """The README's and the docs' code blocks, run as a reader runs them: in file order, in a fresh
-working directory beside the repository's scripts and examples. A block that works on the main
-job's run carries ``<!-- given: runs/paper -->`` on the line before its fence: the test puts a
-``--quick`` run there first (the session's shared one, copied), as the README's first command
-would have. A block that cannot run in a test (a server that runs until Ctrl-C, a paper-scale
-job, a cluster, the test suite itself) carries ``<!-- not run: why -->`` and is checked
-otherwise (below)."""
+working directory beside the repository's scripts and examples. Comment lines right above a fence
+say how it runs:
+
+- ``<!-- given: runs/paper -->``: the block works on the main job's run; the test puts a ``--quick``
+  run there first (the session's shared one, copied), as the README's first command would have.
+- ``<!-- quick: why -->``: the block takes minutes, serves until Ctrl-C or plays on a real board.
+  ``-m slow`` runs it (with every other block of its page, in order) after sourcing
+  ``tests/docs_quick.sh``: the same commands with quick settings, servers started and stopped,
+  the board an emulator on a pseudo-terminal.
+- ``<!-- not run: why -->``: only the README's two commands (they are CI itself: the test command
+  is checked to be ``.ci/run``'s) and a cluster of several machines."""
 
 from __future__ import annotations
 
@@ -13,60 +18,95 @@ import re
 import shutil
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
-FENCE = re.compile(
-    r"(?:^<!-- (?:not run: (?P<why>[^>]+)|given: (?P<given>runs/paper)) -->\n)?^```(?P<lang>python|bash)\n(?P<code>.*?)^```$",
-    re.M | re.S,
-)
+FENCE = re.compile(r"(?P<marks>(?:^<!-- [^\n]*-->\n)*)^```(?P<lang>python|bash)\n(?P<code>.*?)^```$", re.M | re.S)
+MARK = re.compile(r"<!-- (not run|quick|given): ([^\n]+?) -->")
 SHARED = ("training", "deploy", "examples", "bench")
+QUICK = ROOT / "tests" / "docs_quick.sh"
 
 
-def blocks(page: Path) -> list[tuple[str, str, str | None]]:
-    return [(m["lang"], m["code"], m["why"]) for m in FENCE.finditer(page.read_text())]
+@dataclass(frozen=True)
+class Block:
+    lang: str
+    code: str
+    marks: dict[str, str]  # "not run" / "quick" / "given" -> what the comment says
 
 
-def given(page: Path) -> bool:
-    """Whether a block of ``page`` works on the main job's ``runs/paper``."""
-    return any(m["given"] for m in FENCE.finditer(page.read_text()))
+def blocks(page: Path) -> list[Block]:
+    found = []
+    for m in FENCE.finditer(page.read_text()):
+        marks = dict(MARK.findall(m["marks"]))
+        assert marks.get("given", "runs/paper") == "runs/paper", f"{page.name}: only runs/paper can be given"
+        found.append(Block(m["lang"], m["code"], marks))
+    return found
 
 
-def _run(lang: str, code: str, cwd: Path) -> subprocess.CompletedProcess:
-    argv = [sys.executable, "-c", code] if lang == "python" else ["bash", "-euo", "pipefail", "-c", code]
-    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPATH": str(ROOT)}
-    return subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+def _run(block: Block, cwd: Path, quick: bool) -> None:
+    code = f"source {QUICK}\n{block.code}" if quick and block.lang == "bash" else block.code
+    argv = [sys.executable, "-c", code] if block.lang == "python" else ["bash", "-euo", "pipefail", "-c", code]
+    path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"  # `python` is this interpreter
+    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPATH": str(ROOT), "PATH": path, "COLUMNS": "200"}
+    proc = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True, timeout=1200)
+    tail = f"{proc.stdout[-2000:]}\n{proc.stderr[-3000:]}"
+    assert proc.returncode == 0, f"block ({block.lang}) failed:\n{block.code}\n{tail}"
 
 
-@pytest.mark.parametrize("page", [p for p in PAGES if blocks(p)], ids=lambda p: p.name)
-def test_every_code_block_runs(page, tmp_path, request):
+def _reader_dir(page: Path, tmp_path: Path, request) -> Path:
+    """A reader's working directory: the repository's scripts linked file by file and its inputs
+    copied, so that what the blocks write (results, command logs beside an input) stays in it."""
     for name in SHARED:
-        (tmp_path / name).symlink_to(ROOT / name)
-    if given(page):
+        for src in (ROOT / name).rglob("*"):
+            if src.is_file() and not {"__pycache__", "results"} & set(src.relative_to(ROOT).parts):
+                dst = tmp_path / src.relative_to(ROOT)
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                if src.suffix == ".py":
+                    dst.symlink_to(src)
+                else:
+                    shutil.copyfile(src, dst)
+    if any("given" in b.marks for b in blocks(page)):
         shutil.copytree(request.getfixturevalue("quick_moea_run"), tmp_path / "runs" / "paper")
-    ran = 0
-    for i, (lang, code, why) in enumerate(blocks(page)):
-        if why:
-            continue
-        proc = _run(lang, code, tmp_path)
-        tail = f"{proc.stdout[-2000:]}\n{proc.stderr[-3000:]}"
-        assert proc.returncode == 0, f"{page.name} block {i + 1} ({lang}) failed:\n{code}\n{tail}"
-        ran += 1
-    assert ran or all(why for *_, why in blocks(page))
+    return tmp_path
 
 
-def test_blocks_not_run_are_the_two_commands_and_named_servers_and_long_jobs():
-    readme = blocks(ROOT / "README.md")
-    skipped = [code for _, code, why in readme if why]
+def _plain(page: Path) -> list[Block]:
+    return [b for b in blocks(page) if not {"not run", "quick"} & b.marks.keys()]
+
+
+@pytest.mark.parametrize("page", [p for p in PAGES if _plain(p)], ids=lambda p: p.name)
+def test_every_code_block_runs(page, tmp_path, request):
+    """The blocks a reader runs in seconds (-m slow runs the quick ones)."""
+    cwd = _reader_dir(page, tmp_path, request)
+    for block in _plain(page):
+        _run(block, cwd, quick=False)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page", [p for p in PAGES if any("quick" in b.marks for b in blocks(p))], ids=lambda p: p.name)
+def test_every_quick_block_runs_with_quick_settings(page, tmp_path, request):
+    """A page with a quick block, all its blocks in order, the quick ones through tests/docs_quick.sh."""
+    cwd = _reader_dir(page, tmp_path, request)
+    for block in blocks(page):
+        if "not run" not in block.marks:
+            _run(block, cwd, quick="quick" in block.marks)
+
+
+def test_blocks_not_run_are_the_two_commands_and_a_cluster_of_machines():
+    not_run = {p.name: [b for b in blocks(p) if "not run" in b.marks] for p in PAGES}
+    assert {name: len(bs) for name, bs in not_run.items() if bs} == {"README.md": 1, "clusters.md": 1}
+    assert "ray start --address=HEAD_IP" in not_run["clusters.md"][0].code
+    skipped = [b.code for b in not_run["README.md"]]
     # the two commands: the test command is exactly .ci/run's, the main job is the training script's default run
     (two,) = [c for c in skipped if "pip install" in c and "pytest" in c]
     test_cmd = [line for line in two.splitlines() if "pytest" in line][0]
     assert test_cmd.split(" && ", 1)[1] in (ROOT / ".ci" / "run").read_text()
     assert "python training/moea_ffnn.py" in two
     for page in PAGES:
-        for *_, why in blocks(page):
-            if why:
-                assert len(why.strip()) > 10, f"{page.name}: say why a block is not run"
+        for block in blocks(page):
+            for kind in ("not run", "quick"):
+                assert len(block.marks.get(kind, "say why")) > 6, f"{page.name}: say why a block is {kind}"
