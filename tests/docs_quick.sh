@@ -5,7 +5,8 @@
 #     serves (tests/test_gui.py drives it in chromium), an emulator at the end of the block;
 #   - the real board (/dev/ttyUSB0, a deploy that plays without --port) is an SSC-32 emulator on a
 #     pseudo-terminal, and a port the docs show as /dev/pts/N is the emulator's;
-#   - pip does not install: it checks that the extras it names are installed (the suite's install step did).
+#   - pip does not install: it checks that the versions and extras it names are installed (the
+#     suite's install step did).
 
 _servers=()
 _board=""
@@ -106,6 +107,9 @@ import sys
 from importlib import metadata
 
 extras = [e for a in sys.argv[1:] for m in re.finditer(r"\.\[([^]]+)\]", a) for e in m[1].split(",")]
+for pin in (a for a in sys.argv[1:] if "==" in a):  # e.g. torch==2.13.0: that version is the one installed
+    name, version = pin.split("==")
+    assert metadata.version(name).split("+")[0] == version, f"{name} {metadata.version(name)} is installed, not {version}"
 declared = metadata.metadata("assistive_arm_gym").get_all("Provides-Extra") or []
 for extra in extras:
     assert extra in declared, f"pip install names an extra the project does not declare: {extra}"

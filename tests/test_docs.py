@@ -8,8 +8,8 @@ say how it runs:
   ``-m slow`` runs it (with every other block of its page, in order) after sourcing
   ``tests/docs_quick.sh``: the same commands with quick settings, servers started and stopped,
   the board an emulator on a pseudo-terminal.
-- ``<!-- not run: why -->``: only the README's two commands (they are CI itself: the test command
-  is checked to be ``.ci/run``'s) and a cluster of several machines."""
+- ``<!-- not run: why -->``: only the README's test command (it is CI itself: it is checked to be
+  what ``.ci/run`` runs) and a cluster of several machines."""
 
 from __future__ import annotations
 
@@ -96,16 +96,15 @@ def test_every_quick_block_runs_with_quick_settings(page, tmp_path, request):
             _run(block, cwd, quick="quick" in block.marks)
 
 
-def test_blocks_not_run_are_the_two_commands_and_a_cluster_of_machines():
+def test_blocks_not_run_are_the_test_command_and_a_cluster_of_machines():
     not_run = {p.name: [b for b in blocks(p) if "not run" in b.marks] for p in PAGES}
     assert {name: len(bs) for name, bs in not_run.items() if bs} == {"README.md": 1, "clusters.md": 1}
     assert "ray start --address=HEAD_IP" in not_run["clusters.md"][0].code
-    skipped = [b.code for b in not_run["README.md"]]
-    # the two commands: the test command is exactly .ci/run's, the main job is the training script's default run
-    (two,) = [c for c in skipped if "pip install" in c and "pytest" in c]
-    test_cmd = [line for line in two.splitlines() if "pytest" in line][0]
+    # the test command is exactly .ci/run's; the main job (a quick block) is the training script's default run
+    (test_cmd,) = [line for line in not_run["README.md"][0].code.splitlines() if "pytest" in line]
     assert test_cmd.split(" && ", 1)[1] in (ROOT / ".ci" / "run").read_text()
-    assert "python training/moea_ffnn.py" in two
+    (main_job,) = [b for b in blocks(ROOT / "README.md") if "quick" in b.marks and "moea_ffnn.py" in b.code]
+    assert "pip install torch==2.13.0 -e . && python training/moea_ffnn.py\n" in main_job.code
     for page in PAGES:
         for block in blocks(page):
             for kind in ("not run", "quick"):
