@@ -47,14 +47,15 @@ def blocks(page: Path) -> list[Block]:
     return found
 
 
-def _run(block: Block, cwd: Path, quick: bool) -> None:
-    code = f"source {QUICK}\n{block.code}" if quick and block.lang == "bash" else block.code
+def _run(page: Path, block: Block, cwd: Path) -> None:
+    """Run ``block`` in ``cwd``; a quick bash block after sourcing tests/docs_quick.sh."""
+    code = f"source {QUICK}\n{block.code}" if "quick" in block.marks and block.lang == "bash" else block.code
     argv = [sys.executable, "-c", code] if block.lang == "python" else ["bash", "-euo", "pipefail", "-c", code]
     path = f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"  # `python` is this interpreter
     env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPATH": str(ROOT), "PATH": path, "COLUMNS": "200"}
     proc = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True, timeout=1200)
     tail = f"{proc.stdout[-2000:]}\n{proc.stderr[-3000:]}"
-    assert proc.returncode == 0, f"block ({block.lang}) failed:\n{block.code}\n{tail}"
+    assert proc.returncode == 0, f"{page.name}: a {block.lang} block failed:\n{block.code}\n{tail}"
 
 
 def _reader_dir(page: Path, tmp_path: Path, request) -> Path:
@@ -83,7 +84,7 @@ def test_every_code_block_runs(page, tmp_path, request):
     """The blocks a reader runs in seconds (-m slow runs the quick ones)."""
     cwd = _reader_dir(page, tmp_path, request)
     for block in _plain(page):
-        _run(block, cwd, quick=False)
+        _run(page, block, cwd)
 
 
 @pytest.mark.slow
@@ -93,7 +94,7 @@ def test_every_quick_block_runs_with_quick_settings(page, tmp_path, request):
     cwd = _reader_dir(page, tmp_path, request)
     for block in blocks(page):
         if "not run" not in block.marks:
-            _run(block, cwd, quick="quick" in block.marks)
+            _run(page, block, cwd)
 
 
 def test_blocks_not_run_are_the_test_command_and_a_cluster_of_machines():
@@ -108,4 +109,4 @@ def test_blocks_not_run_are_the_test_command_and_a_cluster_of_machines():
     for page in PAGES:
         for block in blocks(page):
             for kind in ("not run", "quick"):
-                assert len(block.marks.get(kind, "say why")) > 6, f"{page.name}: say why a block is {kind}"
+                assert len(block.marks.get(kind, "the reason is given")) > 10, f"{page.name}: say why a block is {kind}"
