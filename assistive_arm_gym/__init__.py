@@ -9,12 +9,14 @@ from typing import Any
 
 from gymnasium.envs.registration import register, registry
 
-from .arm import ArmSpec, DHJoint, forward_kinematics, joint_frames
-from .core import MAX_EPISODE_STEPS, OBJECTIVE_NAMES, ObjectiveConfig, ReachConfig
-from .evaluator import Evaluation, Policy, evaluate_policies, evaluate_population, rollout
-from .ik import IKResult, inverse_kinematics
-from .network import FFNNArch
-from .tasks import Task, Workspace, paper_task, sample_tasks
+from assistive_arm_gym.evaluation.evaluator import Policy, evaluate_policies, evaluate_population, rollout
+from assistive_arm_gym.evaluation.results import Evaluation
+from assistive_arm_gym.policies.network import ControllerFileError, FFNNArch
+from assistive_arm_gym.sim.arm import ArmSpec, DHJoint, forward_kinematics, joint_frames
+from assistive_arm_gym.sim.ik import IKResult, inverse_kinematics
+from assistive_arm_gym.sim.objectives import OBJECTIVE_NAMES, ObjectiveConfig
+from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS, ReachConfig
+from assistive_arm_gym.sim.tasks import Task, Workspace, paper_task, sample_tasks
 
 __all__ = [
     "ArmSpec",
@@ -45,13 +47,13 @@ __all__ = [
 
 __version__ = "0.2.0"
 
-_TORCH_PARTS = {"FFNN", "load_controller", "save_controller", "ControllerFileError"}
+_TORCH_PARTS = {"FFNN", "load_controller", "save_controller"}
 
 
 def __getattr__(name: str) -> Any:
     # The torch controller loads on first use (importing torch takes about 1.5 s).
     if name in _TORCH_PARTS:
-        from . import controller
+        from assistive_arm_gym.policies import controller
 
         return getattr(controller, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -23,7 +23,8 @@ import assistive_arm_gym
 from assistive_arm_gym.report.compare import compare_runs
 from assistive_arm_gym.report.compare_files import write_comparison
 from assistive_arm_gym.report.sweep import commit_of, interval_text, machine_line
-from assistive_arm_gym.runs import read_config, write_atomic, write_text
+from assistive_arm_gym.rundir.contents import read_config
+from assistive_arm_gym.rundir.files import write_atomic, write_text
 
 SETS = (
     ("moea_front", "MOEA front (all members)"),

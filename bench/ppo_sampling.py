@@ -24,8 +24,8 @@ import tyro
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 
-from assistive_arm_gym.profiles import profile_weights
-from assistive_arm_gym.rl import make_vec_env
+from assistive_arm_gym.evaluation.profiles import profile_weights
+from assistive_arm_gym.rl.ppo import make_vec_env
 
 
 class RolloutTimer(BaseCallback):

@@ -6,7 +6,7 @@
 On the same ``--heldout`` tasks (default 500, drawn with the run's held-out seed, never
 trained on), each run's front is evaluated in float64 under its own objective, beside the
 classical reference (IK + minimum jerk, joint space and straight line, swept over duration;
-``assistive_arm_gym.reference``) under the same objective:
+``assistive_arm_gym.evaluation.reference``) under the same objective:
 
 * every profile pick's held-out success with its 95 % Wilson interval, and whether a
   reference member (or the balanced PPO policy of ``--ppo``) dominates it;
@@ -36,15 +36,16 @@ import numpy as np
 import tyro
 
 import assistive_arm_gym
-from assistive_arm_gym.evaluator import Evaluation, evaluate_policies
-from assistive_arm_gym.indicators import dominated_by, hypervolume, wilson_interval
-from assistive_arm_gym.policies import RunSet, load_run
-from assistive_arm_gym.profiles import PROFILES, select_index
-from assistive_arm_gym.reference import minimum_jerk_profile, reference_family
+from assistive_arm_gym.evaluation.evaluator import evaluate_policies
+from assistive_arm_gym.evaluation.indicators import dominated_by, hypervolume, wilson_interval
+from assistive_arm_gym.evaluation.profiles import PROFILES, select_index
+from assistive_arm_gym.evaluation.reference import minimum_jerk_profile, reference_family
+from assistive_arm_gym.evaluation.results import Evaluation
+from assistive_arm_gym.loading.run import RunSet, load_run
 from assistive_arm_gym.report.data import hand_motion, trajectory_data
 from assistive_arm_gym.report.figures import new_figure, save_figure
-from assistive_arm_gym.runs import RunError, read_json, write_text
-from assistive_arm_gym.tasks import Task, paper_task, sample_tasks
+from assistive_arm_gym.rundir.files import RunError, read_json, write_text
+from assistive_arm_gym.sim.tasks import Task, paper_task, sample_tasks
 
 GLASS = "glass_of_water"
 

@@ -27,10 +27,13 @@ import numpy as np
 import tyro
 
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
-from assistive_arm_gym.moea import ControllerProblem, IslandSearch, SearchSettings, preset_config
+from assistive_arm_gym.moea.islands import IslandSearch
+from assistive_arm_gym.moea.problem import ControllerProblem
 from assistive_arm_gym.moea.ray_backend import RayIslands, require_ray, start_ray
-from assistive_arm_gym.runs import write_text
-from assistive_arm_gym.tasks import make_run_tasks
+from assistive_arm_gym.moea.search_settings import SearchSettings
+from assistive_arm_gym.moea.train_config import preset_config
+from assistive_arm_gym.rundir.files import write_text
+from assistive_arm_gym.sim.tasks import make_run_tasks
 
 
 @dataclass(frozen=True)
@@ -145,7 +148,7 @@ def _page(cfg: Config, results: dict, same: bool) -> str:
 
     import assistive_arm_gym
     from assistive_arm_gym.report.sweep import commit_of, machine_line
-    from assistive_arm_gym.runs import machine_info
+    from assistive_arm_gym.util.machine import machine_info
 
     command = "python bench/ray_scaling.py" + (" --quick" if cfg.quick else "") + f" --docs {cfg.docs}"
     L = [

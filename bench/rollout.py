@@ -35,9 +35,12 @@ import numpy as np
 import tyro
 
 import assistive_arm_gym
-from assistive_arm_gym import FFNN, FFNNArch, core, evaluate_population, paper_task, sample_tasks
-from assistive_arm_gym.arm import ArmSpec
-from assistive_arm_gym.scene import Scene
+from assistive_arm_gym import FFNN, FFNNArch, evaluate_population, paper_task, sample_tasks
+from assistive_arm_gym.sim import step as core
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.lanes import Lanes
+from assistive_arm_gym.sim.objectives import ObjectiveConfig
+from assistive_arm_gym.sim.scene import Scene
 
 
 @dataclass(frozen=True)
@@ -81,7 +84,7 @@ def timed_batched(weights, tasks, arch, steps, dtype, repeats):
 
 def timed_core(lanes0, spec, scene, actions, repeats) -> float:
     """Best-of-``repeats`` seconds of ``len(actions)`` core steps of copies of ``lanes0``."""
-    cfg = core.ObjectiveConfig()
+    cfg = ObjectiveConfig()
     best = float("inf")
     for _ in range(repeats):
         lanes = lanes0.take(np.arange(len(lanes0)))
@@ -97,7 +100,7 @@ def scene_cost(args: RolloutBench, rng: np.random.Generator) -> float:
     tasks = sample_tasks(rng, args.K, spec, scene=scene)
     start = np.repeat(np.array([t.start_q for t in tasks]), args.P, axis=0)
     goal = np.repeat(np.array([t.goal for t in tasks]), args.P, axis=0)
-    lanes = core.Lanes.start(spec, start, goal, dtype=np.float32, scene=scene)
+    lanes = Lanes.start(spec, start, goal, dtype=np.float32, scene=scene)
     steps = min(args.steps, 50)
     actions = rng.uniform(-1.0, 1.0, size=(steps, 3, len(lanes))).astype(np.float32)
     free = timed_core(lanes, spec, None, actions, args.repeats)
@@ -189,7 +192,8 @@ def write_page(page: Path, args: RolloutBench, rows: list[tuple[str, str]], argv
     import sys
 
     from assistive_arm_gym.report.sweep import commit_of, machine_line
-    from assistive_arm_gym.runs import machine_info, write_text
+    from assistive_arm_gym.rundir.files import write_text
+    from assistive_arm_gym.util.machine import machine_info
 
     given = list(sys.argv[1:] if argv is None else argv)
     lines = [

@@ -30,12 +30,13 @@ import numpy as np
 import tyro
 
 import assistive_arm_gym
-from assistive_arm_gym.evaluator import Evaluation, evaluate_policies
-from assistive_arm_gym.indicators import dominated_by, hypervolume, non_dominated, wilson_interval
-from assistive_arm_gym.policies import RunSet, load_run
+from assistive_arm_gym.evaluation.evaluator import evaluate_policies
+from assistive_arm_gym.evaluation.indicators import dominated_by, hypervolume, non_dominated, wilson_interval
+from assistive_arm_gym.evaluation.results import Evaluation
+from assistive_arm_gym.loading.run import RunSet, load_run
 from assistive_arm_gym.report.data import hand_motion
-from assistive_arm_gym.runs import RunError, read_json, write_text
-from assistive_arm_gym.tasks import straight_line_collides
+from assistive_arm_gym.rundir.files import RunError, read_json, write_text
+from assistive_arm_gym.sim.tasks import straight_line_collides
 
 
 @dataclass(frozen=True)
@@ -83,7 +84,7 @@ def failures_as_misses(ev: Evaluation, max_steps: int) -> np.ndarray:
 def reference(rs: RunSet, steps: tuple[int, ...], seconds: float, cache: Path) -> tuple[list, Evaluation, float]:
     """The reference family on the run's held-out tasks; the plans are kept in ``cache`` (a pickle of the
     planner's paths, by task) so that a second bench of the same tasks does not plan again."""
-    from assistive_arm_gym.planning import ScenePlanner
+    from assistive_arm_gym.evaluation.planning import ScenePlanner
 
     kept = pickle.loads(cache.read_bytes()) if cache.is_file() else {"paths": {}, "plan_s": 0.0}
     paths: dict = kept["paths"]

@@ -46,12 +46,15 @@ import tyro
 
 import assistive_arm_gym
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
-from assistive_arm_gym.indicators import hypervolume, mean_interval
-from assistive_arm_gym.moea import ControllerProblem, IslandSearch, SearchSettings, preset_config
-from assistive_arm_gym.profiles import PROFILES, select_index
+from assistive_arm_gym.evaluation.indicators import hypervolume, mean_interval
+from assistive_arm_gym.evaluation.profiles import PROFILES, select_index
+from assistive_arm_gym.moea.islands import IslandSearch
+from assistive_arm_gym.moea.problem import ControllerProblem
+from assistive_arm_gym.moea.search_settings import SearchSettings
+from assistive_arm_gym.moea.train_config import preset_config
 from assistive_arm_gym.report.figures import new_figure, save_figure
-from assistive_arm_gym.runs import write_atomic
-from assistive_arm_gym.tasks import make_run_tasks
+from assistive_arm_gym.rundir.files import write_atomic
+from assistive_arm_gym.sim.tasks import make_run_tasks
 
 BUDGET = 112_000
 
@@ -256,7 +259,7 @@ def compare(cfg: SearchBench) -> None:
                 flush=True,
             )
     from assistive_arm_gym.report.sweep import commit_of, machine_line
-    from assistive_arm_gym.runs import machine_info
+    from assistive_arm_gym.util.machine import machine_info
 
     command = "python bench/search.py" + (f" --seeds {' '.join(map(str, seeds))}" if not cfg.quick else " --quick")
     command += (f" --budget {budget}" if budget != BUDGET and not cfg.quick else "") + (

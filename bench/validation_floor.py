@@ -4,7 +4,7 @@
 
 Reads each run of each sweep directory (``OUT/seed<N>/``: front.csv with every member's
 validation and held-out success) and re-makes every profile's pick at each floor, exactly as a
-run does (:func:`assistive_arm_gym.profiles.validated_pick`). Prints, per floor, each pick's
+run does (:func:`assistive_arm_gym.evaluation.profiles.validated_pick`). Prints, per floor, each pick's
 held-out success as mean and worst seed, and how many picks fell back below the floor. The
 picks never see the held-out tasks; this bench does, to choose the default floor.
 """
@@ -18,9 +18,10 @@ from pathlib import Path
 import numpy as np
 
 import assistive_arm_gym
-from assistive_arm_gym.profiles import PROFILES, validated_pick
+from assistive_arm_gym.evaluation.profiles import PROFILES, validated_pick
 from assistive_arm_gym.report.sweep import commit_of, machine_line
-from assistive_arm_gym.runs import read_config, read_front, write_text
+from assistive_arm_gym.rundir.contents import read_config, read_front
+from assistive_arm_gym.rundir.files import write_text
 
 FLOORS = (0.0, 0.9, 0.95, 0.96, 0.97, 0.975, 0.98, 0.985, 0.99)
 

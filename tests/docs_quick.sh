@@ -2,7 +2,7 @@
 # commands run as written, except that
 #   - runs and benches that take minutes get their quick settings (the table below);
 #   - a server (gui, emulator) is started in the background; the GUI is stopped with Ctrl-C once it
-#     serves (tests/test_gui.py drives it in chromium), an emulator at the end of the block;
+#     serves (tests/gui/test_gui.py drives it in chromium), an emulator at the end of the block;
 #   - the real board (/dev/ttyUSB0, a deploy that plays without --port) is an SSC-32 emulator on a
 #     pseudo-terminal, and a port the docs show as /dev/pts/N is the emulator's;
 #   - pip does not install: it checks that the versions and extras it names are installed (the

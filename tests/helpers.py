@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from assistive_arm_gym import ArmSpec, inverse_kinematics
-from assistive_arm_gym.core import OBS_SCALE
+from assistive_arm_gym.sim.step import OBS_SCALE
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,5 +1,5 @@
 import sys
 
-from . import main
+from assistive_arm_gym.commands import main
 
 sys.exit(main())

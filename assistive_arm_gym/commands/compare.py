@@ -16,11 +16,11 @@ from typing import Annotated
 
 import tyro
 
-from ..cliargs import description, optional
-from ..report.compare import compare_runs
-from ..report.compare_files import write_comparison
-from ..runs import RunError
-from ..strict import cut
+from assistive_arm_gym.report.compare import compare_runs
+from assistive_arm_gym.report.compare_files import write_comparison
+from assistive_arm_gym.rundir.files import RunError
+from assistive_arm_gym.util.cli_help import description, optional
+from assistive_arm_gym.util.strict import cut
 
 __all__ = ["CompareConfig", "main"]
 

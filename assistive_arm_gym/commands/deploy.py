@@ -14,8 +14,8 @@ import sys
 
 import tyro
 
-from ..hardware.player import EXIT_INTERRUPTED
-from ..hardware.session import RealArmConfig, run_real_arm
+from assistive_arm_gym.hardware.player import EXIT_INTERRUPTED
+from assistive_arm_gym.hardware.session import RealArmConfig, run_real_arm
 
 __all__ = ["main"]
 

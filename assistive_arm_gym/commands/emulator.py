@@ -13,10 +13,10 @@ from typing import Annotated, Literal
 
 import tyro
 
-from ..cliargs import optional
-from ..hardware.emulator import format_event, make_emulator
-from ..signals import StopSignals
-from ..strict import cut
+from assistive_arm_gym.hardware.emulator import format_event, make_emulator
+from assistive_arm_gym.util.cli_help import optional
+from assistive_arm_gym.util.signals import StopSignals
+from assistive_arm_gym.util.strict import cut
 
 __all__ = ["EmulatorConfig", "main"]
 

@@ -13,10 +13,10 @@ import time
 
 import tyro
 
-from ..cliargs import description
-from ..gui import GuiConfig, serve
-from ..signals import StopSignals
-from ..strict import cut
+from assistive_arm_gym.gui import GuiConfig, serve
+from assistive_arm_gym.util.cli_help import description
+from assistive_arm_gym.util.signals import StopSignals
+from assistive_arm_gym.util.strict import cut
 
 __all__ = ["main"]
 

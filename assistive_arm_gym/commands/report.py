@@ -17,13 +17,14 @@ from typing import Annotated, Literal
 import numpy as np
 import tyro
 
-from ..cliargs import optional
-from ..controller import ControllerFileError, load_controller
-from ..report.data import ReportError, front_data
-from ..report.files import write_controller_figures, write_figures
-from ..scene import Scene
-from ..strict import cut
-from ..tasks import Task, check_reachable, paper_task, reachable_paper_tasks
+from assistive_arm_gym.policies.controller import load_controller
+from assistive_arm_gym.policies.network import ControllerFileError
+from assistive_arm_gym.report.data import ReportError, front_data
+from assistive_arm_gym.report.files import write_controller_figures, write_figures
+from assistive_arm_gym.sim.scene import Scene
+from assistive_arm_gym.sim.tasks import Task, check_reachable, paper_task, reachable_paper_tasks
+from assistive_arm_gym.util.cli_help import optional
+from assistive_arm_gym.util.strict import cut
 
 __all__ = ["ReportConfig", "main"]
 

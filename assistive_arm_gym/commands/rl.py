@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import sys
 
-from ..rl.config import parse_baseline_config
-from ..rl.runner import run_baseline
-from ..strict import cut
+from assistive_arm_gym.rl.config import parse_baseline_config
+from assistive_arm_gym.rl.runner import run_baseline
+from assistive_arm_gym.util.strict import cut
 
 __all__ = ["main"]
 

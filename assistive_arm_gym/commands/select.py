@@ -12,9 +12,9 @@ from typing import Annotated
 
 import tyro
 
-from ..cliargs import optional
-from ..policies import select_controller
-from ..strict import cut
+from assistive_arm_gym.loading.run import select_controller
+from assistive_arm_gym.util.cli_help import optional
+from assistive_arm_gym.util.strict import cut
 
 __all__ = ["SelectConfig", "main"]
 

@@ -20,13 +20,13 @@ from typing import Annotated, Literal, get_type_hints
 
 import tyro
 
-from ..cliargs import description, optional
-from ..moea.config import TrainConfig
-from ..moea.ray_backend import IslandLost
-from ..moea.sweep import run_sweep, sweep_configs
-from ..report.sweep import publish_sweep, summarise_sweep
-from ..runs import RunError
-from ..strict import cut
+from assistive_arm_gym.moea.ray_backend import IslandLost
+from assistive_arm_gym.moea.sweep import run_sweep, sweep_configs
+from assistive_arm_gym.moea.train_config import TrainConfig
+from assistive_arm_gym.report.sweep import publish_sweep, summarise_sweep
+from assistive_arm_gym.rundir.files import RunError
+from assistive_arm_gym.util.cli_help import description, optional
+from assistive_arm_gym.util.strict import cut
 
 __all__ = ["SweepConfig", "main"]
 

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import sys
 
-from ..moea.config import parse_train_config
-from ..moea.ray_backend import IslandLost
-from ..moea.run import train
-from ..runs import RunError
-from ..strict import cut
+from assistive_arm_gym.moea.ray_backend import IslandLost
+from assistive_arm_gym.moea.run import train
+from assistive_arm_gym.moea.train_config import parse_train_config
+from assistive_arm_gym.rundir.files import RunError
+from assistive_arm_gym.util.strict import cut
 
 __all__ = ["main"]
 

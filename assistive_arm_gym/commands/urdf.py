@@ -1,4 +1,4 @@
-"""``assistive-arm urdf``: write an arm as URDF (:meth:`~assistive_arm_gym.arm.ArmSpec.to_urdf`), or a URDF as an arm file.
+"""``assistive-arm urdf``: write an arm as URDF (:meth:`~assistive_arm_gym.sim.arm.ArmSpec.to_urdf`), or a URDF as an arm file.
 
     assistive-arm urdf --out assistive_arm.urdf                       # the paper's arm, for ROS 2 / MoveIt, MuJoCo, viser
     assistive-arm urdf --arm examples/arms/desktop.toml               # another arm, to stdout
@@ -15,10 +15,10 @@ from typing import Annotated
 
 import tyro
 
-from ..arm import ArmSpec
-from ..cliargs import description, optional
-from ..runs import write_text
-from ..strict import cut
+from assistive_arm_gym.rundir.files import write_text
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.util.cli_help import description, optional
+from assistive_arm_gym.util.strict import cut
 
 __all__ = ["UrdfConfig", "main"]
 

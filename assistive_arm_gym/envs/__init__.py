@@ -1,6 +1,2 @@
 """``AssistiveArmReach-v0`` over the simulation core: the single env, the Gymnasium vector env
 and the lane state they share with SB3's ``ReachVecEnv``."""
-
-from .reach_env import AssistiveArmReachEnv, AssistiveArmReachVectorEnv, ReachLanes, make_spaces, resolve_reset
-
-__all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "ReachLanes", "make_spaces", "resolve_reset"]

@@ -10,12 +10,12 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from .. import core
-from ..core import MAX_EPISODE_STEPS, OBS_SCALE, VEL_SCALE, ReachConfig
-from ..ik import inverse_kinematics
-from ..lanes import line_features
-from ..scene import check_free
-from ..tasks import Task, check_reachable, check_start_q, paper_task, sample_tasks
+from assistive_arm_gym.sim import step as core
+from assistive_arm_gym.sim.ik import inverse_kinematics
+from assistive_arm_gym.sim.lanes import Lanes, line_features
+from assistive_arm_gym.sim.scene import check_free
+from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS, OBS_SCALE, VEL_SCALE, ReachConfig
+from assistive_arm_gym.sim.tasks import Task, check_reachable, check_start_q, paper_task, sample_tasks
 
 __all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "ReachLanes", "make_spaces", "resolve_reset"]
 
@@ -91,7 +91,7 @@ def resolve_reset(rng: np.random.Generator, options: dict | None, config: ReachC
     else:
         assert sampled is not None
         goal = np.asarray(sampled.goal, dtype=np.float64)
-    lanes = core.Lanes.start(spec, q[None], goal[None])
+    lanes = Lanes.start(spec, q[None], goal[None])
     if lanes.dist[0] <= tolerance:
         raise ValueError(
             f"the start is already within the goal tolerance of the goal {goal.tolist()}: "
@@ -102,12 +102,12 @@ def resolve_reset(rng: np.random.Generator, options: dict | None, config: ReachC
     return q, goal
 
 
-def start_lanes(config: ReachConfig, q: np.ndarray, goal: np.ndarray) -> core.Lanes:
+def start_lanes(config: ReachConfig, q: np.ndarray, goal: np.ndarray) -> Lanes:
     """Lanes at ``q`` (N, 3) for ``goal`` (N, 3) in the config's scene (with the straight-line features when
     the observation needs them)."""
     cfg = config
     line = line_features(q, goal, cfg.spec, cfg.scene) if cfg.obs_mode == "joints_line" else None
-    return core.Lanes.start(cfg.spec, q, goal, scene=cfg.scene, line=line)
+    return Lanes.start(cfg.spec, q, goal, scene=cfg.scene, line=line)
 
 
 class ReachLanes:
@@ -125,7 +125,7 @@ class ReachLanes:
         self.max_episode_steps = int(max_episode_steps)
         self.rngs = [seeding.np_random(None)[0] for _ in range(self.n)]
         zeros = np.zeros((self.n, 3))
-        self.lanes = core.Lanes.start(config.spec, zeros, zeros)
+        self.lanes = Lanes.start(config.spec, zeros, zeros)
         self.started = False
         self.elapsed = np.zeros(self.n, dtype=np.int64)
 
@@ -172,7 +172,7 @@ class AssistiveArmReachEnv(gym.Env):
     single-objective learners use :func:`assistive_arm_gym.wrappers.scalarize`.
 
     The arm is kinematic: an action becomes a joint-angle increment, applied within the
-    joint speed and the joint limits; the simulation core (:mod:`assistive_arm_gym.core`)
+    joint speed and the joint limits; the simulation core (:mod:`assistive_arm_gym.sim.step`)
     holds the step, the objectives and the termination, shared with the vector env and the
     population evaluator.
 
@@ -192,7 +192,7 @@ class AssistiveArmReachEnv(gym.Env):
     HAND_ACCEL_MAX`` (4 m/s²), the speed capped at HAND_SPEED_MAX. Both are then scaled down
     as a whole to the joint speed limit. ``"minimum_jerk"``: the first action of an episode
     chooses a minimum-jerk motion (duration, ending, how close to the joint speed limit; see
-    :mod:`assistive_arm_gym.core`), later actions are ignored.
+    :mod:`assistive_arm_gym.sim.step`), later actions are ignored.
 
     ## Observation Space
     ``Box`` of float64. ``obs_mode="paper"`` (default): the paper's controller input, goal
@@ -225,13 +225,13 @@ class AssistiveArmReachEnv(gym.Env):
     distance`` (eq. 6) and ``f_stability = Σ|a| dt + w_end · arrival speed + w_vc · n_vc``
     (eq. 7). With ``stability="smooth"``, ``f_stability = w_jerk · sqrt(Σ|jerk|² dt) +
     w_peak · max|a| + w_end · arrival speed`` (the start from rest counted), decomposed per
-    step by telescoping (see :mod:`assistive_arm_gym.core`). ``info["objectives"]`` holds the
+    step by telescoping (see :mod:`assistive_arm_gym.sim.step`). ``info["objectives"]`` holds the
     running sums as floats, so on the last step of an episode it holds that episode's
     objectives.
 
     ## Starting State
     At rest. Without options, the start and goal are drawn with ``self.np_random`` from
-    :class:`assistive_arm_gym.tasks.Workspace`: hand in front of the body (x > 0), below
+    :class:`assistive_arm_gym.sim.tasks.Workspace`: hand in front of the body (x > 0), below
     the shoulder, at least 2 cm inside the reach, start-goal distance 10-50 cm. Options:
     ``start_q`` (3 joint angles, rad) or ``start`` (hand position, m, solved by IK),
     ``goal`` (hand position, m), ``task`` (``"P1"``/``"P2"`` of Table 3, or a ``Task``).
@@ -244,8 +244,8 @@ class AssistiveArmReachEnv(gym.Env):
 
     ## Arguments
     ``gymnasium.make("AssistiveArmReach-v0", **kwargs)`` passes its keywords on. The problem is
-    one :class:`~assistive_arm_gym.core.ReachConfig` (``config``); any of its fields, or of its
-    :class:`~assistive_arm_gym.core.ObjectiveConfig`, can be given by name instead.
+    one :class:`~assistive_arm_gym.sim.step.ReachConfig` (``config``); any of its fields, or of its
+    :class:`~assistive_arm_gym.sim.step.ObjectiveConfig`, can be given by name instead.
 
     | Parameter        | Type            | Default   | Description                                        |
     |------------------|-----------------|-----------|----------------------------------------------------|
@@ -280,7 +280,7 @@ class AssistiveArmReachEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
         self.metadata = dict(self.metadata, render_fps=round(1.0 / self.config.spec.dt))
-        self._lanes: core.Lanes | None = None
+        self._lanes: Lanes | None = None
         self._path: list[np.ndarray] = []
         self._renderer: Any = None
 
@@ -312,7 +312,7 @@ class AssistiveArmReachEnv(gym.Env):
             self.render()
         return self._get_obs(), self._get_info()
 
-    def _started(self) -> core.Lanes:
+    def _started(self) -> Lanes:
         if self._lanes is None:
             raise RuntimeError("call reset() before step()")
         return self._lanes
@@ -346,7 +346,7 @@ class AssistiveArmReachEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human' to gymnasium.make")
             return None
-        from .render import ArmRenderer  # lazy: matplotlib only when drawing
+        from assistive_arm_gym.envs.render import ArmRenderer  # lazy: matplotlib only when drawing
 
         if self._renderer is None:
             self._renderer = ArmRenderer(self.config.spec, human=self.render_mode == "human")

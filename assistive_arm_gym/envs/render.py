@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..arm import ArmSpec, joint_frames
+from assistive_arm_gym.sim.arm import ArmSpec, joint_frames
 
 __all__ = ["ArmRenderer", "arm_points", "draw_arm", "setup_axes"]
 

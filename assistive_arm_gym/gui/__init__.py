@@ -15,11 +15,11 @@ from typing import Annotated
 
 import tyro
 
-from ..arm import ArmSpec
-from ..cliargs import optional
-from ..scene import Scene
-from .access import Access, guarded_handshake, new_token
-from .app import ArmGui, check_gui_run
+from assistive_arm_gym.gui.access import Access, guarded_handshake, new_token
+from assistive_arm_gym.gui.app import ArmGui, check_gui_run
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.scene import Scene
+from assistive_arm_gym.util.cli_help import optional
 
 __all__ = ["GuiConfig", "serve"]
 

@@ -2,8 +2,8 @@
 
 Every browser tab shows the same state (viser's GUI and scene are the server's); a closed tab
 leaves the server running. Nothing here simulates or validates on its own: motions come from
-:func:`~assistive_arm_gym.evaluator.rollout`, goals are checked by
-:func:`~assistive_arm_gym.tasks.check_reachable` (the env's own messages), the real arm is driven
+:func:`~assistive_arm_gym.evaluation.evaluator.rollout`, goals are checked by
+:func:`~assistive_arm_gym.sim.tasks.check_reachable` (the env's own messages), the real arm is driven
 by :func:`~assistive_arm_gym.hardware.session.run_real_arm` (deploy/real_arm.py's code and checks).
 """
 
@@ -17,22 +17,22 @@ from typing import Any
 
 import numpy as np
 
-from .. import core
-from ..arm import ArmSpec, forward_kinematics
-from ..checks import miss_text
-from ..evaluator import Policy, rollout
-from ..hardware.session import check_same_arm
-from ..ik import inverse_kinematics
-from ..network import read_selected
-from ..policies import load_run
-from ..reference import MinimumJerkPlanner
-from ..report.figures import motion_plot_image
-from ..runs import read_csv
-from ..scene import Scene
-from ..strict import cut
-from ..tasks import Task, check_reachable, check_start_q, default_task, paper_task, reachable_paper_tasks
-from .real_arm import ARM_CONTROLS_OFF, RealArmControls, fmt_vec
-from .scene_view import GREEN, GREY, RED, SceneView
+from assistive_arm_gym.evaluation.evaluator import Policy, rollout
+from assistive_arm_gym.evaluation.paper_check import miss_text
+from assistive_arm_gym.evaluation.reference import MinimumJerkPlanner
+from assistive_arm_gym.gui.real_arm import ARM_CONTROLS_OFF, RealArmControls, fmt_vec
+from assistive_arm_gym.gui.scene_view import GREEN, GREY, RED, SceneView
+from assistive_arm_gym.hardware.session import check_same_arm
+from assistive_arm_gym.loading.run import load_run
+from assistive_arm_gym.policies.network import read_selected
+from assistive_arm_gym.report.figures import motion_plot_image
+from assistive_arm_gym.rundir.files import read_csv
+from assistive_arm_gym.sim.arm import ArmSpec, forward_kinematics
+from assistive_arm_gym.sim.ik import inverse_kinematics
+from assistive_arm_gym.sim.objectives import OBJECTIVE_NAMES, ObjectiveConfig
+from assistive_arm_gym.sim.scene import Scene
+from assistive_arm_gym.sim.tasks import Task, check_reachable, check_start_q, default_task, paper_task, reachable_paper_tasks
+from assistive_arm_gym.util.strict import cut
 
 __all__ = ["GuiState", "ArmGui", "check_gui_run"]
 
@@ -46,7 +46,7 @@ FRONT_ORIGIN = np.array([0.1, -1.05, -0.95])
 
 def fmt_objectives(values) -> str:
     """How the GUI shows (f_time, f_distance, f_stability): six significant digits each."""
-    return ", ".join(f"{k} = {float(v):.6g}" for k, v in zip(core.OBJECTIVE_NAMES, values))
+    return ", ".join(f"{k} = {float(v):.6g}" for k, v in zip(OBJECTIVE_NAMES, values))
 
 
 def check_gui_run(run_dir: str, spec: ArmSpec):
@@ -208,7 +208,7 @@ class ArmGui(SceneView, RealArmControls):
                 selected, heldout, held = read_selected(run_dir), None, Path(run_dir) / "heldout.csv"
                 if held.is_file():
                     rows = {r["id"]: r for r in read_csv(held)}
-                    heldout = np.array([[float(rows[c][k]) for k in core.OBJECTIVE_NAMES] for c in loaded.front.ids])
+                    heldout = np.array([[float(rows[c][k]) for k in OBJECTIVE_NAMES] for c in loaded.front.ids])
             except Exception as exc:  # a missing, foreign or damaged directory must not take the server down
                 self.status.content = f"**cannot load {run_dir}**: {cut(str(exc))}"
             else:
@@ -368,7 +368,7 @@ class ArmGui(SceneView, RealArmControls):
         elif bool(ev.success[0, 0]):
             outcome = "reached"
         else:
-            outcome = f"**{miss_text('goal', float(ev.final_distance[0, 0]), core.ObjectiveConfig().goal_tolerance)}**"
+            outcome = f"**{miss_text('goal', float(ev.final_distance[0, 0]), ObjectiveConfig().goal_tolerance)}**"
         st.summary = (
             f"{len(q) - 1} steps ({(len(q) - 1) * self.spec.dt:.2f} s), {outcome}; this task: {fmt_objectives(ev.objectives[0])}"
         )

@@ -18,14 +18,14 @@ from typing import Any
 import numpy as np
 import serial
 
-from ..arm import forward_kinematics
-from ..hardware.boards import board_class
-from ..hardware.calibration import load_calibration
-from ..hardware.session import RealArmConfig, run_real_arm
-from ..hardware.trajectory import Trajectory, write_trajectory_csv
-from ..ik import inverse_kinematics
-from ..strict import cut
-from ..tasks import check_reachable, check_start_q
+from assistive_arm_gym.hardware.calibration import load_calibration
+from assistive_arm_gym.hardware.pwm import board_class
+from assistive_arm_gym.hardware.session import RealArmConfig, run_real_arm
+from assistive_arm_gym.hardware.trajectory import Trajectory, write_trajectory_csv
+from assistive_arm_gym.sim.arm import forward_kinematics
+from assistive_arm_gym.sim.ik import inverse_kinematics
+from assistive_arm_gym.sim.tasks import check_reachable, check_start_q
+from assistive_arm_gym.util.strict import cut
 
 __all__ = ["ARM_CONTROLS_OFF", "RealArmControls", "fmt_vec"]
 

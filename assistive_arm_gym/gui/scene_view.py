@@ -1,5 +1,5 @@
 """The GUI's 3-D view: the arm (red where a pose touches a box), the scene's boxes, the workspace, start, goal
-and the hand's path; and the checks a task gets in a scene (the env's own: :func:`~assistive_arm_gym.scene.check_free`)."""
+and the hand's path; and the checks a task gets in a scene (the env's own: :func:`~assistive_arm_gym.sim.scene.check_free`)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from ..arm import ArmSpec, joint_frames
-from ..scene import Scene, check_free, nearest
+from assistive_arm_gym.sim.arm import ArmSpec, joint_frames
+from assistive_arm_gym.sim.scene import Scene, check_free, nearest
 
 __all__ = ["SceneView", "BLUE", "GREEN", "GREY", "RED"]
 

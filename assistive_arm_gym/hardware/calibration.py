@@ -30,8 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..strict import parse_toml
-from .boards import BOARDS, SSC32, Maestro
+from assistive_arm_gym.hardware.pwm import BOARDS, SSC32, Maestro
+from assistive_arm_gym.util.strict import parse_toml
 
 __all__ = [
     "JOINT_NAMES",

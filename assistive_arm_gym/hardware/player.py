@@ -11,10 +11,10 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Literal
 
-from ..signals import StopSignals
-from .board import PORT_ERRORS, Board, BoardError
-from .calibration import Calibration
-from .trajectory import MotionPlan
+from assistive_arm_gym.hardware.board import PORT_ERRORS, Board, BoardError
+from assistive_arm_gym.hardware.calibration import Calibration
+from assistive_arm_gym.hardware.trajectory import MotionPlan
+from assistive_arm_gym.util.signals import StopSignals
 
 #: What ends a play as a board failure: the board's answers and the port going away.
 _BOARD_FAILURES: tuple[type[Exception], ...] = (BoardError, *PORT_ERRORS)

@@ -13,16 +13,19 @@ from typing import Annotated, Literal, TextIO
 import numpy as np
 import serial
 
-from ..arm import ArmSpec
-from ..cliargs import optional
-from ..objectives import ObjectiveConfig
-from ..scene import Scene, nearest
-from ..strict import cut
-from ..tasks import Task, check_reachable, reachable_paper_tasks
-from .boards import board_class
-from .calibration import CalibrationError, load_calibration
-from .player import EXIT_BOARD, EXIT_OK, EXIT_REJECTED, CommandLog, RecordingPort, encode_commands, plan_commands, play
-from .trajectory import (
+from assistive_arm_gym.hardware.calibration import CalibrationError, load_calibration
+from assistive_arm_gym.hardware.player import (
+    EXIT_BOARD,
+    EXIT_OK,
+    EXIT_REJECTED,
+    CommandLog,
+    RecordingPort,
+    encode_commands,
+    plan_commands,
+    play,
+)
+from assistive_arm_gym.hardware.pwm import board_class
+from assistive_arm_gym.hardware.trajectory import (
     MAX_PLAY_S,
     Trajectory,
     TrajectoryError,
@@ -33,6 +36,12 @@ from .trajectory import (
     wire_time_problems,
     write_trajectory_csv,
 )
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.objectives import ObjectiveConfig
+from assistive_arm_gym.sim.scene import Scene, nearest
+from assistive_arm_gym.sim.tasks import Task, check_reachable, reachable_paper_tasks
+from assistive_arm_gym.util.cli_help import optional
+from assistive_arm_gym.util.strict import cut
 
 __all__ = [
     "RealArmConfig",
@@ -71,7 +80,7 @@ class RealArmConfig:
     """Controller file to roll out in the simulator from --start-q to --goal; the result is played."""
     reference: Annotated[Literal["joint", "cartesian"] | None, optional("{joint,cartesian}")] = None
     """Play the classical reference instead of a controller: IK + a minimum-jerk profile in joint space or along the
-    straight line (assistive_arm_gym.reference), from --start-q to --goal over --reference-steps control periods."""
+    straight line (assistive_arm_gym.evaluation.reference), from --start-q to --goal over --reference-steps control periods."""
     reference_steps: int = 40
     """Duration of the --reference motion in control periods (stretched where the joints would be too fast)."""
     goal: Annotated[tuple[float, float, float] | None, optional("X Y Z")] = None
@@ -133,7 +142,7 @@ def trajectory_from_controller(
     fully extended, outside every training task's start region.
     Returns the trajectory (one sample per ``spec.dt``), the arm spec and a summary.
     """
-    from ..controller import load_controller  # torch: only when a controller is played (deploy starts without it)
+    from assistive_arm_gym.policies.controller import load_controller
 
     net = load_controller(path)
     spec = spec or ArmSpec()
@@ -172,7 +181,7 @@ def trajectory_from_policy(
     """Roll ``policy`` (a controller, a reference planner: anything the evaluator takes) out on the
     arm ``spec`` (default: the paper's) among the boxes of ``scene`` from ``start_q`` (default:
     :func:`default_start`) to ``goal``; refuse it if it does not arrive. Returns the trajectory, the arm spec and a summary."""
-    from ..evaluator import rollout  # the evaluator's policies pull in torch: only for a rollout
+    from assistive_arm_gym.evaluation.evaluator import rollout
 
     spec = spec or ArmSpec()
     goal = check_reachable(np.asarray(goal, dtype=np.float64), spec, "--goal")
@@ -246,7 +255,7 @@ def run_real_arm(
                 traj, spec, info = trajectory_from_controller(cfg.controller, cfg.goal, cfg.start_q, arm, scene)
                 source = Path(cfg.controller)
             else:
-                from ..reference import MinimumJerkPlanner
+                from assistive_arm_gym.evaluation.reference import MinimumJerkPlanner
 
                 longest = int(MAX_PLAY_S / arm.dt)
                 if not 1 <= cfg.reference_steps <= longest:

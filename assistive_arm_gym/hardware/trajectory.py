@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..actions import MIN_JERK_PEAK, minimum_jerk_s
-from ..arm import ArmSpec
-from ..scene import Scene, clearance, segment_names
-from ..strict import strict_float
-from .calibration import JOINT_NAMES, Calibration
+from assistive_arm_gym.hardware.calibration import JOINT_NAMES, Calibration
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.minimum_jerk import MIN_JERK_PEAK, minimum_jerk_s
+from assistive_arm_gym.sim.scene import Scene, clearance, segment_names
+from assistive_arm_gym.util.strict import strict_float
 
 __all__ = [
     "TRAJECTORY_HEADER",

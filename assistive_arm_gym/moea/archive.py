@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..indicators import non_dominated
+from assistive_arm_gym.evaluation.indicators import non_dominated
 
 __all__ = ["Archive"]
 

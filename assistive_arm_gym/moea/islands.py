@@ -17,17 +17,16 @@ import pickle
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from ..indicators import hv_scale, hypervolume
-from ..runs import write_atomic
-from .archive import Archive
-from .operators import absorb, emigrants, give_up, immigrate, island_stats, make_island, tell
-from .problem import ControllerProblem
-from .push import push_generation, pushed_objective
-from .settings import SearchSettings
+from assistive_arm_gym.evaluation.indicators import hv_scale, hypervolume
+from assistive_arm_gym.moea.archive import Archive
+from assistive_arm_gym.moea.operators import absorb, emigrants, give_up, immigrate, island_stats, make_island, tell
+from assistive_arm_gym.moea.problem import ControllerProblem
+from assistive_arm_gym.moea.push import EndPush, push_fitness, pushed_objective
+from assistive_arm_gym.moea.search_settings import SearchSettings
+from assistive_arm_gym.rundir.files import write_atomic
 
 __all__ = ["TIMING_KEYS", "LocalIslands", "IslandSearch"]
 
@@ -42,16 +41,33 @@ _MOVED = {
     ("assistive_arm_gym.moea.islands", "GaussianMutation"): "assistive_arm_gym.moea.operators",
     ("assistive_arm_gym.moea.islands", "_Normal"): "assistive_arm_gym.moea.push",
     ("assistive_arm_gym.moea.islands", "Archive"): "assistive_arm_gym.moea.archive",
-    ("assistive_arm_gym.moea.islands", "SearchSettings"): "assistive_arm_gym.moea.settings",
+    ("assistive_arm_gym.moea.islands", "SearchSettings"): "assistive_arm_gym.moea.search_settings",
 }
 """Classes a checkpoint of an earlier version names by their old module."""
+
+_MOVED_MODULES = {
+    "assistive_arm_gym.arm": "assistive_arm_gym.sim.arm",
+    "assistive_arm_gym.armfile": "assistive_arm_gym.sim.armfile",
+    "assistive_arm_gym.scene": "assistive_arm_gym.sim.scene",
+    "assistive_arm_gym.tasks": "assistive_arm_gym.sim.tasks",
+    "assistive_arm_gym.objectives": "assistive_arm_gym.sim.objectives",
+    "assistive_arm_gym.core": "assistive_arm_gym.sim.step",
+    "assistive_arm_gym.network": "assistive_arm_gym.policies.network",
+    "assistive_arm_gym.evaluator": "assistive_arm_gym.evaluation.evaluator",
+    "assistive_arm_gym.evaluation": "assistive_arm_gym.evaluation.results",
+    "assistive_arm_gym.indicators": "assistive_arm_gym.evaluation.indicators",
+    "assistive_arm_gym.moea.config": "assistive_arm_gym.moea.train_config",
+    "assistive_arm_gym.moea.settings": "assistive_arm_gym.moea.search_settings",
+}
+"""Modules a checkpoint of version 0.2 names that now live in the package's rooms."""
 
 
 class _CheckpointUnpickler(pickle.Unpickler):
     """Unpickles a checkpoint written before the search's classes moved modules."""
 
     def find_class(self, module: str, name: str):
-        return super().find_class(_MOVED.get((module, name), module), name)
+        module = _MOVED.get((module, name), module)
+        return super().find_class(_MOVED_MODULES.get(module, module), name)
 
 
 class LocalIslands:
@@ -163,9 +179,9 @@ class IslandSearch:
     timings: dict = field(default_factory=lambda: dict.fromkeys(TIMING_KEYS, 0.0))
     """Seconds spent so far, by part (see :data:`TIMING_KEYS`)."""
     fingerprint: str | None = None
-    """The run's settings and tasks this search belongs to (``moea.config.run_fingerprint``), checked on resume."""
-    pusher: Any = None
-    """The CMA-ES of ``push_ends`` under way (``cma.CMAEvolutionStrategy``), part of the checkpoint."""
+    """The run's settings and tasks this search belongs to (``moea.train_config.run_fingerprint``), checked on resume."""
+    pusher: EndPush | None = None
+    """The end push (``push_ends``) with its CMA-ES under way, part of the checkpoint."""
 
     def __post_init__(self) -> None:
         s = self.settings
@@ -280,13 +296,54 @@ class IslandSearch:
         return pushed_objective(self.settings, generation)
 
     def _push(self) -> dict:
-        """One CMA-ES generation of ``push_ends`` (:func:`.push.push_generation`); returns its
-        ``history.csv`` row."""
+        """One CMA-ES generation of ``push_ends`` on one objective (:class:`.push.EndPush`; only
+        feasible controllers enter the archive); returns its ``history.csv`` row."""
+        assert self.archive is not None
         spent = dict.fromkeys(TIMING_KEYS, 0.0)
-        feasible = push_generation(self, spent)
+        k = self.pushing(self.generation + 1)
+        if k is None:
+            raise RuntimeError(f"the search has run all its {self.settings.total_generations} generations")
+        clock = time.perf_counter
+        t = clock()
+        if self.pusher is None:
+            self.pusher = self._new_pusher()
+        if self.pusher.needs_start(k):
+            self.pusher.start(k, self.generation, self._best_on(k))
+        P = self.pusher.ask()
+        spent["mating"] += clock() - t
+        t = clock()
+        pending = self.problem.submit(P)
+        ev = pending.result()
+        spent["evaluation_wait"] += clock() - t
+        spent["evaluation_work"] += pending.work_s
+        t = clock()
+        self.pusher.tell(P, ev.objectives, ev.constraint)
+        spent["survival"] += clock() - t
+        t = clock()
+        feasible = ev.constraint <= 0
+        self.archive.update(P, ev.objectives, feasible, np.full(len(P), len(self.islands)), self.generation)
+        spent["archive"] += clock() - t
+        self.generation += 1
+        self.evaluations += len(P)
         last = self.history[-1]  # the islands stand still during the push: their statistics are the last row's
         stats = [(last[f"hv_island{i}"], last[f"front_island{i}"], last[f"size_island{i}"]) for i in range(len(self.islands))]
-        return self._record(spent, feasible, stats=stats)
+        return self._record(spent, int(feasible.sum()), stats=stats)
+
+    def _new_pusher(self) -> EndPush:
+        return EndPush(self.settings, self.seed, (float(self.problem.xl[0]), float(self.problem.xu[0])))
+
+    def _best_on(self, k: int) -> np.ndarray:
+        """Where the push on objective ``k`` starts: the archive's best controller on ``k`` (while the
+        archive is empty, the islands' best by :func:`.push.push_fitness`)."""
+        assert self.archive is not None
+        if len(self.archive.F):
+            return self.archive.X[np.argmin(self.archive.F[:, k])]
+        self.backend.sync()  # the islands as they are now (Ray's actors hold them)
+        pops = [alg.pop for alg in self.islands]
+        X = np.vstack([p.get("X") for p in pops])
+        F = np.vstack([p.get("objectives") for p in pops])
+        G = np.concatenate([p.get("G")[:, 0] for p in pops])
+        return X[np.argmin(push_fitness(F, G, k))]
 
     def add_time(self, spent: dict[str, float]) -> None:
         """Add ``spent`` (seconds by part) to the totals and, as ``<part>_s`` columns, to the last history row."""
@@ -341,4 +398,7 @@ class IslandSearch:
             if not hasattr(alg, "ranked_objectives"):
                 alg.ranked_objectives = [0, 1, 2]
                 alg.pop.set("objectives", alg.pop.get("F"))
+        if search.pusher is not None and not isinstance(search.pusher, EndPush):  # v0.2 held the CMA-ES itself
+            es, search.pusher = search.pusher, search._new_pusher()
+            search.pusher.es = es
         return search

@@ -17,8 +17,8 @@ from pymoo.operators.mutation.gauss import GaussianMutation as _PymooGaussianMut
 from pymoo.operators.mutation.pm import PM
 from pymoo.operators.repair.bounds_repair import repair_random_init
 
-from ..indicators import hv_scale, hypervolume, non_dominated
-from .problem import ControllerProblem
+from assistive_arm_gym.evaluation.indicators import hv_scale, hypervolume, non_dominated
+from assistive_arm_gym.moea.problem import ControllerProblem
 
 __all__ = [
     "STRATEGIES",

@@ -13,13 +13,14 @@ from concurrent.futures import Future, ProcessPoolExecutor
 import numpy as np
 from pymoo.core.problem import Problem
 
-from .. import core
-from ..arm import ArmSpec
-from ..core import MAX_EPISODE_STEPS
-from ..evaluator import Evaluation, evaluate_population
-from ..network import FFNNArch
-from ..scene import Scene
-from ..tasks import Task
+from assistive_arm_gym.evaluation.evaluator import evaluate_population
+from assistive_arm_gym.evaluation.results import Evaluation
+from assistive_arm_gym.policies.network import FFNNArch
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.objectives import ObjectiveConfig
+from assistive_arm_gym.sim.scene import Scene
+from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS
+from assistive_arm_gym.sim.tasks import Task
 
 __all__ = ["ControllerProblem", "PendingEvaluation", "MIN_SHARD_LANES", "timed_evaluation"]
 
@@ -50,7 +51,7 @@ def timed_evaluation(
     tasks: list[Task],
     arch: FFNNArch,
     spec: ArmSpec,
-    cfg: core.ObjectiveConfig,
+    cfg: ObjectiveConfig,
     max_steps: int,
     dtype,
     scene: Scene | None = None,
@@ -100,9 +101,9 @@ class ControllerProblem(Problem):
     consecutive shards evaluated in forked worker processes (numpy's many short calls do not
     scale over threads); the shard split is fixed, so results stay bit-for-bit reproducible.
     The reach constraint is ``G = mean_k max(0, final_distance_k - tolerance)`` (metres); in a
-    ``scene`` a task whose rollout touches a box adds :data:`~assistive_arm_gym.evaluator.COLLISION_VIOLATION`,
+    ``scene`` a task whose rollout touches a box adds :data:`~assistive_arm_gym.evaluation.results.COLLISION_VIOLATION`,
     so no colliding controller is feasible. With ``misses``, each controller's ``misses`` worst tasks are
-    left out of its constraint (:meth:`~assistive_arm_gym.evaluator.Evaluation.allowing_misses`): one that
+    left out of its constraint (:meth:`~assistive_arm_gym.evaluation.results.Evaluation.allowing_misses`): one that
     fails at most that many training tasks is feasible.
     """
 
@@ -111,7 +112,7 @@ class ControllerProblem(Problem):
         tasks: Sequence[Task],
         arch: FFNNArch,
         spec: ArmSpec,
-        cfg: core.ObjectiveConfig,
+        cfg: ObjectiveConfig,
         bound: float,
         max_steps: int = MAX_EPISODE_STEPS,
         dtype=np.float32,

@@ -4,18 +4,16 @@ controller it tries enters the archive, the islands stand still."""
 
 from __future__ import annotations
 
-import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..indicators import HV_SCALE
+from assistive_arm_gym.evaluation.indicators import HV_SCALE
 
 if TYPE_CHECKING:
-    from .islands import IslandSearch
-    from .settings import SearchSettings
+    from assistive_arm_gym.moea.search_settings import SearchSettings
 
-__all__ = ["push_fitness", "pushed_objective", "push_generation", "new_pusher"]
+__all__ = ["push_fitness", "pushed_objective", "EndPush"]
 
 
 def push_fitness(F: np.ndarray, G: np.ndarray, k: int) -> np.ndarray:
@@ -49,66 +47,50 @@ def pushed_objective(settings: SearchSettings, generation: int) -> int | None:
     return None
 
 
-def push_generation(search: IslandSearch, spent: dict[str, float]) -> int:
-    """One CMA-ES generation of ``search`` on one objective (:func:`push_fitness`; only feasible
-    controllers enter the archive); adds its times to ``spent`` and returns how many were feasible.
-    A new objective, or a CMA-ES that converged, starts again (:func:`new_pusher`)."""
-    assert search.archive is not None
-    s = search.settings
-    k = search.pushing(search.generation + 1)
-    if k is None:
-        raise RuntimeError(f"the search has run all its {s.total_generations} generations")
-    clock = time.perf_counter
-    t = clock()
-    if search.pusher is None or search.pusher.objective != k or search.pusher.stop():
-        search.pusher = new_pusher(search, k)
-    P = np.asarray(search.pusher.ask())
-    spent["mating"] += clock() - t
-    t = clock()
-    pending = search.problem.submit(P)
-    ev = pending.result()
-    spent["evaluation_wait"] += clock() - t
-    spent["evaluation_work"] += pending.work_s
-    t = clock()
-    search.pusher.tell(P, push_fitness(ev.objectives, ev.constraint, k).tolist())
-    spent["survival"] += clock() - t
-    t = clock()
-    feasible = ev.constraint <= 0
-    search.archive.update(P, ev.objectives, feasible, np.full(len(P), len(search.islands)), search.generation)
-    spent["archive"] += clock() - t
-    search.generation += 1
-    search.evaluations += len(P)
-    return int(feasible.sum())
+class EndPush:
+    """The CMA-ES of ``push_ends``, asked and told by the search as pymoo's operators are: the
+    search owns the archive, the islands and the evaluation; this object only proposes controllers
+    for one objective at a time and learns from their objectives.
 
+    A new objective, or a CMA-ES that converged, starts again from ``x0`` (the search's best
+    controller on that objective), seeded from the search's seed, the objective and the generation.
+    """
 
-def new_pusher(search: IslandSearch, k: int):
-    """A CMA-ES (``cma.CMAEvolutionStrategy``, its ``objective`` set to ``k``) started from the
-    archive's best controller on objective ``k`` (while the archive is empty, from the islands'
-    best by :func:`push_fitness`), seeded from the search's seed, ``k`` and the generation."""
-    assert search.archive is not None
-    s = search.settings
-    if len(search.archive.F):
-        x0 = search.archive.X[np.argmin(search.archive.F[:, k])]
-    else:
-        search.backend.sync()  # the islands as they are now (Ray's actors hold them)
-        pops = [alg.pop for alg in search.islands]
-        X = np.vstack([p.get("X") for p in pops])
-        F = np.vstack([p.get("objectives") for p in pops])
-        G = np.concatenate([p.get("G")[:, 0] for p in pops])
-        x0 = X[np.argmin(push_fitness(F, G, k))]
-    seed = int(np.random.SeedSequence([search.seed, 7, k, search.generation]).generate_state(1)[0])
-    import cma  # type: ignore[import-untyped]  # here, not at the top: it imports scipy.stats (slow), which a run without a push never needs
+    def __init__(self, settings: SearchSettings, seed: int, bounds: tuple[float, float]):
+        self.settings = settings
+        self.seed = seed
+        self.bounds = bounds
+        self.es: Any = None
+        """The CMA-ES under way (``cma.CMAEvolutionStrategy``, its ``objective`` set), part of the checkpoint."""
 
-    es = cma.CMAEvolutionStrategy(
-        np.asarray(x0, dtype=float),
-        s.push_sigma,
-        {
-            "popsize": s.push_popsize,
-            "bounds": [float(search.problem.xl[0]), float(search.problem.xu[0])],  # one bound for every weight
-            "seed": seed,  # unused while randn is given; kept so that nothing in pycma falls back to the clock
-            "randn": _Normal(seed),
-            "verbose": -9,
-        },
-    )
-    es.objective = k
-    return es
+    def needs_start(self, k: int) -> bool:
+        """Whether objective ``k``'s next generation starts a new CMA-ES (call :meth:`start` then)."""
+        return self.es is None or self.es.objective != k or self.es.stop()
+
+    def start(self, k: int, generation: int, x0: np.ndarray) -> None:
+        """A new CMA-ES on objective ``k`` from ``x0``."""
+        s = self.settings
+        seed = int(np.random.SeedSequence([self.seed, 7, k, generation]).generate_state(1)[0])
+        import cma  # type: ignore[import-untyped]  # here, not at the top: it imports scipy.stats (slow), which a run without a push never needs
+
+        es = cma.CMAEvolutionStrategy(
+            np.asarray(x0, dtype=float),
+            s.push_sigma,
+            {
+                "popsize": s.push_popsize,
+                "bounds": [float(self.bounds[0]), float(self.bounds[1])],  # one bound for every weight
+                "seed": seed,  # unused while randn is given; kept so that nothing in pycma falls back to the clock
+                "randn": _Normal(seed),
+                "verbose": -9,
+            },
+        )
+        es.objective = k
+        self.es = es
+
+    def ask(self) -> np.ndarray:
+        """The next generation's controllers (weight vectors, one a row)."""
+        return np.asarray(self.es.ask())
+
+    def tell(self, P: np.ndarray, F: np.ndarray, G: np.ndarray) -> None:
+        """What ``P`` scored: objectives ``F`` and reach constraint ``G`` (:func:`push_fitness`)."""
+        self.es.tell(P, push_fitness(F, G, self.es.objective).tolist())

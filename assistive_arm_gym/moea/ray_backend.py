@@ -17,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from ..evaluator import Evaluation
-from .islands import IslandSearch
-from .operators import absorb, emigrants, give_up, immigrate, island_stats, tell
-from .problem import timed_evaluation
+from assistive_arm_gym.evaluation.results import Evaluation
+from assistive_arm_gym.moea.islands import IslandSearch
+from assistive_arm_gym.moea.operators import absorb, emigrants, give_up, immigrate, island_stats, tell
+from assistive_arm_gym.moea.problem import timed_evaluation
 
 __all__ = ["IslandLost", "require_ray", "start_ray", "RayIslands"]
 

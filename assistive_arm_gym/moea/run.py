@@ -21,37 +21,35 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import core
-from ..arm import ArmSpec
-from ..checks import check_paper_tasks
-from ..indicators import HV_REF, hv_scale, non_dominated, wilson_interval
-from ..network import FFNNArch, read_controller, write_controller
-from ..profiles import load_profiles, validated_pick
-from ..reference import reference_family
-from ..report.files import write_figures
-from ..report.summary import write_summary
-from ..runs import (
-    MOEA_FRONT_COLUMNS,
-    RunError,
+from assistive_arm_gym.evaluation.indicators import HV_REF, hv_scale, non_dominated, wilson_interval
+from assistive_arm_gym.evaluation.paper_check import check_paper_tasks
+from assistive_arm_gym.evaluation.profiles import load_profiles, validated_pick
+from assistive_arm_gym.evaluation.reference import reference_family
+from assistive_arm_gym.moea.islands import IslandSearch
+from assistive_arm_gym.moea.problem import ControllerProblem
+from assistive_arm_gym.moea.ray_backend import IslandLost, RayIslands, require_ray, start_ray
+from assistive_arm_gym.moea.train_config import TrainConfig, run_fingerprint
+from assistive_arm_gym.policies.network import FFNNArch, read_controller, write_controller
+from assistive_arm_gym.report.files import write_figures
+from assistive_arm_gym.report.summary import write_summary
+from assistive_arm_gym.rundir.columns import MOEA_FRONT_COLUMNS
+from assistive_arm_gym.rundir.contents import (
     clear_run_outputs,
-    lock_run_dir,
-    machine_info,
     read_config,
     read_tasks,
     read_validation_tasks,
-    write_csv,
     write_heldout,
-    write_json,
     write_reference,
     write_tasks,
 )
-from ..scene import Scene
-from ..signals import StopSignals
-from ..tasks import make_run_tasks, make_validation_tasks, straight_line_collides
-from .config import TrainConfig, run_fingerprint
-from .islands import IslandSearch
-from .problem import ControllerProblem
-from .ray_backend import IslandLost, RayIslands, require_ray, start_ray
+from assistive_arm_gym.rundir.files import RunError, write_csv, write_json
+from assistive_arm_gym.rundir.lock import lock_run_dir
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.objectives import OBJECTIVE_NAMES, ObjectiveConfig
+from assistive_arm_gym.sim.scene import Scene
+from assistive_arm_gym.sim.tasks import make_run_tasks, make_validation_tasks, straight_line_collides
+from assistive_arm_gym.util.machine import machine_info
+from assistive_arm_gym.util.signals import StopSignals
 
 __all__ = ["train"]
 
@@ -147,7 +145,7 @@ def _train(cfg: TrainConfig) -> Path:
             train_tasks,
             arch,
             spec,
-            core.ObjectiveConfig(stability=cfg.stability),
+            ObjectiveConfig(stability=cfg.stability),
             cfg.weight_bound,
             cfg.max_steps,
             scene=scene,
@@ -322,7 +320,7 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
     rows = [
         {
             "id": cid,
-            **{k: repr(float(v)) for k, v in zip(core.OBJECTIVE_NAMES, F[i])},
+            **{k: repr(float(v)) for k, v in zip(OBJECTIVE_NAMES, F[i])},
             "train_success": f"{success[i].mean():.6g}",
             "validation_success": f"{val_rate[i]:.6g}",
             "validation_low": f"{val_low[i]:.6g}",
@@ -341,7 +339,7 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
         j, validated = validated_pick(F, val_rate, prof, cfg.min_validation_success)
         selected[name] = {
             "id": ids[j],
-            **dict(zip(core.OBJECTIVE_NAMES, map(float, F[j]))),
+            **dict(zip(OBJECTIVE_NAMES, map(float, F[j]))),
             "validation_success": float(val_rate[j]),
             "validated": validated,
             "heldout_success": float(heldout_rate[j]),
@@ -402,7 +400,7 @@ def _write_controllers(
     try:
         for i, cid in enumerate(ids):
             meta = dict(
-                zip(core.OBJECTIVE_NAMES, map(float, F[i])),
+                zip(OBJECTIVE_NAMES, map(float, F[i])),
                 id=cid,
                 run=str(out),
                 island=int(island[i]),

@@ -10,10 +10,11 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from ..runs import RunError, read_config
-from .config import TrainConfig, parse_train_config
-from .ray_backend import IslandLost, start_ray
-from .run import train
+from assistive_arm_gym.moea.ray_backend import IslandLost, start_ray
+from assistive_arm_gym.moea.run import train
+from assistive_arm_gym.moea.train_config import TrainConfig, parse_train_config
+from assistive_arm_gym.rundir.contents import read_config
+from assistive_arm_gym.rundir.files import RunError
 
 __all__ = ["sweep_configs", "run_sweep"]
 

@@ -10,11 +10,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..evaluator import Evaluation, Policy, evaluate_policies
-from ..indicators import HV_REF, HV_SCALE, asf_pick, expected_utility, hypervolume, non_dominated, weight_spread
-from ..network import read_selected
-from ..policies import RunSet, load_run
-from ..reference import SPACES, MinimumJerkPlanner
+from assistive_arm_gym.evaluation.evaluator import Policy, evaluate_policies
+from assistive_arm_gym.evaluation.indicators import (
+    HV_REF,
+    HV_SCALE,
+    asf_pick,
+    expected_utility,
+    hypervolume,
+    non_dominated,
+    weight_spread,
+)
+from assistive_arm_gym.evaluation.reference import SPACES, MinimumJerkPlanner
+from assistive_arm_gym.evaluation.results import Evaluation
+from assistive_arm_gym.loading.run import RunSet, load_run
+from assistive_arm_gym.policies.network import read_selected
 
 REFERENCE_STEPS = tuple(range(4, 81, 2))
 """Durations (control periods) of the classical reference's sweep, as every MOEA run's reference.csv."""

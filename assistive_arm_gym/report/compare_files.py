@@ -7,12 +7,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import core
-from ..indicators import wilson_interval
-from ..runs import read_config, read_csv, write_csv, write_text
-from .compare import NEVER_MOVES, Comparison
-from .figures import new_figure, save_figure
-from .sweep import commit_of, machine_line
+from assistive_arm_gym.evaluation.indicators import wilson_interval
+from assistive_arm_gym.report.compare import NEVER_MOVES, Comparison
+from assistive_arm_gym.report.figures import new_figure, save_figure
+from assistive_arm_gym.report.sweep import commit_of, machine_line
+from assistive_arm_gym.rundir.contents import read_config
+from assistive_arm_gym.rundir.files import read_csv, write_csv, write_text
+from assistive_arm_gym.sim.objectives import OBJECTIVE_NAMES
 
 __all__ = ["write_comparison"]
 
@@ -52,9 +53,9 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
                 "heldout_success": held.success_rate[i],
                 "heldout_success_low": float(lo[i]),
                 "heldout_success_high": float(hi[i]),
-                **{f"heldout_{k}": held.objectives[i, c] for c, k in enumerate(core.OBJECTIVE_NAMES)},
+                **{f"heldout_{k}": held.objectives[i, c] for c, k in enumerate(OBJECTIVE_NAMES)},
                 "train_success": train.success_rate[i],
-                **{f"train_{k}": train.objectives[i, c] for c, k in enumerate(core.OBJECTIVE_NAMES)},
+                **{f"train_{k}": train.objectives[i, c] for c, k in enumerate(OBJECTIVE_NAMES)},
             }
         )
     write_csv(
@@ -75,7 +76,8 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
         f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(__file__).parents[1])}`, the runs' machine: "
         f"{machine_line(machines)}. Regenerate: `assistive-arm compare {moea.path} {ppo.path}`.",
         "",
-        f"Both sets evaluated by the same evaluator (`assistive_arm_gym.evaluator.evaluate_policies`: every policy x task "
+        f"Both sets evaluated by the same evaluator (`assistive_arm_gym.evaluation.evaluator.evaluate_policies`: "
+        f"every policy x task "
         f"as lanes of the simulation core, float64, deterministic policies) on the MOEA run's {K_h} held-out tasks; "
         f"its {K_t} training tasks serve only to choose (ASF picks, the choice inside the expected utility). "
         "Objectives are means over tasks; a task not reached counts with f_time = the 200-step limit and "

@@ -1,7 +1,7 @@
 """The data behind the report: rollouts, the run's front and history, animation frames.
 
 Plain numpy arrays taken from the evaluator's recorded float64 rollout or from the run
-directory's files (read through :mod:`assistive_arm_gym.runs`); drawing is in
+directory's files (read through :mod:`assistive_arm_gym.rundir.files`); drawing is in
 :mod:`.figures`.
 """
 
@@ -15,14 +15,15 @@ from typing import Any
 
 import numpy as np
 
-from .. import core
-from ..arm import ArmSpec
-from ..core import MAX_EPISODE_STEPS
-from ..evaluator import rollout
-from ..network import FFNNArch, read_controller, read_selected
-from ..runs import RunError, read_config, read_csv, read_front, read_heldout, read_reference, read_tasks, run_kind
-from ..scene import Scene
-from ..tasks import Task, reachable_paper_tasks
+from assistive_arm_gym.evaluation.evaluator import rollout
+from assistive_arm_gym.policies.network import FFNNArch, read_controller, read_selected
+from assistive_arm_gym.rundir.contents import read_config, read_front, read_heldout, read_reference, read_tasks, run_kind
+from assistive_arm_gym.rundir.files import RunError, read_csv
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.objectives import ObjectiveConfig
+from assistive_arm_gym.sim.scene import Scene
+from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS
+from assistive_arm_gym.sim.tasks import Task, reachable_paper_tasks
 
 __all__ = [
     "ReportError",
@@ -58,7 +59,7 @@ def trajectory_data(
     controller: Any,
     task: Task,
     spec: ArmSpec | None = None,
-    cfg: core.ObjectiveConfig | None = None,
+    cfg: ObjectiveConfig | None = None,
     max_steps: int = MAX_EPISODE_STEPS,
     scene: Scene | None = None,
 ) -> dict:
@@ -73,7 +74,7 @@ def trajectory_data(
     (f_time, f_distance, f_stability) of this task alone.
     """
     spec = spec or getattr(controller, "spec", None) or ArmSpec()
-    cfg = cfg or core.ObjectiveConfig()
+    cfg = cfg or ObjectiveConfig()
     ev, q, hand = rollout(controller, task, spec, cfg, max_steps, scene=scene)
     steps = len(hand) - 1
     dt = spec.dt
@@ -139,7 +140,7 @@ def animation_frames(
     controller: Any,
     task: Task,
     spec: ArmSpec | None = None,
-    cfg: core.ObjectiveConfig | None = None,
+    cfg: ObjectiveConfig | None = None,
     max_steps: int = MAX_EPISODE_STEPS,
     stride: int = 2,
     max_frames: int = 60,
@@ -155,7 +156,7 @@ def animation_frames(
     import gymnasium as gym
 
     spec = spec or getattr(controller, "spec", None) or ArmSpec()
-    cfg = cfg or core.ObjectiveConfig()
+    cfg = cfg or ObjectiveConfig()
     # The evaluator tells how long the episode is, so the stride can be fixed before rendering.
     n = trajectory_data(controller, task, spec, cfg, max_steps, scene)["steps"]
     stride = max(int(stride), math.ceil((n + 1) / max(max_frames - 1, 1)), 1)
@@ -196,7 +197,7 @@ class RunData:
 
     run_dir: Path
     spec: ArmSpec
-    objective: core.ObjectiveConfig
+    objective: ObjectiveConfig
     arch: FFNNArch
     max_steps: int
     front: dict
@@ -241,7 +242,7 @@ def collect_run_data(run_dir: str | Path) -> RunData:
     run = Path(run_dir)
     config = check_run(run)
     spec = ArmSpec.from_dict(config["spec"]) if "spec" in config else ArmSpec()
-    objective = core.ObjectiveConfig.from_dict(config.get("objective", {}))
+    objective = ObjectiveConfig.from_dict(config.get("objective", {}))
     arch = FFNNArch(**config["arch"]) if "arch" in config else FFNNArch()
     train_cfg = config.get("config", {})
     search_cfg = train_cfg.get("search", train_cfg)

@@ -12,10 +12,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .. import core
-from ..arm import ArmSpec
-from ..envs.render import draw_arm, setup_axes
-from .data import hand_motion
+from assistive_arm_gym.envs.render import draw_arm, setup_axes
+from assistive_arm_gym.report.data import hand_motion
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.objectives import OBJECTIVE_NAMES
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -150,7 +150,7 @@ def pareto_projections_figure(front: dict, strategies=(), title: str = "") -> Fi
     fig = new_figure(13.0, 4.4)
     axes = fig.subplots(1, 3)
     F = front["F"]
-    names = core.OBJECTIVE_NAMES
+    names = OBJECTIVE_NAMES
     for ax, (a, b) in zip(axes, ((0, 1), (0, 2), (1, 2))):
         _scatter_front(ax, F, front["island"], (a, b), strategies)
         _scatter_picks(ax, F, front["picks"], front["ids"], (a, b), text=False)
@@ -338,7 +338,7 @@ def reference_figure(
     fig = new_figure(13.0, 4.4)
     axes = fig.subplots(1, 3)
     rows, R = reference
-    names = core.OBJECTIVE_NAMES
+    names = OBJECTIVE_NAMES
     spaces = list(dict.fromkeys(r["space"] for r in rows))
     for ax, (a, b) in zip(axes, ((0, 2), (0, 1), (1, 2))):
         ax.scatter(heldout[:, a], heldout[:, b], s=10, color="0.6", alpha=0.7, label="evolved front (held-out)")

@@ -22,14 +22,9 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from .. import core
-from ..arm import ArmSpec
-from ..core import MAX_EPISODE_STEPS
-from ..network import read_controller
-from ..runs import write_text
-from ..scene import Scene
-from .data import animation_frames, check_run, collect_run_data, trajectory_data
-from .figures import (
+from assistive_arm_gym.policies.network import read_controller
+from assistive_arm_gym.report.data import animation_frames, check_run, collect_run_data, trajectory_data
+from assistive_arm_gym.report.figures import (
     hand_xyz_figure,
     history_figure,
     joint_angles_figure,
@@ -41,6 +36,11 @@ from .figures import (
     speed_accel_figure,
     write_animation,
 )
+from assistive_arm_gym.rundir.files import write_text
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.objectives import ObjectiveConfig
+from assistive_arm_gym.sim.scene import Scene
+from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS
 
 log = logging.getLogger("assistive_arm_gym.report")
 
@@ -208,7 +208,7 @@ def write_controller_figures(
     tasks: dict,
     out_dir: str | Path,
     animation: bool = True,
-    cfg: core.ObjectiveConfig | None = None,
+    cfg: ObjectiveConfig | None = None,
     max_steps: int = MAX_EPISODE_STEPS,
     scene: Scene | None = None,
 ) -> list[Path]:
@@ -216,7 +216,7 @@ def write_controller_figures(
     ({name: Task}), in ``scene`` if given; with ``animation`` a GIF on the first task. Returns the written paths."""
     net = read_controller(controller_path)
     spec = getattr(net, "spec", None) or ArmSpec()
-    cfg = cfg or core.ObjectiveConfig()
+    cfg = cfg or ObjectiveConfig()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     trajs = {name: trajectory_data(net, task, spec, cfg, max_steps, scene) for name, task in tasks.items()}

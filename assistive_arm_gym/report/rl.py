@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from ..evaluator import Evaluation
-from .figures import new_figure, save_figure
+from assistive_arm_gym.evaluation.results import Evaluation
+from assistive_arm_gym.report.figures import new_figure, save_figure
 
 __all__ = ["rl_summary", "write_learning_curves"]
 

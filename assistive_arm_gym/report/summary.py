@@ -7,17 +7,18 @@ from typing import Any
 
 import numpy as np
 
-from ..arm import ArmSpec
-from ..indicators import HV_REF, HV_SCALE, dominated_by, hv_scale, hypervolume
-from ..runs import read_front, read_heldout, read_reference, write_text
-from .files import figures_section
+from assistive_arm_gym.evaluation.indicators import HV_REF, HV_SCALE, dominated_by, hv_scale, hypervolume
+from assistive_arm_gym.report.files import figures_section
+from assistive_arm_gym.rundir.contents import read_front, read_heldout, read_reference
+from assistive_arm_gym.rundir.files import write_text
+from assistive_arm_gym.sim.arm import ArmSpec
 
 __all__ = ["paper_claims", "validation_lines", "time_lines", "reference_lines", "write_summary"]
 
 
 def paper_claims(checks: dict[str, dict]) -> list[str]:
     """The table of the paper's claim, one controller on P1 and P2, from
-    :func:`~assistive_arm_gym.checks.check_paper_tasks` (``selected.json``'s ``paper_tasks``)."""
+    :func:`~assistive_arm_gym.evaluation.paper_check.check_paper_tasks` (``selected.json``'s ``paper_tasks``)."""
     lines = [
         "| task | reached | steps | path length (m) | straight line (m) | f_distance (m) | f_stability (m/s) |",
         "|---|---|---|---|---|---|---|",
@@ -104,7 +105,8 @@ def reference_lines(out: Path, ids: list[str], selected: dict, scale: np.ndarray
         "",
         f"The classical reference is inverse kinematics plus a minimum-jerk profile, in joint space and along the "
         f"straight line, each time-scaled to the joint speed limit and swept over {len(ref_rows) // 2} durations "
-        "(`reference.csv`, `assistive_arm_gym.reference`). All numbers here are on the held-out tasks (`heldout.csv`).",
+        "(`reference.csv`, `assistive_arm_gym.evaluation.reference`). "
+        "All numbers here are on the held-out tasks (`heldout.csv`).",
         "",
         f"- hypervolume of the front {hypervolume(H, scale):.4f}, of the reference family {hypervolume(R, scale):.4f} "
         f"(the same normalisation as the search: scale {scale.tolist()}, ref {HV_REF.tolist()})",

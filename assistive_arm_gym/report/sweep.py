@@ -16,10 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..indicators import dominated_by, hypervolume, mean_interval
-from ..network import read_selected
-from ..runs import read_config, read_csv, read_heldout, read_reference, write_atomic, write_json, write_text
-from .figures import new_figure, save_figure
+from assistive_arm_gym.evaluation.indicators import dominated_by, hypervolume, mean_interval
+from assistive_arm_gym.policies.network import read_selected
+from assistive_arm_gym.report.figures import new_figure, save_figure
+from assistive_arm_gym.rundir.contents import read_config, read_heldout, read_reference
+from assistive_arm_gym.rundir.files import read_csv, write_atomic, write_json, write_text
 
 __all__ = ["sweep_rows", "summarise_sweep", "publish_sweep", "interval_text", "commit_of", "machine_line"]
 

@@ -6,13 +6,13 @@ network serves every weight vector; a policy per profile is then read out by fix
 It needs the ``[morl]`` extra (``pip install -e '.[morl]'``, morl-baselines 1.3).
 
 The env is ``gymnasium.make("AssistiveArmReach-v0")`` with its vector reward divided by
-:data:`~assistive_arm_gym.profiles.OBJECTIVE_SCALES` (as the PPO profiles scalarise it) and the
+:data:`~assistive_arm_gym.sim.objectives.OBJECTIVE_SCALES` (as the PPO profiles scalarise it) and the
 same reach constraint as PPO (:class:`~assistive_arm_gym.wrappers.ReachShaping`, added to every
 component: CAPQL's weights sum to 1, so each preference sees the PPO profile's reward, reach
 cost included). The Lagrangian variant updates λ between training chunks from the episodes that
 ended in them. Models are stored as safetensors (weights only, nothing unpickled on load), one
 file per read-out preference: the weight-conditioned network and its ``w``
-(read back by :func:`~assistive_arm_gym.policies.rl.load_capql_policy`).
+(read back by :func:`~assistive_arm_gym.loading.rl_models.load_capql_policy`).
 """
 
 from __future__ import annotations
@@ -30,19 +30,15 @@ import numpy as np
 import torch
 from safetensors.torch import save
 
-from .. import (
-    core,
-    envs,  # noqa: F401  (registers the env)
-)
-from ..arm import ArmSpec
-from ..evaluator import evaluate_policies
-from ..indicators import linear_utility
-from ..policies.rl import capql_policy, require_morl
-from ..profiles import OBJECTIVE_SCALES
-from ..runs import write_atomic
-from ..scene import Scene
-from ..tasks import Task
-from ..wrappers import ReachCost, ReachShaping
+from assistive_arm_gym.evaluation.evaluator import evaluate_policies
+from assistive_arm_gym.evaluation.indicators import linear_utility
+from assistive_arm_gym.loading.rl_models import capql_policy, require_morl
+from assistive_arm_gym.rundir.files import write_atomic
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.objectives import OBJECTIVE_SCALES, ObjectiveConfig
+from assistive_arm_gym.sim.scene import Scene
+from assistive_arm_gym.sim.tasks import Task
+from assistive_arm_gym.wrappers import ReachCost, ReachShaping
 
 __all__ = [
     "CapqlSettings",
@@ -159,7 +155,7 @@ def train_capql(
         seed=seed,
         device="cpu",
     )
-    objective = core.ObjectiveConfig(stability=stability)
+    objective = ObjectiveConfig(stability=stability)
     history: list[dict] = []
     t0 = time.perf_counter()
     eval_s = 0.0

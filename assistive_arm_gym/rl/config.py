@@ -11,14 +11,16 @@ from typing import Annotated, Any
 import numpy as np
 import tyro
 
-from .. import core
-from ..actions import check_action_mode
-from ..cliargs import optional
-from ..runs import RunError, read_config
-from ..wrappers import ReachCost
-from .capql import CapqlSettings
-from .hyperparams import default_file, load_hyperparams
-from .ppo import VEC_KINDS
+from assistive_arm_gym.rl.capql import CapqlSettings
+from assistive_arm_gym.rl.hyperparams import default_file, load_hyperparams
+from assistive_arm_gym.rl.ppo import VEC_KINDS
+from assistive_arm_gym.rundir.contents import read_config
+from assistive_arm_gym.rundir.files import RunError
+from assistive_arm_gym.sim import step as core
+from assistive_arm_gym.sim.actions import check_action_mode
+from assistive_arm_gym.sim.objectives import STABILITY_MODES
+from assistive_arm_gym.util.cli_help import optional
+from assistive_arm_gym.wrappers import ReachCost
 
 __all__ = [
     "BaselineConfig",
@@ -69,9 +71,9 @@ class BaselineConfig:
     n_seeds: int = 3
     """PPO runs (seeds) per profile."""
     profiles: tuple[str, ...] = ("glass_of_water", "empty_bottle", "shortest_path", "balanced")
-    """Task profiles to train one PPO policy each for (their weights come from assistive_arm_gym.profiles)."""
+    """Task profiles to train one PPO policy each for (their weights come from assistive_arm_gym.evaluation.profiles)."""
     profiles_file: Annotated[str | None, optional("FILE.json")] = None
-    """JSON file with extra profiles, as assistive_arm_gym.profiles.load_profiles reads it:
+    """JSON file with extra profiles, as assistive_arm_gym.evaluation.profiles.load_profiles reads it:
     {"name": {"method": "asf", "weights": [w_time, w_distance, w_stability]}}; PPO uses only the weights."""
     weight_set: int = 0
     """Also train one PPO per weight vector of an even spread over the simplex with this many divisions per
@@ -157,8 +159,8 @@ class BaselineConfig:
             raise ValueError(f"--algo must be one of {sorted(ALGOS)}, got {self.algo!r}")
         core.obs_dim(self.obs_mode)
         check_action_mode(self.action_mode)
-        if self.stability not in core.STABILITY_MODES:
-            raise ValueError(f"--stability must be one of {core.STABILITY_MODES}, got {self.stability!r}")
+        if self.stability not in STABILITY_MODES:
+            raise ValueError(f"--stability must be one of {STABILITY_MODES}, got {self.stability!r}")
         if self.vec not in VEC_KINDS:
             raise ValueError(f"--vec must be one of {VEC_KINDS}, got {self.vec!r}")
         if not (self.budget_minutes >= 0 and math.isfinite(self.budget_minutes)):

@@ -1,6 +1,6 @@
 """PPO on the scalarised reach env (SB3 as it comes): vec envs, training, writing the model.
 
-Loading a stored model back as a policy is :mod:`assistive_arm_gym.policies.rl`."""
+Loading a stored model back as a policy is :mod:`assistive_arm_gym.loading.rl_models`."""
 
 from __future__ import annotations
 
@@ -17,17 +17,18 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecMonitor, VecNormalize
 
-from .. import core
-from ..arm import ArmSpec
-from ..core import MAX_EPISODE_STEPS
-from ..evaluator import evaluate_policies
-from ..indicators import linear_utility
-from ..policies.rl import ObsNorm, sb3_policy
-from ..runs import write_json
-from ..scene import Scene
-from ..tasks import Task
-from ..wrappers import ReachCost, ReachShaping, scalarize
-from .sb3_vec import ReachVecEnv
+from assistive_arm_gym.evaluation.evaluator import evaluate_policies
+from assistive_arm_gym.evaluation.indicators import linear_utility
+from assistive_arm_gym.loading.rl_models import ObsNorm, sb3_policy
+from assistive_arm_gym.rl.sb3_vec import ReachVecEnv
+from assistive_arm_gym.rundir.files import write_json
+from assistive_arm_gym.sim import step as core
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.objectives import ObjectiveConfig
+from assistive_arm_gym.sim.scene import Scene
+from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS
+from assistive_arm_gym.sim.tasks import Task
+from assistive_arm_gym.wrappers import ReachCost, ReachShaping, scalarize
 
 __all__ = [
     "VEC_KINDS",
@@ -101,7 +102,7 @@ class _Curve:
     weights: np.ndarray
     every: int = 10
     spec: ArmSpec | None = None
-    cfg: core.ObjectiveConfig | None = None
+    cfg: ObjectiveConfig | None = None
     scene: Scene | None = None
 
 
@@ -278,7 +279,7 @@ def train_ppo(
 
 def write_model(result: TrainResult, path: str | Path, extra: dict | None = None) -> Path:
     """Save the SB3 zip at ``path`` and, beside it, ``<stem>.json``: what
-    :func:`~assistive_arm_gym.policies.rl.load_ppo_policy` needs to rebuild the policy without
+    :func:`~assistive_arm_gym.loading.rl_models.load_ppo_policy` needs to rebuild the policy without
     unpickling (obs mode, net_arch, observation statistics)."""
     path = Path(path)
     result.model.save(path)

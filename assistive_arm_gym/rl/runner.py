@@ -25,29 +25,22 @@ import torch
 from stable_baselines3 import __version__ as sb3_version
 from tqdm.auto import tqdm
 
-from .. import core
-from ..arm import ArmSpec
-from ..evaluator import evaluate_policies
-from ..indicators import wilson_interval
-from ..policies.rl import load_rl_policy, require_morl
-from ..profiles import load_profiles, profile_weights
-from ..report.rl import rl_summary, write_learning_curves
-from ..runs import (
-    PPO_FRONT_COLUMNS,
-    PPO_HISTORY_COLUMNS,
-    machine_info,
-    read_config,
-    read_tasks,
-    write_csv,
-    write_json,
-    write_tasks,
-    write_text,
-)
-from ..scene import Scene
-from ..tasks import Task, make_run_tasks
-from .capql import train_capql, write_capql_model
-from .config import ALGOS, BaselineConfig, weight_set
-from .ppo import train_ppo, write_model
+from assistive_arm_gym.evaluation.evaluator import evaluate_policies
+from assistive_arm_gym.evaluation.indicators import wilson_interval
+from assistive_arm_gym.evaluation.profiles import load_profiles, profile_weights
+from assistive_arm_gym.loading.rl_models import load_rl_policy, require_morl
+from assistive_arm_gym.report.rl import rl_summary, write_learning_curves
+from assistive_arm_gym.rl.capql import train_capql, write_capql_model
+from assistive_arm_gym.rl.config import ALGOS, BaselineConfig, weight_set
+from assistive_arm_gym.rl.ppo import train_ppo, write_model
+from assistive_arm_gym.rundir.columns import PPO_FRONT_COLUMNS, PPO_HISTORY_COLUMNS
+from assistive_arm_gym.rundir.contents import read_config, read_tasks, write_tasks
+from assistive_arm_gym.rundir.files import write_csv, write_json, write_text
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.objectives import OBJECTIVE_NAMES, ObjectiveConfig
+from assistive_arm_gym.sim.scene import Scene
+from assistive_arm_gym.sim.tasks import Task, make_run_tasks
+from assistive_arm_gym.util.machine import machine_info
 
 __all__ = ["run_baseline"]
 
@@ -241,7 +234,7 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     out = Path(cfg.out)
     if (out / "front.csv").exists() and not cfg.overwrite:
         raise ValueError(f"{out} already holds a finished run; pass --overwrite or choose another --out")
-    spec, scene, objective = _spec(cfg), _scene(cfg), core.ObjectiveConfig(stability=cfg.stability)
+    spec, scene, objective = _spec(cfg), _scene(cfg), ObjectiveConfig(stability=cfg.stability)
     train_tasks, heldout_tasks = _tasks(cfg, spec, scene)
     out.mkdir(parents=True, exist_ok=True)
     (out / "front.csv").unlink(missing_ok=True)
@@ -313,7 +306,7 @@ def run_baseline(cfg: BaselineConfig) -> Path:
         rows.append(
             {
                 "id": rid,
-                **{k: repr(float(v)) for k, v in zip(core.OBJECTIVE_NAMES, ev_train.objectives[i])},
+                **{k: repr(float(v)) for k, v in zip(OBJECTIVE_NAMES, ev_train.objectives[i])},
                 "train_success": f"{ev_train.success_rate[i]:.6g}",
                 "heldout_success": f"{ev_held.success_rate[i]:.6g}",
                 "profile": profile,
@@ -326,7 +319,7 @@ def run_baseline(cfg: BaselineConfig) -> Path:
                 "env_steps": r["env_steps"],
                 "wall_clock_s": f"{r['wall_clock_s']:.3f}",
                 "stopped_by": r["stopped_by"],
-                **{f"heldout_{k}": repr(float(v)) for k, v in zip(core.OBJECTIVE_NAMES, ev_held.objectives[i])},
+                **{f"heldout_{k}": repr(float(v)) for k, v in zip(OBJECTIVE_NAMES, ev_held.objectives[i])},
                 "heldout_success_low": f"{lo[i]:.6g}",
                 "heldout_success_high": f"{hi[i]:.6g}",
             }

@@ -4,7 +4,7 @@ Stable-Baselines3 does not take Gymnasium's vector envs, and its ``DummyVecEnv``
 Python env per lane. :class:`ReachVecEnv` is the same thing as
 ``DummyVecEnv([lambda: scalarize(gymnasium.make("AssistiveArmReach-v0", **kw), weights)] * N)``
 -- same observations, scalar rewards, dones, infos and random draws (lane ``i`` seeded
-with ``seed + i``) -- but all lanes advance in one call of :func:`assistive_arm_gym.core.step`.
+with ``seed + i``) -- but all lanes advance in one call of :func:`assistive_arm_gym.sim.step.step`.
 
 SB3 semantics, as ``DummyVecEnv``: a lane that terminates (hand within ``goal_tolerance``)
 or is truncated (``max_episode_steps``) is reset within the same step; its last
@@ -20,10 +20,10 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from ..core import MAX_EPISODE_STEPS, ReachConfig
-from ..envs.reach_env import ReachLanes, make_spaces
-from ..profiles import OBJECTIVE_SCALES, scalar_weights
-from ..wrappers import ReachCost, reach_reward
+from assistive_arm_gym.envs.reach_env import ReachLanes, make_spaces
+from assistive_arm_gym.sim.objectives import OBJECTIVE_SCALES, scalar_weights
+from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS, ReachConfig
+from assistive_arm_gym.wrappers import ReachCost, reach_reward
 
 __all__ = ["ReachVecEnv"]
 
@@ -32,7 +32,7 @@ class ReachVecEnv(VecEnv):
     """``num_envs`` lanes of ``AssistiveArmReach-v0`` with a scalarised reward, for SB3.
 
     ``reward = Σ_i (weights_i / scales_i) · r_i`` with ``r`` the env's float32 vector reward
-    (the weights of :func:`assistive_arm_gym.profiles.scalar_weights`), so a profile's
+    (the weights of :func:`assistive_arm_gym.evaluation.profiles.scalar_weights`), so a profile's
     weights mean the same here as in :func:`~assistive_arm_gym.wrappers.scalarize`; with
     ``reach`` the reach constraint's terms are added (:func:`~assistive_arm_gym.wrappers.reach_reward`,
     the same as :class:`~assistive_arm_gym.wrappers.ReachShaping` adds; λ is ``reach_multiplier``).

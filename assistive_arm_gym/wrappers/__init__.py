@@ -5,7 +5,7 @@ The MOEA gets "reach the goal" as a constraint (pymoo's constraint domination). 
 reward alone does not say it: an arm that never moves scores better on the balanced return
 than a controller that reaches. :class:`ReachCost` adds what a constrained RL formulation adds,
 and :func:`reach_reward` computes it for any number of lanes at once, so the SB3 VecEnv over
-the core (:class:`~assistive_arm_gym.rl.ReachVecEnv`) and the Gymnasium wrapper
+the core (:class:`~assistive_arm_gym.rl.sb3_vec.ReachVecEnv`) and the Gymnasium wrapper
 (:class:`ReachShaping`) add the same numbers. Evaluation never sees it: every evaluator reports
 the unshaped objectives.
 """
@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 from mo_gymnasium.wrappers import LinearReward, MORecordEpisodeStatistics
 
-from ..objectives import OBJECTIVE_SCALES, scalar_weights
+from assistive_arm_gym.sim.objectives import OBJECTIVE_SCALES, scalar_weights
 
 __all__ = ["scalarize", "LinearReward", "MORecordEpisodeStatistics", "ReachCost", "reach_reward", "ReachShaping"]
 

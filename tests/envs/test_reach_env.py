@@ -91,7 +91,7 @@ def test_sb3_check_env_on_scalarised_env():
     env.reset(seed=0)
     _, reward, _, _, info = env.step(env.action_space.sample())
     assert type(reward) is float
-    w = np.array([1.0, 0.5, 2.0]) / assistive_arm_gym.objectives.OBJECTIVE_SCALES
+    w = np.array([1.0, 0.5, 2.0]) / assistive_arm_gym.sim.objectives.OBJECTIVE_SCALES
     assert reward == pytest.approx(float(np.dot(info["vector_reward"], w)), rel=1e-6)
 
 

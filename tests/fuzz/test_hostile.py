@@ -16,11 +16,11 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from assistive_arm_gym import ArmSpec, ObjectiveConfig, Workspace
-from assistive_arm_gym.controller import load_controller, save_controller
-from assistive_arm_gym.network import FFNNArch, write_controller
-from assistive_arm_gym.strict import MAX_LINE
+from assistive_arm_gym.policies.controller import load_controller, save_controller
+from assistive_arm_gym.policies.network import FFNNArch, write_controller
+from assistive_arm_gym.util.strict import MAX_LINE
 from tests.hardware.helpers import known_motion, write_calibration, write_csv
-from tests.test_controller import DEEP, RawJSON, _net, _rewrite_metadata
+from tests.policies.test_controller import DEEP, RawJSON, _net, _rewrite_metadata
 
 FUZZ = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 LIMIT_BYTES = 1 << 30
@@ -32,7 +32,7 @@ import contextlib, io, json, resource, sys, time, traceback
 limit = int(sys.argv[2])
 resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 from assistive_arm_gym.commands.deploy import main
-from assistive_arm_gym.hardware import make_emulator
+from assistive_arm_gym.hardware.emulator import make_emulator
 
 emu = make_emulator("ssc32").start()
 results = {}
@@ -168,8 +168,8 @@ def test_overwrite_removes_the_old_runs_outputs_before_it_starts(tmp_path, quick
 def test_an_ssc32_session_after_maestro_bytes_answers_its_first_handshake(tmp_path):
     import serial
 
-    from assistive_arm_gym.hardware import make_emulator
-    from assistive_arm_gym.hardware.boards import SSC32
+    from assistive_arm_gym.hardware.emulator import make_emulator
+    from assistive_arm_gym.hardware.pwm import SSC32
 
     emu = make_emulator("ssc32").start()
     try:
@@ -286,7 +286,7 @@ def test_a_malformed_selected_json_is_refused_at_start_and_never_half_loaded(tmp
 
     from assistive_arm_gym.commands.gui import main as gui_main
     from assistive_arm_gym.gui import GuiConfig, serve
-    from tests.test_gui import _free_port
+    from tests.gui.test_gui import _free_port
 
     run = tmp_path / "run"
     shutil.copytree(quick_moea_run, run)

@@ -10,7 +10,7 @@ import numpy as np
 
 from assistive_arm_gym import ArmSpec
 from assistive_arm_gym.commands.deploy import main as real_arm_main
-from assistive_arm_gym.hardware import MaestroEmulator, SSC32Emulator
+from assistive_arm_gym.hardware.emulator import MaestroEmulator, SSC32Emulator
 
 ROOT = Path(__file__).resolve().parents[2]
 REAL_ARM = ROOT / "deploy" / "real_arm.py"

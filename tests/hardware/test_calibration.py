@@ -7,10 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from assistive_arm_gym.hardware import (
-    CalibrationError,
-    load_calibration,
-)
+from assistive_arm_gym.hardware.calibration import CalibrationError, load_calibration
 from tests.hardware.helpers import (
     EXAMPLE_CAL,
     SPEC,
@@ -73,7 +70,7 @@ def test_calibration_errors_name_the_key_and_allowed_values(tmp_path, edit, expe
     upr=st.floats(100, 1000),
 )
 def test_mapping_is_exact_and_inversion_mirrors_around_zero(q, zero, upr):
-    from assistive_arm_gym.hardware import JointCalibration
+    from assistive_arm_gym.hardware.calibration import JointCalibration
 
     plain = JointCalibration(0, zero, upr, 500, 2500, invert=False)
     mirrored = JointCalibration(0, zero, upr, 500, 2500, invert=True)

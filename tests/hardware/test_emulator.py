@@ -7,11 +7,8 @@ import time
 import pytest
 import serial
 
-from assistive_arm_gym.hardware import (
-    Maestro,
-    MaestroEmulator,
-    SSC32Emulator,
-)
+from assistive_arm_gym.hardware.emulator import MaestroEmulator, SSC32Emulator
+from assistive_arm_gym.hardware.pwm import Maestro
 
 
 def test_emulators_answer_like_the_boards():

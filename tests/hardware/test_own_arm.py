@@ -19,9 +19,9 @@ ARMS = ROOT / "examples" / "arms"
 @pytest.mark.parametrize("name", ["desktop", "large"])
 def test_an_example_arm_is_trained_then_played_with_its_own_calibration(tmp_path, capsys, name):
     pytest.importorskip("torch")
-    from assistive_arm_gym.controller import load_controller
-    from assistive_arm_gym.evaluator import evaluate_policies
-    from assistive_arm_gym.runs import read_tasks
+    from assistive_arm_gym.evaluation.evaluator import evaluate_policies
+    from assistive_arm_gym.policies.controller import load_controller
+    from assistive_arm_gym.rundir.contents import read_tasks
 
     arm, cal = ARMS / f"{name}.toml", ARMS / f"{name}.calibration.toml"
     spec = ArmSpec.from_file(arm)
@@ -48,7 +48,7 @@ def test_an_example_arm_is_trained_then_played_with_its_own_calibration(tmp_path
     moves, _, _ = decode_ssc32(raw)
     joints = tomllib.loads(cal.read_text())["joints"]
     # the last pose sent is the rollout's last pose, through this arm's calibration
-    from assistive_arm_gym.evaluator import rollout
+    from assistive_arm_gym.evaluation.evaluator import rollout
 
     _, q, _ = rollout(net, task, spec)
     for i, jn in enumerate(("shoulder", "upper_arm", "lower_arm")):
@@ -69,7 +69,7 @@ def test_an_example_arm_is_trained_then_played_with_its_own_calibration(tmp_path
 
 def test_the_gui_refuses_a_missing_run_or_a_run_of_another_arm(tmp_path, moea_run):
     from assistive_arm_gym.gui import check_gui_run
-    from assistive_arm_gym.runs import RunError
+    from assistive_arm_gym.rundir.files import RunError
 
     with pytest.raises(RunError, match="no such run directory"):
         check_gui_run(str(tmp_path / "nowhere"), ArmSpec())

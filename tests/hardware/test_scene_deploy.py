@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from assistive_arm_gym.arm import ArmSpec
-from assistive_arm_gym.ik import inverse_kinematics
-from assistive_arm_gym.tasks import paper_task
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.ik import inverse_kinematics
+from assistive_arm_gym.sim.tasks import paper_task
 from tests.hardware.helpers import FAST, JOINTS, make_emulator, run_cli, write_calibration, write_csv
 from tests.helpers import ROOT
 

@@ -107,8 +107,8 @@ def test_dry_run_prints_the_bytes_and_sends_nothing(tmp_path, capsys):
 
 
 def test_controller_is_rolled_out_then_played(tmp_path, capsys, moea_run):
-    from assistive_arm_gym.evaluator import rollout
-    from assistive_arm_gym.tasks import Task, paper_task
+    from assistive_arm_gym.evaluation.evaluator import rollout
+    from assistive_arm_gym.sim.tasks import Task, paper_task
 
     pytest.importorskip("torch")
     path = moea_run / "controllers" / "c0000.safetensors"  # a front member: it reaches P1, a training task
@@ -134,7 +134,7 @@ def test_controller_is_rolled_out_then_played(tmp_path, capsys, moea_run):
 
 def test_controller_that_misses_its_goal_or_claims_another_arm_is_refused(tmp_path, capsys):
     torch = pytest.importorskip("torch")
-    from assistive_arm_gym.arm import ArmSpec
+    from assistive_arm_gym.sim.arm import ArmSpec
 
     cal = write_calibration(tmp_path / "cal.toml", "ssc32")
     goal = (0.15, 0.38, -0.36)
@@ -155,7 +155,7 @@ def test_controller_that_misses_its_goal_or_claims_another_arm_is_refused(tmp_pa
 
 @pytest.mark.parametrize("field, value", [("dt", float("nan")), ("max_joint_speed", float("inf")), ("dt", -0.05)])
 def test_arm_spec_rejects_non_finite_or_non_positive_values(field, value):
-    from assistive_arm_gym.arm import ArmSpec
+    from assistive_arm_gym.sim.arm import ArmSpec
 
     with pytest.raises(ValueError, match=f"ArmSpec.{field} must be a positive finite number"):
         ArmSpec(**{field: value})
@@ -257,7 +257,8 @@ def test_a_board_that_vanishes_raises_board_errors_only(board):
     not an OSError; it used to escape and the GUI reported "refused, nothing sent"."""
     import serial
 
-    from assistive_arm_gym.hardware import BoardError, board_class
+    from assistive_arm_gym.hardware.board import BoardError
+    from assistive_arm_gym.hardware.pwm import board_class
 
     emu = make_emulator(board)
     port = serial.serial_for_url(emu.port, baudrate=115200, timeout=0.1, write_timeout=0.1)
@@ -403,9 +404,9 @@ def test_sigterm_on_maestro_holds_where_the_output_is(tmp_path, capsys):
 @pytest.mark.parametrize("space", ["joint", "cartesian"])
 def test_the_classical_reference_is_played_like_a_controller(tmp_path, space):
     """--reference plans IK + minimum jerk from the start pose to the goal and plays it through the board."""
-    from assistive_arm_gym.evaluator import rollout
-    from assistive_arm_gym.reference import MinimumJerkPlanner
-    from assistive_arm_gym.tasks import Task, paper_task
+    from assistive_arm_gym.evaluation.evaluator import rollout
+    from assistive_arm_gym.evaluation.reference import MinimumJerkPlanner
+    from assistive_arm_gym.sim.tasks import Task, paper_task
 
     cal = write_calibration(tmp_path / "cal.toml", "ssc32")
     p1 = paper_task("P1", SPEC)

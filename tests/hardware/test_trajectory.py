@@ -7,12 +7,8 @@ import re
 import numpy as np
 import pytest
 
-from assistive_arm_gym.hardware import (
-    TrajectoryError,
-    read_trajectory_csv,
-)
-from assistive_arm_gym.hardware.trajectory import Trajectory, write_trajectory_csv
-from assistive_arm_gym.strict import strict_float
+from assistive_arm_gym.hardware.trajectory import Trajectory, TrajectoryError, read_trajectory_csv, write_trajectory_csv
+from assistive_arm_gym.util.strict import strict_float
 from tests.hardware.helpers import (
     expected_played,
     known_motion,

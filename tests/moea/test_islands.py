@@ -9,9 +9,12 @@ import numpy as np
 import pytest
 
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
-from assistive_arm_gym.moea import Archive, ControllerProblem, IslandSearch, SearchSettings
+from assistive_arm_gym.moea.archive import Archive
+from assistive_arm_gym.moea.islands import IslandSearch
 from assistive_arm_gym.moea.operators import make_island, tell
-from assistive_arm_gym.tasks import make_run_tasks
+from assistive_arm_gym.moea.problem import ControllerProblem
+from assistive_arm_gym.moea.search_settings import SearchSettings
+from assistive_arm_gym.sim.tasks import make_run_tasks
 
 TINY = SearchSettings(islands=(12, 12, 8), generations=6, migration_interval=2, migration_count=3)
 
@@ -205,6 +208,25 @@ def test_a_checkpoint_from_before_ranks_on_resumes(tmp_path):
     assert np.array_equal(resumed.archive.X, run(TINY).archive.X)
 
 
+def test_a_v0_2_checkpoint_taken_during_the_push_resumes(tmp_path):
+    """v0.2 named its modules at the package root (``assistive_arm_gym.tasks``, ...) and held the
+    push's CMA-ES itself: such a checkpoint resumes to the search an uninterrupted run makes."""
+    settings = replace(FEASIBLE, generations=4, push_ends=(0, 3, 0), push_popsize=8)
+    search = run(settings, generations=5)  # one generation into the push
+    assert search.pusher is not None and search.pusher.es is not None
+    search.pusher = search.pusher.es  # as v0.2 pickled it
+    data = pickle.dumps(search, protocol=0)  # protocol 0 names each class as "module\nname\n"
+    for room in ("tasks", "arm"):
+        new, old = f"assistive_arm_gym.sim.{room}", f"assistive_arm_gym.{room}"
+        assert new.encode() in data
+        data = data.replace(new.encode() + b"\n", old.encode() + b"\n")
+    (tmp_path / "checkpoint.pkl").write_bytes(data)
+    resumed = IslandSearch.load(tmp_path / "checkpoint.pkl")
+    for _ in range(2):
+        resumed.step()
+    assert np.array_equal(resumed.archive.X, run(settings, generations=7).archive.X)
+
+
 # Small islands that find feasible controllers within 40 generations of the tiny problem.
 FEASIBLE = SearchSettings(islands=(16, 16), strategies=("sbx_pm1",) * 2, generations=40, init_scale=0.1, ranks_on=("td", "ds"))
 
@@ -253,4 +275,4 @@ def test_a_push_with_an_empty_archive_starts_from_the_least_infeasible_controlle
     F = np.vstack([alg.pop.get("objectives") for alg in search.islands])
     G = np.concatenate([alg.pop.get("G")[:, 0] for alg in search.islands])
     start = X[np.argmin(F[:, 1] + 10 * G)]  # distance is in metres, its HV scale 1
-    assert np.abs(search.pusher.mean - start).max() < 0.5  # CMA-ES's mean has moved a little from there
+    assert np.abs(search.pusher.es.mean - start).max() < 0.5  # CMA-ES's mean has moved a little from there

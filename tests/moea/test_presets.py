@@ -8,7 +8,7 @@ from dataclasses import replace
 import pytest
 
 from assistive_arm_gym.commands.train import main
-from assistive_arm_gym.moea import PRESETS, QUICK, TrainConfig, parse_train_config, preset_config
+from assistive_arm_gym.moea.train_config import PRESETS, QUICK, TrainConfig, parse_train_config, preset_config
 
 
 def test_paper_preset_is_table_2():
@@ -74,7 +74,7 @@ def test_best_and_gentle_presets_keep_the_paper_budget():
 
 
 def test_the_scene_preset_keeps_the_budget_and_its_table():
-    from assistive_arm_gym.scene import Scene
+    from assistive_arm_gym.sim.scene import Scene
 
     scene = preset_config("scene")
     assert abs(scene.search.evaluations - 112_000) <= 0.01 * 112_000

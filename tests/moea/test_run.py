@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import assistive_arm_gym as aag
-from assistive_arm_gym.moea import IslandSearch
-from assistive_arm_gym.runs import MOEA_FRONT_COLUMNS as FRONT_COLUMNS
-from assistive_arm_gym.runs import read_tasks
+from assistive_arm_gym.moea.islands import IslandSearch
+from assistive_arm_gym.rundir.columns import MOEA_FRONT_COLUMNS as FRONT_COLUMNS
+from assistive_arm_gym.rundir.contents import read_tasks
 from tests.helpers import ROOT, read_csv, run_script
 
 SCRIPT = ROOT / "training" / "moea_ffnn.py"
@@ -234,10 +234,10 @@ def test_wall_clock_budget_finishes_the_run_early(tmp_path):
 
 
 def test_heldout_and_reference_files_are_what_the_evaluators_give(quick_run):
-    from assistive_arm_gym.evaluator import evaluate_policies
-    from assistive_arm_gym.indicators import wilson_interval
-    from assistive_arm_gym.reference import MinimumJerkPlanner
-    from assistive_arm_gym.runs import read_heldout, read_reference, read_tasks
+    from assistive_arm_gym.evaluation.evaluator import evaluate_policies
+    from assistive_arm_gym.evaluation.indicators import wilson_interval
+    from assistive_arm_gym.evaluation.reference import MinimumJerkPlanner
+    from assistive_arm_gym.rundir.contents import read_heldout, read_reference, read_tasks
 
     out = quick_run
     _, heldout = read_tasks(out)
@@ -262,7 +262,7 @@ def test_heldout_and_reference_files_are_what_the_evaluators_give(quick_run):
 def test_a_second_run_on_the_same_directory_fails_at_once_naming_the_holder(tmp_path):
     import os
 
-    from assistive_arm_gym.runs import lock_run_dir
+    from assistive_arm_gym.rundir.lock import lock_run_dir
 
     busy = tmp_path / "busy"
     with lock_run_dir(busy):
@@ -357,7 +357,7 @@ def test_a_full_disk_keeps_the_last_checkpoint_and_exits_2(tmp_path, monkeypatch
 
     from assistive_arm_gym.commands.train import main
     from assistive_arm_gym.moea.islands import IslandSearch
-    from assistive_arm_gym.runs import write_atomic
+    from assistive_arm_gym.rundir.files import write_atomic
 
     saves = []
     real_save = IslandSearch.save
@@ -387,7 +387,7 @@ def test_a_crash_while_finishing_never_leaves_a_front_naming_missing_files(tmp_p
     front.csv (the run is not finished), never one that names files that are gone."""
     from assistive_arm_gym.commands.train import main
     from assistive_arm_gym.moea import run as run_module
-    from assistive_arm_gym.moea.config import parse_train_config
+    from assistive_arm_gym.moea.train_config import parse_train_config
 
     out = tmp_path / "crash"
     assert main(["--quick", "--out", str(out), "--no-progress", "--no-figures", "--workers", "1"]) == 0
@@ -414,7 +414,7 @@ def test_a_crash_while_finishing_never_leaves_a_front_naming_missing_files(tmp_p
 
 
 def test_quick_keeps_an_explicit_generation_count():
-    from assistive_arm_gym.moea.config import parse_train_config
+    from assistive_arm_gym.moea.train_config import parse_train_config
 
     assert parse_train_config(["--quick", "--generations", "3"]).search.generations == 3
 
@@ -424,8 +424,8 @@ def test_overwrite_unmarks_the_old_run_before_it_deletes_its_front(tmp_path, qui
     to be finished without its front (the kill test below found this under load)."""
     import shutil
 
-    from assistive_arm_gym.moea.config import parse_train_config
     from assistive_arm_gym.moea.run import train
+    from assistive_arm_gym.moea.train_config import parse_train_config
 
     out = tmp_path / "old"
     shutil.copytree(quick_run, out)
@@ -470,7 +470,7 @@ def test_kill_9_at_any_moment_leaves_a_consistent_run_directory(tmp_path, quick_
     assert status != "finished" or front.exists()
     # a kill inside write_atomic can leave its temporary file (no finally runs on SIGKILL), at most one,
     # in the run directory itself; the next run to take the directory removes it
-    from assistive_arm_gym.runs import lock_run_dir
+    from assistive_arm_gym.rundir.lock import lock_run_dir
 
     left = [p.relative_to(out) for p in out.rglob("*.tmp") if "controllers.new" not in p.parts]
     assert len(left) <= 1 and all(len(p.parts) == 1 and p.name.startswith(".") for p in left), left

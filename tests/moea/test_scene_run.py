@@ -8,12 +8,12 @@ import re
 
 import numpy as np
 
-from assistive_arm_gym.arm import ArmSpec
-from assistive_arm_gym.evaluator import evaluate_policies
-from assistive_arm_gym.policies import load_run
-from assistive_arm_gym.runs import read_tasks
-from assistive_arm_gym.scene import Scene, clearance
-from assistive_arm_gym.tasks import straight_line_collides
+from assistive_arm_gym.evaluation.evaluator import evaluate_policies
+from assistive_arm_gym.loading.run import load_run
+from assistive_arm_gym.rundir.contents import read_tasks
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.scene import Scene, clearance
+from assistive_arm_gym.sim.tasks import straight_line_collides
 from tests.helpers import ROOT, run_script
 
 TABLE = ROOT / "examples" / "scenes" / "table.toml"

@@ -8,7 +8,7 @@ import numpy as np
 from scipy import stats
 
 from assistive_arm_gym.commands.sweep import main as sweep_main
-from assistive_arm_gym.indicators import hypervolume
+from assistive_arm_gym.evaluation.indicators import hypervolume
 from assistive_arm_gym.report.data import collect_run_data
 from tests.helpers import read_csv, run_script
 

@@ -13,10 +13,21 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from assistive_arm_gym import core, evaluate_population, load_controller, paper_task, report
+from assistive_arm_gym import evaluate_population, load_controller, paper_task
 from assistive_arm_gym.commands.report import main as report_main
-from assistive_arm_gym.core import MAX_EPISODE_STEPS
-from assistive_arm_gym.scene import Scene
+from assistive_arm_gym.report.data import animation_frames, collect_run_data, trajectory_data
+from assistive_arm_gym.report.figures import (
+    hand_xyz_figure,
+    history_figure,
+    joint_angles_figure,
+    motion_figure,
+    pareto_projections_figure,
+    speed_accel_figure,
+)
+from assistive_arm_gym.report.files import FIGURE_NAMES, write_figures
+from assistive_arm_gym.sim.objectives import OBJECTIVE_NAMES, ObjectiveConfig
+from assistive_arm_gym.sim.scene import Scene
+from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS
 
 ROOT = Path(__file__).resolve().parents[2]
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -40,13 +51,13 @@ def quick_run(quick_moea_run):
 
 @pytest.fixture(scope="module")
 def run_data(quick_run):
-    return report.collect_run_data(quick_run[0])
+    return collect_run_data(quick_run[0])
 
 
 def test_every_figure_is_a_sensible_image(quick_run):
     out, proc = quick_run
     fig_dir = out / "figures"
-    for name in report.FIGURE_NAMES:
+    for name in FIGURE_NAMES:
         path = fig_dir / name
         assert path.is_file(), f"{name} missing; wrote {sorted(p.name for p in fig_dir.iterdir())}"
         assert str(path) in proc.stdout  # the CLI lists what it wrote
@@ -66,7 +77,7 @@ def test_summary_embeds_the_figures(quick_run):
     out, _ = quick_run
     summary = (out / "summary.md").read_text()
     assert summary.count("## Figures") == 1
-    for name in report.FIGURE_NAMES:
+    for name in FIGURE_NAMES:
         assert f"(figures/{name})" in summary
 
 
@@ -121,7 +132,7 @@ def test_front_data_matches_the_run_files(quick_run, run_data):
     with open(out / "front.csv") as f:
         rows = list(csv.DictReader(f))
     assert front["ids"] == [r["id"] for r in rows]
-    np.testing.assert_array_equal(front["F"], [[float(r[k]) for k in core.OBJECTIVE_NAMES] for r in rows])
+    np.testing.assert_array_equal(front["F"], [[float(r[k]) for k in OBJECTIVE_NAMES] for r in rows])
     selected = json.loads((out / "selected.json").read_text())
     assert {p: front["ids"][j] for p, j in front["picks"].items()} == {p: s["id"] for p, s in selected.items()}
 
@@ -135,27 +146,27 @@ def test_figures_plot_the_data(run_data):
     d = run_data
     trajs = d.trajectories["balanced"]
     names = list(trajs)
-    fig = report.joint_angles_figure(trajs)
+    fig = joint_angles_figure(trajs)
     for c, ax in enumerate(fig.axes):
         for line, name in zip(_lines(ax), names):
             np.testing.assert_array_equal(line.get_xdata(), trajs[name]["t"])
             np.testing.assert_array_equal(line.get_ydata(), trajs[name]["q"][:, c])
-    fig = report.hand_xyz_figure(trajs)
+    fig = hand_xyz_figure(trajs)
     for c, ax in enumerate(fig.axes):
         for line, name in zip(_lines(ax), names):
             np.testing.assert_array_equal(line.get_ydata(), trajs[name]["hand"][:, c])
-    fig = report.speed_accel_figure({p: d.trajectories[p] for p in d.trajectories})
+    fig = speed_accel_figure({p: d.trajectories[p] for p in d.trajectories})
     axes = np.array(fig.axes).reshape(2, -1)
     for c, p in enumerate(d.trajectories):
         for line, name in zip(_lines(axes[0, c]), names):
             np.testing.assert_array_equal(line.get_ydata(), d.trajectories[p][name]["speed"])
         for line, name in zip(_lines(axes[1, c]), names):
             np.testing.assert_array_equal(line.get_ydata(), d.trajectories[p][name]["accel"])
-    fig = report.motion_figure(trajs["P1"], d.spec)
+    fig = motion_figure(trajs["P1"], d.spec)
     path = [ln for ln in fig.axes[0].get_lines() if ln.get_label() == "hand path"]
     assert len(path) == 1
     np.testing.assert_array_equal(np.array(path[0].get_data_3d()).T, trajs["P1"]["hand"])
-    fig = report.pareto_projections_figure(d.front)
+    fig = pareto_projections_figure(d.front)
     F = d.front["F"]
     for ax, (a, b) in zip(fig.axes, ((0, 1), (0, 2), (1, 2))):
         # the first collections are the front (one per island), then one per profile pick
@@ -171,7 +182,7 @@ def test_figures_plot_the_data(run_data):
 def test_history_figure_plots_history_csv(quick_run, run_data):
     h = run_data.history
     assert h["n_islands"] == 3 and len(h["generation"]) == 16
-    fig = report.history_figure(h)
+    fig = history_figure(h)
     ax_hv, ax_n = fig.axes
     archive = [ln for ln in ax_hv.get_lines() if ln.get_label() == "archive (all islands)"][0]
     np.testing.assert_array_equal(archive.get_ydata(), h["hypervolume"])
@@ -184,7 +195,7 @@ def test_animation_frames_follow_the_evaluator(run_data):
     d = run_data
     net, task = d.controllers["balanced"], d.tasks["P1"]
     traj = d.trajectories["balanced"]["P1"]
-    a = report.animation_frames(net, task, d.spec, d.objective, d.max_steps, stride=2, max_frames=5)
+    a = animation_frames(net, task, d.spec, d.objective, d.max_steps, stride=2, max_frames=5)
     assert 2 <= len(a["frames"]) <= 5 and a["steps"][0] == 0 and a["steps"][-1] == traj["steps"]
     assert all(f.dtype == np.uint8 and f.ndim == 3 and f.shape[2] == 3 for f in a["frames"])
     # The env (gymnasium.make) and the evaluator agree on where the hand is in every frame.
@@ -214,13 +225,13 @@ def test_controller_mode(quick_run, run_data, tmp_path):
     assert (custom / "fig09_motion_custom.png").is_file() and (custom / "fig13_speed_accel.png").is_file()
     net = load_controller(ctrl)
     task = paper_task("P2", net.spec)
-    d = report.trajectory_data(net, task.__class__(task.start_q, (0.10, 0.38, -0.36)))
+    d = trajectory_data(net, task.__class__(task.start_q, (0.10, 0.38, -0.36)))
     ev = evaluate_population(
         net.get_flat()[None],
         [task.__class__(task.start_q, (0.10, 0.38, -0.36))],
         net.arch,
         net.spec,
-        core.ObjectiveConfig(),
+        ObjectiveConfig(),
         dtype=np.float64,
         record=True,
     )
@@ -238,7 +249,7 @@ def test_controller_mode_in_a_scene(quick_run, run_data, tmp_path):
     assert (figs / "fig09_motion_P1.png").read_bytes()[:8] == PNG_MAGIC
     net, scene = load_controller(ctrl), Scene.from_file(table)
     task = paper_task("P1", net.spec)
-    d = report.trajectory_data(net, task, scene=scene)
+    d = trajectory_data(net, task, scene=scene)
     ev = evaluate_population(net.get_flat()[None], [task], net.arch, net.spec, dtype=np.float64, record=True, scene=scene)
     assert d["collided"] == bool(ev.collision[0, 0]) and d["steps"] == int(ev.trajectories.steps[0, 0])
     assert d["collided"] or d["reached"] or d["steps"] == MAX_EPISODE_STEPS
@@ -295,7 +306,7 @@ def test_empty_front_writes_history_only(quick_run, tmp_path, caplog):
     (run / "figures").mkdir()
     (run / "figures" / "fig07_pareto_front.png").write_bytes(b"stale")  # from an earlier report
     with caplog.at_level("WARNING", logger="assistive_arm_gym.report"):
-        paths = report.write_figures(run)
+        paths = write_figures(run)
     assert [p.name for p in paths] == ["history_hypervolume.png"]
     assert "front is empty" in caplog.text
     assert sorted(p.name for p in (run / "figures").iterdir()) == ["history_hypervolume.png"]

@@ -10,8 +10,8 @@ import pytest
 
 import assistive_arm_gym as aag
 from assistive_arm_gym.commands.rl import main as baseline_main
-from assistive_arm_gym.profiles import profile_weights
-from assistive_arm_gym.tasks import make_run_tasks, tasks_to_json
+from assistive_arm_gym.evaluation.profiles import profile_weights
+from assistive_arm_gym.sim.tasks import make_run_tasks, tasks_to_json
 from tests.helpers import read_csv
 
 
@@ -115,8 +115,8 @@ def test_match_takes_the_moea_runs_modes_unless_flags_say_otherwise(moea_run):
 
 def test_rl_baseline_trains_and_replays_in_the_primitives_action_mode(tmp_path):
     """--action-mode minimum_jerk: PPO chooses the gentle preset's primitive; its models replay in that mode."""
-    from assistive_arm_gym.evaluator import evaluate_policies
-    from assistive_arm_gym.policies import load_run
+    from assistive_arm_gym.evaluation.evaluator import evaluate_policies
+    from assistive_arm_gym.loading.run import load_run
 
     out = tmp_path / "ppo_mj"
     argv = ["--quick", "--out", str(out), "--profiles", "balanced", "--action-mode", "minimum_jerk", "--no-progress"]

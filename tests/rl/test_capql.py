@@ -8,19 +8,22 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from assistive_arm_gym.sim.objectives import OBJECTIVE_NAMES, ObjectiveConfig
+
 pytest.importorskip("morl_baselines", reason="the [morl] extra is not installed")
 
-from assistive_arm_gym import core
-from assistive_arm_gym.arm import ArmSpec
 from assistive_arm_gym.commands.rl import main as baseline_main
-from assistive_arm_gym.evaluator import evaluate_policies
-from assistive_arm_gym.policies import load_run
-from assistive_arm_gym.policies.rl import load_capql_policy, load_rl_policy
-from assistive_arm_gym.profiles import OBJECTIVE_SCALES, profile_weights
+from assistive_arm_gym.evaluation.evaluator import evaluate_policies
+from assistive_arm_gym.evaluation.profiles import profile_weights
+from assistive_arm_gym.loading.rl_models import load_capql_policy, load_rl_policy
+from assistive_arm_gym.loading.run import load_run
 from assistive_arm_gym.report.compare import compare_runs
 from assistive_arm_gym.report.compare_files import write_comparison
 from assistive_arm_gym.rl.capql import make_capql_env
-from assistive_arm_gym.tasks import make_run_tasks
+from assistive_arm_gym.sim import step as core
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.objectives import OBJECTIVE_SCALES
+from assistive_arm_gym.sim.tasks import make_run_tasks
 from assistive_arm_gym.wrappers import ReachCost, reach_reward
 from tests.helpers import read_csv, run_script
 
@@ -74,9 +77,9 @@ def test_capql_run_directory_and_policies(capql_run):
     spec = ArmSpec()
     _, heldout = make_run_tasks(0, 3, 20)
     policies = [load_rl_policy(capql_run / "models" / f"{r['id']}.safetensors", spec=spec, name=r["id"]) for r in rows]
-    ev = evaluate_policies(policies, heldout, spec, core.ObjectiveConfig())
+    ev = evaluate_policies(policies, heldout, spec, ObjectiveConfig())
     for i, r in enumerate(rows):  # the stored policies reproduce the reported held-out objectives
-        np.testing.assert_allclose(ev.objectives[i], [float(r[f"heldout_{k}"]) for k in core.OBJECTIVE_NAMES], rtol=1e-9)
+        np.testing.assert_allclose(ev.objectives[i], [float(r[f"heldout_{k}"]) for k in OBJECTIVE_NAMES], rtol=1e-9)
     # the read-outs are one network at different preferences: different actions
     obs = np.random.default_rng(0).normal(size=(8, core.obs_dim("joints")))
     assert not np.allclose(policies[0].act(obs), policies[2].act(obs))

@@ -10,9 +10,9 @@ import pytest
 import torch
 from stable_baselines3 import PPO
 
-from assistive_arm_gym.policies.rl import load_ppo_policy
-from assistive_arm_gym.profiles import profile_weights
-from assistive_arm_gym.rl import train_ppo
+from assistive_arm_gym.evaluation.profiles import profile_weights
+from assistive_arm_gym.loading.rl_models import load_ppo_policy
+from assistive_arm_gym.rl.ppo import train_ppo
 from assistive_arm_gym.rl.sb3_vec import ReachVecEnv
 
 WEIGHTS = (0.1, 0.2, 0.7)
@@ -65,7 +65,7 @@ def test_normalised_constrained_run_saves_what_load_ppo_policy_needs(tmp_path):
     import json
 
     from assistive_arm_gym.rl.ppo import write_model
-    from assistive_arm_gym.tasks import make_run_tasks
+    from assistive_arm_gym.sim.tasks import make_run_tasks
     from assistive_arm_gym.wrappers import ReachCost
 
     _, heldout = make_run_tasks(0, 1, 6)

@@ -11,7 +11,7 @@ from stable_baselines3.common.utils import check_for_correct_spaces
 from stable_baselines3.common.vec_env import DummyVecEnv, VecCheckNan, VecEnv
 
 import assistive_arm_gym as aag
-from assistive_arm_gym.rl import make_vec_env
+from assistive_arm_gym.rl.ppo import make_vec_env
 from assistive_arm_gym.rl.sb3_vec import ReachVecEnv
 from assistive_arm_gym.wrappers import scalarize
 from tests.helpers import ik_policy_for, mixed_actions

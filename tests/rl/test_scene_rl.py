@@ -8,10 +8,10 @@ import json
 import numpy as np
 
 from assistive_arm_gym.commands.rl import main as baseline_main
-from assistive_arm_gym.evaluator import evaluate_policies
-from assistive_arm_gym.policies import load_run
-from assistive_arm_gym.runs import read_tasks
-from assistive_arm_gym.scene import Scene, clearance
+from assistive_arm_gym.evaluation.evaluator import evaluate_policies
+from assistive_arm_gym.loading.run import load_run
+from assistive_arm_gym.rundir.contents import read_tasks
+from assistive_arm_gym.sim.scene import Scene, clearance
 from tests.helpers import ROOT, read_csv
 
 TABLE = ROOT / "examples" / "scenes" / "table.toml"

@@ -1,0 +1,162 @@
+"""A collision-aware classical reference: RRT-Connect in joint space (OMPL), then a minimum-jerk timing.
+
+In a scene the straight-line planners of :mod:`assistive_arm_gym.evaluation.reference` run into the table;
+this one goes around it. For each task: the goal's joint angles by IK (the start's elbow branch,
+the other where that pose touches the scene), a path from the start by OMPL's RRT-Connect with
+the scene's clearance as the state-validity check (``space.allocState()`` states), OMPL's path
+simplification, then the path timed on the minimum-jerk profile ``s(τ)`` along its length,
+stretched until no joint exceeds its speed limit, and checked again for collisions at every
+timed waypoint. The planner commands the joint increment to the next waypoint, as the other
+references do, so the evaluators and the env run it like them (``plan`` batched, ``act``
+stateful). Needs OMPL's Python bindings (``pip install ompl``, version 2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from assistive_arm_gym.evaluation.reference import MinimumJerkPlanner
+from assistive_arm_gym.sim.ik import inverse_kinematics
+from assistive_arm_gym.sim.minimum_jerk import minimum_jerk_s
+from assistive_arm_gym.sim.scene import Scene, clearance
+
+__all__ = ["ScenePlanner", "PlanningError"]
+
+
+class PlanningError(RuntimeError):
+    """No collision-free plan was found for a task (within the planner's time)."""
+
+
+_SEEDED: list[int] = []
+
+
+def _seed_once(util, seed: int) -> None:
+    """OMPL takes one seed per process, before its first random number: a process that plans the same
+    tasks in the same order makes the same plans."""
+    if not _SEEDED:
+        util.RNG.setSeed(int(seed) + 1)  # positive
+        _SEEDED.append(int(seed))
+
+
+def _require_ompl():
+    try:
+        from ompl import base, geometric, util  # the [planning] extra: imported only when a scene is planned in
+    except ImportError:
+        raise ImportError("the collision-aware reference needs OMPL: pip install 'ompl>=2'") from None
+    return base, geometric, util
+
+
+@dataclass
+class ScenePlanner(MinimumJerkPlanner):
+    """RRT-Connect plus a minimum-jerk timing, clear of ``scene`` by ``margin`` (see the module docstring).
+
+    ``steps`` is the shortest duration, in control periods; ``seconds`` OMPL's time per task; ``seed``
+    OMPL's random seed, which OMPL takes once per process (:func:`_seed_once`)."""
+
+    scene: Scene | None = None
+    margin: float = 0.0
+    seconds: float = 1.0
+    seed: int = 0
+    paths: dict = field(default_factory=dict, repr=False, compare=False)
+    """Simplified paths already planned, by task (give planners of several ``steps`` one dict: a family that
+    plans each task once)."""
+    stay_on_failure: bool = False
+    """A task with no plan within ``seconds``: hold the start (the reference fails that task) instead of raising
+    :class:`PlanningError`."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not isinstance(self.scene, Scene):
+            raise ValueError(f"ScenePlanner needs the scene to plan around, got {type(self.scene).__name__}")
+
+    @property
+    def name(self) -> str:
+        return f"rrtconnect_minjerk_{self.steps}"
+
+    def plan(self, start_q: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Joint waypoints (N, T + 1, 3) from ``start_q`` (N, 3) to ``goal`` (N, 3) (m), each clear of the scene."""
+        start_q = np.asarray(start_q, dtype=np.float64).reshape(-1, 3)
+        goal = np.asarray(goal, dtype=np.float64).reshape(-1, 3)
+        rows = []
+        for q0, g in zip(start_q, goal):
+            try:
+                rows.append(self._timed(self._cached_path(q0, g)))
+            except PlanningError:
+                if not self.stay_on_failure:
+                    raise
+                rows.append(q0[None].copy())
+        out = np.empty((len(rows), max(len(r) for r in rows), 3))
+        for j, r in enumerate(rows):
+            out[j, : len(r)] = r
+            out[j, len(r) :] = r[-1]
+        return out
+
+    def _free(self, q: np.ndarray) -> np.ndarray:
+        assert self.scene is not None
+        return clearance(np.asarray(q, dtype=np.float64).reshape(-1, 3).T, self.spec, self.scene) > self.margin
+
+    def _goal_pose(self, start_q: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        branches: tuple[Literal["down", "up"], ...] = ("down", "up") if start_q[2] >= 0 else ("up", "down")
+        for branch in branches:
+            ik = inverse_kinematics(goal[None], self.spec, branch)
+            if ik.success[0] and self._free(ik.q[0])[0]:
+                return ik.q[0]
+        raise PlanningError(f"the goal {goal.tolist()} m has no pose within the joint limits clear of the scene")
+
+    def _cached_path(self, start_q: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        key = (tuple(start_q.tolist()), tuple(goal.tolist()))
+        if key not in self.paths:
+            try:
+                self.paths[key] = self._path(start_q, goal)
+            except PlanningError as exc:
+                self.paths[key] = exc  # a failure is remembered too: a family does not try again
+        found = self.paths[key]
+        if isinstance(found, PlanningError):
+            raise found
+        return found
+
+    def _path(self, start_q: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """The simplified RRT-Connect path (M, 3) from ``start_q`` to the goal's pose."""
+        base, geometric, util = _require_ompl()
+        q_goal = self._goal_pose(start_q, goal)
+        if not self._free(start_q)[0]:
+            raise PlanningError(f"the start {start_q.tolist()} rad touches the scene")
+        util.setLogLevel(util.LOG_WARN)
+        _seed_once(util, self.seed)
+        space = base.RealVectorStateSpace(3)
+        bounds = base.RealVectorBounds(3)
+        for i, (lo, hi) in enumerate(self.spec.qlim):
+            bounds.setLow(i, float(lo))
+            bounds.setHigh(i, float(hi))
+        space.setBounds(bounds)
+        setup = geometric.SimpleSetup(space)
+        setup.setStateValidityChecker(lambda s: bool(self._free(np.array([s[0], s[1], s[2]]))[0]))
+        setup.getSpaceInformation().setStateValidityCheckingResolution(0.002)  # of the space's extent: ~1 cm of the hand
+        start, end = space.allocState(), space.allocState()
+        for i in range(3):
+            start[i], end[i] = float(start_q[i]), float(q_goal[i])
+        setup.setStartAndGoalStates(start, end)
+        setup.setPlanner(geometric.RRTConnect(setup.getSpaceInformation()))
+        if not setup.solve(float(self.seconds)) or not setup.haveExactSolutionPath():
+            raise PlanningError(f"no collision-free path from {start_q.tolist()} rad to {goal.tolist()} m in {self.seconds:g} s")
+        setup.simplifySolution()
+        path = setup.getSolutionPath()
+        return np.array([[path.getState(j)[i] for i in range(3)] for j in range(path.getStateCount())])
+
+    def _timed(self, path: np.ndarray) -> np.ndarray:
+        """``path`` (M, 3) timed: the minimum-jerk profile along its length at no joint's speed limit."""
+        seg = np.abs(np.diff(path, axis=0)) / self.spec.max_step  # each segment's steps at full speed, per joint
+        u = np.concatenate([[0.0], np.cumsum(seg.max(axis=1))])  # the path parameter: steps at full speed
+        n = max(self.steps, int(np.ceil(1.875 * u[-1])))  # min-jerk's peak speed is 1.875 x the mean
+        while True:
+            s = minimum_jerk_s(np.arange(n + 1) / n) * u[-1]
+            q = np.stack([np.interp(s, u, path[:, i]) for i in range(3)], axis=1)
+            if (np.abs(np.diff(q, axis=0)) <= self.spec.max_step * (1 + 1e-9)).all():
+                break
+            n += max(1, n // 20)
+        if not self._free(q).all():
+            raise PlanningError("the timed path touches the scene between the planner's states")
+        return q

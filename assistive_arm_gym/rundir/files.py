@@ -1,0 +1,85 @@
+"""Files written atomically and read strictly: the writers and readers every run-directory file goes
+through. They know nothing of what a run stores (that is :mod:`assistive_arm_gym.rundir.contents`).
+
+Every file is written atomically (a temporary file beside it, then ``os.replace``), so a crash
+leaves either the old or the new file, never half of one.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+from assistive_arm_gym.util.strict import parse_json
+
+__all__ = ["RunError", "write_atomic", "write_json", "write_text", "write_csv", "read_json", "read_csv"]
+
+
+class RunError(ValueError):
+    """A run directory or one of its files is missing, unreadable or of the wrong kind."""
+
+
+def write_atomic(path: str | Path, write: Callable[[IO[Any]], object], binary: bool = False) -> Path:
+    """Call ``write(f)`` on a temporary file beside ``path`` (``.<name>.tmp``), then move it into place
+    (its directory made first if it is missing, e.g. a bench's new ``--docs`` page)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        f: IO[Any]
+        with open(tmp, "wb") if binary else open(tmp, "w", newline="", encoding="utf-8") as f:
+            write(f)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+def _jsonable(o: Any) -> Any:
+    return o.tolist() if hasattr(o, "tolist") else str(o)
+
+
+def write_json(path: str | Path, obj: Any) -> Path:
+    """``obj`` as indented JSON (numpy arrays and scalars as lists and numbers)."""
+    return write_atomic(path, lambda f: f.write(json.dumps(obj, indent=2, default=_jsonable)))
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    return write_atomic(path, lambda f: f.write(text))
+
+
+def write_csv(path: str | Path, columns: Sequence[str], rows: Sequence[dict]) -> Path:
+    """``rows`` under the header ``columns`` (keys beyond ``columns`` are dropped)."""
+
+    def write(f: IO[Any]) -> None:
+        w = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+
+    return write_atomic(path, write)
+
+
+def read_json(path: str | Path) -> Any:
+    path = Path(path)
+    try:
+        return parse_json(path.read_text(encoding="utf-8"), finite=False)
+    except FileNotFoundError:
+        raise RunError(f"{path}: no such file") from None
+    except (OSError, ValueError) as exc:
+        raise RunError(f"{path}: not readable JSON ({exc})") from None
+
+
+def read_csv(path: str | Path) -> list[dict]:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise RunError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RunError(f"{path}: not readable ({exc})") from None
+    return list(csv.DictReader(io.StringIO(text, newline="")))

@@ -1,0 +1,331 @@
+"""A scene: named boxes the arm must not touch, and the clearance of the arm's links to them.
+
+A scene file (TOML, metres and radians in the arm's frame)::
+
+    name = "table"                   # optional, what the scene is called
+    [[boxes]]                        # one table per box
+    name = "table"
+    center = [0.15, 0.55, -0.76]     # the box's centre
+    size = [1.2, 0.8, 0.68]          # full edge lengths
+    yaw = 0.0                        # rotation about z (optional, default 0)
+
+The arm is a chain of capsules, one along each non-zero part of each D-H row (``d`` along the
+previous z axis, then ``a`` along the new x axis), of the joint's radius, and a sphere at the
+hand (:attr:`ArmSpec.link_radii <assistive_arm_gym.sim.arm.ArmSpec.link_radii>`,
+:attr:`~assistive_arm_gym.sim.arm.ArmSpec.hand_sphere`). A lane's **clearance** is the signed
+distance from its arm to the nearest box: positive is free, zero or less a collision.
+
+The distance from a segment ``x(t) = A + t D`` (t in [0, 1]) to an axis-aligned box of half
+sizes ``h``: ``f(t) = |x(t) - clip(x(t), -h, h)|^2`` is convex with the nondecreasing derivative
+``2 D . (x - clip(x))``, linear between the six points where a coordinate crosses a face. Where
+that derivative has one sign along the whole segment the nearest point is an end (most pairs);
+elsewhere its zero lies between two of those points and is interpolated there, exactly. Inside a
+box (a collision) the depth, ``min_t max_i(|x_i(t)| - h_i)``, is exact: the least of that convex
+piecewise-linear function at the ends and where two of its six lines cross. Every lane and pair is
+solved at once in numpy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.util.strict import check_keys, finite_number, parse_toml, toml_str
+
+__all__ = [
+    "Box",
+    "Scene",
+    "arm_chain",
+    "arm_segments",
+    "check_free",
+    "clearance",
+    "nearest",
+    "segment_box_distance",
+    "segment_names",
+]
+
+MAX_BOXES = 64
+"""A scene holds at most this many boxes (every step checks every box against every link)."""
+MIN_EDGE = 1e-3
+"""The smallest edge a box may have, m: a thinner box is degenerate (a typo, not furniture)."""
+MAX_EXTENT = 100.0
+"""No coordinate or edge may exceed this, m: the arm's world is a room, not a planet."""
+
+
+@dataclass(frozen=True)
+class Box:
+    """A box: its ``name``, ``center`` (m), full edge lengths ``size`` (m) and ``yaw`` about z (rad)."""
+
+    name: str
+    center: tuple[float, float, float]
+    size: tuple[float, float, float]
+    yaw: float = 0.0
+
+    def __post_init__(self) -> None:
+        where = f"box {self.name!r}"
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ValueError(f"a box's name must be a non-empty string, got {self.name!r:.80}")
+        object.__setattr__(self, "center", _vector(self.center, f"{where} center"))
+        object.__setattr__(self, "size", _vector(self.size, f"{where} size"))
+        object.__setattr__(self, "yaw", finite_number(self.yaw, f"{where} yaw"))
+        if min(self.size) < MIN_EDGE:
+            raise ValueError(f"{where}: every edge of size must be at least {MIN_EDGE * 1000:g} mm, got {list(self.size)} m")
+        if max(map(abs, self.center + self.size)) > MAX_EXTENT:
+            raise ValueError(
+                f"{where}: center and size must lie within {MAX_EXTENT:g} m, got {list(self.center)}, {list(self.size)}"
+            )
+
+    @property
+    def half(self) -> np.ndarray:
+        """Half edge lengths, (3,), m."""
+        return np.asarray(self.size) / 2.0
+
+
+@dataclass(frozen=True)
+class Scene:
+    """The boxes around the arm (a table, the robot's torso): frozen, from a file or built in code."""
+
+    boxes: tuple[Box, ...] = field(default_factory=tuple)
+    name: str = "scene"
+
+    def __post_init__(self) -> None:
+        boxes = tuple(self.boxes)
+        if not all(isinstance(b, Box) for b in boxes):
+            raise ValueError("Scene.boxes must be Box values")
+        if not 1 <= len(boxes) <= MAX_BOXES:
+            raise ValueError(f"a scene holds 1 to {MAX_BOXES} boxes, got {len(boxes)}")
+        names = [b.name for b in boxes]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise ValueError(f"box names must differ; {twice[0]!r} is given twice")
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ValueError(f"Scene.name must be a non-empty string, got {self.name!r:.80}")
+        object.__setattr__(self, "boxes", boxes)
+
+    def to_dict(self) -> dict:
+        return {
+            "name": self.name,
+            "boxes": [{"name": b.name, "center": list(b.center), "size": list(b.size), "yaw": b.yaw} for b in self.boxes],
+        }
+
+    @classmethod
+    def from_dict(cls, data: Any) -> Scene:
+        """The scene of :meth:`to_dict` or of a parsed scene file; ``ValueError`` saying what is wrong."""
+        if not isinstance(data, dict):
+            raise ValueError("a scene is a table with [[boxes]]")
+        check_keys(data, {"name", "boxes"}, "scene")
+        rows = data.get("boxes")
+        if not isinstance(rows, list) or not rows or not all(isinstance(r, dict) for r in rows):
+            raise ValueError("a scene needs one or more [[boxes]] tables (name, center, size, optional yaw)")
+        boxes = []
+        for i, r in enumerate(rows, 1):
+            check_keys(r, {"name", "center", "size", "yaw"}, f"box {i}")
+            missing = [k for k in ("name", "center", "size") if k not in r]
+            if missing:
+                raise ValueError(f"box {i}: missing {missing[0]!r}")
+            boxes.append(Box(name=r["name"], center=r["center"], size=r["size"], yaw=r.get("yaw", 0.0)))
+        return cls(boxes=tuple(boxes), name=data.get("name", "scene"))
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> Scene:
+        """The scene of a TOML scene file; ``ValueError`` naming the file and what is wrong."""
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"{path}: no such scene file")
+        if path.stat().st_size > 1 << 20:
+            raise ValueError(f"{path}: larger than 1 MiB; not a scene file")
+        try:
+            return cls.from_dict(parse_toml(path.read_bytes().decode("utf-8")))
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{path}: {exc}") from None
+
+    def to_file(self, path: str | Path) -> Path:
+        """Write the scene as a TOML file :meth:`from_file` reads back to this scene."""
+        lines = [f"name = {toml_str(self.name)}"]
+        for b in self.boxes:
+            lines += ["", "[[boxes]]", f"name = {toml_str(b.name)}", f"center = [{', '.join(map(repr, b.center))}]"]
+            lines += [f"size = [{', '.join(map(repr, b.size))}]", f"yaw = {b.yaw!r}"]
+        path = Path(path)
+        path.write_text("\n".join(lines) + "\n")
+        return path
+
+
+def arm_chain(q: np.ndarray, spec: ArmSpec) -> tuple[list[np.ndarray], np.ndarray]:
+    """The arm as a polyline for component-major joint angles ``q`` (3, N): its points, base to hand, each
+    (3, N) -- or (3, 1) where no joint moves it -- and the radii (S,) of the capsules between consecutive
+    points followed by the hand's sphere. One capsule per non-zero ``d`` and per non-zero ``a`` of each
+    D-H row, in the order the chain visits them."""
+    n = q.shape[1]
+    dtype = q.dtype
+    axes = [np.eye(3, dtype=dtype)[:, k : k + 1] for k in range(3)]  # the frame's x, y, z in the base frame
+    o = np.zeros((3, 1), dtype=dtype)
+    points, radii = [o], []
+    link_radii = spec.link_radii
+    for i, j in enumerate(spec.joints):
+        if j.d:
+            o = o + j.d * axes[2]
+            points.append(o)
+            radii.append(link_radii[i])
+        th = q[i] + j.offset
+        c, s = np.cos(th), np.sin(th)
+        ca, sa = math.cos(j.alpha), math.sin(j.alpha)
+        x_axis = axes[0] * c + axes[1] * s
+        if j.a:
+            o = o + j.a * x_axis
+            points.append(o)
+            radii.append(link_radii[i])
+        y_axis = axes[1] * c - axes[0] * s
+        axes = [x_axis, y_axis * ca + axes[2] * sa, axes[2] * ca - y_axis * sa]
+    points[-1] = np.broadcast_to(points[-1], (3, n))
+    return points, np.array(radii + [spec.hand_sphere], dtype=np.float64)
+
+
+def arm_segments(q: np.ndarray, spec: ArmSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`arm_chain` as segments: starts and ends (S, 3, N), the last the hand's sphere (start = end), and radii (S,)."""
+    points, radii = arm_chain(q, spec)
+    shape = (3, q.shape[1])
+    full = [np.broadcast_to(p, shape) for p in points]
+    return np.stack(full), np.stack(full[1:] + full[-1:]), radii
+
+
+def segment_names(spec: ArmSpec) -> list[str]:
+    """What each of :func:`arm_segments`' segments is, for messages: the joint's name (and which part of
+    its row, where it has two), then ``"hand"``."""
+    out = []
+    for i, j in enumerate(spec.joints):
+        name = j.name or f"joint {i + 1}"
+        parts = [p for p, v in (("d", j.d), ("a", j.a)) if v]
+        out += [f"{name} ({p})" if len(parts) == 2 else name for p in parts]
+    return out + ["hand"]
+
+
+def nearest(q: np.ndarray, spec: ArmSpec, scene: Scene) -> tuple[float, str, str]:
+    """The clearance of one pose ``q`` (3,) and which part of the arm and which box are nearest."""
+    per = clearance(np.asarray(q, dtype=np.float64).reshape(3, 1), spec, scene, per_box=True)[..., 0]
+    s, b = np.unravel_index(int(np.argmin(per)), per.shape)
+    return float(per[s, b]), segment_names(spec)[s], scene.boxes[b].name
+
+
+def check_free(start_q: np.ndarray, goal: np.ndarray, spec: ArmSpec, scene: Scene) -> None:
+    """``ValueError`` if the arm at ``start_q`` touches the scene, or the hand's sphere at ``goal`` does."""
+    clear, part, box = nearest(start_q, spec, scene)
+    if clear <= 0:
+        raise ValueError(f"the start pose puts the {part} {-clear * 1000:.1f} mm into box {box!r}")
+    g = np.asarray(goal, dtype=np.float64).reshape(3, 1)
+    for b in scene.boxes:
+        local = _to_box(g, b, np.float64)
+        into = float(segment_box_distance(local, local, b.half[:, None])[0]) - spec.hand_sphere
+        if into <= 0:
+            raise ValueError(f"the goal puts the hand {-into * 1000:.1f} mm into box {b.name!r}")
+
+
+def segment_box_distance(a: np.ndarray, b: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Signed distance from segments ``a -> b`` (3, M) to the axis-aligned boxes ``[-half, half]``
+    (``half`` (3, M) or (3, 1)), m: positive outside, minus the deepest point's depth inside."""
+    ea, eb = a - np.clip(a, -half, half), b - np.clip(b, -half, half)
+    return _solve(a, b - a, half, ea, eb, np.sqrt(np.square(ea).sum(axis=0)), np.sqrt(np.square(eb).sum(axis=0)))
+
+
+def _solve(a, d, half, ea, eb, na, nb, exact_below: float = np.inf) -> np.ndarray:
+    """:func:`segment_box_distance` from the ends' excesses over the box ``ea``, ``eb`` (3, M) and their
+    norms ``na``, ``nb`` (M,) (shared with the neighbouring segments of a chain); any of them may be
+    (3, 1) or (1,) for a point that does not move. Where the nearest point lies inside the segment, the
+    convex distance's bound ``(na + nb - |d|) / 2`` stands in for it when that is ``exact_below`` or more."""
+    n = max(a.shape[1], d.shape[1], na.shape[0], nb.shape[0])
+    g0, g1 = (d * ea).sum(axis=0), (d * eb).sum(axis=0)  # f'(0) / 2 and f'(1) / 2
+    out = np.broadcast_to(np.where(g0 >= 0, na, nb), (n,)).copy()
+    mid = np.flatnonzero(np.broadcast_to((g0 < 0) & (g1 > 0), (n,)))  # the nearest point lies inside the segment
+    if len(mid) and np.isfinite(exact_below):
+        dm = np.broadcast_to(d, (3, n))[:, mid]
+        bound = 0.5 * (np.broadcast_to(na, (n,))[mid] + np.broadcast_to(nb, (n,))[mid] - np.sqrt(np.square(dm).sum(axis=0)))
+        far = bound >= exact_below
+        out[mid[far]] = bound[far]
+        mid = mid[~far]
+    if len(mid):
+        out[mid] = _interior(*_lanes((a, d, half), mid, n))
+    hit = np.flatnonzero(out <= (1e-9 if out.dtype == np.float64 else 1e-5))  # touching, to rounding
+    if len(hit):  # inside: the depth, exactly, where it is needed
+        out[hit] = _depth(*_lanes((a, d, half), hit, n))
+    return out
+
+
+def _interior(a: np.ndarray, d: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """The distance where ``f'`` crosses zero inside (0, 1), exactly: ``f'`` is linear between the six
+    points where a coordinate crosses a face, so the root lies between the last of them where it is
+    negative and the first where it is not, and is interpolated there."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cuts = np.concatenate([(half - a) / d, (-half - a) / d])  # (6, M); d = 0 gives inf or nan
+    cuts = np.where(np.isfinite(cuts), cuts, 0.0).clip(0.0, 1.0)
+    x = a[None] + cuts[:, None] * d[None]
+    g = (d[None] * (x - np.clip(x, -half[None], half[None]))).sum(axis=1)
+    lo = np.where(g < 0, cuts, 0.0).max(axis=0)
+    hi = np.where(g >= 0, cuts, 1.0).min(axis=0)
+    x_lo, x_hi = a + lo * d, a + hi * d
+    g_lo = (d * (x_lo - np.clip(x_lo, -half, half))).sum(axis=0)
+    g_hi = (d * (x_hi - np.clip(x_hi, -half, half))).sum(axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(g_hi > g_lo, lo - g_lo * (hi - lo) / (g_hi - g_lo), hi)
+    x = a + np.clip(t, lo, hi) * d
+    return np.sqrt(np.square(x - np.clip(x, -half, half)).sum(axis=0))
+
+
+def _depth(a: np.ndarray, d: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """The least signed distance ``max_i(|x_i| - h_i)`` along segments (3, M) that touch their box: the
+    minimum of the six lines ``+-x_i(t) - h_i``'s maximum, at t = 0, 1 or where two of them cross."""
+    slope = np.concatenate([d, -d])  # (6, M)
+    icpt = np.concatenate([a - half, -a - half])
+    k, m = np.triu_indices(6, 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (icpt[m] - icpt[k]) / (slope[k] - slope[m])
+    t = np.clip(np.nan_to_num(t, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
+    t = np.concatenate([np.zeros((1, t.shape[1])), np.ones((1, t.shape[1])), t])  # (17, M)
+    return np.minimum((slope[None] * t[:, None] + icpt[None]).max(axis=1).min(axis=0), 0.0)
+
+
+def clearance(q: np.ndarray, spec: ArmSpec, scene: Scene, per_box: bool = False, exact_below: float = np.inf) -> np.ndarray:
+    """Each lane's clearance (N,), m, for component-major joint angles ``q`` (3, N): the signed distance
+    from the arm's nearest capsule or hand sphere to the nearest box (``per_box``: (S, B, N), every
+    part of :func:`arm_chain` against every box).
+
+    Exact below ``exact_below``; above it a value may be a lower bound (at least ``exact_below``): a
+    capsule whose ends are ``n_a``, ``n_b`` from a box is at least ``(n_a + n_b - length) / 2`` from it,
+    which spares the exact solve where that is far enough."""
+    points, radii = arm_chain(q, spec)
+    n, dtype = q.shape[1], q.dtype
+    out = np.empty((len(radii), len(scene.boxes), n), dtype)
+    for b, box in enumerate(scene.boxes):
+        half = box.half.astype(dtype)[:, None]
+        local = [_to_box(p, box, dtype) for p in points]  # each point once: consecutive capsules share it
+        excess = [p - np.clip(p, -half, half) for p in local]
+        near = [np.sqrt(np.square(e).sum(axis=0)) for e in excess]
+        for k in range(len(points)):
+            last = k == len(points) - 1  # the hand's sphere: a segment of length zero
+            j = k if last else k + 1
+            d = np.zeros_like(local[k]) if last else local[j] - local[k]
+            out[k, b] = _solve(local[k], d, half, excess[k], excess[j], near[k], near[j], exact_below + radii[k]) - radii[k]
+    return out if per_box else out.min(axis=(0, 1))
+
+
+def _to_box(p: np.ndarray, box: Box, dtype) -> np.ndarray:
+    """Points (3, N) in the frame of ``box``."""
+    rel = p - np.asarray(box.center, dtype=dtype)[:, None]
+    if not box.yaw:
+        return rel
+    c, s = math.cos(box.yaw), math.sin(box.yaw)
+    return np.stack([c * rel[0] + s * rel[1], c * rel[1] - s * rel[0], rel[2]])
+
+
+def _lanes(arrays: tuple[np.ndarray, ...], idx: np.ndarray, n: int) -> tuple[np.ndarray, ...]:
+    return tuple(np.broadcast_to(v, (3, n))[:, idx] for v in arrays)
+
+
+def _vector(v: Any, where: str) -> tuple[float, float, float]:
+    if not isinstance(v, (list, tuple, np.ndarray)) or len(v) != 3:
+        raise ValueError(f"{where} must be 3 numbers [x, y, z] in m, got {v!r:.80}")
+    x, y, z = (finite_number(e, f"{where}[{i}]") for i, e in enumerate(v))
+    return (x, y, z)
