@@ -20,7 +20,7 @@ The interface, in pulse widths (µs) per channel:
 A Dynamixel Protocol 2.0 board fits the same interface (Goal Position / Present Position /
 Moving / Torque).
 
-The boards themselves are :mod:`.boards`.
+The PWM boards themselves (SSC-32U, Maestro) are :mod:`.pwm`.
 """
 
 from __future__ import annotations
