@@ -13,11 +13,14 @@ OUT are reused. Prints, and with ``--docs`` writes, the indicators over the seed
 
 from __future__ import annotations
 
-import argparse
 import datetime
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated, Literal
+
+import tyro
 
 import assistive_arm_gym
 from assistive_arm_gym.report.compare import compare_runs
@@ -25,6 +28,7 @@ from assistive_arm_gym.report.compare_files import write_comparison
 from assistive_arm_gym.report.sweep import commit_of, interval_text, machine_line
 from assistive_arm_gym.rundir.contents import read_config
 from assistive_arm_gym.rundir.files import write_atomic, write_text
+from assistive_arm_gym.util.cli_help import description, optional
 
 SETS = (
     ("moea_front", "MOEA front (all members)"),
@@ -48,15 +52,26 @@ def command(*args: object) -> None:
     subprocess.run(argv, check=True)
 
 
+@dataclass(frozen=True)
+class MoeaVsRl:
+    """The runs to compare."""
+
+    preset: str = "paper"
+    """The MOEA run's preset."""
+    seeds: tuple[int, ...] = (0, 1, 2)
+    """One MOEA run and one RL run per seed."""
+    algo: Literal["ppo", "capql"] = "ppo"
+    """The RL algorithm."""
+    out: Path = Path("runs/moea_vs_rl")
+    """Where the runs and comparisons go."""
+    docs: Annotated[Path | None, optional("PAGE")] = None
+    """Also write the page here."""
+    quick: bool = False
+    """Tiny runs on both sides (a smoke test; figures mean nothing)."""
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--preset", default="paper")
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--algo", default="ppo", choices=("ppo", "capql"))
-    ap.add_argument("--out", type=Path, default=Path("runs/moea_vs_rl"))
-    ap.add_argument("--docs", type=Path, default=None, help="also write the page here")
-    ap.add_argument("--quick", action="store_true", help="tiny runs on both sides (a smoke test; figures mean nothing)")
-    args = ap.parse_args()
+    args = tyro.cli(MoeaVsRl, description=description(__doc__))
     quick = ["--quick"] if args.quick else []
     rows = []
     for seed in args.seeds:
@@ -111,7 +126,7 @@ def main() -> None:
     )
 
 
-def page(args: argparse.Namespace, rows: list[dict]) -> str:
+def page(args: MoeaVsRl, rows: list[dict]) -> str:
     seeds = [r["seed"] for r in rows]
     modes, rl = rows[0]["modes"]["moea"], rows[0]["rl_name"]
     regenerate = (

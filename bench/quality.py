@@ -31,6 +31,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 import tyro
@@ -46,6 +47,7 @@ from assistive_arm_gym.report.data import hand_motion, trajectory_data
 from assistive_arm_gym.report.figures import new_figure, save_figure
 from assistive_arm_gym.rundir.files import RunError, read_json, write_text
 from assistive_arm_gym.sim.tasks import Task, paper_task, sample_tasks
+from assistive_arm_gym.util.cli_help import optional
 
 GLASS = "glass_of_water"
 
@@ -56,15 +58,15 @@ class QualityBench:
 
     run: tyro.conf.Positional[str]
     """The MOEA run to judge (typically ``--preset gentle``); its figures are the printed last line."""
-    paper: str | None = None
+    paper: Annotated[str | None, optional("RUN")] = None
     """A ``--preset paper`` run to put beside it."""
-    ppo: str | None = None
+    ppo: Annotated[str | None, optional("RUN")] = None
     """A PPO run: its balanced policies must not dominate a profile pick."""
     heldout: int = 500
     """Held-out tasks (drawn with the run's held-out seed, as a run draws its own)."""
     out: str = "bench/results"
     """Where quality.md and quality.png go."""
-    docs: str | None = None
+    docs: Annotated[str | None, optional("PAGE")] = None
     """Also publish quality.md as this docs page (the figure beside it, as quality.png)."""
 
 

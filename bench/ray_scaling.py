@@ -22,6 +22,7 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 import tyro
@@ -34,6 +35,7 @@ from assistive_arm_gym.moea.search_settings import SearchSettings
 from assistive_arm_gym.moea.train_config import preset_config
 from assistive_arm_gym.rundir.files import write_text
 from assistive_arm_gym.sim.tasks import make_run_tasks
+from assistive_arm_gym.util.cli_help import optional
 
 
 @dataclass(frozen=True)
@@ -48,7 +50,7 @@ class Config:
     """Training tasks (the paper preset's 16)."""
     quick: bool = False
     """Tiny: islands 40/40/40, 4 generations, 2 tasks."""
-    docs: str | None = None
+    docs: Annotated[str | None, optional("PAGE")] = None
     """Also write the table as this docs page, stamped with the date, commit and machine."""
 
 

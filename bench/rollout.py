@@ -29,6 +29,7 @@ import tracemalloc
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
 import gymnasium as gym
 import numpy as np
@@ -41,6 +42,7 @@ from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.sim.lanes import Lanes
 from assistive_arm_gym.sim.objectives import ObjectiveConfig
 from assistive_arm_gym.sim.scene import Scene
+from assistive_arm_gym.util.cli_help import optional
 
 
 @dataclass(frozen=True)
@@ -61,9 +63,9 @@ class RolloutBench:
     """How long to run the naive loop, s."""
     seed: int = 0
     """Seed of the random weights and sampled tasks."""
-    scene: str | None = None
+    scene: Annotated[str | None, optional("FILE")] = None
     """Scene file: also time the core step with and without its clearance (the same lanes, the same actions)."""
-    docs: str | None = None
+    docs: Annotated[str | None, optional("PAGE")] = None
     """Also write the figures as this docs page (stamped with date, commit, machine and this command)."""
 
     def __post_init__(self) -> None:

@@ -25,6 +25,7 @@ import sys
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 import tyro
@@ -37,6 +38,7 @@ from assistive_arm_gym.loading.run import RunSet, load_run
 from assistive_arm_gym.report.data import hand_motion
 from assistive_arm_gym.rundir.files import RunError, read_json, write_text
 from assistive_arm_gym.sim.tasks import straight_line_collides
+from assistive_arm_gym.util.cli_help import optional
 
 
 @dataclass(frozen=True)
@@ -51,7 +53,7 @@ class SceneBench:
     """OMPL's planning time per task."""
     out: str = "bench/results"
     """Where scene.md goes."""
-    docs: str | None = None
+    docs: Annotated[str | None, optional("PAGE")] = None
     """Also publish scene.md as this docs page."""
 
 

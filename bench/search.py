@@ -40,6 +40,7 @@ import pickle
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 import tyro
@@ -55,6 +56,7 @@ from assistive_arm_gym.moea.train_config import preset_config
 from assistive_arm_gym.report.figures import new_figure, save_figure
 from assistive_arm_gym.rundir.files import write_atomic
 from assistive_arm_gym.sim.tasks import make_run_tasks
+from assistive_arm_gym.util.cli_help import optional
 
 BUDGET = 112_000
 
@@ -94,7 +96,7 @@ def methods(budget: int) -> dict[str, SearchSettings]:
 class SearchBench:
     """Presets against single-population MOEAs on the same budget."""
 
-    seeds: tuple[int, ...] | None = None
+    seeds: Annotated[tuple[int, ...] | None, optional("SEED [SEED ...]")] = None
     """Seeds (each also draws its own training tasks, as a run does); default 0 1 2, with --quick 0."""
     budget: int = BUDGET
     """Evaluations per search."""
@@ -103,7 +105,7 @@ class SearchBench:
     out: str = "bench/results"
     """Where search.md and search.png go; each search's result is kept in its runs/ as the search ends,
     so that the same command after an interruption goes on where it stopped."""
-    docs: str | None = None
+    docs: Annotated[str | None, optional("PAGE")] = None
     """Also publish search.md as this docs page (the figure beside it as <page>.png)."""
     rerun: bool = False
     """Run the chosen searches again instead of taking the results kept in --out/runs/ (a kept result is

@@ -11,26 +11,38 @@ picks never see the held-out tasks; this bench does, to choose the default floor
 
 from __future__ import annotations
 
-import argparse
 import datetime
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
+import tyro
 
 import assistive_arm_gym
 from assistive_arm_gym.evaluation.profiles import PROFILES, validated_pick
 from assistive_arm_gym.report.sweep import commit_of, machine_line
 from assistive_arm_gym.rundir.contents import read_config, read_front
 from assistive_arm_gym.rundir.files import write_text
+from assistive_arm_gym.util.cli_help import description, optional
 
 FLOORS = (0.0, 0.9, 0.95, 0.96, 0.97, 0.975, 0.98, 0.985, 0.99)
 
 
+@dataclass(frozen=True)
+class ValidationFloor:
+    """The sweeps to read."""
+
+    sweeps: Annotated[tuple[Path, ...], tyro.conf.Positional]
+    """Sweep directories (``OUT/seed<N>/`` each)."""
+    docs: Annotated[Path | None, optional("PAGE")] = None
+    """Also write the table as this docs page."""
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("sweeps", nargs="+", type=Path)
-    ap.add_argument("--docs", type=Path, default=None, help="also write the table as this docs page")
-    args = ap.parse_args()
+    args = tyro.cli(ValidationFloor, description=description(__doc__))
+    if not args.sweeps:
+        raise SystemExit("error: name at least one sweep directory (OUT of assistive-arm sweep)")
     runs_of = {sweep: sorted(p for p in sweep.glob("seed*") if (p / "front.csv").is_file()) for sweep in args.sweeps}
     for sweep, runs in runs_of.items():
         if not runs:

@@ -4,8 +4,11 @@ printed, never asserted)."""
 from __future__ import annotations
 
 import importlib.util
+import os
 import pickle
 import re
+import subprocess
+import sys
 
 import pytest
 
@@ -143,3 +146,34 @@ def test_a_kept_search_result_is_taken_only_for_the_same_search(tmp_path, capsys
     path.write_bytes(b"not a pickle")
     assert kept_result(path, "k") is None
     assert "not a kept result" in capsys.readouterr().out
+
+
+HELP_DRIVER = """
+import contextlib, io, runpy, sys
+for script in sys.argv[1:]:
+    sys.argv = [script, "--help"]
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.suppress(SystemExit):
+        runpy.run_path(script, run_name="__main__")
+    print(f"=== {script}\\n{out.getvalue()}")
+"""
+
+
+def test_every_bench_has_help_without_none_placeholders():
+    from tests.helpers import ROOT
+
+    scripts = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "bench").glob("*.py"))
+    proc = subprocess.run(
+        [sys.executable, "-c", HELP_DRIVER, *scripts],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env={**os.environ, "COLUMNS": "200"},
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    pages = dict(part.split("\n", 1) for part in proc.stdout.split("=== ")[1:])
+    assert sorted(pages) == scripts
+    for script, text in pages.items():
+        assert "usage:" in text and "--help" in text, script
+        assert "{None}" not in text, f"{script} --help shows tyro's {{None}}|... for an optional value"

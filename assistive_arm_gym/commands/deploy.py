@@ -16,6 +16,7 @@ import tyro
 
 from assistive_arm_gym.hardware.player import EXIT_INTERRUPTED
 from assistive_arm_gym.hardware.session import RealArmConfig, run_real_arm
+from assistive_arm_gym.util.cli_help import joined_help
 
 __all__ = ["main"]
 
@@ -58,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     if problem:
         print(f"error: {problem}", file=sys.stderr)
         return 2
-    cfg = tyro.cli(RealArmConfig, args=argv, prog="assistive-arm deploy")
+    cfg = tyro.cli(joined_help(RealArmConfig), args=argv, prog="assistive-arm deploy")
     try:
         return run_real_arm(cfg)
     except KeyboardInterrupt:  # before playback started: nothing was sent

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+from types import FrameType
 from typing import Any
 
 import gymnasium as gym
@@ -163,6 +165,31 @@ class ReachLanes:
         return np.ascontiguousarray(core.observe(self.lanes, self.config.obs_mode, self.config.spec))
 
 
+SYNC_VECTOR_ENV_MESSAGE = (
+    "AssistiveArmReach-v0's reward is a vector (time, distance, stability) and Gymnasium's SyncVectorEnv "
+    "holds one number per env: use gymnasium.make_vec(..., vectorization_mode='vector_entry_point') (the "
+    "default, the batched vector env), vectorization_mode='async', or MO-Gymnasium's "
+    "mo_gymnasium.wrappers.vector.MOSyncVectorEnv([lambda: gymnasium.make('AssistiveArmReach-v0')] * n)"
+)
+
+
+def _refuse_scalar_sync_vector_env(depth: int = 8) -> None:
+    """Raise :data:`SYNC_VECTOR_ENV_MESSAGE` when Gymnasium's own ``SyncVectorEnv`` (as
+    ``gymnasium.make_vec(..., vectorization_mode="sync")`` builds it) is creating this env: its first
+    step would fail with "setting an array element with a sequence". MO-Gymnasium's
+    ``MOSyncVectorEnv``, a subclass with vector rewards, is let through."""
+    init = gym.vector.SyncVectorEnv.__init__.__code__
+    frame: FrameType | None = sys._getframe(2)
+    for _ in range(depth):
+        if frame is None:
+            return
+        if frame.f_code is init:
+            if type(frame.f_locals.get("self")) is gym.vector.SyncVectorEnv:
+                raise ValueError(SYNC_VECTOR_ENV_MESSAGE)
+            return
+        frame = frame.f_back
+
+
 class AssistiveArmReachEnv(gym.Env):
     """
     ## Description
@@ -186,13 +213,22 @@ class AssistiveArmReachEnv(gym.Env):
     | 1   | upper arm θ2 increment        | -1  | 1   | rad (±0.0785)      |
     | 2   | lower arm θ3 increment        | -1  | 1   | rad (±0.0785)      |
 
-    ``action_mode="hand_velocity"``: the hand's velocity ``a · HAND_SPEED_MAX`` (0.5 m/s per
-    axis) in the shoulder frame, turned into joint increments through the Jacobian by damped
-    least squares; ``"hand_acceleration"``: the change of the hand's velocity, ``a ·
-    HAND_ACCEL_MAX`` (4 m/s²), the speed capped at HAND_SPEED_MAX. Both are then scaled down
-    as a whole to the joint speed limit. ``"minimum_jerk"``: the first action of an episode
-    chooses a minimum-jerk motion (duration, ending, how close to the joint speed limit; see
-    :mod:`assistive_arm_gym.sim.step`), later actions are ignored.
+    | `action_mode`         | What an action commands                                                 |
+    |-----------------------|-------------------------------------------------------------------------|
+    | `"joint"`             | the joint increments above, every step (the paper's)                    |
+    | `"hand_velocity"`     | the hand's velocity, ``a · HAND_SPEED_MAX`` (0.5 m/s per axis)          |
+    | `"hand_acceleration"` | the change of that velocity, ``a · HAND_ACCEL_MAX`` (4 m/s²)            |
+    | `"minimum_jerk"`      | first action: a minimum-jerk motion (duration, ending, speed)           |
+    | `"joint_via"`         | first action: the via point of a joint-space Bézier to the goal         |
+    | `"checked_via"`       | `"joint_via"` behind a safety filter that proves the path clear         |
+
+    The hand modes work in the shoulder frame, turned into joint increments by damped least squares
+    through the Jacobian, the hand's speed capped at HAND_SPEED_MAX and the whole scaled down to the
+    joint speed limit. In the motion primitives (:data:`~assistive_arm_gym.sim.actions.PRIMITIVES`)
+    the first action of an episode chooses the whole motion and later actions are ignored:
+    ``"joint_via"`` is timed on the minimum-jerk profile within 80 % of the joint speed limits;
+    ``"checked_via"`` proves its path clear of the scene before the arm moves, else takes the
+    nearest clear one of 125 candidate via points, else the arm stays (:mod:`assistive_arm_gym.sim.via`).
 
     ## Observation Space
     ``Box`` of float64. ``obs_mode="paper"`` (default): the paper's controller input, goal
@@ -200,15 +236,21 @@ class AssistiveArmReachEnv(gym.Env):
 
     | Num  | Observation                      | Mode                          | Unit            |
     |------|----------------------------------|-------------------------------|-----------------|
-    | 0-2  | (goal - hand) x, y, z            | all                           | m / OBS_SCALE   |
+    | 0-2  | (goal - hand) x, y, z            | all (paper: only these)       | m / OBS_SCALE   |
     | 3-5  | sin θ1, sin θ2, sin θ3           | joints                        | -               |
     | 6-8  | cos θ1, cos θ2, cos θ3           | joints                        | -               |
     | 9-11 | hand x, y, z                     | joints                        | m / OBS_SCALE   |
     | 3-5  | hand velocity x, y, z            | motion, motion_joints         | m/s / VEL_SCALE |
     | 6-8  | previous action                  | motion, motion_joints         | -               |
     | 9-14 | sin θ1..θ3, cos θ1..θ3           | motion_joints                 | -               |
+    | 3-11 | sin θ, cos θ, hand x, y, z       | joints_line (as joints)       | -, m / OBS_SCALE |
+    | 12   | least clearance of the joint-space straight line to the goal | joints_line | m / LINE_SCALE, clipped to ±1 |
+    | 13   | where along that line (0 start, 1 goal) | joints_line            | -               |
+    | 14-16| the hand there, x, y, z          | joints_line                   | m / OBS_SCALE   |
 
-    (VEL_SCALE = 0.5 m/s.) The ``"motion"`` modes make the reward Markov: it depends on the
+    Sizes: `"paper"` 3, `"joints"` 12, `"motion"` 9, `"motion_joints"` 15, `"joints_line"` 17
+    (without a scene the line meets nothing: clearance 1, where 0, the hand at the start).
+    (VEL_SCALE = 0.5 m/s, LINE_SCALE = 1 cm.) The ``"motion"`` modes make the reward Markov: it depends on the
     previous velocity, which they contain.
 
     ## Rewards
@@ -251,8 +293,12 @@ class AssistiveArmReachEnv(gym.Env):
     |------------------|-----------------|-----------|----------------------------------------------------|
     | `config`         | ReachConfig/None| `None`    | the whole problem; `None` is `ReachConfig()`       |
     | `render_mode`    | str or None     | `None`    | `"rgb_array"` or `"human"`                         |
-    | `obs_mode`       | str             | `"paper"` | `"paper"`, `"joints"`, `"motion"`, `"motion_joints"` |
-    | `action_mode`    | str             | `"joint"` | `"joint"`, `"hand_velocity"`, `"hand_acceleration"` |
+    | `obs_mode`       | str             | `"paper"` | one of the observation table's modes:              |
+    |                  |                 |           | `"paper"`, `"joints"`, `"motion"`,                 |
+    |                  |                 |           | `"motion_joints"`, `"joints_line"`                 |
+    | `action_mode`    | str             | `"joint"` | one of the action table's modes: `"joint"`,        |
+    |                  |                 |           | `"hand_velocity"`, `"hand_acceleration"`,          |
+    |                  |                 |           | `"minimum_jerk"`, `"joint_via"`, `"checked_via"`   |
     | `spec`           | ArmSpec         | `ArmSpec()` | the arm                                          |
     | `objective`      | ObjectiveConfig | `ObjectiveConfig()` | goal tolerance and eq. 7's weights     |
     | `workspace`      | Workspace/None  | `None`    | where resets sample (`None`: the arm's)          |
@@ -273,6 +319,7 @@ class AssistiveArmReachEnv(gym.Env):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
 
     def __init__(self, config: ReachConfig | None = None, render_mode: str | None = None, **overrides: Any):
+        _refuse_scalar_sync_vector_env()
         self.config = ReachConfig.build(config, **overrides)
         self.observation_space, self.action_space, self.reward_space = make_spaces(self.config)
         self.reward_dim = 3

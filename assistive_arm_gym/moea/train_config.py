@@ -3,10 +3,10 @@ command line, and the fingerprint of what a run computes (checked on ``--resume`
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 from dataclasses import asdict, dataclass, field, fields, replace
+from importlib.resources import files
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -20,16 +20,18 @@ from assistive_arm_gym.sim.actions import check_action_mode
 from assistive_arm_gym.sim.objectives import STABILITY_MODES
 from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS
 from assistive_arm_gym.sim.tasks import VALIDATION_SEED
-from assistive_arm_gym.util.cli_help import optional
+from assistive_arm_gym.util.cli_help import joined_help, optional, peek
 
 __all__ = ["TrainConfig", "BACKENDS", "PRESETS", "QUICK", "preset_config", "parse_train_config", "run_fingerprint"]
 
 
-TABLE_SCENE = Path(__file__).resolve().parents[2] / "examples" / "scenes" / "table.toml"
+TABLE_SCENE = Path(str(files("assistive_arm_gym") / "examples" / "scenes" / "table.toml"))
+"""The table scene the ``scene`` preset trains in: package data, so an installed wheel has it too."""
 """The ``scene`` preset's scene file (in the project's checkout)."""
 BACKENDS = ("local", "ray")
 
 
+@joined_help
 @dataclass(frozen=True)
 class TrainConfig:
     """Multi-population NSGA-II over FFNN controller weights (defaults: the paper's Table 2)."""
@@ -280,13 +282,17 @@ def run_fingerprint(config: dict, tasks: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+@dataclass(frozen=True)
+class _Preset:
+    """The flags that choose :class:`TrainConfig`'s defaults, read before the rest."""
+
+    preset: str = "paper"
+    quick: bool = False
+
+
 def parse_train_config(argv: list[str]) -> TrainConfig:
     """Parse the command line: ``--preset`` and ``--quick`` choose the defaults, other flags override them."""
-    pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("--preset", default="paper")
-    pre.add_argument("--quick", action="store_true")
-    pre.add_argument("--no-quick", dest="quick", action="store_false")
-    known, _ = pre.parse_known_args(argv)
+    known = peek(_Preset, argv, prog="assistive-arm train")
     if any(a == "--resume" or a.startswith("--resume=") for a in argv):
         ignored = [a for a in argv if a.startswith("--") and a.split("=")[0] not in _RESUME_FLAGS]
         if ignored:

@@ -174,6 +174,8 @@ def read_controller(path: str | Path, profile: str | None = None) -> Controller:
     path = Path(path)
     if path.is_dir():
         path = _picked_file(path, profile or "balanced")
+    elif profile is not None and not path.exists():
+        raise ControllerFileError(f"{path}: no such run directory (a profile picks from a run directory)")
     elif profile is not None:
         raise ControllerFileError(f"{path}: a profile picks from a run directory, not a controller file")
     if not path.is_file():

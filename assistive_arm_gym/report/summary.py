@@ -110,7 +110,8 @@ def reference_lines(out: Path, ids: list[str], selected: dict, scale: np.ndarray
         "",
         f"- hypervolume of the front {hypervolume(H, scale):.4f}, of the reference family {hypervolume(R, scale):.4f} "
         f"(the same normalisation as the search: scale {scale.tolist()}, ref {HV_REF.tolist()})",
-        f"- {sum(beaten)} of {len(H)} front members are dominated by no reference planner",
+        f"- {sum(beaten)} of {len(H)} front members are beaten by no reference planner "
+        "(none is at least as good on all three objectives and better on one)",
         "",
         "| profile | id | f_time | f_distance | f_stability | held-out success (95 % interval) | dominated by |",
         "|---|---|---|---|---|---|---|",

@@ -150,7 +150,7 @@ def summarise_sweep(out: Path, runs: list[str], command: str | None = None) -> P
     ]
     if all(r["undominated"] is not None for r in rows):
         L.append(
-            "| front members dominated by no reference planner (held-out) | "
+            "| front members no reference planner beats (held-out) | "
             f"{sum(r['undominated'] for r in rows)} of {sum(r['front'] for r in rows)} | "
             f"{min(r['undominated'] for r in rows)} |"
         )

@@ -3,7 +3,6 @@ YAML (``rl/hyperparams/<algo>.yml``) and ``--quick``, the command line and the w
 
 from __future__ import annotations
 
-import argparse
 import math
 from dataclasses import dataclass, field, replace
 from typing import Annotated, Any
@@ -19,7 +18,7 @@ from assistive_arm_gym.rundir.files import RunError
 from assistive_arm_gym.sim import step as core
 from assistive_arm_gym.sim.actions import check_action_mode
 from assistive_arm_gym.sim.objectives import STABILITY_MODES
-from assistive_arm_gym.util.cli_help import optional
+from assistive_arm_gym.util.cli_help import joined_help, optional, peek
 from assistive_arm_gym.wrappers import ReachCost
 
 __all__ = [
@@ -52,6 +51,7 @@ Run directory: config.json, tasks.json, front.csv (one row per PPO policy), hist
 """The command line's ``--help`` text."""
 
 
+@joined_help
 @dataclass(frozen=True)
 class BaselineConfig:
     """PPO on the scalarised reach env with the reach constraint, per task profile and seed (or CAPQL per seed).
@@ -264,14 +264,19 @@ def _yaml_defaults(path: str | None, algo: str = "ppo", quick: bool = False) -> 
     return out
 
 
+@dataclass(frozen=True)
+class _Defaults:
+    """The flags that choose :class:`BaselineConfig`'s defaults, read before the rest."""
+
+    hyperparams: str | None = None
+    quick: bool = False
+    algo: str = "ppo"
+    match: str | None = None
+
+
 def parse_baseline_config(argv: list[str] | None) -> BaselineConfig:
     """The command line: the YAML's hyper-parameters and --quick set the defaults, other flags override them."""
-    pre = argparse.ArgumentParser(add_help=False)
-    pre.add_argument("--hyperparams", default=None)
-    pre.add_argument("--quick", action="store_true")
-    pre.add_argument("--algo", default="ppo")
-    pre.add_argument("--match", default=None)
-    known, _ = pre.parse_known_args(argv)
+    known = peek(_Defaults, argv or [], prog="assistive-arm rl")
     if known.algo not in ALGOS:
         raise ValueError(f"--algo must be one of {sorted(ALGOS)}, got {known.algo!r}")
     defaults: dict[str, Any] = {

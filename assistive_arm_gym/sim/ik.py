@@ -91,7 +91,9 @@ def inverse_kinematics(hand: np.ndarray, spec: ArmSpec | None = None, elbow: Lit
     # With alpha1 = +90 deg the plane's "up" is +z; with -90 deg it is -z.
     s = sign_alpha * (hand[..., 2] - j1.d)
     rho = np.hypot(x, y)
-    D = (rho**2 + s**2 - a2 * a2 - a3 * a3) / (2 * a2 * a3)
+    dist = np.hypot(rho, s)
+    with np.errstate(over="ignore", invalid="ignore"):  # a hand at 1e308 m: D is inf, out of reach below
+        D = (rho**2 + s**2 - a2 * a2 - a3 * a3) / (2 * a2 * a3)
     reachable = np.abs(D) <= 1.0 + 1e-12
     D = np.clip(D, -1.0, 1.0)
     th3 = np.arccos(D) * (1.0 if elbow == "down" else -1.0)
@@ -109,7 +111,6 @@ def inverse_kinematics(hand: np.ndarray, spec: ArmSpec | None = None, elbow: Lit
         take = within & ~ok
         best_q[take] = cand[take]
         ok |= within
-    dist = np.sqrt(rho**2 + s**2)
     reason = np.where(ok, "ok", np.where(~reachable, np.where(dist > spec.reach, "out of reach", "too close"), "joint limits"))
     return IKResult(q=best_q, success=ok, reason=np.asarray(reason, dtype=object))
 
@@ -150,14 +151,19 @@ def numerical_ik(hand: np.ndarray, spec: ArmSpec | None = None, starts: int = 12
     rng = np.random.default_rng(0)
     seeds = np.vstack([lim.mean(axis=1), rng.uniform(lim[:, 0], lim[:, 1], size=(max(starts, 1) - 1, 3))])  # (S, 3)
     S = len(seeds)
-    q0 = np.repeat(seeds.T[:, :, None], n, axis=2).reshape(3, S * n)
-    q, err = _dls(np.tile(pts, S), q0, spec, iters)
-    err = err.reshape(S, n)
-    best = np.argmin(err, axis=0)
-    q = q.reshape(3, S, n)[:, best, np.arange(n)]
-    ok = err[best, np.arange(n)] < IK_TOLERANCE
     base = np.array([0.0, 0.0, spec.joints[0].d])  # the hand is at most reach_bound from here
-    far = np.linalg.norm(pts.T - base, axis=-1) > spec.reach_bound + 1e-9
+    d = pts.T - base
+    far = ~(np.hypot(np.hypot(d[:, 0], d[:, 1]), d[:, 2]) <= spec.reach_bound + 1e-9)  # hypot: no overflow at 1e308; NaN is far
+    near = np.flatnonzero(~far)  # only these are solved (each column of the solve is independent)
+    m = len(near)
+    q0 = np.repeat(seeds.T[:, :, None], m, axis=2).reshape(3, S * m)
+    q_near, err = _dls(np.tile(pts[:, near], S), q0, spec, iters)
+    err = err.reshape(S, m)
+    best = np.argmin(err, axis=0)
+    q = np.full((3, n), np.nan)
+    q[:, near] = q_near.reshape(3, S, m)[:, best, np.arange(m)]
+    ok = np.zeros(n, dtype=bool)
+    ok[near] = err[best, np.arange(m)] < IK_TOLERANCE
     reason = np.where(ok, "ok", np.where(far, "out of reach", "joint limits"))
     out = np.where(ok, q, np.nan).T.reshape(shape + (3,))
     return IKResult(q=out, success=ok.reshape(shape), reason=np.asarray(reason, dtype=object).reshape(shape))

@@ -1,16 +1,25 @@
-"""How an optional command-line value shows in ``--help``: ``--out DIR``, not tyro's ``--out {None}|STR
-... (default: None)``; the field's docstring says what leaving it out means."""
+"""How the command lines read in ``--help`` and how a few flags choose the defaults of the rest,
+with tyro's public API only: each field's docstring as its help with wrapped lines joined
+(:func:`joined_help`), an optional value shown as ``--out DIR`` (:func:`optional`), a module's
+docstring as a command's description (:func:`description`) and the flags that pick defaults read
+first (:func:`peek`)."""
 
 from __future__ import annotations
 
-import functools
+import ast
+import dataclasses
 import inspect
 import re
+import textwrap
+import typing
+from collections.abc import Sequence
+from typing import Annotated, Any, TypeVar
 
 import tyro
-import tyro._docstrings
 
-__all__ = ["description", "optional"]
+__all__ = ["description", "optional", "joined_help", "peek"]
+
+T = TypeVar("T")
 
 
 def _joined(doc: str) -> str:
@@ -24,14 +33,46 @@ def _joined(doc: str) -> str:
     return "\n".join(lines)
 
 
-@functools.cache
-def _field_docstrings(obj: object, _parse=tyro._docstrings.parse_docstring_from_object) -> dict[str, str]:
-    return {name: _joined(doc) for name, doc in _parse(obj).items()}
+def _field_docstrings(cls: type) -> dict[str, str]:
+    """Each field's docstring (the string right after its annotated assignment), base classes first."""
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        body = ast.parse(textwrap.dedent(inspect.getsource(klass))).body[0]
+        assert isinstance(body, ast.ClassDef)
+        for stmt, after in zip(body.body, body.body[1:]):
+            doc = after.value.value if isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant) else None
+            if isinstance(doc, str) and isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name):
+                docs[stmt.target.id] = doc
+    return docs
 
 
-# tyro 1.0 joins a field docstring's lines before it dedents them and keeps every break before a line that
-# does not start with a letter, so help breaks mid-sentence; it is given the docstrings already joined.
-tyro._docstrings.parse_docstring_from_object = _field_docstrings
+def joined_help(cls: type[T]) -> type[T]:
+    """Give each field of the dataclass ``cls`` its docstring, wrapped lines joined, as its help
+    (``tyro.conf.arg(help=...)``), so that ``--help`` rewraps whole sentences to the terminal
+    (tyro keeps a docstring's line breaks where a line is short). Nested dataclasses get theirs too.
+    Returns ``cls``; a decorator."""
+    if cls.__dict__.get("__joined_help__"):
+        return cls
+    hints = typing.get_type_hints(cls, include_extras=True)
+    docs = _field_docstrings(cls)
+    for name, hint in hints.items():
+        inner = typing.get_args(hint)[0] if typing.get_origin(hint) is Annotated else hint
+        if dataclasses.is_dataclass(inner) and isinstance(inner, type):
+            joined_help(inner)
+        if name in docs:
+            cls.__annotations__[name] = Annotated[hint, tyro.conf.arg(help=_joined(docs[name]))]
+    setattr(cls, "__joined_help__", True)  # noqa: B010 (a dunder on a frozen dataclass's class, set once)
+    return cls
+
+
+def peek(cls: type[T], argv: Sequence[str], **cli: Any) -> T:
+    """The flags of ``cls`` (a small dataclass, e.g. ``--preset`` and ``--quick``) as ``argv`` gives
+    them, every other argument left for the full parse that follows; ``--help`` is left to it too."""
+    args = [a for a in argv if a not in ("-h", "--help")]
+    known, _ = tyro.cli(cls, args=args, return_unknown_args=True, **cli)
+    return known
 
 
 def description(doc: str | None) -> str:

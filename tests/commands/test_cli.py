@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import site
@@ -96,15 +97,17 @@ def test_entry_point_from_a_wheel(tmp_path):
     # setuptools builds in the source tree (build/, *.egg-info), so build from a copy of what the wheel needs
     src = tmp_path / "src"
     shutil.copytree(ROOT / "assistive_arm_gym", src / "assistive_arm_gym", ignore=shutil.ignore_patterns("__pycache__"))
-    for name in ("pyproject.toml", "README.md"):
+    for name in ("pyproject.toml", "README.md", "LICENSE"):
         shutil.copy(ROOT / name, src / name)
     wheels = tmp_path / "wheels"
-    subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels), str(src)],
-        check=True,
+    built = subprocess.run(
+        [sys.executable, "-m", "build", "--wheel", "--no-isolation", "--outdir", str(wheels), str(src)],
         capture_output=True,
+        text=True,
         timeout=300,
     )
+    assert built.returncode == 0, built.stderr
+    assert "deprecat" not in (built.stdout + built.stderr).lower(), built.stdout + built.stderr
     (wheel,) = wheels.glob("assistive_arm_gym-*.whl")
     env_dir = tmp_path / "venv"
     venv.EnvBuilder(system_site_packages=True, with_pip=False).create(env_dir)
@@ -142,3 +145,28 @@ def test_entry_point_from_a_wheel(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert (work / "run" / "front.csv").is_file() and (work / "run" / "summary.md").is_file()
+    # the scene preset's table ships in the wheel (package data), not only in a checkout
+    quick_scene = ["--generations", "2", "--heldout-tasks", "4", "--validation-tasks", "4"]
+    scene = subprocess.run(
+        [
+            str(env_dir / "bin" / "assistive-arm"),
+            "train",
+            "--preset",
+            "scene",
+            "--quick",
+            *quick_scene,
+            "--no-figures",
+            "--no-progress",
+            "--out",
+            "scene",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=work,
+        env=env,
+        timeout=300,
+    )
+    assert scene.returncode == 0, scene.stderr
+    config = json.loads((work / "scene" / "config.json").read_text())
+    assert Path(config["config"]["scene"]).is_relative_to(env_dir), config["config"]["scene"]
+    assert (work / "scene" / "front.csv").is_file()

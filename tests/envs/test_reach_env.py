@@ -64,6 +64,43 @@ def test_registered_both_ways():
         env.close()
 
 
+def test_make_vec_gives_vector_rewards_in_every_mode_it_accepts_and_refuses_sync():
+    for mode in ("vector_entry_point", "async"):
+        envs = gym.make_vec(ENV_ID, 2, vectorization_mode=mode)
+        envs.reset(seed=0)
+        assert envs.step(envs.action_space.sample())[1].shape == (2, 3), mode
+        envs.close()
+    with pytest.raises(ValueError, match=r"reward is a vector .*MOSyncVectorEnv"):
+        gym.make_vec(ENV_ID, 2, vectorization_mode="sync")
+    envs = MOSyncVectorEnv([lambda: gym.make(ENV_ID)] * 2)  # the subclass with vector rewards is let through
+    envs.reset(seed=0)
+    assert envs.step(envs.action_space.sample())[1].shape == (2, 3)
+
+
+def test_the_docstring_tables_name_every_observation_and_action_mode():
+    from assistive_arm_gym.sim.actions import ACTION_MODES
+    from assistive_arm_gym.sim.step import OBS_MODES
+
+    doc = AssistiveArmReachEnv.__doc__ or ""
+    actions = doc[doc.index("## Action Space") : doc.index("## Observation Space")]
+    observations = doc[doc.index("## Observation Space") : doc.index("## Rewards")]
+    arguments = doc[doc.index("## Arguments") : doc.index("## Version History")]
+
+    def row(name: str) -> str:  # a parameter's row with its continuation lines ("|   |" in the first column)
+        lines = arguments.splitlines()
+        i = next(k for k, line in enumerate(lines) if line.strip().startswith(f"| `{name}`"))
+        j = next((k for k in range(i + 1, len(lines)) if not re.match(r"\s*\|\s+\|", lines[k])), len(lines))
+        return "\n".join(lines[i:j])
+
+    obs_row, act_row = row("obs_mode"), row("action_mode")
+    for mode in ACTION_MODES:
+        assert f'| `"{mode}"`' in actions, f"the action table has no row for {mode!r}"
+        assert f'`"{mode}"`' in act_row, f"the arguments table's action_mode row does not name {mode!r}"
+    for mode in OBS_MODES:
+        assert re.search(rf"\|[^|\n]*\b{mode}\b[^|\n]*\|", observations), f"the observation table has no row for {mode!r}"
+        assert f'`"{mode}"`' in obs_row, f"the arguments table's obs_mode row does not name {mode!r}"
+
+
 @pytest.mark.parametrize(
     "obs_mode, action_mode, stability",
     [

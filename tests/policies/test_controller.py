@@ -245,6 +245,14 @@ def test_bad_controller_files(tmp_path, make_file, match):
     assert isinstance(info.value, ValueError)
 
 
+def test_a_profile_of_a_missing_run_directory_says_the_directory_is_missing(tmp_path):
+    with pytest.raises(ControllerFileError, match="no such run directory"):
+        load_controller(tmp_path / "runs" / "nope", profile="glass_of_water")
+    _valid_file(tmp_path)
+    with pytest.raises(ControllerFileError, match="a profile picks from a run directory, not a controller file"):
+        load_controller(next(tmp_path.glob("*.safetensors")), profile="glass_of_water")
+
+
 @pytest.mark.parametrize("writer", ["pickle", "torch_save"])
 def test_malicious_pickle_is_rejected_without_running_it(tmp_path, writer):
     marker = tmp_path / "pwned"

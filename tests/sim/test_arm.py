@@ -281,3 +281,14 @@ def test_table3_positions_reachable_with_margin(spec):
         np.testing.assert_allclose(task.goal, np.array(PAPER_TASKS_CM[name][1]) / 100.0)
     # P2 moves the goal 10 cm in x
     np.testing.assert_allclose(np.subtract(paper_task("P1").goal, paper_task("P2").goal), [0.10, 0.0, 0.0], atol=1e-12)
+
+
+@pytest.mark.filterwarnings("error")
+@pytest.mark.parametrize("solve", ["analytic", "numerical"])
+def test_ik_of_a_hand_at_1e308_is_out_of_reach_without_an_overflow_warning(solve):
+    from assistive_arm_gym.sim.ik import numerical_ik
+
+    hands = np.array([[1e308, 0, 0], [1e200, 1e200, 0], [-1e308, 1e308, 1e308], [np.inf, 0, 0], [0.15, 0.38, -0.36]])
+    r = inverse_kinematics(hands, ArmSpec()) if solve == "analytic" else numerical_ik(hands, ArmSpec())
+    assert list(r.reason[:4]) == ["out of reach"] * 4 and np.isnan(r.q[:4]).all()
+    assert r.success[4] and np.allclose(forward_kinematics(r.q[4], ArmSpec()), hands[4], atol=1e-6)
