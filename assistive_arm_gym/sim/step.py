@@ -266,19 +266,25 @@ def step_components(
         lanes.trend = trend
     lanes.objectives += cost
     if scene is not None:
-        # A point of the arm moves at most sum_i |dq_i| * (the chain's length beyond joint i) in a step, and
-        # its clearance no more than that: only lanes whose bound falls to CLEARANCE_EXACT are computed anew.
-        clear = lanes.clearance - (np.abs(q - old_q) * spec.chain_lengths.astype(dtype)[:, None]).sum(axis=0)
-        near = (clear <= CLEARANCE_EXACT) | np.isinf(clear)  # inf: lanes started without the scene, never computed
-        idx = np.flatnonzero(near & active if frozen else near)
-        if len(idx):
-            clear[idx] = clearance(q[:, idx], spec, scene, exact_below=CLEARANCE_EXACT)
-        hit = clear <= 0
-        if frozen:
-            clear = np.where(active, clear, lanes.clearance)
-            hit &= active
-        lanes.clearance = clear
-        lanes.collided |= hit
-        lanes.done |= hit
+        _collide(lanes, q, old_q, spec, scene, active if frozen else None)
     lanes.done |= dist <= cfg.goal_tolerance
     return cost
+
+
+def _collide(lanes: Lanes, q: np.ndarray, old_q: np.ndarray, spec: ArmSpec, scene: Scene, active: np.ndarray | None) -> None:
+    """Update the lanes' clearance after the move ``old_q`` -> ``q`` (3, N); a lane that touches a box is
+    collided and done. ``active``: the lanes not done before the step (``None``: every lane)."""
+    # A point of the arm moves at most sum_i |dq_i| * (the chain's length beyond joint i) in a step, and
+    # its clearance no more than that: only lanes whose bound falls to CLEARANCE_EXACT are computed anew.
+    clear = lanes.clearance - (np.abs(q - old_q) * spec.chain_lengths.astype(old_q.dtype)[:, None]).sum(axis=0)
+    near = (clear <= CLEARANCE_EXACT) | np.isinf(clear)  # inf: lanes started without the scene, never computed
+    idx = np.flatnonzero(near if active is None else near & active)
+    if len(idx):
+        clear[idx] = clearance(q[:, idx], spec, scene, exact_below=CLEARANCE_EXACT)
+    hit = clear <= 0
+    if active is not None:
+        clear = np.where(active, clear, lanes.clearance)
+        hit &= active
+    lanes.clearance = clear
+    lanes.collided |= hit
+    lanes.done |= hit
