@@ -6,6 +6,7 @@ import math
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal, TextIO
@@ -13,7 +14,8 @@ from typing import Annotated, Literal, TextIO
 import numpy as np
 import serial
 
-from assistive_arm_gym.hardware.calibration import CalibrationError, load_calibration
+from assistive_arm_gym.hardware.board import Board
+from assistive_arm_gym.hardware.calibration import Calibration, CalibrationError, load_calibration
 from assistive_arm_gym.hardware.player import (
     EXIT_BOARD,
     EXIT_OK,
@@ -27,6 +29,7 @@ from assistive_arm_gym.hardware.player import (
 from assistive_arm_gym.hardware.pwm import board_class
 from assistive_arm_gym.hardware.trajectory import (
     MAX_PLAY_S,
+    MotionPlan,
     Trajectory,
     TrajectoryError,
     plan_motion,
@@ -227,6 +230,18 @@ def default_log_path(source: Path, stamp: str | None = None) -> Path:
     return path
 
 
+@dataclass(frozen=True)
+class _Checked:
+    """A motion that passed every check, ready to send: what it is, where it came from and the board's commands."""
+
+    cal: Calibration
+    board_cls: type[Board]
+    traj: Trajectory
+    source: Path
+    plan: MotionPlan
+    commands: list[dict[int, float]]
+
+
 def run_real_arm(
     cfg: RealArmConfig, out: TextIO | None = None, err: TextIO | None = None, stop: threading.Event | None = None
 ) -> int:
@@ -242,105 +257,136 @@ def run_real_arm(
         print(*a, file=out, flush=True)
 
     try:
-        arm = ArmSpec.from_file(cfg.arm) if cfg.arm is not None else ArmSpec()
-        scene = Scene.from_file(cfg.scene) if cfg.scene is not None else None
-        cal = load_calibration(cfg.calibration)
-        board_cls = board_class(cal.board)
-        if sum(x is not None for x in (cfg.trajectory, cfg.controller, cfg.reference)) != 1:
-            raise _Rejected("give exactly one of --trajectory FILE.csv, --controller FILE or --reference joint|cartesian")
-        if cfg.controller is not None or cfg.reference is not None:
-            if cfg.goal is None:
-                raise _Rejected(f"--{'controller' if cfg.controller is not None else 'reference'} needs --goal X Y Z (metres)")
-            if cfg.controller is not None:
-                traj, spec, info = trajectory_from_controller(cfg.controller, cfg.goal, cfg.start_q, arm, scene)
-                source = Path(cfg.controller)
-            else:
-                from assistive_arm_gym.evaluation.reference import MinimumJerkPlanner
-
-                longest = int(MAX_PLAY_S / arm.dt)
-                if not 1 <= cfg.reference_steps <= longest:
-                    raise _Rejected(
-                        f"--reference-steps must be 1..{longest} ({MAX_PLAY_S:g} s of {arm.dt:g} s periods), "
-                        f"got {cfg.reference_steps}"
-                    )
-                assert cfg.reference is not None
-                planner = MinimumJerkPlanner(cfg.reference, cfg.reference_steps, arm)
-                traj, spec, info = trajectory_from_policy(planner, f"reference {planner.name}", cfg.goal, cfg.start_q, arm, scene)
-                source = Path.cwd() / f"{planner.name}.trajectory"
-            say(info)
-        else:
-            if cfg.goal is not None or cfg.start_q is not None:
-                raise _Rejected("--goal and --start-q go with --controller or --reference, not --trajectory")
-            assert cfg.trajectory is not None
-            traj, spec = read_trajectory_csv(cfg.trajectory), arm
-            source = Path(cfg.trajectory)
-        if not 0 < cfg.timeout <= MAX_TIMEOUT_S:
-            raise _Rejected(f"--timeout is the wait for a board's reply, in (0, {MAX_TIMEOUT_S:g}] s; got {cfg.timeout:.4g}")
-        if not (math.isfinite(cfg.speed_scale) and cfg.speed_scale > 0):
-            raise _Rejected(f"--speed-scale must be a positive number, got {cfg.speed_scale:.4g}")
-        if cfg.log is not None:
-            inputs = [p for p in (cfg.calibration, cfg.trajectory, cfg.controller, cfg.arm, cfg.scene) if p is not None]
-            outputs = [cfg.log] + ([Path(cfg.log).with_suffix(".trajectory.csv")] if cfg.trajectory is None else [])
-            for out_path in outputs:
-                clash = next((p for p in inputs if _same_file(p, out_path)), None)
-                if clash is not None:
-                    raise _Rejected(f"--log {cfg.log}: deploy would write {out_path}, which is an input ({clash})")
-        gripper_us = None
-        if cfg.gripper is not None:
-            if cal.gripper is None:
-                raise _Rejected(f"--gripper {cfg.gripper}: the calibration {cal.source} has no [gripper] table")
-            if cfg.gripper not in ("open", "closed"):
-                raise _Rejected(f"--gripper must be 'open' or 'closed', got {cfg.gripper!r}")
-            gripper_us = cal.gripper.open_us if cfg.gripper == "open" else cal.gripper.closed_us
-        plan = plan_motion(
-            traj,
-            spec,
-            cal.rate_hz,
-            speed_scale=cfg.speed_scale,
-            approach_speed=cfg.approach_speed,
-            settle_s=cfg.settle,
-            home_after=cfg.home_after,
-        )
-        problems = validate_plan(plan, spec, cal, board_cls.quantize, traj, cfg.speed_scale)
-        if scene is not None:
-            problems += scene_problems(plan, spec, scene)
-        commands = plan_commands(plan, cal, gripper_us)
-        if not problems:
-            encoded = encode_commands(board_cls, commands, plan.period, cal.limits)
-            problems = wire_time_problems(plan, encoded, board_cls.query_bytes, cal.baud)
-        if problems:
-            lines = [f"refusing to play: {len(problems)} problem{'s' if len(problems) > 1 else ''}; nothing was sent"]
-            lines += [f"  {p}" for p in problems[:MAX_PROBLEMS_SHOWN]]
-            if len(problems) > MAX_PROBLEMS_SHOWN:
-                lines.append(f"  ... and {len(problems) - MAX_PROBLEMS_SHOWN} more")
-            raise _Rejected("\n".join(lines))
+        checked = _check(cfg, say)
     except (_Rejected, CalibrationError, TrajectoryError, ValueError, OSError) as exc:
         print(f"assistive-arm deploy: {cut(str(exc))}", file=err, flush=True)
         return EXIT_REJECTED
-
+    cal, plan, commands = checked.cal, checked.plan, checked.commands
     counts = ", ".join(
         f"{plan.count(name)} {name}" for name in ("settle", "approach", "trajectory", "return") if plan.count(name)
     )
     say(f"{cal.board} via {cal.source}: {len(commands)} commands at {cal.rate_hz:g} Hz over {plan.duration:.2f} s ({counts})")
-
     if cfg.dry_run:
-        query = "51 0d (Q)" if cal.board == "ssc32" else "a1 (Get Errors)"
-        if cfg.quiet:
-            say(f"dry run: {len(commands)} moves planned and checked; nothing is sent (without --quiet: every move's bytes)")
-            return EXIT_OK
-        say(
-            f"dry run: the exact bytes of every move; nothing is sent. Not shown: the handshake, the status query "
-            f"after each move ({query}) and the stop on Ctrl-C or board failure."
-        )
-        board = board_cls(RecordingPort(), limits=cal.limits)
+        return _dry_run(cfg, checked, say)
+    return _send(cfg, checked, say, err, stop)
 
-        def show(k: int, t: float, data: bytes) -> None:
-            say(f"{t:8.3f} s {plan.segment[k]:<10} {data.hex(' ')}  {data!r}")
 
-        # Ctrl-C during a long dry run exits 130 like a real one, not 0 with half the output.
-        return play(board, commands, plan.period, dry_run=True, on_command=show).exit_code
+def _check(cfg: RealArmConfig, say: Callable[..., None]) -> _Checked:
+    """Load the arm, scene, calibration and motion, check the settings and plan the commands; ``_Rejected``
+    (or the loaders' own errors) saying why not. Nothing is sent."""
+    arm = ArmSpec.from_file(cfg.arm) if cfg.arm is not None else ArmSpec()
+    scene = Scene.from_file(cfg.scene) if cfg.scene is not None else None
+    cal = load_calibration(cfg.calibration)
+    board_cls = board_class(cal.board)
+    traj, spec, source = _motion(cfg, arm, scene, say)
+    _check_settings(cfg)
+    gripper_us = _gripper_us(cfg, cal)
+    plan = plan_motion(
+        traj,
+        spec,
+        cal.rate_hz,
+        speed_scale=cfg.speed_scale,
+        approach_speed=cfg.approach_speed,
+        settle_s=cfg.settle,
+        home_after=cfg.home_after,
+    )
+    problems = validate_plan(plan, spec, cal, board_cls.quantize, traj, cfg.speed_scale)
+    if scene is not None:
+        problems += scene_problems(plan, spec, scene)
+    commands = plan_commands(plan, cal, gripper_us)
+    if not problems:
+        encoded = encode_commands(board_cls, commands, plan.period, cal.limits)
+        problems = wire_time_problems(plan, encoded, board_cls.query_bytes, cal.baud)
+    if problems:
+        lines = [f"refusing to play: {len(problems)} problem{'s' if len(problems) > 1 else ''}; nothing was sent"]
+        lines += [f"  {p}" for p in problems[:MAX_PROBLEMS_SHOWN]]
+        if len(problems) > MAX_PROBLEMS_SHOWN:
+            lines.append(f"  ... and {len(problems) - MAX_PROBLEMS_SHOWN} more")
+        raise _Rejected("\n".join(lines))
+    return _Checked(cal, board_cls, traj, source, plan, commands)
 
-    log_path = Path(cfg.log) if cfg.log is not None else default_log_path(source)
+
+def _motion(cfg: RealArmConfig, arm: ArmSpec, scene: Scene | None, say: Callable[..., None]) -> tuple[Trajectory, ArmSpec, Path]:
+    """The joint trajectory to play (a CSV's, a controller's rollout or the reference's), its arm and the
+    file it came from (the command log is named after it)."""
+    if sum(x is not None for x in (cfg.trajectory, cfg.controller, cfg.reference)) != 1:
+        raise _Rejected("give exactly one of --trajectory FILE.csv, --controller FILE or --reference joint|cartesian")
+    if cfg.controller is None and cfg.reference is None:
+        if cfg.goal is not None or cfg.start_q is not None:
+            raise _Rejected("--goal and --start-q go with --controller or --reference, not --trajectory")
+        assert cfg.trajectory is not None
+        return read_trajectory_csv(cfg.trajectory), arm, Path(cfg.trajectory)
+    if cfg.goal is None:
+        raise _Rejected(f"--{'controller' if cfg.controller is not None else 'reference'} needs --goal X Y Z (metres)")
+    if cfg.controller is not None:
+        traj, spec, info = trajectory_from_controller(cfg.controller, cfg.goal, cfg.start_q, arm, scene)
+        source = Path(cfg.controller)
+    else:
+        from assistive_arm_gym.evaluation.reference import MinimumJerkPlanner
+
+        longest = int(MAX_PLAY_S / arm.dt)
+        if not 1 <= cfg.reference_steps <= longest:
+            raise _Rejected(
+                f"--reference-steps must be 1..{longest} ({MAX_PLAY_S:g} s of {arm.dt:g} s periods), got {cfg.reference_steps}"
+            )
+        assert cfg.reference is not None
+        planner = MinimumJerkPlanner(cfg.reference, cfg.reference_steps, arm)
+        traj, spec, info = trajectory_from_policy(planner, f"reference {planner.name}", cfg.goal, cfg.start_q, arm, scene)
+        source = Path.cwd() / f"{planner.name}.trajectory"
+    say(info)
+    return traj, spec, source
+
+
+def _check_settings(cfg: RealArmConfig) -> None:
+    """``_Rejected`` if --timeout or --speed-scale is out of range or --log would overwrite an input."""
+    if not 0 < cfg.timeout <= MAX_TIMEOUT_S:
+        raise _Rejected(f"--timeout is the wait for a board's reply, in (0, {MAX_TIMEOUT_S:g}] s; got {cfg.timeout:.4g}")
+    if not (math.isfinite(cfg.speed_scale) and cfg.speed_scale > 0):
+        raise _Rejected(f"--speed-scale must be a positive number, got {cfg.speed_scale:.4g}")
+    if cfg.log is not None:
+        inputs = [p for p in (cfg.calibration, cfg.trajectory, cfg.controller, cfg.arm, cfg.scene) if p is not None]
+        outputs = [cfg.log] + ([Path(cfg.log).with_suffix(".trajectory.csv")] if cfg.trajectory is None else [])
+        for out_path in outputs:
+            clash = next((p for p in inputs if _same_file(p, out_path)), None)
+            if clash is not None:
+                raise _Rejected(f"--log {cfg.log}: deploy would write {out_path}, which is an input ({clash})")
+
+
+def _gripper_us(cfg: RealArmConfig, cal: Calibration) -> float | None:
+    """The gripper's pulse for --gripper (``None`` without it); ``_Rejected`` if the calibration has no gripper."""
+    if cfg.gripper is None:
+        return None
+    if cal.gripper is None:
+        raise _Rejected(f"--gripper {cfg.gripper}: the calibration {cal.source} has no [gripper] table")
+    if cfg.gripper not in ("open", "closed"):
+        raise _Rejected(f"--gripper must be 'open' or 'closed', got {cfg.gripper!r}")
+    return cal.gripper.open_us if cfg.gripper == "open" else cal.gripper.closed_us
+
+
+def _dry_run(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None]) -> int:
+    """Print the exact bytes of every move (or, with --quiet, that they were planned); nothing is sent."""
+    cal, commands, plan = checked.cal, checked.commands, checked.plan
+    query = "51 0d (Q)" if cal.board == "ssc32" else "a1 (Get Errors)"
+    if cfg.quiet:
+        say(f"dry run: {len(commands)} moves planned and checked; nothing is sent (without --quiet: every move's bytes)")
+        return EXIT_OK
+    say(
+        f"dry run: the exact bytes of every move; nothing is sent. Not shown: the handshake, the status query "
+        f"after each move ({query}) and the stop on Ctrl-C or board failure."
+    )
+    board = checked.board_cls(RecordingPort(), limits=cal.limits)
+
+    def show(k: int, t: float, data: bytes) -> None:
+        say(f"{t:8.3f} s {plan.segment[k]:<10} {data.hex(' ')}  {data!r}")
+
+    # Ctrl-C during a long dry run exits 130 like a real one, not 0 with half the output.
+    return play(board, commands, plan.period, dry_run=True, on_command=show).exit_code
+
+
+def _send(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None], err: TextIO, stop: threading.Event | None) -> int:
+    """Open the command log and the port, play the commands on the board and say how it ended; the exit code."""
+    cal = checked.cal
+    log_path = Path(cfg.log) if cfg.log is not None else default_log_path(checked.source)
     try:
         cmd_log = CommandLog(log_path)
     except OSError as exc:  # nothing has been sent yet: a play without its log is refused
@@ -349,9 +395,9 @@ def run_real_arm(
             file=err,
         )
         return EXIT_REJECTED
-    cmd_log.note(f"real_arm: board={cal.board} port={cfg.port} baud={cal.baud} rate_hz={cal.rate_hz:g} source={source}")
+    cmd_log.note(f"real_arm: board={cal.board} port={cfg.port} baud={cal.baud} rate_hz={cal.rate_hz:g} source={checked.source}")
     if cfg.controller is not None or cfg.reference is not None:
-        csv_path = write_trajectory_csv(log_path.with_suffix(".trajectory.csv"), traj)
+        csv_path = write_trajectory_csv(log_path.with_suffix(".trajectory.csv"), checked.traj)
         cmd_log.note(f"rolled-out trajectory: {csv_path}")
         say(f"rolled-out trajectory written to {csv_path}")
     say(f"logging every command to {log_path}")
@@ -363,9 +409,9 @@ def run_real_arm(
         cmd_log.close()
         print(f"assistive-arm deploy: cannot open {cfg.port}: {exc}", file=err, flush=True)
         return EXIT_BOARD
-    board = board_cls(ser, log=cmd_log, limits=cal.limits)
+    board = checked.board_cls(ser, log=cmd_log, limits=cal.limits)
     try:
-        result = play(board, commands, plan.period, log=cmd_log, stop=stop)
+        result = play(board, checked.commands, checked.plan.period, log=cmd_log, stop=stop)
     finally:
         cmd_log.close()
     if result.status == "done":
