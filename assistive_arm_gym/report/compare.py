@@ -81,28 +81,14 @@ def compare_runs(
     * Expected utility: over ``weight_spread(n_partitions)``, linear utility (the PPO return).
     """
     moea, ppo = load_run(moea_dir, "moea"), load_run(ppo_dir, "ppo")
-    if moea.spec != ppo.spec:
-        raise ValueError(f"the runs simulate different arms ({moea.path} vs {ppo.path}: 'spec' in config.json differs)")
-    if moea.objective != ppo.objective:
-        raise ValueError(f"the runs measure different objectives ({moea.path} vs {ppo.path}: 'objective' in config.json differs)")
-    rl = _rl_name(ppo)
-    if not ppo.policies:
-        raise ValueError(f"{ppo.path}: front.csv holds no {rl} policy")
+    rl = _check_comparable(moea, ppo)
     train_tasks, heldout_tasks = moea.train_tasks, moea.heldout_tasks
     if max_heldout:
         heldout_tasks = heldout_tasks[:max_heldout]
     if not heldout_tasks or not train_tasks:
         raise ValueError(f"{moea.path}/tasks.json: needs training and held-out tasks")
-    notes = []
     same_train = ppo.train_tasks == train_tasks
-    if not same_train:
-        notes.append(
-            f"The {rl} run's front.csv was measured on other training tasks than the MOEA's; "
-            "here both are re-evaluated on the MOEA run's tasks."
-        )
-    if ppo.scene != moea.scene:
-        where = "in the MOEA run's scene" if moea.scene is not None else "without a scene, as the MOEA run was trained"
-        notes.append(f"The {rl} run was trained in another scene (or none); here both are evaluated {where}.")
+    notes = _task_notes(moea, ppo, rl, same_train)
     planners = [MinimumJerkPlanner(space, n, moea.spec) for space in SPACES for n in REFERENCE_STEPS]  # type: ignore[arg-type]
     policies = moea.policies + ppo.policies + planners + [NEVER_MOVES]
     ev_train = evaluate_policies(policies, train_tasks, moea.spec, moea.objective, scene=moea.scene)
@@ -111,26 +97,11 @@ def compare_runs(
     ref_idx = n_moea + n_ppo + np.arange(len(planners))
     # the reference family's own front, chosen on the training tasks like the ASF picks
     ref_front = ref_idx[non_dominated(ev_train.objectives[ref_idx])]
-    still_idx = np.array([len(policies) - 1])
     if n_moea:
         err = _reproduction_error(moea.front.F, ev_train.objectives[:n_moea])
         notes.append(f"Re-evaluating the MOEA front on its training tasks reproduces its front.csv to a relative {err:.1e}.")
-
-    hvn = moea.config.get("hv_normalisation")
-    if hvn:
-        hv_scale, hv_ref = np.asarray(hvn["scale"], float), np.asarray(hvn["ref_point"], float)
-    else:
-        hv_scale, hv_ref = HV_SCALE.astype(float), HV_REF.astype(float)
-        notes.append("The MOEA config.json has no hv_normalisation; the package's HV_SCALE and HV_REF are used.")
-
-    asf_weights = np.unique(ppo.weights, axis=0)
-    if not np.all(np.isfinite(asf_weights)):
-        raise ValueError(f"{ppo.path}/front.csv: every {rl} row needs its profile weights w_time, w_distance, w_stability")
-    asf_ids = [asf_pick(ev_train.objectives[:n_moea], w) for w in asf_weights] if n_moea else []
-    asf_profiles = []
-    for w in asf_weights:
-        names = dict.fromkeys(r.get("profile", "") for r, pw in zip(ppo.rows, ppo.weights) if np.array_equal(pw, w))
-        asf_profiles.append("/".join(n for n in names if n) or "/".join(f"{v:.3g}" for v in w))
+    hv_scale, hv_ref = _hv_normalisation(moea, notes)
+    asf_weights, asf_ids, asf_profiles = _asf_picks(ppo, ev_train.objectives[:n_moea], rl)
     if same_train:
         err = _reproduction_error(ppo.front.F, ev_train.objectives[n_moea : n_moea + n_ppo])
         notes.append(
@@ -138,23 +109,104 @@ def compare_runs(
             f"front.csv to a relative {err:.1e}."
         )
     W = weight_spread(n_partitions)
-    seeds = [r["seed"] for r in ppo.rows]
+    scorer = _Scorer(ev_train, ev_held, W, hv_scale, hv_ref)
+    ind = _indicators(scorer, moea, ppo, rl, asf_ids, ref_front, np.array([len(policies) - 1]))
+    return Comparison(
+        moea,
+        ppo,
+        ev_held,
+        ev_train,
+        asf_ids,
+        asf_weights,
+        asf_profiles,
+        ind,
+        _budgets(moea, ppo, budget_minutes, budget_tolerance, rl),
+        notes,
+        hv_scale,
+        hv_ref,
+        W,
+        [policies[i].name for i in ref_front],
+        ref_front,
+        modes_verdict(moea.policies, ppo.policies, rl),
+    )
 
-    feasible = np.asarray(ev_train.success.all(axis=1), dtype=bool)  # the MOEA's own rule for a valid controller
 
-    def indicators(idx: np.ndarray) -> tuple[float, float]:
+def _check_comparable(moea: RunSet, ppo: RunSet) -> str:
+    """``ValueError`` unless both runs simulate one arm, measure one objective and the RL run has a policy;
+    returns the RL side's name."""
+    if moea.spec != ppo.spec:
+        raise ValueError(f"the runs simulate different arms ({moea.path} vs {ppo.path}: 'spec' in config.json differs)")
+    if moea.objective != ppo.objective:
+        raise ValueError(f"the runs measure different objectives ({moea.path} vs {ppo.path}: 'objective' in config.json differs)")
+    rl = _rl_name(ppo)
+    if not ppo.policies:
+        raise ValueError(f"{ppo.path}: front.csv holds no {rl} policy")
+    return rl
+
+
+def _task_notes(moea: RunSet, ppo: RunSet, rl: str, same_train: bool) -> list[str]:
+    """The notes on where the RL run was trained that differs from where both are evaluated."""
+    notes = []
+    if not same_train:
+        notes.append(
+            f"The {rl} run's front.csv was measured on other training tasks than the MOEA's; "
+            "here both are re-evaluated on the MOEA run's tasks."
+        )
+    if ppo.scene != moea.scene:
+        where = "in the MOEA run's scene" if moea.scene is not None else "without a scene, as the MOEA run was trained"
+        notes.append(f"The {rl} run was trained in another scene (or none); here both are evaluated {where}.")
+    return notes
+
+
+def _hv_normalisation(moea: RunSet, notes: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """The HV scale and reference point: the MOEA run's ``hv_normalisation``, else the package's (said in ``notes``)."""
+    hvn = moea.config.get("hv_normalisation")
+    if hvn:
+        return np.asarray(hvn["scale"], float), np.asarray(hvn["ref_point"], float)
+    notes.append("The MOEA config.json has no hv_normalisation; the package's HV_SCALE and HV_REF are used.")
+    return HV_SCALE.astype(float), HV_REF.astype(float)
+
+
+def _asf_picks(ppo: RunSet, F_moea: np.ndarray, rl: str) -> tuple[np.ndarray, list[int], list[str]]:
+    """The RL run's distinct profile weights, the MOEA controller ASF picks at each (on the training
+    objectives ``F_moea``) and each weight's profile names."""
+    asf_weights = np.unique(ppo.weights, axis=0)
+    if not np.all(np.isfinite(asf_weights)):
+        raise ValueError(f"{ppo.path}/front.csv: every {rl} row needs its profile weights w_time, w_distance, w_stability")
+    asf_ids = [asf_pick(F_moea, w) for w in asf_weights] if len(F_moea) else []
+    asf_profiles = []
+    for w in asf_weights:
+        names = dict.fromkeys(r.get("profile", "") for r, pw in zip(ppo.rows, ppo.weights) if np.array_equal(pw, w))
+        asf_profiles.append("/".join(n for n in names if n) or "/".join(f"{v:.3g}" for v in w))
+    return asf_weights, asf_ids, asf_profiles
+
+
+@dataclass
+class _Scorer:
+    """The indicators of a set of policies (indices into the joint evaluation) under one normalisation."""
+
+    train: Evaluation
+    held: Evaluation
+    W: np.ndarray
+    hv_scale: np.ndarray
+    hv_ref: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.feasible = np.asarray(self.train.success.all(axis=1), dtype=bool)  # the MOEA's own rule for a valid controller
+
+    def hv_eu(self, idx: np.ndarray) -> tuple[float, float]:
         if not len(idx):
             return 0.0, float("nan")
         return (
-            hypervolume(ev_held.objectives[idx], hv_scale, hv_ref),
-            expected_utility(ev_train.objectives[idx], ev_held.objectives[idx], W),
+            hypervolume(self.held.objectives[idx], self.hv_scale, self.hv_ref),
+            expected_utility(self.train.objectives[idx], self.held.objectives[idx], self.W),
         )
 
-    def block(idx: np.ndarray, label: str) -> dict:
+    def block(self, idx: np.ndarray, label: str) -> dict:
         """Indicators of the policies ``idx`` (indices into the joint evaluation), all and feasible only."""
-        hv, eu = indicators(idx)
-        ok = idx[feasible[idx]]
-        hv_ok, eu_ok = indicators(ok)
+        hv, eu = self.hv_eu(idx)
+        ok = idx[self.feasible[idx]]
+        hv_ok, eu_ok = self.hv_eu(ok)
         return {
             "set": label,
             "size": len(idx),
@@ -163,9 +215,17 @@ def compare_runs(
             "feasible": len(ok),
             "hv_feasible": hv_ok,
             "eu_feasible": eu_ok,
-            "success": float(ev_held.success_rate[idx].mean()) if len(idx) else float("nan"),
+            "success": float(self.held.success_rate[idx].mean()) if len(idx) else float("nan"),
         }
 
+
+def _indicators(
+    scorer: _Scorer, moea: RunSet, ppo: RunSet, rl: str, asf_ids: list[int], ref_front: np.ndarray, still_idx: np.ndarray
+) -> dict:
+    """The indicator table's rows: the MOEA front, its picks, the RL policies (and per seed), the reference, never moves."""
+    n_moea, n_ppo = len(moea.policies), len(ppo.policies)
+    seeds = [r["seed"] for r in ppo.rows]
+    block = scorer.block
     moea_idx, ppo_idx = np.arange(n_moea), np.arange(n_moea, n_moea + n_ppo)
     picks = np.unique(asf_ids).astype(int)
     ids = moea.front.ids
@@ -192,7 +252,11 @@ def compare_runs(
             row[key] = float(np.mean(vals))  # nan if any seed has no feasible policy: shown as "–"
             row[key + "_sd"] = float(np.std(vals, ddof=1))
         ind["ppo_per_seed"] = row
+    return ind
 
+
+def _budgets(moea: RunSet, ppo: RunSet, budget_minutes: float, budget_tolerance: float, rl: str) -> dict:
+    """Each side's wall clock and env steps, whether they count as one budget and on one machine."""
     b_m = {"wall_clock_s": moea.config.get("wall_clock_s"), "env_steps": moea.config.get("env_steps")}
     b_p = {"wall_clock_s": ppo.config.get("wall_clock_s"), "env_steps": ppo.config.get("env_steps")}
     equal, verdict = budget_verdict(b_m["wall_clock_s"], b_p["wall_clock_s"], budget_minutes * 60.0, budget_tolerance, rl)
@@ -209,24 +273,7 @@ def compare_runs(
     m_plat = (moea.config.get("machine") or {}).get("platform")
     p_plat = (ppo.config.get("machine") or {}).get("platform")
     budgets["same_machine"] = m_plat is not None and m_plat == p_plat
-    return Comparison(
-        moea,
-        ppo,
-        ev_held,
-        ev_train,
-        asf_ids,
-        asf_weights,
-        asf_profiles,
-        ind,
-        budgets,
-        notes,
-        hv_scale,
-        hv_ref,
-        W,
-        [policies[i].name for i in ref_front],
-        ref_front,
-        modes_verdict(moea.policies, ppo.policies, rl),
-    )
+    return budgets
 
 
 def _reproduction_error(reported: np.ndarray, F: np.ndarray) -> float:
