@@ -28,14 +28,33 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
     """Write ``comparison.md``, ``comparison.csv`` and ``figures/`` into ``out``; returns the .md path."""
     out = Path(out)
     (out / "figures").mkdir(parents=True, exist_ok=True)
-    moea, ppo, held, train, rl = cmp.moea, cmp.ppo, cmp.heldout, cmp.train, cmp.rl
+    rows = _policy_rows(cmp)
+    write_csv(
+        out / "comparison.csv",
+        list(rows[0]),
+        [{k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()} for r in rows],
+    )
+    _plot_pareto(cmp, out / "figures" / "pareto.png")
+    _plot_success(cmp, out / "figures" / "success.png")
+    _plot_curves(cmp, out / "figures" / "learning_curves.png")
+    L = _intro_lines(cmp) + _indicator_lines(cmp) + _policy_lines(cmp, rows)
+    L += ["", "## Figures", "", "![Pareto plot](figures/pareto.png)", "", "![Held-out success](figures/success.png)"]
+    L += ["", "![Learning curves of both sides against wall clock](figures/learning_curves.png)"]
+    if cmp.notes:
+        L += ["", "## Notes", ""] + [f"- {n}" for n in cmp.notes]
+    return write_text(out / "comparison.md", "\n".join(L) + "\n")
+
+
+def _policy_rows(cmp: Comparison) -> list[dict]:
+    """comparison.csv's rows: every MOEA and RL policy, the reference's front and "never moves", with their
+    held-out success (and its Wilson interval) and objectives on both task sets."""
+    moea, ppo, held, train = cmp.moea, cmp.ppo, cmp.heldout, cmp.train
     n_m = len(moea.policies)
     picked: dict[int, list[str]] = {}
     for i, name in zip(cmp.asf_ids, cmp.asf_profiles):
         picked.setdefault(int(i), []).append(name)
     rows = []
-    K_h = held.success.shape[1]
-    lo, hi = wilson_interval(held.success.sum(axis=1), K_h)
+    lo, hi = wilson_interval(held.success.sum(axis=1), held.success.shape[1])
     n_p = len(ppo.policies)
     named = [(i, p.name) for i, p in enumerate(moea.policies + ppo.policies)]
     named += [(int(i), cmp.reference_names[k]) for k, i in enumerate(cmp.reference_idx)]
@@ -58,19 +77,15 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
                 **{f"train_{k}": train.objectives[i, c] for c, k in enumerate(OBJECTIVE_NAMES)},
             }
         )
-    write_csv(
-        out / "comparison.csv",
-        list(rows[0]),
-        [{k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()} for r in rows],
-    )
-    _plot_pareto(cmp, out / "figures" / "pareto.png")
-    _plot_success(cmp, out / "figures" / "success.png")
-    _plot_curves(cmp, out / "figures" / "learning_curves.png")
+    return rows
 
-    b = cmp.budgets
-    K_t = train.success.shape[1]
+
+def _intro_lines(cmp: Comparison) -> list[str]:
+    """comparison.md's title, what was evaluated how, the modes and the budgets."""
+    moea, ppo, rl, b = cmp.moea, cmp.ppo, cmp.rl, cmp.budgets
+    K_h, K_t = cmp.heldout.success.shape[1], cmp.train.success.shape[1]
     machines = [m for m in (read_config(r.path).get("machine") for r in (moea, ppo)) if isinstance(m, dict)]
-    L = [
+    return [
         f"# MOEA vs {rl}: `{moea.path.name}` vs `{ppo.path.name}`",
         "",
         f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(__file__).parents[1])}`, the runs' machine: "
@@ -105,11 +120,17 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
         f"Wall clock is the search/training time each run recorded (MOEA: the search loop; {rl}: all {rl} runs "
         "including their env and model set-up), not the final evaluations. Env steps are arm-steps simulated.",
         "",
+    ]
+
+
+def _indicator_lines(cmp: Comparison) -> list[str]:
+    """comparison.md's indicators: how HV and EU are measured, and their table."""
+    L = [
         "## Indicators (held-out tasks)",
         "",
         f"HV: pymoo `HV`, objectives divided by {cmp.hv_scale.tolist()} with reference point {cmp.hv_ref.tolist()} "
         "(the MOEA run's `hv_normalisation`), the same for every set. HV grows with set size, so the MOEA front is "
-        f"also cut to the controllers pymoo's `ASF` picks at the {rl} profile weights (objectives / "
+        f"also cut to the controllers pymoo's `ASF` picks at the {cmp.rl} profile weights (objectives / "
         "`OBJECTIVE_SCALES`, utopian point 0, chosen on training tasks). Expected utility (EU): mean over "
         f"{len(cmp.utility_weights)} Das-Dennis preferences w of -Σ w_i f_i / scale_i (the return the RL side maximises), "
         "for the policy each w would choose on the training tasks; higher is better. An arm that never moves "
@@ -129,7 +150,13 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
             f"| {v['set']} | {v['size']} | {cell(v, 'hv')} | {cell(v, 'eu')} | {_fmt(v['feasible'], 'g')} | "
             f"{cell(v, 'hv_feasible')} | {cell(v, 'eu_feasible')} | {_fmt(v['success'], '.1%')} |"
         )
-    L += [
+    return L
+
+
+def _policy_lines(cmp: Comparison, rows: list[dict]) -> list[str]:
+    """comparison.md's policy table (every MOEA controller only while there are at most 30)."""
+    n_m = len(cmp.moea.policies)
+    L = [
         "",
         "## Policies (held-out tasks)",
         "",
@@ -150,11 +177,7 @@ def write_comparison(cmp: Comparison, out: str | Path) -> Path:
         L.append(f"\n({len(rows) - len(shown)} more MOEA controllers in `comparison.csv`.)")
     if not n_m:
         L.append("\nThe MOEA front is empty (no controller reached every training goal): its HV is 0.")
-    L += ["", "## Figures", "", "![Pareto plot](figures/pareto.png)", "", "![Held-out success](figures/success.png)"]
-    L += ["", "![Learning curves of both sides against wall clock](figures/learning_curves.png)"]
-    if cmp.notes:
-        L += ["", "## Notes", ""] + [f"- {n}" for n in cmp.notes]
-    return write_text(out / "comparison.md", "\n".join(L) + "\n")
+    return L
 
 
 def _plot_pareto(cmp: Comparison, path: Path) -> None:
