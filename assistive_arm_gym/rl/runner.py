@@ -28,6 +28,7 @@ from tqdm.auto import tqdm
 from assistive_arm_gym.evaluation.evaluator import evaluate_policies
 from assistive_arm_gym.evaluation.indicators import wilson_interval
 from assistive_arm_gym.evaluation.profiles import load_profiles, profile_weights
+from assistive_arm_gym.evaluation.results import Evaluation
 from assistive_arm_gym.loading.rl_models import load_rl_policy, require_morl
 from assistive_arm_gym.report.rl import rl_summary, write_learning_curves
 from assistive_arm_gym.rl.capql import train_capql, write_capql_model
@@ -227,15 +228,58 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     evaluate them and write the run directory."""
     if cfg.algo == "capql":
         require_morl()  # before anything is written
-    profiles = load_profiles(cfg.profiles_file or None)  # the built-in ones without a file
-    weights = {p: profile_weights(p, profiles) for p in cfg.profiles}
-    weights.update(weight_set(cfg.weight_set) if cfg.weight_set else {})
+    weights = _weights(cfg)
     budget_s = _budget_s(cfg)
     out = Path(cfg.out)
     if (out / "front.csv").exists() and not cfg.overwrite:
         raise ValueError(f"{out} already holds a finished run; pass --overwrite or choose another --out")
     spec, scene, objective = _spec(cfg), _scene(cfg), ObjectiveConfig(stability=cfg.stability)
     train_tasks, heldout_tasks = _tasks(cfg, spec, scene)
+    tb_dir = _start_run_dir(cfg, out, train_tasks, heldout_tasks)
+
+    seeds = [cfg.seed + i for i in range(cfg.n_seeds)]
+    runs = [(p, seed) for p in weights for seed in seeds] if cfg.algo == "ppo" else [("capql", seed) for seed in seeds]
+    n_procs = min(cfg.jobs or os.cpu_count() or 1, len(runs))
+    # The runs go in rounds of n_procs at once; each round gets an equal share of the wall clock,
+    # so the whole side fits the budget (3 runs on 2 processes: 2 rounds of budget / 2).
+    per_run_s = budget_s / math.ceil(len(runs) / n_procs) if budget_s else None
+    curve = tuple(heldout_tasks[: cfg.curve_tasks])
+    jobs, members = _jobs(cfg, weights, runs, seeds, per_run_s, curve, out / "models", tb_dir, spec, scene)
+    trained, wall = _train_all(cfg, jobs, len(runs), n_procs)
+
+    policies = [load_rl_policy(path, spec=spec, name=rid) for rid, *_, path in members]
+    ev_train = evaluate_policies(policies, train_tasks, spec, objective, scene=scene)
+    ev_held = evaluate_policies(policies, heldout_tasks, spec, objective, scene=scene)
+    history = [{"id": j.rid, "profile": j.profile, "seed": j.seed, **row} for j, r in zip(jobs, trained) for row in r["history"]]
+    rows = _front_rows(cfg, members, trained, ev_train, ev_held, len(heldout_tasks))
+    write_csv(out / "history.csv", PPO_HISTORY_COLUMNS, history)
+    config = _run_config(cfg, spec, scene, objective, weights, budget_s, n_procs, wall, jobs, trained, tb_dir)
+    write_json(out / "config.json", config)
+    write_csv(out / "front.csv", PPO_FRONT_COLUMNS, rows)
+    figure = None
+    try:
+        figure = write_learning_curves(out, history, ALGOS[cfg.algo])
+    except Exception as exc:  # a figure must not cost the run
+        print(f"warning: learning curves not drawn ({exc})", file=sys.stderr)
+    write_text(
+        out / "summary.md", rl_summary(out, cfg, config, rows, ev_train, ev_held, len(train_tasks), len(heldout_tasks), figure)
+    )
+    print(f"run written to {out}/ ({len(rows)} {ALGOS[cfg.algo]} policies, {config['env_steps']:,} env steps, {wall:.1f} s)")
+    return out
+
+
+def _weights(cfg: BaselineConfig) -> dict[str, np.ndarray]:
+    """The preference weights to train for, by profile name: --profiles (from --profiles-file or the built-in
+    ones), then --weight-set's."""
+    profiles = load_profiles(cfg.profiles_file or None)  # the built-in ones without a file
+    weights = {p: profile_weights(p, profiles) for p in cfg.profiles}
+    weights.update(weight_set(cfg.weight_set) if cfg.weight_set else {})
+    return weights
+
+
+def _start_run_dir(cfg: BaselineConfig, out: Path, train_tasks: list[Task], heldout_tasks: list[Task]) -> Path | None:
+    """Make the run directory (a finished run's front.csv removed) with models/ and tasks.json; returns
+    the TensorBoard folder, or ``None`` without --tensorboard or TensorBoard."""
     out.mkdir(parents=True, exist_ok=True)
     (out / "front.csv").unlink(missing_ok=True)
     (out / "models").mkdir(exist_ok=True)
@@ -246,16 +290,27 @@ def run_baseline(cfg: BaselineConfig) -> Path:
         else:
             tb_dir = out / "tensorboard"
     write_tasks(out, train_tasks, heldout_tasks)
+    return tb_dir
 
-    seeds = [cfg.seed + i for i in range(cfg.n_seeds)]
-    runs = [(p, seed) for p in weights for seed in seeds] if cfg.algo == "ppo" else [("capql", seed) for seed in seeds]
-    n_procs = min(cfg.jobs or os.cpu_count() or 1, len(runs))
-    # The runs go in rounds of n_procs at once; each round gets an equal share of the wall clock,
-    # so the whole side fits the budget (3 runs on 2 processes: 2 rounds of budget / 2).
-    per_run_s = budget_s / math.ceil(len(runs) / n_procs) if budget_s else None
-    curve = tuple(heldout_tasks[: cfg.curve_tasks])
+
+_Member = tuple[str, str, int, tuple[float, ...], int, Path]
+"""A policy of the run: (id, profile, seed, weights, the index of the job that trained it, its model file)."""
+
+
+def _jobs(
+    cfg: BaselineConfig,
+    weights: dict[str, np.ndarray],
+    runs: list[tuple[str, int]],
+    seeds: list[int],
+    per_run_s: float | None,
+    curve: tuple[Task, ...],
+    models: Path,
+    tb_dir: Path | None,
+    spec: ArmSpec,
+    scene: Scene | None,
+) -> tuple[list[_Job], list[_Member]]:
+    """The training jobs (a PPO per profile and seed, or a CAPQL per seed) and the policies they make."""
     w_of = {p: tuple(map(float, w)) for p, w in weights.items()}
-    models = out / "models"
     tb = None if tb_dir is None else str(tb_dir)
     if cfg.algo == "ppo":
         jobs = [
@@ -274,16 +329,20 @@ def run_baseline(cfg: BaselineConfig) -> Path:
             )
             for p, seed in runs
         ]
-        # (id, profile, seed, weights, the job that trained it, its model file)
         members = [(j.rid, j.profile, j.seed, j.weights, i, Path(j.model_path)) for i, j in enumerate(jobs)]
-    else:
-        # one CAPQL per seed; its learning curve is read out at the balanced preference (or the first one asked for)
-        on = "balanced" if "balanced" in w_of else next(iter(w_of))
-        readout = {s: tuple((p, w, str(models / f"{p}_s{s}.safetensors")) for p, w in w_of.items()) for s in seeds}
-        jobs = [_Job(f"capql_s{s}", on, s, w_of[on], cfg, per_run_s, "", None, curve, readout[s], spec, scene) for s in seeds]
-        members = [(f"{p}_s{j.seed}", p, j.seed, w, i, Path(path)) for i, j in enumerate(jobs) for p, w, path in j.readout]
+        return jobs, members
+    # one CAPQL per seed; its learning curve is read out at the balanced preference (or the first one asked for)
+    on = "balanced" if "balanced" in w_of else next(iter(w_of))
+    readout = {s: tuple((p, w, str(models / f"{p}_s{s}.safetensors")) for p, w in w_of.items()) for s in seeds}
+    jobs = [_Job(f"capql_s{s}", on, s, w_of[on], cfg, per_run_s, "", None, curve, readout[s], spec, scene) for s in seeds]
+    members = [(f"{p}_s{j.seed}", p, j.seed, w, i, Path(path)) for i, j in enumerate(jobs) for p, w, path in j.readout]
+    return jobs, members
+
+
+def _train_all(cfg: BaselineConfig, jobs: list[_Job], n_runs: int, n_procs: int) -> tuple[list[dict], float]:
+    """Run every job under a progress bar; returns their results and the wall clock it took (s)."""
     bar = tqdm(
-        total=len(runs) * cfg.timesteps,
+        total=n_runs * cfg.timesteps,
         unit="step",
         unit_scale=True,
         disable=not cfg.progress,
@@ -293,13 +352,14 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     started = time.perf_counter()
     trained = _run_jobs(jobs, n_procs, bar)
     bar.close()
-    wall = time.perf_counter() - started
+    return trained, time.perf_counter() - started
 
-    policies = [load_rl_policy(path, spec=spec, name=rid) for rid, *_, path in members]
-    ev_train = evaluate_policies(policies, train_tasks, spec, objective, scene=scene)
-    ev_held = evaluate_policies(policies, heldout_tasks, spec, objective, scene=scene)
-    lo, hi = wilson_interval(ev_held.success.sum(axis=1), len(heldout_tasks))
-    history = [{"id": j.rid, "profile": j.profile, "seed": j.seed, **row} for j, r in zip(jobs, trained) for row in r["history"]]
+
+def _front_rows(
+    cfg: BaselineConfig, members: list[_Member], trained: list[dict], ev_train: Evaluation, ev_held: Evaluation, n_heldout: int
+) -> list[dict]:
+    """front.csv's rows: each policy's objectives and success on both task sets, its profile and its training."""
+    lo, hi = wilson_interval(ev_held.success.sum(axis=1), n_heldout)
     rows = []
     for i, (rid, profile, seed, w, k, _) in enumerate(members):
         r = trained[k]
@@ -324,9 +384,25 @@ def run_baseline(cfg: BaselineConfig) -> Path:
                 "heldout_success_high": f"{hi[i]:.6g}",
             }
         )
-    write_csv(out / "history.csv", PPO_HISTORY_COLUMNS, history)
+    return rows
+
+
+def _run_config(
+    cfg: BaselineConfig,
+    spec: ArmSpec,
+    scene: Scene | None,
+    objective: ObjectiveConfig,
+    weights: dict[str, np.ndarray],
+    budget_s: float | None,
+    n_procs: int,
+    wall: float,
+    jobs: list[_Job],
+    trained: list[dict],
+    tb_dir: Path | None,
+) -> dict[str, Any]:
+    """config.json of the run: its settings, arm, scene, objective, budget, what each job spent, versions, machine."""
     env_steps = sum(r["env_steps"] for r in trained)
-    config: dict[str, Any] = {
+    return {
         "kind": "rl",
         "algo": cfg.algo,
         "algo_name": ALGOS[cfg.algo],
@@ -359,18 +435,6 @@ def run_baseline(cfg: BaselineConfig) -> Path:
         "versions": {"stable_baselines3": sb3_version, "torch": torch.__version__, **_morl_version(cfg)},
         "machine": machine_info(),
     }
-    write_json(out / "config.json", config)
-    write_csv(out / "front.csv", PPO_FRONT_COLUMNS, rows)
-    figure = None
-    try:
-        figure = write_learning_curves(out, history, ALGOS[cfg.algo])
-    except Exception as exc:  # a figure must not cost the run
-        print(f"warning: learning curves not drawn ({exc})", file=sys.stderr)
-    write_text(
-        out / "summary.md", rl_summary(out, cfg, config, rows, ev_train, ev_held, len(train_tasks), len(heldout_tasks), figure)
-    )
-    print(f"run written to {out}/ ({len(rows)} {ALGOS[cfg.algo]} policies, {config['env_steps']:,} env steps, {wall:.1f} s)")
-    return out
 
 
 def _morl_version(cfg: BaselineConfig) -> dict:
