@@ -20,7 +20,7 @@ import numpy as np
 from assistive_arm_gym.evaluation.evaluator import Policy, rollout
 from assistive_arm_gym.evaluation.paper_check import miss_text
 from assistive_arm_gym.evaluation.reference import MinimumJerkPlanner
-from assistive_arm_gym.gui.real_arm import ARM_CONTROLS_OFF, RealArmControls, fmt_vec
+from assistive_arm_gym.gui.real_arm import RealArmPanel, fmt_vec
 from assistive_arm_gym.gui.scene_view import GREEN, GREY, RED, SceneView
 from assistive_arm_gym.hardware.session import check_same_arm
 from assistive_arm_gym.loading.run import load_run
@@ -73,8 +73,10 @@ class GuiState:
     """The motion's steps, whether it arrived, its objectives on this task."""
 
 
-class ArmGui(SceneView, RealArmControls):
-    """Builds the GUI on a ``viser.ViserServer`` and keeps it in step with :class:`GuiState`."""
+class ArmGui:
+    """Builds the GUI on a ``viser.ViserServer`` and keeps it in step with :class:`GuiState`: the 3-D view
+    (``view``, a :class:`~.scene_view.SceneView`), the controller, task and motion folders, and the manual
+    and real-arm folders (``real_arm``, a :class:`~.real_arm.RealArmPanel`)."""
 
     def __init__(
         self,
@@ -88,28 +90,44 @@ class ArmGui(SceneView, RealArmControls):
         scene: Scene | None = None,
     ):
         self.server, self.spec, self.scene = server, spec or ArmSpec(), scene
-        self.arm_controls = arm_controls
-        """False when served without a token (``--no-token``): Connect and Send refuse; STOP still works."""
         self.state = GuiState()
         self.lock = threading.RLock()
         self.run: Any = None
         self.selected: dict = {}
-        self.stop_event = threading.Event()
-        self.sending: threading.Thread | None = None
         self.paper_tasks, first = reachable_paper_tasks(self.spec), default_task(self.spec)
         self.state.start_q, self.state.goal = np.asarray(first.start_q, float), np.asarray(first.goal, float)
-        self._build_scene()
-        self.goal_gizmo.on_update(
-            self._locked(lambda _: self.set_goal(np.asarray(self.goal_gizmo.position, float), from_gizmo=True))
+        self.view = SceneView(server, self.spec, scene, self.state.goal)
+        self.view.goal_gizmo.on_update(
+            self._locked(lambda _: self.set_goal(np.asarray(self.view.goal_gizmo.position, float), from_gizmo=True))
         )
-        self._build_gui(calibration, serial_url)
+        self._build_gui()
+        self.real_arm = RealArmPanel(
+            server,
+            self.spec,
+            scene,
+            self.state.start_q,
+            self.state.goal,
+            draw_arm=self.view.draw_arm,
+            motion=lambda: self.state.q,
+            pause=lambda: setattr(self.state, "playing", False),
+            locked=self._locked,
+            calibration=calibration,
+            serial_url=serial_url,
+            arm_controls=arm_controls,
+        )
         self.load_run(run_dir, run)
         self._player = threading.Thread(target=self._play_loop, daemon=True)
         self._player.start()
 
+    def shutdown(self, timeout: float = 10.0) -> None:
+        """Before the server goes: stop a motion being sent to the arm (as STOP does) and wait for it to stop
+        the servos and close the port (:meth:`RealArmPanel.shutdown`)."""
+        self.real_arm.shutdown(timeout)
+
     # ---- GUI panel ---------------------------------------------------------------------
-    def _build_gui(self, calibration: str | None, serial_url: str | None) -> None:
-        g, spec = self.server.gui, self.spec
+    def _build_gui(self) -> None:
+        """The Controller, Task and Motion folders and their callbacks."""
+        g = self.server.gui
         with g.add_folder("Controller"):
             self.run_text = g.add_text("run directory", initial_value="")
             self.load_button = g.add_button("Load run")
@@ -133,28 +151,6 @@ class ArmGui(SceneView, RealArmControls):
             self.time_slider = g.add_slider("frame", min=0.0, max=1.0, step=1.0, initial_value=0.0)
             self.motion_text = g.add_markdown("")
             self.plot = g.add_image(np.full((10, 10, 3), 255, np.uint8), label="joint angles, hand, speed, acceleration")
-        with g.add_folder("Manual"):
-            self.joint_sliders = [
-                g.add_slider(
-                    f"q{i + 1} (rad)", min=float(lo), max=float(hi), step=0.001, initial_value=float(self.state.start_q[i])
-                )
-                for i, (lo, hi) in enumerate(spec.qlim)
-            ]
-            self.manual_text = g.add_markdown("")
-            self.ik_target = g.add_vector3("IK target (m)", initial_value=tuple(np.round(self.state.goal, 4)), step=0.001)
-            self.elbow = g.add_dropdown("elbow", options=("down", "up"), initial_value="down")
-            self.ik_button = g.add_button("Solve IK")
-            self.ik_message = g.add_markdown("")
-        with g.add_folder("Real arm"):
-            self.serial_input = g.add_text("serial URL", initial_value=serial_url or "")
-            self.cal_input = g.add_text("calibration", initial_value=calibration or "")
-            self.connect_button = g.add_button("Connect")
-            self.send_button = g.add_button("Send motion")
-            self.mirror_button = g.add_button("Send manual pose")
-            self.stop_button = g.add_button("STOP", color="red")
-            self.arm_status = g.add_markdown("not connected" if self.arm_controls else ARM_CONTROLS_OFF)
-        for b in (self.connect_button, self.send_button, self.mirror_button):
-            b.disabled = not self.arm_controls
 
         self.load_button.on_click(self._locked(lambda _: self.load_run(self.run_text.value)))
         for name, button in self.profile_buttons.items():
@@ -169,13 +165,6 @@ class ArmGui(SceneView, RealArmControls):
         self.pause_button.on_click(lambda _: setattr(self.state, "playing", False))
         self.step_button.on_click(lambda _: self.show_frame(min(self.state.frame + 1, int(self.time_slider.max))))
         self.time_slider.on_update(self._locked(lambda _: self._slid()))
-        for s in self.joint_sliders:
-            s.on_update(self._locked(lambda _: self.manual_pose()))
-        self.ik_button.on_click(self._locked(lambda _: self.solve_ik()))
-        self.connect_button.on_click(self._locked(lambda _: self.connect()))
-        self.send_button.on_click(self._locked(lambda _: self.send(manual=False)))
-        self.mirror_button.on_click(self._locked(lambda _: self.send(manual=True)))
-        self.stop_button.on_click(lambda _: self.stop())
 
     def _locked(self, callback):
         """viser runs synchronous callbacks in a thread pool, several at once and in no fixed order (a
@@ -315,7 +304,7 @@ class ArmGui(SceneView, RealArmControls):
             self.state.start_q, self.state.goal = np.asarray(task.start_q, float), np.asarray(task.goal, float)
             self.start_input.value = tuple(np.round(self._start_hand(), 4))
             self.goal_input.value = tuple(np.round(self.state.goal, 4))
-            self.goal_gizmo.position = tuple(self.state.goal)
+            self.view.goal_gizmo.position = tuple(self.state.goal)
             self.update_motion()
 
     def set_goal(self, goal: np.ndarray, from_gizmo: bool = False) -> None:
@@ -323,19 +312,19 @@ class ArmGui(SceneView, RealArmControls):
         with self.lock:
             try:
                 goal = check_reachable(goal, self.spec, "goal")
-                self.check_task_free(self.state.start_q, goal)
+                self.view.check_task_free(self.state.start_q, goal)
             except ValueError as exc:
-                self.goal_marker.position = tuple(goal)
-                self.goal_marker.color = RED
+                self.view.goal_marker.position = tuple(goal)
+                self.view.goal_marker.color = RED
                 self.task_message.content = f"**refused**: {exc}"
                 return
-            self.goal_marker.color = GREEN
+            self.view.goal_marker.color = GREEN
             self.task_message.content = "goal reachable"
             if np.allclose(goal, self.state.goal, atol=1e-6):
                 return
             self.state.goal = goal
             if not from_gizmo:
-                self.goal_gizmo.position = tuple(goal)
+                self.view.goal_gizmo.position = tuple(goal)
             elif not np.allclose(np.asarray(self.goal_input.value), np.round(goal, 4)):
                 self.goal_input.value = tuple(np.round(goal, 4))
             self.update_motion()
@@ -347,7 +336,7 @@ class ArmGui(SceneView, RealArmControls):
             try:
                 hand = check_reachable(hand, self.spec, "start")
                 q = check_start_q(inverse_kinematics(hand, self.spec).q, self.spec, "start")
-                self.check_task_free(q, self.state.goal)
+                self.view.check_task_free(q, self.state.goal)
             except ValueError as exc:
                 self.task_message.content = f"**refused**: {exc}"
                 return
@@ -362,7 +351,7 @@ class ArmGui(SceneView, RealArmControls):
             return
         ev, q, hand = rollout(st.policy, Task(tuple(st.start_q), tuple(st.goal)), self.spec, scene=self.scene)
         st.q, st.hand, st.playing = q, hand, False
-        touched = self.touching(q[-1]) if ev.collision is not None and ev.collision[0, 0] else None
+        touched = self.view.touching(q[-1]) if ev.collision is not None and ev.collision[0, 0] else None
         if touched:
             outcome = f"**collides** at step {len(q) - 1}: {touched}"
         elif bool(ev.success[0, 0]):
@@ -372,9 +361,9 @@ class ArmGui(SceneView, RealArmControls):
         st.summary = (
             f"{len(q) - 1} steps ({(len(q) - 1) * self.spec.dt:.2f} s), {outcome}; this task: {fmt_objectives(ev.objectives[0])}"
         )
-        self.start_marker.position = tuple(hand[0])
+        self.view.start_marker.position = tuple(hand[0])
         self.time_slider.max = float(max(len(q) - 1, 1))
-        self._draw_path()
+        self.view.draw_path(st.hand)
         self.plot.image = self._plot_image()
         self.show_frame(0)
 
@@ -390,13 +379,13 @@ class ArmGui(SceneView, RealArmControls):
     def show_frame(self, k: int, from_slider: bool = False) -> None:
         with self.lock:
             st = self.state
-            if st.q is None:
+            if st.q is None or st.hand is None:  # both or neither: update_motion sets them together
                 return
             k = int(np.clip(k, 0, len(st.q) - 1))
             st.frame = k
             if not from_slider and self.time_slider.value != k:
                 self.time_slider.value = float(k)
-            self._draw_arm(st.q[k])
+            self.view.draw_arm(st.q[k])
             self.motion_text.content = f"{st.summary}\n\nt = {k * self.spec.dt:.2f} s, hand {fmt_vec(st.hand[k])} m"
 
     def play(self) -> None:

@@ -22,12 +22,13 @@ from assistive_arm_gym.hardware.calibration import load_calibration
 from assistive_arm_gym.hardware.pwm import board_class
 from assistive_arm_gym.hardware.session import RealArmConfig, run_real_arm
 from assistive_arm_gym.hardware.trajectory import Trajectory, write_trajectory_csv
-from assistive_arm_gym.sim.arm import forward_kinematics
+from assistive_arm_gym.sim.arm import ArmSpec, forward_kinematics
 from assistive_arm_gym.sim.ik import inverse_kinematics
+from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.sim.tasks import check_reachable, check_start_q
 from assistive_arm_gym.util.strict import cut
 
-__all__ = ["ARM_CONTROLS_OFF", "RealArmControls", "fmt_vec"]
+__all__ = ["ARM_CONTROLS_OFF", "RealArmPanel", "fmt_vec"]
 
 ARM_CONTROLS_OFF = "**refused**: the real-arm controls need the GUI's token (it was started with --no-token)"
 
@@ -36,27 +37,66 @@ def fmt_vec(v) -> str:
     return "(" + ", ".join(f"{float(x):.4f}" for x in v) + ")"
 
 
-class RealArmControls:
-    """The manual-pose and real-arm half of :class:`~.app.ArmGui` (its panel widgets are built there)."""
+class RealArmPanel:
+    """The GUI's "Manual" and "Real arm" folders: builds their widgets on ``server.gui`` and drives the arm.
 
-    arm_controls: bool
-    arm_status: Any
-    cal_input: Any
-    serial_input: Any
-    joint_sliders: list
-    state: Any
-    spec: Any
-    scene: Any
-    manual_text: Any
-    _draw_arm: Callable[[np.ndarray], None]
-    ik_target: Any
-    ik_message: Any
-    elbow: Any
-    stop_event: threading.Event
-    sending: threading.Thread | None
-    send_folder: Path | None = None
-    """One folder per GUI for what its sends write (each send's motion CSV and command log), made at the first send."""
-    sends: int = 0
+    ``start_q`` and ``goal`` set the joint sliders and the IK target at first; ``draw_arm(q)`` shows a
+    pose, ``motion()`` is the current motion's joint angles (T, 3) or ``None``, ``pause()`` stops its
+    playback; ``locked(callback)`` wraps a widget callback (the GUI's lock and its refusal of a value
+    no widget sends). ``arm_controls`` is False when served without a token (``--no-token``): Connect
+    and Send refuse; STOP still works.
+    """
+
+    def __init__(
+        self,
+        server,
+        spec: ArmSpec,
+        scene: Scene | None,
+        start_q: np.ndarray,
+        goal: np.ndarray,
+        draw_arm: Callable[[np.ndarray], None],
+        motion: Callable[[], np.ndarray | None],
+        pause: Callable[[], None],
+        locked: Callable[[Callable[[Any], None]], Callable[[Any], None]],
+        calibration: str | None = None,
+        serial_url: str | None = None,
+        arm_controls: bool = True,
+    ):
+        self.spec, self.scene, self.arm_controls = spec, scene, arm_controls
+        self._draw_arm, self._motion, self._pause = draw_arm, motion, pause
+        self.stop_event = threading.Event()
+        self.sending: threading.Thread | None = None
+        self.send_folder: Path | None = None
+        """One folder for what the sends write (each send's motion CSV and command log), made at the first send."""
+        self.sends = 0
+        g = server.gui
+        with g.add_folder("Manual"):
+            self.joint_sliders = [
+                g.add_slider(f"q{i + 1} (rad)", min=float(lo), max=float(hi), step=0.001, initial_value=float(start_q[i]))
+                for i, (lo, hi) in enumerate(spec.qlim)
+            ]
+            self.manual_text = g.add_markdown("")
+            self.ik_target = g.add_vector3("IK target (m)", initial_value=tuple(np.round(goal, 4)), step=0.001)
+            self.elbow = g.add_dropdown("elbow", options=("down", "up"), initial_value="down")
+            self.ik_button = g.add_button("Solve IK")
+            self.ik_message = g.add_markdown("")
+        with g.add_folder("Real arm"):
+            self.serial_input = g.add_text("serial URL", initial_value=serial_url or "")
+            self.cal_input = g.add_text("calibration", initial_value=calibration or "")
+            self.connect_button = g.add_button("Connect")
+            self.send_button = g.add_button("Send motion")
+            self.mirror_button = g.add_button("Send manual pose")
+            self.stop_button = g.add_button("STOP", color="red")
+            self.arm_status = g.add_markdown("not connected" if arm_controls else ARM_CONTROLS_OFF)
+        for b in (self.connect_button, self.send_button, self.mirror_button):
+            b.disabled = not arm_controls
+        for s in self.joint_sliders:
+            s.on_update(locked(lambda _: self.manual_pose()))
+        self.ik_button.on_click(locked(lambda _: self.solve_ik()))
+        self.connect_button.on_click(locked(lambda _: self.connect()))
+        self.send_button.on_click(locked(lambda _: self.send(manual=False)))
+        self.mirror_button.on_click(locked(lambda _: self.send(manual=True)))
+        self.stop_button.on_click(lambda _: self.stop())
 
     # ---- the manual pose ------------------------------------------------------------------------
     def manual_pose(self) -> None:
@@ -66,7 +106,7 @@ class RealArmControls:
             self.manual_text.content = f"**refused**: {cut(str(exc))}"
             return
         hand = forward_kinematics(q, self.spec)
-        self.state.playing = False
+        self._pause()
         self._draw_arm(q)
         self.manual_text.content = f"hand {fmt_vec(hand)} m"
 
@@ -112,15 +152,15 @@ class RealArmControls:
         if self.sending is not None and self.sending.is_alive():
             self.arm_status.content = "**busy**: a motion is being sent (STOP first)"
             return
-        st = self.state
         if manual:
             q = np.array([s.value for s in self.joint_sliders], float)
             traj = Trajectory(np.array([0.0, 1.0]), np.vstack([q, q]))
         else:
-            if st.q is None:
+            motion = self._motion()
+            if motion is None:
                 self.arm_status.content = "**nothing to send**: no motion"
                 return
-            traj = Trajectory(np.arange(len(st.q)) * self.spec.dt, st.q)
+            traj = Trajectory(np.arange(len(motion)) * self.spec.dt, motion)
         if self.send_folder is None:
             self.send_folder = Path(tempfile.mkdtemp(prefix="aag_gui_"))
         self.sends += 1
@@ -161,6 +201,6 @@ class RealArmControls:
     def stop(self) -> None:
         """Always works: stops a motion being sent between two commands (servos stop where they are)."""
         self.stop_event.set()
-        self.state.playing = False
+        self._pause()
         if self.sending is None or not self.sending.is_alive():
             self.arm_status.content = "stopped (nothing was being sent)"

@@ -10,7 +10,7 @@ import numpy as np
 from assistive_arm_gym.sim.arm import ArmSpec, joint_frames
 from assistive_arm_gym.sim.scene import Scene, check_free, nearest
 
-__all__ = ["SceneView", "BLUE", "GREEN", "GREY", "RED"]
+__all__ = ["SceneView", "BLUE", "GREEN", "GREY", "RED", "LINK"]
 
 GREEN, RED, GREY, BLUE = (40, 160, 70), (220, 40, 40), (150, 150, 150), (40, 90, 200)
 LINK, JOINT = (60, 60, 60), (240, 160, 40)
@@ -18,25 +18,24 @@ BOX_COLOUR = (200, 190, 170)
 
 
 class SceneView:
-    """The 3-D half of :class:`~.app.ArmGui`: builds the view once, then draws poses and paths into it."""
+    """The arm's 3-D view on a ``viser.ViserServer``: built once, then poses and paths are drawn into it."""
 
-    server: Any
-    spec: ArmSpec
-    state: Any
-    scene: Scene | None = None
-    """The boxes the arm must not touch (``--scene`` or the run's own), or ``None``: free space."""
-
-    def _build_scene(self) -> None:
-        sc, spec = self.server.scene, self.spec
+    def __init__(self, server, spec: ArmSpec, scene: Scene | None, goal: np.ndarray):
+        self.server, self.spec = server, spec
+        self.scene = scene
+        """The boxes the arm must not touch (``--scene`` or the run's own), or ``None``: free space."""
         self.box_handles: dict[str, Any] = {}
+        self.links: Any = None
+        """The arm's links as last drawn (their colour says whether the pose touches a box)."""
+        sc = server.scene
         sc.set_up_direction("+z")
-        self.server.initial_camera.position = (1.1, -1.5, 0.5)
-        self.server.initial_camera.look_at = (0.15, -0.35, -0.5)
+        server.initial_camera.position = (1.1, -1.5, 0.5)
+        server.initial_camera.look_at = (0.15, -0.35, -0.5)
         sc.add_grid("/ground", width=1.5, height=1.5, position=(0.0, 0.0, -0.9))
-        if self.scene is None:  # the body for scale: a torso beside the shoulder (not an obstacle)
+        if scene is None:  # the body for scale: a torso beside the shoulder (not an obstacle)
             sc.add_box("/body", dimensions=(0.25, 0.35, 0.6), color=BOX_COLOUR, position=(-0.2, -0.1, -0.3), opacity=0.5)
         else:
-            for box in self.scene.boxes:
+            for box in scene.boxes:
                 half_yaw = 0.5 * box.yaw
                 self.box_handles[box.name] = sc.add_box(
                     f"/scene/{box.name}",
@@ -48,9 +47,9 @@ class SceneView:
                 )
         sc.add_icosphere("/workspace", radius=spec.reach, color=(120, 160, 220), opacity=0.08, position=tuple(spec.shoulder))
         self.start_marker = sc.add_icosphere("/start", radius=0.02, color=BLUE, position=(0.0, 0.0, 0.0))
-        self.goal_marker = sc.add_icosphere("/goal_marker", radius=0.025, color=GREEN, position=tuple(self.state.goal))
+        self.goal_marker = sc.add_icosphere("/goal_marker", radius=0.025, color=GREEN, position=tuple(goal))
         self.goal_gizmo = sc.add_transform_controls(
-            "/goal", scale=0.25, disable_rotations=True, depth_test=False, position=tuple(self.state.goal)
+            "/goal", scale=0.25, disable_rotations=True, depth_test=False, position=tuple(goal)
         )
 
     def touching(self, q: np.ndarray) -> str | None:
@@ -65,7 +64,8 @@ class SceneView:
         if self.scene is not None:
             check_free(start_q, goal, self.spec, self.scene)
 
-    def _draw_arm(self, q: np.ndarray) -> None:
+    def draw_arm(self, q: np.ndarray) -> None:
+        """Draw the arm at the pose ``q`` (3,), red if it touches a box."""
         frames = joint_frames(q, self.spec)
         pts = np.vstack([np.zeros(3), self.spec.shoulder, frames[1, :3, 3], frames[2, :3, 3]])
         segs = np.stack([pts[:-1], pts[1:]], axis=1)
@@ -76,8 +76,8 @@ class SceneView:
                 f"/arm/joint{i}", radius=0.03 if i < 2 else 0.022, color=RED if hit else JOINT, position=tuple(p)
             )
 
-    def _draw_path(self) -> None:
-        hand = self.state.hand
+    def draw_path(self, hand: np.ndarray | None) -> None:
+        """Draw the hand's path ``hand`` (T, 3) (nothing for fewer than two points)."""
         if hand is None or len(hand) < 2:
             return
         segs = np.stack([hand[:-1], hand[1:]], axis=1)

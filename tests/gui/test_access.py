@@ -97,11 +97,11 @@ def test_a_foreign_origin_or_a_missing_token_gets_nothing_and_moves_nothing(gui)
     with _ws(port, own, f"?token={TOKEN}") as ws:
         first = ws.recv(timeout=10)  # viser's state (msgpack, binary buffers after it)
         assert isinstance(first, bytes) and len(first) > 100
-        _click(ws, app.send_button)
+        _click(ws, app.real_arm.send_button)
         deadline = time.time() + 30
         while not bytes(emu.raw) and time.time() < deadline:
             time.sleep(0.1)
-    assert bytes(emu.raw), f"the token holder's click did not reach the board: {app.arm_status.content}"
+    assert bytes(emu.raw), f"the token holder's click did not reach the board: {app.real_arm.arm_status.content}"
 
 
 def test_the_rule_itself():
@@ -131,10 +131,10 @@ def test_no_token_refuses_the_real_arm_controls(tmp_path):
     emu = make_emulator("ssc32").start()
     server, app, access = serve(GuiConfig(port=_free_port(), calibration=str(cal), port_serial=emu.port, token=False))
     try:
-        assert access.token is None and app.send_button.disabled
-        app.send(manual=True)
-        app.connect()
-        assert "refused" in app.arm_status.content
+        assert access.token is None and app.real_arm.send_button.disabled
+        app.real_arm.send(manual=True)
+        app.real_arm.connect()
+        assert "refused" in app.real_arm.arm_status.content
         time.sleep(0.3)
         assert bytes(emu.raw) == b""
     finally:
@@ -213,8 +213,9 @@ def test_hostile_messages_of_the_token_holder_are_refused_and_the_gui_stays_up(g
     port = server.get_port()
     own = f"http://localhost:{port}"
     rng = np.random.default_rng(0)
-    numbers = [*app.joint_sliders, app.time_slider]
-    vectors = [app.goal_input, app.start_input, app.ik_target]
+    arm = app.real_arm
+    numbers = [*arm.joint_sliders, app.time_slider]
+    vectors = [app.goal_input, app.start_input, arm.ik_target]
     with _ws(port, own, f"?token={TOKEN}") as ws:
         ws.recv(timeout=10)
         for k in range(24):
@@ -226,13 +227,13 @@ def test_hostile_messages_of_the_token_holder_are_refused_and_the_gui_stays_up(g
             value = values[rng.integers(len(values))]
             update = {"type": "GuiUpdateMessage", "uuid": handle._impl.uuid, "updates": {"value": value}}
             ws.send(msgspec.msgpack.encode(update))
-            _click(ws, app.mirror_button if k % 3 else app.send_button)
+            _click(ws, arm.mirror_button if k % 3 else arm.send_button)
             time.sleep(0.3)
-            if app.sending is not None and app.sending.is_alive():  # a valid motion (an earlier value stayed): stop it
-                app.stop()
-                app.sending.join(timeout=30)
+            if arm.sending is not None and arm.sending.is_alive():  # a valid motion (an earlier value stayed): stop it
+                arm.stop()
+                arm.sending.join(timeout=30)
             with app.lock:
-                status = f"{app.status.content} {app.arm_status.content}"
+                status = f"{app.status.content} {arm.arm_status.content}"
             assert "failed" not in status and "may not have been stopped" not in status, (value, status)
     # whatever reached the board was a pose the calibration allows (a refused value sends nothing)
     moves, _, other = decode_ssc32(bytes(emu.raw))

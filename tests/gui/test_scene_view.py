@@ -37,22 +37,24 @@ def gui(tmp_path):
 def test_the_gui_draws_the_scene_and_refuses_a_motion_through_the_table(gui):
     app, emu = gui
     scene = Scene.from_file(TABLE)
-    assert sorted(app.box_handles) == sorted(b.name for b in scene.boxes)
+    assert sorted(app.view.box_handles) == sorted(b.name for b in scene.boxes)
     for b in scene.boxes:
-        np.testing.assert_allclose(app.box_handles[b.name].position, b.center)
+        np.testing.assert_allclose(app.view.box_handles[b.name].position, b.center)
     # the straight-line reference on P1 goes through the table's edge: said, and the arm is red where it touches
     app.select("reference: straight line")
     app.set_task(paper_task("P1", app.spec))
     assert "**collides**" in app.state.summary and "'table'" in app.state.summary, app.state.summary
     app.show_frame(len(app.state.q) - 1)
-    assert tuple(np.asarray(app.links.colors).reshape(-1, 3)[0]) == RED
+    assert tuple(np.asarray(app.view.links.colors).reshape(-1, 3)[0]) == RED
     app.show_frame(0)
-    assert tuple(np.asarray(app.links.colors).reshape(-1, 3)[0]) == LINK
+    assert tuple(np.asarray(app.view.links.colors).reshape(-1, 3)[0]) == LINK
     # sending it: deploy's scene check refuses, nothing reaches the board
-    app.connect()
-    app.send(manual=False)
-    app.sending.join(30)
-    assert "refused, nothing sent" in app.arm_status.content and "table" in app.arm_status.content, app.arm_status.content
+    arm = app.real_arm
+    arm.connect()
+    arm.send(manual=False)
+    assert arm.sending is not None
+    arm.sending.join(30)
+    assert "refused, nothing sent" in arm.arm_status.content and "table" in arm.arm_status.content, arm.arm_status.content
     time.sleep(0.2)
     assert bytes(emu.raw).count(b"#") == 0
     # a reachable goal that puts the hand into the table is refused with the env's words
@@ -70,7 +72,7 @@ def test_a_run_trained_in_a_scene_is_shown_in_it_and_another_scene_is_refused(tm
         serve(GuiConfig(run_dir=str(out), port=_free_port(), scene=TABLE), token="t" * 43)
     server, app, _ = serve(GuiConfig(run_dir=str(out), port=_free_port()), token="t" * 43)
     try:
-        assert app.scene == Scene.from_file(torso) and sorted(app.box_handles) == ["torso"]
+        assert app.scene == Scene.from_file(torso) and sorted(app.view.box_handles) == ["torso"]
     finally:
         app.shutdown()
         server.stop()
