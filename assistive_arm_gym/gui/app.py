@@ -120,8 +120,8 @@ class ArmGui:
         self._player.start()
 
     def shutdown(self, timeout: float = 10.0) -> None:
-        """Before the server goes: stop a motion being sent to the arm (as STOP does) and wait for it to stop
-        the servos and close the port (:meth:`RealArmPanel.shutdown`)."""
+        """Before the server goes: stop a motion being sent to the arm (as STOP does), wait for it to stop
+        the servos and close the port, and remove what the sends wrote (:meth:`RealArmPanel.shutdown`)."""
         self.real_arm.shutdown(timeout)
 
     # ---- GUI panel ---------------------------------------------------------------------

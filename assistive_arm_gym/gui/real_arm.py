@@ -3,12 +3,15 @@ the manual pose, STOP.
 
 Sending goes through :func:`~assistive_arm_gym.hardware.session.run_real_arm`, deploy's own code
 and checks (the GUI's scene among them: a motion that touches a box is refused, nothing sent), in a
-thread, so STOP (which always works) stops the servos between two commands.
+thread, so STOP (which always works) stops the servos between two commands. What the sends write
+lives in one temporary folder per panel, removed by :meth:`RealArmPanel.shutdown`.
 """
 
 from __future__ import annotations
 
+import atexit
 import io
+import shutil
 import tempfile
 import threading
 from collections.abc import Callable
@@ -163,6 +166,7 @@ class RealArmPanel:
             traj = Trajectory(np.arange(len(motion)) * self.spec.dt, motion)
         if self.send_folder is None:
             self.send_folder = Path(tempfile.mkdtemp(prefix="aag_gui_"))
+            atexit.register(self._remove_send_folder)  # should the process end without shutdown()
         self.sends += 1
         csv_path = write_trajectory_csv(self.send_folder / f"send-{self.sends:03d}.csv", traj)
         scene = self.scene.to_file(self.send_folder / "scene.toml") if self.scene is not None else None
@@ -192,11 +196,18 @@ class RealArmPanel:
         self.sending.start()
 
     def shutdown(self, timeout: float = 10.0) -> None:
-        """Before the server goes: stop a motion being sent (as STOP does) and wait for its thread to
-        send the stop and close the port."""
+        """Before the server goes: stop a motion being sent (as STOP does), wait for its thread to
+        send the stop and close the port, and remove the sends' folder."""
         self.stop()
         if self.sending is not None:
             self.sending.join(timeout)
+        self._remove_send_folder()
+
+    def _remove_send_folder(self) -> None:
+        if self.send_folder is not None:
+            atexit.unregister(self._remove_send_folder)
+            shutil.rmtree(self.send_folder, ignore_errors=True)
+            self.send_folder = None
 
     def stop(self) -> None:
         """Always works: stops a motion being sent between two commands (servos stop where they are)."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import shutil
 import signal
 import socket
@@ -98,6 +99,8 @@ def gui_server(moea_run, tmp_path):
     cal = write_calibration(tmp_path / "cal.toml", "ssc32", min_max=(500, 2500))  # room for the quick run's wide swings
     emu = make_emulator("ssc32").start()
     port = _free_port()
+    tmp = tmp_path / "tmp"  # the GUI's temporary files (its sends' folder), to see them removed at the end
+    tmp.mkdir()
     proc = subprocess.Popen(
         [sys.executable, "-m", "assistive_arm_gym.commands", "gui", str(moea_run), "--port", str(port)]
         + ["--calibration", str(cal), "--port-serial", emu.port],
@@ -105,6 +108,7 @@ def gui_server(moea_run, tmp_path):
         stderr=subprocess.STDOUT,
         text=True,
         cwd=ROOT,
+        env={**os.environ, "TMPDIR": str(tmp)},
     )
     try:
         line = ""
@@ -123,6 +127,7 @@ def gui_server(moea_run, tmp_path):
             proc.kill()
             emu.close()
         assert proc.returncode == 0 and "GUI stopped" in out, out
+    assert not list(tmp.glob("aag_gui_*")), "the sends' folder outlives the GUI"
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium)")
@@ -189,6 +194,7 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
         page.get_by_role("button", name="glass_of_water").click()
         page.get_by_role("button", name="Send motion").click()
         page.get_by_text("done (exit 0)").wait_for()
+        assert list((tmp_path / "tmp").glob("aag_gui_*/send-001.csv"))  # until the GUI stops (gui_server's check)
         page.screenshot(path=tmp_path / "sent.png")
         page.get_by_role("button", name="STOP").click()
         page.get_by_text("stopped (nothing was being sent)").wait_for()

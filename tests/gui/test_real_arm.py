@@ -1,0 +1,38 @@
+"""The GUI's real-arm panel in this process (no browser: the server's own state): what its sends write
+lives in one temporary folder, removed when the GUI stops."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("viser", reason="the [gui] extra is not installed")
+
+from assistive_arm_gym.gui import GuiConfig, serve
+from assistive_arm_gym.hardware.emulator import make_emulator
+from tests.gui.test_gui import _free_port
+from tests.hardware.helpers import write_calibration
+
+
+def test_the_sends_folder_is_removed_when_the_gui_stops(tmp_path):
+    cal = write_calibration(tmp_path / "cal.toml", "ssc32", min_max=(500, 2500))
+    emu = make_emulator("ssc32").start()
+    server, app, _ = serve(
+        GuiConfig(port=_free_port(), calibration=str(cal), port_serial=emu.port, scene="examples/scenes/table.toml"),
+        token="t" * 43,
+    )
+    folder = None
+    try:
+        arm = app.real_arm
+        for _ in range(2):
+            arm.send(manual=True)
+            assert arm.sending is not None
+            arm.sending.join(30)
+        folder = arm.send_folder
+        assert folder is not None and str(folder) in arm.arm_status.content, arm.arm_status.content
+        assert sorted(p.name for p in folder.iterdir() if p.suffix != ".log") == ["scene.toml", "send-001.csv", "send-002.csv"]
+    finally:
+        app.shutdown()
+        server.stop()
+        emu.close()
+    assert not folder.exists()
+    assert app.real_arm.send_folder is None
