@@ -86,9 +86,9 @@ class RealArmConfig:
     straight line (assistive_arm_gym.evaluation.reference), from --start-q to --goal over --reference-steps control periods."""
     reference_steps: int = 40
     """Duration of the --reference motion in control periods (stretched where the joints would be too fast)."""
-    goal: Annotated[tuple[float, float, float] | None, optional("X Y Z")] = None
+    goal: Annotated[tuple[float, ...] | None, optional("X Y Z")] = None
     """Goal hand position X Y Z in metres (with --controller or --reference)."""
-    start_q: Annotated[tuple[float, float, float] | None, optional("Q1 Q2 Q3")] = None
+    start_q: Annotated[tuple[float, ...] | None, optional("Q1 Q2 Q3")] = None
     """Start joint angles Q1 Q2 Q3 in rad for the rollout (with --controller; default: Table 3's start pose, where
     training tasks start; the arm moves there slowly from home first)."""
     speed_scale: float = 1.0
@@ -274,6 +274,7 @@ def run_real_arm(
 def _check(cfg: RealArmConfig, say: Callable[..., None]) -> _Checked:
     """Load the arm, scene, calibration and motion, check the settings and plan the commands; ``_Rejected``
     (or the loaders' own errors) saying why not. Nothing is sent."""
+    _check_triples(cfg)
     arm = ArmSpec.from_file(cfg.arm) if cfg.arm is not None else ArmSpec()
     scene = Scene.from_file(cfg.scene) if cfg.scene is not None else None
     cal = load_calibration(cfg.calibration)
@@ -335,6 +336,18 @@ def _motion(cfg: RealArmConfig, arm: ArmSpec, scene: Scene | None, say: Callable
         source = Path.cwd() / f"{planner.name}.trajectory"
     say(info)
     return traj, spec, source
+
+
+_TRIPLES = {"goal": "X Y Z in metres", "start_q": "Q1 Q2 Q3 in rad"}
+"""The options that take three numbers, and what the numbers are."""
+
+
+def _check_triples(cfg: RealArmConfig) -> None:
+    """``_Rejected`` if --goal or --start-q is given with other than three numbers."""
+    for name, what in _TRIPLES.items():
+        value = getattr(cfg, name)
+        if value is not None and len(value) != 3:
+            raise _Rejected(f"--{name.replace('_', '-')} takes 3 numbers {what} (got {len(value)})")
 
 
 def _check_settings(cfg: RealArmConfig) -> None:

@@ -71,14 +71,14 @@ def test_sweep_names_the_flag_it_does_not_know(capsys):
 @pytest.mark.parametrize(
     ("args", "line"),
     [
-        (["--goal", "1", "2"], "error: --goal takes 3 numbers X Y Z in metres (got 2)\n"),
-        (["--goal", "0.1", "0.2", "-0.3", "--start-q", "0", "-1"], "error: --start-q takes 3 numbers Q1 Q2 Q3 in rad (got 2)\n"),
+        (["--goal", "1", "2"], "--goal takes 3 numbers X Y Z in metres (got 2)"),
+        (["--goal", "0.1", "0.2", "-0.3", "--start-q", "0", "-1"], "--start-q takes 3 numbers Q1 Q2 Q3 in rad (got 2)"),
     ],
 )
 def test_deploy_says_how_many_numbers_a_triple_takes(args, line, capsys):
     argv = ["deploy", "--calibration", str(ROOT / "deploy" / "calibration.example.toml"), "--controller", "x", *args]
     assert main(argv) == 2
-    assert capsys.readouterr().err == line
+    assert capsys.readouterr().err == f"assistive-arm deploy: {line}\n"  # one line, before anything is loaded
 
 
 def test_deploy_and_emulator_start_without_torch():
