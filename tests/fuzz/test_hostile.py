@@ -1,6 +1,6 @@
-"""The hostile inputs that once gave tracebacks, filled the memory or destroyed a file: each is now
+"""Hostile inputs (ones that could give a traceback, fill the memory or destroy a file): each is
 refused with exit 2 and one short message, under a 1 GiB address-space limit, with nothing sent;
-and fuzz tests of the controller metadata and the env configuration, which would have caught them."""
+and fuzz tests of the controller metadata and the env configuration."""
 
 from __future__ import annotations
 
