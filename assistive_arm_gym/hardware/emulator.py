@@ -1,8 +1,8 @@
 """Board emulators on a real pseudo-terminal: they answer the same bytes as the boards.
 
 The pty, the reader thread, the record and the misbehaviour options (``drop_replies_after``,
-``garbage_after``) are :class:`~.pty_board.BoardEmulator`'s. :func:`make_emulator` makes any of
-them by board name.
+``garbage_after``) are :class:`~.pty_board.BoardEmulator`'s; the bus servos' emulators (Feetech,
+Dynamixel) are :mod:`.bus_emulator`'s. :func:`make_emulator` makes any of them by board name.
 
 Modelled behaviour:
 
@@ -24,6 +24,7 @@ from __future__ import annotations
 import re
 import time
 
+from assistive_arm_gym.hardware.bus_emulator import DynamixelEmulator, FeetechEmulator
 from assistive_arm_gym.hardware.pty_board import GARBAGE, BoardEmulator, Event, format_event
 
 __all__ = [
@@ -31,6 +32,8 @@ __all__ = [
     "BoardEmulator",
     "SSC32Emulator",
     "MaestroEmulator",
+    "FeetechEmulator",
+    "DynamixelEmulator",
     "EMULATORS",
     "make_emulator",
     "format_event",
@@ -248,7 +251,9 @@ class MaestroEmulator(BoardEmulator):
             self._event("home")
 
 
-EMULATORS: dict[str, type[BoardEmulator]] = {cls.board: cls for cls in (SSC32Emulator, MaestroEmulator)}
+EMULATORS: dict[str, type[BoardEmulator]] = {
+    cls.board: cls for cls in (SSC32Emulator, MaestroEmulator, FeetechEmulator, DynamixelEmulator)
+}
 
 
 def make_emulator(board: str, **kwargs) -> BoardEmulator:

@@ -10,7 +10,8 @@ what it understood (:attr:`~BoardEmulator.events`), and can misbehave on purpose
 ``drop_replies_after=n`` answers the first ``n`` queries and then goes silent,
 ``garbage_after=n`` answers the first ``n`` and then replies garbage.
 
-The boards themselves are emulated in :mod:`.emulator`.
+The boards themselves are emulated in :mod:`.emulator` (SSC-32, Maestro) and :mod:`.bus_emulator`
+(Feetech and Dynamixel bus servos).
 """
 
 from __future__ import annotations
