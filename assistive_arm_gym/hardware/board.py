@@ -17,10 +17,9 @@ The interface, in pulse widths (µs) per channel:
 ``close()``                close the port
 =========================  ===================================================================
 
-A Dynamixel Protocol 2.0 board fits the same interface (Goal Position / Present Position /
-Moving / Torque).
-
-The PWM boards themselves (SSC-32U, Maestro) are :mod:`.pwm`.
+The PWM boards themselves (SSC-32U, Maestro) are :mod:`.pwm`; the bus-servo boards (Feetech STS,
+Dynamixel Protocol 2.0), whose channels are servo ids and whose pulses are counts, are :mod:`.bus`,
+:mod:`.feetech` and :mod:`.dynamixel`.
 """
 
 from __future__ import annotations
