@@ -304,8 +304,7 @@ class BusServoBoard(Board):
             if speed is None and acceleration is None:
                 blocks[i] = self.goal_block(c, None, None)
             else:
-                s = speed.get(i, 0.0) if isinstance(speed, Mapping) else speed
-                a = acceleration.get(i, 0.0) if isinstance(acceleration, Mapping) else acceleration
+                s, a = self._per_servo(speed, i, "speed"), self._per_servo(acceleration, i, "acceleration")
                 blocks[i] = self.goal_block(c, s or 0.0, a or 0.0)
         addresses = {addr for addr, _ in blocks.values()}
         if len(addresses) > 1:
@@ -314,6 +313,13 @@ class BusServoBoard(Board):
         length = len(next(iter(blocks.values()))[1])
         self._write(self.encode_sync_write(address, length, {i: data for i, (_, data) in blocks.items()}))
         self.targets.update({i: float(c) for i, c in counts.items()})
+
+    def _per_servo(self, value: Mapping[int, float] | float | None, servo_id: int, what: str) -> float | None:
+        if not isinstance(value, Mapping):
+            return value
+        if servo_id not in value:  # 0 would mean the servo's maximum: never by omission
+            raise ValueError(f"{self.name}: no {what} given for servo {servo_id}; nothing sent")
+        return value[servo_id]
 
     def read_positions(self, ids: Iterable[int] | None = None) -> dict[int, int]:
         """Present positions (counts) by id, one SYNC READ; raises if a servo reports an error bit

@@ -191,7 +191,7 @@ class FeetechBoard(BusServoBoard):
     """Feetech STS servos (STS3215) on one bus, e.g. through the SO-101's Waveshare adapter at 1 Mbaud."""
 
     name = "feetech"
-    query_bytes = 8 + 7  # SYNC READ of one byte from one servo, and its status packet
+    query_bytes = 9 + 7  # SYNC READ of one byte from one servo, and its status packet
     STATUS_HEADER = 4
     POSITION_BYTES = 2
     ADDR_TORQUE = STS.TORQUE_ENABLE

@@ -197,6 +197,8 @@ def test_bad_goals_and_ids_send_nothing():
         board.write_goals({1: 2048, 2: 4096})
     with pytest.raises(UnsafeCommand, match="servo 9 is not one of this arm's"):
         board.write_goals({9: 2048})
+    with pytest.raises(ValueError, match="no speed given for servo 2; nothing sent"):
+        board.write_goals({1: 2048, 2: 2048}, speed={1: 100.0}, acceleration=0)
     board.limits[3] = (1000.0, 3000.0)
     with pytest.raises(UnsafeCommand, match="channel 3"):
         board.write_goals({3: 3001})
