@@ -14,7 +14,8 @@ from typing import Annotated, Literal
 
 import tyro
 
-from assistive_arm_gym.hardware.emulator import format_event, make_emulator
+from assistive_arm_gym.hardware.emulator import make_emulator
+from assistive_arm_gym.hardware.pty_board import format_event
 from assistive_arm_gym.util.cli_help import optional
 from assistive_arm_gym.util.signals import StopSignals
 from assistive_arm_gym.util.strict import cut

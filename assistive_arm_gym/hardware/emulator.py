@@ -25,20 +25,9 @@ import re
 import time
 
 from assistive_arm_gym.hardware.bus_emulator import DynamixelEmulator, FeetechEmulator
-from assistive_arm_gym.hardware.pty_board import GARBAGE, BoardEmulator, Event, format_event
+from assistive_arm_gym.hardware.pty_board import BoardEmulator
 
-__all__ = [
-    "Event",
-    "BoardEmulator",
-    "SSC32Emulator",
-    "MaestroEmulator",
-    "FeetechEmulator",
-    "DynamixelEmulator",
-    "EMULATORS",
-    "make_emulator",
-    "format_event",
-    "GARBAGE",
-]
+__all__ = ["SSC32Emulator", "MaestroEmulator", "EMULATORS", "make_emulator"]
 
 
 class SSC32Emulator(BoardEmulator):
