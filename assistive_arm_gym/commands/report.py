@@ -4,6 +4,7 @@ assistive-arm report runs/paper                       # a run: writes runs/paper
 assistive-arm report --controller glass.safetensors --task P1 P2 --out figs/
 assistive-arm report --controller glass.safetensors --task P1 --goal 0.10 0.38 -0.36 --out figs/
 assistive-arm report --controller glass.safetensors --scene examples/scenes/table.toml --out figs/
+assistive-arm report --measured play.measured.csv     # a bus-servo arm's play: commanded vs measured
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import tyro
 from assistive_arm_gym.policies.controller import load_controller
 from assistive_arm_gym.policies.network import ControllerFileError
 from assistive_arm_gym.report.data import ReportError, front_data
-from assistive_arm_gym.report.files import write_controller_figures, write_figures
+from assistive_arm_gym.report.files import write_controller_figures, write_figures, write_tracking_figure
 from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.sim.tasks import Task, check_reachable, paper_task, reachable_paper_tasks
 from assistive_arm_gym.util.cli_help import optional
@@ -46,6 +47,8 @@ class ReportConfig:
     """Where to write (default: RUN_DIR/figures, or FILE's name + _figures)."""
     animation: bool = True
     """Write the GIF (the slowest figure)."""
+    measured: Annotated[str | None, optional("FILE.csv")] = None
+    """A closed-loop play's trace (deploy's LOG.measured.csv on a bus-servo arm) instead of a run: its commanded and measured joint angles as one figure."""  # noqa: E501
     scene: Annotated[str | None, optional("FILE.toml")] = None
     """With --controller: roll it out among these boxes (TOML, see examples/scenes/); a motion that touches one ends there, as in the env. A run is reported in its own scene (config.json)."""  # noqa: E501
 
@@ -55,8 +58,13 @@ def main(argv: list[str] | None = None) -> int:
     args = tyro.cli(ReportConfig, args=argv, prog="assistive-arm report")
     logging.basicConfig(level=logging.INFO, format="report: %(message)s", stream=sys.stderr)  # no-op if configured
     try:
+        if args.measured is not None:
+            if args.run_dir is not None or args.controller is not None:
+                raise ReportError("--measured FILE.csv is reported alone, without a RUN_DIR or --controller")
+            print(f"written: {write_tracking_figure(args.measured, args.out)}")
+            return 0
         if (args.run_dir is None) == (args.controller is None):
-            raise ReportError("give either a RUN_DIR or --controller FILE")
+            raise ReportError("give either a RUN_DIR, --controller FILE or --measured FILE.csv")
         if args.run_dir is not None:
             if args.task or args.goal or args.scene:
                 raise ReportError(

@@ -19,6 +19,26 @@ Format (every key is checked; a typo names the key and the allowed ones)::
 
 The mapping is exactly ``pulse = zero_us + s·us_per_rad·θ`` with ``s = −1`` if ``invert``
 else ``+1``, for every command (start-up included), then rounded to the board's resolution.
+
+A bus-servo arm (the servos report where they are; deploy plays it closed loop)::
+
+    board = "feetech"        # Feetech STS (SO-101); or "dynamixel" (Dynamixel X, Protocol 2.0)
+    baud = 1000000
+    rate_hz = 50
+    path_tolerance = 0.2     # rad: stop when a joint is further than this from the commanded path
+    goal_tolerance = 0.05    # rad: where each joint must be at the end, within goal_time s
+    goal_time = 1.0
+    max_load = 0.8           # stop when a servo measures more than this share of its rated load
+    on_stop = "hold"         # "hold": hold the measured pose with torque on; "torque_off": go limp
+    [joints.shoulder]        # likewise upper_arm and lower_arm
+    id = 1                   # the servo's bus id
+    zero = 2048              # counts at θ = 0 (4096 counts a turn)
+    invert = false
+    min = 1024               # counts the servo may be sent to
+    max = 3072
+    path_tolerance = 0.25    # optional, this joint only (likewise goal_tolerance)
+
+``counts = zero + s·4096/(2π)·θ``; the tolerances and ``max_load`` have the defaults shown.
 """
 
 from __future__ import annotations
@@ -30,11 +50,14 @@ from pathlib import Path
 
 import numpy as np
 
+from assistive_arm_gym.hardware.bus import COUNTS_PER_TURN
 from assistive_arm_gym.hardware.pwm import BOARDS, SSC32, Maestro
 from assistive_arm_gym.util.strict import parse_toml
 
 __all__ = [
     "JOINT_NAMES",
+    "BUS_BOARDS",
+    "ON_STOP",
     "JointCalibration",
     "GripperCalibration",
     "Calibration",
@@ -49,6 +72,15 @@ JOINT_NAMES = ("shoulder", "upper_arm", "lower_arm")
 _TOP_KEYS = ("board", "baud", "rate_hz", "joints", "gripper")
 _JOINT_KEYS = ("channel", "zero_us", "us_per_rad", "invert", "min_us", "max_us")
 _GRIPPER_KEYS = ("channel", "open_us", "closed_us")
+BUS_BOARDS = ("feetech", "dynamixel")
+"""The bus-servo boards: servos that report their position, played closed loop."""
+ON_STOP = ("hold", "torque_off")
+"""What a bus-servo arm does when play stops on a fault: hold the measured pose, or go limp."""
+_BUS_TOP_KEYS = ("board", "baud", "rate_hz", "joints", "path_tolerance", "goal_tolerance", "goal_time", "max_load", "on_stop")
+_BUS_JOINT_KEYS = ("id", "zero", "invert", "min", "max", "path_tolerance", "goal_tolerance")
+BUS_DEFAULTS = {"feetech": 1_000_000, "dynamixel": 1_000_000, "path_tolerance": 0.2, "goal_tolerance": 0.05}
+BUS_BAUD_RANGE = (9600, 4_500_000)
+COUNTS_PER_RAD = COUNTS_PER_TURN / (2 * math.pi)
 DEFAULT_BAUD = 115200
 DEFAULT_RATE_HZ = 50.0
 RATE_RANGE_HZ = (1.0, 200.0)
@@ -68,6 +100,10 @@ class JointCalibration:
     min_us: float
     max_us: float
     invert: bool = False
+    path_tolerance: float | None = None
+    """Bus servos: how far (rad) the measured angle may be from the commanded path (``None``: PWM, not measured)."""
+    goal_tolerance: float | None = None
+    """Bus servos: how far (rad) the measured angle may be from the last pose at the end."""
 
     @property
     def sign(self) -> float:
@@ -99,6 +135,27 @@ class Calibration:
     joints: tuple[JointCalibration, ...]
     gripper: GripperCalibration | None = None
     source: str = "<calibration>"
+    goal_time: float = 1.0
+    """Bus servos: how long after the last command the joints have to come within their goal tolerance, s."""
+    max_load: float = 0.8
+    """Bus servos: the share of its rated load above which a servo counts as stalled or blocked."""
+    on_stop: str = "hold"
+    """Bus servos: what a stop on a fault leaves (:data:`ON_STOP`)."""
+
+    @property
+    def is_bus(self) -> bool:
+        """Whether the servos report where they are (:data:`BUS_BOARDS`): played closed loop."""
+        return self.board in BUS_BOARDS
+
+    @property
+    def unit(self) -> str:
+        """What a command's numbers are: ``"µs"`` (PWM pulse widths) or ``"counts"`` (bus positions)."""
+        return "counts" if self.is_bus else "µs"
+
+    @property
+    def channel_word(self) -> str:
+        """How a joint's address is called: ``"channel"`` (PWM) or ``"servo"`` (bus id)."""
+        return "servo" if self.is_bus else "channel"
 
     @property
     def period(self) -> float:
@@ -194,11 +251,14 @@ def parse_calibration(data: dict, source: str = "<calibration>") -> Calibration:
     """Validate the parsed TOML ``data`` (a dict); raises :class:`CalibrationError`."""
     if not isinstance(data, dict):
         raise CalibrationError(f"{source}: expected a TOML table at the top level")
-    _check_keys(data, source, _TOP_KEYS, ("board", "joints"))
+    if data.get("board") not in BUS_BOARDS:
+        _check_keys(data, source, _TOP_KEYS, ("board", "joints"))
 
     board = data["board"]
+    if isinstance(board, str) and board in BUS_BOARDS:
+        return _parse_bus(data, source)
     if not isinstance(board, str) or board not in BOARDS:
-        allowed = ", ".join(repr(b) for b in BOARDS)
+        allowed = ", ".join(repr(b) for b in (*BOARDS, *BUS_BOARDS))
         raise CalibrationError(f"{source}: board = {_show(board)} is not a known board; allowed: {allowed}")
     cls = BOARDS[board]
 
@@ -216,19 +276,7 @@ def parse_calibration(data: dict, source: str = "<calibration>") -> Calibration:
     if not RATE_RANGE_HZ[0] <= rate <= RATE_RANGE_HZ[1]:
         raise CalibrationError(f"{source}: rate_hz = {rate:g} must be within {RATE_RANGE_HZ[0]:g}..{RATE_RANGE_HZ[1]:g} Hz")
 
-    joints_table = data["joints"]
-    if not isinstance(joints_table, dict):
-        raise CalibrationError(f"{source}: joints must be tables [joints.shoulder], [joints.upper_arm], [joints.lower_arm]")
-    for name in joints_table:
-        if name not in JOINT_NAMES:
-            close = difflib.get_close_matches(name, JOINT_NAMES, n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise CalibrationError(f"{source}: unknown joint [joints.{name}]{hint}; allowed joints: {', '.join(JOINT_NAMES)}")
-    missing = [n for n in JOINT_NAMES if n not in joints_table]
-    if missing:
-        raise CalibrationError(
-            f"{source}: missing joint table{'s' if len(missing) > 1 else ''} {', '.join(f'[joints.{n}]' for n in missing)}"
-        )
+    joints_table = _joint_tables(data, source)
 
     joints = []
     for name in JOINT_NAMES:
@@ -277,3 +325,90 @@ def parse_calibration(data: dict, source: str = "<calibration>") -> Calibration:
         raise CalibrationError(f"{source}: channel {gripper.channel} is used by both {used[gripper.channel]} and the gripper")
 
     return Calibration(board, baud, rate, tuple(joints), gripper, source)
+
+
+def _joint_tables(data: dict, source: str) -> dict:
+    """``data["joints"]``, checked to hold exactly the tables of :data:`JOINT_NAMES`."""
+    joints_table = data["joints"]
+    if not isinstance(joints_table, dict):
+        raise CalibrationError(f"{source}: joints must be tables [joints.shoulder], [joints.upper_arm], [joints.lower_arm]")
+    for name in joints_table:
+        if name not in JOINT_NAMES:
+            close = difflib.get_close_matches(name, JOINT_NAMES, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise CalibrationError(f"{source}: unknown joint [joints.{name}]{hint}; allowed joints: {', '.join(JOINT_NAMES)}")
+    missing = [n for n in JOINT_NAMES if n not in joints_table]
+    if missing:
+        raise CalibrationError(
+            f"{source}: missing joint table{'s' if len(missing) > 1 else ''} {', '.join(f'[joints.{n}]' for n in missing)}"
+        )
+    for name in JOINT_NAMES:
+        if not isinstance(joints_table[name], dict):
+            raise CalibrationError(f"{source}: [joints.{name}] must be a table, got {_show(joints_table[name])}")
+    return joints_table
+
+
+def _positive(table: dict, key: str, where: str, default: float) -> float:
+    v = _number(table, key, where) if key in table else default
+    if not v > 0:
+        raise CalibrationError(f"{where}: {key} must be positive, got {v:g}")
+    return v
+
+
+def _counts(table: dict, key: str, where: str) -> float:
+    v = _number(table, key, where)
+    if v != int(v) or not 0 <= v < COUNTS_PER_TURN:
+        raise CalibrationError(
+            f"{where}: {key} = {v:g} is beyond the servo's positions 0..{COUNTS_PER_TURN - 1} (whole counts); "
+            "a homing offset past the encoder's range: set the servo's offset so the joint's travel lies inside it"
+        )
+    return v
+
+
+def _parse_bus(data: dict, source: str) -> Calibration:
+    """A bus-servo calibration (``board = "feetech"`` or ``"dynamixel"``, see the module docstring)."""
+    _check_keys(data, source, _BUS_TOP_KEYS, ("board", "joints"))
+    board = data["board"]
+    baud = data.get("baud", BUS_DEFAULTS[board])
+    if isinstance(baud, bool) or not isinstance(baud, int) or not BUS_BAUD_RANGE[0] <= baud <= BUS_BAUD_RANGE[1]:
+        raise CalibrationError(f"{source}: baud must be an integer {BUS_BAUD_RANGE[0]}..{BUS_BAUD_RANGE[1]}, got {_show(baud)}")
+    rate = _number(data, "rate_hz", source) if "rate_hz" in data else DEFAULT_RATE_HZ
+    if not RATE_RANGE_HZ[0] <= rate <= RATE_RANGE_HZ[1]:
+        raise CalibrationError(f"{source}: rate_hz = {rate:g} must be within {RATE_RANGE_HZ[0]:g}..{RATE_RANGE_HZ[1]:g} Hz")
+    path_tol = _positive(data, "path_tolerance", source, BUS_DEFAULTS["path_tolerance"])
+    goal_tol = _positive(data, "goal_tolerance", source, BUS_DEFAULTS["goal_tolerance"])
+    goal_time = _positive(data, "goal_time", source, 1.0)
+    max_load = _positive(data, "max_load", source, 0.8)
+    if max_load > 1:
+        raise CalibrationError(f"{source}: max_load is a share of the rated load, in (0, 1]; got {max_load:g}")
+    on_stop = data.get("on_stop", "hold")
+    if on_stop not in ON_STOP:
+        raise CalibrationError(f"{source}: on_stop must be one of {', '.join(map(repr, ON_STOP))}, got {_show(on_stop)}")
+    tables = _joint_tables(data, source)
+    joints: list[JointCalibration] = []
+    used: dict[int, str] = {}
+    for name in JOINT_NAMES:
+        t, where = tables[name], f"{source}: [joints.{name}]"
+        _check_keys(t, where, _BUS_JOINT_KEYS, ("id", "zero", "min", "max"))
+        servo = t["id"]
+        if isinstance(servo, bool) or not isinstance(servo, int) or not 0 <= servo <= 252:
+            raise CalibrationError(f"{where}: id must be a servo id 0..252, got {_show(servo)}")
+        if servo in used:
+            raise CalibrationError(f"{source}: servo id {servo} is used by both {used[servo]} and {name}")
+        used[servo] = name
+        lo, hi, zero = _counts(t, "min", where), _counts(t, "max", where), _counts(t, "zero", where)
+        if not lo < hi:
+            raise CalibrationError(
+                f"{where}: min = {lo:g} must be below max = {hi:g} counts (a range across the encoder's wrap point "
+                f"{COUNTS_PER_TURN - 1} -> 0 cannot be played: move the servo's homing offset)"
+            )
+        invert = t.get("invert", False)
+        if not isinstance(invert, bool):
+            raise CalibrationError(f"{where}: invert must be true or false, got {_show(invert)}")
+        joints.append(
+            JointCalibration(
+                servo, zero, COUNTS_PER_RAD, lo, hi, invert,
+                _positive(t, "path_tolerance", where, path_tol), _positive(t, "goal_tolerance", where, goal_tol),
+            )
+        )  # fmt: skip
+    return Calibration(board, baud, rate, tuple(joints), None, source, goal_time, max_load, on_stop)

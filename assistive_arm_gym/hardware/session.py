@@ -16,6 +16,7 @@ import serial
 
 from assistive_arm_gym.hardware.board import Board
 from assistive_arm_gym.hardware.calibration import Calibration, CalibrationError, load_calibration
+from assistive_arm_gym.hardware.closed_loop import BUS_BOARD_CLASSES, Trace, bus_board, encode_goals, play_closed_loop, read_bytes
 from assistive_arm_gym.hardware.player import (
     EXIT_BOARD,
     EXIT_OK,
@@ -26,12 +27,14 @@ from assistive_arm_gym.hardware.player import (
     plan_commands,
     play,
 )
+from assistive_arm_gym.hardware.port_check import latency_problem, port_hint
 from assistive_arm_gym.hardware.pwm import board_class
 from assistive_arm_gym.hardware.trajectory import (
     MAX_PLAY_S,
     MotionPlan,
     Trajectory,
     TrajectoryError,
+    bus_range_problems,
     plan_motion,
     read_trajectory_csv,
     scene_problems,
@@ -268,6 +271,8 @@ def run_real_arm(
     say(f"{cal.board} via {cal.source}: {len(commands)} commands at {cal.rate_hz:g} Hz over {plan.duration:.2f} s ({counts})")
     if cfg.dry_run:
         return _dry_run(cfg, checked, say)
+    if cal.is_bus:
+        return _send_bus(cfg, checked, say, err, stop)
     return _send(cfg, checked, say, err, stop)
 
 
@@ -278,7 +283,9 @@ def _check(cfg: RealArmConfig, say: Callable[..., None]) -> _Checked:
     arm = ArmSpec.from_file(cfg.arm) if cfg.arm is not None else ArmSpec()
     scene = Scene.from_file(cfg.scene) if cfg.scene is not None else None
     cal = load_calibration(cfg.calibration)
-    board_cls = board_class(cal.board)
+    board_cls = BUS_BOARD_CLASSES[cal.board] if cal.is_bus else board_class(cal.board)
+    if cal.is_bus and bus_range_problems(arm, cal):
+        raise _Rejected(bus_range_problems(arm, cal)[0])
     traj, spec, source = _motion(cfg, arm, scene, say)
     _check_settings(cfg)
     gripper_us = _gripper_us(cfg, cal)
@@ -295,7 +302,9 @@ def _check(cfg: RealArmConfig, say: Callable[..., None]) -> _Checked:
     if scene is not None:
         problems += scene_problems(plan, spec, scene)
     commands = plan_commands(plan, cal, gripper_us)
-    if not problems:
+    if not problems and cal.is_bus:
+        problems = wire_time_problems(plan, encode_goals(cal, commands), read_bytes(cal), cal.baud)
+    elif not problems:
         encoded = encode_commands(board_cls, commands, plan.period, cal.limits)
         problems = wire_time_problems(plan, encoded, board_cls.query_bytes, cal.baud)
     if problems:
@@ -379,7 +388,7 @@ def _gripper_us(cfg: RealArmConfig, cal: Calibration) -> float | None:
 def _dry_run(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None]) -> int:
     """Print the exact bytes of every move (or, with --quiet, that they were planned); nothing is sent."""
     cal, commands, plan = checked.cal, checked.commands, checked.plan
-    query = "51 0d (Q)" if cal.board == "ssc32" else "a1 (Get Errors)"
+    query = {"ssc32": "51 0d (Q)", "maestro": "a1 (Get Errors)"}.get(cal.board, "a sync read of the servos' state")
     if cfg.quiet:
         say(f"dry run: {len(commands)} moves planned and checked; nothing is sent (without --quiet: every move's bytes)")
         return EXIT_OK
@@ -387,10 +396,15 @@ def _dry_run(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None]) ->
         f"dry run: the exact bytes of every move; nothing is sent. Not shown: the handshake, the status query "
         f"after each move ({query}) and the stop on Ctrl-C or board failure."
     )
-    board = checked.board_cls(RecordingPort(), limits=cal.limits)
 
     def show(k: int, t: float, data: bytes) -> None:
         say(f"{t:8.3f} s {plan.segment[k]:<10} {data.hex(' ')}  {data!r}")
+
+    if cal.is_bus:
+        for k, data in enumerate(encode_goals(cal, commands)):
+            show(k, k * plan.period, data)
+        return EXIT_OK
+    board = checked.board_cls(RecordingPort(), limits=cal.limits)
 
     # Ctrl-C during a long dry run exits 130 like a real one, not 0 with half the output.
     return play(board, commands, plan.period, dry_run=True, on_command=show).exit_code
@@ -435,4 +449,51 @@ def _send(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None], err: 
         return EXIT_OK
     what = "interrupted" if result.status == "interrupted" else "board failure"
     print(f"assistive-arm deploy: {what}: {result.message}; servos stopped, port closed", file=err, flush=True)
+    return result.exit_code
+
+
+def _send_bus(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None], err: TextIO, stop: threading.Event | None) -> int:
+    """Play closed loop on a bus-servo arm (:func:`.closed_loop.play_closed_loop`), the commanded and
+    measured angles traced to ``LOG.measured.csv``; say how it ended; the exit code."""
+    cal = checked.cal
+    log_path = Path(cfg.log) if cfg.log is not None else default_log_path(checked.source)
+    try:
+        cmd_log = CommandLog(log_path)
+        trace = Trace(log_path.with_suffix(".measured.csv"))
+    except OSError as exc:
+        print(f"assistive-arm deploy: refusing to play: cannot write {log_path} ({exc.strerror}); nothing was sent", file=err)
+        return EXIT_REJECTED
+    cmd_log.note(f"real_arm: board={cal.board} port={cfg.port} baud={cal.baud} rate_hz={cal.rate_hz:g} source={checked.source}")
+    say(f"logging every packet to {log_path}, the commanded and measured angles to {trace.path}")
+    try:
+        # a try of a read waits at most a third of a period: a silent servo is known within one period
+        reply_s = min(cfg.timeout, cal.period / 3)
+        ser = serial.serial_for_url(cfg.port, baudrate=cal.baud, timeout=reply_s, write_timeout=cfg.timeout)
+    except (serial.SerialException, ValueError, OSError) as exc:
+        cmd_log.note(f"cannot open {cfg.port}: {exc}")
+        cmd_log.close()
+        trace.close()
+        print(f"assistive-arm deploy: cannot open {cfg.port}: {port_hint(exc, cfg.port)}", file=err, flush=True)
+        return EXIT_BOARD
+    slow = latency_problem(cfg.port, checked.plan.period)
+    if slow is not None:
+        ser.close()
+        cmd_log.note(slow)
+        cmd_log.close()
+        trace.close()
+        print(f"assistive-arm deploy: refusing to play: {slow}; nothing was sent", file=err, flush=True)
+        return EXIT_REJECTED
+    try:
+        result = play_closed_loop(
+            bus_board(cal, ser, cmd_log), cal, checked.plan, checked.commands, log=cmd_log, trace=trace, stop=stop
+        )
+    finally:
+        cmd_log.close()
+        trace.close()
+    if result.status == "done":
+        sent = f"{result.commands_sent} commands sent to {result.identification}"
+        say(f"done: {sent}, every joint within its tolerances; {result.held}")
+        return EXIT_OK
+    what = {"interrupted": "interrupted", "board_error": "servo failure", "off_path": "stopped"}[result.status]
+    print(f"assistive-arm deploy: {what}: {result.message}; {result.held}", file=err, flush=True)
     return result.exit_code

@@ -28,6 +28,7 @@ from assistive_arm_gym.sim.scene import Scene, clearance, segment_names
 from assistive_arm_gym.util.strict import strict_float
 
 __all__ = [
+    "bus_range_problems",
     "TRAJECTORY_HEADER",
     "Trajectory",
     "TrajectoryError",
@@ -392,7 +393,8 @@ def validate_plan(
         for a, b, k in _runs(excess > 0, excess):
             problems.append(
                 f"{_span(plan, a, b)}: q{i + 1} ({names[i]}) {'=' if a == b else 'reaches'} {_num(q[k, i], 4)} rad and "
-                f"needs {pulses[k, i]:g} µs on channel {j.channel}, outside the calibration's {j.min_us:g}..{j.max_us:g} µs"
+                f"needs {pulses[k, i]:g} {calibration.unit} on {calibration.channel_word} {j.channel}, outside the "
+                f"calibration's {j.min_us:g}..{j.max_us:g} {calibration.unit}"
             )
 
     limits = speeds * plan.period
@@ -407,6 +409,23 @@ def validate_plan(
                     f"{speeds[i]:.3f} rad/s"
                 )
 
+    return problems
+
+
+def bus_range_problems(spec: ArmSpec, calibration: Calibration) -> list[str]:
+    """A bus-servo calibration's count range must hold the arm file's whole joint range: the arm
+    may be anywhere in its limits, and the servo measures (and is sent) only what lies in the range."""
+    problems = []
+    for i, j in enumerate(calibration.joints):
+        lo, hi = spec.qlim[i]
+        counts = np.sort(j.pulse(np.array([lo, hi])))
+        if counts[0] < j.min_us - 0.5 or counts[1] > j.max_us + 0.5:
+            name = spec.joints[i].name or JOINT_NAMES[i]
+            problems.append(
+                f"q{i + 1} ({name}): the arm's limits [{lo:.4f}, {hi:.4f}] rad need {counts[0]:.0f}..{counts[1]:.0f} counts on "
+                f"servo {j.channel}, outside the calibration's range {j.min_us:g}..{j.max_us:g}: narrow the arm file's qlim "
+                "or widen min/max to what the joint can reach"
+            )
     return problems
 
 

@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 __all__ = [
+    "tracking_figure",
     "DPI",
     "OBJECTIVE_LABELS",
     "PROFILE_STYLE",
@@ -231,6 +232,27 @@ def joint_angles_figure(trajs: dict, title: str = "") -> Figure:
         False,
         title or "Joint angles, " + " and ".join(trajs),
     )
+
+
+def tracking_figure(t: np.ndarray, q_cmd: np.ndarray, q: np.ndarray, title: str = "") -> Figure:
+    """A closed-loop play: each joint's commanded angle (dashed) and measured one (solid) against
+    time (top), and how far the measurement was from the previous period's command (bottom, what
+    deploy checks against the path tolerance)."""
+    fig = new_figure(7.0, 5.0)
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    off = np.abs(q[1:] - q_cmd[:-1])
+    for i, name in enumerate(("shoulder θ1", "upper arm θ2", "lower arm θ3")):
+        color = f"C{i}"
+        top.plot(t, q_cmd[:, i], "--", color=color, lw=1.2, label=f"{name} commanded")
+        top.plot(t, q[:, i], "-", color=color, lw=1.6, alpha=0.8, label=f"{name} measured")
+        bottom.plot(t[1:], off[:, i], color=color, lw=1.2, label=name)
+    top.set_ylabel("joint angle (rad)")
+    top.legend(fontsize=7, ncol=3, loc="best")
+    bottom.set_ylabel("|measured − commanded| (rad)")
+    bottom.set_xlabel("time since the first goal (s)")
+    bottom.legend(fontsize=7, ncol=3)
+    top.set_title(title or "Commanded and measured joint angles")
+    return fig
 
 
 def hand_xyz_figure(trajs: dict, title: str = "") -> Figure:

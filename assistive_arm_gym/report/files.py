@@ -22,6 +22,8 @@ import logging
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from assistive_arm_gym.policies.network import read_controller
 from assistive_arm_gym.report.data import animation_frames, check_run, collect_run_data, trajectory_data
 from assistive_arm_gym.report.figures import (
@@ -34,9 +36,11 @@ from assistive_arm_gym.report.figures import (
     reference_figure,
     save_figure,
     speed_accel_figure,
+    tracking_figure,
     write_animation,
 )
-from assistive_arm_gym.rundir.files import write_text
+from assistive_arm_gym.rundir.columns import MEASURED_COLUMNS
+from assistive_arm_gym.rundir.files import RunError, read_csv, write_text
 from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.sim.objectives import ObjectiveConfig
 from assistive_arm_gym.sim.scene import Scene
@@ -44,7 +48,15 @@ from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS
 
 log = logging.getLogger("assistive_arm_gym.report")
 
-__all__ = ["FIGURE_NAMES", "MOTION_FILE", "write_figures", "write_controller_figures", "embed_in_summary", "figures_section"]
+__all__ = [
+    "FIGURE_NAMES",
+    "MOTION_FILE",
+    "write_figures",
+    "write_controller_figures",
+    "embed_in_summary",
+    "figures_section",
+    "write_tracking_figure",
+]
 
 MOTION_FILE = {"P1": "fig09_motion_P1.png", "P2": "fig10_motion_P2.png"}
 FIGURE_NAMES = (
@@ -231,3 +243,24 @@ def write_controller_figures(
         name, task = next(iter(tasks.items()))
         paths.append(_gif(net, task, spec, cfg, max_steps, out / f"animation_{name}.gif", scene))
     return paths
+
+
+def write_tracking_figure(trace_csv: str | Path, out_dir: str | Path | None = None) -> Path:
+    """The commanded and measured angles of a closed-loop play (deploy's ``LOG.measured.csv``,
+    :data:`~assistive_arm_gym.rundir.columns.MEASURED_COLUMNS`) as ``<name>.png`` in ``out_dir``
+    (default: beside the CSV); :class:`~assistive_arm_gym.rundir.files.RunError` if it is not such a file."""
+    path = Path(trace_csv)
+    rows = [r for r in read_csv(path) if r.get("step", "-1") != "-1"]  # step -1: the pose measured before the first goal
+    if not rows or list(rows[0]) != MEASURED_COLUMNS:
+        raise RunError(f"{path}: not a closed-loop trace (columns {', '.join(MEASURED_COLUMNS)}) or no period in it")
+    try:
+        t = np.array([float(r["t"]) for r in rows])
+        q_cmd = np.array([[float(r[f"q{i}_cmd"]) for i in (1, 2, 3)] for r in rows])
+        q = np.array([[float(r[f"q{i}"]) for i in (1, 2, 3)] for r in rows])
+    except ValueError as exc:
+        raise RunError(f"{path}: a value that is not a number ({exc})") from None
+    out = Path(out_dir) if out_dir is not None else path.parent
+    out.mkdir(parents=True, exist_ok=True)
+    last = rows[-1]["segment"]
+    title = f"{path.name}: {len(rows)} periods, ended in '{last}'"
+    return save_figure(tracking_figure(t, q_cmd, q, title), out / f"{path.stem}.png")

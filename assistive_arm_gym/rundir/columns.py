@@ -9,8 +9,28 @@ __all__ = [
     "HELDOUT_COLUMNS",
     "REFERENCE_COLUMNS",
     "PPO_HISTORY_COLUMNS",
+    "MEASURED_COLUMNS",
     "RUN_OUTPUTS",
 ]
+
+MEASURED_COLUMNS = [
+    "t",
+    "step",
+    "segment",
+    "q1_cmd",
+    "q2_cmd",
+    "q3_cmd",
+    "q1",
+    "q2",
+    "q3",
+    "load1",
+    "load2",
+    "load3",
+]
+"""A closed-loop play's trace (``LOG.measured.csv``, written by deploy on a bus-servo arm, drawn by
+``assistive-arm report --measured``): time since the first goal (s), the plan's step and segment,
+the commanded angles of that step and the angles (rad) and loads (share of rated) measured right
+after it was sent."""
 
 MOEA_FRONT_COLUMNS = [
     "id",

@@ -1,0 +1,258 @@
+"""Closed-loop play on a bus-servo arm: every control period the goals of all joints go out in one
+sync write and the servos' measured state comes back in one sync read; a joint that leaves the
+path tolerance, a servo over its load limit (stalled, blocked), an error bit or a servo that stops
+answering ends the play, as ros2_control's joint trajectory controller does with its path and
+goal tolerances. Every period's commanded and measured angles go to a CSV trace as they happen."""
+
+from __future__ import annotations
+
+import csv
+import math
+import signal
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from assistive_arm_gym.hardware.board import PORT_ERRORS, BoardError
+from assistive_arm_gym.hardware.bus import BusServoBoard, ServoState
+from assistive_arm_gym.hardware.calibration import JOINT_NAMES, Calibration
+from assistive_arm_gym.hardware.dynamixel import DynamixelBoard
+from assistive_arm_gym.hardware.feetech import FeetechBoard
+from assistive_arm_gym.hardware.player import EXIT_BOARD, EXIT_INTERRUPTED, EXIT_OK, CommandLog, RecordingPort
+from assistive_arm_gym.hardware.trajectory import MotionPlan
+from assistive_arm_gym.rundir.columns import MEASURED_COLUMNS
+from assistive_arm_gym.util.signals import StopSignals
+
+__all__ = [
+    "EXIT_OFF_PATH",
+    "BUS_BOARD_CLASSES",
+    "bus_board",
+    "encode_goals",
+    "read_bytes",
+    "Trace",
+    "ClosedLoopResult",
+    "play_closed_loop",
+]
+
+_FAILURES: tuple[type[Exception], ...] = (BoardError, *PORT_ERRORS)
+"""What ends a play as a board failure: the servos' answers (or their silence) and the port going away."""
+
+EXIT_OFF_PATH = 4
+"""The measured motion left the path tolerance, a servo was over its load limit, or the goal was
+missed: play stopped, the rest of the plan not sent."""
+
+BUS_BOARD_CLASSES: dict[str, type[BusServoBoard]] = {"feetech": FeetechBoard, "dynamixel": DynamixelBoard}
+
+
+def bus_board(cal: Calibration, port, log: CommandLog | None = None) -> BusServoBoard:
+    """The board of a bus-servo calibration on an open port (two retries for a read)."""
+    return BUS_BOARD_CLASSES[cal.board](port, cal.channels, log=log, limits=cal.limits, retries=2)
+
+
+def encode_goals(cal: Calibration, commands: Sequence[Mapping[int, float]]) -> list[bytes]:
+    """The sync write each command puts on the wire, in order (what ``--dry-run`` prints)."""
+    port = RecordingPort()
+    board = bus_board(cal, port)
+    out = []
+    for cmd in commands:
+        n = len(port.writes)
+        board.write_goals(cmd)
+        out.append(b"".join(port.writes[n:]))
+    return out
+
+
+def read_bytes(cal: Calibration) -> int:
+    """Bytes on the wire, both ways, of one period's sync read of the three servos' state."""
+    cls = BUS_BOARD_CLASSES[cal.board]
+    address, length = cls.STATE_BLOCK
+    request = cls.encode_sync_read(address, length, cal.channels)
+    return len(request) + len(cal.channels) * (cls.STATUS_HEADER + cls.status_size(length)[1])
+
+
+class Trace:
+    """The commanded and measured angles, one CSV row per control period
+    (:data:`~assistive_arm_gym.rundir.columns.MEASURED_COLUMNS`), flushed as written (a crash loses
+    nothing before it)."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._f = self.path.open("w", newline="", encoding="utf-8")
+        self._w = csv.writer(self._f)
+        self._w.writerow(MEASURED_COLUMNS)
+        self._f.flush()
+
+    def row(self, t: float, step: int, segment: str, q_cmd: np.ndarray, q: np.ndarray, load: np.ndarray) -> None:
+        self._w.writerow([f"{t:.4f}", step, segment, *(f"{v:.6f}" for v in (*q_cmd, *q)), *(f"{v:.3f}" for v in load)])
+        self._f.flush()
+
+    def close(self) -> None:
+        self._f.close()
+
+
+@dataclass
+class ClosedLoopResult:
+    status: Literal["done", "interrupted", "board_error", "off_path"]
+    message: str
+    commands_sent: int
+    identification: str = ""
+    signal: int | None = None
+    held: str = ""
+    """What the arm was left doing: holding which pose with torque on, or limp."""
+
+    @property
+    def exit_code(self) -> int:
+        return {"done": EXIT_OK, "interrupted": EXIT_INTERRUPTED, "board_error": EXIT_BOARD, "off_path": EXIT_OFF_PATH}[
+            self.status
+        ]
+
+
+class _OffPath(Exception):
+    """The measured state is not the commanded one (the message says which joint, when and how far)."""
+
+
+def _state(board: BusServoBoard, cal: Calibration) -> tuple[np.ndarray, np.ndarray]:
+    """The measured angles (rad) and loads of the three joints, one sync read."""
+    states: Mapping[int, ServoState] = board.read_state(cal.channels)
+    counts = np.array([states[i].position for i in cal.channels], dtype=np.float64)
+    load = np.array([states[i].load for i in cal.channels])
+    return cal.angles(counts), load
+
+
+def _fmt(q: np.ndarray) -> str:
+    return "(" + ", ".join(f"{v:.3f}" for v in q) + ") rad"
+
+
+def _check(cal: Calibration, k: int, t: float, ref: np.ndarray, q: np.ndarray, load: np.ndarray, goal: bool = False) -> None:
+    """``_OffPath`` if a joint is beyond its tolerance from ``ref`` or a servo over the load limit."""
+    for i, j in enumerate(cal.joints):
+        name = f"q{i + 1} ({JOINT_NAMES[i]}, servo {j.channel})"
+        if abs(load[i]) > cal.max_load:
+            raise _OffPath(
+                f"{name} measures {abs(load[i]) * 100:.0f} % of its rated load at step {k} (t = {t:.2f} s), above max_load "
+                f"{cal.max_load * 100:.0f} %: stalled or blocked (commanded {ref[i]:.3f} rad, measured {q[i]:.3f} rad)"
+            )
+        tol = j.goal_tolerance if goal else j.path_tolerance
+        assert tol is not None
+        if abs(q[i] - ref[i]) > tol:
+            what = "missed the goal" if goal else "left the path"
+            raise _OffPath(
+                f"{name} {what} at step {k} (t = {t:.2f} s): commanded {ref[i]:.3f} rad, measured {q[i]:.3f} rad, "
+                f"{abs(q[i] - ref[i]):.3f} rad off, beyond the {'goal' if goal else 'path'} tolerance {tol:.3f} rad"
+            )
+
+
+def _start(board: BusServoBoard, cal: Calibration, plan: MotionPlan, trace: Trace | None) -> tuple[str, np.ndarray]:
+    """Ping the servos and read where they are; refuse (``_OffPath``, nothing written) if that is
+    not the plan's first pose within the path tolerance; then hold it with torque on."""
+    ident = board.open()
+    q, load = _state(board, cal)
+    if trace is not None:
+        trace.row(0.0, -1, "measured", plan.q[0], q, load)
+    far = [i for i, j in enumerate(cal.joints) if j.path_tolerance is not None and abs(q[i] - plan.q[0, i]) > j.path_tolerance]
+    if far:
+        raise _OffPath(
+            f"the arm is at {_fmt(q)}, not at the plan's first pose {_fmt(plan.q[0])} (q{far[0] + 1} differs by "
+            f"{abs(q[far[0]] - plan.q[0, far[0]]):.3f} rad): bring it to its home pose first; nothing was written"
+        )
+    board.write_goals({i: float(c) for i, c in zip(cal.channels, cal.pulses(q))})  # hold here, then torque
+    board.torque(True)
+    return ident, q
+
+
+def _leave(board: BusServoBoard, cal: Calibration, ok: bool) -> str:
+    """Hold the measured pose with torque on, or (``on_stop = "torque_off"`` after a fault) go limp;
+    says which. Never raises."""
+    if ok:
+        return "holding the last pose, torque on"
+    board.stop()  # goal = measured position, one sync write (a silent servo keeps its last goal)
+    if cal.on_stop == "torque_off":
+        try:
+            board.torque(False)
+            return "torque off: the arm is limp"
+        except _FAILURES:
+            return "torque off failed: the servos that answered hold the measured pose"
+    where = board.positions
+    if all(i in where for i in cal.channels):
+        q = cal.angles(np.array([where[i] for i in cal.channels], dtype=np.float64))
+        return f"holding the measured pose {_fmt(q)}, torque on"
+    return "holding the measured pose, torque on"
+
+
+def play_closed_loop(
+    board: BusServoBoard,
+    cal: Calibration,
+    plan: MotionPlan,
+    commands: Sequence[Mapping[int, float]],
+    *,
+    log: CommandLog | None = None,
+    trace: Trace | None = None,
+    stop: threading.Event | None = None,
+) -> ClosedLoopResult:
+    """Play ``commands`` (counts by servo id, one per plan pose) one per period, reading the servos
+    after each; then wait up to ``cal.goal_time`` for every joint to reach its goal tolerance.
+
+    Step ``k``'s measured angles are checked against step ``k - 1``'s commanded ones (the goal the
+    servos have had a whole period to follow) within each joint's path tolerance, and every load
+    against ``cal.max_load``. On a fault nothing more of the plan is sent: the servos hold where
+    they are (or go limp, ``on_stop``). SIGINT / SIGTERM or ``stop`` end it the same way."""
+    sent, ident = 0, ""
+    status: Literal["done", "interrupted", "board_error", "off_path"] = "done"
+    message = ""
+    period = plan.period
+    with StopSignals() as sig:
+        try:
+            ident, q = _start(board, cal, plan, trace)
+            if log is not None:
+                log.note(f"board: {ident}; measured start {_fmt(q)}")
+            t0 = time.monotonic()
+            for k, cmd in enumerate(commands):
+                wait = t0 + k * period - time.monotonic()
+                if wait > 0:
+                    time.sleep(wait)
+                if stop is not None and stop.is_set() and sig.received is None:
+                    sig.received = int(signal.SIGINT)
+                if sig.received is not None:
+                    break
+                board.write_goals(cmd)
+                sent += 1
+                q, load = _state(board, cal)
+                t = time.monotonic() - t0
+                if trace is not None:
+                    trace.row(t, k, plan.segment[k], plan.q[k], q, load)
+                _check(cal, k, t, plan.q[max(k - 1, 0)], q, load)
+            if sig.received is None:
+                _await_goal(board, cal, plan, t0, trace)
+        except _OffPath as exc:
+            status, message = "off_path", str(exc)
+        except _FAILURES as exc:
+            status, message = "board_error", str(exc)
+        if sig.received is not None and status == "done":
+            status = "interrupted"
+            message = f"{signal.Signals(sig.received).name} received after {sent} of {len(commands)} commands"
+        held = _leave(board, cal, status == "done") if board.torque_on else "nothing was written to the servos"
+        if log is not None:
+            log.note(f"{'done' if status == 'done' else 'stopping: ' + message}; {held}")
+        board.close()
+    return ClosedLoopResult(status, message, sent, ident, sig.received, held)
+
+
+def _await_goal(board: BusServoBoard, cal: Calibration, plan: MotionPlan, t0: float, trace: Trace | None) -> None:
+    """Read the servos each period until every joint is within its goal tolerance of the last pose,
+    at most ``cal.goal_time`` s; ``_OffPath`` naming the joint that is not."""
+    goal, n = plan.q[-1], len(plan.q)
+    deadline = time.monotonic() + cal.goal_time
+    while True:
+        q, load = _state(board, cal)
+        t = time.monotonic() - t0
+        if trace is not None:
+            trace.row(t, n, "goal", goal, q, load)
+        _check(cal, n, t, goal, q, load, goal=time.monotonic() >= deadline)
+        if all(abs(q[i] - goal[i]) <= (j.goal_tolerance or math.inf) for i, j in enumerate(cal.joints)):
+            return
+        time.sleep(plan.period)
