@@ -1,7 +1,9 @@
 """The paper's 3-DOF arm: a frozen D-H spec and pure, batched kinematics.
 
 All functions take joint angles ``q[..., 3]`` (rad) or hand positions ``hand[..., 3]`` (m)
-and broadcast over the leading axes. Nothing here holds state.
+and broadcast over the leading axes. Nothing here holds state. An arm may carry a :class:`Wrist`:
+a pitch joint after the three and a tool beyond it, its angle set by a rule (``level``: the tool
+keeps its pitch), so ``q`` stays three angles and the hand is the tool's tip.
 """
 
 from __future__ import annotations
@@ -18,12 +20,14 @@ __all__ = [
     "HAND_RADIUS",
     "LINK_RADIUS",
     "DHJoint",
+    "Wrist",
     "ArmSpec",
     "forward_kinematics",
     "joint_frames",
     "hand_components",
     "jacobian",
     "jacobian_components",
+    "wrist_angle",
 ]
 
 
@@ -48,6 +52,48 @@ class DHJoint:
     name: str = ""
     radius: float | None = None
     """The link's capsule radius for collision checks, m (``None``: :data:`LINK_RADIUS`)."""
+
+
+@dataclass(frozen=True)
+class Wrist:
+    """A wrist pitch joint after the three reach joints, and a tool of ``length`` beyond it.
+
+    Its D-H row is ``Rz(θ4 + offset) Tx(length)`` (α = 0, d = 0: it pitches in the plane of joints 2
+    and 3), θ4 the wrist's angle. Nothing commands it: a rule sets it from the three joints. With
+    ``level`` the tool keeps the elevation ``pitch`` (rad above the horizontal, the same for any pose:
+    a cup carried level), so ``θ4 = sgn(α1)·pitch - (θ2 + θ3 + offsets)`` (:func:`wrist_angle`);
+    without, the wrist is held at the angle ``pitch`` and the tool turns with the forearm. ``qlim``
+    are the wrist's limits (rad); :func:`assistive_arm_gym.sim.wrist.wrist_angles` says where a motion
+    leaves them, or exceeds ``max_speed`` (rad/s; ``None``: not checked). ``radius`` is the tool's
+    capsule for collision checks, m (``None``: :data:`LINK_RADIUS`).
+    """
+
+    length: float
+    pitch: float = 0.0
+    qlim: tuple[float, float] = (-np.pi / 2, np.pi / 2)
+    level: bool = True
+    offset: float = 0.0
+    name: str = "wrist"
+    max_speed: float | None = None
+    radius: float | None = None
+
+    def __post_init__(self) -> None:
+        values = (self.length, self.pitch, self.offset, *self.qlim)
+        if len(self.qlim) != 2 or not all(_is_number(v) and np.isfinite(v) for v in values):
+            raise ValueError(f"wrist: length, pitch, offset and both limits must be finite numbers, got {values}")
+        if not 0 < self.length <= 2.0:
+            raise ValueError(f"wrist: length must be in (0, 2] m (the wrist axis to the tool's tip), got {self.length!r}")
+        lo, hi = self.qlim
+        if not lo < hi:
+            raise ValueError(f"wrist: qlim [{lo:g}, {hi:g}] rad must have lower < upper")
+        if not isinstance(self.level, bool):
+            raise ValueError(f"wrist: level must be true or false, got {self.level!r}")
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ValueError(f"wrist: name must be a non-empty string, got {self.name!r}")
+        if self.max_speed is not None and not (_is_number(self.max_speed) and 0 < self.max_speed < np.inf):
+            raise ValueError(f"wrist: max_speed must be a positive finite number, rad/s, got {self.max_speed!r:.80}")
+        if self.radius is not None and not (_is_number(self.radius) and 0 < self.radius <= 0.5):
+            raise ValueError(f"wrist: radius must be a number in (0, 0.5] m, got {self.radius!r:.80}")
 
 
 def _paper_joints() -> tuple[DHJoint, ...]:
@@ -98,6 +144,9 @@ class ArmSpec:
     ``[workspace]``); ``None``: derived from the reach (:meth:`assistive_arm_gym.sim.tasks.Workspace.for_arm`)."""
     hand_radius: float | None = None
     """The hand's sphere radius for collision checks, m (an arm file's ``hand_radius``; ``None``: :data:`HAND_RADIUS`)."""
+    wrist: Wrist | None = None
+    """A wrist pitch joint and tool after the three joints (an arm file's ``[wrist]``); the hand is then the
+    tool's tip. ``None``: no wrist, the hand is the end of joint 3's row."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.joints, tuple) or len(self.joints) != 3:
@@ -146,8 +195,26 @@ class ArmSpec:
         ]:
             if r is not None and not (_is_number(r) and 0 < r <= 0.5):
                 raise ValueError(f"{what} must be a number in (0, 0.5] m, got {r!r:.80}")
+        self._check_wrist()
         if self.reach_bound < 1e-3:
             raise ValueError("the D-H chain has no reach: its links' lengths (a, d of joints 2 and 3) are all zero")
+
+    def _check_wrist(self) -> None:
+        w = self.wrist
+        if w is None:
+            return
+        if not isinstance(w, Wrist):
+            raise ValueError(f"ArmSpec.wrist must be a Wrist or None, got {type(w).__name__}")
+        j1, j2, j3 = self.joints
+        if not (np.isclose(abs(j1.alpha), np.pi / 2) and j2.alpha == 0 and j3.alpha == 0):
+            raise ValueError(
+                "a wrist pitches in the plane of joints 2 and 3: it needs alpha1 = ±90° and alpha2 = alpha3 = 0, "
+                f"got {[j.alpha for j in self.joints]} rad"
+            )
+        if self.home_q is not None:
+            q4 = float(wrist_angle(np.asarray(self.home_q, dtype=np.float64), self))
+            if not w.qlim[0] <= q4 <= w.qlim[1]:
+                raise ValueError(f"home puts the wrist {w.name!r} at {q4:.4f} rad, outside its limits {list(w.qlim)}")
 
     @property
     def paper_family(self) -> bool:
@@ -161,7 +228,8 @@ class ArmSpec:
     @property
     def reach_bound(self) -> float:
         """An upper bound of the hand's distance from the point (0, 0, d1), m: the lengths of the links."""
-        return float(sum(np.hypot(j.a, j.d) for j in self.joints[1:]) + abs(self.joints[0].a))
+        tool = 0.0 if self.wrist is None else self.wrist.length
+        return float(sum(np.hypot(j.a, j.d) for j in self.joints[1:]) + abs(self.joints[0].a) + tool)
 
     # Derived values are properties so they can never drift from the rows.
     @property
@@ -184,7 +252,8 @@ class ArmSpec:
         """For each joint, the length of the chain beyond it (its rows' and the later rows' ``|(a, d)|``), (3,), m:
         a bound of any arm point's distance from that joint's axis, so of how far a turn of it moves the arm."""
         lengths = [float(np.hypot(j.a, j.d)) for j in self.joints]
-        return np.array([sum(lengths[i:]) for i in range(3)])
+        tool = 0.0 if self.wrist is None else self.wrist.length  # the tool is beyond every joint
+        return np.array([sum(lengths[i:]) + tool for i in range(3)])
 
     @property
     def link_radii(self) -> np.ndarray:
@@ -199,15 +268,16 @@ class ArmSpec:
     @property
     def reach(self) -> float:
         """Full extension: distance from the pitch axis to the hand with the elbow straight, m (for arms
-        outside the paper's family: :attr:`reach_bound`)."""
-        if not self.paper_family:
+        outside the paper's family or with a wrist: :attr:`reach_bound`)."""
+        if not self.paper_family or self.wrist is not None:
             return self.reach_bound
         return float(sum(abs(j.a) for j in self.joints[1:]))
 
     @property
     def min_reach(self) -> float:
-        """Closest the hand can come to the pitch axis within the elbow's limits, m (0 outside the paper's family)."""
-        if not self.paper_family:
+        """Closest the hand can come to the pitch axis within the elbow's limits, m (0 outside the paper's family
+        or with a wrist)."""
+        if not self.paper_family or self.wrist is not None:
             return 0.0
         a2, a3 = abs(self.joints[1].a), abs(self.joints[2].a)
         lo, hi = self.joints[2].qlim
@@ -241,6 +311,10 @@ class ArmSpec:
             del d["hand_radius"]
         d["home_q"] = None if self.home_q is None else list(self.home_q)
         d["workspace"] = None if self.workspace is None else [list(r) for r in self.workspace]
+        if self.wrist is None:  # an arm without a wrist: its dict (and file) stays as before wrists existed
+            del d["wrist"]
+        else:
+            d["wrist"] = {k: v for k, v in dict(d["wrist"], qlim=list(self.wrist.qlim)).items() if v is not None}
         return d
 
     @classmethod
@@ -257,6 +331,7 @@ class ArmSpec:
             home_q=None if home is None else (float(home[0]), float(home[1]), float(home[2])),
             workspace=None if ws is None else tuple((float(lo), float(hi)) for lo, hi in ws),  # type: ignore[arg-type]
             hand_radius=None if d.get("hand_radius") is None else float(d["hand_radius"]),
+            wrist=None if d.get("wrist") is None else Wrist(**{**d["wrist"], "qlim": tuple(d["wrist"]["qlim"])}),
         )
 
     @classmethod
@@ -270,8 +345,8 @@ class ArmSpec:
 
     @classmethod
     def from_urdf(cls, path: str | Path, name: str | None = None) -> ArmSpec:
-        """The arm of a URDF whose chain is three revolute joints that map to D-H rows
-        (:func:`~assistive_arm_gym.sim.armfile.read_urdf`)."""
+        """The arm of a URDF whose chain is three revolute joints that map to D-H rows, and a wrist's fourth
+        where its ``<assistive_arm_gym>`` element says so (:func:`~assistive_arm_gym.sim.armfile.read_urdf`)."""
         return cls._checked(read_urdf(path, name), path)
 
     @classmethod
@@ -288,7 +363,8 @@ class ArmSpec:
         ``<joint>_dh``: the row's offset, d, a and alpha) -> ``<joint>_frame`` ... -> ``hand``:
         each D-H row ``Rz(θ + offset) Tz(d) Tx(a) Rx(α)`` as a revolute joint followed by a fixed
         one, so the URDF's joint values are this package's ``q`` and its ``hand`` frame sits at
-        :func:`forward_kinematics`. Joint limits are ``qlim``, velocities ``joint_speeds``. Each
+        :func:`forward_kinematics`. A wrist is a fourth revolute joint (its angle :func:`wrist_angle`)
+        and its tool's row, ending at ``hand``. Joint limits are ``qlim``, velocities ``joint_speeds``. Each
         link is drawn as a cylinder of ``radius`` along its D-H segment. The robot is called ``name``
         (default: the arm's); an ``<assistive_arm_gym>`` element keeps what URDF has no place for (the
         control period, home and workspace), so :meth:`from_urdf` gives this spec back.
@@ -367,9 +443,49 @@ def hand_components(q: np.ndarray, spec: ArmSpec) -> np.ndarray:
         x = _add(_mul(c, px), _mul(-1.0, _mul(s, py)))
         y = _add(_mul(s, px), _mul(c, py))
         z = _add(pz, float(j.d))
+    if spec.wrist is not None:  # the hand is the tool's tip: the wrist centre plus the tool
+        tool = _tool_components(th, cos, sin, spec)
+        x, y, z = _add(x, tool[0]), _add(y, tool[1]), _add(z, tool[2])
     out = np.empty(q.shape, dtype=q.dtype)
     out[0], out[1], out[2] = x, y, z
     return out
+
+
+def _tool_components(th: np.ndarray, cos: np.ndarray, sin: np.ndarray, spec: ArmSpec) -> tuple:
+    """The tool's vector from the wrist centre to its tip in the base frame, three components, for the
+    angles ``th`` (3, ...) with offsets and their cosines and sines: ``L (cos φ x1 + sin φ y1)`` with
+    frame 1's axes ``x1``, ``y1`` and the tool's angle ``φ`` in their plane (:class:`Wrist`)."""
+    w = spec.wrist
+    assert w is not None
+    alpha1 = spec.joints[0].alpha
+    ca, sa = _clean(float(np.cos(alpha1))), _clean(float(np.sin(alpha1)))
+    if w.level:  # a constant angle in frame 1's plane: the same elevation in every pose
+        phi = float(np.sign(sa)) * w.pitch
+        cp, sp = w.length * _clean(float(np.cos(phi))), w.length * _clean(float(np.sin(phi)))
+    else:
+        phi = th[1] + th[2] + (w.pitch + w.offset)
+        cp, sp = w.length * np.cos(phi), w.length * np.sin(phi)
+    c1, s1 = cos[0], sin[0]
+    # x1 = Rz(θ1) e_x = (c1, s1, 0); y1 = Rz(θ1) Rx(α1) e_y = (-s1 cα, c1 cα, sα)
+    tx = _add(_mul(cp, c1), _mul(-1.0, _mul(sp, _mul(ca, s1))))
+    ty = _add(_mul(cp, s1), _mul(sp, _mul(ca, c1)))
+    return tx, ty, _mul(sp, sa)
+
+
+def wrist_angle(q: np.ndarray, spec: ArmSpec) -> np.ndarray:
+    """The wrist's joint angle ``q4[...]`` (rad, before its offset) that the :class:`Wrist`'s rule sets for
+    joint angles ``q[..., 3]``: with ``level``, ``sgn(α1)·pitch - (q2 + o2 + q3 + o3) - o4`` (the tool keeps
+    its elevation, wrapped to [-π, π)); without, ``pitch``. ``ValueError`` for an arm without a wrist."""
+    w = spec.wrist
+    if w is None:
+        raise ValueError(f"arm {spec.name!r} has no wrist")
+    q = _as_q(q)
+    if not w.level:
+        return np.full(q.shape[:-1], float(w.pitch))
+    j1, j2, j3 = spec.joints
+    sign = float(np.sign(_clean(float(np.sin(j1.alpha)))))
+    q4 = sign * w.pitch - (q[..., 1] + j2.offset + q[..., 2] + j3.offset) - w.offset
+    return (q4 + np.pi) % (2 * np.pi) - np.pi  # a turn more or less is the same pose: the servo's angle in [-π, π)
 
 
 def jacobian_components(q: np.ndarray, spec: ArmSpec, hand: np.ndarray | None = None) -> np.ndarray:
@@ -378,20 +494,26 @@ def jacobian_components(q: np.ndarray, spec: ArmSpec, hand: np.ndarray | None = 
     Every joint is revolute about the z axis of the frame before it (standard D-H), so column
     i is ``z_{i-1} x (hand - o_{i-1})`` with the frames' origins ``o`` and axes ``z`` built up
     the chain; structurally zero terms are skipped as in :func:`hand_components`. ``hand``
-    (3, ...) may be passed if already known.
+    (3, ...) may be passed if already known. A level wrist turns back what joints 2 and 3 turn, so
+    the tool only moves with the base: their columns take the wrist centre instead of the hand.
     """
     offsets = np.array([j.offset for j in spec.joints], dtype=q.dtype).reshape((3,) + (1,) * (q.ndim - 1))
     th = q + offsets if np.any(offsets) else q
     cos, sin = np.cos(th), np.sin(th)
     if hand is None:
         hand = hand_components(q, spec)
+    centre: Any = hand  # the point joints 2 and 3 move rigidly
+    if spec.wrist is not None and spec.wrist.level:
+        tool = _tool_components(th, cos, sin, spec)
+        centre = [_add(hand[k], _mul(-1.0, tool[k])) for k in range(3)]
     # Rotation R (rows of columns) and origin o of frame i in the base frame, starting at the base.
     R: list[list] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
     o: list = [0.0, 0.0, 0.0]
     jac = np.empty((3, 3) + q.shape[1:], dtype=q.dtype)
     for i, j in enumerate(spec.joints):
         z = [R[0][2], R[1][2], R[2][2]]
-        r = [_add(hand[k], _mul(-1.0, o[k])) for k in range(3)]
+        p = hand if i == 0 else centre
+        r = [_add(p[k], _mul(-1.0, o[k])) for k in range(3)]
         col = (
             _add(_mul(z[1], r[2]), _mul(-1.0, _mul(z[2], r[1]))),
             _add(_mul(z[2], r[0]), _mul(-1.0, _mul(z[0], r[2]))),
@@ -422,23 +544,27 @@ def jacobian(q: np.ndarray, spec: ArmSpec | None = None) -> np.ndarray:
 
 
 def joint_frames(q: np.ndarray, spec: ArmSpec | None = None) -> np.ndarray:
-    """The chain of homogeneous transforms ``T_0^i`` for i = 1..3, shape ``[..., 3, 4, 4]``.
+    """The chain of homogeneous transforms ``T_0^i`` for i = 1..3 (1..4 with a wrist), shape ``[..., 3, 4, 4]``
+    (``[..., 4, 4, 4]``).
 
-    ``T[..., i, :3, 3]`` is the origin of frame i+1 in the base frame; the last is the hand.
+    ``T[..., i, :3, 3]`` is the origin of frame i+1 in the base frame; the last is the hand (with a
+    wrist: the third is the wrist centre, the fourth the tool's tip at :func:`wrist_angle`).
     Used for drawing the arm; :func:`forward_kinematics` is the fast path for the hand alone.
     """
     spec = spec or ArmSpec()
     q = _as_q(q)
-    out = np.empty(q.shape[:-1] + (3, 4, 4))
+    rows = [(q[..., i] + j.offset, j.a, j.d, j.alpha) for i, j in enumerate(spec.joints)]
+    if spec.wrist is not None:
+        rows.append((wrist_angle(q, spec) + spec.wrist.offset, spec.wrist.length, 0.0, 0.0))
+    out = np.empty(q.shape[:-1] + (len(rows), 4, 4))
     T = np.broadcast_to(np.eye(4), q.shape[:-1] + (4, 4))
-    for i, j in enumerate(spec.joints):
-        th = q[..., i] + j.offset
+    for i, (th, a, d, alpha) in enumerate(rows):
         c, s = np.cos(th), np.sin(th)
-        ca, sa = np.cos(j.alpha), np.sin(j.alpha)
+        ca, sa = np.cos(alpha), np.sin(alpha)
         A = np.zeros(q.shape[:-1] + (4, 4))
-        A[..., 0, 0], A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = c, -s * ca, s * sa, j.a * c
-        A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = s, c * ca, -c * sa, j.a * s
-        A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, j.d
+        A[..., 0, 0], A[..., 0, 1], A[..., 0, 2], A[..., 0, 3] = c, -s * ca, s * sa, a * c
+        A[..., 1, 0], A[..., 1, 1], A[..., 1, 2], A[..., 1, 3] = s, c * ca, -c * sa, a * s
+        A[..., 2, 1], A[..., 2, 2], A[..., 2, 3] = sa, ca, d
         A[..., 3, 3] = 1.0
         T = T @ A
         out[..., i, :, :] = T

@@ -12,7 +12,8 @@ A scene file (TOML, metres and radians in the arm's frame)::
 The arm is a chain of capsules, one along each non-zero part of each D-H row (``d`` along the
 previous z axis, then ``a`` along the new x axis), of the joint's radius, and a sphere at the
 hand (:attr:`ArmSpec.link_radii <assistive_arm_gym.sim.arm.ArmSpec.link_radii>`,
-:attr:`~assistive_arm_gym.sim.arm.ArmSpec.hand_sphere`). A lane's **clearance** is the signed
+:attr:`~assistive_arm_gym.sim.arm.ArmSpec.hand_sphere`); an arm with a wrist has one more, its tool,
+from the wrist centre to the tip at the wrist's angle. A lane's **clearance** is the signed
 distance from its arm to the nearest box: positive is free, zero or less a collision.
 
 The distance from a segment ``x(t) = A + t D`` (t in [0, 1]) to an axis-aligned box of half
@@ -34,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.arm import LINK_RADIUS, ArmSpec, wrist_angle
 from assistive_arm_gym.util.strict import check_keys, finite_number, parse_toml, toml_str
 
 __all__ = [
@@ -181,6 +182,11 @@ def arm_chain(q: np.ndarray, spec: ArmSpec) -> tuple[list[np.ndarray], np.ndarra
             radii.append(link_radii[i])
         y_axis = axes[1] * c - axes[0] * s
         axes = [x_axis, y_axis * ca + axes[2] * sa, axes[2] * ca - y_axis * sa]
+    w = spec.wrist
+    if w is not None:  # the tool: Rz(θ4 + offset) Tx(length) after joint 3's frame
+        th = wrist_angle(q.T, spec).astype(dtype) + w.offset
+        points.append(o + w.length * (axes[0] * np.cos(th) + axes[1] * np.sin(th)))
+        radii.append(LINK_RADIUS if w.radius is None else w.radius)
     points[-1] = np.broadcast_to(points[-1], (3, n))
     return points, np.array(radii + [spec.hand_sphere], dtype=np.float64)
 
@@ -201,6 +207,8 @@ def segment_names(spec: ArmSpec) -> list[str]:
         name = j.name or f"joint {i + 1}"
         parts = [p for p, v in (("d", j.d), ("a", j.a)) if v]
         out += [f"{name} ({p})" if len(parts) == 2 else name for p in parts]
+    if spec.wrist is not None:
+        out.append(f"{spec.wrist.name} tool")
     return out + ["hand"]
 
 
