@@ -17,6 +17,16 @@ An arm file::
     qlim = [-1.5708, 1.5708]         #   joint limits of theta, rad
     radius = 0.03                    #   the link's capsule for collision checks, m (optional, default 0.03)
 
+    [wrist]                          # optional: a wrist pitch joint and a tool after the three joints
+    name = "wrist_flex"              #   its D-H row: Rz(theta4 + offset) Tx(length)
+    length = 0.16                    #   wrist axis to the tool's tip, m: the hand is the tip
+    level = true                     #   true: the tool keeps its elevation `pitch`; false: the wrist is held at `pitch`
+    pitch = 0.0                      #   rad (level: above the horizontal)
+    offset = 0.0                     #   rad (optional, default 0)
+    qlim = [-1.65, 1.65]             #   the wrist's limits, rad
+    max_speed = 4.7                  #   rad/s (optional: checked by sim.wrist.wrist_angles)
+    radius = 0.02                    #   the tool's capsule, m (optional, default 0.03)
+
     [workspace]                      # optional: the box sampled tasks lie in, m (else derived from the reach)
     x = [0.05, 0.22]
     y = [-0.15, 0.15]
@@ -42,8 +52,9 @@ from assistive_arm_gym.util.strict import check_keys, finite_number, parse_toml,
 
 __all__ = ["read_arm_file", "write_arm_file", "read_urdf", "write_urdf", "urdf_extras"]
 
-_TOP = {"name", "dt", "max_joint_speed", "home", "hand_radius", "joints", "workspace"}
+_TOP = {"name", "dt", "max_joint_speed", "home", "hand_radius", "joints", "workspace", "wrist"}
 _JOINT = {"name", "a", "d", "alpha", "offset", "qlim", "radius"}
+_WRIST = {"name", "length", "pitch", "level", "offset", "qlim", "max_speed", "radius"}
 _WORKSPACE = ("x", "y", "z")
 MAX_FILE_BYTES = 1 << 20
 """Arm files and URDFs larger than this are refused before they are parsed."""
@@ -139,7 +150,35 @@ def _spec_of(data: dict) -> dict:
         "home_q": None if home is None else list(home),
         "workspace": ws,
         **({"hand_radius": finite_number(data["hand_radius"], "hand_radius")} if "hand_radius" in data else {}),
+        **({"wrist": _wrist_of(data["wrist"])} if "wrist" in data else {}),
     }
+
+
+def _wrist_of(w: Any) -> dict:
+    """The ``[wrist]`` table as ``ArmSpec.to_dict`` holds it (only the keys given; the rest default)."""
+    if not isinstance(w, dict):
+        raise ValueError("[wrist] must be a table with length, level, pitch and qlim")
+    check_keys(w, _WRIST, "[wrist]")
+    for key in ("length", "level", "pitch", "qlim"):
+        if key not in w:
+            raise ValueError(f"[wrist]: missing {key!r}")
+    if not isinstance(w["level"], bool):
+        raise ValueError(f"[wrist] level must be true or false, got {w['level']!r}")
+    lo, hi = _numbers(w["qlim"], 2, "[wrist] qlim")
+    if not lo < hi:
+        raise ValueError(f"[wrist]: qlim [{lo:g}, {hi:g}] rad must have lower < upper")
+    name = w.get("name", "wrist")
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"[wrist] name must be a non-empty string, got {name!r}")
+    out: dict[str, Any] = {
+        "length": finite_number(w["length"], "[wrist] length"),
+        "pitch": finite_number(w["pitch"], "[wrist] pitch"),
+    }
+    out |= {"qlim": [lo, hi], "level": w["level"], "offset": finite_number(w.get("offset", 0.0), "[wrist] offset"), "name": name}
+    for key in ("max_speed", "radius"):
+        if key in w:
+            out[key] = finite_number(w[key], f"[wrist] {key}")
+    return out
 
 
 def _num(v: float) -> str:
@@ -173,6 +212,14 @@ def write_arm_file(spec: dict, path: str | Path) -> Path:
         L.append(f"qlim = [{_num(j['qlim'][0])}, {_num(j['qlim'][1])}]")
         if j.get("radius") is not None:
             L.append(f"radius = {_num(j['radius'])}")
+    w = spec.get("wrist")
+    if w is not None:
+        L += ["", "[wrist]", f"name = {toml_str(w['name'])}", f"length = {_num(w['length'])}"]
+        L += [f"level = {'true' if w['level'] else 'false'}", f"pitch = {_num(w['pitch'])}"]
+        if w.get("offset"):
+            L.append(f"offset = {_num(w['offset'])}")
+        L.append(f"qlim = [{_num(w['qlim'][0])}, {_num(w['qlim'][1])}]")
+        L += [f"{k} = {_num(w[k])}" for k in ("max_speed", "radius") if w.get(k) is not None]
     if spec.get("workspace") is not None:
         L += ["", "[workspace]"] + [f"{k} = [{_num(lo)}, {_num(hi)}]" for k, (lo, hi) in zip(_WORKSPACE, spec["workspace"])]
     path.write_text("\n".join(L) + "\n")
@@ -197,20 +244,30 @@ def urdf_extras(spec: dict) -> str:
     radii = [j.get("radius") for j in spec["joints"]]
     if any(r is not None for r in radii):
         attrs.append(f'radii="{" ".join(_num(r) if r is not None else "0" for r in radii)}"')
+    w = spec.get("wrist")
+    if w is not None:  # the wrist's rule: the URDF's fourth joint is set by it, not commanded
+        attrs += [f'wrist_level="{"true" if w["level"] else "false"}"', f'wrist_pitch="{_num(w["pitch"])}"']
+        attrs += [f'wrist_{k}="{_num(w[k])}"' for k in ("max_speed", "radius") if w.get(k) is not None]
     return f"  <{EXTRAS_TAG} {' '.join(attrs)}/>"
 
 
 def write_urdf(spec: dict, name: str, radius: float) -> str:
     """The URDF of an arm (``spec``: ``ArmSpec.to_dict``), as
     :meth:`ArmSpec.to_urdf <assistive_arm_gym.sim.arm.ArmSpec.to_urdf>` describes it."""
-    speeds = np.broadcast_to(np.asarray(spec["max_joint_speed"], dtype=np.float64), (3,))
+    speeds = list(np.broadcast_to(np.asarray(spec["max_joint_speed"], dtype=np.float64), (3,)))
+    rows = list(spec["joints"])
+    w = spec.get("wrist")
+    if w is not None:  # the wrist's row Rz(θ4 + offset) Tx(length); its velocity: its own, else what the rule can ask
+        rows.append({"a": w["length"], "d": 0.0, "alpha": 0.0, "offset": w.get("offset", 0.0), "qlim": w["qlim"]})
+        rows[-1] |= {"name": w["name"], "radius": w.get("radius")}
+        speeds.append(w.get("max_speed") or speeds[1] + speeds[2])
 
     def f(*v: float) -> str:
         return " ".join(repr(float(x) + 0.0) for x in v)  # shortest round-trip form: read back exactly
 
     lines = ['<?xml version="1.0"?>', f"<robot name={quoteattr(name)}>", '  <link name="base_link"/>']
     parent = "base_link"
-    for i, j in enumerate(spec["joints"]):
+    for i, j in enumerate(rows):
         jn = j.get("name") or f"joint{i + 1}"
         a, d, alpha, offset = j["a"], j["d"], j["alpha"], j.get("offset", 0.0)
         p = np.array([a * np.cos(offset), a * np.sin(offset), d])
@@ -223,7 +280,7 @@ def write_urdf(spec: dict, name: str, radius: float) -> str:
                 f'<visual><origin xyz="{f(*(p / 2))}" rpy="{f(0, pitch, yaw)}"/>'
                 f'<geometry><cylinder radius="{j.get("radius") or radius:g}" length="{length:.12g}"/></geometry></visual>'
             )
-        child = "hand" if i == len(spec["joints"]) - 1 else f"{jn}_frame"
+        child = "hand" if i == len(rows) - 1 else f"{jn}_frame"
         lo, hi = j["qlim"]
         lines += [
             f'  <link name="{jn}_link">{visual}</link>',
@@ -275,7 +332,9 @@ def read_urdf(path: str | Path, name: str | None = None) -> dict:
     its frame's z axis, with fixed joints between them whose transforms are D-H rows; ``ValueError``
     saying why a URDF does not map to one. The control period, home and workspace come from the
     ``<assistive_arm_gym>`` element :meth:`ArmSpec.to_urdf` writes (else 0.05 s, the default home,
-    a derived workspace); the joint speed from it, else the slowest joint's velocity limit."""
+    a derived workspace); the joint speed from it, else the slowest joint's velocity limit. A fourth
+    revolute joint is a wrist (its row's d and alpha 0) where that element gives its rule (``wrist_level``,
+    ``wrist_pitch``)."""
     path = Path(path)
     try:
         root = ET.fromstring(_read_bytes(path, "URDF file"))
@@ -339,8 +398,13 @@ def _urdf_spec(root: ET.Element, name: str | None) -> dict:
             raise ValueError(f"joint {jname!r} is {kind!r}; only revolute, continuous and fixed joints map to D-H rows")
         link = j.find("child").get("link", "")  # type: ignore[union-attr]
     fixed_between.append(T_fixed)  # from the last revolute joint to the tip
-    if len(revolute) != 3:
-        raise ValueError(f"the chain has {len(revolute)} revolute joints; an arm here has 3")
+    extras = root.find(EXTRAS_TAG)
+    wrist = extras is not None and extras.get("wrist_level") is not None
+    if len(revolute) != 3 + wrist:
+        raise ValueError(
+            f"the chain has {len(revolute)} revolute joints; an arm here has 3"
+            + (" and its wrist" if wrist else f" (a 4th is a wrist where <{EXTRAS_TAG}> gives wrist_level and wrist_pitch)")
+        )
     rows = []
     for (jname, qlim, _), F in zip(revolute, fixed_between):
         R, p = F[:3, :3], F[:3, 3]
@@ -351,11 +415,10 @@ def _urdf_spec(root: ET.Element, name: str | None) -> dict:
         if not np.allclose(D, F, atol=1e-9):
             raise ValueError(f"the transform after joint {jname!r} is not a D-H row Rz(offset) Tz(d) Tx(a) Rx(alpha)")
         rows.append({"a": a, "d": float(p[2]), "alpha": alpha, "offset": offset, "qlim": list(qlim), "name": jname})
-    extras = root.find(EXTRAS_TAG)
 
-    def extra(key: str, n: int) -> np.ndarray | None:
-        text = extras.get(key) if extras is not None else None
-        return None if text is None else _floats(text, n, f"<{EXTRAS_TAG}> {key}")
+    def extra(key: str, n: int, text: bool = False) -> Any:
+        value = extras.get(key) if extras is not None else None
+        return value if text or value is None else _floats(value, n, f"<{EXTRAS_TAG}> {key}")
 
     text = extras.get("max_joint_speed") if extras is not None else None
     speed = extra("max_joint_speed", 3 if text is not None and len(text.split()) == 3 else 1)
@@ -364,6 +427,8 @@ def _urdf_spec(root: ET.Element, name: str | None) -> dict:
     for row, r in zip(rows, radii if radii is not None else ()):
         if r > 0:  # 0: that joint's radius is the default
             row["radius"] = float(r)
+    wrist_row = _urdf_wrist(rows.pop(), extra) if wrist else None
+    revolute = revolute[:3]
     if speed is None:  # the joints' velocity limits; a joint without one gets the slowest given (none: pi/2 rad/s)
         given = [v if np.isfinite(v) and 0 < v < 1e300 else None for *_, v in revolute]
         known = [v for v in given if v is not None]
@@ -376,7 +441,27 @@ def _urdf_spec(root: ET.Element, name: str | None) -> dict:
         "home_q": None if home is None else home.tolist(),
         "workspace": None if ws_v is None else ws_v.reshape(3, 2).tolist(),
         **({} if hand is None else {"hand_radius": float(hand[0])}),
+        **({} if wrist_row is None else {"wrist": wrist_row}),
     }
+
+
+def _urdf_wrist(row: dict, extra: Any) -> dict:
+    """The wrist of a URDF's fourth revolute joint's D-H ``row`` and the ``<assistive_arm_gym>`` element's rule."""
+    if abs(row["d"]) > 1e-9 or abs(row["alpha"]) > 1e-9 or row["a"] <= 0:
+        raise ValueError(f"the wrist {row['name']!r}'s row must be Rz(offset) Tx(length): d = alpha = 0, length > 0")
+    level = extra("wrist_level", 0, text=True)
+    if level not in ("true", "false"):
+        raise ValueError(f"<{EXTRAS_TAG}> wrist_level must be true or false, got {level!r}")
+    pitch = extra("wrist_pitch", 1)
+    if pitch is None:
+        raise ValueError(f"<{EXTRAS_TAG}> gives wrist_level but no wrist_pitch")
+    out = {"length": row["a"], "pitch": float(pitch[0]), "qlim": row["qlim"], "level": level == "true"}
+    out |= {"offset": row["offset"], "name": row["name"] or "wrist"}
+    for key in ("max_speed", "radius"):
+        v = extra(f"wrist_{key}", 1)
+        if v is not None:
+            out[key] = float(v[0])
+    return out
 
 
 def _dh(offset: float, d: float, a: float, alpha: float) -> np.ndarray:
