@@ -10,7 +10,7 @@ import pytest
 
 from assistive_arm_gym.commands.urdf import main as urdf_main
 from assistive_arm_gym.evaluation.indicators import HV_SCALE, hv_scale
-from assistive_arm_gym.sim.arm import ArmSpec, forward_kinematics
+from assistive_arm_gym.sim.arm import ArmSpec, forward_kinematics, wrist_angle
 from assistive_arm_gym.sim.ik import inverse_kinematics, numerical_ik
 from assistive_arm_gym.sim.tasks import Workspace, make_run_tasks, paper_task, reachable_paper_tasks
 
@@ -20,7 +20,7 @@ EXAMPLES = sorted(p for p in ARMS.glob("*.toml") if not p.name.endswith(".calibr
 
 def test_the_examples_are_the_paper_arm_and_two_of_real_world_size():
     names = {p.stem: ArmSpec.from_file(p) for p in EXAMPLES}
-    assert set(names) == {"paper", "desktop", "large"}
+    assert set(names) == {"paper", "desktop", "large", "so101", "open_manipulator_x"}  # the last two: tests/sim/test_wrist.py
     assert names["paper"] == ArmSpec()  # the file is the default arm, exactly
     assert names["desktop"].reach == pytest.approx(0.24) and np.allclose(np.abs(names["desktop"].qlim), np.pi / 2)
     assert names["large"].reach > ArmSpec().reach
@@ -55,7 +55,10 @@ def test_fk_of_the_file_equals_the_urdfs(path, tmp_path):
     names = [j.name or f"joint{i + 1}" for i, j in enumerate(spec.joints)]
     rng = np.random.default_rng(0)
     for q in rng.uniform(spec.qlim[:, 0], spec.qlim[:, 1], size=(50, 3)):
-        robot.update_cfg(dict(zip(names, q)))
+        cfg = dict(zip(names, q))
+        if spec.wrist is not None:  # the URDF's fourth joint, at the angle the wrist's rule gives it
+            cfg[spec.wrist.name] = float(wrist_angle(q, spec))
+        robot.update_cfg(cfg)
         np.testing.assert_allclose(robot.get_transform("hand")[:3, 3], forward_kinematics(q, spec), atol=1e-9)
 
 
@@ -69,7 +72,7 @@ def test_numerical_ik_agrees_with_the_analytic_solution_where_both_apply():
         both = ana.success & num.success
         np.testing.assert_allclose(forward_kinematics(num.q[both], spec), hand[both], atol=1e-6)
         np.testing.assert_allclose(forward_kinematics(ana.q[both], spec), hand[both], atol=1e-9)
-        assert set(num.reason[~num.success]) <= {"out of reach", "joint limits"}
+        assert set(num.reason[~num.success]) <= {"out of reach", "joint limits", "wrist limits"}
     far = numerical_ik(np.array([2.0, 0.0, 0.0]), ArmSpec())
     assert not far.success and far.reason == "out of reach" and np.isnan(far.q).all()
 
