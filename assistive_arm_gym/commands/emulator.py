@@ -13,12 +13,13 @@ import time
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
+import numpy as np
 import tyro
 
 from assistive_arm_gym.hardware.calibration import Calibration, load_calibration
 from assistive_arm_gym.hardware.emulator import make_emulator
 from assistive_arm_gym.hardware.pty_board import format_event
-from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.arm import ArmSpec, wrist_angle
 from assistive_arm_gym.util.cli_help import optional
 from assistive_arm_gym.util.signals import StopSignals
 from assistive_arm_gym.util.strict import cut
@@ -98,7 +99,7 @@ class EmulatorConfig:
 
     @property
     def bus_ids(self) -> tuple[int, ...]:
-        return _bus_calibration(self.calibration).channels if self.calibration else self.ids
+        return tuple(j.channel for j in _bus_calibration(self.calibration).servos) if self.calibration else self.ids
 
     def emulator_options(self) -> dict:
         """The options :func:`make_emulator` takes for this board."""
@@ -108,7 +109,13 @@ class EmulatorConfig:
             options.update(silent=self.silent, corrupt=self.corrupt, duplicate=self.duplicate)
         if self.calibration is not None:
             cal, spec = _bus_calibration(self.calibration), ArmSpec.from_file(self.arm) if self.arm else ArmSpec()
-            options["positions"] = {i: round(float(c)) for i, c in zip(cal.channels, cal.pulses(spec.home))}
+            home = np.asarray(spec.home, dtype=np.float64)
+            if cal.wrist is not None and spec.wrist is not None:
+                home = np.append(home, wrist_angle(home, spec))
+            elif cal.wrist is not None:
+                home = np.append(home, 0.0)
+            ids = [j.channel for j in cal.servos]
+            options["positions"] = {i: round(float(c)) for i, c in zip(ids, cal.servo_counts(home))}
         return options
 
 

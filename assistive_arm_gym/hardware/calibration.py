@@ -30,7 +30,7 @@ A bus-servo arm (the servos report where they are; deploy plays it closed loop):
     goal_time = 1.0
     max_load = 0.8           # stop when a servo measures more than this share of its rated load
     on_stop = "hold"         # "hold": hold the measured pose with torque on; "torque_off": go limp
-    [joints.shoulder]        # likewise upper_arm and lower_arm
+    [joints.shoulder]        # likewise upper_arm and lower_arm (and wrist, for an arm file's [wrist])
     id = 1                   # the servo's bus id
     zero = 2048              # counts at θ = 0 (4096 counts a turn)
     invert = false
@@ -141,6 +141,27 @@ class Calibration:
     """Bus servos: the share of its rated load above which a servo counts as stalled or blocked."""
     on_stop: str = "hold"
     """Bus servos: what a stop on a fault leaves (:data:`ON_STOP`)."""
+    wrist: JointCalibration | None = None
+    """Bus servos: the wrist pitch servo of an arm file's ``[wrist]`` (``[joints.wrist]``; its angle follows the wrist's rule)."""
+
+    @property
+    def servos(self) -> tuple[JointCalibration, ...]:
+        """The three joints' servos, then the wrist's if there is one."""
+        return self.joints + ((self.wrist,) if self.wrist is not None else ())
+
+    @property
+    def servo_names(self) -> tuple[str, ...]:
+        return JOINT_NAMES[: len(self.joints)] + (("wrist",) if self.wrist is not None else ())
+
+    def servo_counts(self, q: np.ndarray) -> np.ndarray:
+        """Commands ``[..., n]`` for the angles ``q[..., n]`` of :attr:`servos` (n = 3, or 4 with a wrist)."""
+        q = np.asarray(q, dtype=np.float64)
+        return np.stack([j.pulse(q[..., i]) for i, j in enumerate(self.servos)], axis=-1)
+
+    def servo_angles(self, counts: np.ndarray) -> np.ndarray:
+        """Angles ``[..., n]`` (rad) of :attr:`servos` for their positions ``counts[..., n]``."""
+        c = np.asarray(counts, dtype=np.float64)
+        return np.stack([j.angle(c[..., i]) for i, j in enumerate(self.servos)], axis=-1)
 
     @property
     def is_bus(self) -> bool:
@@ -169,7 +190,7 @@ class Calibration:
     @property
     def limits(self) -> dict[int, tuple[float, float]]:
         """Allowed pulse range per channel, µs (gripper: between its open and closed pulses)."""
-        out = {j.channel: (j.min_us, j.max_us) for j in self.joints}
+        out = {j.channel: (j.min_us, j.max_us) for j in self.servos}
         if self.gripper is not None:
             g = self.gripper
             out[g.channel] = (min(g.open_us, g.closed_us), max(g.open_us, g.closed_us))
@@ -327,22 +348,23 @@ def parse_calibration(data: dict, source: str = "<calibration>") -> Calibration:
     return Calibration(board, baud, rate, tuple(joints), gripper, source)
 
 
-def _joint_tables(data: dict, source: str) -> dict:
-    """``data["joints"]``, checked to hold exactly the tables of :data:`JOINT_NAMES`."""
+def _joint_tables(data: dict, source: str, extra: tuple[str, ...] = ()) -> dict:
+    """``data["joints"]``, checked to hold exactly the tables of :data:`JOINT_NAMES` (and maybe ``extra``)."""
     joints_table = data["joints"]
     if not isinstance(joints_table, dict):
         raise CalibrationError(f"{source}: joints must be tables [joints.shoulder], [joints.upper_arm], [joints.lower_arm]")
+    allowed = JOINT_NAMES + extra
     for name in joints_table:
-        if name not in JOINT_NAMES:
-            close = difflib.get_close_matches(name, JOINT_NAMES, n=1)
+        if name not in allowed:
+            close = difflib.get_close_matches(name, allowed, n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise CalibrationError(f"{source}: unknown joint [joints.{name}]{hint}; allowed joints: {', '.join(JOINT_NAMES)}")
+            raise CalibrationError(f"{source}: unknown joint [joints.{name}]{hint}; allowed joints: {', '.join(allowed)}")
     missing = [n for n in JOINT_NAMES if n not in joints_table]
     if missing:
         raise CalibrationError(
             f"{source}: missing joint table{'s' if len(missing) > 1 else ''} {', '.join(f'[joints.{n}]' for n in missing)}"
         )
-    for name in JOINT_NAMES:
+    for name in (n for n in allowed if n in joints_table):
         if not isinstance(joints_table[name], dict):
             raise CalibrationError(f"{source}: [joints.{name}] must be a table, got {_show(joints_table[name])}")
     return joints_table
@@ -384,10 +406,10 @@ def _parse_bus(data: dict, source: str) -> Calibration:
     on_stop = data.get("on_stop", "hold")
     if on_stop not in ON_STOP:
         raise CalibrationError(f"{source}: on_stop must be one of {', '.join(map(repr, ON_STOP))}, got {_show(on_stop)}")
-    tables = _joint_tables(data, source)
+    tables = _joint_tables(data, source, extra=("wrist",))
     joints: list[JointCalibration] = []
     used: dict[int, str] = {}
-    for name in JOINT_NAMES:
+    for name in (n for n in (*JOINT_NAMES, "wrist") if n in tables):
         t, where = tables[name], f"{source}: [joints.{name}]"
         _check_keys(t, where, _BUS_JOINT_KEYS, ("id", "zero", "min", "max"))
         servo = t["id"]
@@ -411,4 +433,5 @@ def _parse_bus(data: dict, source: str) -> Calibration:
                 _positive(t, "path_tolerance", where, path_tol), _positive(t, "goal_tolerance", where, goal_tol),
             )
         )  # fmt: skip
-    return Calibration(board, baud, rate, tuple(joints), None, source, goal_time, max_load, on_stop)
+    wrist = joints.pop() if len(joints) == 4 else None
+    return Calibration(board, baud, rate, tuple(joints), None, source, goal_time, max_load, on_stop, wrist)

@@ -20,7 +20,7 @@ import numpy as np
 
 from assistive_arm_gym.hardware.board import PORT_ERRORS, BoardError
 from assistive_arm_gym.hardware.bus import BusServoBoard, ServoState
-from assistive_arm_gym.hardware.calibration import JOINT_NAMES, Calibration
+from assistive_arm_gym.hardware.calibration import Calibration
 from assistive_arm_gym.hardware.dynamixel import DynamixelBoard
 from assistive_arm_gym.hardware.feetech import FeetechBoard
 from assistive_arm_gym.hardware.player import EXIT_BOARD, EXIT_INTERRUPTED, EXIT_OK, CommandLog, RecordingPort
@@ -32,6 +32,7 @@ __all__ = [
     "EXIT_OFF_PATH",
     "BUS_BOARD_CLASSES",
     "bus_board",
+    "bus_commands",
     "encode_goals",
     "read_bytes",
     "Trace",
@@ -51,7 +52,14 @@ BUS_BOARD_CLASSES: dict[str, type[BusServoBoard]] = {"feetech": FeetechBoard, "d
 
 def bus_board(cal: Calibration, port, log: CommandLog | None = None) -> BusServoBoard:
     """The board of a bus-servo calibration on an open port (two retries for a read)."""
-    return BUS_BOARD_CLASSES[cal.board](port, cal.channels, log=log, limits=cal.limits, retries=2)
+    ids = tuple(j.channel for j in cal.servos)
+    return BUS_BOARD_CLASSES[cal.board](port, ids, log=log, limits=cal.limits, retries=2)
+
+
+def bus_commands(cal: Calibration, q_cmd: np.ndarray) -> list[dict[int, float]]:
+    """``{servo id: counts}`` per pose of ``q_cmd[T, n]`` (the three joints, then the wrist's angle)."""
+    ids = [j.channel for j in cal.servos]
+    return [{i: float(c) for i, c in zip(ids, row)} for row in cal.servo_counts(q_cmd)]
 
 
 def encode_goals(cal: Calibration, commands: Sequence[Mapping[int, float]]) -> list[bytes]:
@@ -70,8 +78,9 @@ def read_bytes(cal: Calibration) -> int:
     """Bytes on the wire, both ways, of one period's sync read of the three servos' state."""
     cls = BUS_BOARD_CLASSES[cal.board]
     address, length = cls.STATE_BLOCK
-    request = cls.encode_sync_read(address, length, cal.channels)
-    return len(request) + len(cal.channels) * (cls.STATUS_HEADER + cls.status_size(length)[1])
+    ids = [j.channel for j in cal.servos]
+    request = cls.encode_sync_read(address, length, ids)
+    return len(request) + len(ids) * (cls.STATUS_HEADER + cls.status_size(length)[1])
 
 
 class Trace:
@@ -88,7 +97,10 @@ class Trace:
         self._f.flush()
 
     def row(self, t: float, step: int, segment: str, q_cmd: np.ndarray, q: np.ndarray, load: np.ndarray) -> None:
-        self._w.writerow([f"{t:.4f}", step, segment, *(f"{v:.6f}" for v in (*q_cmd, *q)), *(f"{v:.3f}" for v in load)])
+        """One period; the wrist's columns stay empty for an arm without a wrist servo."""
+        angles = [f"{v:.6f}" for v in q_cmd[:3]] + [f"{v:.6f}" for v in q[:3]] + [f"{v:.3f}" for v in load[:3]]
+        wrist = [f"{q_cmd[3]:.6f}", f"{q[3]:.6f}", f"{load[3]:.3f}"] if len(q) > 3 else ["", "", ""]
+        self._w.writerow([f"{t:.4f}", step, segment, *angles, *wrist])
         self._f.flush()
 
     def close(self) -> None:
@@ -117,11 +129,12 @@ class _OffPath(Exception):
 
 
 def _state(board: BusServoBoard, cal: Calibration) -> tuple[np.ndarray, np.ndarray]:
-    """The measured angles (rad) and loads of the three joints, one sync read."""
-    states: Mapping[int, ServoState] = board.read_state(cal.channels)
-    counts = np.array([states[i].position for i in cal.channels], dtype=np.float64)
-    load = np.array([states[i].load for i in cal.channels])
-    return cal.angles(counts), load
+    """The measured angles (rad) and loads of the servos (the three joints, the wrist), one sync read."""
+    ids = [j.channel for j in cal.servos]
+    states: Mapping[int, ServoState] = board.read_state(ids)
+    counts = np.array([states[i].position for i in ids], dtype=np.float64)
+    load = np.array([states[i].load for i in ids])
+    return cal.servo_angles(counts), load
 
 
 def _fmt(q: np.ndarray) -> str:
@@ -130,8 +143,8 @@ def _fmt(q: np.ndarray) -> str:
 
 def _check(cal: Calibration, k: int, t: float, ref: np.ndarray, q: np.ndarray, load: np.ndarray, goal: bool = False) -> None:
     """``_OffPath`` if a joint is beyond its tolerance from ``ref`` or a servo over the load limit."""
-    for i, j in enumerate(cal.joints):
-        name = f"q{i + 1} ({JOINT_NAMES[i]}, servo {j.channel})"
+    for i, j in enumerate(cal.servos):
+        name = f"q{i + 1} ({cal.servo_names[i]}, servo {j.channel})"
         if abs(load[i]) > cal.max_load:
             raise _OffPath(
                 f"{name} measures {abs(load[i]) * 100:.0f} % of its rated load at step {k} (t = {t:.2f} s), above max_load "
@@ -147,20 +160,21 @@ def _check(cal: Calibration, k: int, t: float, ref: np.ndarray, q: np.ndarray, l
             )
 
 
-def _start(board: BusServoBoard, cal: Calibration, plan: MotionPlan, trace: Trace | None) -> tuple[str, np.ndarray]:
+def _start(board: BusServoBoard, cal: Calibration, q_cmd: np.ndarray, trace: Trace | None) -> tuple[str, np.ndarray]:
     """Ping the servos and read where they are; refuse (``_OffPath``, nothing written) if that is
     not the plan's first pose within the path tolerance; then hold it with torque on."""
     ident = board.open()
     q, load = _state(board, cal)
     if trace is not None:
-        trace.row(0.0, -1, "measured", plan.q[0], q, load)
-    far = [i for i, j in enumerate(cal.joints) if j.path_tolerance is not None and abs(q[i] - plan.q[0, i]) > j.path_tolerance]
+        trace.row(0.0, -1, "measured", q_cmd[0], q, load)
+    far = [i for i, j in enumerate(cal.servos) if j.path_tolerance is not None and abs(q[i] - q_cmd[0, i]) > j.path_tolerance]
     if far:
         raise _OffPath(
-            f"the arm is at {_fmt(q)}, not at the plan's first pose {_fmt(plan.q[0])} (q{far[0] + 1} differs by "
-            f"{abs(q[far[0]] - plan.q[0, far[0]]):.3f} rad): bring it to its home pose first; nothing was written"
+            f"the arm is at {_fmt(q)}, not at the plan's first pose {_fmt(q_cmd[0])} ({cal.servo_names[far[0]]} differs by "
+            f"{abs(q[far[0]] - q_cmd[0, far[0]]):.3f} rad): bring it to its home pose first; nothing was written"
         )
-    board.write_goals({i: float(c) for i, c in zip(cal.channels, cal.pulses(q))})  # hold here, then torque
+    ids = [j.channel for j in cal.servos]
+    board.write_goals({i: float(c) for i, c in zip(ids, cal.servo_counts(q))})  # hold here, then torque
     board.torque(True)
     return ident, q
 
@@ -177,9 +191,9 @@ def _leave(board: BusServoBoard, cal: Calibration, ok: bool) -> str:
             return "torque off: the arm is limp"
         except _FAILURES:
             return "torque off failed: the servos that answered hold the measured pose"
-    where = board.positions
-    if all(i in where for i in cal.channels):
-        q = cal.angles(np.array([where[i] for i in cal.channels], dtype=np.float64))
+    where, ids = board.positions, [j.channel for j in cal.servos]
+    if all(i in where for i in ids):
+        q = cal.servo_angles(np.array([where[i] for i in ids], dtype=np.float64))
         return f"holding the measured pose {_fmt(q)}, torque on"
     return "holding the measured pose, torque on"
 
@@ -188,14 +202,15 @@ def play_closed_loop(
     board: BusServoBoard,
     cal: Calibration,
     plan: MotionPlan,
-    commands: Sequence[Mapping[int, float]],
+    q_cmd: np.ndarray,
     *,
     log: CommandLog | None = None,
     trace: Trace | None = None,
     stop: threading.Event | None = None,
 ) -> ClosedLoopResult:
-    """Play ``commands`` (counts by servo id, one per plan pose) one per period, reading the servos
-    after each; then wait up to ``cal.goal_time`` for every joint to reach its goal tolerance.
+    """Play the angles ``q_cmd[T, n]`` (one row per plan pose: the three joints, then the wrist's
+    angle if the calibration has a wrist servo) one per period, reading the servos after each; then
+    wait up to ``cal.goal_time`` for every joint to reach its goal tolerance.
 
     Step ``k``'s measured angles are checked against step ``k - 1``'s commanded ones (the goal the
     servos have had a whole period to follow) within each joint's path tolerance, and every load
@@ -207,7 +222,8 @@ def play_closed_loop(
     period = plan.period
     with StopSignals() as sig:
         try:
-            ident, q = _start(board, cal, plan, trace)
+            commands = bus_commands(cal, q_cmd)
+            ident, q = _start(board, cal, q_cmd, trace)
             if log is not None:
                 log.note(f"board: {ident}; measured start {_fmt(q)}")
             t0 = time.monotonic()
@@ -224,17 +240,17 @@ def play_closed_loop(
                 q, load = _state(board, cal)
                 t = time.monotonic() - t0
                 if trace is not None:
-                    trace.row(t, k, plan.segment[k], plan.q[k], q, load)
-                _check(cal, k, t, plan.q[max(k - 1, 0)], q, load)
+                    trace.row(t, k, plan.segment[k], q_cmd[k], q, load)
+                _check(cal, k, t, q_cmd[max(k - 1, 0)], q, load)
             if sig.received is None:
-                _await_goal(board, cal, plan, t0, trace)
+                _await_goal(board, cal, q_cmd, period, t0, trace)
         except _OffPath as exc:
             status, message = "off_path", str(exc)
         except _FAILURES as exc:
             status, message = "board_error", str(exc)
         if sig.received is not None and status == "done":
             status = "interrupted"
-            message = f"{signal.Signals(sig.received).name} received after {sent} of {len(commands)} commands"
+            message = f"{signal.Signals(sig.received).name} received after {sent} of {len(q_cmd)} commands"
         held = _leave(board, cal, status == "done") if board.torque_on else "nothing was written to the servos"
         if log is not None:
             log.note(f"{'done' if status == 'done' else 'stopping: ' + message}; {held}")
@@ -242,10 +258,10 @@ def play_closed_loop(
     return ClosedLoopResult(status, message, sent, ident, sig.received, held)
 
 
-def _await_goal(board: BusServoBoard, cal: Calibration, plan: MotionPlan, t0: float, trace: Trace | None) -> None:
+def _await_goal(board: BusServoBoard, cal: Calibration, q_cmd: np.ndarray, period: float, t0: float, trace: Trace | None) -> None:
     """Read the servos each period until every joint is within its goal tolerance of the last pose,
     at most ``cal.goal_time`` s; ``_OffPath`` naming the joint that is not."""
-    goal, n = plan.q[-1], len(plan.q)
+    goal, n = q_cmd[-1], len(q_cmd)
     deadline = time.monotonic() + cal.goal_time
     while True:
         q, load = _state(board, cal)
@@ -253,6 +269,6 @@ def _await_goal(board: BusServoBoard, cal: Calibration, plan: MotionPlan, t0: fl
         if trace is not None:
             trace.row(t, n, "goal", goal, q, load)
         _check(cal, n, t, goal, q, load, goal=time.monotonic() >= deadline)
-        if all(abs(q[i] - goal[i]) <= (j.goal_tolerance or math.inf) for i, j in enumerate(cal.joints)):
+        if all(abs(q[i] - goal[i]) <= (j.goal_tolerance or math.inf) for i, j in enumerate(cal.servos)):
             return
-        time.sleep(plan.period)
+        time.sleep(period)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import threading
@@ -16,7 +17,15 @@ import serial
 
 from assistive_arm_gym.hardware.board import Board
 from assistive_arm_gym.hardware.calibration import Calibration, CalibrationError, load_calibration
-from assistive_arm_gym.hardware.closed_loop import BUS_BOARD_CLASSES, Trace, bus_board, encode_goals, play_closed_loop, read_bytes
+from assistive_arm_gym.hardware.closed_loop import (
+    BUS_BOARD_CLASSES,
+    Trace,
+    bus_board,
+    bus_commands,
+    encode_goals,
+    play_closed_loop,
+    read_bytes,
+)
 from assistive_arm_gym.hardware.player import (
     EXIT_BOARD,
     EXIT_OK,
@@ -46,6 +55,7 @@ from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.sim.objectives import ObjectiveConfig
 from assistive_arm_gym.sim.scene import Scene, nearest
 from assistive_arm_gym.sim.tasks import Task, check_reachable, reachable_paper_tasks
+from assistive_arm_gym.sim.wrist import WristLimitError, check_wrist
 from assistive_arm_gym.util.cli_help import optional
 from assistive_arm_gym.util.strict import cut
 
@@ -243,6 +253,8 @@ class _Checked:
     source: Path
     plan: MotionPlan
     commands: list[dict[int, float]]
+    q_cmd: np.ndarray | None = None
+    """Bus servos: the angles sent per pose (the three joints, then the wrist's), rad."""
 
 
 def run_real_arm(
@@ -301,7 +313,13 @@ def _check(cfg: RealArmConfig, say: Callable[..., None]) -> _Checked:
     problems = validate_plan(plan, spec, cal, board_cls.quantize, traj, cfg.speed_scale)
     if scene is not None:
         problems += scene_problems(plan, spec, scene)
-    commands = plan_commands(plan, cal, gripper_us)
+    q_cmd = None
+    if cal.is_bus:
+        q_cmd = _with_wrist(plan, spec, cal)
+        commands = bus_commands(cal, q_cmd)
+        problems += _wrist_range_problems(q_cmd, cal)
+    else:
+        commands = plan_commands(plan, cal, gripper_us)
     if not problems and cal.is_bus:
         problems = wire_time_problems(plan, encode_goals(cal, commands), read_bytes(cal), cal.baud)
     elif not problems:
@@ -313,7 +331,38 @@ def _check(cfg: RealArmConfig, say: Callable[..., None]) -> _Checked:
         if len(problems) > MAX_PROBLEMS_SHOWN:
             lines.append(f"  ... and {len(problems) - MAX_PROBLEMS_SHOWN} more")
         raise _Rejected("\n".join(lines))
-    return _Checked(cal, board_cls, traj, source, plan, commands)
+    return _Checked(cal, board_cls, traj, source, plan, commands, q_cmd)
+
+
+def _with_wrist(plan: MotionPlan, spec: ArmSpec, cal: Calibration) -> np.ndarray:
+    """The plan's angles, and (an arm file with a ``[wrist]``) the wrist's angle its rule gives at
+    each pose, checked against the wrist's limits and speed at the plan's period; ``_Rejected`` if
+    the arm and the calibration disagree on the wrist or the wrist cannot follow."""
+    if (spec.wrist is None) != (cal.wrist is None):
+        has, lacks = ("the arm file", "the calibration") if spec.wrist is not None else ("the calibration", "the arm file")
+        raise _Rejected(f"{has} has a wrist and {lacks} has none: give both a wrist ([wrist], [joints.wrist]) or neither")
+    if spec.wrist is None:
+        return plan.q
+    try:
+        q4 = check_wrist(plan.q, dataclasses.replace(spec, dt=plan.period))
+    except WristLimitError as exc:
+        raise _Rejected(f"refusing to play: {exc}; nothing was sent") from None
+    return np.column_stack([plan.q, q4])
+
+
+def _wrist_range_problems(q_cmd: np.ndarray, cal: Calibration) -> list[str]:
+    """The wrist servo's commands against the calibration's range (the three joints are checked by validate_plan)."""
+    if cal.wrist is None:
+        return []
+    w, counts = cal.wrist, cal.servo_counts(q_cmd)[:, 3]
+    bad = np.flatnonzero((counts < w.min_us - 0.5) | (counts > w.max_us + 0.5))
+    if not len(bad):
+        return []
+    k = int(bad[0])
+    return [
+        f"pose {k}: the wrist needs {counts[k]:.0f} counts on servo {w.channel}, outside the calibration's "
+        f"{w.min_us:g}..{w.max_us:g}"
+    ]
 
 
 def _motion(cfg: RealArmConfig, arm: ArmSpec, scene: Scene | None, say: Callable[..., None]) -> tuple[Trajectory, ArmSpec, Path]:
@@ -455,7 +504,8 @@ def _send(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None], err: 
 def _send_bus(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None], err: TextIO, stop: threading.Event | None) -> int:
     """Play closed loop on a bus-servo arm (:func:`.closed_loop.play_closed_loop`), the commanded and
     measured angles traced to ``LOG.measured.csv``; say how it ended; the exit code."""
-    cal = checked.cal
+    cal, q_cmd = checked.cal, checked.q_cmd
+    assert q_cmd is not None
     log_path = Path(cfg.log) if cfg.log is not None else default_log_path(checked.source)
     try:
         cmd_log = CommandLog(log_path)
@@ -484,9 +534,7 @@ def _send_bus(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None], e
         print(f"assistive-arm deploy: refusing to play: {slow}; nothing was sent", file=err, flush=True)
         return EXIT_REJECTED
     try:
-        result = play_closed_loop(
-            bus_board(cal, ser, cmd_log), cal, checked.plan, checked.commands, log=cmd_log, trace=trace, stop=stop
-        )
+        result = play_closed_loop(bus_board(cal, ser, cmd_log), cal, checked.plan, q_cmd, log=cmd_log, trace=trace, stop=stop)
     finally:
         cmd_log.close()
         trace.close()

@@ -416,11 +416,13 @@ def bus_range_problems(spec: ArmSpec, calibration: Calibration) -> list[str]:
     """A bus-servo calibration's count range must hold the arm file's whole joint range: the arm
     may be anywhere in its limits, and the servo measures (and is sent) only what lies in the range."""
     problems = []
-    for i, j in enumerate(calibration.joints):
-        lo, hi = spec.qlim[i]
+    limits = [*spec.qlim] + ([spec.wrist.qlim] if spec.wrist is not None and calibration.wrist is not None else [])
+    names = [j.name or JOINT_NAMES[i] for i, j in enumerate(spec.joints)] + [spec.wrist.name if spec.wrist else "wrist"]
+    for i, j in enumerate(calibration.servos[: len(limits)]):
+        lo, hi = limits[i]
         counts = np.sort(j.pulse(np.array([lo, hi])))
         if counts[0] < j.min_us - 0.5 or counts[1] > j.max_us + 0.5:
-            name = spec.joints[i].name or JOINT_NAMES[i]
+            name = names[i]
             problems.append(
                 f"q{i + 1} ({name}): the arm's limits [{lo:.4f}, {hi:.4f}] rad need {counts[0]:.0f}..{counts[1]:.0f} counts on "
                 f"servo {j.channel}, outside the calibration's range {j.min_us:g}..{j.max_us:g}: narrow the arm file's qlim "

@@ -26,11 +26,14 @@ MEASURED_COLUMNS = [
     "load1",
     "load2",
     "load3",
+    "q4_cmd",
+    "q4",
+    "load4",
 ]
 """A closed-loop play's trace (``LOG.measured.csv``, written by deploy on a bus-servo arm, drawn by
 ``assistive-arm report --measured``): time since the first goal (s), the plan's step and segment,
 the commanded angles of that step and the angles (rad) and loads (share of rated) measured right
-after it was sent."""
+after it was sent; the wrist's (q4) are empty for an arm without a wrist servo."""
 
 MOEA_FRONT_COLUMNS = [
     "id",

@@ -191,3 +191,56 @@ def test_dry_run_prints_the_sync_writes_and_opens_no_port(tmp_path, capsys):
     out = capsys.readouterr().out
     periods = [line for line in out.splitlines() if line.strip().endswith("'") and " s " in line]
     assert len(periods) > 10 and all("ff ff fd 00 fe" in line for line in periods)  # a Protocol 2.0 sync write each
+
+
+@pytest.mark.parametrize(
+    "arm, goal",
+    [("so101", ("0.30", "0.05", "0.20")), ("open_manipulator_x", ("0.22", "0.05", "0.15"))],
+)
+def test_the_real_arm_files_play_on_their_emulated_servos_with_the_tool_level(tmp_path, arm, goal, capsys):
+    """The example calibrations on emulators started from them (``emulator --calibration --arm``):
+    four servos, the wrist's following the level rule; the tool's measured pitch stays within 0.5°."""
+    from assistive_arm_gym.commands.emulator import EmulatorConfig
+
+    cal, arm_file = ROOT / "examples" / "arms" / f"{arm}.calibration.toml", ROOT / "examples" / "arms" / f"{arm}.toml"
+    cfg = EmulatorConfig(calibration=str(cal), arm=str(arm_file))
+    with make_emulator(cfg.board_name, **cfg.emulator_options()) as emu:
+        argv = ["--calibration", cal, "--arm", arm_file, "--reference", "joint", "--goal", *goal, "--settle", "0.2"]
+        rc = deploy([str(a) for a in (*argv, "--port", emu.port, "--log", tmp_path / "p.log")])
+    assert rc == EXIT_OK, capsys.readouterr().err
+    rows = [r for r in read_trace(tmp_path / "p.measured.csv") if r["segment"] in ("trajectory", "goal")]
+    spec = ArmSpec.from_file(arm_file)
+    assert spec.wrist is not None and spec.wrist.level
+    j2, j3, w = spec.joints[1], spec.joints[2], spec.wrist
+    # the tool's elevation in the arm's plane: the sum of the pitch joints' angles and offsets
+    pitch = np.array([float(r["q2"]) + j2.offset + float(r["q3"]) + j3.offset + float(r["q4"]) + w.offset for r in rows])
+    moved = np.ptp([float(r["q2"]) for r in rows])
+    assert moved > 0.1 and np.rad2deg(np.ptp(pitch)) < 0.5, (moved, np.rad2deg(np.ptp(pitch)))
+
+
+@pytest.mark.parametrize(
+    "arm, goal",
+    [("so101", ("0.30", "0.05", "0.20")), ("open_manipulator_x", ("0.22", "0.05", "0.15"))],
+)
+def test_a_gentle_preset_pick_plays_closed_loop_on_the_emulated_arm(tmp_path, arm, goal, capsys):
+    """The whole way: train the gentle preset for the arm file (quick), pick the glass-of-water
+    controller, roll it out and play it on the emulated servos, the measured path inside tolerance."""
+    from assistive_arm_gym.commands.emulator import EmulatorConfig
+    from assistive_arm_gym.commands.select import main as select
+    from assistive_arm_gym.commands.train import main as train
+
+    cal, arm_file = ROOT / "examples" / "arms" / f"{arm}.calibration.toml", ROOT / "examples" / "arms" / f"{arm}.toml"
+    run, glass = tmp_path / "run", tmp_path / "glass.safetensors"
+    quick = ["--quick", "--no-figures", "--no-progress"]
+    assert train(["--preset", "gentle", "--arm", str(arm_file), *quick, "--out", str(run)]) == 0
+    assert select([str(run), "--profile", "glass_of_water", "--out", str(glass)]) == 0
+    cfg = EmulatorConfig(calibration=str(cal), arm=str(arm_file))
+    with make_emulator(cfg.board_name, **cfg.emulator_options()) as emu:
+        argv = ["--calibration", cal, "--arm", arm_file, "--controller", glass, "--goal", *goal, "--settle", "0.2"]
+        rc = deploy([str(a) for a in (*argv, "--port", emu.port, "--log", tmp_path / "p.log")])
+    out = capsys.readouterr()
+    assert rc == EXIT_OK, out.err
+    assert "reached the goal" in out.out and "every joint within its tolerances" in out.out
+    rows = read_trace(tmp_path / "p.measured.csv")
+    played = [r for r in rows if r["segment"] == "trajectory"]
+    assert len(played) > 20
