@@ -33,6 +33,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "compare": ("compare", "compare a MOEA run with an RL run on held-out tasks"),
     "deploy": ("deploy", "play a trajectory or a controller on the real arm"),
     "emulator": ("emulator", "emulate a servo board on a pseudo-terminal"),
+    "calibrate": ("calibrate", "write a bus-servo arm's calibration from its servos (or a LeRobot file)"),
     "urdf": ("urdf", "write the arm as URDF"),
     "gui": ("gui", "the simulator GUI in the browser (the [gui] extra)"),
 }

@@ -57,6 +57,8 @@ from assistive_arm_gym.util.strict import parse_toml
 __all__ = [
     "JOINT_NAMES",
     "BUS_BOARDS",
+    "BUS_DEFAULTS",
+    "COUNTS_PER_RAD",
     "ON_STOP",
     "JointCalibration",
     "GripperCalibration",
