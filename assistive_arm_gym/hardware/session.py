@@ -533,11 +533,20 @@ def _send_bus(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None], e
         trace.close()
         print(f"assistive-arm deploy: refusing to play: {slow}; nothing was sent", file=err, flush=True)
         return EXIT_REJECTED
+    board = bus_board(cal, ser, cmd_log)
     try:
-        result = play_closed_loop(bus_board(cal, ser, cmd_log), cal, checked.plan, q_cmd, log=cmd_log, trace=trace, stop=stop)
+        result = play_closed_loop(board, cal, checked.plan, q_cmd, log=cmd_log, trace=trace, stop=stop)
     finally:
         cmd_log.close()
         trace.close()
+    if result.status == "board_error" and not board.models:  # not one servo answered its ping
+        print(
+            f"assistive-arm deploy: no {cal.board} servo answers on {cfg.port} at {cal.baud} baud: not a servo bus, "
+            f"the wrong board or baud rate, or the servos unpowered ({result.message}); nothing was written",
+            file=err,
+            flush=True,
+        )
+        return EXIT_REJECTED
     if result.status == "done":
         sent = f"{result.commands_sent} commands sent to {result.identification}"
         say(f"done: {sent}, every joint within its tolerances; {result.held}")

@@ -147,6 +147,15 @@ def test_bad_bus_calibrations_are_one_line_and_nothing_is_sent(tmp_path, edit, m
     assert events == []  # not even a ping
 
 
+@pytest.mark.parametrize("other", ["ssc32", "dynamixel"])
+def test_a_port_that_is_not_this_servo_bus_is_one_line_exit_2(tmp_path, other, capsys):
+    with make_emulator(other, **({"ids": (1, 2, 3), "positions": at_home()} if other == "dynamixel" else {})) as emu:
+        rc, _ = play(tmp_path, "feetech", emu)
+    err = capsys.readouterr().err
+    assert rc == EXIT_REJECTED and len(err.strip().splitlines()) == 1, err
+    assert "no feetech servo answers" in err and "nothing was written" in err
+
+
 def test_an_unknown_servo_id_and_an_arm_away_from_home_write_nothing(tmp_path, capsys):
     with make_emulator("feetech", ids=(1, 2, 4), positions=at_home()) as emu:
         rc, _ = play(tmp_path, "feetech", emu)
