@@ -60,4 +60,5 @@ nav:
       - results/ray_scaling.md
       - results/search.md
       - results/quality.md
+      - results/live.md
   - API reference: api.md

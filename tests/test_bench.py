@@ -58,6 +58,11 @@ from tests.helpers import run_script
             ["--quick", "--seeds", "0", "--out", "{tmp}", "--docs", "{tmp}/page.md"],
             r"moea_picks_hv=0\.\d+ rl_hv=0\.\d+ reference_hv=0\.\d+ seeds=1",
         ),
+        (
+            "bench/live.py",
+            ["--quick", "--seeds", "0", "--tasks", "2", "--out", "{tmp}", "--docs", "{tmp}/live.md"],
+            r"sim_success=[01]\.\d+ live_success=[01]\.\d+ worst_live_hand_error_mm=\d+\.\d",
+        ),
         pytest.param(
             "bench/ray_scaling.py",
             ["--quick"],

@@ -91,6 +91,8 @@ class RealArmPanel:
             self.mirror_button = g.add_button("Send manual pose")
             self.stop_button = g.add_button("STOP", color="red")
             self.arm_status = g.add_markdown("not connected" if arm_controls else ARM_CONTROLS_OFF)
+            self.measured_text = g.add_markdown("")
+            """A bus-servo arm's commanded and measured joint angles, live while a motion is sent."""
         for b in (self.connect_button, self.send_button, self.mirror_button):
             b.disabled = not arm_controls
         for s in self.joint_sliders:
@@ -170,12 +172,22 @@ class RealArmPanel:
         self.sends += 1
         csv_path = write_trajectory_csv(self.send_folder / f"send-{self.sends:03d}.csv", traj)
         scene = self.scene.to_file(self.send_folder / "scene.toml") if self.scene is not None else None
+        log = csv_path.with_suffix(".log")
         cfg = RealArmConfig(
-            calibration=Path(self.cal_input.value), port=self.serial_input.value, trajectory=csv_path, settle=0.2, scene=scene
+            calibration=Path(self.cal_input.value),
+            port=self.serial_input.value,
+            trajectory=csv_path,
+            settle=0.2,
+            scene=scene,
+            log=log,
         )
         self.stop_event.clear()
         out, err = io.StringIO(), io.StringIO()
         self.arm_status.content = "sending ..."
+
+        sent = threading.Event()
+        self.measured_text.content = ""
+        threading.Thread(target=self._watch, args=(log.with_suffix(".measured.csv"), sent), daemon=True).start()
 
         def work() -> None:
             try:
@@ -185,15 +197,36 @@ class RealArmPanel:
                     f"**failed** ({type(exc).__name__}: {exc}); the servos may not have been stopped: check the arm"
                 )
                 return
+            finally:
+                sent.set()
             err_text = err.getvalue().strip()
             text = (out.getvalue().strip().splitlines() or [""])[-1]
-            verdict = {0: "done", 2: "refused, nothing sent", 3: "board failure, servos stopped", 130: "stopped"}.get(
-                code, f"exit {code}"
-            )
+            verdict = {
+                0: "done",
+                2: "refused, nothing sent",
+                3: "board failure, servos stopped",
+                4: "off its path, servos stopped",
+                130: "stopped",
+            }.get(code, f"exit {code}")
             self.arm_status.content = f"**{verdict}** (exit {code}): {err_text or text} (files: {csv_path.parent})"
 
         self.sending = threading.Thread(target=work, daemon=True)
         self.sending.start()
+
+    def _watch(self, trace: Path, sent: threading.Event) -> None:
+        """Show a bus-servo arm's last commanded and measured angles from the play's trace (deploy's
+        ``LOG.measured.csv``, written every period) until the send ends; a PWM board writes none."""
+        while not sent.wait(0.1):
+            self._show_measured(trace)
+        self._show_measured(trace)
+
+    def _show_measured(self, trace: Path) -> None:
+        try:
+            last = trace.read_text(encoding="utf-8").rstrip("\n").rsplit("\n", 1)[-1].split(",")
+            cmd, meas = [float(v) for v in last[3:6]], [float(v) for v in last[6:9]]
+        except (OSError, ValueError, IndexError):  # no trace (yet), or its header only
+            return
+        self.measured_text.content = f"commanded {fmt_vec(cmd)} rad  \nmeasured {fmt_vec(meas)} rad (step {last[1]}, {last[2]})"
 
     def shutdown(self, timeout: float = 10.0) -> None:
         """Before the server goes: stop a motion being sent (as STOP does), wait for its thread to

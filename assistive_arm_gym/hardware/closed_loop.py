@@ -2,7 +2,14 @@
 sync write and the servos' measured state comes back in one sync read; a joint that leaves the
 path tolerance, a servo over its load limit (stalled, blocked), an error bit or a servo that stops
 answering ends the play, as ros2_control's joint trajectory controller does with its path and
-goal tolerances. Every period's commanded and measured angles go to a CSV trace as they happen."""
+goal tolerances. Every period's commanded and measured angles go to a CSV trace as they happen.
+
+Live control (``deploy --live``, :func:`play_live`) runs the controller on the measured state: every
+control period of the arm (its ``dt``) the servos are read, the simulation core's lane takes the
+measured angles (:meth:`~assistive_arm_gym.sim.lanes.Lanes.measure`), the controller acts on the
+observation built from them and the core's one step gives the next joint angles, which are sent,
+as a policy on a real robot runs; the simulated rollout is the path the tolerance is checked
+against, and the faults stop it as they stop a replay."""
 
 from __future__ import annotations
 
@@ -26,6 +33,11 @@ from assistive_arm_gym.hardware.feetech import FeetechBoard
 from assistive_arm_gym.hardware.player import EXIT_BOARD, EXIT_INTERRUPTED, EXIT_OK, CommandLog, RecordingPort
 from assistive_arm_gym.hardware.trajectory import MotionPlan
 from assistive_arm_gym.rundir.columns import MEASURED_COLUMNS
+from assistive_arm_gym.sim.arm import ArmSpec, wrist_angle
+from assistive_arm_gym.sim.lanes import Lanes
+from assistive_arm_gym.sim.objectives import ObjectiveConfig
+from assistive_arm_gym.sim.scene import Scene
+from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS, observe, step
 from assistive_arm_gym.util.signals import StopSignals
 
 __all__ = [
@@ -38,6 +50,7 @@ __all__ = [
     "Trace",
     "ClosedLoopResult",
     "play_closed_loop",
+    "play_live",
 ]
 
 _FAILURES: tuple[type[Exception], ...] = (BoardError, *PORT_ERRORS)
@@ -62,14 +75,18 @@ def bus_commands(cal: Calibration, q_cmd: np.ndarray) -> list[dict[int, float]]:
     return [{i: float(c) for i, c in zip(ids, row)} for row in cal.servo_counts(q_cmd)]
 
 
-def encode_goals(cal: Calibration, commands: Sequence[Mapping[int, float]]) -> list[bytes]:
-    """The sync write each command puts on the wire, in order (what ``--dry-run`` prints)."""
+def encode_goals(cal: Calibration, commands: Sequence[Mapping[int, float]], period: float) -> list[bytes]:
+    """The sync write each command puts on the wire, in order (what ``--dry-run`` prints): goal and
+    speed of every servo, timed to arrive together after ``period`` (from the first command on)."""
     port = RecordingPort()
     board = bus_board(cal, port)
+    if commands:
+        board.positions = {i: round(c) for i, c in commands[0].items()}
+        board.torque_on = True  # as play leaves it before the first command
     out = []
     for cmd in commands:
         n = len(port.writes)
-        board.write_goals(cmd)
+        board.move(cmd, period)
         out.append(b"".join(port.writes[n:]))
     return out
 
@@ -171,7 +188,8 @@ def _start(board: BusServoBoard, cal: Calibration, q_cmd: np.ndarray, trace: Tra
     if far:
         raise _OffPath(
             f"the arm is at {_fmt(q)}, not at the plan's first pose {_fmt(q_cmd[0])} ({cal.servo_names[far[0]]} differs by "
-            f"{abs(q[far[0]] - q_cmd[0, far[0]]):.3f} rad): bring it to its home pose first; nothing was written"
+            f"{abs(q[far[0]] - q_cmd[0, far[0]]):.3f} rad): bring it there first (the arm file's home; with --live the "
+            "rollout's start); nothing was written"
         )
     ids = [j.channel for j in cal.servos]
     board.write_goals({i: float(c) for i, c in zip(ids, cal.servo_counts(q))})  # hold here, then torque
@@ -212,8 +230,10 @@ def play_closed_loop(
     angle if the calibration has a wrist servo) one per period, reading the servos after each; then
     wait up to ``cal.goal_time`` for every joint to reach its goal tolerance.
 
-    Step ``k``'s measured angles are checked against step ``k - 1``'s commanded ones (the goal the
-    servos have had a whole period to follow) within each joint's path tolerance, and every load
+    Each command goes out with every servo's speed timed to arrive after one period (so the joints
+    move together and a level wrist keeps the tool level on the way). Step ``k``'s measured angles
+    are checked against step ``k - 1``'s commanded ones (the goal the servos have had a whole period
+    to follow) within each joint's path tolerance, and every load
     against ``cal.max_load``. On a fault nothing more of the plan is sent: the servos hold where
     they are (or go limp, ``on_stop``). SIGINT / SIGTERM or ``stop`` end it the same way."""
     sent, ident = 0, ""
@@ -235,7 +255,7 @@ def play_closed_loop(
                     sig.received = int(signal.SIGINT)
                 if sig.received is not None:
                     break
-                board.write_goals(cmd)
+                board.move(cmd, period)  # every servo timed to arrive at the end of the period: the tool stays level
                 sent += 1
                 q, load = _state(board, cal)
                 t = time.monotonic() - t0
@@ -258,10 +278,12 @@ def play_closed_loop(
     return ClosedLoopResult(status, message, sent, ident, sig.received, held)
 
 
-def _await_goal(board: BusServoBoard, cal: Calibration, q_cmd: np.ndarray, period: float, t0: float, trace: Trace | None) -> None:
+def _await_goal(
+    board: BusServoBoard, cal: Calibration, q_cmd: np.ndarray, period: float, t0: float, trace: Trace | None, n: int | None = None
+) -> None:
     """Read the servos each period until every joint is within its goal tolerance of the last pose,
-    at most ``cal.goal_time`` s; ``_OffPath`` naming the joint that is not."""
-    goal, n = q_cmd[-1], len(q_cmd)
+    at most ``cal.goal_time`` s; ``_OffPath`` naming the joint that is not (``n``: the step it is counted as)."""
+    goal, n = q_cmd[-1], len(q_cmd) if n is None else n
     deadline = time.monotonic() + cal.goal_time
     while True:
         q, load = _state(board, cal)
@@ -272,3 +294,79 @@ def _await_goal(board: BusServoBoard, cal: Calibration, q_cmd: np.ndarray, perio
         if all(abs(q[i] - goal[i]) <= (j.goal_tolerance or math.inf) for i, j in enumerate(cal.servos)):
             return
         time.sleep(period)
+
+
+def _servo_angles(q: np.ndarray, spec: ArmSpec, cal: Calibration) -> np.ndarray:
+    """The three joints' angles ``q[T, 3]``, and the wrist's by its rule where the calibration has a wrist servo."""
+    q = np.atleast_2d(q)
+    return np.column_stack([q, wrist_angle(q, spec)]) if cal.wrist is not None and spec.wrist is not None else q
+
+
+def play_live(
+    board: BusServoBoard,
+    cal: Calibration,
+    spec: ArmSpec,
+    policy,
+    goal: np.ndarray,
+    q_sim: np.ndarray,
+    *,
+    objective: ObjectiveConfig | None = None,
+    scene: Scene | None = None,
+    log: CommandLog | None = None,
+    trace: Trace | None = None,
+    stop: threading.Event | None = None,
+) -> ClosedLoopResult:
+    """Run ``policy`` (``act``, ``obs_mode``, ``action_mode``) on the arm from where it is to ``goal``.
+
+    ``q_sim[T, 3]`` is the simulated rollout from the same start: the arm must be there at the
+    start (within the path tolerance, else nothing is written), and each period's measurement is
+    checked against its pose at that step (the last pose once the simulation has arrived). Ends
+    when the core says the lane is done (the goal reached), then waits for the goal tolerance."""
+    sent, ident = 0, ""
+    status: Literal["done", "interrupted", "board_error", "off_path"] = "done"
+    message = ""
+    ref = _servo_angles(q_sim, spec, cal)
+    with StopSignals() as sig:
+        try:
+            ident, q = _start(board, cal, ref, trace)
+            if log is not None:
+                log.note(f"board: {ident}; live control from the measured start {_fmt(q)}")
+            lanes = Lanes.start(spec, q[None, :3], np.asarray(goal, dtype=np.float64)[None], scene=scene)
+            commanded = ref[:1]
+            t0 = time.monotonic()
+            for k in range(MAX_EPISODE_STEPS):
+                wait = t0 + k * spec.dt - time.monotonic()
+                if wait > 0:
+                    time.sleep(wait)
+                if stop is not None and stop.is_set() and sig.received is None:
+                    sig.received = int(signal.SIGINT)
+                if sig.received is not None:
+                    break
+                if k:
+                    q, load = _state(board, cal)
+                    t = time.monotonic() - t0
+                    if trace is not None:
+                        trace.row(t, k - 1, "live", commanded[0], q, load)
+                    _check(cal, k, t, ref[min(k, len(ref) - 1)], q, load)
+                    lanes.measure(q[None, :3], spec)
+                if bool(lanes.done[0]):
+                    break
+                action = np.asarray(policy.act(observe(lanes, policy.obs_mode, spec)), dtype=np.float64)
+                step(lanes, action.reshape(1, 3), spec, objective, policy.action_mode, scene)
+                commanded = _servo_angles(lanes.q[:, 0], spec, cal)
+                board.move(bus_commands(cal, commanded)[0], spec.dt)
+                sent += 1
+            if sig.received is None:
+                _await_goal(board, cal, commanded, spec.dt, t0, trace, n=sent)
+        except _OffPath as exc:
+            status, message = "off_path", str(exc)
+        except _FAILURES as exc:
+            status, message = "board_error", str(exc)
+        if sig.received is not None and status == "done":
+            status = "interrupted"
+            message = f"{signal.Signals(sig.received).name} received after {sent} live steps"
+        held = _leave(board, cal, status == "done") if board.torque_on else "nothing was written to the servos"
+        if log is not None:
+            log.note(f"{'done' if status == 'done' else 'stopping: ' + message}; {held}")
+        board.close()
+    return ClosedLoopResult(status, message, sent, ident, sig.received, held)

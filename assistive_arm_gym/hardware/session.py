@@ -24,6 +24,7 @@ from assistive_arm_gym.hardware.closed_loop import (
     bus_commands,
     encode_goals,
     play_closed_loop,
+    play_live,
     read_bytes,
 )
 from assistive_arm_gym.hardware.player import (
@@ -116,6 +117,9 @@ class RealArmConfig:
     """Set the gripper to 'open' or 'closed' with the first command (needs [gripper] in the calibration)."""
     dry_run: bool = False
     """Print the exact bytes of every move and send nothing (the port is not opened)."""
+    live: bool = False
+    """Bus servos with --controller: run the controller on the measured state every period (from where the arm is,
+    the rollout's start), its simulated rollout the path the tolerance is checked against; without: play the rollout."""
     quiet: bool = False
     """With --dry-run: print the summary only, not every move's bytes."""
     timeout: float = 0.5
@@ -255,6 +259,8 @@ class _Checked:
     commands: list[dict[int, float]]
     q_cmd: np.ndarray | None = None
     """Bus servos: the angles sent per pose (the three joints, then the wrist's), rad."""
+    spec: ArmSpec | None = None
+    """The arm the motion was checked against."""
 
 
 def run_real_arm(
@@ -296,6 +302,8 @@ def _check(cfg: RealArmConfig, say: Callable[..., None]) -> _Checked:
     scene = Scene.from_file(cfg.scene) if cfg.scene is not None else None
     cal = load_calibration(cfg.calibration)
     board_cls = BUS_BOARD_CLASSES[cal.board] if cal.is_bus else board_class(cal.board)
+    if cfg.live and not cal.is_bus:
+        raise _Rejected(f"--live needs bus servos that report where they are (board = feetech or dynamixel), not {cal.board}")
     if cal.is_bus and bus_range_problems(arm, cal):
         raise _Rejected(bus_range_problems(arm, cal)[0])
     traj, spec, source = _motion(cfg, arm, scene, say)
@@ -321,7 +329,7 @@ def _check(cfg: RealArmConfig, say: Callable[..., None]) -> _Checked:
     else:
         commands = plan_commands(plan, cal, gripper_us)
     if not problems and cal.is_bus:
-        problems = wire_time_problems(plan, encode_goals(cal, commands), read_bytes(cal), cal.baud)
+        problems = wire_time_problems(plan, encode_goals(cal, commands, plan.period), read_bytes(cal), cal.baud)
     elif not problems:
         encoded = encode_commands(board_cls, commands, plan.period, cal.limits)
         problems = wire_time_problems(plan, encoded, board_cls.query_bytes, cal.baud)
@@ -331,7 +339,7 @@ def _check(cfg: RealArmConfig, say: Callable[..., None]) -> _Checked:
         if len(problems) > MAX_PROBLEMS_SHOWN:
             lines.append(f"  ... and {len(problems) - MAX_PROBLEMS_SHOWN} more")
         raise _Rejected("\n".join(lines))
-    return _Checked(cal, board_cls, traj, source, plan, commands, q_cmd)
+    return _Checked(cal, board_cls, traj, source, plan, commands, q_cmd, spec)
 
 
 def _with_wrist(plan: MotionPlan, spec: ArmSpec, cal: Calibration) -> np.ndarray:
@@ -410,6 +418,8 @@ def _check_triples(cfg: RealArmConfig) -> None:
 
 def _check_settings(cfg: RealArmConfig) -> None:
     """``_Rejected`` if --timeout or --speed-scale is out of range or --log would overwrite an input."""
+    if cfg.live and cfg.controller is None:
+        raise _Rejected("--live runs a controller on the measured state: give --controller FILE")
     if not 0 < cfg.timeout <= MAX_TIMEOUT_S:
         raise _Rejected(f"--timeout is the wait for a board's reply, in (0, {MAX_TIMEOUT_S:g}] s; got {cfg.timeout:.4g}")
     if not (math.isfinite(cfg.speed_scale) and cfg.speed_scale > 0):
@@ -450,7 +460,7 @@ def _dry_run(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None]) ->
         say(f"{t:8.3f} s {plan.segment[k]:<10} {data.hex(' ')}  {data!r}")
 
     if cal.is_bus:
-        for k, data in enumerate(encode_goals(cal, commands)):
+        for k, data in enumerate(encode_goals(cal, commands, plan.period)):
             show(k, k * plan.period, data)
         return EXIT_OK
     board = checked.board_cls(RecordingPort(), limits=cal.limits)
@@ -535,7 +545,10 @@ def _send_bus(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None], e
         return EXIT_REJECTED
     board = bus_board(cal, ser, cmd_log)
     try:
-        result = play_closed_loop(board, cal, checked.plan, q_cmd, log=cmd_log, trace=trace, stop=stop)
+        if cfg.live:
+            result = _play_live(cfg, checked, board, say, cmd_log, trace, stop)
+        else:
+            result = play_closed_loop(board, cal, checked.plan, q_cmd, log=cmd_log, trace=trace, stop=stop)
     finally:
         cmd_log.close()
         trace.close()
@@ -554,3 +567,14 @@ def _send_bus(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None], e
     what = {"interrupted": "interrupted", "board_error": "servo failure", "off_path": "stopped"}[result.status]
     print(f"assistive-arm deploy: {what}: {result.message}; {result.held}", file=err, flush=True)
     return result.exit_code
+
+
+def _play_live(cfg: RealArmConfig, checked: _Checked, board, say: Callable[..., None], log, trace, stop):
+    """``--live``: the controller run on the measured state (:func:`.closed_loop.play_live`)."""
+    from assistive_arm_gym.policies.controller import load_controller  # torch: only a controller's play needs it
+
+    net, goal, spec = load_controller(str(cfg.controller)), np.asarray(cfg.goal, dtype=np.float64), checked.spec
+    assert spec is not None
+    scene = Scene.from_file(cfg.scene) if cfg.scene is not None else None
+    say(f"live: {net.obs_mode} observations from the measured angles every {spec.dt:g} s")
+    return play_live(board, checked.cal, spec, net, goal, checked.traj.q, scene=scene, log=log, trace=trace, stop=stop)

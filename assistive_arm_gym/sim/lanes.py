@@ -155,6 +155,17 @@ class Lanes:
             collided=hit,
         )
 
+    def measure(self, q: np.ndarray, spec: ArmSpec) -> None:
+        """Take joint angles ``q`` (N, 3) measured on real arms as the lanes' own, and the hand and its
+        distance to the goal with them (live control: the next observation and step start from where
+        each arm is, not from where the simulation put it). The hand's last step ``delta`` becomes
+        the move from the simulated pose to the measured one added to it, so velocities stay the arm's."""
+        q = np.ascontiguousarray(np.asarray(q, dtype=np.float64).reshape(-1, 3).T, dtype=self.q.dtype)
+        hand = hand_components(q, spec)
+        self.delta += hand - self.hand
+        self.q[...], self.hand[...] = q, hand
+        self.dist[...] = np.sqrt(((self.goal - hand) ** 2).sum(axis=0))
+
     @property
     def reached(self) -> np.ndarray:
         """Lanes whose hand came within the tolerance of the goal without touching the scene, (N,)."""

@@ -36,3 +36,32 @@ def test_the_sends_folder_is_removed_when_the_gui_stops(tmp_path):
         emu.close()
     assert not folder.exists()
     assert app.real_arm.send_folder is None
+
+
+def test_a_bus_servo_arm_shows_its_measured_angles_beside_the_commanded_ones(tmp_path):
+    import numpy as np
+
+    from assistive_arm_gym.hardware.calibration import COUNTS_PER_RAD
+    from assistive_arm_gym.sim.arm import ArmSpec
+    from tests.hardware.test_closed_loop import write_bus_calibration
+
+    cal = write_bus_calibration(tmp_path / "cal.toml", "feetech", rate_hz=20)
+    text = cal.read_text().replace("min = 1024", "min = 300").replace("max = 3072", "max = 3800")
+    cal.write_text(text)
+    home = {i + 1: round(2048 + COUNTS_PER_RAD * q) for i, q in enumerate(ArmSpec().home)}
+    emu = make_emulator("feetech", ids=(1, 2, 3), positions=home).start()
+    server, app, _ = serve(GuiConfig(port=_free_port(), calibration=str(cal), port_serial=emu.port), token="t" * 43)
+    try:
+        arm = app.real_arm
+        arm.send(manual=True)
+        assert arm.sending is not None
+        arm.sending.join(30)
+        assert "**done** (exit 0)" in arm.arm_status.content, arm.arm_status.content
+        shown = arm.measured_text.content
+        assert "commanded (" in shown and "measured (" in shown, shown
+        cmd, meas = (np.array([float(v) for v in part.split("(")[1].split(")")[0].split(",")]) for part in shown.split("rad")[:2])
+        assert np.abs(cmd - meas).max() < 0.05  # the servos are where they were told
+    finally:
+        app.shutdown()
+        server.stop()
+        emu.close()

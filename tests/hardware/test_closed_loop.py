@@ -253,3 +253,44 @@ def test_a_gentle_preset_pick_plays_closed_loop_on_the_emulated_arm(tmp_path, ar
     rows = read_trace(tmp_path / "p.measured.csv")
     played = [r for r in rows if r["segment"] == "trajectory"]
     assert len(played) > 20
+
+
+@pytest.fixture(scope="module")
+def so101_glass(tmp_path_factory):
+    """A quick gentle-preset run for the SO-101 and its glass-of-water pick, as a controller file."""
+    from assistive_arm_gym.commands.select import main as select
+    from assistive_arm_gym.commands.train import main as train
+
+    d = tmp_path_factory.mktemp("so101")
+    arm = ROOT / "examples" / "arms" / "so101.toml"
+    quick = ["--quick", "--no-figures", "--no-progress"]
+    assert train(["--preset", "gentle", "--arm", str(arm), *quick, "--out", str(d / "run")]) == 0
+    assert select([str(d / "run"), "--profile", "glass_of_water", "--out", str(d / "glass.safetensors")]) == 0
+    return d / "glass.safetensors"
+
+
+@pytest.mark.parametrize("fault", [None, "stall"])
+def test_live_control_reaches_the_goal_and_stops_on_a_stall(tmp_path, so101_glass, fault, capsys):
+    from assistive_arm_gym.commands.emulator import EmulatorConfig
+
+    cal, arm = ROOT / "examples" / "arms" / "so101.calibration.toml", ROOT / "examples" / "arms" / "so101.toml"
+    cfg = EmulatorConfig(calibration=str(cal), arm=str(arm))
+    with make_emulator(cfg.board_name, **cfg.emulator_options()) as emu:
+        if fault:
+            _inject_on_goal(emu, 15, fault)  # mid-motion: the live steps are 50 ms apart
+        argv = ["--calibration", cal, "--arm", arm, "--controller", so101_glass, "--goal", "0.30", "0.05", "0.20", "--live"]
+        rc = deploy([str(a) for a in (*argv, "--port", emu.port, "--log", tmp_path / "p.log")])
+    out = capsys.readouterr()
+    rows = read_trace(tmp_path / "p.measured.csv")
+    live = [r for r in rows if r["segment"] == "live"]
+    assert len(live) > 10 and "live: paper observations from the measured angles" in out.out
+    if fault is None:
+        assert rc == EXIT_OK, out.err
+        spec = ArmSpec.from_file(arm)
+        from assistive_arm_gym.sim.arm import forward_kinematics
+
+        last = np.array([float(rows[-1][f"q{i}"]) for i in (1, 2, 3)])
+        assert np.linalg.norm(forward_kinematics(last, spec) - np.array([0.30, 0.05, 0.20])) < 0.015  # measured hand at the goal
+    else:
+        assert rc == EXIT_OFF_PATH and "servo 2" in out.err and "rated load" in out.err, out.err
+        assert int(live[-1]["step"]) <= 15 + 2
