@@ -65,9 +65,9 @@ class SceneView:
             check_free(start_q, goal, self.spec, self.scene)
 
     def draw_arm(self, q: np.ndarray) -> None:
-        """Draw the arm at the pose ``q`` (3,), red if it touches a box."""
+        """Draw the arm at the pose ``q`` (3,), red if it touches a box (with a wrist: its tool to the tip too)."""
         frames = joint_frames(q, self.spec)
-        pts = np.vstack([np.zeros(3), self.spec.shoulder, frames[1, :3, 3], frames[2, :3, 3]])
+        pts = np.vstack([np.zeros(3), self.spec.shoulder, *(frames[i, :3, 3] for i in range(1, len(frames)))])
         segs = np.stack([pts[:-1], pts[1:]], axis=1)
         hit = self.touching(q) is not None
         self.links = self.server.scene.add_line_segments("/arm/links", segs, colors=RED if hit else LINK, thickness=0.025)

@@ -76,3 +76,19 @@ def test_a_run_trained_in_a_scene_is_shown_in_it_and_another_scene_is_refused(tm
     finally:
         app.shutdown()
         server.stop()
+
+
+def test_an_arm_with_a_level_wrist_is_drawn_to_its_tools_tip():
+    from assistive_arm_gym.sim.arm import ArmSpec, forward_kinematics
+
+    arm = "examples/arms/so101.toml"
+    server, app, _ = serve(GuiConfig(port=_free_port(), arm=arm), token="t" * 43)
+    try:
+        spec = ArmSpec.from_file(arm)
+        app.view.draw_arm(np.asarray(spec.home))
+        segs = np.asarray(app.view.links.points)
+        assert segs.shape[0] == 4  # base to shoulder, upper arm, forearm, and the tool
+        np.testing.assert_allclose(segs[-1, 1], forward_kinematics(np.asarray(spec.home), spec), atol=1e-6)
+    finally:
+        app.shutdown()
+        server.stop()
