@@ -552,13 +552,15 @@ def _send_bus(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None], e
     finally:
         cmd_log.close()
         trace.close()
-    if result.status == "board_error" and not board.models:  # not one servo answered its ping
-        print(
-            f"assistive-arm deploy: no {cal.board} servo answers on {cfg.port} at {cal.baud} baud: not a servo bus, "
-            f"the wrong board or baud rate, or the servos unpowered ({result.message}); nothing was written",
-            file=err,
-            flush=True,
-        )
+    if result.status == "board_error" and board.torque_on is None:  # the pings or the first read failed: bad input
+        if board.models:  # some servos answered: an id of the calibration is not on the bus, or two share one
+            text = f"{result.message}; nothing was written"
+        else:
+            text = (
+                f"no {cal.board} servo answers on {cfg.port} at {cal.baud} baud: not a servo bus, the wrong board or "
+                f"baud rate, or the servos unpowered ({result.message}); nothing was written"
+            )
+        print(f"assistive-arm deploy: {text}", file=err, flush=True)
         return EXIT_REJECTED
     if result.status == "done":
         sent = f"{result.commands_sent} commands sent to {result.identification}"

@@ -160,7 +160,13 @@ def test_an_unknown_servo_id_and_an_arm_away_from_home_write_nothing(tmp_path, c
     with make_emulator("feetech", ids=(1, 2, 4), positions=at_home()) as emu:
         rc, _ = play(tmp_path, "feetech", emu)
         writes = [ev for ev in emu.events if ev.kind in ("sync_write", "write")]
-    assert rc == EXIT_BOARD and "no status packet from servo 3" in capsys.readouterr().err and writes == []
+    err = capsys.readouterr().err
+    assert rc == EXIT_REJECTED and "no status packet from servo 3" in err and "nothing was written" in err and writes == []
+    with make_emulator("feetech", ids=(1, 2, 3), positions=at_home(), duplicate=(2,)) as emu:  # two servos on id 2
+        rc, _ = play(tmp_path, "feetech", emu)
+        writes = [ev for ev in emu.events if ev.kind in ("sync_write", "write")]
+    err = capsys.readouterr().err
+    assert rc == EXIT_REJECTED and "two servos with id 2" in err and len(err.strip().splitlines()) == 1 and writes == []
     away = {**at_home(), 2: 2048}
     with make_emulator("feetech", ids=(1, 2, 3), positions=away) as emu:
         rc, _ = play(tmp_path, "feetech", emu)
