@@ -52,6 +52,7 @@ import numpy as np
 
 from assistive_arm_gym.hardware.bus import COUNTS_PER_TURN
 from assistive_arm_gym.hardware.pwm import BOARDS, SSC32, Maestro
+from assistive_arm_gym.util.input_file import MIB, read_input
 from assistive_arm_gym.util.strict import parse_toml
 
 __all__ = [
@@ -213,7 +214,9 @@ def load_calibration(path: str | Path) -> Calibration:
     """Read and validate a calibration TOML file; raises :class:`CalibrationError` naming the problem."""
     path = Path(path)
     try:
-        raw = path.read_bytes()
+        raw = read_input(path, "calibration file", MIB)
+    except ValueError as exc:
+        raise CalibrationError(str(exc)) from None
     except OSError as exc:
         raise CalibrationError(f"{path}: cannot read the calibration file ({exc.strerror or exc})") from None
     try:

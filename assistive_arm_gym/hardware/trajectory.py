@@ -25,6 +25,7 @@ from assistive_arm_gym.hardware.calibration import JOINT_NAMES, Calibration
 from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.sim.minimum_jerk import MIN_JERK_PEAK, minimum_jerk_s
 from assistive_arm_gym.sim.scene import Scene, clearance, segment_names
+from assistive_arm_gym.util.input_file import MIB, read_input
 from assistive_arm_gym.util.strict import strict_float
 
 __all__ = [
@@ -108,15 +109,21 @@ class Trajectory:
         return Trajectory(tau, q)
 
 
+MAX_TRAJECTORY_BYTES = 64 * MIB
+"""A trajectory CSV larger than this is refused before it is read (about a million samples)."""
+
+
 def read_trajectory_csv(path: str | Path) -> Trajectory:
     """Read a ``t,q1,q2,q3`` CSV; raises :class:`TrajectoryError` naming the line that is wrong."""
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8-sig")  # a leading byte-order mark is not part of the header
-    except OSError as exc:
-        raise TrajectoryError(f"{path}: cannot read the trajectory file ({exc.strerror or exc})") from None
+        text = read_input(path, "trajectory file", MAX_TRAJECTORY_BYTES).decode("utf-8-sig")  # a leading BOM is not the header
     except UnicodeDecodeError as exc:
         raise TrajectoryError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+    except ValueError as exc:  # a FIFO, a device, too large
+        raise TrajectoryError(str(exc)) from None
+    except OSError as exc:
+        raise TrajectoryError(f"{path}: cannot read the trajectory file ({exc.strerror or exc})") from None
     rows = list(csv.reader(text.splitlines()))
     if not rows:
         raise TrajectoryError(f"{path}: empty file; expected the header {','.join(TRAJECTORY_HEADER)}")

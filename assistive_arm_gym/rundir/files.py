@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
+from assistive_arm_gym.util.input_file import MIB, read_input
 from assistive_arm_gym.util.strict import parse_json
 
 __all__ = ["RunError", "write_atomic", "write_json", "write_text", "write_csv", "read_json", "read_csv"]
@@ -64,10 +65,14 @@ def write_csv(path: str | Path, columns: Sequence[str], rows: Sequence[dict]) ->
     return write_atomic(path, write)
 
 
+MAX_RUN_FILE_BYTES = 64 * MIB
+"""A run directory's JSON or CSV file larger than this is refused before it is read."""
+
+
 def read_json(path: str | Path) -> Any:
     path = Path(path)
     try:
-        return parse_json(path.read_text(encoding="utf-8"), finite=False)
+        return parse_json(read_input(path, "run file", MAX_RUN_FILE_BYTES).decode("utf-8"), finite=False)
     except FileNotFoundError:
         raise RunError(f"{path}: no such file") from None
     except (OSError, ValueError) as exc:
@@ -77,9 +82,9 @@ def read_json(path: str | Path) -> Any:
 def read_csv(path: str | Path) -> list[dict]:
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_input(path, "run file", MAX_RUN_FILE_BYTES).decode("utf-8")
+        return list(csv.DictReader(io.StringIO(text, newline="")))
     except FileNotFoundError:
         raise RunError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except (OSError, ValueError, csv.Error) as exc:  # a cell past the csv module's limit is a csv.Error
         raise RunError(f"{path}: not readable ({exc})") from None
-    return list(csv.DictReader(io.StringIO(text, newline="")))

@@ -48,6 +48,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from assistive_arm_gym.util.input_file import read_input
 from assistive_arm_gym.util.strict import check_keys, finite_number, parse_toml, strict_float, toml_str
 
 __all__ = ["read_arm_file", "write_arm_file", "read_urdf", "write_urdf", "urdf_extras"]
@@ -58,6 +59,8 @@ _WRIST = {"name", "length", "pitch", "level", "offset", "qlim", "max_speed", "ra
 _WORKSPACE = ("x", "y", "z")
 MAX_FILE_BYTES = 1 << 20
 """Arm files and URDFs larger than this are refused before they are parsed."""
+MAX_URDF_JOINTS = 64
+"""A URDF with more joints than this is not an arm here (refused before its chain is walked)."""
 
 
 def _numbers(v: Any, n: int, where: str) -> tuple[float, ...]:
@@ -67,11 +70,10 @@ def _numbers(v: Any, n: int, where: str) -> tuple[float, ...]:
 
 
 def _read_bytes(path: Path, what: str) -> bytes:
-    if not path.is_file():
-        raise ValueError(f"{path}: no such {what}")
-    if path.stat().st_size > MAX_FILE_BYTES:
-        raise ValueError(f"{path}: larger than {MAX_FILE_BYTES} bytes; not an {what}")
-    return path.read_bytes()
+    try:
+        return read_input(path, what, MAX_FILE_BYTES)
+    except FileNotFoundError as exc:
+        raise ValueError(str(exc)) from None
 
 
 def read_arm_file(path: str | Path) -> dict:
@@ -350,6 +352,8 @@ def _urdf_spec(root: ET.Element, name: str | None) -> dict:
     if root.tag != "robot":
         raise ValueError(f"the root element is <{root.tag}>, not <robot>")
     joints = root.findall("joint")
+    if len(joints) > MAX_URDF_JOINTS:
+        raise ValueError(f"{len(joints)} joints; an arm's URDF here has at most {MAX_URDF_JOINTS}")
     by_parent: dict[str, list[ET.Element]] = {}
     children = set()
     for j in joints:
@@ -364,6 +368,7 @@ def _urdf_spec(root: ET.Element, name: str | None) -> dict:
     link, T_fixed = roots[0], np.eye(4)
     revolute: list[tuple[str, tuple[float, float], float]] = []
     fixed_between: list[np.ndarray] = []
+    seen = {link}
     while by_parent.get(link):
         nxt = by_parent[link]
         if len(nxt) != 1:
@@ -397,6 +402,9 @@ def _urdf_spec(root: ET.Element, name: str | None) -> dict:
         else:
             raise ValueError(f"joint {jname!r} is {kind!r}; only revolute, continuous and fixed joints map to D-H rows")
         link = j.find("child").get("link", "")  # type: ignore[union-attr]
+        if link in seen:  # a chain that loops back would be walked for ever
+            raise ValueError(f"joint {jname!r} leads back to link {link!r}: the chain loops; a serial chain is needed")
+        seen.add(link)
     fixed_between.append(T_fixed)  # from the last revolute joint to the tip
     extras = root.find(EXTRAS_TAG)
     wrist = extras is not None and extras.get("wrist_level") is not None

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from assistive_arm_gym.sim.arm import LINK_RADIUS, ArmSpec, wrist_angle
+from assistive_arm_gym.util.input_file import MIB, read_input
 from assistive_arm_gym.util.strict import check_keys, finite_number, parse_toml, toml_str
 
 __all__ = [
@@ -136,12 +137,12 @@ class Scene:
     def from_file(cls, path: str | Path) -> Scene:
         """The scene of a TOML scene file; ``ValueError`` naming the file and what is wrong."""
         path = Path(path)
-        if not path.is_file():
-            raise ValueError(f"{path}: no such scene file")
-        if path.stat().st_size > 1 << 20:
-            raise ValueError(f"{path}: larger than 1 MiB; not a scene file")
         try:
-            return cls.from_dict(parse_toml(path.read_bytes().decode("utf-8")))
+            raw = read_input(path, "scene file", MIB)
+        except FileNotFoundError as exc:
+            raise ValueError(str(exc)) from None
+        try:
+            return cls.from_dict(parse_toml(raw.decode("utf-8")))
         except (ValueError, UnicodeDecodeError) as exc:
             raise ValueError(f"{path}: {exc}") from None
 

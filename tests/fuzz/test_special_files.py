@@ -1,0 +1,91 @@
+"""Input files that are not files: a FIFO (which would block a plain read for good), a device
+(``/dev/zero`` never ends), a symlink to one, a directory, a file past its size cap; and a URDF
+whose chain loops. Each reader refuses them at once with one line naming the file."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from assistive_arm_gym.hardware.calibration import load_calibration
+from assistive_arm_gym.hardware.trajectory import read_trajectory_csv
+from assistive_arm_gym.rundir.files import read_csv, read_json
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.scene import Scene
+from tests.helpers import ROOT
+
+READERS = {
+    "arm file": ArmSpec.from_file,
+    "URDF": ArmSpec.from_urdf,
+    "scene": Scene.from_file,
+    "calibration": load_calibration,
+    "trajectory": read_trajectory_csv,
+    "run JSON": read_json,
+    "run CSV": read_csv,
+}
+
+
+def _special(tmp_path: Path, kind: str) -> Path:
+    if kind == "fifo":
+        os.mkfifo(tmp_path / "fifo")
+        return tmp_path / "fifo"
+    if kind == "dev_zero":
+        return Path("/dev/zero")
+    if kind == "symlink_to_urandom":
+        (tmp_path / "link").symlink_to("/dev/urandom")
+        return tmp_path / "link"
+    if kind == "directory":
+        return tmp_path
+    big = tmp_path / "big"
+    with big.open("wb") as f:  # sparse: past every cap without writing it
+        f.truncate(65 * (1 << 20))
+    return big
+
+
+@pytest.mark.timeout(10)
+@pytest.mark.parametrize("kind", ["fifo", "dev_zero", "symlink_to_urandom", "directory", "too_large"])
+@pytest.mark.parametrize("reader", list(READERS))
+def test_a_special_or_huge_input_file_is_refused_at_once(tmp_path, reader, kind):
+    path = _special(tmp_path, kind)
+    with pytest.raises(ValueError) as info:
+        READERS[reader](path)
+    text = str(info.value)
+    assert str(path) in text and "\n" not in text, text
+    expected = "more than" if kind == "too_large" else ("a FIFO" if kind == "fifo" else "not a file")
+    assert expected in text, text
+
+
+JOINT = '<joint name="{}" type="fixed"><parent link="{}"/><child link="{}"/></joint>'
+
+
+@pytest.mark.timeout(20)
+@pytest.mark.parametrize("loop", ["l2", "l1"])  # back to an earlier link, or a link its own child
+def test_a_urdf_whose_chain_loops_is_refused_at_once(tmp_path, loop):
+    if loop == "l2":
+        links, joints = ("base", "l1", "l2"), [("j0", "base", "l1"), ("j1", "l1", "l2"), ("j2", "l2", "l1")]
+    else:
+        links, joints = ("base", "l1"), [("j0", "base", "l1"), ("j1", "l1", "l1")]
+    urdf = tmp_path / "loop.urdf"
+    body = "".join(f'<link name="{n}"/>' for n in links) + "".join(JOINT.format(*j) for j in joints)
+    urdf.write_text(f'<robot name="loop">{body}</robot>')
+    argv = ["urdf", "--from-urdf", str(urdf), "--out", str(tmp_path / "a.toml")]
+    proc = subprocess.run([sys.executable, "-m", "assistive_arm_gym.commands", *argv], capture_output=True, text=True, timeout=15)
+    assert proc.returncode == 2 and "the chain loops" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+@pytest.mark.timeout(30)
+def test_deploy_refuses_a_fifo_calibration_and_trajectory_without_hanging(tmp_path):
+    os.mkfifo(tmp_path / "cal.toml")
+    os.mkfifo(tmp_path / "motion.csv")
+    cal_ok = ROOT / "deploy" / "calibration.example.toml"
+    for cal, traj in ((tmp_path / "cal.toml", ROOT / "examples" / "motion.csv"), (cal_ok, tmp_path / "motion.csv")):
+        argv = ["deploy", "--calibration", str(cal), "--trajectory", str(traj), "--dry-run"]
+        proc = subprocess.run(
+            [sys.executable, "-m", "assistive_arm_gym.commands", *argv], capture_output=True, text=True, timeout=20
+        )
+        assert proc.returncode == 2 and "a FIFO, not a file" in proc.stderr, proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1
