@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from assistive_arm_gym.sim.objectives import scalar_weights
+from assistive_arm_gym.util.input_file import MIB, read_input
 from assistive_arm_gym.util.strict import parse_json
 
 __all__ = [
@@ -71,7 +72,7 @@ def load_profiles(path: str | Path | None = None) -> dict[str, dict]:
     profiles = {k: dict(v) for k, v in PROFILES.items()}
     if path is not None:
         try:
-            extra = parse_json(Path(path).read_text(encoding="utf-8"))
+            extra = parse_json(read_input(path, "profiles file", MIB).decode("utf-8"))
         except (OSError, ValueError) as exc:
             raise ValueError(f"{path}: not a readable JSON profiles file ({exc})") from None
         if not isinstance(extra, dict):

@@ -26,6 +26,7 @@ from assistive_arm_gym.hardware.calibration import (
     parse_calibration,
 )
 from assistive_arm_gym.sim.arm import ArmSpec, wrist_angle
+from assistive_arm_gym.util.input_file import MIB, read_input
 
 __all__ = ["SweptJoint", "measure_calibration", "from_lerobot", "calibration_toml", "range_notes"]
 
@@ -109,8 +110,8 @@ def from_lerobot(path: str | Path, spec: ArmSpec, names: Mapping[str, str] | Non
     file's joint names (the SO-101's are LeRobot's)."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        data = json.loads(read_input(path, "LeRobot calibration", MIB).decode("utf-8"))
+    except (OSError, ValueError) as exc:  # unreadable, a special file, too large, not UTF-8, not JSON
         raise CalibrationError(f"{path}: not a readable LeRobot calibration JSON ({exc})") from None
     if not isinstance(data, dict):
         raise CalibrationError(f"{path}: a LeRobot calibration is a JSON object of motors")

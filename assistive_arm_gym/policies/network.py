@@ -16,6 +16,7 @@ import numpy as np
 from assistive_arm_gym.sim import step as core
 from assistive_arm_gym.sim.actions import check_action_mode
 from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.util.input_file import MIB, read_input
 from assistive_arm_gym.util.strict import cut, parse_json
 
 __all__ = [
@@ -228,7 +229,7 @@ def read_selected(run_dir: str | Path) -> dict[str, dict]:
     if not path.is_file():
         return {}
     try:
-        data = parse_json(path.read_text(encoding="utf-8"), finite=False)
+        data = parse_json(read_input(path, "selected.json", MIB).decode("utf-8"), finite=False)
     except (OSError, ValueError) as exc:
         raise ValueError(f"{path}: not readable JSON ({exc})") from None
     if not isinstance(data, dict):
