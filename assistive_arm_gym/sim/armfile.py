@@ -348,9 +348,8 @@ def read_urdf(path: str | Path, name: str | None = None) -> dict:
         raise ValueError(f"{path}: {exc}") from None
 
 
-def _urdf_spec(root: ET.Element, name: str | None) -> dict:
-    if root.tag != "robot":
-        raise ValueError(f"the root element is <{root.tag}>, not <robot>")
+def _joints_by_parent(root: ET.Element) -> tuple[dict[str, list[ET.Element]], str]:
+    """The URDF's joints by their parent link, and its one root link (at most :data:`MAX_URDF_JOINTS` joints)."""
     joints = root.findall("joint")
     if len(joints) > MAX_URDF_JOINTS:
         raise ValueError(f"{len(joints)} joints; an arm's URDF here has at most {MAX_URDF_JOINTS}")
@@ -365,7 +364,14 @@ def _urdf_spec(root: ET.Element, name: str | None) -> dict:
     roots = [lk.get("name", "") for lk in root.findall("link") if lk.get("name", "") not in children]
     if len(roots) != 1:
         raise ValueError(f"expected one root link, found {len(roots)}")
-    link, T_fixed = roots[0], np.eye(4)
+    return by_parent, roots[0]
+
+
+def _urdf_spec(root: ET.Element, name: str | None) -> dict:
+    if root.tag != "robot":
+        raise ValueError(f"the root element is <{root.tag}>, not <robot>")
+    by_parent, first = _joints_by_parent(root)
+    link, T_fixed = first, np.eye(4)
     revolute: list[tuple[str, tuple[float, float], float]] = []
     fixed_between: list[np.ndarray] = []
     seen = {link}
