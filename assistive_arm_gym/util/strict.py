@@ -51,14 +51,46 @@ def cut(text: str, limit: int = MAX_LINE, max_lines: int = 40) -> str:
     return "\n".join(shown)
 
 
+MAX_INT_DIGITS = 19
+"""Whole numbers in input files fit in 64 bits (TOML's own rule), so at most this many digits: a
+400-digit one would overflow where it becomes a float."""
+
+
+def _big_int(n: int) -> ValueError:
+    digits = len(str(abs(n)))
+    return ValueError(f"a whole number of {digits} digits; numbers here fit in 64 bits (at most {MAX_INT_DIGITS} digits)")
+
+
+def _check_ints(v: Any) -> None:
+    """``ValueError`` for a whole number beyond 64 bits anywhere in parsed TOML (lists and tables walked)."""
+    stack = [v]
+    while stack:
+        x = stack.pop()
+        if isinstance(x, dict):
+            stack.extend(x.values())
+        elif isinstance(x, list):
+            stack.extend(x)
+        elif isinstance(x, int) and not isinstance(x, bool) and not -(2**63) <= x < 2**63:
+            raise _big_int(x)
+
+
 def parse_toml(text: str) -> dict[str, Any]:
-    """``tomllib.loads(text)``; ``ValueError`` (the parser's message) for invalid or too deeply nested TOML."""
+    """``tomllib.loads(text)``; ``ValueError`` (the parser's message) for invalid or too deeply nested
+    TOML, and for a whole number beyond 64 bits."""
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(str(exc)) from None
     except RecursionError:  # the parser recurses once per nested array or inline table
         raise ValueError(TOO_DEEP) from None
+    except ValueError as exc:  # Python's own cap on int("..."): more than 4300 digits
+        if "integer string conversion" not in str(exc):
+            raise
+        raise ValueError(
+            f"a whole number of thousands of digits; numbers here fit in 64 bits (at most {MAX_INT_DIGITS} digits)"
+        ) from None
+    _check_ints(data)
+    return data
 
 
 def parse_json(text: str, finite: bool = True) -> Any:
@@ -72,10 +104,17 @@ def parse_json(text: str, finite: bool = True) -> Any:
         value = float(cell)
         return value if math.isfinite(value) else refuse(cut(cell, 40))
 
+    def whole(cell: str) -> int:
+        if len(cell.lstrip("-")) > MAX_INT_DIGITS:
+            raise ValueError(
+                f"a whole number of {len(cell.lstrip('-'))} digits; numbers here fit in 64 bits (at most {MAX_INT_DIGITS} digits)"
+            )
+        return int(cell)
+
     try:
         if finite:
-            return json.loads(text, parse_constant=refuse, parse_float=number)
-        return json.loads(text)
+            return json.loads(text, parse_constant=refuse, parse_float=number, parse_int=whole)
+        return json.loads(text, parse_int=whole)
     except RecursionError:
         raise ValueError(TOO_DEEP) from None
 
@@ -91,7 +130,11 @@ def check_keys(keys, known, where: str) -> None:
 
 def finite_number(v: Any, where: str) -> float:
     """``v`` (a real number, not a bool) as a finite float, or ``ValueError`` naming ``where``."""
-    if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+    try:
+        ok = not isinstance(v, bool) and isinstance(v, numbers.Real) and math.isfinite(v)
+    except OverflowError:  # a whole number too large for a float
+        ok = False
+    if not ok:
         raise ValueError(cut(f"{where} must be a finite number, got {v!r}"))
     return float(v)
 

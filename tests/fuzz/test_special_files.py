@@ -1,6 +1,6 @@
 """Input files that are not files: a FIFO (which would block a plain read for good), a device
-(``/dev/zero`` never ends), a symlink to one, a directory, a file past its size cap; and a URDF
-whose chain loops. Each reader refuses them at once with one line naming the file."""
+(``/dev/zero`` never ends), a symlink to one, a directory, a file past its size cap; a URDF whose
+chain loops; a whole number of hundreds of digits. Each reader refuses them at once, in one line."""
 
 from __future__ import annotations
 
@@ -10,6 +10,8 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from assistive_arm_gym.hardware.calibration import load_calibration
 from assistive_arm_gym.hardware.trajectory import read_trajectory_csv
@@ -89,3 +91,27 @@ def test_deploy_refuses_a_fifo_calibration_and_trajectory_without_hanging(tmp_pa
         )
         assert proc.returncode == 2 and "a FIFO, not a file" in proc.stderr, proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(digits=st.integers(20, 5000), where=st.sampled_from(["arm", "scene", "calibration", "run JSON"]))
+def test_a_whole_number_beyond_64_bits_is_one_line_wherever_it_is_read(tmp_path, digits, where):
+    big = "9" * digits
+    arms, scenes = ROOT / "examples" / "arms", ROOT / "examples" / "scenes"
+    if where == "arm":
+        path = tmp_path / "arm.toml"
+        path.write_text((arms / "desktop.toml").read_text().replace("dt = 0.05", f"dt = {big}"))
+    elif where == "scene":
+        path = tmp_path / "scene.toml"
+        path.write_text((scenes / "table.toml").read_text() + f"\nextra = {big}\n")
+    elif where == "calibration":
+        path = tmp_path / "cal.toml"
+        path.write_text((arms / "so101.calibration.toml").read_text().replace("rate_hz = 50", f"rate_hz = {big}"))
+    else:
+        path = tmp_path / "config.json"
+        path.write_text(f'{{"config": {{"seed": {big}}}}}')
+    reader = {"arm": ArmSpec.from_file, "scene": Scene.from_file, "calibration": load_calibration, "run JSON": read_json}[where]
+    with pytest.raises(ValueError) as info:
+        reader(path)
+    text = str(info.value)
+    assert "fit in 64 bits" in text and "\n" not in text and len(text) < 400, text

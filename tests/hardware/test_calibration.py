@@ -89,8 +89,8 @@ def test_calibration_messages_stay_short_and_a_byte_order_mark_is_harmless(tmp_p
     path = tmp_path / "c.toml"
     path.write_bytes(("\ufeff" + example).encode())
     assert load_calibration(path).board == "ssc32"
-    path.write_text(example.replace("channel = 0", "channel = " + "9" * 300))
-    with pytest.raises(CalibrationError, match=r"got 9+… \(300 characters\)") as info:
+    path.write_text(example.replace("channel = 0", "channel = " + "9" * 300))  # refused as TOML reads it
+    with pytest.raises(CalibrationError, match=r"a whole number of 300 digits; numbers here fit in 64 bits") as info:
         load_calibration(path)
     message = str(info.value)
     assert str(path) in message and len(message.replace(str(path), "")) < 150  # the path's length is the machine's
