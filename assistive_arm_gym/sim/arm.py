@@ -19,6 +19,10 @@ from assistive_arm_gym.sim.armfile import read_arm_file, read_urdf, write_arm_fi
 __all__ = [
     "HAND_RADIUS",
     "LINK_RADIUS",
+    "LIMIT_RAD",
+    "MAX_LINK_M",
+    "MAX_JOINT_SPEED",
+    "DT_RANGE",
     "DHJoint",
     "Wrist",
     "ArmSpec",
@@ -104,6 +108,17 @@ def _paper_joints() -> tuple[DHJoint, ...]:
     )
 
 
+LIMIT_RAD = 2 * np.pi
+"""Joint limits lie within ±this, rad."""
+MAX_LINK_M = 10.0
+"""A D-H row's ``a`` and ``d`` are at most this long, m."""
+MAX_JOINT_SPEED = 100.0
+"""Joint speed limits are at most this, rad/s."""
+DT_RANGE = (1e-3, 1.0)
+"""The control period's range, s: below 1 ms the rollouts' arrays grow past any memory (a motion of
+an hour would be millions of steps), above 1 s it is not control."""
+
+
 @dataclass(frozen=True)
 class ArmSpec:
     """The arm of the paper (Table 1), in SI units.
@@ -160,6 +175,12 @@ class ArmSpec:
             lo, hi = j.qlim
             if not lo < hi:
                 raise ValueError(f"joint {i + 1} {j.name!r}: qlim [{lo:g}, {hi:g}] rad must have lower < upper")
+            if lo < -LIMIT_RAD or hi > LIMIT_RAD:
+                raise ValueError(f"joint {i + 1} {j.name!r}: qlim [{lo:.4g}, {hi:.4g}] rad must lie within ±2π")
+            if max(abs(j.a), abs(j.d)) > MAX_LINK_M:
+                raise ValueError(
+                    f"joint {i + 1} {j.name!r}: a = {j.a:.4g}, d = {j.d:.4g} m; a link here is at most {MAX_LINK_M:g} m"
+                )
         speed = self.max_joint_speed
         many = isinstance(speed, (tuple, list))
         speeds: tuple[Any, ...] = tuple(speed) if isinstance(speed, (tuple, list)) else (speed,)
@@ -169,8 +190,10 @@ class ArmSpec:
             )
         if many:  # three equal speeds are one speed: the same arm, the same file
             object.__setattr__(self, "max_joint_speed", float(speeds[0]) if len(set(speeds)) == 1 else tuple(map(float, speeds)))
-        if not (_is_number(self.dt) and self.dt > 0 and np.isfinite(self.dt)):
-            raise ValueError(f"ArmSpec.dt must be a positive finite number, got {self.dt!r:.80}")
+        if max(float(v) for v in speeds) > MAX_JOINT_SPEED:
+            raise ValueError(f"ArmSpec.max_joint_speed is at most {MAX_JOINT_SPEED:g} rad/s, got {speed!r:.80}")
+        if not (_is_number(self.dt) and DT_RANGE[0] <= self.dt <= DT_RANGE[1]):
+            raise ValueError(f"ArmSpec.dt is the control period, {DT_RANGE[0]:g}..{DT_RANGE[1]:g} s, got {self.dt!r:.80}")
         if not isinstance(self.name, str) or not self.name.strip():
             raise ValueError(f"ArmSpec.name must be a non-empty string, got {self.name!r}")
         if self.home_q is not None:

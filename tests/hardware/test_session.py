@@ -153,12 +153,40 @@ def test_controller_that_misses_its_goal_or_claims_another_arm_is_refused(tmp_pa
     assert "trained for another arm" in err and "max_joint_speed" in err
 
 
-@pytest.mark.parametrize("field, value", [("dt", float("nan")), ("max_joint_speed", float("inf")), ("dt", -0.05)])
-def test_arm_spec_rejects_non_finite_or_non_positive_values(field, value):
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("dt", float("nan"), "ArmSpec.dt is the control period, 0.001..1 s"),
+        ("dt", -0.05, "ArmSpec.dt is the control period, 0.001..1 s"),
+        ("dt", 1e-12, "ArmSpec.dt is the control period, 0.001..1 s"),  # a rollout of it would need terabytes
+        ("max_joint_speed", float("inf"), "ArmSpec.max_joint_speed must be a positive finite number"),
+        ("max_joint_speed", 1e308, "ArmSpec.max_joint_speed is at most 100 rad/s"),
+    ],
+)
+def test_arm_spec_rejects_values_outside_their_physical_range(field, value, message):
     from assistive_arm_gym.sim.arm import ArmSpec
 
-    with pytest.raises(ValueError, match=f"ArmSpec.{field} must be a positive finite number"):
+    with pytest.raises(ValueError, match=message):
         ArmSpec(**{field: value})
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda s: s.replace("a = 0.12", "a = 1e308", 1), "a link here is at most 10 m"),
+        (lambda s: s.replace("qlim = [-1.5707963267948966, 1.5707963267948966]", "qlim = [-1e300, 1e300]", 1), "within ±2π"),
+        (lambda s: s.replace("dt = 0.05", "dt = 1e-12"), "dt is the control period"),
+    ],
+)
+def test_an_arm_file_outside_the_physical_ranges_is_one_line(tmp_path, edit, message):
+    from assistive_arm_gym.sim.arm import ArmSpec
+    from tests.helpers import ROOT
+
+    path = tmp_path / "arm.toml"
+    path.write_text(edit((ROOT / "examples" / "arms" / "desktop.toml").read_text()))
+    with pytest.raises(ValueError, match=message) as info:
+        ArmSpec.from_file(path)
+    assert "\n" not in str(info.value)
 
 
 # --- refusing: nothing is sent, exit 2 ----------------------------------------------------------------------
