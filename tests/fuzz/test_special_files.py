@@ -115,3 +115,23 @@ def test_a_whole_number_beyond_64_bits_is_one_line_wherever_it_is_read(tmp_path,
         reader(path)
     text = str(info.value)
     assert "fit in 64 bits" in text and "\n" not in text and len(text) < 400, text
+
+
+@pytest.mark.parametrize("direction", ["to URDF", "from URDF", "through a link"])
+def test_urdf_refuses_to_write_over_the_file_it_reads(tmp_path, direction):
+    from assistive_arm_gym.commands.urdf import main as urdf
+
+    arm = tmp_path / "a.toml"
+    arm.write_text((ROOT / "examples" / "arms" / "desktop.toml").read_text())
+    assert urdf(["--arm", str(arm), "--out", str(tmp_path / "a.urdf")]) == 0
+    source = arm if direction != "from URDF" else tmp_path / "a.urdf"
+    before = source.read_bytes()
+    out = source
+    if direction == "through a link":
+        (tmp_path / "link.toml").symlink_to(arm)
+        out = tmp_path / "link.toml"
+    argv = (
+        ["--arm", str(source), "--out", str(out)] if source.suffix == ".toml" else ["--from-urdf", str(source), "--out", str(out)]
+    )
+    assert urdf(argv) == 2
+    assert source.read_bytes() == before  # the input is untouched
