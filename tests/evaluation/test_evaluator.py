@@ -13,7 +13,6 @@ from assistive_arm_gym import (
     FFNNArch,
     evaluate_population,
     forward_kinematics,
-    inverse_kinematics,
     paper_task,
     rollout,
     sample_tasks,
@@ -22,53 +21,12 @@ from assistive_arm_gym.evaluation.evaluator import Policy, as_policy, evaluate_p
 from assistive_arm_gym.evaluation.reference import MinimumJerkPlanner
 from assistive_arm_gym.loading.rl_models import sb3_policy
 from assistive_arm_gym.rl.sb3_vec import ReachVecEnv
-from assistive_arm_gym.sim.lanes import Lanes
 from tests.helpers import ik_policy_for
 
 WEIGHTS = (0.1, 0.2, 0.7)
 
 ENV_ID = "AssistiveArmReach-v0"
 pytestmark = pytest.mark.filterwarnings(r"ignore:.*reward returned by .step\(\). must be a float")
-
-
-def _lanes(spec, n, seed=0):
-    tasks = sample_tasks(np.random.default_rng(seed), n, spec)
-    start_q = np.array([t.start_q for t in tasks])
-    goal = np.array([t.goal for t in tasks])
-    return Lanes.start(spec, start_q, goal), goal
-
-
-def _mixed_actions(spec, goal, n_steps, seed):
-    """Even lanes drive at the goal's IK solution (they terminate); odd lanes wave about."""
-    rng = np.random.default_rng(seed)
-    target = inverse_kinematics(goal, spec).q
-    freq = rng.uniform(0.02, 0.3, size=(len(goal), 3))
-    phase = rng.uniform(0, 2 * np.pi, size=(len(goal), 3))
-
-    def action(lanes, t):
-        a = np.sin(freq * t + phase) * 1.2
-        a[::2] = np.clip((target[::2] - lanes.q.T[::2]) / spec.max_step, -1, 1)
-        return a
-
-    return action
-
-
-def reference_objectives(hands, goal, n, cfg, dt):
-    """eq. 5-7 from a hand path ``hands[0..n]`` alone, written independently of core.step."""
-    p = hands[: n + 1]
-    delta = np.diff(p, axis=0)  # δ_1..δ_n
-    step_len = np.linalg.norm(delta, axis=1)
-    f_time = n
-    f_distance = step_len.sum() - np.linalg.norm(goal - p[0]) + np.linalg.norm(goal - p[n])
-    prev = np.vstack([np.zeros(3), delta[:-1]])  # δ_0 = 0: starts at rest
-    accel = np.linalg.norm(delta - prev, axis=1) / dt * dt  # |a_t| dt, a_t = (δ_t - δ_{t-1}) / dt²
-    speed = np.concatenate([[0.0], step_len / dt])
-    dv = np.diff(speed)
-    trend = np.where(dv > cfg.speed_eps, 1, np.where(dv < -cfg.speed_eps, -1, 0))
-    trend = trend[trend != 0]
-    n_vc = int(np.count_nonzero(trend[1:] != trend[:-1]))
-    f_stability = accel.sum() / dt + cfg.w_end * speed[n] + cfg.w_vc * n_vc
-    return np.array([f_time, f_distance, f_stability]), n_vc
 
 
 def _tasks(k_sampled=3, seed=5):
