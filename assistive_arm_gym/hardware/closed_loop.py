@@ -216,6 +216,39 @@ def _leave(board: BusServoBoard, cal: Calibration, ok: bool) -> str:
     return "holding the measured pose, torque on"
 
 
+def _turn(at: float, sig: StopSignals, stop: threading.Event | None) -> bool:
+    """Sleep until the monotonic time ``at`` (a period's turn); False if a signal or ``stop`` came."""
+    wait = at - time.monotonic()
+    if wait > 0:
+        time.sleep(wait)
+    if stop is not None and stop.is_set() and sig.received is None:
+        sig.received = int(signal.SIGINT)
+    return sig.received is None
+
+
+def _end(
+    board: BusServoBoard,
+    cal: Calibration,
+    log: CommandLog | None,
+    received: int | None,
+    status: Literal["done", "interrupted", "board_error", "off_path"],
+    message: str,
+    sent: int,
+    ident: str,
+    done_so_far: str,
+) -> ClosedLoopResult:
+    """How a play ended (a signal turns a finished one into ``interrupted`` after ``done_so_far``),
+    the arm left holding or limp, the log's last note, the port closed."""
+    if received is not None and status == "done":
+        status = "interrupted"
+        message = f"{signal.Signals(received).name} received after {done_so_far}"
+    held = _leave(board, cal, status == "done") if board.torque_on else "nothing was written to the servos"
+    if log is not None:
+        log.note(f"{'done' if status == 'done' else 'stopping: ' + message}; {held}")
+    board.close()
+    return ClosedLoopResult(status, message, sent, ident, received, held)
+
+
 def play_closed_loop(
     board: BusServoBoard,
     cal: Calibration,
@@ -248,12 +281,7 @@ def play_closed_loop(
                 log.note(f"board: {ident}; measured start {_fmt(q)}")
             t0 = time.monotonic()
             for k, cmd in enumerate(commands):
-                wait = t0 + k * period - time.monotonic()
-                if wait > 0:
-                    time.sleep(wait)
-                if stop is not None and stop.is_set() and sig.received is None:
-                    sig.received = int(signal.SIGINT)
-                if sig.received is not None:
+                if not _turn(t0 + k * period, sig, stop):
                     break
                 board.move(cmd, period)  # every servo timed to arrive at the end of the period: the tool stays level
                 sent += 1
@@ -268,14 +296,7 @@ def play_closed_loop(
             status, message = "off_path", str(exc)
         except _FAILURES as exc:
             status, message = "board_error", str(exc)
-        if sig.received is not None and status == "done":
-            status = "interrupted"
-            message = f"{signal.Signals(sig.received).name} received after {sent} of {len(q_cmd)} commands"
-        held = _leave(board, cal, status == "done") if board.torque_on else "nothing was written to the servos"
-        if log is not None:
-            log.note(f"{'done' if status == 'done' else 'stopping: ' + message}; {held}")
-        board.close()
-    return ClosedLoopResult(status, message, sent, ident, sig.received, held)
+        return _end(board, cal, log, sig.received, status, message, sent, ident, f"{sent} of {len(q_cmd)} commands")
 
 
 def _await_goal(
@@ -335,12 +356,7 @@ def play_live(
             commanded = ref[:1]
             t0 = time.monotonic()
             for k in range(MAX_EPISODE_STEPS):
-                wait = t0 + k * spec.dt - time.monotonic()
-                if wait > 0:
-                    time.sleep(wait)
-                if stop is not None and stop.is_set() and sig.received is None:
-                    sig.received = int(signal.SIGINT)
-                if sig.received is not None:
+                if not _turn(t0 + k * spec.dt, sig, stop):
                     break
                 if k:
                     q, load = _state(board, cal)
@@ -362,11 +378,4 @@ def play_live(
             status, message = "off_path", str(exc)
         except _FAILURES as exc:
             status, message = "board_error", str(exc)
-        if sig.received is not None and status == "done":
-            status = "interrupted"
-            message = f"{signal.Signals(sig.received).name} received after {sent} live steps"
-        held = _leave(board, cal, status == "done") if board.torque_on else "nothing was written to the servos"
-        if log is not None:
-            log.note(f"{'done' if status == 'done' else 'stopping: ' + message}; {held}")
-        board.close()
-    return ClosedLoopResult(status, message, sent, ident, sig.received, held)
+        return _end(board, cal, log, sig.received, status, message, sent, ident, f"{sent} live steps")
