@@ -34,12 +34,13 @@ from assistive_arm_gym.commands.train import main as train
 from assistive_arm_gym.evaluation.evaluator import rollout
 from assistive_arm_gym.evaluation.indicators import wilson_interval
 from assistive_arm_gym.hardware.calibration import load_calibration
+from assistive_arm_gym.hardware.closed_loop import servo_angles
 from assistive_arm_gym.hardware.emulator import make_emulator
 from assistive_arm_gym.policies.controller import load_controller
 from assistive_arm_gym.report.sweep import commit_of, machine_line
 from assistive_arm_gym.rundir.contents import read_config
 from assistive_arm_gym.rundir.files import write_text
-from assistive_arm_gym.sim.arm import ArmSpec, forward_kinematics, wrist_angle
+from assistive_arm_gym.sim.arm import ArmSpec, forward_kinematics
 from assistive_arm_gym.sim.tasks import Workspace, sample_tasks
 from assistive_arm_gym.util.cli_help import optional
 
@@ -69,7 +70,7 @@ def play(cal_path: Path, arm_path: Path, glass: Path, task, log: Path) -> tuple[
     """Deploy --live on an emulator resting at the task's start: (exit 0, measured hand error m)."""
     spec, cal = ArmSpec.from_file(arm_path), load_calibration(cal_path)
     start = np.asarray(task.start_q, dtype=np.float64)
-    counts = cal.servo_counts(np.append(start, wrist_angle(start, spec)))
+    counts = cal.servo_counts(servo_angles(start, spec, cal))
     with make_emulator(
         cal.board, ids=[j.channel for j in cal.servos], positions=dict(zip([j.channel for j in cal.servos], counts))
     ) as emu:

@@ -17,9 +17,10 @@ import numpy as np
 import tyro
 
 from assistive_arm_gym.hardware.calibration import Calibration, load_calibration
+from assistive_arm_gym.hardware.closed_loop import servo_angles
 from assistive_arm_gym.hardware.emulator import make_emulator
 from assistive_arm_gym.hardware.pty_board import format_event
-from assistive_arm_gym.sim.arm import ArmSpec, wrist_angle
+from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.util.cli_help import optional
 from assistive_arm_gym.util.signals import StopSignals
 from assistive_arm_gym.util.strict import cut
@@ -109,12 +110,8 @@ class EmulatorConfig:
             options.update(silent=self.silent, corrupt=self.corrupt, duplicate=self.duplicate)
         if self.calibration is not None:
             cal, spec = _bus_calibration(self.calibration), ArmSpec.from_file(self.arm) if self.arm else ArmSpec()
-            home = np.asarray(spec.home, dtype=np.float64)
-            if cal.wrist is not None and spec.wrist is not None:
-                home = np.append(home, wrist_angle(home, spec))
-            elif cal.wrist is not None:
-                home = np.append(home, 0.0)
             ids = [j.channel for j in cal.servos]
+            home = servo_angles(np.asarray(spec.home, dtype=np.float64), spec, cal)
             options["positions"] = {i: round(float(c)) for i, c in zip(ids, cal.servo_counts(home))}
         return options
 

@@ -51,6 +51,7 @@ __all__ = [
     "ClosedLoopResult",
     "play_closed_loop",
     "play_live",
+    "servo_angles",
 ]
 
 _FAILURES: tuple[type[Exception], ...] = (BoardError, *PORT_ERRORS)
@@ -317,10 +318,14 @@ def _await_goal(
         time.sleep(period)
 
 
-def _servo_angles(q: np.ndarray, spec: ArmSpec, cal: Calibration) -> np.ndarray:
-    """The three joints' angles ``q[T, 3]``, and the wrist's by its rule where the calibration has a wrist servo."""
-    q = np.atleast_2d(q)
-    return np.column_stack([q, wrist_angle(q, spec)]) if cal.wrist is not None and spec.wrist is not None else q
+def servo_angles(q: np.ndarray, spec: ArmSpec, cal: Calibration) -> np.ndarray:
+    """The angles of ``cal``'s servos for the three joints' ``q[..., 3]``: those, then (a calibration with
+    a wrist servo) the wrist's by the arm's rule, 0 for an arm without a wrist."""
+    q = np.asarray(q, dtype=np.float64)
+    if cal.wrist is None:
+        return q
+    q4 = wrist_angle(q, spec) if spec.wrist is not None else np.zeros(q.shape[:-1])
+    return np.concatenate([q, np.asarray(q4)[..., None]], axis=-1)
 
 
 def play_live(
@@ -346,7 +351,7 @@ def play_live(
     sent, ident = 0, ""
     status: Literal["done", "interrupted", "board_error", "off_path"] = "done"
     message = ""
-    ref = _servo_angles(q_sim, spec, cal)
+    ref = servo_angles(q_sim, spec, cal)
     with StopSignals() as sig:
         try:
             ident, q = _start(board, cal, ref, trace)
@@ -369,7 +374,7 @@ def play_live(
                     break
                 action = np.asarray(policy.act(observe(lanes, policy.obs_mode, spec)), dtype=np.float64)
                 step(lanes, action.reshape(1, 3), spec, objective, policy.action_mode, scene)
-                commanded = _servo_angles(lanes.q[:, 0], spec, cal)
+                commanded = servo_angles(lanes.q[None, :, 0], spec, cal)
                 board.move(bus_commands(cal, commanded)[0], spec.dt)
                 sent += 1
             if sig.received is None:
