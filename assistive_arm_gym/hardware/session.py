@@ -304,8 +304,9 @@ def _check(cfg: RealArmConfig, say: Callable[..., None]) -> _Checked:
     board_cls = BUS_BOARD_CLASSES[cal.board] if cal.is_bus else board_class(cal.board)
     if cfg.live and not cal.is_bus:
         raise _Rejected(f"--live needs bus servos that report where they are (board = feetech or dynamixel), not {cal.board}")
-    if cal.is_bus and bus_range_problems(arm, cal):
-        raise _Rejected(bus_range_problems(arm, cal)[0])
+    ranges = bus_range_problems(arm, cal) if cal.is_bus else []
+    if ranges:
+        raise _Rejected(ranges[0])
     traj, spec, source = _motion(cfg, arm, scene, say)
     _check_settings(cfg)
     gripper_us = _gripper_us(cfg, cal)
