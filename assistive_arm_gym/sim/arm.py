@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from assistive_arm_gym.sim.armfile import read_arm_file, read_urdf, write_arm_file, write_urdf
+from assistive_arm_gym.util.strict import check_name
 
 __all__ = [
     "HAND_RADIUS",
@@ -92,8 +93,7 @@ class Wrist:
             raise ValueError(f"wrist: qlim [{lo:g}, {hi:g}] rad must have lower < upper")
         if not isinstance(self.level, bool):
             raise ValueError(f"wrist: level must be true or false, got {self.level!r}")
-        if not isinstance(self.name, str) or not self.name.strip():
-            raise ValueError(f"wrist: name must be a non-empty string, got {self.name!r}")
+        check_name(self.name, "wrist: name")
         if self.max_speed is not None and not (_is_number(self.max_speed) and 0 < self.max_speed < np.inf):
             raise ValueError(f"wrist: max_speed must be a positive finite number, rad/s, got {self.max_speed!r:.80}")
         if self.radius is not None and not (_is_number(self.radius) and 0 < self.radius <= 0.5):
@@ -167,6 +167,8 @@ class ArmSpec:
         if not isinstance(self.joints, tuple) or len(self.joints) != 3:
             raise ValueError(f"ArmSpec needs exactly 3 D-H joints, got {len(self.joints)}")
         for i, j in enumerate(self.joints):
+            if j.name != "":  # unnamed joints are written joint1..joint3
+                check_name(j.name, f"joint {i + 1} name")
             values = (j.a, j.d, j.alpha, j.offset, *j.qlim)
             if not all(_is_number(v) and np.isfinite(v) for v in values) or len(j.qlim) != 2:
                 raise ValueError(
@@ -194,8 +196,11 @@ class ArmSpec:
             raise ValueError(f"ArmSpec.max_joint_speed is at most {MAX_JOINT_SPEED:g} rad/s, got {speed!r:.80}")
         if not (_is_number(self.dt) and DT_RANGE[0] <= self.dt <= DT_RANGE[1]):
             raise ValueError(f"ArmSpec.dt is the control period, {DT_RANGE[0]:g}..{DT_RANGE[1]:g} s, got {self.dt!r:.80}")
-        if not isinstance(self.name, str) or not self.name.strip():
-            raise ValueError(f"ArmSpec.name must be a non-empty string, got {self.name!r}")
+        check_name(self.name, "ArmSpec.name")
+        names = [j.name for j in self.joints if j.name] + ([self.wrist.name] if isinstance(self.wrist, Wrist) else [])
+        twice = next((n for n in names if names.count(n) > 1), None)
+        if twice is not None:
+            raise ValueError(f"joint names must differ (they name the URDF's joints and links); {twice!r} is given twice")
         if self.home_q is not None:
             h = self.home_q
             if len(h) != 3 or not all(_is_number(v) and np.isfinite(v) for v in h):

@@ -49,7 +49,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from assistive_arm_gym.util.input_file import read_input
-from assistive_arm_gym.util.strict import check_keys, finite_number, parse_toml, strict_float, toml_str
+from assistive_arm_gym.util.strict import check_keys, check_name, finite_number, parse_toml, strict_float, toml_str
 
 __all__ = ["read_arm_file", "write_arm_file", "read_urdf", "write_urdf", "urdf_extras"]
 
@@ -94,9 +94,7 @@ def _spec_of(data: dict) -> dict:
     for key in ("name", "dt", "max_joint_speed", "joints"):
         if key not in data:
             raise ValueError(f"missing {key!r}")
-    name = data["name"]
-    if not isinstance(name, str) or not name.strip():
-        raise ValueError(f"name must be a non-empty string, got {name!r}")
+    name = check_name(data["name"], "name")
     speed: Any = data["max_joint_speed"]
     if isinstance(speed, list) and len(speed) != 3:
         raise ValueError(f"max_joint_speed: one value for every joint, or three (base to hand), got {len(speed)}")
@@ -120,8 +118,8 @@ def _spec_of(data: dict) -> dict:
         if not lo < hi:
             raise ValueError(f"{where}: qlim [{lo:g}, {hi:g}] rad must have lower < upper")
         jname = r.get("name", "")
-        if not isinstance(jname, str):
-            raise ValueError(f"{where}: name must be a string, got {jname!r}")
+        if jname != "":
+            check_name(jname, f"{where} name")
         joints.append(
             {
                 "a": finite_number(r["a"], f"{where} a"),
@@ -148,7 +146,7 @@ def _spec_of(data: dict) -> dict:
         "joints": joints,
         "max_joint_speed": speed,
         "dt": dt,
-        "name": name.strip(),
+        "name": name,
         "home_q": None if home is None else list(home),
         "workspace": ws,
         **({"hand_radius": finite_number(data["hand_radius"], "hand_radius")} if "hand_radius" in data else {}),
@@ -169,9 +167,7 @@ def _wrist_of(w: Any) -> dict:
     lo, hi = _numbers(w["qlim"], 2, "[wrist] qlim")
     if not lo < hi:
         raise ValueError(f"[wrist]: qlim [{lo:g}, {hi:g}] rad must have lower < upper")
-    name = w.get("name", "wrist")
-    if not isinstance(name, str) or not name.strip():
-        raise ValueError(f"[wrist] name must be a non-empty string, got {name!r}")
+    name = check_name(w.get("name", "wrist"), "[wrist] name")
     out: dict[str, Any] = {
         "length": finite_number(w["length"], "[wrist] length"),
         "pitch": finite_number(w["pitch"], "[wrist] pitch"),
@@ -267,10 +263,15 @@ def write_urdf(spec: dict, name: str, radius: float) -> str:
     def f(*v: float) -> str:
         return " ".join(repr(float(x) + 0.0) for x in v)  # shortest round-trip form: read back exactly
 
+    check_name(name, "the robot's name")
     lines = ['<?xml version="1.0"?>', f"<robot name={quoteattr(name)}>", '  <link name="base_link"/>']
-    parent = "base_link"
+    parent, written = "base_link", {"base_link", "hand"}
     for i, j in enumerate(rows):
         jn = j.get("name") or f"joint{i + 1}"
+        for made in (jn, f"{jn}_link", f"{jn}_dh", f"{jn}_frame"):  # a joint "x_dh" would clash with joint x's "x_dh"
+            if made in written:
+                raise ValueError(f"joint {jn!r}: its URDF name {made!r} is also another joint's or link's; rename the joint")
+            written.add(made)
         a, d, alpha, offset = j["a"], j["d"], j["alpha"], j.get("offset", 0.0)
         p = np.array([a * np.cos(offset), a * np.sin(offset), d])
         length = float(np.linalg.norm(p))

@@ -37,7 +37,7 @@ import numpy as np
 
 from assistive_arm_gym.sim.arm import LINK_RADIUS, ArmSpec, wrist_angle
 from assistive_arm_gym.util.input_file import MIB, read_input
-from assistive_arm_gym.util.strict import check_keys, finite_number, parse_toml, toml_str
+from assistive_arm_gym.util.strict import check_keys, check_name, finite_number, parse_toml, toml_str
 
 __all__ = [
     "Box",
@@ -69,9 +69,8 @@ class Box:
     yaw: float = 0.0
 
     def __post_init__(self) -> None:
+        check_name(self.name, "a box's name")
         where = f"box {self.name!r}"
-        if not isinstance(self.name, str) or not self.name.strip():
-            raise ValueError(f"a box's name must be a non-empty string, got {self.name!r:.80}")
         object.__setattr__(self, "center", _vector(self.center, f"{where} center"))
         object.__setattr__(self, "size", _vector(self.size, f"{where} size"))
         object.__setattr__(self, "yaw", finite_number(self.yaw, f"{where} yaw"))
@@ -105,8 +104,7 @@ class Scene:
         twice = sorted({n for n in names if names.count(n) > 1})
         if twice:
             raise ValueError(f"box names must differ; {twice[0]!r} is given twice")
-        if not isinstance(self.name, str) or not self.name.strip():
-            raise ValueError(f"Scene.name must be a non-empty string, got {self.name!r:.80}")
+        check_name(self.name, "Scene.name")
         object.__setattr__(self, "boxes", boxes)
 
     def to_dict(self) -> dict:

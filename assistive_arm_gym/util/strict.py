@@ -7,6 +7,8 @@
 - :func:`parse_toml` and :func:`parse_json`: a ``ValueError`` for anything that is not a document,
   including one nested deeper than Python's recursion limit (``[[[[…`` 5000 deep: the standard
   parsers raise ``RecursionError``).
+- :func:`check_name`: a name (an arm's, a joint's, a box's) from a safe alphabet, so that it can be
+  written into XML, TOML and a one-line message as it is: no quote, ``<``, space or control character.
 - :func:`cut`: a message with every line at most a few hundred characters, however long the value
   it quotes (a 100 KB cell, a 300-digit number).
 """
@@ -21,7 +23,7 @@ import re
 import tomllib
 from typing import Any
 
-__all__ = ["NUMBER", "MAX_LINE", "check_keys", "cut", "finite_number", "parse_json", "parse_toml", "strict_float", "toml_str"]
+__all__ = ["NAME", "NUMBER", "MAX_LINE", "check_keys", "check_name", "cut", "finite_number", "parse_json", "parse_toml", "strict_float", "toml_str"]
 
 MAX_LINE = 300
 """The longest line a message shows; longer ones are cut, saying how long they were."""
@@ -40,6 +42,21 @@ def strict_float(text: str) -> float:
     if not math.isfinite(value):
         raise ValueError(f"{cell[:20]!r} is too large")
     return value
+
+
+NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}")
+"""What a name may be: 1 to 64 ASCII letters, digits, ``_``, ``-`` and ``.``, not starting with ``-`` or
+``.`` (URDF's and ROS's names fit; a name then needs no escaping in a URDF, an arm file or a message)."""
+
+
+def check_name(name: Any, what: str) -> str:
+    """``name`` if it is a :data:`NAME`, else ``ValueError`` saying what ``what`` may be."""
+    if isinstance(name, str) and NAME.fullmatch(name):
+        return name
+    shown = repr(name) if len(repr(name)) <= 80 else repr(name)[:70] + f"… ({len(repr(name))} characters)"
+    raise ValueError(
+        f"{what} must be 1-64 of the characters A-Z a-z 0-9 _ - . (not starting with - or .), got {shown}"
+    )
 
 
 def cut(text: str, limit: int = MAX_LINE, max_lines: int = 40) -> str:

@@ -121,7 +121,11 @@ def _bad(tmp_path: Path, old: str, new: str) -> Path:
         ("a = 0.12", "lenght = 0.12", "unknown key 'lenght'"),
         ("alpha = 0.0", "", "missing 'alpha'"),
         ("z = [0.0, 0.24]", "z = [0.3, 0.24]", "workspace z range [0.3, 0.24] m must have low < high"),
-        ('name = "desktop"', "name = 3", "name must be a non-empty string"),
+        ('name = "desktop"', "name = 3", "name must be 1-64 of the characters A-Z a-z 0-9 _ - ."),
+        ('name = "desktop"', 'name = "desk\\"top"', "got 'desk\"top'"),
+        ('name = "shoulder"', 'name = "sh<x"', "joint 1 name must be 1-64"),
+        ('name = "shoulder"', 'name = "sh\\u0007"', "got 'sh\\x07'"),
+        ('name = "upper_arm"', 'name = "shoulder"', "'shoulder' is given twice"),
         ("dt = 0.05", "dt = = 0.05", "not a TOML arm file"),
     ],
 )
