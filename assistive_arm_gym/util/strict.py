@@ -23,7 +23,19 @@ import re
 import tomllib
 from typing import Any
 
-__all__ = ["NAME", "NUMBER", "MAX_LINE", "check_keys", "check_name", "cut", "finite_number", "parse_json", "parse_toml", "strict_float", "toml_str"]
+__all__ = [
+    "NAME",
+    "NUMBER",
+    "MAX_LINE",
+    "check_keys",
+    "check_name",
+    "cut",
+    "finite_number",
+    "parse_json",
+    "parse_toml",
+    "strict_float",
+    "toml_str",
+]
 
 MAX_LINE = 300
 """The longest line a message shows; longer ones are cut, saying how long they were."""
@@ -54,9 +66,7 @@ def check_name(name: Any, what: str) -> str:
     if isinstance(name, str) and NAME.fullmatch(name):
         return name
     shown = repr(name) if len(repr(name)) <= 80 else repr(name)[:70] + f"… ({len(repr(name))} characters)"
-    raise ValueError(
-        f"{what} must be 1-64 of the characters A-Z a-z 0-9 _ - . (not starting with - or .), got {shown}"
-    )
+    raise ValueError(f"{what} must be 1-64 of the characters A-Z a-z 0-9 _ - . (not starting with - or .), got {shown}")
 
 
 def cut(text: str, limit: int = MAX_LINE, max_lines: int = 40) -> str:
