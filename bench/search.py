@@ -57,6 +57,7 @@ from assistive_arm_gym.report.figures import new_figure, save_figure
 from assistive_arm_gym.rundir.files import write_atomic
 from assistive_arm_gym.sim.tasks import make_run_tasks
 from assistive_arm_gym.util.cli_help import optional
+from assistive_arm_gym.util.limits import MAX_GENERATIONS
 
 BUDGET = 112_000
 
@@ -361,7 +362,7 @@ def overhead(cfg: SearchBench) -> None:
             replace(preset_config("paper").search, generations=3) if cfg.quick else preset_config("paper").search,
             0.0,
         ),
-        f"best preset, {minutes:g} min": (replace(preset_config("best").search, generations=10**9), minutes * 60),
+        f"best preset, {minutes:g} min": (replace(preset_config("best").search, generations=MAX_GENERATIONS), minutes * 60),
     }
     for name, (settings, budget_s) in runs.items():
         r = run_search(settings, 0, cfg.workers, train_tasks=2 if cfg.quick else 16, heldout_tasks=20, budget_s=budget_s)

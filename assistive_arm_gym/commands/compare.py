@@ -20,6 +20,7 @@ from assistive_arm_gym.report.compare import compare_runs
 from assistive_arm_gym.report.compare_files import write_comparison
 from assistive_arm_gym.rundir.files import RunError
 from assistive_arm_gym.util.cli_help import description, optional
+from assistive_arm_gym.util.limits import MAX_TASKS, check_count
 from assistive_arm_gym.util.strict import cut
 
 __all__ = ["CompareConfig", "main"]
@@ -49,8 +50,8 @@ class CompareConfig:
     def __post_init__(self) -> None:
         if self.budget_minutes <= 0 or not 0 <= self.budget_tolerance < 1:
             raise ValueError("--budget-minutes must be > 0 and --budget-tolerance in [0, 1)")
-        if self.n_partitions < 1 or self.max_heldout < 0:
-            raise ValueError("--n-partitions must be >= 1 and --max-heldout >= 0")
+        check_count(self.n_partitions, "--n-partitions", 100)  # (n + 2 choose 2) reference directions
+        check_count(self.max_heldout, "--max-heldout", MAX_TASKS, low=0)
 
     def effective(self) -> CompareConfig:
         if not self.quick:

@@ -26,6 +26,7 @@ from assistive_arm_gym.moea.train_config import TrainConfig
 from assistive_arm_gym.report.sweep import publish_sweep, summarise_sweep
 from assistive_arm_gym.rundir.files import RunError
 from assistive_arm_gym.util.cli_help import description, optional
+from assistive_arm_gym.util.limits import MAX_SEEDS, check_count
 from assistive_arm_gym.util.strict import cut
 
 __all__ = ["SweepConfig", "main"]
@@ -95,6 +96,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.ray_address and args.backend != "ray":
             raise ValueError("--ray-address needs --backend ray")
         _check_flags(extra)
+        check_count(len(args.seeds), "the number of --seeds", MAX_SEEDS)
         out = Path(args.out)
         cfgs = sweep_configs(list(args.seeds), args.preset, out, args.quick, extra)
         out.mkdir(parents=True, exist_ok=True)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Mapping
 from types import FrameType
 from typing import Any
 
@@ -18,6 +19,7 @@ from assistive_arm_gym.sim.lanes import Lanes, line_features
 from assistive_arm_gym.sim.scene import check_free
 from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS, OBS_SCALE, VEL_SCALE, ReachConfig
 from assistive_arm_gym.sim.tasks import Task, check_reachable, check_start_q, paper_task, sample_tasks
+from assistive_arm_gym.util.limits import MAX_ENVS, MAX_STEPS, check_count
 
 __all__ = ["AssistiveArmReachEnv", "AssistiveArmReachVectorEnv", "ReachLanes", "make_spaces", "resolve_reset"]
 
@@ -60,8 +62,10 @@ def make_spaces(config: ReachConfig) -> tuple[spaces.Box, spaces.Box, spaces.Box
 def resolve_reset(rng: np.random.Generator, options: dict | None, config: ReachConfig) -> tuple[np.ndarray, np.ndarray]:
     """Start joint angles and goal for one reset, from ``options`` or sampled with ``rng``."""
     spec, workspace, tolerance = config.spec, config.task_workspace, config.objective.goal_tolerance
-    options = dict(options or {})
     known = {"start_q", "start", "goal", "task"}
+    if options is not None and not isinstance(options, Mapping):
+        raise ValueError(f"reset options must be a dict with some of the keys {sorted(known)}, got {type(options).__name__}")
+    options = dict(options or {})
     unknown = set(options) - known
     if unknown:
         raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: {sorted(known)}")
@@ -118,10 +122,8 @@ class ReachLanes:
     per-lane elapsed steps, resets from options or the workspace."""
 
     def __init__(self, config: ReachConfig, num_envs: int, max_episode_steps: int):
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
-        if not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1:
-            raise ValueError(f"max_episode_steps must be a positive int, got {max_episode_steps!r}")
+        check_count(num_envs, "num_envs", MAX_ENVS)
+        check_count(max_episode_steps, "max_episode_steps", MAX_STEPS)
         self.config = config
         self.n = int(num_envs)
         self.max_episode_steps = int(max_episode_steps)

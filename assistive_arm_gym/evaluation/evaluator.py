@@ -26,6 +26,7 @@ from assistive_arm_gym.sim.objectives import ObjectiveConfig
 from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS
 from assistive_arm_gym.sim.tasks import Task
+from assistive_arm_gym.util.limits import MAX_BATCH_BYTES, MAX_STEPS, check_count
 
 __all__ = [
     "Policy",
@@ -247,6 +248,24 @@ def _run(
     return None
 
 
+LANE_BYTES = 1024
+"""About what one lane's state takes (its angles, hand, goal, speeds, objective sums and their temporaries)."""
+
+
+def check_batch(P: int, K: int, lane_bytes: int, max_steps: int, record: bool) -> None:
+    """``ValueError`` before anything is allocated if ``P`` policies x ``K`` tasks, each lane holding
+    ``lane_bytes`` (and with ``record`` every step's angles and hand), would pass
+    :data:`~assistive_arm_gym.util.limits.MAX_BATCH_BYTES`; ``max_steps`` past its ceiling likewise."""
+    check_count(max_steps, "max_steps", MAX_STEPS)
+    per_lane = lane_bytes + LANE_BYTES + (48 * (max_steps + 1) if record else 0)
+    need = P * K * per_lane
+    if need > MAX_BATCH_BYTES:
+        raise ValueError(
+            f"{P:,} policies x {K:,} tasks would take about {need / 2**30:.1f} GiB in one evaluation, more than its "
+            f"{MAX_BATCH_BYTES / 2**30:g} GiB ceiling: evaluate fewer tasks or policies at a time"
+        )
+
+
 def _start(tasks: Sequence[Task], P: int, spec: ArmSpec, dtype, scene: Scene | None, obs_modes: Sequence[str]) -> Lanes:
     if not tasks:
         raise ValueError("need at least one task")
@@ -300,6 +319,7 @@ def evaluate_population(
     if not np.all(np.isfinite(weights)):
         raise ValueError("weights must be finite")
     P, K = weights.shape[0], len(tasks)
+    check_batch(P, K, arch.n_params * np.dtype(dtype).itemsize, max_steps, record)
     lanes = _start(tasks, P, spec, dtype, scene, [arch.obs_mode])
     # Per-lane weights, lane-last so every numpy op runs over a long contiguous axis.
     per_lane = _per_lane_weights(arch, weights, K, dtype)
@@ -328,6 +348,8 @@ def evaluate_policies(
     if not pols:
         raise ValueError("need at least one policy")
     P, K = len(pols), len(tasks)
+    per_lane = max((8 * p.ffnn[0].n_params for p in pols if p.ffnn is not None), default=0)  # FFNNs run per lane
+    check_batch(P, K, per_lane, max_steps, record)
     lanes = _start(tasks, P, spec, np.float64, scene, [p.obs_mode for p in pols])
     recorded = _run(lanes, _PolicyActor(pols, lanes, spec), spec, cfg, max_steps, record, scene)
     return _finish(lanes, recorded, P, K, spec, cfg, max_steps)

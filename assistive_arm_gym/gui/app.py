@@ -12,7 +12,6 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -26,7 +25,8 @@ from assistive_arm_gym.hardware.session import check_same_arm
 from assistive_arm_gym.loading.run import load_run
 from assistive_arm_gym.policies.network import read_selected
 from assistive_arm_gym.report.figures import motion_plot_image
-from assistive_arm_gym.rundir.files import read_csv
+from assistive_arm_gym.rundir.contents import read_heldout
+from assistive_arm_gym.rundir.files import RunError
 from assistive_arm_gym.sim.arm import ArmSpec, forward_kinematics
 from assistive_arm_gym.sim.ik import inverse_kinematics
 from assistive_arm_gym.sim.objectives import OBJECTIVE_NAMES, ObjectiveConfig
@@ -194,10 +194,13 @@ class ArmGui:
             self.run_text.value = str(run_dir)
             try:  # all or nothing: a damaged file leaves no half-loaded run
                 loaded = run or check_gui_run(run_dir, self.spec)
-                selected, heldout, held = read_selected(run_dir), None, Path(run_dir) / "heldout.csv"
-                if held.is_file():
-                    rows = {r["id"]: r for r in read_csv(held)}
-                    heldout = np.array([[float(rows[c][k]) for k in OBJECTIVE_NAMES] for c in loaded.front.ids])
+                selected, heldout, held = read_selected(run_dir), None, read_heldout(run_dir)
+                if held is not None:  # read strictly, as front.csv is
+                    where = {r.get("id"): i for i, r in enumerate(held[0])}
+                    lacking = [c for c in loaded.front.ids if c not in where]
+                    if lacking:
+                        raise RunError(f"{run_dir}/heldout.csv: no row for the front's member {lacking[0]!r}")
+                    heldout = held[1][[where[c] for c in loaded.front.ids]]
             except Exception as exc:  # a missing, foreign or damaged directory must not take the server down
                 self.status.content = f"**cannot load {run_dir}**: {cut(str(exc))}"
             else:

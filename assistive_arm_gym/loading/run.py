@@ -25,6 +25,7 @@ from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.sim.objectives import ObjectiveConfig
 from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.sim.tasks import Task
+from assistive_arm_gym.util.strict import strict_float
 
 __all__ = ["RunSet", "load_run", "select_controller"]
 
@@ -101,7 +102,7 @@ def load_run(run_dir: str | Path, kind: str | None = None) -> RunSet:
 def _number(text: str) -> Any:
     """A front.csv cell as the number it holds (ids and other text as they are)."""
     try:
-        value = float(text)
+        value = strict_float(text)  # float() would also take nan, inf and 1_0
     except ValueError:
         return text
     return int(value) if value.is_integer() and "." not in text and "e" not in text.lower() else value

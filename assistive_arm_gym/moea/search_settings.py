@@ -10,6 +10,7 @@ import numpy as np
 import tyro
 
 from assistive_arm_gym.moea.operators import NSGA3_PARTITIONS, OBJECTIVE_LETTERS, STRATEGIES
+from assistive_arm_gym.util.limits import MAX_GENERATIONS, MAX_POPULATION, check_count
 
 __all__ = ["TOPOLOGIES", "SearchSettings"]
 
@@ -61,8 +62,12 @@ class SearchSettings:
             raise ValueError("--islands needs at least one island size")
         if len(self.islands) != len(self.strategies):
             raise ValueError(f"--islands has {len(self.islands)} sizes but --strategies names {len(self.strategies)}")
+        if len(self.islands) > 64:
+            raise ValueError(f"--islands: at most 64 islands, got {len(self.islands)}")
         if any(n < 4 for n in self.islands):
             raise ValueError(f"every island needs at least 4 individuals, got {list(self.islands)}")
+        check_count(self.population, "the population over all islands (--islands)", MAX_POPULATION, low=4)
+        check_count(self.generations, "--generations", MAX_GENERATIONS)
         unknown = sorted(set(self.strategies) - set(STRATEGIES))
         if unknown:
             raise ValueError(f"unknown strategies {unknown}; known: {sorted(STRATEGIES)}")
@@ -86,24 +91,20 @@ class SearchSettings:
                 raise ValueError(f"--ranks-on: a {st} island ranks on all three objectives, got {r!r}")
         if self.topology not in TOPOLOGIES:
             raise ValueError(f"--topology must be one of {TOPOLOGIES}, got {self.topology!r}")
-        if self.generations < 1:
-            raise ValueError(f"--generations must be >= 1, got {self.generations}")
-        if self.migration_interval < 0 or self.migration_count < 0:
-            raise ValueError(
-                f"--migration-interval and --migration-count must be >= 0, got "
-                f"{self.migration_interval} and {self.migration_count}"
-            )
-        if self.competition_interval < 0 or not (0 <= self.competition_loss < 1 and 0 < self.competition_floor <= 1):
-            raise ValueError("--competition-interval must be >= 0, --competition-loss in [0, 1), --competition-floor in (0, 1]")
+        check_count(self.migration_interval, "--migration-interval", MAX_GENERATIONS, low=0)
+        check_count(self.competition_interval, "--competition-interval", MAX_GENERATIONS, low=0)
+        check_count(self.migration_count, "--migration-count", MAX_POPULATION, low=0)
+        if not (0 <= self.competition_loss < 1 and 0 < self.competition_floor <= 1):
+            raise ValueError("--competition-loss must be in [0, 1), --competition-floor in (0, 1]")
         if not (self.init_scale > 0 and np.isfinite(self.init_scale)):
             raise ValueError(f"--init-scale must be a positive finite number, got {self.init_scale}")
         if len(self.push_ends) != len(OBJECTIVE_LETTERS) or any(int(g) != g or g < 0 for g in self.push_ends):
             raise ValueError(f"--push-ends needs three generation counts >= 0 (time, distance, stability), got {self.push_ends}")
-        if self.push_popsize < 2 or not (self.push_sigma > 0 and np.isfinite(self.push_sigma)):
-            raise ValueError(
-                f"--push-popsize must be >= 2 and --push-sigma a positive finite number, "
-                f"got {self.push_popsize} and {self.push_sigma}"
-            )
+        for g in self.push_ends:
+            check_count(g, "each of --push-ends", MAX_GENERATIONS, low=0)
+        check_count(self.push_popsize, "--push-popsize", MAX_POPULATION, low=2)
+        if not (self.push_sigma > 0 and np.isfinite(self.push_sigma)):
+            raise ValueError(f"--push-sigma must be a positive finite number, got {self.push_sigma}")
 
     @property
     def island_ranks(self) -> tuple[str, ...]:

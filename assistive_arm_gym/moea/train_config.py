@@ -21,14 +21,25 @@ from assistive_arm_gym.sim.objectives import STABILITY_MODES
 from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS
 from assistive_arm_gym.sim.tasks import VALIDATION_SEED
 from assistive_arm_gym.util.cli_help import joined_help, optional, peek
+from assistive_arm_gym.util.limits import MAX_GENERATIONS, MAX_HIDDEN, MAX_STEPS, MAX_TASKS, check_count
 
 __all__ = ["TrainConfig", "BACKENDS", "PRESETS", "QUICK", "preset_config", "parse_train_config", "run_fingerprint"]
 
 
 TABLE_SCENE = Path(str(files("assistive_arm_gym") / "examples" / "scenes" / "table.toml"))
 """The table scene the ``scene`` preset trains in: package data, so an installed wheel has it too."""
-"""The ``scene`` preset's scene file (in the project's checkout)."""
 BACKENDS = ("local", "ray")
+
+
+CEILINGS = {
+    "train_tasks": MAX_TASKS,
+    "heldout_tasks": MAX_TASKS,
+    "validation_tasks": MAX_TASKS,
+    "hidden": MAX_HIDDEN,
+    "max_steps": MAX_STEPS,
+    "checkpoint_interval": MAX_GENERATIONS,
+}
+"""TrainConfig's sizes and their ceilings (:mod:`assistive_arm_gym.util.limits`)."""
 
 
 @joined_help
@@ -134,9 +145,8 @@ class TrainConfig:
             raise ValueError("--line-collides-share needs --scene (which boxes would the straight lines collide with?)")
         if not 0.0 <= self.min_validation_success <= 1.0:
             raise ValueError(f"--min-validation-success must be a share in [0, 1], got {self.min_validation_success}")
-        for name in ("train_tasks", "heldout_tasks", "validation_tasks", "hidden", "max_steps", "checkpoint_interval"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        for name, ceiling in CEILINGS.items():
+            check_count(getattr(self, name), "--" + name.replace("_", "-"), ceiling)
         if self.backend not in BACKENDS:
             raise ValueError(f"--backend must be one of {BACKENDS}, got {self.backend!r}")
         if (self.ray_address or self.ray_shards) and self.backend != "ray":

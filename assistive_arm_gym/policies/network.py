@@ -17,6 +17,7 @@ from assistive_arm_gym.sim import step as core
 from assistive_arm_gym.sim.actions import check_action_mode
 from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.util.input_file import MIB, read_input
+from assistive_arm_gym.util.limits import MAX_HIDDEN, check_count
 from assistive_arm_gym.util.strict import cut, parse_json
 
 __all__ = [
@@ -35,8 +36,6 @@ __all__ = [
 META_KEY = "assistive_arm_gym"
 """The safetensors metadata key holding a controller file's JSON header."""
 FORMAT_VERSION = 1
-MAX_HIDDEN = 4096
-"""The widest hidden layer a controller may have (the presets use 8-32)."""
 TENSOR_NAMES = ("hidden.weight", "hidden.bias", "out.weight", "out.bias")
 """The file's tensors, as the torch module names its parameters (W1, b1, W2, b2)."""
 
@@ -54,8 +53,7 @@ class FFNNArch:
     def __post_init__(self) -> None:
         core.obs_dim(self.obs_mode)
         check_action_mode(self.action_mode)
-        if not isinstance(self.hidden, int) or isinstance(self.hidden, bool) or not 1 <= self.hidden <= MAX_HIDDEN:
-            raise ValueError(f"hidden width must be an int in 1..{MAX_HIDDEN}, got {self.hidden!r:.40}")
+        check_count(self.hidden, "hidden width", MAX_HIDDEN)  # the presets use 8-32
 
     @property
     def shapes(self) -> tuple[tuple[int, ...], ...]:

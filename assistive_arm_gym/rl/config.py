@@ -19,6 +19,7 @@ from assistive_arm_gym.sim import step as core
 from assistive_arm_gym.sim.actions import check_action_mode
 from assistive_arm_gym.sim.objectives import STABILITY_MODES
 from assistive_arm_gym.util.cli_help import joined_help, optional, peek
+from assistive_arm_gym.util.limits import MAX_ENVS, MAX_HIDDEN, MAX_ROLLOUT, MAX_SEEDS, MAX_TASKS, MAX_TIMESTEPS, check_count
 from assistive_arm_gym.wrappers import ReachCost
 
 __all__ = [
@@ -165,21 +166,12 @@ class BaselineConfig:
             raise ValueError(f"--vec must be one of {VEC_KINDS}, got {self.vec!r}")
         if not (self.budget_minutes >= 0 and math.isfinite(self.budget_minutes)):
             raise ValueError(f"--budget-minutes must be a finite number >= 0, got {self.budget_minutes}")
-        for name in (
-            "n_seeds",
-            "timesteps",
-            "n_envs",
-            "n_steps",
-            "batch_size",
-            "n_epochs",
-            "train_tasks",
-            "heldout_tasks",
-            "torch_threads",
-            "curve_tasks",
-            "curve_every",
-        ):
-            if getattr(self, name) < 1:
-                raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(self, name)}")
+        ceilings = {"n_seeds": MAX_SEEDS, "timesteps": MAX_TIMESTEPS, "n_envs": MAX_ENVS, "n_steps": MAX_ROLLOUT}
+        ceilings |= {"batch_size": MAX_ROLLOUT, "n_epochs": 10_000, "curve_every": MAX_TIMESTEPS, "torch_threads": 1024}
+        ceilings |= {k: MAX_TASKS for k in ("train_tasks", "heldout_tasks", "curve_tasks")}
+        for name, ceiling in ceilings.items():
+            check_count(getattr(self, name), "--" + name.replace("_", "-"), ceiling)
+        check_count(self.n_envs * self.n_steps, "a rollout's transitions (--n-envs x --n-steps)", MAX_ROLLOUT)
         if self.jobs < 0 or self.weight_set < 0:
             raise ValueError("--jobs and --weight-set must be >= 0")
         for name in ("learning_rate", "clip_range"):
@@ -187,8 +179,10 @@ class BaselineConfig:
                 raise ValueError(f"--{name.replace('_', '-')} must be a positive finite number, got {getattr(self, name)}")
         if not (0 < self.gamma <= 1 and 0 < self.gae_lambda <= 1 and math.isfinite(self.log_std_init) and self.ent_coef >= 0):
             raise ValueError("--gamma and --gae-lambda must be in (0, 1], --log-std-init finite, --ent-coef >= 0")
-        if not self.net_arch or min(self.net_arch) < 1:
-            raise ValueError(f"--net-arch needs positive layer sizes, got {self.net_arch}")
+        if not 1 <= len(self.net_arch) <= 16:
+            raise ValueError(f"--net-arch needs 1 to 16 layer sizes, got {len(self.net_arch)}")
+        for n in self.net_arch:
+            check_count(n, "each layer of --net-arch", MAX_HIDDEN)
         if not self.profiles and not self.weight_set:
             raise ValueError("--profiles needs at least one profile (or --weight-set)")
 

@@ -12,6 +12,7 @@ Loading a run's controllers as policies is :mod:`assistive_arm_gym.loading.run`.
 from __future__ import annotations
 
 import shutil
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +25,8 @@ from assistive_arm_gym.rundir.columns import HELDOUT_COLUMNS, REFERENCE_COLUMNS,
 from assistive_arm_gym.rundir.files import RunError, read_csv, read_json, write_csv, write_json
 from assistive_arm_gym.sim.objectives import OBJECTIVE_NAMES
 from assistive_arm_gym.sim.tasks import Task, tasks_from_json, tasks_to_json
+from assistive_arm_gym.util.limits import MAX_POPULATION, MAX_ROWS
+from assistive_arm_gym.util.strict import check_name, strict_float
 
 __all__ = [
     "write_tasks",
@@ -144,24 +147,38 @@ class Front:
 
 
 def read_front(run_dir: str | Path) -> Front:
+    """``front.csv``: at most :data:`~assistive_arm_gym.util.limits.MAX_POPULATION` members, each with an id
+    that names a file in the run (a :data:`~assistive_arm_gym.util.strict.NAME`: no ``/``, no ``..``), ids
+    distinct, objectives finite decimal numbers."""
     path = Path(run_dir) / "front.csv"
     if not path.is_file():
         raise RunError(f"{run_dir}: no front.csv (is this a finished run directory?)")
-    rows = read_csv(path)
+    rows, F = _objective_rows(path, MAX_POPULATION, "id")
     try:
-        F = np.array([[float(r[k]) for k in OBJECTIVE_NAMES] for r in rows], dtype=np.float64).reshape(-1, 3)
-        ids = [str(r["id"]) for r in rows]
-    except (KeyError, TypeError, ValueError) as exc:
-        raise RunError(f"{path}: needs the columns id, {', '.join(OBJECTIVE_NAMES)} with numbers ({exc})") from None
+        ids = [check_name(r["id"], f"row {i + 1}: id") for i, r in enumerate(rows)]
+    except ValueError as exc:
+        raise RunError(f"{path}: {exc}") from None
+    twice = next((c for c, n in Counter(ids).items() if n > 1), None)
+    if twice is not None:
+        raise RunError(f"{path}: id {twice!r} is on {Counter(ids)[twice]} rows; each member has its own")
     return Front(rows, ids, F)
 
 
-def _objective_rows(path: Path) -> tuple[list[dict], np.ndarray]:
-    rows = read_csv(path)
-    try:
-        F = np.array([[float(r[k]) for k in OBJECTIVE_NAMES] for r in rows], dtype=np.float64).reshape(-1, 3)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise RunError(f"{path}: needs the columns {', '.join(OBJECTIVE_NAMES)} with numbers ({exc})") from None
+def _objective_rows(path: Path, max_rows: int = MAX_ROWS, *first: str) -> tuple[list[dict], np.ndarray]:
+    """The rows of ``path`` and their objectives (n, 3), read as finite decimal numbers (``nan``, ``inf``,
+    ``1_0``: refused); every column of ``first`` and the objectives must be there."""
+    rows = read_csv(path, max_rows)
+    need = [*first, *OBJECTIVE_NAMES]
+    F = np.empty((len(rows), 3), dtype=np.float64)
+    for i, r in enumerate(rows):
+        missing = [k for k in need if r.get(k) is None]
+        if missing:
+            raise RunError(f"{path}: row {i + 1} has no {missing[0]!r}; the columns {', '.join(need)} are needed")
+        for j, k in enumerate(OBJECTIVE_NAMES):
+            try:
+                F[i, j] = strict_float(r[k])
+            except ValueError as exc:
+                raise RunError(f"{path}: row {i + 1}, {k}: {exc}") from None
     return rows, F
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import json
 import os
 from collections.abc import Callable, Sequence
@@ -16,6 +17,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from assistive_arm_gym.util.input_file import MIB, read_input
+from assistive_arm_gym.util.limits import MAX_ROWS
 from assistive_arm_gym.util.strict import parse_json
 
 __all__ = ["RunError", "write_atomic", "write_json", "write_text", "write_csv", "read_json", "read_csv"]
@@ -79,11 +81,16 @@ def read_json(path: str | Path) -> Any:
         raise RunError(f"{path}: not readable JSON ({exc})") from None
 
 
-def read_csv(path: str | Path) -> list[dict]:
+def read_csv(path: str | Path, max_rows: int = MAX_ROWS) -> list[dict]:
+    """The rows of a run's CSV file as dicts of strings; at most ``max_rows`` (more is a ``RunError``
+    that names the ceiling, raised before they are all held)."""
     path = Path(path)
     try:
         text = read_input(path, "run file", MAX_RUN_FILE_BYTES).decode("utf-8")
-        return list(csv.DictReader(io.StringIO(text, newline="")))
+        rows = list(itertools.islice(csv.DictReader(io.StringIO(text, newline="")), max_rows + 1))
+        if len(rows) > max_rows:
+            raise ValueError(f"more than {max_rows:,} rows, the most this file may have")
+        return rows
     except FileNotFoundError:
         raise RunError(f"{path}: no such file") from None
     except (OSError, ValueError, csv.Error) as exc:  # a cell past the csv module's limit is a csv.Error

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -11,9 +12,11 @@ from numpy.typing import ArrayLike
 from assistive_arm_gym.sim.arm import ArmSpec, forward_kinematics
 from assistive_arm_gym.sim.ik import inverse_kinematics
 from assistive_arm_gym.sim.scene import Scene, clearance
+from assistive_arm_gym.util.limits import MAX_TASKS
 
 __all__ = [
     "VALIDATION_SEED",
+    "as_vector3",
     "make_validation_tasks",
     "Task",
     "Workspace",
@@ -59,22 +62,41 @@ def tasks_to_json(tasks: list[Task]) -> list[dict]:
     return [t.to_json() for t in tasks]
 
 
-def _vec3(value, what: str) -> tuple[float, ...]:
-    v = tuple(float(x) for x in value)
-    if len(v) != 3 or not all(np.isfinite(v)):
-        raise ValueError(f"{what} must be 3 finite numbers, got {list(value)!r}")
+def as_vector3(value: Any, what: str, unit: str) -> np.ndarray:
+    """``value`` as three finite float64 numbers of magnitude at most 1e6 (in ``unit``), or ``ValueError``
+    naming ``what``: text, a dict, a nested list, a whole number beyond a float, NaN or 1e308 are refused."""
+    try:
+        v = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        v = None
+    if v is None or v.shape != (3,) or not np.all(np.abs(v) <= 1e6):
+        shown = repr(value) if len(repr(value)) <= 60 else repr(value)[:50] + "…"
+        raise ValueError(f"{what} must be 3 finite numbers{f' ({unit})' if unit else ''}, got {shown}")
     return v
+
+
+def _vec3(value, what: str) -> tuple[float, ...]:
+    return tuple(as_vector3(value, what, "").tolist())
+
+
+def _task_name(name: object, i: int) -> str:
+    if not isinstance(name, str) or len(name) > 80 or not name.isprintable():
+        raise ValueError(f"task {i} name must be printable text of at most 80 characters, got {str(name)[:40]!r}")
+    return name
 
 
 def tasks_from_json(items: list[dict]) -> list[Task]:
     """Tasks from their JSON form; ``ValueError`` if one is not ``{"start_q": [3], "goal": [3]}``."""
     if not isinstance(items, list):
         raise ValueError(f"expected a list of tasks, got {type(items).__name__}")
+    if len(items) > MAX_TASKS:
+        raise ValueError(f"{len(items):,} tasks; at most {MAX_TASKS:,} of a kind")
     tasks = []
     for i, d in enumerate(items):
         if not isinstance(d, dict) or "start_q" not in d or "goal" not in d:
             raise ValueError(f"task {i} must be an object with 'start_q' and 'goal'")
-        tasks.append(Task(_vec3(d["start_q"], f"task {i} start_q"), _vec3(d["goal"], f"task {i} goal"), str(d.get("name", ""))))
+        start, goal = _vec3(d["start_q"], f"task {i} start_q"), _vec3(d["goal"], f"task {i} goal")
+        tasks.append(Task(start, goal, _task_name(d.get("name", ""), i)))
     return tasks
 
 
@@ -276,11 +298,7 @@ def straight_line_collides(tasks: Sequence[Task], spec: ArmSpec, scene: Scene, p
 
 def check_reachable(hand: ArrayLike, spec: ArmSpec, what: str) -> np.ndarray:
     """Validate one hand position; returns it as float64 (3,) or raises ``ValueError``."""
-    hand = np.asarray(hand, dtype=np.float64)
-    if hand.shape != (3,):
-        raise ValueError(f"{what} must be a hand position of shape (3,) in metres, got shape {hand.shape}")
-    if not np.all(np.isfinite(hand)):
-        raise ValueError(f"{what} must be finite, got {hand}")
+    hand = as_vector3(hand, what, "a hand position in m")
     ik = inverse_kinematics(hand, spec)
     if not ik.success:
         r = float(np.linalg.norm(hand - spec.shoulder))
@@ -294,11 +312,7 @@ def check_reachable(hand: ArrayLike, spec: ArmSpec, what: str) -> np.ndarray:
 
 def check_start_q(start_q, spec: ArmSpec, what: str) -> np.ndarray:
     """Validate joint angles to start from; returns them as float64 (3,) or raises ``ValueError``."""
-    q = np.asarray(start_q, dtype=np.float64)
-    if q.shape != (3,):
-        raise ValueError(f"{what} must be 3 joint angles in radians, got shape {q.shape}")
-    if not np.all(np.isfinite(q)):
-        raise ValueError(f"{what} must be finite, got {q}")
+    q = as_vector3(start_q, what, "joint angles in rad")
     lim = spec.qlim
     if np.any(q < lim[:, 0]) or np.any(q > lim[:, 1]):
         raise ValueError(f"{what} {q.tolist()} rad is outside the joint limits {lim.tolist()} rad")

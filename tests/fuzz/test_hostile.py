@@ -96,7 +96,7 @@ def _deploy_cases(d: Path) -> dict[str, tuple[list[str], str]]:
         "calibration with a 100 KB value": (["--calibration", str(d / "cal_long_value.toml")] + traj, "board"),
         "calibration with a 100 KB key": (["--calibration", str(d / "cal_long_key.toml")] + traj, "characters)"),
         "calibration nesting 5000 arrays": (["--calibration", str(d / "cal_nested.toml")] + traj, "nested too deep"),
-        "controller asking for 1e9 hidden units": (c + ["--controller", str(d / "huge.safetensors"), *goal], "1..4096"),
+        "controller asking for 1e9 hidden units": (c + ["--controller", str(d / "huge.safetensors"), *goal], "1..4,096"),
         "controller metadata nesting 100k arrays": (c + ["--controller", str(d / "deep.safetensors"), *goal], "nested too deep"),
         "controller with NaN weights": (c + ["--controller", str(d / "nan.safetensors"), *goal], "NaN or infinite"),
     }

@@ -38,8 +38,10 @@ def run(settings: SearchSettings, seed: int = 0, generations: int | None = None)
         (dict(islands=(2, 10, 10)), "at least 4 individuals"),
         (dict(strategies=("sbx_pm", "nope", "gauss")), "unknown strategies"),
         (dict(topology="star"), "--topology"),
-        (dict(generations=0), "--generations must be >= 1"),
-        (dict(migration_count=-3), "--migration-count must be >= 0"),
+        (dict(generations=0), "--generations must be a whole number in 1..100,000, got 0"),
+        (dict(generations=10**12), "--generations must be a whole number in 1..100,000"),
+        (dict(islands=(60_000, 60_000, 60_000)), "the population over all islands"),
+        (dict(migration_count=-3), "--migration-count must be a whole number in 0..100,000"),
         (dict(init_scale=float("inf")), "--init-scale must be a positive finite number"),
         (dict(islands=(50,), strategies=("nsga3",)), "an NSGA-III island needs at least 91 individuals"),
         (dict(ranks_on=("td", "ds")), "--ranks-on names 2"),
@@ -50,8 +52,8 @@ def run(settings: SearchSettings, seed: int = 0, generations: int | None = None)
         (dict(strategies=("sbx_pm", "sbx_pm", "nsga3"), ranks_on=("td", "ds", "ts")), "a nsga3 island ranks on all three"),
         (dict(push_ends=(0, 5)), "--push-ends needs three generation counts"),
         (dict(push_ends=(0, -1, 0)), "--push-ends needs three generation counts"),
-        (dict(push_popsize=1), "--push-popsize must be >= 2"),
-        (dict(push_sigma=0.0), "--push-sigma a positive finite number"),
+        (dict(push_popsize=1), "--push-popsize must be a whole number in 2..100,000"),
+        (dict(push_sigma=0.0), "--push-sigma must be a positive finite number"),
     ],
 )
 def test_settings_are_validated_once_with_a_reason(kwargs, message):
@@ -135,7 +137,7 @@ def test_competition_moves_share_to_the_gaining_island_and_keeps_the_budget():
     again = pickle.loads(pickle.dumps(search))
     search.step(), again.step()
     assert np.array_equal(search.archive.F, again.archive.F)
-    with pytest.raises(ValueError, match="--competition-interval"):
+    with pytest.raises(ValueError, match="--competition-floor"):
         replace(s, competition_floor=0.0)
 
 

@@ -37,7 +37,7 @@ def test_config_round_trips_through_json():
         (["--preset", "fastest"], "--preset must be one of"),
         (["--budget-minutes", "nan"], "--budget-minutes must be a finite number >= 0"),
         (["--stop-after", "-1"], "--stop-after must be >= 0"),
-        (["--migration-count", "-3"], "--migration-count must be >= 0"),
+        (["--migration-count", "-3"], "--migration-count must be a whole number in 0..100,000"),
         (["--weight-bound", "inf"], "--weight-bound must be a positive finite number"),
         (["--islands", "5", "5"], "--strategies names 3"),
     ],

@@ -213,12 +213,12 @@ BAD_FILES = {
     ),
     "hidden_true": (
         lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors", lambda m: dict(m, arch={**m["arch"], "hidden": True})),
-        "hidden width must be an int",
+        "hidden width must be a whole number in 1..4,096",
     ),
     # a small file whose header asks for a billion hidden units: refused before torch allocates 24 GB
     "hidden_huge": (
         lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors", lambda m: dict(m, arch={**m["arch"], "hidden": 10**9})),
-        "hidden width must be an int in 1..4096",
+        "hidden width must be a whole number in 1..4,096, got 1000000000",
     ),
     "header_shapes_lie": (
         lambda d: _rewrite_metadata(_valid_file(d), d / "t.safetensors", lambda m: dict(m, arch={**m["arch"], "hidden": 4000})),

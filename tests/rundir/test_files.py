@@ -42,7 +42,7 @@ def test_readers_say_what_is_wrong(tmp_path):
     with pytest.raises(RunError, match=r"no front\.csv"):
         read_front(tmp_path)
     (tmp_path / "front.csv").write_text("id,f_time\nc0,3\n")
-    with pytest.raises(RunError, match="needs the columns id, f_time, f_distance, f_stability"):
+    with pytest.raises(RunError, match="the columns id, f_time, f_distance, f_stability are needed"):
         read_front(tmp_path)
     (tmp_path / "front.csv").write_text(",".join(MOEA_FRONT_COLUMNS) + "\nc0,3,0.1,1.5,1,0.95,0.9,0.98,0.9,0,4\n")
     front = read_front(tmp_path)
