@@ -28,6 +28,7 @@ from assistive_arm_gym.hardware.port_check import port_hint
 from assistive_arm_gym.rundir.files import write_text
 from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.util.cli_help import description, optional
+from assistive_arm_gym.util.output_file import check_output
 from assistive_arm_gym.util.strict import cut, parse_toml
 
 __all__ = ["CalibrateConfig", "main"]
@@ -70,18 +71,23 @@ def main(argv: list[str] | None = None, ask=_input) -> int:
     """Exit 0 written, 2 bad input, 3 the servos did not answer."""
     cfg = tyro.cli(CalibrateConfig, args=argv, prog="assistive-arm calibrate", description=description(__doc__))
     try:
+        check_output(cfg.out, "--out", {"arm file": cfg.arm, "LeRobot calibration": cfg.lerobot})
         spec = ArmSpec.from_file(cfg.arm) if cfg.arm else ArmSpec()
         if not cfg.overwrite and Path(cfg.out).exists():
             raise CalibrationError(f"{cfg.out} exists; give --overwrite to replace it")
         joints = from_lerobot(cfg.lerobot, spec) if cfg.lerobot is not None else _measure(cfg, spec, ask)
         text = calibration_toml(cfg.board, joints, cfg.baud)
         cal = parse_calibration(parse_toml(text), source=cfg.out)
-        write_text(cfg.out, text)
     except _FAILURES as exc:
         print(f"assistive-arm calibrate: {cut(str(exc))}; nothing written", file=sys.stderr)
         return 3
     except (CalibrationError, ValueError, OSError) as exc:
         print(f"assistive-arm calibrate: {cut(str(exc))}", file=sys.stderr)
+        return 2
+    try:
+        write_text(cfg.out, text)
+    except (OSError, ValueError) as exc:  # a full disk: written atomically, so nothing half-written is left
+        print(f"assistive-arm calibrate: cannot write {cfg.out}: {getattr(exc, 'strerror', None) or exc}", file=sys.stderr)
         return 2
     print(f"{cfg.out} written ({cal.board}, servos {', '.join(str(j.channel) for j in cal.servos)})")
     for note in range_notes(cal, spec):

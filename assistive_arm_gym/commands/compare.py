@@ -21,6 +21,7 @@ from assistive_arm_gym.report.compare_files import write_comparison
 from assistive_arm_gym.rundir.files import RunError
 from assistive_arm_gym.util.cli_help import description, optional
 from assistive_arm_gym.util.limits import MAX_TASKS, check_count
+from assistive_arm_gym.util.output_file import check_output_dir
 from assistive_arm_gym.util.strict import cut
 
 __all__ = ["CompareConfig", "main"]
@@ -63,8 +64,12 @@ def main(argv: list[str] | None = None) -> int:
     """Exit 0 written, 2 bad input."""
     try:
         cfg = tyro.cli(CompareConfig, args=argv, prog="assistive-arm compare", description=description(__doc__)).effective()
+        runs = {"MOEA run": cfg.moea_run, "RL run": cfg.ppo_run}
+        out = check_output_dir(
+            cfg.out or Path(cfg.ppo_run) / "comparison", "--out", runs, ("comparison.md", "comparison.csv", "figures")
+        )
         cmp = compare_runs(cfg.moea_run, cfg.ppo_run, cfg.budget_minutes, cfg.budget_tolerance, cfg.n_partitions, cfg.max_heldout)
-        md = write_comparison(cmp, cfg.out or Path(cfg.ppo_run) / "comparison")
+        md = write_comparison(cmp, out)
     except (RunError, ValueError, OSError, KeyError) as exc:
         print(f"error: {cut(str(exc))}", file=sys.stderr)
         return 2

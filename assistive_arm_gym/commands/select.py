@@ -40,8 +40,11 @@ def main(argv: list[str] | None = None) -> int:
     args = tyro.cli(SelectConfig, args=argv, prog="assistive-arm select")
     try:
         result = select_controller(args.run_dir, args.profile, args.out, args.profiles_file, args.min_validation_success)
-    except (OSError, ValueError) as exc:
+    except ValueError as exc:
         print(f"error: {cut(str(exc))}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a full disk: the copy is written atomically, nothing half-written is left
+        print(f"error: cannot write {args.out}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     print(json.dumps(result, indent=2))
     return 0

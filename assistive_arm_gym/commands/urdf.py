@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Annotated
 
 import tyro
@@ -19,6 +18,7 @@ import tyro
 from assistive_arm_gym.rundir.files import write_text
 from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.util.cli_help import description, optional
+from assistive_arm_gym.util.output_file import check_output
 from assistive_arm_gym.util.strict import cut
 
 __all__ = ["UrdfConfig", "main"]
@@ -38,21 +38,12 @@ class UrdfConfig:
     """Read this URDF (three revolute joints that map to D-H rows) and write it as an arm file (TOML)."""
 
 
-def _same_file(a: str, b: str) -> bool:
-    """Whether ``a`` and ``b`` name one file (links and relative paths resolved)."""
-    try:
-        return Path(a).resolve() == Path(b).resolve() or (Path(b).exists() and Path(a).samefile(b))
-    except OSError:
-        return False
-
-
 def main(argv: list[str] | None = None) -> int:
     """Exit 0 written, 2 a bad arm file or URDF, or the file cannot be written."""
     cfg = tyro.cli(UrdfConfig, args=argv, prog="assistive-arm urdf", description=description(__doc__))
     try:
-        source = cfg.from_urdf if cfg.from_urdf is not None else cfg.arm
-        if cfg.out is not None and source is not None and _same_file(source, cfg.out):
-            raise ValueError(f"--out {cfg.out} is the file being read ({source}); write to another file")
+        if cfg.out is not None:
+            check_output(cfg.out, "--out", {"arm file": cfg.arm, "URDF": cfg.from_urdf})
         if cfg.from_urdf is not None:
             if cfg.arm is not None:
                 raise ValueError("give --arm FILE (to export) or --from-urdf FILE (to import), not both")

@@ -58,6 +58,7 @@ from assistive_arm_gym.sim.scene import Scene, nearest
 from assistive_arm_gym.sim.tasks import Task, check_reachable, reachable_paper_tasks
 from assistive_arm_gym.sim.wrist import WristLimitError, check_wrist
 from assistive_arm_gym.util.cli_help import optional
+from assistive_arm_gym.util.output_file import check_output
 from assistive_arm_gym.util.strict import cut
 
 __all__ = [
@@ -132,14 +133,6 @@ class RealArmConfig:
     scene: Annotated[Path | None, optional("FILE.toml")] = None
     """Scene file (TOML boxes, see examples/scenes/) around the arm: every pose played (the approach from home,
     the motion, the way back) must clear it; a motion that touches a box is refused and nothing is sent."""
-
-
-def _same_file(a: Path, b: Path) -> bool:
-    """Whether ``a`` and ``b`` name one file (links and relative paths included)."""
-    try:
-        return Path(a).resolve() == Path(b).resolve() or Path(a).samefile(b)
-    except OSError:
-        return False
 
 
 class _Rejected(Exception):
@@ -425,13 +418,18 @@ def _check_settings(cfg: RealArmConfig) -> None:
         raise _Rejected(f"--timeout is the wait for a board's reply, in (0, {MAX_TIMEOUT_S:g}] s; got {cfg.timeout:.4g}")
     if not (math.isfinite(cfg.speed_scale) and cfg.speed_scale > 0):
         raise _Rejected(f"--speed-scale must be a positive number, got {cfg.speed_scale:.4g}")
-    if cfg.log is not None:
-        inputs = [p for p in (cfg.calibration, cfg.trajectory, cfg.controller, cfg.arm, cfg.scene) if p is not None]
-        outputs = [cfg.log] + ([Path(cfg.log).with_suffix(".trajectory.csv")] if cfg.trajectory is None else [])
+    if cfg.log is not None:  # the log, and beside it the rolled-out trajectory and a bus arm's measured trace
+        inputs = {"calibration": cfg.calibration, "trajectory": cfg.trajectory, "controller": cfg.controller}
+        inputs |= {"arm file": cfg.arm, "scene file": cfg.scene}
+        log = Path(cfg.log)
+        outputs = [log, log.with_suffix(".measured.csv")] + (
+            [log.with_suffix(".trajectory.csv")] if cfg.trajectory is None else []
+        )
         for out_path in outputs:
-            clash = next((p for p in inputs if _same_file(p, out_path)), None)
-            if clash is not None:
-                raise _Rejected(f"--log {cfg.log}: deploy would write {out_path}, which is an input ({clash})")
+            try:
+                check_output(out_path, "--log", inputs)
+            except ValueError as exc:
+                raise _Rejected(f"deploy would write {out_path}: {exc}") from None
 
 
 def _gripper_us(cfg: RealArmConfig, cal: Calibration) -> float | None:
@@ -470,22 +468,32 @@ def _dry_run(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None]) ->
     return play(board, commands, plan.period, dry_run=True, on_command=show).exit_code
 
 
+def _header(cfg: RealArmConfig, checked: _Checked) -> str:
+    cal = checked.cal
+    return f"real_arm: board={cal.board} port={cfg.port} baud={cal.baud} rate_hz={cal.rate_hz:g} source={checked.source}"
+
+
+def _unwritable(log_path: Path, exc: Exception) -> str:
+    why = str(exc.strerror) if isinstance(exc, OSError) and exc.strerror else cut(str(exc))
+    return f"cannot write the command log {log_path}: {why}; nothing was sent"
+
+
 def _send(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None], err: TextIO, stop: threading.Event | None) -> int:
     """Open the command log and the port, play the commands on the board and say how it ended; the exit code."""
     cal = checked.cal
     log_path = Path(cfg.log) if cfg.log is not None else default_log_path(checked.source)
-    try:
+    try:  # nothing has been sent yet: a play without its log (a full disk, say) is refused
         cmd_log = CommandLog(log_path)
-    except OSError as exc:  # nothing has been sent yet: a play without its log is refused
-        print(
-            f"assistive-arm deploy: refusing to play: cannot write the command log {log_path} ({exc.strerror}); nothing was sent",
-            file=err,
+        cmd_log.note(
+            f"real_arm: board={cal.board} port={cfg.port} baud={cal.baud} rate_hz={cal.rate_hz:g} source={checked.source}"
         )
+        if cfg.controller is not None or cfg.reference is not None:
+            csv_path = write_trajectory_csv(log_path.with_suffix(".trajectory.csv"), checked.traj)
+            cmd_log.note(f"rolled-out trajectory: {csv_path}")
+    except (OSError, ValueError) as exc:
+        print(f"assistive-arm deploy: refusing to play: {_unwritable(log_path, exc)}", file=err)
         return EXIT_REJECTED
-    cmd_log.note(f"real_arm: board={cal.board} port={cfg.port} baud={cal.baud} rate_hz={cal.rate_hz:g} source={checked.source}")
     if cfg.controller is not None or cfg.reference is not None:
-        csv_path = write_trajectory_csv(log_path.with_suffix(".trajectory.csv"), checked.traj)
-        cmd_log.note(f"rolled-out trajectory: {csv_path}")
         say(f"rolled-out trajectory written to {csv_path}")
     say(f"logging every command to {log_path}")
     say("the arm should rest at home before start: the first command sends it there, then it approaches slowly")
@@ -521,10 +529,12 @@ def _send_bus(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None], e
     try:
         cmd_log = CommandLog(log_path)
         trace = Trace(log_path.with_suffix(".measured.csv"))
+        cmd_log.note(
+            f"real_arm: board={cal.board} port={cfg.port} baud={cal.baud} rate_hz={cal.rate_hz:g} source={checked.source}"
+        )
     except OSError as exc:
-        print(f"assistive-arm deploy: refusing to play: cannot write {log_path} ({exc.strerror}); nothing was sent", file=err)
+        print(f"assistive-arm deploy: refusing to play: {_unwritable(log_path, exc)}", file=err)
         return EXIT_REJECTED
-    cmd_log.note(f"real_arm: board={cal.board} port={cfg.port} baud={cal.baud} rate_hz={cal.rate_hz:g} source={checked.source}")
     say(f"logging every packet to {log_path}, the commanded and measured angles to {trace.path}")
     try:
         # a try of a read waits at most a third of a period: a silent servo is known within one period

@@ -8,7 +8,6 @@ profile asks for (:mod:`assistive_arm_gym.evaluation.profiles`). The stored RL m
 
 from __future__ import annotations
 
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,11 +19,13 @@ from assistive_arm_gym.evaluation.profiles import MIN_VALIDATION_SUCCESS, load_p
 from assistive_arm_gym.loading.rl_models import load_rl_policy
 from assistive_arm_gym.policies.network import read_controller
 from assistive_arm_gym.rundir.contents import Front, canonical_kind, read_config, read_front, read_tasks, run_kind
-from assistive_arm_gym.rundir.files import RunError
+from assistive_arm_gym.rundir.files import MAX_RUN_FILE_BYTES, RunError, write_atomic
 from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.sim.objectives import ObjectiveConfig
 from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.sim.tasks import Task
+from assistive_arm_gym.util.input_file import read_input
+from assistive_arm_gym.util.output_file import check_output
 from assistive_arm_gym.util.strict import strict_float
 
 __all__ = ["RunSet", "load_run", "select_controller"]
@@ -153,7 +154,10 @@ def select_controller(
         dst = Path(out)
         if dst.suffix != ".safetensors":
             dst = dst.with_suffix(".safetensors")
-        dst.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(src, dst)
+        check_output(dst, "--out", {"controller": src, "profiles file": profiles_file})
+        if dst.resolve().is_relative_to((run / "controllers").resolve()):
+            raise ValueError(f"--out {dst} is in the run's controllers/: it would replace a member of its front")
+        data = read_input(src, "controller file", MAX_RUN_FILE_BYTES)
+        write_atomic(dst, lambda f: f.write(data), binary=True)  # a full disk leaves no half a controller
         result["written"] = str(dst)
     return result

@@ -32,7 +32,7 @@ from assistive_arm_gym.moea.train_config import TrainConfig, run_fingerprint
 from assistive_arm_gym.policies.network import FFNNArch, read_controller, write_controller
 from assistive_arm_gym.report.files import write_figures
 from assistive_arm_gym.report.summary import write_summary
-from assistive_arm_gym.rundir.columns import MOEA_FRONT_COLUMNS
+from assistive_arm_gym.rundir.columns import MOEA_FRONT_COLUMNS, RUN_OUTPUTS
 from assistive_arm_gym.rundir.contents import (
     clear_run_outputs,
     read_config,
@@ -49,6 +49,7 @@ from assistive_arm_gym.sim.objectives import OBJECTIVE_NAMES, ObjectiveConfig
 from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.sim.tasks import make_run_tasks, make_validation_tasks, straight_line_collides
 from assistive_arm_gym.util.machine import machine_info
+from assistive_arm_gym.util.output_file import check_output_dir
 from assistive_arm_gym.util.signals import StopSignals
 
 __all__ = ["train"]
@@ -70,6 +71,8 @@ def train(cfg: TrainConfig) -> Path:
 
     Exits with a checkpoint on Ctrl-C/SIGTERM (raises ``KeyboardInterrupt`` afterwards).
     """
+    inputs = {"arm file": cfg.arm, "scene file": cfg.scene}
+    check_output_dir(cfg.resume or cfg.out, "--resume" if cfg.resume else "--out", inputs, ("config.json", *RUN_OUTPUTS))
     if cfg.arm and not cfg.resume:
         ArmSpec.from_file(cfg.arm)  # a bad arm file is refused before anything (the lock included) is written
     if cfg.scene and not cfg.resume:

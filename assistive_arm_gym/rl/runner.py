@@ -34,7 +34,7 @@ from assistive_arm_gym.report.rl import rl_summary, write_learning_curves
 from assistive_arm_gym.rl.capql import train_capql, write_capql_model
 from assistive_arm_gym.rl.config import ALGOS, BaselineConfig, weight_set
 from assistive_arm_gym.rl.ppo import train_ppo, write_model
-from assistive_arm_gym.rundir.columns import PPO_FRONT_COLUMNS, PPO_HISTORY_COLUMNS
+from assistive_arm_gym.rundir.columns import PPO_FRONT_COLUMNS, PPO_HISTORY_COLUMNS, RUN_OUTPUTS
 from assistive_arm_gym.rundir.contents import read_config, read_tasks, write_tasks
 from assistive_arm_gym.rundir.files import write_csv, write_json, write_text
 from assistive_arm_gym.sim.arm import ArmSpec
@@ -42,6 +42,7 @@ from assistive_arm_gym.sim.objectives import OBJECTIVE_NAMES, ObjectiveConfig
 from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.sim.tasks import Task, make_run_tasks
 from assistive_arm_gym.util.machine import machine_info
+from assistive_arm_gym.util.output_file import check_output_dir
 
 __all__ = ["run_baseline"]
 
@@ -231,6 +232,8 @@ def run_baseline(cfg: BaselineConfig) -> Path:
     weights = _weights(cfg)
     budget_s = _budget_s(cfg)
     out = Path(cfg.out)
+    inputs = {"arm file": cfg.arm, "profiles file": cfg.profiles_file, "hyperparameter file": cfg.hyperparams}
+    check_output_dir(out, "--out", inputs, ("config.json", "models", *RUN_OUTPUTS))
     if (out / "front.csv").exists() and not cfg.overwrite:
         raise ValueError(f"{out} already holds a finished run; pass --overwrite or choose another --out")
     spec, scene, objective = _spec(cfg), _scene(cfg), ObjectiveConfig(stability=cfg.stability)

@@ -18,9 +18,10 @@ from typing import IO, Any
 
 from assistive_arm_gym.util.input_file import MIB, read_input
 from assistive_arm_gym.util.limits import MAX_ROWS
+from assistive_arm_gym.util.output_file import special_kind
 from assistive_arm_gym.util.strict import parse_json
 
-__all__ = ["RunError", "write_atomic", "write_json", "write_text", "write_csv", "read_json", "read_csv"]
+__all__ = ["MAX_RUN_FILE_BYTES", "RunError", "write_atomic", "write_json", "write_text", "write_csv", "read_json", "read_csv"]
 
 
 class RunError(ValueError):
@@ -31,6 +32,9 @@ def write_atomic(path: str | Path, write: Callable[[IO[Any]], object], binary: b
     """Call ``write(f)`` on a temporary file beside ``path`` (``.<name>.tmp``), then move it into place
     (its directory made first if it is missing, e.g. a bench's new ``--docs`` page)."""
     path = Path(path)
+    kind = special_kind(path)  # os.replace over /dev/full would replace the device node itself
+    if kind is not None:
+        raise ValueError(f"{path}: {kind}, not a file; nothing was written")
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
     try:
