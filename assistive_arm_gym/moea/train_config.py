@@ -137,6 +137,8 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.preset not in PRESETS:
             raise ValueError(f"--preset must be one of {sorted(PRESETS)}, got {self.preset!r}")
+        for name, ceiling in CEILINGS.items():
+            check_count(getattr(self, name), "--" + name.replace("_", "-"), ceiling)
         if not 0.0 <= self.line_collides_share <= 1.0:
             raise ValueError(f"--line-collides-share must be a share in [0, 1], got {self.line_collides_share}")
         if not 0 <= self.train_misses < self.train_tasks:
@@ -145,8 +147,6 @@ class TrainConfig:
             raise ValueError("--line-collides-share needs --scene (which boxes would the straight lines collide with?)")
         if not 0.0 <= self.min_validation_success <= 1.0:
             raise ValueError(f"--min-validation-success must be a share in [0, 1], got {self.min_validation_success}")
-        for name, ceiling in CEILINGS.items():
-            check_count(getattr(self, name), "--" + name.replace("_", "-"), ceiling)
         if self.backend not in BACKENDS:
             raise ValueError(f"--backend must be one of {BACKENDS}, got {self.backend!r}")
         if (self.ray_address or self.ray_shards) and self.backend != "ray":
