@@ -8,7 +8,6 @@ is written to the servos but Torque Enable = 0.
 
 from __future__ import annotations
 
-import json
 import time
 import tomllib
 from collections.abc import Callable, Mapping, Sequence
@@ -27,6 +26,7 @@ from assistive_arm_gym.hardware.calibration import (
 )
 from assistive_arm_gym.sim.arm import ArmSpec, wrist_angle
 from assistive_arm_gym.util.input_file import MIB, read_input
+from assistive_arm_gym.util.strict import parse_json
 
 __all__ = ["SweptJoint", "measure_calibration", "from_lerobot", "calibration_toml", "range_notes"]
 
@@ -110,7 +110,7 @@ def from_lerobot(path: str | Path, spec: ArmSpec, names: Mapping[str, str] | Non
     file's joint names (the SO-101's are LeRobot's)."""
     path = Path(path)
     try:
-        data = json.loads(read_input(path, "LeRobot calibration", MIB).decode("utf-8"))
+        data = parse_json(read_input(path, "LeRobot calibration", MIB).decode("utf-8"))  # strict: NaN, 400 digits, 1e5 deep
     except (OSError, ValueError) as exc:  # unreadable, a special file, too large, not UTF-8, not JSON
         raise CalibrationError(f"{path}: not a readable LeRobot calibration JSON ({exc})") from None
     if not isinstance(data, dict):

@@ -26,7 +26,7 @@ from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.sim.minimum_jerk import MIN_JERK_PEAK, minimum_jerk_s
 from assistive_arm_gym.sim.scene import Scene, clearance, segment_names
 from assistive_arm_gym.util.input_file import MIB, read_input
-from assistive_arm_gym.util.strict import strict_float
+from assistive_arm_gym.util.strict import cut, strict_float
 
 __all__ = [
     "bus_range_problems",
@@ -124,7 +124,11 @@ def read_trajectory_csv(path: str | Path) -> Trajectory:
         raise TrajectoryError(str(exc)) from None
     except OSError as exc:
         raise TrajectoryError(f"{path}: cannot read the trajectory file ({exc.strerror or exc})") from None
-    rows = list(csv.reader(text.splitlines()))
+    reader = csv.reader(text.splitlines())
+    try:
+        rows = list(reader)
+    except csv.Error as exc:  # a cell past the csv module's 131,072 characters, a stray NUL
+        raise TrajectoryError(f"{path}: line {reader.line_num}: {cut(str(exc), 80)}") from None
     if not rows:
         raise TrajectoryError(f"{path}: empty file; expected the header {','.join(TRAJECTORY_HEADER)}")
     header = tuple(c.strip() for c in rows[0])

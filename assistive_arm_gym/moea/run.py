@@ -11,7 +11,6 @@ generation loop with progress and checkpoints, resuming, and the final float64 r
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import shutil
 import sys
@@ -42,7 +41,7 @@ from assistive_arm_gym.rundir.contents import (
     write_reference,
     write_tasks,
 )
-from assistive_arm_gym.rundir.files import RunError, write_csv, write_json
+from assistive_arm_gym.rundir.files import RunError, read_json, write_csv, write_json
 from assistive_arm_gym.rundir.lock import lock_run_dir
 from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.sim.objectives import OBJECTIVE_NAMES, ObjectiveConfig
@@ -57,7 +56,7 @@ __all__ = ["train"]
 
 def _dir_fingerprint(out: Path, config: dict) -> str:
     """:func:`run_fingerprint` of ``config`` and the run directory's ``tasks.json`` as written."""
-    return run_fingerprint(config, json.loads((out / "tasks.json").read_text()))
+    return run_fingerprint(config, read_json(out / "tasks.json"))
 
 
 def _bar(total: int, initial: int, enabled: bool):

@@ -40,11 +40,12 @@ from assistive_arm_gym.report.figures import (
     write_animation,
 )
 from assistive_arm_gym.rundir.columns import MEASURED_COLUMNS
-from assistive_arm_gym.rundir.files import RunError, read_csv, write_text
+from assistive_arm_gym.rundir.files import MAX_RUN_FILE_BYTES, RunError, read_csv, write_text
 from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.sim.objectives import ObjectiveConfig
 from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS
+from assistive_arm_gym.util.input_file import read_input
 
 log = logging.getLogger("assistive_arm_gym.report")
 
@@ -196,7 +197,7 @@ def embed_in_summary(run_dir: str | Path) -> Path | None:
     summary = run / "summary.md"
     if not summary.is_file():
         return None
-    text = summary.read_text()
+    text = read_input(summary, "summary", MAX_RUN_FILE_BYTES).decode("utf-8")
     lines = text.splitlines()
     if "## Figures" in lines:
         start = lines.index("## Figures")

@@ -13,14 +13,18 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from assistive_arm_gym.hardware.calibrate import from_lerobot
 from assistive_arm_gym.hardware.calibration import load_calibration
 from assistive_arm_gym.hardware.trajectory import read_trajectory_csv
+from assistive_arm_gym.rl.hyperparams import load_hyperparams
 from assistive_arm_gym.rundir.files import read_csv, read_json
 from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.sim.scene import Scene
 from tests.helpers import ROOT
 
 READERS = {
+    "LeRobot calibration": lambda p: from_lerobot(p, ArmSpec.from_file(ROOT / "examples" / "arms" / "so101.toml")),
+    "hyperparameter file": load_hyperparams,
     "arm file": ArmSpec.from_file,
     "URDF": ArmSpec.from_urdf,
     "scene": Scene.from_file,
@@ -135,3 +139,28 @@ def test_urdf_refuses_to_write_over_the_file_it_reads(tmp_path, direction):
     )
     assert urdf(argv) == 2
     assert source.read_bytes() == before  # the input is untouched
+
+
+LONG_CELLS = ["1" * 200_000, '"' + "x" * 200_000 + '"']
+
+
+# a NUL is text to the generic run-file reader (the reader of a column says it is no number)
+@pytest.mark.parametrize(
+    "reader, cell", [("run CSV", c) for c in LONG_CELLS] + [("trajectory", c) for c in [*LONG_CELLS, "1\x00"]]
+)
+def test_a_csv_cell_past_the_csv_modules_limit_or_a_nul_is_one_line(tmp_path, reader, cell):
+    path = tmp_path / "m.csv"
+    path.write_text(f"t,q1,q2,q3\n0,{cell},0,0\n")
+    with pytest.raises(ValueError) as info:
+        READERS[reader](path)
+    text = str(info.value)
+    assert str(path) in text and "\n" not in text and len(text) < 400, text
+
+
+@pytest.mark.parametrize("text", ["[" * 100_000 + "]" * 100_000, '{"shoulder_pan": {"id": NaN}}', '{"a": ' + "9" * 400 + "}"])
+def test_a_lerobot_calibration_is_read_strictly(tmp_path, text):
+    path = tmp_path / "lerobot.json"
+    path.write_text(text)
+    with pytest.raises(ValueError) as info:
+        READERS["LeRobot calibration"](path)
+    assert "not a readable LeRobot calibration JSON" in str(info.value) and "\n" not in str(info.value)

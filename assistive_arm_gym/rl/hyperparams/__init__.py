@@ -8,6 +8,8 @@ from typing import Any
 
 import yaml
 
+from assistive_arm_gym.util.input_file import MIB, read_input
+
 __all__ = ["DEFAULT_FILE", "ENV_KEY", "default_file", "load_hyperparams", "parse_kwargs"]
 
 DEFAULT_FILE = Path(__file__).with_name("ppo.yml")
@@ -84,10 +86,12 @@ def load_hyperparams(path: str | Path | None = None, key: str = ENV_KEY) -> dict
     ``ppo.yml``), with ``policy_kwargs`` and ``normalize`` parsed. Unknown keys raise ``ValueError``."""
     path = Path(path) if path else DEFAULT_FILE
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = yaml.safe_load(read_input(path, "hyperparameter file", MIB).decode("utf-8"))
     except OSError as exc:
         raise ValueError(f"--hyperparams {path}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
+    except RecursionError:
+        raise ValueError(f"--hyperparams {path}: nested too deep to read") from None
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
         raise ValueError(f"--hyperparams {path}: not YAML ({exc})") from None
     if not isinstance(doc, dict) or key not in doc or not isinstance(doc[key], dict):
         raise ValueError(f"--hyperparams {path}: no {key!r} section")
