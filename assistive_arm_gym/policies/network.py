@@ -16,7 +16,7 @@ import numpy as np
 from assistive_arm_gym.sim import step as core
 from assistive_arm_gym.sim.actions import check_action_mode
 from assistive_arm_gym.sim.arm import ArmSpec
-from assistive_arm_gym.util.input_file import MIB, read_input
+from assistive_arm_gym.util.input_file import MIB, read_input, special_kind
 from assistive_arm_gym.util.limits import MAX_HIDDEN, check_count
 from assistive_arm_gym.util.strict import cut, parse_json
 
@@ -177,6 +177,9 @@ def read_controller(path: str | Path, profile: str | None = None) -> Controller:
         raise ControllerFileError(f"{path}: no such run directory (a profile picks from a run directory)")
     elif profile is not None:
         raise ControllerFileError(f"{path}: a profile picks from a run directory, not a controller file")
+    kind = special_kind(path)
+    if kind is not None:  # a FIFO would block the read, /dev/zero never end
+        raise ControllerFileError(f"{path}: {kind}, not a file; not a controller file")
     if not path.is_file():
         raise ControllerFileError(f"{path}: no such controller file")
     try:

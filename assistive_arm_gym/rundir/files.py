@@ -16,9 +16,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import IO, Any
 
-from assistive_arm_gym.util.input_file import MIB, read_input
+from assistive_arm_gym.util.input_file import MIB, read_input, special_kind
 from assistive_arm_gym.util.limits import MAX_ROWS
-from assistive_arm_gym.util.output_file import special_kind
 from assistive_arm_gym.util.strict import parse_json
 
 __all__ = ["MAX_RUN_FILE_BYTES", "RunError", "write_atomic", "write_json", "write_text", "write_csv", "read_json", "read_csv"]

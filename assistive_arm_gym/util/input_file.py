@@ -8,7 +8,7 @@ import os
 import stat
 from pathlib import Path
 
-__all__ = ["MIB", "file_kind", "read_input"]
+__all__ = ["MIB", "file_kind", "read_input", "special_kind"]
 
 MIB = 1 << 20
 
@@ -24,6 +24,15 @@ _KINDS = (
 def file_kind(mode: int) -> str:
     """What a file of ``st_mode`` ``mode`` that is not a regular file is: ``"a FIFO"``, ``"a directory"`` …"""
     return next((name for test, name in _KINDS if test(mode)), "not a regular file")
+
+
+def special_kind(path: str | Path) -> str | None:
+    """What ``path`` is if it exists and is not a regular file (``"a FIFO"`` …), else ``None``."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return None
+    return None if stat.S_ISREG(mode) else file_kind(mode)
 
 
 def read_input(path: str | Path, what: str, max_bytes: int) -> bytes:

@@ -5,26 +5,15 @@ where a directory is wanted. Each check is a ``ValueError`` naming the flag, the
 
 from __future__ import annotations
 
-import os
-import stat
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 
-from assistive_arm_gym.util.input_file import file_kind
+from assistive_arm_gym.util.input_file import special_kind
 
-__all__ = ["check_output", "check_output_dir", "same_file", "special_kind"]
+__all__ = ["check_output", "check_output_dir", "same_file"]
 
 Inputs = Mapping[str, "str | Path | None"]
 """``{what it is: path}`` of a command's inputs (``None``: not given)."""
-
-
-def special_kind(path: str | Path) -> str | None:
-    """What ``path`` is if it exists and is not a regular file (``"a FIFO"`` …), else ``None``."""
-    try:
-        mode = os.stat(path).st_mode
-    except OSError:
-        return None
-    return None if stat.S_ISREG(mode) else file_kind(mode)
 
 
 def same_file(a: str | Path, b: str | Path) -> bool:

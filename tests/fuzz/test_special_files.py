@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from assistive_arm_gym.hardware.calibrate import from_lerobot
 from assistive_arm_gym.hardware.calibration import load_calibration
 from assistive_arm_gym.hardware.trajectory import read_trajectory_csv
+from assistive_arm_gym.policies.network import read_controller
 from assistive_arm_gym.rl.hyperparams import load_hyperparams
 from assistive_arm_gym.rundir.files import read_csv, read_json
 from assistive_arm_gym.sim.arm import ArmSpec
@@ -164,3 +165,12 @@ def test_a_lerobot_calibration_is_read_strictly(tmp_path, text):
     with pytest.raises(ValueError) as info:
         READERS["LeRobot calibration"](path)
     assert "not a readable LeRobot calibration JSON" in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.timeout(10)
+@pytest.mark.parametrize("kind", ["fifo", "dev_zero", "symlink_to_urandom"])  # a directory is a run to pick from
+def test_a_special_controller_file_is_refused_at_once(tmp_path, kind):
+    path = _special(tmp_path, kind)
+    with pytest.raises(ValueError) as info:
+        read_controller(path)
+    assert str(info.value) == f"{path}: {'a FIFO' if kind == 'fifo' else 'a character device'}, not a file; not a controller file"
