@@ -52,6 +52,7 @@ nav:
       - results/sweep_gentle_x86v3off.md
       - results/validation_floor.md
       - results/scene.md
+      - results/hostile.md
       - results/moea_vs_rl_paper.md
       - results/moea_vs_rl_gentle.md
       - results/sweep_gentle_desktop.md

@@ -39,6 +39,11 @@ from tests.helpers import run_script
             r"batched_steps_per_s=\S+ naive_steps_per_s=\S+ ratio=\S+",
         ),
         (
+            "bench/hostile.py",
+            ["--quick", "--docs", "{tmp}/hostile.md"],
+            r"cases=3 one_line_exit_2=3 api_value_errors=0 tracebacks=0 max_seconds=\d+\.\d+",
+        ),
+        (
             "bench/ppo_sampling.py",
             ["--n-envs", "4", "--timesteps", "256"],
             r"batched_samples_per_s=\S+ dummy_samples_per_s=\S+ ratio=\S+",

@@ -427,9 +427,9 @@ def _check_settings(cfg: RealArmConfig) -> None:
         )
         for out_path in outputs:
             try:
-                check_output(out_path, "--log", inputs)
+                check_output(out_path, "--log" if out_path == log else f"--log {log}: the file written beside it,", inputs)
             except ValueError as exc:
-                raise _Rejected(f"deploy would write {out_path}: {exc}") from None
+                raise _Rejected(str(exc)) from None
 
 
 def _gripper_us(cfg: RealArmConfig, cal: Calibration) -> float | None:
