@@ -19,13 +19,14 @@ import numpy as np
 from assistive_arm_gym.evaluation.evaluator import Policy, rollout
 from assistive_arm_gym.evaluation.paper_check import miss_text
 from assistive_arm_gym.evaluation.reference import MinimumJerkPlanner
+from assistive_arm_gym.gui.front_plot import FrontPanel, with_unit
 from assistive_arm_gym.gui.real_arm import RealArmPanel, fmt_vec
-from assistive_arm_gym.gui.scene_view import GREEN, GREY, RED, SceneView
+from assistive_arm_gym.gui.scene_view import GREEN, RED, SceneView
 from assistive_arm_gym.hardware.session import check_same_arm
 from assistive_arm_gym.loading.run import load_run
 from assistive_arm_gym.policies.network import read_selected
 from assistive_arm_gym.report.figures import motion_plot_image
-from assistive_arm_gym.rundir.contents import read_heldout
+from assistive_arm_gym.rundir.contents import read_heldout, read_reference
 from assistive_arm_gym.rundir.files import RunError
 from assistive_arm_gym.sim.arm import ArmSpec, forward_kinematics
 from assistive_arm_gym.sim.ik import inverse_kinematics
@@ -38,15 +39,11 @@ __all__ = ["GuiState", "ArmGui", "check_gui_run"]
 
 PROFILE_BUTTONS = ("glass_of_water", "empty_bottle", "shortest_path", "balanced")
 REFERENCES = {"reference: joint space": "joint", "reference: straight line": "cartesian"}
-MAX_CLICKABLE = 300
-"""Front members drawn as clickable spheres (the rest are points, and every one is in the dropdown)."""
-FRONT_ORIGIN = np.array([0.1, -1.05, -0.95])
-"""Where the front's unit cube (objectives scaled to 0..0.4 m) sits in the scene, beside the arm."""
 
 
 def fmt_objectives(values) -> str:
-    """How the GUI shows (f_time, f_distance, f_stability): six significant digits each."""
-    return ", ".join(f"{k} = {float(v):.6g}" for k, v in zip(OBJECTIVE_NAMES, values))
+    """How the GUI shows (f_time, f_distance, f_stability): in their units, three significant digits each."""
+    return ", ".join(with_unit(k, v) for k, v in zip(OBJECTIVE_NAMES, values))
 
 
 def check_gui_run(run_dir: str, spec: ArmSpec):
@@ -134,8 +131,8 @@ class ArmGui:
             self.status = g.add_markdown("")
             self.profile_buttons = {name: g.add_button(name) for name in PROFILE_BUTTONS}
             self.choice = g.add_dropdown("controller", options=tuple(REFERENCES), initial_value=next(iter(REFERENCES)))
-            self.front_objectives = g.add_dropdown("front shows", options=("training tasks", "held-out tasks"))
             self.selection = g.add_markdown("")
+        self.front = FrontPanel(self.server, self._locked, self._select_and_play)
         with g.add_folder("Task"):
             self.p1_button, self.p2_button = g.add_button("P1"), g.add_button("P2")
             self.p1_button.disabled, self.p2_button.disabled = "P1" not in self.paper_tasks, "P2" not in self.paper_tasks
@@ -156,7 +153,6 @@ class ArmGui:
         for name, button in self.profile_buttons.items():
             button.on_click(self._locked(lambda _, n=name: self.select_profile(n)))
         self.choice.on_update(self._locked(lambda _: self.select(self.choice.value)))
-        self.front_objectives.on_update(self._locked(lambda _: self._draw_front()))
         self.p1_button.on_click(self._locked(lambda _: self.set_task(paper_task("P1", self.spec))))
         self.p2_button.on_click(self._locked(lambda _: self.set_task(paper_task("P2", self.spec))))
         self.goal_input.on_update(self._locked(lambda _: self.set_goal(np.asarray(self.goal_input.value, float))))
@@ -186,15 +182,13 @@ class ArmGui:
     def load_run(self, run_dir: str | None, run: Any = None) -> None:
         """Load a MOEA run's front (``run``: it, already loaded) or say why not; the planners stay selectable."""
         self.run, self.selected, self.heldout = None, {}, None
-        self.clickable: set[str] = set()
-        self.front_pos: dict[str, np.ndarray] = {}
-        self._highlighted: str | None = None
-        options = list(REFERENCES)
+        options, reference = list(REFERENCES), None
         if run_dir:
             self.run_text.value = str(run_dir)
             try:  # all or nothing: a damaged file leaves no half-loaded run
                 loaded = run or check_gui_run(run_dir, self.spec)
-                selected, heldout, held = read_selected(run_dir), None, read_heldout(run_dir)
+                selected, heldout, held, ref = read_selected(run_dir), None, read_heldout(run_dir), read_reference(run_dir)
+                reference = None if ref is None else ([str(r.get("name", "")) for r in ref[0]], ref[1])
                 if held is not None:  # read strictly, as front.csv is
                     where = {r.get("id"): i for i, r in enumerate(held[0])}
                     lacking = [c for c in loaded.front.ids if c not in where]
@@ -212,44 +206,18 @@ class ArmGui:
         for b in self.profile_buttons.values():
             b.disabled = self.run is None
         self.choice.options = tuple(options)
-        self._draw_front()
+        if self.run is None:
+            self.front.set_run([], np.zeros((0, 3)), {}, None, None)
+        else:
+            picks = {n: s["id"] for n, s in self.selected.items() if isinstance(s, dict) and "id" in s}
+            self.front.set_run(self.run.front.ids, self.run.front.F, picks, self.heldout, reference)
         pick = self.selected.get("balanced", {}).get("id")
         self.select(pick if pick in options else options[0])
 
-    def _front_F(self) -> np.ndarray:
-        """The front's objectives as shown: on the training tasks, or on the held-out tasks (heldout.csv)."""
-        assert self.run is not None
-        if self.front_objectives.value == "held-out tasks" and self.heldout is not None:
-            return self.heldout
-        return np.asarray(self.run.front.F, float)
-
-    def _draw_front(self) -> None:
-        sc = self.server.scene
-        sc.remove_by_name("/front")
-        if self.run is None or not len(self.run.front.ids):
-            return
-        F = self._front_F()
-        lo, hi = F.min(axis=0), F.max(axis=0)
-        pos = (F - lo) / np.where(hi > lo, hi - lo, 1.0) * 0.4 + FRONT_ORIGIN
-        self.front_pos = dict(zip(self.run.front.ids, pos))
-        which = "held-out" if F is self.heldout else "training"
-        title = f"Pareto front ({which} tasks): time, distance, stability"
-        sc.add_label("/front/title", title, position=tuple(FRONT_ORIGIN + [0, 0, 0.5]))
-        # every member as a point; up to MAX_CLICKABLE of them (spread over the front, the profile picks
-        # included) also as a sphere to click; all of them are in the controller dropdown
-        sc.add_point_cloud("/front/all", pos.astype(np.float32), colors=GREY, point_size=0.006)
-        ids = self.run.front.ids
-        keep = set(np.linspace(0, len(ids) - 1, min(len(ids), MAX_CLICKABLE)).round().astype(int).tolist())
-        keep |= {ids.index(s["id"]) for s in self.selected.values() if s.get("id") in ids}
-        self.clickable = {ids[i] for i in keep}
-        for i in sorted(keep):
-            self._front_sphere(ids[i], pos[i], False)
-
-    def _front_sphere(self, cid: str, position, chosen: bool) -> None:
-        h = self.server.scene.add_icosphere(
-            f"/front/{cid}", radius=0.016 if chosen else 0.008, color=RED if chosen else GREY, position=tuple(position)
-        )
-        h.on_click(self._locked(lambda _, c=cid: self.select(c)))
+    def _select_and_play(self, key: str) -> None:
+        """A front member chosen on the plot: selected, and its motion played."""
+        self.select(key)
+        self.play()
 
     def select_profile(self, name: str) -> None:
         sel = self.selected.get(name)
@@ -282,21 +250,8 @@ class ArmGui:
                 text = f"profile **{profile}** → " + text
             self.state.policy, self.state.label = policy, key
             self.selection.content = text
-            self._recolour_front(key)
+            self.front.draw(chosen=key)
             self.update_motion()
-
-    def _recolour_front(self, key: str) -> None:
-        if self.run is None:
-            return
-        old = self._highlighted
-        if old is not None and old != key and old in self.run.front.ids:
-            if old in self.clickable:
-                self._front_sphere(old, self.front_pos[old], False)
-            else:
-                self.server.scene.remove_by_name(f"/front/{old}")
-        if key in self.run.front.ids:
-            self._front_sphere(key, self.front_pos[key], True)
-        self._highlighted = key
 
     # ---- task and motion ---------------------------------------------------------------
     def _start_hand(self) -> np.ndarray:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import atexit
 import io
+import math
 import shutil
 import tempfile
 import threading
@@ -29,7 +30,7 @@ from assistive_arm_gym.sim.arm import ArmSpec, forward_kinematics
 from assistive_arm_gym.sim.ik import inverse_kinematics
 from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.sim.tasks import check_reachable, check_start_q
-from assistive_arm_gym.util.strict import cut
+from assistive_arm_gym.util.strict import cut, readable
 
 __all__ = ["ARM_CONTROLS_OFF", "RealArmPanel", "fmt_vec"]
 
@@ -37,7 +38,8 @@ ARM_CONTROLS_OFF = "**refused**: the real-arm controls need the GUI's token (it 
 
 
 def fmt_vec(v) -> str:
-    return "(" + ", ".join(f"{float(x):.4f}" for x in v) + ")"
+    """A vector as the panels show it: three significant digits each (:func:`~assistive_arm_gym.util.strict.readable`)."""
+    return "(" + ", ".join(readable(x) for x in v) + ")"
 
 
 class RealArmPanel:
@@ -74,8 +76,15 @@ class RealArmPanel:
         self.sends = 0
         g = server.gui
         with g.add_folder("Manual"):
+            # the limits rounded inwards to the slider's 1 mrad step: marks people read (1.745, not 1.7453292519943295)
             self.joint_sliders = [
-                g.add_slider(f"q{i + 1} (rad)", min=float(lo), max=float(hi), step=0.001, initial_value=float(start_q[i]))
+                g.add_slider(
+                    f"q{i + 1} (rad)",
+                    min=math.ceil(lo * 1000) / 1000,
+                    max=math.floor(hi * 1000) / 1000,
+                    step=0.001,
+                    initial_value=float(np.clip(start_q[i], math.ceil(lo * 1000) / 1000, math.floor(hi * 1000) / 1000)),
+                )
                 for i, (lo, hi) in enumerate(spec.qlim)
             ]
             self.manual_text = g.add_markdown("")

@@ -9,6 +9,7 @@
   parsers raise ``RecursionError``).
 - :func:`check_name`: a name (an arm's, a joint's, a box's) from a safe alphabet, so that it can be
   written into XML, TOML and a one-line message as it is: no quote, ``<``, space or control character.
+- :func:`readable`: a number as a person reads it: three significant digits, never an exponent.
 - :func:`cut`: a message with every line at most a few hundred characters, however long the value
   it quotes (a 100 KB cell, a 300-digit number).
 """
@@ -33,6 +34,7 @@ __all__ = [
     "finite_number",
     "parse_json",
     "parse_toml",
+    "readable",
     "strict_float",
     "toml_str",
 ]
@@ -67,6 +69,19 @@ def check_name(name: Any, what: str) -> str:
         return name
     shown = repr(name) if len(repr(name)) <= 80 else repr(name)[:70] + f"… ({len(repr(name))} characters)"
     raise ValueError(f"{what} must be 1-64 of the characters A-Z a-z 0-9 _ - . (not starting with - or .), got {shown}")
+
+
+def readable(x: float) -> str:
+    """``x`` with at most three significant digits and never an exponent: 1,234 / 12.3 / 0.0123 / 0."""
+    x = float(x)
+    if not math.isfinite(x):
+        return "—"
+    if x == 0 or abs(x) < 5e-5:
+        return "0"
+    if abs(x) >= 100:  # whole numbers, rounded to three significant digits (12,345 -> 12,300)
+        return f"{round(x, 2 - math.floor(math.log10(abs(x)))):,.0f}"
+    decimals = min(4, 2 - math.floor(math.log10(abs(x))))
+    return f"{x:.{decimals}f}"
 
 
 def cut(text: str, limit: int = MAX_LINE, max_lines: int = 40) -> str:

@@ -50,6 +50,7 @@ def _ws(port: int, origin: str | None, query: str = "", host: str = "localhost")
         origin=origin,  # type: ignore[arg-type]
         subprotocols=[f"viser-v{viser.__version__}"],  # type: ignore[list-item]
         open_timeout=10,
+        max_size=16 << 20,  # the first message carries plotly.min.js (about 1.7 MB) for the front's plot
     )
 
 

@@ -3,9 +3,11 @@ subprocess over a --quick run, the real-arm panel against a pty emulator ([gui] 
 
 from __future__ import annotations
 
+import csv
 import io
 import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -30,6 +32,8 @@ from assistive_arm_gym.sim.tasks import paper_task
 from tests.hardware.helpers import CHANNELS, JOINTS, decode_ssc32, pulse_to_angle, write_calibration
 from tests.helpers import ROOT
 
+GOAL_X, FRAME = 5, 8
+"""The panel's text boxes: the front's "near" (x, y), start x, y, z, goal x, y, z, the frame, q1..q3, ..."""
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 # One test process runs the browser tests, one after the other (pytest -n 2 --dist loadgroup): each has its own
 # GUI server, board emulator and chromium, and their waits are real time.
@@ -134,6 +138,9 @@ def gui_server(moea_run, tmp_path):
 def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
     from playwright.sync_api import expect, sync_playwright
 
+    from assistive_arm_gym.gui.app import fmt_objectives
+    from assistive_arm_gym.gui.real_arm import fmt_vec
+
     url, emu, _ = gui_server
     spec = ArmSpec()
     selected = json.loads((moea_run / "selected.json").read_text())
@@ -143,20 +150,23 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
         page.goto(url)
         page.get_by_role("button", name="glass_of_water").wait_for()
         page.screenshot(path=tmp_path / "loaded.png")
+        _check_front_plot(page, selected, tmp_path)
+        _check_numbers_are_readable(page.locator("body").inner_text())
 
         # a task-profile button selects its pick and shows its objectives as selected.json has them
         page.get_by_role("button", name="glass_of_water").click()
         pick = selected["glass_of_water"]
-        shown = f"f_time = {pick['f_time']:.6g}, f_distance = {pick['f_distance']:.6g}, f_stability = {pick['f_stability']:.6g}"
+        shown = fmt_objectives([pick["f_time"], pick["f_distance"], pick["f_stability"]])  # time 30.1 steps, distance ...
         page.get_by_text(f"profile glass_of_water → {pick['id']}").wait_for()
         assert shown in page.get_by_text("profile glass_of_water").inner_text()
 
-        # play: the time slider advances (its number box: inputs are start x3, goal x3, frame, q1..q3, IK target x3)
+        # play: the time slider advances (its number box: inputs are the front's "near" x2, start x3, goal x3,
+        # frame, q1..q3, IK target x3)
         boxes = page.locator("input[type=text]")
-        assert boxes.nth(6).input_value() == "0"
+        assert boxes.nth(FRAME).input_value() == "0"
         page.get_by_role("button", name="Play").click()
-        expect(boxes.nth(6)).not_to_have_value("0", timeout=STATE_TIMEOUT)  # the frame moves on, however loaded the machine
-        assert int(boxes.nth(6).input_value()) > 0
+        expect(boxes.nth(FRAME)).not_to_have_value("0", timeout=STATE_TIMEOUT)  # the frame moves on, however loaded the machine
+        assert int(boxes.nth(FRAME).input_value()) > 0
         assert "t = 0.00 s" not in page.get_by_text("t = ").inner_text()
         page.get_by_role("button", name="Pause").click()
         _settle(page)
@@ -166,11 +176,11 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
         # typed without a pause, the hand did not show: viser's throttled sender had dropped an angle.)
         q = [0.5, -1.2, 0.8]
         for i, v in enumerate(q):
-            boxes.nth(7 + i).fill(str(v))
-            boxes.nth(7 + i).press("Enter")
+            boxes.nth(FRAME + 1 + i).fill(str(v))
+            boxes.nth(FRAME + 1 + i).press("Enter")
             _settle(page)
         want = forward_kinematics(np.array(q), spec)
-        hand = "hand (" + ", ".join(f"{v:.4f}" for v in want) + ") m"
+        hand = f"hand {fmt_vec(want)} m"
         try:
             page.get_by_text(hand).wait_for()
         except Exception:  # say what the page shows instead
@@ -178,7 +188,7 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
 
         # an unreachable goal, typed: the env's own message, nothing runs
         before = page.get_by_text("steps (").inner_text()
-        goal_x = boxes.nth(3)
+        goal_x = boxes.nth(GOAL_X)
         goal_x.fill("0.9")
         goal_x.press("Enter")
         page.get_by_text("refused: goal").wait_for()
@@ -198,6 +208,19 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
         page.screenshot(path=tmp_path / "sent.png")
         page.get_by_role("button", name="STOP").click()
         page.get_by_text("stopped (nothing was being sent)").wait_for()
+
+        # a member chosen on the plot: the point nearest to a typed (distance, stability) is selected and plays
+        front = list(csv.DictReader(io.StringIO((moea_run / "front.csv").read_text())))
+        far = max(front, key=lambda r: float(r["f_distance"]))
+        near = page.locator("input[type=text]")
+        for i, v in enumerate((float(far["f_distance"]) * 1000, float(far["f_stability"]))):
+            near.nth(i).fill(f"{v:.3f}")
+            near.nth(i).press("Enter")
+            _settle(page)
+        page.get_by_role("button", name="Select nearest").click()
+        page.get_by_text(f"{far['id']}: time").wait_for()
+        expect(boxes.nth(FRAME)).not_to_have_value("0", timeout=STATE_TIMEOUT)  # it plays
+        _check_numbers_are_readable(page.locator("body").inner_text())
         browser.close()
     # the emulator got the planned motion: the pick's rollout from P1's start to P1's goal, ending at its last pose
     net = load_controller(moea_run / "controllers" / f"{pick['id']}.safetensors")
@@ -206,6 +229,35 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
     assert len(moves) >= len(q_sim)
     angles = [float(pulse_to_angle(moves[-1][ch], joint)) for ch, joint in zip(CHANNELS, JOINTS.values())]
     np.testing.assert_allclose(angles, q_sim[-1], atol=0.003)  # 1 µs of pulse is ~0.0016 rad
+
+
+def _check_front_plot(page, selected: dict, tmp_path) -> None:
+    """The front as the browser draws it: axis titles with units, one named marker per profile pick and the
+    reference family in the legend, and the picks' red markers in the plot's pixels."""
+    from PIL import Image
+    from playwright.sync_api import expect
+
+    plot = page.locator(".js-plotly-plot").first
+    plot.scroll_into_view_if_needed()
+    expect(plot.locator(".xtitle")).to_have_text("distance (mm)")
+    expect(plot.locator(".ytitle")).to_have_text("stability (m/s)")
+    expect(plot.locator(".cbtitle")).to_contain_text("time (steps)")
+    legend = plot.locator(".legendtext").all_text_contents()  # SVG text: no innerText
+    for profile, pick in selected.items():  # one entry per picked member, naming every profile that picks it
+        assert any(profile in t.split(":")[0] and t.endswith(f": {pick['id']}") for t in legend), legend
+    assert any(t.startswith("reference: IK + minimum jerk") for t in legend), legend
+    plot.screenshot(path=tmp_path / "front.png")
+    rgb = np.asarray(Image.open(tmp_path / "front.png").convert("RGB")).astype(int)
+    red = (rgb[..., 0] > 200) & (rgb[..., 1] < 60) & (rgb[..., 2] < 60)
+    assert red.sum() > 40, f"{red.sum()} red pixels: the picks' markers are not drawn"
+
+
+def _check_numbers_are_readable(text: str) -> None:
+    """No number the page shows has an exponent or more than 4 significant digits."""
+    assert not re.search(r"\d[eE][+-]?\d", text), re.findall(r"\S*\d[eE][+-]?\d\S*", text)
+    for number in re.findall(r"(?<![\w.])\d+\.\d+", text):
+        digits = number.replace(".", "").lstrip("0")
+        assert len(digits) <= 4, f"{number} has {len(digits)} significant digits"
 
 
 def _server_has(other_tab, path: str) -> None:
@@ -263,7 +315,7 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
             )
         one.close()  # a closed tab leaves the server running
         two.get_by_role("button", name="P2").click()
-        expect(two.locator("input[type=text]").nth(3)).to_have_value("0.05", timeout=STATE_TIMEOUT)  # P2's goal x, 5 cm
+        expect(two.locator("input[type=text]").nth(GOAL_X)).to_have_value("0.05", timeout=STATE_TIMEOUT)  # P2's goal x, 5 cm
         two.get_by_role("button", name="STOP").click()
         two.get_by_text("stopped (nothing was being sent)").wait_for()
         browser.close()
@@ -306,7 +358,7 @@ def test_dragging_the_goal_gizmo_out_of_reach_is_refused(gui_server):
         page = _page(browser, viewport={"width": 1200, "height": 800})
         page.goto(url)
         page.get_by_role("button", name="P1").wait_for()
-        goal_x = page.locator("input[type=text]").nth(3)
+        goal_x = page.locator("input[type=text]").nth(GOAL_X)
         assert goal_x.input_value() == "0.15"
         motion = page.get_by_text("steps (").inner_text()
         refused = page.get_by_text("is not reachable")
