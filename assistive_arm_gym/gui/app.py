@@ -19,13 +19,13 @@ import numpy as np
 from assistive_arm_gym.evaluation.evaluator import Policy, rollout
 from assistive_arm_gym.evaluation.paper_check import miss_text
 from assistive_arm_gym.evaluation.reference import MinimumJerkPlanner
+from assistive_arm_gym.gui.curves import MotionCurves
 from assistive_arm_gym.gui.front_plot import FrontPanel, with_unit
 from assistive_arm_gym.gui.real_arm import RealArmPanel, fmt_vec
 from assistive_arm_gym.gui.scene_view import GREEN, RED, SceneView
 from assistive_arm_gym.hardware.session import check_same_arm
 from assistive_arm_gym.loading.run import load_run
 from assistive_arm_gym.policies.network import read_selected
-from assistive_arm_gym.report.figures import motion_plot_image
 from assistive_arm_gym.rundir.contents import read_heldout, read_reference
 from assistive_arm_gym.rundir.files import RunError
 from assistive_arm_gym.sim.arm import ArmSpec, forward_kinematics
@@ -147,7 +147,8 @@ class ArmGui:
             # 309-digit int, would be broadcast to every client and break msgpack (the GUI dead for all)
             self.time_slider = g.add_slider("frame", min=0.0, max=1.0, step=1.0, initial_value=0.0)
             self.motion_text = g.add_markdown("")
-            self.plot = g.add_image(np.full((10, 10, 3), 255, np.uint8), label="joint angles, hand, speed, acceleration")
+        with g.add_folder("Curves"):
+            self.curves = MotionCurves(self.server)
 
         self.load_button.on_click(self._locked(lambda _: self.load_run(self.run_text.value)))
         for name, button in self.profile_buttons.items():
@@ -322,7 +323,7 @@ class ArmGui:
         self.view.start_marker.position = tuple(hand[0])
         self.time_slider.max = float(max(len(q) - 1, 1))
         self.view.draw_path(st.hand)
-        self.plot.image = self._plot_image()
+        self.curves.set_motion(st.q, st.hand, self.spec.dt)
         self.show_frame(0)
 
     def _slid(self) -> None:
@@ -344,6 +345,7 @@ class ArmGui:
             if not from_slider and self.time_slider.value != k:
                 self.time_slider.value = float(k)
             self.view.draw_arm(st.q[k])
+            self.curves.show(k)
             self.motion_text.content = f"{st.summary}\n\nt = {k * self.spec.dt:.2f} s, hand {fmt_vec(st.hand[k])} m"
 
     def play(self) -> None:
@@ -360,8 +362,3 @@ class ArmGui:
                     st.playing = False
                 else:
                     self.show_frame(st.frame + 1)
-
-    def _plot_image(self) -> np.ndarray:
-        st = self.state
-        assert st.q is not None and st.hand is not None
-        return motion_plot_image(st.q, st.hand, self.spec.dt)

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import serial
 
+from assistive_arm_gym.gui.curves import TraceCurves
 from assistive_arm_gym.hardware.calibration import load_calibration
 from assistive_arm_gym.hardware.pwm import board_class
 from assistive_arm_gym.hardware.session import RealArmConfig, run_real_arm
@@ -101,6 +102,7 @@ class RealArmPanel:
             self.stop_button = g.add_button("STOP", color="red")
             self.arm_status = g.add_markdown("not connected" if arm_controls else ARM_CONTROLS_OFF)
             self.measured_text = g.add_markdown("")
+            self.trace_curves = TraceCurves(server)
             """A bus-servo arm's commanded and measured joint angles, live while a motion is sent."""
         for b in (self.connect_button, self.send_button, self.mirror_button):
             b.disabled = not arm_controls
@@ -231,11 +233,15 @@ class RealArmPanel:
 
     def _show_measured(self, trace: Path) -> None:
         try:
-            last = trace.read_text(encoding="utf-8").rstrip("\n").rsplit("\n", 1)[-1].split(",")
+            lines = trace.read_text(encoding="utf-8").rstrip("\n").split("\n")[1:]
+            rows = [ln.split(",") for ln in lines if ln.count(",") >= 8]
+            last = rows[-1]
             cmd, meas = [float(v) for v in last[3:6]], [float(v) for v in last[6:9]]
+            table = np.array([[float(v) for v in (r[0], *r[3:9])] for r in rows])
         except (OSError, ValueError, IndexError):  # no trace (yet), or its header only
             return
         self.measured_text.content = f"commanded {fmt_vec(cmd)} rad  \nmeasured {fmt_vec(meas)} rad (step {last[1]}, {last[2]})"
+        self.trace_curves.update(table[:, 0], table[:, 1:4], table[:, 4:7])
 
     def shutdown(self, timeout: float = 10.0) -> None:
         """Before the server goes: stop a motion being sent (as STOP does), wait for its thread to

@@ -6,14 +6,12 @@ touches ``pyplot``, so it runs headless and from several threads at once.
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from assistive_arm_gym.envs.render import draw_arm, setup_axes
-from assistive_arm_gym.report.data import hand_motion
 from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.sim.objectives import OBJECTIVE_NAMES
 
@@ -36,7 +34,6 @@ __all__ = [
     "history_figure",
     "reference_figure",
     "write_animation",
-    "motion_plot_image",
 ]
 
 OBJECTIVE_LABELS = {"f_time": "f_time (steps)", "f_distance": "f_distance (m)", "f_stability": "f_stability (m/s)"}
@@ -409,30 +406,3 @@ def write_animation(frames: list, path: str | Path, frame_ms: float, size_px: in
     durations[-1] = int(round(max(frame_ms, hold_ms)))
     images[0].save(path, save_all=True, append_images=images[1:], duration=durations, loop=0, optimize=True, disposal=1)
     return path
-
-
-def motion_plot_image(q: np.ndarray, hand: np.ndarray, dt: float) -> np.ndarray:
-    """The GUI's plot of a motion as an RGB array: joint angles, hand x/y/z, speed, acceleration."""
-    from PIL import Image
-
-    t = np.arange(len(q)) * dt
-    _, speed, accel = hand_motion(hand, dt)
-    fig = new_figure(5.0, 6.0)
-    axes = fig.subplots(4, 1, sharex=True)
-    for i in range(3):
-        axes[0].plot(t, np.rad2deg(q[:, i]), label=f"q{i + 1}")
-        axes[1].plot(t, hand[:, i], label="xyz"[i])
-    axes[0].set_ylabel("joint (deg)")
-    axes[1].set_ylabel("hand (m)")
-    axes[2].plot(t, speed, "C3")
-    axes[2].set_ylabel("speed (m/s)")
-    axes[3].plot(t, accel, "C4")
-    axes[3].set_ylabel("accel (m/s²)")
-    axes[3].set_xlabel("time (s)")
-    for ax in axes[:2]:
-        ax.legend(fontsize=7, ncol=3)
-    for ax in axes:
-        ax.grid(alpha=0.3)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=80)
-    return np.asarray(Image.open(io.BytesIO(buf.getvalue())).convert("RGB"))

@@ -68,3 +68,15 @@ def test_units_are_named_with_the_value():
     assert with_unit("f_distance", 0.0123) == "distance 12.3 mm"
     assert with_unit("f_time", 30.125) == "time 30.1 steps"
     assert readable(float("nan")) == "—" and readable(1.17157e-12) == "0" and readable(12345.6) == "12,300"
+
+
+def test_the_playhead_is_a_vertical_stroke_at_the_frame_and_leaves_the_curves_as_they_are():
+    from assistive_arm_gym.gui.curves import with_playhead
+
+    t = np.arange(5) * 0.1
+    q = np.array([0.0, 1.0, 3.0, 2.0, 1.0])
+    x, y, head = with_playhead(t, [q], 2)
+    np.testing.assert_allclose(x, [0.0, 0.1, 0.2, 0.2, 0.2, 0.2, 0.3, 0.4])
+    np.testing.assert_array_equal(y, [0.0, 1.0, 3.0, 3.0, 3.0, 3.0, 2.0, 1.0])
+    np.testing.assert_array_equal(head, [0.0, 0.0, 0.0, 0.0, 3.0, 0.0, 0.0, 0.0])
+    assert np.all(np.isfinite(head))  # uPlot draws nothing of a chart with a NaN in it

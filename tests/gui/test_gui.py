@@ -164,12 +164,18 @@ def test_gui_in_a_real_browser(gui_server, moea_run, tmp_path):
         # frame, q1..q3, IK target x3)
         boxes = page.locator("input[type=text]")
         assert boxes.nth(FRAME).input_value() == "0"
+        angles = page.locator(".uplot").filter(has_text="joint angles (rad)")
+        angles.scroll_into_view_if_needed()
+        angles.screenshot(path=tmp_path / "curves_0.png")
         page.get_by_role("button", name="Play").click()
         expect(boxes.nth(FRAME)).not_to_have_value("0", timeout=STATE_TIMEOUT)  # the frame moves on, however loaded the machine
         assert int(boxes.nth(FRAME).input_value()) > 0
         assert "t = 0.00 s" not in page.get_by_text("t = ").inner_text()
         page.get_by_role("button", name="Pause").click()
         _settle(page)
+        angles.screenshot(path=tmp_path / "curves_k.png")  # the playhead has moved with the frame
+        assert _pixels(tmp_path / "curves_0.png").shape == _pixels(tmp_path / "curves_k.png").shape
+        assert np.abs(_pixels(tmp_path / "curves_0.png") - _pixels(tmp_path / "curves_k.png")).sum() > 0
 
         # the joint sliders (typed into their number boxes): the shown hand equals forward_kinematics.
         # All three are typed, so the expected hand depends on nothing read back from the page. (Once,
@@ -250,6 +256,12 @@ def _check_front_plot(page, selected: dict, tmp_path) -> None:
     rgb = np.asarray(Image.open(tmp_path / "front.png").convert("RGB")).astype(int)
     red = (rgb[..., 0] > 200) & (rgb[..., 1] < 60) & (rgb[..., 2] < 60)
     assert red.sum() > 40, f"{red.sum()} red pixels: the picks' markers are not drawn"
+
+
+def _pixels(path) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(path).convert("RGB")).astype(int)
 
 
 def _check_numbers_are_readable(text: str) -> None:
