@@ -5,7 +5,8 @@
 
 Serves the GUI on the run (as ``assistive-arm gui`` does, with its token), opens it in chromium
 under Playwright (``executable_path``: Playwright's own browser download is not used), presses
-glass_of_water, P1 and Play, waits for the motion's last frame and saves a 1500 x 950 screenshot.
+glass_of_water, P1 and Play, waits for the motion's last frame, scrolls the panel to the front's plot
+and saves a 1500 x 950 screenshot.
 The run directory shows as given, so give it relative to the checkout (no machine path in the picture).
 """
 
@@ -59,6 +60,7 @@ def main(cfg: Screenshot) -> None:
             page.wait_for_timeout(1500)  # the browser draws the last frame
             for close in page.locator(".mantine-Notification-closeButton").all():  # "software WebGL" notice
                 close.click()
+            page.locator(".js-plotly-plot").first.scroll_into_view_if_needed()  # the panel shows the front's plot
             page.wait_for_timeout(500)
             page.screenshot(path=cfg.out)
             browser.close()
