@@ -1,5 +1,6 @@
-"""The GUI's 3-D view: the arm (red where a pose touches a box), the scene's boxes, the workspace, start, goal
-and the hand's path; and the checks a task gets in a scene (the env's own: :func:`~assistive_arm_gym.sim.scene.check_free`)."""
+"""The GUI's 3-D view: the arm as the solids the collision check uses (each link a capsule of its radius, the
+hand a sphere; red where a pose touches a box), the scene's boxes, the workspace, start, goal and the hand's
+path; and the checks a task gets in a scene (the env's own: :func:`~assistive_arm_gym.sim.scene.check_free`)."""
 
 from __future__ import annotations
 
@@ -7,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from assistive_arm_gym.sim.arm import ArmSpec, joint_frames
-from assistive_arm_gym.sim.scene import Scene, check_free, nearest
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.scene import Scene, arm_segments, check_free, nearest
 
 __all__ = ["SceneView", "BLUE", "GREEN", "GREY", "RED", "LINK"]
 
@@ -51,6 +52,23 @@ class SceneView:
         self.goal_gizmo = sc.add_transform_controls(
             "/goal", scale=0.25, disable_rotations=True, depth_test=False, position=tuple(goal)
         )
+        self.solids = self._solids()
+
+    def _solids(self) -> list[Any]:
+        """One mesh per collision segment of the arm, made once (a link is rigid: its capsule's length never
+        changes); :meth:`draw_arm` moves them. The last segment is the hand's sphere."""
+        import trimesh  # a dependency of the [gui] extra's yourdfpy
+
+        starts, ends, radii = arm_segments(np.zeros((3, 1)), self.spec)
+        out = []
+        for i, (a, b, r) in enumerate(zip(starts[..., 0], ends[..., 0], radii)):
+            length = float(np.linalg.norm(b - a))
+            if length > 1e-9:
+                m = trimesh.creation.capsule(height=length, radius=float(r), count=[16, 16])
+            else:
+                m = trimesh.creation.icosphere(subdivisions=2, radius=float(r))
+            out.append(self.server.scene.add_mesh_simple(f"/arm/solid{i}", m.vertices, m.faces, color=LINK, opacity=0.9))
+        return out
 
     def touching(self, q: np.ndarray) -> str | None:
         """What the pose ``q`` (3,) touches, as a line (``"the lower_arm is 4.0 mm into box 'table'"``), or ``None``."""
@@ -65,16 +83,14 @@ class SceneView:
             check_free(start_q, goal, self.spec, self.scene)
 
     def draw_arm(self, q: np.ndarray) -> None:
-        """Draw the arm at the pose ``q`` (3,), red if it touches a box (with a wrist: its tool to the tip too)."""
-        frames = joint_frames(q, self.spec)
-        pts = np.vstack([np.zeros(3), self.spec.shoulder, *(frames[i, :3, 3] for i in range(1, len(frames)))])
-        segs = np.stack([pts[:-1], pts[1:]], axis=1)
+        """Draw the arm at the pose ``q`` (3,): its capsules and hand sphere moved there, red if it touches a box
+        (with a wrist: its tool to the tip too)."""
+        starts, ends, _ = arm_segments(np.asarray(q, dtype=np.float64).reshape(3, 1), self.spec)
         hit = self.touching(q) is not None
-        self.links = self.server.scene.add_line_segments("/arm/links", segs, colors=RED if hit else LINK, thickness=0.025)
-        for i, p in enumerate(pts[1:]):
-            self.server.scene.add_icosphere(
-                f"/arm/joint{i}", radius=0.03 if i < 2 else 0.022, color=RED if hit else JOINT, position=tuple(p)
-            )
+        for solid, a, b in zip(self.solids, starts[..., 0], ends[..., 0]):
+            solid.position, solid.wxyz = tuple((a + b) / 2), _z_to(b - a)
+            solid.color = RED if hit else LINK
+        self.links = self.solids
 
     def draw_path(self, hand: np.ndarray | None) -> None:
         """Draw the hand's path ``hand`` (T, 3) (nothing for fewer than two points)."""
@@ -82,3 +98,17 @@ class SceneView:
             return
         segs = np.stack([hand[:-1], hand[1:]], axis=1)
         self.server.scene.add_line_segments("/path", segs, colors=BLUE, thickness=0.006)
+
+
+def _z_to(v: np.ndarray) -> tuple[float, float, float, float]:
+    """The rotation (w, x, y, z) that turns the z axis onto ``v`` (the identity for a zero ``v``)."""
+    n = float(np.linalg.norm(v))
+    if n < 1e-12:
+        return (1.0, 0.0, 0.0, 0.0)
+    u = v / n
+    w = 1.0 + float(u[2])  # the half-way quaternion: (1 + z.u, z x u), normalised
+    if w < 1e-9:  # u = -z: half a turn about x
+        return (0.0, 1.0, 0.0, 0.0)
+    q = np.array([w, -u[1], u[0], 0.0])
+    q /= np.linalg.norm(q)
+    return (float(q[0]), float(q[1]), float(q[2]), float(q[3]))

@@ -45,9 +45,9 @@ def test_the_gui_draws_the_scene_and_refuses_a_motion_through_the_table(gui):
     app.set_task(paper_task("P1", app.spec))
     assert "**collides**" in app.state.summary and "'table'" in app.state.summary, app.state.summary
     app.show_frame(len(app.state.q) - 1)
-    assert tuple(np.asarray(app.view.links.colors).reshape(-1, 3)[0]) == RED
+    assert all(tuple(solid.color) == RED for solid in app.view.solids)
     app.show_frame(0)
-    assert tuple(np.asarray(app.view.links.colors).reshape(-1, 3)[0]) == LINK
+    assert all(tuple(solid.color) == LINK for solid in app.view.solids)
     # sending it: deploy's scene check refuses, nothing reaches the board
     arm = app.real_arm
     arm.connect()
@@ -84,11 +84,24 @@ def test_an_arm_with_a_level_wrist_is_drawn_to_its_tools_tip():
     arm = "examples/arms/so101.toml"
     server, app, _ = serve(GuiConfig(port=_free_port(), arm=arm), token="t" * 43)
     try:
+        from assistive_arm_gym.sim.scene import arm_segments
+
         spec = ArmSpec.from_file(arm)
-        app.view.draw_arm(np.asarray(spec.home))
-        segs = np.asarray(app.view.links.points)
-        assert segs.shape[0] == 4  # base to shoulder, upper arm, forearm, and the tool
-        np.testing.assert_allclose(segs[-1, 1], forward_kinematics(np.asarray(spec.home), spec), atol=1e-6)
+        q = np.asarray(spec.home)
+        app.view.draw_arm(q)
+        starts, ends, radii = arm_segments(q.reshape(3, 1), spec)
+        assert len(app.view.solids) == len(radii) == 6  # two of the base row (d, a), upper arm, forearm, tool, hand
+        np.testing.assert_allclose(app.view.solids[-1].position, forward_kinematics(q, spec), atol=1e-6)
+        for solid, a, b in zip(app.view.solids, starts[..., 0], ends[..., 0]):  # each capsule lies on its segment
+            w, x, y, z = solid.wxyz
+            R = np.array(
+                [
+                    [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                    [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                    [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+                ]
+            )
+            np.testing.assert_allclose(np.asarray(solid.position) + R @ [0, 0, np.linalg.norm(b - a) / 2], b, atol=1e-9)
     finally:
         app.shutdown()
         server.stop()
