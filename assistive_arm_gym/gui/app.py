@@ -97,6 +97,10 @@ class ArmGui:
         self.view.goal_gizmo.on_update(
             self._locked(lambda _: self.set_goal(np.asarray(self.view.goal_gizmo.position, float), from_gizmo=True))
         )
+        self.view.start_gizmo.position = tuple(self._start_hand())
+        self.view.start_gizmo.on_update(
+            self._locked(lambda _: self.set_start_hand(np.asarray(self.view.start_gizmo.position, float)))
+        )
         self._build_gui()
         self.real_arm = RealArmPanel(
             server,
@@ -264,6 +268,7 @@ class ArmGui:
             self.start_input.value = tuple(np.round(self._start_hand(), 4))
             self.goal_input.value = tuple(np.round(self.state.goal, 4))
             self.view.goal_gizmo.position = tuple(self.state.goal)
+            self.view.start_gizmo.position = tuple(self._start_hand())
             self.update_motion()
 
     def set_goal(self, goal: np.ndarray, from_gizmo: bool = False) -> None:
@@ -301,6 +306,10 @@ class ArmGui:
                 return
             self.state.start_q = q
             self.task_message.content = "start reachable"
+            start = np.round(self._start_hand(), 4)
+            if not np.allclose(np.asarray(self.start_input.value), start):  # dragged: the numbers follow
+                self.start_input.value = tuple(start)
+            self.view.start_gizmo.position = tuple(self._start_hand())
             self.update_motion()
 
     def update_motion(self) -> None:

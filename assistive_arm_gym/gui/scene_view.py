@@ -52,6 +52,9 @@ class SceneView:
         self.goal_gizmo = sc.add_transform_controls(
             "/goal", scale=0.25, disable_rotations=True, depth_test=False, position=tuple(goal)
         )
+        self.start_gizmo = sc.add_transform_controls(  # the start hand, draggable as the goal is
+            "/start_hand", scale=0.15, disable_rotations=True, depth_test=False, position=(0.0, 0.0, 0.0)
+        )
         self.solids = self._solids()
 
     def _solids(self) -> list[Any]:

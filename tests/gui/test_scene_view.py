@@ -105,3 +105,22 @@ def test_an_arm_with_a_level_wrist_is_drawn_to_its_tools_tip():
     finally:
         app.shutdown()
         server.stop()
+
+
+def test_the_start_gizmo_follows_the_start_and_a_dragged_start_moves_the_numbers():
+    server, app, _ = serve(GuiConfig(port=_free_port()), token="t" * 43)
+    try:
+        np.testing.assert_allclose(app.view.start_gizmo.position, app._start_hand(), atol=1e-9)
+        app.set_task(paper_task("P2", app.spec))
+        np.testing.assert_allclose(app.view.start_gizmo.position, app._start_hand(), atol=1e-9)
+        dragged = np.asarray(app._start_hand()) + [0.0, 0.0, 0.03]
+        app.set_start_hand(dragged)  # what the gizmo's callback calls with its new position
+        assert app.task_message.content == "start reachable"
+        np.testing.assert_allclose(app.start_input.value, np.round(dragged, 4), atol=1e-4)
+        np.testing.assert_allclose(app.view.start_gizmo.position, dragged, atol=1e-6)
+        app.set_start_hand(np.array([2.0, 0.0, 0.0]))  # out of reach: refused, the start stays
+        assert "refused" in app.task_message.content
+        np.testing.assert_allclose(app._start_hand(), dragged, atol=1e-6)
+    finally:
+        app.shutdown()
+        server.stop()
