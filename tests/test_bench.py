@@ -7,6 +7,7 @@ import importlib.util
 import os
 import pickle
 import re
+import shutil
 import subprocess
 import sys
 
@@ -42,6 +43,14 @@ from tests.helpers import run_script
             "bench/hostile.py",
             ["--quick", "--docs", "{tmp}/hostile.md"],
             r"cases=3 one_line_exit_2=3 api_value_errors=0 tracebacks=0 max_seconds=\d+\.\d+",
+        ),
+        pytest.param(
+            "bench/gui_speed.py",
+            ["--members", "50", "--repeats", "1", "--docs", "{tmp}/gui_speed.md"],
+            r"members=50 first_draw_s=\d+\.\d+ redraw_s=\d+\.\d+ frames_shown=\d+/\d+ frame_ms_median=\S+ frame_ms_p95=\S+",
+            marks=pytest.mark.skipif(
+                shutil.which("chromium") is None or importlib.util.find_spec("viser") is None, reason="needs chromium and [gui]"
+            ),
         ),
         (
             "bench/ppo_sampling.py",

@@ -70,7 +70,11 @@ class SceneView:
                 m = trimesh.creation.capsule(height=length, radius=float(r), count=[16, 16])
             else:
                 m = trimesh.creation.icosphere(subdivisions=2, radius=float(r))
-            out.append(self.server.scene.add_mesh_simple(f"/arm/solid{i}", m.vertices, m.faces, color=LINK, opacity=0.9))
+            out.append(
+                self.server.scene.add_mesh_simple(
+                    f"/arm/solid{i}", m.vertices, m.faces, color=LINK, cast_shadow=False, receive_shadow=False
+                )
+            )
         return out
 
     def touching(self, q: np.ndarray) -> str | None:
@@ -90,9 +94,11 @@ class SceneView:
         (with a wrist: its tool to the tip too)."""
         starts, ends, _ = arm_segments(np.asarray(q, dtype=np.float64).reshape(3, 1), self.spec)
         hit = self.touching(q) is not None
+        colour = RED if hit else LINK
         for solid, a, b in zip(self.solids, starts[..., 0], ends[..., 0]):
             solid.position, solid.wxyz = tuple((a + b) / 2), _z_to(b - a)
-            solid.color = RED if hit else LINK
+            if tuple(solid.color) != colour:  # every assignment is a message to every client
+                solid.color = colour
         self.links = self.solids
 
     def draw_path(self, hand: np.ndarray | None) -> None:
