@@ -53,6 +53,7 @@ nav:
       - results/validation_floor.md
       - results/scene.md
       - results/hostile.md
+      - results/gui_speed.md
       - results/moea_vs_rl_paper.md
       - results/moea_vs_rl_gentle.md
       - results/sweep_gentle_desktop.md
