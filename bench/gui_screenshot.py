@@ -2,6 +2,8 @@
 
     python training/moea_ffnn.py --preset gentle --out runs/gentle_s0
     python bench/gui_screenshot.py runs/gentle_s0 --out docs/gui.png
+    python bench/gui_screenshot.py runs/gentle_s0 --mode curves --out docs/gui_curves.png
+    python bench/gui_screenshot.py runs/gentle_s0 --mode manual --out docs/gui_manual.png
 
 Serves the GUI on the run (as ``assistive-arm gui`` does, with its token), opens it in chromium
 under Playwright (``executable_path``: Playwright's own browser download is not used), presses
@@ -15,6 +17,7 @@ from __future__ import annotations
 import secrets
 import shutil
 from dataclasses import dataclass
+from typing import Literal
 
 import tyro
 
@@ -29,6 +32,8 @@ class Screenshot:
     """The MOEA run to show (relative to the checkout, as it appears in the picture)."""
     out: str = "docs/gui.png"
     """Where the PNG goes."""
+    mode: Literal["front", "curves", "manual"] = "front"
+    """What the panel shows: the front's plot, the motion's curves, or the Manual folder with a pose typed in."""
 
 
 def main(cfg: Screenshot) -> None:
@@ -60,8 +65,16 @@ def main(cfg: Screenshot) -> None:
             page.wait_for_timeout(1500)  # the browser draws the last frame
             for close in page.locator(".mantine-Notification-closeButton").all():  # "software WebGL" notice
                 close.click()
-            page.locator(".js-plotly-plot").first.scroll_into_view_if_needed()  # the panel shows the front's plot
-            page.wait_for_timeout(500)
+            if cfg.mode == "manual":  # a pose typed into the joint sliders' boxes (after near x2, start x3, goal x3, frame)
+                boxes = page.locator("input[type=text]")
+                for i, v in enumerate((0.6, -0.9, 1.1)):
+                    boxes.nth(9 + i).fill(str(v))
+                    boxes.nth(9 + i).press("Enter")
+                    page.wait_for_timeout(300)
+                page.get_by_text("q1 (rad)").first.scroll_into_view_if_needed()
+            else:  # the panel shows the front's plot, or the curves
+                page.locator(".js-plotly-plot" if cfg.mode == "front" else ".uplot").first.scroll_into_view_if_needed()
+            page.wait_for_timeout(1000)
             page.screenshot(path=cfg.out)
             browser.close()
     finally:

@@ -59,7 +59,7 @@ class MotionCurves:
             data=(np.zeros(2),) * 4,
             series=(
                 x,
-                {"label": "speed (m/s)", "stroke": "#d62728", "width": 2, "scale": "speed"},
+                {"label": "speed (m/s)", "stroke": "#ff7f0e", "width": 2, "scale": "speed"},
                 {"label": "acceleration (m/s²)", "stroke": "#8c564b", "width": 2, "scale": "accel"},
                 {**PLAYHEAD, "scale": "speed"},
             ),
