@@ -90,15 +90,28 @@ def time_lines(extra: dict) -> list[str]:
     return lines
 
 
-def reference_lines(out: Path, ids: list[str], selected: dict, scale: np.ndarray = HV_SCALE) -> list[str]:
+def reference_dominators(h: np.ndarray, success: float, R: np.ndarray, ref_success: np.ndarray) -> np.ndarray:
+    """The reference planners that dominate a front member (objectives ``h`` (3,) and held-out ``success``):
+    no worse on the three objectives, better on one, **and reaching at least as many of the tasks**. A
+    planner that drives through a scene's table fails tasks the controller reaches; its objectives on
+    the tasks it did reach do not make it the better controller."""
+    by = dominated_by(h, R)
+    return by[ref_success[by] >= success - 1e-12]
+
+
+def reference_lines(
+    out: Path, ids: list[str], selected: dict, scale: np.ndarray = HV_SCALE, scene: str | None = None
+) -> list[str]:
     """The summary's section on the held-out tasks: the front beside the classical reference planners
-    (hypervolumes under ``scale``, the run's normalisation)."""
+    (hypervolumes under ``scale``, the run's normalisation; ``scene``: the name of the run's scene)."""
     held, ref = read_heldout(out), read_reference(out)
     if held is None or ref is None or not len(held[1]):
         return []
     (rows, H), (ref_rows, R) = held, ref
     K = int(rows[0]["tasks"])
-    beaten = [len(dominated_by(h, R)) == 0 for h in H]
+    success = np.array([float(r["success"]) for r in rows])
+    ref_success = np.array([float(r["success"]) for r in ref_rows])
+    beaten = [len(reference_dominators(h, s, R, ref_success)) == 0 for h, s in zip(H, success)]
     L = [
         "",
         f"## Beside the classical reference ({K} held-out tasks)",
@@ -107,18 +120,30 @@ def reference_lines(out: Path, ids: list[str], selected: dict, scale: np.ndarray
         f"straight line, each time-scaled to the joint speed limit and swept over {len(ref_rows) // 2} durations "
         "(`reference.csv`, `assistive_arm_gym.evaluation.reference`). "
         "All numbers here are on the held-out tasks (`heldout.csv`).",
+        *(
+            [
+                "",
+                f"In scene `{scene}` the reference does not see the boxes: it reaches "
+                f"{ref_success.min():.1%}-{ref_success.max():.1%} of the held-out tasks (a motion that touches a box "
+                "ends there, as in the env), so its objectives are means over fewer tasks. A planner counts as "
+                "dominating a controller only where it also reaches at least as many of the tasks. The "
+                "collision-aware reference (OMPL's RRT-Connect, timed by minimum jerk) is `python bench/scene.py`.",
+            ]
+            if scene is not None
+            else []
+        ),
         "",
         f"- hypervolume of the front {hypervolume(H, scale):.4f}, of the reference family {hypervolume(R, scale):.4f} "
         f"(the same normalisation as the search: scale {scale.tolist()}, ref {HV_REF.tolist()})",
         f"- {sum(beaten)} of {len(H)} front members are beaten by no reference planner "
-        "(none is at least as good on all three objectives and better on one)",
+        "(none is at least as good on all three objectives, better on one, and reaches at least as many tasks)",
         "",
         "| profile | id | f_time | f_distance | f_stability | held-out success (95 % interval) | dominated by |",
         "|---|---|---|---|---|---|---|",
     ]
     for name, sel in selected.items():
         i = ids.index(sel["id"])
-        by = dominated_by(H[i], R)
+        by = reference_dominators(H[i], success[i], R, ref_success)
         who = ", ".join(ref_rows[j]["name"] for j in by[:3]) + (f" and {len(by) - 3} more" if len(by) > 3 else "") or "none"
         r = rows[i]
         L.append(
@@ -169,7 +194,12 @@ def write_summary(
         f"{p.arch.n_params} weights in [-{cfg.weight_bound}, {cfg.weight_bound}]. "
         f"{len(p.tasks)} training tasks ({'P1 + ' if p.tasks[0].name == 'P1' else ''}"
         f"{'covering the workspace' if cfg.cover_tasks else 'sampled'}), {len(heldout)} held-out tasks. "
-        f"Arm `{p.spec.name}`{' (the paper' + chr(39) + 's)' if p.spec == ArmSpec() else ''}, reach {p.spec.reach:.3f} m.",
+        f"Arm `{p.spec.name}`{' (the paper' + chr(39) + 's)' if p.spec == ArmSpec() else ''}, reach {p.spec.reach:.3f} m. "
+        + (
+            "No scene: open space."
+            if p.scene is None
+            else f"Scene `{p.scene.name}`: {', '.join(b.name for b in p.scene.boxes)} (a motion that touches one ends there)."
+        ),
         "",
         "## Time",
         "",
@@ -203,7 +233,7 @@ def write_summary(
             "",
         ]
         L += paper_claims(selected["balanced"]["paper_tasks"])
-    L += reference_lines(out, ids, selected, hv_scale(p.spec))
+    L += reference_lines(out, ids, selected, hv_scale(p.spec), None if p.scene is None else p.scene.name)
     L += [
         "",
         f"## Front ({len(F)} controllers)",

@@ -42,6 +42,21 @@ def test_a_run_in_a_scene_keeps_no_colliding_controller(tmp_path):
     if run.policies:  # every member of the front reaches every training task without touching the table
         ev = evaluate_policies(run.policies, train, spec, run.objective, scene=scene)
         assert not ev.collision.any() and ev.success.all()
+    # the summary names the scene, and says the reference does not see it
+    summary = (out / "summary.md").read_text()
+    assert "Scene `table`: table, torso" in summary
+    if "## Beside the classical reference" in summary:
+        assert "In scene `table` the reference does not see the boxes" in summary
+
+
+def test_a_reference_that_fails_tasks_dominates_no_controller_that_reaches_more():
+    from assistive_arm_gym.report.summary import reference_dominators
+
+    R = np.array([[10.0, 0.01, 0.5], [50.0, 0.05, 2.0]])  # the first better everywhere, on the tasks it reached
+    h = np.array([30.0, 0.02, 1.0])
+    assert reference_dominators(h, 1.0, R, np.array([0.77, 1.0])).tolist() == []  # it failed 23 % of them
+    assert reference_dominators(h, 0.7, R, np.array([0.77, 1.0])).tolist() == [0]
+    assert reference_dominators(h, 1.0, R, np.array([1.0, 1.0])).tolist() == [0]
 
 
 def test_a_bad_scene_file_is_refused_before_anything_is_written(tmp_path):
