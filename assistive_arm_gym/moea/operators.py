@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 from pymoo.algorithms.moo.nsga2 import NSGA2, RankAndCrowding
+from pymoo.core.duplicate import DuplicateElimination
 from pymoo.core.population import Population
 from pymoo.core.termination import NoTermination
 from pymoo.core.variable import get
@@ -25,6 +26,7 @@ __all__ = [
     "NSGA3_PARTITIONS",
     "OBJECTIVE_LETTERS",
     "GaussianMutation",
+    "ExactDuplicates",
     "make_island",
     "tell",
     "island_stats",
@@ -58,6 +60,31 @@ class GaussianMutation(_PymooGaussianMutation):
         scale = sigma[:, None].repeat(X.shape[1], axis=1)[mut] * np.repeat((xu - xl)[None, :], len(X), axis=0)[mut]
         Xp[mut] = random_state.normal(X[mut], scale)
         return repair_random_init(Xp, X, xl, xu, random_state=self.repair_rng)
+
+
+class ExactDuplicates(DuplicateElimination):
+    """pymoo's duplicate check on weight vectors in O(n): a vector is a duplicate of an equal one before
+    it (or in ``other``), found by hashing its bytes.
+
+    pymoo's default (``eliminate_duplicates=True``) computes all pairwise distances, O(n²) per call, and
+    calls vectors duplicates within 1e-16 of each other. For weights of the search's magnitude that is
+    equality but for vectors a few ulps apart in one weight, which the continuous operators do not
+    make: the paper preset's fronts came out byte-identical with either (seeds 0-2, see CHANGELOG), and
+    ``tests/moea/test_islands.py`` checks the decisions agree on populations with duplicates.
+    """
+
+    def _do(self, pop, other, is_duplicate):
+        def keys(p) -> list[bytes]:
+            X = np.ascontiguousarray(p.get("X"), dtype=np.float64) + 0.0  # -0.0 is 0.0
+            return [row.tobytes() for row in X]
+
+        seen = set() if other is None else set(keys(other))
+        for i, k in enumerate(keys(pop)):
+            if k in seen:
+                is_duplicate[i] = True
+            elif other is None:
+                seen.add(k)
+        return is_duplicate
 
 
 # Each island's evolutionary strategy (the paper's subpopulations apply different ones):
@@ -98,7 +125,9 @@ def make_island(
     # may still use the whole box. The island's own generator draws them.
     X0 = np.random.default_rng(seed).uniform(-init_scale, init_scale, size=(pop_size, problem.n_var))
     X0 = np.clip(X0, problem.xl, problem.xu)
-    kw = dict(sampling=X0, crossover=ops["crossover"](seed), mutation=ops["mutation"](seed), eliminate_duplicates=True)
+    kw = dict(
+        sampling=X0, crossover=ops["crossover"](seed), mutation=ops["mutation"](seed), eliminate_duplicates=ExactDuplicates()
+    )
     algorithm = ops.get("algorithm", "nsga2")
     alg: Any
     if algorithm == "nsga3":

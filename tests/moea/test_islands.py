@@ -278,3 +278,23 @@ def test_a_push_with_an_empty_archive_starts_from_the_least_infeasible_controlle
     G = np.concatenate([alg.pop.get("G")[:, 0] for alg in search.islands])
     start = X[np.argmin(F[:, 1] + 10 * G)]  # distance is in metres, its HV scale 1
     assert np.abs(search.pusher.es.mean - start).max() < 0.5  # CMA-ES's mean has moved a little from there
+
+
+def test_exact_duplicates_decide_as_pymoos_default_duplicate_elimination():
+    from pymoo.core.duplicate import DefaultDuplicateElimination
+    from pymoo.core.population import Population
+
+    from assistive_arm_gym.moea.operators import ExactDuplicates
+
+    rng = np.random.default_rng(0)
+    X = rng.uniform(-1, 1, size=(300, 59))
+    X[rng.integers(0, 300, 60)] = X[rng.integers(0, 300, 60)]  # copies, some of them of copies
+    X[5] = -0.0 * X[5]  # -0.0 and 0.0 are one weight
+    X[6] = 0.0 * X[6]
+    other = Population.new("X", np.vstack([X[:20], rng.uniform(-1, 1, size=(50, 59))]))
+    pop = Population.new("X", X)
+    for args in ((), (other,)):
+        ours, _, dup_ours = ExactDuplicates().do(pop, *args, return_indices=True)
+        theirs, _, dup_theirs = DefaultDuplicateElimination().do(pop, *args, return_indices=True)
+        assert dup_ours == dup_theirs and len(dup_ours) > 20
+        assert np.array_equal(ours.get("X"), theirs.get("X"))
