@@ -121,6 +121,12 @@ class JointCalibration:
         return (np.asarray(pulse_us, dtype=np.float64) - self.zero_us) / (self.sign * self.us_per_rad)
 
 
+def _each(servos, values, method: str) -> np.ndarray:
+    """``servo.<method>(values[..., i])`` for the i-th of ``servos`` (``"pulse"`` or ``"angle"``), stacked on the last axis."""
+    v = np.asarray(values, dtype=np.float64)
+    return np.stack([getattr(servo, method)(v[..., i]) for i, servo in enumerate(servos)], axis=-1)
+
+
 @dataclass(frozen=True)
 class GripperCalibration:
     channel: int
@@ -158,13 +164,11 @@ class Calibration:
 
     def servo_counts(self, q: np.ndarray) -> np.ndarray:
         """Commands ``[..., n]`` for the angles ``q[..., n]`` of :attr:`servos` (n = 3, or 4 with a wrist)."""
-        q = np.asarray(q, dtype=np.float64)
-        return np.stack([j.pulse(q[..., i]) for i, j in enumerate(self.servos)], axis=-1)
+        return _each(self.servos, q, "pulse")
 
     def servo_angles(self, counts: np.ndarray) -> np.ndarray:
         """Angles ``[..., n]`` (rad) of :attr:`servos` for their positions ``counts[..., n]``."""
-        c = np.asarray(counts, dtype=np.float64)
-        return np.stack([j.angle(c[..., i]) for i, j in enumerate(self.servos)], axis=-1)
+        return _each(self.servos, counts, "angle")
 
     @property
     def is_bus(self) -> bool:
@@ -201,13 +205,11 @@ class Calibration:
 
     def pulses(self, q: np.ndarray) -> np.ndarray:
         """Pulse widths ``[..., 3]`` (µs, not rounded) for joint angles ``q[..., 3]`` (rad)."""
-        q = np.asarray(q, dtype=np.float64)
-        return np.stack([j.pulse(q[..., i]) for i, j in enumerate(self.joints)], axis=-1)
+        return _each(self.joints, q, "pulse")
 
     def angles(self, pulses_us: np.ndarray) -> np.ndarray:
         """Joint angles ``[..., 3]`` (rad) for pulse widths ``[..., 3]`` (µs)."""
-        p = np.asarray(pulses_us, dtype=np.float64)
-        return np.stack([j.angle(p[..., i]) for i, j in enumerate(self.joints)], axis=-1)
+        return _each(self.joints, pulses_us, "angle")
 
 
 def load_calibration(path: str | Path) -> Calibration:

@@ -30,7 +30,7 @@ from assistive_arm_gym.hardware.bus import BusServoBoard, ServoState
 from assistive_arm_gym.hardware.calibration import Calibration
 from assistive_arm_gym.hardware.dynamixel import DynamixelBoard
 from assistive_arm_gym.hardware.feetech import FeetechBoard
-from assistive_arm_gym.hardware.player import EXIT_BOARD, EXIT_INTERRUPTED, EXIT_OK, CommandLog, RecordingPort
+from assistive_arm_gym.hardware.player import EXIT_BOARD, EXIT_INTERRUPTED, EXIT_OK, CommandLog, RecordingPort, wire_bytes
 from assistive_arm_gym.hardware.trajectory import MotionPlan
 from assistive_arm_gym.rundir.columns import MEASURED_COLUMNS
 from assistive_arm_gym.sim.arm import ArmSpec, wrist_angle
@@ -84,12 +84,7 @@ def encode_goals(cal: Calibration, commands: Sequence[Mapping[int, float]], peri
     if commands:
         board.positions = {i: round(c) for i, c in commands[0].items()}
         board.torque_on = True  # as play leaves it before the first command
-    out = []
-    for cmd in commands:
-        n = len(port.writes)
-        board.move(cmd, period)
-        out.append(b"".join(port.writes[n:]))
-    return out
+    return wire_bytes(board, port, commands, period)
 
 
 def read_bytes(cal: Calibration) -> int:

@@ -9,7 +9,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 from assistive_arm_gym.hardware.board import PORT_ERRORS, Board, BoardError
 from assistive_arm_gym.hardware.calibration import Calibration
@@ -25,6 +25,7 @@ __all__ = [
     "PlayResult",
     "plan_commands",
     "encode_commands",
+    "wire_bytes",
     "play",
     "EXIT_OK",
     "EXIT_REJECTED",
@@ -127,7 +128,11 @@ def encode_commands(
     """The exact bytes each command puts on the wire, in order (boards with state, like the
     Maestro's speed cache, depend on what came before)."""
     port = RecordingPort()
-    board = board_cls(port, limits=limits)
+    return wire_bytes(board_cls(port, limits=limits), port, commands, period)
+
+
+def wire_bytes(board: Any, port: RecordingPort, commands: Sequence[Mapping[int, float]], period: float) -> list[bytes]:
+    """What ``board`` (writing to ``port``) puts on the wire for each command in turn, one ``bytes`` each."""
     out = []
     for cmd in commands:
         n = len(port.writes)
