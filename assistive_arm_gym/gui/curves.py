@@ -81,9 +81,9 @@ class MotionCurves:
 
     def show(self, k: int) -> None:
         """The playhead at frame ``k``."""
+        k = int(np.clip(k, 0, len(self.t) - 1))
         self.angles.data = with_playhead(self.t, [self.q[:, i] for i in range(3)], k)
         x, speed, head = with_playhead(self.t, [self.speed], k)  # the playhead on the speed scale
-        k = int(np.clip(k, 0, len(self.t) - 1))
         self.hand.data = (x, speed, np.insert(self.accel, k + 1, [self.accel[k]] * 3), head)
 
 

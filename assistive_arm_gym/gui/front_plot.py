@@ -65,11 +65,15 @@ def front_figure(
     c = next(k for k in OBJECTIVE_NAMES if k not in (x, y))
     ic = OBJECTIVE_NAMES.index(c)
     fx, fy, fc = AXES[x][2], AXES[y][2], AXES[c][2]
+
+    def on_axes(P: np.ndarray) -> dict:
+        """The x and y of the rows of ``P`` (stored units) in the axes' units."""
+        return dict(x=P[:, ix] * fx, y=P[:, iy] * fy)
+
     fig = go.Figure()
     fig.add_trace(
         go.Scatter(
-            x=F[:, ix] * fx,
-            y=F[:, iy] * fy,
+            **on_axes(F),
             mode="markers",
             name=f"front ({len(ids)} controllers)",
             text=list(ids),
@@ -92,8 +96,7 @@ def front_figure(
         i, label = list(ids).index(cid), ", ".join(profiles)
         fig.add_trace(
             go.Scatter(
-                x=[F[i, ix] * fx],
-                y=[F[i, iy] * fy],
+                **on_axes(F[i : i + 1]),
                 mode="markers+text",
                 name=f"{label}: {cid}",
                 text=[label],
@@ -110,8 +113,7 @@ def front_figure(
         names, R = reference[0], np.asarray(reference[1], dtype=np.float64).reshape(-1, 3)
         fig.add_trace(
             go.Scatter(
-                x=R[:, ix] * fx,
-                y=R[:, iy] * fy,
+                **on_axes(R),
                 mode="markers",
                 name=f"reference: IK + minimum jerk ({reference_tasks} tasks)",
                 text=list(names),
@@ -124,8 +126,7 @@ def front_figure(
         i = list(ids).index(chosen)
         fig.add_trace(
             go.Scatter(
-                x=[F[i, ix] * fx],
-                y=[F[i, iy] * fy],
+                **on_axes(F[i : i + 1]),
                 mode="markers",
                 name=f"playing: {chosen}",
                 hoverinfo="skip",

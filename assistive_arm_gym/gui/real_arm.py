@@ -226,21 +226,20 @@ class RealArmPanel:
 
     def _watch(self, trace: Path, sent: threading.Event) -> None:
         """Show a bus-servo arm's last commanded and measured angles from the play's trace (deploy's
-        ``LOG.measured.csv``, written every period) until the send ends; a PWM board writes none."""
+        ``LOG.measured.csv``, written every period) until the send ends; a PWM board writes none.
+        Each look reads only the lines written since the last one."""
+        tail = _TraceTail(trace)
         while not sent.wait(0.1):
-            self._show_measured(trace)
-        self._show_measured(trace)
+            self._show_measured(tail)
+        self._show_measured(tail)
 
-    def _show_measured(self, trace: Path) -> None:
-        try:
-            lines = trace.read_text(encoding="utf-8").rstrip("\n").split("\n")[1:]
-            rows = [ln.split(",") for ln in lines if ln.count(",") >= 8]
-            last = rows[-1]
-            cmd, meas = [float(v) for v in last[3:6]], [float(v) for v in last[6:9]]
-            table = np.array([[float(v) for v in (r[0], *r[3:9])] for r in rows])
-        except (OSError, ValueError, IndexError):  # no trace (yet), or its header only
+    def _show_measured(self, tail: _TraceTail) -> None:
+        if not tail.read():  # no trace (yet), nothing new, or its header only
             return
-        self.measured_text.content = f"commanded {fmt_vec(cmd)} rad  \nmeasured {fmt_vec(meas)} rad (step {last[1]}, {last[2]})"
+        last, table = tail.last, np.asarray(tail.rows)
+        self.measured_text.content = (
+            f"commanded {fmt_vec(table[-1, 1:4])} rad  \nmeasured {fmt_vec(table[-1, 4:7])} rad (step {last[1]}, {last[2]})"
+        )
         self.trace_curves.update(table[:, 0], table[:, 1:4], table[:, 4:7])
 
     def shutdown(self, timeout: float = 10.0) -> None:
@@ -263,3 +262,38 @@ class RealArmPanel:
         self._pause()
         if self.sending is None or not self.sending.is_alive():
             self.arm_status.content = "stopped (nothing was being sent)"
+
+
+class _TraceTail:
+    """The rows of a growing trace (``LOG.measured.csv``): time, commanded q1..q3 and measured q1..q3, read
+    a complete line at a time from where the last read stopped."""
+
+    def __init__(self, path: Path):
+        self.path, self.offset = path, 0
+        self.rows: list[list[float]] = []
+        self.last: list[str] = []
+        """The cells of the newest row (its step and segment are shown)."""
+
+    def read(self) -> bool:
+        """Read the lines written since; whether there were new rows."""
+        try:
+            with self.path.open("rb") as f:
+                f.seek(self.offset)
+                chunk = f.read()
+        except OSError:
+            return False
+        end = chunk.rfind(b"\n")
+        if end < 0:  # nothing, or half a line so far
+            return False
+        self.offset += end + 1
+        before = len(self.rows)
+        for line in chunk[:end].decode("utf-8").split("\n"):
+            cells = line.split(",")
+            if len(cells) < 9:
+                continue
+            try:
+                self.rows.append([float(v) for v in (cells[0], *cells[3:9])])
+            except ValueError:  # the header
+                continue
+            self.last = cells
+        return len(self.rows) > before

@@ -61,6 +61,7 @@ def test_a_bus_servo_arm_shows_its_measured_angles_beside_the_commanded_ones(tmp
         assert "commanded (" in shown and "measured (" in shown, shown
         cmd, meas = (np.array([float(v) for v in part.split("(")[1].split(")")[0].split(",")]) for part in shown.split("rad")[:2])
         assert np.abs(cmd - meas).max() < 0.05  # the servos are where they were told
+        assert arm.trace_curves.rows >= 2  # the chart of commanded and measured angles holds the trace
     finally:
         app.shutdown()
         server.stop()
