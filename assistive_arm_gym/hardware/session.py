@@ -484,9 +484,7 @@ def _send(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None], err: 
     log_path = Path(cfg.log) if cfg.log is not None else default_log_path(checked.source)
     try:  # nothing has been sent yet: a play without its log (a full disk, say) is refused
         cmd_log = CommandLog(log_path)
-        cmd_log.note(
-            f"real_arm: board={cal.board} port={cfg.port} baud={cal.baud} rate_hz={cal.rate_hz:g} source={checked.source}"
-        )
+        cmd_log.note(_header(cfg, checked))
         if cfg.controller is not None or cfg.reference is not None:
             csv_path = write_trajectory_csv(log_path.with_suffix(".trajectory.csv"), checked.traj)
             cmd_log.note(f"rolled-out trajectory: {csv_path}")
@@ -529,9 +527,7 @@ def _send_bus(cfg: RealArmConfig, checked: _Checked, say: Callable[..., None], e
     try:
         cmd_log = CommandLog(log_path)
         trace = Trace(log_path.with_suffix(".measured.csv"))
-        cmd_log.note(
-            f"real_arm: board={cal.board} port={cfg.port} baud={cal.baud} rate_hz={cal.rate_hz:g} source={checked.source}"
-        )
+        cmd_log.note(_header(cfg, checked))
     except OSError as exc:
         print(f"assistive-arm deploy: refusing to play: {_unwritable(log_path, exc)}", file=err)
         return EXIT_REJECTED

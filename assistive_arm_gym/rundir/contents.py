@@ -158,9 +158,9 @@ def read_front(run_dir: str | Path) -> Front:
         ids = [check_name(r["id"], f"row {i + 1}: id") for i, r in enumerate(rows)]
     except ValueError as exc:
         raise RunError(f"{path}: {exc}") from None
-    twice = next((c for c, n in Counter(ids).items() if n > 1), None)
+    twice = next(((c, n) for c, n in Counter(ids).items() if n > 1), None)
     if twice is not None:
-        raise RunError(f"{path}: id {twice!r} is on {Counter(ids)[twice]} rows; each member has its own")
+        raise RunError(f"{path}: id {twice[0]!r} is on {twice[1]} rows; each member has its own")
     return Front(rows, ids, F)
 
 

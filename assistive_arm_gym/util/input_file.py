@@ -8,7 +8,7 @@ import os
 import stat
 from pathlib import Path
 
-__all__ = ["MIB", "file_kind", "read_input", "special_kind"]
+__all__ = ["MIB", "read_input", "special_kind"]
 
 MIB = 1 << 20
 
@@ -21,7 +21,7 @@ _KINDS = (
 )
 
 
-def file_kind(mode: int) -> str:
+def _kind(mode: int) -> str:
     """What a file of ``st_mode`` ``mode`` that is not a regular file is: ``"a FIFO"``, ``"a directory"`` …"""
     return next((name for test, name in _KINDS if test(mode)), "not a regular file")
 
@@ -32,7 +32,7 @@ def special_kind(path: str | Path) -> str | None:
         mode = os.stat(path).st_mode
     except OSError:
         return None
-    return None if stat.S_ISREG(mode) else file_kind(mode)
+    return None if stat.S_ISREG(mode) else _kind(mode)
 
 
 def read_input(path: str | Path, what: str, max_bytes: int) -> bytes:
@@ -45,12 +45,12 @@ def read_input(path: str | Path, what: str, max_bytes: int) -> bytes:
     except FileNotFoundError:
         raise FileNotFoundError(f"{path}: no such {what}") from None
     if not stat.S_ISREG(mode):
-        raise ValueError(f"{path}: {file_kind(mode)}, not a file; not a {what}")
+        raise ValueError(f"{path}: {_kind(mode)}, not a file; not a {what}")
     fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     with os.fdopen(fd, "rb") as f:
         st = os.fstat(f.fileno())
         if not stat.S_ISREG(st.st_mode):
-            raise ValueError(f"{path}: {file_kind(st.st_mode)}, not a file; not a {what}")
+            raise ValueError(f"{path}: {_kind(st.st_mode)}, not a file; not a {what}")
         if st.st_size > max_bytes:
             raise ValueError(f"{path}: {st.st_size} bytes, more than a {what} may have ({max_bytes} bytes)")
         data = f.read(max_bytes + 1)
