@@ -128,7 +128,8 @@ def main(argv: list[str] | None = None) -> None:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
             seconds = time.perf_counter() - t0
             lines = proc.stderr.strip().splitlines()
-            rows.append((case, proc.returncode, len(lines), "Traceback" in proc.stderr, seconds, lines[-1] if lines else ""))
+            message = (lines[-1] if lines else "").replace(str(d), "TMP")  # the case's folder, not this machine's path
+            rows.append((case, proc.returncode, len(lines), "Traceback" in proc.stderr, seconds, message))
     page = [
         "# Hostile input, replayed",
         "",
