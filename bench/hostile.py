@@ -135,7 +135,8 @@ def main(argv: list[str] | None = None) -> None:
         "",
         f"`python bench/hostile.py{' --quick' if cfg.quick else ''}`, {datetime.date.today().isoformat()}, commit "
         f"`{commit_of(ROOT)}`, machine: {machine_line([machine_info()])}.",
-        "Each case is a fresh interpreter: its seconds include its start-up (0.2-0.3 s, about 1.5 s with the GUI's viser).",
+        "Each case is a fresh interpreter: its seconds include its start-up (0.2-0.3 s, about 1.5 s with the GUI's viser). "
+        "`TMP` is the folder the bench writes the hostile files into.",
         "",
         "| case | exit | lines | traceback | s | message |",
         "|---|---|---|---|---|---|",
