@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
 
 import pytest
 from filelock import FileLock
+from hypothesis import settings
 
 from assistive_arm_gym import ArmSpec
 from tests.helpers import ik_policy_for, run_script
@@ -21,6 +23,12 @@ def spec() -> ArmSpec:
 def ik_policy(spec):
     return ik_policy_for(spec)
 
+
+# The default run draws the same hypothesis cases every time, so a red CI is a change's doing, not a new draw;
+# HYPOTHESIS_PROFILE=explore draws fresh cases (and keeps the failures it finds in .hypothesis/).
+settings.register_profile("repeatable", derandomize=True, print_blob=True)
+settings.register_profile("explore", derandomize=False, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
 QUICK_SEED = 3
 

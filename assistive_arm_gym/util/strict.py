@@ -72,7 +72,7 @@ def check_name(name: Any, what: str) -> str:
 
 
 def readable(x: float) -> str:
-    """``x`` with at most three significant digits and never an exponent: 1,234 / 12.3 / 0.0123 / 0."""
+    """``x`` with three significant digits and never an exponent: 1,230 / 12.3 / 0.00123 / 0 (below 5e-5)."""
     x = float(x)
     if not math.isfinite(x):
         return "—"
@@ -80,7 +80,7 @@ def readable(x: float) -> str:
         return "0"
     if abs(x) >= 100:  # whole numbers, rounded to three significant digits (12,345 -> 12,300)
         return f"{round(x, 2 - math.floor(math.log10(abs(x)))):,.0f}"
-    decimals = min(4, 2 - math.floor(math.log10(abs(x))))
+    decimals = min(5, 2 - math.floor(math.log10(abs(x))))
     return f"{x:.{decimals}f}"
 
 

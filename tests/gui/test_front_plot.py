@@ -7,7 +7,7 @@ import re
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 pytest.importorskip("plotly", reason="the [gui] extra is not installed")
@@ -50,6 +50,7 @@ def test_the_nearest_member_weighs_both_axes_by_the_fronts_range():
 
 
 @given(st.floats(allow_nan=False, allow_infinity=False, min_value=-1e12, max_value=1e12))
+@example(0.001953125)  # was 0.0020: four decimals cut a number below 0.01 to two significant digits
 def test_a_readable_number_has_no_exponent_at_most_4_significant_digits_and_stays_close(x):
     text = readable(x)
     assert "e" not in text.lower()
