@@ -11,13 +11,13 @@ import csv
 import io
 import itertools
 import json
-import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import IO, Any
 
-from assistive_arm_gym.util.input_file import MIB, read_input, special_kind
+from assistive_arm_gym.util.input_file import MIB, read_input
 from assistive_arm_gym.util.limits import MAX_ROWS
+from assistive_arm_gym.util.output_file import write_atomic
 from assistive_arm_gym.util.strict import parse_json
 
 __all__ = ["MAX_RUN_FILE_BYTES", "RunError", "write_atomic", "write_json", "write_text", "write_csv", "read_json", "read_csv"]
@@ -25,25 +25,6 @@ __all__ = ["MAX_RUN_FILE_BYTES", "RunError", "write_atomic", "write_json", "writ
 
 class RunError(ValueError):
     """A run directory or one of its files is missing, unreadable or of the wrong kind."""
-
-
-def write_atomic(path: str | Path, write: Callable[[IO[Any]], object], binary: bool = False) -> Path:
-    """Call ``write(f)`` on a temporary file beside ``path`` (``.<name>.tmp``), then move it into place
-    (its directory made first if it is missing, e.g. a bench's new ``--docs`` page)."""
-    path = Path(path)
-    kind = special_kind(path)  # os.replace over /dev/full would replace the device node itself
-    if kind is not None:
-        raise ValueError(f"{path}: {kind}, not a file; nothing was written")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        f: IO[Any]
-        with open(tmp, "wb") if binary else open(tmp, "w", newline="", encoding="utf-8") as f:
-            write(f)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
 
 
 def _jsonable(o: Any) -> Any:

@@ -5,12 +5,14 @@ where a directory is wanted. Each check is a ``ValueError`` naming the flag, the
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import os
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
+from typing import IO, Any
 
 from assistive_arm_gym.util.input_file import special_kind
 
-__all__ = ["check_output", "check_output_dir", "same_file"]
+__all__ = ["check_output", "check_output_dir", "same_file", "write_atomic"]
 
 Inputs = Mapping[str, "str | Path | None"]
 """``{what it is: path}`` of a command's inputs (``None``: not given)."""
@@ -52,3 +54,23 @@ def check_output_dir(out: str | Path, flag: str, inputs: Inputs, written: Iterab
             if p is not None and (same_file(p, target) or Path(p).resolve().is_relative_to(target)):
                 raise ValueError(f"{flag} {out}: its {name} would be written over the {what} being read ({p}); write elsewhere")
     return out
+
+
+def write_atomic(path: str | Path, write: Callable[[IO[Any]], object], binary: bool = False, tag: str = "") -> Path:
+    """Call ``write(f)`` on a temporary file beside ``path`` (``.<name><tag>.tmp``), then move it into place
+    (its directory made first if it is missing, e.g. a bench's new ``--docs`` page), so a crash leaves the old
+    file or the new one, never half of one. Writers that may race for one path give each a ``tag``."""
+    path = Path(path)
+    kind = special_kind(path)  # os.replace over /dev/full would replace the device node itself
+    if kind is not None:
+        raise ValueError(f"{path}: {kind}, not a file; nothing was written")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}{tag}.tmp")
+    try:
+        f: IO[Any]
+        with open(tmp, "wb") if binary else open(tmp, "w", newline="", encoding="utf-8") as f:
+            write(f)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
