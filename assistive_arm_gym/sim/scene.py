@@ -238,7 +238,7 @@ def segment_box_distance(a: np.ndarray, b: np.ndarray, half: np.ndarray) -> np.n
     return _solve(a, b - a, half, ea, eb, np.sqrt(np.square(ea).sum(axis=0)), np.sqrt(np.square(eb).sum(axis=0)))
 
 
-def _solve(a, d, half, ea, eb, na, nb, exact_below: float = np.inf) -> np.ndarray:
+def _solve(a, d, half, ea, eb, na, nb, exact_below: float | np.ndarray = np.inf) -> np.ndarray:
     """:func:`segment_box_distance` from the ends' excesses over the box ``ea``, ``eb`` (3, M) and their
     norms ``na``, ``nb`` (M,) (shared with the neighbouring segments of a chain); any of them may be
     (3, 1) or (1,) for a point that does not move. Where the nearest point lies inside the segment, the
@@ -247,10 +247,10 @@ def _solve(a, d, half, ea, eb, na, nb, exact_below: float = np.inf) -> np.ndarra
     g0, g1 = (d * ea).sum(axis=0), (d * eb).sum(axis=0)  # f'(0) / 2 and f'(1) / 2
     out = np.broadcast_to(np.where(g0 >= 0, na, nb), (n,)).copy()
     mid = np.flatnonzero(np.broadcast_to((g0 < 0) & (g1 > 0), (n,)))  # the nearest point lies inside the segment
-    if len(mid) and np.isfinite(exact_below):
+    if len(mid) and np.isfinite(exact_below).any():
         dm = np.broadcast_to(d, (3, n))[:, mid]
         bound = 0.5 * (np.broadcast_to(na, (n,))[mid] + np.broadcast_to(nb, (n,))[mid] - np.sqrt(np.square(dm).sum(axis=0)))
-        far = bound >= exact_below
+        far = bound >= np.broadcast_to(exact_below, (n,))[mid]
         out[mid[far]] = bound[far]
         mid = mid[~far]
     if len(mid):
@@ -301,21 +301,39 @@ def clearance(q: np.ndarray, spec: ArmSpec, scene: Scene, per_box: bool = False,
 
     Exact below ``exact_below``; above it a value may be a lower bound (at least ``exact_below``): a
     capsule whose ends are ``n_a``, ``n_b`` from a box is at least ``(n_a + n_b - length) / 2`` from it,
-    which spares the exact solve where that is far enough."""
+    which spares the exact solve where that is far enough. Every part and box is one column of one
+    solve (in chunks of lanes), so a call on a few lanes costs a few dozen numpy operations, not that
+    many per part and box."""
     points, radii = arm_chain(q, spec)
     n, dtype = q.shape[1], q.dtype
-    out = np.empty((len(radii), len(scene.boxes), n), dtype)
-    for b, box in enumerate(scene.boxes):
-        half = box.half.astype(dtype)[:, None]
-        local = [_to_box(p, box, dtype) for p in points]  # each point once: consecutive capsules share it
-        excess = [p - np.clip(p, -half, half) for p in local]
-        near = [np.sqrt(np.square(e).sum(axis=0)) for e in excess]
-        for k in range(len(points)):
-            last = k == len(points) - 1  # the hand's sphere: a segment of length zero
-            j = k if last else k + 1
-            d = np.zeros_like(local[k]) if last else local[j] - local[k]
-            out[k, b] = _solve(local[k], d, half, excess[k], excess[j], near[k], near[j], exact_below + radii[k]) - radii[k]
+    s_parts, n_boxes = len(radii), len(scene.boxes)
+    out = np.empty((s_parts, n_boxes, n), dtype)
+    half = np.stack([b.half for b in scene.boxes]).astype(dtype).T[:, None, :, None]  # (3, 1, B, 1)
+    rad = radii[:, None, None]  # (S, 1, 1), float64 as it always was: float32 lanes round once, at the end
+    chain = np.stack([np.broadcast_to(p, (3, n)) for p in points], axis=1)  # (3, K, N)
+    centre = np.array([b.center for b in scene.boxes], dtype).T[:, None, :, None]  # (3, 1, B, 1)
+    yaw = np.array([b.yaw for b in scene.boxes])
+    cos, sin = np.cos(yaw).astype(dtype)[None, :, None], np.sin(yaw).astype(dtype)[None, :, None]
+    chunk = max(1, _COLUMNS // (s_parts * n_boxes))
+    for lo in range(0, n, chunk):
+        ends = chain[:, :, None, lo : lo + chunk] - centre  # (3, K, B, m): every point in every box's frame
+        if yaw.any():
+            ends = np.stack([cos * ends[0] + sin * ends[1], cos * ends[1] - sin * ends[0], ends[2]])
+        cols = slice(lo, lo + ends.shape[-1])
+        a = ends  # the parts' starts are the points, the hand's sphere the last
+        b = np.concatenate([ends[:, 1:], ends[:, -1:]], axis=1)
+        shape = a.shape[1:]
+        hb = np.broadcast_to(half, (3,) + shape).reshape(3, -1)
+        a2, b2 = a.reshape(3, -1), b.reshape(3, -1)
+        ea, eb = a2 - np.clip(a2, -hb, hb), b2 - np.clip(b2, -hb, hb)
+        na, nb = np.sqrt(np.square(ea).sum(axis=0)), np.sqrt(np.square(eb).sum(axis=0))
+        below = np.broadcast_to(exact_below + rad, shape).reshape(-1)
+        out[:, :, cols] = _solve(a2, b2 - a2, hb, ea, eb, na, nb, below).reshape(shape) - rad
     return out if per_box else out.min(axis=(0, 1))
+
+
+_COLUMNS = 1 << 16
+"""At most this many part-box-lane columns are solved at once (bounded memory for many lanes and boxes)."""
 
 
 def _to_box(p: np.ndarray, box: Box, dtype) -> np.ndarray:
