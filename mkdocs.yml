@@ -52,6 +52,7 @@ nav:
       - results/sweep_gentle_x86v3off.md
       - results/validation_floor.md
       - results/scene.md
+      - results/field.md
       - results/hostile.md
       - results/gui_speed.md
       - results/moea_vs_rl_paper.md

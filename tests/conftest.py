@@ -30,6 +30,17 @@ settings.register_profile("repeatable", derandomize=True, print_blob=True)
 settings.register_profile("explore", derandomize=False, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repeatable"))
 
+
+@pytest.fixture(scope="session", autouse=True)
+def _field_cache(tmp_path_factory, worker_id) -> Path:
+    """Clearance fields are cached under the session's temporary root (shared by the xdist workers and the
+    commands the tests run), never in the user's ~/.cache."""
+    root = tmp_path_factory.getbasetemp()
+    path = (root if worker_id == "master" else root.parent) / "field-cache"
+    os.environ["ASSISTIVE_ARM_CACHE"] = str(path)
+    return path
+
+
 QUICK_SEED = 3
 
 

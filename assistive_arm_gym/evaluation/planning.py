@@ -19,9 +19,10 @@ from typing import Literal
 import numpy as np
 
 from assistive_arm_gym.evaluation.reference import MinimumJerkPlanner
+from assistive_arm_gym.sim.field import arm_clearance
 from assistive_arm_gym.sim.ik import inverse_kinematics
 from assistive_arm_gym.sim.minimum_jerk import minimum_jerk_s
-from assistive_arm_gym.sim.scene import Scene, clearance
+from assistive_arm_gym.sim.scene import Scene
 
 __all__ = ["ScenePlanner", "PlanningError"]
 
@@ -96,7 +97,8 @@ class ScenePlanner(MinimumJerkPlanner):
 
     def _free(self, q: np.ndarray) -> np.ndarray:
         assert self.scene is not None
-        return clearance(np.asarray(q, dtype=np.float64).reshape(-1, 3).T, self.spec, self.scene) > self.margin
+        q = np.asarray(q, dtype=np.float64).reshape(-1, 3).T
+        return arm_clearance(q, self.spec, self.scene, exact_below=self.margin) > self.margin
 
     def _goal_pose(self, start_q: np.ndarray, goal: np.ndarray) -> np.ndarray:
         branches: tuple[Literal["down", "up"], ...] = ("down", "up") if start_q[2] >= 0 else ("up", "down")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from assistive_arm_gym.sim.arm import ArmSpec, forward_kinematics, hand_components
+from assistive_arm_gym.sim.field import exact_group_clearance
 from assistive_arm_gym.sim.ik import inverse_kinematics
 from assistive_arm_gym.sim.scene import Scene, clearance
 
@@ -43,8 +44,10 @@ class Lanes:
     duration (s), arrival speed (m/s) and stop-short distance (m) its first action chose (a
     ``"joint_via"`` motion: its duration), ``plan`` (9, N) a ``"joint_via"`` motion's start,
     control point and end angles, ``line`` (5, N) the task's :func:`line_features`.
-    ``clearance`` is the arm's signed distance to the scene (m; ``inf`` without one) and ``collided``
-    whether it touched it: a collided lane is done, and failed (:attr:`reached`).
+    ``clearance`` is the arm's signed distance to the scene (m; ``inf`` without one): exact where the arm
+    is near contact, else a lower bound (:func:`~assistive_arm_gym.sim.field.group_clearance`), the least
+    of ``group_clearance`` (G, N), each part group's (G = 0 without a scene); ``collided`` whether it
+    touched it: a collided lane is done, and failed (:attr:`reached`).
     """
 
     __slots__ = (
@@ -70,6 +73,7 @@ class Lanes:
         "plan",
         "line",
         "clearance",
+        "group_clearance",
         "collided",
     )
     q: np.ndarray
@@ -94,6 +98,7 @@ class Lanes:
     plan: np.ndarray
     line: np.ndarray
     clearance: np.ndarray
+    group_clearance: np.ndarray
     collided: np.ndarray
 
     def __init__(self, **arrays: np.ndarray) -> None:
@@ -124,7 +129,8 @@ class Lanes:
         hand = hand_components(q, spec)
         n = q.shape[1]
         dist = np.sqrt(((goal - hand) ** 2).sum(axis=0))
-        clear = np.full(n, np.inf, dtype) if scene is None else clearance(q, spec, scene)
+        groups = np.zeros((0, n), dtype) if scene is None else exact_group_clearance(q, spec, scene)
+        clear = np.full(n, np.inf, dtype) if scene is None else groups.min(axis=0)
         hit = clear <= 0
         return cls(
             q=q,
@@ -152,6 +158,7 @@ class Lanes:
             if line is None
             else np.asarray(line, np.float64).astype(dtype),
             clearance=clear,
+            group_clearance=groups,
             collided=hit,
         )
 
@@ -175,10 +182,15 @@ class Lanes:
         return self.q.shape[1]
 
     def take(self, idx: np.ndarray) -> Lanes:
-        """A new :class:`Lanes` holding copies of the lanes ``idx``."""
-        return Lanes(**{k: getattr(self, k)[..., idx] for k in self.__slots__})
+        """A new :class:`Lanes` holding copies of the lanes ``idx`` (indices or a mask), C-contiguous: a fancy
+        index on the last axis would give Fortran-ordered arrays, whose rows every later step reads strided."""
+        idx = np.flatnonzero(idx) if np.asarray(idx).dtype == bool else np.asarray(idx)
+        return Lanes(**{k: np.take(getattr(self, k), idx, axis=-1) for k in self.__slots__})
 
     def put(self, idx: np.ndarray, other: Lanes) -> None:
         """Write the lanes of ``other`` back into positions ``idx``."""
+        groups = other.group_clearance
+        if self.group_clearance.shape[0] != groups.shape[0]:  # lanes made without the scene take some in it
+            self.group_clearance = np.full((groups.shape[0], len(self)), -np.inf, groups.dtype)  # others: recomputed
         for k in self.__slots__:
             getattr(self, k)[..., idx] = getattr(other, k)

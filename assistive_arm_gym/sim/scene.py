@@ -29,6 +29,7 @@ solved at once in numpy.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -294,10 +295,17 @@ def _depth(a: np.ndarray, d: np.ndarray, half: np.ndarray) -> np.ndarray:
     return np.minimum((slope[None] * t[:, None] + icpt[None]).max(axis=1).min(axis=0), 0.0)
 
 
-def clearance(q: np.ndarray, spec: ArmSpec, scene: Scene, per_box: bool = False, exact_below: float = np.inf) -> np.ndarray:
+def clearance(
+    q: np.ndarray,
+    spec: ArmSpec,
+    scene: Scene,
+    per_box: bool = False,
+    exact_below: float = np.inf,
+    parts: Sequence[int] | None = None,
+) -> np.ndarray:
     """Each lane's clearance (N,), m, for component-major joint angles ``q`` (3, N): the signed distance
     from the arm's nearest capsule or hand sphere to the nearest box (``per_box``: (S, B, N), every
-    part of :func:`arm_chain` against every box).
+    part of :func:`arm_chain` against every box; ``parts``: only those parts, in that order).
 
     Exact below ``exact_below``; above it a value may be a lower bound (at least ``exact_below``): a
     capsule whose ends are ``n_a``, ``n_b`` from a box is at least ``(n_a + n_b - length) / 2`` from it,
@@ -306,10 +314,11 @@ def clearance(q: np.ndarray, spec: ArmSpec, scene: Scene, per_box: bool = False,
     many per part and box."""
     points, radii = arm_chain(q, spec)
     n, dtype = q.shape[1], q.dtype
-    s_parts, n_boxes = len(radii), len(scene.boxes)
+    which = np.arange(len(radii)) if parts is None else np.asarray(parts, dtype=np.intp)
+    s_parts, n_boxes = len(which), len(scene.boxes)
     out = np.empty((s_parts, n_boxes, n), dtype)
     half = np.stack([b.half for b in scene.boxes]).astype(dtype).T[:, None, :, None]  # (3, 1, B, 1)
-    rad = radii[:, None, None]  # (S, 1, 1), float64 as it always was: float32 lanes round once, at the end
+    rad = radii[which, None, None]  # (S, 1, 1), float64 as it always was: float32 lanes round once, at the end
     chain = np.stack([np.broadcast_to(p, (3, n)) for p in points], axis=1)  # (3, K, N)
     centre = np.array([b.center for b in scene.boxes], dtype).T[:, None, :, None]  # (3, 1, B, 1)
     yaw = np.array([b.yaw for b in scene.boxes])
@@ -320,8 +329,8 @@ def clearance(q: np.ndarray, spec: ArmSpec, scene: Scene, per_box: bool = False,
         if yaw.any():
             ends = np.stack([cos * ends[0] + sin * ends[1], cos * ends[1] - sin * ends[0], ends[2]])
         cols = slice(lo, lo + ends.shape[-1])
-        a = ends  # the parts' starts are the points, the hand's sphere the last
-        b = np.concatenate([ends[:, 1:], ends[:, -1:]], axis=1)
+        a = ends[:, which]  # the parts' starts are the points, the hand's sphere the last
+        b = np.concatenate([ends[:, 1:], ends[:, -1:]], axis=1)[:, which]
         shape = a.shape[1:]
         hb = np.broadcast_to(half, (3,) + shape).reshape(3, -1)
         a2, b2 = a.reshape(3, -1), b.reshape(3, -1)

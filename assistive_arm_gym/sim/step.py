@@ -14,6 +14,7 @@ contribute zero from then on, so their objectives stay frozen.
 from __future__ import annotations
 
 import difflib
+import functools
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
@@ -21,9 +22,10 @@ import numpy as np
 
 from assistive_arm_gym.sim.actions import check_action_mode, joint_increments, latched
 from assistive_arm_gym.sim.arm import ArmSpec, hand_components
+from assistive_arm_gym.sim.field import FIELD_MIN_LANES, chain_groups, group_clearance
 from assistive_arm_gym.sim.lanes import Lanes
 from assistive_arm_gym.sim.objectives import ObjectiveConfig
-from assistive_arm_gym.sim.scene import Scene, clearance
+from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.sim.tasks import Workspace
 
 __all__ = [
@@ -32,7 +34,6 @@ __all__ = [
     "OBS_SCALE",
     "VEL_SCALE",
     "LINE_SCALE",
-    "CLEARANCE_EXACT",
     "ReachConfig",
     "obs_dim",
     "observe",
@@ -60,10 +61,6 @@ the millimetres between touching and not touching are what a controller needs to
 ±2.5 mm into a whole tanh swing)."""
 VEL_SCALE = 0.5
 """Observations divide the hand's velocity by this, m/s."""
-CLEARANCE_EXACT = 0.02
-"""In a scene, a lane's clearance (m) is exact whenever it is below this; above it, it may be a lower bound
-(at least this), carried from the last exact one by how far the arm can have moved since. Collisions are
-decided exactly either way."""
 
 
 @dataclass(frozen=True)
@@ -273,18 +270,37 @@ def step_components(
 
 def _collide(lanes: Lanes, q: np.ndarray, old_q: np.ndarray, spec: ArmSpec, scene: Scene, active: np.ndarray | None) -> None:
     """Update the lanes' clearance after the move ``old_q`` -> ``q`` (3, N); a lane that touches a box is
-    collided and done. ``active``: the lanes not done before the step (``None``: every lane)."""
-    # A point of the arm moves at most sum_i |dq_i| * (the chain's length beyond joint i) in a step, and
-    # its clearance no more than that: only lanes whose bound falls to CLEARANCE_EXACT are computed anew.
-    clear = lanes.clearance - (np.abs(q - old_q) * spec.chain_lengths.astype(old_q.dtype)[:, None]).sum(axis=0)
-    near = (clear <= CLEARANCE_EXACT) | np.isinf(clear)  # inf: lanes started without the scene, never computed
-    idx = np.flatnonzero(near if active is None else near & active)
-    if len(idx):
-        clear[idx] = clearance(q[:, idx], spec, scene, exact_below=CLEARANCE_EXACT)
+    collided and done. ``active``: the lanes not done before the step (``None``: every lane).
+
+    Each part group's last clearance, less how far the move can have brought it closer (its Lipschitz
+    constants times the joints' turns), is still a lower bound; only lanes where one of those falls to
+    zero are looked up again (:func:`~assistive_arm_gym.sim.field.group_clearance`: the field's bound with
+    :data:`~assistive_arm_gym.sim.field.FIELD_MIN_LANES` lanes or more, or once it is built; exact where that is
+    zero or less).
+    So every collision is decided exactly, and a lane's clearance is never above the truth."""
+    lever = _levers(spec).astype(q.dtype)
+    if lanes.group_clearance.shape[0] != len(lever):  # lanes started without the scene: nothing carried
+        lanes.group_clearance = np.full((len(lever), len(lanes)), -np.inf, q.dtype)
+    idx = slice(None) if active is None else np.flatnonzero(active)  # a slice: no copies when every lane moves
+    qa = q[:, idx]
+    carried = lanes.group_clearance[:, idx] - (lever @ np.abs(qa - old_q[:, idx]) + q.dtype.type(_ROUNDING))
+    stale = np.flatnonzero((carried <= 0).any(axis=0))
+    if len(stale):
+        fresh = group_clearance(qa[:, stale], spec, scene, use_field=True if len(lanes) >= FIELD_MIN_LANES else None)
+        carried[:, stale] = np.maximum(carried[:, stale], fresh)
+    lanes.group_clearance[:, idx] = carried
+    clear = carried.min(axis=0)
     hit = clear <= 0
-    if active is not None:
-        clear = np.where(active, clear, lanes.clearance)
-        hit &= active
-    lanes.clearance = clear
-    lanes.collided |= hit
-    lanes.done |= hit
+    lanes.clearance[idx] = clear
+    lanes.collided[idx] |= hit
+    lanes.done[idx] |= hit
+
+
+_ROUNDING = 1e-6
+"""Taken off a carried bound at every step, m: what float32 rounding of the subtraction could add, with room."""
+
+
+@functools.lru_cache(maxsize=64)
+def _levers(spec: ArmSpec) -> np.ndarray:
+    """(G, 3): how far each part group's points move per radian of each joint (:func:`chain_groups`)."""
+    return np.stack([np.pad(lip, (0, 3 - len(lip))) for _, _, lip in chain_groups(spec)])

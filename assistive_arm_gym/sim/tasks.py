@@ -10,8 +10,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from assistive_arm_gym.sim.arm import ArmSpec, forward_kinematics
+from assistive_arm_gym.sim.field import arm_clearance
 from assistive_arm_gym.sim.ik import inverse_kinematics
-from assistive_arm_gym.sim.scene import Scene, clearance
+from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.util.limits import MAX_TASKS
 
 __all__ = [
@@ -293,7 +294,7 @@ def straight_line_collides(tasks: Sequence[Task], spec: ArmSpec, scene: Scene, p
     s = np.linspace(0.0, 1.0, points)[:, None, None]
     line = start[None] + s * (goal - start)[None]  # (points, T, 3)
     q = inverse_kinematics(line.reshape(-1, 3), spec).q
-    return np.asarray((clearance(q.T, spec, scene).reshape(points, len(tasks)) <= 0).any(axis=0))
+    return np.asarray((arm_clearance(q.T, spec, scene).reshape(points, len(tasks)) <= 0).any(axis=0))
 
 
 def check_reachable(hand: ArrayLike, spec: ArmSpec, what: str) -> np.ndarray:
@@ -414,7 +415,7 @@ def make_run_tasks(
 def _clear(start_q: np.ndarray, goal: np.ndarray, spec: ArmSpec, scene: Scene) -> np.ndarray:
     """Which tasks (start joint angles (N, 3), goals (N, 3)) a run may use in ``scene``: the arm clear of
     every box at the start and in the goal's elbow-down pose."""
-    return (clearance(start_q.T, spec, scene) > 0) & (clearance(inverse_kinematics(goal, spec).q.T, spec, scene) > 0)
+    return (arm_clearance(start_q.T, spec, scene) > 0) & (arm_clearance(inverse_kinematics(goal, spec).q.T, spec, scene) > 0)
 
 
 VALIDATION_SEED = 2_000_003

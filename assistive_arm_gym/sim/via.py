@@ -9,8 +9,9 @@ from collections import OrderedDict
 import numpy as np
 
 from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.field import SLACK, ClearanceField, chain_groups, exact_group_clearance, field_for, refine
 from assistive_arm_gym.sim.minimum_jerk import minimum_jerk_s
-from assistive_arm_gym.sim.scene import Scene, clearance
+from assistive_arm_gym.sim.scene import Scene
 
 __all__ = [
     "VIA_RANGE",
@@ -45,7 +46,6 @@ where it needs to."""
 
 CHECK_HALVINGS = 11
 """How many times :func:`path_is_clear` may halve a stretch of path it cannot yet prove clear."""
-PROOF_EXACT = 0.02  # m: a clearance above this may be a lower bound in the proof (it is conservative)
 
 
 def via_plan(q0: np.ndarray, qg: np.ndarray, u: np.ndarray, spec: ArmSpec) -> tuple[np.ndarray, np.ndarray]:
@@ -84,54 +84,91 @@ def path_is_clear(plan: np.ndarray, spec: ArmSpec, scene: Scene) -> np.ndarray:
     """Whether the arm stays clear of ``scene`` all along ``"joint_via"`` plans (9, N), joint limits applied
     (N,): a proof, not a sample.
 
-    The clearance is computed at :data:`CHECK_POINTS` points. Between two neighbours with clearances
-    ``c_a``, ``c_b`` no arm point moves farther than ``δ`` (each joint's turn, bounded by ``|dq/ds|`` at
-    the ends since it is linear in ``s``, times its :attr:`~assistive_arm_gym.sim.arm.ArmSpec.chain_lengths`),
-    so the clearance there is at least ``(c_a + c_b - δ) / 2``. A stretch where that bound is not positive
-    is halved, up to :data:`CHECK_HALVINGS` times; one still unproven counts as not clear."""
+    Each part group's clearance is bounded from below by the scene's field
+    (:meth:`~assistive_arm_gym.sim.field.ClearanceField.bounds`) at :data:`CHECK_POINTS` points. Between
+    two neighbours with clearances ``c_a``, ``c_b`` no point of a group moves farther than ``δ`` (each
+    joint's turn, bounded by ``|dq/ds|`` at the ends since it is linear in ``s``, times the group's
+    Lipschitz constants), so the group's clearance there is at least ``(c_a + c_b - δ) / 2``. A stretch
+    where that is not positive for some group has its ends computed exactly if that could prove it (a
+    bound lies at most the field's width below the truth), else it is halved, up to
+    :data:`CHECK_HALVINGS` times; one still unproven counts as not clear. A point whose bound is zero or
+    less is computed exactly at once: one that touches ends its path's proof (not clear). Groups apart:
+    the shoulder, which no joint moves, never needs a halving."""
     n = plan.shape[1]
-    chain = spec.chain_lengths
+    lever = np.stack([np.pad(lip, (0, 3 - len(lip))) for _, _, lip in chain_groups(spec)])  # (G, 3)
+    field = field_for(spec, scene)
+    width = np.array([grp.width for grp in field.groups])[:, None] + SLACK
+    g = len(lever)
     s = np.repeat(np.linspace(0.0, 1.0, CHECK_POINTS), n)
     lane = np.tile(np.arange(n), CHECK_POINTS)
     q, rate = bezier(plan[:, lane], s, spec)
-    c = clearance(q, spec, scene, exact_below=PROOF_EXACT)
-    clear = ~np.isin(np.arange(n), lane[c <= 0.0])
-    # stretches between neighbours: (lane, s_a, s_b, c_a, c_b, |dq/ds|·chain at a and b)
-    r = chain @ rate
+    (c, x), r = _bounded(field, q, spec, scene), lever @ rate  # (G, M): lower bounds, and each group's speed bound
+    clear = ~np.isin(np.arange(n), lane[(c <= 0.0).any(axis=0)])
+    # stretches between neighbours: (lane, s_a, s_b, c_a, c_b, r_a, r_b, and whether c_a, c_b are exact)
     m = CHECK_POINTS
-    shape = (m, n)
-    s2, c2, r2 = s.reshape(shape), c.reshape(shape), r.reshape(shape)
+    s2, c2, r2 = s.reshape(m, n), c.reshape(g, m, n), r.reshape(g, m, n)
     ln = np.broadcast_to(np.arange(n), (m - 1, n)).ravel()
-    sa, sb, ca, cb = s2[:-1].ravel(), s2[1:].ravel(), c2[:-1].ravel(), c2[1:].ravel()
-    ra, rb = r2[:-1].ravel(), r2[1:].ravel()
+    sa, sb = s2[:-1].ravel(), s2[1:].ravel()
+    ca, cb = c2[:, :-1].reshape(g, -1), c2[:, 1:].reshape(g, -1)
+    ra, rb = r2[:, :-1].reshape(g, -1), r2[:, 1:].reshape(g, -1)
+    x2 = x.reshape(g, m, n)
+    xa, xb = x2[:, :-1].reshape(g, -1), x2[:, 1:].reshape(g, -1)
     for _ in range(CHECK_HALVINGS + 1):
-        open_ = clear[ln] & (ca + cb <= np.maximum(ra, rb) * (sb - sa))
+        reach = np.maximum(ra, rb) * (sb - sa)  # δ of each group on each stretch
+        open_ = clear[ln] & (ca + cb <= reach).any(axis=0)
+        # exact ends where they could close the stretch: the truth is at most a width above a bound
+        could = open_ & (ca + cb + width * (~xa + ~xb) > reach).all(axis=0)
+        for at, cx, exact in ((sa, ca, xa), (sb, cb, xb)):
+            need = could & ~exact  # (G, K): the groups of an end still bounds
+            redo = np.flatnonzero(need.any(axis=0))
+            if len(redo):
+                rows = np.flatnonzero(need[:, redo].any(axis=1))
+                at_q = bezier(plan[:, ln[redo]], at[redo], spec)[0]
+                cx[np.ix_(rows, redo)] = exact_group_clearance(at_q, spec, scene, rows)
+                exact[np.ix_(rows, redo)] = True
+                clear[ln[redo[(cx[rows][:, redo] <= 0.0).any(axis=0)]]] = False  # an end that touches: not clear
+        open_ = clear[ln] & (ca + cb <= reach).any(axis=0)
         if not open_.any():
             break
-        ln, sa, sb, ca, cb, ra, rb = (x[open_] for x in (ln, sa, sb, ca, cb, ra, rb))
+        ln, sa, sb, xa, xb = ln[open_], sa[open_], sb[open_], xa[:, open_], xb[:, open_]
+        ca, cb, ra, rb = ca[:, open_], cb[:, open_], ra[:, open_], rb[:, open_]
         sm = 0.5 * (sa + sb)
         qm, ratem = bezier(plan[:, ln], sm, spec)
-        cm, rm = clearance(qm, spec, scene, exact_below=PROOF_EXACT), chain @ ratem
-        clear[ln[cm <= 0.0]] = False
+        (cm, xm), rm = _bounded(field, qm, spec, scene), lever @ ratem
+        clear[ln[(cm <= 0.0).any(axis=0)]] = False
         ln, sa, sb = np.concatenate([ln, ln]), np.concatenate([sa, sm]), np.concatenate([sm, sb])
-        ca, cb = np.concatenate([ca, cm]), np.concatenate([cm, cb])
-        ra, rb = np.concatenate([ra, rm]), np.concatenate([rm, rb])
+        ca, cb = np.concatenate([ca, cm], axis=1), np.concatenate([cm, cb], axis=1)
+        ra, rb = np.concatenate([ra, rm], axis=1), np.concatenate([rm, rb], axis=1)
+        xa, xb = np.concatenate([xa, xm], axis=1), np.concatenate([xm, xb], axis=1)
     else:
         clear[ln] = False
     return clear
 
 
-_FREE: OrderedDict[tuple, np.ndarray] = OrderedDict()
+def _bounded(field: ClearanceField, q: np.ndarray, spec: ArmSpec, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """The field's bounds at poses ``q`` (3, M), exact where one is zero or less (a collision is found at
+    once), and which entries are exact (G, M)."""
+    c = field.bounds(q)
+    return c, refine(c, q, spec, scene)
+
+
+_FREE: OrderedDict[tuple[ArmSpec, Scene], OrderedDict[bytes, np.ndarray]] = OrderedDict()
 _FREE_SIZE = 8192
+_FREE_PLACES = 8
 
 
 def free_candidates(q0: np.ndarray, qg: np.ndarray, spec: ArmSpec, scene: Scene) -> np.ndarray:
     """Which of :data:`VIA_CANDIDATES` give a clear path (:func:`path_is_clear`) from ``q0`` (3, N) to
     ``qg`` (3, N), (N, candidates). A pure function of the motion's ends, remembered for the last
-    8,192 of them: a search evaluates the same training tasks generation after generation."""
+    8,192 of them in each of the last 8 arm-and-scene pairs: a search evaluates the same training tasks
+    generation after generation."""
     ends = np.ascontiguousarray(np.vstack([q0, qg]).T)  # (N, 6)
-    keys = [(spec, scene, row.tobytes()) for row in ends]
-    rows = {k: _FREE[k] for k in keys if k in _FREE}
+    memo = _FREE.pop((spec, scene), None) or OrderedDict()  # the arm and scene hashed once a call, not once a row
+    _FREE[(spec, scene)] = memo
+    while len(_FREE) > _FREE_PLACES:
+        _FREE.popitem(last=False)
+    keys = [row.tobytes() for row in ends]
+    rows = {k: memo[k] for k in keys if k in memo}
     new = {k: i for i, k in enumerate(keys) if k not in rows}
     if new:
         idx = np.fromiter(new.values(), dtype=np.intp)
@@ -139,9 +176,9 @@ def free_candidates(q0: np.ndarray, qg: np.ndarray, spec: ArmSpec, scene: Scene)
         lanes = np.repeat(idx, m)
         p, _ = via_plan(q0[:, lanes], qg[:, lanes], np.tile(VIA_CANDIDATES.T, (1, idx.size)), spec)
         rows.update(zip(new, path_is_clear(p, spec, scene).reshape(-1, m)))
-        _FREE.update((k, rows[k]) for k in new)
-        while len(_FREE) > _FREE_SIZE:
-            _FREE.popitem(last=False)
+        memo.update((k, rows[k]) for k in new)
+        while len(memo) > _FREE_SIZE:
+            memo.popitem(last=False)
     return np.array([rows[k] for k in keys]).reshape(len(keys), len(VIA_CANDIDATES))
 
 

@@ -121,7 +121,7 @@ def test_the_candidates_are_remembered_per_motion_and_the_memory_is_bounded(monk
     tasks = sample_tasks(np.random.default_rng(9), 8, SPEC, scene=TABLE, line_collides_share=0.5)
     q0, qg = _ends(tasks)
     first = via.free_candidates(q0, qg, SPEC, TABLE)
-    assert len(via._FREE) == 5
+    assert len(via._FREE) == 1 and len(via._FREE[(SPEC, TABLE)]) == 5
     again = via.free_candidates(q0[:, ::-1], qg[:, ::-1], SPEC, TABLE)
     np.testing.assert_array_equal(again, first[::-1])
     m = len(via.VIA_CANDIDATES)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import fcl
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -16,43 +15,9 @@ from assistive_arm_gym.sim.ik import inverse_kinematics
 from assistive_arm_gym.sim.lanes import Lanes
 from assistive_arm_gym.sim.scene import Box, Scene, arm_segments, check_free, clearance, nearest
 from assistive_arm_gym.sim.tasks import Task, paper_task, sample_tasks, straight_line_collides
+from tests.sim.fcl_judge import fcl_box, fcl_capsule, fcl_distance, sampled_distance
 
 TABLE = Scene.from_file("examples/scenes/table.toml")
-
-
-def _fcl_capsule(a: np.ndarray, b: np.ndarray, radius: float) -> fcl.CollisionObject:
-    """The capsule (or, of length zero, the sphere) ``a -> b`` of ``radius`` as a python-fcl object."""
-    axis = b - a
-    length = float(np.linalg.norm(axis))
-    if length < 1e-12:
-        return fcl.CollisionObject(fcl.Sphere(radius), fcl.Transform(np.eye(3), a))
-    z = axis / length
-    x = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
-    x /= np.linalg.norm(x)
-    return fcl.CollisionObject(fcl.Capsule(radius, length), fcl.Transform(np.column_stack([x, np.cross(z, x), z]), (a + b) / 2))
-
-
-def _fcl_box(box: Box) -> fcl.CollisionObject:
-    c, s = np.cos(box.yaw), np.sin(box.yaw)
-    return fcl.CollisionObject(
-        fcl.Box(*box.size), fcl.Transform(np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]), np.array(box.center))
-    )
-
-
-def _fcl_distance(capsule: fcl.CollisionObject, box: fcl.CollisionObject) -> float:
-    """python-fcl's signed distance between two objects."""
-    return fcl.distance(capsule, box, fcl.DistanceRequest(enable_signed_distance=True), fcl.DistanceResult())
-
-
-def _sampled(a: np.ndarray, b: np.ndarray, radius: float, box: Box, points: int = 20001) -> float:
-    """The signed distance by brute force: ``points`` points along the segment, each against the box."""
-    x = a[:, None] + np.linspace(0.0, 1.0, points)[None] * (b - a)[:, None]
-    rel = x - np.array(box.center)[:, None]
-    c, s = np.cos(box.yaw), np.sin(box.yaw)
-    local = np.stack([c * rel[0] + s * rel[1], c * rel[1] - s * rel[0], rel[2]])
-    h = box.half[:, None]
-    outside = np.sqrt(np.square(local - np.clip(local, -h, h)).sum(axis=0)).min()
-    return (outside if outside > 0 else (np.abs(local) - h).max(axis=0).min()) - radius
 
 
 def test_clearance_matches_python_fcl_on_10000_random_configurations_and_boxes():
@@ -74,12 +39,12 @@ def test_clearance_matches_python_fcl_on_10000_random_configurations_and_boxes()
     )
     ours = clearance(q, spec, scene, per_box=True)  # (6 parts, 10 boxes, 1000 configurations), one call
     a, b, r = arm_segments(q, spec)
-    boxes = [_fcl_box(box) for box in scene.boxes]
+    boxes = [fcl_box(box) for box in scene.boxes]
     theirs = np.empty(ours.shape)
     for s in range(len(r)):
         for i in range(1000):
-            capsule = _fcl_capsule(a[s, :, i], b[s, :, i], r[s])
-            theirs[s, :, i] = [_fcl_distance(capsule, box) for box in boxes]
+            capsule = fcl_capsule(a[s, :, i], b[s, :, i], r[s])
+            theirs[s, :, i] = [fcl_distance(capsule, box) for box in boxes]
     free = theirs > 0
     assert 0.5 < free.mean() < 0.99  # both cases are exercised
     assert np.array_equal(ours > 0, free)  # the same pairs collide
@@ -87,11 +52,11 @@ def test_clearance_matches_python_fcl_on_10000_random_configurations_and_boxes()
     assert (err[free] < 1e-3).mean() >= 0.999
     # Where FCL's GJK strays by over a millimetre, dense sampling sides with ours.
     for s, k, i in np.argwhere(free & (err >= 1e-3)):
-        assert abs(ours[s, k, i] - _sampled(a[s, :, i], b[s, :, i], r[s], scene.boxes[k])) < 1e-4
+        assert abs(ours[s, k, i] - sampled_distance(a[s, :, i], b[s, :, i], r[s], scene.boxes[k])) < 1e-4
     # Inside, the clearance is minus the deepest point's depth (FCL's EPA measures the translation that
     # separates the two, another quantity): checked by sampling.
     for s, k, i in np.argwhere(~free)[:: max(1, int((~free).sum()) // 300)]:
-        assert abs(ours[s, k, i] - _sampled(a[s, :, i], b[s, :, i], r[s], scene.boxes[k])) < 1e-3
+        assert abs(ours[s, k, i] - sampled_distance(a[s, :, i], b[s, :, i], r[s], scene.boxes[k])) < 1e-3
 
 
 def test_clearance_is_batched_and_float32_agrees():
@@ -245,11 +210,13 @@ def test_link_radii_come_from_the_arm_file_and_round_trip(tmp_path):
         ArmSpec(joints=tuple(DHJoint(**{**vars(j), "radius": -1.0}) for j in spec.joints))
 
 
-def test_the_cores_clearance_is_exact_near_the_scene_and_a_lower_bound_elsewhere():
-    """Carried bounds skip the far lanes; collisions are decided as if every lane were computed every step."""
+@pytest.mark.parametrize("n", [400, 1200])  # exact and carried; the field (FIELD_MIN_LANES or more)
+def test_the_cores_clearance_is_a_lower_bound_and_every_collision_is_decided_exactly(n):
+    """Carried bounds and the field skip the far lanes; collisions are decided as if every lane were computed
+    every step."""
     spec = ArmSpec()
     rng = np.random.default_rng(5)
-    tasks = sample_tasks(rng, 400, spec, scene=TABLE)
+    tasks = sample_tasks(rng, n, spec, scene=TABLE)
     start, goal = np.array([t.start_q for t in tasks]), np.array([t.goal for t in tasks])
     lanes = Lanes.start(spec, start, goal, scene=TABLE)
     ever_hit = np.zeros(len(tasks), bool)
@@ -260,8 +227,8 @@ def test_the_cores_clearance_is_exact_near_the_scene_and_a_lower_bound_elsewhere
         exact = clearance(lanes.q, spec, TABLE)
         moved = ~before
         assert (lanes.clearance[moved] <= exact[moved] + 1e-12).all()  # never more than the truth
-        close = moved & (exact <= core.CLEARANCE_EXACT)
-        assert np.allclose(lanes.clearance[close], exact[close], atol=1e-12)  # exact where it matters
+        assert np.array_equal(lanes.clearance, lanes.group_clearance.min(axis=0))
+        assert np.allclose(lanes.clearance[moved & (exact <= 0)], exact[moved & (exact <= 0)], atol=1e-12)
         ever_hit |= moved & (exact <= 0)
     assert ever_hit.any() and np.array_equal(lanes.collided, ever_hit)
     # Lanes started without the scene are computed on their first step in it.

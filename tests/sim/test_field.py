@@ -1,0 +1,174 @@
+"""The clearance field: its groups and Lipschitz constants, its bound never above the truth (python-fcl the
+judge), within its stated width, and its cache (a corrupt or foreign file is rebuilt, never used)."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from assistive_arm_gym.sim import field
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.scene import Box, Scene, arm_chain, arm_segments, clearance
+from tests.sim.fcl_judge import fcl_box, fcl_capsule, fcl_distance
+
+TABLE = Scene.from_file("examples/scenes/table.toml")
+ARMS = {"paper": ArmSpec(), "so101 (level wrist)": ArmSpec.from_file("examples/arms/so101.toml")}
+
+
+def _poses(spec: ArmSpec, n: int, rng: np.random.Generator) -> np.ndarray:
+    lim = spec.qlim
+    return rng.uniform(lim[:, :1], lim[:, 1:], (3, n))
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_a_group_moves_only_with_its_joints_and_no_faster_than_its_lipschitz_constants(name):
+    spec = ARMS[name]
+    rng = np.random.default_rng(0)
+    groups = field.chain_groups(spec)
+    assert sum(len(parts) for parts, _, _ in groups) == len(arm_chain(np.zeros((3, 1)), spec)[1])  # every part once
+    q = _poses(spec, 4000, rng)
+    dq = rng.normal(0.0, 0.05, q.shape)
+    c0, c1 = field.exact_group_clearance(q, spec, TABLE), field.exact_group_clearance(q + dq, spec, TABLE)
+    for g, (_, joints, lip) in enumerate(groups):
+        later = q.copy()
+        later[joints:] += rng.normal(0.0, 0.5, later[joints:].shape)  # the joints that do not move it
+        np.testing.assert_allclose(field.exact_group_clearance(later, spec, TABLE)[g], c0[g], atol=1e-12)
+        moved = np.abs(dq[:joints]).T @ lip if joints else np.zeros(q.shape[1])
+        assert (np.abs(c1[g] - c0[g]) <= moved + 1e-12).all()
+    change = np.abs(c1[-1] - c0[-1]) / np.maximum(np.abs(dq).T @ groups[-1][2], 1e-12)
+    assert change.max() > 0.3  # and not a vacuous bound (a level wrist's tool is counted twice: safe, looser)
+
+
+def _near_contact(spec: ArmSpec, scene: Scene, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` poses, half of them within 5 mm of contact (either side), and their exact clearance."""
+    far = _poses(spec, n // 2, rng)
+    near, got = [], 0
+    while got < n - n // 2:
+        q = _poses(spec, 20 * n, rng)
+        keep = q[:, np.abs(clearance(q, spec, scene)) < 0.005]
+        near.append(keep)
+        got += keep.shape[1]
+    q = np.concatenate([far, *near], axis=1)[:, :n]
+    return q, clearance(q, spec, scene)
+
+
+def _safety(spec: ArmSpec, scene: Scene, n: int) -> None:
+    rng = np.random.default_rng(1)
+    q, exact = _near_contact(spec, scene, n, rng)
+    f = field.field_for(spec, scene)
+    for dtype in (np.float64, np.float32):
+        bound = f.bounds(q.astype(dtype)).min(axis=0)
+        assert (bound <= exact).all()  # a colliding pose is never called free
+        assert (bound >= exact - f.width - 1e-4).all()  # and the bound is within the stated width
+        verdict = field.arm_clearance(q.astype(dtype), spec, scene) <= 0
+        assert np.array_equal(verdict, clearance(q.astype(dtype), spec, scene) <= 0)  # no false alarm either
+    # python-fcl judges a sample of the poses within 5 mm: the bound is never above its distance
+    a, b, r = arm_segments(q[:, n // 2 :: 50], spec)
+    boxes = [fcl_box(box) for box in scene.boxes]
+    theirs = np.array(
+        [
+            [min(fcl_distance(fcl_capsule(a[s, :, i], b[s, :, i], r[s]), box) for box in boxes) for s in range(len(r))]
+            for i in range(a.shape[2])
+        ]
+    ).min(axis=1)
+    bound = f.bounds(q[:, n // 2 :: 50]).min(axis=0)
+    free = theirs > 1e-6
+    assert free.mean() > 0.3 and (~free).any()
+    assert (bound[free] <= theirs[free] + 1e-6).all() and (bound[~free] <= 0).all()
+
+
+@pytest.mark.parametrize("name", ARMS)
+def test_the_field_never_calls_a_colliding_pose_free(name):
+    """20,000 poses, half of them within 5 mm of contact (the slow test: 200,000)."""
+    _safety(ARMS[name], TABLE, 20_000)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ARMS)
+def test_the_field_never_calls_a_colliding_pose_free_on_200000_poses(name):
+    _safety(ARMS[name], TABLE, 200_000)
+
+
+def test_a_pose_that_is_not_a_number_has_no_clearance_either_way():
+    """A failed inverse kinematics gives NaN angles: NaN with the field or without it, never an error."""
+    q = np.full((3, 1500), np.nan)
+    q[:, ::2] = 0.1
+    with_field = field.group_clearance(q, ArmSpec(), TABLE, use_field=True)
+    exact = field.exact_group_clearance(q, ArmSpec(), TABLE)
+    assert np.array_equal(np.isnan(with_field), np.isnan(exact)) and np.isnan(with_field[1:, 1::2]).all()  # the shoulder: no q
+
+
+SMALL = Scene((Box("block", (0.3, 0.0, -0.3), (0.2, 0.2, 0.2)),), name="block")
+
+
+@pytest.fixture
+def small_fields(monkeypatch, tmp_path):
+    """Small grids (fast to build) in a cache of the test's own; a new process's memory each time."""
+    monkeypatch.setattr(field, "VERTICES", {0: 1, 1: 64, 2: 4096, 3: 32768})
+    monkeypatch.setenv("ASSISTIVE_ARM_CACHE", str(tmp_path))
+    monkeypatch.setattr(field, "_FIELDS", {})
+    monkeypatch.setattr(field, "_LAST", [None, None, None])
+    return tmp_path
+
+
+def _forget() -> None:
+    field._FIELDS.clear()
+    field._LAST[:] = [None, None, None]
+
+
+def test_a_field_is_cached_on_disk_and_read_back_without_building(small_fields, monkeypatch):
+    spec = ArmSpec()
+    assert not field.has_field(spec, SMALL)
+    built = field.field_for(spec, SMALL)
+    files = list((small_fields / "fields").glob("*.npz"))
+    assert len(files) == 1 and field.has_field(spec, SMALL)
+    _forget()
+    monkeypatch.setattr(field, "build", lambda *a, **k: pytest.fail("built again"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        again = field.field_for(spec, SMALL)
+    for g, h in zip(built.groups, again.groups, strict=True):
+        np.testing.assert_array_equal(g.values, h.values)
+
+
+@pytest.mark.parametrize("damage", ["cut short", "a value changed", "another scene's file", "not a zip"])
+def test_a_corrupt_or_foreign_cache_file_is_rebuilt_with_a_warning(small_fields, damage):
+    spec = ArmSpec()
+    other = Scene((Box("far", (0.0, 0.0, 2.0), (0.1, 0.1, 0.1)),), name="far")
+    good = field.field_for(spec, SMALL)
+    path = next((small_fields / "fields").glob("*.npz"))
+    raw = path.read_bytes()
+    if damage == "cut short":
+        path.write_bytes(raw[: len(raw) // 2])
+    elif damage == "a value changed":  # the last group's values, raised: the hash no longer matches
+        with np.load(path) as z:
+            arrays = dict(z)
+        last = max(k for k in arrays if k.endswith("_values"))
+        arrays[last] = arrays[last] + np.float32(0.5)
+        with open(path, "wb") as f:
+            np.savez(f, **arrays)
+    elif damage == "another scene's file":
+        field.field_for(spec, other)
+        foreign = next(p for p in (small_fields / "fields").glob("*.npz") if p != path)
+        path.write_bytes(foreign.read_bytes())
+    else:
+        path.write_text("not a field")
+    _forget()
+    with pytest.warns(UserWarning, match="not used"):
+        again = field.field_for(spec, SMALL)
+    for g, h in zip(good.groups, again.groups, strict=True):
+        np.testing.assert_array_equal(g.values, h.values)
+    _forget()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        field.field_for(spec, SMALL)  # the rebuilt file is good
+
+
+def test_a_field_that_cannot_be_cached_still_works(small_fields, monkeypatch):
+    (small_fields / "fields").write_text("a file where the folder should be")
+    with pytest.warns(UserWarning, match="not cached"):
+        f = field.field_for(ArmSpec(), SMALL)
+    q = _poses(ArmSpec(), 1000, np.random.default_rng(2))
+    assert (f.bounds(q).min(axis=0) <= clearance(q, ArmSpec(), SMALL)).all()
