@@ -13,18 +13,29 @@ stateful). Needs OMPL's Python bindings (``pip install ompl``, version 2).
 
 from __future__ import annotations
 
+import importlib.util
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 
-from assistive_arm_gym.evaluation.reference import MinimumJerkPlanner
+from assistive_arm_gym.evaluation.evaluator import evaluate_policies
+from assistive_arm_gym.evaluation.indicators import non_dominated
+from assistive_arm_gym.evaluation.reference import MinimumJerkPlanner, ReferenceFamily
+from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.sim.field import arm_clearance
 from assistive_arm_gym.sim.ik import inverse_kinematics
 from assistive_arm_gym.sim.minimum_jerk import minimum_jerk_s
+from assistive_arm_gym.sim.objectives import ObjectiveConfig
 from assistive_arm_gym.sim.scene import Scene
+from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS
 
-__all__ = ["ScenePlanner", "PlanningError"]
+__all__ = ["SCENE_REFERENCE_STEPS", "ScenePlanner", "PlanningError", "has_ompl", "scene_reference_family"]
+
+SCENE_REFERENCE_STEPS = (4, 20, 40, 60, 80)
+"""The collision-aware reference family's shortest durations, in control periods (one plan per task,
+timed at each)."""
 
 
 class PlanningError(RuntimeError):
@@ -162,3 +173,27 @@ class ScenePlanner(MinimumJerkPlanner):
         if not self._free(q).all():
             raise PlanningError("the timed path touches the scene between the planner's states")
         return q
+
+
+def has_ompl() -> bool:
+    """Whether OMPL's Python bindings are installed (the ``[planning]`` extra)."""
+    return importlib.util.find_spec("ompl") is not None
+
+
+def scene_reference_family(
+    tasks: Sequence,
+    scene: Scene,
+    spec: ArmSpec,
+    cfg: ObjectiveConfig | None = None,
+    max_steps: int = MAX_EPISODE_STEPS,
+    steps: Sequence[int] = SCENE_REFERENCE_STEPS,
+    seconds: float = 2.0,
+) -> ReferenceFamily:
+    """:class:`ScenePlanner` at each shortest duration of ``steps`` on ``tasks`` (float64, in ``scene``), one
+    plan per task shared by the family; a task without a plan in ``seconds`` holds the start and fails."""
+    paths: dict = {}
+    planners: list[MinimumJerkPlanner] = [
+        ScenePlanner(steps=int(n), spec=spec, scene=scene, seconds=seconds, paths=paths, stay_on_failure=True) for n in steps
+    ]
+    ev = evaluate_policies(planners, tasks, spec, cfg, max_steps, scene=scene)
+    return ReferenceFamily(planners, ev, non_dominated(ev.objectives))

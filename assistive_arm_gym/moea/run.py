@@ -22,6 +22,7 @@ import numpy as np
 
 from assistive_arm_gym.evaluation.indicators import HV_REF, hv_scale, non_dominated, wilson_interval
 from assistive_arm_gym.evaluation.paper_check import check_paper_tasks
+from assistive_arm_gym.evaluation.planning import has_ompl, scene_reference_family
 from assistive_arm_gym.evaluation.profiles import load_profiles, validated_pick
 from assistive_arm_gym.evaluation.reference import reference_family
 from assistive_arm_gym.moea.islands import IslandSearch
@@ -358,7 +359,13 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
         }
     write_json(out / "selected.json", selected)
     write_heldout(out, ids, held)
-    write_reference(out, reference_family(heldout, spec=p.spec, cfg=p.cfg, max_steps=p.max_steps, scene=p.scene))
+    if p.scene is not None and has_ompl():  # in a scene the reference must go around the boxes too
+        if cfg.progress:
+            print(f"planning the collision-aware reference (OMPL) for the {len(heldout)} held-out tasks ...", flush=True)
+        family = scene_reference_family(heldout, p.scene, p.spec, p.cfg, p.max_steps)
+    else:
+        family = reference_family(heldout, spec=p.spec, cfg=p.cfg, max_steps=p.max_steps, scene=p.scene)
+    write_reference(out, family)
     report_s = time.perf_counter() - t0
     extra = {
         "wall_clock_s": round(search_wall, 3),

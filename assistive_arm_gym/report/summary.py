@@ -112,26 +112,41 @@ def reference_lines(
     success = np.array([float(r["success"]) for r in rows])
     ref_success = np.array([float(r["success"]) for r in ref_rows])
     beaten = [len(reference_dominators(h, s, R, ref_success)) == 0 for h, s in zip(H, success)]
+    aware = all(r["name"].startswith("rrtconnect_") for r in ref_rows)  # planning.ScenePlanner's family
+    if aware:
+        what = [
+            f"The classical reference is collision-aware: OMPL's RRT-Connect in joint space around the boxes of scene "
+            f"`{scene}`, simplified, then timed by a minimum-jerk profile at the joint speed limits, at {len(ref_rows)} "
+            "shortest durations (`reference.csv`, `assistive_arm_gym.evaluation.planning.scene_reference_family`). "
+            f"It reaches {ref_success.min():.1%}-{ref_success.max():.1%} of the held-out tasks without touching the scene "
+            "(a task without a plan in 2 s fails). All numbers here are on the held-out tasks (`heldout.csv`); a planner "
+            "counts as dominating a controller only where it also reaches at least as many of the tasks."
+        ]
+    else:
+        what = [
+            f"The classical reference is inverse kinematics plus a minimum-jerk profile, in joint space and along the "
+            f"straight line, each time-scaled to the joint speed limit and swept over {len(ref_rows) // 2} durations "
+            "(`reference.csv`, `assistive_arm_gym.evaluation.reference`). "
+            "All numbers here are on the held-out tasks (`heldout.csv`).",
+            *(
+                [
+                    "",
+                    f"In scene `{scene}` this reference does not see the boxes: it reaches "
+                    f"{ref_success.min():.1%}-{ref_success.max():.1%} of the held-out tasks (a motion that touches a box "
+                    "ends there, as in the env), so its objectives are means over fewer tasks. A planner counts as "
+                    "dominating a controller only where it also reaches at least as many of the tasks. With OMPL "
+                    "installed (`pip install 'ompl>=2'`, the `[planning]` extra) the run is judged against the "
+                    "collision-aware reference instead (OMPL's RRT-Connect, timed by minimum jerk).",
+                ]
+                if scene is not None
+                else []
+            ),
+        ]
     L = [
         "",
         f"## Beside the classical reference ({K} held-out tasks)",
         "",
-        f"The classical reference is inverse kinematics plus a minimum-jerk profile, in joint space and along the "
-        f"straight line, each time-scaled to the joint speed limit and swept over {len(ref_rows) // 2} durations "
-        "(`reference.csv`, `assistive_arm_gym.evaluation.reference`). "
-        "All numbers here are on the held-out tasks (`heldout.csv`).",
-        *(
-            [
-                "",
-                f"In scene `{scene}` the reference does not see the boxes: it reaches "
-                f"{ref_success.min():.1%}-{ref_success.max():.1%} of the held-out tasks (a motion that touches a box "
-                "ends there, as in the env), so its objectives are means over fewer tasks. A planner counts as "
-                "dominating a controller only where it also reaches at least as many of the tasks. The "
-                "collision-aware reference (OMPL's RRT-Connect, timed by minimum jerk) is `python bench/scene.py`.",
-            ]
-            if scene is not None
-            else []
-        ),
+        *what,
         "",
         f"- hypervolume of the front {hypervolume(H, scale):.4f}, of the reference family {hypervolume(R, scale):.4f} "
         f"(the same normalisation as the search: scale {scale.tolist()}, ref {HV_REF.tolist()})",

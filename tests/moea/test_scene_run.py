@@ -9,7 +9,9 @@ import re
 import numpy as np
 
 from assistive_arm_gym.evaluation.evaluator import evaluate_policies
+from assistive_arm_gym.evaluation.planning import SCENE_REFERENCE_STEPS, ScenePlanner
 from assistive_arm_gym.loading.run import load_run
+from assistive_arm_gym.report.summary import reference_lines
 from assistive_arm_gym.rundir.contents import read_tasks
 from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.sim.scene import Scene, clearance
@@ -42,11 +44,27 @@ def test_a_run_in_a_scene_keeps_no_colliding_controller(tmp_path):
     if run.policies:  # every member of the front reaches every training task without touching the table
         ev = evaluate_policies(run.policies, train, spec, run.objective, scene=scene)
         assert not ev.collision.any() and ev.success.all()
-    # the summary names the scene, and says the reference does not see it
+    # the summary names the scene, and judges the front against the collision-aware reference (OMPL)
     summary = (out / "summary.md").read_text()
     assert "Scene `table`: table, torso" in summary
-    if "## Beside the classical reference" in summary:
-        assert "In scene `table` the reference does not see the boxes" in summary
+    assert "## Beside the classical reference" in summary and "The classical reference is collision-aware" in summary
+    names = [line.split(",")[0] for line in (out / "reference.csv").read_text().splitlines()[1:]]
+    assert names == [f"rrtconnect_minjerk_{n}" for n in SCENE_REFERENCE_STEPS]
+    ref = evaluate_policies(
+        [ScenePlanner(steps=n, spec=spec, scene=scene, stay_on_failure=True) for n in (4,)],
+        heldout,
+        spec,
+        run.objective,
+        scene=scene,
+    )
+    assert not ref.collision.any()  # it goes around the boxes
+    # without OMPL the collision-unaware family is said to be one
+    text = (out / "reference.csv").read_text().replace("rrtconnect_minjerk_", "joint_minjerk_")
+    (out / "reference.csv").write_text(text)
+    selected = json.loads((out / "selected.json").read_text())
+    ids = [line.split(",")[0] for line in (out / "front.csv").read_text().splitlines()[1:]]
+    lines = "\n".join(reference_lines(out, ids, selected, scene="table"))
+    assert "In scene `table` this reference does not see the boxes" in lines and "pip install 'ompl>=2'" in lines
 
 
 def test_a_reference_that_fails_tasks_dominates_no_controller_that_reaches_more():
