@@ -41,7 +41,7 @@ class GuiConfig:
     arm: Annotated[str | None, optional("FILE.toml")] = None
     """Arm file (TOML, see examples/arms/) of the arm shown and driven (default: the paper's arm); a run trained for another arm is refused."""  # noqa: E501
     scene: Annotated[str | None, optional("FILE.toml")] = None
-    """Scene file (TOML boxes, see examples/scenes/) drawn around the arm; motions are rolled out in it (a pose that touches a box is red) and a motion sent to the real arm is checked against it. Default: the run's own scene (its config.json), else free space; a run trained in another scene is refused."""  # noqa: E501
+    """Scene file (TOML boxes, spheres, capsules; see examples/scenes/) drawn around the arm; motions are rolled out in it (a pose that touches a shape is red) and a motion sent to the real arm is checked against it. Default: the run's own scene (its config.json), else free space; a run trained in another scene is refused."""  # noqa: E501
     token: bool = True
     """Only the page opened with the printed URL (its secret token) may connect; --no-token: any program on this machine may, and the real-arm controls are refused. Pages from other sites stay refused either way."""  # noqa: E501
 

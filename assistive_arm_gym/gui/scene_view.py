@@ -46,6 +46,8 @@ class SceneView:
                     wxyz=(float(np.cos(half_yaw)), 0.0, 0.0, float(np.sin(half_yaw))),
                     opacity=0.6,
                 )
+            for shape in scene.rounds:  # spheres and capsules, as trimesh makes them
+                self.box_handles[shape.name] = self._round(shape)
         sc.add_icosphere("/workspace", radius=spec.reach, color=(120, 160, 220), opacity=0.08, position=tuple(spec.shoulder))
         self.start_marker = sc.add_icosphere("/start", radius=0.02, color=BLUE, position=(0.0, 0.0, 0.0))
         self.goal_marker = sc.add_icosphere("/goal_marker", radius=0.025, color=GREEN, position=tuple(goal))
@@ -56,6 +58,26 @@ class SceneView:
             "/start_hand", scale=0.15, disable_rotations=True, depth_test=False, position=(0.0, 0.0, 0.0)
         )
         self.solids = self._solids()
+
+    def _round(self, shape: Any) -> Any:
+        """A sphere or capsule of the scene as a mesh, placed."""
+        import trimesh  # a dependency of the [gui] extra's yourdfpy
+
+        a, b = np.array(shape.a), np.array(shape.b)
+        length = float(np.linalg.norm(b - a))
+        if length > 1e-9:
+            m = trimesh.creation.capsule(height=length, radius=shape.radius, count=[24, 24])
+        else:
+            m = trimesh.creation.icosphere(subdivisions=3, radius=shape.radius)
+        return self.server.scene.add_mesh_simple(
+            f"/scene/{shape.name}",
+            m.vertices,
+            m.faces,
+            color=BOX_COLOUR,
+            opacity=0.6,
+            position=tuple((a + b) / 2),
+            wxyz=_z_to(b - a),
+        )
 
     def _solids(self) -> list[Any]:
         """One mesh per collision segment of the arm, made once (a link is rigid: its capsule's length never
@@ -81,8 +103,8 @@ class SceneView:
         """What the pose ``q`` (3,) touches, as a line (``"the lower_arm is 4.0 mm into box 'table'"``), or ``None``."""
         if self.scene is None:
             return None
-        clear, part, box = nearest(q, self.spec, self.scene)
-        return f"the {part} is {-clear * 1000:.1f} mm into box {box!r}" if clear <= 0 else None
+        clear, part, shape = nearest(q, self.spec, self.scene)
+        return f"the {part} is {-clear * 1000:.1f} mm into {shape}" if clear <= 0 else None
 
     def check_task_free(self, start_q: np.ndarray, goal: np.ndarray) -> None:
         """``ValueError`` (the env's message) if the start pose or the goal touches the scene."""

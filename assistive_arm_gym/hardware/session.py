@@ -131,7 +131,7 @@ class RealArmConfig:
     """Arm file (TOML, see examples/arms/) of the arm on the board; every motion is checked against it
     (default: the paper's arm). A controller trained for another arm is refused."""
     scene: Annotated[Path | None, optional("FILE.toml")] = None
-    """Scene file (TOML boxes, see examples/scenes/) around the arm: every pose played (the approach from home,
+    """Scene file (TOML boxes, spheres, capsules; see examples/scenes/) around the arm: every pose played (the approach from home,
     the motion, the way back) must clear it; a motion that touches a box is refused and nothing is sent."""
 
 
@@ -209,9 +209,9 @@ def trajectory_from_policy(
             raise ValueError(f"--start-q {start.tolist()} rad is outside the joint limits {spec.qlim.tolist()} rad")
     ev, q, hand = rollout(policy, Task(tuple(start.tolist()), tuple(goal.tolist())), spec, scene=scene)
     if scene is not None and ev.collision is not None and bool(ev.collision[0, 0]):
-        clear, part, box = nearest(q[-1], spec, scene)
+        clear, part, shape = nearest(q[-1], spec, scene)
         raise ValueError(
-            f"{label} touches box {box!r} in the simulator: at step {len(q) - 1} of its rollout the {part} is "
+            f"{label} touches {shape} in the simulator: at step {len(q) - 1} of its rollout the {part} is "
             f"{-clear * 1000:.1f} mm into it; nothing is sent"
         )
     if not bool(ev.success[0, 0]):

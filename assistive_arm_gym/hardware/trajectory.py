@@ -292,8 +292,8 @@ def _runs(bad: np.ndarray, badness: np.ndarray):
 
 
 def scene_problems(plan: MotionPlan, spec: ArmSpec, scene: Scene) -> list[str]:
-    """Every run of commanded poses in which the arm touches a box of ``scene``: the path actually
-    played (settle, approach, motion, return), one message per run naming the part and the box."""
+    """Every run of commanded poses in which the arm touches a shape of ``scene``: the path actually
+    played (settle, approach, motion, return), one message per run naming the part and the shape."""
     per = clearance(np.ascontiguousarray(plan.q.T), spec, scene, per_box=True)  # (parts, boxes, commands)
     flat = per.reshape(-1, per.shape[-1])
     worst = flat.min(axis=0)
@@ -302,7 +302,7 @@ def scene_problems(plan: MotionPlan, spec: ArmSpec, scene: Scene) -> list[str]:
     for a, b, n in _runs(worst <= 0, -worst):
         part, box = np.unravel_index(int(np.argmin(flat[:, n])), per.shape[:2])
         problems.append(
-            f"{_span(plan, a, b)}: the {names[part]} touches box {scene.boxes[box].name!r} "
+            f"{_span(plan, a, b)}: the {names[part]} touches {scene.describe(int(box))} "
             f"(at worst {-worst[n] * 1000:.1f} mm into it, at command {n})"
         )
     return problems

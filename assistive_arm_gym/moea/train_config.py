@@ -61,9 +61,9 @@ class TrainConfig:
     """Arm file (TOML, see examples/arms/) to train for (default: the paper's arm). Its spec is written into
     config.json and every controller file; tasks, workspace and the hypervolume's scale follow the arm."""
     scene: Annotated[str | None, optional("FILE.toml")] = None
-    """Scene file (TOML boxes, see examples/scenes/) the arm must not touch (default: free space). Its boxes are
-    written into config.json; every task is collision-free at start and goal, and a controller whose rollout
-    touches a box on any training task is infeasible."""
+    """Scene file (TOML boxes, spheres, capsules; see examples/scenes/) the arm must not touch (default: free
+    space). Its shapes are written into config.json; every task is collision-free at start and goal, and a
+    controller whose rollout touches one on any training task is infeasible."""
     line_collides_share: float = 0.0
     """With --scene: the share of the sampled training, validation and held-out tasks whose straight line from start to
     goal collides (the tasks a straight-line motion cannot do; the table scene's random tasks hold ~4 %)."""

@@ -213,7 +213,7 @@ def write_summary(
         + (
             "No scene: open space."
             if p.scene is None
-            else f"Scene `{p.scene.name}`: {', '.join(b.name for b in p.scene.boxes)} (a motion that touches one ends there)."
+            else f"Scene `{p.scene.name}`: {', '.join(b.name for b in p.scene.shapes)} (a motion that touches one ends there)."
         ),
         "",
         "## Time",

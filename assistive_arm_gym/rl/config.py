@@ -94,9 +94,9 @@ class BaselineConfig:
     timesteps: int = 5_000_000
     """Most env steps per run (a run stops at this or at its share of the budget, whichever comes first)."""
     scene: Annotated[str | None, optional("FILE.toml")] = None
-    """Scene file (TOML boxes, see examples/scenes/) the arm must not touch (default: free space, or with --match the MOEA
-    run's scene): a collision ends an episode as failed, the tasks are collision-free at start and goal, every evaluation
-    runs in it, and its boxes are written into config.json."""
+    """Scene file (TOML boxes, spheres, capsules; see examples/scenes/) the arm must not touch (default: free space,
+    or with --match the MOEA run's scene): a collision ends an episode as failed, the tasks are collision-free at
+    start and goal, every evaluation runs in it, and its shapes are written into config.json."""
     match: Annotated[str | None, optional("RUN")] = None
     """A MOEA run directory: use its tasks.json, its wall_clock_s as the budget (overrides --budget-minutes) and,
     unless given as flags, its observation mode, action mode and stability (like with like)."""

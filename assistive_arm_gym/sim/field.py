@@ -326,8 +326,16 @@ _LAST: list = [None, None, None]  # the last arm, scene and field asked for: eve
 
 
 def has_field(spec: ArmSpec, scene: Scene) -> bool:
-    """Whether the field of ``spec`` in ``scene`` is built: in this process, or in the cache."""
-    return (_LAST[0] is spec and _LAST[1] is scene) or (spec, scene) in _FIELDS or _cache_path(field_key(spec, scene)).exists()
+    """Whether the field of ``spec`` in ``scene`` is built: in this process, or in the cache (looked for once
+    a process: a single env's every step asks)."""
+    if (_LAST[0] is spec and _LAST[1] is scene) or (spec, scene) in _FIELDS:
+        return True
+    if (spec, scene) not in _LOOKED:
+        _LOOKED[(spec, scene)] = _cache_path(field_key(spec, scene)).exists()
+    return _LOOKED[(spec, scene)]
+
+
+_LOOKED: dict[tuple[ArmSpec, Scene], bool] = {}
 
 
 def _cache_path(key: str) -> Path:

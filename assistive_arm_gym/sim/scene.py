@@ -1,4 +1,4 @@
-"""A scene: named boxes the arm must not touch, and the clearance of the arm's links to them.
+"""A scene: named boxes, spheres and capsules the arm must not touch, and the clearance of the arm's links to them.
 
 A scene file (TOML, metres and radians in the arm's frame)::
 
@@ -8,6 +8,15 @@ A scene file (TOML, metres and radians in the arm's frame)::
     center = [0.15, 0.55, -0.76]     # the box's centre
     size = [1.2, 0.8, 0.68]          # full edge lengths
     yaw = 0.0                        # rotation about z (optional, default 0)
+    [[spheres]]                      # one table per sphere (a head)
+    name = "head"
+    center = [0.55, 0.1, 0.05]
+    radius = 0.1
+    [[capsules]]                     # one table per capsule: the points within radius of a segment (a torso, an arm)
+    name = "torso"
+    a = [0.6, 0.1, -0.45]            # the segment's ends
+    b = [0.6, 0.1, -0.1]
+    radius = 0.17
 
 The arm is a chain of capsules, one along each non-zero part of each D-H row (``d`` along the
 previous z axis, then ``a`` along the new x axis), of the joint's radius, and a sphere at the
@@ -23,7 +32,9 @@ that derivative has one sign along the whole segment the nearest point is an end
 elsewhere its zero lies between two of those points and is interpolated there, exactly. Inside a
 box (a collision) the depth, ``min_t max_i(|x_i(t)| - h_i)``, is exact: the least of that convex
 piecewise-linear function at the ends and where two of its six lines cross. Every lane and pair is
-solved at once in numpy.
+solved at once in numpy. A sphere or a capsule is a segment too (of length zero for a sphere): the
+distance between two segments has a closed form (the nearest points of the two lines, clamped to the
+segments), less both radii, which inside is minus the depth along the line between the nearest points.
 """
 
 from __future__ import annotations
@@ -42,7 +53,9 @@ from assistive_arm_gym.util.strict import check_keys, check_name, finite_number,
 
 __all__ = [
     "Box",
+    "Capsule",
     "Scene",
+    "Sphere",
     "arm_chain",
     "arm_segments",
     "check_free",
@@ -53,7 +66,7 @@ __all__ = [
 ]
 
 MAX_BOXES = 64
-"""A scene holds at most this many boxes (every step checks every box against every link)."""
+"""A scene holds at most this many shapes (boxes, spheres and capsules together)."""
 MIN_EDGE = 1e-3
 """The smallest edge a box may have, m: a thinner box is degenerate (a typo, not furniture)."""
 MAX_EXTENT = 100.0
@@ -89,48 +102,128 @@ class Box:
 
 
 @dataclass(frozen=True)
+class Capsule:
+    """A capsule: the points within ``radius`` (m) of the segment ``a`` -> ``b`` (m): a person's torso, an arm."""
+
+    name: str
+    a: tuple[float, float, float]
+    b: tuple[float, float, float]
+    radius: float
+
+    def __post_init__(self) -> None:
+        check_name(self.name, f"a {self.kind}'s name")
+        where = f"{self.kind} {self.name!r}"
+        object.__setattr__(self, "a", _vector(self.a, f"{where} {'center' if self.kind == 'sphere' else 'a'}"))
+        object.__setattr__(self, "b", _vector(self.b, f"{where} {'center' if self.kind == 'sphere' else 'b'}"))
+        object.__setattr__(self, "radius", finite_number(self.radius, f"{where} radius"))
+        if not MIN_EDGE <= self.radius <= MAX_EXTENT:
+            raise ValueError(f"{where}: radius must be {MIN_EDGE * 1000:g} mm to {MAX_EXTENT:g} m, got {self.radius!r} m")
+        if max(map(abs, self.a + self.b)) > MAX_EXTENT:
+            raise ValueError(f"{where}: its points must lie within {MAX_EXTENT:g} m, got {list(self.a)}, {list(self.b)}")
+
+    kind = "capsule"
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "a": list(self.a), "b": list(self.b), "radius": self.radius}
+
+
+@dataclass(frozen=True)
+class Sphere(Capsule):
+    """A sphere of ``radius`` (m) about ``center`` (m): a capsule of length zero (a head)."""
+
+    def __init__(self, name: str, center: Any, radius: float) -> None:
+        super().__init__(name, center, center, radius)
+
+    kind = "sphere"
+
+    @property
+    def center(self) -> tuple[float, float, float]:
+        return self.a
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "center": list(self.a), "radius": self.radius}
+
+
+_SHAPES = {"boxes": (Box, ("name", "center", "size"), ("yaw",)), "spheres": (Sphere, ("name", "center", "radius"), ()),
+           "capsules": (Capsule, ("name", "a", "b", "radius"), ())}  # fmt: skip
+
+
+@dataclass(frozen=True)
 class Scene:
-    """The boxes around the arm (a table, the robot's torso): frozen, from a file or built in code."""
+    """The shapes around the arm (a table, the robot's torso, a seated person): frozen, from a file or built in code."""
 
     boxes: tuple[Box, ...] = field(default_factory=tuple)
     name: str = "scene"
+    spheres: tuple[Sphere, ...] = field(default_factory=tuple)
+    capsules: tuple[Capsule, ...] = field(default_factory=tuple)
 
     def __post_init__(self) -> None:
-        boxes = tuple(self.boxes)
-        if not all(isinstance(b, Box) for b in boxes):
-            raise ValueError("Scene.boxes must be Box values")
-        if not 1 <= len(boxes) <= MAX_BOXES:
-            raise ValueError(f"a scene holds 1 to {MAX_BOXES} boxes, got {len(boxes)}")
-        names = [b.name for b in boxes]
+        for key, (kind, _, _) in _SHAPES.items():
+            shapes = tuple(getattr(self, key))
+            if not all(isinstance(b, kind) for b in shapes) or (kind is Capsule and any(isinstance(b, Sphere) for b in shapes)):
+                raise ValueError(f"Scene.{key} must be {kind.__name__} values")
+            object.__setattr__(self, key, shapes)
+        n = len(self.shapes)
+        if not 1 <= n <= MAX_BOXES:
+            raise ValueError(f"a scene holds 1 to {MAX_BOXES} shapes (boxes, spheres, capsules), got {n}")
+        names = [b.name for b in self.shapes]
         twice = sorted({n for n in names if names.count(n) > 1})
         if twice:
-            raise ValueError(f"box names must differ; {twice[0]!r} is given twice")
+            raise ValueError(f"shape names must differ; {twice[0]!r} is given twice")
         check_name(self.name, "Scene.name")
-        object.__setattr__(self, "boxes", boxes)
+
+    @property
+    def shapes(self) -> tuple[Box | Capsule, ...]:
+        """Every shape, boxes first, then spheres, then capsules: the order of :func:`clearance`'s ``per_box``."""
+        return (*self.boxes, *self.spheres, *self.capsules)
+
+    @property
+    def rounds(self) -> tuple[Capsule, ...]:
+        """The spheres and capsules: segments with a radius."""
+        return (*self.spheres, *self.capsules)
+
+    def describe(self, i: int) -> str:
+        """Shape ``i`` of :attr:`shapes` for a message: ``"box 'table'"``, ``"sphere 'head'"``."""
+        shape = self.shapes[i]
+        return f"{'box' if isinstance(shape, Box) else shape.kind} {shape.name!r}"
 
     def to_dict(self) -> dict:
-        return {
-            "name": self.name,
-            "boxes": [{"name": b.name, "center": list(b.center), "size": list(b.size), "yaw": b.yaw} for b in self.boxes],
-        }
+        out: dict[str, Any] = {"name": self.name}
+        if self.boxes or not (self.spheres or self.capsules):
+            out["boxes"] = [{"name": b.name, "center": list(b.center), "size": list(b.size), "yaw": b.yaw} for b in self.boxes]
+        if self.spheres:
+            out["spheres"] = [b.to_dict() for b in self.spheres]
+        if self.capsules:
+            out["capsules"] = [b.to_dict() for b in self.capsules]
+        return out
 
     @classmethod
     def from_dict(cls, data: Any) -> Scene:
         """The scene of :meth:`to_dict` or of a parsed scene file; ``ValueError`` saying what is wrong."""
         if not isinstance(data, dict):
-            raise ValueError("a scene is a table with [[boxes]]")
-        check_keys(data, {"name", "boxes"}, "scene")
-        rows = data.get("boxes")
-        if not isinstance(rows, list) or not rows or not all(isinstance(r, dict) for r in rows):
-            raise ValueError("a scene needs one or more [[boxes]] tables (name, center, size, optional yaw)")
-        boxes = []
-        for i, r in enumerate(rows, 1):
-            check_keys(r, {"name", "center", "size", "yaw"}, f"box {i}")
-            missing = [k for k in ("name", "center", "size") if k not in r]
-            if missing:
-                raise ValueError(f"box {i}: missing {missing[0]!r}")
-            boxes.append(Box(name=r["name"], center=r["center"], size=r["size"], yaw=r.get("yaw", 0.0)))
-        return cls(boxes=tuple(boxes), name=data.get("name", "scene"))
+            raise ValueError("a scene is a table with [[boxes]], [[spheres]] or [[capsules]]")
+        check_keys(data, {"name", *_SHAPES}, "scene")
+        found: dict[str, list] = {}
+        for key, (kind, needed, optional) in _SHAPES.items():
+            rows = data.get(key, [])
+            what = key[:-2] if key == "boxes" else key[:-1]
+            if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+                raise ValueError(f"[[{key}]] must be tables ({', '.join(needed + optional)})")
+            found[key] = []
+            for i, r in enumerate(rows, 1):
+                check_keys(r, set(needed + optional), f"{what} {i}")
+                missing = [k for k in needed if k not in r]
+                if missing:
+                    raise ValueError(f"{what} {i}: missing {missing[0]!r}")
+                found[key].append(kind(**r))
+        if not any(found.values()):
+            raise ValueError("a scene needs one or more [[boxes]], [[spheres]] or [[capsules]] tables")
+        return cls(
+            boxes=tuple(found["boxes"]),
+            name=data.get("name", "scene"),
+            spheres=tuple(found["spheres"]),
+            capsules=tuple(found["capsules"]),
+        )
 
     @classmethod
     def from_file(cls, path: str | Path) -> Scene:
@@ -151,6 +244,11 @@ class Scene:
         for b in self.boxes:
             lines += ["", "[[boxes]]", f"name = {toml_str(b.name)}", f"center = [{', '.join(map(repr, b.center))}]"]
             lines += [f"size = [{', '.join(map(repr, b.size))}]", f"yaw = {b.yaw!r}"]
+        for key, rows in (("spheres", self.spheres), ("capsules", self.capsules)):
+            for r in rows:
+                d = r.to_dict()
+                lines += ["", f"[[{key}]]", f"name = {toml_str(d.pop('name'))}"]
+                lines += [f"{k} = [{', '.join(map(repr, v))}]" if isinstance(v, list) else f"{k} = {v!r}" for k, v in d.items()]
         path = Path(path)
         path.write_text("\n".join(lines) + "\n")
         return path
@@ -213,23 +311,25 @@ def segment_names(spec: ArmSpec) -> list[str]:
 
 
 def nearest(q: np.ndarray, spec: ArmSpec, scene: Scene) -> tuple[float, str, str]:
-    """The clearance of one pose ``q`` (3,) and which part of the arm and which box are nearest."""
+    """The clearance of one pose ``q`` (3,), which part of the arm and which shape are nearest (``"box 'table'"``)."""
     per = clearance(np.asarray(q, dtype=np.float64).reshape(3, 1), spec, scene, per_box=True)[..., 0]
     s, b = np.unravel_index(int(np.argmin(per)), per.shape)
-    return float(per[s, b]), segment_names(spec)[s], scene.boxes[b].name
+    return float(per[s, b]), segment_names(spec)[s], scene.describe(int(b))
 
 
 def check_free(start_q: np.ndarray, goal: np.ndarray, spec: ArmSpec, scene: Scene) -> None:
     """``ValueError`` if the arm at ``start_q`` touches the scene, or the hand's sphere at ``goal`` does."""
-    clear, part, box = nearest(start_q, spec, scene)
+    clear, part, shape = nearest(start_q, spec, scene)
     if clear <= 0:
-        raise ValueError(f"the start pose puts the {part} {-clear * 1000:.1f} mm into box {box!r}")
+        raise ValueError(f"the start pose puts the {part} {-clear * 1000:.1f} mm into {shape}")
     g = np.asarray(goal, dtype=np.float64).reshape(3, 1)
-    for b in scene.boxes:
-        local = _to_box(g, b, np.float64)
-        into = float(segment_box_distance(local, local, b.half[:, None])[0]) - spec.hand_sphere
-        if into <= 0:
-            raise ValueError(f"the goal puts the hand {-into * 1000:.1f} mm into box {b.name!r}")
+    into = [
+        float(segment_box_distance(_to_box(g, b, np.float64), _to_box(g, b, np.float64), b.half[:, None])[0]) for b in scene.boxes
+    ]
+    into += [float(_segment_distance(g, g, np.array(r.a)[:, None], np.array(r.b)[:, None])[0]) - r.radius for r in scene.rounds]
+    for i, d in enumerate(into):
+        if d - spec.hand_sphere <= 0:
+            raise ValueError(f"the goal puts the hand {-(d - spec.hand_sphere) * 1000:.1f} mm into {scene.describe(i)}")
 
 
 def segment_box_distance(a: np.ndarray, b: np.ndarray, half: np.ndarray) -> np.ndarray:
@@ -315,13 +415,28 @@ def clearance(
     points, radii = arm_chain(q, spec)
     n, dtype = q.shape[1], q.dtype
     which = np.arange(len(radii)) if parts is None else np.asarray(parts, dtype=np.intp)
-    s_parts, n_boxes = len(which), len(scene.boxes)
-    out = np.empty((s_parts, n_boxes, n), dtype)
-    half = np.stack([b.half for b in scene.boxes]).astype(dtype).T[:, None, :, None]  # (3, 1, B, 1)
+    s_parts, n_boxes, rounds = len(which), len(scene.boxes), scene.rounds
+    out = np.empty((s_parts, n_boxes + len(rounds), n), dtype)
     rad = radii[which, None, None]  # (S, 1, 1), float64 as it always was: float32 lanes round once, at the end
     chain = np.stack([np.broadcast_to(p, (3, n)) for p in points], axis=1)  # (3, K, N)
-    centre = np.array([b.center for b in scene.boxes], dtype).T[:, None, :, None]  # (3, 1, B, 1)
-    yaw = np.array([b.yaw for b in scene.boxes])
+    if n_boxes:
+        out[:, :n_boxes] = _box_clearance(chain, which, rad, scene.boxes, exact_below, dtype)
+    if rounds:  # spheres and capsules: segment to segment, less both radii
+        ends = np.concatenate([chain[:, 1:], chain[:, -1:]], axis=1)[:, which, None]  # (3, S, 1, N)
+        starts = chain[:, which, None]
+        c = np.array([r.a for r in rounds], dtype).T[:, None, :, None]  # (3, 1, O, 1)
+        d = np.array([r.b for r in rounds], dtype).T[:, None, :, None]
+        out[:, n_boxes:] = _segment_distance(starts, ends, c, d) - rad - np.array([r.radius for r in rounds])[None, :, None]
+    return out if per_box else out.min(axis=(0, 1))
+
+
+def _box_clearance(chain, which, rad, boxes, exact_below, dtype) -> np.ndarray:
+    """The parts ``which`` of the chain (3, K, N) against each box, (S, B, N): see :func:`clearance`."""
+    n, s_parts, n_boxes = chain.shape[2], len(which), len(boxes)
+    out = np.empty((s_parts, n_boxes, n), dtype)
+    half = np.stack([b.half for b in boxes]).astype(dtype).T[:, None, :, None]  # (3, 1, B, 1)
+    centre = np.array([b.center for b in boxes], dtype).T[:, None, :, None]  # (3, 1, B, 1)
+    yaw = np.array([b.yaw for b in boxes])
     cos, sin = np.cos(yaw).astype(dtype)[None, :, None], np.sin(yaw).astype(dtype)[None, :, None]
     chunk = max(1, _COLUMNS // (s_parts * n_boxes))
     for lo in range(0, n, chunk):
@@ -338,7 +453,27 @@ def clearance(
         na, nb = np.sqrt(np.square(ea).sum(axis=0)), np.sqrt(np.square(eb).sum(axis=0))
         below = np.broadcast_to(exact_below + rad, shape).reshape(-1)
         out[:, :, cols] = _solve(a2, b2 - a2, hb, ea, eb, na, nb, below).reshape(shape) - rad
-    return out if per_box else out.min(axis=(0, 1))
+    return out
+
+
+def _segment_distance(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    """The distance between segments ``p1 -> q1`` and ``p2 -> q2`` (component-major, broadcast), exactly: the
+    nearest points of the two lines clamped to the segments (Ericson, *Real-Time Collision Detection* 5.1.9);
+    a segment of length zero is a point."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a, e = (d1 * d1).sum(axis=0), (d2 * d2).sum(axis=0)
+    b, c, f = (d1 * d2).sum(axis=0), (d1 * r).sum(axis=0), (d2 * r).sum(axis=0)
+    point1, point2 = a <= 1e-18, e <= 1e-18
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = a * e - b * b
+        s = np.where(denom > 1e-12 * a * e, np.clip((b * f - c * e) / denom, 0.0, 1.0), 0.0)  # parallel: any s
+        s = np.where(point1, 0.0, np.where(point2, np.clip(-c / a, 0.0, 1.0), s))
+        t = np.where(point2, 0.0, (b * s + f) / e)
+        s = np.where(~point1 & (t < 0.0), np.clip(-c / a, 0.0, 1.0), s)  # t clamped: s again for that end
+        s = np.where(~point1 & (t > 1.0), np.clip((b - c) / a, 0.0, 1.0), s)
+        t = np.clip(t, 0.0, 1.0)
+    gap = (p1 + s * d1) - (p2 + t * d2)
+    return np.sqrt(np.square(gap).sum(axis=0))
 
 
 _COLUMNS = 1 << 16

@@ -124,3 +124,18 @@ def test_the_start_gizmo_follows_the_start_and_a_dragged_start_moves_the_numbers
     finally:
         app.shutdown()
         server.stop()
+
+
+def test_the_gui_draws_a_seated_persons_spheres_and_capsules(tmp_path):
+    person = "examples/scenes/seated_person.toml"
+    server, app, _ = serve(GuiConfig(port=_free_port(), scene=person), token="t" * 43)
+    try:
+        scene = Scene.from_file(person)
+        assert sorted(app.view.box_handles) == sorted(s.name for s in scene.shapes)
+        for s in scene.rounds:  # each mesh centred on its segment
+            np.testing.assert_allclose(app.view.box_handles[s.name].position, (np.array(s.a) + np.array(s.b)) / 2)
+        app.set_goal(np.array([0.45, 0.2, 0.12]))  # in the head
+        assert "refused" in app.task_message.content and "sphere 'head'" in app.task_message.content, app.task_message.content
+    finally:
+        app.shutdown()
+        server.stop()

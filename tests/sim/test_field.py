@@ -14,6 +14,7 @@ from assistive_arm_gym.sim.scene import Box, Scene, arm_chain, arm_segments, cle
 from tests.sim.fcl_judge import fcl_box, fcl_capsule, fcl_distance
 
 TABLE = Scene.from_file("examples/scenes/table.toml")
+PERSON = Scene.from_file("examples/scenes/seated_person.toml")
 ARMS = {"paper": ArmSpec(), "so101 (level wrist)": ArmSpec.from_file("examples/arms/so101.toml")}
 
 
@@ -66,7 +67,7 @@ def _safety(spec: ArmSpec, scene: Scene, n: int) -> None:
         assert np.array_equal(verdict, clearance(q.astype(dtype), spec, scene) <= 0)  # no false alarm either
     # python-fcl judges a sample of the poses within 5 mm: the bound is never above its distance
     a, b, r = arm_segments(q[:, n // 2 :: 50], spec)
-    boxes = [fcl_box(box) for box in scene.boxes]
+    boxes = [fcl_box(box) for box in scene.boxes] + [fcl_capsule(np.array(r.a), np.array(r.b), r.radius) for r in scene.rounds]
     theirs = np.array(
         [
             [min(fcl_distance(fcl_capsule(a[s, :, i], b[s, :, i], r[s]), box) for box in boxes) for s in range(len(r))]
@@ -76,7 +77,7 @@ def _safety(spec: ArmSpec, scene: Scene, n: int) -> None:
     bound = f.bounds(q[:, n // 2 :: 50]).min(axis=0)
     free = theirs > 1e-6
     assert free.mean() > 0.3 and (~free).any()
-    assert (bound[free] <= theirs[free] + 1e-6).all() and (bound[~free] <= 0).all()
+    assert (bound[free] <= theirs[free] + 1e-4).all() and (bound[~free] <= 0).all()  # fcl: GJK, to 0.1 mm
 
 
 @pytest.mark.parametrize("name", ARMS)
@@ -85,10 +86,16 @@ def test_the_field_never_calls_a_colliding_pose_free(name):
     _safety(ARMS[name], TABLE, 20_000)
 
 
+def test_the_field_never_calls_a_colliding_pose_free_around_a_seated_person():
+    """Spheres and capsules (a head, a torso, upper arms) beside the robot's box torso."""
+    _safety(ArmSpec(), PERSON, 20_000)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ARMS)
-def test_the_field_never_calls_a_colliding_pose_free_on_200000_poses(name):
-    _safety(ARMS[name], TABLE, 200_000)
+@pytest.mark.parametrize("where", ["table", "person"])
+def test_the_field_never_calls_a_colliding_pose_free_on_200000_poses(name, where):
+    _safety(ARMS[name], TABLE if where == "table" else PERSON, 200_000)
 
 
 def test_a_pose_that_is_not_a_number_has_no_clearance_either_way():
@@ -110,11 +117,13 @@ def small_fields(monkeypatch, tmp_path):
     monkeypatch.setenv("ASSISTIVE_ARM_CACHE", str(tmp_path))
     monkeypatch.setattr(field, "_FIELDS", {})
     monkeypatch.setattr(field, "_LAST", [None, None, None])
+    monkeypatch.setattr(field, "_LOOKED", {})
     return tmp_path
 
 
 def _forget() -> None:
     field._FIELDS.clear()
+    field._LOOKED.clear()
     field._LAST[:] = [None, None, None]
 
 

@@ -13,7 +13,7 @@ from assistive_arm_gym.sim import step as core
 from assistive_arm_gym.sim.arm import ArmSpec, DHJoint
 from assistive_arm_gym.sim.ik import inverse_kinematics
 from assistive_arm_gym.sim.lanes import Lanes
-from assistive_arm_gym.sim.scene import Box, Scene, arm_segments, check_free, clearance, nearest
+from assistive_arm_gym.sim.scene import Box, Capsule, Scene, Sphere, arm_segments, check_free, clearance, nearest
 from assistive_arm_gym.sim.tasks import Task, paper_task, sample_tasks, straight_line_collides
 from tests.sim.fcl_judge import fcl_box, fcl_capsule, fcl_distance, sampled_distance
 
@@ -122,7 +122,7 @@ def test_the_table_scene_is_the_papers_table_as_read():
     # The straight line from Table 3's start to P1 passes through the table's edge.
     assert straight_line_collides([p1, p2], spec, TABLE).tolist() == [True, True]
     clear, part, box = nearest(np.array(p1.start_q), spec, TABLE)
-    assert (round(clear, 6), part, box) == (0.02, "shoulder", "torso")  # the shoulder clears the torso by 2 cm
+    assert (round(clear, 6), part, box) == (0.02, "shoulder", "box 'torso'")  # the shoulder clears the torso by 2 cm
 
 
 def test_a_collision_ends_the_episode_as_a_failure():
@@ -272,3 +272,83 @@ def test_the_collision_aware_reference_goes_around_the_table():
         planner.plan(inside, np.array([tasks[0].goal]))
     with pytest.raises(ValueError, match="needs the scene"):
         ScenePlanner(spec=spec)
+
+
+PERSON = Scene.from_file("examples/scenes/seated_person.toml")
+
+
+def test_spheres_and_capsules_match_python_fcl():
+    rng = np.random.default_rng(4)
+    spec = ArmSpec()
+    rounds = []
+    for i in range(8):
+        a = rng.uniform(-0.6, 0.6, 3)
+        b = a if i % 3 == 0 else a + rng.normal(0.0, 0.2, 3)
+        radius = float(rng.uniform(0.02, 0.2))
+        rounds.append(Sphere(f"s{i}", tuple(a), radius) if i % 3 == 0 else Capsule(f"c{i}", tuple(a), tuple(b), radius))
+    scene = Scene(
+        spheres=tuple(r for r in rounds if isinstance(r, Sphere)), capsules=tuple(r for r in rounds if not isinstance(r, Sphere))
+    )
+    q = rng.uniform(-np.pi, np.pi, (3, 400))
+    ours = clearance(q, spec, scene, per_box=True)  # (4 parts, 8 shapes, 400)
+    a, b, r = arm_segments(q, spec)
+    theirs = np.empty(ours.shape)
+    for k, shape in enumerate(scene.shapes):
+        obstacle = fcl_capsule(np.array(shape.a), np.array(shape.b), shape.radius)
+        for s in range(len(r)):
+            for i in range(q.shape[1]):
+                theirs[s, k, i] = fcl_distance(fcl_capsule(a[s, :, i], b[s, :, i], r[s]), obstacle)
+    free = theirs > 0
+    assert 0.3 < free.mean() < 0.99
+    assert np.array_equal(ours > 0, free)
+    err = np.abs(ours - theirs)
+    assert (err[free] < 1e-4).mean() > 0.99  # fcl solves capsules by GJK, to its tolerance
+    # Where FCL's GJK strays, dense sampling of both segments sides with ours.
+    t = np.linspace(0.0, 1.0, 2001)
+    for s, k, i in np.argwhere(free & (err >= 1e-4))[:50]:
+        shape = scene.shapes[k]
+        x = a[s, :, i, None] + t * (b[s, :, i] - a[s, :, i])[:, None]
+        y = np.array(shape.a)[:, None] + t * (np.array(shape.b) - np.array(shape.a))[:, None]
+        sampled = np.sqrt(((x[:, :, None] - y[:, None, :]) ** 2).sum(axis=0)).min() - r[s] - shape.radius
+        assert ours[s, k, i] <= sampled + 1e-9 and abs(ours[s, k, i] - sampled) < 1e-4
+
+
+def test_a_scene_file_holds_boxes_spheres_and_capsules(tmp_path):
+    assert [PERSON.describe(i) for i in range(len(PERSON.shapes))] == [
+        "box 'robot_torso'",
+        "sphere 'head'",
+        "capsule 'torso'",
+        "capsule 'left_upper_arm'",
+        "capsule 'right_upper_arm'",
+    ]
+    assert Scene.from_file(PERSON.to_file(tmp_path / "again.toml")) == PERSON
+    assert Scene.from_dict(PERSON.to_dict()) == PERSON
+    bad = {
+        "radius = 0.0": "radius must be 1 mm to 100 m",
+        'radius = "big"': "radius",
+        "size = [1, 1, 1]": "unknown key 'size'",
+    }
+    for line, message in bad.items():
+        path = tmp_path / "bad.toml"
+        path.write_text(f'[[spheres]]\nname = "head"\ncenter = [0.5, 0.0, 0.0]\n{line}\n')
+        with pytest.raises(ValueError, match=message):
+            Scene.from_file(path)
+    sphere = '[[spheres]]\nname = "x"\ncenter = [0.5, 0, 0]\nradius = 0.1\n'
+    path.write_text(sphere + '[[capsules]]\nname = "x"\na = [0, 0, 0]\nb = [0, 0, 1]\nradius = 0.1\n')
+    with pytest.raises(ValueError, match="'x' is given twice"):
+        Scene.from_file(path)
+    path.write_text('[[capsules]]\nname = "arm"\na = [0, 0, 0]\nradius = 0.1\n')
+    with pytest.raises(ValueError, match="capsule 1: missing 'b'"):
+        Scene.from_file(path)
+    path.write_text('name = "empty"\n')
+    with pytest.raises(ValueError, match=r"one or more \[\[boxes\]\], \[\[spheres\]\] or \[\[capsules\]\]"):
+        Scene.from_file(path)
+
+
+def test_a_goal_in_the_persons_head_is_refused_by_name():
+    spec = ArmSpec()
+    with pytest.raises(ValueError, match=r"the goal puts the hand .* mm into sphere 'head'"):
+        check_free(spec.home, np.array([0.45, 0.2, 0.12]), spec, PERSON)
+    tasks = sample_tasks(np.random.default_rng(0), 100, spec, scene=PERSON)
+    q = np.array([t.start_q for t in tasks]).T
+    assert (clearance(q, spec, PERSON) > 0).all()
