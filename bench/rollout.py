@@ -110,7 +110,7 @@ def scene_cost(args: RolloutBench, rng: np.random.Generator) -> float:
     share = (with_scene - free) / free
     print(
         f"core step, {len(lanes)} lanes x {steps} steps float32: {free / steps * 1e3:.3f} ms a step without a scene, "
-        f"{with_scene / steps * 1e3:.3f} ms in {scene.name!r} ({len(scene.boxes)} boxes): the clearance costs "
+        f"{with_scene / steps * 1e3:.3f} ms in {scene.name!r} ({len(scene.shapes)} shapes): the clearance costs "
         f"{share * 100:.0f} % of the step"
     )
     return share
