@@ -61,6 +61,7 @@ __all__ = [
     "exact_group_clearance",
     "group_clearance",
     "has_field",
+    "levers",
     "refine",
 ]
 
@@ -231,6 +232,20 @@ def chain_groups(spec: ArmSpec) -> tuple[tuple[tuple[int, ...], int, np.ndarray]
     return tuple(out)
 
 
+@functools.lru_cache(maxsize=64)
+def levers(spec: ArmSpec) -> np.ndarray:
+    """(G, 3): how far each group's points move per radian of each joint (:func:`chain_groups`' constants,
+    zero for the joints that do not move it)."""
+    out = np.stack([np.pad(lip, (0, 3 - len(lip))) for _, _, lip in chain_groups(spec)])
+    out.flags.writeable = False  # shared by every caller (cached)
+    return out
+
+
+def _layout(spec: ArmSpec) -> list[tuple[tuple[int, ...], int, np.ndarray, np.ndarray, np.ndarray, tuple[int, ...]]]:
+    """Each group's parts, joints, Lipschitz constants and grid (``lo``, ``step``, ``shape``)."""
+    return [(parts, joints, lip, *_grid(spec, joints, lip)) for parts, joints, lip in chain_groups(spec)]
+
+
 def _grid(spec: ArmSpec, joints: int, lip: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
     """The grid of a group: ``L_i h_i`` the same on every axis, about :data:`VERTICES` vertices."""
     lim = spec.qlim[:joints]
@@ -258,12 +273,12 @@ def build(spec: ArmSpec, scene: Scene, progress: bool | None = None) -> Clearanc
     """The field of ``spec`` in ``scene``, computed (float64, exact, then rounded down to float32)."""
     from tqdm.auto import tqdm
 
-    plan = [(parts, joints, lip, *_grid(spec, joints, lip)) for parts, joints, lip in chain_groups(spec)]
+    plan = _layout(spec)
     total = sum(math.prod(shape) for *_, shape in plan)
     groups = []
     with tqdm(total=total, desc=f"clearance field of {spec.name!r} in {scene.name!r}", unit="pose", unit_scale=True,
               disable=None if progress is None else not progress, leave=False) as bar:  # fmt: skip
-        for parts, joints, lip, lo, step, shape in plan:
+        for g, (parts, joints, lip, lo, step, shape) in enumerate(plan):
             n = math.prod(shape)
             values = np.empty(n, np.float32)
             axes = [lo[i] + step[i] * np.arange(shape[i]) for i in range(joints)]
@@ -272,7 +287,7 @@ def build(spec: ArmSpec, scene: Scene, progress: bool | None = None) -> Clearanc
                 q = np.zeros((3, len(idx[0])))
                 for i in range(joints):
                     q[i] = axes[i][idx[i]]
-                exact = clearance(q, spec, scene, per_box=True)[list(parts)].min(axis=(0, 1))
+                exact = exact_group_clearance(q, spec, scene, [g])[0]
                 values[s : s + len(exact)] = _down(exact)
                 bar.update(len(exact))
             groups.append(FieldGroup(parts, joints, lip, lo, step, shape, values))
@@ -379,7 +394,7 @@ def _cached(path: Path, spec: ArmSpec, key: str) -> ClearanceField | None:
     if not path.exists():
         return None
     empty = np.zeros(0, np.float32)
-    shell = ClearanceField(tuple(FieldGroup(p, m, lip, *_grid(spec, m, lip), empty) for p, m, lip in chain_groups(spec)), key)
+    shell = ClearanceField(tuple(FieldGroup(*layout, empty) for layout in _layout(spec)), key)
     try:
         return _load(path, shell)
     except Exception as exc:  # a cut-short or foreign zip fails in many ways; none of them is trusted

@@ -14,7 +14,6 @@ contribute zero from then on, so their objectives stay frozen.
 from __future__ import annotations
 
 import difflib
-import functools
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
@@ -22,7 +21,7 @@ import numpy as np
 
 from assistive_arm_gym.sim.actions import check_action_mode, joint_increments, latched
 from assistive_arm_gym.sim.arm import ArmSpec, hand_components
-from assistive_arm_gym.sim.field import FIELD_MIN_LANES, chain_groups, group_clearance
+from assistive_arm_gym.sim.field import FIELD_MIN_LANES, group_clearance, levers
 from assistive_arm_gym.sim.lanes import Lanes
 from assistive_arm_gym.sim.objectives import ObjectiveConfig
 from assistive_arm_gym.sim.scene import Scene
@@ -278,7 +277,7 @@ def _collide(lanes: Lanes, q: np.ndarray, old_q: np.ndarray, spec: ArmSpec, scen
     :data:`~assistive_arm_gym.sim.field.FIELD_MIN_LANES` lanes or more, or once it is built; exact where that is
     zero or less).
     So every collision is decided exactly, and a lane's clearance is never above the truth."""
-    lever = _levers(spec).astype(q.dtype)
+    lever = levers(spec).astype(q.dtype)
     if lanes.group_clearance.shape[0] != len(lever):  # lanes started without the scene: nothing carried
         lanes.group_clearance = np.full((len(lever), len(lanes)), -np.inf, q.dtype)
     idx = slice(None) if active is None else np.flatnonzero(active)  # a slice: no copies when every lane moves
@@ -298,9 +297,3 @@ def _collide(lanes: Lanes, q: np.ndarray, old_q: np.ndarray, spec: ArmSpec, scen
 
 _ROUNDING = 1e-6
 """Taken off a carried bound at every step, m: what float32 rounding of the subtraction could add, with room."""
-
-
-@functools.lru_cache(maxsize=64)
-def _levers(spec: ArmSpec) -> np.ndarray:
-    """(G, 3): how far each part group's points move per radian of each joint (:func:`chain_groups`)."""
-    return np.stack([np.pad(lip, (0, 3 - len(lip))) for _, _, lip in chain_groups(spec)])

@@ -9,7 +9,7 @@ from collections import OrderedDict
 import numpy as np
 
 from assistive_arm_gym.sim.arm import ArmSpec
-from assistive_arm_gym.sim.field import SLACK, ClearanceField, chain_groups, exact_group_clearance, field_for, refine
+from assistive_arm_gym.sim.field import SLACK, ClearanceField, exact_group_clearance, field_for, levers, refine
 from assistive_arm_gym.sim.minimum_jerk import minimum_jerk_s
 from assistive_arm_gym.sim.scene import Scene
 
@@ -95,7 +95,7 @@ def path_is_clear(plan: np.ndarray, spec: ArmSpec, scene: Scene) -> np.ndarray:
     less is computed exactly at once: one that touches ends its path's proof (not clear). Groups apart:
     the shoulder, which no joint moves, never needs a halving."""
     n = plan.shape[1]
-    lever = np.stack([np.pad(lip, (0, 3 - len(lip))) for _, _, lip in chain_groups(spec)])  # (G, 3)
+    lever = levers(spec)  # (G, 3)
     field = field_for(spec, scene)
     width = np.array([grp.width for grp in field.groups])[:, None] + SLACK
     g = len(lever)
