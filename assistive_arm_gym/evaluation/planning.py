@@ -31,7 +31,7 @@ from assistive_arm_gym.sim.objectives import ObjectiveConfig
 from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS
 
-__all__ = ["SCENE_REFERENCE_STEPS", "ScenePlanner", "PlanningError", "has_ompl", "scene_reference_family"]
+__all__ = ["SCENE_REFERENCE_STEPS", "ScenePlanner", "PlanningError", "collision_aware", "has_ompl", "scene_reference_family"]
 
 SCENE_REFERENCE_STEPS = (4, 20, 40, 60, 80)
 """The collision-aware reference family's shortest durations, in control periods (one plan per task,
@@ -86,7 +86,7 @@ class ScenePlanner(MinimumJerkPlanner):
 
     @property
     def name(self) -> str:
-        return f"rrtconnect_minjerk_{self.steps}"
+        return f"{_NAME}{self.steps}"
 
     def plan(self, start_q: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """Joint waypoints (N, T + 1, 3) from ``start_q`` (N, 3) to ``goal`` (N, 3) (m), each clear of the scene."""
@@ -173,6 +173,14 @@ class ScenePlanner(MinimumJerkPlanner):
         if not self._free(q).all():
             raise PlanningError("the timed path touches the scene between the planner's states")
         return q
+
+
+_NAME = "rrtconnect_minjerk_"
+
+
+def collision_aware(names: Sequence[str]) -> bool:
+    """Whether a reference family of these planner names (``reference.csv``'s) is :class:`ScenePlanner`'s."""
+    return len(names) > 0 and all(str(n).startswith(_NAME) for n in names)
 
 
 def has_ompl() -> bool:

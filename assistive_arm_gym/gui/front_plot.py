@@ -13,6 +13,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import plotly.graph_objects as go
 
+from assistive_arm_gym.evaluation.planning import collision_aware
 from assistive_arm_gym.sim.objectives import OBJECTIVE_NAMES
 from assistive_arm_gym.util.strict import readable
 
@@ -70,58 +71,41 @@ def front_figure(
         """The x and y of the rows of ``P`` (stored units) in the axes' units."""
         return dict(x=P[:, ix] * fx, y=P[:, iy] * fy)
 
+    def points(P: np.ndarray, name: str, text: list[str], marker: dict, bold: str = "%{text}", **more) -> go.Scatter:
+        """Rows of ``P`` as markers that show their objectives on hover, under ``bold``."""
+        hover = f"<b>{bold}</b><br>%{{customdata}}<extra></extra>"
+        return go.Scatter(**on_axes(P), name=name, text=text, customdata=_hover(P), hovertemplate=hover, marker=marker, **more)
+
     fig = go.Figure()
-    fig.add_trace(
-        go.Scatter(
-            **on_axes(F),
-            mode="markers",
-            name=f"front ({len(ids)} controllers)",
-            text=list(ids),
-            customdata=_hover(F),
-            hovertemplate="<b>%{text}</b><br>%{customdata}<extra></extra>",
-            marker=dict(
-                size=8,
-                color=F[:, ic] * fc,
-                colorscale="Viridis",
-                colorbar=dict(title=dict(text=_title(c)), thickness=12),
-                line=dict(width=0.5, color="white"),
-            ),
-        )
-    )
+    colour = dict(
+        size=8, color=F[:, ic] * fc, colorscale="Viridis", colorbar=dict(title=dict(text=_title(c)), thickness=12),
+        line=dict(width=0.5, color="white"),
+    )  # fmt: skip
+    fig.add_trace(points(F, f"front ({len(ids)} controllers)", list(ids), colour, mode="markers"))
     by_member: dict[str, list[str]] = {}  # one marker per picked member, named by every profile that picks it
     for profile, cid in picks.items():
         if cid in ids:
             by_member.setdefault(cid, []).append(profile)
     for cid, profiles in by_member.items():
         i, label = list(ids).index(cid), ", ".join(profiles)
+        mark = dict(size=14, symbol=PICK_SYMBOLS.get(profiles[0], "circle"), color="red", line=dict(width=1, color="black"))
         fig.add_trace(
-            go.Scatter(
-                **on_axes(F[i : i + 1]),
+            points(
+                F[i : i + 1],
+                f"{label}: {cid}",
+                [label],
+                mark,
+                f"{label}: {cid}",
                 mode="markers+text",
-                name=f"{label}: {cid}",
-                text=[label],
                 textposition="top center",
                 textfont=dict(size=10),
-                customdata=_hover(F[i : i + 1]),
-                hovertemplate=f"<b>{label}: {cid}</b><br>%{{customdata}}<extra></extra>",
-                marker=dict(
-                    size=14, symbol=PICK_SYMBOLS.get(profiles[0], "circle"), color="red", line=dict(width=1, color="black")
-                ),
             )
         )
     if reference is not None and len(reference[0]):
         names, R = reference[0], np.asarray(reference[1], dtype=np.float64).reshape(-1, 3)
-        fig.add_trace(
-            go.Scatter(
-                **on_axes(R),
-                mode="markers",
-                name=f"reference: IK + minimum jerk ({reference_tasks} tasks)",
-                text=list(names),
-                customdata=_hover(R),
-                hovertemplate="<b>%{text}</b><br>%{customdata}<extra></extra>",
-                marker=dict(size=9, symbol="x", color="black"),
-            )
-        )
+        planner = "RRT-Connect (around the scene)" if collision_aware(names) else "IK"
+        name = f"reference: {planner} + minimum jerk ({reference_tasks} tasks)"
+        fig.add_trace(points(R, name, list(names), dict(size=9, symbol="x", color="black"), mode="markers"))
     if chosen is not None and chosen in ids:
         i = list(ids).index(chosen)
         fig.add_trace(

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from assistive_arm_gym.evaluation.indicators import HV_REF, HV_SCALE, dominated_by, hv_scale, hypervolume
+from assistive_arm_gym.evaluation.planning import collision_aware
 from assistive_arm_gym.report.files import figures_section
 from assistive_arm_gym.rundir.contents import read_front, read_heldout, read_reference
 from assistive_arm_gym.rundir.files import write_text
@@ -112,8 +113,7 @@ def reference_lines(
     success = np.array([float(r["success"]) for r in rows])
     ref_success = np.array([float(r["success"]) for r in ref_rows])
     beaten = [len(reference_dominators(h, s, R, ref_success)) == 0 for h, s in zip(H, success)]
-    aware = all(r["name"].startswith("rrtconnect_") for r in ref_rows)  # planning.ScenePlanner's family
-    if aware:
+    if collision_aware([r["name"] for r in ref_rows]):
         what = [
             f"The classical reference is collision-aware: OMPL's RRT-Connect in joint space around the boxes of scene "
             f"`{scene}`, simplified, then timed by a minimum-jerk profile at the joint speed limits, at {len(ref_rows)} "

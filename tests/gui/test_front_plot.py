@@ -35,6 +35,8 @@ def test_the_figure_has_titled_axes_with_units_named_picks_and_the_reference():
     np.testing.assert_allclose(front.x, F[:, 1] * 1000)  # distance shown in mm
     assert front.marker.colorbar.title.text == "time (steps)"
     assert front.customdata[2] == "time 55.5 steps<br>distance 10.1 mm<br>stability 1.12 m/s"
+    aware = front_figure(F, IDS, {}, (["rrtconnect_minjerk_4"], np.array([[21.0, 0.09, 5.2]])))
+    assert aware.data[1].name == "reference: RRT-Connect (around the scene) + minimum jerk (held-out tasks)"
     time_on_x = front_figure(F, IDS, {}, x="f_time", y="f_distance")
     assert time_on_x.data[0].marker.colorbar.title.text == "stability (m/s)"
     with pytest.raises(ValueError, match="two different objectives"):
