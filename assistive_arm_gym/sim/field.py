@@ -27,6 +27,7 @@ warning, never used.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import json
@@ -90,6 +91,8 @@ class FieldGroup:
     step: np.ndarray
     shape: tuple[int, ...]
     values: np.ndarray
+    _per_dtype: dict = dataclasses.field(default_factory=dict, init=False, repr=False, compare=False)
+    """The lookup's constants in each dtype asked for (every step asks again)."""
 
     @property
     def width(self) -> float:
@@ -100,14 +103,19 @@ class FieldGroup:
         """A lower bound of the group's clearance at each pose of ``q`` (3, N), in ``q``'s dtype."""
         if self.joints == 0:
             return np.full(q.shape[1], self.values[0], q.dtype)
-        m, dtype = self.joints, q.dtype
-        t = (q[:m] - self.lo.astype(dtype)[:, None]) * (1.0 / self.step).astype(dtype)[:, None]
-        r = np.clip(np.rint(t), 0, np.array(self.shape, dtype)[:, None] - 1)
-        lever = (self.lipschitz * self.step).astype(dtype)[:, None]
+        lo, inv, top, lever, strides = self._constants(q.dtype)
+        t = (q[: self.joints] - lo) * inv
+        r = np.clip(np.rint(t), 0, top)
         margin = (np.abs(t - r) * lever).sum(axis=0)
-        strides = np.cumprod((self.shape[1:] + (1,))[::-1])[::-1].astype(dtype)  # row-major, exact below 2^24
-        flat = np.nan_to_num((r * strides[:, None]).sum(axis=0), nan=0.0).astype(np.intp)  # NaN (a failed IK): its bound is NaN
-        return self.values.take(flat).astype(dtype, copy=False) - margin
+        flat = np.nan_to_num((r * strides).sum(axis=0), nan=0.0).astype(np.intp)  # NaN (a failed IK): its bound is NaN
+        return self.values.take(flat).astype(q.dtype, copy=False) - margin
+
+    def _constants(self, dtype: np.dtype) -> tuple[np.ndarray, ...]:
+        if dtype not in self._per_dtype:
+            strides = np.cumprod((self.shape[1:] + (1,))[::-1])[::-1]  # row-major, exact below 2^24
+            columns = (self.lo, 1.0 / self.step, np.array(self.shape) - 1, self.lipschitz * self.step, strides)
+            self._per_dtype[dtype] = tuple(np.asarray(v).astype(dtype)[:, None] for v in columns)
+        return self._per_dtype[dtype]
 
 
 @dataclass(frozen=True)
