@@ -51,7 +51,18 @@ import numpy as np
 from assistive_arm_gym.util.input_file import read_input
 from assistive_arm_gym.util.strict import check_keys, check_name, finite_number, parse_toml, strict_float, toml_str
 
-__all__ = ["read_arm_file", "write_arm_file", "read_urdf", "write_urdf", "urdf_extras"]
+__all__ = [
+    "read_arm_file",
+    "read_bytes",
+    "read_urdf",
+    "rpy_matrix",
+    "urdf_extras",
+    "urdf_floats",
+    "urdf_joints",
+    "urdf_origin",
+    "write_arm_file",
+    "write_urdf",
+]
 
 _TOP = {"name", "dt", "max_joint_speed", "home", "hand_radius", "joints", "workspace", "wrist"}
 _JOINT = {"name", "a", "d", "alpha", "offset", "qlim", "radius"}
@@ -69,7 +80,7 @@ def _numbers(v: Any, n: int, where: str) -> tuple[float, ...]:
     return tuple(finite_number(x, f"{where}[{i}]") for i, x in enumerate(v))
 
 
-def _read_bytes(path: Path, what: str) -> bytes:
+def read_bytes(path: Path, what: str) -> bytes:
     try:
         return read_input(path, what, MAX_FILE_BYTES)
     except FileNotFoundError as exc:
@@ -80,7 +91,7 @@ def read_arm_file(path: str | Path) -> dict:
     """The arm of a TOML arm file as ``ArmSpec.to_dict`` gives it; ``ValueError`` saying what is wrong."""
     path = Path(path)
     try:
-        data = parse_toml(_read_bytes(path, "arm file").decode("utf-8"))
+        data = parse_toml(read_bytes(path, "arm file").decode("utf-8"))
     except (ValueError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: not a TOML arm file ({exc})") from None
     try:
@@ -299,7 +310,7 @@ def write_urdf(spec: dict, name: str, radius: float) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _floats(text: str | None, n: int, where: str) -> np.ndarray:
+def urdf_floats(text: str | None, n: int, where: str) -> np.ndarray:
     """``n`` decimal numbers of a URDF attribute, read by the project's one strict parser (``0_1``, ``nan``: refused)."""
     try:
         v = np.array([strict_float(x) for x in (text or " ".join(["0"] * n)).split()], dtype=np.float64)
@@ -310,7 +321,8 @@ def _floats(text: str | None, n: int, where: str) -> np.ndarray:
     return v
 
 
-def _rpy(r: float, p: float, y: float) -> np.ndarray:
+def rpy_matrix(r: float, p: float, y: float) -> np.ndarray:
+    """The rotation ``Rz(y) Ry(p) Rx(r)`` of URDF's roll, pitch, yaw."""
     cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
     return np.array(
         [
@@ -321,12 +333,12 @@ def _rpy(r: float, p: float, y: float) -> np.ndarray:
     )
 
 
-def _origin(el: ET.Element, where: str) -> np.ndarray:
+def urdf_origin(el: ET.Element, where: str) -> np.ndarray:
     T = np.eye(4)
     o = el.find("origin")
     if o is not None:
-        T[:3, :3] = _rpy(*_floats(o.get("rpy"), 3, f"{where} origin rpy"))
-        T[:3, 3] = _floats(o.get("xyz"), 3, f"{where} origin xyz")
+        T[:3, :3] = rpy_matrix(*urdf_floats(o.get("rpy"), 3, f"{where} origin rpy"))
+        T[:3, 3] = urdf_floats(o.get("xyz"), 3, f"{where} origin xyz")
     return T
 
 
@@ -340,7 +352,7 @@ def read_urdf(path: str | Path, name: str | None = None) -> dict:
     ``wrist_pitch``)."""
     path = Path(path)
     try:
-        root = ET.fromstring(_read_bytes(path, "URDF file"))
+        root = ET.fromstring(read_bytes(path, "URDF file"))
     except ET.ParseError as exc:
         raise ValueError(f"{path}: not a URDF ({exc})") from None
     try:
@@ -349,7 +361,7 @@ def read_urdf(path: str | Path, name: str | None = None) -> dict:
         raise ValueError(f"{path}: {exc}") from None
 
 
-def _joints_by_parent(root: ET.Element) -> tuple[dict[str, list[ET.Element]], str]:
+def urdf_joints(root: ET.Element) -> tuple[dict[str, list[ET.Element]], str]:
     """The URDF's joints by their parent link, and its one root link (at most :data:`MAX_URDF_JOINTS` joints)."""
     joints = root.findall("joint")
     if len(joints) > MAX_URDF_JOINTS:
@@ -371,7 +383,7 @@ def _joints_by_parent(root: ET.Element) -> tuple[dict[str, list[ET.Element]], st
 def _urdf_spec(root: ET.Element, name: str | None) -> dict:
     if root.tag != "robot":
         raise ValueError(f"the root element is <{root.tag}>, not <robot>")
-    by_parent, first = _joints_by_parent(root)
+    by_parent, first = urdf_joints(root)
     link, T_fixed = first, np.eye(4)
     revolute: list[tuple[str, tuple[float, float], float]] = []
     fixed_between: list[np.ndarray] = []
@@ -382,12 +394,12 @@ def _urdf_spec(root: ET.Element, name: str | None) -> dict:
             raise ValueError(f"link {link!r} branches into {len(nxt)} joints; a serial chain is needed")
         j = nxt[0]
         kind, jname = j.get("type"), j.get("name", "")
-        T = _origin(j, f"joint {jname!r}")
+        T = urdf_origin(j, f"joint {jname!r}")
         if kind == "fixed":
             T_fixed = T_fixed @ T
         elif kind in ("revolute", "continuous"):
             ax = j.find("axis")
-            axis = _floats(ax.get("xyz") if ax is not None else "1 0 0", 3, f"joint {jname!r} axis")
+            axis = urdf_floats(ax.get("xyz") if ax is not None else "1 0 0", 3, f"joint {jname!r} axis")
             if not np.allclose(axis, (0, 0, 1), atol=1e-9):
                 raise ValueError(f"joint {jname!r} turns about {axis.tolist()}; D-H joints turn about their frame's z (0 0 1)")
             T_fixed = T_fixed @ T
@@ -402,9 +414,9 @@ def _urdf_spec(root: ET.Element, name: str | None) -> dict:
                 lo, hi, vel = -np.pi, np.pi, float("nan")
             else:
                 lo, hi = (
-                    float(v) for v in _floats(f"{lim.get('lower', '0')} {lim.get('upper', '0')}", 2, f"joint {jname!r} limit")
+                    float(v) for v in urdf_floats(f"{lim.get('lower', '0')} {lim.get('upper', '0')}", 2, f"joint {jname!r} limit")
                 )
-                vel = float(_floats(lim.get("velocity", "1e300"), 1, f"joint {jname!r} velocity")[0])
+                vel = float(urdf_floats(lim.get("velocity", "1e300"), 1, f"joint {jname!r} velocity")[0])
             revolute.append((jname, (lo, hi), vel))
         else:
             raise ValueError(f"joint {jname!r} is {kind!r}; only revolute, continuous and fixed joints map to D-H rows")
@@ -433,7 +445,7 @@ def _urdf_spec(root: ET.Element, name: str | None) -> dict:
 
     def extra(key: str, n: int, text: bool = False) -> Any:
         value = extras.get(key) if extras is not None else None
-        return value if text or value is None else _floats(value, n, f"<{EXTRAS_TAG}> {key}")
+        return value if text or value is None else urdf_floats(value, n, f"<{EXTRAS_TAG}> {key}")
 
     text = extras.get("max_joint_speed") if extras is not None else None
     speed = extra("max_joint_speed", 3 if text is not None and len(text.split()) == 3 else 1)

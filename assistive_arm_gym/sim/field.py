@@ -150,7 +150,7 @@ def group_clearance(
     exact. Either way never above the truth, and exact wherever a group is within ``exact_below`` of
     the scene, so a verdict ``clearance > exact_below`` is the same both ways."""
     if not (has_field(spec, scene) if use_field is None else use_field):
-        return exact_group_clearance(q, spec, scene)
+        return exact_group_clearance(q, spec, scene, exact_below=exact_below)
     out = field_for(spec, scene).bounds(q)
     refine(out, q, spec, scene, exact_below)
     return out
@@ -164,7 +164,7 @@ def refine(out: np.ndarray, q: np.ndarray, spec: ArmSpec, scene: Scene, exact_be
     exact = np.zeros(out.shape, bool)
     if len(near):
         rows = np.flatnonzero(need[:, near].any(axis=1))
-        out[np.ix_(rows, near)] = exact_group_clearance(q[:, near], spec, scene, rows)
+        out[np.ix_(rows, near)] = exact_group_clearance(q[:, near], spec, scene, rows, exact_below)
         exact[np.ix_(rows, near)] = True
     return exact
 
@@ -175,14 +175,19 @@ def arm_clearance(q: np.ndarray, spec: ArmSpec, scene: Scene, exact_below: float
 
 
 def exact_group_clearance(
-    q: np.ndarray, spec: ArmSpec, scene: Scene, rows: Sequence[int] | np.ndarray | None = None
+    q: np.ndarray,
+    spec: ArmSpec,
+    scene: Scene,
+    rows: Sequence[int] | np.ndarray | None = None,
+    exact_below: float = np.inf,
 ) -> np.ndarray:
     """Each part group's exact clearance at each pose of ``q`` (3, N), (G, N), m (``rows``: only those groups).
-    Only their parts are solved; the parts no joint moves are solved once."""
+    Only their parts are solved; the parts no joint moves are solved once. A scene's cylinders and meshes
+    are exact below ``exact_below``, above it their lower bound (:func:`~assistive_arm_gym.sim.scene.clearance`)."""
     groups = chain_groups(spec)
     rows = list(range(len(groups)) if rows is None else np.asarray(rows).tolist())
     moving = sorted({k for g in rows if groups[g][1] for k in groups[g][0]})
-    per = clearance(q, spec, scene, per_box=True, parts=moving).min(axis=1) if moving else None  # (parts, N)
+    per = clearance(q, spec, scene, per_box=True, parts=moving, mesh_exact_below=exact_below).min(axis=1) if moving else None
     out = np.empty((len(rows), q.shape[1]), q.dtype)
     for i, g in enumerate(rows):
         parts, joints, _ = groups[g]
@@ -268,7 +273,9 @@ def _grid(spec: ArmSpec, joints: int, lip: np.ndarray) -> tuple[np.ndarray, np.n
 
 def field_key(spec: ArmSpec, scene: Scene) -> str:
     """What a field depends on, hashed: the arm, the scene, the grid sizes and the file format."""
-    text = json.dumps({"arm": spec.to_dict(), "scene": scene.to_dict(), "vertices": VERTICES, "format": FORMAT}, sort_keys=True)
+    what = {"arm": spec.to_dict(), "scene": scene.to_dict(), "vertices": VERTICES, "format": FORMAT}
+    what["triangles"] = [m.digest for m in scene.meshes]  # a mesh file edited in place is another scene
+    text = json.dumps(what, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -295,7 +302,7 @@ def build(spec: ArmSpec, scene: Scene, progress: bool | None = None) -> Clearanc
                 q = np.zeros((3, len(idx[0])))
                 for i in range(joints):
                     q[i] = axes[i][idx[i]]
-                exact = exact_group_clearance(q, spec, scene, [g])[0]
+                exact = exact_group_clearance(q, spec, scene, [g], exact_below=-np.inf)[0]  # meshes: their bound
                 values[s : s + len(exact)] = _down(exact)
                 bar.update(len(exact))
             groups.append(FieldGroup(parts, joints, lip, lo, step, shape, values))

@@ -129,7 +129,7 @@ class Lanes:
         hand = hand_components(q, spec)
         n = q.shape[1]
         dist = np.sqrt(((goal - hand) ** 2).sum(axis=0))
-        groups = np.zeros((0, n), dtype) if scene is None else exact_group_clearance(q, spec, scene)
+        groups = np.zeros((0, n), dtype) if scene is None else exact_group_clearance(q, spec, scene, exact_below=0.0)
         clear = np.full(n, np.inf, dtype) if scene is None else groups.min(axis=0)
         hit = clear <= 0
         return cls(

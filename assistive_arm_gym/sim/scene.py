@@ -17,6 +17,16 @@ A scene file (TOML, metres and radians in the arm's frame)::
     a = [0.6, 0.1, -0.45]            # the segment's ends
     b = [0.6, 0.1, -0.1]
     radius = 0.17
+    [[cylinders]]                    # one table per cylinder: the disc of radius about a, swept to b (a leg)
+    name = "leg"
+    a = [0.3, 0.5, -1.1]
+    b = [0.3, 0.5, -0.42]
+    radius = 0.03
+    [[meshes]]                       # one table per triangle mesh (STL, OBJ, PLY; watertight)
+    name = "tray"
+    file = "tray_table.stl"          # relative to the scene file
+    pose = [0.3, 0.2, -0.4, 0, 0, 0] # optional: x, y, z (m), then roll, pitch, yaw (rad), applied after scale
+    scale = 0.001                    # optional: a number or [sx, sy, sz] (a file in mm: 0.001)
 
 The arm is a chain of capsules, one along each non-zero part of each D-H row (``d`` along the
 previous z axis, then ``a`` along the new x axis), of the joint's radius, and a sphere at the
@@ -35,12 +45,14 @@ piecewise-linear function at the ends and where two of its six lines cross. Ever
 solved at once in numpy. A sphere or a capsule is a segment too (of length zero for a sphere): the
 distance between two segments has a closed form (the nearest points of the two lines, clamped to the
 segments), less both radii, which inside is minus the depth along the line between the nearest points.
+Cylinders and meshes are triangles (:mod:`assistive_arm_gym.sim.mesh`: a cylinder is the prism of 64
+sides that holds it).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -48,12 +60,15 @@ from typing import Any
 import numpy as np
 
 from assistive_arm_gym.sim.arm import LINK_RADIUS, ArmSpec, wrist_angle
+from assistive_arm_gym.sim.mesh import Mesh, checked_mesh, cylinder_mesh, load_mesh, mesh_clearance, segment_distance
+from assistive_arm_gym.sim.urdf_geometry import urdf_collisions
 from assistive_arm_gym.util.input_file import MIB, read_input
 from assistive_arm_gym.util.strict import check_keys, check_name, finite_number, parse_toml, toml_str
 
 __all__ = [
     "Box",
     "Capsule",
+    "Mesh",
     "Scene",
     "Sphere",
     "arm_chain",
@@ -144,8 +159,14 @@ class Sphere(Capsule):
         return {"name": self.name, "center": list(self.a), "radius": self.radius}
 
 
-_SHAPES = {"boxes": (Box, ("name", "center", "size"), ("yaw",)), "spheres": (Sphere, ("name", "center", "radius"), ()),
-           "capsules": (Capsule, ("name", "a", "b", "radius"), ())}  # fmt: skip
+_Table = tuple[Callable[..., Any], tuple[str, ...], tuple[str, ...]]
+_SHAPES: dict[str, _Table] = {"boxes": (Box, ("name", "center", "size"), ("yaw",)),
+           "spheres": (Sphere, ("name", "center", "radius"), ()),
+           "capsules": (Capsule, ("name", "a", "b", "radius"), ()),
+           "cylinders": (cylinder_mesh, ("name", "a", "b", "radius"), ()),
+           "meshes": (load_mesh, ("name", "file"), ("pose", "scale"))}  # fmt: skip
+"""A scene file's tables: what makes each row, its keys and its optional keys (cylinders and meshes become :class:`Mesh`)."""
+_KINDS = {"boxes": Box, "spheres": Sphere, "capsules": Capsule, "meshes": Mesh}
 
 
 @dataclass(frozen=True)
@@ -156,16 +177,20 @@ class Scene:
     name: str = "scene"
     spheres: tuple[Sphere, ...] = field(default_factory=tuple)
     capsules: tuple[Capsule, ...] = field(default_factory=tuple)
+    meshes: tuple[Mesh, ...] = field(default_factory=tuple)
+    """Cylinders and triangle meshes (:mod:`~assistive_arm_gym.sim.mesh`)."""
+    urdf: str = ""
+    """The URDF file the shapes are the collision geometry of (:meth:`from_urdf`), or empty."""
 
     def __post_init__(self) -> None:
-        for key, (kind, _, _) in _SHAPES.items():
+        for key, kind in _KINDS.items():
             shapes = tuple(getattr(self, key))
             if not all(isinstance(b, kind) for b in shapes) or (kind is Capsule and any(isinstance(b, Sphere) for b in shapes)):
                 raise ValueError(f"Scene.{key} must be {kind.__name__} values")
             object.__setattr__(self, key, shapes)
         n = len(self.shapes)
         if not 1 <= n <= MAX_BOXES:
-            raise ValueError(f"a scene holds 1 to {MAX_BOXES} shapes (boxes, spheres, capsules), got {n}")
+            raise ValueError(f"a scene holds 1 to {MAX_BOXES} shapes (boxes, spheres, capsules, cylinders, meshes), got {n}")
         names = [b.name for b in self.shapes]
         twice = sorted({n for n in names if names.count(n) > 1})
         if twice:
@@ -173,9 +198,9 @@ class Scene:
         check_name(self.name, "Scene.name")
 
     @property
-    def shapes(self) -> tuple[Box | Capsule, ...]:
-        """Every shape, boxes first, then spheres, then capsules: the order of :func:`clearance`'s ``per_box``."""
-        return (*self.boxes, *self.spheres, *self.capsules)
+    def shapes(self) -> tuple[Box | Capsule | Mesh, ...]:
+        """Every shape: boxes, spheres, capsules, then cylinders and meshes: the order of :func:`clearance`'s ``per_box``."""
+        return (*self.boxes, *self.spheres, *self.capsules, *self.meshes)
 
     @property
     def rounds(self) -> tuple[Capsule, ...]:
@@ -183,30 +208,42 @@ class Scene:
         return (*self.spheres, *self.capsules)
 
     def describe(self, i: int) -> str:
-        """Shape ``i`` of :attr:`shapes` for a message: ``"box 'table'"``, ``"sphere 'head'"``."""
+        """Shape ``i`` of :attr:`shapes` for a message: ``"box 'table'"``, ``"sphere 'head'"``, ``"mesh 'tray'"``."""
         shape = self.shapes[i]
         return f"{'box' if isinstance(shape, Box) else shape.kind} {shape.name!r}"
 
     def to_dict(self) -> dict:
         out: dict[str, Any] = {"name": self.name}
-        if self.boxes or not (self.spheres or self.capsules):
+        if self.urdf:
+            return out | {"urdf": self.urdf}
+        if self.boxes or not (self.spheres or self.capsules or self.meshes):
             out["boxes"] = [{"name": b.name, "center": list(b.center), "size": list(b.size), "yaw": b.yaw} for b in self.boxes]
-        if self.spheres:
-            out["spheres"] = [b.to_dict() for b in self.spheres]
-        if self.capsules:
-            out["capsules"] = [b.to_dict() for b in self.capsules]
+        for key, rows in (("spheres", self.spheres), ("capsules", self.capsules)):
+            if rows:
+                out[key] = [b.to_dict() for b in rows]
+        for key, kind in (("cylinders", "cylinder"), ("meshes", "mesh")):
+            made = [m.to_dict() for m in self.meshes if m.kind == kind]
+            if made:
+                out[key] = made
         return out
 
     @classmethod
-    def from_dict(cls, data: Any) -> Scene:
-        """The scene of :meth:`to_dict` or of a parsed scene file; ``ValueError`` saying what is wrong."""
+    def from_dict(cls, data: Any, base: Path | None = None) -> Scene:
+        """The scene of :meth:`to_dict` or of a parsed scene file (mesh files relative to ``base``);
+        ``ValueError`` saying what is wrong."""
         if not isinstance(data, dict):
-            raise ValueError("a scene is a table with [[boxes]], [[spheres]] or [[capsules]]")
-        check_keys(data, {"name", *_SHAPES}, "scene")
+            raise ValueError("a scene is a table with [[boxes]], [[spheres]], [[capsules]], [[cylinders]] or [[meshes]]")
+        check_keys(data, {"name", "urdf", *_SHAPES}, "scene")
+        if "urdf" in data:
+            check_keys(data, {"name", "urdf"}, "a scene from a URDF")
+            if not isinstance(data["urdf"], str):
+                raise ValueError(f"urdf must be a file name, got {data['urdf']!r:.40}")
+            path = Path(data["urdf"]) if base is None else base / data["urdf"]
+            return cls.from_urdf(path, name=data.get("name"))
         found: dict[str, list] = {}
         for key, (kind, needed, optional) in _SHAPES.items():
             rows = data.get(key, [])
-            what = key[:-2] if key == "boxes" else key[:-1]
+            what = {"boxes": "box", "meshes": "mesh"}.get(key, key[:-1])
             if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
                 raise ValueError(f"[[{key}]] must be tables ({', '.join(needed + optional)})")
             found[key] = []
@@ -215,14 +252,17 @@ class Scene:
                 missing = [k for k in needed if k not in r]
                 if missing:
                     raise ValueError(f"{what} {i}: missing {missing[0]!r}")
-                found[key].append(kind(**r))
+                if key in ("cylinders", "meshes"):
+                    check_name(r["name"], f"a {what}'s name")
+                found[key].append(kind(**r, base=base) if key == "meshes" else kind(**r))
         if not any(found.values()):
-            raise ValueError("a scene needs one or more [[boxes]], [[spheres]] or [[capsules]] tables")
+            raise ValueError("a scene needs one or more [[boxes]], [[spheres]], [[capsules]], [[cylinders]] or [[meshes]] tables")
         return cls(
             boxes=tuple(found["boxes"]),
             name=data.get("name", "scene"),
             spheres=tuple(found["spheres"]),
             capsules=tuple(found["capsules"]),
+            meshes=tuple(found["cylinders"] + found["meshes"]),
         )
 
     @classmethod
@@ -234,24 +274,47 @@ class Scene:
         except FileNotFoundError as exc:
             raise ValueError(str(exc)) from None
         try:
-            return cls.from_dict(parse_toml(raw.decode("utf-8")))
+            return cls.from_dict(parse_toml(raw.decode("utf-8")), base=path.parent)
         except (ValueError, UnicodeDecodeError) as exc:
             raise ValueError(f"{path}: {exc}") from None
+
+    @classmethod
+    def from_urdf(cls, path: str | Path, name: str | None = None) -> Scene:
+        """The collision geometry of a URDF as a scene (every link's ``<collision>`` boxes, spheres, cylinders
+        and meshes, placed by the joints' origins at zero angles, in the root link's frame, which is taken
+        as the arm's); ``ValueError`` in one line saying what does not fit. A box turned other than about z
+        becomes a mesh of its 12 triangles."""
+        path = Path(path)
+        try:
+            robot, rows = urdf_collisions(path)
+            shapes = [checked_mesh(*row[1:]) if row[0] == "triangles" else _SHAPES[row[0]][0](**row[1]) for row in rows]
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from None
+        if not shapes:
+            raise ValueError(f"{path}: no <collision> geometry to make a scene of")
+        kinds: dict[type, list] = {Box: [], Sphere: [], Mesh: []}
+        for shape in shapes:
+            kinds[type(shape)].append(shape)
+        return cls(tuple(kinds[Box]), name or robot, tuple(kinds[Sphere]), (), tuple(kinds[Mesh]), str(path.resolve()))
 
     def to_file(self, path: str | Path) -> Path:
         """Write the scene as a TOML file :meth:`from_file` reads back to this scene."""
         lines = [f"name = {toml_str(self.name)}"]
-        for b in self.boxes:
-            lines += ["", "[[boxes]]", f"name = {toml_str(b.name)}", f"center = [{', '.join(map(repr, b.center))}]"]
-            lines += [f"size = [{', '.join(map(repr, b.size))}]", f"yaw = {b.yaw!r}"]
-        for key, rows in (("spheres", self.spheres), ("capsules", self.capsules)):
-            for r in rows:
-                d = r.to_dict()
+        for key, rows in self.to_dict().items():
+            if key == "name":
+                continue
+            for d in rows:
                 lines += ["", f"[[{key}]]", f"name = {toml_str(d.pop('name'))}"]
-                lines += [f"{k} = [{', '.join(map(repr, v))}]" if isinstance(v, list) else f"{k} = {v!r}" for k, v in d.items()]
+                lines += [f"{k} = {_toml_value(v)}" for k, v in d.items()]
         path = Path(path)
         path.write_text("\n".join(lines) + "\n")
         return path
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, list):
+        return f"[{', '.join(map(repr, v))}]"
+    return toml_str(v) if isinstance(v, str) else repr(v)
 
 
 def arm_chain(q: np.ndarray, spec: ArmSpec) -> tuple[list[np.ndarray], np.ndarray]:
@@ -326,7 +389,8 @@ def check_free(start_q: np.ndarray, goal: np.ndarray, spec: ArmSpec, scene: Scen
     into = [
         float(segment_box_distance(_to_box(g, b, np.float64), _to_box(g, b, np.float64), b.half[:, None])[0]) for b in scene.boxes
     ]
-    into += [float(_segment_distance(g, g, np.array(r.a)[:, None], np.array(r.b)[:, None])[0]) - r.radius for r in scene.rounds]
+    into += [float(segment_distance(g, g, np.array(r.a)[:, None], np.array(r.b)[:, None])[0]) - r.radius for r in scene.rounds]
+    into += [float(mesh_clearance(g, g, 0.0, m)[0]) for m in scene.meshes]
     for i, d in enumerate(into):
         if d - spec.hand_sphere <= 0:
             raise ValueError(f"the goal puts the hand {-(d - spec.hand_sphere) * 1000:.1f} mm into {scene.describe(i)}")
@@ -402,6 +466,7 @@ def clearance(
     per_box: bool = False,
     exact_below: float = np.inf,
     parts: Sequence[int] | None = None,
+    mesh_exact_below: float = np.inf,
 ) -> np.ndarray:
     """Each lane's clearance (N,), m, for component-major joint angles ``q`` (3, N): the signed distance
     from the arm's nearest capsule or hand sphere to the nearest box (``per_box``: (S, B, N), every
@@ -411,12 +476,14 @@ def clearance(
     capsule whose ends are ``n_a``, ``n_b`` from a box is at least ``(n_a + n_b - length) / 2`` from it,
     which spares the exact solve where that is far enough. Every part and box is one column of one
     solve (in chunks of lanes), so a call on a few lanes costs a few dozen numpy operations, not that
-    many per part and box."""
+    many per part and box. Cylinders and meshes are exact below ``mesh_exact_below`` (and
+    ``exact_below``), their grid's lower bound above it (:func:`~assistive_arm_gym.sim.mesh.mesh_clearance`;
+    ``-inf``: the bound everywhere, which costs one gather a point)."""
     points, radii = arm_chain(q, spec)
     n, dtype = q.shape[1], q.dtype
     which = np.arange(len(radii)) if parts is None else np.asarray(parts, dtype=np.intp)
     s_parts, n_boxes, rounds = len(which), len(scene.boxes), scene.rounds
-    out = np.empty((s_parts, n_boxes + len(rounds), n), dtype)
+    out = np.empty((s_parts, n_boxes + len(rounds) + len(scene.meshes), n), dtype)
     rad = radii[which, None, None]  # (S, 1, 1), float64 as it always was: float32 lanes round once, at the end
     chain = np.stack([np.broadcast_to(p, (3, n)) for p in points], axis=1)  # (3, K, N)
     if n_boxes:
@@ -426,7 +493,15 @@ def clearance(
         starts = chain[:, which, None]
         c = np.array([r.a for r in rounds], dtype).T[:, None, :, None]  # (3, 1, O, 1)
         d = np.array([r.b for r in rounds], dtype).T[:, None, :, None]
-        out[:, n_boxes:] = _segment_distance(starts, ends, c, d) - rad - np.array([r.radius for r in rounds])[None, :, None]
+        out[:, n_boxes : n_boxes + len(rounds)] = (
+            segment_distance(starts, ends, c, d) - rad - np.array([r.radius for r in rounds])[None, :, None]
+        )
+    if scene.meshes:
+        below = min(exact_below, mesh_exact_below)
+        ends = np.concatenate([chain[:, 1:], chain[:, -1:]], axis=1)
+        for i, k in enumerate(which):
+            for j, mesh in enumerate(scene.meshes, n_boxes + len(rounds)):
+                out[i, j] = mesh_clearance(chain[:, k], ends[:, k], radii[k], mesh, below)
     return out if per_box else out.min(axis=(0, 1))
 
 
@@ -454,26 +529,6 @@ def _box_clearance(chain, which, rad, boxes, exact_below, dtype) -> np.ndarray:
         below = np.broadcast_to(exact_below + rad, shape).reshape(-1)
         out[:, :, cols] = _solve(a2, b2 - a2, hb, ea, eb, na, nb, below).reshape(shape) - rad
     return out
-
-
-def _segment_distance(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray) -> np.ndarray:
-    """The distance between segments ``p1 -> q1`` and ``p2 -> q2`` (component-major, broadcast), exactly: the
-    nearest points of the two lines clamped to the segments (Ericson, *Real-Time Collision Detection* 5.1.9);
-    a segment of length zero is a point."""
-    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a, e = (d1 * d1).sum(axis=0), (d2 * d2).sum(axis=0)
-    b, c, f = (d1 * d2).sum(axis=0), (d1 * r).sum(axis=0), (d2 * r).sum(axis=0)
-    point1, point2 = a <= 1e-18, e <= 1e-18
-    with np.errstate(divide="ignore", invalid="ignore"):
-        denom = a * e - b * b
-        s = np.where(denom > 1e-12 * a * e, np.clip((b * f - c * e) / denom, 0.0, 1.0), 0.0)  # parallel: any s
-        s = np.where(point1, 0.0, np.where(point2, np.clip(-c / a, 0.0, 1.0), s))
-        t = np.where(point2, 0.0, (b * s + f) / e)
-        s = np.where(~point1 & (t < 0.0), np.clip(-c / a, 0.0, 1.0), s)  # t clamped: s again for that end
-        s = np.where(~point1 & (t > 1.0), np.clip((b - c) / a, 0.0, 1.0), s)
-        t = np.clip(t, 0.0, 1.0)
-    gap = (p1 + s * d1) - (p2 + t * d2)
-    return np.sqrt(np.square(gap).sum(axis=0))
 
 
 _COLUMNS = 1 << 16

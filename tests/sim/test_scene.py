@@ -341,7 +341,7 @@ def test_a_scene_file_holds_boxes_spheres_and_capsules(tmp_path):
     with pytest.raises(ValueError, match="capsule 1: missing 'b'"):
         Scene.from_file(path)
     path.write_text('name = "empty"\n')
-    with pytest.raises(ValueError, match=r"one or more \[\[boxes\]\], \[\[spheres\]\] or \[\[capsules\]\]"):
+    with pytest.raises(ValueError, match=r"one or more \[\[boxes\]\], \[\[spheres\]\], .* or \[\[meshes\]\]"):
         Scene.from_file(path)
 
 
