@@ -1,6 +1,7 @@
 """The GUI's 3-D view: the arm as the solids the collision check uses (each link a capsule of its radius, the
-hand a sphere; red where a pose touches a box), the scene's boxes, the workspace, start, goal and the hand's
-path; and the checks a task gets in a scene (the env's own: :func:`~assistive_arm_gym.sim.scene.check_free`)."""
+hand a sphere; red where a pose touches the scene), the scene's shapes (boxes, spheres, capsules, cylinders,
+meshes), the workspace, start, goal and the hand's path; and the checks a task gets in a scene (the env's
+own: :func:`~assistive_arm_gym.sim.scene.check_free`)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.mesh import Mesh
 from assistive_arm_gym.sim.scene import Scene, arm_segments, check_free, nearest
 
 __all__ = ["SceneView", "BLUE", "GREEN", "GREY", "RED", "LINK"]
@@ -24,10 +26,10 @@ class SceneView:
     def __init__(self, server, spec: ArmSpec, scene: Scene | None, goal: np.ndarray):
         self.server, self.spec = server, spec
         self.scene = scene
-        """The boxes the arm must not touch (``--scene`` or the run's own), or ``None``: free space."""
+        """The shapes the arm must not touch (``--scene`` or the run's own), or ``None``: free space."""
         self.box_handles: dict[str, Any] = {}
         self.links: Any = None
-        """The arm's links as last drawn (their colour says whether the pose touches a box)."""
+        """The arm's links as last drawn (their colour says whether the pose touches the scene)."""
         sc = server.scene
         sc.set_up_direction("+z")
         server.initial_camera.position = (1.1, -1.5, 0.5)
@@ -48,6 +50,8 @@ class SceneView:
                 )
             for shape in scene.rounds:  # spheres and capsules, as trimesh makes them
                 self.box_handles[shape.name] = self._round(shape)
+            for mesh in scene.meshes:  # cylinders and triangle meshes, as their own triangles
+                self.box_handles[mesh.name] = self._mesh(mesh)
         sc.add_icosphere("/workspace", radius=spec.reach, color=(120, 160, 220), opacity=0.08, position=tuple(spec.shoulder))
         self.start_marker = sc.add_icosphere("/start", radius=0.02, color=BLUE, position=(0.0, 0.0, 0.0))
         self.goal_marker = sc.add_icosphere("/goal_marker", radius=0.025, color=GREEN, position=tuple(goal))
@@ -77,6 +81,17 @@ class SceneView:
             opacity=0.6,
             position=tuple((a + b) / 2),
             wxyz=_z_to(b - a),
+        )
+
+    def _mesh(self, mesh: Mesh) -> Any:
+        """A cylinder or triangle mesh of the scene, each triangle its own three corners (already in the arm's frame)."""
+        t = len(mesh.triangles)
+        return self.server.scene.add_mesh_simple(
+            f"/scene/{mesh.name}",
+            mesh.triangles.reshape(-1, 3).astype(np.float32),
+            np.arange(3 * t, dtype=np.uint32).reshape(t, 3),
+            color=BOX_COLOUR,
+            opacity=0.6,
         )
 
     def _solids(self) -> list[Any]:
@@ -112,7 +127,7 @@ class SceneView:
             check_free(start_q, goal, self.spec, self.scene)
 
     def draw_arm(self, q: np.ndarray) -> None:
-        """Draw the arm at the pose ``q`` (3,): its capsules and hand sphere moved there, red if it touches a box
+        """Draw the arm at the pose ``q`` (3,): its capsules and hand sphere moved there, red if it touches the scene
         (with a wrist: its tool to the tip too)."""
         starts, ends, _ = arm_segments(np.asarray(q, dtype=np.float64).reshape(3, 1), self.spec)
         hit = self.touching(q) is not None

@@ -1,5 +1,5 @@
-"""The GUI in a scene (no browser: the server's own state): the boxes drawn, a colliding motion said and drawn red,
-a goal in a box refused, and a colliding motion never sent to the real arm."""
+"""The GUI in a scene (no browser: the server's own state): the shapes drawn (a mesh as its triangles), a colliding
+motion said and drawn red, a goal in a shape refused, and a colliding motion never sent to the real arm."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 pytest.importorskip("viser", reason="the [gui] extra is not installed")
 
 from assistive_arm_gym.gui import GuiConfig, serve
-from assistive_arm_gym.gui.scene_view import LINK, RED
+from assistive_arm_gym.gui.scene_view import BOX_COLOUR, LINK, RED
 from assistive_arm_gym.hardware.emulator import make_emulator
 from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.sim.tasks import paper_task
@@ -126,16 +126,29 @@ def test_the_start_gizmo_follows_the_start_and_a_dragged_start_moves_the_numbers
         server.stop()
 
 
-def test_the_gui_draws_a_seated_persons_spheres_and_capsules(tmp_path):
-    person = "examples/scenes/seated_person.toml"
-    server, app, _ = serve(GuiConfig(port=_free_port(), scene=person), token="t" * 43)
+@pytest.mark.parametrize(
+    ("path", "goal", "into"),
+    [
+        ("examples/scenes/seated_person.toml", (0.45, 0.2, 0.12), "sphere 'head'"),  # a goal in the head
+        ("examples/scenes/tray_table.toml", (0.15, 0.35, -0.43), "mesh 'tray_table'"),  # in the tray's top
+    ],
+    ids=["seated_person", "tray_table"],
+)
+def test_the_gui_draws_a_scenes_spheres_capsules_and_meshes(path, goal, into):
+    server, app, _ = serve(GuiConfig(port=_free_port(), scene=path), token="t" * 43)
     try:
-        scene = Scene.from_file(person)
+        scene = Scene.from_file(path)
         assert sorted(app.view.box_handles) == sorted(s.name for s in scene.shapes)
         for s in scene.rounds:  # each mesh centred on its segment
             np.testing.assert_allclose(app.view.box_handles[s.name].position, (np.array(s.a) + np.array(s.b)) / 2)
-        app.set_goal(np.array([0.45, 0.2, 0.12]))  # in the head
-        assert "refused" in app.task_message.content and "sphere 'head'" in app.task_message.content, app.task_message.content
+        for m in scene.meshes:  # its own triangles where they are, in the obstacles' colour
+            drawn = app.view.box_handles[m.name]
+            assert len(drawn.faces) == len(m.triangles)
+            np.testing.assert_allclose(drawn.vertices[drawn.faces], m.triangles, atol=1e-6)  # float32
+            np.testing.assert_allclose(drawn.position, (0.0, 0.0, 0.0))
+            assert tuple(drawn.color) == BOX_COLOUR and drawn.opacity == 0.6
+        app.set_goal(np.array(goal))
+        assert "refused" in app.task_message.content and into in app.task_message.content, app.task_message.content
     finally:
         app.shutdown()
         server.stop()
