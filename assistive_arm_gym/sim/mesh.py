@@ -205,10 +205,18 @@ def mesh_bound(p: np.ndarray, q: np.ndarray, mesh: Mesh) -> np.ndarray:
     g = mesh.grid
     length = float(np.sqrt(np.square(q - p).sum(axis=0)).max()) if p.shape[1] else 0.0
     k = max(1, math.ceil(length / g.spacing))
-    out = np.full(p.shape[1], np.inf)
-    for i in range(k + 1):  # points at most spacing apart: every point of a segment within spacing / 2 of one
-        out = np.minimum(out, g.point_bound(p + (i / k) * (q - p)))
+    t = np.linspace(0.0, 1.0, k + 1)[:, None]  # points at most spacing apart: every point within spacing / 2 of one
+    out = np.empty(p.shape[1])
+    step = max(1, _POINTS // (k + 1))
+    for lo in range(0, p.shape[1], step):
+        a, b = p[:, lo : lo + step], q[:, lo : lo + step]
+        x = (a[:, None] + t[None] * (b - a)[:, None]).reshape(3, -1)  # (3, (k + 1) m)
+        out[lo : lo + a.shape[1]] = g.point_bound(x).reshape(k + 1, -1).min(axis=0)
     return out - (0.5 * length / k if length else 0.0)
+
+
+_POINTS = 1 << 18
+"""At most this many points of segments are bounded at once."""
 
 
 # -- the exact distance -------------------------------------------------------------------------------
@@ -307,10 +315,12 @@ def segment_triangle_distance(p, q, a, b, c, n=None) -> np.ndarray:
         t = np.where(sp != sq, sp / (sp - sq), 0.0)
     x = p + np.clip(t, 0.0, 1.0) * (q - p)
     crosses = (sp * sq <= 0) & _in_triangle(x, a, b, c, n)
-    d = np.minimum(_point_triangle(p, a, b, c, n), _point_triangle(q, a, b, c, n))
-    for e0, e1 in ((a, b), (b, c), (c, a)):
-        d = np.minimum(d, segment_distance(p, q, e0, e1))
-    return np.where(crosses, 0.0, d)
+    m = p.shape[1]
+    two = [np.concatenate([v, v], axis=1) for v in (a, b, c, n)]  # both ends in one solve, the edges in another
+    ends = _point_triangle(np.concatenate([p, q], axis=1), *two).reshape(2, m).min(axis=0)
+    pp, qq = np.concatenate([p, p, p], axis=1), np.concatenate([q, q, q], axis=1)
+    edges = segment_distance(pp, qq, np.concatenate([a, b, c], axis=1), np.concatenate([b, c, a], axis=1)).reshape(3, m).min(axis=0)
+    return np.where(crosses, 0.0, np.minimum(ends, edges))
 
 
 def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -331,7 +341,9 @@ def _point_triangle(x, a, b, c, n) -> np.ndarray:
     nn = np.sqrt(np.square(n).sum(axis=0))
     plane = (n * (x - a)).sum(axis=0) / nn
     foot = x - plane * n / nn
-    edge = np.minimum(np.minimum(_point_segment(x, a, b), _point_segment(x, b, c)), _point_segment(x, c, a))
+    m = x.shape[1]
+    three = np.concatenate([x, x, x], axis=1)
+    edge = _point_segment(three, np.concatenate([a, b, c], axis=1), np.concatenate([b, c, a], axis=1)).reshape(3, m).min(axis=0)
     return np.where(_in_triangle(foot, a, b, c, n), np.abs(plane), edge)
 
 
