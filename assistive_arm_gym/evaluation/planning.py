@@ -24,7 +24,7 @@ from assistive_arm_gym.evaluation.evaluator import evaluate_policies
 from assistive_arm_gym.evaluation.indicators import non_dominated
 from assistive_arm_gym.evaluation.reference import MinimumJerkPlanner, ReferenceFamily
 from assistive_arm_gym.sim.arm import ArmSpec
-from assistive_arm_gym.sim.field import arm_clearance
+from assistive_arm_gym.sim.field import arm_clearance, field_for, has_field
 from assistive_arm_gym.sim.ik import inverse_kinematics
 from assistive_arm_gym.sim.minimum_jerk import minimum_jerk_s
 from assistive_arm_gym.sim.objectives import ObjectiveConfig
@@ -111,6 +111,15 @@ class ScenePlanner(MinimumJerkPlanner):
         q = np.asarray(q, dtype=np.float64).reshape(-1, 3).T
         return arm_clearance(q, self.spec, self.scene, exact_below=self.margin) > self.margin
 
+    def _free_state(self, s) -> bool:
+        """:meth:`_free` of one OMPL state: the field's bound first where it is built (a proof of the same
+        verdict when above the margin), else the exact clearance."""
+        assert self.scene is not None
+        q = (s[0], s[1], s[2])
+        if has_field(self.spec, self.scene) and field_for(self.spec, self.scene).bound_one(q) > self.margin:
+            return True
+        return bool(self._free(np.array(q))[0])
+
     def _goal_pose(self, start_q: np.ndarray, goal: np.ndarray) -> np.ndarray:
         branches: tuple[Literal["down", "up"], ...] = ("down", "up") if start_q[2] >= 0 else ("up", "down")
         for branch in branches:
@@ -146,7 +155,7 @@ class ScenePlanner(MinimumJerkPlanner):
             bounds.setHigh(i, float(hi))
         space.setBounds(bounds)
         setup = geometric.SimpleSetup(space)
-        setup.setStateValidityChecker(lambda s: bool(self._free(np.array([s[0], s[1], s[2]]))[0]))
+        setup.setStateValidityChecker(self._free_state)
         setup.getSpaceInformation().setStateValidityCheckingResolution(0.002)  # of the space's extent: ~1 cm of the hand
         start, end = space.allocState(), space.allocState()
         for i in range(3):

@@ -105,10 +105,28 @@ class FieldGroup:
             return np.full(q.shape[1], self.values[0], q.dtype)
         lo, inv, top, lever, strides = self._constants(q.dtype)
         t = (q[: self.joints] - lo) * inv
-        r = np.clip(np.rint(t), 0, top)
+        r = np.fmax(np.fmin(np.rint(t), top), 0)  # fmin/fmax: a NaN angle (a failed IK) reads vertex 0, its bound NaN
         margin = (np.abs(t - r) * lever).sum(axis=0)
-        flat = np.nan_to_num((r * strides).sum(axis=0), nan=0.0).astype(np.intp)  # NaN (a failed IK): its bound is NaN
+        flat = (r * strides).sum(axis=0).astype(np.intp)
         return self.values.take(flat).astype(q.dtype, copy=False) - margin
+
+    def bound_one(self, q: Sequence[float]) -> float:
+        """:meth:`bound` of one pose, in Python floats: a planner asks for one state at a time, where
+        numpy's cost per call is most of the work."""
+        if self.joints == 0:
+            return float(self.values[0])
+        if "one" not in self._per_dtype:
+            self._per_dtype["one"] = [[float(v) for v in c[:, 0]] for c in self._constants(np.dtype(np.float64))]
+        lo, inv, top, lever, strides = self._per_dtype["one"]
+        flat, margin = 0, 0.0
+        for i in range(self.joints):
+            t = (q[i] - lo[i]) * inv[i]
+            if t != t:  # NaN
+                return math.nan
+            r = min(max(round(t), 0), int(top[i]))
+            margin += abs(t - r) * lever[i]
+            flat += r * int(strides[i])
+        return float(self.values[flat]) - margin
 
     def _constants(self, dtype: np.dtype) -> tuple[np.ndarray, ...]:
         if dtype not in self._per_dtype:
@@ -138,6 +156,11 @@ class ClearanceField:
         for i, g in enumerate(self.groups):
             out[i] = g.bound(q)
         return np.subtract(out, q.dtype.type(SLACK), out=out)
+
+    def bound_one(self, q: Sequence[float]) -> float:
+        """The least of the groups' lower bounds at one pose ``q`` (3,), m (:meth:`FieldGroup.bound_one`)."""
+        bounds = [g.bound_one(q) for g in self.groups]
+        return math.nan if any(b != b for b in bounds) else min(bounds) - SLACK
 
 
 def group_clearance(

@@ -107,6 +107,20 @@ def test_a_pose_that_is_not_a_number_has_no_clearance_either_way():
     assert np.array_equal(np.isnan(with_field), np.isnan(exact)) and np.isnan(with_field[1:, 1::2]).all()  # the shoulder: no q
 
 
+@pytest.mark.parametrize("name", ARMS)
+def test_the_bound_of_one_pose_is_the_batched_bound(name):
+    """A planner's one-state lookup (Python floats) reads the same vertex and gives the same bound."""
+    spec = ARMS[name]
+    f = field.field_for(spec, TABLE, progress=False)
+    q = _poses(spec, 2000, np.random.default_rng(8))
+    q[:, :5] = spec.qlim[:, :1]  # the grid's corners and edges too
+    q[:, 5:10] = spec.qlim[:, 1:]
+    batched = f.bounds(q).min(axis=0)
+    one = np.array([f.bound_one(tuple(q[:, i])) for i in range(q.shape[1])])
+    assert np.abs(one - batched).max() < 1e-12
+    assert np.isnan(f.bound_one((np.nan, 0.1, 0.1)))
+
+
 SMALL = Scene((Box("block", (0.3, 0.0, -0.3), (0.2, 0.2, 0.2)),), name="block")
 
 

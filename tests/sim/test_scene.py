@@ -274,6 +274,22 @@ def test_the_collision_aware_reference_goes_around_the_table():
         ScenePlanner(spec=spec)
 
 
+def test_the_planners_one_state_check_gives_the_exact_checks_verdicts():
+    """OMPL asks for one state at a time; the field's bound of one pose decides where it proves the state
+    free, the exact clearance elsewhere: the same verdicts as the exact check alone (so the same plans)."""
+    from assistive_arm_gym.evaluation.planning import ScenePlanner
+    from assistive_arm_gym.sim import field
+
+    spec = ArmSpec()
+    field.field_for(spec, TABLE, progress=False)
+    q = np.random.default_rng(12).uniform(spec.qlim[:, 0], spec.qlim[:, 1], (3000, 3))
+    for margin in (0.0, 0.01):
+        planner = ScenePlanner(steps=20, spec=spec, scene=TABLE, margin=margin)
+        one = np.array([planner._free_state(row) for row in q])
+        exact = clearance(q.T, spec, TABLE) > margin
+        assert np.array_equal(one, exact) and 300 < one.sum() < 2700
+
+
 PERSON = Scene.from_file("examples/scenes/seated_person.toml")
 
 
