@@ -131,8 +131,9 @@ class RealArmConfig:
     """Arm file (TOML, see examples/arms/) of the arm on the board; every motion is checked against it
     (default: the paper's arm). A controller trained for another arm is refused."""
     scene: Annotated[Path | None, optional("FILE.toml")] = None
-    """Scene file (TOML boxes, spheres, capsules; see examples/scenes/) around the arm: every pose played (the approach from home,
-    the motion, the way back) must clear it; a motion that touches a box is refused and nothing is sent."""
+    """Scene file (TOML boxes, spheres, capsules, meshes; see examples/scenes/) around the arm: every pose
+    played (the approach from home, the motion, the way back) must clear it; a motion that touches a shape is
+    refused and nothing is sent."""
 
 
 class _Rejected(Exception):

@@ -61,7 +61,7 @@ class TrainConfig:
     """Arm file (TOML, see examples/arms/) to train for (default: the paper's arm). Its spec is written into
     config.json and every controller file; tasks, workspace and the hypervolume's scale follow the arm."""
     scene: Annotated[str | None, optional("FILE.toml")] = None
-    """Scene file (TOML boxes, spheres, capsules; see examples/scenes/) the arm must not touch (default: free
+    """Scene file (TOML boxes, spheres, capsules, meshes; see examples/scenes/) the arm must not touch (default: free
     space). Its shapes are written into config.json; every task is collision-free at start and goal, and a
     controller whose rollout touches one on any training task is infeasible."""
     line_collides_share: float = 0.0

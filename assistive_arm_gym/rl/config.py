@@ -94,7 +94,7 @@ class BaselineConfig:
     timesteps: int = 5_000_000
     """Most env steps per run (a run stops at this or at its share of the budget, whichever comes first)."""
     scene: Annotated[str | None, optional("FILE.toml")] = None
-    """Scene file (TOML boxes, spheres, capsules; see examples/scenes/) the arm must not touch (default: free space,
+    """Scene file (TOML boxes, spheres, capsules, meshes; see examples/scenes/) the arm must not touch (default: free space,
     or with --match the MOEA run's scene): a collision ends an episode as failed, the tasks are collision-free at
     start and goal, every evaluation runs in it, and its shapes are written into config.json."""
     match: Annotated[str | None, optional("RUN")] = None

@@ -319,7 +319,8 @@ def segment_triangle_distance(p, q, a, b, c, n=None) -> np.ndarray:
     two = [np.concatenate([v, v], axis=1) for v in (a, b, c, n)]  # both ends in one solve, the edges in another
     ends = _point_triangle(np.concatenate([p, q], axis=1), *two).reshape(2, m).min(axis=0)
     pp, qq = np.concatenate([p, p, p], axis=1), np.concatenate([q, q, q], axis=1)
-    edges = segment_distance(pp, qq, np.concatenate([a, b, c], axis=1), np.concatenate([b, c, a], axis=1)).reshape(3, m).min(axis=0)
+    e0, e1 = np.concatenate([a, b, c], axis=1), np.concatenate([b, c, a], axis=1)
+    edges = segment_distance(pp, qq, e0, e1).reshape(3, m).min(axis=0)
     return np.where(crosses, 0.0, np.minimum(ends, edges))
 
 
