@@ -2,8 +2,8 @@
 the manual pose, STOP.
 
 Sending goes through :func:`~assistive_arm_gym.hardware.session.run_real_arm`, deploy's own code
-and checks (the GUI's scene among them: a motion that touches a box is refused, nothing sent), in a
-thread, so STOP (which always works) stops the servos between two commands. What the sends write
+and checks against the GUI's arm and scene (a motion that touches a box is refused, nothing sent), in
+a thread, so STOP (which always works) stops the servos between two commands. What the sends write
 lives in one temporary folder per panel, removed by :meth:`RealArmPanel.shutdown`.
 """
 
@@ -189,6 +189,7 @@ class RealArmPanel:
             port=self.serial_input.value,
             trajectory=csv_path,
             settle=0.2,
+            arm=self.spec.to_file(self.send_folder / "arm.toml"),  # the motion is checked against the GUI's arm
             scene=scene,
             log=log,
         )

@@ -29,7 +29,8 @@ def test_the_sends_folder_is_removed_when_the_gui_stops(tmp_path):
             arm.sending.join(30)
         folder = arm.send_folder
         assert folder is not None and str(folder) in arm.arm_status.content, arm.arm_status.content
-        assert sorted(p.name for p in folder.iterdir() if p.suffix != ".log") == ["scene.toml", "send-001.csv", "send-002.csv"]
+        written = sorted(p.name for p in folder.iterdir() if p.suffix != ".log")
+        assert written == ["arm.toml", "scene.toml", "send-001.csv", "send-002.csv"]
     finally:
         app.shutdown()
         server.stop()
@@ -62,6 +63,27 @@ def test_a_bus_servo_arm_shows_its_measured_angles_beside_the_commanded_ones(tmp
         cmd, meas = (np.array([float(v) for v in part.split("(")[1].split(")")[0].split(",")]) for part in shown.split("rad")[:2])
         assert np.abs(cmd - meas).max() < 0.05  # the servos are where they were told
         assert arm.trace_curves.rows >= 2  # the chart of commanded and measured angles holds the trace
+    finally:
+        app.shutdown()
+        server.stop()
+        emu.close()
+
+
+def test_the_motion_is_checked_and_played_on_the_guis_own_arm(tmp_path):
+    """--arm: the panel sends to the SO-101 (its calibration, its emulator at home), checked against the SO-101's
+    limits, not the paper arm's (whose q2 range needs counts outside the SO-101's calibration)."""
+    from assistive_arm_gym.commands.emulator import EmulatorConfig
+
+    arm, cal = "examples/arms/so101.toml", "examples/arms/so101.calibration.toml"
+    board = EmulatorConfig(calibration=cal, arm=arm, quiet=True)
+    emu = make_emulator(board.board_name, **board.emulator_options()).start()
+    server, app, _ = serve(GuiConfig(port=_free_port(), arm=arm, calibration=cal, port_serial=emu.port), token="t" * 43)
+    try:
+        app.real_arm.send(manual=True)
+        assert app.real_arm.sending is not None
+        app.real_arm.sending.join(30)
+        assert "**done** (exit 0)" in app.real_arm.arm_status.content, app.real_arm.arm_status.content
+        assert "servos 1, 2, 3, 4" in app.real_arm.arm_status.content  # the wrist servo too
     finally:
         app.shutdown()
         server.stop()
