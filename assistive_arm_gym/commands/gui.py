@@ -31,6 +31,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as exc:
         print(f"error: {cut(str(exc))}", file=sys.stderr)
         return 2
+    if cfg.run_dir is not None and gui.run is None:  # a directory without a run it can show: the panel says why, and so does this
+        print(f"warning: {cut(gui.status.content.replace('**', ''))}", file=sys.stderr)
     if access.token is None:
         print("warning: --no-token: any program on this machine can use the GUI; its real-arm controls are off", file=sys.stderr)
     host = "localhost" if cfg.host in ("127.0.0.1", "0.0.0.0") else cfg.host

@@ -12,6 +12,7 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -26,7 +27,7 @@ from assistive_arm_gym.gui.scene_view import GREEN, RED, SceneView
 from assistive_arm_gym.hardware.session import check_same_arm
 from assistive_arm_gym.loading.run import load_run
 from assistive_arm_gym.policies.network import read_selected
-from assistive_arm_gym.rundir.contents import read_heldout, read_reference
+from assistive_arm_gym.rundir.contents import Front, read_heldout, read_reference, run_kind
 from assistive_arm_gym.rundir.files import RunError
 from assistive_arm_gym.sim.arm import ArmSpec, forward_kinematics
 from assistive_arm_gym.sim.ik import inverse_kinematics
@@ -35,7 +36,7 @@ from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.sim.tasks import Task, check_reachable, check_start_q, default_task, paper_task, reachable_paper_tasks
 from assistive_arm_gym.util.strict import cut
 
-__all__ = ["GuiState", "ArmGui", "check_gui_run"]
+__all__ = ["GuiState", "GuiRun", "ArmGui", "RunProblem", "check_gui_run", "run_problem"]
 
 PROFILE_BUTTONS = ("glass_of_water", "empty_bottle", "shortest_path", "balanced")
 REFERENCES = {"reference: joint space": "joint", "reference: straight line": "cartesian"}
@@ -46,12 +47,72 @@ def fmt_objectives(values) -> str:
     return ", ".join(with_unit(k, v) for k, v in zip(OBJECTIVE_NAMES, values))
 
 
-def check_gui_run(run_dir: str, spec: ArmSpec):
-    """The finished MOEA run at ``run_dir`` if the GUI can show it for the arm ``spec`` (and its picks can be read);
-    else ``ValueError`` (``RunError``)."""
-    run = check_same_arm(load_run(run_dir, "moea"), spec, f"run {run_dir}", "the GUI")
-    read_selected(run_dir)
-    return run
+class RunProblem(RunError):
+    """A run directory the GUI cannot show; its text says what is wrong and what to do, in one sentence."""
+
+
+@dataclass(frozen=True)
+class GuiRun:
+    """A MOEA run as the GUI shows it: its front (ids and objectives) and the members' policies, the scene it
+    was trained in, its profile picks (``selected.json``), the front's held-out objectives and the classical
+    reference family (names and objectives); each of the last two ``None`` if the run has none."""
+
+    front: Front
+    policies: list
+    scene: Scene | None
+    selected: dict
+    heldout: np.ndarray | None
+    reference: tuple[list[str], np.ndarray] | None
+
+
+def check_gui_run(run_dir: str, spec: ArmSpec) -> GuiRun:
+    """The finished MOEA run at ``run_dir``, read whole, if the GUI can show it for the arm ``spec``; else
+    ``ValueError`` naming both arms for a run of another arm, or :class:`RunProblem` for a directory that holds
+    no run it can show (see :func:`run_problem`)."""
+    try:  # all or nothing: a damaged file leaves no half-loaded run
+        run = load_run(run_dir, "moea")
+        selected, held, ref = read_selected(run_dir), read_heldout(run_dir), read_reference(run_dir)
+        heldout = None
+        if held is not None:  # read strictly, as front.csv is
+            where = {r.get("id"): i for i, r in enumerate(held[0])}
+            lacking = [c for c in run.front.ids if c not in where]
+            if lacking:
+                raise RunError(f"{run_dir}/heldout.csv: no row for the front's member {lacking[0]!r}")
+            heldout = held[1][[where[c] for c in run.front.ids]]
+    except Exception as exc:  # whatever a missing or damaged file raises
+        raise run_problem(run_dir, exc) from None
+    check_same_arm(run, spec, f"run {run_dir}", "the GUI")
+    reference = None if ref is None else ([str(r.get("name", "")) for r in ref[0]], ref[1])
+    return GuiRun(run.front, run.policies, run.scene, selected, heldout, reference)
+
+
+def run_problem(run_dir: str, exc: Exception) -> RunProblem:
+    """Why the GUI cannot show ``run_dir`` (``exc``: what reading it raised) and what to do, as one sentence."""
+    path = Path(run_dir)
+    if not path.is_dir():
+        text = f"{run_dir}: no such run directory; give a run's path (`assistive-arm train --out DIR` makes one)"
+    elif not (path / "config.json").is_file():
+        text = f"{run_dir} holds no trained run (no config.json): train one with `assistive-arm train --out {run_dir}`"
+    elif not (path / "front.csv").is_file() and (path / "checkpoint.pkl").is_file():
+        text = (
+            f"{run_dir} holds a training that has not finished (no front.csv): wait for it to end, or continue "
+            f"a stopped one with `assistive-arm train --resume {run_dir}`"
+        )
+    elif _holds_rl_run(path):
+        text = f"{run_dir} is an RL run, and the GUI shows a MOEA run's front: train one with `assistive-arm train --out DIR`"
+    else:
+        text = (
+            f"{run_dir} holds a run the GUI cannot read ({cut(str(exc), 200)}): train it again "
+            f"(`assistive-arm train --out {run_dir} --overwrite` and its other flags) or load another run"
+        )
+    return RunProblem(text)
+
+
+def _holds_rl_run(path: Path) -> bool:
+    try:
+        return run_kind(path) == "rl"
+    except RunError:  # its config.json is damaged: not known
+        return False
 
 
 @dataclass
@@ -83,13 +144,13 @@ class ArmGui:
         serial_url: str | None = None,
         arm_controls: bool = True,
         spec: ArmSpec | None = None,
-        run: Any = None,
+        run: GuiRun | RunProblem | None = None,
         scene: Scene | None = None,
     ):
         self.server, self.spec, self.scene = server, spec or ArmSpec(), scene
         self.state = GuiState()
         self.lock = threading.RLock()
-        self.run: Any = None
+        self.run: GuiRun | None = None
         self.selected: dict = {}
         self.paper_tasks, first = reachable_paper_tasks(self.spec), default_task(self.spec)
         self.state.start_q, self.state.goal = np.asarray(first.start_q, float), np.asarray(first.goal, float)
@@ -184,28 +245,25 @@ class ArmGui:
         return run
 
     # ---- controllers -------------------------------------------------------------------
-    def load_run(self, run_dir: str | None, run: Any = None) -> None:
-        """Load a MOEA run's front (``run``: it, already loaded) or say why not; the planners stay selectable."""
+    def load_run(self, run_dir: str | None, run: GuiRun | RunProblem | None = None) -> None:
+        """Load a MOEA run's front (``run``: it, already read, or why it could not be) or say why not and what to
+        do; the planners stay selectable."""
         self.run, self.selected, self.heldout = None, {}, None
-        options, reference = list(REFERENCES), None
+        options = list(REFERENCES)
         if run_dir:
             self.run_text.value = str(run_dir)
-            try:  # all or nothing: a damaged file leaves no half-loaded run
-                loaded = run or check_gui_run(run_dir, self.spec)
-                selected, heldout, held, ref = read_selected(run_dir), None, read_heldout(run_dir), read_reference(run_dir)
-                reference = None if ref is None else ([str(r.get("name", "")) for r in ref[0]], ref[1])
-                if held is not None:  # read strictly, as front.csv is
-                    where = {r.get("id"): i for i, r in enumerate(held[0])}
-                    lacking = [c for c in loaded.front.ids if c not in where]
-                    if lacking:
-                        raise RunError(f"{run_dir}/heldout.csv: no row for the front's member {lacking[0]!r}")
-                    heldout = held[1][[where[c] for c in loaded.front.ids]]
-            except Exception as exc:  # a missing, foreign or damaged directory must not take the server down
-                self.status.content = f"**cannot load {run_dir}**: {cut(str(exc))}"
-            else:
-                self.run, self.selected, self.heldout = loaded, selected, heldout
+            loaded: GuiRun | ValueError
+            try:
+                loaded = check_gui_run(run_dir, self.spec) if run is None else run
+            except ValueError as exc:  # a missing, foreign or damaged directory must not take the server down
+                loaded = exc
+            if isinstance(loaded, GuiRun):
+                self.run, self.selected, self.heldout = loaded, loaded.selected, loaded.heldout
                 options = [*loaded.front.ids, *REFERENCES]
                 self.status.content = f"**{run_dir}**: {len(loaded.front.ids)} controllers on the front"
+            else:
+                why = cut(str(loaded), 800)  # room for what is wrong and what to do
+                self.status.content = f"**cannot load**: {why}; until then, the classical reference planners only"
         else:
             self.status.content = "no run loaded: the classical reference planners only"
         for b in self.profile_buttons.values():
@@ -215,7 +273,7 @@ class ArmGui:
             self.front.set_run([], np.zeros((0, 3)), {}, None, None)
         else:
             picks = {n: s["id"] for n, s in self.selected.items() if isinstance(s, dict) and "id" in s}
-            self.front.set_run(self.run.front.ids, self.run.front.F, picks, self.heldout, reference)
+            self.front.set_run(self.run.front.ids, self.run.front.F, picks, self.heldout, self.run.reference)
         pick = self.selected.get("balanced", {}).get("id")
         self.select(pick if pick in options else options[0])
 

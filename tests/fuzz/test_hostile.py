@@ -280,27 +280,26 @@ def test_env_configs_work_or_are_refused_with_a_value_error(config):
 
 
 @pytest.mark.parametrize("selected", ["[1, 2]", '{"balanced": "c0010"}', '{"balanced": {"id": "../c0010"}}', "{"])
-def test_a_malformed_selected_json_is_refused_at_start_and_never_half_loaded(tmp_path, quick_moea_run, capsys, selected):
+def test_a_malformed_selected_json_is_explained_and_never_half_loaded(tmp_path, quick_moea_run, selected):
     pytest.importorskip("viser", reason="the [gui] extra is not installed")
     import shutil
 
-    from assistive_arm_gym.commands.gui import main as gui_main
     from assistive_arm_gym.gui import GuiConfig, serve
     from tests.gui.test_gui import _free_port
 
     run = tmp_path / "run"
     shutil.copytree(quick_moea_run, run)
     (run / "selected.json").write_text(selected)
-    assert gui_main([str(run), "--port", str(_free_port())]) == 2  # before serving
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "selected.json" in err[0] and "Traceback" not in err[0], err
-    # "Load run" in a GUI that is up: all or nothing, the server stays up
-    server, app, _ = serve(GuiConfig(port=_free_port()))
-    try:
-        app.load_run(str(run))
-        assert app.run is None and app.selected == {} and app.heldout is None
-        assert "cannot load" in app.status.content and "selected.json" in app.status.content
-        assert all(b.disabled for b in app.profile_buttons.values())
-    finally:
-        app.shutdown()
-        server.stop()
+    # at start, and by "Load run" in a GUI that is up: all or nothing, explained in the panel, the server up
+    for at_start in (True, False):
+        server, app, _ = serve(GuiConfig(run_dir=str(run) if at_start else None, port=_free_port()))
+        try:
+            if not at_start:
+                app.load_run(str(run))
+            assert app.run is None and app.selected == {} and app.heldout is None
+            assert "cannot load" in app.status.content and "selected.json" in app.status.content
+            assert "Traceback" not in app.status.content
+            assert all(b.disabled for b in app.profile_buttons.values())
+        finally:
+            app.shutdown()
+            server.stop()

@@ -297,14 +297,14 @@ def test_gui_bad_input_never_takes_the_server_down(gui_server, moea_run, tmp_pat
         for page in (one, two):
             page.goto(url)
             page.get_by_role("button", name="Load run").wait_for()
-        for bad, says in ((tmp_path / "missing", "cannot load"), (broken, "cannot load")):
+        for bad, says in ((tmp_path / "missing", ": no such run directory"), (broken, " holds a run the GUI cannot read")):
             box = one.get_by_role("textbox").first
             box.fill(str(bad))
             box.press("Enter")
             _server_has(two, str(bad))
             one.get_by_role("button", name="Load run").click()
             # the other tab sees the same state
-            two.get_by_text(f"{says} {bad}").wait_for()
+            two.get_by_text(f"cannot load: {bad}{says}").wait_for()
         # back to the good run; send a motion and pull the serial port away while it plays
         box = one.get_by_role("textbox").first
         box.fill(str(moea_run))
@@ -398,10 +398,16 @@ def test_dragging_the_goal_gizmo_out_of_reach_is_refused(gui_server):
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium)")
 def test_the_docs_screenshot_is_made_by_its_script(moea_run, tmp_path):
+    """--mode real-arm: the default mode's steps (the pick played to its last frame), and the pick played on an
+    emulated bus-servo arm; the script exits 0 only once the arm has played it ("done") and its trace is charted.
+    Here a Feetech arm of the paper's shape, its range wide enough for the quick run."""
     from PIL import Image
 
+    from tests.hardware.test_closed_loop import write_bus_calibration
     from tests.helpers import run_script
 
-    out = tmp_path / "gui.png"
-    run_script("bench/gui_screenshot.py", moea_run, "--out", out, timeout=300)
+    cal = write_bus_calibration(tmp_path / "cal.toml", "feetech", rate_hz=20)
+    cal.write_text(cal.read_text().replace("min = 1024", "min = 300").replace("max = 3072", "max = 3800"))
+    out = tmp_path / "gui_real_arm.png"
+    run_script("bench/gui_screenshot.py", moea_run, "--mode", "real-arm", "--calibration", cal, "--out", out, timeout=300)
     assert Image.open(out).size == (1500, 950)
