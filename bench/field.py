@@ -1,7 +1,7 @@
 """The clearance field of each example arm in each example scene: what building it costs, how wide its
 bound is, and whether it is safe on poses near contact.
 
-    python bench/field.py                              # the paper's arm and the SO-101 in both scenes
+    python bench/field.py                              # the paper's arm in three scenes, the SO-101 in two
     python bench/field.py --poses 200000 --docs docs/results/field.md
 
 For each arm and scene, in a fresh cache folder: the build's seconds (one process) and vertices, each
@@ -48,11 +48,15 @@ def _near_contact(spec: ArmSpec, scene: Scene, n: int, rng: np.random.Generator)
     lim = spec.qlim
     draw = lambda k: rng.uniform(lim[:, :1], lim[:, 1:], (3, k))
     out, got = [draw(n // 2)], 0
-    while got < n - n // 2:
+    for _ in range(100):
+        if got >= n - n // 2:
+            break
         q = draw(200_000)
-        keep = q[:, np.abs(clearance(q, spec, scene)) < 0.005]
+        keep = q[:, np.abs(clearance(q, spec, scene, mesh_exact_below=0.005)) < 0.005]  # a mesh's bound above: not near
         out.append(keep)
         got += keep.shape[1]
+    else:
+        raise SystemExit(f"{scene.name}: fewer than {n - n // 2} of 20 M poses come within 5 mm of it: out of the arm's reach?")
     return np.concatenate(out, axis=1)[:, :n]
 
 
@@ -74,7 +78,7 @@ def measure(spec: ArmSpec, arm: str, scene: Scene, poses: int, rng: np.random.Ge
     return {
         "arm": arm,
         "scene": scene.name,
-        "boxes": len(scene.boxes),
+        "shapes": len(scene.shapes),
         "build_s": build,
         "vertices": sum(int(np.prod(g.shape)) for g in f.groups),
         "widths_mm": [g.width * 1000 for g in f.groups if g.joints],
@@ -86,25 +90,27 @@ def measure(spec: ArmSpec, arm: str, scene: Scene, poses: int, rng: np.random.Ge
     }
 
 
-def _boxes(n: int) -> str:
-    return f"{n} box" if n == 1 else f"{n} boxes"
+def _shapes(n: int) -> str:
+    return f"{n} shape" if n == 1 else f"{n} shapes"
 
 
 def main(argv: list[str] | None = None) -> None:
     args = tyro.cli(FieldBench, args=argv, description=__doc__)
     rng = np.random.default_rng(args.seed)
     arms = {"paper": ArmSpec(), "so101": ArmSpec.from_file(EXAMPLES / "arms" / "so101.toml")}
-    scenes = [Scene.from_file(EXAMPLES / "scenes" / f"{s}.toml") for s in ("table", "torso")]
+    scenes = {s: Scene.from_file(EXAMPLES / "scenes" / f"{s}.toml") for s in ("table", "torso", "tray_table")}
+    # the example scenes are in the paper arm's frame; the tray table lies beyond the desktop SO-101's reach
+    pairs = {"paper": ("table", "torso", "tray_table"), "so101": ("table", "torso")}
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         os.environ["ASSISTIVE_ARM_CACHE"] = tmp  # every build from nothing
         for arm, spec in arms.items():
-            for scene in scenes:
+            for scene in (scenes[name] for name in pairs[arm]):
                 r = measure(spec, arm, scene, args.poses, rng)
                 rows.append(r)
                 widths = ", ".join(f"{w:.1f}" for w in r["widths_mm"])
                 print(
-                    f"{arm} in {r['scene']} ({_boxes(r['boxes'])}): build {r['build_s']:.1f} s for {r['vertices']:,} vertices; "
+                    f"{arm} in {r['scene']} ({_shapes(r['shapes'])}): build {r['build_s']:.1f} s for {r['vertices']:,} vertices; "
                     f"widths {widths} mm; lookup {r['lookup_ms']:.3f} ms for 11,200 poses; "
                     f"{args.poses:,} poses ({r['near']:,} within 5 mm): {r['violations']} bounds above the truth, "
                     f"{r['exact_share'] * 100:.1f} % of free poses computed exactly, {r['mismatches']} verdicts differ"
@@ -142,13 +148,15 @@ def write_page(page: Path, args: FieldBench, rows: list[dict], argv: list[str] |
     for r in rows:
         widths = ", ".join(f"{w:.1f}" for w in r["widths_mm"])
         lines.append(
-            f"| {r['arm']} | {r['scene']} ({_boxes(r['boxes'])}) | {r['build_s']:.1f} s | {r['vertices']:,} | {widths} "
+            f"| {r['arm']} | {r['scene']} ({_shapes(r['shapes'])}) | {r['build_s']:.1f} s | {r['vertices']:,} | {widths} "
             f"| {r['lookup_ms']:.3f} ms | {r['violations']} | {r['exact_share'] * 100:.1f} % | {r['mismatches']} |"
         )
     lines += [
         "",
         "A width is how far below the truth a group's bound may lie (its Lipschitz constants times the cell "
-        "size); the widest group decides how near contact a pose must come before it is computed exactly.",
+        "size); the widest group decides how near contact a pose must come before it is computed exactly. "
+        "For a mesh (the tray table) the field holds the mesh's fast bound, about 1 cm below the truth, so more "
+        "free poses near it are computed exactly.",
     ]
     write_text(page, "\n".join(lines) + "\n")
 
