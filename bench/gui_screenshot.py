@@ -23,13 +23,14 @@ from __future__ import annotations
 import secrets
 import shutil
 from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
 
 import tyro
 
 from assistive_arm_gym.commands.emulator import EmulatorConfig
 from assistive_arm_gym.gui import GuiConfig, serve
 from assistive_arm_gym.hardware.emulator import make_emulator
+from assistive_arm_gym.util.cli_help import optional
 
 
 @dataclass(frozen=True)
@@ -43,9 +44,9 @@ class Screenshot:
     mode: Literal["front", "curves", "manual", "real-arm"] = "front"
     """What the panel shows: the front's plot, the motion's curves, the Manual folder with a pose typed in, or
     the Real arm folder after the motion was sent to an emulated bus-servo arm (its commanded and measured angles)."""
-    arm: str | None = None
+    arm: Annotated[str | None, optional("FILE")] = None
     """The run's arm file (default: the paper's arm)."""
-    calibration: str | None = None
+    calibration: Annotated[str | None, optional("FILE.json")] = None
     """With --mode real-arm: the bus-servo arm's calibration (feetech or dynamixel), emulated with its servos at home."""
 
 
