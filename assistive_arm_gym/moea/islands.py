@@ -22,7 +22,8 @@ import numpy as np
 
 from assistive_arm_gym.evaluation.indicators import hv_scale, hypervolume
 from assistive_arm_gym.moea.archive import Archive
-from assistive_arm_gym.moea.operators import absorb, emigrants, give_up, immigrate, island_stats, make_island, tell
+from assistive_arm_gym.moea.nsga2_arrays import Members
+from assistive_arm_gym.moea.operators import as_island, island_stats, make_island
 from assistive_arm_gym.moea.problem import ControllerProblem
 from assistive_arm_gym.moea.push import EndPush, push_fitness, pushed_objective
 from assistive_arm_gym.moea.search_settings import SearchSettings
@@ -30,9 +31,12 @@ from assistive_arm_gym.rundir.files import write_atomic
 
 __all__ = ["TIMING_KEYS", "LocalIslands", "IslandSearch"]
 
-TIMING_KEYS = ("mating", "evaluation_wait", "evaluation_work", "survival", "archive", "migration", "hypervolume", "checkpoint")
-"""Where a generation's time goes: pymoo's mating (ask) and survival (tell), the main process
-waiting for the workers' evaluation and the evaluation's compute time (summed over shards;
+TIMING_KEYS = (
+    "mating", "transfer", "evaluation_wait", "evaluation_work", "survival", "archive", "migration", "hypervolume", "checkpoint"
+)  # fmt: skip
+"""Where a generation's time goes: the islands' mating (ask) and survival (tell), handing the offspring
+to the workers (pickling them into the pool's queue), the main process waiting for the workers'
+evaluation and the evaluation's compute time (summed over shards;
 with workers it overlaps the rest), the archive update, migration, the hypervolumes of the
 history row, and writing the checkpoint."""
 
@@ -92,12 +96,12 @@ class LocalIslands:
         """pymoo's mating for one island, its offspring sent to the workers: ``(offspring, pending evaluation)``."""
         clock = time.perf_counter
         t = clock()
-        pop = alg.ask()
+        X = alg.ask()
         spent["mating"] += clock() - t
         t = clock()
-        job = self.search.problem.submit(pop.get("X"))
-        spent["evaluation_wait"] += clock() - t
-        return pop, job
+        job = self.search.problem.submit(X)
+        spent["transfer"] += clock() - t
+        return X, job
 
     def generation(self, spent: dict[str, float], ahead: bool = False) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """One generation of every island: ``(X, F, constraint)`` of each island's offspring.
@@ -114,15 +118,15 @@ class LocalIslands:
         started = self._ahead or [self._start(alg, spent) for alg in self.algs]
         self._ahead = None
         out, following = [], []
-        for alg, (pop, job) in zip(self.algs, started):
+        for alg, (X, job) in zip(self.algs, started):
             t = clock()
             ev = job.result()
             spent["evaluation_wait"] += clock() - t
             spent["evaluation_work"] += job.work_s
             t = clock()
-            tell(alg, pop, ev.objectives, ev.constraint)
+            alg.tell(X, ev.objectives, ev.constraint)
             spent["survival"] += clock() - t
-            out.append((pop.get("X"), ev.objectives, ev.constraint))
+            out.append((X, ev.objectives, ev.constraint))
             if ahead:
                 following.append(self._start(alg, spent))
         self._ahead = following or None
@@ -134,19 +138,19 @@ class LocalIslands:
     def emigrants(self, m: int) -> list:
         """Every island's best ``m`` (copies)."""
         self._idle()
-        return [emigrants(alg, m) for alg in self.algs]
+        return [alg.emigrants(m) for alg in self.algs]
 
     def immigrate(self, incoming: list) -> None:
         """``incoming[i]`` replace island i's worst."""
-        for alg, pop in zip(self.algs, incoming):
-            immigrate(alg, self.search.problem, pop)
+        for alg, members in zip(self.algs, incoming):
+            alg.immigrate(members)
 
     def give_up(self, i: int, give: int):
         self._idle()
-        return give_up(self.algs[i], self.search.problem, give)
+        return self.algs[i].give_up(give)
 
     def absorb(self, i: int, incoming: list) -> None:
-        absorb(self.algs[i], self.search.problem, incoming)
+        self.algs[i].absorb(incoming)
 
     def sync(self) -> None:
         """Bring ``search.islands`` up to date (they are the islands: nothing to fetch, but a
@@ -182,13 +186,15 @@ class IslandSearch:
     """The run's settings and tasks this search belongs to (``moea.train_config.run_fingerprint``), checked on resume."""
     pusher: EndPush | None = None
     """The end push (``push_ends``) with its CMA-ES under way, part of the checkpoint."""
+    engine: str = "arrays"
+    """How the NSGA-II islands run (:data:`.operators.ENGINES`): the same search either way."""
 
     def __post_init__(self) -> None:
         s = self.settings
         if not self.islands:
             seeds = np.random.SeedSequence(self.seed).generate_state(len(s.islands))
             self.islands = [
-                make_island(st, n, int(sd), self.problem, s.init_scale, r)
+                make_island(st, n, int(sd), self.problem, s.init_scale, r, self.engine)
                 for st, n, sd, r in zip(s.strategies, s.islands, seeds, s.island_ranks)
             ]
         if self.archive is None:
@@ -339,11 +345,8 @@ class IslandSearch:
         if len(self.archive.F):
             return self.archive.X[np.argmin(self.archive.F[:, k])]
         self.backend.sync()  # the islands as they are now (Ray's actors hold them)
-        pops = [alg.pop for alg in self.islands]
-        X = np.vstack([p.get("X") for p in pops])
-        F = np.vstack([p.get("objectives") for p in pops])
-        G = np.concatenate([p.get("G")[:, 0] for p in pops])
-        return X[np.argmin(push_fitness(F, G, k))]
+        m = Members.concat([alg.members for alg in self.islands])
+        return m.X[np.argmin(push_fitness(m.objectives, m.G, k))]
 
     def add_time(self, spent: dict[str, float]) -> None:
         """Add ``spent`` (seconds by part) to the totals and, as ``<part>_s`` columns, to the last history row."""
@@ -394,10 +397,7 @@ class IslandSearch:
     def load(path: Path) -> IslandSearch:
         with open(path, "rb") as f:
             search = _CheckpointUnpickler(f).load()
-        for alg in search.islands:  # a checkpoint from before ranks_on: its islands ranked on all three
-            if not hasattr(alg, "ranked_objectives"):
-                alg.ranked_objectives = [0, 1, 2]
-                alg.pop.set("objectives", alg.pop.get("F"))
+        search.islands = [as_island(alg) for alg in search.islands]  # pymoo objects in older checkpoints
         if search.pusher is not None and not isinstance(search.pusher, EndPush):  # v0.2 held the CMA-ES itself
             es, search.pusher = search.pusher, search._new_pusher()
             search.pusher.es = es

@@ -1,9 +1,9 @@
-"""One island's pymoo operations: its strategies and algorithm, and what the search does to it
-(tell, statistics, migration, competition). The local islands and the Ray actors both call these."""
+"""One island: its strategies and operators, the island itself (:class:`.nsga2_arrays.ArrayNSGA2`, or a
+pymoo algorithm object as :class:`PymooIsland`) and its statistics. The local islands and the Ray
+actors both call these."""
 
 from __future__ import annotations
 
-import copy
 from typing import Any
 
 import numpy as np
@@ -19,21 +19,21 @@ from pymoo.operators.mutation.pm import PM
 from pymoo.operators.repair.bounds_repair import repair_random_init
 
 from assistive_arm_gym.evaluation.indicators import hv_scale, hypervolume, non_dominated
+from assistive_arm_gym.moea.nsga2_arrays import ArrayNSGA2, IslandOps, Members, duplicate_rows
 from assistive_arm_gym.moea.problem import ControllerProblem
 
 __all__ = [
     "STRATEGIES",
     "NSGA3_PARTITIONS",
     "OBJECTIVE_LETTERS",
+    "ENGINES",
     "GaussianMutation",
     "ExactDuplicates",
+    "PymooIsland",
+    "Island",
     "make_island",
-    "tell",
+    "as_island",
     "island_stats",
-    "emigrants",
-    "immigrate",
-    "give_up",
-    "absorb",
 ]
 
 
@@ -63,28 +63,11 @@ class GaussianMutation(_PymooGaussianMutation):
 
 
 class ExactDuplicates(DuplicateElimination):
-    """pymoo's duplicate check on weight vectors in O(n): a vector is a duplicate of an equal one before
-    it (or in ``other``), found by hashing its bytes.
-
-    pymoo's default (``eliminate_duplicates=True``) computes all pairwise distances, O(n²) per call, and
-    calls vectors duplicates within 1e-16 of each other. For weights of the search's magnitude that is
-    equality but for vectors a few ulps apart in one weight, which the continuous operators do not
-    make: the paper preset's fronts came out byte-identical with either (seeds 0-2, see CHANGELOG), and
-    ``tests/moea/test_islands.py`` checks the decisions agree on populations with duplicates.
-    """
+    """pymoo's duplicate check on weight vectors in O(n) (:func:`.nsga2_arrays.duplicate_rows`), for the
+    islands that are pymoo algorithm objects."""
 
     def _do(self, pop, other, is_duplicate):
-        def keys(p) -> list[bytes]:
-            X = np.ascontiguousarray(p.get("X"), dtype=np.float64) + 0.0  # -0.0 is 0.0
-            return [row.tobytes() for row in X]
-
-        seen = set() if other is None else set(keys(other))
-        for i, k in enumerate(keys(pop)):
-            if k in seen:
-                is_duplicate[i] = True
-            elif other is None:
-                seen.add(k)
-        return is_duplicate
+        return is_duplicate | duplicate_rows(pop.get("X"), None if other is None else other.get("X"))
 
 
 # Each island's evolutionary strategy (the paper's subpopulations apply different ones):
@@ -112,23 +95,110 @@ OBJECTIVE_LETTERS = "tds"
 """How ``--ranks-on`` names the objectives: t (f_time), d (f_distance), s (f_stability)."""
 
 
+ENGINES = ("arrays", "pymoo")
+"""How an NSGA-II island runs: ``arrays`` (:class:`.nsga2_arrays.ArrayNSGA2`, the default) or ``pymoo``
+(pymoo's algorithm object, the same search bit for bit and several times the main process's time;
+kept as the reference the tests and ``bench/search.py --overhead`` compare with)."""
+
+
+class PymooIsland(IslandOps):
+    """A pymoo algorithm object (ask/tell on its ``Population``) as an island: NSGA-III and SMS-EMOA for
+    the single-population baselines, and pymoo's own NSGA-II as the reference engine."""
+
+    def __init__(self, alg):
+        self.alg = alg
+        self._asked = None
+
+    # the island's attributes are the algorithm's
+    problem = property(lambda self: self.alg.problem, lambda self, v: setattr(self.alg, "problem", v))
+    random_state = property(lambda self: self.alg.random_state)
+    ranked_objectives = property(lambda self: self.alg.ranked_objectives)
+
+    @property
+    def pop_size(self) -> int:
+        return self.alg.pop_size
+
+    @pop_size.setter
+    def pop_size(self, n: int) -> None:
+        self.alg.pop_size = n
+
+    @property
+    def n_offsprings(self) -> int:
+        return self.alg.n_offsprings
+
+    @n_offsprings.setter
+    def n_offsprings(self, n: int) -> None:
+        self.alg.n_offsprings = n
+
+    @property
+    def members(self) -> Members | None:  # type: ignore[override]
+        pop = self.alg.pop
+        if pop is None or len(pop) == 0:
+            return None
+        return Members(pop.get("X"), pop.get("objectives"), pop.get("G")[:, 0])
+
+    def ask(self) -> np.ndarray:
+        self._asked = self.alg.ask()
+        return self._asked.get("X")
+
+    def tell(self, X: np.ndarray, objectives: np.ndarray, constraint: np.ndarray) -> None:
+        pop, self._asked = self._asked, None
+        assert pop is not None and np.array_equal(pop.get("X"), X), "tell() the offspring the last ask() gave"
+        self._set(pop, objectives, constraint)
+        self.alg.tell(infills=pop)
+
+    def _set(self, pop, objectives: np.ndarray, constraint: np.ndarray):
+        pop.set("F", objectives[:, self.ranked_objectives], "G", constraint[:, None], "objectives", objectives)
+        pop.apply(lambda ind: ind.evaluated.update(["F", "G"]))
+        return pop
+
+    def best(self, m: int) -> Members:
+        members = self.members
+        assert members is not None
+        return members.take(slice(0, m))
+
+    def keep_first(self, n: int) -> None:
+        self.alg.pop = self.alg.pop[:n]
+
+    def merge_in(self, incoming: list[Members], n_survive: int | None = None) -> None:
+        pops = [self._set(Population.new("X", m.X), m.objectives, m.G) for m in incoming]
+        merged = Population.merge(self.alg.pop, *pops) if pops else self.alg.pop
+        n = len(merged) if n_survive is None else n_survive
+        self.alg.pop = RankAndCrowding().do(self.alg.problem, merged, n_survive=n, random_state=self.alg.random_state)
+
+
+Island = ArrayNSGA2 | PymooIsland
+
+
 def make_island(
-    strategy: str, pop_size: int, seed: int, problem: ControllerProblem, init_scale: float = 1.0, ranks_on: str = "tds"
-) -> Any:
-    """One island: pymoo NSGA-II (or the strategy's ``algorithm``, NSGA-III or SMS-EMOA, for the
-    single-population baselines); its first population is uniform in [-init_scale, init_scale].
-    ``ranks_on``: the objectives its survival sees (letters of :data:`OBJECTIVE_LETTERS`)."""
+    strategy: str,
+    pop_size: int,
+    seed: int,
+    problem: ControllerProblem,
+    init_scale: float = 1.0,
+    ranks_on: str = "tds",
+    engine: str = "arrays",
+) -> Island:
+    """One island: NSGA-II (the strategy's operators; ``engine``: see :data:`ENGINES`), or the strategy's
+    ``algorithm``, NSGA-III or SMS-EMOA, for the single-population baselines; its first population is
+    uniform in [-init_scale, init_scale]. ``ranks_on``: the objectives its survival sees (letters of
+    :data:`OBJECTIVE_LETTERS`)."""
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown island strategy {strategy!r}; known: {sorted(STRATEGIES)}")
+    if engine not in ENGINES:
+        raise ValueError(f"unknown island engine {engine!r}; known: {list(ENGINES)}")
     ops = STRATEGIES[strategy]
     # Small initial weights give gentle, unsaturated controllers to start from; the search
     # may still use the whole box. The island's own generator draws them.
     X0 = np.random.default_rng(seed).uniform(-init_scale, init_scale, size=(pop_size, problem.n_var))
     X0 = np.clip(X0, problem.xl, problem.xu)
+    ranked = [OBJECTIVE_LETTERS.index(c) for c in ranks_on]
+    algorithm = ops.get("algorithm", "nsga2")
+    if algorithm == "nsga2" and engine == "arrays":
+        return ArrayNSGA2(problem, pop_size, seed, ops["crossover"](seed), ops["mutation"](seed), X0, ranked)
     kw = dict(
         sampling=X0, crossover=ops["crossover"](seed), mutation=ops["mutation"](seed), eliminate_duplicates=ExactDuplicates()
     )
-    algorithm = ops.get("algorithm", "nsga2")
     alg: Any
     if algorithm == "nsga3":
         from pymoo.algorithms.moo.nsga3 import NSGA3
@@ -145,56 +215,26 @@ def make_island(
     # The search decides when to stop; pymoo's default termination would measure convergence on
     # every tell for nothing.
     alg.setup(problem, termination=NoTermination(), seed=seed, verbose=False)
-    alg.ranked_objectives = [OBJECTIVE_LETTERS.index(c) for c in ranks_on]
-    return alg
+    alg.ranked_objectives = ranked
+    return PymooIsland(alg)
 
 
-def tell(alg, pop, objectives: np.ndarray, constraint: np.ndarray) -> None:
-    """Hand an island its evaluated offspring (pymoo's survival on the objectives it ranks on;
-    each individual keeps all three as ``"objectives"``, for other islands and the statistics)."""
-    pop.set("F", objectives[:, alg.ranked_objectives], "G", constraint[:, None], "objectives", objectives)
-    pop.apply(lambda ind: ind.evaluated.update(["F", "G"]))
-    alg.tell(infills=pop)
+def as_island(alg) -> Island:
+    """An island of a checkpoint as this version keeps it: a pymoo ``NSGA2`` (checkpoints before the
+    array engine) becomes the same :class:`ArrayNSGA2`, another pymoo algorithm a :class:`PymooIsland`."""
+    if isinstance(alg, (ArrayNSGA2, PymooIsland)):
+        return alg
+    if not hasattr(alg, "ranked_objectives"):  # a checkpoint from before ranks_on: its islands ranked on all three
+        alg.ranked_objectives = [0, 1, 2]
+        alg.pop.set("objectives", alg.pop.get("F"))
+    return ArrayNSGA2.from_pymoo(alg) if type(alg) is NSGA2 else PymooIsland(alg)
 
 
-def island_stats(alg) -> tuple[float, int, int]:
+def island_stats(island: Island) -> tuple[float, int, int]:
     """(hypervolume, front size, population size) of an island: the hypervolume of its feasible
     non-dominated individuals, their number, and its size (``history.csv``, competitions)."""
-    F = alg.pop.get("objectives")[alg.pop.get("feas")]
+    m = island.members
+    assert m is not None
+    F = m.objectives[m.feasible]
     nd = F[non_dominated(F)]
-    return hypervolume(nd, hv_scale(alg.problem.spec)), len(nd), len(alg.pop)
-
-
-def emigrants(alg, m: int):
-    """Copies of the island's best ``m`` (at most half of it): NSGA-II survival leaves pop sorted best first."""
-    return copy.deepcopy(alg.pop[: min(m, len(alg.pop) // 2)])
-
-
-def _arrive(alg, incoming):
-    """Individuals from another island, ranked on this island's objectives."""
-    incoming.set("F", incoming.get("objectives")[:, alg.ranked_objectives])
-    return incoming
-
-
-def immigrate(alg, problem, incoming) -> None:
-    """``incoming`` replace the island's worst."""
-    keep = alg.pop[: len(alg.pop) - len(incoming)]
-    merged = Population.merge(keep, _arrive(alg, incoming))
-    alg.pop = RankAndCrowding().do(problem, merged, n_survive=len(merged), random_state=alg.random_state)
-
-
-def give_up(alg, problem, give: int):
-    """The island loses its worst ``give`` individuals (by NSGA-II survival) and returns copies of
-    its best ``give`` for the winner of a competition; it breeds as many fewer offspring."""
-    n = len(alg.pop)
-    best = copy.deepcopy(alg.pop[:give])
-    alg.pop = RankAndCrowding().do(problem, alg.pop, n_survive=n - give, random_state=alg.random_state)
-    alg.pop_size = alg.n_offsprings = n - give
-    return best
-
-
-def absorb(alg, problem, incoming: list) -> None:
-    """The winner of a competition takes ``incoming`` in and breeds as many more offspring."""
-    merged = Population.merge(alg.pop, *(_arrive(alg, pop) for pop in incoming))
-    alg.pop = RankAndCrowding().do(problem, merged, n_survive=len(merged), random_state=alg.random_state)
-    alg.pop_size = alg.n_offsprings = len(merged)
+    return hypervolume(nd, hv_scale(island.problem.spec)), len(nd), len(m)

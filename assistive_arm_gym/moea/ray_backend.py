@@ -1,4 +1,4 @@
-"""The islands on Ray: each island is an actor holding its pymoo algorithm (population, generator,
+"""The islands on Ray: each island is an actor holding its island (population, generator,
 operators) and evaluating its own offspring; migration and competition go through the driver at
 the same synchronous points as :class:`~.islands.LocalIslands`, with the same island operations,
 so a Ray run and a local run of one config make the same search (the same ``front.csv``).
@@ -19,7 +19,7 @@ import numpy as np
 
 from assistive_arm_gym.evaluation.results import Evaluation
 from assistive_arm_gym.moea.islands import IslandSearch
-from assistive_arm_gym.moea.operators import absorb, emigrants, give_up, immigrate, island_stats, tell
+from assistive_arm_gym.moea.operators import island_stats
 from assistive_arm_gym.moea.problem import timed_evaluation
 
 __all__ = ["IslandLost", "require_ray", "start_ray", "RayIslands"]
@@ -86,14 +86,14 @@ class _Island:
     def generation(self) -> tuple:
         clock = time.perf_counter
         t = clock()
-        pop = self.alg.ask()
+        X = self.alg.ask()
         mating = clock() - t
-        ev, work = self._evaluate(pop.get("X"))
+        ev, work = self._evaluate(X)
         t = clock()
-        tell(self.alg, pop, ev.objectives, ev.constraint)
+        self.alg.tell(X, ev.objectives, ev.constraint)
         survival = clock() - t
         return (
-            pop.get("X"),
+            X,
             ev.objectives,
             ev.constraint,
             ev.steps,
@@ -104,16 +104,16 @@ class _Island:
         return island_stats(self.alg)
 
     def emigrants(self, m: int):
-        return emigrants(self.alg, m)
+        return self.alg.emigrants(m)
 
     def immigrate(self, incoming) -> None:
-        immigrate(self.alg, self.problem, incoming)
+        self.alg.immigrate(incoming)
 
     def give_up(self, give: int):
-        return give_up(self.alg, self.problem, give)
+        return self.alg.give_up(give)
 
     def absorb(self, incoming: list) -> None:
-        absorb(self.alg, self.problem, incoming)
+        self.alg.absorb(incoming)
 
     def state(self):
         return self.alg

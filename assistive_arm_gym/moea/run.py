@@ -154,7 +154,7 @@ def _train(cfg: TrainConfig) -> Path:
             scene=scene,
             misses=cfg.train_misses,
         )
-        search = IslandSearch(problem, cfg.search, seed=cfg.seed)
+        search = IslandSearch(problem, cfg.search, seed=cfg.seed, engine=cfg.engine)
         wall_before = 0.0
         validation = make_validation_tasks(cfg.validation_tasks, cfg.validation_seed, spec, scene, cfg.line_collides_share)
         write_tasks(out, train_tasks, heldout, validation)

@@ -14,6 +14,7 @@ import numpy as np
 import tyro
 
 from assistive_arm_gym.evaluation.profiles import MIN_VALIDATION_SUCCESS
+from assistive_arm_gym.moea.operators import ENGINES
 from assistive_arm_gym.moea.search_settings import SearchSettings
 from assistive_arm_gym.sim import step as core
 from assistive_arm_gym.sim.actions import check_action_mode
@@ -118,6 +119,9 @@ class TrainConfig:
     ray_shards: int = 0
     """With --backend ray: split each island's evaluation into this many Ray tasks of one CPU each (for islands larger
     than a core can evaluate quickly); 0 or 1: each island's actor evaluates its own offspring. Same front either way."""
+    engine: str = "arrays"
+    """How the NSGA-II islands run: 'arrays' (pymoo's NSGA-II on arrays) or 'pymoo' (pymoo's algorithm objects, the
+    same search bit for bit in several times the main process's time; for comparison)."""
     max_steps: int = MAX_EPISODE_STEPS
     """Steps per episode before truncation."""
     quick: bool = False
@@ -149,6 +153,8 @@ class TrainConfig:
             raise ValueError(f"--min-validation-success must be a share in [0, 1], got {self.min_validation_success}")
         if self.backend not in BACKENDS:
             raise ValueError(f"--backend must be one of {BACKENDS}, got {self.backend!r}")
+        if self.engine not in ENGINES:
+            raise ValueError(f"--engine must be one of {list(ENGINES)}, got {self.engine!r}")
         if (self.ray_address or self.ray_shards) and self.backend != "ray":
             raise ValueError("--ray-address and --ray-shards need --backend ray")
         if self.ray_shards < 0:
@@ -280,7 +286,9 @@ _RESUME_FLAGS = (
     "--workers",
 )
 """What may go with --resume: everything else is the recorded run's."""
-_VOLATILE = ("out", "resume", "progress", "figures", "overwrite", "stop_after", "workers", "backend", "ray_address", "ray_shards")
+_VOLATILE = (
+    "out", "resume", "progress", "figures", "overwrite", "stop_after", "workers", "backend", "ray_address", "ray_shards", "engine"
+)  # fmt: skip
 """TrainConfig fields that do not change what a run computes (left out of its fingerprint)."""
 
 

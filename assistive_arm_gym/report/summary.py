@@ -51,9 +51,10 @@ def validation_lines(selected: dict, floor: float, n_validation: int) -> list[st
 
 
 TIME_LABELS = {
-    "mating": "pymoo mating (ask)",
+    "mating": "mating (ask: tournaments, crossover, mutation)",
+    "transfer": "handing the offspring to the workers",
     "evaluation_wait": "waiting for the evaluation",
-    "survival": "pymoo survival (tell)",
+    "survival": "survival (tell: non-dominated sorting, crowding)",
     "archive": "archive update",
     "migration": "migration",
     "hypervolume": "hypervolumes for history.csv",
@@ -71,7 +72,7 @@ def time_lines(extra: dict) -> list[str]:
     """Where the run's wall clock went, as summary lines (the search loop's parts, then the report)."""
     t = extra["timings_s"]
     wall = max(extra["wall_clock_s"], 1e-9)
-    inside = sum(t[k] for k in TIME_LABELS)
+    inside = sum(t.get(k, 0.0) for k in TIME_LABELS)
     lines = [
         f"- search wall clock {wall:.1f} s; the main process spent it on:",
         "",
@@ -79,7 +80,7 @@ def time_lines(extra: dict) -> list[str]:
         "  |---|---|---|",
     ]
     for key, label in TIME_LABELS.items():
-        lines.append(f"  | {label} | {t[key]:.2f} | {t[key] / wall:.1%} |")
+        lines.append(f"  | {label} | {t.get(key, 0.0):.2f} | {t.get(key, 0.0) / wall:.1%} |")
     lines += [
         f"  | other (progress, history.csv) | {max(wall - inside, 0.0):.2f} | {max(wall - inside, 0.0) / wall:.1%} |",
         "",

@@ -11,7 +11,7 @@ import pytest
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
 from assistive_arm_gym.moea.archive import Archive
 from assistive_arm_gym.moea.islands import IslandSearch
-from assistive_arm_gym.moea.operators import make_island, tell
+from assistive_arm_gym.moea.operators import make_island
 from assistive_arm_gym.moea.problem import ControllerProblem
 from assistive_arm_gym.moea.search_settings import SearchSettings
 from assistive_arm_gym.sim.tasks import make_run_tasks
@@ -24,8 +24,8 @@ def tiny_problem(workers: int = 1) -> ControllerProblem:
     return ControllerProblem(train, FFNNArch(), ArmSpec(), ObjectiveConfig(), 4.0, max_steps=60, workers=workers)
 
 
-def run(settings: SearchSettings, seed: int = 0, generations: int | None = None) -> IslandSearch:
-    search = IslandSearch(tiny_problem(), settings, seed=seed)
+def run(settings: SearchSettings, seed: int = 0, generations: int | None = None, engine: str = "arrays") -> IslandSearch:
+    search = IslandSearch(tiny_problem(), settings, seed=seed, engine=engine)
     for _ in range(generations or settings.generations):
         search.step()
     return search
@@ -65,7 +65,7 @@ def test_same_seed_same_search_and_migration_at_its_interval():
     a, b, c = run(TINY), run(TINY), run(TINY, seed=1)
     assert [r["hypervolume"] for r in a.history] == [r["hypervolume"] for r in b.history]
     assert np.array_equal(a.archive.X, b.archive.X)
-    assert not np.array_equal(a.islands[0].pop.get("X"), c.islands[0].pop.get("X"))
+    assert not np.array_equal(a.islands[0].members.X, c.islands[0].members.X)
     assert [r["migrated"] for r in a.history] == [0, 1, 0, 1, 0, 1] and a.migrations == 3
     assert a.evaluations == 6 * TINY.population == a.history[-1]["evaluations"]
     hv = [r["hypervolume"] for r in a.history]
@@ -130,7 +130,7 @@ def test_gaussian_mutation_repairs_with_the_islands_generator():
 def test_competition_moves_share_to_the_gaining_island_and_keeps_the_budget():
     s = replace(TINY, islands=(20, 20, 20), generations=8, competition_interval=2, competition_loss=0.25, competition_floor=0.5)
     search = run(s)
-    sizes = [len(alg.pop) for alg in search.islands]
+    sizes = [len(alg) for alg in search.islands]
     assert search.competitions >= 1 and sum(r["competed"] for r in search.history) == search.competitions
     assert sum(sizes) == 60 and max(sizes) > 20 and min(sizes) >= 10  # the floor holds
     assert search.evaluations == 8 * 60  # evaluations per generation stay the same
@@ -145,7 +145,7 @@ def test_competition_moves_share_to_the_gaining_island_and_keeps_the_budget():
 def test_single_population_baselines_run_through_the_same_islands(strategy, size):
     search = run(SearchSettings(islands=(size,), strategies=(strategy,), generations=2, topology="none"))
     assert search.evaluations == 2 * size == search.history[-1]["evaluations"]
-    assert len(search.islands[0].pop) == size and np.isfinite(search.islands[0].pop.get("F")).all()
+    assert len(search.islands[0]) == size and np.isfinite(search.islands[0].members.objectives).all()
 
 
 def test_starting_the_next_generation_early_is_the_same_search_and_never_crosses_a_checkpoint():
@@ -181,25 +181,31 @@ def test_an_island_ranks_on_its_objectives_and_migrants_are_re_ranked_where_they
     alg = make_island("sbx_pm1", 10, 0, problem, ranks_on="t")
     seen = []
     for _ in range(2):  # the first population, then offspring: survival keeps 10 of 20
-        pop = alg.ask()
-        seen.append(rng.uniform(size=(len(pop), 3)))
-        tell(alg, pop, seen[-1], np.zeros(len(pop)))
-    kept, everything = alg.pop.get("objectives"), np.vstack(seen)
-    assert alg.pop.get("F").shape == (10, 1) and kept.shape == (10, 3)
+        X = alg.ask()
+        seen.append(rng.uniform(size=(len(X), 3)))
+        alg.tell(X, seen[-1], np.zeros(len(X)))
+    kept, everything = alg.members.objectives, np.vstack(seen)
+    assert len(alg) == 10 and kept.shape == (10, 3)
     assert np.allclose(np.sort(kept[:, 0]), np.sort(everything[:, 0])[:10])  # the ten fastest, whatever else they cost
 
     search = run(replace(TINY, ranks_on=("td", "ds", "tds")))
-    assert [a.pop.get("F").shape[1] for a in search.islands] == [2, 2, 3]
+    assert [a.ranked_objectives for a in search.islands] == [[0, 1], [1, 2], [0, 1, 2]]
     for alg in search.islands:  # migrants carry all three objectives and are ranked as the island ranks
-        assert np.array_equal(alg.pop.get("F"), alg.pop.get("objectives")[:, alg.ranked_objectives])
+        m = alg.members
+        ranked = m.objectives[:, alg.ranked_objectives][m.feasible]
+        assert np.array_equal(alg.rank[m.feasible], np.sort(alg.rank[m.feasible]))  # sorted by front
+        first = ranked[alg.rank[m.feasible] == 0]
+        assert not any(((first <= f).all(axis=1) & (first < f).any(axis=1)).any() for f in first)
     assert search.archive.F.shape[1] == 3 and search.migrations == 3
     everyone = run(replace(TINY, ranks_on=("tds",) * 3))
     assert np.array_equal(everyone.archive.X, run(TINY).archive.X)  # the default ranks on all three
 
 
 def test_a_checkpoint_from_before_ranks_on_resumes(tmp_path):
-    search = run(TINY, generations=2)
-    for alg in search.islands:  # as pickled by the code before the option
+    """Such a checkpoint holds pymoo's NSGA2 objects; they resume as the same array islands."""
+    search = run(TINY, generations=2, engine="pymoo")
+    search.islands = [island.alg for island in search.islands]  # as pickled before the array engine
+    for alg in search.islands:  # and before the option
         del alg.ranked_objectives
         for ind in alg.pop:
             del ind.data["objectives"]
@@ -243,7 +249,7 @@ def test_push_ends_move_an_end_of_the_front_and_count_their_evaluations():
     assert after.evaluations == settings.evaluations == 40 * 32 + 6 * 8 == after.history[-1]["evaluations"]
     assert len(after.history) == settings.total_generations == 46
     # the islands stop during the push: their populations are the ones the islands' last generation left
-    assert all(np.array_equal(a.pop.get("X"), b.pop.get("X")) for a, b in zip(before.islands, after.islands))
+    assert all(np.array_equal(a.members.X, b.members.X) for a, b in zip(before.islands, after.islands))
     island_cols = [k for k in after.history[0] if k.startswith(("hv_island", "front_island", "size_island"))]
     assert all(row[k] == before.history[-1][k] for row in after.history[40:] for k in island_cols)
     with pytest.raises(RuntimeError, match="has run all its 46 generations"):
@@ -273,9 +279,9 @@ def test_a_push_with_an_empty_archive_starts_from_the_least_infeasible_controlle
     settings = replace(TINY, push_ends=(0, 2, 0), push_popsize=6)  # TINY finds nothing feasible
     search = run(settings, generations=settings.total_generations)
     assert len(search.archive.F) == 0 and search.evaluations == 6 * TINY.population + 12
-    X = np.vstack([alg.pop.get("X") for alg in search.islands])
-    F = np.vstack([alg.pop.get("objectives") for alg in search.islands])
-    G = np.concatenate([alg.pop.get("G")[:, 0] for alg in search.islands])
+    X = np.vstack([alg.members.X for alg in search.islands])
+    F = np.vstack([alg.members.objectives for alg in search.islands])
+    G = np.concatenate([alg.members.G for alg in search.islands])
     start = X[np.argmin(F[:, 1] + 10 * G)]  # distance is in metres, its HV scale 1
     assert np.abs(search.pusher.es.mean - start).max() < 0.5  # CMA-ES's mean has moved a little from there
 
