@@ -95,7 +95,7 @@ def interval(values) -> str:
 def main(argv: list[str] | None = None) -> None:
     cfg = tyro.cli(LoopBench, args=argv, description=__doc__)
     sides = {"new": ROOT} if cfg.old is None else {"old": Path(cfg.old).resolve(), "new": ROOT}
-    for side, code in sides.items():
+    for code in sides.values():
         if not (code / "assistive_arm_gym" / "__init__.py").is_file():
             raise SystemExit(f"--old {code}: not a checkout of assistive_arm_gym (no assistive_arm_gym/__init__.py)")
     results: dict[tuple[str, str], list[dict]] = {}
@@ -121,7 +121,8 @@ def main(argv: list[str] | None = None) -> None:
         cols = [interval([r[k] for r in rs]) for k in ("wall", "mating", "transfer", "survival", "waiting", "rest")]
         share = interval([100 * r["waiting_share"] for r in rs])
         speed = interval([r["steps_per_worker_s"] / 1e6 for r in rs])
-        lines.append(f"| {preset} | {side} | {' | '.join(cols)} | {share} % | {speed} | {interval([r['peak_mib'] for r in rs])} |")
+        peak = interval([r["peak_mib"] for r in rs])
+        lines.append(f"| {preset} | {side} | {' | '.join(cols)} | {share} % | {speed} | {peak} |")
     ratios, identical, compared = {}, 0, 0
     if "old" in sides:
         lines += ["", "| preset | new / old search wall (paired over seeds) | fronts byte-identical |", "|---|---|---|"]

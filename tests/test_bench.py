@@ -68,6 +68,16 @@ from tests.helpers import run_script
             r"overhead 'best preset, 0\.05 min': workers_idle=-?\d\.\d+ main_cpu_share=\d\.\d+ wall_s=\d+\.\d",
         ),
         (
+            "bench/profile_search.py",
+            ["--quick", "--rows", "5"],
+            r"profiled_s=\d+\.\d top=.+",
+        ),
+        (
+            "bench/search_loop.py",  # this checkout against itself: the same search, so the same front
+            ["--quick", "--presets", "paper", "--seeds", "0", "--old", ".", "--docs", "{tmp}/loop.md"],
+            r"paper_wall_ratio=\d+\.\d+ paper_waiting_share=0\.\d+ best_wall_ratio=nan fronts_identical=1/1",
+        ),
+        (
             "bench/moea_vs_rl.py",
             ["--quick", "--seeds", "0", "--out", "{tmp}", "--docs", "{tmp}/page.md"],
             r"moea_picks_hv=0\.\d+ rl_hv=0\.\d+ reference_hv=0\.\d+ seeds=1",

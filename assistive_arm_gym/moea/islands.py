@@ -24,7 +24,7 @@ from assistive_arm_gym.evaluation.indicators import hv_scale, hypervolume
 from assistive_arm_gym.moea.archive import Archive
 from assistive_arm_gym.moea.nsga2_arrays import Members
 from assistive_arm_gym.moea.operators import as_island, island_stats, make_island
-from assistive_arm_gym.moea.problem import ControllerProblem
+from assistive_arm_gym.moea.problem import ControllerProblem, PendingEvaluation
 from assistive_arm_gym.moea.push import EndPush, push_fitness, pushed_objective
 from assistive_arm_gym.moea.search_settings import SearchSettings
 from assistive_arm_gym.rundir.files import write_atomic
@@ -81,7 +81,7 @@ class LocalIslands:
 
     def __init__(self, search: IslandSearch):
         self.search = search
-        self._ahead: list | None = None  # each island's next offspring and their evaluation, started early
+        self._ahead: tuple | None = None  # the islands' next offspring and their evaluation, started early
 
     @property
     def algs(self) -> list:
@@ -92,44 +92,46 @@ class LocalIslands:
         """Whether the next generation's offspring are already asked for and being evaluated."""
         return self._ahead is not None
 
-    def _start(self, alg, spent: dict[str, float]) -> tuple:
-        """pymoo's mating for one island, its offspring sent to the workers: ``(offspring, pending evaluation)``."""
+    def _start(self, spent: dict[str, float]) -> tuple[list[np.ndarray], PendingEvaluation]:
+        """Every island's mating, and all their offspring sent to the workers as one evaluation."""
         clock = time.perf_counter
         t = clock()
-        X = alg.ask()
+        Xs = [alg.ask() for alg in self.algs]
         spent["mating"] += clock() - t
         t = clock()
-        job = self.search.problem.submit(X)
+        job = self.search.problem.submit(np.concatenate(Xs))
         spent["transfer"] += clock() - t
-        return X, job
+        return Xs, job
 
     def generation(self, spent: dict[str, float], ahead: bool = False) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """One generation of every island: ``(X, F, constraint)`` of each island's offspring.
 
-        Each island's offspring go to the workers as soon as it has asked for them, so pymoo's
-        mating of the next island and the survival of the previous one run while the workers
-        evaluate. With ``ahead``, each island asks for its next generation's offspring right after
-        its survival, so the workers never wait for the main process between generations (and a
-        third island's evaluation does not leave one of two workers idle). Each island has its own
-        generator and asking does not change its population, so this is the same search in a
-        different order: the same seed gives the same front either way.
+        All islands' offspring go to the workers as one evaluation, split into one shard per worker:
+        an evaluation runs until its slowest lane has arrived, and that tail (few lanes, numpy's cost
+        per call) costs the same whatever the batch, so one large batch per generation keeps the
+        workers stepping faster than one small batch per island. With ``ahead``, the islands ask for
+        their next generation's offspring right after their survival and send them at once, so the
+        workers wait for the main process only while it mates. A controller's evaluation does not
+        depend on the batch it is in, and each island has its own generator, so this is the same
+        search either way: the same seed gives the same front.
         """
         clock = time.perf_counter
-        started = self._ahead or [self._start(alg, spent) for alg in self.algs]
+        Xs, job = self._ahead or self._start(spent)
         self._ahead = None
-        out, following = [], []
-        for alg, (X, job) in zip(self.algs, started):
-            t = clock()
-            ev = job.result()
-            spent["evaluation_wait"] += clock() - t
-            spent["evaluation_work"] += job.work_s
-            t = clock()
-            alg.tell(X, ev.objectives, ev.constraint)
-            spent["survival"] += clock() - t
-            out.append((X, ev.objectives, ev.constraint))
-            if ahead:
-                following.append(self._start(alg, spent))
-        self._ahead = following or None
+        t = clock()
+        ev = job.result()
+        spent["evaluation_wait"] += clock() - t
+        spent["evaluation_work"] += job.work_s
+        t = clock()
+        out, at = [], 0
+        for alg, X in zip(self.algs, Xs):
+            F, G = ev.objectives[at : at + len(X)], ev.constraint[at : at + len(X)]
+            alg.tell(X, F, G)
+            out.append((X, F, G))
+            at += len(X)
+        spent["survival"] += clock() - t
+        if ahead:
+            self._ahead = self._start(spent)
         return out
 
     def stats(self) -> list[tuple[float, int, int]]:

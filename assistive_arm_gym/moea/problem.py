@@ -24,7 +24,7 @@ from assistive_arm_gym.sim.tasks import Task
 
 __all__ = ["ControllerProblem", "PendingEvaluation", "MIN_SHARD_LANES", "timed_evaluation"]
 
-MIN_SHARD_LANES = 2048
+MIN_SHARD_LANES = 512
 """Fewest lanes (controllers x tasks) worth sending to a worker as a shard of their own."""
 
 
@@ -160,8 +160,7 @@ class ControllerProblem(Problem):
         search = tasks is None and dtype is None
         dtype = self.dtype if dtype is None else dtype
         args = (list(tasks) if tasks is not None else self.tasks, self.arch, self.spec, self.cfg, self.max_steps)
-        # Shards of at least MIN_SHARD_LANES lanes: numpy's per-call overhead makes smaller ones slow,
-        # so a small island goes to one worker whole (the next island to the next worker).
+        # One shard per worker, each of at least MIN_SHARD_LANES lanes (numpy's per-call overhead makes smaller ones slow).
         shards = min(self.workers, len(X) * len(args[0]) // MIN_SHARD_LANES)
         if self.workers > 1:
             self.start_workers()
