@@ -62,6 +62,7 @@ nav:
       - results/performance.md
       - results/ray_scaling.md
       - results/search.md
+      - results/search_loop.md
       - results/quality.md
       - results/live.md
   - API reference: api.md

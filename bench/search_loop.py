@@ -136,6 +136,7 @@ def main(argv: list[str] | None = None) -> None:
     table = "\n".join(lines)
     print(table)
     if cfg.docs:
+        Path(cfg.docs).parent.mkdir(parents=True, exist_ok=True)
         Path(cfg.docs).write_text(
             f"Measured with `python bench/search_loop.py {' '.join(sys.argv[1:] if argv is None else argv)}` "
             f"on {os.cpu_count()} cores; seeds {list(cfg.seeds)}; mean [95 % interval] over the seeds.\n\n{table}\n"

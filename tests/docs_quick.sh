@@ -96,8 +96,17 @@ python() {
     bench/rollout.py) command python "$@" --P 20 --K 2 --steps 20 --repeats 1 --naive-seconds 0.2 ;;
     bench/quality.py) command python "$@" --heldout 20 ;;
     bench/scene.py) command python "$@" --seconds 0.2 ;;
+    bench/search_loop.py) command python "$@" --quick --presets paper --seeds 0 ;;
     *) command python "$@" ;;
   esac
+}
+
+git() {  # `git worktree add DIR COMMIT` (the old code to compare with): DIR is this checkout
+  if [ "${1:-}" = worktree ] && [ "${2:-}" = add ]; then
+    ln -sfn "$PYTHONPATH" "$3"
+  else
+    command git "$@"
+  fi
 }
 
 pip() {
