@@ -66,19 +66,21 @@ def constraint_violation(G: np.ndarray) -> np.ndarray:
     return np.maximum(0.0, np.asarray(G, dtype=np.float64))
 
 
+def _row_keys(A: np.ndarray) -> list[bytes]:
+    """Each row's bytes as float64, -0.0 as 0.0 (equal rows, equal keys)."""
+    A = np.ascontiguousarray(A, dtype=np.float64) + 0.0
+    return [row.tobytes() for row in A]
+
+
 def duplicate_rows(X: np.ndarray, other: np.ndarray | None = None) -> np.ndarray:
     """Which rows of ``X`` equal an earlier row of ``X`` (``other`` None) or any row of ``other``, in
     O(n) by hashing their bytes (-0.0 counts as 0.0). pymoo's default check computes all pairwise
     distances and calls rows within 1e-16 duplicates, which for the search's weights is equality
     (``tests/moea/test_islands.py`` checks both decide alike)."""
 
-    def keys(A: np.ndarray) -> list[bytes]:
-        A = np.ascontiguousarray(A, dtype=np.float64) + 0.0
-        return [row.tobytes() for row in A]
-
-    seen = set() if other is None else set(keys(other))
+    seen = set() if other is None else set(_row_keys(other))
     out = np.zeros(len(X), dtype=bool)
-    for i, k in enumerate(keys(X)):
+    for i, k in enumerate(_row_keys(X)):
         if k in seen:
             out[i] = True
         elif other is None:
@@ -87,14 +89,15 @@ def duplicate_rows(X: np.ndarray, other: np.ndarray | None = None) -> np.ndarray
 
 
 def _unique(X: np.ndarray, *others: np.ndarray) -> np.ndarray:
-    """``X`` without rows duplicating an earlier one or a row of ``others`` (pymoo's ``DuplicateElimination.do``)."""
-    X = X[~duplicate_rows(X)]
-    for other in others:
-        if len(X) == 0:
-            break
-        if len(other):
-            X = X[~duplicate_rows(X, other)]
-    return X
+    """``X`` without rows duplicating an earlier one or a row of ``others``: what pymoo's
+    ``DuplicateElimination.do(X, *others)`` keeps, with each row hashed once."""
+    taken = {k for other in others for k in _row_keys(other)}
+    keep = np.zeros(len(X), dtype=bool)
+    for i, k in enumerate(_row_keys(X)):
+        if k not in taken:
+            keep[i] = True
+            taken.add(k)
+    return X[keep]
 
 
 class IslandOps:
@@ -108,7 +111,9 @@ class IslandOps:
     problem: Any  # the search's ControllerProblem (a pymoo Problem)
 
     def best(self, m: int) -> Members:
-        raise NotImplementedError
+        """Copies of the best ``m`` (the population is sorted best first)."""
+        assert self.members is not None
+        return self.members.take(slice(0, m))
 
     def keep_first(self, n: int) -> None:
         raise NotImplementedError
@@ -196,8 +201,8 @@ class ArrayNSGA2(IslandOps):
         assert m is not None
         n_survive = min(n_survive, len(m))
         cv = constraint_violation(m.G)
-        feasible = np.flatnonzero(cv <= 0.0)
-        infeasible = np.flatnonzero(~(cv <= 0.0))
+        ok = cv <= 0.0
+        feasible, infeasible = np.flatnonzero(ok), np.flatnonzero(~ok)
         infeasible = infeasible[np.argsort(cv[infeasible])]
         rank, crowding = np.full(len(m), np.nan), np.full(len(m), np.nan)
         survivors: list[np.ndarray] = []
@@ -277,11 +282,6 @@ class ArrayNSGA2(IslandOps):
         return Xp
 
     # ---- what the search does to an island (IslandOps) -------------------------------------
-    def best(self, m: int) -> Members:
-        """Copies of the best ``m`` (the population is sorted best first)."""
-        assert self.members is not None
-        return self.members.take(slice(0, m))
-
     def keep_first(self, n: int) -> None:
         assert self.members is not None
         self.members, self.rank, self.crowding = self.members.take(slice(0, n)), self.rank[:n], self.crowding[:n]

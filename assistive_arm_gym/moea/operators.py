@@ -98,7 +98,12 @@ OBJECTIVE_LETTERS = "tds"
 ENGINES = ("arrays", "pymoo")
 """How an NSGA-II island runs: ``arrays`` (:class:`.nsga2_arrays.ArrayNSGA2`, the default) or ``pymoo``
 (pymoo's algorithm object, the same search bit for bit and several times the main process's time;
-kept as the reference the tests and ``bench/search.py --overhead`` compare with)."""
+kept as the reference ``tests/moea/test_nsga2_arrays.py`` compares with, and as ``--engine pymoo``)."""
+
+
+def _of_alg(name: str) -> property:
+    """An attribute of :class:`PymooIsland` that is its algorithm's attribute ``name``."""
+    return property(lambda self: getattr(self.alg, name), lambda self, value: setattr(self.alg, name, value))
 
 
 class PymooIsland(IslandOps):
@@ -110,25 +115,11 @@ class PymooIsland(IslandOps):
         self._asked = None
 
     # the island's attributes are the algorithm's
-    problem = property(lambda self: self.alg.problem, lambda self, v: setattr(self.alg, "problem", v))
-    random_state = property(lambda self: self.alg.random_state)
-    ranked_objectives = property(lambda self: self.alg.ranked_objectives)
-
-    @property
-    def pop_size(self) -> int:
-        return self.alg.pop_size
-
-    @pop_size.setter
-    def pop_size(self, n: int) -> None:
-        self.alg.pop_size = n
-
-    @property
-    def n_offsprings(self) -> int:
-        return self.alg.n_offsprings
-
-    @n_offsprings.setter
-    def n_offsprings(self, n: int) -> None:
-        self.alg.n_offsprings = n
+    problem = _of_alg("problem")
+    random_state = _of_alg("random_state")
+    ranked_objectives = _of_alg("ranked_objectives")
+    pop_size = _of_alg("pop_size")
+    n_offsprings = _of_alg("n_offsprings")
 
     @property
     def members(self) -> Members | None:  # type: ignore[override]
@@ -151,11 +142,6 @@ class PymooIsland(IslandOps):
         pop.set("F", objectives[:, self.ranked_objectives], "G", constraint[:, None], "objectives", objectives)
         pop.apply(lambda ind: ind.evaluated.update(["F", "G"]))
         return pop
-
-    def best(self, m: int) -> Members:
-        members = self.members
-        assert members is not None
-        return members.take(slice(0, m))
 
     def keep_first(self, n: int) -> None:
         self.alg.pop = self.alg.pop[:n]
