@@ -137,8 +137,11 @@ def main(argv: list[str] | None = None) -> None:
     print(table)
     if cfg.docs:
         Path(cfg.docs).parent.mkdir(parents=True, exist_ok=True)
+        args = list(sys.argv[1:] if argv is None else argv)
+        if cfg.old is not None:  # a path on this machine: the page names it OLD
+            args = ["OLD" if a == cfg.old else a for a in args]
         Path(cfg.docs).write_text(
-            f"Measured with `python bench/search_loop.py {' '.join(sys.argv[1:] if argv is None else argv)}` "
+            f"Measured with `python bench/search_loop.py {' '.join(args)}` (OLD: the checkout compared with) "
             f"on {os.cpu_count()} cores; seeds {list(cfg.seeds)}; mean [95 % interval] over the seeds.\n\n{table}\n"
         )
     paper = [r["waiting_share"] for r in results.get(("paper", "new"), [])]
