@@ -14,6 +14,7 @@ contribute zero from then on, so their objectives stay frozen.
 from __future__ import annotations
 
 import difflib
+import functools
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
@@ -277,23 +278,41 @@ def _collide(lanes: Lanes, q: np.ndarray, old_q: np.ndarray, spec: ArmSpec, scen
     :data:`~assistive_arm_gym.sim.field.FIELD_MIN_LANES` lanes or more, or once it is built; exact where that is
     zero or less).
     So every collision is decided exactly, and a lane's clearance is never above the truth."""
-    lever = levers(spec).astype(q.dtype)
-    if lanes.group_clearance.shape[0] != len(lever):  # lanes started without the scene: nothing carried
-        lanes.group_clearance = np.full((len(lever), len(lanes)), -np.inf, q.dtype)
-    idx = slice(None) if active is None else np.flatnonzero(active)  # a slice: no copies when every lane moves
-    qa = q[:, idx]
-    carried = lanes.group_clearance[:, idx] - (lever @ np.abs(qa - old_q[:, idx]) + q.dtype.type(_ROUNDING))
-    stale = np.flatnonzero((carried <= 0).any(axis=0))
+    lever = _levers(spec, q.dtype)
+    old = lanes.group_clearance
+    if old.shape[0] != len(lever):  # lanes started without the scene: nothing carried
+        old = np.full((len(lever), len(lanes)), -np.inf, q.dtype)
+    # Every lane at once, no subset copied: a done lane did not move (its step is zero) and keeps its values.
+    # numpy's ``a[:, idx]`` is several times slower than ``take(axis=1)`` and row-wise writes at this size.
+    carried = lever @ np.abs(q - old_q)
+    carried += q.dtype.type(_ROUNDING)
+    np.subtract(old, carried, out=carried)
+    stale = (carried <= 0).any(axis=0)
+    if active is not None:
+        carried = np.where(active, carried, old)
+        stale &= active
+    stale = np.flatnonzero(stale)
     if len(stale):
-        fresh = group_clearance(qa[:, stale], spec, scene, use_field=True if len(lanes) >= FIELD_MIN_LANES else None)
-        carried[:, stale] = np.maximum(carried[:, stale], fresh)
-    lanes.group_clearance[:, idx] = carried
+        fresh = group_clearance(q.take(stale, axis=1), spec, scene, use_field=True if len(lanes) >= FIELD_MIN_LANES else None)
+        for row, values in zip(carried, fresh):
+            row[stale] = np.maximum(row[stale], values)
+    lanes.group_clearance = carried
     clear = carried.min(axis=0)
     hit = clear <= 0
-    lanes.clearance[idx] = clear
-    lanes.collided[idx] |= hit
-    lanes.done[idx] |= hit
-
+    if active is not None:
+        hit &= active
+        clear = np.where(active, clear, lanes.clearance)
+    lanes.clearance = clear
+    lanes.collided |= hit
+    lanes.done |= hit
 
 _ROUNDING = 1e-6
 """Taken off a carried bound at every step, m: what float32 rounding of the subtraction could add, with room."""
+
+
+@functools.lru_cache(maxsize=64)
+def _levers(spec: ArmSpec, dtype: np.dtype) -> np.ndarray:
+    """:func:`~assistive_arm_gym.sim.field.levers` in ``dtype`` (every step asks)."""
+    out = levers(spec).astype(dtype)
+    out.flags.writeable = False
+    return out
