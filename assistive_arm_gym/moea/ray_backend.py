@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import logging
 import os
+import sys
 import time
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -22,7 +24,10 @@ from assistive_arm_gym.moea.islands import IslandSearch
 from assistive_arm_gym.moea.operators import island_stats
 from assistive_arm_gym.moea.problem import timed_evaluation
 
-__all__ = ["IslandLost", "require_ray", "start_ray", "RayIslands"]
+__all__ = ["PLACE_WAIT_S", "IslandLost", "RayIslands", "actor_cpus", "require_ray", "start_ray"]
+
+PLACE_WAIT_S = 20.0
+"""After this many seconds with an island actor still not placed, the run says what it waits for (once)."""
 
 
 class IslandLost(RuntimeError):
@@ -80,8 +85,11 @@ class _Island:
         done = ray.get([self._task.remote(x, *args) for x in parts])
         return Evaluation.concat([d[0] for d in done]), float(sum(d[1] for d in done))
 
-    def pid(self) -> int:
-        return os.getpid()
+    def where(self) -> tuple[int, str, str]:
+        """This actor's process id, Ray node id and node address."""
+        import ray
+
+        return os.getpid(), ray.get_runtime_context().get_node_id(), ray.util.get_node_ip_address()
 
     def generation(self) -> tuple:
         clock = time.perf_counter
@@ -119,25 +127,59 @@ class _Island:
         return self.alg
 
 
+def actor_cpus(node_cpus: Sequence[float], actors: int) -> float:
+    """The most CPUs, at most 1, that each of ``actors`` actors can ask for so that all of them fit on nodes
+    of ``node_cpus`` CPUs, in Ray's steps of 0.0001 (0 if they cannot: no node has a CPU). An actor lives on
+    one node, so the fractions add up per node: 3 islands on 2 nodes of 1 CPU ask for 0.5 each, not 0.667
+    (two of 0.667 do not fit on one node, and the third would wait for good)."""
+    units = [int(round(c * 1e4)) for c in node_cpus if c > 0]
+    best = 0
+    for have in units:
+        for k in range(1, actors + 1):
+            u = min(10_000, have // k)
+            if u > best and sum(m // u for m in units) >= actors:
+                best = u
+    return best / 1e4
+
+
 class RayIslands:
     """The backend of :class:`~.islands.IslandSearch` with one Ray actor per island.
 
-    Actors ask for ``min(1, cluster CPUs / islands)`` CPUs each, so more islands than cores still
-    all start (they then share the cores). With ``shards > 1`` each island's evaluation is split
+    Actors ask for the CPUs that let all of them fit on the cluster's nodes (:func:`actor_cpus`), at most
+    one each, so more islands than CPUs still all start (they then share the CPUs), spread over the
+    nodes. An actor still not placed after :data:`PLACE_WAIT_S` (the CPUs are held by other work) is said
+    in one line, with what the cluster has free. With ``shards > 1`` each island's evaluation is split
     into that many Ray tasks of one CPU each, which the cluster places wherever it has CPUs; the
     actors then ask for none (they only breed and wait), so the tasks always find room. A dead
     actor or task raises :class:`IslandLost` from the next call that needs it (Ray does not
-    restart them: a restarted island would have lost its state).
+    restart them: a restarted island would have lost its state). ``pids``, ``nodes`` and ``node_ips``:
+    where each island runs.
     """
 
     def __init__(self, search: IslandSearch, shards: int = 0):
         ray = require_ray()
         self.ray, self.search = ray, search
-        cpus = float(ray.cluster_resources().get("CPU", 1.0))
-        need = 0.0 if shards > 1 else min(1.0, cpus / len(search.islands))
-        remote = ray.remote(num_cpus=need, max_restarts=0)(_Island)
+        n = len(search.islands)
+        node_cpus = [float(node["Resources"].get("CPU", 0.0)) for node in ray.nodes() if node.get("Alive")]
+        self.cpus = 0.0 if shards > 1 else actor_cpus(node_cpus, n)
+        if shards <= 1 and self.cpus == 0:
+            raise ValueError(f"the Ray cluster has no node with a CPU for the {n} island actors (nodes' CPUs: {node_cpus})")
+        remote = ray.remote(num_cpus=self.cpus, max_restarts=0, scheduling_strategy="SPREAD")(_Island)
         self.actors = [remote.remote(alg, shards) for alg in search.islands]
-        self.pids = self._get([a.pid.remote() for a in self.actors])
+        refs = [a.where.remote() for a in self.actors]
+        ready, _ = ray.wait(refs, num_returns=len(refs), timeout=PLACE_WAIT_S)
+        if len(ready) < len(refs):
+            free = ray.available_resources().get("CPU", 0.0)
+            print(
+                f"waiting for Ray to place {len(refs) - len(ready)} of {n} island actors ({self.cpus:g} CPU each): the "
+                f"cluster's {len(node_cpus)} nodes have {sum(node_cpus):g} CPUs, {free:g} of them free",
+                file=sys.stderr,
+                flush=True,
+            )
+        where = self._get(refs)
+        self.pids = [w[0] for w in where]
+        self.nodes = [w[1] for w in where]
+        self.node_ips = [w[2] for w in where]
 
     def _get(self, refs):
         try:

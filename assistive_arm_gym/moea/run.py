@@ -31,7 +31,7 @@ from assistive_arm_gym.moea.ray_backend import IslandLost, RayIslands, require_r
 from assistive_arm_gym.moea.train_config import TrainConfig, run_fingerprint
 from assistive_arm_gym.policies.network import FFNNArch, read_controller, write_controller
 from assistive_arm_gym.report.files import write_figures
-from assistive_arm_gym.report.summary import write_summary
+from assistive_arm_gym.report.summary import ray_placement, write_summary
 from assistive_arm_gym.rundir.columns import MOEA_FRONT_COLUMNS, RUN_OUTPUTS
 from assistive_arm_gym.rundir.contents import (
     clear_run_outputs,
@@ -190,12 +190,16 @@ def _start_ray_backend(out: Path, cfg: TrainConfig, search: IslandSearch) -> Non
     ray = start_ray(cfg.ray_address, None if cfg.ray_address else (cfg.workers or None))
     backend = RayIslands(search, cfg.ray_shards)
     search.use_backend(backend)
+    print(f"Ray: {ray_placement(backend.nodes, backend.node_ips, backend.cpus)}", file=sys.stderr, flush=True)
     write_json(
         out / "ray_actors.json",
         {
             "address": ray.get_runtime_context().gcs_address,
             "cluster_cpus": ray.cluster_resources().get("CPU"),
+            "actor_cpus": backend.cpus,
             "pids": backend.pids,
+            "nodes": backend.nodes,
+            "node_ips": backend.node_ips,
         },
     )
 
@@ -376,6 +380,9 @@ def _finish(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, search_w
         "report_seconds": round(report_s, 3),
         "migrations": search.migrations,
     }
+    if cfg.backend == "ray" and (out / "ray_actors.json").is_file():
+        actors = read_json(out / "ray_actors.json")
+        extra["ray"] = {k: actors.get(k) for k in ("actor_cpus", "nodes", "node_ips")}
     _write_config(out, cfg, search, status="finished", extra=extra)
     _write_history(out, search.history)
     t1 = time.perf_counter()

@@ -14,7 +14,7 @@ from assistive_arm_gym.moea.ray_backend import IslandLost, start_ray
 from assistive_arm_gym.moea.run import train
 from assistive_arm_gym.moea.train_config import TrainConfig, parse_train_config
 from assistive_arm_gym.rundir.contents import read_config
-from assistive_arm_gym.rundir.files import RunError
+from assistive_arm_gym.rundir.files import RunError, write_json
 
 __all__ = ["sweep_configs", "run_sweep"]
 
@@ -47,10 +47,18 @@ def _one(cfg: TrainConfig) -> str:
     return cfg.resume or cfg.out
 
 
+def _one_on_ray(cfg: TrainConfig) -> tuple[str, str, str]:
+    """:func:`_one` in a Ray task: its directory, and the node id and address it ran on."""
+    import ray
+
+    return _one(cfg), ray.get_runtime_context().get_node_id(), ray.util.get_node_ip_address()
+
+
 def run_sweep(
     cfgs: list[TrainConfig], backend: str = "local", ray_address: str | None = None, progress: bool = True
 ) -> list[str]:
-    """Every run, one after the other (each with the machine's cores as workers) or as Ray tasks (one CPU each)."""
+    """Every run, one after the other (each with the machine's cores as workers) or as Ray tasks (one CPU each,
+    spread over the cluster's nodes; ``OUT/ray_runs.json`` says which seed ran on which node)."""
     if backend == "local":
         done = []
         for i, cfg in enumerate(cfgs):
@@ -59,15 +67,18 @@ def run_sweep(
             done.append(_one(cfg))
         return done
     ray = start_ray(ray_address)  # ValueError with the install command if Ray is missing
-    task = ray.remote(num_cpus=1, max_retries=0)(_one)
+    node_cpus = [float(n["Resources"].get("CPU", 0.0)) for n in ray.nodes() if n.get("Alive")]
+    if max(node_cpus, default=0.0) < 1:  # a task of one CPU would wait for good
+        raise ValueError(f"a sweep's runs are Ray tasks of 1 CPU each; no node of the cluster has one (nodes' CPUs: {node_cpus})")
+    task = ray.remote(num_cpus=1, max_retries=0, scheduling_strategy="SPREAD")(_one_on_ray)
     refs = {task.remote(replace(cfg, workers=1)): cfg for cfg in cfgs}
-    done = []
+    done, where = [], {}
     pending = list(refs)
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
         seed = refs[ready[0]].seed
         try:
-            done.append(ray.get(ready[0]))
+            run, node, ip = ray.get(ready[0])
         except ray.exceptions.RayTaskError as exc:  # the run itself raised
             raise RunError(f"the run of seed {seed} failed: {exc.cause if exc.cause is not None else exc}") from None
         except ray.exceptions.RayError as exc:  # its worker or node died
@@ -75,6 +86,9 @@ def run_sweep(
                 f"the run of seed {seed} was lost on Ray ({type(exc).__name__}); finished runs are kept and interrupted "
                 "ones resume from their checkpoints: run the same command again"
             ) from None
+        done.append(run)
+        where[str(seed)] = {"node": node, "node_ip": ip}
+        write_json(Path(run).parent / "ray_runs.json", dict(sorted(where.items(), key=lambda kv: int(kv[0]))))
         if progress:
-            print(f"[{len(done)}/{len(cfgs)}] seed {refs[ready[0]].seed} finished", file=sys.stderr, flush=True)
+            print(f"[{len(done)}/{len(cfgs)}] seed {seed} finished on node {node[:8]} at {ip}", file=sys.stderr, flush=True)
     return sorted(done, key=[c.out for c in cfgs].index)

@@ -14,7 +14,7 @@ from assistive_arm_gym.rundir.contents import read_front, read_heldout, read_ref
 from assistive_arm_gym.rundir.files import write_text
 from assistive_arm_gym.sim.arm import ArmSpec
 
-__all__ = ["paper_claims", "validation_lines", "time_lines", "reference_lines", "write_summary"]
+__all__ = ["paper_claims", "ray_placement", "validation_lines", "time_lines", "reference_lines", "write_summary"]
 
 
 def paper_claims(checks: dict[str, dict]) -> list[str]:
@@ -68,6 +68,16 @@ def _idle(work: float, workers: int | None, wall: float) -> str:
     return f"; the {workers} workers were idle {max(0.0, 1 - work / (workers * wall)):.1%} of the search's wall clock"
 
 
+def ray_placement(nodes: list[str], ips: list[str], cpus: float) -> str:
+    """Where a Ray run's island actors run, in one line: ``nodes`` and ``ips`` per island (``cpus`` each)."""
+    where: dict[tuple[str, str], list[int]] = {}
+    for i, key in enumerate(zip(nodes, ips), 1):
+        where.setdefault(key, []).append(i)
+    parts = [f"node {node[:8]} at {ip} (island{'s' * (len(i) > 1)} {', '.join(map(str, i))})" for (node, ip), i in where.items()]
+    each = f"{cpus:g} CPU each" if cpus else "no CPU each: their evaluations are Ray tasks"
+    return f"{len(nodes)} island actors ({each}) on {len(where)} node{'s' if len(where) > 1 else ''}: {'; '.join(parts)}"
+
+
 def time_lines(extra: dict) -> list[str]:
     """Where the run's wall clock went, as summary lines (the search loop's parts, then the report)."""
     t = extra["timings_s"]
@@ -89,6 +99,9 @@ def time_lines(extra: dict) -> list[str]:
         f"- report (float64 re-evaluation, held-out tests, files): {extra['report_seconds']:.1f} s, "
         f"figures: {extra.get('figure_seconds', 0):.1f} s",
     ]
+    if extra.get("ray"):
+        r = extra["ray"]
+        lines.append(f"- Ray (its last start): {ray_placement(r['nodes'], r['node_ips'], r['actor_cpus'])}")
     return lines
 
 

@@ -306,6 +306,7 @@ def _collide(lanes: Lanes, q: np.ndarray, old_q: np.ndarray, spec: ArmSpec, scen
     lanes.collided |= hit
     lanes.done |= hit
 
+
 _ROUNDING = 1e-6
 """Taken off a carried bound at every step, m: what float32 rounding of the subtraction could add, with room."""
 

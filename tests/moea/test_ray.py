@@ -1,21 +1,28 @@
-"""The Ray backend on a real local Ray runtime ([distributed] extra): same seed, same front as the
-local backend; checkpoint and resume; a killed island actor ends the run with exit 3 and a usable
-checkpoint; seed sweeps as Ray tasks."""
+"""The Ray backend on real Ray runtimes ([distributed] extra): a local runtime started the default way,
+and a 2-node cluster on this machine (``ray start --head`` and ``ray start --address``, each its own
+raylet and object store with one CPU). Same seed, same front as the local backend, with more islands
+than CPUs and the islands on both nodes; checkpoint and resume; a killed island actor ends the run with
+exit 3 and a usable checkpoint; seed sweeps as Ray tasks, spread over the nodes."""
 
 from __future__ import annotations
 
 import json
 import os
 import pickle
+import shutil
 import signal
+import socket
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import pytest
 
 pytest.importorskip("ray", reason="the [distributed] extra is not installed")
 
+from assistive_arm_gym.moea.ray_backend import actor_cpus
 from tests.helpers import ROOT, run_script
 
 # One test process runs every test that starts a local Ray runtime, one after the other (pytest -n 2 --dist loadgroup).
@@ -25,16 +32,50 @@ pytestmark = pytest.mark.xdist_group("ray")
 QUICK = ("--quick", "--no-progress", "--no-figures", "--ranks-on", "td", "ds", "tds", "--push-ends", "1", "2", "1")
 
 
+def _ray_cli() -> list[str]:
+    here = Path(sys.executable).with_name("ray")  # the venv's (or interpreter's) own ray script
+    return [str(here)] if here.is_file() else [shutil.which("ray") or "ray"]
+
+
+def _alive_nodes(address: str) -> int:
+    code = f"import ray; ray.init(address={address!r}, logging_level=40); print(sum(n['Alive'] for n in ray.nodes()))"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    return int(proc.stdout.split()[-1]) if proc.returncode == 0 and proc.stdout.split() else 0
+
+
 @pytest.fixture(scope="module")
 def cluster():
-    """One local Ray runtime for this module's runs to join with ``--ray-address`` (the way a cluster is
-    used): a runtime start costs ~10 s here, and each test would otherwise start its own. The test of
-    the front (and of the priority) still starts its own runtime, the default way."""
-    from assistive_arm_gym.moea.ray_backend import start_ray
+    """A 2-node Ray cluster for this module's runs to join with ``--ray-address`` (the way a cluster is used):
+    a head and a second node, one CPU each, each in its own process group, stopped by signalling those
+    groups (``ray stop`` would stop every Ray runtime on the machine). The test of the front with a
+    runtime of its own (and of the priority) starts that the default way."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"127.0.0.1:{port}"
+    temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # Ray's socket paths must stay short
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+    common = ["--block", "--num-cpus", "1", "--disable-usage-stats"]
+    nodes = []
 
-    ray = start_ray(num_cpus=2)
-    yield ("--ray-address", ray.get_runtime_context().gcs_address)
-    ray.shutdown()
+    def start(args, want):
+        cmd = [*_ray_cli(), *args, *common]
+        nodes.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True, env=env))
+        deadline = time.time() + 180
+        while _alive_nodes(address) < want:
+            assert nodes[-1].poll() is None, f"{' '.join(cmd)} exited with {nodes[-1].returncode}"
+            assert time.time() < deadline, f"the Ray cluster at {address} has no {want} nodes after 180 s"
+            time.sleep(0.5)
+
+    try:
+        start(["start", "--head", "--port", str(port), "--include-dashboard", "false", "--temp-dir", temp], 1)
+        start(["start", "--address", address], 2)
+        yield ("--ray-address", address)
+    finally:
+        for p in reversed(nodes):  # a test cluster keeps nothing: no graceful stop (it takes ~30 s)
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(60)
+        shutil.rmtree(temp, ignore_errors=True)
 
 
 @pytest.fixture(scope="module")
@@ -64,6 +105,37 @@ def test_ray_backend_makes_the_local_backends_front(local_quick, tmp_path):
     assert len(actors["pids"]) == 3 and actors["cluster_cpus"] >= 1
     assert json.loads((out / "config.json").read_text())["config"]["backend"] == "ray"
     assert "dashboard" not in proc.stderr.lower()  # Ray's own logs stay out of the way
+
+
+@pytest.mark.parametrize(
+    ("cpus", "actors", "each"),
+    [
+        ([1, 1], 3, 0.5),  # 0.667 each would fit one actor a node: the third would wait for good
+        ([2], 3, 0.6666),
+        ([1, 1, 1], 3, 1.0),
+        ([4, 1], 5, 1.0),
+        ([1, 0.5], 2, 0.5),
+        ([0.5], 1, 0.5),
+        ([], 3, 0.0),
+        ([0, 0], 1, 0.0),
+    ],
+)
+def test_island_actors_ask_for_cpus_that_fit_on_the_nodes(cpus, actors, each):
+    assert actor_cpus(cpus, actors) == each
+    if each:
+        assert sum(int(round(c * 1e4)) // int(round(each * 1e4)) for c in cpus) >= actors
+
+
+def test_three_islands_on_two_nodes_of_one_cpu_make_the_local_front(local_quick, cluster, tmp_path):
+    out = tmp_path / "cluster"
+    proc = run_script("training/moea_ffnn.py", *QUICK, "--out", out, "--backend", "ray", *cluster)
+    assert (out / "front.csv").read_bytes() == (local_quick / "front.csv").read_bytes()
+    actors = json.loads((out / "ray_actors.json").read_text())
+    assert actors["cluster_cpus"] == 2 and actors["actor_cpus"] == 0.5
+    assert len(actors["nodes"]) == 3 and len(set(actors["nodes"])) == 2  # both nodes work
+    line = next(x for x in proc.stderr.splitlines() if x.startswith("Ray: "))
+    assert "3 island actors (0.5 CPU each) on 2 nodes" in line
+    assert line[len("Ray: ") :] in (out / "summary.md").read_text()
 
 
 def test_ray_shards_split_each_islands_evaluation_into_tasks_same_front(local_quick, cluster, tmp_path):
@@ -138,6 +210,8 @@ def test_sweep_on_ray_tasks_matches_the_local_sweep(cluster, tmp_path):
         "--no-progress",
     )
     assert "backend ray" in proc.stdout
+    where = json.loads((ray_out / "ray_runs.json").read_text())
+    assert sorted(where) == ["3", "4"] and len({w["node"] for w in where.values()}) == 2  # spread over both nodes
     for s in (3, 4):
         assert (ray_out / f"seed{s}" / "front.csv").read_bytes() == (local / f"seed{s}" / "front.csv").read_bytes()
     rows = [
@@ -145,3 +219,30 @@ def test_sweep_on_ray_tasks_matches_the_local_sweep(cluster, tmp_path):
         for d in (local, ray_out)
     ]
     assert rows[0] == rows[1]
+
+
+@pytest.mark.slow
+def test_islands_waiting_for_cpus_held_by_other_work_say_so_then_run(local_quick, cluster, tmp_path):
+    import ray
+
+    ray.init(address=cluster[1], logging_level=40)
+    try:
+        hog = ray.remote(num_cpus=1)(lambda: time.sleep(600))
+        held = [hog.remote(), hog.remote()]  # both nodes' CPUs, for as long as this test wants
+        out = tmp_path / "waiting"
+        cmd = [sys.executable, str(ROOT / "training/moea_ffnn.py"), *QUICK, "--out", str(out), "--backend", "ray", *cluster]
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+        try:
+            line = proc.stderr.readline()
+            while line and "waiting for Ray to place" not in line:
+                line = proc.stderr.readline()
+            assert "3 of 3 island actors (0.5 CPU each)" in line and "2 CPUs, 0 of them free" in line, line
+            for ref in held:
+                ray.cancel(ref, force=True)
+            _, err = proc.communicate(timeout=300)
+        finally:
+            proc.kill()
+        assert proc.returncode == 0, err
+        assert (out / "front.csv").read_bytes() == (local_quick / "front.csv").read_bytes()
+    finally:
+        ray.shutdown()
