@@ -24,14 +24,23 @@ from assistive_arm_gym.moea.islands import IslandSearch
 from assistive_arm_gym.moea.operators import island_stats
 from assistive_arm_gym.moea.problem import timed_evaluation
 
-__all__ = ["PLACE_WAIT_S", "IslandLost", "RayIslands", "actor_cpus", "require_ray", "start_ray"]
+__all__ = ["PLACE_RETRY_S", "PLACE_WAIT_S", "IslandLost", "RayIslands", "actor_cpus", "head_is_up", "require_ray", "start_ray"]
 
 PLACE_WAIT_S = 20.0
 """After this many seconds with an island actor still not placed, the run says what it waits for (once)."""
+PLACE_RETRY_S = 120.0
+"""How long island actors that die while being placed (sent to a node that died, which the cluster has
+not yet found dead: about 15 s) are placed again, every 2 s, before the run gives up."""
 
 
 class IslandLost(RuntimeError):
-    """An island's actor (or its worker process or node) died: the run cannot go on as the same search."""
+    """An island's actor (or its worker process or node) died: the run cannot go on as the same search
+    from where it is. ``lost``: what died; ``generation``: the generation it died in; ``checkpoint``: the
+    generation of the last checkpoint to go back to (``None``: none)."""
+
+    lost: str = ""
+    generation: int = 0
+    checkpoint: int | None = None
 
 
 def require_ray():
@@ -58,6 +67,21 @@ def start_ray(address: str | None = None, num_cpus: int | None = None):
     else:
         ray.init(num_cpus=num_cpus, include_dashboard=False, _system_config={"worker_niceness": 0}, **kw)
     return ray
+
+
+def head_is_up(timeout: float = 2.0) -> bool:
+    """Whether the Ray cluster's head (its GCS) still takes connections. Asked before anything that needs it
+    after a loss: with the head gone, Ray's next call would wait 60 s and then end the process."""
+    import socket
+
+    import ray
+
+    host, _, port = ray.get_runtime_context().gcs_address.rpartition(":")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError:
+        return False
+    return True
 
 
 class _Island:
@@ -152,41 +176,69 @@ class RayIslands:
     into that many Ray tasks of one CPU each, which the cluster places wherever it has CPUs; the
     actors then ask for none (they only breed and wait), so the tasks always find room. A dead
     actor or task raises :class:`IslandLost` from the next call that needs it (Ray does not
-    restart them: a restarted island would have lost its state). ``pids``, ``nodes`` and ``node_ips``:
+    restart them: a restarted island would have lost its state); the run then goes back to its last
+    checkpoint with new actors (:func:`~assistive_arm_gym.moea.run.train`). Actors that die while being
+    placed are placed again, for up to :data:`PLACE_RETRY_S`. ``pids``, ``nodes`` and ``node_ips``:
     where each island runs.
     """
 
     def __init__(self, search: IslandSearch, shards: int = 0):
         ray = require_ray()
-        self.ray, self.search = ray, search
-        n = len(search.islands)
-        node_cpus = [float(node["Resources"].get("CPU", 0.0)) for node in ray.nodes() if node.get("Alive")]
-        self.cpus = 0.0 if shards > 1 else actor_cpus(node_cpus, n)
-        if shards <= 1 and self.cpus == 0:
-            raise ValueError(f"the Ray cluster has no node with a CPU for the {n} island actors (nodes' CPUs: {node_cpus})")
-        remote = ray.remote(num_cpus=self.cpus, max_restarts=0, scheduling_strategy="SPREAD")(_Island)
-        self.actors = [remote.remote(alg, shards) for alg in search.islands]
-        refs = [a.where.remote() for a in self.actors]
-        ready, _ = ray.wait(refs, num_returns=len(refs), timeout=PLACE_WAIT_S)
-        if len(ready) < len(refs):
-            free = ray.available_resources().get("CPU", 0.0)
-            print(
-                f"waiting for Ray to place {len(refs) - len(ready)} of {n} island actors ({self.cpus:g} CPU each): the "
-                f"cluster's {len(node_cpus)} nodes have {sum(node_cpus):g} CPUs, {free:g} of them free",
-                file=sys.stderr,
-                flush=True,
-            )
-        where = self._get(refs)
+        self.ray, self.search, self.actors = ray, search, []
+        deadline = time.monotonic() + PLACE_RETRY_S
+        while True:  # an actor sent to a node that died, not yet known dead (~15 s): place them all again
+            try:
+                where = self._place(shards)
+                break
+            except IslandLost as exc:
+                self.close()
+                if time.monotonic() > deadline:
+                    raise IslandLost(f"the island actors found no place on the cluster in {PLACE_RETRY_S:g} s ({exc})") from None
+                time.sleep(2.0)
         self.pids = [w[0] for w in where]
         self.nodes = [w[1] for w in where]
         self.node_ips = [w[2] for w in where]
 
+    def _place(self, shards: int) -> list[tuple[int, str, str]]:
+        """Start one actor per island on the nodes alive now; each one's :meth:`_Island.where`. ``IslandLost`` if
+        one dies on the way or a node joins or leaves while some wait (the share of a CPU each is then another)."""
+        ray, n = self.ray, len(self.search.islands)
+        alive = {node["NodeID"]: float(node["Resources"].get("CPU", 0.0)) for node in ray.nodes() if node.get("Alive")}
+        cpus = list(alive.values())
+        self.cpus = 0.0 if shards > 1 else actor_cpus(cpus, n)
+        if shards <= 1 and self.cpus == 0:
+            raise ValueError(f"the Ray cluster has no node with a CPU for the {n} island actors (its nodes' CPUs: {cpus})")
+        remote = ray.remote(num_cpus=self.cpus, max_restarts=0, scheduling_strategy="SPREAD")(_Island)
+        self.actors = [remote.remote(alg, shards) for alg in self.search.islands]
+        refs = [a.where.remote() for a in self.actors]
+        said, t0 = False, time.monotonic()
+        while True:
+            ready, pending = ray.wait(refs, num_returns=len(refs), timeout=1.0)
+            self._get(ready)  # one that died on the way raises here
+            if not pending:
+                return self._get(refs)
+            if {node["NodeID"] for node in ray.nodes() if node.get("Alive")} != set(alive):
+                raise IslandLost("the cluster's nodes changed while the island actors were being placed")
+            if not said and time.monotonic() - t0 > PLACE_WAIT_S:
+                said = True
+                print(
+                    f"waiting for Ray to place {len(pending)} of {n} island actors ({self.cpus:g} CPU each): the "
+                    f"cluster's {len(alive)} nodes have {sum(alive.values()):g} CPUs, "
+                    f"{ray.available_resources().get('CPU', 0.0):g} of them free",
+                    file=sys.stderr,
+                    flush=True,
+                )
+
     def _get(self, refs):
         try:
             return self.ray.get(refs)
-        except (self.ray.exceptions.RayActorError, self.ray.exceptions.WorkerCrashedError) as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            raise IslandLost(f"an island's Ray actor died ({type(exc).__name__}: {first[:200]})") from None
+        except (
+            self.ray.exceptions.RayActorError,  # its process died, or its node (ActorUnavailableError, ActorDiedError)
+            self.ray.exceptions.WorkerCrashedError,
+            self.ray.exceptions.NodeDiedError,
+            self.ray.exceptions.ObjectLostError,  # a result that lived on a node that died
+        ) as exc:
+            raise IslandLost(f"an island's Ray actor died ({type(exc).__name__})") from None  # Ray's logs say more
 
     in_flight = False
     """Actors never start a generation early (each works on its own island already)."""

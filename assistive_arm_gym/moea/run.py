@@ -27,7 +27,7 @@ from assistive_arm_gym.evaluation.profiles import load_profiles, validated_pick
 from assistive_arm_gym.evaluation.reference import reference_family
 from assistive_arm_gym.moea.islands import IslandSearch
 from assistive_arm_gym.moea.problem import ControllerProblem
-from assistive_arm_gym.moea.ray_backend import IslandLost, RayIslands, require_ray, start_ray
+from assistive_arm_gym.moea.ray_backend import IslandLost, RayIslands, head_is_up, require_ray, start_ray
 from assistive_arm_gym.moea.train_config import TrainConfig, run_fingerprint
 from assistive_arm_gym.policies.network import FFNNArch, read_controller, write_controller
 from assistive_arm_gym.report.files import write_figures
@@ -165,11 +165,64 @@ def _train(cfg: TrainConfig) -> Path:
     search.problem.start_workers()  # fork before Ray (or anything else) starts threads
     try:
         if cfg.backend == "ray":
-            _start_ray_backend(out, cfg, search)
+            return _on_ray(out, cfg, search, heldout, wall_before, started)
         return _loop(out, cfg, search, heldout, wall_before, started)
     finally:
         search.backend.close()
         search.problem.close()
+
+
+RAY_RETRIES = 3
+"""How many times a Ray run that lost island actors (their process or node died) goes back to its last
+checkpoint and goes on with the nodes left, before it stops for ``--resume``."""
+
+
+def _on_ray(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_before: float, started: float) -> Path:
+    """:func:`_loop` with one Ray actor per island. An island lost mid-run (its process or its node died) sends
+    the search back to its last checkpoint, with new actors on the nodes left: the same search from there,
+    so the same front. After :data:`RAY_RETRIES` losses the run stops for ``--resume``."""
+    for attempt in range(RAY_RETRIES + 1):
+        try:
+            _start_ray_backend(out, cfg, search)
+            return _loop(out, cfg, search, heldout, wall_before, started)
+        except IslandLost as exc:
+            if not head_is_up():  # nothing more to ask of this cluster (even stopping the actors would wait 60 s)
+                search.backend.actors = []
+                raise IslandLost(
+                    f"the Ray cluster's head is gone ({exc.lost or exc}, generation {exc.generation or search.generation + 1}); "
+                    f"the last checkpoint is intact: continue with assistive-arm train --resume {out}, on a cluster that is "
+                    "up again or with --backend local"
+                ) from None
+            if attempt == RAY_RETRIES:
+                if exc.checkpoint is None:  # lost while placing the actors: the checkpoint is the one they started from
+                    raise IslandLost(f"{exc}; continue with assistive-arm train --resume {out}") from None
+                raise
+            lost_in = exc.generation or search.generation + 1
+            search.backend.close()
+            search = _back_to(out / "checkpoint.pkl", search)  # on Ray there is always one: written before the actors
+            wall_before = float(search.history[-1].get("wall_s", 0.0)) if search.history else 0.0
+            print(
+                f"{exc.lost or exc} during generation {lost_in}: generations {search.generation + 1}-{lost_in} are "
+                f"redone from the checkpoint of generation {search.generation} on the nodes left "
+                f"(retry {attempt + 1} of {RAY_RETRIES})",
+                file=sys.stderr,
+                flush=True,
+            )
+        finally:
+            search.backend.close()
+    raise AssertionError("unreachable")
+
+
+def _back_to(path: Path, search: IslandSearch) -> IslandSearch:
+    """The search as its checkpoint ``path`` holds it, on ``search``'s problem (its workers, this session's)."""
+    back = IslandSearch.load(path)
+    problem = search.problem
+    problem.steps = back.problem.steps
+    back.problem = problem
+    for alg in back.islands:
+        alg.problem = problem
+    back.fingerprint = getattr(search, "fingerprint", None)
+    return back
 
 
 def _mark_overwritten(out: Path) -> None:
@@ -269,7 +322,9 @@ def _lost_islands(out: Path, search: IslandSearch, checkpointed):
             if gen is not None
             else "no checkpoint was written; start the run again"
         )
-        raise IslandLost(f"{exc} during generation {search.generation + 1}; {left}") from None
+        lost = IslandLost(f"{exc} during generation {search.generation + 1}; {left}")
+        lost.lost, lost.generation, lost.checkpoint = str(exc), search.generation + 1, gen
+        raise lost from None
 
 
 def _write_config(out: Path, cfg: TrainConfig, search: IslandSearch, status: str, extra: dict | None = None) -> None:

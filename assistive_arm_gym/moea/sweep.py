@@ -16,7 +16,10 @@ from assistive_arm_gym.moea.train_config import TrainConfig, parse_train_config
 from assistive_arm_gym.rundir.contents import read_config
 from assistive_arm_gym.rundir.files import RunError, write_json
 
-__all__ = ["sweep_configs", "run_sweep"]
+__all__ = ["SWEEP_RETRIES", "sweep_configs", "run_sweep"]
+
+SWEEP_RETRIES = 3
+"""How many times a seed's run lost on Ray (its worker or node died) is started again, from its checkpoint."""
 
 
 def sweep_configs(seeds: list[int], preset: str, out: Path, quick: bool, extra: list[str]) -> list[TrainConfig]:
@@ -71,24 +74,37 @@ def run_sweep(
     if max(node_cpus, default=0.0) < 1:  # a task of one CPU would wait for good
         raise ValueError(f"a sweep's runs are Ray tasks of 1 CPU each; no node of the cluster has one (nodes' CPUs: {node_cpus})")
     task = ray.remote(num_cpus=1, max_retries=0, scheduling_strategy="SPREAD")(_one_on_ray)
+    by_out = {cfg.out: cfg for cfg in cfgs}
     refs = {task.remote(replace(cfg, workers=1)): cfg for cfg in cfgs}
-    done, where = [], {}
+    done, where, lost = [], {}, dict.fromkeys(by_out, 0)
     pending = list(refs)
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
-        seed = refs[ready[0]].seed
+        cfg = refs.pop(ready[0])
         try:
             run, node, ip = ray.get(ready[0])
         except ray.exceptions.RayTaskError as exc:  # the run itself raised
-            raise RunError(f"the run of seed {seed} failed: {exc.cause if exc.cause is not None else exc}") from None
-        except ray.exceptions.RayError as exc:  # its worker or node died
-            raise IslandLost(
-                f"the run of seed {seed} was lost on Ray ({type(exc).__name__}); finished runs are kept and interrupted "
-                "ones resume from their checkpoints: run the same command again"
-            ) from None
+            raise RunError(f"the run of seed {cfg.seed} failed: {exc.cause if exc.cause is not None else exc}") from None
+        except ray.exceptions.RayError as exc:  # its worker or node died: it goes on from its checkpoint
+            lost[cfg.out] += 1
+            if lost[cfg.out] > SWEEP_RETRIES:
+                raise IslandLost(
+                    f"the run of seed {cfg.seed} was lost on Ray {lost[cfg.out]} times ({type(exc).__name__}); finished runs "
+                    "are kept and interrupted ones resume from their checkpoints: run the same command again"
+                ) from None
+            print(
+                f"the run of seed {cfg.seed} was lost on Ray ({type(exc).__name__}): it goes on from its last checkpoint "
+                f"(retry {lost[cfg.out]} of {SWEEP_RETRIES})",
+                file=sys.stderr,
+                flush=True,
+            )
+            again = task.remote(replace(cfg, workers=1))
+            refs[again] = cfg
+            pending.append(again)
+            continue
         done.append(run)
-        where[str(seed)] = {"node": node, "node_ip": ip}
+        where[str(cfg.seed)] = {"node": node, "node_ip": ip}
         write_json(Path(run).parent / "ray_runs.json", dict(sorted(where.items(), key=lambda kv: int(kv[0]))))
         if progress:
-            print(f"[{len(done)}/{len(cfgs)}] seed {seed} finished on node {node[:8]} at {ip}", file=sys.stderr, flush=True)
+            print(f"[{len(done)}/{len(cfgs)}] seed {cfg.seed} finished on node {node[:8]} at {ip}", file=sys.stderr, flush=True)
     return sorted(done, key=[c.out for c in cfgs].index)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import pickle
+import random
 import shutil
 import signal
 import socket
@@ -37,45 +38,100 @@ def _ray_cli() -> list[str]:
     return [str(here)] if here.is_file() else [shutil.which("ray") or "ray"]
 
 
-def _alive_nodes(address: str) -> int:
-    code = f"import ray; ray.init(address={address!r}, logging_level=40); print(sum(n['Alive'] for n in ray.nodes()))"
+def _alive_nodes(address: str) -> set[str]:
+    """The ids of the nodes the cluster at ``address`` counts alive (a node killed moments ago still is, ~15 s)."""
+    code = (
+        f"import ray; ray.init(address={address!r}, logging_level=40); print(*[n['NodeID'] for n in ray.nodes() if n['Alive']])"
+    )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    return int(proc.stdout.split()[-1]) if proc.returncode == 0 and proc.stdout.split() else 0
+    return set(proc.stdout.split()) if proc.returncode == 0 else set()
+
+
+class Cluster:
+    """A Ray cluster on this machine the way a user starts one: a head (``ray start --head``) and more nodes
+    (``ray start --address``), one CPU each, each its own raylet and object store, in its own process group.
+    Stopped by killing those groups (``ray stop`` would stop every Ray runtime on the machine)."""
+
+    def __init__(self):
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            self.port = s.getsockname()[1]
+        self.address = f"127.0.0.1:{self.port}"
+        self.args = ("--ray-address", self.address)
+        self.temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # Ray's socket paths must stay short
+        self.nodes: list[subprocess.Popen] = []
+        self.killed: set[int] = set()
+        self.start(["start", "--head", "--port", str(self.port), "--include-dashboard", "false", "--temp-dir", self.temp])
+
+    def start(self, args: list[str]) -> None:
+        """Start a node and wait until the cluster counts it alive."""
+        before = _alive_nodes(self.address) if self.nodes else set()
+        cmd = [*_ray_cli(), *args, "--block", "--num-cpus", "1", "--disable-usage-stats"]
+        env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
+        quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+        self.nodes.append(subprocess.Popen(cmd, start_new_session=True, env=env, **quiet))
+        deadline = time.time() + 180
+        while not _alive_nodes(self.address) - before:
+            assert self.nodes[-1].poll() is None, f"{' '.join(cmd)} exited with {self.nodes[-1].returncode}"
+            assert time.time() < deadline, f"no new node in the Ray cluster at {self.address} after 180 s"
+            time.sleep(0.5)
+
+    def add_node(self) -> None:
+        self.start(["start", "--address", self.address])
+
+    def workers(self) -> int:
+        """How many nodes besides the head run (were started and not killed)."""
+        return sum(p.poll() is None and i not in self.killed for i, p in enumerate(self.nodes[1:], 1))
+
+    def kill_raylet(self, node: int = -1) -> None:
+        """SIGKILL node ``node``'s raylet (0: the head's; -1: the node started last): the node dies as a machine
+        that fails does."""
+        node %= len(self.nodes)
+        self.killed.add(node)
+        pgid = self.nodes[node].pid
+        for stat in Path("/proc").glob("[0-9]*/stat"):
+            try:
+                fields = stat.read_text().rsplit(")", 1)
+                name, rest = fields[0].split("(", 1)[1], fields[1].split()
+            except (OSError, IndexError):
+                continue
+            if name == "raylet" and int(rest[2]) == pgid:
+                os.kill(int(stat.parent.name), signal.SIGKILL)
+                return
+        raise AssertionError(f"no raylet in the process group of node {node}")
+
+    def kill_head(self) -> None:
+        """SIGKILL everything on the head node (its GCS, raylet and the rest)."""
+        os.killpg(self.nodes[0].pid, signal.SIGKILL)
+
+    def stop(self) -> None:
+        for p in reversed(self.nodes):  # a test cluster keeps nothing: no graceful stop (it takes ~30 s)
+            try:
+                os.killpg(p.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            p.wait(60)
+        shutil.rmtree(self.temp, ignore_errors=True)
 
 
 @pytest.fixture(scope="module")
-def cluster():
-    """A 2-node Ray cluster for this module's runs to join with ``--ray-address`` (the way a cluster is used):
-    a head and a second node, one CPU each, each in its own process group, stopped by signalling those
-    groups (``ray stop`` would stop every Ray runtime on the machine). The test of the front with a
-    runtime of its own (and of the priority) starts that the default way."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    address = f"127.0.0.1:{port}"
-    temp = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # Ray's socket paths must stay short
-    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0")
-    common = ["--block", "--num-cpus", "1", "--disable-usage-stats"]
-    nodes = []
-
-    def start(args, want):
-        cmd = [*_ray_cli(), *args, *common]
-        nodes.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True, env=env))
-        deadline = time.time() + 180
-        while _alive_nodes(address) < want:
-            assert nodes[-1].poll() is None, f"{' '.join(cmd)} exited with {nodes[-1].returncode}"
-            assert time.time() < deadline, f"the Ray cluster at {address} has no {want} nodes after 180 s"
-            time.sleep(0.5)
-
+def two_nodes():
+    """A 2-node cluster (:class:`Cluster`) for this module's runs to join with ``--ray-address``. The test of
+    the front with a runtime of its own (and of the priority) starts that the default way."""
+    c = Cluster()
     try:
-        start(["start", "--head", "--port", str(port), "--include-dashboard", "false", "--temp-dir", temp], 1)
-        start(["start", "--address", address], 2)
-        yield ("--ray-address", address)
+        c.add_node()
+        yield c
     finally:
-        for p in reversed(nodes):  # a test cluster keeps nothing: no graceful stop (it takes ~30 s)
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait(60)
-        shutil.rmtree(temp, ignore_errors=True)
+        c.stop()
+
+
+@pytest.fixture
+def cluster(two_nodes):
+    """The 2-node cluster's ``--ray-address`` flags, with both nodes alive (a test that killed one gets it back)."""
+    if not two_nodes.workers():
+        two_nodes.add_node()
+    return two_nodes.args
 
 
 @pytest.fixture(scope="module")
@@ -159,36 +215,87 @@ def test_ray_backend_checkpoint_and_resume(local_quick, cluster, tmp_path):
     assert (out / "front.csv").read_bytes() == (local_quick / "front.csv").read_bytes()
 
 
-def test_killed_island_actor_exits_3_with_a_usable_checkpoint(cluster, tmp_path):
-    long = (*QUICK, "--generations", "20", "--checkpoint-interval", "2")
-    out = tmp_path / "killed"
-    proc = subprocess.Popen(
-        [sys.executable, str(ROOT / "training/moea_ffnn.py"), *long, "--out", str(out), "--backend", "ray", *cluster],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        cwd=ROOT,
-    )
+def _disturbed(script: str, args, ready, disturb, timeout: float = 600) -> tuple[int, str]:
+    """Run ``script`` with ``args`` as a user does; once ``ready()`` holds, call ``disturb()``; the exit code and
+    stderr. Never a hang: the waits are bounded."""
+    cmd = [sys.executable, str(ROOT / script), *map(str, args)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         deadline = time.time() + 300  # a hang guard: the wait is on the files, however loaded the machine
-        while not ((out / "ray_actors.json").is_file() and (out / "history.csv").is_file()):
+        while not ready():
             assert proc.poll() is None, proc.communicate()
-            assert time.time() < deadline, "no island actor and no generation within 300 s"
-            time.sleep(0.2)
-        pid = json.loads((out / "ray_actors.json").read_text())["pids"][1]
-        os.kill(pid, signal.SIGKILL)
-        _, err = proc.communicate(timeout=60)  # never a hang
+            assert time.time() < deadline, "nothing to disturb within 300 s"
+            time.sleep(0.1)
+        disturb()
+        _, err = proc.communicate(timeout=timeout)
     finally:
         proc.kill()
-    assert proc.returncode == 3, err
-    assert "Ray actor died" in err and f"--resume {out}" in err
-    assert not (out / "front.csv").exists()
-    # The checkpoint is usable: resumed (here on the local backend), the run ends with the front of
-    # the same run never interrupted.
+    return proc.returncode, err
+
+
+LONG = (*QUICK, "--generations", "60", "--checkpoint-interval", "4")
+
+
+@pytest.fixture(scope="module")
+def long_local(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "long"
+    run_script("training/moea_ffnn.py", *LONG, "--out", out)
+    return out
+
+
+def _started(out: Path):
+    return lambda: (out / "ray_actors.json").is_file() and (out / "history.csv").is_file()
+
+
+def test_a_killed_island_actor_is_redone_from_the_checkpoint_with_the_same_front(long_local, cluster, tmp_path):
+    out = tmp_path / "killed"
+
+    def kill_an_actor():
+        os.kill(json.loads((out / "ray_actors.json").read_text())["pids"][1], signal.SIGKILL)
+
+    args = (*LONG, "--out", out, "--backend", "ray", *cluster)
+    code, err = _disturbed("training/moea_ffnn.py", args, _started(out), kill_an_actor)
+    assert code == 0, err
+    redone = [x for x in err.splitlines() if "are redone from the checkpoint of generation" in x]
+    assert len(redone) == 1 and redone[0].startswith("an island's Ray actor died (") and "Traceback" not in err
+    assert (out / "front.csv").read_bytes() == (long_local / "front.csv").read_bytes()
+
+
+@pytest.mark.slow
+def test_a_worker_node_killed_at_random_moments_costs_a_redo_not_the_front(long_local, two_nodes, cluster, tmp_path):
+    rng = random.Random(7)
+    for k in range(5):
+        if not two_nodes.workers():
+            two_nodes.add_node()  # the node comes back, and the next run uses it again
+        out = tmp_path / f"node{k}"
+
+        def kill_the_node():
+            time.sleep(rng.uniform(0.0, 3.0))
+            two_nodes.kill_raylet()
+
+        args = (*LONG, "--out", out, "--backend", "ray", *cluster)
+        code, err = _disturbed("training/moea_ffnn.py", args, _started(out), kill_the_node)
+        assert code == 0 and "Traceback" not in err, err
+        assert any("are redone from the checkpoint of generation" in x for x in err.splitlines()), err
+        assert (out / "front.csv").read_bytes() == (long_local / "front.csv").read_bytes()
+
+
+@pytest.mark.slow
+def test_a_lost_head_stops_the_run_in_one_line_and_resume_finishes_it(long_local, tmp_path):
+    c = Cluster()
+    try:
+        c.add_node()
+        out = tmp_path / "headless"
+        code, err = _disturbed(
+            "training/moea_ffnn.py", (*LONG, "--out", out, "--backend", "ray", *c.args), _started(out), c.kill_head
+        )
+    finally:
+        c.stop()
+    assert code == 3, err
+    lines = [x for x in err.splitlines() if x.strip() and not x.startswith("Ray: ")]
+    assert len(lines) == 1 and lines[0].startswith("error: the Ray cluster's head is gone") and f"--resume {out}" in lines[0], err
     run_script("training/moea_ffnn.py", "--resume", out, "--no-progress", "--no-figures")
-    whole = tmp_path / "whole"
-    run_script("training/moea_ffnn.py", *long, "--out", whole)
-    assert (out / "front.csv").read_bytes() == (whole / "front.csv").read_bytes()
+    assert (out / "front.csv").read_bytes() == (long_local / "front.csv").read_bytes()
 
 
 def test_sweep_on_ray_tasks_matches_the_local_sweep(cluster, tmp_path):
@@ -246,3 +353,29 @@ def test_islands_waiting_for_cpus_held_by_other_work_say_so_then_run(local_quick
         assert (out / "front.csv").read_bytes() == (local_quick / "front.csv").read_bytes()
     finally:
         ray.shutdown()
+
+
+@pytest.mark.slow
+def test_a_worker_node_killed_in_a_sweep_costs_a_redo_not_a_front(two_nodes, cluster, tmp_path):
+    flags = ("--seeds", "3", "4", "--quick", "--no-figures", "--no-progress", "--generations", "60")
+    local = tmp_path / "local"
+    run_script("training/sweep.py", *flags, "--out", local)
+    rng, lost = random.Random(11), 0
+    for k in range(5):
+        if not two_nodes.workers():
+            two_nodes.add_node()
+        out = tmp_path / f"sweep{k}"
+
+        def kill_the_node():
+            time.sleep(rng.uniform(0.0, 2.0))
+            two_nodes.kill_raylet()
+
+        def running(out=out):
+            return any(out.glob("seed*/history.csv"))
+
+        code, err = _disturbed("training/sweep.py", (*flags, "--out", out, "--backend", "ray", *cluster), running, kill_the_node)
+        assert code == 0 and "Traceback" not in err, err
+        lost += sum("was lost on Ray" in x and "goes on from its last checkpoint" in x for x in err.splitlines())
+        for s in (3, 4):
+            assert (out / f"seed{s}" / "front.csv").read_bytes() == (local / f"seed{s}" / "front.csv").read_bytes()
+    assert lost >= 3  # most kills land on a running seed (one may find its node's seed done already)
