@@ -99,8 +99,9 @@ def test_every_quick_block_runs_with_quick_settings(page, tmp_path, request):
 
 def test_blocks_not_run_are_the_test_command_and_a_cluster_of_machines():
     not_run = {p.name: [b for b in blocks(p) if "not run" in b.marks] for p in PAGES}
-    assert {name: len(bs) for name, bs in not_run.items() if bs} == {"README.md": 1, "clusters.md": 1}
+    assert {name: len(bs) for name, bs in not_run.items() if bs} == {"README.md": 1, "clusters.md": 2}
     assert "ray start --address=HEAD_IP" in not_run["clusters.md"][0].code
+    assert "ray up examples/clusters/on_premises.yaml" in not_run["clusters.md"][1].code  # its file: tests/moea/test_ray.py
     # the test command is exactly .ci/run's; the main job (a quick block) is the training script's default run
     (test_cmd,) = [line for line in not_run["README.md"][0].code.splitlines() if "pytest" in line]
     assert test_cmd.split(" && ", 1)[1] in (ROOT / ".ci" / "run").read_text()

@@ -379,3 +379,15 @@ def test_a_worker_node_killed_in_a_sweep_costs_a_redo_not_a_front(two_nodes, clu
         for s in (3, 4):
             assert (out / f"seed{s}" / "front.csv").read_bytes() == (local / f"seed{s}" / "front.csv").read_bytes()
     assert lost >= 3  # most kills land on a running seed (one may find its node's seed done already)
+
+
+def test_the_example_cluster_launcher_file_is_valid_for_ray():
+    jsonschema, yaml = pytest.importorskip("jsonschema"), pytest.importorskip("yaml")  # both come with Ray
+    import ray.autoscaler
+
+    schema = json.loads((Path(ray.autoscaler.__file__).parent / "ray-schema.json").read_text())
+    cfg = yaml.safe_load((ROOT / "examples/clusters/on_premises.yaml").read_text())
+    jsonschema.validate(cfg, schema)
+    assert cfg["max_workers"] == len(cfg["provider"]["worker_ips"])
+    starts = [cfg["head_start_ray_commands"][-1], cfg["worker_start_ray_commands"][-1]]
+    assert all(c.startswith("RAY_worker_niceness=0 ray start") for c in starts)  # islands not behind other work
