@@ -298,28 +298,17 @@ def test_a_lost_head_stops_the_run_in_one_line_and_resume_finishes_it(long_local
     assert (out / "front.csv").read_bytes() == (long_local / "front.csv").read_bytes()
 
 
-def test_sweep_on_ray_tasks_matches_the_local_sweep(cluster, tmp_path):
+def test_a_five_seed_sweep_on_both_nodes_matches_the_local_sweep(cluster, tmp_path):
+    seeds = ("--seeds", "3", "4", "5", "6", "7")
     local = tmp_path / "local"
-    run_script("training/sweep.py", "--seeds", "3", "4", "--quick", "--out", local, "--no-figures", "--no-progress")
+    run_script("training/sweep.py", *seeds, "--quick", "--out", local, "--no-figures", "--no-progress")
     ray_out = tmp_path / "ray"
-    proc = run_script(
-        "training/sweep.py",
-        "--seeds",
-        "3",
-        "4",
-        "--quick",
-        "--out",
-        ray_out,
-        "--no-figures",
-        "--backend",
-        "ray",
-        *cluster,
-        "--no-progress",
-    )
+    flags = ("--quick", "--out", ray_out, "--no-figures", "--backend", "ray", *cluster, "--no-progress")
+    proc = run_script("training/sweep.py", *seeds, *flags)
     assert "backend ray" in proc.stdout
     where = json.loads((ray_out / "ray_runs.json").read_text())
-    assert sorted(where) == ["3", "4"] and len({w["node"] for w in where.values()}) == 2  # spread over both nodes
-    for s in (3, 4):
+    assert sorted(where) == list(seeds[1:]) and len({w["node"] for w in where.values()}) == 2  # split over both nodes
+    for s in seeds[1:]:
         assert (ray_out / f"seed{s}" / "front.csv").read_bytes() == (local / f"seed{s}" / "front.csv").read_bytes()
     rows = [
         [{k: v for k, v in r.items() if k != "wall"} for r in json.loads((d / "sweep.json").read_text())["rows"]]
