@@ -15,6 +15,17 @@ per generation outside the islands' own work, and the time per migration (the em
 trip through the driver), then checks the four searches agree (same archive), and ends with
 ``local_island_gens_per_s=<x> ray1_island_gens_per_s=<x> ray2_island_gens_per_s=<x> ray_migration_ms=<x>``.
 Figures are measured, never asserted. Run it alone: the machine has 2 cores.
+
+With ``--ray-address ADDR`` the same search also runs on that cluster (a cluster of several nodes), and a
+model of the wall clock against nodes is checked against every Ray run. The model is built from measured
+costs, not fitted to the runs it predicts: each island's CPU seconds per generation (breeding and
+evaluating its offspring alone in this process, half-way through a search of its own), shared with the
+islands on the same node by that node's CPUs; the most loaded CPU sets the pace; plus the 1-CPU run's
+driver share per generation and its migrations. It predicts the 1- and 2-CPU runtimes and the cluster
+(from where the islands actually ran), and the same islands on 1 to 8 nodes of one CPU each
+(``model_*`` line, and the figure ``ray_scaling.png`` beside the ``--docs`` page). On one machine, start
+each node of a test cluster on its own core (``taskset -c 0 ray start --head ...``, ``taskset -c 1 ray start
+--address ...``): Ray's CPU count is a label, and unpinned nodes share every core.
 """
 
 from __future__ import annotations
@@ -22,6 +33,7 @@ from __future__ import annotations
 import os
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Annotated
 
 import numpy as np
@@ -29,7 +41,7 @@ import tyro
 
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
 from assistive_arm_gym.moea.islands import IslandSearch
-from assistive_arm_gym.moea.problem import ControllerProblem
+from assistive_arm_gym.moea.problem import ControllerProblem, timed_evaluation
 from assistive_arm_gym.moea.ray_backend import RayIslands, require_ray, start_ray
 from assistive_arm_gym.moea.search_settings import SearchSettings
 from assistive_arm_gym.moea.train_config import preset_config
@@ -52,6 +64,8 @@ class Config:
     """Tiny: islands 40/40/40, 4 generations, 2 tasks."""
     docs: Annotated[str | None, optional("PAGE")] = None
     """Also write the table as this docs page, stamped with the date, commit and machine."""
+    ray_address: Annotated[str | None, optional("ADDR")] = None
+    """Also run on this Ray cluster (``ray start`` nodes) and check the model of wall clock against nodes there."""
 
 
 def _search(cfg: Config, workers: int) -> IslandSearch:
@@ -86,9 +100,24 @@ def _measure(search: IslandSearch, generations: int) -> dict:
     }
 
 
+def node_loads(costs: list[float], nodes: list[str], cpus: dict[str, float]) -> float:
+    """The most work any CPU does per generation, of the islands' ``costs`` on their ``nodes``: each node's
+    islands share its CPUs (an island uses one at most), so a node takes ``max(its largest, its sum / its CPUs)``."""
+    on: dict[str, list[float]] = {}
+    for size, node in zip(costs, nodes):
+        on.setdefault(node, []).append(size)
+    return max(max(max(v), sum(v) / max(cpus.get(k, 1.0), 1e-9)) for k, v in on.items())
+
+
+def model_wall(load: float, t: float, driver_s: float, migration_s: float, interval: int) -> float:
+    """Predicted seconds per generation: the most loaded CPU's work ``load`` (times ``t``), the driver's
+    share, and a migration every ``interval`` generations."""
+    return load * t + driver_s + migration_s / interval
+
+
 def main(cfg: Config) -> None:
     if cfg.quick:
-        cfg = Config(islands=(40, 40, 40), generations=4, train_tasks=2, docs=cfg.docs, quick=True)
+        cfg = Config(islands=(40, 40, 40), generations=4, train_tasks=2, docs=cfg.docs, quick=True, ray_address=cfg.ray_address)
     ray = require_ray()
     results = {}
     search = _search(cfg, workers=os.cpu_count() or 1)
@@ -108,11 +137,26 @@ def main(cfg: Config) -> None:
                 for pid in backend.pids:
                     os.sched_setaffinity(pid, cores)
                 try:
-                    results[f"ray{cpus}" + (f"_shards{shards}" if shards else "")] = _measure(search, cfg.generations)
+                    name = f"ray{cpus}" + (f"_shards{shards}" if shards else "")
+                    results[name] = _measure(search, cfg.generations) | {"nodes": backend.nodes, "cpus": {backend.nodes[0]: cpus}}
                 finally:
                     search.backend.close()
         finally:
             ray.shutdown()
+    if cfg.ray_address:
+        start_ray(cfg.ray_address)
+        try:
+            search = _search(cfg, workers=1)
+            backend = RayIslands(search)
+            search.use_backend(backend)
+            cpus = {n["NodeID"]: float(n["Resources"].get("CPU", 0.0)) for n in ray.nodes() if n.get("Alive")}
+            try:
+                results["cluster"] = _measure(search, cfg.generations) | {"nodes": backend.nodes, "cpus": cpus}
+            finally:
+                search.backend.close()
+        finally:
+            ray.shutdown()
+    model = _model(cfg, results, _island_costs(cfg))
     print(
         f"islands {list(cfg.islands)}, {cfg.generations} timed generations, {cfg.train_tasks} training tasks, "
         f"{os.cpu_count()} CPUs here"
@@ -125,9 +169,16 @@ def main(cfg: Config) -> None:
         )
     same = all(np.array_equal(results["local"]["archive"], r["archive"]) for r in results.values())
     print(f"same search on every backend (identical archives): {'yes' if same else 'NO'}")
+    for name, (predicted, measured) in model["checks"].items():
+        error = predicted / measured - 1
+        print(f"model, {name}: {predicted:.3f} s per generation predicted, {measured:.3f} s measured ({error:+.0%})")
+    print("model, 1 to 8 nodes of 1 CPU: " + ", ".join(f"{n}: {w:.3f} s" for n, w in model["nodes"].items()))
     if cfg.docs:
-        write_text(cfg.docs, _page(cfg, results, same))
+        write_text(cfg.docs, _page(cfg, results, same, model))
+        _figure(cfg, model, Path(cfg.docs).with_suffix(".png"))
         print(f"{cfg.docs} written")
+    checks = " ".join(f"model_{k}_error={p / m - 1:.3f}" for k, (p, m) in model["checks"].items())
+    print(checks)
     print(
         f"local_island_gens_per_s={results['local']['island_gens_per_s']:.3f} "
         f"ray1_island_gens_per_s={results['ray1']['island_gens_per_s']:.3f} "
@@ -136,23 +187,90 @@ def main(cfg: Config) -> None:
     )
 
 
+def _island_costs(cfg: Config) -> list[float]:
+    """Each island's CPU seconds for one generation (breeding and evaluating its offspring, in this process),
+    measured half-way through the timed generations of a search of its own: what an actor spends."""
+    search = _search(cfg, workers=1)
+    for _ in range(cfg.generations // 2):
+        search.step()
+    p, costs = search.problem, []
+    for alg in search.islands:
+        best = float("inf")
+        for _ in range(2):
+            t0 = time.process_time()
+            timed_evaluation(alg.ask(), p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype, p.scene, p.misses)
+            best = min(best, time.process_time() - t0)
+        costs.append(best)
+    return costs
+
+
+def _model(cfg: Config, results: dict, costs: list[float]) -> dict:
+    """From each island's measured cost per generation and the 1-CPU Ray run's driver and migration times:
+    the 2-CPU runtime, the cluster, and 1 to 8 nodes of one CPU."""
+    interval = 2
+    one = results["ray1"]
+    driver_s, migration_s = one["driver_ms_per_gen"] / 1000, one["migration_ms"] / 1000
+    checks = {}
+    for name in ("ray1", "ray2", "cluster"):
+        if name in results:
+            r = results[name]
+            load = node_loads(costs, r["nodes"], r["cpus"])
+            checks[name] = (model_wall(load, 1.0, driver_s, migration_s, interval), r["wall_s"] / cfg.generations)
+    nodes = {}
+    for n in range(1, 9):  # SPREAD: island i on node i mod n
+        names = [str(i % n) for i in range(len(costs))]
+        nodes[n] = model_wall(node_loads(costs, names, {}), 1.0, driver_s, migration_s, interval)
+    return {"costs": costs, "driver_s": driver_s, "migration_s": migration_s, "checks": checks, "nodes": nodes}
+
+
+def _figure(cfg: Config, model: dict, path) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6, 3.6), dpi=110)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    ns = list(model["nodes"])
+    ax.plot(ns, [model["nodes"][n] * 1000 for n in ns], "o-", label=f"model, islands {list(cfg.islands)}")
+    marks = {  # where each measured run sits on the axis of nodes of 1 CPU
+        "ray1": (1, "D", "measured: 1 CPU"),
+        "ray2": (2, "s", "measured: 1 node of 2 CPUs"),
+        "cluster": (2, "^", "measured: the cluster"),
+    }
+    for name, (_, measured) in model["checks"].items():
+        x, mark, label = marks[name]
+        ax.plot([x], [measured * 1000], mark, ms=9, label=label)
+    ax.set_xlabel("nodes of 1 CPU")
+    ax.set_ylabel("wall clock per generation (ms)")
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
 NAMES = {
     "local": "local (one forked evaluation worker per core)",
     "ray1": "Ray, 1 CPU (the actors pinned to one core)",
     "ray2": "Ray, 2 CPUs",
     "ray2_shards2": "Ray, 2 CPUs, `--ray-shards 2`",
+    "cluster": "Ray cluster of `--ray-address` (its nodes' CPUs)",
 }
 
 
-def _page(cfg: Config, results: dict, same: bool) -> str:
+def _page(cfg: Config, results: dict, same: bool, model: dict) -> str:
     import datetime
-    from pathlib import Path
 
     import assistive_arm_gym
     from assistive_arm_gym.report.sweep import commit_of, machine_line
     from assistive_arm_gym.util.machine import machine_info
 
-    command = "python bench/ray_scaling.py" + (" --quick" if cfg.quick else "") + f" --docs {cfg.docs}"
+    command = (
+        "python bench/ray_scaling.py"
+        + (" --quick" if cfg.quick else "")
+        + (" --ray-address ADDR" if cfg.ray_address else "")
+        + f" --docs {cfg.docs}"
+    )
     L = [
         "# What Ray buys on one machine",
         "",
@@ -173,6 +291,39 @@ def _page(cfg: Config, results: dict, same: bool) -> str:
             f"{r['driver_ms_per_gen']:.1f} | {r['migration_ms']:.1f} | {r['wall_s']:.1f} |"
         )
     L += ["", f"Identical archives on every backend: {'yes' if same else '**no**'}.", ""]
+    L += [
+        "## Wall clock against nodes",
+        "",
+        *(
+            [
+                f"The cluster (`ADDR`): {len(results['cluster']['cpus'])} nodes of "
+                f"{', '.join(f'{c:g}' for c in results['cluster']['cpus'].values())} CPUs; its islands ran on "
+                f"{len(set(results['cluster']['nodes']))} of them.",
+                "",
+            ]
+            if "cluster" in results
+            else []
+        ),
+        "A model from measured costs: each island's CPU seconds per generation, measured alone in one process "
+        f"half-way through a search of its own ({', '.join(f'{c:.3f}' for c in model['costs'])} s), the 1-CPU Ray "
+        f"run's driver share ({model['driver_s'] * 1e3:.1f} ms per generation) and migration "
+        f"({model['migration_s'] * 1e3:.1f} ms, every 2 generations). A node's islands share its CPUs; the most "
+        "loaded CPU sets the generation's pace.",
+        "",
+        "| run | predicted s per generation | measured | error |",
+        "|---|---|---|---|",
+    ]
+    for name, (p, m) in model["checks"].items():
+        L.append(f"| {NAMES.get(name, name)} | {p:.3f} | {m:.3f} | {p / m - 1:+.0%} |")
+    L += [
+        "",
+        "Predicted for 1 to 8 nodes of one CPU each (island i on node i mod n, as Ray's SPREAD places them): "
+        + ", ".join(f"{n}: {w:.3f} s" for n, w in model["nodes"].items())
+        + f". Past {len(cfg.islands)} nodes nothing changes: each island already has a CPU.",
+        "",
+        f"![wall clock per generation against nodes]({Path(cfg.docs).with_suffix('.png').name})",
+        "",
+    ]
     return "\n".join(L)
 
 

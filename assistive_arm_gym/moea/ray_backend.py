@@ -65,7 +65,8 @@ def start_ray(address: str | None = None, num_cpus: int | None = None):
     if address:
         ray.init(address=address, **kw)
     else:
-        ray.init(num_cpus=num_cpus, include_dashboard=False, _system_config={"worker_niceness": 0}, **kw)
+        # "local": a runtime of its own, even where a `ray start` cluster runs on this machine (Ray would join it)
+        ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, _system_config={"worker_niceness": 0}, **kw)
     return ray
 
 
