@@ -74,9 +74,8 @@ def run_sweep(
     if max(node_cpus, default=0.0) < 1:  # a task of one CPU would wait for good
         raise ValueError(f"a sweep's runs are Ray tasks of 1 CPU each; no node of the cluster has one (nodes' CPUs: {node_cpus})")
     task = ray.remote(num_cpus=1, max_retries=0, scheduling_strategy="SPREAD")(_one_on_ray)
-    by_out = {cfg.out: cfg for cfg in cfgs}
     refs = {task.remote(replace(cfg, workers=1)): cfg for cfg in cfgs}
-    done, where, lost = [], {}, dict.fromkeys(by_out, 0)
+    done, where, lost = [], {}, {cfg.out: 0 for cfg in cfgs}
     pending = list(refs)
     while pending:
         ready, pending = ray.wait(pending, num_returns=1)
