@@ -185,7 +185,8 @@ class RayIslands:
 
     def __init__(self, search: IslandSearch, shards: int = 0):
         ray = require_ray()
-        self.ray, self.search, self.actors = ray, search, []
+        self.ray, self.search = ray, search
+        self.actors: list[Any] = []
         deadline = time.monotonic() + PLACE_RETRY_S
         while True:  # an actor sent to a node that died, not yet known dead (~15 s): place them all again
             try:
