@@ -272,7 +272,7 @@ def _page(cfg: Config, results: dict, same: bool, model: dict) -> str:
         + f" --docs {cfg.docs}"
     )
     L = [
-        "# What Ray buys on one machine",
+        "# What Ray buys on one machine" + (" and on a cluster" if "cluster" in results else ""),
         "",
         f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(assistive_arm_gym.__file__).parent)}`, "
         f"search seed 0 (one timed run per backend), machine: {machine_line([machine_info()])}. "
