@@ -46,6 +46,7 @@ from assistive_arm_gym.moea.ray_backend import RayIslands, require_ray, start_ra
 from assistive_arm_gym.moea.search_settings import SearchSettings
 from assistive_arm_gym.moea.train_config import preset_config
 from assistive_arm_gym.rundir.files import write_text
+from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.sim.tasks import make_run_tasks
 from assistive_arm_gym.util.cli_help import optional
 
@@ -66,6 +67,8 @@ class Config:
     """Also write the table as this docs page, stamped with the date, commit and machine."""
     ray_address: Annotated[str | None, optional("ADDR")] = None
     """Also run on this Ray cluster (``ray start`` nodes) and check the model of wall clock against nodes there."""
+    presets: tuple[str, ...] = ("paper", "best", "scene")
+    """Presets whose whole search the model also predicts against nodes, from their own islands' measured costs."""
 
 
 def _search(cfg: Config, workers: int) -> IslandSearch:
@@ -117,7 +120,9 @@ def model_wall(load: float, t: float, driver_s: float, migration_s: float, inter
 
 def main(cfg: Config) -> None:
     if cfg.quick:
-        cfg = Config(islands=(40, 40, 40), generations=4, train_tasks=2, docs=cfg.docs, quick=True, ray_address=cfg.ray_address)
+        cfg = Config(
+            islands=(40, 40, 40), generations=4, train_tasks=2, docs=cfg.docs, quick=True, ray_address=cfg.ray_address, presets=()
+        )
     ray = require_ray()
     results = {}
     search = _search(cfg, workers=os.cpu_count() or 1)
@@ -156,7 +161,8 @@ def main(cfg: Config) -> None:
                 search.backend.close()
         finally:
             ray.shutdown()
-    model = _model(cfg, results, _island_costs(cfg))
+    model = _model(cfg, results, _island_costs(_search(cfg, workers=1), warm=cfg.generations // 2))
+    model["presets"] = _preset_walls(cfg, model["driver_s"], model["migration_s"])
     print(
         f"islands {list(cfg.islands)}, {cfg.generations} timed generations, {cfg.train_tasks} training tasks, "
         f"{os.cpu_count()} CPUs here"
@@ -187,21 +193,61 @@ def main(cfg: Config) -> None:
     )
 
 
-def _island_costs(cfg: Config) -> list[float]:
-    """Each island's CPU seconds for one generation (breeding and evaluating its offspring, in this process),
-    measured half-way through the timed generations of a search of its own: what an actor spends."""
-    search = _search(cfg, workers=1)
-    for _ in range(cfg.generations // 2):
+def _island_costs(search: IslandSearch, warm: int) -> list[float]:
+    """Each island's CPU seconds for one generation (breeding, evaluating and ranking its offspring, in this
+    process), after ``warm`` generations of the search: what its actor spends. The mean of two generations."""
+    for _ in range(warm):
         search.step()
     p, costs = search.problem, []
     for alg in search.islands:
-        best = float("inf")
+        t0 = time.process_time()
         for _ in range(2):
-            t0 = time.process_time()
-            timed_evaluation(alg.ask(), p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype, p.scene, p.misses)
-            best = min(best, time.process_time() - t0)
-        costs.append(best)
+            X = alg.ask()
+            ev, _ = timed_evaluation(X, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype, p.scene, p.misses)
+            alg.tell(X, ev.objectives, ev.constraint)
+        costs.append((time.process_time() - t0) / 2)
     return costs
+
+
+def _preset_search(name: str) -> IslandSearch:
+    """The search of preset ``name`` as ``assistive-arm train --preset NAME`` makes it (seed 0), evaluated here."""
+    cfg = preset_config(name)
+    spec = ArmSpec()
+    scene = Scene.from_file(cfg.scene) if cfg.scene else None
+    train, _ = make_run_tasks(
+        0,
+        cfg.train_tasks,
+        1,
+        cfg.heldout_seed,
+        spec,
+        cover=cfg.cover_tasks,
+        scene=scene,
+        line_collides_share=cfg.line_collides_share,
+    )
+    arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden, action_mode=cfg.action_mode)
+    objective = ObjectiveConfig(stability=cfg.stability)
+    problem = ControllerProblem(
+        train, arch, spec, objective, cfg.weight_bound, cfg.max_steps, scene=scene, misses=cfg.train_misses
+    )
+    return IslandSearch(problem, cfg.search, seed=0)
+
+
+def _preset_walls(cfg: Config, driver_s: float, migration_s: float) -> dict[str, dict[int, float]]:
+    """Each preset's predicted search wall clock (s) on 1 to 8 nodes of one CPU."""
+    out = {}
+    for name in cfg.presets:
+        search = _preset_search(name)
+        costs = _island_costs(search, warm=5)
+        s = search.settings
+        out[name] = {
+            n: s.generations
+            * model_wall(
+                node_loads(costs, [str(i % n) for i in range(len(costs))], {}), 1.0, driver_s, migration_s, s.migration_interval
+            )
+            for n in range(1, 9)
+        }
+        print(f"model, preset {name}: islands {list(s.islands)} cost {', '.join(f'{c:.3f}' for c in costs)} s a generation")
+    return out
 
 
 def _model(cfg: Config, results: dict, costs: list[float]) -> dict:
@@ -227,9 +273,9 @@ def _figure(cfg: Config, model: dict, path) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(6, 3.6), dpi=110)
+    fig = Figure(figsize=(10, 3.8), dpi=110)
     FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
+    ax, bx = fig.subplots(1, 2)
     ns = list(model["nodes"])
     ax.plot(ns, [model["nodes"][n] * 1000 for n in ns], "o-", label=f"model, islands {list(cfg.islands)}")
     marks = {  # where each measured run sits on the axis of nodes of 1 CPU
@@ -240,11 +286,14 @@ def _figure(cfg: Config, model: dict, path) -> None:
     for name, (_, measured) in model["checks"].items():
         x, mark, label = marks[name]
         ax.plot([x], [measured * 1000], mark, ms=9, label=label)
-    ax.set_xlabel("nodes of 1 CPU")
-    ax.set_ylabel("wall clock per generation (ms)")
+    ax.set(xlabel="nodes of 1 CPU", ylabel="wall clock per generation (ms)", title="the timed search, checked")
     ax.set_ylim(bottom=0)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    for name, walls in model.get("presets", {}).items():
+        bx.plot(list(walls), list(walls.values()), "o-", label=f"--preset {name}")
+    bx.set(xlabel="nodes of 1 CPU", ylabel="search wall clock (s)", title="whole searches, predicted", yscale="log")
+    for a in (ax, bx):
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
 
@@ -324,6 +373,18 @@ def _page(cfg: Config, results: dict, same: bool, model: dict) -> str:
         f"![wall clock per generation against nodes]({Path(cfg.docs).with_suffix('.png').name})",
         "",
     ]
+    if model.get("presets"):
+        L += [
+            "Whole searches, predicted the same way from each preset's own islands, measured here after 5 "
+            "generations (its islands, tasks, scene and controller; the same driver and migration costs): "
+            "search wall clock in seconds.",
+            "",
+            "| preset | " + " | ".join(f"{n} node{'s' * (n > 1)}" for n in range(1, 9)) + " |",
+            "|---|" + "---|" * 8,
+        ]
+        for name, walls in model["presets"].items():
+            L.append(f"| {name} | " + " | ".join(f"{w:,.0f}" for w in walls.values()) + " |")
+        L.append("")
     return "\n".join(L)
 
 
