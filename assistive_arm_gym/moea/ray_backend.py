@@ -104,7 +104,8 @@ class _Island:
         import ray
 
         if self._task is None:
-            self._task = ray.remote(num_cpus=1, max_retries=0)(timed_evaluation)
+            # a pure function of its inputs: a task lost with its node is simply run again elsewhere
+            self._task = ray.remote(num_cpus=1, max_retries=3)(timed_evaluation)
         parts = np.array_split(X, min(self.shards, len(X)))
         args = (p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype, p.scene, p.misses)
         done = ray.get([self._task.remote(x, *args) for x in parts])
@@ -175,8 +176,9 @@ class RayIslands:
     nodes. An actor still not placed after :data:`PLACE_WAIT_S` (the CPUs are held by other work) is said
     in one line, with what the cluster has free. With ``shards > 1`` each island's evaluation is split
     into that many Ray tasks of one CPU each, which the cluster places wherever it has CPUs; the
-    actors then ask for none (they only breed and wait), so the tasks always find room. A dead
-    actor or task raises :class:`IslandLost` from the next call that needs it (Ray does not
+    actors then ask for none (they only breed and wait), so the tasks always find room; a task lost with
+    its node runs again elsewhere (up to 3 times: it is a pure function of its inputs). A dead
+    actor raises :class:`IslandLost` from the next call that needs it (Ray does not
     restart them: a restarted island would have lost its state); the run then goes back to its last
     checkpoint with new actors (:func:`~assistive_arm_gym.moea.run.train`). Actors that die while being
     placed are placed again, for up to :data:`PLACE_RETRY_S`. ``pids``, ``nodes`` and ``node_ips``:
@@ -232,15 +234,20 @@ class RayIslands:
                 )
 
     def _get(self, refs):
-        try:
-            return self.ray.get(refs)
-        except (
+        lost = (
             self.ray.exceptions.RayActorError,  # its process died, or its node (ActorUnavailableError, ActorDiedError)
             self.ray.exceptions.WorkerCrashedError,
             self.ray.exceptions.NodeDiedError,
             self.ray.exceptions.ObjectLostError,  # a result that lived on a node that died
-        ) as exc:
+        )
+        try:
+            return self.ray.get(refs)
+        except lost as exc:
             raise IslandLost(f"an island's Ray actor died ({type(exc).__name__})") from None  # Ray's logs say more
+        except self.ray.exceptions.RayTaskError as exc:  # in the actor: one of its --ray-shards tasks was lost
+            if not isinstance(exc.cause, lost):
+                raise
+            raise IslandLost(f"an island's Ray evaluation task died ({type(exc.cause).__name__})") from None
 
     in_flight = False
     """Actors never start a generation early (each works on its own island already)."""
