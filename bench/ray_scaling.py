@@ -43,6 +43,7 @@ from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
 from assistive_arm_gym.moea.islands import IslandSearch
 from assistive_arm_gym.moea.problem import ControllerProblem, timed_evaluation
 from assistive_arm_gym.moea.ray_backend import RayIslands, require_ray, start_ray
+from assistive_arm_gym.moea.run import new_search
 from assistive_arm_gym.moea.search_settings import SearchSettings
 from assistive_arm_gym.moea.train_config import preset_config
 from assistive_arm_gym.rundir.files import write_text
@@ -215,7 +216,7 @@ def _preset_search(name: str) -> IslandSearch:
     spec = ArmSpec()
     scene = Scene.from_file(cfg.scene) if cfg.scene else None
     train, _ = make_run_tasks(
-        0,
+        cfg.seed,
         cfg.train_tasks,
         1,
         cfg.heldout_seed,
@@ -224,12 +225,7 @@ def _preset_search(name: str) -> IslandSearch:
         scene=scene,
         line_collides_share=cfg.line_collides_share,
     )
-    arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden, action_mode=cfg.action_mode)
-    objective = ObjectiveConfig(stability=cfg.stability)
-    problem = ControllerProblem(
-        train, arch, spec, objective, cfg.weight_bound, cfg.max_steps, scene=scene, misses=cfg.train_misses
-    )
-    return IslandSearch(problem, cfg.search, seed=0)
+    return new_search(cfg, train, spec, scene)
 
 
 def _preset_walls(cfg: Config, driver_s: float, migration_s: float) -> dict[str, dict[int, float]]:

@@ -52,7 +52,7 @@ from assistive_arm_gym.util.machine import machine_info
 from assistive_arm_gym.util.output_file import check_output_dir
 from assistive_arm_gym.util.signals import StopSignals
 
-__all__ = ["train"]
+__all__ = ["new_search", "train"]
 
 
 def _dir_fingerprint(out: Path, config: dict) -> str:
@@ -133,7 +133,6 @@ def _train(cfg: TrainConfig) -> Path:
         out.mkdir(parents=True, exist_ok=True)
         _mark_overwritten(out)
         clear_run_outputs(out)
-        arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden, action_mode=cfg.action_mode)
         train_tasks, heldout = make_run_tasks(
             cfg.seed,
             cfg.train_tasks,
@@ -144,17 +143,7 @@ def _train(cfg: TrainConfig) -> Path:
             scene=scene,
             line_collides_share=cfg.line_collides_share,
         )
-        problem = ControllerProblem(
-            train_tasks,
-            arch,
-            spec,
-            ObjectiveConfig(stability=cfg.stability),
-            cfg.weight_bound,
-            cfg.max_steps,
-            scene=scene,
-            misses=cfg.train_misses,
-        )
-        search = IslandSearch(problem, cfg.search, seed=cfg.seed, engine=cfg.engine)
+        search = new_search(cfg, train_tasks, spec, scene)
         wall_before = 0.0
         validation = make_validation_tasks(cfg.validation_tasks, cfg.validation_seed, spec, scene, cfg.line_collides_share)
         write_tasks(out, train_tasks, heldout, validation)
@@ -223,6 +212,17 @@ def _back_to(path: Path, search: IslandSearch) -> IslandSearch:
         alg.problem = problem
     back.fingerprint = getattr(search, "fingerprint", None)
     return back
+
+
+def new_search(cfg: TrainConfig, train_tasks: list, spec: ArmSpec, scene: Scene | None) -> IslandSearch:
+    """The search ``cfg`` starts from (its controller, objectives and islands) on ``train_tasks``, evaluated in
+    this process until :meth:`~.problem.ControllerProblem.start_workers`."""
+    arch = FFNNArch(obs_mode=cfg.obs_mode, hidden=cfg.hidden, action_mode=cfg.action_mode)
+    objective = ObjectiveConfig(stability=cfg.stability)
+    problem = ControllerProblem(
+        train_tasks, arch, spec, objective, cfg.weight_bound, cfg.max_steps, scene=scene, misses=cfg.train_misses
+    )
+    return IslandSearch(problem, cfg.search, seed=cfg.seed, engine=cfg.engine)
 
 
 def _mark_overwritten(out: Path) -> None:
