@@ -42,7 +42,7 @@ import tyro
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
 from assistive_arm_gym.moea.islands import IslandSearch
 from assistive_arm_gym.moea.problem import ControllerProblem, timed_evaluation
-from assistive_arm_gym.moea.ray_backend import RayIslands, require_ray, start_ray
+from assistive_arm_gym.moea.ray_backend import RayIslands, node_cpus, require_ray, start_ray
 from assistive_arm_gym.moea.run import new_search
 from assistive_arm_gym.moea.search_settings import SearchSettings
 from assistive_arm_gym.moea.train_config import preset_config
@@ -155,7 +155,7 @@ def main(cfg: Config) -> None:
             search = _search(cfg, workers=1)
             backend = RayIslands(search)
             search.use_backend(backend)
-            cpus = {n["NodeID"]: float(n["Resources"].get("CPU", 0.0)) for n in ray.nodes() if n.get("Alive")}
+            cpus = node_cpus()
             try:
                 results["cluster"] = _measure(search, cfg.generations) | {"nodes": backend.nodes, "cpus": cpus}
             finally:

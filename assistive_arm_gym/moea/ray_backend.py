@@ -24,7 +24,17 @@ from assistive_arm_gym.moea.islands import IslandSearch
 from assistive_arm_gym.moea.operators import island_stats
 from assistive_arm_gym.moea.problem import timed_evaluation
 
-__all__ = ["PLACE_RETRY_S", "PLACE_WAIT_S", "IslandLost", "RayIslands", "actor_cpus", "head_is_up", "require_ray", "start_ray"]
+__all__ = [
+    "PLACE_RETRY_S",
+    "PLACE_WAIT_S",
+    "IslandLost",
+    "RayIslands",
+    "actor_cpus",
+    "head_is_up",
+    "node_cpus",
+    "require_ray",
+    "start_ray",
+]
 
 PLACE_WAIT_S = 20.0
 """After this many seconds with an island actor still not placed, the run says what it waits for (once)."""
@@ -68,6 +78,13 @@ def start_ray(address: str | None = None, num_cpus: int | None = None):
         # "local": a runtime of its own, even where a `ray start` cluster runs on this machine (Ray would join it)
         ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, _system_config={"worker_niceness": 0}, **kw)
     return ray
+
+
+def node_cpus() -> dict[str, float]:
+    """The CPUs of each node the connected Ray cluster counts alive, by node id."""
+    import ray
+
+    return {node["NodeID"]: float(node["Resources"].get("CPU", 0.0)) for node in ray.nodes() if node.get("Alive")}
 
 
 def head_is_up(timeout: float = 2.0) -> bool:
@@ -207,7 +224,7 @@ class RayIslands:
         """Start one actor per island on the nodes alive now; each one's :meth:`_Island.where`. ``IslandLost`` if
         one dies on the way or a node joins or leaves while some wait (the share of a CPU each is then another)."""
         ray, n = self.ray, len(self.search.islands)
-        alive = {node["NodeID"]: float(node["Resources"].get("CPU", 0.0)) for node in ray.nodes() if node.get("Alive")}
+        alive = node_cpus()
         cpus = list(alive.values())
         self.cpus = 0.0 if shards > 1 else actor_cpus(cpus, n)
         if shards <= 1 and self.cpus == 0:
@@ -221,7 +238,7 @@ class RayIslands:
             self._get(ready)  # one that died on the way raises here
             if not pending:
                 return self._get(refs)
-            if {node["NodeID"] for node in ray.nodes() if node.get("Alive")} != set(alive):
+            if node_cpus().keys() != alive.keys():
                 raise IslandLost("the cluster's nodes changed while the island actors were being placed")
             if not said and time.monotonic() - t0 > PLACE_WAIT_S:
                 said = True

@@ -10,7 +10,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from assistive_arm_gym.moea.ray_backend import IslandLost, start_ray
+from assistive_arm_gym.moea.ray_backend import IslandLost, node_cpus, start_ray
 from assistive_arm_gym.moea.run import train
 from assistive_arm_gym.moea.train_config import TrainConfig, parse_train_config
 from assistive_arm_gym.rundir.contents import read_config
@@ -70,9 +70,9 @@ def run_sweep(
             done.append(_one(cfg))
         return done
     ray = start_ray(ray_address)  # ValueError with the install command if Ray is missing
-    node_cpus = [float(n["Resources"].get("CPU", 0.0)) for n in ray.nodes() if n.get("Alive")]
-    if max(node_cpus, default=0.0) < 1:  # a task of one CPU would wait for good
-        raise ValueError(f"a sweep's runs are Ray tasks of 1 CPU each; no node of the cluster has one (nodes' CPUs: {node_cpus})")
+    cpus = list(node_cpus().values())
+    if max(cpus, default=0.0) < 1:  # a task of one CPU would wait for good
+        raise ValueError(f"a sweep's runs are Ray tasks of 1 CPU each; no node of the cluster has one (nodes' CPUs: {cpus})")
     task = ray.remote(num_cpus=1, max_retries=0, scheduling_strategy="SPREAD")(_one_on_ray)
     refs = {task.remote(replace(cfg, workers=1)): cfg for cfg in cfgs}
     done, where, lost = [], {}, {cfg.out: 0 for cfg in cfgs}
