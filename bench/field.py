@@ -52,7 +52,7 @@ def _near_contact(spec: ArmSpec, scene: Scene, n: int, rng: np.random.Generator)
         if got >= n - n // 2:
             break
         q = draw(200_000)
-        keep = q[:, np.abs(clearance(q, spec, scene, mesh_exact_below=0.005)) < 0.005]  # a mesh's bound above: not near
+        keep = q[:, np.abs(clearance(q, spec, scene, exact_below=0.005)) < 0.005]  # a mesh's bound above: not near
         out.append(keep)
         got += keep.shape[1]
     else:

@@ -212,7 +212,7 @@ def exact_group_clearance(
     groups = chain_groups(spec)
     rows = list(range(len(groups)) if rows is None else np.asarray(rows).tolist())
     moving = sorted({k for g in rows if groups[g][1] for k in groups[g][0]})
-    per = clearance(q, spec, scene, per_box=True, parts=moving, mesh_exact_below=exact_below).min(axis=1) if moving else None
+    per = clearance(q, spec, scene, per_box=True, parts=moving, exact_below=exact_below).min(axis=1) if moving else None
     out = np.empty((len(rows), q.shape[1]), q.dtype)
     for i, g in enumerate(rows):
         parts, joints, _ = groups[g]

@@ -60,6 +60,7 @@ from typing import Any
 import numpy as np
 
 from assistive_arm_gym.sim.arm import LINK_RADIUS, ArmSpec, wrist_angle
+from assistive_arm_gym.sim.box_distance import chain_box_distance, segment_box_distance
 from assistive_arm_gym.sim.mesh import Mesh, checked_mesh, cylinder_mesh, load_mesh, mesh_clearance, segment_distance
 from assistive_arm_gym.sim.urdf_geometry import urdf_collisions
 from assistive_arm_gym.util.input_file import MIB, read_input
@@ -76,7 +77,6 @@ __all__ = [
     "check_free",
     "clearance",
     "nearest",
-    "segment_box_distance",
     "segment_names",
 ]
 
@@ -396,69 +396,6 @@ def check_free(start_q: np.ndarray, goal: np.ndarray, spec: ArmSpec, scene: Scen
             raise ValueError(f"the goal puts the hand {-(d - spec.hand_sphere) * 1000:.1f} mm into {scene.describe(i)}")
 
 
-def segment_box_distance(a: np.ndarray, b: np.ndarray, half: np.ndarray) -> np.ndarray:
-    """Signed distance from segments ``a -> b`` (3, M) to the axis-aligned boxes ``[-half, half]``
-    (``half`` (3, M) or (3, 1)), m: positive outside, minus the deepest point's depth inside."""
-    ea, eb = a - np.clip(a, -half, half), b - np.clip(b, -half, half)
-    return _solve(a, b - a, half, ea, eb, np.sqrt(np.square(ea).sum(axis=0)), np.sqrt(np.square(eb).sum(axis=0)))
-
-
-def _solve(a, d, half, ea, eb, na, nb, exact_below: float | np.ndarray = np.inf) -> np.ndarray:
-    """[`segment_box_distance`][] from the ends' excesses over the box ``ea``, ``eb`` (3, M) and their
-    norms ``na``, ``nb`` (M,) (shared with the neighbouring segments of a chain); any of them may be
-    (3, 1) or (1,) for a point that does not move. Where the nearest point lies inside the segment, the
-    convex distance's bound ``(na + nb - |d|) / 2`` stands in for it when that is ``exact_below`` or more."""
-    n = max(a.shape[1], d.shape[1], na.shape[0], nb.shape[0])
-    g0, g1 = (d * ea).sum(axis=0), (d * eb).sum(axis=0)  # f'(0) / 2 and f'(1) / 2
-    out = np.broadcast_to(np.where(g0 >= 0, na, nb), (n,)).copy()
-    mid = np.flatnonzero(np.broadcast_to((g0 < 0) & (g1 > 0), (n,)))  # the nearest point lies inside the segment
-    if len(mid) and np.isfinite(exact_below).any():
-        dm = np.broadcast_to(d, (3, n))[:, mid]
-        bound = 0.5 * (np.broadcast_to(na, (n,))[mid] + np.broadcast_to(nb, (n,))[mid] - np.sqrt(np.square(dm).sum(axis=0)))
-        far = bound >= np.broadcast_to(exact_below, (n,))[mid]
-        out[mid[far]] = bound[far]
-        mid = mid[~far]
-    if len(mid):
-        out[mid] = _interior(*_lanes((a, d, half), mid, n))
-    hit = np.flatnonzero(out <= (1e-9 if out.dtype == np.float64 else 1e-5))  # touching, to rounding
-    if len(hit):  # inside: the depth, exactly, where it is needed
-        out[hit] = _depth(*_lanes((a, d, half), hit, n))
-    return out
-
-
-def _interior(a: np.ndarray, d: np.ndarray, half: np.ndarray) -> np.ndarray:
-    """The distance where ``f'`` crosses zero inside (0, 1), exactly: ``f'`` is linear between the six
-    points where a coordinate crosses a face, so the root lies between the last of them where it is
-    negative and the first where it is not, and is interpolated there."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cuts = np.concatenate([(half - a) / d, (-half - a) / d])  # (6, M); d = 0 gives inf or nan
-    cuts = np.where(np.isfinite(cuts), cuts, 0.0).clip(0.0, 1.0)
-    x = a[None] + cuts[:, None] * d[None]
-    g = (d[None] * (x - np.clip(x, -half[None], half[None]))).sum(axis=1)
-    lo = np.where(g < 0, cuts, 0.0).max(axis=0)
-    hi = np.where(g >= 0, cuts, 1.0).min(axis=0)
-    x_lo, x_hi = a + lo * d, a + hi * d
-    g_lo = (d * (x_lo - np.clip(x_lo, -half, half))).sum(axis=0)
-    g_hi = (d * (x_hi - np.clip(x_hi, -half, half))).sum(axis=0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(g_hi > g_lo, lo - g_lo * (hi - lo) / (g_hi - g_lo), hi)
-    x = a + np.clip(t, lo, hi) * d
-    return np.sqrt(np.square(x - np.clip(x, -half, half)).sum(axis=0))
-
-
-def _depth(a: np.ndarray, d: np.ndarray, half: np.ndarray) -> np.ndarray:
-    """The least signed distance ``max_i(|x_i| - h_i)`` along segments (3, M) that touch their box: the
-    minimum of the six lines ``+-x_i(t) - h_i``'s maximum, at t = 0, 1 or where two of them cross."""
-    slope = np.concatenate([d, -d])  # (6, M)
-    icpt = np.concatenate([a - half, -a - half])
-    k, m = np.triu_indices(6, 1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (icpt[m] - icpt[k]) / (slope[k] - slope[m])
-    t = np.clip(np.nan_to_num(t, nan=0.0, posinf=0.0, neginf=0.0), 0.0, 1.0)
-    t = np.concatenate([np.zeros((1, t.shape[1])), np.ones((1, t.shape[1])), t])  # (17, M)
-    return np.minimum((slope[None] * t[:, None] + icpt[None]).max(axis=1).min(axis=0), 0.0)
-
-
 def clearance(
     q: np.ndarray,
     spec: ArmSpec,
@@ -466,19 +403,15 @@ def clearance(
     per_box: bool = False,
     exact_below: float = np.inf,
     parts: Sequence[int] | None = None,
-    mesh_exact_below: float = np.inf,
 ) -> np.ndarray:
     """Each lane's clearance (N,), m, for component-major joint angles ``q`` (3, N): the signed distance
     from the arm's nearest capsule or hand sphere to the nearest box (``per_box``: (S, B, N), every
     part of [`arm_chain`][] against every box; ``parts``: only those parts, in that order).
 
-    Exact below ``exact_below``; above it a value may be a lower bound (at least ``exact_below``): a
-    capsule whose ends are ``n_a``, ``n_b`` from a box is at least ``(n_a + n_b - length) / 2`` from it,
-    which spares the exact solve where that is far enough. Every part and box is one column of one
-    solve (in chunks of lanes), so a call on a few lanes costs a few dozen numpy operations, not that
-    many per part and box. Cylinders and meshes are exact below ``mesh_exact_below`` (and
-    ``exact_below``), their grid's lower bound above it ([`mesh_clearance`][];
-    ``-inf``: the bound everywhere, which costs one gather a point)."""
+    Boxes (compiled, [`chain_box_distance`][assistive_arm_gym.sim.box_distance.chain_box_distance]),
+    spheres and capsules are exact. Cylinders and meshes are exact below ``exact_below``, their grid's
+    lower bound above it ([`mesh_clearance`][]; ``-inf``: the bound everywhere, which costs one gather a
+    point)."""
     points, radii = arm_chain(q, spec)
     n, dtype = q.shape[1], q.dtype
     which = np.arange(len(radii)) if parts is None else np.asarray(parts, dtype=np.intp)
@@ -487,7 +420,7 @@ def clearance(
     rad = radii[which, None, None]  # (S, 1, 1), float64 as it always was: float32 lanes round once, at the end
     chain = np.stack([np.broadcast_to(p, (3, n)) for p in points], axis=1)  # (3, K, N)
     if n_boxes:
-        out[:, :n_boxes] = _box_clearance(chain, which, rad, scene.boxes, exact_below, dtype)
+        out[:, :n_boxes] = _box_clearance(chain, which, rad, scene.boxes, dtype)
     if rounds:  # spheres and capsules: segment to segment, less both radii
         ends = np.concatenate([chain[:, 1:], chain[:, -1:]], axis=1)[:, which, None]  # (3, S, 1, N)
         starts = chain[:, which, None]
@@ -497,42 +430,18 @@ def clearance(
             segment_distance(starts, ends, c, d) - rad - np.array([r.radius for r in rounds])[None, :, None]
         )
     if scene.meshes:
-        below = min(exact_below, mesh_exact_below)
         ends = np.concatenate([chain[:, 1:], chain[:, -1:]], axis=1)
         for i, k in enumerate(which):
             for j, mesh in enumerate(scene.meshes, n_boxes + len(rounds)):
-                out[i, j] = mesh_clearance(chain[:, k], ends[:, k], radii[k], mesh, below)
+                out[i, j] = mesh_clearance(chain[:, k], ends[:, k], radii[k], mesh, exact_below)
     return out if per_box else out.min(axis=(0, 1))
 
 
-def _box_clearance(chain, which, rad, boxes, exact_below, dtype) -> np.ndarray:
+def _box_clearance(chain, which, rad, boxes, dtype) -> np.ndarray:
     """The parts ``which`` of the chain (3, K, N) against each box, (S, B, N): see [`clearance`][]."""
-    n, s_parts, n_boxes = chain.shape[2], len(which), len(boxes)
-    out = np.empty((s_parts, n_boxes, n), dtype)
-    half = np.stack([b.half for b in boxes]).astype(dtype).T[:, None, :, None]  # (3, 1, B, 1)
-    centre = np.array([b.center for b in boxes], dtype).T[:, None, :, None]  # (3, 1, B, 1)
-    yaw = np.array([b.yaw for b in boxes])
-    cos, sin = np.cos(yaw).astype(dtype)[None, :, None], np.sin(yaw).astype(dtype)[None, :, None]
-    chunk = max(1, _COLUMNS // (s_parts * n_boxes))
-    for lo in range(0, n, chunk):
-        ends = chain[:, :, None, lo : lo + chunk] - centre  # (3, K, B, m): every point in every box's frame
-        if yaw.any():
-            ends = np.stack([cos * ends[0] + sin * ends[1], cos * ends[1] - sin * ends[0], ends[2]])
-        cols = slice(lo, lo + ends.shape[-1])
-        a = ends[:, which]  # the parts' starts are the points, the hand's sphere the last
-        b = np.concatenate([ends[:, 1:], ends[:, -1:]], axis=1)[:, which]
-        shape = a.shape[1:]
-        hb = np.broadcast_to(half, (3,) + shape).reshape(3, -1)
-        a2, b2 = a.reshape(3, -1), b.reshape(3, -1)
-        ea, eb = a2 - np.clip(a2, -hb, hb), b2 - np.clip(b2, -hb, hb)
-        na, nb = np.sqrt(np.square(ea).sum(axis=0)), np.sqrt(np.square(eb).sum(axis=0))
-        below = np.broadcast_to(exact_below + rad, shape).reshape(-1)
-        out[:, :, cols] = _solve(a2, b2 - a2, hb, ea, eb, na, nb, below).reshape(shape) - rad
-    return out
-
-
-_COLUMNS = 1 << 16
-"""At most this many part-box-lane columns are solved at once (bounded memory for many lanes and boxes)."""
+    centre = np.array([b.center for b in boxes], np.float64)
+    half = np.array([b.half for b in boxes], np.float64)
+    return chain_box_distance(chain, which, rad.ravel(), centre, half, np.array([b.yaw for b in boxes]), dtype)
 
 
 def _to_box(p: np.ndarray, box: Box, dtype) -> np.ndarray:
@@ -542,10 +451,6 @@ def _to_box(p: np.ndarray, box: Box, dtype) -> np.ndarray:
         return rel
     c, s = math.cos(box.yaw), math.sin(box.yaw)
     return np.stack([c * rel[0] + s * rel[1], c * rel[1] - s * rel[0], rel[2]])
-
-
-def _lanes(arrays: tuple[np.ndarray, ...], idx: np.ndarray, n: int) -> tuple[np.ndarray, ...]:
-    return tuple(np.broadcast_to(v, (3, n))[:, idx] for v in arrays)
 
 
 def _vector(v: Any, where: str) -> tuple[float, float, float]:

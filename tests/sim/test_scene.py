@@ -72,18 +72,19 @@ def test_clearance_is_batched_and_float32_agrees():
     assert np.allclose(one, c64[:50], atol=1e-12)
 
 
-def test_clearance_exact_below_a_threshold_is_exact_there_and_a_lower_bound_above():
+def test_box_clearance_is_exact_whatever_the_threshold_and_the_batch():
     rng = np.random.default_rng(2)
     q = rng.uniform(-2, 2, (3, 4000))
     spec = ArmSpec()
-    exact = clearance(q, spec, TABLE)
-    fast = clearance(q, spec, TABLE, exact_below=0.02)
-    near = exact < 0.02
-    assert near.sum() > 200 and np.array_equal(fast[near], exact[near])
-    assert (fast <= exact + 1e-12).all() and (fast[~near] >= 0.02 - 1e-12).all()
-    parts = clearance(q, spec, TABLE, per_box=True)
-    bounded = clearance(q, spec, TABLE, per_box=True, exact_below=0.02)
-    assert (bounded <= parts + 1e-12).all() and (bounded < parts - 1e-3).sum() > 100  # far capsules are bounded, not solved
+    exact = clearance(q, spec, TABLE, per_box=True)
+    assert (exact < 0.02).sum() > 200 and (exact > 0.1).sum() > 200
+    assert np.array_equal(clearance(q, spec, TABLE, per_box=True, exact_below=0.02), exact)  # boxes: exact everywhere
+    assert np.array_equal(clearance(q, spec, TABLE, per_box=True, exact_below=-np.inf), exact)
+    # one lane at a time gives the same bits as the batch (the solve is per lane)
+    assert np.array_equal(
+        np.concatenate([clearance(q[:, i : i + 1], spec, TABLE, per_box=True) for i in range(0, 4000, 97)], axis=2),
+        exact[..., ::97],
+    )
 
 
 def test_a_scene_file_is_checked_with_one_clear_line(tmp_path):
