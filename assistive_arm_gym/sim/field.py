@@ -94,48 +94,35 @@ class FieldGroup:
     shape: tuple[int, ...]
     values: np.ndarray
     _per_dtype: dict = dataclasses.field(default_factory=dict, init=False, repr=False, compare=False)
-    """The lookup's constants in each dtype asked for (every step asks again)."""
+    """[`bound_one`][]'s constants as Python floats (a planner asks again for every state)."""
 
     @property
     def width(self) -> float:
         """How far below the truth the bound may be, m (``sum_i L_i h_i``)."""
         return float((self.lipschitz * self.step).sum())
 
-    def bound(self, q: np.ndarray) -> np.ndarray:
-        """A lower bound of the group's clearance at each pose of ``q`` (3, N), in ``q``'s dtype."""
-        if self.joints == 0:
-            return np.full(q.shape[1], self.values[0], q.dtype)
-        lo, inv, top, lever, strides = self._constants(q.dtype)
-        t = (q[: self.joints] - lo) * inv
-        r = np.fmax(np.fmin(np.rint(t), top), 0)  # fmin/fmax: a NaN angle (a failed IK) reads vertex 0, its bound NaN
-        margin = (np.abs(t - r) * lever).sum(axis=0)
-        flat = (r * strides).sum(axis=0).astype(np.intp)
-        return self.values.take(flat).astype(q.dtype, copy=False) - margin
-
     def bound_one(self, q: Sequence[float]) -> float:
-        """[`bound`][] of one pose, in Python floats: a planner asks for one state at a time, where
-        numpy's cost per call is most of the work."""
+        """The group's bound ([`ClearanceField.bounds`][]) at one pose, in Python floats, less no slack: a
+        planner asks for one state at a time, where the cost of a call is most of the work."""
         if self.joints == 0:
             return float(self.values[0])
         if "one" not in self._per_dtype:
-            self._per_dtype["one"] = [[float(v) for v in c[:, 0]] for c in self._constants(np.dtype(np.float64))]
+            self._per_dtype["one"] = [[float(v) for v in c] for c in self.columns()]
         lo, inv, top, lever, strides = self._per_dtype["one"]
         flat, margin = 0, 0.0
         for i in range(self.joints):
             t = (q[i] - lo[i]) * inv[i]
             if t != t:  # NaN
                 return math.nan
-            r = min(max(round(t), 0), int(top[i]))
+            r = min(max(math.floor(t + 0.5), 0), int(top[i]))  # the vertex the compiled lookup reads
             margin += abs(t - r) * lever[i]
             flat += r * int(strides[i])
         return float(self.values[flat]) - margin
 
-    def _constants(self, dtype: np.dtype) -> tuple[np.ndarray, ...]:
-        if dtype not in self._per_dtype:
-            strides = np.cumprod((self.shape[1:] + (1,))[::-1])[::-1]  # row-major, exact below 2^24
-            columns = (self.lo, 1.0 / self.step, np.array(self.shape) - 1, self.lipschitz * self.step, strides)
-            self._per_dtype[dtype] = tuple(np.asarray(v).astype(dtype)[:, None] for v in columns)
-        return self._per_dtype[dtype]
+    def columns(self) -> tuple[np.ndarray, ...]:
+        """The lookup's constants per joint, float64: ``lo``, ``1 / step``, the last vertex, ``L_i h_i``, strides."""
+        strides = np.cumprod((self.shape[1:] + (1,))[::-1])[::-1][: self.joints]  # row-major
+        return self.lo, 1.0 / self.step, np.array(self.shape[: self.joints]) - 1.0, self.lipschitz * self.step, strides
 
 
 @dataclass(frozen=True)
@@ -152,12 +139,26 @@ class ClearanceField:
 
     def bounds(self, q: np.ndarray) -> np.ndarray:
         """Each group's lower bound at each pose of ``q`` (3, N), (G, N) (m, ``q``'s dtype): at most the group's
-        [`width`][FieldGroup.width] below the truth, never above it."""
-        q = np.ascontiguousarray(q)  # the lanes' angles are often the transpose of (N, 3): rows strided, 8x slower
+        [`width`][FieldGroup.width] below the truth, never above it (less [`SLACK`][]; NaN for a NaN angle)."""
+        from assistive_arm_gym.sim._field_kernels import lookup
+
         out = np.empty((len(self.groups), q.shape[1]), q.dtype)
-        for i, g in enumerate(self.groups):
-            out[i] = g.bound(q)
-        return np.subtract(out, q.dtype.type(SLACK), out=out)
+        lookup(np.ascontiguousarray(q), *self.tables, SLACK, out)
+        return out
+
+    @functools.cached_property
+    def tables(self) -> tuple[np.ndarray, ...]:
+        """The groups packed for the compiled lookup: ``joints`` (G,), ``lo``, ``inv``, ``top``, ``lever``,
+        ``strides`` (G, 3), ``offset`` (G,) into ``values``, every group's vertices one after the other."""
+        g = len(self.groups)
+        cols = np.zeros((5, g, 3))
+        for k, grp in enumerate(self.groups):
+            for c, v in enumerate(grp.columns()):
+                cols[c, k, : grp.joints] = v
+        offset = np.cumsum([0] + [len(grp.values) for grp in self.groups[:-1]]).astype(np.int64)
+        joints = np.array([grp.joints for grp in self.groups], np.int64)
+        values = np.concatenate([grp.values for grp in self.groups])
+        return joints, cols[0], cols[1], cols[2], cols[3], cols[4].astype(np.int64), offset, values
 
     def bound_one(self, q: Sequence[float]) -> float:
         """The least of the groups' lower bounds at one pose ``q`` (3,), m ([`FieldGroup.bound_one`][])."""

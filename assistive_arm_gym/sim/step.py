@@ -14,7 +14,6 @@ contribute zero from then on, so their objectives stay frozen.
 from __future__ import annotations
 
 import difflib
-import functools
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
@@ -22,7 +21,7 @@ import numpy as np
 
 from assistive_arm_gym.sim.actions import check_action_mode, joint_increments, latched
 from assistive_arm_gym.sim.arm import ArmSpec, hand_components
-from assistive_arm_gym.sim.field import FIELD_MIN_LANES, group_clearance, levers
+from assistive_arm_gym.sim.field import FIELD_MIN_LANES, SLACK, field_for, has_field, levers, refine
 from assistive_arm_gym.sim.lanes import Lanes
 from assistive_arm_gym.sim.objectives import ObjectiveConfig
 from assistive_arm_gym.sim.scene import Scene
@@ -273,29 +272,29 @@ def _collide(lanes: Lanes, q: np.ndarray, old_q: np.ndarray, spec: ArmSpec, scen
     collided and done. ``active``: the lanes not done before the step (``None``: every lane).
 
     Each part group's last clearance, less how far the move can have brought it closer (its Lipschitz
-    constants times the joints' turns), is still a lower bound; only lanes where one of those falls to
-    zero are looked up again ([`group_clearance`][]: the field's bound with
-    [`FIELD_MIN_LANES`][] lanes or more, or once it is built; exact where that is
-    zero or less).
-    So every collision is decided exactly, and a lane's clearance is never above the truth."""
-    lever = _levers(spec, q.dtype)
+    constants times the joints' turns), is still a lower bound. Only lanes where one of those falls to
+    zero are looked up again in the scene's field (with [`FIELD_MIN_LANES`][] lanes or more, or once it
+    is built), and only those where a group is still at zero or less are computed exactly
+    ([`refine`][assistive_arm_gym.sim.field.refine]); without the field every such lane is. One compiled
+    call (``sim._field_kernels.carry``) does all but the exact part. So every collision is decided
+    exactly, and a lane's clearance is never above the truth."""
+    from assistive_arm_gym.sim._field_kernels import carry
+
+    lever = levers(spec)
     old = lanes.group_clearance
     if old.shape[0] != len(lever):  # lanes started without the scene: nothing carried
         old = np.full((len(lever), len(lanes)), -np.inf, q.dtype)
-    # Every lane at once, no subset copied: a done lane did not move (its step is zero) and keeps its values.
-    # numpy's ``a[:, idx]`` is several times slower than ``take(axis=1)`` and row-wise writes at this size.
-    carried = lever @ np.abs(q - old_q)
-    carried += q.dtype.type(_ROUNDING)
-    np.subtract(old, carried, out=carried)
-    stale = (carried <= 0).any(axis=0)
-    if active is not None:
-        carried = np.where(active, carried, old)
-        stale &= active
-    stale = np.flatnonzero(stale)
-    if len(stale):
-        fresh = group_clearance(q.take(stale, axis=1), spec, scene, use_field=True if len(lanes) >= FIELD_MIN_LANES else None)
-        for row, values in zip(carried, fresh):
-            row[stale] = np.maximum(row[stale], values)
+    use_field = len(lanes) >= FIELD_MIN_LANES or has_field(spec, scene)
+    tables = field_for(spec, scene).tables if use_field else _NO_FIELD
+    carried = np.empty(old.shape, q.dtype)
+    every = np.ones(len(lanes), bool) if active is None else active
+    q, old_q = np.ascontiguousarray(q), np.ascontiguousarray(old_q)
+    need = carry(q, old_q, old, lever, every, _ROUNDING, use_field, *tables, SLACK, carried)
+    todo = np.flatnonzero(need)
+    if len(todo):  # the exact clearance where no bound is above zero (every group, without the field)
+        sub = carried.take(todo, axis=1) if use_field else np.full((len(lever), len(todo)), -np.inf, q.dtype)
+        refine(sub, q.take(todo, axis=1), spec, scene)
+        carried[:, todo] = sub
     lanes.group_clearance = carried
     clear = carried.min(axis=0)
     hit = clear <= 0
@@ -308,12 +307,7 @@ def _collide(lanes: Lanes, q: np.ndarray, old_q: np.ndarray, spec: ArmSpec, scen
 
 
 _ROUNDING = 1e-6
-"""Taken off a carried bound at every step, m: what float32 rounding of the subtraction could add, with room."""
-
-
-@functools.lru_cache(maxsize=64)
-def _levers(spec: ArmSpec, dtype: np.dtype) -> np.ndarray:
-    """[`levers`][] in ``dtype`` (every step asks)."""
-    out = levers(spec).astype(dtype)
-    out.flags.writeable = False
-    return out
+"""Taken off a carried bound at every step, m: what float32 rounding of the stored bound could add, with room."""
+_NONE, _NO_ROWS = np.zeros(0, np.int64), np.zeros((0, 3))
+_NO_FIELD = (_NONE, _NO_ROWS, _NO_ROWS, _NO_ROWS, _NO_ROWS, _NO_ROWS.astype(np.int64), _NONE, np.zeros(0, np.float32))
+"""The tables of no field: a step in a scene without one computes every stale lane exactly."""
