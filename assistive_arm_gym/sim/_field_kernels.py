@@ -18,31 +18,35 @@ from numba import njit
 __all__ = ["carry", "lookup"]
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _vertex(q, n, g, joints, lo, inv, top, lever, strides, offset):
-    """Group ``g``'s nearest vertex to lane ``n`` of ``q`` (3, N), as an index into ``values``, and the
-    Lipschitz margin to it (NaN for a NaN angle, whose vertex is the first)."""
-    flat = offset[g]
-    margin = 0.0
+@njit(cache=True, nogil=True)
+def _vertices(q, lanes, g, joints, lo, inv, top, lever, strides, offset, flat, margin):
+    """Group ``g``'s nearest vertex to each lane ``lanes`` (M,) of ``q`` (3, N), as indices into ``values``
+    (``flat`` (M,)), and the Lipschitz margins to them (``margin`` (M,)); a NaN angle reads the first vertex,
+    its margin NaN. Joint by joint over all the lanes, branch-free, so that the loops are vectorised."""
+    for k in range(lanes.shape[0]):
+        flat[k] = offset[g]
+        margin[k] = 0.0
     for i in range(joints[g]):
-        t = (np.float64(q[i, n]) - lo[g, i]) * inv[g, i]
-        r = math.floor(t + 0.5)
-        if not r >= 0.0:  # NaN too
-            r = 0.0
-        if r > top[g, i]:
-            r = top[g, i]
-        margin += abs(t - r) * lever[g, i]
-        flat += np.int64(r) * strides[g, i]
-    return flat, margin
+        l0, step, last, lev, stride = lo[g, i], inv[g, i], top[g, i], lever[g, i], strides[g, i]
+        for k in range(lanes.shape[0]):
+            t = (np.float64(q[i, lanes[k]]) - l0) * step
+            r = np.floor(t + 0.5)
+            r = min(r if r >= 0.0 else 0.0, last)  # NaN: vertex 0 (the margin is NaN)
+            margin[k] += abs(t - r) * lev
+            flat[k] += np.int64(r) * stride
 
 
 @njit(cache=True, nogil=True)
 def lookup(q, joints, lo, inv, top, lever, strides, offset, values, slack, out):
     """Every group's bound at every lane of ``q`` (3, N) into ``out`` (G, N)."""
+    n = q.shape[1]
+    lanes = np.arange(n)
+    flat = np.empty(n, np.int64)
+    margin = np.empty(n)
     for g in range(joints.shape[0]):
-        for n in range(q.shape[1]):
-            flat, margin = _vertex(q, n, g, joints, lo, inv, top, lever, strides, offset)
-            out[g, n] = np.float64(values[flat]) - margin - slack
+        _vertices(q, lanes, g, joints, lo, inv, top, lever, strides, offset, flat, margin)
+        for k in range(n):
+            out[g, k] = np.float64(values[flat[k]]) - margin[k] - slack
 
 
 @njit(cache=True, nogil=True)
@@ -77,8 +81,7 @@ def carry(q, old_q, old, levers, active, rounding, use_field, joints, lo, inv, t
     flat = np.empty((n_groups, m), np.int64)
     margin = np.empty((n_groups, m))
     for g in range(n_groups):
-        for k in range(m):
-            flat[g, k], margin[g, k] = _vertex(q, stale[k], g, joints, lo, inv, top, lever, strides, offset)
+        _vertices(q, stale, g, joints, lo, inv, top, lever, strides, offset, flat[g], margin[g])
     read = np.empty((n_groups, m), values.dtype)
     for g in range(n_groups):
         for k in range(m):

@@ -202,3 +202,40 @@ def test_a_field_that_cannot_be_cached_still_works(small_fields, monkeypatch):
         f = field.field_for(ArmSpec(), SMALL)
     q = _poses(ArmSpec(), 1000, np.random.default_rng(2))
     assert (f.bounds(q).min(axis=0) <= clearance(q, ArmSpec(), SMALL)).all()
+
+
+_BOUNDS_CHECKED = """
+import numpy as np
+from assistive_arm_gym.sim import field, step
+from assistive_arm_gym.sim.arm import ArmSpec
+from assistive_arm_gym.sim.lanes import Lanes
+from assistive_arm_gym.sim.scene import Scene, clearance
+spec, scene = ArmSpec(), Scene.from_file("examples/scenes/table.toml")
+f = field.field_for(spec, scene, progress=False)
+odd = np.array([[np.nan, np.inf, -np.inf, 1e30, -1e30, 0.3], [0.1, np.nan, 0.2, -1e30, 1e30, np.inf],
+                [0.2, 0.3, np.nan, 0.0, 0.0, -np.inf]])
+for dtype in (np.float32, np.float64):
+    q = odd.astype(dtype)
+    b = f.bounds(q)
+    assert np.isnan(b[1:, :2]).all() and np.isnan(b[2, 2]) and not np.isnan(b[:, 3:5]).any()  # a NaN angle's groups NaN
+    clearance(q, spec, scene)
+    lanes = Lanes.start(spec, np.tile(spec.home, (2048, 1)), np.tile([0.3, 0.0, 0.2], (2048, 1)), dtype=dtype, scene=scene)
+    old = lanes.q.copy()
+    lanes.q[:, :6] = q
+    step._collide(lanes, lanes.q, old, spec, scene, None)  # the compiled carry with the field (2,048 lanes)
+print("ok")
+"""
+
+
+def test_the_compiled_lookups_stay_in_bounds_for_any_angle(tmp_path):
+    """NaN and infinite angles read a vertex inside the field: numba checks every index here (NUMBA_BOUNDSCHECK),
+    which it does not in a run, where an index out of bounds would read another array's memory."""
+    import os
+    import subprocess
+    import sys
+
+    from tests.helpers import ROOT
+
+    env = {**os.environ, "NUMBA_BOUNDSCHECK": "1", "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    out = subprocess.run([sys.executable, "-c", _BOUNDS_CHECKED], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-3000:]
