@@ -33,7 +33,7 @@ def chain_box_distance(
     ``radii`` (S,), to boxes centred at ``centre`` (B, 3) with half sizes ``half`` (B, 3) turned by ``yaw``
     (B,) about z: the signed distance less the radius, m, in ``dtype``."""
     out = np.empty((len(which), len(centre), chain.shape[2]), np.float64)
-    from assistive_arm_gym.sim._box_kernels import chain_kernel
+    from assistive_arm_gym.sim._box_kernels import chain_kernel  # compiled with numba: imported on first use
 
     chain_kernel(
         np.ascontiguousarray(chain, np.float64), np.ascontiguousarray(which, np.int64), np.ascontiguousarray(radii, np.float64),
@@ -49,7 +49,7 @@ def segment_box_distance(a: np.ndarray, b: np.ndarray, half: np.ndarray) -> np.n
     m = max(a.shape[1], b.shape[1])
     shape = (3, m)
     out = np.empty(m, np.float64)
-    from assistive_arm_gym.sim._box_kernels import segment_kernel
+    from assistive_arm_gym.sim._box_kernels import segment_kernel  # compiled with numba: imported on first use
 
     a, b, half = (np.ascontiguousarray(np.broadcast_to(np.asarray(v, np.float64), shape)) for v in (a, b, half))
     segment_kernel(a, b, half, out)

@@ -140,7 +140,7 @@ class ClearanceField:
     def bounds(self, q: np.ndarray) -> np.ndarray:
         """Each group's lower bound at each pose of ``q`` (3, N), (G, N) (m, ``q``'s dtype): at most the group's
         [`width`][FieldGroup.width] below the truth, never above it (less [`SLACK`][]; NaN for a NaN angle)."""
-        from assistive_arm_gym.sim._field_kernels import lookup
+        from assistive_arm_gym.sim._field_kernels import lookup  # compiled with numba: imported on first use
 
         out = np.empty((len(self.groups), q.shape[1]), q.dtype)
         lookup(np.ascontiguousarray(q), *self.tables, SLACK, out)

@@ -278,7 +278,7 @@ def _collide(lanes: Lanes, q: np.ndarray, old_q: np.ndarray, spec: ArmSpec, scen
     ([`refine`][assistive_arm_gym.sim.field.refine]); without the field every such lane is. One compiled
     call (``sim._field_kernels.carry``) does all but the exact part. So every collision is decided
     exactly, and a lane's clearance is never above the truth."""
-    from assistive_arm_gym.sim._field_kernels import carry
+    from assistive_arm_gym.sim._field_kernels import carry  # compiled with numba: imported on first use
 
     lever = levers(spec)
     old = lanes.group_clearance
