@@ -63,7 +63,6 @@ def carry(q, old_q, old, levers, active, rounding, use_field, joints, lo, inv, t
     In passes, not one: the field's vertices are read in a loop of their own, so that the processor has many
     of those reads (mostly cache misses, the field is megabytes) in flight at once."""
     n_groups, n_lanes = old.shape
-    need = np.zeros(n_lanes, np.bool_)
     ran_out = np.zeros(n_lanes, np.bool_)
     for g in range(n_groups):  # branch-free, so that it is vectorised
         l0, l1, l2 = levers[g, 0], levers[g, 1], levers[g, 2]
@@ -72,12 +71,11 @@ def carry(q, old_q, old, levers, active, rounding, use_field, joints, lo, inv, t
             c = np.float64(old[g, n]) - (d + l2 * abs(np.float64(q[2, n]) - np.float64(old_q[2, n]))) - rounding
             out[g, n] = c if active[n] else old[g, n]
             ran_out[n] |= active[n] & (c <= 0.0)
+    if not use_field:
+        return ran_out
     stale = np.flatnonzero(ran_out)
     m = len(stale)
-    if not use_field:
-        for k in range(m):
-            need[stale[k]] = True
-        return need
+    need = np.zeros(n_lanes, np.bool_)
     flat = np.empty((n_groups, m), np.int64)
     margin = np.empty((n_groups, m))
     for g in range(n_groups):

@@ -27,7 +27,6 @@ warning, never used.
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import hashlib
 import json
@@ -93,8 +92,6 @@ class FieldGroup:
     step: np.ndarray
     shape: tuple[int, ...]
     values: np.ndarray
-    _per_dtype: dict = dataclasses.field(default_factory=dict, init=False, repr=False, compare=False)
-    """[`bound_one`][]'s constants as Python floats (a planner asks again for every state)."""
 
     @property
     def width(self) -> float:
@@ -106,9 +103,7 @@ class FieldGroup:
         planner asks for one state at a time, where the cost of a call is most of the work."""
         if self.joints == 0:
             return float(self.values[0])
-        if "one" not in self._per_dtype:
-            self._per_dtype["one"] = [[float(v) for v in c] for c in self.columns()]
-        lo, inv, top, lever, strides = self._per_dtype["one"]
+        lo, inv, top, lever, strides = self._floats
         flat, margin = 0, 0.0
         for i in range(self.joints):
             t = (q[i] - lo[i]) * inv[i]
@@ -118,6 +113,11 @@ class FieldGroup:
             margin += abs(t - r) * lever[i]
             flat += r * int(strides[i])
         return float(self.values[flat]) - margin
+
+    @functools.cached_property
+    def _floats(self) -> list[list[float]]:
+        """[`columns`][] as Python floats, for [`bound_one`][] (a planner asks for every state)."""
+        return [[float(v) for v in c] for c in self.columns()]
 
     def columns(self) -> tuple[np.ndarray, ...]:
         """The lookup's constants per joint, float64: ``lo``, ``1 / step``, the last vertex, ``L_i h_i``, strides."""
