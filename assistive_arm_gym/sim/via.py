@@ -4,6 +4,7 @@ of a scene ([`path_is_clear`][]), with the fallback candidates of ``"checked_via
 
 from __future__ import annotations
 
+import threading
 from collections import OrderedDict
 
 import numpy as np
@@ -93,56 +94,72 @@ def path_is_clear(plan: np.ndarray, spec: ArmSpec, scene: Scene) -> np.ndarray:
     bound lies at most the field's width below the truth), else it is halved, up to
     [`CHECK_HALVINGS`][] times; one still unproven counts as not clear. A point whose bound is zero or
     less is computed exactly at once: one that touches ends its path's proof (not clear). Groups apart:
-    the shoulder, which no joint moves, never needs a halving."""
-    n = plan.shape[1]
-    lever = levers(spec)  # (G, 3)
+    the shoulder, which no joint moves, never needs a halving. Neighbouring stretches share their point,
+    so no point is computed exactly twice; a plan with a NaN or infinite entry is not clear."""
+    from assistive_arm_gym.sim._via_kernels import ends_to_solve, points, split  # compiled: imported on first use
+
+    n, m = plan.shape[1], CHECK_POINTS
+    plan = np.ascontiguousarray(plan, np.float64)
+    lever = np.ascontiguousarray(levers(spec))  # (G, 3)
+    lo, hi = (np.ascontiguousarray(spec.qlim[:, k]) for k in (0, 1))
     field = field_for(spec, scene)
-    width = np.array([grp.width for grp in field.groups])[:, None] + SLACK
-    g = len(lever)
-    s = np.repeat(np.linspace(0.0, 1.0, CHECK_POINTS), n)
-    lane = np.tile(np.arange(n), CHECK_POINTS)
-    q, rate = bezier(plan[:, lane], s, spec)
-    (c, x), r = _bounded(field, q, spec, scene), lever @ rate  # (G, M): lower bounds, and each group's speed bound
-    clear = ~np.isin(np.arange(n), lane[(c <= 0.0).any(axis=0)])
-    # stretches between neighbours: (lane, s_a, s_b, c_a, c_b, r_a, r_b, and whether c_a, c_b are exact)
-    m = CHECK_POINTS
-    s2, c2, r2 = s.reshape(m, n), c.reshape(g, m, n), r.reshape(g, m, n)
-    ln = np.broadcast_to(np.arange(n), (m - 1, n)).ravel()
-    sa, sb = s2[:-1].ravel(), s2[1:].ravel()
-    ca, cb = c2[:, :-1].reshape(g, -1), c2[:, 1:].reshape(g, -1)
-    ra, rb = r2[:, :-1].reshape(g, -1), r2[:, 1:].reshape(g, -1)
-    x2 = x.reshape(g, m, n)
-    xa, xb = x2[:, :-1].reshape(g, -1), x2[:, 1:].reshape(g, -1)
-    for _ in range(CHECK_HALVINGS + 1):
-        reach = np.maximum(ra, rb) * (sb - sa)  # δ of each group on each stretch
-        open_ = clear[ln] & (ca + cb <= reach).any(axis=0)
-        # exact ends where they could close the stretch: the truth is at most a width above a bound
-        could = open_ & (ca + cb + width * (~xa + ~xb) > reach).all(axis=0)
-        for at, cx, exact in ((sa, ca, xa), (sb, cb, xb)):
-            need = could & ~exact  # (G, K): the groups of an end still bounds
-            redo = np.flatnonzero(need.any(axis=0))
-            if len(redo):
-                rows = np.flatnonzero(need[:, redo].any(axis=1))
-                at_q = bezier(plan[:, ln[redo]], at[redo], spec)[0]
-                cx[np.ix_(rows, redo)] = exact_group_clearance(at_q, spec, scene, rows)
-                exact[np.ix_(rows, redo)] = True
-                clear[ln[redo[(cx[rows][:, redo] <= 0.0).any(axis=0)]]] = False  # an end that touches: not clear
-        open_ = clear[ln] & (ca + cb <= reach).any(axis=0)
-        if not open_.any():
+    width = np.array([grp.width for grp in field.groups]) + SLACK
+    clear = np.isfinite(plan).all(axis=0)  # a NaN bound would prove anything
+
+    def at(pts: np.ndarray | slice) -> tuple[np.ndarray, np.ndarray]:  # the points' angles (3, M), speed bounds (G, M)
+        q, speed = np.empty((3, len(lane[pts]))), np.empty((len(lever), len(lane[pts])))
+        points(plan, lane[pts], s[pts], lo, hi, lever, q, speed)
+        return q, speed
+
+    def add(new: slice) -> None:  # the new points' speed bounds and bounds (exact where one is zero or less)
+        q, speed = at(new)
+        bound, exact = _bounded(field, q, spec, scene)
+        c[new], r[new], x[new], need[new] = bound.T, speed.T, exact.T, False
+        clear[lane[new][(bound <= 0.0).any(axis=0)]] = False  # a point that touches: not clear
+
+    used = m * n  # the first points: CHECK_POINTS on each plan, point-major; stretches between neighbours
+    lane, s, c, r, x, need = _pool(len(lever), used, 0)
+    lane[:used], s[:used] = np.tile(np.arange(n), m), np.repeat(np.linspace(0.0, 1.0, m), n)
+    add(slice(0, used))
+    a = np.arange((m - 1) * n)
+    b = a + n
+    for halving in range(CHECK_HALVINGS + 1):
+        pts = ends_to_solve(a, b, lane, s, c, r, x, width, clear, need)  # exact ends where they could close a stretch
+        if len(pts):
+            rows = np.flatnonzero(need[pts].any(axis=0))
+            c[np.ix_(pts, rows)] = exact_group_clearance(at(pts)[0], spec, scene, rows).T
+            x[np.ix_(pts, rows)], need[pts] = True, False
+            clear[lane[pts[(c[np.ix_(pts, rows)] <= 0.0).any(axis=1)]]] = False  # an end that touches: not clear
+        lane, s, c, r, x, need = _pool(len(lever), used + len(a), used)
+        out_a, out_b = np.empty(2 * len(a), np.int64), np.empty(2 * len(a), np.int64)
+        k = split(a, b, lane, s, c, r, clear, used, out_a, out_b)  # the stretches still unproven, halved
+        if not k:
             break
-        ln, sa, sb, xa, xb = ln[open_], sa[open_], sb[open_], xa[:, open_], xb[:, open_]
-        ca, cb, ra, rb = ca[:, open_], cb[:, open_], ra[:, open_], rb[:, open_]
-        sm = 0.5 * (sa + sb)
-        qm, ratem = bezier(plan[:, ln], sm, spec)
-        (cm, xm), rm = _bounded(field, qm, spec, scene), lever @ ratem
-        clear[ln[(cm <= 0.0).any(axis=0)]] = False
-        ln, sa, sb = np.concatenate([ln, ln]), np.concatenate([sa, sm]), np.concatenate([sm, sb])
-        ca, cb = np.concatenate([ca, cm], axis=1), np.concatenate([cm, cb], axis=1)
-        ra, rb = np.concatenate([ra, rm], axis=1), np.concatenate([rm, rb], axis=1)
-        xa, xb = np.concatenate([xa, xm], axis=1), np.concatenate([xm, xb], axis=1)
-    else:
-        clear[ln] = False
+        if halving == CHECK_HALVINGS:
+            clear[lane[used : used + k]] = False  # still unproven after the last halving
+            break
+        add(slice(used, used + k))
+        used, a, b = used + k, out_a[: 2 * k], out_b[: 2 * k]
     return clear
+
+
+_POOL = threading.local()
+
+
+def _pool(g: int, size: int, keep: int) -> list[np.ndarray]:
+    """[`path_is_clear`][]'s points (see ``sim._via_kernels``): ``lane``, ``s`` (P,), ``c``, ``r``, ``x``, ``need``
+    (P, G), with room for ``size`` points, the first ``keep`` as they were. Kept for the next call, one set per
+    thread: fresh arrays would cost a page fault every 4 KiB, more than the proof's loops."""
+    have = getattr(_POOL, "arrays", None)
+    if have is None or have[2].shape[1] != g or len(have[0]) < size:
+        cap = max(size, int(1.5 * (len(have[0]) if have else 0)), 4096)
+        new = [np.empty(cap, np.int64), np.empty(cap), np.empty((cap, g)), np.empty((cap, g)),
+               np.empty((cap, g), bool), np.zeros((cap, g), bool)]  # fmt: skip
+        if have is not None and keep:
+            for old, fresh in zip(have, new, strict=True):
+                fresh[:keep] = old[:keep]
+        _POOL.arrays = have = new
+    return have
 
 
 def _bounded(field: ClearanceField, q: np.ndarray, spec: ArmSpec, scene: Scene) -> tuple[np.ndarray, np.ndarray]:

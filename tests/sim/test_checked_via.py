@@ -59,6 +59,29 @@ def test_a_path_proven_clear_never_touches_and_clear_paths_are_proven():
     assert proven[roomy].mean() > 0.95  # and it proves nearly every path that keeps 5 mm away
 
 
+def test_a_paths_verdict_is_its_own_whatever_the_batch_the_thread_or_a_nan_beside_it():
+    """The proof keeps its points from call to call (one pool per thread): a path's verdict must not depend on
+    which paths were checked with it or before it, nor on another thread checking paths at the same time."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    tasks = sample_tasks(np.random.default_rng(11), 400, SPEC, scene=TABLE, line_collides_share=0.5)
+    q0, qg = _ends(tasks)
+    plan, _ = via.via_plan(q0, qg, np.random.default_rng(12).uniform(-1, 1, size=(3, len(tasks))), SPEC)
+    whole = via.path_is_clear(plan, SPEC, TABLE)
+    assert 0.2 < whole.mean() < 0.9  # both verdicts are there
+    pieces = np.concatenate([via.path_is_clear(plan[:, i : i + 37], SPEC, TABLE) for i in range(0, len(tasks), 37)])
+    np.testing.assert_array_equal(pieces, whole)
+    with ThreadPoolExecutor(4) as pool:
+        runs = list(pool.map(lambda p: via.path_is_clear(p, SPEC, TABLE), [plan, plan[:, ::-1], plan, plan[:, ::-1]]))
+    for k, run in enumerate(runs):
+        np.testing.assert_array_equal(run, whole if k % 2 == 0 else whole[::-1])
+    odd = plan.copy()
+    odd[4, :3] = [np.nan, np.inf, -np.inf]  # a NaN or infinite control point proves nothing
+    verdict = via.path_is_clear(odd, SPEC, TABLE)
+    assert not verdict[:3].any()
+    np.testing.assert_array_equal(verdict[3:], whole[3:])
+
+
 def test_checked_via_goes_around_where_the_plain_via_goes_through_the_table():
     p1 = paper_task("P1", SPEC)
     ev = evaluate_policies([_Via((0, 0, 0), "joint_via"), _Via((0, 0, 0))], [p1], SPEC, scene=TABLE, record=True)

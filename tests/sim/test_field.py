@@ -206,7 +206,7 @@ def test_a_field_that_cannot_be_cached_still_works(small_fields, monkeypatch):
 
 _BOUNDS_CHECKED = """
 import numpy as np
-from assistive_arm_gym.sim import field, step
+from assistive_arm_gym.sim import field, step, via
 from assistive_arm_gym.sim.arm import ArmSpec
 from assistive_arm_gym.sim.lanes import Lanes
 from assistive_arm_gym.sim.scene import Scene, clearance
@@ -223,6 +223,12 @@ for dtype in (np.float32, np.float64):
     old = lanes.q.copy()
     lanes.q[:, :6] = q
     step._collide(lanes, lanes.q, old, spec, scene, None)  # the compiled carry with the field (2,048 lanes)
+odd_plan = np.concatenate([odd, odd[:, ::-1], np.zeros((3, 6))])
+rng = np.random.default_rng(0)
+q0, qg = (rng.uniform(spec.qlim[:, 0], spec.qlim[:, 1], (300, 3)).T for _ in range(2))
+plan = via.via_plan(q0, qg, rng.uniform(-1, 1, (3, 300)), spec)[0]
+verdict = via.path_is_clear(np.concatenate([odd_plan, plan], axis=1), spec, scene)  # the compiled proof
+assert not verdict[:6].any() and 0 < verdict[6:].sum() < 300
 print("ok")
 """
 
