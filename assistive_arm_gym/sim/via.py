@@ -60,7 +60,8 @@ def via_plan(q0: np.ndarray, qg: np.ndarray, u: np.ndarray, spec: ArmSpec) -> tu
     # joint speed over the duration T: |dq/ds| ds/dτ / T, sampled along the profile (dq/ds is linear in s)
     tau = np.linspace(0.0, 1.0, _VIA_SAMPLES)[:, None, None]
     rate = bezier_rate(plan, minimum_jerk_s(tau)) * (30.0 * tau**2 * (1.0 - tau) ** 2)
-    duration = (rate / (VIA_SPEED_SHARE * spec.joint_speeds[:, None])).max(axis=(0, 1))
+    # the fastest sample of each joint, then the slowest joint (division by a positive speed keeps the order)
+    duration = (rate.max(axis=0) / (VIA_SPEED_SHARE * spec.joint_speeds[:, None])).max(axis=0)
     return plan, np.maximum(duration, spec.dt)
 
 
@@ -184,9 +185,12 @@ def free_candidates(q0: np.ndarray, qg: np.ndarray, spec: ArmSpec, scene: Scene)
     _FREE[(spec, scene)] = memo
     while len(_FREE) > _FREE_PLACES:
         _FREE.popitem(last=False)
-    keys = [row.tobytes() for row in ends]
+    # each distinct motion once (by its bytes): a generation asks for the same few for every controller
+    rows_as_bytes = ends.view(np.dtype((np.void, ends.itemsize * ends.shape[1]))).ravel()
+    _, first, inverse = np.unique(rows_as_bytes, return_index=True, return_inverse=True)
+    keys = [ends[i].tobytes() for i in first]
     rows = {k: memo[k] for k in keys if k in memo}
-    new = {k: i for i, k in enumerate(keys) if k not in rows}
+    new = {k: i for k, i in zip(keys, first, strict=True) if k not in rows}
     if new:
         idx = np.fromiter(new.values(), dtype=np.intp)
         m = len(VIA_CANDIDATES)
@@ -196,7 +200,7 @@ def free_candidates(q0: np.ndarray, qg: np.ndarray, spec: ArmSpec, scene: Scene)
         memo.update((k, rows[k]) for k in new)
         while len(memo) > _FREE_SIZE:
             memo.popitem(last=False)
-    return np.array([rows[k] for k in keys]).reshape(len(keys), len(VIA_CANDIDATES))
+    return np.array([rows[k] for k in keys]).reshape(len(keys), len(VIA_CANDIDATES))[inverse]
 
 
 def checked_via_plan(
@@ -213,7 +217,7 @@ def checked_via_plan(
         return plan, duration
     free = free_candidates(q0[:, todo], qg[:, todo], spec, scene)
     # the nearest clear candidate to the network's action (ties: the grid's first)
-    gap = np.square(u[:, todo].T.astype(np.float64)[:, None, :] - VIA_CANDIDATES[None]).sum(axis=2)
+    gap = _gaps(u[:, todo].astype(np.float64))
     best = np.argmin(np.where(free, gap, np.inf), axis=1)
     found = free.any(axis=1)
     go, stay = todo[found], todo[~found]
@@ -222,6 +226,14 @@ def checked_via_plan(
     plan[:, stay] = np.tile(q0[:, stay], (3, 1))  # no clear path: the arm stays where it is
     duration[stay] = spec.dt
     return plan, duration
+
+
+def _gaps(u: np.ndarray) -> np.ndarray:
+    """The squared distance (N, candidates) from actions ``u`` (3, N) to each of [`VIA_CANDIDATES`][], summed
+    joint by joint as ``(d0 + d1) + d2`` (what a sum over the last axis of (N, candidates, 3) gives, without
+    its slow reduction over three numbers)."""
+    d = [np.square(u[i][:, None] - VIA_CANDIDATES[None, :, i]) for i in range(3)]
+    return (d[0] + d[1]) + d[2]
 
 
 def via_point(plan: np.ndarray, tau: np.ndarray) -> np.ndarray:
