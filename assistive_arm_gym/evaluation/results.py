@@ -95,11 +95,18 @@ class Evaluation:
         )
 
     @classmethod
-    def concat(cls, parts: Sequence[Evaluation]) -> Evaluation:
-        """One evaluation of consecutive policy shards (without trajectories)."""
+    def concat(cls, parts: Sequence[Evaluation], interleaved: bool = False) -> Evaluation:
+        """One evaluation of policy shards (without trajectories): consecutive ones, or with ``interleaved``
+        the ``n`` shards ``policies[i::n]``."""
 
         def cat(name: str) -> np.ndarray:
-            return np.concatenate([getattr(e, name) for e in parts])
+            arrays = [getattr(e, name) for e in parts]
+            if not interleaved:
+                return np.concatenate(arrays)
+            out = np.empty((sum(len(a) for a in arrays), *arrays[0].shape[1:]), arrays[0].dtype)
+            for i, a in enumerate(arrays):
+                out[i :: len(arrays)] = a
+            return out
 
         return cls(
             objectives=cat("objectives"),

@@ -85,7 +85,7 @@ class PendingEvaluation:
         if self._done is None:
             assert self._futures is not None
             parts = [f.result() for f in self._futures]
-            ev = parts[0][0] if len(parts) == 1 else Evaluation.concat([p[0] for p in parts])
+            ev = parts[0][0] if len(parts) == 1 else Evaluation.concat([p[0] for p in parts], interleaved=True)
             self._done = (ev, sum(p[1] for p in parts))
             if self._count:
                 self._problem.steps += ev.steps
@@ -97,9 +97,11 @@ class ControllerProblem(Problem):
     """FFNN weights -> (f_time, f_distance, f_stability) averaged over tasks, one reach constraint.
 
     Vectorised: ``_evaluate`` receives the whole population matrix and runs it through the
-    batched evaluator at once. With ``workers > 1`` the controllers are split into that many
-    consecutive shards evaluated in forked worker processes (numpy's many short calls do not
-    scale over threads); the shard split is fixed, so results stay bit-for-bit reproducible.
+    batched evaluator at once. With ``workers > 1`` the controllers are dealt into that many
+    shards (controller ``i`` to shard ``i mod n``) evaluated in forked worker processes (numpy's many
+    short calls do not scale over threads). Dealt, not cut: the population is the islands' offspring one
+    after the other, and an island whose controllers take longer would leave the other workers waiting.
+    A controller's numbers do not depend on its shard's company, so results stay bit-for-bit reproducible.
     The reach constraint is ``G = mean_k max(0, final_distance_k - tolerance)`` (metres); in a
     ``scene`` a task whose rollout touches a box adds
     [`COLLISION_VIOLATION`][assistive_arm_gym.evaluation.results.COLLISION_VIOLATION], so no colliding controller
@@ -165,7 +167,8 @@ class ControllerProblem(Problem):
         if self.workers > 1:
             self.start_workers()
             assert self._pool is not None
-            parts = np.array_split(np.asarray(X), max(shards, 1))
+            X = np.asarray(X)
+            parts = [X[i :: max(shards, 1)] for i in range(max(shards, 1))]  # interleaved: each gets every island's
             futures = [self._pool.submit(timed_evaluation, x, *args, dtype, self.scene, self.misses) for x in parts]
             return PendingEvaluation(self, futures=futures, count=search)
         ev, seconds = timed_evaluation(np.asarray(X), *args, dtype, self.scene, self.misses)

@@ -95,12 +95,16 @@ def test_archive_keeps_feasible_non_dominated_and_the_oldest_duplicate():
 
 
 def test_problem_shards_over_workers_bit_for_bit_and_pickles_without_its_pool():
-    X = np.random.default_rng(0).uniform(-1, 1, size=(20, FFNNArch().n_params))
+    # 521 controllers x 2 tasks: two shards of at least MIN_SHARD_LANES lanes, dealt (rows 0, 2, ... and 1, 3, ...)
+    X = np.random.default_rng(0).uniform(-1, 1, size=(521, FFNNArch().n_params))
     one = tiny_problem(workers=1).evaluation(X)
     problem = tiny_problem(workers=2)
-    two = problem.evaluation(X)
+    pending = problem.submit(X)
+    two = pending.result()
     try:
-        assert np.array_equal(one.per_task, two.per_task) and np.array_equal(one.constraint, two.constraint)
+        assert len(pending._futures or []) == 2  # it did shard
+        for name in ("objectives", "per_task", "success", "final_distance", "constraint", "violation"):
+            assert np.array_equal(getattr(one, name), getattr(two, name)), name
         assert one.steps == two.steps == problem.steps
         clone = pickle.loads(pickle.dumps(problem))  # pymoo's exclude_from_serialization drops the pool
         assert clone._pool is None and problem._pool is not None
