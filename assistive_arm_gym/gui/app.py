@@ -403,7 +403,8 @@ class ArmGui:
         if v != k:
             self.time_slider.value = float(k)  # runs this again, with k
             return
-        self.show_frame(k, from_slider=True)
+        if k != self.state.frame:  # show_frame moving the slider lands here too: that frame is drawn already
+            self.show_frame(k, from_slider=True)
 
     def show_frame(self, k: int, from_slider: bool = False) -> None:
         with self.lock:

@@ -183,3 +183,21 @@ def test_the_gui_draws_a_scenes_spheres_capsules_and_meshes(path, goal, into):
     finally:
         app.shutdown()
         server.stop()
+
+
+def test_a_frame_is_drawn_once_and_the_slider_still_draws_the_frame_it_is_moved_to(gui, monkeypatch):
+    """show_frame moves the frame slider, whose callback used to draw the same frame a second time: every message
+    twice to every browser, each frame of a playback."""
+    app, _ = gui
+    app.set_task(paper_task("P1", app.spec))
+    drawn = []
+    draw = app.view.draw_arm
+    monkeypatch.setattr(app.view, "draw_arm", lambda q: (drawn.append(np.array(q)), draw(q)))
+    app.show_frame(3)
+    app.show_frame(4)
+    time.sleep(0.2)  # a callback run later would have drawn by now
+    assert len(drawn) == 2 and app.time_slider.value == 4.0
+    app.time_slider.value = 7.0  # as the browser's slider does
+    time.sleep(0.2)
+    assert len(drawn) == 3 and app.state.frame == 7
+    np.testing.assert_array_equal(drawn[-1], app.state.q[7])
