@@ -77,9 +77,15 @@ def bezier_rate(plan: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 def bezier(plan: np.ndarray, s: np.ndarray, spec: ArmSpec) -> tuple[np.ndarray, np.ndarray]:
     """Angles (3, M) of ``"joint_via"`` plans (9, M) at Bézier parameters ``s`` (M,), joint limits applied,
-    and ``|dq/ds|`` there (3, M)."""
-    lim = spec.qlim
-    return np.clip(bezier_q(plan, s), lim[:, :1], lim[:, 1:]), bezier_rate(plan, s)
+    and ``|dq/ds|`` there (3, M): the points [`path_is_clear`][] checks, by the same compiled loop (bit for bit
+    [`bezier_q`][] clipped and [`bezier_rate`][])."""
+    from assistive_arm_gym.sim._via_kernels import points  # compiled: imported on first use
+
+    m = plan.shape[1]
+    q, rate = np.empty((3, m)), np.empty((3, m))
+    points(np.ascontiguousarray(plan, np.float64), np.arange(m), np.ascontiguousarray(s, np.float64),
+           np.ascontiguousarray(spec.qlim[:, 0]), np.ascontiguousarray(spec.qlim[:, 1]), np.eye(3), q, rate)  # fmt: skip
+    return q, rate
 
 
 def path_is_clear(plan: np.ndarray, spec: ArmSpec, scene: Scene) -> np.ndarray:

@@ -82,6 +82,18 @@ def test_a_paths_verdict_is_its_own_whatever_the_batch_the_thread_or_a_nan_besid
     np.testing.assert_array_equal(verdict[3:], whole[3:])
 
 
+def test_the_proofs_points_are_the_paths_the_arm_follows_bit_for_bit():
+    """The proof evaluates the Bézier in a compiled loop (``bezier``), the step and the timing in numpy
+    (``bezier_q``, ``bezier_rate``): one formula written twice, so they must agree exactly."""
+    rng = np.random.default_rng(13)
+    q0, qg = (rng.uniform(SPEC.qlim[:, 0] - 0.5, SPEC.qlim[:, 1] + 0.5, (500, 3)).T for _ in range(2))  # some beyond
+    plan, _ = via.via_plan(q0, qg, rng.uniform(-1, 1, (3, 500)), SPEC)
+    s = np.concatenate([[0.0, 1.0, 0.5], rng.uniform(0, 1, 497)])
+    q, rate = via.bezier(plan, s, SPEC)
+    np.testing.assert_array_equal(q, np.clip(via.bezier_q(plan, s), SPEC.qlim[:, :1], SPEC.qlim[:, 1:]))
+    np.testing.assert_array_equal(rate, via.bezier_rate(plan, s))
+
+
 def test_checked_via_goes_around_where_the_plain_via_goes_through_the_table():
     p1 = paper_task("P1", SPEC)
     ev = evaluate_policies([_Via((0, 0, 0), "joint_via"), _Via((0, 0, 0))], [p1], SPEC, scene=TABLE, record=True)
