@@ -22,7 +22,7 @@ from assistive_arm_gym.sim.scene import Scene
 from assistive_arm_gym.sim.step import MAX_EPISODE_STEPS
 from assistive_arm_gym.sim.tasks import Task
 
-__all__ = ["ControllerProblem", "PendingEvaluation", "MIN_SHARD_LANES", "timed_evaluation"]
+__all__ = ["ControllerProblem", "PendingEvaluation", "MIN_SHARD_LANES", "deal", "timed_evaluation"]
 
 MIN_SHARD_LANES = 512
 """Fewest lanes (controllers x tasks) worth sending to a worker as a shard of their own."""
@@ -44,6 +44,14 @@ def die_with_parent(parent: int) -> None:
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
     if os.getppid() != parent:  # the parent died before the call above took effect
         os._exit(1)
+
+
+def deal(X: np.ndarray, shards: int) -> list[np.ndarray]:
+    """The controllers ``X`` dealt into ``shards`` shards, controller ``i`` to shard ``i mod n``:
+    [`Evaluation.concat`][assistive_arm_gym.evaluation.results.Evaluation.concat] with ``interleaved`` puts
+    their evaluations back in order. Dealt, not cut, so that a shard holds some of every island's offspring."""
+    X = np.asarray(X)
+    return [X[i::shards] for i in range(shards)]
 
 
 def timed_evaluation(
@@ -167,8 +175,7 @@ class ControllerProblem(Problem):
         if self.workers > 1:
             self.start_workers()
             assert self._pool is not None
-            X = np.asarray(X)
-            parts = [X[i :: max(shards, 1)] for i in range(max(shards, 1))]  # interleaved: each gets every island's
+            parts = deal(X, max(shards, 1))
             futures = [self._pool.submit(timed_evaluation, x, *args, dtype, self.scene, self.misses) for x in parts]
             return PendingEvaluation(self, futures=futures, count=search)
         ev, seconds = timed_evaluation(np.asarray(X), *args, dtype, self.scene, self.misses)

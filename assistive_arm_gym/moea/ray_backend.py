@@ -22,7 +22,7 @@ import numpy as np
 from assistive_arm_gym.evaluation.results import Evaluation
 from assistive_arm_gym.moea.islands import IslandSearch
 from assistive_arm_gym.moea.operators import island_stats
-from assistive_arm_gym.moea.problem import timed_evaluation
+from assistive_arm_gym.moea.problem import deal, timed_evaluation
 
 __all__ = [
     "PLACE_RETRY_S",
@@ -104,8 +104,8 @@ def head_is_up(timeout: float = 2.0) -> bool:
 
 class _Island:
     """One island in an actor: its algorithm and its own copy of the problem. It evaluates its
-    offspring in-process, or with ``shards > 1`` as that many Ray tasks (consecutive controller
-    shards, concatenated in order: the same numbers as one evaluation)."""
+    offspring in-process, or with ``shards > 1`` as that many Ray tasks (controllers dealt into
+    shards, [`deal`][assistive_arm_gym.moea.problem.deal], put back in order: the same numbers as one evaluation)."""
 
     def __init__(self, alg, shards: int = 0):
         self.alg = alg
@@ -123,10 +123,10 @@ class _Island:
         if self._task is None:
             # a pure function of its inputs: a task lost with its node is simply run again elsewhere
             self._task = ray.remote(num_cpus=1, max_retries=3)(timed_evaluation)
-        parts = np.array_split(X, min(self.shards, len(X)))
+        parts = deal(X, min(self.shards, len(X)))
         args = (p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype, p.scene, p.misses)
         done = ray.get([self._task.remote(x, *args) for x in parts])
-        return Evaluation.concat([d[0] for d in done]), float(sum(d[1] for d in done))
+        return Evaluation.concat([d[0] for d in done], interleaved=True), float(sum(d[1] for d in done))
 
     def where(self) -> tuple[int, str, str]:
         """This actor's process id, Ray node id and node address."""
