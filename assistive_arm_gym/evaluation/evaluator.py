@@ -114,7 +114,9 @@ class _WeightActor:
         return _lane_forward(self.w, core.observe(lanes, self.obs_mode, self.spec).T)
 
     def keep(self, mask: np.ndarray) -> None:
-        self.w = tuple(a[..., mask] for a in self.w)
+        # np.take keeps the lane axis contiguous (a mask on the last axis would not), which every later step reads
+        idx = np.flatnonzero(mask)
+        self.w = tuple(np.take(a, idx, axis=-1) for a in self.w)
 
 
 def _per_lane_weights(arch: FFNNArch, weights: np.ndarray, K: int, dtype) -> tuple[np.ndarray, ...]:
@@ -202,7 +204,7 @@ class _PolicyActor:
         self.planned = self.planned[mask]
         if len(self.plan):
             self.plan = self.plan[mask]
-        self.nets = [(m[mask], tuple(a[..., mask[m]] for a in w), mode) for m, w, mode in self.nets]
+        self.nets = [(m[mask], tuple(np.take(a, np.flatnonzero(mask[m]), axis=-1) for a in w), mode) for m, w, mode in self.nets]
         if not isinstance(self.action_mode, str):
             self.action_mode = self.action_mode[mask]
 

@@ -272,3 +272,19 @@ def test_a_constraint_that_forgives_the_worst_tasks():
         ev.allowing_misses(5)
     with pytest.raises(ValueError, match=r"--train-misses must be in 0\.\.train_tasks-1 \(15\)"):
         TrainConfig(train_misses=16)
+
+
+def test_compaction_keeps_the_weights_lane_contiguous():
+    """After finished lanes are dropped, each weight array still runs along the lanes: a mask on the last
+    axis would have left them lane-major, every later step's reads strided (it once cost a search a quarter)."""
+    from assistive_arm_gym.evaluation import evaluator
+
+    arch, spec = FFNNArch(), aag.ArmSpec()
+    weights = np.random.default_rng(2).normal(size=(50, arch.n_params))
+    actor = evaluator._WeightActor(evaluator._per_lane_weights(arch, weights, 3, np.float32), arch, spec)
+    keep = np.arange(150) % 4 > 0
+    expected = tuple(a[..., keep] for a in actor.w)
+    actor.keep(keep)
+    for got, want in zip(actor.w, expected):
+        assert got.flags["C_CONTIGUOUS"]
+        np.testing.assert_array_equal(got, want)
