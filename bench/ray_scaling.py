@@ -17,12 +17,13 @@ trip through the driver), then checks the four searches agree (same archive), an
 Figures are measured, never asserted. Run it alone: the machine has 2 cores.
 
 With ``--ray-address ADDR`` the same search also runs on that cluster (a cluster of several nodes), and a
-model of the wall clock against nodes is checked against every Ray run. The model is built from measured
-costs, not fitted to the runs it predicts: each island's CPU seconds per generation (breeding and
-evaluating its offspring alone in this process, half-way through a search of its own), shared with the
-islands on the same node by that node's CPUs; the most loaded CPU sets the pace; plus the 1-CPU run's
-driver share per generation and its migrations. It predicts the 1- and 2-CPU runtimes and the cluster
-(from where the islands actually ran), and the same islands on 1 to 8 nodes of one CPU each
+model of the wall clock against nodes is checked against the 1-CPU runtime and the cluster. The model is
+built from costs measured in another run than the ones it predicts, not fitted to them: each island actor's
+CPU seconds in each timed generation of the 2-CPU run (what the actors report), shared with the islands on
+the same node by that node's CPUs, with the CPU of Ray's own processes (raylet, GCS, agents) in that run;
+each generation's most loaded CPU sets its pace; plus the 1-CPU run's driver share per generation and its
+migrations. It predicts the 1-CPU runtime and the cluster (from where the islands actually ran), and the
+same islands on 1 to 8 nodes of one CPU each
 (``model_*`` line, and the figure ``ray_scaling.png`` beside the ``--docs`` page). On one machine, start
 each node of a test cluster on its own core (``taskset -c 0 ray start --head ...``, ``taskset -c 1 ray start
 --address ...``): Ray's CPU count is a label, and unpinned nodes share every core.
@@ -40,7 +41,7 @@ import numpy as np
 import tyro
 
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
-from assistive_arm_gym.moea.islands import IslandSearch
+from assistive_arm_gym.moea.islands import IslandSearch, LocalIslands
 from assistive_arm_gym.moea.problem import ControllerProblem, timed_evaluation
 from assistive_arm_gym.moea.ray_backend import RayIslands, node_cpus, require_ray, start_ray
 from assistive_arm_gym.moea.run import new_search
@@ -70,6 +71,9 @@ class Config:
     """Also run on this Ray cluster (``ray start`` nodes) and check the model of wall clock against nodes there."""
     presets: tuple[str, ...] = ("paper", "best", "scene")
     """Presets whose whole search the model also predicts against nodes, from their own islands' measured costs."""
+    repeats: int = 3
+    """Runs of each Ray backend (and of the cluster), taken in turns; the tables and the model take their medians
+    (this VM's speed drifts by 20 % and more from one minute to the next)."""
 
 
 def _search(cfg: Config, workers: int) -> IslandSearch:
@@ -81,14 +85,34 @@ def _search(cfg: Config, workers: int) -> IslandSearch:
     return IslandSearch(problem, settings, seed=0)
 
 
+def _ray_services_cpu(exclude: set[int]) -> float:
+    """CPU seconds so far of this machine's Ray processes (raylets, GCS, agents, idle workers) other than ``exclude``."""
+    total = 0.0
+    for d in Path("/proc").glob("[0-9]*"):
+        try:
+            if int(d.name) in exclude:
+                continue
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ")
+            if b"/ray/" in cmd or cmd.startswith(b"ray::"):
+                fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+                total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        except (OSError, ValueError, IndexError):  # a process that ended meanwhile
+            continue
+    return total
+
+
 def _measure(search: IslandSearch, generations: int) -> dict:
     search.step()  # warm-up: first calls, worker start-up
     before = dict(search.timings)
     m0 = search.migrations
+    ray_backend = search.backend if isinstance(search.backend, RayIslands) else None
+    exclude = {os.getpid(), *(ray_backend.pids if ray_backend else ())}
+    services = _ray_services_cpu(exclude) if ray_backend else 0.0
     t0 = time.perf_counter()
     for _ in range(generations):
         search.step(ahead=True)  # as the training loop does (the local backend then overlaps generations)
     wall = time.perf_counter() - t0
+    services = _ray_services_cpu(exclude) - services if ray_backend else 0.0
     spent = {k: search.timings[k] - before[k] for k in search.timings}
     n = len(search.settings.islands)
     # The islands' own work (mating, evaluation, survival) runs in parallel across them on Ray and in
@@ -101,16 +125,34 @@ def _measure(search: IslandSearch, generations: int) -> dict:
         "migration_ms": 1000 * spent["migration"] / max(search.migrations - m0, 1),
         "wall_s": wall,
         "archive": search.archive.F.copy() if search.archive is not None else None,
+        # on Ray: each island actor's CPU seconds in each timed generation, and Ray's own processes' per generation
+        "island_cpu": ray_backend.cpu_seconds[-generations:] if ray_backend else None,
+        "services_s": services / generations,
     }
 
 
-def node_loads(costs: list[float], nodes: list[str], cpus: dict[str, float]) -> float:
+def _median(runs: list[dict]) -> dict:
+    """One backend's repeated runs as one: the median of each figure (of each island-generation's CPU seconds
+    too), the first run's archive and placement; ``walls``: every run's wall clock."""
+    out = dict(runs[0])
+    for key, value in runs[0].items():
+        if isinstance(value, float) and all(key in r for r in runs):
+            out[key] = float(np.median([r[key] for r in runs]))
+    if runs[0]["island_cpu"] is not None:
+        out["island_cpu"] = np.median([r["island_cpu"] for r in runs], axis=0).tolist()
+    out["walls"] = [r["wall_s"] for r in runs]
+    out["archives_agree"] = all(np.array_equal(runs[0]["archive"], r["archive"]) for r in runs)
+    return out
+
+
+def node_loads(costs: list[float], nodes: list[str], cpus: dict[str, float], services: float = 0.0) -> float:
     """The most work any CPU does per generation, of the islands' ``costs`` on their ``nodes``: each node's
-    islands share its CPUs (an island uses one at most), so a node takes ``max(its largest, its sum / its CPUs)``."""
+    islands share its CPUs (an island uses one at most) with the node's Ray processes (``services`` CPU seconds),
+    so a node takes ``max(its largest, (its sum + services) / its CPUs)``."""
     on: dict[str, list[float]] = {}
     for size, node in zip(costs, nodes):
         on.setdefault(node, []).append(size)
-    return max(max(max(v), sum(v) / max(cpus.get(k, 1.0), 1e-9)) for k, v in on.items())
+    return max(max(max(v), (sum(v) + services) / max(cpus.get(k, 1.0), 1e-9)) for k, v in on.items())
 
 
 def model_wall(load: float, t: float, driver_s: float, migration_s: float, interval: int) -> float:
@@ -122,7 +164,14 @@ def model_wall(load: float, t: float, driver_s: float, migration_s: float, inter
 def main(cfg: Config) -> None:
     if cfg.quick:
         cfg = Config(
-            islands=(40, 40, 40), generations=4, train_tasks=2, docs=cfg.docs, quick=True, ray_address=cfg.ray_address, presets=()
+            islands=(40, 40, 40),
+            generations=4,
+            train_tasks=2,
+            docs=cfg.docs,
+            quick=True,
+            ray_address=cfg.ray_address,
+            presets=(),
+            repeats=1,
         )
     ray = require_ray()
     results = {}
@@ -132,38 +181,50 @@ def main(cfg: Config) -> None:
         results["local"] = _measure(search, cfg.generations)
     finally:
         search.problem.close()
-    for cpus, variants in ((1, (0,)), (2, (0, 2))):  # one runtime per CPU count
-        start_ray(num_cpus=cpus)
-        cores = sorted(os.sched_getaffinity(0))[:cpus]
-        try:
-            for shards in variants:
+    runs: dict[str, list[dict]] = {}
+    for rep in range(cfg.repeats):  # the runs taken in turns, so that the machine's drift reaches each alike
+        for cpus, variants in ((1, (0,)), (2, (0, 2) if rep == 0 else (0,))):  # one runtime per CPU count
+            t = time.perf_counter()
+            start_ray(num_cpus=cpus)
+            started = time.perf_counter() - t
+            cores = sorted(os.sched_getaffinity(0))[:cpus]
+            try:
+                for shards in variants:
+                    search = _search(cfg, workers=1)
+                    t = time.perf_counter()
+                    backend = RayIslands(search, shards)
+                    placed = time.perf_counter() - t
+                    search.use_backend(backend)
+                    for pid in backend.pids:
+                        os.sched_setaffinity(pid, cores)
+                    try:
+                        name = f"ray{cpus}" + (f"_shards{shards}" if shards else "")
+                        r = _measure(search, cfg.generations) | {"nodes": backend.nodes, "cpus": {backend.nodes[0]: cpus}}
+                        runs.setdefault(name, []).append(r | {"start_s": started, "place_s": placed})
+                    finally:
+                        search.backend.close()
+            finally:
+                t = time.perf_counter()
+                ray.shutdown()
+                runs[f"ray{cpus}"][-1]["shutdown_s"] = time.perf_counter() - t
+        if cfg.ray_address:
+            start_ray(cfg.ray_address)
+            try:
                 search = _search(cfg, workers=1)
-                backend = RayIslands(search, shards)
+                backend = RayIslands(search)
                 search.use_backend(backend)
-                for pid in backend.pids:
-                    os.sched_setaffinity(pid, cores)
+                cpus = node_cpus()
                 try:
-                    name = f"ray{cpus}" + (f"_shards{shards}" if shards else "")
-                    results[name] = _measure(search, cfg.generations) | {"nodes": backend.nodes, "cpus": {backend.nodes[0]: cpus}}
+                    runs.setdefault("cluster", []).append(
+                        _measure(search, cfg.generations) | {"nodes": backend.nodes, "cpus": cpus}
+                    )
                 finally:
                     search.backend.close()
-        finally:
-            ray.shutdown()
-    if cfg.ray_address:
-        start_ray(cfg.ray_address)
-        try:
-            search = _search(cfg, workers=1)
-            backend = RayIslands(search)
-            search.use_backend(backend)
-            cpus = node_cpus()
-            try:
-                results["cluster"] = _measure(search, cfg.generations) | {"nodes": backend.nodes, "cpus": cpus}
             finally:
-                search.backend.close()
-        finally:
-            ray.shutdown()
-    model = _model(cfg, results, _island_costs(_search(cfg, workers=1), warm=cfg.generations // 2))
-    model["presets"] = _preset_walls(cfg, model["driver_s"], model["migration_s"])
+                ray.shutdown()
+    results |= {name: _median(rs) for name, rs in runs.items()}
+    model = _model(cfg, results, _island_costs(_search(cfg, workers=1), cfg.generations))
+    model["presets"] = _preset_walls(cfg, model)
     print(
         f"islands {list(cfg.islands)}, {cfg.generations} timed generations, {cfg.train_tasks} training tasks, "
         f"{os.cpu_count()} CPUs here"
@@ -174,8 +235,11 @@ def main(cfg: Config) -> None:
             f"{name:<13} {r['island_gens_per_s']:>13.2f} {r['evals_per_s']:>9.0f} {r['driver_ms_per_gen']:>14.1f} "
             f"{r['migration_ms']:>13.1f} {r['wall_s']:>7.1f}"
         )
-    same = all(np.array_equal(results["local"]["archive"], r["archive"]) for r in results.values())
+    same = all(
+        np.array_equal(results["local"]["archive"], r["archive"]) and r.get("archives_agree", True) for r in results.values()
+    )
     print(f"same search on every backend (identical archives): {'yes' if same else 'NO'}")
+    print(_fixed_costs(results))
     for name, (predicted, measured) in model["checks"].items():
         error = predicted / measured - 1
         print(f"model, {name}: {predicted:.3f} s per generation predicted, {measured:.3f} s measured ({error:+.0%})")
@@ -194,20 +258,47 @@ def main(cfg: Config) -> None:
     )
 
 
-def _island_costs(search: IslandSearch, warm: int) -> list[float]:
-    """Each island's CPU seconds for one generation (breeding, evaluating and ranking its offspring, in this
-    process), after ``warm`` generations of the search: what its actor spends. The mean of two generations."""
-    for _ in range(warm):
-        search.step()
-    p, costs = search.problem, []
-    for alg in search.islands:
-        t0 = time.process_time()
-        for _ in range(2):
+class _PerIsland(LocalIslands):
+    """The local backend with each island's generation done on its own in this process (mating, evaluating and
+    ranking its offspring), timed in CPU seconds: what that island's actor spends. A controller's evaluation does
+    not depend on the batch it is in, so this is the same search as every backend's."""
+
+    def __init__(self, search: IslandSearch):
+        super().__init__(search)
+        self.costs: list[list[float]] = []
+
+    def generation(self, spent: dict[str, float], ahead: bool = False) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        p, out, row = self.search.problem, [], []
+        for alg in self.algs:
+            t0 = time.process_time()
             X = alg.ask()
             ev, _ = timed_evaluation(X, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype, p.scene, p.misses)
             alg.tell(X, ev.objectives, ev.constraint)
-        costs.append((time.process_time() - t0) / 2)
-    return costs
+            row.append(time.process_time() - t0)
+            out.append((X, ev.objectives, ev.constraint))
+        self.costs.append(row)
+        return out
+
+
+def _fixed_costs(results: dict) -> str:
+    """What a Ray run pays before and after its generations, from the 1- and 2-CPU runs' medians."""
+    parts = [
+        f"{NAMES[name].split(' (')[0]}: runtime start {r['start_s']:.1f} s, island actors placed {r['place_s']:.1f} s, "
+        f"shutdown {r['shutdown_s']:.1f} s"
+        for name in ("ray1", "ray2")
+        if "start_s" in (r := results[name])
+    ]
+    return "Ray's fixed costs of a run: " + "; ".join(parts) + "."
+
+
+def _island_costs(search: IslandSearch, generations: int, warm: int = 1) -> list[list[float]]:
+    """Each island's CPU seconds in each of ``generations`` generations after ``warm`` others of ``search``
+    (``_PerIsland``): with the bench's own search, the very generations every backend times."""
+    backend = _PerIsland(search)
+    search.use_backend(backend)
+    for _ in range(warm + generations):
+        search.step()
+    return backend.costs[warm:]
 
 
 def _preset_search(name: str) -> IslandSearch:
@@ -228,17 +319,22 @@ def _preset_search(name: str) -> IslandSearch:
     return new_search(cfg, train, spec, scene)
 
 
-def _preset_walls(cfg: Config, driver_s: float, migration_s: float) -> dict[str, dict[int, float]]:
-    """Each preset's predicted search wall clock (s) on 1 to 8 nodes of one CPU."""
+def _preset_walls(cfg: Config, model: dict) -> dict[str, dict[int, float]]:
+    """Each preset's predicted search wall clock (s) on 1 to 8 nodes of one CPU: its islands' costs in this
+    process after 5 generations, times what an island costs more in a Ray actor (``model["overhead"]``)."""
     out = {}
     for name in cfg.presets:
         search = _preset_search(name)
-        costs = _island_costs(search, warm=5)
+        costs = [model["overhead"] * c for c in np.mean(_island_costs(search, 2, warm=5), axis=0)]
         s = search.settings
         out[name] = {
             n: s.generations
             * model_wall(
-                node_loads(costs, [str(i % n) for i in range(len(costs))], {}), 1.0, driver_s, migration_s, s.migration_interval
+                node_loads(costs, [str(i % n) for i in range(len(costs))], {}, model["services_s"]),
+                1.0,
+                model["driver_s"],
+                model["migration_s"],
+                s.migration_interval,
             )
             for n in range(1, 9)
         }
@@ -246,23 +342,37 @@ def _preset_walls(cfg: Config, driver_s: float, migration_s: float) -> dict[str,
     return out
 
 
-def _model(cfg: Config, results: dict, costs: list[float]) -> dict:
-    """From each island's measured cost per generation and the 1-CPU Ray run's driver and migration times:
-    the 2-CPU runtime, the cluster, and 1 to 8 nodes of one CPU."""
+def _model(cfg: Config, results: dict, replay: list[list[float]]) -> dict:
+    """Wall clock per generation for the 1-CPU runtime, the cluster, and 1 to 8 nodes of one CPU, from costs
+    measured elsewhere: each island actor's CPU seconds in each timed generation of the 2-CPU run, Ray's own
+    processes' CPU there, and the 1-CPU run's driver share and migrations. A generation's pace is its own most
+    loaded CPU's, so the loads are taken generation by generation, then averaged. ``replay``: the same islands'
+    costs in this process (``_island_costs``), which give what an island costs more in an actor."""
     interval = 2
-    one = results["ray1"]
+    one, two = results["ray1"], results["ray2"]
     driver_s, migration_s = one["driver_ms_per_gen"] / 1000, one["migration_ms"] / 1000
+    costs, services = two["island_cpu"], two["services_s"]
+
+    def wall(nodes: list[str], cpus: dict[str, float]) -> float:
+        load = float(np.mean([node_loads(row, nodes, cpus, services) for row in costs]))
+        return model_wall(load, 1.0, driver_s, migration_s, interval)
+
     checks = {}
-    for name in ("ray1", "ray2", "cluster"):
+    for name in ("ray1", "cluster"):  # not ray2: its costs are the model's input
         if name in results:
             r = results[name]
-            load = node_loads(costs, r["nodes"], r["cpus"])
-            checks[name] = (model_wall(load, 1.0, driver_s, migration_s, interval), r["wall_s"] / cfg.generations)
-    nodes = {}
-    for n in range(1, 9):  # SPREAD: island i on node i mod n
-        names = [str(i % n) for i in range(len(costs))]
-        nodes[n] = model_wall(node_loads(costs, names, {}), 1.0, driver_s, migration_s, interval)
-    return {"costs": costs, "driver_s": driver_s, "migration_s": migration_s, "checks": checks, "nodes": nodes}
+            checks[name] = (wall(r["nodes"], r["cpus"]), r["wall_s"] / cfg.generations)
+    n_islands = len(costs[0])
+    nodes = {n: wall([str(i % n) for i in range(n_islands)], {}) for n in range(1, 9)}  # SPREAD: island i on node i mod n
+    return {
+        "costs": [float(c) for c in np.mean(costs, axis=0)],
+        "overhead": float(np.mean(costs) / np.mean(replay)),
+        "services_s": services,
+        "driver_s": driver_s,
+        "migration_s": migration_s,
+        "checks": checks,
+        "nodes": nodes,
+    }
 
 
 def _figure(cfg: Config, model: dict, path) -> None:
@@ -320,7 +430,8 @@ def _page(cfg: Config, results: dict, same: bool, model: dict) -> str:
         "# What Ray buys on one machine" + (" and on a cluster" if "cluster" in results else ""),
         "",
         f"{datetime.date.today().isoformat()}, commit `{commit_of(Path(assistive_arm_gym.__file__).parent)}`, "
-        f"search seed 0 (one timed run per backend), machine: {machine_line([machine_info()])}. "
+        f"search seed 0 (each Ray backend run {cfg.repeats} times, in turns, and its median taken), "
+        f"machine: {machine_line([machine_info()])}. "
         f"Regenerate: `{command}` (alone: it times the machine).",
         "",
         f"The same search (islands {list(cfg.islands)}, {cfg.train_tasks} training tasks, migration every 2 "
@@ -335,7 +446,7 @@ def _page(cfg: Config, results: dict, same: bool, model: dict) -> str:
             f"| {NAMES.get(name, name)} | {r['island_gens_per_s']:.2f} | {r['evals_per_s']:,.0f} | "
             f"{r['driver_ms_per_gen']:.1f} | {r['migration_ms']:.1f} | {r['wall_s']:.1f} |"
         )
-    L += ["", f"Identical archives on every backend: {'yes' if same else '**no**'}.", ""]
+    L += ["", f"Identical archives on every backend: {'yes' if same else '**no**'}.", "", _fixed_costs(results), ""]
     L += [
         "## Wall clock against nodes",
         "",
@@ -349,17 +460,22 @@ def _page(cfg: Config, results: dict, same: bool, model: dict) -> str:
             if "cluster" in results
             else []
         ),
-        "A model from measured costs: each island's CPU seconds per generation, measured alone in one process "
-        f"half-way through a search of its own ({', '.join(f'{c:.3f}' for c in model['costs'])} s), the 1-CPU Ray "
-        f"run's driver share ({model['driver_s'] * 1e3:.1f} ms per generation) and migration "
-        f"({model['migration_s'] * 1e3:.1f} ms, every 2 generations). A node's islands share its CPUs; the most "
-        "loaded CPU sets the generation's pace.",
+        "A model from costs measured in other runs than the ones it predicts: each island actor's CPU seconds in "
+        "each timed generation of the 2-CPU run (on average "
+        f"{', '.join(f'{c:.3f}' for c in model['costs'])} s; {model['overhead'] - 1:+.0%} against the same "
+        "islands' work in one plain process), the CPU of this machine's Ray processes during it (raylets, GCS, "
+        "agents; a test cluster's included) "
+        f"({model['services_s'] * 1e3:.1f} ms per generation), and the 1-CPU run's driver share "
+        f"({model['driver_s'] * 1e3:.1f} ms per generation) and migration "
+        f"({model['migration_s'] * 1e3:.1f} ms, every 2 generations). A node's islands share its CPUs with its "
+        "Ray processes; each generation's most loaded CPU sets its pace.",
         "",
-        "| run | predicted s per generation | measured | error |",
-        "|---|---|---|---|",
+        "| run | predicted s per generation | measured (median) | measured, each run | error |",
+        "|---|---|---|---|---|",
     ]
     for name, (p, m) in model["checks"].items():
-        L.append(f"| {NAMES.get(name, name)} | {p:.3f} | {m:.3f} | {p / m - 1:+.0%} |")
+        each = ", ".join(f"{w / cfg.generations:.3f}" for w in results[name]["walls"])
+        L.append(f"| {NAMES.get(name, name)} | {p:.3f} | {m:.3f} | {each} | {p / m - 1:+.0%} |")
     L += [
         "",
         "Predicted for 1 to 8 nodes of one CPU each (island i on node i mod n, as Ray's SPREAD places them): "
@@ -371,9 +487,9 @@ def _page(cfg: Config, results: dict, same: bool, model: dict) -> str:
     ]
     if model.get("presets"):
         L += [
-            "Whole searches, predicted the same way from each preset's own islands, measured here after 5 "
-            "generations (its islands, tasks, scene and controller; the same driver and migration costs): "
-            "search wall clock in seconds.",
+            "Whole searches, predicted the same way from each preset's own islands, measured in this process "
+            "after 5 generations (its islands, tasks, scene and controller) and raised by what an island costs "
+            "more in an actor; the same driver, migration and Ray costs: search wall clock in seconds.",
             "",
             "| preset | " + " | ".join(f"{n} node{'s' * (n > 1)}" for n in range(1, 9)) + " |",
             "|---|" + "---|" * 8,

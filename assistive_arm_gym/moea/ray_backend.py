@@ -136,6 +136,7 @@ class _Island:
 
     def generation(self) -> tuple:
         clock = time.perf_counter
+        cpu = time.process_time()
         t = clock()
         X = self.alg.ask()
         mating = clock() - t
@@ -149,6 +150,7 @@ class _Island:
             ev.constraint,
             ev.steps,
             {"mating": mating, "evaluation_work": work, "survival": survival},
+            time.process_time() - cpu,
         )
 
     def stats(self):
@@ -216,6 +218,8 @@ class RayIslands:
                 if time.monotonic() > deadline:
                     raise IslandLost(f"the island actors found no place on the cluster in {PLACE_RETRY_S:g} s ({exc})") from None
                 time.sleep(2.0)
+        self.cpu_seconds: list[list[float]] = []
+        """Each island actor's CPU seconds (its process's) in each generation so far: what an island costs on Ray."""
         self.pids = [w[0] for w in where]
         self.nodes = [w[1] for w in where]
         self.node_ips = [w[2] for w in where]
@@ -275,11 +279,12 @@ class RayIslands:
         results = self._get([a.generation.remote() for a in self.actors])
         spent["evaluation_wait"] += time.perf_counter() - t
         out = []
-        for X, F, G, steps, timing in results:
+        for X, F, G, steps, timing, _ in results:
             self.search.problem.steps += steps
             for key, seconds in timing.items():
                 spent[key] += seconds
             out.append((X, F, G))
+        self.cpu_seconds.append([r[-1] for r in results])
         return out
 
     def stats(self) -> list[tuple[float, int, int]]:

@@ -153,6 +153,31 @@ def test_a_runtime_started_here_runs_its_workers_at_the_callers_priority():
     assert worker == caller
 
 
+def test_island_actors_report_their_cpu_seconds_each_generation():
+    """What an island costs on Ray (`RayIslands.cpu_seconds`, read by bench/ray_scaling.py's model)."""
+    code = """
+import numpy as np
+from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
+from assistive_arm_gym.moea.islands import IslandSearch
+from assistive_arm_gym.moea.problem import ControllerProblem
+from assistive_arm_gym.moea.ray_backend import RayIslands, start_ray
+from assistive_arm_gym.moea.search_settings import SearchSettings
+from assistive_arm_gym.sim.tasks import make_run_tasks
+start_ray(num_cpus=2)
+train, _ = make_run_tasks(0, 2, 1, spec=ArmSpec())
+problem = ControllerProblem(train, FFNNArch(), ArmSpec(), ObjectiveConfig(), 5.0)
+search = IslandSearch(problem, SearchSettings(islands=(20, 30, 20), generations=3, migration_interval=2), seed=0)
+backend = RayIslands(search)
+search.use_backend(backend)
+for _ in range(3):
+    search.step()
+print(np.array(backend.cpu_seconds).shape, min(map(min, backend.cpu_seconds)) > 0)
+"""
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split("\n")[-2] == "(3, 3) True"
+
+
 def test_ray_backend_makes_the_local_backends_front(local_quick, tmp_path):
     out = tmp_path / "ray"
     proc = run_script("training/moea_ffnn.py", *QUICK, "--out", out, "--backend", "ray")
