@@ -57,6 +57,7 @@ __all__ = [
     "MJ_STOP_SHORT",
     "check_action_mode",
     "joint_increments",
+    "joint_limits",
     "latched",
     "PRIMITIVES",
 ]
@@ -183,6 +184,24 @@ def _quintic_rates(
     return e * Av + vel * Bv + acc * Cv, e * Aa + vel * Ba + acc * Ca
 
 
+_LIMITS: dict[tuple[int, str], tuple[ArmSpec, np.ndarray, np.ndarray]] = {}
+
+
+def joint_limits(spec: ArmSpec, dtype) -> tuple[np.ndarray, np.ndarray]:
+    """``spec.qlim`` (3, 2) and ``spec.max_step`` as a column (3, 1) in ``dtype``, read-only, made once per arm:
+    every step needs them, and building them from the spec's joints cost more than a small batch's step."""
+    key = (id(spec), np.dtype(dtype).char)
+    hit = _LIMITS.get(key)
+    if hit is None or hit[0] is not spec:  # a new spec (or one at the address of a dead one)
+        if len(_LIMITS) > 64:
+            _LIMITS.clear()
+        qlim, step = spec.qlim.astype(dtype), spec.max_step.astype(dtype)[:, None]
+        qlim.setflags(write=False)
+        step.setflags(write=False)
+        hit = _LIMITS[key] = (spec, qlim, step)
+    return hit[1], hit[2]
+
+
 def _increments(
     lanes: Lanes, sel: slice | np.ndarray, u: np.ndarray, spec: ArmSpec, mode: str, scene: Scene | None
 ) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
@@ -203,7 +222,7 @@ def _increments(
         target = np.clip(via_point(plan.astype(np.float64), (clock + h) / timing[0]), lim[:, :1], lim[:, 1:])
         dq = (target - q).astype(q.dtype)  # the Bezier where it stays within the joint limits, else on them
     elif mode == "joint":
-        return u * spec.max_step.astype(u.dtype)[:, None], None
+        return u * joint_limits(spec, u.dtype)[1], None
     elif mode == "hand_velocity":
         dx = u * (HAND_SPEED_MAX * spec.dt)
     elif mode == "hand_acceleration":
@@ -236,7 +255,7 @@ def _increments(
             dq[:, ~ok] = _dls_increments(q[:, ~ok], hand[:, ~ok], dx[:, ~ok], spec)
     elif mode not in ("joint_via", "checked_via"):
         dq = _dls_increments(q, hand, dx, spec)
-    limit = spec.max_step.astype(dq.dtype)[:, None]
+    limit = joint_limits(spec, dq.dtype)[1]
     scale = np.minimum(1.0, (limit / np.maximum(np.abs(dq), dq.dtype.type(1e-12))).min(axis=0))
     state = None
     if mode == "minimum_jerk":

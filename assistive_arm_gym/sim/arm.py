@@ -456,8 +456,8 @@ def hand_components(q: np.ndarray, spec: ArmSpec) -> np.ndarray:
     The simulation core keeps its lanes component-major and calls this directly. Terms that
     the spec makes structurally zero (a = 0, d = 0, alpha = 0 or ±90°) are skipped.
     """
-    offsets = np.array([j.offset for j in spec.joints], dtype=q.dtype).reshape((3,) + (1,) * (q.ndim - 1))
-    th = q + offsets if np.any(offsets) else q
+    offsets = [j.offset for j in spec.joints]
+    th = q + np.array(offsets, dtype=q.dtype).reshape((3,) + (1,) * (q.ndim - 1)) if any(offsets) else q
     cos, sin = np.cos(th), np.sin(th)
     x = y = z = 0.0  # the point, expressed in the frame of the joint being applied
     for i in (2, 1, 0):

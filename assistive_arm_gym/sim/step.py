@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from assistive_arm_gym.sim.actions import check_action_mode, joint_increments, latched
+from assistive_arm_gym.sim.actions import check_action_mode, joint_increments, joint_limits, latched
 from assistive_arm_gym.sim.arm import ArmSpec, hand_components
 from assistive_arm_gym.sim.field import FIELD_MIN_LANES, SLACK, field_for, has_field, levers, refine
 from assistive_arm_gym.sim.lanes import Lanes
@@ -187,7 +187,7 @@ def step_components(
     """
     frozen = lanes.done.any()
     dtype = lanes.q.dtype
-    lim = spec.qlim.astype(dtype)
+    lim = joint_limits(spec, dtype)[0]
     u = np.clip(act, -1.0, 1.0)
     dq, generator = joint_increments(lanes, u, spec, action_mode, scene)
     fixed = latched(lanes, action_mode)

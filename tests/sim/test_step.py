@@ -292,3 +292,20 @@ def test_minimum_jerk_can_come_to_rest_short_of_the_goal(spec, u1, tolerance, re
         # on the straight line from the start
         along = (goal.T - start) / np.linalg.norm(goal.T - start, axis=0)
         np.testing.assert_allclose((goal.T - lanes.hand) / left, along, atol=0.05)
+
+
+def test_joint_limits_are_the_specs_made_once_and_read_only(spec):
+    """The step's joint limits and largest increments come from a cache per arm and dtype: equal to the spec's,
+    the same arrays on every call, not writable, and another arm gets its own."""
+    from dataclasses import replace
+
+    qlim, step = actions.joint_limits(spec, np.float32)
+    np.testing.assert_array_equal(qlim, spec.qlim.astype(np.float32))
+    np.testing.assert_array_equal(step, spec.max_step.astype(np.float32)[:, None])
+    assert qlim.dtype == step.dtype == np.float32 and step.shape == (3, 1)
+    assert actions.joint_limits(spec, np.float32)[0] is qlim
+    assert actions.joint_limits(spec, np.float64)[0].dtype == np.float64
+    with pytest.raises(ValueError):
+        qlim[0, 0] = 0.0
+    slower = replace(spec, max_joint_speed=spec.max_joint_speed / 2)
+    np.testing.assert_allclose(actions.joint_limits(slower, np.float64)[1][:, 0], spec.max_step / 2)
