@@ -181,48 +181,7 @@ def main(cfg: Config) -> None:
         results["local"] = _measure(search, cfg.generations)
     finally:
         search.problem.close()
-    runs: dict[str, list[dict]] = {}
-    for rep in range(cfg.repeats):  # the runs taken in turns, so that the machine's drift reaches each alike
-        for cpus, variants in ((1, (0,)), (2, (0, 2) if rep == 0 else (0,))):  # one runtime per CPU count
-            t = time.perf_counter()
-            start_ray(num_cpus=cpus)
-            started = time.perf_counter() - t
-            cores = sorted(os.sched_getaffinity(0))[:cpus]
-            try:
-                for shards in variants:
-                    search = _search(cfg, workers=1)
-                    t = time.perf_counter()
-                    backend = RayIslands(search, shards)
-                    placed = time.perf_counter() - t
-                    search.use_backend(backend)
-                    for pid in backend.pids:
-                        os.sched_setaffinity(pid, cores)
-                    try:
-                        name = f"ray{cpus}" + (f"_shards{shards}" if shards else "")
-                        r = _measure(search, cfg.generations) | {"nodes": backend.nodes, "cpus": {backend.nodes[0]: cpus}}
-                        runs.setdefault(name, []).append(r | {"start_s": started, "place_s": placed})
-                    finally:
-                        search.backend.close()
-            finally:
-                t = time.perf_counter()
-                ray.shutdown()
-                runs[f"ray{cpus}"][-1]["shutdown_s"] = time.perf_counter() - t
-        if cfg.ray_address:
-            start_ray(cfg.ray_address)
-            try:
-                search = _search(cfg, workers=1)
-                backend = RayIslands(search)
-                search.use_backend(backend)
-                cpus = node_cpus()
-                try:
-                    runs.setdefault("cluster", []).append(
-                        _measure(search, cfg.generations) | {"nodes": backend.nodes, "cpus": cpus}
-                    )
-                finally:
-                    search.backend.close()
-            finally:
-                ray.shutdown()
-    results |= {name: _median(rs) for name, rs in runs.items()}
+    results |= {name: _median(rs) for name, rs in _ray_runs(cfg, ray).items()}
     model = _model(cfg, results, _island_costs(_search(cfg, workers=1), cfg.generations))
     model["presets"] = _preset_walls(cfg, model)
     print(
@@ -278,6 +237,53 @@ class _PerIsland(LocalIslands):
             out.append((X, ev.objectives, ev.constraint))
         self.costs.append(row)
         return out
+
+
+def _ray_runs(cfg: Config, ray) -> dict[str, list[dict]]:
+    """Every Ray backend's runs, ``cfg.repeats`` of each (the 2-CPU runtime's ``--ray-shards 2`` once), with
+    what starting the runtime, placing the actors and shutting down took."""
+    runs: dict[str, list[dict]] = {}
+    for rep in range(cfg.repeats):  # the runs taken in turns, so that the machine's drift reaches each alike
+        for cpus, variants in ((1, (0,)), (2, (0, 2) if rep == 0 else (0,))):  # one runtime per CPU count
+            t = time.perf_counter()
+            start_ray(num_cpus=cpus)
+            started = time.perf_counter() - t
+            cores = sorted(os.sched_getaffinity(0))[:cpus]
+            try:
+                for shards in variants:
+                    search = _search(cfg, workers=1)
+                    t = time.perf_counter()
+                    backend = RayIslands(search, shards)
+                    placed = time.perf_counter() - t
+                    search.use_backend(backend)
+                    for pid in backend.pids:
+                        os.sched_setaffinity(pid, cores)
+                    try:
+                        name = f"ray{cpus}" + (f"_shards{shards}" if shards else "")
+                        r = _measure(search, cfg.generations) | {"nodes": backend.nodes, "cpus": {backend.nodes[0]: cpus}}
+                        runs.setdefault(name, []).append(r | {"start_s": started, "place_s": placed})
+                    finally:
+                        search.backend.close()
+            finally:
+                t = time.perf_counter()
+                ray.shutdown()
+                runs[f"ray{cpus}"][-1]["shutdown_s"] = time.perf_counter() - t
+        if cfg.ray_address:
+            start_ray(cfg.ray_address)
+            try:
+                search = _search(cfg, workers=1)
+                backend = RayIslands(search)
+                search.use_backend(backend)
+                cpus = node_cpus()
+                try:
+                    runs.setdefault("cluster", []).append(
+                        _measure(search, cfg.generations) | {"nodes": backend.nodes, "cpus": cpus}
+                    )
+                finally:
+                    search.backend.close()
+            finally:
+                ray.shutdown()
+    return runs
 
 
 def _fixed_costs(results: dict) -> str:
