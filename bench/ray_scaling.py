@@ -267,7 +267,8 @@ def _ray_runs(cfg: Config, ray) -> dict[str, list[dict]]:
             finally:
                 t = time.perf_counter()
                 ray.shutdown()
-                runs[f"ray{cpus}"][-1]["shutdown_s"] = time.perf_counter() - t
+                if runs.get(f"ray{cpus}"):  # not after a run that failed
+                    runs[f"ray{cpus}"][-1]["shutdown_s"] = time.perf_counter() - t
         if cfg.ray_address:
             start_ray(cfg.ray_address)
             try:

@@ -144,6 +144,7 @@ class _Island:
         t = clock()
         self.alg.tell(X, ev.objectives, ev.constraint)
         survival = clock() - t
+        stats = island_stats(self.alg)  # what the driver asks next: sent with the generation, not in a round trip
         return (
             X,
             ev.objectives,
@@ -151,6 +152,7 @@ class _Island:
             ev.steps,
             {"mating": mating, "evaluation_work": work, "survival": survival},
             time.process_time() - cpu,
+            stats,
         )
 
     def stats(self):
@@ -279,27 +281,36 @@ class RayIslands:
         results = self._get([a.generation.remote() for a in self.actors])
         spent["evaluation_wait"] += time.perf_counter() - t
         out = []
-        for X, F, G, steps, timing, _ in results:
+        for X, F, G, steps, timing, _, _ in results:
             self.search.problem.steps += steps
             for key, seconds in timing.items():
                 spent[key] += seconds
             out.append((X, F, G))
-        self.cpu_seconds.append([r[-1] for r in results])
+        self.cpu_seconds.append([r[5] for r in results])
+        self._stats = [r[6] for r in results]
         return out
 
+    _stats: list | None = None
+    """The islands' statistics as their generation left them, until a migration or a competition changes them."""
+
     def stats(self) -> list[tuple[float, int, int]]:
-        return self._get([a.stats.remote() for a in self.actors])
+        if self._stats is None:
+            self._stats = self._get([a.stats.remote() for a in self.actors])
+        return list(self._stats)
 
     def emigrants(self, m: int) -> list:
         return self._get([a.emigrants.remote(m) for a in self.actors])
 
     def immigrate(self, incoming: list) -> None:
+        self._stats = None
         self._get([a.immigrate.remote(pop) for a, pop in zip(self.actors, incoming)])
 
     def give_up(self, i: int, give: int):
+        self._stats = None
         return self._get(self.actors[i].give_up.remote(give))
 
     def absorb(self, i: int, incoming: list) -> None:
+        self._stats = None
         self._get(self.actors[i].absorb.remote(incoming))
 
     def sync(self) -> None:
@@ -313,3 +324,4 @@ class RayIslands:
         for a in self.actors:
             self.ray.kill(a)
         self.actors = []
+        self._stats = None

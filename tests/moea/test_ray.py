@@ -141,22 +141,12 @@ def local_quick(tmp_path_factory):
     return out
 
 
-def test_a_runtime_started_here_runs_its_workers_at_the_callers_priority():
-    # Ray's default (nice 15) starves the islands behind any other busy process on the machine.
-    code = (
-        "import os, ray; from assistive_arm_gym.moea.ray_backend import start_ray; start_ray(num_cpus=1); "
-        "print(os.nice(0), ray.get(ray.remote(lambda: os.nice(0)).remote()))"
-    )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    caller, worker = proc.stdout.split()[-2:]
-    assert worker == caller
-
-
-def test_island_actors_report_their_cpu_seconds_each_generation():
-    """What an island costs on Ray (`RayIslands.cpu_seconds`, read by bench/ray_scaling.py's model)."""
+def test_a_runtime_started_here_runs_its_workers_at_the_callers_priority_and_actors_report_their_cpu():
+    """Ray's default (nice 15) starves the islands behind any other busy process on the machine. In the same
+    runtime (one start for both): what an island costs on Ray, its actor's CPU seconds each generation
+    (`RayIslands.cpu_seconds`, read by bench/ray_scaling.py's model)."""
     code = """
-import numpy as np
+import os, numpy as np, ray
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
 from assistive_arm_gym.moea.islands import IslandSearch
 from assistive_arm_gym.moea.problem import ControllerProblem
@@ -164,6 +154,7 @@ from assistive_arm_gym.moea.ray_backend import RayIslands, start_ray
 from assistive_arm_gym.moea.search_settings import SearchSettings
 from assistive_arm_gym.sim.tasks import make_run_tasks
 start_ray(num_cpus=2)
+print(os.nice(0), ray.get(ray.remote(lambda: os.nice(0)).remote()))
 train, _ = make_run_tasks(0, 2, 1, spec=ArmSpec())
 problem = ControllerProblem(train, FFNNArch(), ArmSpec(), ObjectiveConfig(), 5.0)
 search = IslandSearch(problem, SearchSettings(islands=(20, 30, 20), generations=3, migration_interval=2), seed=0)
@@ -175,13 +166,25 @@ print(np.array(backend.cpu_seconds).shape, min(map(min, backend.cpu_seconds)) > 
 """
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.split("\n")[-2] == "(3, 3) True"
+    lines = proc.stdout.strip().split("\n")
+    caller, worker = lines[-2].split()
+    assert worker == caller
+    assert lines[-1] == "(3, 3) True"
 
 
 def test_ray_backend_makes_the_local_backends_front(local_quick, tmp_path):
     out = tmp_path / "ray"
     proc = run_script("training/moea_ffnn.py", *QUICK, "--out", out, "--backend", "ray")
     assert (out / "front.csv").read_bytes() == (local_quick / "front.csv").read_bytes()
+
+    def islands(run):  # history.csv's search columns (the islands' statistics too), not its times
+        rows = (run / "history.csv").read_text().splitlines()
+        keep = [i for i, name in enumerate(rows[0].split(",")) if not name.endswith("_s") and name != "wall"]
+        return [[r.split(",")[i] for i in keep] for r in rows]
+
+    history = islands(out)
+    assert history == islands(local_quick) and "hv_island0" in history[0]
+    assert any(r[history[0].index("migrated")] == "1" for r in history[1:])  # statistics after a migration too
     actors = json.loads((out / "ray_actors.json").read_text())
     assert len(actors["pids"]) == 3 and actors["cluster_cpus"] >= 1
     assert json.loads((out / "config.json").read_text())["config"]["backend"] == "ray"
