@@ -397,6 +397,7 @@ def test_dragging_the_goal_gizmo_out_of_reach_is_refused(gui_server):
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium)")
+@pytest.mark.slow  # 33 s in the suite; the GUI's smoke and its real-arm panel (test_real_arm.py) run by default
 def test_the_docs_screenshot_is_made_by_its_script(moea_run, tmp_path):
     """--mode real-arm: the default mode's steps (the pick played to its last frame), and the pick played on an
     emulated bus-servo arm; the script exits 0 only once the arm has played it ("done") and its trace is charted.
