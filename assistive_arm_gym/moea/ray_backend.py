@@ -280,14 +280,16 @@ class RayIslands:
         t = time.perf_counter()
         results = self._get([a.generation.remote() for a in self.actors])
         spent["evaluation_wait"] += time.perf_counter() - t
-        out = []
-        for X, F, G, steps, timing, _, _ in results:
+        out, cpu, stats = [], [], []
+        for X, F, G, steps, timing, island_cpu, island in results:
             self.search.problem.steps += steps
             for key, seconds in timing.items():
                 spent[key] += seconds
             out.append((X, F, G))
-        self.cpu_seconds.append([r[5] for r in results])
-        self._stats = [r[6] for r in results]
+            cpu.append(island_cpu)
+            stats.append(island)
+        self.cpu_seconds.append(cpu)
+        self._stats = stats
         return out
 
     _stats: list | None = None
