@@ -14,6 +14,8 @@ Prints, per backend, island-generations per second, evaluations per second, the 
 per generation outside the islands' own work, and the time per migration (the emigrants' round
 trip through the driver), then checks the four searches agree (same archive), and ends with
 ``local_island_gens_per_s=<x> ray1_island_gens_per_s=<x> ray2_island_gens_per_s=<x> ray_migration_ms=<x>``.
+It also times what a small run costs on Ray end to end: ``assistive-arm train --quick`` in a process of its
+own on each backend (Ray's runtime start, the actors' placement, the search, the shutdown).
 Figures are measured, never asserted. Run it alone: the machine has 2 cores.
 
 With ``--ray-address ADDR`` the same search also runs on that cluster (a cluster of several nodes), and a
@@ -31,7 +33,11 @@ each node of a test cluster on its own core (``taskset -c 0 ray start --head ...
 
 from __future__ import annotations
 
+import json
 import os
+import subprocess
+import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -182,6 +188,7 @@ def main(cfg: Config) -> None:
     finally:
         search.problem.close()
     results |= {name: _median(rs) for name, rs in _ray_runs(cfg, ray).items()}
+    small = _small_runs(cfg.repeats)
     model = _model(cfg, results, _island_costs(_search(cfg, workers=1), cfg.generations))
     model["presets"] = _preset_walls(cfg, model)
     print(
@@ -199,12 +206,13 @@ def main(cfg: Config) -> None:
     )
     print(f"same search on every backend (identical archives): {'yes' if same else 'NO'}")
     print(_fixed_costs(results))
+    print(_small_line(small, cfg.repeats))
     for name, (predicted, measured) in model["checks"].items():
         error = predicted / measured - 1
         print(f"model, {name}: {predicted:.3f} s per generation predicted, {measured:.3f} s measured ({error:+.0%})")
     print("model, 1 to 8 nodes of 1 CPU: " + ", ".join(f"{n}: {w:.3f} s" for n, w in model["nodes"].items()))
     if cfg.docs:
-        write_text(cfg.docs, _page(cfg, results, same, model))
+        write_text(cfg.docs, _page(cfg, results, same, model, _small_line(small, cfg.repeats)))
         _figure(cfg, model, Path(cfg.docs).with_suffix(".png"))
         print(f"{cfg.docs} written")
     checks = " ".join(f"model_{k}_error={p / m - 1:.3f}" for k, (p, m) in model["checks"].items())
@@ -285,6 +293,47 @@ def _ray_runs(cfg: Config, ray) -> dict[str, list[dict]]:
             finally:
                 ray.shutdown()
     return runs
+
+
+def _small_runs(repeats: int) -> dict[str, dict]:
+    """``assistive-arm train --quick`` end to end on each backend, ``repeats`` times in turns (medians): the
+    process's wall clock, the run's search (its ``wall_clock_s``), how long the process took to end after its
+    last line, and on Ray when its "Ray:" line (the island actors placed) came."""
+    runs: dict[str, list[dict]] = {"local": [], "ray": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeats):
+            for backend in runs:
+                out = Path(tmp) / backend
+                cmd = [sys.executable, "-m", "assistive_arm_gym.commands", "train", "--quick", "--no-progress"]
+                cmd += ["--backend", backend, "--out", str(out), "--overwrite"]
+                t0 = time.perf_counter()
+                proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                seen: dict[str, float] = {}
+                assert proc.stdout is not None
+                for line in proc.stdout:
+                    for mark in ("Ray: ", "run written"):
+                        if line.startswith(mark):
+                            seen.setdefault(mark, time.perf_counter() - t0)
+                if proc.wait() != 0 or "run written" not in seen:
+                    raise RuntimeError(f"{' '.join(cmd)} failed (exit {proc.returncode})")
+                wall = time.perf_counter() - t0
+                search = float(json.loads((out / "config.json").read_text())["wall_clock_s"])
+                r = {"wall_s": wall, "search_s": search, "exit_s": wall - seen["run written"]}  # the interpreter's end
+                runs[backend].append(r | ({"placed_at_s": seen["Ray: "]} if "Ray: " in seen else {}))
+    return {k: {key: float(np.median([r[key] for r in rs])) for key in rs[0]} for k, rs in runs.items()}
+
+
+def _small_line(small: dict, repeats: int) -> str:
+    """The small runs of [`_small_runs`][] in one sentence."""
+    lo, ra = small["local"], small["ray"]
+    rest = (ra["wall_s"] - ra["search_s"]) - (lo["wall_s"] - lo["search_s"])
+    return (
+        f"A small run end to end (`assistive-arm train --quick`, the process's wall clock, median of {repeats}): "
+        f"local {lo['wall_s']:.1f} s (its search {lo['search_s']:.1f} s), Ray {ra['wall_s']:.1f} s (its search "
+        f"{ra['search_s']:.1f} s; the island actors placed {ra['placed_at_s']:.1f} s after the start). After their last "
+        f"line the processes ended in {lo['exit_s']:.1f} s (local) and {ra['exit_s']:.1f} s (Ray). Ray's cost outside "
+        f"the search: {rest:.1f} s."
+    )
 
 
 def _fixed_costs(results: dict) -> str:
@@ -420,7 +469,7 @@ NAMES = {
 }
 
 
-def _page(cfg: Config, results: dict, same: bool, model: dict) -> str:
+def _page(cfg: Config, results: dict, same: bool, model: dict, small: str) -> str:
     import datetime
 
     import assistive_arm_gym
@@ -453,7 +502,7 @@ def _page(cfg: Config, results: dict, same: bool, model: dict) -> str:
             f"| {NAMES.get(name, name)} | {r['island_gens_per_s']:.2f} | {r['evals_per_s']:,.0f} | "
             f"{r['driver_ms_per_gen']:.1f} | {r['migration_ms']:.1f} | {r['wall_s']:.1f} |"
         )
-    L += ["", f"Identical archives on every backend: {'yes' if same else '**no**'}.", "", _fixed_costs(results), ""]
+    L += ["", f"Identical archives on every backend: {'yes' if same else '**no**'}.", "", _fixed_costs(results), "", small, ""]
     L += [
         "## Wall clock against nodes",
         "",

@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -34,6 +35,8 @@ __all__ = [
     "node_cpus",
     "require_ray",
     "start_ray",
+    "stop_ray_in_background",
+    "wait_ray_stopped",
 ]
 
 PLACE_WAIT_S = 20.0
@@ -67,6 +70,7 @@ def start_ray(address: str | None = None, num_cpus: int | None = None):
     started here runs its workers at the caller's priority: Ray's default (nice 15) starves the
     islands behind any other busy process on the machine, where the local backend's workers are not."""
     ray = require_ray()
+    wait_ray_stopped()
     if ray.is_initialized():
         return ray
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
@@ -78,6 +82,35 @@ def start_ray(address: str | None = None, num_cpus: int | None = None):
         # "local": a runtime of its own, even where a `ray start` cluster runs on this machine (Ray would join it)
         ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, _system_config={"worker_niceness": 0}, **kw)
     return ray
+
+
+_stopping: threading.Thread | None = None
+
+
+def stop_ray_in_background() -> None:
+    """Disconnect from Ray, and stop the runtime if this process started it, in a thread: Ray's shutdown waits
+    1-3 s for its processes to end, which the caller spends on its own work instead (a run's report). The
+    interpreter waits for the thread before it exits; [`wait_ray_stopped`][] and [`start_ray`][] wait for it too."""
+    global _stopping
+    ray = require_ray()
+
+    def stop() -> None:
+        try:
+            ray.shutdown()
+        except Exception as exc:  # the run's results are written either way
+            print(f"warning: Ray did not shut down cleanly ({type(exc).__name__}: {exc})", file=sys.stderr, flush=True)
+
+    wait_ray_stopped()
+    _stopping = threading.Thread(target=stop, name="ray-shutdown")
+    _stopping.start()
+
+
+def wait_ray_stopped() -> None:
+    """Wait for a [`stop_ray_in_background`][] under way to end (at once if none is)."""
+    global _stopping
+    if _stopping is not None:
+        _stopping.join()
+        _stopping = None
 
 
 def node_cpus() -> dict[str, float]:

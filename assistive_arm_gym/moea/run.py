@@ -27,7 +27,15 @@ from assistive_arm_gym.evaluation.profiles import load_profiles, validated_pick
 from assistive_arm_gym.evaluation.reference import reference_family
 from assistive_arm_gym.moea.islands import IslandSearch
 from assistive_arm_gym.moea.problem import ControllerProblem
-from assistive_arm_gym.moea.ray_backend import IslandLost, RayIslands, head_is_up, require_ray, start_ray
+from assistive_arm_gym.moea.ray_backend import (
+    IslandLost,
+    RayIslands,
+    head_is_up,
+    require_ray,
+    start_ray,
+    stop_ray_in_background,
+    wait_ray_stopped,
+)
 from assistive_arm_gym.moea.train_config import TrainConfig, run_fingerprint
 from assistive_arm_gym.policies.network import FFNNArch, read_controller, write_controller
 from assistive_arm_gym.report.files import write_figures
@@ -82,7 +90,6 @@ def train(cfg: TrainConfig) -> Path:
 
 
 def _train(cfg: TrainConfig) -> Path:
-    started = time.perf_counter()
     if cfg.backend == "ray":
         require_ray()  # before anything is written
     if cfg.resume:
@@ -154,11 +161,15 @@ def _train(cfg: TrainConfig) -> Path:
     search.problem.start_workers()  # fork before Ray (or anything else) starts threads
     try:
         if cfg.backend == "ray":
-            return _on_ray(out, cfg, search, heldout, wall_before, started)
-        return _loop(out, cfg, search, heldout, wall_before, started)
+            search, search_wall = _on_ray(out, cfg, search, wall_before)
+        else:
+            search_wall = _loop(out, cfg, search, wall_before)
+        _finish(out, cfg, search, heldout, search_wall)
+        return out
     finally:
         search.backend.close()
         search.problem.close()
+        wait_ray_stopped()
 
 
 RAY_RETRIES = 3
@@ -166,14 +177,22 @@ RAY_RETRIES = 3
 checkpoint and goes on with the nodes left, before it stops for ``--resume``."""
 
 
-def _on_ray(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_before: float, started: float) -> Path:
-    """`_loop` with one Ray actor per island. An island lost mid-run (its process or its node died) sends
-    the search back to its last checkpoint, with new actors on the nodes left: the same search from there,
-    so the same front. After `RAY_RETRIES` losses the run stops for ``--resume``."""
+def _on_ray(out: Path, cfg: TrainConfig, search: IslandSearch, wall_before: float) -> tuple[IslandSearch, float]:
+    """`_loop` with one Ray actor per island: the search and its wall clock. An island lost mid-run (its process
+    or its node died) sends the search back to its last checkpoint, with new actors on the nodes left: the same
+    search from there, so the same front. After `RAY_RETRIES` losses the run stops for ``--resume``. A Ray
+    runtime this run started (or connected to) is stopped once the search is over, while the report is made."""
+    own = not require_ray().is_initialized()
     for attempt in range(RAY_RETRIES + 1):
         try:
             _start_ray_backend(out, cfg, search)
-            return _loop(out, cfg, search, heldout, wall_before, started)
+            search_wall = _loop(out, cfg, search, wall_before)
+            search.backend.sync()  # the islands as the actors left them; from here on the run needs no Ray
+            search.backend.close()
+            search.use_backend(None)
+            if own:
+                stop_ray_in_background()
+            return search, search_wall
         except IslandLost as exc:
             if not head_is_up():  # nothing more to ask of this cluster (even stopping the actors would wait 60 s)
                 search.backend.actors = []
@@ -257,7 +276,8 @@ def _start_ray_backend(out: Path, cfg: TrainConfig, search: IslandSearch) -> Non
     )
 
 
-def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_before: float, started: float) -> Path:
+def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, wall_before: float) -> float:
+    """The generations left, with checkpoints, stops and the progress bar; the search's wall clock in all."""
     total = search.settings.total_generations
     bar = _bar(total, search.generation, cfg.progress)
     t_run = time.perf_counter()
@@ -303,9 +323,7 @@ def _loop(out: Path, cfg: TrainConfig, search: IslandSearch, heldout, wall_befor
             file=sys.stderr,
         )
         raise KeyboardInterrupt
-    search_wall = wall_before + time.perf_counter() - t_run
-    _finish(out, cfg, search, heldout, search_wall)
-    return out
+    return wall_before + time.perf_counter() - t_run
 
 
 @contextlib.contextmanager

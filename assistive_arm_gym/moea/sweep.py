@@ -10,7 +10,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from assistive_arm_gym.moea.ray_backend import IslandLost, node_cpus, start_ray
+from assistive_arm_gym.moea.ray_backend import IslandLost, node_cpus, require_ray, start_ray, stop_ray_in_background
 from assistive_arm_gym.moea.run import train
 from assistive_arm_gym.moea.train_config import TrainConfig, parse_train_config
 from assistive_arm_gym.rundir.contents import read_config
@@ -69,7 +69,8 @@ def run_sweep(
                 print(f"[{i + 1}/{len(cfgs)}] seed {cfg.seed}: {_state(Path(cfg.out))} -> {cfg.out}", file=sys.stderr, flush=True)
             done.append(_one(cfg))
         return done
-    ray = start_ray(ray_address)  # ValueError with the install command if Ray is missing
+    own = not require_ray().is_initialized()  # ValueError with the install command if Ray is missing
+    ray = start_ray(ray_address)
     cpus = list(node_cpus().values())
     if max(cpus, default=0.0) < 1:  # a task of one CPU would wait for good
         raise ValueError(f"a sweep's runs are Ray tasks of 1 CPU each; no node of the cluster has one (nodes' CPUs: {cpus})")
@@ -106,4 +107,6 @@ def run_sweep(
         write_json(Path(run).parent / "ray_runs.json", dict(sorted(where.items(), key=lambda kv: int(kv[0]))))
         if progress:
             print(f"[{len(done)}/{len(cfgs)}] seed {cfg.seed} finished on node {node[:8]} at {ip}", file=sys.stderr, flush=True)
+    if own:  # while the caller summarises the sweep
+        stop_ray_in_background()
     return sorted(done, key=[c.out for c in cfgs].index)

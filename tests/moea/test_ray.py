@@ -141,35 +141,47 @@ def local_quick(tmp_path_factory):
     return out
 
 
-def test_a_runtime_started_here_runs_its_workers_at_the_callers_priority_and_actors_report_their_cpu():
+def test_a_runtime_started_here_runs_its_workers_at_the_callers_priority_and_actors_report_their_cpu(tmp_path):
     """Ray's default (nice 15) starves the islands behind any other busy process on the machine. In the same
     runtime (one start for both): what an island costs on Ray, its actor's CPU seconds each generation
-    (`RayIslands.cpu_seconds`, read by bench/ray_scaling.py's model)."""
-    code = """
+    (`RayIslands.cpu_seconds`, read by bench/ray_scaling.py's model). A run that started its runtime stops it
+    before it returns (while it makes its report); a run in a runtime its caller started leaves it up."""
+    code = f"""
 import os, numpy as np, ray
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
 from assistive_arm_gym.moea.islands import IslandSearch
 from assistive_arm_gym.moea.problem import ControllerProblem
 from assistive_arm_gym.moea.ray_backend import RayIslands, start_ray
+from assistive_arm_gym.moea.run import train
 from assistive_arm_gym.moea.search_settings import SearchSettings
+from assistive_arm_gym.moea.train_config import parse_train_config
 from assistive_arm_gym.sim.tasks import make_run_tasks
+quick = ["--quick", "--no-progress", "--no-figures", "--backend", "ray", "--generations", "2", "--out"]
+train(parse_train_config([*quick, {str(tmp_path / "own")!r}]))
+print("own runtime up after the run:", ray.is_initialized())
 start_ray(num_cpus=2)
 print(os.nice(0), ray.get(ray.remote(lambda: os.nice(0)).remote()))
-train, _ = make_run_tasks(0, 2, 1, spec=ArmSpec())
-problem = ControllerProblem(train, FFNNArch(), ArmSpec(), ObjectiveConfig(), 5.0)
+tasks, _ = make_run_tasks(0, 2, 1, spec=ArmSpec())
+problem = ControllerProblem(tasks, FFNNArch(), ArmSpec(), ObjectiveConfig(), 5.0)
 search = IslandSearch(problem, SearchSettings(islands=(20, 30, 20), generations=3, migration_interval=2), seed=0)
 backend = RayIslands(search)
 search.use_backend(backend)
 for _ in range(3):
     search.step()
 print(np.array(backend.cpu_seconds).shape, min(map(min, backend.cpu_seconds)) > 0)
+backend.close()
+train(parse_train_config([*quick, {str(tmp_path / "callers")!r}]))
+print("caller's runtime up after the run:", ray.is_initialized(), ray.get(ray.remote(lambda: 1).remote()))
 """
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300)
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.strip().split("\n")
-    caller, worker = lines[-2].split()
+    assert lines[-4] == "own runtime up after the run: False"
+    caller, worker = lines[-3].split()
     assert worker == caller
-    assert lines[-1] == "(3, 3) True"
+    assert lines[-2] == "(3, 3) True"
+    assert lines[-1] == "caller's runtime up after the run: True 1"
+    assert (tmp_path / "own" / "front.csv").is_file() and (tmp_path / "callers" / "front.csv").is_file()
 
 
 def test_ray_backend_makes_the_local_backends_front(local_quick, tmp_path):
