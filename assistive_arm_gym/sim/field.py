@@ -378,14 +378,17 @@ def _load(path: Path, expect: ClearanceField) -> ClearanceField:
 
 
 _FIELDS: dict[tuple[ArmSpec, Scene], ClearanceField] = {}
-_LAST: list = [None, None, None]  # the last arm, scene and field asked for: every step of a run asks again
+_LAST: list = [(None, None, None)]
+"""The last arm, scene and field asked for (every step of a run asks again), swapped as one tuple: a thread
+reading it never sees one thread's arm with another's field."""
 
 
 def has_field(spec: ArmSpec, scene: Scene) -> bool:
     """Whether the field of ``spec`` in ``scene`` is built: in this process, or in the cache. A file found is
     remembered; a file not found is looked for again after [`LOOK_AGAIN_S`][] (a single env's every step
     asks, and the run's workers may build the field while this process plans)."""
-    if (_LAST[0] is spec and _LAST[1] is scene) or (spec, scene) in _FIELDS:
+    last_spec, last_scene, _ = _LAST[0]
+    if (last_spec is spec and last_scene is scene) or (spec, scene) in _FIELDS:
         return True
     found, when = _LOOKED.get((spec, scene), (False, -math.inf))
     if not found and time.monotonic() - when >= LOOK_AGAIN_S:
@@ -405,11 +408,12 @@ def _cache_path(key: str) -> Path:
 
 def field_for(spec: ArmSpec, scene: Scene, progress: bool | None = None) -> ClearanceField:
     """The field of ``spec`` in ``scene``: from this process's memory, else the cache, else built (and cached)."""
-    if _LAST[0] is spec and _LAST[1] is scene:
-        return _LAST[2]
+    last_spec, last_scene, last = _LAST[0]
+    if last_spec is spec and last_scene is scene:
+        return last
     field = _FIELDS.get((spec, scene)) or _field(spec, scene, progress)
     _FIELDS[(spec, scene)] = field
-    _LAST[:] = [spec, scene, field]
+    _LAST[0] = (spec, scene, field)
     return field
 
 

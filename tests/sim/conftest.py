@@ -13,6 +13,6 @@ def small_fields(monkeypatch, tmp_path):
     monkeypatch.setattr(field, "VERTICES", {0: 1, 1: 64, 2: 4096, 3: 32768})
     monkeypatch.setenv("ASSISTIVE_ARM_CACHE", str(tmp_path))
     monkeypatch.setattr(field, "_FIELDS", {})
-    monkeypatch.setattr(field, "_LAST", [None, None, None])
+    monkeypatch.setattr(field, "_LAST", [(None, None, None)])
     monkeypatch.setattr(field, "_LOOKED", {})
     return tmp_path

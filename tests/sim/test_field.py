@@ -127,7 +127,7 @@ SMALL = Scene((Box("block", (0.3, 0.0, -0.3), (0.2, 0.2, 0.2)),), name="block")
 def _forget() -> None:
     field._FIELDS.clear()
     field._LOOKED.clear()
-    field._LAST[:] = [None, None, None]
+    field._LAST[0] = (None, None, None)
 
 
 def test_a_field_is_cached_on_disk_and_read_back_without_building(small_fields, monkeypatch):
