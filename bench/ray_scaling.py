@@ -48,8 +48,8 @@ import tyro
 
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
 from assistive_arm_gym.moea.islands import IslandSearch, LocalIslands
-from assistive_arm_gym.moea.problem import ControllerProblem, timed_evaluation
-from assistive_arm_gym.moea.ray_backend import RayIslands, node_cpus, require_ray, start_ray
+from assistive_arm_gym.moea.problem import ControllerProblem
+from assistive_arm_gym.moea.ray_backend import RayIslands, _Island, node_cpus, require_ray, start_ray
 from assistive_arm_gym.moea.run import new_search
 from assistive_arm_gym.moea.search_settings import SearchSettings
 from assistive_arm_gym.moea.train_config import preset_config
@@ -226,23 +226,21 @@ def main(cfg: Config) -> None:
 
 
 class _PerIsland(LocalIslands):
-    """The local backend with each island's generation done on its own in this process (mating, evaluating and
-    ranking its offspring), timed in CPU seconds: what that island's actor spends. A controller's evaluation does
-    not depend on the batch it is in, so this is the same search as every backend's."""
+    """The local backend with each island's generation done on its own in this process by the island actor's own
+    code (`_Island.generation`: mating, evaluating and ranking its offspring, its statistics), timed in CPU seconds:
+    what that island's actor spends, outside Ray. A controller's evaluation does not depend on the batch it is
+    in, so this is the same search as every backend's."""
 
     def __init__(self, search: IslandSearch):
         super().__init__(search)
         self.costs: list[list[float]] = []
 
     def generation(self, spent: dict[str, float], ahead: bool = False) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        p, out, row = self.search.problem, [], []
+        out, row = [], []
         for alg in self.algs:
-            t0 = time.process_time()
-            X = alg.ask()
-            ev, _ = timed_evaluation(X, p.tasks, p.arch, p.spec, p.cfg, p.max_steps, p.dtype, p.scene, p.misses)
-            alg.tell(X, ev.objectives, ev.constraint)
-            row.append(time.process_time() - t0)
-            out.append((X, ev.objectives, ev.constraint))
+            X, F, G, _, _, cpu, _ = _Island(alg).generation()  # what the island's actor runs, run here
+            row.append(cpu)
+            out.append((X, F, G))
         self.costs.append(row)
         return out
 
