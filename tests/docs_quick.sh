@@ -92,7 +92,7 @@ assistive-arm() {
 
 python() {
   case "${1:-}" in
-    training/moea_ffnn.py | bench/search.py | bench/moea_vs_rl.py | bench/ray_scaling.py) command python "$@" --quick ;;
+    training/moea_ffnn.py | bench/search.py | bench/moea_vs_rl.py | bench/ray_scaling.py | bench/render.py) command python "$@" --quick ;;
     bench/rollout.py) command python "$@" --P 20 --K 2 --steps 20 --repeats 1 --naive-seconds 0.2 ;;
     bench/quality.py) command python "$@" --heldout 20 ;;
     bench/scene.py) command python "$@" --seconds 0.2 ;;

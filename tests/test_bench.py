@@ -56,6 +56,7 @@ from tests.helpers import run_script
                 pytest.mark.slow,  # 27 s; the GUI's own tests drive the same page in chromium by default
             ],
         ),
+        ("bench/render.py", ["--quick"], r"first_frame_ms=\d+\.\d frame_ms=\d+\.\d frames_per_s=\d+\.\d"),
         (
             "bench/ppo_sampling.py",
             ["--n-envs", "4", "--timesteps", "256"],

@@ -481,6 +481,20 @@ def test_render_rgb_array():
     assert frame.std() > 0 and not np.array_equal(frame, first)  # something is drawn, and it moved
 
 
+def test_a_frame_redrawn_from_moved_artists_is_the_frame_drawn_afresh():
+    """The renderer moves its artists from frame to frame (the arm, the hand path, the start and the goal);
+    a later episode's frame must be exactly what a new renderer draws for it."""
+    from assistive_arm_gym.envs.render import ArmRenderer
+
+    spec, rng = ArmSpec(), np.random.default_rng(3)
+    kept = ArmRenderer(spec)
+    for _ in range(2):  # two episodes: another goal, another start, a longer path
+        q, goal = rng.uniform(-0.8, 0.8, 3), rng.uniform(-0.3, 0.3, 3)
+        path = np.cumsum(rng.normal(0, 0.01, (int(rng.integers(2, 30)), 3)), axis=0) + (0.3, 0.0, -0.1)
+        frame = kept.draw(q, goal, path)
+    assert np.array_equal(frame, ArmRenderer(spec).draw(q, goal, path))
+
+
 def test_render_without_mode_warns_and_returns_none():
     env = gym.make(ENV_ID).unwrapped
     env.reset(seed=0)
