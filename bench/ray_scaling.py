@@ -49,7 +49,7 @@ import tyro
 from assistive_arm_gym import ArmSpec, FFNNArch, ObjectiveConfig
 from assistive_arm_gym.moea.islands import IslandSearch, LocalIslands
 from assistive_arm_gym.moea.problem import ControllerProblem
-from assistive_arm_gym.moea.ray_backend import RayIslands, _Island, node_cpus, require_ray, start_ray
+from assistive_arm_gym.moea.ray_backend import RayIslands, _Island, actor_cpus, node_cpus, require_ray, start_ray
 from assistive_arm_gym.moea.run import new_search
 from assistive_arm_gym.moea.search_settings import SearchSettings
 from assistive_arm_gym.moea.train_config import preset_config
@@ -189,6 +189,7 @@ def main(cfg: Config) -> None:
         search.problem.close()
     results |= {name: _median(rs) for name, rs in _ray_runs(cfg, ray).items()}
     small = _small_runs(cfg.repeats)
+    fixed = _fixed_costs(results, _empty_placement(len(cfg.islands)), len(cfg.islands))
     model = _model(cfg, results, _island_costs(_search(cfg, workers=1), cfg.generations))
     model["presets"] = _preset_walls(cfg, model)
     print(
@@ -205,14 +206,14 @@ def main(cfg: Config) -> None:
         np.array_equal(results["local"]["archive"], r["archive"]) and r.get("archives_agree", True) for r in results.values()
     )
     print(f"same search on every backend (identical archives): {'yes' if same else 'NO'}")
-    print(_fixed_costs(results))
+    print(fixed)
     print(_small_line(small, cfg.repeats))
     for name, (predicted, measured) in model["checks"].items():
         error = predicted / measured - 1
         print(f"model, {name}: {predicted:.3f} s per generation predicted, {measured:.3f} s measured ({error:+.0%})")
     print("model, 1 to 8 nodes of 1 CPU: " + ", ".join(f"{n}: {w:.3f} s" for n, w in model["nodes"].items()))
     if cfg.docs:
-        write_text(cfg.docs, _page(cfg, results, same, model, _small_line(small, cfg.repeats)))
+        write_text(cfg.docs, _page(cfg, results, same, model, fixed, _small_line(small, cfg.repeats)))
         _figure(cfg, model, Path(cfg.docs).with_suffix(".png"))
         print(f"{cfg.docs} written")
     checks = " ".join(f"model_{k}_error={p / m - 1:.3f}" for k, (p, m) in model["checks"].items())
@@ -334,7 +335,26 @@ def _small_line(small: dict, repeats: int) -> str:
     )
 
 
-def _fixed_costs(results: dict) -> str:
+def _empty_placement(n: int, cpus: int = 2) -> float:
+    """Seconds to place ``n`` actors that hold nothing (as many as the islands, the same share of a CPU each) on a
+    fresh runtime of ``cpus`` CPUs: Ray's own part of placing the island actors, without the project's imports."""
+    ray = start_ray(num_cpus=cpus)
+    try:
+
+        class Empty:
+            def where(self) -> int:
+                return os.getpid()
+
+        remote = ray.remote(num_cpus=actor_cpus([float(cpus)], n), scheduling_strategy="SPREAD")(Empty)
+        t = time.perf_counter()
+        actors = [remote.remote() for _ in range(n)]
+        ray.get([a.where.remote() for a in actors])
+        return time.perf_counter() - t
+    finally:
+        ray.shutdown()
+
+
+def _fixed_costs(results: dict, empty_s: float, n: int) -> str:
     """What a Ray run pays before and after its generations, from the 1- and 2-CPU runs' medians."""
     parts = [
         f"{NAMES[name].split(' (')[0]}: runtime start {r['start_s']:.1f} s, island actors placed {r['place_s']:.1f} s, "
@@ -342,7 +362,11 @@ def _fixed_costs(results: dict) -> str:
         for name in ("ray1", "ray2")
         if "start_s" in (r := results[name])
     ]
-    return "Ray's fixed costs of a run: " + "; ".join(parts) + "."
+    return (
+        "Ray's fixed costs of a run: " + "; ".join(parts) + f". {n} actors that hold nothing, on a fresh 2-CPU runtime, "
+        f"are placed in {empty_s:.1f} s: Ray's own part of the placement (each actor a process that imports Ray); the "
+        "rest is the project's modules, which each island actor imports."
+    )
 
 
 def _island_costs(search: IslandSearch, generations: int, warm: int = 1) -> list[list[float]]:
@@ -467,7 +491,7 @@ NAMES = {
 }
 
 
-def _page(cfg: Config, results: dict, same: bool, model: dict, small: str) -> str:
+def _page(cfg: Config, results: dict, same: bool, model: dict, fixed: str, small: str) -> str:
     import datetime
 
     import assistive_arm_gym
@@ -500,7 +524,7 @@ def _page(cfg: Config, results: dict, same: bool, model: dict, small: str) -> st
             f"| {NAMES.get(name, name)} | {r['island_gens_per_s']:.2f} | {r['evals_per_s']:,.0f} | "
             f"{r['driver_ms_per_gen']:.1f} | {r['migration_ms']:.1f} | {r['wall_s']:.1f} |"
         )
-    L += ["", f"Identical archives on every backend: {'yes' if same else '**no**'}.", "", _fixed_costs(results), "", small, ""]
+    L += ["", f"Identical archives on every backend: {'yes' if same else '**no**'}.", "", fixed, "", small, ""]
     L += [
         "## Wall clock against nodes",
         "",
