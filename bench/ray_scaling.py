@@ -187,10 +187,11 @@ def main(cfg: Config) -> None:
         results["local"] = _measure(search, cfg.generations)
     finally:
         search.problem.close()
-    results |= {name: _median(rs) for name, rs in _ray_runs(cfg, ray).items()}
+    runs, replay = _ray_runs(cfg, ray)
+    results |= {name: _median(rs) for name, rs in runs.items()}
     small = _small_runs(cfg.repeats)
     fixed = _fixed_costs(results, _empty_placement(len(cfg.islands)), len(cfg.islands))
-    model = _model(cfg, results, _island_costs(_search(cfg, workers=1), cfg.generations))
+    model = _model(cfg, results, replay)
     model["presets"] = _preset_walls(cfg, model)
     print(
         f"islands {list(cfg.islands)}, {cfg.generations} timed generations, {cfg.train_tasks} training tasks, "
@@ -246,11 +247,14 @@ class _PerIsland(LocalIslands):
         return out
 
 
-def _ray_runs(cfg: Config, ray) -> dict[str, list[dict]]:
+def _ray_runs(cfg: Config, ray) -> tuple[dict[str, list[dict]], list[list[float]]]:
     """Every Ray backend's runs, ``cfg.repeats`` of each (the 2-CPU runtime's ``--ray-shards 2`` once), with
-    what starting the runtime, placing the actors and shutting down took."""
+    what starting the runtime, placing the actors and shutting down took; and in the same turns the islands'
+    costs in this process (``_island_costs``), their median over the turns."""
     runs: dict[str, list[dict]] = {}
+    replays = []
     for rep in range(cfg.repeats):  # the runs taken in turns, so that the machine's drift reaches each alike
+        replays.append(_island_costs(_search(cfg, workers=1), cfg.generations))
         for cpus, variants in ((1, (0,)), (2, (0, 2) if rep == 0 else (0,))):  # one runtime per CPU count
             t = time.perf_counter()
             start_ray(num_cpus=cpus)
@@ -291,7 +295,7 @@ def _ray_runs(cfg: Config, ray) -> dict[str, list[dict]]:
                     search.backend.close()
             finally:
                 ray.shutdown()
-    return runs
+    return runs, np.median(replays, axis=0).tolist()
 
 
 def _small_runs(repeats: int) -> dict[str, dict]:
