@@ -401,13 +401,27 @@ def _preset_search(name: str) -> IslandSearch:
     return new_search(cfg, train, spec, scene)
 
 
+def _preset_costs(search: IslandSearch, warm: int = 5, timed: int = 2) -> list[float]:
+    """Each island's CPU seconds a generation in its Ray actor (what the actors report), on a fresh 2-CPU runtime
+    as the model's own costs are taken: the mean of ``timed`` generations after ``warm``."""
+    ray = start_ray(num_cpus=2)
+    try:
+        backend = RayIslands(search)
+        search.use_backend(backend)
+        for _ in range(warm + timed):
+            search.step()
+        return np.mean(backend.cpu_seconds[warm:], axis=0).tolist()
+    finally:
+        ray.shutdown()  # the actors with it
+
+
 def _preset_walls(cfg: Config, model: dict) -> dict[str, dict[int, float]]:
-    """Each preset's predicted search wall clock (s) on 1 to 8 nodes of one CPU: its islands' costs in this
-    process after 5 generations, times what an island costs more in a Ray actor (``model["overhead"]``)."""
+    """Each preset's predicted search wall clock (s) on 1 to 8 nodes of one CPU, from its islands' CPU seconds in
+    their actors after 5 generations ([`_preset_costs`][]); the same driver, migration and Ray costs."""
     out = {}
     for name in cfg.presets:
         search = _preset_search(name)
-        costs = [model["overhead"] * c for c in np.mean(_island_costs(search, 2, warm=5), axis=0)]
+        costs = _preset_costs(search)
         s = search.settings
         out[name] = {
             n: s.generations
@@ -569,9 +583,9 @@ def _page(cfg: Config, results: dict, same: bool, model: dict, fixed: str, small
     ]
     if model.get("presets"):
         L += [
-            "Whole searches, predicted the same way from each preset's own islands, measured in this process "
-            "after 5 generations (its islands, tasks, scene and controller) and raised by what an island costs "
-            "more in an actor; the same driver, migration and Ray costs: search wall clock in seconds.",
+            "Whole searches, predicted the same way from each preset's own islands (its islands, tasks, scene and "
+            "controller), their actors' CPU seconds a generation after 5 generations on a 2-CPU runtime; the same "
+            "driver, migration and Ray costs: search wall clock in seconds.",
             "",
             "| preset | " + " | ".join(f"{n} node{'s' * (n > 1)}" for n in range(1, 9)) + " |",
             "|---|" + "---|" * 8,
