@@ -189,7 +189,7 @@ def main(cfg: Config) -> None:
         search.problem.close()
     runs, replay = _ray_runs(cfg, ray)
     results |= {name: _median(rs) for name, rs in runs.items()}
-    small = _small_runs(cfg.repeats)
+    small = _small_line(_small_runs(cfg.repeats), cfg.repeats)
     fixed = _fixed_costs(results, _empty_placement(len(cfg.islands)), len(cfg.islands))
     model = _model(cfg, results, replay)
     model["presets"] = _preset_walls(cfg, model)
@@ -208,13 +208,13 @@ def main(cfg: Config) -> None:
     )
     print(f"same search on every backend (identical archives): {'yes' if same else 'NO'}")
     print(fixed)
-    print(_small_line(small, cfg.repeats))
+    print(small)
     for name, (predicted, measured) in model["checks"].items():
         error = predicted / measured - 1
         print(f"model, {name}: {predicted:.3f} s per generation predicted, {measured:.3f} s measured ({error:+.0%})")
     print("model, 1 to 8 nodes of 1 CPU: " + ", ".join(f"{n}: {w:.3f} s" for n, w in model["nodes"].items()))
     if cfg.docs:
-        write_text(cfg.docs, _page(cfg, results, same, model, fixed, _small_line(small, cfg.repeats)))
+        write_text(cfg.docs, _page(cfg, results, same, model, fixed, small))
         _figure(cfg, model, Path(cfg.docs).with_suffix(".png"))
         print(f"{cfg.docs} written")
     checks = " ".join(f"model_{k}_error={p / m - 1:.3f}" for k, (p, m) in model["checks"].items())
@@ -373,14 +373,14 @@ def _fixed_costs(results: dict, empty_s: float, n: int) -> str:
     )
 
 
-def _island_costs(search: IslandSearch, generations: int, warm: int = 1) -> list[list[float]]:
-    """Each island's CPU seconds in each of ``generations`` generations after ``warm`` others of ``search``
+def _island_costs(search: IslandSearch, generations: int) -> list[list[float]]:
+    """Each island's CPU seconds in each of ``generations`` generations after a warm-up one of ``search``
     (``_PerIsland``): with the bench's own search, the very generations every backend times."""
     backend = _PerIsland(search)
     search.use_backend(backend)
-    for _ in range(warm + generations):
+    for _ in range(1 + generations):
         search.step()
-    return backend.costs[warm:]
+    return backend.costs[1:]
 
 
 def _preset_search(name: str) -> IslandSearch:
